@@ -1,0 +1,45 @@
+"""The `agv` command: it parses arguments and calls the library, nothing else.
+
+Each subcommand lives in its own module with a `register(subparsers)` function; `COMMAND_MODULES` lists them.
+Every user error (bad file, bad flag, bad value) ends as one line on stderr and exit status 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from agv_mujoco.cli.common import CLIError, OneLineParser
+
+COMMAND_MODULES = (
+    "agv_mujoco.cli.map_cmd",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = OneLineParser(prog="agv", description="Warehouse AGV path planning with B-PER DQN in MuJoCo.")
+    from agv_mujoco import __version__
+
+    parser.add_argument("--version", action="version", version=f"agv-mujoco {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
+    sub.required = True
+    for name in COMMAND_MODULES:
+        importlib.import_module(name).register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except CLIError as exc:
+        print(f"agv {args.command}: {exc}", file=sys.stderr)
+        return exc.code
+    except KeyboardInterrupt:
+        print(f"agv {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:  # `agv ... | head` closed the pipe: not an error worth a traceback
+        return 0

@@ -1,0 +1,147 @@
+"""`AGVEnv`: the paper's MDP as a gymnasium environment over either world.
+
+The env owns the episode (layout choice, task, step count, path, collisions) and asks `agv_mujoco.mdp` for states and
+rewards; the world only moves the AGV.  That split is what makes a grid-trained policy see the same MDP on the
+physical AGV.  Registered as ``agv_mujoco/GridAGV-v0`` (grid) and ``agv_mujoco/MujocoAGV-v0`` (physics).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+
+from agv_mujoco import mdp
+from agv_mujoco.drawing import ascii_map, top_down
+from agv_mujoco.generators import random_task
+from agv_mujoco.layout import Cell, Layout
+from agv_mujoco.maps import LayoutSource, resolve
+from agv_mujoco.planning import shortest_length
+from agv_mujoco.worlds import World, make_world
+
+TaskMode = Literal["fixed", "random"]
+
+
+class AGVEnv(gym.Env):
+    """Observation Box(6,) float32 (Eq. 2), Discrete(4) actions (up, down, left, right), reward Eq. 3.
+
+    Args:
+        map: a map spec (`agv_mujoco.maps`), a Layout or a LayoutSource; a generator spec or folder draws a new
+            layout each episode.
+        world: "grid" or "mujoco".
+        mdp_config: reward and episode settings (`MDPConfig`).
+        task: "fixed" keeps each layout's own start and goal (the paper); "random" draws both among free cells.
+        render_mode: "ansi" (text map) or "rgb_array" (a top-down picture on the grid, the MuJoCo camera otherwise).
+        world_options: keyword arguments for the world (the physics world's settings).
+
+    `reset(options=...)` accepts "layout" (a Layout or map spec), "start" and "goal" cells, each overriding the
+    episode's draw.  `info` carries the cell, the optimal length from the episode's start, the collisions so far and
+    the path so far (a live list for the episode; copy it to keep a snapshot), plus the reward terms and, on the
+    physical world, its own figures.
+    """
+
+    metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
+
+    def __init__(
+        self,
+        map: str | Layout | LayoutSource = "paper-10",
+        world: str = "grid",
+        mdp_config: mdp.MDPConfig | None = None,
+        task: TaskMode = "fixed",
+        render_mode: str | None = None,
+        world_options: dict[str, Any] | None = None,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
+        if task not in ("fixed", "random"):
+            raise ValueError(f"task must be 'fixed' or 'random', got {task!r}")
+        self.source = resolve(map)
+        self.world_name = world
+        self.world: World = make_world(world, **(world_options or {}))
+        self.config = mdp_config or mdp.MDPConfig()
+        self.task = task
+        self.render_mode = render_mode
+        self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(mdp.OBS_DIM,), dtype=np.float32)
+        self.action_space = gym.spaces.Discrete(mdp.N_ACTIONS)
+        self.layout: Layout = self.source.sample(np.random.default_rng(0))
+        self.max_steps = mdp.episode_cap(self.layout, self.config)
+        self._cell: Cell = self.layout.start
+        self._steps = 0
+        self._collisions = 0
+        self._optimal: int | None = None
+        self._path: list[Cell] = []
+
+    # -- episode ---------------------------------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        options = options or {}
+        layout = options.get("layout")
+        if layout is None:
+            layout = self.source.sample(self.np_random)
+        elif not isinstance(layout, Layout):
+            layout = resolve(layout).sample(self.np_random)
+        if self.task == "random":
+            layout = random_task(layout, self.np_random)
+        if "start" in options or "goal" in options:
+            start, goal = options.get("start", layout.start), options.get("goal", layout.goal)
+            layout = layout.with_task(tuple(start), tuple(goal))
+        self.layout = layout
+        self.max_steps = mdp.episode_cap(layout, self.config)
+        self.world.reset(layout, layout.start, self.np_random)
+        self._cell = self.world.cell
+        self._steps = 0
+        self._collisions = 0
+        self._optimal = shortest_length(layout.obstacles, layout.start, layout.goal)
+        self._path = [self._cell]
+        return self._observe(), self._info()
+
+    def step(self, action):
+        action = int(action)
+        if not 0 <= action < mdp.N_ACTIONS:
+            raise ValueError(f"action must be 0..3 (up, down, left, right), got {action}")
+        previous = self._cell
+        result = self.world.move(action)
+        self._cell = result.cell
+        self._steps += 1
+        if result.blocked:
+            self._collisions += 1
+        else:
+            self._path.append(result.cell)
+        terms = mdp.reward(previous, result.cell, self.layout.goal, result.blocked, self._steps, self.layout,
+                           self.config)
+        terminated = mdp.terminated(result.cell, self.layout.goal, result.blocked, self.config)
+        truncated = not terminated and mdp.truncated(self._steps, self.max_steps)
+        info = self._info()
+        info["blocked"] = result.blocked
+        info["reward_terms"] = terms
+        info.update(result.details)
+        return self._observe(), terms.total, terminated, truncated, info
+
+    def _observe(self) -> np.ndarray:
+        return mdp.observation(self._cell, self.layout.goal, self.layout.rows, self.world.sense())
+
+    def _info(self) -> dict[str, Any]:
+        return {
+            "cell": self._cell,
+            "goal": self.layout.goal,
+            "start": self.layout.start,
+            "step": self._steps,
+            "optimal_length": self._optimal,
+            "collisions": self._collisions,
+            "path": self._path,
+            "success": self._cell == self.layout.goal,
+        }
+
+    # -- views -----------------------------------------------------------------------------------------------------
+    def render(self):
+        if self.render_mode == "ansi":
+            return ascii_map(self.layout, self._cell, self._path)
+        if self.render_mode == "rgb_array":
+            frame = self.world.render(320, 240)
+            return frame if frame is not None else top_down(self.layout, self._cell, self._path)
+        return None
+
+    def close(self) -> None:
+        self.world.close()
+

@@ -1,0 +1,177 @@
+"""Warehouse layouts: the occupancy grid, start, goal and cell size, and their text format.
+
+A `Layout` is the single description of a map that both worlds (the instant grid and the MuJoCo warehouse) are built
+from, so it validates everything once, here, and raises `LayoutError` with the line and column of the problem.
+
+Cell values follow the paper (Section 2.1): obstacle -1, free 0, goal 1.  Cells are ``(row, col)``, row 0 at the top.
+
+Text format (one line per row): ``#`` obstacle or shelf, ``.`` free, ``S`` start, ``G`` goal.  Blank lines at the
+end of a file and ``\\r`` line endings are tolerated; anything else is an error.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from agv_mujoco.planning import Cell, reachable
+
+OBSTACLE = -1
+FREE = 0
+GOAL = 1
+
+MIN_SIDE = 2
+MAX_SIDE = 200
+"""Map sides outside [MIN_SIDE, MAX_SIDE] cells are rejected: smaller maps have no room for a task, larger ones would
+need episode caps and physics worlds far beyond what this project is sized for."""
+
+ACTION_NAMES = ("up", "down", "left", "right")
+
+
+class LayoutError(ValueError):
+    """A map that cannot be used, with the 1-based line and column of the problem when it has one."""
+
+    def __init__(self, message: str, line: int | None = None, column: int | None = None):
+        self.line = line
+        self.column = column
+        where = ""
+        if line is not None:
+            where = f"line {line}" + (f", column {column}" if column is not None else "") + ": "
+        super().__init__(where + message)
+
+
+@dataclass(frozen=True)
+class Layout:
+    """An occupancy grid (True = obstacle), a start and a goal cell, and the physical side of one cell in metres."""
+
+    obstacles: np.ndarray
+    start: Cell
+    goal: Cell
+    cell_size: float = 1.0
+    name: str = field(default="", compare=False)
+
+    def __post_init__(self) -> None:
+        grid = np.asarray(self.obstacles, dtype=bool)
+        if grid.ndim != 2:
+            raise LayoutError(f"the obstacle grid must be 2-D, got shape {grid.shape}")
+        rows, cols = grid.shape
+        for side, label in ((rows, "rows"), (cols, "columns")):
+            if not MIN_SIDE <= side <= MAX_SIDE:
+                raise LayoutError(f"{side} {label} is outside the supported {MIN_SIDE}..{MAX_SIDE}")
+        grid.setflags(write=False)
+        object.__setattr__(self, "obstacles", grid)
+        object.__setattr__(self, "start", (int(self.start[0]), int(self.start[1])))
+        object.__setattr__(self, "goal", (int(self.goal[0]), int(self.goal[1])))
+        if not self.cell_size > 0:
+            raise LayoutError(f"cell size must be positive, got {self.cell_size}")
+        for cell, label in ((self.start, "start"), (self.goal, "goal")):
+            if not self.inside(cell):
+                raise LayoutError(f"{label} {cell} is outside the {rows}x{cols} map")
+            if grid[cell]:
+                raise LayoutError(f"{label} is on an obstacle", line=cell[0] + 1, column=cell[1] + 1)
+        if self.start == self.goal:
+            raise LayoutError("start and goal are the same cell", line=self.start[0] + 1, column=self.start[1] + 1)
+        if not reachable(grid, self.start, self.goal):
+            raise LayoutError("goal is unreachable from start", line=self.goal[0] + 1, column=self.goal[1] + 1)
+
+    @property
+    def rows(self) -> int:
+        return int(self.obstacles.shape[0])
+
+    @property
+    def cols(self) -> int:
+        return int(self.obstacles.shape[1])
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.rows, self.cols
+
+    def inside(self, cell: Cell) -> bool:
+        return 0 <= cell[0] < self.rows and 0 <= cell[1] < self.cols
+
+    def value(self, cell: Cell) -> int:
+        """The paper's M(n): -1 for an obstacle or outside the map, 1 for the goal, 0 for a free cell."""
+        if not self.inside(cell) or self.obstacles[cell]:
+            return OBSTACLE
+        return GOAL if cell == self.goal else FREE
+
+    def is_free(self, cell: Cell) -> bool:
+        return self.inside(cell) and not self.obstacles[cell]
+
+    def free_cells(self) -> list[Cell]:
+        return [(int(r), int(c)) for r, c in zip(*np.nonzero(~self.obstacles), strict=True)]
+
+    @property
+    def density(self) -> float:
+        return float(self.obstacles.mean())
+
+    def with_task(self, start: Cell, goal: Cell) -> Layout:
+        """The same map with another start and goal (validated like any layout)."""
+        return Layout(self.obstacles, start, goal, self.cell_size, self.name)
+
+    def values(self) -> np.ndarray:
+        """The paper's state map: -1 obstacle, 0 free, 1 goal, as an int8 array."""
+        out = np.where(self.obstacles, OBSTACLE, FREE).astype(np.int8)
+        out[self.goal] = GOAL
+        return out
+
+    def to_text(self) -> str:
+        chars = np.where(self.obstacles, "#", ".").astype("<U1")
+        chars[self.start] = "S"
+        chars[self.goal] = "G"
+        return "\n".join("".join(row) for row in chars) + "\n"
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(self.to_text(), encoding="utf-8")
+
+    @classmethod
+    def from_text(cls, text: str, cell_size: float = 1.0, name: str = "") -> Layout:
+        lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+        while lines and lines[-1].strip() == "":
+            lines.pop()
+        if not lines:
+            raise LayoutError("the map is empty")
+        width = len(lines[0])
+        if width == 0:
+            raise LayoutError("the first row is empty", line=1)
+        starts: list[Cell] = []
+        goals: list[Cell] = []
+        grid = np.zeros((len(lines), width), dtype=bool)
+        for r, line in enumerate(lines):
+            if len(line) != width:
+                raise LayoutError(f"row has {len(line)} cells, the first row has {width}", line=r + 1,
+                                  column=min(len(line), width) + 1)
+            for c, ch in enumerate(line):
+                if ch == "#":
+                    grid[r, c] = True
+                elif ch == "S":
+                    starts.append((r, c))
+                elif ch == "G":
+                    goals.append((r, c))
+                elif ch != ".":
+                    raise LayoutError(f"unknown character {ch!r} (use # . S G)", line=r + 1, column=c + 1)
+        for found, label, char in ((starts, "start", "S"), (goals, "goal", "G")):
+            if not found:
+                raise LayoutError(f"no {label} ({char}) in the map")
+            if len(found) > 1:
+                r, c = found[1]
+                raise LayoutError(f"more than one {label} ({char})", line=r + 1, column=c + 1)
+        return cls(grid, starts[0], goals[0], cell_size, name)
+
+    @classmethod
+    def load(cls, path: str | Path, cell_size: float = 1.0) -> Layout:
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise LayoutError(f"no such map file: {path}") from None
+        except IsADirectoryError:
+            raise LayoutError(f"{path} is a directory, not a map file") from None
+        except UnicodeDecodeError:
+            raise LayoutError(f"{path} is not a text map file") from None
+        except OSError as exc:
+            raise LayoutError(f"cannot read {path}: {exc.strerror}") from None
+        return cls.from_text(text, cell_size, name=path.stem)
+

@@ -1,0 +1,122 @@
+"""Where layouts come from: the maps shipped in the package, map files and folders, and generator specs.
+
+A *map spec* is the one string every command and the env accept for "which map(s)":
+
+- a shipped name: ``paper-10``, ``paper-30``, ``warehouse-20x30`` (see `shipped_maps()`);
+- a map file (``m.txt``) or a directory of ``*.txt`` map files (one drawn per episode);
+- a generator spec, a new layout per episode (the paper's "random obstacle configuration"):
+  ``random:10x10``, ``random:30x30:0.25`` (density), ``warehouse:20x30`` or ``warehouse:20x30:2x5:1:2``
+  (block rows x cols, aisle width, dock rows).
+
+A `LayoutSource` turns a spec into layouts: `sample(rng)` gives the next episode's layout.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from agv_mujoco.generators import random_layout, warehouse_layout
+from agv_mujoco.layout import Layout, LayoutError
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """'30x30' -> (30, 30); anything else raises LayoutError naming the text."""
+    parts = text.lower().split("x")
+    if len(parts) != 2 or not all(p.isdigit() for p in parts):
+        raise LayoutError(f"size must look like ROWSxCOLS (e.g. 30x30), got {text!r}")
+    return int(parts[0]), int(parts[1])
+
+
+def shipped_maps() -> dict[str, Path]:
+    """Name -> file of every map shipped inside the package."""
+    folder = resources.files("agv_mujoco") / "maps"
+    return {Path(str(f)).stem: Path(str(f)) for f in folder.iterdir() if str(f).endswith(".txt")}
+
+
+def load_named(name: str) -> Layout:
+    maps = shipped_maps()
+    if name not in maps:
+        raise LayoutError(f"no shipped map {name!r}; shipped maps: {', '.join(sorted(maps))}")
+    return Layout.load(maps[name])
+
+
+@dataclass(frozen=True)
+class LayoutSource:
+    """A fixed list of layouts drawn uniformly per episode, or a generator called with the episode's rng."""
+
+    spec: str
+    layouts: tuple[Layout, ...] = ()
+    generator: str = ""
+    args: tuple = ()
+
+    @property
+    def fixed(self) -> bool:
+        return bool(self.layouts)
+
+    def sample(self, rng: np.random.Generator) -> Layout:
+        if len(self.layouts) == 1:
+            return self.layouts[0]
+        if self.layouts:
+            return self.layouts[int(rng.integers(len(self.layouts)))]
+        if self.generator == "random":
+            rows, cols, density = self.args
+            return random_layout(rows, cols, density, seed=rng)
+        rows, cols, block, aisle, docks = self.args
+        return warehouse_layout(rows, cols, block, aisle, docks, seed=rng)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """The map size, for episode caps and reward scaling; the first layout's for a folder of mixed sizes."""
+        return self.layouts[0].shape if self.layouts else self.args[0:2]
+
+
+def _generator_source(spec: str) -> LayoutSource:
+    kind, _, rest = spec.partition(":")
+    fields = rest.split(":") if rest else []
+    if not fields:
+        raise LayoutError(f"generator spec {spec!r} needs a size, e.g. {kind}:10x10")
+    rows, cols = parse_size(fields[0])
+    try:
+        if kind == "random":
+            if len(fields) > 2:
+                raise ValueError
+            density = float(fields[1]) if len(fields) == 2 else 0.2
+            random_layout(rows, cols, density, seed=0)  # validate the arguments once, here
+            return LayoutSource(spec, generator="random", args=(rows, cols, density))
+        if len(fields) > 4:
+            raise ValueError
+        block = parse_size(fields[1]) if len(fields) > 1 else (2, 4)
+        aisle = int(fields[2]) if len(fields) > 2 else 1
+        docks = int(fields[3]) if len(fields) > 3 else 2
+    except ValueError:
+        raise LayoutError(f"cannot read generator spec {spec!r}: see `agv map generate --help`") from None
+    warehouse_layout(rows, cols, block, aisle, docks, seed=0)
+    return LayoutSource(spec, generator="warehouse", args=(rows, cols, block, aisle, docks))
+
+
+def resolve(spec: str | Layout | LayoutSource) -> LayoutSource:
+    """Turn a map spec (see the module doc), a Layout or a LayoutSource into a LayoutSource."""
+    if isinstance(spec, LayoutSource):
+        return spec
+    if isinstance(spec, Layout):
+        return LayoutSource(spec.name or "layout", layouts=(spec,))
+    if spec.split(":")[0] in ("random", "warehouse") and ":" in spec:
+        return _generator_source(spec)
+    if spec in shipped_maps():
+        return LayoutSource(spec, layouts=(load_named(spec),))
+    path = Path(spec)
+    if path.is_dir():
+        files = sorted(path.glob("*.txt"))
+        if not files:
+            raise LayoutError(f"directory {path} holds no *.txt map files")
+        return LayoutSource(spec, layouts=tuple(Layout.load(f) for f in files))
+    if path.exists():
+        return LayoutSource(spec, layouts=(Layout.load(path),))
+    raise LayoutError(
+        f"{spec!r} is not a shipped map ({', '.join(sorted(shipped_maps()))}), a file, a directory "
+        "or a generator spec like random:10x10"
+    )

@@ -1,0 +1,123 @@
+"""The paper's MDP in one place: the 6-D state (Eq. 2), the reward (Eq. 3), termination and truncation.
+
+Both worlds only report what happened (the AGV's cell, the four sensed neighbour values, whether the last move was
+blocked); everything the learner sees is computed here, so a policy trained on the grid sees the same MDP on the
+physical AGV.  Each ambiguity of the paper is a field of `MDPConfig`; `docs/mdp.md` gives the reading and the reason.
+
+Coordinates for Eq. 2 are the world frame of DESIGN.md: x grows with the column, y grows upwards (against the row).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Literal
+
+import numpy as np
+
+from agv_mujoco.layout import Cell, Layout
+
+OBS_DIM = 6
+N_ACTIONS = 4
+
+
+@dataclass(frozen=True)
+class MDPConfig:
+    """Reward and episode settings; defaults are the paper's values (Eq. 3, Tables 1 and 3) with our readings."""
+
+    closer_reward: float = 1.0
+    """r1 per cell of Manhattan distance gained (the paper: 'a reward value set based on the reduced distance')."""
+    not_closer_reward: float = -1.0
+    """r1 when the distance does not shrink."""
+    goal_reward: float = 50.0
+    """r2 on reaching the goal."""
+    not_goal_reward: float = -1.0
+    """r2 on every other step."""
+    collision_reward: float = -5.0
+    """r3 when the move was blocked by an obstacle or the map boundary."""
+    step_reward: float = -0.1
+    """r4 per step."""
+    step_penalty: Literal["constant", "linear"] = "constant"
+    """'constant': r4 = step_reward each step; 'linear': r4 = step_reward x step index (Eq. 3 read literally)."""
+    rho: Literal["divide", "multiply", "none"] = "divide"
+    """How rho = h + d scales the sum of the four terms."""
+    blocked_stays: bool = True
+    """A blocked move leaves the AGV where it was (paper, Section 2.2). False ends the episode on a collision."""
+    max_steps: int | None = None
+    """Episode cap; None derives it from the map size with `default_max_steps`."""
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class RewardTerms:
+    r1: float
+    r2: float
+    r3: float
+    r4: float
+    rho: float
+    total: float
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+def default_max_steps(rows: int, cols: int) -> int:
+    """Episode cap: 300 on 10x10 and 1200 on 30x30 (Tables 1 and 3), linear in the area between and beyond.
+
+    The line through (100, 300) and (900, 1200) is 187.5 + 1.125 x area; it is floored at 50 steps so tiny maps
+    still leave room to explore.
+    """
+    return max(50, round(187.5 + 1.125 * rows * cols))
+
+
+def episode_cap(layout: Layout, config: MDPConfig) -> int:
+    return config.max_steps if config.max_steps is not None else default_max_steps(layout.rows, layout.cols)
+
+
+def world_xy(cell: Cell, rows: int) -> tuple[int, int]:
+    """Integer world coordinates of a cell: x = column, y = rows - 1 - row (y grows upwards)."""
+    return cell[1], rows - 1 - cell[0]
+
+
+def observation(cell: Cell, goal: Cell, rows: int, sensed: tuple[int, int, int, int] | np.ndarray) -> np.ndarray:
+    """Eq. 2: s = (Px, Py, E0, E1, E2, E3) with Px = sign(xA - xF), Py = sign(yA - yF).
+
+    `sensed` holds the four neighbour values in action order (up, down, left, right): -1 obstacle or outside, 0 free,
+    1 goal, as a world reports them.
+    """
+    xa, ya = world_xy(cell, rows)
+    xf, yf = world_xy(goal, rows)
+    obs = np.empty(OBS_DIM, dtype=np.float32)
+    obs[0] = np.sign(xa - xf)
+    obs[1] = np.sign(ya - yf)
+    obs[2:] = sensed
+    return obs
+
+
+def manhattan(a: Cell, b: Cell) -> int:
+    return abs(a[0] - b[0]) + abs(a[1] - b[1])
+
+
+def reward(
+    previous: Cell, current: Cell, goal: Cell, blocked: bool, step: int, layout: Layout, config: MDPConfig
+) -> RewardTerms:
+    """Eq. 3: R = rho (r1 + r2 + r3 + r4) with rho = h + d; `step` is the 1-based index of this step."""
+    gained = manhattan(previous, goal) - manhattan(current, goal)
+    r1 = config.closer_reward * gained if gained > 0 else config.not_closer_reward
+    r2 = config.goal_reward if current == goal else config.not_goal_reward
+    r3 = config.collision_reward if blocked else 0.0
+    r4 = config.step_reward * (step if config.step_penalty == "linear" else 1)
+    rho = float(layout.rows + layout.cols)
+    raw = r1 + r2 + r3 + r4
+    total = {"divide": raw / rho, "multiply": raw * rho, "none": raw}[config.rho]
+    return RewardTerms(float(r1), float(r2), float(r3), float(r4), rho, float(total))
+
+
+def terminated(current: Cell, goal: Cell, blocked: bool, config: MDPConfig) -> bool:
+    """The episode ends on the goal, and on a collision when blocked moves do not leave the AGV in place."""
+    return current == goal or (blocked and not config.blocked_stays)
+
+
+def truncated(step: int, cap: int) -> bool:
+    return step >= cap

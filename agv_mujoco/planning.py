@@ -1,0 +1,92 @@
+"""Shortest paths on the 4-connected grid: the optimality reference for every path-length figure.
+
+Every move costs one cell, so breadth-first search is exact and as fast as A* on these map sizes (a 200x200 map has
+40k cells); A* is offered for callers that want a single path with a goal-directed search order.  The functions
+work on a boolean obstacle array so that `Layout` can use them while validating itself.
+"""
+
+from __future__ import annotations
+
+import heapq
+from collections import deque
+
+import numpy as np
+
+Cell = tuple[int, int]
+
+# Action -> (row delta, col delta): 0 up, 1 down, 2 left, 3 right (DESIGN.md conventions, paper Fig. 2).
+ACTION_DELTAS: tuple[Cell, ...] = ((-1, 0), (1, 0), (0, -1), (0, 1))
+
+UNREACHABLE = -1
+
+
+def neighbours(cell: Cell) -> list[Cell]:
+    """The four neighbour cells in action order (up, down, left, right), inside the map or not."""
+    return [(cell[0] + dr, cell[1] + dc) for dr, dc in ACTION_DELTAS]
+
+
+def _free_neighbours(obstacles: np.ndarray, cell: Cell) -> list[Cell]:
+    rows, cols = obstacles.shape
+    return [n for n in neighbours(cell) if 0 <= n[0] < rows and 0 <= n[1] < cols and not obstacles[n]]
+
+
+def distance_field(obstacles: np.ndarray, source: Cell) -> np.ndarray:
+    """Moves from `source` to every cell (BFS); `UNREACHABLE` for obstacles and cells cut off from it."""
+    dist = np.full(obstacles.shape, UNREACHABLE, dtype=np.int32)
+    dist[source] = 0
+    queue = deque([source])
+    while queue:
+        cell = queue.popleft()
+        for nxt in _free_neighbours(obstacles, cell):
+            if dist[nxt] == UNREACHABLE:
+                dist[nxt] = dist[cell] + 1
+                queue.append(nxt)
+    return dist
+
+
+def reachable(obstacles: np.ndarray, start: Cell, goal: Cell) -> bool:
+    return bool(distance_field(obstacles, start)[goal] != UNREACHABLE)
+
+
+def shortest_length(obstacles: np.ndarray, start: Cell, goal: Cell) -> int | None:
+    """Number of moves on a shortest path, or None when the goal cannot be reached."""
+    d = int(distance_field(obstacles, goal)[start])
+    return None if d == UNREACHABLE else d
+
+
+def shortest_path(obstacles: np.ndarray, start: Cell, goal: Cell) -> list[Cell] | None:
+    """A shortest path as the list of cells from start to goal inclusive (A*, Manhattan heuristic), or None."""
+
+    def h(cell: Cell) -> int:
+        return abs(cell[0] - goal[0]) + abs(cell[1] - goal[1])
+
+    came_from: dict[Cell, Cell] = {}
+    cost = {start: 0}
+    frontier = [(h(start), 0, start)]
+    while frontier:
+        _, g, cell = heapq.heappop(frontier)
+        if cell == goal:
+            path = [cell]
+            while cell in came_from:
+                cell = came_from[cell]
+                path.append(cell)
+            return path[::-1]
+        if g > cost[cell]:
+            continue
+        for nxt in _free_neighbours(obstacles, cell):
+            if g + 1 < cost.get(nxt, np.iinfo(np.int32).max):
+                cost[nxt] = g + 1
+                came_from[nxt] = cell
+                heapq.heappush(frontier, (g + 1 + h(nxt), g + 1, nxt))
+    return None
+
+
+def optimal_action(obstacles: np.ndarray, goal_distances: np.ndarray, cell: Cell) -> int | None:
+    """An action that moves one step closer to the goal given `distance_field(obstacles, goal)`, or None at the goal."""
+    here = goal_distances[cell]
+    if here <= 0:
+        return None
+    for action, nxt in enumerate(neighbours(cell)):
+        if nxt in _free_neighbours(obstacles, cell) and goal_distances[nxt] == here - 1:
+            return action
+    return None

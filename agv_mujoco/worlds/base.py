@@ -1,0 +1,57 @@
+"""What a world is: something that answers "where am I, what do I sense, what happened when I tried to move".
+
+The MDP (`agv_mujoco.mdp`) turns those answers into states and rewards, so every world that honours this interface
+gives the learner the same MDP.  The rule for a blocked move is part of the contract: a move towards a neighbour
+that the world *senses* as an obstacle (or outside the map) is not executed and the AGV stays where it is.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from agv_mujoco.layout import Cell, Layout
+
+Sensed = tuple[int, int, int, int]
+
+
+@dataclass(frozen=True)
+class MoveResult:
+    """The outcome of one action: the AGV's cell afterwards, whether the move was refused, world-specific figures."""
+
+    cell: Cell
+    blocked: bool
+    details: dict[str, Any] = field(default_factory=dict)
+
+
+class World(ABC):
+    """A world the AGV lives in. `reset` places it at a start cell of a layout; `move` runs one discrete action."""
+
+    name: str = "world"
+
+    @abstractmethod
+    def reset(self, layout: Layout, start: Cell, rng: np.random.Generator) -> None:
+        """Build or reuse the world for `layout` and put the AGV at `start`, at rest."""
+
+    @property
+    @abstractmethod
+    def cell(self) -> Cell:
+        """The cell the AGV is in."""
+
+    @abstractmethod
+    def sense(self) -> Sensed:
+        """The four neighbour values in action order (up, down, left, right): -1 obstacle/outside, 0 free, 1 goal."""
+
+    @abstractmethod
+    def move(self, action: int) -> MoveResult:
+        """Try one action (0 up, 1 down, 2 left, 3 right) and report what happened."""
+
+    def render(self, width: int, height: int) -> np.ndarray | None:
+        """An RGB frame of the world, or None when the world has no picture of its own."""
+        return None
+
+    def close(self) -> None:  # noqa: B027 - most worlds hold nothing to release
+        """Release what the world holds (renderers, files)."""
