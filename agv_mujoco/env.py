@@ -119,7 +119,7 @@ class AGVEnv(gym.Env):
         return self._observe(), terms.total, terminated, truncated, info
 
     def _observe(self) -> np.ndarray:
-        return mdp.observation(self._cell, self.layout.goal, self.layout.rows, self.world.sense())
+        return mdp.observation(self._cell, self.layout.goal, self.world.sense())
 
     def _info(self) -> dict[str, Any]:
         return {

@@ -42,7 +42,7 @@ class LayoutError(ValueError):
         super().__init__(where + message)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Layout:
     """An occupancy grid (True = obstacle), a start and a goal cell, and the physical side of one cell in metres."""
 
@@ -75,6 +75,17 @@ class Layout:
             raise LayoutError("start and goal are the same cell", line=self.start[0] + 1, column=self.start[1] + 1)
         if not reachable(grid, self.start, self.goal):
             raise LayoutError("goal is unreachable from start", line=self.goal[0] + 1, column=self.goal[1] + 1)
+
+    def __eq__(self, other: object) -> bool:
+        """Same map and task; the name is a label, not part of the map."""
+        if not isinstance(other, Layout):
+            return NotImplemented
+        return (self.start, self.goal, self.cell_size) == (other.start, other.goal, other.cell_size) and bool(
+            np.array_equal(self.obstacles, other.obstacles)
+        )
+
+    def __hash__(self) -> int:
+        return hash((self.obstacles.shape, self.obstacles.tobytes(), self.start, self.goal, self.cell_size))
 
     @property
     def rows(self) -> int:

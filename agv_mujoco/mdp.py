@@ -75,24 +75,15 @@ def episode_cap(layout: Layout, config: MDPConfig) -> int:
     return config.max_steps if config.max_steps is not None else default_max_steps(layout.rows, layout.cols)
 
 
-def world_xy(cell: Cell, rows: int) -> tuple[int, int]:
-    """Integer world coordinates of a cell: x = column, y = rows - 1 - row (y grows upwards)."""
-    return cell[1], rows - 1 - cell[0]
-
-
-def observation(cell: Cell, goal: Cell, rows: int, sensed: tuple[int, int, int, int] | np.ndarray) -> np.ndarray:
+def observation(cell: Cell, goal: Cell, sensed: tuple[int, int, int, int] | np.ndarray) -> np.ndarray:
     """Eq. 2: s = (Px, Py, E0, E1, E2, E3) with Px = sign(xA - xF), Py = sign(yA - yF).
 
     `sensed` holds the four neighbour values in action order (up, down, left, right): -1 obstacle or outside, 0 free,
     1 goal, as a world reports them.
     """
-    xa, ya = world_xy(cell, rows)
-    xf, yf = world_xy(goal, rows)
-    obs = np.empty(OBS_DIM, dtype=np.float32)
-    obs[0] = np.sign(xa - xf)
-    obs[1] = np.sign(ya - yf)
-    obs[2:] = sensed
-    return obs
+    dx = cell[1] - goal[1]
+    dy = goal[0] - cell[0]  # y grows upwards, against the row
+    return np.array([(dx > 0) - (dx < 0), (dy > 0) - (dy < 0), *sensed], dtype=np.float32)
 
 
 def manhattan(a: Cell, b: Cell) -> int:

@@ -16,13 +16,14 @@ class GridWorld(World):
 
     def __init__(self) -> None:
         self._layout: Layout | None = None
-        self._values: np.ndarray | None = None
+        self._values: list[list[int]] = []
         self._cell: Cell = (0, 0)
 
     def reset(self, layout: Layout, start: Cell, rng: np.random.Generator) -> None:
         if layout is not self._layout:
             # Pad the value map by one obstacle ring so that sensing needs no bounds checks.
-            self._values = np.pad(layout.values(), 1, constant_values=-1)
+            # Nested lists: indexing them is several times cheaper than indexing numpy scalars, and a step is hot.
+            self._values = np.pad(layout.values(), 1, constant_values=-1).tolist()
             self._layout = layout
         self._cell = start
 
@@ -33,11 +34,12 @@ class GridWorld(World):
     def sense(self) -> Sensed:
         r, c = self._cell[0] + 1, self._cell[1] + 1
         v = self._values
-        return int(v[r - 1, c]), int(v[r + 1, c]), int(v[r, c - 1]), int(v[r, c + 1])
+        return v[r - 1][c], v[r + 1][c], v[r][c - 1], v[r][c + 1]
 
     def move(self, action: int) -> MoveResult:
-        if self.sense()[action] == -1:
-            return MoveResult(self._cell, True)
         dr, dc = ACTION_DELTAS[action]
-        self._cell = (self._cell[0] + dr, self._cell[1] + dc)
+        target = (self._cell[0] + dr, self._cell[1] + dc)
+        if self._values[target[0] + 1][target[1] + 1] == -1:
+            return MoveResult(self._cell, True)
+        self._cell = target
         return MoveResult(self._cell, False)

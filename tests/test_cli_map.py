@@ -1,0 +1,70 @@
+"""`agv map`: generate, show, check; every bad input is one line on stderr and exit 2."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from agv_mujoco.cli import main
+from agv_mujoco.layout import Layout
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # argparse errors and --help
+        code = int(exc.code or 0)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_generate_show_check(tmp_path, capsys) -> None:
+    out = tmp_path / "m.txt"
+    code, text, _ = run(capsys, "map", "generate", "--kind", "random", "--size", "30x30", "--density", "0.2",
+                        "--seed", "3", "--out", str(out))
+    assert code == 0 and "wrote" in text
+    layout = Layout.load(out)
+    assert layout.shape == (30, 30) and abs(layout.density - 0.2) < 0.03
+    code, text, _ = run(capsys, "map", "show", str(out), "--png", str(tmp_path / "m.png"))
+    assert code == 0 and "optimal length 58" in text and (tmp_path / "m.png").stat().st_size > 0
+    assert run(capsys, "map", "check", str(out))[0] == 0
+    code, text, _ = run(capsys, "map", "generate", "--kind", "warehouse", "--size", "12x20", "--seed", "1")
+    assert code == 0 and Layout.from_text(text).shape == (12, 20)
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["map", "check", "BAD"], "line 2, column 2: unknown character"),
+        (["map", "check", "MISSING"], "no such map file"),
+        (["map", "show", "nowhere-map"], "not a shipped map"),
+        (["map", "generate", "--size", "3"], "ROWSxCOLS"),
+        (["map", "generate", "--size", "500x5"], "outside the supported"),
+        (["map", "generate", "--density", "high"], "invalid float value"),
+        (["map", "generate", "--density", "0.95"], "density"),
+        (["map", "generate", "--kind", "maze"], "invalid choice"),
+        (["map", "frobnicate"], "invalid choice"),
+        (["map", "generate", "--kind", "warehouse", "--size", "4x10", "--docks", "2"], "dock rows"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, argv, needle) -> None:
+    (tmp_path / "bad.txt").write_text("S..\n.x.\n..G\n")
+    argv = [a.replace("BAD", str(tmp_path / "bad.txt")).replace("MISSING", str(tmp_path / "no.txt")) for a in argv]
+    code, _, err = run(capsys, *argv)
+    assert code == 2
+    assert len(err.strip().splitlines()) == 1 and needle in err and "Traceback" not in err
+
+
+def test_every_command_has_help(capsys) -> None:
+    for argv in (["--help"], ["map", "--help"], ["map", "generate", "--help"], ["map", "show", "--help"],
+                 ["map", "check", "--help"]):
+        code, out, _ = run(capsys, *argv)
+        assert code == 0 and "usage:" in out
+
+
+def test_console_script_runs() -> None:
+    done = subprocess.run([sys.executable, "-m", "agv_mujoco", "map", "show", "paper-10"], capture_output=True,
+                          text=True, check=False)
+    assert done.returncode == 0 and "optimal length 18" in done.stdout

@@ -1,0 +1,86 @@
+"""Generators: always solvable, deterministic per seed, the density that was asked for."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from agv_mujoco.generators import random_layout, random_task, warehouse_layout
+from agv_mujoco.layout import LayoutError
+from agv_mujoco.maps import load_named, resolve
+from agv_mujoco.planning import reachable, shortest_length
+
+
+@given(st.integers(2, 40), st.integers(2, 40), st.floats(0.0, 0.6), st.integers(0, 10_000))
+@settings(max_examples=60, deadline=None)
+def test_random_layouts_are_solvable_and_deterministic(rows, cols, density, seed) -> None:
+    a = random_layout(rows, cols, density, seed=seed)
+    b = random_layout(rows, cols, density, seed=seed)
+    assert np.array_equal(a.obstacles, b.obstacles)
+    assert a.start == (0, 0) and a.goal == (rows - 1, cols - 1)
+    assert reachable(a.obstacles, a.start, a.goal)
+
+
+@given(st.integers(40, 80), st.floats(0.05, 0.45), st.integers(0, 10_000))
+@settings(max_examples=25, deadline=None)
+def test_density_within_three_points_on_large_maps(side, density, seed) -> None:
+    layout = random_layout(side, side, density, seed=seed)
+    assert abs(layout.density - density) <= 0.03
+
+
+def test_different_seeds_differ() -> None:
+    assert not np.array_equal(random_layout(20, 20, seed=1).obstacles, random_layout(20, 20, seed=2).obstacles)
+
+
+@given(st.integers(8, 40), st.integers(8, 40), st.integers(1, 3), st.integers(1, 6), st.integers(1, 2),
+       st.integers(0, 2), st.integers(0, 1000))
+@settings(max_examples=60, deadline=None)
+def test_warehouse_layouts(rows, cols, block_rows, block_cols, aisle, docks, seed) -> None:
+    try:
+        layout = warehouse_layout(rows, cols, (block_rows, block_cols), aisle, docks, seed=seed)
+    except LayoutError as exc:  # only a map too small for its docks may be refused
+        assert "dock rows" in str(exc)
+        return
+    assert reachable(layout.obstacles, layout.start, layout.goal)
+    assert not layout.obstacles[:docks].any() and not layout.obstacles[rows - docks:].any()
+    assert layout == warehouse_layout(rows, cols, (block_rows, block_cols), aisle, docks, seed=seed)
+
+
+def test_warehouse_has_shelf_blocks_and_aisles() -> None:
+    layout = warehouse_layout(20, 30, (2, 5), 1, 2, seed=0)
+    rows_with_shelves = [r for r in range(20) if layout.obstacles[r].any()]
+    assert rows_with_shelves and layout.density > 0.3
+    # every free cell is reachable from the start: aisles connect the whole floor
+    free = layout.free_cells()
+    assert all(shortest_length(layout.obstacles, layout.start, c) is not None for c in free)
+
+
+@pytest.mark.parametrize(("name", "side", "optimal"), [("paper-10", 10, 18), ("paper-30", 30, 62)])
+def test_paper_maps(name, side, optimal) -> None:
+    layout = load_named(name)
+    assert layout.shape == (side, side)
+    assert abs(layout.density - 0.2) < 0.02
+    assert shortest_length(layout.obstacles, layout.start, layout.goal) == optimal
+
+
+@given(st.integers(0, 1000))
+def test_random_task_is_valid(seed) -> None:
+    layout = random_task(load_named("paper-10"), seed)
+    assert layout.start != layout.goal and reachable(layout.obstacles, layout.start, layout.goal)
+
+
+def test_map_specs(tmp_path) -> None:
+    assert resolve("paper-10").fixed
+    src = resolve("random:12x14:0.3")
+    rng = np.random.default_rng(0)
+    a, b = src.sample(rng), src.sample(rng)
+    assert a.shape == (12, 14) and not np.array_equal(a.obstacles, b.obstacles)
+    assert resolve("warehouse:20x30:2x5:1:2").sample(rng).shape == (20, 30)
+    random_layout(5, 5, seed=1).save(tmp_path / "a.txt")
+    random_layout(6, 6, seed=1).save(tmp_path / "b.txt")
+    assert len(resolve(str(tmp_path)).layouts) == 2
+    for bad in ("random:10", "random:10x10:abc", "nowhere", str(tmp_path / "missing.txt")):
+        with pytest.raises(LayoutError):
+            resolve(bad)
