@@ -1,0 +1,169 @@
+"""What is in a run log, and whether it is whole: the library behind `agv inspect`.
+
+Every function makes one forward pass with `LogScan`, so they all work on a truncated file too and report how far
+it could be read.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections import Counter, defaultdict
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mcap.reader import make_reader
+from mcap.records import Attachment, McapRecord, Message, Metadata
+
+from agv_mujoco.recording import topics
+from agv_mujoco.recording.reader import LogScan
+
+
+@dataclass
+class ChannelStats:
+    topic: str
+    schema: str
+    encoding: str
+    messages: int
+
+
+@dataclass
+class Tally:
+    """Running counts over a pass: per-channel messages, time span and order, episode summaries, steps seen."""
+
+    scan: LogScan
+    counts: Counter[int] = field(default_factory=Counter)
+    start_ns: int | None = None
+    end_ns: int | None = None
+    backwards: int = 0
+    episodes: list[dict[str, Any]] = field(default_factory=list)
+    steps: dict[int, list[int]] = field(default_factory=lambda: defaultdict(list))
+    metadata: list[str] = field(default_factory=list)
+    attachments: list[str] = field(default_factory=list)
+
+    def add(self, record: McapRecord) -> None:
+        if isinstance(record, Message):
+            self.counts[record.channel_id] += 1
+            t = record.log_time
+            if self.end_ns is not None and t < self.end_ns:
+                self.backwards += 1
+            self.start_ns = t if self.start_ns is None else min(self.start_ns, t)
+            self.end_ns = t if self.end_ns is None else max(self.end_ns, t)
+            topic = self.scan.channels[record.channel_id].topic
+            if topic == topics.EPISODE:
+                self.episodes.append(json.loads(record.data))
+            elif topic == topics.STEP:
+                step = json.loads(record.data)
+                self.steps[step["episode"]].append(step["step"])
+        elif isinstance(record, Metadata):
+            self.metadata.append(record.name)
+        elif isinstance(record, Attachment):
+            self.attachments.append(record.name)
+
+    @property
+    def messages(self) -> int:
+        return sum(self.counts.values())
+
+    @property
+    def duration_s(self) -> float:
+        return 0.0 if self.start_ns is None else (self.end_ns - self.start_ns) / 1e9
+
+    def channel_stats(self) -> list[ChannelStats]:
+        out = []
+        for cid, channel in sorted(self.scan.channels.items()):
+            schema = self.scan.schemas.get(channel.schema_id)
+            out.append(ChannelStats(channel.topic, schema.name if schema else "", channel.message_encoding,
+                                    self.counts[cid]))
+        return out
+
+    def summarised(self) -> set[int]:
+        return {e["episode"] for e in self.episodes}
+
+    def in_flight(self) -> dict[int, int]:
+        """Episodes with steps but no summary record (cut off by a crash or an interrupt): episode -> steps."""
+        done = self.summarised()
+        return {ep: len(steps) for ep, steps in self.steps.items() if ep not in done}
+
+
+def tally(path: str | Path, validate_crcs: bool = False) -> Tally:
+    scan = LogScan(Path(path), validate_crcs=validate_crcs)
+    result = Tally(scan)
+    for record in scan.records():
+        result.add(record)
+    return result
+
+
+def episode_steps(path: str | Path, episode: int) -> Iterator[dict[str, Any]]:
+    for _, message in LogScan(Path(path)).messages([topics.STEP]):
+        step = json.loads(message.data)
+        if step["episode"] == episode:
+            yield step
+
+
+CSV_COLUMNS = (["log_time_ns", "episode", "step"] + [f"state_{i}" for i in range(6)] + ["action"]
+               + [f"q_{i}" for i in range(4)] + ["reward", "r1", "r2", "r3", "r4", "rho", "epsilon", "tau",
+                                                 "terminated", "truncated", "done", "row", "col", "blocked"])
+
+
+def _csv_row(log_time: int, step: dict[str, Any]) -> list[Any]:
+    q = step["q_values"] or [None] * 4
+    terms = step["terms"]
+    return ([log_time, step["episode"], step["step"], *step["state"], step["action"], *q, step["reward"],
+             terms["r1"], terms["r2"], terms["r3"], terms["r4"], terms["rho"], step["epsilon"], step["tau"],
+             step["terminated"], step["truncated"], step["done"], *step["cell"], step["blocked"]])
+
+
+def export_csv(path: str | Path, out: str | Path) -> int:
+    """Write the step channel as one CSV row per step (empty cells where a value was not recorded)."""
+    rows = 0
+    with Path(out).open("w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(CSV_COLUMNS)
+        for _, message in LogScan(Path(path)).messages([topics.STEP]):
+            writer.writerow(_csv_row(message.log_time, json.loads(message.data)))
+            rows += 1
+    return rows
+
+
+@dataclass
+class CheckReport:
+    problems: list[str]
+    notes: list[str]
+
+
+def check(path: str | Path) -> CheckReport:
+    """Integrity: readable to the end with valid CRCs, an index the stock reader accepts and agrees with, log times
+    that never go back, Foxglove's schema names, and every episode's steps numbered 1..n matching its summary."""
+    result = tally(path, validate_crcs=True)
+    scan = result.scan
+    problems: list[str] = []
+    notes: list[str] = []
+    if not scan.complete:
+        problems.append(f"truncated: readable up to byte {scan.good_bytes} of {scan.size} ({scan.error}); "
+                        "--salvage OUT rewrites what is readable")
+    else:
+        with Path(path).open("rb") as f:
+            summary = make_reader(f).get_summary()
+        stats = summary.statistics if summary else None
+        if stats is None:
+            problems.append("no statistics in the summary section: the stock reader cannot index this file")
+        elif stats.message_count != result.messages:
+            problems.append(f"the summary counts {stats.message_count} messages, the file holds {result.messages}")
+    if result.backwards:
+        problems.append(f"{result.backwards} messages go back in log time")
+    for stat in result.channel_stats():
+        expected = topics.FOXGLOVE_SCHEMAS.get(stat.topic)
+        if expected is not None and stat.schema != expected:
+            problems.append(f"{stat.topic} has schema {stat.schema!r}, Foxglove expects {expected!r}")
+    by_episode = {e["episode"]: e for e in result.episodes}
+    for episode, steps in sorted(result.steps.items()):
+        if steps != list(range(1, len(steps) + 1)):
+            problems.append(f"episode {episode}: steps are not numbered 1..{len(steps)}")
+        summary_steps = by_episode.get(episode, {}).get("steps")
+        if summary_steps is not None and summary_steps != len(steps):
+            problems.append(f"episode {episode}: summary says {summary_steps} steps, {len(steps)} recorded")
+    for episode, steps in result.in_flight().items():
+        notes.append(f"episode {episode} has {steps} steps and no summary (the run stopped during it)")
+    return CheckReport(problems, notes)

@@ -1,0 +1,303 @@
+"""`McapRecorder`: a `RunObserver` that writes a run to one MCAP file that Foxglove opens as it is.
+
+It writes through foxglove-sdk, which encodes Foxglove's own schemas natively (~10 µs for a step's messages here),
+into a private `foxglove.Context`, so two recorders, or any other Foxglove logging in the process, never mix their
+channels.  What makes the file survive a crash:
+
+* the writer is flushed at every episode end, which closes the chunk in progress and hands it to the OS, so a
+  SIGKILL loses at most the episode in flight, and `agv inspect --salvage` recovers every episode before it;
+* SIGTERM is turned into `SystemExit` (while any recorder is open, if nobody else handles it) and SIGINT is
+  Python's `KeyboardInterrupt`; both unwind the loop, and an `atexit` hook closes whatever recorder is still open,
+  so the file gets its summary section and index.
+"""
+
+from __future__ import annotations
+
+import atexit
+import io
+import json
+import signal
+import threading
+import weakref
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import foxglove
+import numpy as np
+from foxglove.channels import (
+    CompressedImageChannel,
+    FrameTransformChannel,
+    GridChannel,
+    LaserScanChannel,
+    PoseInFrameChannel,
+    SceneUpdateChannel,
+)
+from foxglove.messages import CompressedImage, LaserScan
+
+from agv_mujoco.layout import Layout
+from agv_mujoco.observers import EpisodeSummary, StepEvent
+from agv_mujoco.recording import scene, topics
+from agv_mujoco.recording.clock import LogClock
+from agv_mujoco.recording.telemetry import Telemetry, read_telemetry
+
+if TYPE_CHECKING:
+    from agv_mujoco.env import AGVEnv
+
+GRID_STEP_S = 0.25
+"""Log time of one grid step: the env's render rate (4 steps/s), so a grid run replays at the speed of its video."""
+
+_TYPED_CHANNELS = {
+    topics.MAP: GridChannel,
+    topics.SCENE: SceneUpdateChannel,
+    topics.TF: FrameTransformChannel,
+    topics.POSE: PoseInFrameChannel,
+    topics.RANGEFINDERS: LaserScanChannel,
+    topics.CAMERA: CompressedImageChannel,
+}
+
+
+def _jsonable(value: Any) -> Any:
+    """`json.dumps` fallback for what loops put in summaries: numpy scalars and arrays, tuples, dataclasses."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if hasattr(value, "to_dict"):
+        return value.to_dict()
+    return str(value)
+
+
+def _dumps(record: Mapping[str, Any]) -> bytes:
+    return json.dumps(record, default=_jsonable, allow_nan=True).encode()
+
+
+def _floats(values: Any) -> list[float] | None:
+    return None if values is None else [float(v) for v in np.asarray(values).ravel()]
+
+
+class McapRecorder:
+    """Write a run (episodes of steps) as Foxglove channels, JSON RL records, metadata and attachments.
+
+    Args:
+        path: the .mcap file to write (replaced when `overwrite`, the default, as a rerun should).
+        metadata: MCAP metadata records, name -> {key: value}; values that are not strings are stored as JSON.
+        grid_step_s: log time per step where the world has no clock of its own (the grid).
+        start_time_ns: log time of the first record; the wall clock by default, so Foxglove shows when it ran.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        metadata: Mapping[str, Mapping[str, Any]] | None = None,
+        grid_step_s: float = GRID_STEP_S,
+        start_time_ns: int | None = None,
+        overwrite: bool = True,
+    ) -> None:
+        self.path = Path(path)
+        self._context = foxglove.Context()
+        self._writer = foxglove.open_mcap(self.path, allow_overwrite=overwrite, context=self._context)
+        self._channels: dict[str, Any] = {}
+        self._clock = LogClock(start_time_ns)
+        self._grid_step_s = grid_step_s
+        self._env: AGVEnv | None = None
+        self._episode = 0
+        self._pending = False
+        self._layout: Layout | None = None
+        self._mjcf_hash: int | None = None
+        self._sim_start = 0.0
+        self._closed = False
+        for name, values in (metadata or {}).items():
+            self.write_metadata(name, values)
+        _register(self)
+
+    # -- RunObserver -----------------------------------------------------------------------------------------------
+    def on_episode_start(self, episode: int, env: AGVEnv) -> None:
+        # Loops differ in whether they call this before or after `reset`; the map and pose are read at the first
+        # step (or frame, or episode end), when the env certainly holds the new episode.
+        self._env = getattr(env, "unwrapped", env)
+        self._episode = episode
+        self._pending = True
+
+    def on_step(self, event: StepEvent) -> None:
+        if self._pending:
+            self._open_episode()
+        if self._env is None:
+            raise RuntimeError("on_step before on_episode_start: the recorder needs the env to place the AGV")
+        telemetry = self._telemetry()
+        if telemetry is None:
+            x, y = scene.cell_centre(event.info["cell"], self._env.layout)
+            yaw = scene.ACTION_YAWS[event.action]
+            ns = self._clock.at(event.step * self._grid_step_s)
+            up, down, left, right = (int(v) for v in np.asarray(event.next_obs)[2:6])
+            self._log_json(topics.NEIGHBOURS, {"up": up, "down": down, "left": left, "right": right}, ns)
+        else:
+            x, y, yaw = telemetry.x, telemetry.y, telemetry.yaw
+            ns = self._clock.at(telemetry.sim_time - self._sim_start)
+            self._log_physical(telemetry, ns)
+        self._log_pose(x, y, yaw, ns)
+        terms = event.terms  # read field by field: dataclasses.asdict deep-copies and costs 6 µs a step
+        self._log_json(topics.STEP, {
+            "episode": event.episode,
+            "step": event.step,
+            "state": _floats(event.obs),
+            "action": int(event.action),
+            "q_values": _floats(event.q_values),
+            "reward": float(event.reward),
+            "terms": {"r1": terms.r1, "r2": terms.r2, "r3": terms.r3, "r4": terms.r4, "rho": terms.rho},
+            "epsilon": event.epsilon,
+            "tau": event.tau,
+            "terminated": bool(event.terminated),
+            "truncated": bool(event.truncated),
+            "done": bool(event.terminated or event.truncated),
+            "cell": list(event.info["cell"]),
+            "blocked": bool(event.info.get("blocked", False)),
+        }, ns)
+
+    def on_episode_end(self, summary: EpisodeSummary) -> None:
+        if self._pending:
+            self._open_episode()
+        self._log_json(topics.EPISODE, {
+            "episode": summary.episode,
+            "return": float(summary.episode_return),
+            "steps": int(summary.steps),
+            "success": bool(summary.success),
+            "optimal_length": summary.optimal_length,
+            "collisions": int(summary.collisions),
+            "extra": summary.extra,
+        }, self._clock.last)
+        self.flush()
+
+    def close(self) -> None:
+        """Finish the file (summary section, indexes). Safe to call twice, and called at exit if forgotten."""
+        if self._closed:
+            return
+        self._closed = True
+        self._writer.close()
+        _unregister(self)
+
+    # -- extras for loops that have more to say ----------------------------------------------------------------------
+    def write_metadata(self, name: str, values: Mapping[str, Any]) -> None:
+        self._writer.write_metadata(name, {str(k): v if isinstance(v, str) else json.dumps(v, default=_jsonable)
+                                           for k, v in values.items()})
+
+    def log_frame(self, rgb: np.ndarray, quality: int = 85) -> None:
+        """A camera frame (H x W x 3 uint8) at the time of the last step, JPEG-compressed (~1 ms at 320x240)."""
+        from PIL import Image
+
+        if self._pending:
+            self._open_episode()
+        buffer = io.BytesIO()
+        Image.fromarray(np.asarray(rgb, dtype=np.uint8)).save(buffer, format="JPEG", quality=quality)
+        ns = self._clock.last
+        self._channel(topics.CAMERA).log(
+            CompressedImage(timestamp=scene.stamp(ns), frame_id="camera", data=buffer.getvalue(), format="jpeg"),
+            log_time=ns)
+
+    def flush(self) -> None:
+        """Close the chunk in progress and hand it to the OS: what is written so far survives a SIGKILL."""
+        if not self._closed:
+            self._writer.flush()
+
+    def __enter__(self) -> McapRecorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- internals ---------------------------------------------------------------------------------------------------
+    def _channel(self, topic: str) -> Any:
+        channel = self._channels.get(topic)
+        if channel is None:
+            if topic in _TYPED_CHANNELS:
+                channel = _TYPED_CHANNELS[topic](topic, context=self._context)
+            else:
+                name, _ = topics.JSON_SCHEMAS[topic]
+                schema = foxglove.Schema(name=name, encoding="jsonschema", data=topics.json_schema_bytes(topic))
+                channel = foxglove.Channel(topic, schema=schema, message_encoding="json", context=self._context)
+            self._channels[topic] = channel
+        return channel
+
+    def _log_json(self, topic: str, record: Mapping[str, Any], ns: int) -> None:
+        self._channel(topic).log(_dumps(record), log_time=ns)
+
+    def _telemetry(self) -> Telemetry | None:
+        world = getattr(self._env, "world", None)
+        return read_telemetry(world) if world is not None else None
+
+    def _open_episode(self) -> None:
+        """Start the episode's stretch of log time; publish the map, scene and MJCF when they changed."""
+        self._pending = False
+        ns = self._clock.begin_episode()
+        env = self._env
+        if env is None:
+            return
+        layout = env.layout
+        previous = self._layout
+        if previous is None or previous.cell_size != layout.cell_size or not np.array_equal(
+                previous.obstacles, layout.obstacles) or previous.goal != layout.goal:
+            self._channel(topics.MAP).log(scene.map_grid(layout, ns), log_time=ns)
+        if previous is None or previous != layout:
+            self._channel(topics.SCENE).log(scene.scene(layout, ns), log_time=ns)
+        self._layout = layout
+        mjcf = getattr(env.world, "mjcf_xml", None)
+        if callable(mjcf):
+            xml = mjcf()
+            if hash(xml) != self._mjcf_hash:
+                self._mjcf_hash = hash(xml)
+                self._writer.attach(log_time=ns, create_time=ns, name=f"episode-{self._episode}.xml",
+                                    media_type=topics.MJCF_MEDIA_TYPE, data=xml.encode())
+        telemetry = self._telemetry()
+        if telemetry is None:
+            x, y = scene.cell_centre(layout.start, layout)
+            yaw = 0.0
+        else:
+            self._sim_start = telemetry.sim_time
+            x, y, yaw = telemetry.x, telemetry.y, telemetry.yaw
+            self._log_physical(telemetry, ns)
+        self._log_pose(x, y, yaw, ns)
+
+    def _log_pose(self, x: float, y: float, yaw: float, ns: int) -> None:
+        self._channel(topics.TF).log(scene.transform(x, y, yaw, ns), log_time=ns)
+        self._channel(topics.POSE).log(scene.pose_in_world(x, y, yaw, ns), log_time=ns)
+
+    def _log_physical(self, telemetry: Telemetry, ns: int) -> None:
+        self._channel(topics.RANGEFINDERS).log(LaserScan(
+            timestamp=scene.stamp(ns), frame_id=topics.AGV_FRAME, start_angle=telemetry.scan_start,
+            end_angle=telemetry.scan_end, ranges=telemetry.scan_ranges), log_time=ns)
+        self._log_json(topics.WHEELS, {"command": telemetry.wheel_command, "velocity": telemetry.wheel_velocity,
+                                       "sim_time": telemetry.sim_time}, ns)
+
+
+# -- process-wide safety net -----------------------------------------------------------------------------------------
+_OPEN: weakref.WeakSet[McapRecorder] = weakref.WeakSet()
+_previous_sigterm: Any = None
+
+
+def _exit_on_sigterm(signum: int, frame: object) -> None:
+    raise SystemExit(128 + signum)
+
+
+def _register(recorder: McapRecorder) -> None:
+    global _previous_sigterm
+    if not _OPEN and threading.current_thread() is threading.main_thread() \
+            and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+        _previous_sigterm = signal.signal(signal.SIGTERM, _exit_on_sigterm)
+    _OPEN.add(recorder)
+
+
+def _unregister(recorder: McapRecorder) -> None:
+    global _previous_sigterm
+    _OPEN.discard(recorder)
+    if not _OPEN and _previous_sigterm is not None and threading.current_thread() is threading.main_thread():
+        if signal.getsignal(signal.SIGTERM) is _exit_on_sigterm:
+            signal.signal(signal.SIGTERM, _previous_sigterm)
+        _previous_sigterm = None
+
+
+@atexit.register
+def _close_all() -> None:
+    # Registered after foxglove's own shutdown hook (imported above), so it runs first: atexit is last-in first-out.
+    for recorder in list(_OPEN):
+        recorder.close()
