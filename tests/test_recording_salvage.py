@@ -1,0 +1,62 @@
+"""Salvage at random cut points recovers every episode that was flushed before the cut."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from agv_mujoco.env import AGVEnv
+from agv_mujoco.mdp import MDPConfig
+from agv_mujoco.recording import RecordingWrapper
+from agv_mujoco.recording.inspection import check, tally
+from agv_mujoco.recording.salvage import salvage
+
+EPISODES = 6
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    """A log and, for each episode, the file size right after its end was flushed."""
+    path = tmp_path_factory.mktemp("salvage") / "run.mcap"
+    env = RecordingWrapper(AGVEnv("paper-10", mdp_config=MDPConfig(max_steps=25)), path)
+    rng = np.random.default_rng(1)
+    flushed = []
+    for episode in range(EPISODES):
+        env.reset(seed=episode)
+        done = False
+        while not done:
+            done = any(env.step(int(rng.integers(4)))[2:4])
+        flushed.append(path.stat().st_size)
+    env.close()
+    return path.read_bytes(), flushed
+
+
+@settings(max_examples=25, deadline=None)
+@given(fraction=st.floats(0.0, 1.0))
+def test_every_flushed_episode_survives_a_cut(recorded, tmp_path_factory, fraction):
+    data, flushed = recorded
+    cut = 8 + round(fraction * (len(data) - 8))  # keep the magic: a file without it is not MCAP at all
+    folder = tmp_path_factory.mktemp("cut")
+    (folder / "cut.mcap").write_bytes(data[:cut])
+    report = salvage(folder / "cut.mcap", folder / "saved.mcap")
+    expected = sum(size <= cut for size in flushed)
+    assert report.episodes >= expected
+    saved = tally(folder / "saved.mcap")
+    assert [e["episode"] for e in saved.episodes] == list(range(report.episodes))
+    assert saved.scan.complete and check(folder / "saved.mcap").problems == []
+
+
+def test_a_complete_file_is_rewritten_whole(recorded, tmp_path):
+    data, _ = recorded
+    (tmp_path / "whole.mcap").write_bytes(data)
+    report = salvage(tmp_path / "whole.mcap", tmp_path / "copy.mcap")
+    assert report.was_complete and report.episodes == EPISODES and report.in_flight == {}
+    assert tally(tmp_path / "copy.mcap").messages == report.messages == tally(tmp_path / "whole.mcap").messages
+
+
+def test_salvage_refuses_to_overwrite_its_source(recorded, tmp_path):
+    (tmp_path / "a.mcap").write_bytes(recorded[0])
+    with pytest.raises(ValueError, match="new file"):
+        salvage(tmp_path / "a.mcap", tmp_path / "a.mcap")
