@@ -1,0 +1,105 @@
+<!--
+  A small differential-drive warehouse AGV (about the size of a tote carrier), readable and loadable on its own:
+  `python -c "import mujoco; mujoco.MjModel.from_xml_path('models/agv.xml')"`.
+
+  Frame: the `agv` body origin is the midpoint of the wheel axle; body +x is the front, +y the left.
+  The warehouse builder (agv_mujoco/worlds/mujoco/builder.py) loads this file as the base of every world, grows the
+  floor to the map, fills the empty static `shelves` body with colliders and places the AGV at the start cell.
+  Every figure below is listed, with the reason for it, in docs/physics.md.
+-->
+<mujoco model="agv">
+  <compiler angle="degree" autolimits="true"/>
+  <!-- implicitfast keeps the stiff velocity servos stable at 2 ms; elliptic cones with impratio 10 stop the wheels
+       creeping sideways under the steering torque. -->
+  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
+
+  <visual>
+    <global offwidth="1920" offheight="1080"/>
+    <quality shadowsize="0"/>
+  </visual>
+
+  <default>
+    <default class="wheel">
+      <!-- Rubber on concrete: sliding friction 1.0, some torsional friction so the tyres do not spin in place. -->
+      <geom type="cylinder" size="0.075 0.02" friction="1.0 0.01 0.001" mass="1.5" rgba="0.1 0.1 0.1 1"/>
+      <!-- Armature: the reflected inertia of the motor rotor through the gearbox, which also damps servo chatter. -->
+      <joint type="hinge" axis="0 0 1" armature="0.02" damping="0.01"/>
+    </default>
+    <default class="caster">
+      <!-- Frictionless ball casters: condim 1 (normal force only) and priority 1 so the floor's friction is ignored. -->
+      <geom type="sphere" size="0.03" condim="1" priority="1" mass="0.2" rgba="0.6 0.6 0.6 1"/>
+    </default>
+    <default class="drive">
+      <!-- Velocity servo on wheel speed (rad/s): torque = kv (ctrl - qvel), capped at the motor's stall torque. -->
+      <velocity kv="20" forcerange="-12 12" ctrlrange="-20 20"/>
+    </default>
+    <default class="range">
+      <site type="capsule" size="0.008 0.01" rgba="1 0.2 0.2 1" group="4"/>
+    </default>
+  </default>
+
+  <asset>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.42 0.43 0.45" rgb2="0.38 0.39 0.41" width="64"
+             height="64"/>
+    <material name="floor" texture="grid" texuniform="true" texrepeat="1 1" reflectance="0"/>
+    <material name="body" rgba="0.95 0.6 0.1 1"/>
+    <material name="deck" rgba="0.2 0.2 0.22 1"/>
+  </asset>
+
+  <worldbody>
+    <light name="sun" directional="true" pos="0 0 10" dir="0 0 -1" diffuse="0.7 0.7 0.7" castshadow="false"/>
+    <geom name="floor" type="plane" size="5 5 0.1" material="floor"/>
+    <!-- Every shelf and wall lives on this one static body, so one contact sensor watches all of them. -->
+    <body name="shelves"/>
+
+    <body name="agv" pos="0 0 0.075">
+      <freejoint name="agv_root"/>
+      <!-- Chassis 0.50 x 0.36 x 0.14 m, 40 kg with its battery; inertia from the box. -->
+      <geom name="chassis" type="box" pos="0 0 0.05" size="0.25 0.18 0.07" mass="40" material="body"/>
+      <geom name="deck" type="box" pos="0 0 0.125" size="0.23 0.16 0.005" mass="0.5" material="deck"
+            contype="0" conaffinity="0"/>
+      <geom name="caster_front" class="caster" pos="0.19 0 -0.045"/>
+      <geom name="caster_back" class="caster" pos="-0.19 0 -0.045"/>
+      <!-- Four rangefinders look along their site's +z; they sit on the deck, above the wheel tops (0.15 m), so
+           their rays clear the wheels, which are other bodies and would otherwise be seen. -->
+      <site name="range_front" class="range" pos="0.25 0 0.135" zaxis="1 0 0"/>
+      <site name="range_left" class="range" pos="0 0.18 0.135" zaxis="0 1 0"/>
+      <site name="range_back" class="range" pos="-0.25 0 0.135" zaxis="-1 0 0"/>
+      <site name="range_right" class="range" pos="0 -0.18 0.135" zaxis="0 -1 0"/>
+      <!-- Chase camera: follows the AGV's position, keeps a fixed world orientation so turns do not swing it. -->
+      <camera name="chase" mode="track" pos="0 -2.6 2.4" xyaxes="1 0 0 0 0.68 0.73" fovy="50"/>
+
+      <!-- Wheels: track 0.44 m (centre to centre), radius 0.075 m; the hinge axis is the body's y axis. -->
+      <body name="wheel_left" pos="0 0.22 0" euler="-90 0 0">
+        <joint name="wheel_left" class="wheel"/>
+        <geom name="wheel_left" class="wheel"/>
+      </body>
+      <body name="wheel_right" pos="0 -0.22 0" euler="-90 0 0">
+        <joint name="wheel_right" class="wheel"/>
+        <geom name="wheel_right" class="wheel"/>
+      </body>
+    </body>
+  </worldbody>
+
+  <contact>
+    <!-- The chassis overlaps the wheel cylinders' inner faces; those contacts are not physical. -->
+    <exclude body1="agv" body2="wheel_left"/>
+    <exclude body1="agv" body2="wheel_right"/>
+  </contact>
+
+  <actuator>
+    <velocity name="wheel_left" class="drive" joint="wheel_left"/>
+    <velocity name="wheel_right" class="drive" joint="wheel_right"/>
+  </actuator>
+
+  <sensor>
+    <rangefinder name="range_front" site="range_front"/>
+    <rangefinder name="range_left" site="range_left"/>
+    <rangefinder name="range_back" site="range_back"/>
+    <rangefinder name="range_right" site="range_right"/>
+    <!-- Number of contacts between anything of the AGV and any shelf or wall: must read 0 in normal driving. -->
+    <contact name="touch" subtree1="agv" body2="shelves" data="found" num="1"/>
+    <jointvel name="wheel_left_vel" joint="wheel_left"/>
+    <jointvel name="wheel_right_vel" joint="wheel_right"/>
+  </sensor>
+</mujoco>

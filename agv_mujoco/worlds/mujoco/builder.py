@@ -1,0 +1,131 @@
+"""The warehouse builder: `Layout` -> `mujoco.MjSpec` -> `MjModel`, with the AGV of ``agv.xml`` at the start cell.
+
+The AGV file is the base of every world (its options, defaults, sensors and actuators stay exactly as written there);
+the builder grows its floor to the map, fills its empty static ``shelves`` body with one box collider per merged run
+of shelf cells, a rack mesh per shelf cell (visual only) and the four boundary walls, and adds the goal marker,
+lights and a top camera fitted to the map.  Building and compiling a 30x30 map takes a few milliseconds, so a new
+map per episode is cheap.
+"""
+
+from __future__ import annotations
+
+import math
+from importlib import resources
+from pathlib import Path
+
+import mujoco
+
+from agv_mujoco.layout import Cell, Layout
+from agv_mujoco.worlds.mujoco.shelves import SHELF_HEIGHT, merge_cells, tiled_racks
+
+WALL_THICKNESS = 0.2
+WALL_HEIGHT = 1.0
+COLLIDER_GROUP = 3
+"""Geom group of the shelf colliders: MuJoCo draws groups 0-2 by default, so the boxes are hidden behind the racks."""
+AGV_CLEARANCE = 0.03
+"""Metres kept between the turning AGV and a neighbouring shelf; sets the smallest cell size a world accepts."""
+TOP_CAMERA_FOVY = 45.0
+TOP_CAMERA_ASPECT = 4 / 3
+"""The top camera frames the whole map for this width/height ratio (the 320x240 and 640x480 frames)."""
+
+_MATERIALS = {
+    "shelf_frame": (0.15, 0.3, 0.6, 1.0),
+    "shelf_boards": (0.9, 0.45, 0.1, 1.0),
+    "shelf_goods": (0.72, 0.55, 0.35, 1.0),
+    "wall": (0.55, 0.56, 0.58, 1.0),
+    "goal": (0.1, 0.8, 0.2, 0.6),
+}
+
+
+def agv_model_path() -> Path:
+    """``agv.xml`` as shipped inside the package (``models/agv.xml`` in the source tree links to the same file)."""
+    return Path(str(resources.files("agv_mujoco") / "assets" / "agv.xml"))
+
+
+def cell_centre(layout: Layout, cell: Cell) -> tuple[float, float]:
+    """World (x, y) of a cell's centre: x grows with the column, y upward against the row (DESIGN.md)."""
+    s = layout.cell_size
+    return (cell[1] + 0.5) * s, (layout.rows - cell[0] - 0.5) * s
+
+
+def cell_at(layout: Layout, x: float, y: float) -> Cell:
+    """The cell containing world point (x, y); may lie outside the map."""
+    s = layout.cell_size
+    return layout.rows - 1 - math.floor(y / s), math.floor(x / s)
+
+
+def agv_radius(spec: mujoco.MjSpec) -> float:
+    """Radius of the circle the AGV sweeps turning in place: the farthest corner of its chassis or wheels."""
+    chassis = spec.geom("chassis").size
+    wheel = spec.geom("wheel_left")
+    wheel_y = abs(spec.body("wheel_left").pos[1]) + wheel.size[1]
+    return math.hypot(chassis[0], max(chassis[1], wheel_y))
+
+
+def min_cell_size(spec: mujoco.MjSpec) -> float:
+    return 2 * (agv_radius(spec) + AGV_CLEARANCE)
+
+
+def build_spec(layout: Layout, timestep: float = 0.002) -> mujoco.MjSpec:
+    """The full warehouse for `layout` as an uncompiled spec, AGV at the start cell facing +x."""
+    spec = mujoco.MjSpec.from_file(str(agv_model_path()))
+    if layout.cell_size < min_cell_size(spec):
+        raise ValueError(f"cell size {layout.cell_size} m is too small for the AGV to turn in place; "
+                         f"the MuJoCo world needs at least {min_cell_size(spec):.2f} m")
+    spec.modelname = f"warehouse_{layout.name or 'map'}_{layout.rows}x{layout.cols}"
+    spec.option.timestep = timestep
+    width, height = layout.cols * layout.cell_size, layout.rows * layout.cell_size
+    for name, rgba in _MATERIALS.items():
+        spec.add_material(name=name, rgba=rgba)
+
+    floor = spec.geom("floor")
+    floor.pos = [width / 2, height / 2, 0]
+    floor.size = [width / 2 + 1.0, height / 2 + 1.0, 0.1]
+    spec.material("floor").texrepeat = [1 / layout.cell_size, 1 / layout.cell_size]
+
+    shelves = spec.body("shelves")
+    _add_shelves(spec, shelves, layout)
+    _add_walls(shelves, width, height)
+
+    goal = spec.worldbody.add_body(name="goal", mocap=True, pos=[*cell_centre(layout, layout.goal), 0])
+    goal.add_geom(name="goal_marker", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                  size=[0.35 * layout.cell_size, 0.002, 0], pos=[0, 0, 0.002], material="goal",
+                  contype=0, conaffinity=0)
+
+    spec.worldbody.add_light(name="fill", pos=[width / 2, height / 2, 6.0], dir=[0, 0, -1], cutoff=80,
+                             type=mujoco.mjtLightType.mjLIGHT_SPOT, diffuse=[0.35, 0.35, 0.35], castshadow=0)
+    half_fov = math.radians(TOP_CAMERA_FOVY / 2)
+    z = 1.08 * max(height / 2, width / 2 / TOP_CAMERA_ASPECT) / math.tan(half_fov) + SHELF_HEIGHT
+    spec.worldbody.add_camera(name="top", pos=[width / 2, height / 2, z], quat=[1, 0, 0, 0], fovy=TOP_CAMERA_FOVY)
+
+    agv = spec.body("agv")
+    agv.pos = [*cell_centre(layout, layout.start), agv.pos[2]]
+    return spec
+
+
+def _add_shelves(spec: mujoco.MjSpec, body: mujoco.MjsBody, layout: Layout) -> None:
+    s = layout.cell_size
+    if layout.obstacles.any():
+        for part, (verts, faces) in tiled_racks(layout.obstacles, s).items():
+            spec.add_mesh(name=f"racks_{part}", uservert=verts.ravel().tolist(), userface=faces.ravel().tolist())
+            body.add_geom(name=f"racks_{part}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"racks_{part}",
+                          material=f"shelf_{part}", contype=0, conaffinity=0, group=1)
+    for i, rect in enumerate(merge_cells(layout.obstacles)):
+        x0, y1 = cell_centre(layout, (rect.row0, rect.col0))
+        x1, y0 = cell_centre(layout, (rect.row1 - 1, rect.col1 - 1))
+        body.add_geom(name=f"shelf_collider_{i}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                      pos=[(x0 + x1) / 2, (y0 + y1) / 2, SHELF_HEIGHT / 2],
+                      size=[(rect.col1 - rect.col0) * s / 2, (rect.row1 - rect.row0) * s / 2, SHELF_HEIGHT / 2],
+                      group=COLLIDER_GROUP, rgba=[0.8, 0.2, 0.2, 0.3])
+
+
+def _add_walls(body: mujoco.MjsBody, width: float, height: float) -> None:
+    """Four walls just outside the map, so the border reads as an obstacle to the rangefinders like a shelf does."""
+    t, h = WALL_THICKNESS / 2, WALL_HEIGHT / 2
+    for name, pos, size in (
+        ("wall_south", [width / 2, -t, h], [width / 2 + 2 * t, t, h]),
+        ("wall_north", [width / 2, height + t, h], [width / 2 + 2 * t, t, h]),
+        ("wall_west", [-t, height / 2, h], [t, height / 2, h]),
+        ("wall_east", [width + t, height / 2, h], [t, height / 2, h]),
+    ):
+        body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=pos, size=size, material="wall")

@@ -1,0 +1,61 @@
+"""`PhysicsConfig`: every setting of the physical world in one dataclass, so experiments (and the transfer
+engineer's noise, slip and actuator-limit options) extend it by adding fields rather than arguments."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """Settings of `MujocoWorld`; the defaults are the ones measured in docs/physics.md."""
+
+    timestep: float = 0.002
+    """Physics step (s). 2 ms keeps the wheel servos and the tyre contacts stable under `implicitfast`."""
+    control_hz: float = 50.0
+    """Wheel controller rate; the physics runs timestep-sized steps in C between two ticks."""
+    max_speed: float = 1.2
+    """Top travel speed (m/s)."""
+    max_accel: float = 2.0
+    """Travel acceleration and braking limit (m/s^2); well under the tyres' grip (about 4 m/s^2 here)."""
+    max_turn_rate_deg: float = 180.0
+    """Top yaw rate when turning in place (deg/s)."""
+    max_turn_accel_deg: float = 720.0
+    """Yaw acceleration limit (deg/s^2)."""
+    turn_gain: float = 15.0
+    """Yaw rate per radian of heading error (1/s) in the last degrees of a turn, where the braking curve flattens."""
+    heading_gain: float = 8.0
+    """Yaw rate per radian of heading error (1/s) while driving."""
+    cross_track_gain: float = 12.0
+    """Yaw rate per metre of cross-track error per m/s of speed (1/m^2) while driving."""
+    approach_gain: float = 10.0
+    """Speed per metre of remaining distance (1/s) in the last centimetres, where the braking curve flattens."""
+    position_tolerance: float = 0.02
+    """A primitive ends when the AGV is this close to the target cell centre (m) ..."""
+    heading_tolerance_deg: float = 2.0
+    """... and this close to the target heading (deg) ..."""
+    settle_speed: float = 0.02
+    """... and moving slower than this (m/s, and rad/s for the yaw rate)."""
+    timeout: float = 4.0
+    """A rotation or a drive that has not ended after this much simulated time (s) stops and reports a timeout."""
+    reverse: bool = True
+    """Drive backwards instead of turning 180 degrees: the AGV is symmetric, with rangefinders front and back."""
+    start_heading_deg: float | None = 0.0
+    """Heading at reset (0 faces +x, i.e. 'right'); None draws one of the four axis headings from the reset rng."""
+
+    def __post_init__(self) -> None:
+        positive = ("timestep", "control_hz", "max_speed", "max_accel", "max_turn_rate_deg", "max_turn_accel_deg",
+                    "position_tolerance", "heading_tolerance_deg", "settle_speed", "timeout")
+        for name in positive:
+            if not getattr(self, name) > 0:
+                raise ValueError(f"physics setting {name} must be positive, got {getattr(self, name)}")
+        if self.steps_per_tick < 1:
+            raise ValueError(f"control_hz {self.control_hz} is faster than the physics step {self.timestep} s")
+
+    @property
+    def steps_per_tick(self) -> int:
+        """Physics steps between two controller ticks."""
+        return round(1.0 / (self.control_hz * self.timestep))
+
+    def to_dict(self) -> dict:
+        return asdict(self)

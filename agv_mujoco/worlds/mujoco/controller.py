@@ -1,0 +1,164 @@
+"""The wheel controller and the two motion primitives every action is made of: turn in place, drive straight.
+
+At each control tick the controller reads the chassis pose, computes a travel speed and a yaw rate, turns them into
+the two wheel-speed commands of a differential drive, and lets the physics run one control period in C.  The AGV
+moves only because the wheel servos turn the wheels against the floor's friction; nothing here sets a pose.
+
+Speed profiles are braking curves: the commanded speed is the smallest of the top speed, sqrt(2 a d) (what can still
+be braked to zero in the remaining distance d) and a proportional term k d for the last centimetres; commands are
+also rate-limited to the acceleration.  While driving, heading and cross-track feedback
+(w = -k_h e - k_c v c, a Lyapunov-stable line follower for either travel direction) hold the AGV on the line
+between cell centres.
+
+Sensors are the expensive part of a physics step here (four rays and the contact sensor cost ~2/3 of it), so the
+physics runs with sensors disabled except on the last step of each control period: every sensor value the
+controller reads is fresh, at a third of the cost.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import mujoco
+
+from agv_mujoco.worlds.mujoco.config import PhysicsConfig
+
+TAU = 2 * math.pi
+
+
+def wrap(angle: float) -> float:
+    """An angle in radians brought into [-pi, pi)."""
+    return (angle + math.pi) % TAU - math.pi
+
+
+@dataclass
+class PhaseResult:
+    """What one primitive phase did: physics steps run, and whether it gave up at the timeout."""
+
+    steps: int = 0
+    timeout: bool = False
+
+
+class WheelController:
+    """Drives the AGV of a compiled warehouse model through its two wheel velocity actuators."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, config: PhysicsConfig) -> None:
+        self.model, self.data, self.config = model, data, config
+        self.wheel_radius = float(model.geom("wheel_left").size[0])
+        self.track = float(abs(model.body("wheel_left").pos[1]) + abs(model.body("wheel_right").pos[1]))
+        root = model.joint("agv_root")
+        self._qpos_adr, self._qvel_adr = int(root.qposadr[0]), int(root.dofadr[0])
+        self._ctrl_left, self._ctrl_right = model.actuator("wheel_left").id, model.actuator("wheel_right").id
+        self._max_wheel = float(min(model.actuator("wheel_left").ctrlrange[1],
+                                    model.actuator("wheel_right").ctrlrange[1]))
+        self._touch_adr = int(model.sensor("touch").adr[0])
+        self._n = config.steps_per_tick
+        self._dt = self._n * model.opt.timestep
+        self._flags = int(model.opt.disableflags)
+        self._flags_fast = self._flags | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+        # Views into MjData stay valid for its lifetime; binding them once keeps attribute lookups off the tick.
+        self._qpos, self._qvel, self._ctrl, self._sensordata = data.qpos, data.qvel, data.ctrl, data.sensordata
+        self.touching = False
+        self.touches = 0
+        """Contacts begun with shelves or walls since `reset_counters` (sampled once per control tick)."""
+        self.tick_hooks: list[Callable[[], None]] = []
+        """Called after every control tick (the video renderer samples frames here)."""
+
+    def reset_counters(self) -> None:
+        self.touching = self._sensordata[self._touch_adr] > 0
+        self.touches = 0
+
+    # -- state --------------------------------------------------------------------------------------------------
+    def pose(self) -> tuple[float, float, float]:
+        """Chassis (x, y, yaw) in the world frame, yaw in radians."""
+        x, y, _, w, qx, qy, qz = self._qpos[self._qpos_adr:self._qpos_adr + 7].tolist()
+        return x, y, math.atan2(2 * (w * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+
+    def _speeds(self) -> tuple[float, float]:
+        """Planar speed (m/s) and yaw rate (rad/s); a free joint's angular velocity is in the body frame, and the
+        body's z stays vertical on a flat floor."""
+        vx, vy, _, _, _, wz = self._qvel[self._qvel_adr:self._qvel_adr + 6].tolist()
+        return math.hypot(vx, vy), wz
+
+    # -- actuation ----------------------------------------------------------------------------------------------
+    def _tick(self, v: float, w: float) -> None:
+        """Command travel speed v (m/s, body +x) and yaw rate w (rad/s), then run one control period."""
+        half = 0.5 * w * self.track
+        left, right = (v - half) / self.wheel_radius, (v + half) / self.wheel_radius
+        peak = max(abs(left), abs(right))
+        if peak > self._max_wheel:  # scale both wheels: keeps the curvature, so the path stays the planned one
+            left, right = left * self._max_wheel / peak, right * self._max_wheel / peak
+        ctrl = self._ctrl
+        ctrl[self._ctrl_left] = left
+        ctrl[self._ctrl_right] = right
+        m, d, opt = self.model, self.data, self.model.opt
+        if self._n > 1:
+            opt.disableflags = self._flags_fast
+            mujoco.mj_step(m, d, self._n - 1)
+            opt.disableflags = self._flags
+        mujoco.mj_step(m, d)
+        touching = self._sensordata[self._touch_adr] > 0
+        if touching and not self.touching:
+            self.touches += 1
+        self.touching = touching
+        for hook in self.tick_hooks:
+            hook()
+
+    def stop(self) -> None:
+        self._ctrl[self._ctrl_left] = self._ctrl[self._ctrl_right] = 0.0
+
+    # -- primitives ---------------------------------------------------------------------------------------------
+    def turn(self, target_yaw: float) -> PhaseResult:
+        """Rotate in place to `target_yaw` (rad): trapezoidal yaw rate, proportional in the last degrees."""
+        cfg = self.config
+        w_max, alpha = math.radians(cfg.max_turn_rate_deg), math.radians(cfg.max_turn_accel_deg)
+        tol, settle = math.radians(cfg.heading_tolerance_deg), cfg.settle_speed
+        dw = alpha * self._dt
+        ticks = math.ceil(cfg.timeout / self._dt)
+        w_cmd = 0.0
+        for tick in range(ticks):
+            _, _, yaw = self.pose()
+            e = wrap(target_yaw - yaw)
+            speed, w_now = self._speeds()
+            if abs(e) < tol and abs(w_now) < settle and speed < settle:
+                self.stop()
+                return PhaseResult(tick * self._n)
+            mag = min(w_max, math.sqrt(2 * alpha * abs(e)), cfg.turn_gain * abs(e))
+            w_ref = math.copysign(mag, e)
+            w_cmd = min(max(w_ref, w_cmd - dw), w_cmd + dw)
+            self._tick(0.0, w_cmd)
+        self.stop()
+        return PhaseResult(ticks * self._n, timeout=True)
+
+    def drive(self, tx: float, ty: float, axis_yaw: float, body_yaw: float) -> PhaseResult:
+        """Drive to (tx, ty) along the line of direction `axis_yaw`, the chassis held at `body_yaw` (the axis for
+        forward travel, the axis + pi for reverse)."""
+        cfg = self.config
+        ux, uy = math.cos(axis_yaw), math.sin(axis_yaw)
+        sign = 1.0 if abs(wrap(body_yaw - axis_yaw)) < math.pi / 2 else -1.0
+        v_max, a = cfg.max_speed, cfg.max_accel
+        w_max = math.radians(cfg.max_turn_rate_deg)
+        tol_p, tol_h, settle = cfg.position_tolerance, math.radians(cfg.heading_tolerance_deg), cfg.settle_speed
+        dv = a * self._dt
+        ticks = math.ceil(cfg.timeout / self._dt)
+        v_cmd = 0.0
+        for tick in range(ticks):
+            x, y, yaw = self.pose()
+            dx, dy = tx - x, ty - y
+            along = dx * ux + dy * uy  # distance still to go along the line
+            cross = dy * ux - dx * uy  # the AGV's offset to the left of the line, negated
+            e = wrap(yaw - body_yaw)
+            speed, w_now = self._speeds()
+            if math.hypot(dx, dy) < tol_p and abs(e) < tol_h and speed < settle and abs(w_now) < settle:
+                self.stop()
+                return PhaseResult(tick * self._n)
+            mag = min(v_max, math.sqrt(2 * a * abs(along)), cfg.approach_gain * abs(along))
+            v_ref = math.copysign(mag, along)
+            v_cmd = min(max(v_ref, v_cmd - dv), v_cmd + dv)
+            w = -cfg.heading_gain * e + cfg.cross_track_gain * v_cmd * cross
+            w = min(max(w, -w_max), w_max)
+            self._tick(sign * v_cmd, w)
+        self.stop()
+        return PhaseResult(ticks * self._n, timeout=True)

@@ -1,0 +1,190 @@
+"""`MujocoWorld`: the `World` interface over the physical warehouse, so the env and every agent run on it unchanged.
+
+A move asks the rangefinders first: towards a sensed obstacle the AGV does not move at all (the grid world's rule),
+otherwise it turns in place to the travel axis (skipped when aligned; with `reverse` it may drive backwards rather
+than turn around) and drives to the neighbour cell centre.  The cell it reports is read from the chassis pose, so a
+primitive that timed out shows up as what physically happened, never as a silent success.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from agv_mujoco.layout import Cell, Layout
+from agv_mujoco.planning import ACTION_DELTAS
+from agv_mujoco.worlds.base import MoveResult, Sensed, World
+from agv_mujoco.worlds.mujoco.builder import build_spec, cell_at, cell_centre
+from agv_mujoco.worlds.mujoco.config import PhysicsConfig
+from agv_mujoco.worlds.mujoco.controller import PhaseResult, WheelController, wrap
+from agv_mujoco.worlds.mujoco.sensing import BODY_ORDER, neighbour_values, quarter_turns
+
+AXIS_YAW = (math.pi / 2, -math.pi / 2, math.pi, 0.0)
+"""World direction of each action (up, down, left, right) as a yaw angle."""
+
+
+class MujocoWorld(World):
+    """The physical warehouse world.
+
+    Args:
+        config: physics settings; keyword `options` override its fields (``MujocoWorld(timestep=0.001)``), which is
+            how ``make_world("mujoco", **options)`` and the env's ``world_options`` reach it.
+        camera: the camera `render` uses: "chase" (follows the AGV) or "top" (the whole map).
+
+    After `reset`, `model`, `data` and `spec` are the compiled warehouse, its state and the spec it came from.
+    """
+
+    name = "mujoco"
+
+    def __init__(self, config: PhysicsConfig | None = None, camera: str = "chase", **options: Any) -> None:
+        base = config or PhysicsConfig()
+        fields = {f.name for f in dataclasses.fields(PhysicsConfig)}
+        unknown = sorted(set(options) - fields)
+        if unknown:
+            raise ValueError(f"unknown physics options {unknown}; PhysicsConfig has {sorted(fields)}")
+        self.config = dataclasses.replace(base, **options)
+        self.camera = camera
+        self.layout: Layout | None = None
+        self.spec: mujoco.MjSpec | None = None
+        self.model: mujoco.MjModel | None = None
+        self.data: mujoco.MjData | None = None
+        self.controller: WheelController | None = None
+        self._renderers: dict[tuple[int, int], Any] = {}
+        self._body_yaw = 0.0
+
+    # -- building -----------------------------------------------------------------------------------------------
+    def _same_map(self, layout: Layout) -> bool:
+        old = self.layout
+        return (old is not None and old.cell_size == layout.cell_size and old.shape == layout.shape
+                and np.array_equal(old.obstacles, layout.obstacles))
+
+    def _build(self, layout: Layout) -> None:
+        self.close()
+        self.spec = build_spec(layout, self.config.timestep)
+        self.model = self.spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self.controller = WheelController(self.model, self.data, self.config)
+        self._range_adr = [int(self.model.sensor(f"range_{side}").adr[0]) for side in BODY_ORDER]
+        # Threshold per sensor: cell size less the sensor's offset from the chassis centre along its ray (sensing.py).
+        self._thresholds = [layout.cell_size - float(np.linalg.norm(self.model.site(f"range_{side}").pos[:2]))
+                            for side in BODY_ORDER]
+        self._root_qpos = int(self.model.joint("agv_root").qposadr[0])
+        self._ride_height = float(self.model.body("agv").pos[2])
+        self._wheel_qvel = [int(self.model.joint(f"wheel_{side}").dofadr[0]) for side in ("left", "right")]
+
+    def reset(self, layout: Layout, start: Cell, rng: np.random.Generator) -> None:
+        if not self._same_map(layout):
+            self._build(layout)
+        self.layout = layout
+        # A new task on the same map keeps the compiled model: only the goal marker (a mocap body) moves.
+        goal_xy = cell_centre(layout, layout.goal)
+        self.spec.body("goal").pos = [*goal_xy, 0.0]
+        self.spec.body("agv").pos = [*cell_centre(layout, start), self._ride_height]
+        self.model.body_pos[self.model.body("goal").id, :2] = goal_xy
+        heading = self.config.start_heading_deg
+        if heading is None:
+            heading = 90.0 * int(rng.integers(4))
+        self.place(start, heading)
+
+    def place(self, cell: Cell, heading_deg: float) -> None:
+        """Put the AGV at rest on a cell centre with a heading (0 faces +x): tests and resets start from here."""
+        if self.layout is None:
+            raise RuntimeError("reset the world with a layout before placing the AGV")
+        if not self.layout.is_free(cell):
+            raise ValueError(f"cannot place the AGV on {cell}: not a free cell of the map")
+        mujoco.mj_resetData(self.model, self.data)
+        x, y = cell_centre(self.layout, cell)
+        half = math.radians(heading_deg) / 2
+        a = self._root_qpos
+        self.data.qpos[a:a + 7] = [x, y, self._ride_height, math.cos(half), 0.0, 0.0, math.sin(half)]
+        mujoco.mj_forward(self.model, self.data)
+        self._body_yaw = math.radians(heading_deg)
+        self.controller.reset_counters()
+
+    # -- the World interface ------------------------------------------------------------------------------------
+    @property
+    def cell(self) -> Cell:
+        x, y, _ = self.controller.pose()
+        return cell_at(self.layout, x, y)
+
+    def ranges(self) -> list[float]:
+        """The four raw rangefinder distances (m) in body order front, left, back, right; -1 when nothing is hit."""
+        sd = self.data.sensordata
+        return [float(sd[a]) for a in self._range_adr]
+
+    def sense(self) -> Sensed:
+        _, _, yaw = self.controller.pose()
+        return neighbour_values(self.ranges(), self._thresholds, yaw, self.cell, self.layout.goal)
+
+    def move(self, action: int) -> MoveResult:
+        ctl = self.controller
+        start_time, touches_before = self.data.time, ctl.touches
+        here = self.cell
+        if self.sense()[action] == -1:
+            return MoveResult(here, True, self._details(here, start_time, touches_before, PhaseResult()))
+        _, _, yaw = ctl.pose()
+        axis = AXIS_YAW[action]
+        body_yaw = axis
+        if self.config.reverse and abs(wrap(axis + math.pi - yaw)) < abs(wrap(axis - yaw)):
+            body_yaw = wrap(axis + math.pi)
+        self._body_yaw = body_yaw
+        turn = PhaseResult()
+        if abs(wrap(body_yaw - yaw)) >= math.radians(self.config.heading_tolerance_deg):
+            turn = ctl.turn(body_yaw)
+        dr, dc = ACTION_DELTAS[action]
+        tx, ty = cell_centre(self.layout, (here[0] + dr, here[1] + dc))
+        drive = PhaseResult(timeout=True) if turn.timeout else ctl.drive(tx, ty, axis, body_yaw)
+        phases = PhaseResult(turn.steps + drive.steps, turn.timeout or drive.timeout)
+        cell = self.cell
+        return MoveResult(cell, False, self._details(cell, start_time, touches_before, phases))
+
+    def _details(self, cell: Cell, start_time: float, touches_before: int, phases: PhaseResult) -> dict[str, Any]:
+        """The physical figures of one move, for the env's `info` (documented in docs/physics.md)."""
+        x, y, yaw = self.controller.pose()
+        cx, cy = cell_centre(self.layout, cell)
+        return {
+            "sim_time": float(self.data.time),
+            "move_time": float(self.data.time - start_time),
+            "physics_steps": phases.steps,
+            "pose_error": (math.hypot(x - cx, y - cy), abs(math.degrees(wrap(yaw - self._body_yaw)))),
+            "contacts": self.controller.touches - touches_before,
+            "contacts_total": self.controller.touches,
+            "timeout": phases.timeout,
+        }
+
+    # -- views for recorders and renderers ----------------------------------------------------------------------
+    def telemetry(self) -> dict[str, Any]:
+        """A snapshot for recorders: pose, raw ranges (body order), wheel commands and speeds (rad/s), sim time."""
+        x, y, yaw = self.controller.pose()
+        return {
+            "sim_time": float(self.data.time),
+            "pose": {"x": x, "y": y, "yaw": yaw},
+            "heading_quarter": quarter_turns(yaw),
+            "ranges": self.ranges(),
+            "range_order": list(BODY_ORDER),
+            "wheel_commands": [float(v) for v in self.data.ctrl[:2]],
+            "wheel_velocities": [float(self.data.qvel[a]) for a in self._wheel_qvel],
+        }
+
+    def mjcf_xml(self) -> str:
+        """The current world as one self-contained MJCF document (meshes inline), e.g. for an MCAP attachment."""
+        return self.spec.to_xml()
+
+    def render(self, width: int, height: int) -> np.ndarray | None:
+        if self.model is None:
+            return None
+        from agv_mujoco.rendering import FrameRenderer
+
+        renderer = self._renderers.get((width, height))
+        if renderer is None:
+            renderer = self._renderers[(width, height)] = FrameRenderer(self.model, width, height)
+        return renderer.render(self.data, self.camera)
+
+    def close(self) -> None:
+        for renderer in self._renderers.values():
+            renderer.close()
+        self._renderers.clear()

@@ -1,0 +1,1 @@
+../agv_mujoco/assets/agv.xml
