@@ -14,7 +14,7 @@ START_NS = 1_000_000_000_000
 
 
 class TelemetryGrid(GridWorld):
-    """The grid with the physical world's extras (telemetry, MJCF), so physical channels are tested without physics.
+    """The grid with `MujocoWorld`'s extras (telemetry, MJCF), so every physical channel is tested in milliseconds.
 
     Simulated time restarts at every reset, as it does in MuJoCo, and advances 1.3 s per move."""
 

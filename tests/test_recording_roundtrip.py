@@ -126,3 +126,27 @@ def test_protobuf_decoder_reads_schema_records(grid_log):
     messages, _ = stock_messages(grid_log[0])
     schema, _, message = next((s, c, m) for s, c, m in messages if c.topic == topics.TF)
     assert protobuf_decoder(schema)(message.data).child_frame_id == "agv"
+
+
+def test_the_mujoco_world_records_its_physical_channels(tmp_path):
+    pytest.importorskip("agv_mujoco.worlds.mujoco")
+    from agv_mujoco.env import AGVEnv
+    from agv_mujoco.mdp import MDPConfig
+    from agv_mujoco.recording import RecordingWrapper
+
+    env = RecordingWrapper(AGVEnv("paper-10", world="mujoco", mdp_config=MDPConfig(max_steps=3)), tmp_path / "m.mcap")
+    for seed in range(2):
+        env.reset(seed=seed)
+        while not any(env.step(3)[2:4]):
+            pass
+    env.close()
+    scans = [m for _, _, m in read_messages(tmp_path / "m.mcap", [topics.RANGEFINDERS])]
+    wheels = [m for _, _, m in read_messages(tmp_path / "m.mcap", [topics.WHEELS])]
+    assert len(scans) == len(wheels) == 8 and len(scans[0].ranges) == 4
+    sim = [w["sim_time"] for w in wheels]
+    assert sim[0] == 0.0 and sim[3] > 0 and sim[4] == 0.0  # simulated time restarts each episode ...
+    times = [t for _, t, _ in read_messages(tmp_path / "m.mcap")]
+    assert times == sorted(times)  # ... the log time does not
+    with (tmp_path / "m.mcap").open("rb") as f:
+        (attachment,) = make_reader(f).iter_attachments()
+    assert attachment.data.lstrip().startswith(b"<mujoco")

@@ -103,7 +103,6 @@ class McapRecorder:
         self._grid_step_s = grid_step_s
         self._env: AGVEnv | None = None
         self._episode = 0
-        self._pending = False
         self._layout: Layout | None = None
         self._mjcf_hash: int | None = None
         self._sim_start = 0.0
@@ -114,15 +113,12 @@ class McapRecorder:
 
     # -- RunObserver -----------------------------------------------------------------------------------------------
     def on_episode_start(self, episode: int, env: AGVEnv) -> None:
-        # Loops differ in whether they call this before or after `reset`; the map and pose are read at the first
-        # step (or frame, or episode end), when the env certainly holds the new episode.
+        """Called after `env.reset()`: the env holds the new episode's layout and the AGV at its start."""
         self._env = getattr(env, "unwrapped", env)
         self._episode = episode
-        self._pending = True
+        self._open_episode()
 
     def on_step(self, event: StepEvent) -> None:
-        if self._pending:
-            self._open_episode()
         if self._env is None:
             raise RuntimeError("on_step before on_episode_start: the recorder needs the env to place the AGV")
         telemetry = self._telemetry()
@@ -156,8 +152,6 @@ class McapRecorder:
         }, ns)
 
     def on_episode_end(self, summary: EpisodeSummary) -> None:
-        if self._pending:
-            self._open_episode()
         self._log_json(topics.EPISODE, {
             "episode": summary.episode,
             "return": float(summary.episode_return),
@@ -186,8 +180,6 @@ class McapRecorder:
         """A camera frame (H x W x 3 uint8) at the time of the last step, JPEG-compressed (~1 ms at 320x240)."""
         from PIL import Image
 
-        if self._pending:
-            self._open_episode()
         buffer = io.BytesIO()
         Image.fromarray(np.asarray(rgb, dtype=np.uint8)).save(buffer, format="JPEG", quality=quality)
         ns = self._clock.last
@@ -228,11 +220,8 @@ class McapRecorder:
 
     def _open_episode(self) -> None:
         """Start the episode's stretch of log time; publish the map, scene and MJCF when they changed."""
-        self._pending = False
         ns = self._clock.begin_episode()
         env = self._env
-        if env is None:
-            return
         layout = env.layout
         previous = self._layout
         if previous is None or previous.cell_size != layout.cell_size or not np.array_equal(

@@ -1,4 +1,4 @@
-"""What the recorder needs from a physical world, read from `world.telemetry()` whatever form it takes.
+"""What the recorder needs from a physical world, read from `world.telemetry()` (`MujocoWorld.telemetry`).
 
 Only worlds with a `telemetry()` method have physical channels; the grid has none and gets its pose from the cell.
 """
@@ -6,12 +6,13 @@ Only worlds with a `telemetry()` method have physical channels; the grid has non
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+RANGE_ORDER = ("front", "left", "back", "right")
 RANGEFINDER_ANGLES = (0.0, math.pi / 2, math.pi, 3 * math.pi / 2)
-"""Body-frame bearing of each rangefinder, in the order telemetry reports them (front, left, back, right)."""
+"""Body-frame bearing of each rangefinder in `RANGE_ORDER`: quarter turns counter-clockwise, evenly spaced as a
+`foxglove.LaserScan` needs them.  A world that reports another "range_order" is refused rather than drawn wrong."""
 
 
 @dataclass(frozen=True)
@@ -38,19 +39,18 @@ class Telemetry:
         return [r if r >= 0 else math.inf for r in self.ranges]
 
 
-def _get(source: Any, name: str) -> Any:
-    return source[name] if isinstance(source, Mapping) else getattr(source, name)
-
-
 def read_telemetry(world: Any) -> Telemetry | None:
     telemetry = getattr(world, "telemetry", None)
     if not callable(telemetry):
         return None
     t = telemetry()
+    order = tuple(t.get("range_order", RANGE_ORDER))
+    if order != RANGE_ORDER:
+        raise ValueError(f"rangefinders in order {order}; the recorder draws them in order {RANGE_ORDER}")
     return Telemetry(
-        x=float(_get(t, "x")), y=float(_get(t, "y")), yaw=float(_get(t, "yaw")),
-        ranges=tuple(float(r) for r in _get(t, "rangefinders")),
-        wheel_command=[float(v) for v in _get(t, "wheel_commands")],
-        wheel_velocity=[float(v) for v in _get(t, "wheel_velocities")],
-        sim_time=float(_get(t, "sim_time")),
+        x=float(t["x"]), y=float(t["y"]), yaw=float(t["yaw"]),
+        ranges=tuple(float(r) for r in t["rangefinders"]),
+        wheel_command=[float(v) for v in t["wheel_commands"]],
+        wheel_velocity=[float(v) for v in t["wheel_velocities"]],
+        sim_time=float(t["sim_time"]),
     )
