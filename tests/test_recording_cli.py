@@ -1,0 +1,84 @@
+"""`agv inspect`: summary, one episode, CSV, --check, --salvage, and the one-line errors."""
+
+from __future__ import annotations
+
+import csv
+
+import pytest
+from recording_helpers import record_run
+
+from agv_mujoco.cli import main
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # argparse errors
+        code = int(exc.code or 0)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def log(tmp_path_factory):
+    path = tmp_path_factory.mktemp("cli") / "run.mcap"
+    return path, record_run(path, episodes=2, max_steps=20)
+
+
+def test_summary_lists_channels_and_episodes(log, capsys):
+    code, out, _ = run(capsys, "inspect", str(log[0]))
+    assert code == 0 and "complete" in out and "metadata: run, versions, config, seeds" in out
+    assert "/tf              foxglove.FrameTransform   protobuf" in out
+    assert "episodes: 2" in out and out.count("     20  ") >= 2  # steps column of both capped episodes
+
+
+def test_episode_prints_every_step(log, capsys):
+    code, out, _ = run(capsys, "inspect", str(log[0]), "--episode", "1")
+    lines = out.splitlines()
+    assert code == 0 and lines[0].split()[:3] == ["step", "cell", "action"]
+    assert len(lines) == 1 + 20 + 1 and lines[-1].startswith("episode 1: return")
+    code, _, err = run(capsys, "inspect", str(log[0]), "--episode", "7")
+    assert code == 2 and err.strip() == f"agv inspect: episode 7 is not in {log[0]} (recorded: 0..1)"
+
+
+def test_csv_has_one_row_per_step(log, tmp_path, capsys):
+    out_csv = tmp_path / "steps.csv"
+    code, out, _ = run(capsys, "inspect", str(log[0]), "--csv", str(out_csv))
+    rows = list(csv.DictReader(out_csv.open()))
+    assert code == 0 and out.strip() == f"wrote {out_csv}: 40 steps" and len(rows) == 40
+    assert [float(rows[0][f"q_{i}"]) for i in range(4)] == pytest.approx(log[1][0]["q"])
+    assert rows[-1]["episode"] == "1" and rows[-1]["truncated"] == "True"
+
+
+def test_check_and_salvage_a_truncated_file(log, tmp_path, capsys):
+    assert run(capsys, "inspect", str(log[0]), "--check")[:2] == (0, f"{log[0]}: ok\n")
+    cut = tmp_path / "cut.mcap"
+    data = log[0].read_bytes()
+    cut.write_bytes(data[: len(data) - 200])
+    code, out, _ = run(capsys, "inspect", str(cut), "--check")
+    assert code == 1 and "problem: truncated" in out
+    code, out, _ = run(capsys, "inspect", str(cut))
+    assert code == 0 and "TRUNCATED" in out
+    saved = tmp_path / "saved.mcap"
+    code, out, _ = run(capsys, "inspect", str(cut), "--salvage", str(saved))
+    assert code == 0 and "recovered" in out and "2 complete episodes" in out
+    assert run(capsys, "inspect", str(saved), "--check")[0] == 0
+
+
+@pytest.mark.parametrize(("make", "needle"), [
+    (lambda p: p.write_text("not a log\n"), "is not an MCAP file"),
+    (lambda p: p.write_bytes(b""), "is not an MCAP file"),
+    (lambda p: None, "no such file"),
+    (lambda p: p.mkdir(), "is a directory"),
+])
+def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, make, needle):
+    path = tmp_path / "x.mcap"
+    make(path)
+    for extra in ([], ["--check"], ["--salvage", str(tmp_path / "out.mcap")], ["--csv", str(tmp_path / "o.csv")]):
+        code, _, err = run(capsys, "inspect", str(path), *extra)
+        assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_actions_are_exclusive(log, capsys):
+    code, _, err = run(capsys, "inspect", str(log[0]), "--check", "--csv", "x.csv")
+    assert code == 2 and "not allowed with" in err
