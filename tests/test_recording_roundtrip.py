@@ -142,9 +142,10 @@ def test_the_mujoco_world_records_its_physical_channels(tmp_path):
     env.close()
     scans = [m for _, _, m in read_messages(tmp_path / "m.mcap", [topics.RANGEFINDERS])]
     wheels = [m for _, _, m in read_messages(tmp_path / "m.mcap", [topics.WHEELS])]
-    assert len(scans) == len(wheels) == 8 and len(scans[0].ranges) == 4
+    assert len(scans) == len(wheels) > 8 and len(scans[0].ranges) == 4  # sampled during moves, not only after
     sim = [w["sim_time"] for w in wheels]
-    assert sim[0] == 0.0 and sim[3] > 0 and sim[4] == 0.0  # simulated time restarts each episode ...
+    restart = sim.index(0.0, 1)
+    assert sim[0] == 0.0 and max(sim[:restart]) > 1.0  # simulated time restarts each episode ...
     times = [t for _, t, _ in read_messages(tmp_path / "m.mcap")]
     assert times == sorted(times)  # ... the log time does not
     with (tmp_path / "m.mcap").open("rb") as f:

@@ -47,6 +47,10 @@ if TYPE_CHECKING:
 GRID_STEP_S = 0.25
 """Log time of one grid step: the env's render rate (4 steps/s), so a grid run replays at the speed of its video."""
 
+MOTION_HZ = 20.0
+"""Pose, rangefinder and wheel samples per simulated second while the physical AGV moves (one move is ~1.3 s):
+enough for smooth playback in Foxglove at ~4 % of the physics' cost (scripts/bench_mcap.py)."""
+
 _TYPED_CHANNELS = {
     topics.MAP: GridChannel,
     topics.SCENE: SceneUpdateChannel,
@@ -83,6 +87,8 @@ class McapRecorder:
         path: the .mcap file to write (replaced when `overwrite`, the default, as a rerun should).
         metadata: MCAP metadata records, name -> {key: value}; values that are not strings are stored as JSON.
         grid_step_s: log time per step where the world has no clock of its own (the grid).
+        motion_hz: samples per simulated second during a physical move, taken from the wheel controller's tick
+            hooks; 0 logs the physical channels once per step only.
         start_time_ns: log time of the first record; the wall clock by default, so Foxglove shows when it ran.
     """
 
@@ -92,6 +98,7 @@ class McapRecorder:
         *,
         metadata: Mapping[str, Mapping[str, Any]] | None = None,
         grid_step_s: float = GRID_STEP_S,
+        motion_hz: float = MOTION_HZ,
         start_time_ns: int | None = None,
         overwrite: bool = True,
     ) -> None:
@@ -101,9 +108,13 @@ class McapRecorder:
         self._channels: dict[str, Any] = {}
         self._clock = LogClock(start_time_ns)
         self._grid_step_s = grid_step_s
+        self._motion_period = 1.0 / motion_hz if motion_hz > 0 else 0.0
+        self._hooks: list[Any] | None = None
+        self._next_sample = 0.0
         self._env: AGVEnv | None = None
         self._episode = 0
         self._layout: Layout | None = None
+        self._model: Any = None
         self._mjcf_hash: int | None = None
         self._sim_start = 0.0
         self._closed = False
@@ -152,6 +163,7 @@ class McapRecorder:
         }, ns)
 
     def on_episode_end(self, summary: EpisodeSummary) -> None:
+        self._detach_motion()
         self._log_json(topics.EPISODE, {
             "episode": summary.episode,
             "return": float(summary.episode_return),
@@ -168,6 +180,7 @@ class McapRecorder:
         if self._closed:
             return
         self._closed = True
+        self._detach_motion()
         self._writer.close()
         _unregister(self)
 
@@ -231,7 +244,11 @@ class McapRecorder:
             self._channel(topics.SCENE).log(scene.scene(layout, ns), log_time=ns)
         self._layout = layout
         mjcf = getattr(env.world, "mjcf_xml", None)
-        if callable(mjcf):
+        model = getattr(env.world, "model", None)
+        if callable(mjcf) and (model is None or model is not self._model):
+            # The world keeps its compiled model while the map stays; writing the XML costs ~20 ms, so only a new
+            # model gets a new attachment.
+            self._model = model
             xml = mjcf()
             if hash(xml) != self._mjcf_hash:
                 self._mjcf_hash = hash(xml)
@@ -245,7 +262,32 @@ class McapRecorder:
             self._sim_start = telemetry.sim_time
             x, y, yaw = telemetry.x, telemetry.y, telemetry.yaw
             self._log_physical(telemetry, ns)
+            self._attach_motion()
         self._log_pose(x, y, yaw, ns)
+
+    def _attach_motion(self) -> None:
+        self._detach_motion()
+        hooks = getattr(getattr(self._env.world, "controller", None), "tick_hooks", None)
+        if self._motion_period and isinstance(hooks, list):
+            hooks.append(self._on_tick)
+            self._hooks = hooks
+            self._next_sample = self._sim_start + self._motion_period
+
+    def _detach_motion(self) -> None:
+        if self._hooks is not None:
+            self._hooks.remove(self._on_tick)
+            self._hooks = None
+
+    def _on_tick(self) -> None:
+        """A wheel-controller tick mid-move: sample the AGV when the next sample time has come."""
+        world = self._env.world
+        if world.data.time + 1e-9 < self._next_sample:
+            return
+        telemetry = read_telemetry(world)
+        self._next_sample = telemetry.sim_time + self._motion_period
+        ns = self._clock.at(telemetry.sim_time - self._sim_start)
+        self._log_pose(telemetry.x, telemetry.y, telemetry.yaw, ns)
+        self._log_physical(telemetry, ns)
 
     def _log_pose(self, x: float, y: float, yaw: float, ns: int) -> None:
         self._channel(topics.TF).log(scene.transform(x, y, yaw, ns), log_time=ns)
