@@ -82,3 +82,22 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, make, needle):
 def test_actions_are_exclusive(log, capsys):
     code, _, err = run(capsys, "inspect", str(log[0]), "--check", "--csv", "x.csv")
     assert code == 2 and "not allowed with" in err
+
+
+def test_record_flag_gives_a_recorder_with_the_run_metadata(tmp_path):
+    import argparse
+
+    from agv_mujoco.recording import LogScan
+    from agv_mujoco.recording.cli_support import add_record_argument, record_observers
+
+    parser = argparse.ArgumentParser()
+    parser.add_argument("command")
+    add_record_argument(parser)
+    assert record_observers(parser.parse_args(["train"])) == []
+    with pytest.raises(ValueError, match="is a directory"):
+        record_observers(parser.parse_args(["train", "--record", str(tmp_path)]))
+    path = tmp_path / "sub" / "run.mcap"
+    (recorder,) = record_observers(parser.parse_args(["train", "--record", str(path)]), seeds={"seed": 3})
+    recorder.close()
+    metadata = {m.name: m.metadata for m in LogScan(path).metadata()}
+    assert metadata["run"]["command"] == "agv train" and metadata["seeds"] == {"seed": "3"}

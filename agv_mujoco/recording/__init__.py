@@ -42,19 +42,21 @@ def open_recorder(
     path: str | Path,
     *,
     command: str | None = None,
+    arguments: Mapping[str, Any] | None = None,
     config: Any = None,
     seeds: Mapping[str, Any] | None = None,
     **options: Any,
 ) -> McapRecorder:
-    """Open an MCAP log at `path` with metadata records "run" (command line), "config", "seeds" and "versions".
+    """Open an MCAP log at `path` with metadata records "run" (command and its parsed arguments), "config", "seeds"
+    and "versions".
 
     `config` is a dataclass or a mapping (each top-level field becomes one key, values as JSON); `options` go to
     `McapRecorder` (e.g. `grid_step_s`, `start_time_ns`).
     """
-    metadata: dict[str, Mapping[str, Any]] = {
-        "run": {"command": command if command is not None else " ".join(sys.argv)},
-        "versions": versions(),
-    }
+    run = {"command": command if command is not None else " ".join(sys.argv)}
+    if arguments:
+        run["arguments"] = dict(arguments)
+    metadata: dict[str, Mapping[str, Any]] = {"run": run, "versions": versions()}
     if config is not None:
         metadata["config"] = _as_mapping(config)
     if seeds:

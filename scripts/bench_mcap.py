@@ -1,0 +1,143 @@
+"""Cost of MCAP recording, in one run: a physical evaluation and a grid training, each with and without a recorder,
+and the recorder's own write rate.
+
+Variants alternate (off, on, off, on, ...) and the best of `--repeats` timings of each is compared, which damps the
+noise of other processes on a shared machine; only ratios from the same run are reported.
+
+* physical evaluation: the shortest-path policy on the MuJoCo AGV, random tasks on paper-10 (the recorder samples
+  the AGV at 20 Hz of simulated time and attaches the MJCF);
+* grid training: B-PER DQN (`agv_mujoco.training.train`) on paper-10, the recorder as a training observer;
+* write rate: grid steps fed straight to `McapRecorder.on_step` (4 messages each), messages per second.
+
+    python scripts/bench_mcap.py [--physical-episodes 5] [--train-episodes 30] [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from agv_mujoco.env import AGVEnv
+from agv_mujoco.observers import EpisodeSummary, RunObserver, StepEvent
+from agv_mujoco.planning import ACTION_DELTAS, shortest_path
+from agv_mujoco.recording import McapRecorder, open_recorder
+from agv_mujoco.recording.inspection import tally
+
+LIMITS = {"physical evaluation": 0.10, "grid training": 0.15}
+MIN_RATE = 50_000
+
+
+def shortest_path_episodes(observers: list[RunObserver], episodes: int) -> None:
+    env = AGVEnv("paper-10", world="mujoco", task="random")
+    env.reset(seed=0)
+    for episode in range(episodes):
+        obs, info = env.reset()
+        for o in observers:
+            o.on_episode_start(episode, env)
+        path = shortest_path(env.layout.obstacles, env.layout.start, env.layout.goal)
+        total, done = 0.0, False
+        for here, there in zip(path, path[1:], strict=False):
+            action = ACTION_DELTAS.index((there[0] - here[0], there[1] - here[1]))
+            next_obs, reward, terminated, truncated, info = env.step(action)
+            total += reward
+            event = StepEvent(episode, info["step"], obs, action, reward, info["reward_terms"], terminated,
+                              truncated, next_obs, info)
+            for o in observers:
+                o.on_step(event)
+            obs, done = next_obs, terminated or truncated
+            if done:
+                break
+        for o in observers:
+            o.on_episode_end(EpisodeSummary(episode, total, info["step"], info["success"], info["optimal_length"],
+                                            info["collisions"]))
+    for o in observers:
+        o.close()
+    env.close()
+
+
+def grid_training(observers: list[RunObserver], episodes: int, out: Path) -> None:
+    from agv_mujoco.training import TrainConfig, train
+
+    train(TrainConfig(episodes=episodes, out=str(out), checkpoint_every=episodes), observers, progress=False,
+          tensorboard=False)
+
+
+def best_times(run: Callable[[list[RunObserver]], None], log: Path, repeats: int) -> tuple[float, float]:
+    """Best wall time without and with a recorder, alternating the two after one untimed warm-up run."""
+    run([])
+    off, on = [], []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        run([])
+        off.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        run([open_recorder(log, command="bench_mcap")])
+        on.append(time.perf_counter() - start)
+    return min(off), min(on)
+
+
+def write_rate(log: Path, steps: int) -> tuple[int, float]:
+    env = AGVEnv("paper-10")
+    obs, info = env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    events = []
+    for _ in range(steps):
+        action = int(rng.integers(4))
+        next_obs, reward, terminated, truncated, info = env.step(action)
+        events.append(StepEvent(0, info["step"], obs, action, reward, info["reward_terms"], terminated, truncated,
+                                next_obs, info, rng.normal(size=4), 0.1, 1.0))
+        obs = next_obs
+    recorder = McapRecorder(log)
+    recorder.on_episode_start(0, env)
+    start = time.perf_counter()
+    for event in events:
+        recorder.on_step(event)
+    recorder.close()
+    elapsed = time.perf_counter() - start
+    return tally(log).messages, elapsed
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--physical-episodes", type=int, default=5)
+    parser.add_argument("--train-episodes", type=int, default=30)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--steps", type=int, default=20_000, help="grid steps for the write rate")
+    args = parser.parse_args()
+    import torch
+
+    torch.set_num_threads(1)
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        timings = {
+            "physical evaluation": best_times(lambda obs: shortest_path_episodes(obs, args.physical_episodes),
+                                              folder / "physical.mcap", args.repeats),
+            "grid training": best_times(lambda obs: grid_training(obs, args.train_episodes, folder / "run"),
+                                        folder / "train.mcap", args.repeats),
+        }
+        sizes = {name: (folder / f).stat().st_size for name, f in (("physical evaluation", "physical.mcap"),
+                                                                     ("grid training", "train.mcap"))}
+        messages = {name: tally(folder / f).messages for name, f in (("physical evaluation", "physical.mcap"),
+                                                                      ("grid training", "train.mcap"))}
+        written, elapsed = write_rate(folder / "rate.mcap", args.steps)
+    print(f"{'run':22} {'off s':>7} {'on s':>7} {'overhead':>9} {'limit':>6} {'messages':>9} {'MB':>6}")
+    ok = True
+    for name, (off, on) in timings.items():
+        overhead = on / off - 1
+        ok &= overhead <= LIMITS[name]
+        print(f"{name:22} {off:7.2f} {on:7.2f} {100 * overhead:8.1f}% {100 * LIMITS[name]:5.0f}% "
+              f"{messages[name]:9d} {sizes[name] / 1e6:6.2f}")
+    rate = written / elapsed
+    ok &= rate >= MIN_RATE
+    print(f"\nrecorder write rate: {written} messages in {elapsed:.3f} s = {rate:,.0f} messages/s "
+          f"(target >= {MIN_RATE:,})")
+    print("all targets met" if ok else "TARGET MISSED")
+
+
+if __name__ == "__main__":
+    main()
