@@ -67,7 +67,7 @@
       <site name="range_back" class="range" pos="-0.25 0 0.135" zaxis="-1 0 0"/>
       <site name="range_right" class="range" pos="0 -0.18 0.135" zaxis="0 -1 0"/>
       <!-- Chase camera: follows the AGV's position, keeps a fixed world orientation so turns do not swing it. -->
-      <camera name="chase" mode="track" pos="0 -2.6 2.4" xyaxes="1 0 0 0 0.68 0.73" fovy="50"/>
+      <camera name="chase" mode="track" pos="0 -1.9 3.3" xyaxes="1 0 0 0 0.867 0.499" fovy="55"/>
 
       <!-- Wheels: track 0.44 m (centre to centre), radius 0.075 m; the hinge axis is the body's y axis. -->
       <body name="wheel_left" pos="0 0.22 0" euler="-90 0 0">

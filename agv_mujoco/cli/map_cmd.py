@@ -38,6 +38,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     check.add_argument("map", help="map file")
     check.set_defaults(func=check_map)
 
+    mjcf = maps.add_parser("mjcf", help="export the map as a standalone MuJoCo world (MJCF and its mesh files)")
+    mjcf.add_argument("map", help="map file or shipped map name")
+    mjcf.add_argument("--out", type=Path, required=True, help="MJCF file to write, e.g. world.xml")
+    mjcf.set_defaults(func=export_world)
+
 
 def _single(spec: str) -> Layout:
     source = resolve(spec)
@@ -78,4 +83,13 @@ def show_map(args: argparse.Namespace) -> int:
 def check_map(args: argparse.Namespace) -> int:
     layout = Layout.load(args.map)
     print(f"{args.map}: valid {layout.rows}x{layout.cols} map")
+    return 0
+
+
+@user_errors
+def export_world(args: argparse.Namespace) -> int:
+    from agv_mujoco.worlds.mujoco.builder import export_mjcf  # MuJoCo is imported only for this subcommand
+
+    written = export_mjcf(_single(args.map), args.out)
+    print(f"wrote {written[0]}" + (f" and {len(written) - 1} mesh files in {written[1].parent}" if written[1:] else ""))
     return 0

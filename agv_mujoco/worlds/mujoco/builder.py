@@ -19,7 +19,7 @@ from agv_mujoco.layout import Cell, Layout
 from agv_mujoco.worlds.mujoco.shelves import SHELF_HEIGHT, merge_cells, tiled_racks
 
 WALL_THICKNESS = 0.2
-WALL_HEIGHT = 1.0
+WALL_HEIGHT = 0.5
 COLLIDER_GROUP = 3
 """Geom group of the shelf colliders: MuJoCo draws groups 0-2 by default, so the boxes are hidden behind the racks."""
 AGV_CLEARANCE = 0.03
@@ -80,8 +80,9 @@ def build_spec(layout: Layout, timestep: float = 0.002) -> mujoco.MjSpec:
 
     floor = spec.geom("floor")
     floor.pos = [width / 2, height / 2, 0]
-    floor.size = [width / 2 + 1.0, height / 2 + 1.0, 0.1]
-    spec.material("floor").texrepeat = [1 / layout.cell_size, 1 / layout.cell_size]
+    floor.size = [width / 2 + 1.0, height / 2 + 1.0, 2.0]  # z: grid spacing of the drawn plane; fine grids cost
+    # The checker texture holds 2x2 squares: one repeat per two cells makes one square per cell.
+    spec.material("floor").texrepeat = [0.5 / layout.cell_size, 0.5 / layout.cell_size]
 
     shelves = spec.body("shelves")
     _add_shelves(spec, shelves, layout)
@@ -129,3 +130,30 @@ def _add_walls(body: mujoco.MjsBody, width: float, height: float) -> None:
         ("wall_east", [width + t, height / 2, h], [t, height / 2, h]),
     ):
         body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=pos, size=size, material="wall")
+
+
+def export_mjcf(layout: Layout, out_path: str | Path) -> list[Path]:
+    """Write the warehouse of `layout` as a standalone MJCF that `mujoco.MjModel.from_xml_path` loads, its rack
+    meshes as STL files in a folder beside it (``<stem>_meshes/``). Returns every file written, the XML first."""
+    import trimesh
+
+    out_path = Path(out_path)
+    mesh_dir = out_path.parent / f"{out_path.stem}_meshes"
+    spec = build_spec(layout)
+    written = [out_path]
+    for mesh in spec.meshes:
+        if not mesh.uservert:
+            continue
+        mesh_dir.mkdir(parents=True, exist_ok=True)
+        file = mesh_dir / f"{mesh.name}.stl"
+        trimesh.Trimesh(vertices=list(zip(*[iter(mesh.uservert)] * 3, strict=True)),
+                        faces=list(zip(*[iter(mesh.userface)] * 3, strict=True)), process=False).export(file)
+        mesh.file = f"{mesh_dir.name}/{file.name}"
+        mesh.uservert, mesh.userface = [], []
+        written.append(file)
+    spec.meshdir = ""
+    spec.modelfiledir = str(out_path.parent)  # resolve the mesh files as the written XML will
+    spec.compile()
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    out_path.write_text(spec.to_xml(), encoding="utf-8")
+    return written

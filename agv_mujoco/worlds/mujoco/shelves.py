@@ -65,26 +65,23 @@ def _boxes(parts: list[tuple[tuple[float, float, float], tuple[float, float, flo
 
 @lru_cache(maxsize=8)
 def rack_meshes(cell_size: float) -> dict[str, trimesh.Trimesh]:
-    """A pallet rack filling one cell, centred on the cell with z from the floor: 'frame' (four uprights and the
-    beams under each level), 'boards' (the levels) and 'goods' (cartons on them). Separate meshes so each gets
-    its own material. Cached per cell size: every rack of every world is a copy of these."""
+    """A pallet rack filling one cell, centred on the cell with z from the floor: 'frame' (four uprights), 'boards'
+    (four levels) and 'goods' (a carton on each of the lower three). Separate meshes so each gets its own
+    material; eleven boxes in all, because a CPU renderer pays for every triangle of every rack on the map.
+    Cached per cell size: every rack of every world is a copy of these."""
     half = cell_size / 2
     post = 0.06
     inset = half - 0.03 - post / 2  # posts stand 3 cm inside the cell, so the collider face is what rays hit first
+    span = 2 * inset + post
     levels = (0.12, 0.7, 1.3, 1.9)
     frame = [((post, post, SHELF_HEIGHT), (sx * inset, sy * inset, SHELF_HEIGHT / 2))
              for sx in (-1, 1) for sy in (-1, 1)]
-    span = 2 * inset
-    boards, goods = [], []
-    for z in levels:
-        frame += [((span, 0.04, 0.08), (0, sy * inset, z - 0.06)) for sy in (-1, 1)]
-        boards.append(((span, span, 0.025), (0, 0, z)))
+    boards = [((span, span, 0.03), (0, 0, z)) for z in levels]
+    goods = []
     for i, z in enumerate(levels[:-1]):
-        # Two cartons per level, sizes varied by level so a rack does not look stamped.
-        w = 0.28 + 0.06 * (i % 2)
-        for sx in (-1, 1):
-            goods.append(((w * cell_size, 0.5 * cell_size, 0.3 + 0.05 * i), (sx * 0.22 * cell_size, 0,
-                                                                             z + 0.0125 + (0.3 + 0.05 * i) / 2)))
+        # Carton sizes vary by level so that a row of racks does not look stamped.
+        w, d, h = (0.7 - 0.15 * i) * cell_size, (0.55 + 0.1 * (i % 2)) * cell_size, 0.3 + 0.08 * i
+        goods.append(((w, d, h), ((i - 1) * 0.08 * cell_size, 0, z + 0.015 + h / 2)))
     return {"frame": _boxes(frame), "boards": _boxes(boards), "goods": _boxes(goods)}
 
 

@@ -21,7 +21,7 @@ from agv_mujoco.worlds.base import MoveResult, Sensed, World
 from agv_mujoco.worlds.mujoco.builder import build_spec, cell_at, cell_centre
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.controller import PhaseResult, WheelController, wrap
-from agv_mujoco.worlds.mujoco.sensing import BODY_ORDER, neighbour_values, quarter_turns
+from agv_mujoco.worlds.mujoco.sensing import BODY_ORDER, neighbour_values
 
 AXIS_YAW = (math.pi / 2, -math.pi / 2, math.pi, 0.0)
 """World direction of each action (up, down, left, right) as a yaw angle."""
@@ -158,14 +158,15 @@ class MujocoWorld(World):
 
     # -- views for recorders and renderers ----------------------------------------------------------------------
     def telemetry(self) -> dict[str, Any]:
-        """A snapshot for recorders: pose, raw ranges (body order), wheel commands and speeds (rad/s), sim time."""
+        """A snapshot for recorders: pose (m, rad), the raw rangefinder distances in body order front, left, back,
+        right (m, -1 = nothing hit), wheel speed commands and wheel speeds (rad/s, left then right), sim time (s)."""
         x, y, yaw = self.controller.pose()
         return {
             "sim_time": float(self.data.time),
-            "pose": {"x": x, "y": y, "yaw": yaw},
-            "heading_quarter": quarter_turns(yaw),
-            "ranges": self.ranges(),
-            "range_order": list(BODY_ORDER),
+            "x": x,
+            "y": y,
+            "yaw": yaw,
+            "rangefinders": self.ranges(),
             "wheel_commands": [float(v) for v in self.data.ctrl[:2]],
             "wheel_velocities": [float(self.data.qvel[a]) for a in self._wheel_qvel],
         }

@@ -1,0 +1,245 @@
+"""Offscreen frames and H.264 videos of the physical AGV driving a policy.
+
+`FrameRenderer` wraps `mujoco.Renderer` with shadows and reflections off (on a CPU renderer they cost ~10x) and can
+overlay the path driven as a trail.  `render_episode` runs one episode of the MuJoCo env and samples a frame every
+1/fps of *simulated* time from the wheel controller's tick hook, so the video plays at the AGV's real speed however
+long each move takes to compute.
+"""
+
+from __future__ import annotations
+
+# MuJoCo picks its GL backend when first imported; the world package chooses headless EGL when MUJOCO_GL is unset,
+# so it must be imported before mujoco itself.
+from agv_mujoco.worlds.mujoco import MujocoWorld, PhysicsConfig
+
+# isort: split
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal, Protocol
+
+import imageio.v2 as imageio
+import mujoco
+import numpy as np
+from tqdm import tqdm
+
+from agv_mujoco.env import AGVEnv
+from agv_mujoco.layout import Layout
+from agv_mujoco.mdp import MDPConfig
+from agv_mujoco.observers import EpisodeSummary, RunObserver, StepEvent
+from agv_mujoco.planning import distance_field, optimal_action
+
+CAMERAS = ("chase", "top")
+TRAIL_RGBA = np.array([0.1, 0.9, 1.0, 0.9], dtype=np.float32)
+TRAIL_STEP = 0.05
+"""Metres between trail points: fine enough to look continuous, few enough for thousands of moves."""
+TRAIL_WIDTH = 0.03
+TRAIL_HEIGHT = 0.01
+END_HOLD_S = 1.0
+"""Seconds the last frame is held at the end of a video, so a viewer sees where the AGV stopped."""
+
+
+class FrameRenderer:
+    """RGB frames of a compiled warehouse model from one of its cameras, optionally with a trail of points."""
+
+    def __init__(self, model: mujoco.MjModel, width: int, height: int, shadows: bool = False) -> None:
+        self.renderer = mujoco.Renderer(model, height=height, width=width)
+        flags = self.renderer.scene.flags
+        flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
+        flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
+        self.option = mujoco.MjvOption()
+        self.option.flags[mujoco.mjtVisFlag.mjVIS_RANGEFINDER] = False  # rays drawn across the map distract
+
+    def render(self, data: mujoco.MjData, camera: str, trail: Sequence[tuple[float, float]] = ()) -> np.ndarray:
+        """One (height, width, 3) uint8 frame."""
+        self.renderer.update_scene(data, camera=camera, scene_option=self.option)
+        scene = self.renderer.scene
+        for a, b in zip(trail, trail[1:], strict=False):
+            if scene.ngeom >= scene.maxgeom:
+                break
+            geom = scene.geoms[scene.ngeom]
+            mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
+                                TRAIL_RGBA)
+            mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, TRAIL_WIDTH,
+                                 np.array([a[0], a[1], TRAIL_HEIGHT]), np.array([b[0], b[1], TRAIL_HEIGHT]))
+            scene.ngeom += 1
+        return self.renderer.render()
+
+    def close(self) -> None:
+        self.renderer.close()
+
+
+class Trail:
+    """The path the AGV drove as a polyline: a point every `TRAIL_STEP` metres, where a point that continues a
+    straight line replaces the previous one. Primitives drive straight lines, so the trail keeps about one point per
+    turn, and drawing it stays cheap (each segment is a capsule the CPU renderer has to shade)."""
+
+    def __init__(self) -> None:
+        self.points: list[tuple[float, float]] = []
+
+    def add(self, x: float, y: float) -> None:
+        pts = self.points
+        if pts and math.dist(pts[-1], (x, y)) < TRAIL_STEP:
+            return
+        if len(pts) >= 2:
+            (ax, ay), (bx, by) = pts[-2], pts[-1]
+            if abs((bx - ax) * (y - ay) - (by - ay) * (x - ax)) < 0.01 * math.dist((ax, ay), (x, y)):
+                pts[-1] = (x, y)
+                return
+        pts.append((x, y))
+
+
+class VideoWriter:
+    """An H.264 mp4 (yuv420p, so every player decodes it) written frame by frame through imageio-ffmpeg."""
+
+    def __init__(self, path: str | Path, fps: float) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._writer = imageio.get_writer(str(self.path), fps=fps, codec="libx264", pixelformat="yuv420p",
+                                          macro_block_size=8, ffmpeg_log_level="error")
+        self.frames = 0
+
+    def write(self, frame: np.ndarray) -> None:
+        self._writer.append_data(frame)
+        self.frames += 1
+
+    def close(self) -> None:
+        self._writer.close()
+
+
+class ActingPolicy(Protocol):
+    """A trained policy (`agv_mujoco.agents.load_policy`)."""
+
+    def act(self, obs: np.ndarray, mode: str, rng: np.random.Generator) -> int: ...
+
+
+Actor = Callable[[np.ndarray, dict[str, Any]], int]
+
+
+def make_actor(policy: ActingPolicy | Literal["optimal"], layout: Layout, mode: str,
+               rng: np.random.Generator) -> Actor:
+    """An (obs, info) -> action function: a policy acting on the observation, or for "optimal" the BFS planner
+    acting on the true cell (the reference every path length is measured against)."""
+    if policy == "optimal":
+        goal_distances = distance_field(layout.obstacles, layout.goal)
+
+        def optimal(obs: np.ndarray, info: dict[str, Any]) -> int:
+            action = optimal_action(layout.obstacles, goal_distances, info["cell"])
+            if action is None:
+                raise RuntimeError(f"no optimal action from {info['cell']}: the AGV is off every shortest path")
+            return action
+
+        return optimal
+    return lambda obs, info: int(policy.act(obs, mode, rng))
+
+
+@dataclass(frozen=True)
+class EpisodeVideo:
+    """What `render_episode` produced: the file and the episode's figures."""
+
+    path: Path
+    frames: int
+    fps: float
+    steps: int
+    success: bool
+    path_length: int
+    optimal_length: int | None
+    blocked: int
+    contacts: int
+    timeouts: int
+    sim_time: float
+    wall_time: float
+
+
+def render_episode(
+    policy: ActingPolicy | Literal["optimal"],
+    layout: Layout,
+    out_path: str | Path,
+    camera: str = "chase",
+    fps: float = 30.0,
+    observers: Sequence[RunObserver] = (),
+    *,
+    mode: str = "greedy",
+    seed: int = 0,
+    width: int = 640,
+    height: int = 480,
+    physics: PhysicsConfig | None = None,
+    max_steps: int | None = None,
+    progress: bool = True,
+) -> EpisodeVideo:
+    """Drive one episode of `layout` on the physical AGV and write it as an mp4.
+
+    `policy` is a trained policy (acting in `mode`, "greedy" or "softmax", with an rng seeded by `seed`) or
+    "optimal".  `observers` see every step like in training (a recorder can log the same episode); they are not
+    closed here.  `max_steps` caps the episode (the MDP's map-size cap by default).
+    """
+    if camera not in CAMERAS:
+        raise ValueError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
+    if not fps > 0:
+        raise ValueError(f"fps must be positive, got {fps}")
+    mdp_settings = dict(getattr(policy, "mdp", None) or {})
+    if max_steps is not None:
+        mdp_settings["max_steps"] = max_steps
+    env = AGVEnv(layout, world="mujoco", mdp_config=MDPConfig(**mdp_settings),
+                 world_options={"config": physics, "camera": camera})
+    rng = np.random.default_rng(seed)
+    actor = make_actor(policy, layout, mode, rng)
+    t0 = time.perf_counter()
+    try:
+        obs, info = env.reset(seed=seed)
+        world: MujocoWorld = env.world
+        renderer = FrameRenderer(world.model, width, height)
+        writer = VideoWriter(out_path, fps)
+        trail = Trail()
+        next_frame = [world.data.time]
+
+        def capture() -> None:
+            x, y, _ = world.controller.pose()
+            trail.add(x, y)
+            if world.data.time + 1e-9 >= next_frame[0]:
+                writer.write(renderer.render(world.data, camera, trail.points))
+                next_frame[0] += 1.0 / fps
+
+        world.controller.tick_hooks.append(capture)
+        try:
+            capture()
+            for observer in observers:
+                observer.on_episode_start(0, env)
+            episode_return, steps, blocked, timeouts, done = 0.0, 0, 0, 0, False
+            bar = tqdm(total=env.max_steps, unit="move", desc=f"render {layout.name or 'map'}", disable=not progress,
+                       leave=False)
+            while not done:
+                action = actor(obs, info)
+                next_obs, reward, terminated, truncated, info = env.step(action)
+                steps += 1
+                episode_return += reward
+                blocked += int(info["blocked"])
+                timeouts += int(info["timeout"])
+                done = terminated or truncated
+                event = StepEvent(0, steps, obs, action, float(reward), info["reward_terms"], terminated, truncated,
+                                  next_obs, info)
+                for observer in observers:
+                    observer.on_step(event)
+                obs = next_obs
+                bar.update(1)
+                bar.set_postfix(cell=str(info["cell"]), sim=f"{info['sim_time']:.1f}s")
+            bar.close()
+            last = renderer.render(world.data, camera, trail.points)
+            for _ in range(round(END_HOLD_S * fps)):
+                writer.write(last)
+            summary = EpisodeSummary(0, episode_return, steps, bool(info["success"]), info["optimal_length"],
+                                     info["collisions"], {"contacts": info["contacts_total"],
+                                                          "sim_time": info["sim_time"], "timeouts": timeouts})
+            for observer in observers:
+                observer.on_episode_end(summary)
+        finally:
+            world.controller.tick_hooks.remove(capture)
+            writer.close()
+            renderer.close()
+        return EpisodeVideo(writer.path, writer.frames, fps, steps, bool(info["success"]), len(info["path"]) - 1,
+                            info["optimal_length"], blocked, int(info["contacts_total"]), timeouts,
+                            float(info["sim_time"]), time.perf_counter() - t0)
+    finally:
+        env.close()
