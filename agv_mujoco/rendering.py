@@ -72,8 +72,9 @@ class FrameRenderer:
 
 
 class Trail:
-    """The path the AGV drove as a polyline: a point every `TRAIL_STEP` metres, where a point that continues a
-    straight line replaces the previous one. Primitives drive straight lines, so the trail keeps about one point per
+    """The path the AGV drove as a polyline. A point that continues the last segment's straight line moves that
+    segment's end; any other point starts a new segment once it is `TRAIL_STEP` from the last point (closer ones
+    are the jitter of a turn in place). Primitives drive straight lines, so the trail keeps about one point per
     turn, and drawing it stays cheap (each segment is a capsule the CPU renderer has to shade)."""
 
     def __init__(self) -> None:
@@ -81,14 +82,14 @@ class Trail:
 
     def add(self, x: float, y: float) -> None:
         pts = self.points
-        if pts and math.dist(pts[-1], (x, y)) < TRAIL_STEP:
-            return
         if len(pts) >= 2:
             (ax, ay), (bx, by) = pts[-2], pts[-1]
-            if abs((bx - ax) * (y - ay) - (by - ay) * (x - ax)) < 0.01 * math.dist((ax, ay), (x, y)):
+            ahead = (bx - ax) * (x - bx) + (by - ay) * (y - by) >= 0
+            if ahead and abs((bx - ax) * (y - ay) - (by - ay) * (x - ax)) < 0.01 * math.dist((ax, ay), (x, y)):
                 pts[-1] = (x, y)
                 return
-        pts.append((x, y))
+        if not pts or math.dist(pts[-1], (x, y)) >= TRAIL_STEP:
+            pts.append((x, y))
 
 
 class VideoWriter:

@@ -1,0 +1,65 @@
+"""Frames and videos: a frame shows the warehouse, a video decodes with the frames written, the CLI writes one."""
+
+from __future__ import annotations
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+from agv_mujoco.cli import main
+from agv_mujoco.layout import Layout
+from agv_mujoco.rendering import END_HOLD_S, Trail, render_episode
+
+TINY = Layout.from_text("S#\n.G\n", name="tiny")
+"""Two moves of the optimal planner (down, right): a video of a few simulated seconds."""
+
+
+def test_env_rgb_array_frame_is_not_blank():
+    from agv_mujoco.env import AGVEnv
+
+    env = AGVEnv(TINY, world="mujoco", render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    env.close()
+    assert frame.shape == (240, 320, 3) and frame.dtype == np.uint8
+    assert frame.std() > 10 and len(np.unique(frame.reshape(-1, 3), axis=0)) > 50
+
+
+@pytest.mark.parametrize("camera", ["top", "chase"])
+def test_video_decodes_with_the_expected_frame_count(tmp_path, camera):
+    fps = 10
+    video = render_episode("optimal", TINY, tmp_path / "run.mp4", camera, fps, width=160, height=120,
+                           progress=False)
+    assert video.success and video.steps == video.optimal_length == 2 and video.contacts == 0
+    # One frame at the start, one per 1/fps of simulated time, then the final frame held.
+    expected = 1 + int(video.sim_time * fps + 1e-6) + round(END_HOLD_S * fps)
+    assert video.frames == expected
+    frames = iio.imread(video.path, index=None)
+    assert frames.shape == (video.frames, 120, 160, 3)
+    assert frames[0].std() > 10
+
+
+def test_trail_keeps_one_point_per_straight_run():
+    trail = Trail()
+    for x in np.linspace(0.5, 2.5, 50):
+        trail.add(float(x), 0.5)
+    for y in np.linspace(0.5, 1.5, 30):
+        trail.add(2.5, float(y))
+    assert trail.points == [(0.5, 0.5), (2.5, 0.5), (2.5, 1.5)]
+
+
+def test_render_cli_writes_a_video(tmp_path, capsys):
+    map_file = tmp_path / "m.txt"
+    TINY.save(map_file)
+    out = tmp_path / "cli.mp4"
+    assert main(["render", "--policy", "optimal", "--map", str(map_file), "--out", str(out), "--camera", "top",
+                 "--fps", "5", "--size", "160x120", "--no-progress"]) == 0
+    assert "reached the goal in 2 moves" in capsys.readouterr().out
+    assert iio.imread(out, index=None).shape[1:] == (120, 160, 3)
+
+
+def test_render_cli_rejects_bad_values_in_one_line(capsys):
+    assert main(["render", "--policy", "optimal", "--size", "big"]) == 2
+    assert main(["render", "--policy", "optimal", "--map", "no-such-map"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 2 and "Traceback" not in err
