@@ -42,6 +42,12 @@ class PhysicsConfig:
     """Drive backwards instead of turning 180 degrees: the AGV is symmetric, with rangefinders front and back."""
     start_heading_deg: float | None = 0.0
     """Heading at reset (0 faces +x, i.e. 'right'); None draws one of the four axis headings from the reset rng."""
+    rangefinder_noise: float = 0.0
+    """Disturbance, off by default: std (m) of Gaussian noise on every rangefinder hit (disturbances.py)."""
+    floor_friction: float | None = None
+    """Disturbance, off by default: tyre-floor sliding friction (1.0 in agv.xml); lower values make the wheels slip."""
+    wheel_torque_limit: float | None = None
+    """Disturbance, off by default: the wheel servos' torque cap (N m; 12 in agv.xml)."""
 
     def __post_init__(self) -> None:
         positive = ("timestep", "control_hz", "max_speed", "max_accel", "max_turn_rate_deg", "max_turn_accel_deg",
@@ -49,6 +55,11 @@ class PhysicsConfig:
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"physics setting {name} must be positive, got {getattr(self, name)}")
+        if self.rangefinder_noise < 0:
+            raise ValueError(f"physics setting rangefinder_noise must be >= 0, got {self.rangefinder_noise}")
+        for name in ("floor_friction", "wheel_torque_limit"):
+            if getattr(self, name) is not None and not getattr(self, name) > 0:
+                raise ValueError(f"physics setting {name} must be positive or None, got {getattr(self, name)}")
         if self.steps_per_tick < 1:
             raise ValueError(f"control_hz {self.control_hz} is faster than the physics step {self.timestep} s")
 

@@ -21,6 +21,7 @@ from agv_mujoco.worlds.base import MoveResult, Sensed, World
 from agv_mujoco.worlds.mujoco.builder import build_spec, cell_at, cell_centre
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.controller import PhaseResult, WheelController, wrap
+from agv_mujoco.worlds.mujoco.disturbances import RangeNoise, apply_to_spec
 from agv_mujoco.worlds.mujoco.sensing import BODY_ORDER, neighbour_values
 
 AXIS_YAW = (math.pi / 2, -math.pi / 2, math.pi, 0.0)
@@ -55,6 +56,7 @@ class MujocoWorld(World):
         self.controller: WheelController | None = None
         self._renderers: dict[tuple[int, int], Any] = {}
         self._body_yaw = 0.0
+        self._noise: RangeNoise | None = None
 
     # -- building -----------------------------------------------------------------------------------------------
     def _same_map(self, layout: Layout) -> bool:
@@ -65,6 +67,7 @@ class MujocoWorld(World):
     def _build(self, layout: Layout) -> None:
         self.close()
         self.spec = build_spec(layout, self.config.timestep)
+        apply_to_spec(self.spec, self.config)
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         self.controller = WheelController(self.model, self.data, self.config)
@@ -85,6 +88,8 @@ class MujocoWorld(World):
         self.spec.body("goal").pos = [*goal_xy, 0.0]
         self.spec.body("agv").pos = [*cell_centre(layout, start), self._ride_height]
         self.model.body_pos[self.model.body("goal").id, :2] = goal_xy
+        if self.config.rangefinder_noise > 0:  # its own stream, drawn from the reset rng only when noise is on
+            self._noise = RangeNoise(self.config.rangefinder_noise, np.random.default_rng(rng.integers(2 ** 63)))
         heading = self.config.start_heading_deg
         if heading is None:
             heading = 90.0 * int(rng.integers(4))
@@ -112,9 +117,11 @@ class MujocoWorld(World):
         return cell_at(self.layout, x, y)
 
     def ranges(self) -> list[float]:
-        """The four raw rangefinder distances (m) in body order front, left, back, right; -1 when nothing is hit."""
+        """The four rangefinder distances (m) in body order front, left, back, right; -1 when nothing is hit.
+        With `rangefinder_noise`, the noisy measurements."""
         sd = self.data.sensordata
-        return [float(sd[a]) for a in self._range_adr]
+        ranges = [float(sd[a]) for a in self._range_adr]
+        return self._noise(ranges, float(self.data.time)) if self._noise is not None else ranges
 
     def sense(self) -> Sensed:
         _, _, yaw = self.controller.pose()
