@@ -62,7 +62,8 @@ class AGVEnv(gym.Env):
         self.config = mdp_config or mdp.MDPConfig()
         self.task = task
         self.render_mode = render_mode
-        self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(mdp.OBS_DIM,), dtype=np.float32)
+        self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(mdp.observation_dim(self.config),),
+                                                dtype=np.float32)
         self.action_space = gym.spaces.Discrete(mdp.N_ACTIONS)
         self.layout: Layout = self.source.sample(np.random.default_rng(0))
         self.max_steps = mdp.episode_cap(self.layout, self.config)
@@ -119,7 +120,9 @@ class AGVEnv(gym.Env):
         return self._observe(), terms.total, terminated, truncated, info
 
     def _observe(self) -> np.ndarray:
-        return mdp.observation(self._cell, self.layout.goal, self.world.sense())
+        obs = mdp.observation(self._cell, self.layout.goal, self.world.sense())
+        return mdp.extended_observation(obs, self._cell, self.layout.goal, self.layout.rows, self.layout.cols,
+                                        self.config)
 
     def _info(self) -> dict[str, Any]:
         return {

@@ -44,6 +44,11 @@ class MDPConfig:
     """A blocked move leaves the AGV where it was (paper, Section 2.2). False ends the episode on a collision."""
     max_steps: int | None = None
     """Episode cap; None derives it from the map size with `default_max_steps`."""
+    observation_extension: Literal["none", "offset", "position"] = "none"
+    """Beyond the paper, off by default: features appended to the 6-D state, because that state aliases (distinct
+    cells look the same, so a greedy policy loops).  "offset": (xA - xF, yA - yF) / (side - 1), which tells apart
+    every cell of one map for a fixed goal; "position": the AGV's and the goal's coordinates / (side - 1), which does
+    so for any goal (see `extended_observation`)."""
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -84,6 +89,24 @@ def observation(cell: Cell, goal: Cell, sensed: tuple[int, int, int, int] | np.n
     dx = cell[1] - goal[1]
     dy = goal[0] - cell[0]  # y grows upwards, against the row
     return np.array([(dx > 0) - (dx < 0), (dy > 0) - (dy < 0), *sensed], dtype=np.float32)
+
+
+EXTENSION_DIMS = {"none": 0, "offset": 2, "position": 4}
+
+
+def observation_dim(config: MDPConfig) -> int:
+    return OBS_DIM + EXTENSION_DIMS[config.observation_extension]
+
+
+def extended_observation(obs: np.ndarray, cell: Cell, goal: Cell, rows: int, cols: int,
+                         config: MDPConfig) -> np.ndarray:
+    """`obs` (Eq. 2) with the features of `config.observation_extension` appended, in world coordinates."""
+    if config.observation_extension == "none":
+        return obs
+    sx, sy = 1.0 / max(cols - 1, 1), 1.0 / max(rows - 1, 1)
+    xa, ya, xf, yf = cell[1] * sx, (rows - 1 - cell[0]) * sy, goal[1] * sx, (rows - 1 - goal[0]) * sy
+    extra = [xa - xf, ya - yf] if config.observation_extension == "offset" else [xa, ya, xf, yf]
+    return np.concatenate([obs, np.asarray(extra, dtype=np.float32)])
 
 
 def manhattan(a: Cell, b: Cell) -> int:

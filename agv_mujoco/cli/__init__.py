@@ -17,6 +17,8 @@ COMMAND_MODULES = (
     "agv_mujoco.cli.map_cmd",
     "agv_mujoco.cli.inspect_cmd",
     "agv_mujoco.cli.render_cmd",
+    "agv_mujoco.cli.train_cmd",
+    "agv_mujoco.cli.eval_cmd",
 )
 
 

@@ -1,0 +1,101 @@
+"""Exploration: the epsilon schedule (Eq. 9), the adaptive Boltzmann temperature (Eq. 10), and action selection
+by epsilon-greedy or the paper's hybrid (Eq. 8).  `docs/algorithms.md` explains how the garbled equations are read.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+N_ACTIONS = 4
+
+
+@dataclass
+class EpsilonSchedule:
+    """Eq. 9: eps <- max(eps * decay, floor) after every episode, floor = `eps_min` during the first
+    `floor_episodes` episodes and `eps_final` afterwards ("otherwise it will continue to decline")."""
+
+    start: float = 1.0
+    decay: float = 0.995
+    eps_min: float = 0.2
+    floor_episodes: int = 100
+    eps_final: float = 0.0
+    value: float = 1.0
+
+    def __post_init__(self) -> None:
+        self.value = self.start
+
+    def end_episode(self, episode: int) -> float:
+        """Decay after `episode` (0-based) ended; returns the epsilon for the next episode."""
+        floor = self.eps_min if episode + 1 < self.floor_episodes else self.eps_final
+        self.value = max(self.value * self.decay, floor)
+        return self.value
+
+
+@dataclass
+class AdaptiveTemperature:
+    """Eq. 10: compare this episode's return with the mean of the last W returns (this one included).
+
+    Better than the window mean -> the policy is improving, exploit more: tau <- max(0.95 tau, tau_min).
+    Worse -> explore more: tau <- min(1.05 tau, tau_max).  Equal -> keep.  The paper prints a bound on both
+    branches; a ceiling is the only bound that means something on an increase, and without one tau runs away: returns
+    are skewed (rare successes lift the window mean), so "worse than the mean" is the common case and tau grew to ~80
+    in 500 episodes on paper-10, which is uniform random acting (measured).
+    While fewer than W returns are known the window holds all of them (the paper's "accumulated directly").
+    """
+
+    start: float = 1.0
+    window: int = 10
+    down: float = 0.95
+    up: float = 1.05
+    tau_min: float = 0.1
+    tau_max: float = 1.0
+    value: float = 1.0
+
+    def __post_init__(self) -> None:
+        self.value = self.start
+        self.recent: deque[float] = deque(maxlen=self.window)
+
+    def end_episode(self, episode_return: float) -> float:
+        self.recent.append(float(episode_return))
+        average = sum(self.recent) / len(self.recent)
+        if episode_return > average:
+            self.value = max(self.down * self.value, self.tau_min)
+        elif episode_return < average:
+            self.value = min(self.up * self.value, self.tau_max)
+        return self.value
+
+    def state(self) -> dict:
+        return {"value": self.value, "recent": list(self.recent)}
+
+    def load_state(self, state: dict) -> None:
+        self.value = float(state["value"])
+        self.recent = deque(state["recent"], maxlen=self.window)
+
+
+def softmax_probs(q: np.ndarray, tau: float) -> np.ndarray:
+    """Eq. 4, shifted by max(Q) so exp never overflows at small tau."""
+    z = (q - q.max()) / tau
+    e = np.exp(z)
+    return e / e.sum()
+
+
+def masked(q: np.ndarray, allowed: np.ndarray | None) -> np.ndarray:
+    """Q with disallowed actions at -inf (they then get zero probability and are never the argmax)."""
+    return q if allowed is None else np.where(allowed, q, -np.inf)
+
+
+def select_action(q: np.ndarray, rng: np.random.Generator, epsilon: float, tau: float | None,
+                  allowed: np.ndarray | None = None) -> int:
+    """With probability epsilon a uniform action (over `allowed` when given); otherwise argmax Q (tau None:
+    epsilon-greedy) or a draw from softmax(Q / tau) (the hybrid of Eq. 8)."""
+    if rng.random() < epsilon:
+        choices = np.flatnonzero(allowed) if allowed is not None else np.arange(q.shape[-1])
+        return int(choices[rng.integers(len(choices))])
+    q = masked(q, allowed)
+    if tau is None:
+        return int(np.argmax(q))
+    probs = softmax_probs(q, tau)
+    return int(min(np.searchsorted(np.cumsum(probs), rng.random(), side="right"), len(probs) - 1))

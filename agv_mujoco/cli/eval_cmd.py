@@ -1,0 +1,49 @@
+"""`agv eval`: a trained policy on a map spec, with the paper's statistics (Tables 2-3) and our loop accounting."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from agv_mujoco.cli.common import CLIError, user_errors
+from agv_mujoco.recording.cli_support import add_record_argument, record_observers
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("eval", help="evaluate a policy: path-length statistics, completion rate, loops")
+    parser.add_argument("--policy", type=Path, required=True, help="policy.pt from agv train, or policies/*.pt")
+    parser.add_argument("--map", default="paper-10", help="map spec (as for agv train)")
+    parser.add_argument("--tasks", type=int, default=500)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--mode", choices=("greedy", "softmax"), default="greedy")
+    parser.add_argument("--tau", type=float, help="softmax temperature (default: the policy's final training tau)")
+    parser.add_argument("--task", choices=("fixed", "random"), default="fixed",
+                        help="fixed: the map's own start and goal (the paper); random: drawn among free cells")
+    parser.add_argument("--world", choices=("grid", "mujoco"), default="grid")
+    parser.add_argument("--json", type=Path, help="write the full report (with every episode) here")
+    add_record_argument(parser)
+    parser.set_defaults(func=run)
+
+
+@user_errors
+def run(args: argparse.Namespace) -> int:
+    from agv_mujoco.agents import load_policy
+    from agv_mujoco.evaluation import evaluate, summary_lines
+
+    if args.tasks < 1:
+        raise CLIError("--tasks must be at least 1")
+    if args.tau is not None and args.tau <= 0:
+        raise CLIError("--tau must be positive")
+    policy = load_policy(args.policy)
+    observers = record_observers(args, config={"policy": str(args.policy), "mdp": policy.mdp},
+                                 seeds={"eval": args.seed})
+    result = evaluate(policy, args.map, tasks=args.tasks, seed=args.seed, mode=args.mode, world=args.world,
+                      task=args.task, observers=observers, tau=args.tau)
+    result["policy"] = str(args.policy)
+    print("\n".join(summary_lines(result)))
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(result) + "\n")
+        print(f"wrote {args.json}")
+    return 0
