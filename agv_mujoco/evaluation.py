@@ -23,6 +23,7 @@ import numpy as np
 from agv_mujoco.agents.policy import ActMode, Policy
 from agv_mujoco.agents.runtime import configure_cpu
 from agv_mujoco.env import AGVEnv, TaskMode
+from agv_mujoco.layout import Layout
 from agv_mujoco.mdp import MDPConfig
 from agv_mujoco.observers import EpisodeSummary, RunObserver, StepEvent
 
@@ -45,7 +46,7 @@ def classify_failure(success: bool, blocked_tail: int) -> str | None:
     return "bumped" if blocked_tail >= BUMP_WINDOW else "looped"
 
 
-def evaluate(policy: Policy, map_spec: str, tasks: int = 500, seed: int = 0, mode: ActMode = "greedy",
+def evaluate(policy: Policy, map_spec: str | Layout, tasks: int = 500, seed: int = 0, mode: ActMode = "greedy",
              world: str = "grid", task: TaskMode = "fixed", observers: Sequence[RunObserver] = (),
              world_options: dict[str, Any] | None = None, tau: float | None = None) -> dict[str, Any]:
     """Run `tasks` episodes of `policy` and return the report (see the module doc).

@@ -49,7 +49,11 @@ class DQNConfig:
     eps_min: float = 0.2
     eps_floor_episodes: int = 100
     eps_final: float = 0.0
-    tau_start: float = 1.0
+    eps_decay_unit: Literal["episode", "step"] = "episode"
+    """Apply Eq. 9 after every episode (Algorithm 1, line 13) or after every env step (the reading under which the
+    0.2 floor of the first 100 episodes binds: 0.995^100 = 0.61 per episode never reaches it)."""
+    tau_start: float = 0.1
+    """The paper gives no tau_0; 0.1 measured best (paper-10, 500 episodes: 0.61 vs 0.33 completion for 1.0)."""
     tau_window: int = 10
     tau_down: float = 0.95
     tau_up: float = 1.05
@@ -115,7 +119,10 @@ class DQNLearner:
         """The behaviour policy's action and the Q-values it was chosen from."""
         q = self.online.q_values(obs)
         allowed = allowed_actions(obs) if self.config.mask_blocked else None
-        return select_action(q, self.rng, self.epsilon.value, self.tau, allowed), q
+        action = select_action(q, self.rng, self.epsilon.value, self.tau, allowed)
+        if self.config.eps_decay_unit == "step":
+            self.epsilon.decay_once(self.episodes)
+        return action, q
 
     def observe(self, obs: np.ndarray, action: int, reward: float, next_obs: np.ndarray,
                 terminated: bool) -> float | None:
@@ -155,7 +162,8 @@ class DQNLearner:
     def end_episode(self, episode_return: float) -> None:
         """Algorithm 1, lines 12-13: adapt tau (Eq. 10), decay epsilon (Eq. 9), anneal beta when asked."""
         self.temperature.end_episode(episode_return)
-        self.epsilon.end_episode(self.episodes)
+        if self.config.eps_decay_unit == "episode":
+            self.epsilon.decay_once(self.episodes)
         self.episodes += 1
         c = self.config
         if c.per_beta_final is not None and isinstance(self.buffer, PrioritizedReplay):

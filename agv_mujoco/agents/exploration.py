@@ -14,7 +14,7 @@ N_ACTIONS = 4
 
 @dataclass
 class EpsilonSchedule:
-    """Eq. 9: eps <- max(eps * decay, floor) after every episode, floor = `eps_min` during the first
+    """Eq. 9: eps <- max(eps * decay, floor) after every episode (or step), floor = `eps_min` during the first
     `floor_episodes` episodes and `eps_final` afterwards ("otherwise it will continue to decline")."""
 
     start: float = 1.0
@@ -27,8 +27,8 @@ class EpsilonSchedule:
     def __post_init__(self) -> None:
         self.value = self.start
 
-    def end_episode(self, episode: int) -> float:
-        """Decay after `episode` (0-based) ended; returns the epsilon for the next episode."""
+    def decay_once(self, episode: int) -> float:
+        """One decay step during or after `episode` (0-based); returns the new epsilon."""
         floor = self.eps_min if episode + 1 < self.floor_episodes else self.eps_final
         self.value = max(self.value * self.decay, floor)
         return self.value

@@ -1,0 +1,90 @@
+"""Evaluation: the paper's statistics with failures at the cap, optimal ratios, and loops made visible."""
+
+import json
+
+import numpy as np
+import pytest
+
+from agv_mujoco.cli import main
+from agv_mujoco.evaluation import BUMP_WINDOW, evaluate, report, stats
+from agv_mujoco.layout import Layout
+
+
+class ScriptedPolicy:
+    """Duck-typed Policy: acts from the observation with a fixed rule."""
+
+    mdp: dict = {}
+    tau = 1.0
+
+    def __init__(self, rule):
+        self.rule = rule
+
+    def q_values(self, obs):
+        return np.zeros(4)
+
+    def act(self, obs, mode="greedy", rng=None, tau=None):
+        return self.rule(obs)
+
+
+CORRIDOR = Layout.from_text("S..G\n....\n")
+
+
+def test_a_straight_policy_succeeds_with_ratio_one():
+    result = evaluate(ScriptedPolicy(lambda obs: 3), CORRIDOR, tasks=3)
+    assert result["success_rate"] == 1.0
+    assert result["path_length"] == {"median": 3.0, "mean": 3.0, "max": 3.0, "min": 3.0, "std": 0.0}
+    assert result["optimal_ratio"]["mean"] == 1.0
+    episode = result["episodes"][0]
+    assert episode["path"] == [[0, 0], [0, 1], [0, 2], [0, 3]] and episode["optimal"] == 3
+    assert episode["failure"] is None
+
+
+def test_bumping_and_looping_are_counted_and_failures_sit_at_the_cap():
+    bump = evaluate(ScriptedPolicy(lambda obs: 0), CORRIDOR, tasks=2)  # up, into the map border, forever
+    assert bump["failures"] == {"looped": 0, "bumped": 2}
+    assert bump["path_length"]["max"] == bump["cap"] and bump["success_rate"] == 0.0
+    assert bump["optimal_ratio"]["mean"] is None
+    # right when the left neighbour is blocked, else left: shuttles between the first two cells
+    loop = evaluate(ScriptedPolicy(lambda obs: 3 if obs[4] == -1 else 2), CORRIDOR, tasks=1)
+    assert loop["failures"] == {"looped": 1, "bumped": 0}
+    assert loop["episodes"][0]["collisions"] == 0
+    assert bump["cap"] > BUMP_WINDOW
+
+
+def test_report_statistics_count_failures_at_the_cap():
+    episodes = [{"success": True, "steps": 20, "optimal": 18, "failure": None},
+                {"success": True, "steps": 18, "optimal": 18, "failure": None},
+                {"success": False, "steps": 300, "optimal": 18, "failure": "looped"}]
+    result = report(episodes, {})
+    assert result["success_rate"] == pytest.approx(2 / 3)
+    assert result["path_length"]["mean"] == pytest.approx(338 / 3)
+    assert result["path_length"]["std"] == pytest.approx(np.std([20, 18, 300]))
+    assert result["optimal_ratio"]["max"] == pytest.approx(20 / 18)
+    assert stats([])["mean"] is None
+
+
+def test_random_tasks_are_drawn_among_free_cells_and_reproducible():
+    policy = ScriptedPolicy(lambda obs: 3)
+    a = evaluate(policy, "paper-10", tasks=20, seed=4, task="random")
+    b = evaluate(policy, "paper-10", tasks=20, seed=4, task="random")
+    assert a["episodes"] == b["episodes"]
+    assert len({(tuple(e["start"]), tuple(e["goal"])) for e in a["episodes"]}) > 10
+
+
+def test_eval_command_writes_the_documented_json(tmp_path, capsys):
+    from agv_mujoco.agents import DQNLearner, preset
+    from agv_mujoco.agents.policy import save_checkpoint
+    from agv_mujoco.mdp import MDPConfig
+
+    learner = DQNLearner(preset("bper"), 6, 4, seed=0)
+    save_checkpoint(tmp_path / "p.pt", learner.online.params, learner.spec, learner.config,
+                    MDPConfig().to_dict(), 0.2, {})
+    out = tmp_path / "r.json"
+    assert main(["eval", "--policy", str(tmp_path / "p.pt"), "--map", "paper-10", "--tasks", "4", "--mode",
+                 "softmax", "--json", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "success rate" in printed and "looped" in printed
+    data = json.loads(out.read_text())
+    assert {"tasks", "success_rate", "path_length", "optimal_ratio", "episodes"} <= set(data)
+    assert set(data["episodes"][0]) >= {"map", "start", "goal", "success", "steps", "optimal", "path"}
+    assert data["tau"] == 0.2 and data["tasks"] == 4
