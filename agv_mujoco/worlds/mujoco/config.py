@@ -22,7 +22,7 @@ class PhysicsConfig:
     """Top yaw rate when turning in place (deg/s)."""
     max_turn_accel_deg: float = 720.0
     """Yaw acceleration limit (deg/s^2)."""
-    turn_gain: float = 15.0
+    turn_gain: float = 20.0
     """Yaw rate per radian of heading error (1/s) in the last degrees of a turn, where the braking curve flattens."""
     heading_gain: float = 8.0
     """Yaw rate per radian of heading error (1/s) while driving."""
@@ -34,8 +34,10 @@ class PhysicsConfig:
     """A primitive ends when the AGV is this close to the target cell centre (m) ..."""
     heading_tolerance_deg: float = 2.0
     """... and this close to the target heading (deg) ..."""
-    settle_speed: float = 0.02
-    """... and moving slower than this (m/s, and rad/s for the yaw rate)."""
+    settle_speed: float = 0.05
+    """... and moving slower than this (m/s): the wheels then stop it within about a millimetre ..."""
+    settle_rate_deg: float = 5.0
+    """... and turning slower than this (deg/s), which the wheels stop within about 0.1 degree."""
     timeout: float = 4.0
     """A rotation or a drive that has not ended after this much simulated time (s) stops and reports a timeout."""
     reverse: bool = True
@@ -51,7 +53,7 @@ class PhysicsConfig:
 
     def __post_init__(self) -> None:
         positive = ("timestep", "control_hz", "max_speed", "max_accel", "max_turn_rate_deg", "max_turn_accel_deg",
-                    "position_tolerance", "heading_tolerance_deg", "settle_speed", "timeout")
+                    "position_tolerance", "heading_tolerance_deg", "settle_speed", "settle_rate_deg", "timeout")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise ValueError(f"physics setting {name} must be positive, got {getattr(self, name)}")

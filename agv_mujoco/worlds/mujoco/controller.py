@@ -114,7 +114,8 @@ class WheelController:
         """Rotate in place to `target_yaw` (rad): trapezoidal yaw rate, proportional in the last degrees."""
         cfg = self.config
         w_max, alpha = math.radians(cfg.max_turn_rate_deg), math.radians(cfg.max_turn_accel_deg)
-        tol, settle = math.radians(cfg.heading_tolerance_deg), cfg.settle_speed
+        tol, settle, settle_rate = math.radians(cfg.heading_tolerance_deg), cfg.settle_speed, math.radians(
+            cfg.settle_rate_deg)
         dw = alpha * self._dt
         ticks = math.ceil(cfg.timeout / self._dt)
         w_cmd = 0.0
@@ -122,11 +123,14 @@ class WheelController:
             _, _, yaw = self.pose()
             e = wrap(target_yaw - yaw)
             speed, w_now = self._speeds()
-            if abs(e) < tol and abs(w_now) < settle and speed < settle:
+            if abs(e) < tol and abs(w_now) < settle_rate and speed < settle:
                 self.stop()
                 return PhaseResult(tick * self._n)
-            mag = min(w_max, math.sqrt(2 * alpha * abs(e)), cfg.turn_gain * abs(e))
-            w_ref = math.copysign(mag, e)
+            # Brake on the angle left after this control period: a command acts one period late, and braking on
+            # the angle left now overshoots by degrees, then takes longer to come back than the turn itself took.
+            left = e - w_now * self._dt
+            mag = min(w_max, math.sqrt(2 * alpha * abs(left)), cfg.turn_gain * abs(left))
+            w_ref = math.copysign(mag, left)
             w_cmd = min(max(w_ref, w_cmd - dw), w_cmd + dw)
             self._tick(0.0, w_cmd)
         self.stop()
@@ -141,6 +145,7 @@ class WheelController:
         v_max, a = cfg.max_speed, cfg.max_accel
         w_max = math.radians(cfg.max_turn_rate_deg)
         tol_p, tol_h, settle = cfg.position_tolerance, math.radians(cfg.heading_tolerance_deg), cfg.settle_speed
+        settle_rate = math.radians(cfg.settle_rate_deg)
         dv = a * self._dt
         ticks = math.ceil(cfg.timeout / self._dt)
         v_cmd = 0.0
@@ -151,11 +156,12 @@ class WheelController:
             cross = dy * ux - dx * uy  # the AGV's offset to the left of the line, negated
             e = wrap(yaw - body_yaw)
             speed, w_now = self._speeds()
-            if math.hypot(dx, dy) < tol_p and abs(e) < tol_h and speed < settle and abs(w_now) < settle:
+            if math.hypot(dx, dy) < tol_p and abs(e) < tol_h and speed < settle and abs(w_now) < settle_rate:
                 self.stop()
                 return PhaseResult(tick * self._n)
-            mag = min(v_max, math.sqrt(2 * a * abs(along)), cfg.approach_gain * abs(along))
-            v_ref = math.copysign(mag, along)
+            left = along - v_cmd * self._dt  # as in `turn`: brake on what is left after this period
+            mag = min(v_max, math.sqrt(2 * a * abs(left)), cfg.approach_gain * abs(left))
+            v_ref = math.copysign(mag, left)
             v_cmd = min(max(v_ref, v_cmd - dv), v_cmd + dv)
             w = -cfg.heading_gain * e + cfg.cross_track_gain * v_cmd * cross
             w = min(max(w, -w_max), w_max)
