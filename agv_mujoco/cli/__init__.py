@@ -19,6 +19,7 @@ COMMAND_MODULES = (
     "agv_mujoco.cli.render_cmd",
     "agv_mujoco.cli.train_cmd",
     "agv_mujoco.cli.eval_cmd",
+    "agv_mujoco.cli.transfer_cmd",
 )
 
 

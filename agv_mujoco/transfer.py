@@ -1,0 +1,239 @@
+"""Sim-to-grid transfer: one policy, the same tasks in `GridWorld` and in `MujocoWorld`, compared episode by episode.
+
+A task is (layout, start, goal, policy seed), drawn from ``(seed, task index)`` alone, so every task is
+reproducible on its own and the tasks can run in any order or in parallel with the same result.  Both episodes of
+a task go through `evaluation.evaluate` with the task's seed, which seeds the env (and so the physical world's
+reset) and the acting rng: in greedy mode the policy is deterministic anyway, and in softmax mode both worlds draw
+the same numbers.  Any difference between the two episodes is therefore the physical world's doing, and
+`transfer_trace.first_divergence` names it.
+
+Physical episodes are the slow part (~20 ms of wall time per move on one core), so `transfer` spreads tasks over
+worker processes; `mujoco.batch` is not in MuJoCo 4.0.1, and the wheel controller is per-world Python anyway.
+
+Report format (``agv transfer --json``; also docs/transfer.md)::
+
+    {"settings": {...}, "summary": {"tasks", "success_grid", "success_mujoco", "success_difference",
+     "identical_paths", "divergent", "causes": {...}, "contacts", "episodes_with_contacts", "timeouts",
+     "pose_error_mean_m", "pose_error_max_m", "heading_error_mean_deg", "heading_error_max_deg",
+     "sim_time_per_move_s", "wall_time_per_move_s", "wall_s", "workers"},
+     "episodes": [{"task", "map", "layout", "start", "goal", "seed", "optimal_length", "identical_path",
+                   "grid": {success, steps, blocked, path}, "mujoco": {... + physics figures},
+                   "divergence": null | {"step", "cause", "cause_step", "grid": {...}, "mujoco": {...}}}]}
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from collections.abc import Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from agv_mujoco.agents.policy import ActMode, Policy
+from agv_mujoco.env import TaskMode
+from agv_mujoco.evaluation import evaluate
+from agv_mujoco.generators import random_task
+from agv_mujoco.layout import Layout
+from agv_mujoco.maps import resolve
+from agv_mujoco.observers import EpisodeSummary, RunObserver, StepEvent
+from agv_mujoco.planning import shortest_length
+from agv_mujoco.transfer_trace import CAUSES, Trace, TraceObserver, first_divergence
+
+if TYPE_CHECKING:
+    from agv_mujoco.env import AGVEnv
+
+
+@dataclass(frozen=True)
+class Task:
+    """One comparison: the layout (with its start and goal) and the seed both worlds' episodes run with."""
+
+    index: int
+    layout: Layout
+    seed: int
+
+
+def make_tasks(map_spec: str, count: int, seed: int, task: TaskMode = "random") -> list[Task]:
+    """`count` tasks on `map_spec`; task i depends only on (seed, i).  "random" draws start and goal among the free
+    cells (on a fixed map such as paper-10 the only way to get more than one task); "fixed" keeps the layout's."""
+    source = resolve(map_spec)
+    tasks = []
+    for index in range(count):
+        rng = np.random.default_rng([seed, index])
+        layout = source.sample(rng)
+        if task == "random":
+            layout = random_task(layout, rng)
+        tasks.append(Task(index, layout, int(rng.integers(2 ** 31))))
+    return tasks
+
+
+class _Renumbered:
+    """Passes events on to a caller's observer under the transfer's episode number (2 i grid, 2 i + 1 physics), and
+    keeps `evaluate` from closing it after each single-episode call: the transfer closes it once, at the end."""
+
+    def __init__(self, observer: RunObserver, episode: int) -> None:
+        self.observer, self.episode = observer, episode
+
+    def on_episode_start(self, episode: int, env: AGVEnv) -> None:
+        self.observer.on_episode_start(self.episode, env)
+
+    def on_step(self, event: StepEvent) -> None:
+        self.observer.on_step(replace(event, episode=self.episode))
+
+    def on_episode_end(self, summary: EpisodeSummary) -> None:
+        self.observer.on_episode_end(replace(summary, episode=self.episode))
+
+    def close(self) -> None:
+        """Left to the transfer."""
+
+
+def run_episode(policy: Policy, task: Task, world: str, mode: ActMode = "greedy",
+                physics: dict[str, Any] | None = None, observers: Sequence[RunObserver] = (), episode: int = 0,
+                tau: float | None = None) -> Trace:
+    """One episode of `task` in `world` through the evaluation loop, as a trace."""
+    tracer = TraceObserver()
+    evaluate(policy, task.layout, tasks=1, seed=task.seed, mode=mode, world=world, task="fixed",
+             observers=[tracer, *(_Renumbered(o, episode) for o in observers)],
+             world_options=physics if world == "mujoco" else None, tau=tau)
+    return tracer.trace
+
+
+def compare_task(policy: Policy, task: Task, mode: ActMode = "greedy", physics: dict[str, Any] | None = None,
+                 observers: Sequence[RunObserver] = (), tau: float | None = None) -> dict[str, Any]:
+    """Run `task` in both worlds and return its episode record (see the module doc)."""
+    grid = run_episode(policy, task, "grid", mode, None, observers, 2 * task.index, tau)
+    mujoco = run_episode(policy, task, "mujoco", mode, physics, observers, 2 * task.index + 1, tau)
+    divergence = first_divergence(grid, mujoco)
+    layout = task.layout
+    return {
+        "task": task.index,
+        "map": layout.name,
+        "layout": layout.to_text(),
+        "start": list(layout.start),
+        "goal": list(layout.goal),
+        "seed": task.seed,
+        "optimal_length": shortest_length(layout.obstacles, layout.start, layout.goal),
+        "identical_path": grid.path == mujoco.path,
+        "grid": {**grid.figures(), "path": [list(c) for c in grid.path]},
+        "mujoco": {**mujoco.figures(), "path": [list(c) for c in mujoco.path]},
+        "divergence": None if divergence is None else divergence.to_dict(),
+    }
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(policy: Policy, mode: ActMode, physics: dict[str, Any] | None, tau: float | None) -> None:
+    _WORKER.update(policy=policy, mode=mode, physics=physics, tau=tau)
+
+
+def _worker_compare(task: Task) -> dict[str, Any]:
+    w = _WORKER
+    return compare_task(w["policy"], task, w["mode"], w["physics"], tau=w["tau"])
+
+
+def compare_tasks(policy: Policy, tasks: Sequence[Task], mode: ActMode = "greedy",
+                  physics: dict[str, Any] | None = None, workers: int = 1, observers: Sequence[RunObserver] = (),
+                  tau: float | None = None) -> Iterator[dict[str, Any]]:
+    """The episode records of `tasks`, in task order, one process or `workers` processes.  Observers need the
+    live env, so they only run in-process (`workers` 1)."""
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
+    if observers and workers > 1:
+        raise ValueError("observers (--record) watch the live env, so they need workers 1")
+    if workers == 1:
+        for task in tasks:
+            yield compare_task(policy, task, mode, physics, observers, tau)
+        return
+    with ProcessPoolExecutor(workers, initializer=_init_worker, initargs=(policy, mode, physics, tau)) as pool:
+        yield from pool.map(_worker_compare, tasks)
+
+
+def transfer(policy: Policy, map_spec: str, tasks: int = 200, seed: int = 0, mode: ActMode = "greedy",
+             task: TaskMode = "random", physics: dict[str, Any] | None = None, workers: int = 1,
+             observers: Sequence[RunObserver] = (), tau: float | None = None, max_steps: int | None = None,
+             progress: bool = False) -> dict[str, Any]:
+    """Compare `policy` in both worlds on `tasks` tasks of `map_spec` and return the report (module doc).
+    `physics` are `PhysicsConfig` overrides for the physical world (e.g. the disturbances).  `max_steps` caps the
+    episodes below the policy's MDP cap: a greedy policy that loops costs the cap in physical moves (~7 s)."""
+    from tqdm import tqdm
+
+    if max_steps is not None:
+        policy = replace(policy, mdp={**policy.mdp, "max_steps": max_steps})
+    task_list = make_tasks(map_spec, tasks, seed, task)
+    t0 = time.perf_counter()
+    try:
+        episodes = list(tqdm(compare_tasks(policy, task_list, mode, physics, workers, observers, tau),
+                             total=len(task_list), unit="task", disable=not progress, leave=False))
+    finally:
+        for observer in observers:
+            observer.close()
+    wall = time.perf_counter() - t0
+    settings = {"map": map_spec, "tasks": tasks, "seed": seed, "mode": mode, "task": task,
+                "tau": (policy.tau if tau is None else tau) if mode == "softmax" else None,
+                "physics": dict(physics or {}), "max_steps": max_steps, "workers": workers, "mdp": policy.mdp,
+                "trained_world": policy.meta.get("train", {}).get("world", "grid")}
+    return {"settings": settings, "summary": summarize(episodes, wall, workers), "episodes": episodes}
+
+
+def _weighted_mean(episodes: list[dict[str, Any]], key: str) -> float | None:
+    """A per-move figure averaged over every executed move of every episode (not a mean of episode means)."""
+    pairs = [(e["mujoco"][key], e["mujoco"]["steps"] - e["mujoco"]["blocked"]) for e in episodes
+             if e["mujoco"][key] is not None]
+    moves = sum(n for _, n in pairs)
+    return sum(v * n for v, n in pairs) / moves if moves else None
+
+
+def summarize(episodes: list[dict[str, Any]], wall_s: float, workers: int) -> dict[str, Any]:
+    """The summary block of a report."""
+    n = len(episodes)
+    grid = sum(e["grid"]["success"] for e in episodes) / n if n else 0.0
+    mujoco = sum(e["mujoco"]["success"] for e in episodes) / n if n else 0.0
+    causes = Counter(e["divergence"]["cause"] for e in episodes if e["divergence"])
+    physical = [e["mujoco"] for e in episodes]
+    maxima = {key: max((p[key] for p in physical if p[key] is not None), default=None)
+              for key in ("pose_error_max_m", "heading_error_max_deg")}
+    return {
+        "tasks": n,
+        "success_grid": grid,
+        "success_mujoco": mujoco,
+        "success_difference": grid - mujoco,
+        "identical_paths": sum(e["identical_path"] for e in episodes) / n if n else 0.0,
+        "divergent": sum(causes.values()),
+        "causes": {cause: causes.get(cause, 0) for cause in CAUSES},
+        "contacts": sum(p["contacts"] for p in physical),
+        "episodes_with_contacts": sum(p["contacts"] > 0 for p in physical),
+        "timeouts": sum(p["timeouts"] for p in physical),
+        "pose_error_mean_m": _weighted_mean(episodes, "pose_error_mean_m"),
+        "heading_error_mean_deg": _weighted_mean(episodes, "heading_error_mean_deg"),
+        **maxima,
+        "sim_time_per_move_s": _weighted_mean(episodes, "sim_time_per_move_s"),
+        "wall_time_per_move_s": _weighted_mean(episodes, "wall_time_per_move_s"),
+        "wall_s": wall_s,
+        "workers": workers,
+    }
+
+
+def summary_lines(report: dict[str, Any]) -> list[str]:
+    """The summary of a report for the terminal."""
+    s, cfg = report["summary"], report["settings"]
+
+    def num(value: float | None, fmt: str) -> str:
+        return "-" if value is None else format(value, fmt)
+
+    causes = ", ".join(f"{k} {v}" for k, v in s["causes"].items() if v) or "none"
+    disturbances = ", ".join(f"{k}={v}" for k, v in cfg["physics"].items()) or "none"
+    return [
+        f"{s['tasks']} tasks on {cfg['map']} ({cfg['task']} tasks, {cfg['mode']}, seed {cfg['seed']}; "
+        f"physics overrides: {disturbances})",
+        f"success       grid {s['success_grid']:.3f}  mujoco {s['success_mujoco']:.3f}  "
+        f"difference {s['success_difference']:+.3f}",
+        f"paths         identical {s['identical_paths']:.3f}  divergent {s['divergent']} ({causes})",
+        f"physics       contacts {s['contacts']} in {s['episodes_with_contacts']} episodes  timeouts {s['timeouts']}  "
+        f"pose error mean {num(s['pose_error_mean_m'], '.4f')} m max {num(s['pose_error_max_m'], '.4f')} m  "
+        f"heading mean {num(s['heading_error_mean_deg'], '.2f')} max {num(s['heading_error_max_deg'], '.2f')} deg",
+        f"time per move sim {num(s['sim_time_per_move_s'], '.3f')} s  wall {num(s['wall_time_per_move_s'], '.4f')} s"
+        f"  ({s['wall_s']:.1f} s wall in all, {s['workers']} worker{'s' if s['workers'] > 1 else ''})",
+    ]
