@@ -99,6 +99,7 @@
     <rangefinder name="range_right" site="range_right"/>
     <!-- Number of contacts between anything of the AGV and any shelf or wall: must read 0 in normal driving. -->
     <contact name="touch" subtree1="agv" body2="shelves" data="found" num="1"/>
+    <!-- Wheel encoders (rad/s), what a real drive reports; telemetry reads them. -->
     <jointvel name="wheel_left_vel" joint="wheel_left"/>
     <jointvel name="wheel_right_vel" joint="wheel_right"/>
   </sensor>

@@ -77,7 +77,7 @@ class MujocoWorld(World):
                             for side in BODY_ORDER]
         self._root_qpos = int(self.model.joint("agv_root").qposadr[0])
         self._ride_height = float(self.model.body("agv").pos[2])
-        self._wheel_qvel = [int(self.model.joint(f"wheel_{side}").dofadr[0]) for side in ("left", "right")]
+        self._encoder_adr = [int(self.model.sensor(f"wheel_{side}_vel").adr[0]) for side in ("left", "right")]
 
     def reset(self, layout: Layout, start: Cell, rng: np.random.Generator) -> None:
         if not self._same_map(layout):
@@ -166,7 +166,8 @@ class MujocoWorld(World):
     # -- views for recorders and renderers ----------------------------------------------------------------------
     def telemetry(self) -> dict[str, Any]:
         """A snapshot for recorders: pose (m, rad), the raw rangefinder distances in body order front, left, back,
-        right (m, -1 = nothing hit), wheel speed commands and wheel speeds (rad/s, left then right), sim time (s)."""
+        right (m, -1 = nothing hit), wheel speed commands and the wheel encoders (rad/s, left then right), sim
+        time (s). Sensor values are those of the last control tick, which is when recorders sample."""
         x, y, yaw = self.controller.pose()
         return {
             "sim_time": float(self.data.time),
@@ -175,7 +176,7 @@ class MujocoWorld(World):
             "yaw": yaw,
             "rangefinders": self.ranges(),
             "wheel_commands": [float(v) for v in self.data.ctrl[:2]],
-            "wheel_velocities": [float(self.data.qvel[a]) for a in self._wheel_qvel],
+            "wheel_velocities": [float(self.data.sensordata[a]) for a in self._encoder_adr],
         }
 
     def mjcf_xml(self) -> str:
