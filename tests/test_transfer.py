@@ -1,0 +1,120 @@
+"""Sim-to-grid transfer with the shipped paper-10 policy: the physical AGV does what the grid policy decided, and a
+deliberately perturbed sensor is reported as a sensing mismatch at the step it first shows."""
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from agv_mujoco.agents import load_policy
+from agv_mujoco.cli import main
+from agv_mujoco.recording.inspection import tally
+from agv_mujoco.transfer import compare_task, compare_tasks, make_tasks, run_episode, transfer
+from agv_mujoco.worlds.mujoco import MujocoWorld
+
+SHIPPED = Path(__file__).parents[1] / "policies" / "bper-paper10.pt"
+CAP = 60
+"""Episode cap for these tests: a greedy episode that loops would otherwise drive the full 300 moves (~6 s)."""
+
+
+@pytest.fixture(scope="module")
+def policy():
+    if not SHIPPED.exists():
+        pytest.skip(f"{SHIPPED} is not shipped yet")
+    shipped = load_policy(SHIPPED)
+    return replace(shipped, mdp={**shipped.mdp, "max_steps": CAP})
+
+
+def without_wall_times(record: dict) -> dict:
+    return {**record, "mujoco": {k: v for k, v in record["mujoco"].items() if not k.startswith("wall")}}
+
+
+def test_tasks_depend_on_seed_and_index_only():
+    few, more = make_tasks("random:10x10", 3, seed=5), make_tasks("random:10x10", 6, seed=5)
+    assert [(t.layout, t.seed) for t in few] == [(t.layout, t.seed) for t in more[:3]]
+    assert len({(t.layout.start, t.layout.goal) for t in make_tasks("paper-10", 20, seed=0)}) > 10
+    fixed = make_tasks("paper-10", 2, seed=0, task="fixed")
+    assert fixed[0].layout.start == fixed[1].layout.start and fixed[0].seed != fixed[1].seed
+
+
+def test_twenty_tasks_take_identical_paths_in_both_worlds(policy):
+    report = transfer(policy, "paper-10", tasks=20, seed=0, workers=2)
+    s = report["summary"]
+    assert s["tasks"] == 20
+    assert s["identical_paths"] == 1.0, [e["divergence"] for e in report["episodes"] if e["divergence"]]
+    assert s["success_grid"] == s["success_mujoco"] and s["success_grid"] > 0
+    assert s["contacts"] == 0 and s["timeouts"] == 0 and s["divergent"] == 0
+    assert 0 < s["pose_error_max_m"] < 0.05 and s["sim_time_per_move_s"] > 0
+    for episode in report["episodes"]:
+        assert episode["grid"]["path"] == episode["mujoco"]["path"]
+        assert episode["grid"]["steps"] == episode["mujoco"]["steps"]
+
+
+def test_processes_give_the_records_of_one_by_one(policy):
+    tasks = make_tasks("random:10x10", 4, seed=3)
+    alone = [without_wall_times(r) for r in compare_tasks(policy, tasks)]
+    pooled = [without_wall_times(r) for r in compare_tasks(policy, tasks, workers=2)]
+    assert alone == pooled
+
+
+def _fault_site(policy, tasks):
+    """A task, a step k >= 3 at which the grid AGV first stands on some cell, and a free neighbour there to hide."""
+    for task in tasks:
+        steps = run_episode(policy, task, "grid").steps
+        for k in range(3, len(steps) + 1):
+            record = steps[k - 1]
+            first_visit = all(s.cell_before != record.cell_before for s in steps[:k - 1])
+            free = [a for a in range(4) if record.obs[2 + a] == 0]
+            if first_visit and free:
+                return task, k, record.cell_before, free[0]
+    raise AssertionError("no task with a free neighbour on a new cell after step 3")
+
+
+def test_a_perturbed_sensor_is_named_a_sensing_mismatch_at_its_step(policy, monkeypatch):
+    task, k, cell, action = _fault_site(policy, make_tasks("paper-10", 10, seed=1))
+    honest = MujocoWorld.sense
+
+    def phantom_shelf(self):
+        """The rangefinder towards `action` sees a shelf that is not there, only on `cell`."""
+        sensed = list(honest(self))
+        if self.cell == cell:
+            sensed[action] = -1
+        return tuple(sensed)
+
+    monkeypatch.setattr(MujocoWorld, "sense", phantom_shelf)
+    d = compare_task(policy, task)["divergence"]
+    assert d is not None
+    assert (d["step"], d["cause"], d["cause_step"]) == (k, "sensing", k)
+    assert d["grid"]["cell"] == d["mujoco"]["cell"] == list(cell)
+    assert d["grid"]["sensed"][action] == 0 and d["mujoco"]["sensed"][action] == -1
+
+
+def test_rangefinder_noise_shows_as_sensing_mismatches(policy):
+    report = transfer(policy, "paper-10", tasks=3, seed=0, physics={"rangefinder_noise": 0.5})
+    assert report["summary"]["causes"]["sensing"] >= 1
+    assert report["settings"]["physics"] == {"rangefinder_noise": 0.5}
+
+
+def test_cli_writes_the_report_and_records_both_worlds(policy, tmp_path, capsys):
+    out, log = tmp_path / "t.json", tmp_path / "t.mcap"
+    code = main(["transfer", "--policy", str(SHIPPED), "--tasks", "2", "--max-steps", str(CAP), "--json", str(out),
+                 "--record", str(log), "--no-progress"])
+    assert code == 0
+    assert "success       grid" in capsys.readouterr().out
+    report = json.loads(out.read_text())
+    assert report["summary"]["tasks"] == 2 and len(report["episodes"]) == 2
+    assert report["settings"]["policy"] == str(SHIPPED) and report["settings"]["max_steps"] == CAP
+    assert sorted(e["episode"] for e in tally(log).episodes) == [0, 1, 2, 3]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--physics", "no_such=1"], "unknown physics settings: no_such"),
+    (["--physics", "floor_friction=-1"], "floor_friction must be positive"),
+    (["--record", "x.mcap", "--workers", "2"], "needs --workers 1"),
+    (["--tasks", "0"], "--tasks must be at least 1"),
+])
+def test_cli_user_errors_are_one_line(argv, message, capsys):
+    assert main(["transfer", "--policy", str(SHIPPED), *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
