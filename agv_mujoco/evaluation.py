@@ -30,6 +30,27 @@ from agv_mujoco.observers import EpisodeSummary, RunObserver, StepEvent
 BUMP_WINDOW = 20
 
 
+class LoopMemory:
+    """Loop handling for a greedy policy, beyond the paper: remember how often each action was taken in each cell
+    and take the least-tried action there, ties broken by Q.
+
+    On a first visit every count is zero, so the choice is exactly the greedy one; only when the AGV comes back to
+    a cell (the signature of a loop through aliased states, or of bumping) does it try the next-best action.  That
+    turns any greedy policy into a complete search on a finite map, in either world, because it needs nothing but
+    the cell the world reports.  Masked (blocked) actions of a `mask_blocked` policy are never chosen.
+    """
+
+    def __init__(self) -> None:
+        self.counts: dict[tuple[int, int], np.ndarray] = {}
+
+    def choose(self, cell: tuple[int, int], q: np.ndarray, allowed: np.ndarray | None) -> int:
+        counts = self.counts.setdefault(cell, np.zeros(len(q)))
+        keys = counts if allowed is None else np.where(allowed, counts, np.inf)
+        action = int(np.lexsort((-q, keys))[0])
+        counts[action] += 1
+        return action
+
+
 def stats(values: Sequence[float]) -> dict[str, float | None]:
     """median, mean, max, min and (population) std; all None for an empty sequence (e.g. no success at all)."""
     if not values:
@@ -48,14 +69,18 @@ def classify_failure(success: bool, blocked_tail: int) -> str | None:
 
 def evaluate(policy: Policy, map_spec: str | Layout, tasks: int = 500, seed: int = 0, mode: ActMode = "greedy",
              world: str = "grid", task: TaskMode = "fixed", observers: Sequence[RunObserver] = (),
-             world_options: dict[str, Any] | None = None, tau: float | None = None) -> dict[str, Any]:
+             world_options: dict[str, Any] | None = None, tau: float | None = None,
+             loop_memory: bool = False) -> dict[str, Any]:
     """Run `tasks` episodes of `policy` and return the report (see the module doc).
 
     The env is built with the policy's own MDP settings, so a policy trained with an observation extension sees
     the observations it learned on.  `task="fixed"` keeps each layout's start and goal (the paper: the same task
     500 times, which only a stochastic `mode` makes more than one experiment on a fixed map); "random" draws start
     and goal among the free cells.  `tau` is the softmax temperature (default: the policy's final training tau).
+    `loop_memory` makes greedy acting use `LoopMemory` (it is a greedy-mode option).
     """
+    if loop_memory and mode != "greedy":
+        raise ValueError("loop memory is an option of greedy acting (mode='greedy')")
     configure_cpu()
     env = AGVEnv(map_spec, world=world, mdp_config=MDPConfig(**policy.mdp), task=task, world_options=world_options)
     rng = np.random.default_rng([seed, 1])
@@ -67,9 +92,13 @@ def evaluate(policy: Policy, map_spec: str | Layout, tasks: int = 500, seed: int
             for observer in observers:
                 observer.on_episode_start(episode, env)
             steps, blocked_tail, episode_return, done = 0, 0, 0.0, False
+            memory = LoopMemory() if loop_memory else None
             while not done:
-                q = policy.q_values(obs) if observers else None
-                action = policy.act(obs, mode, rng, tau_used)
+                q = policy.q_values(obs) if observers or memory else None
+                if memory is not None:
+                    action = memory.choose(info["cell"], q, policy.allowed(obs))
+                else:
+                    action = policy.act(obs, mode, rng, tau_used)
                 next_obs, reward, terminated, truncated, info = env.step(action)
                 steps += 1
                 episode_return += reward
@@ -95,8 +124,8 @@ def evaluate(policy: Policy, map_spec: str | Layout, tasks: int = 500, seed: int
         env.close()
         for observer in observers:
             observer.close()
-    return report(episodes, {"map": map_spec, "world": world, "task": task, "mode": mode, "tau": tau_used,
-                             "seed": seed, "cap": env.max_steps})
+    return report(episodes, {"map": str(map_spec), "world": world, "task": task, "mode": mode, "tau": tau_used,
+                             "loop_memory": loop_memory, "seed": seed, "cap": env.max_steps})
 
 
 def report(episodes: list[dict[str, Any]], settings: dict[str, Any]) -> dict[str, Any]:
@@ -125,6 +154,7 @@ def summary_lines(result: dict[str, Any]) -> list[str]:
         return f"{name:<14}{cells}"
 
     tau = f" tau {result['tau']:.3g}" if result["tau"] is not None else ""
+    tau += " with loop memory" if result["loop_memory"] else ""
     return [
         f"{result['tasks']} tasks on {result['map']} ({result['world']}, {result['task']} tasks, {result['mode']}"
         f"{tau}, seed {result['seed']}, cap {result['cap']})",

@@ -20,7 +20,10 @@ class ScriptedPolicy:
         self.rule = rule
 
     def q_values(self, obs):
-        return np.zeros(4)
+        return np.eye(4)[self.rule(obs)]
+
+    def allowed(self, obs):
+        return None
 
     def act(self, obs, mode="greedy", rng=None, tau=None):
         return self.rule(obs)
@@ -88,3 +91,15 @@ def test_eval_command_writes_the_documented_json(tmp_path, capsys):
     assert {"tasks", "success_rate", "path_length", "optimal_ratio", "episodes"} <= set(data)
     assert set(data["episodes"][0]) >= {"map", "start", "goal", "success", "steps", "optimal", "path"}
     assert data["tau"] == 0.2 and data["tasks"] == 4
+
+
+def test_loop_memory_breaks_the_loop_that_plain_greedy_cannot():
+    shuttle = ScriptedPolicy(lambda obs: 3 if obs[4] == -1 else 2)
+    plain = evaluate(shuttle, CORRIDOR, tasks=1)
+    remembered = evaluate(shuttle, CORRIDOR, tasks=1, loop_memory=True)
+    assert plain["success_rate"] == 0.0 and remembered["success_rate"] == 1.0
+    assert remembered["loop_memory"] and remembered["path_length"]["max"] < 60
+    straight = evaluate(ScriptedPolicy(lambda obs: 3), CORRIDOR, tasks=1, loop_memory=True)
+    assert straight["episodes"][0]["steps"] == 3  # without a revisit it is exactly greedy
+    with pytest.raises(ValueError, match="greedy"):
+        evaluate(shuttle, CORRIDOR, tasks=1, mode="softmax", loop_memory=True)

@@ -44,6 +44,10 @@ class Policy:
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         return self.network.q_values(obs)
 
+    def allowed(self, obs: np.ndarray) -> np.ndarray | None:
+        """The actions this policy may take in `obs`: None (all) unless it was trained with `mask_blocked`."""
+        return allowed_actions(obs) if self.config.mask_blocked else None
+
     def act(self, obs: np.ndarray, mode: ActMode = "greedy", rng: np.random.Generator | None = None,
             tau: float | None = None) -> int:
         """'greedy': argmax Q; 'softmax': a draw from softmax(Q / tau), tau defaulting to `self.tau`.  Blocked moves
@@ -52,7 +56,7 @@ class Policy:
             raise ValueError(f"this policy takes {self.network.spec.obs_dim}-D observations, got {obs.shape[-1]}-D; "
                              "build the env with the policy's MDP settings (`policy.mdp`)")
         q = self.q_values(obs)
-        allowed = allowed_actions(obs) if self.config.mask_blocked else None
+        allowed = self.allowed(obs)
         if mode == "greedy":
             return int(np.argmax(masked(q, allowed)))
         if mode == "softmax":

@@ -20,6 +20,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--tau", type=float, help="softmax temperature (default: the policy's final training tau)")
     parser.add_argument("--task", choices=("fixed", "random"), default="fixed",
                         help="fixed: the map's own start and goal (the paper); random: drawn among free cells")
+    parser.add_argument("--loop-memory", action="store_true",
+                        help="greedy mode: in a cell seen before, take the least-tried action (ties by Q)")
     parser.add_argument("--world", choices=("grid", "mujoco"), default="grid")
     parser.add_argument("--json", type=Path, help="write the full report (with every episode) here")
     add_record_argument(parser)
@@ -39,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     observers = record_observers(args, config={"policy": str(args.policy), "mdp": policy.mdp},
                                  seeds={"eval": args.seed})
     result = evaluate(policy, args.map, tasks=args.tasks, seed=args.seed, mode=args.mode, world=args.world,
-                      task=args.task, observers=observers, tau=args.tau)
+                      task=args.task, observers=observers, tau=args.tau, loop_memory=args.loop_memory)
     result["policy"] = str(args.policy)
     print("\n".join(summary_lines(result)))
     if args.json is not None:
