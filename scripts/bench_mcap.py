@@ -1,15 +1,16 @@
 """Cost of MCAP recording, in one run: a physical evaluation and a grid training, each with and without a recorder,
 and the recorder's own write rate.
 
-Variants alternate (off, on, off, on, ...) and the best of `--repeats` timings of each is compared, which damps the
-noise of other processes on a shared machine; only ratios from the same run are reported.
+Variants alternate (off, on, off, on, ...) and the best of `--repeats` timings of each is compared; the timings are
+CPU seconds of this process (`time.process_time`), which other processes on a shared machine disturb far less than
+wall time, and which include every thread the writer could use.  Only ratios from the same run are reported.
 
 * physical evaluation: the shortest-path policy on the MuJoCo AGV, random tasks on paper-10 (the recorder samples
-  the AGV at 20 Hz of simulated time and attaches the MJCF);
+  the AGV at 10 Hz of simulated time and attaches the MJCF);
 * grid training: B-PER DQN (`agv_mujoco.training.train`) on paper-10, the recorder as a training observer;
-* write rate: grid steps fed straight to `McapRecorder.on_step` (4 messages each), messages per second.
+* write rate: grid steps fed straight to `McapRecorder.on_step` (3 messages each), messages per CPU second.
 
-    python scripts/bench_mcap.py [--physical-episodes 5] [--train-episodes 30] [--repeats 3]
+    python scripts/bench_mcap.py [--physical-episodes 8] [--train-episodes 15] [--repeats 5]
 """
 
 from __future__ import annotations
@@ -68,16 +69,16 @@ def grid_training(observers: list[RunObserver], episodes: int, out: Path) -> Non
 
 
 def best_times(run: Callable[[list[RunObserver]], None], log: Path, repeats: int) -> tuple[float, float]:
-    """Best wall time without and with a recorder, alternating the two after one untimed warm-up run."""
+    """Best CPU time without and with a recorder, alternating the two after one untimed warm-up run."""
     run([])
     off, on = [], []
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = time.process_time()
         run([])
-        off.append(time.perf_counter() - start)
-        start = time.perf_counter()
+        off.append(time.process_time() - start)
+        start = time.process_time()
         run([open_recorder(log, command="bench_mcap")])
-        on.append(time.perf_counter() - start)
+        on.append(time.process_time() - start)
     return min(off), min(on)
 
 
@@ -94,19 +95,19 @@ def write_rate(log: Path, steps: int) -> tuple[int, float]:
         obs = next_obs
     recorder = McapRecorder(log)
     recorder.on_episode_start(0, env)
-    start = time.perf_counter()
+    start = time.process_time()
     for event in events:
         recorder.on_step(event)
     recorder.close()
-    elapsed = time.perf_counter() - start
+    elapsed = time.process_time() - start
     return tally(log).messages, elapsed
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--physical-episodes", type=int, default=5)
-    parser.add_argument("--train-episodes", type=int, default=30)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--physical-episodes", type=int, default=8)
+    parser.add_argument("--train-episodes", type=int, default=15)
+    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--steps", type=int, default=20_000, help="grid steps for the write rate")
     args = parser.parse_args()
     import torch
@@ -125,12 +126,12 @@ def main() -> None:
         messages = {name: tally(folder / f).messages for name, f in (("physical evaluation", "physical.mcap"),
                                                                       ("grid training", "train.mcap"))}
         written, elapsed = write_rate(folder / "rate.mcap", args.steps)
-    print(f"{'run':22} {'off s':>7} {'on s':>7} {'overhead':>9} {'limit':>6} {'messages':>9} {'MB':>6}")
+    print(f"{'run':22} {'off cpu s':>9} {'on cpu s':>8} {'overhead':>9} {'limit':>6} {'messages':>9} {'MB':>6}")
     ok = True
     for name, (off, on) in timings.items():
         overhead = on / off - 1
         ok &= overhead <= LIMITS[name]
-        print(f"{name:22} {off:7.2f} {on:7.2f} {100 * overhead:8.1f}% {100 * LIMITS[name]:5.0f}% "
+        print(f"{name:22} {off:9.2f} {on:8.2f} {100 * overhead:8.1f}% {100 * LIMITS[name]:5.0f}% "
               f"{messages[name]:9d} {sizes[name] / 1e6:6.2f}")
     rate = written / elapsed
     ok &= rate >= MIN_RATE

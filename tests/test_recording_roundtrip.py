@@ -36,8 +36,8 @@ def stock_messages(path):
 
 
 def test_stock_reader_sees_foxglove_schemas(grid_log, physical_log):
-    for path, expected in ((grid_log[0], {topics.MAP, topics.SCENE, topics.TF, topics.POSE, topics.NEIGHBOURS,
-                                          topics.STEP, topics.EPISODE}),
+    for path, expected in ((grid_log[0], {topics.MAP, topics.SCENE, topics.TF, topics.POSE, topics.STEP,
+                                          topics.EPISODE}),
                            (physical_log[0], {topics.MAP, topics.SCENE, topics.TF, topics.POSE, topics.RANGEFINDERS,
                                               topics.WHEELS, topics.STEP, topics.EPISODE, topics.CAMERA})):
         messages, summary = stock_messages(path)
@@ -65,6 +65,7 @@ def test_step_records_carry_what_the_loop_sent(grid_log):
         assert got["q_values"] == pytest.approx(want["q"]) and got["reward"] == pytest.approx(want["reward"])
         assert got["terms"] == pytest.approx({k: getattr(want["terms"], k) for k in ("r1", "r2", "r3", "r4", "rho")})
         assert (got["epsilon"], got["tau"]) == (0.5, 2.0) and len(got["state"]) == 6
+        assert set(got["neighbours"]) == {"up", "down", "left", "right"}
 
 
 def test_episode_summaries_match_the_steps(grid_log):

@@ -1,11 +1,17 @@
 """`McapRecorder`: a `RunObserver` that writes a run to one MCAP file that Foxglove opens as it is.
 
-It writes through foxglove-sdk, which encodes Foxglove's own schemas natively (~10 µs for a step's messages here),
-into a private `foxglove.Context`, so two recorders, or any other Foxglove logging in the process, never mix their
-channels.  What makes the file survive a crash:
+It writes through foxglove-sdk, which encodes Foxglove's own schemas natively, into a private `foxglove.Context`,
+so two recorders, or any other Foxglove logging in the process, never mix their channels.
+
+A step only captures what it must (its log time, the event, the physical pose at that moment); the messages are
+built and written in one burst when the episode ends.  Written step by step between the learner's updates, the
+same work cost ~90 µs a step in training (cold caches), ~3x what the burst costs (docs/recording.md).
+
+What makes the file survive a crash:
 
 * the writer is flushed at every episode end, which closes the chunk in progress and hands it to the OS, so a
-  SIGKILL loses at most the episode in flight, and `agv inspect --salvage` recovers every episode before it;
+  SIGKILL loses at most the episode in flight (which is also all that is held in memory), and
+  `agv inspect --salvage` recovers every episode before it;
 * SIGTERM is turned into `SystemExit` (while any recorder is open, if nobody else handles it) and SIGINT is
   Python's `KeyboardInterrupt`; both unwind the loop, and an `atexit` hook closes whatever recorder is still open,
   so the file gets its summary section and index.
@@ -19,7 +25,7 @@ import json
 import signal
 import threading
 import weakref
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -33,6 +39,7 @@ from foxglove.channels import (
     PoseInFrameChannel,
     SceneUpdateChannel,
 )
+from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 from foxglove.messages import CompressedImage, LaserScan
 
 from agv_mujoco.layout import Layout
@@ -47,9 +54,17 @@ if TYPE_CHECKING:
 GRID_STEP_S = 0.25
 """Log time of one grid step: the env's render rate (4 steps/s), so a grid run replays at the speed of its video."""
 
-MOTION_HZ = 20.0
+MAX_PENDING = 20_000
+"""Deferred writes held before they are written anyway (without a flush), bounding memory in very long episodes."""
+
+MOTION_HZ = 10.0
 """Pose, rangefinder and wheel samples per simulated second while the physical AGV moves (one move is ~1.3 s):
-enough for smooth playback in Foxglove at ~4 % of the physics' cost (scripts/bench_mcap.py)."""
+a dozen samples per move plays back smoothly in Foxglove; 20 Hz doubled the recorder's share of a physical
+evaluation (scripts/bench_mcap.py)."""
+
+_WRITE_OPTIONS = MCAPWriteOptions(compression=MCAPCompression.Zstd, compression_threads=0)
+"""zstd on the calling thread: the default spawns a compression thread per core, which competes with the training
+loop on a small machine; an episode's chunk is small, so compressing it inline is cheap."""
 
 _TYPED_CHANNELS = {
     topics.MAP: GridChannel,
@@ -72,12 +87,19 @@ def _jsonable(value: Any) -> Any:
     return str(value)
 
 
+_ENCODER = json.JSONEncoder(separators=(",", ":"), default=_jsonable)
+"""One encoder for every record: `json.dumps` with any non-default option builds a new encoder per call, which
+was a third of the recorder's time per step."""
+
+
 def _dumps(record: Mapping[str, Any]) -> bytes:
-    return json.dumps(record, default=_jsonable, allow_nan=True).encode()
+    return _ENCODER.encode(record).encode()
 
 
 def _floats(values: Any) -> list[float] | None:
-    return None if values is None else [float(v) for v in np.asarray(values).ravel()]
+    if values is None:
+        return None
+    return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
 
 
 class McapRecorder:
@@ -104,7 +126,8 @@ class McapRecorder:
     ) -> None:
         self.path = Path(path)
         self._context = foxglove.Context()
-        self._writer = foxglove.open_mcap(self.path, allow_overwrite=overwrite, context=self._context)
+        self._writer = foxglove.open_mcap(self.path, allow_overwrite=overwrite, context=self._context,
+                                          writer_options=_WRITE_OPTIONS)
         self._channels: dict[str, Any] = {}
         self._clock = LogClock(start_time_ns)
         self._grid_step_s = grid_step_s
@@ -117,6 +140,8 @@ class McapRecorder:
         self._model: Any = None
         self._mjcf_hash: int | None = None
         self._sim_start = 0.0
+        self._physical = False
+        self._pending: list[tuple[Callable[..., None], int, tuple[Any, ...]]] = []
         self._closed = False
         for name, values in (metadata or {}).items():
             self.write_metadata(name, values)
@@ -132,38 +157,16 @@ class McapRecorder:
     def on_step(self, event: StepEvent) -> None:
         if self._env is None:
             raise RuntimeError("on_step before on_episode_start: the recorder needs the env to place the AGV")
-        telemetry = self._telemetry()
-        if telemetry is None:
-            x, y = scene.cell_centre(event.info["cell"], self._env.layout)
-            yaw = scene.ACTION_YAWS[event.action]
-            ns = self._clock.at(event.step * self._grid_step_s)
-            up, down, left, right = (int(v) for v in np.asarray(event.next_obs)[2:6])
-            self._log_json(topics.NEIGHBOURS, {"up": up, "down": down, "left": left, "right": right}, ns)
-        else:
-            x, y, yaw = telemetry.x, telemetry.y, telemetry.yaw
+        if self._physical:
+            telemetry = read_telemetry(self._env.world)
             ns = self._clock.at(telemetry.sim_time - self._sim_start)
-            self._log_physical(telemetry, ns)
-        self._log_pose(x, y, yaw, ns)
-        terms = event.terms  # read field by field: dataclasses.asdict deep-copies and costs 6 µs a step
-        self._log_json(topics.STEP, {
-            "episode": event.episode,
-            "step": event.step,
-            "state": _floats(event.obs),
-            "action": int(event.action),
-            "q_values": _floats(event.q_values),
-            "reward": float(event.reward),
-            "terms": {"r1": terms.r1, "r2": terms.r2, "r3": terms.r3, "r4": terms.r4, "rho": terms.rho},
-            "epsilon": event.epsilon,
-            "tau": event.tau,
-            "terminated": bool(event.terminated),
-            "truncated": bool(event.truncated),
-            "done": bool(event.terminated or event.truncated),
-            "cell": list(event.info["cell"]),
-            "blocked": bool(event.info.get("blocked", False)),
-        }, ns)
+        else:
+            telemetry, ns = None, self._clock.at(event.step * self._grid_step_s)
+        self._defer(self._write_step, ns, event, telemetry)
 
     def on_episode_end(self, summary: EpisodeSummary) -> None:
         self._detach_motion()
+        self._drain()
         self._log_json(topics.EPISODE, {
             "episode": summary.episode,
             "return": float(summary.episode_return),
@@ -179,8 +182,9 @@ class McapRecorder:
         """Finish the file (summary section, indexes). Safe to call twice, and called at exit if forgotten."""
         if self._closed:
             return
-        self._closed = True
         self._detach_motion()
+        self._drain()
+        self._closed = True
         self._writer.close()
         _unregister(self)
 
@@ -189,16 +193,18 @@ class McapRecorder:
         self._writer.write_metadata(name, {str(k): v if isinstance(v, str) else json.dumps(v, default=_jsonable)
                                            for k, v in values.items()})
 
-    def log_frame(self, rgb: np.ndarray, quality: int = 85) -> None:
-        """A camera frame (H x W x 3 uint8) at the time of the last step, JPEG-compressed (~1 ms at 320x240)."""
+    def on_frame(self, rgb: np.ndarray, quality: int = 85) -> None:
+        """A camera frame (H x W x 3 uint8), JPEG-compressed (~1 ms at 320x240), for renderers to pass on.
+
+        It is stamped with the physical world's simulated time when there is one (a renderer samples frames
+        mid-move), else with the time of the last step."""
         from PIL import Image
 
         buffer = io.BytesIO()
         Image.fromarray(np.asarray(rgb, dtype=np.uint8)).save(buffer, format="JPEG", quality=quality)
-        ns = self._clock.last
-        self._channel(topics.CAMERA).log(
-            CompressedImage(timestamp=scene.stamp(ns), frame_id="camera", data=buffer.getvalue(), format="jpeg"),
-            log_time=ns)
+        data = getattr(getattr(self._env, "world", None), "data", None)
+        ns = self._clock.last if data is None else self._clock.at(data.time - self._sim_start)
+        self._defer(self._write_frame, ns, buffer.getvalue())
 
     def flush(self) -> None:
         """Close the chunk in progress and hand it to the OS: what is written so far survives a SIGKILL."""
@@ -227,12 +233,10 @@ class McapRecorder:
     def _log_json(self, topic: str, record: Mapping[str, Any], ns: int) -> None:
         self._channel(topic).log(_dumps(record), log_time=ns)
 
-    def _telemetry(self) -> Telemetry | None:
-        world = getattr(self._env, "world", None)
-        return read_telemetry(world) if world is not None else None
-
     def _open_episode(self) -> None:
         """Start the episode's stretch of log time; publish the map, scene and MJCF when they changed."""
+        self._detach_motion()
+        self._drain()  # a loop that skipped on_episode_end still gets the last episode written
         ns = self._clock.begin_episode()
         env = self._env
         layout = env.layout
@@ -254,7 +258,8 @@ class McapRecorder:
                 self._mjcf_hash = hash(xml)
                 self._writer.attach(log_time=ns, create_time=ns, name=f"episode-{self._episode}.xml",
                                     media_type=topics.MJCF_MEDIA_TYPE, data=xml.encode())
-        telemetry = self._telemetry()
+        telemetry = read_telemetry(env.world)
+        self._physical = telemetry is not None
         if telemetry is None:
             x, y = scene.cell_centre(layout.start, layout)
             yaw = 0.0
@@ -279,19 +284,63 @@ class McapRecorder:
             self._hooks = None
 
     def _on_tick(self) -> None:
-        """A wheel-controller tick mid-move: sample the AGV when the next sample time has come."""
+        """A wheel-controller tick mid-move (50 per simulated second by default): sample the AGV when one is due."""
         world = self._env.world
         if world.data.time + 1e-9 < self._next_sample:
             return
         telemetry = read_telemetry(world)
         self._next_sample = telemetry.sim_time + self._motion_period
-        ns = self._clock.at(telemetry.sim_time - self._sim_start)
+        self._defer(self._write_sample, self._clock.at(telemetry.sim_time - self._sim_start), telemetry)
+
+    # -- deferred writes: what a step captured, written at the episode's end -----------------------------------------
+    def _defer(self, write: Callable[..., None], ns: int, *args: Any) -> None:
+        self._pending.append((write, ns, args))
+        if len(self._pending) >= MAX_PENDING:
+            self._drain()
+
+    def _drain(self) -> None:
+        pending, self._pending = self._pending, []
+        for write, ns, args in pending:
+            write(ns, *args)
+
+    def _write_step(self, ns: int, event: StepEvent, telemetry: Telemetry | None) -> None:
+        if telemetry is None:
+            x, y = scene.cell_centre(event.info["cell"], self._layout)
+            self._log_pose(x, y, scene.ACTION_YAWS[event.action], ns)
+        else:
+            self._write_sample(ns, telemetry)
+        terms = event.terms  # read field by field: dataclasses.asdict deep-copies and costs 6 µs a step
+        up, down, left, right = np.asarray(event.next_obs)[2:6].tolist()
+        self._log_json(topics.STEP, {
+            "episode": event.episode,
+            "step": event.step,
+            "state": _floats(event.obs),
+            "action": int(event.action),
+            "q_values": _floats(event.q_values),
+            "reward": float(event.reward),
+            "terms": {"r1": terms.r1, "r2": terms.r2, "r3": terms.r3, "r4": terms.r4, "rho": terms.rho},
+            "epsilon": event.epsilon,
+            "tau": event.tau,
+            "terminated": bool(event.terminated),
+            "truncated": bool(event.truncated),
+            "done": bool(event.terminated or event.truncated),
+            "cell": list(event.info["cell"]),
+            "neighbours": {"up": up, "down": down, "left": left, "right": right},
+            "blocked": bool(event.info.get("blocked", False)),
+        }, ns)
+
+    def _write_sample(self, ns: int, telemetry: Telemetry) -> None:
         self._log_pose(telemetry.x, telemetry.y, telemetry.yaw, ns)
         self._log_physical(telemetry, ns)
 
+    def _write_frame(self, ns: int, jpeg: bytes) -> None:
+        self._channel(topics.CAMERA).log(
+            CompressedImage(timestamp=scene.stamp(ns), frame_id="camera", data=jpeg, format="jpeg"), log_time=ns)
+
     def _log_pose(self, x: float, y: float, yaw: float, ns: int) -> None:
-        self._channel(topics.TF).log(scene.transform(x, y, yaw, ns), log_time=ns)
-        self._channel(topics.POSE).log(scene.pose_in_world(x, y, yaw, ns), log_time=ns)
+        transform, pose = scene.agv_pose(x, y, yaw, ns)
+        self._channel(topics.TF).log(transform, log_time=ns)
+        self._channel(topics.POSE).log(pose, log_time=ns)
 
     def _log_physical(self, telemetry: Telemetry, ns: int) -> None:
         self._channel(topics.RANGEFINDERS).log(LaserScan(

@@ -95,10 +95,10 @@ def scene(layout: Layout, ns: int) -> SceneUpdate:
     ])
 
 
-def transform(x: float, y: float, yaw: float, ns: int) -> FrameTransform:
-    return FrameTransform(timestamp=stamp(ns), parent_frame_id=WORLD_FRAME, child_frame_id=AGV_FRAME,
-                          translation=Vector3(x=x, y=y, z=0.0), rotation=_yaw_quaternion(yaw))
-
-
-def pose_in_world(x: float, y: float, yaw: float, ns: int) -> PoseInFrame:
-    return PoseInFrame(timestamp=stamp(ns), frame_id=WORLD_FRAME, pose=_pose(x, y, yaw=yaw))
+def agv_pose(x: float, y: float, yaw: float, ns: int) -> tuple[FrameTransform, PoseInFrame]:
+    """The world -> agv transform (what moves the AGV box and the scan in the 3D panel) and the same pose as a
+    `PoseInFrame` (what plots and the pose display read); the parts are built once for both."""
+    t, position, orientation = stamp(ns), Vector3(x=x, y=y, z=0.0), _yaw_quaternion(yaw)
+    return (FrameTransform(timestamp=t, parent_frame_id=WORLD_FRAME, child_frame_id=AGV_FRAME, translation=position,
+                           rotation=orientation),
+            PoseInFrame(timestamp=t, frame_id=WORLD_FRAME, pose=Pose(position=position, orientation=orientation)))

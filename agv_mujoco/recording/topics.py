@@ -13,7 +13,6 @@ SCENE = "/scene"
 TF = "/tf"
 POSE = "/agv/pose"
 RANGEFINDERS = "/agv/rangefinders"
-NEIGHBOURS = "/agv/neighbours"
 WHEELS = "/agv/wheels"
 STEP = "/rl/step"
 EPISODE = "/rl/episode"
@@ -62,6 +61,8 @@ JSON_SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
             "done": {"type": "boolean"},
             "cell": _CELL,
             "blocked": {"type": "boolean"},
+            "neighbours": {"type": "object", "description": "sensed values after the move: -1 obstacle, 0 free, 1 goal",
+                           "properties": {name: _NUMBER for name in ("up", "down", "left", "right")}},
         },
     }),
     EPISODE: ("agv_mujoco.Episode", {
@@ -75,10 +76,6 @@ JSON_SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
             "collisions": {"type": "integer"},
             "extra": {"type": "object"},
         },
-    }),
-    NEIGHBOURS: ("agv_mujoco.Neighbours", {
-        "type": "object",
-        "properties": {name: {"type": "integer"} for name in ("up", "down", "left", "right")},
     }),
     WHEELS: ("agv_mujoco.Wheels", {
         "type": "object",

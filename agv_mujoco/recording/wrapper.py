@@ -36,7 +36,7 @@ class RecordingWrapper(gym.Wrapper):
 
     def annotate(self, *, q_values: Any = None, epsilon: float | None = None, tau: float | None = None) -> None:
         """Attach the agent's view (Q-values of the 4 actions, ε, τ) to the next `step`."""
-        self._annotation = {"q_values": None if q_values is None else np.asarray(q_values, dtype=float),
+        self._annotation = {"q_values": None if q_values is None else np.array(q_values, dtype=float),
                             "epsilon": epsilon, "tau": tau}
 
     def reset(self, **kwargs: Any):
