@@ -61,7 +61,7 @@ def record_run(path: Path, episodes: int = 3, physical: bool = False, seed: int 
                          "reward": reward, "cell": list(info["cell"]), "terms": info["reward_terms"]})
             done = terminated or truncated
             if physical:
-                recorder.log_frame(np.full((24, 32, 3), 40 * episode, dtype=np.uint8))
+                recorder.on_frame(np.full((24, 32, 3), 40 * episode, dtype=np.uint8))
     wrapped.close()
     recorder.close()
     return sent
