@@ -1,12 +1,15 @@
 """`--record FILE.mcap` for the commands that run episodes (train, eval, render, transfer), defined once here.
 
 A command adds the flag with `add_record_argument(parser)` and passes ``observers=record_observers(args, ...)`` to
-its loop; the loop closes the recorder like any other observer.
+its loop, which closes the recorder like any other observer; for a loop that leaves its observers open,
+``with recording(args, ...) as observers:`` closes them.
 """
 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -31,3 +34,15 @@ def record_observers(args: argparse.Namespace, *, config: Any = None, seeds: dic
     arguments = {k: v for k, v in vars(args).items() if k != "func"}
     return [open_recorder(path, command=f"agv {args.command}", arguments=arguments, config=config, seeds=seeds,
                           **options)]
+
+
+@contextmanager
+def recording(args: argparse.Namespace, *, config: Any = None, seeds: dict[str, Any] | None = None,
+              **options: Any) -> Iterator[list[RunObserver]]:
+    """`record_observers` for loops that do not close their observers (`rendering.render_episode`)."""
+    observers = record_observers(args, config=config, seeds=seeds, **options)
+    try:
+        yield observers
+    finally:
+        for observer in observers:
+            observer.close()
