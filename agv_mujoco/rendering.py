@@ -196,11 +196,16 @@ def render_episode(
         trail = Trail()
         next_frame = [world.data.time]
 
+        frame_observers = [o for o in observers if hasattr(o, "on_frame")]
+
         def capture() -> None:
             x, y, _ = world.controller.pose()
             trail.add(x, y)
             if world.data.time + 1e-9 >= next_frame[0]:
-                writer.write(renderer.render(world.data, camera, trail.points))
+                frame = renderer.render(world.data, camera, trail.points)
+                writer.write(frame)
+                for observer in frame_observers:  # a recorder logs the same frames (foxglove.CompressedImage)
+                    observer.on_frame(frame)
                 next_frame[0] += 1.0 / fps
 
         world.controller.tick_hooks.append(capture)

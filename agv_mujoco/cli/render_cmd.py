@@ -9,6 +9,7 @@ import numpy as np
 
 from agv_mujoco.cli.common import CLIError, user_errors
 from agv_mujoco.maps import resolve
+from agv_mujoco.recording.cli_support import add_record_argument, recording
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -26,6 +27,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--max-steps", type=int, help="cap on moves (default: the MDP's cap for the map size)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_record_argument(parser)
     parser.set_defaults(func=render)
 
 
@@ -51,8 +53,9 @@ def render(args: argparse.Namespace) -> int:
         policy = load_policy(args.policy)
     from agv_mujoco.rendering import render_episode  # imports MuJoCo (headless EGL unless MUJOCO_GL is set)
 
-    video = render_episode(policy, layout, args.out, args.camera, args.fps, mode=args.mode, seed=args.seed,
-                           width=width, height=height, max_steps=args.max_steps, progress=not args.no_progress)
+    with recording(args, config={"policy": str(args.policy), "map": args.map}, seeds={"render": args.seed}) as obs:
+        video = render_episode(policy, layout, args.out, args.camera, args.fps, obs, mode=args.mode, seed=args.seed,
+                               width=width, height=height, max_steps=args.max_steps, progress=not args.no_progress)
     outcome = "reached the goal" if video.success else "did not reach the goal"
     print(f"wrote {video.path}: {video.frames} frames at {video.fps:g} fps, {width}x{height}, camera {args.camera}")
     print(f"{layout.name or args.map}: {outcome} in {video.steps} moves (optimal {video.optimal_length}), "
