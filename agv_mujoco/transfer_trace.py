@@ -6,8 +6,9 @@ from a copy of it.  `first_divergence` compares two traces of one task.  Because
 can only part where the physical world reports something the grid does not: a different sensed neighbour, or a
 move that ended elsewhere.  The cause blamed is the physical event that explains it:
 
-- "timeout" / "contact": the last controller timeout or shelf contact at or before the divergent step; a disturbed
-  AGV is the reason its later sensing or cell differs, so the event wins over its symptom;
+- "timeout" / "contact": the last controller timeout or shelf contact before the divergent step, or on it when the
+  observation still agreed there (the move itself went wrong); a disturbed AGV is the reason its later sensing or
+  cell differs, so the event wins over its symptom;
 - "sensing": no such event, but the rangefinders reported other neighbour values than the map;
 - "motion": no such event and the same observation, yet the move ended in another cell (pose drift);
 - "policy": the same observation gave another action, which means the acting is not deterministic (a bug).
@@ -157,16 +158,14 @@ def first_divergence(grid: Trace, mujoco: Trace) -> Divergence | None:
     last_event: tuple[int, str] | None = None
     for index, (g, m) in enumerate(zip(grid.steps, mujoco.steps, strict=False)):
         step = index + 1
-        if m.physics.get("timeout"):
-            last_event = (step, "timeout")
-        elif m.physics.get("contacts"):
-            last_event = (step, "contact")
-        if g.obs == m.obs and g.action == m.action and g.cell == m.cell and g.blocked == m.blocked:
-            continue
-        if last_event is not None:
-            cause_step, cause = last_event
+        event = "timeout" if m.physics.get("timeout") else "contact" if m.physics.get("contacts") else None
+        if g.obs != m.obs:  # seen before this step's move: only an earlier event can explain it
+            cause_step, cause = last_event or (step, "sensing")
         else:
-            cause_step = step
-            cause = "sensing" if g.obs != m.obs else "policy" if g.action != m.action else "motion"
+            if event is not None:
+                last_event = (step, event)
+            if g.action == m.action and g.cell == m.cell and g.blocked == m.blocked:
+                continue
+            cause_step, cause = last_event or (step, "policy" if g.action != m.action else "motion")
         return Divergence(step, cause, cause_step, _view(g), _view(m))
     return None

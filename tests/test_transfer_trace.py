@@ -60,6 +60,15 @@ def test_a_contact_on_the_divergent_step_is_the_cause():
     assert (d.step, d.cause, d.cause_step) == (2, "contact", 2)
 
 
+def test_a_wrong_reading_then_a_crash_on_the_same_step_is_sensing():
+    """A phantom free cell: the physical AGV drives into the shelf the grid knows is there."""
+    mujoco = physical_trace(*straight(True, s1={"after": (0, 1), "contacts": 1, "timeout": True}))
+    grid = straight(False)
+    grid[1] = step((0, 1), 3, (0, 1), sensed=(0, 0, 0, -1), blocked=True, physical=False)
+    d = first_divergence(grid_trace(*grid), mujoco)
+    assert (d.step, d.cause, d.cause_step) == (2, "sensing", 2)
+
+
 def test_an_event_that_changes_nothing_is_not_a_divergence():
     mujoco = physical_trace(*straight(True, s1={"contacts": 2}))
     assert first_divergence(grid_trace(*straight(False)), mujoco) is None

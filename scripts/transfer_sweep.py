@@ -1,0 +1,102 @@
+"""Success and path agreement of one policy against each physical disturbance: rangefinder noise, floor friction
+(wheel slip) and the wheel torque limit, one at a time, the others nominal.  Prints a table and draws a PNG.
+
+Every level runs the same tasks (`agv_mujoco.transfer.make_tasks`), so the grid column is the same policy on the
+same tasks at every level and only the physical world changes.
+
+    python scripts/transfer_sweep.py --policy policies/bper-paper10.pt [--map paper-10] [--tasks 40] [--seed 0]
+        [--workers 2] [--max-steps 100] [--out docs/img/transfer_sweep.png] [--json sweep.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from agv_mujoco.agents import load_policy
+from agv_mujoco.transfer import transfer
+
+SWEEPS: dict[str, tuple[str, str, list[float]]] = {
+    "rangefinder_noise": ("rangefinder noise std (m)", "nominal 0", [0.0, 0.05, 0.1, 0.2, 0.3, 0.5]),
+    "floor_friction": ("tyre-floor friction", "nominal 1.0", [1.0, 0.5, 0.3, 0.2, 0.1, 0.05]),
+    "wheel_torque_limit": ("wheel torque limit (N m)", "nominal 12", [12.0, 6.0, 4.0, 2.0, 1.0, 0.5]),
+}
+
+
+def sweep(policy_path: Path, map_spec: str, tasks: int, seed: int, workers: int,
+          max_steps: int | None) -> list[dict[str, Any]]:
+    """One row per (disturbance, level) with the transfer summary's figures."""
+    policy = load_policy(policy_path)
+    rows = []
+    for name, (_, _, levels) in SWEEPS.items():
+        for level in levels:
+            report = transfer(policy, map_spec, tasks=tasks, seed=seed, physics={name: level}, workers=workers,
+                              max_steps=max_steps)
+            s = report["summary"]
+            rows.append({"disturbance": name, "level": level, **{k: s[k] for k in (
+                "success_grid", "success_mujoco", "identical_paths", "contacts", "timeouts", "causes",
+                "pose_error_mean_m", "wall_s")}})
+            print(_row(rows[-1]), flush=True)
+    return rows
+
+
+def _row(r: dict[str, Any]) -> str:
+    causes = " ".join(f"{k}:{v}" for k, v in r["causes"].items() if v) or "-"
+    pose = "-" if r["pose_error_mean_m"] is None else f"{r['pose_error_mean_m']:.4f}"
+    return (f"| {r['disturbance']} | {r['level']:g} | {r['success_grid']:.3f} | {r['success_mujoco']:.3f} | "
+            f"{r['identical_paths']:.3f} | {r['contacts']} | {r['timeouts']} | {pose} | {causes} | {r['wall_s']:.0f} |")
+
+
+def draw(rows: list[dict[str, Any]], out: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(SWEEPS), figsize=(4.2 * len(SWEEPS), 3.6), sharey=True)
+    for ax, (name, (label, nominal, _)) in zip(axes, SWEEPS.items(), strict=True):
+        mine = [r for r in rows if r["disturbance"] == name]
+        levels = [r["level"] for r in mine]
+        ax.plot(levels, [r["success_grid"] for r in mine], "k--", label="success, grid")
+        ax.plot(levels, [r["success_mujoco"] for r in mine], "o-", label="success, MuJoCo")
+        ax.plot(levels, [r["identical_paths"] for r in mine], "s-", label="identical paths")
+        ax.set_xlabel(f"{label} ({nominal})")
+        ax.set_ylim(-0.03, 1.03)
+        ax.grid(alpha=0.3)
+        if name != "rangefinder_noise":
+            ax.invert_xaxis()  # harder to the right in every panel
+    axes[0].set_ylabel("fraction of tasks")
+    axes[0].legend(loc="lower left", fontsize=8)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--policy", type=Path, default=Path("policies/bper-paper10.pt"))
+    parser.add_argument("--map", default="paper-10")
+    parser.add_argument("--tasks", type=int, default=40)
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--max-steps", type=int, default=100,
+                        help="episode cap: a disturbed AGV that loops would otherwise drive the MDP's full cap")
+    parser.add_argument("--out", type=Path, default=Path("docs/img/transfer_sweep.png"))
+    parser.add_argument("--json", type=Path, help="also write the rows here")
+    args = parser.parse_args()
+    print("| disturbance | level | success grid | success MuJoCo | identical paths | contacts | timeouts "
+          "| pose error mean (m) | divergence causes | wall (s) |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    rows = sweep(args.policy, args.map, args.tasks, args.seed, args.workers, args.max_steps)
+    draw(rows, args.out, f"{args.policy.name} on {args.map}: {args.tasks} tasks per level, greedy, "
+                         f"cap {args.max_steps}")
+    print(f"wrote {args.out}")
+    if args.json is not None:
+        args.json.write_text(json.dumps(rows, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()
