@@ -40,8 +40,8 @@ def best_rate(run, repeats: int = 3) -> float:
     return max(rates)
 
 
-def bare_rates(world: MujocoWorld, steps: int) -> tuple[float, float]:
-    """Steps/s of plain mj_step with all sensors, and of the world's stepping pattern."""
+def bare_rates(world: MujocoWorld, steps: int) -> tuple[float, float, float]:
+    """Steps/s of plain mj_step with every sensor, with none, and in the world's stepping pattern."""
     m, d, cfg = world.model, world.data, world.config
     ctl = world.controller
     wheel = 2.0
@@ -56,6 +56,12 @@ def bare_rates(world: MujocoWorld, steps: int) -> tuple[float, float]:
     fast = int(m.opt.disableflags) | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
     normal = int(m.opt.disableflags)
 
+    def no_sensors() -> int:
+        m.opt.disableflags = fast
+        mujoco.mj_step(m, d, steps)
+        m.opt.disableflags = normal
+        return steps
+
     def pattern() -> int:
         for _ in range(steps // n):
             m.opt.disableflags = fast
@@ -64,7 +70,7 @@ def bare_rates(world: MujocoWorld, steps: int) -> tuple[float, float]:
             mujoco.mj_step(m, d)
         return steps // n * n
 
-    return best_rate(plain), best_rate(pattern)
+    return best_rate(plain), best_rate(no_sensors), best_rate(pattern)
 
 
 def walk(world: MujocoWorld, layout, moves: int, seed: int) -> dict:
@@ -116,17 +122,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=20000, help="steps per bare-rate sample")
     parser.add_argument("--frames", type=int, default=60, help="frames per rendering sample")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--control-hz", type=float, default=PhysicsConfig.control_hz,
+                        help="controller rate (default %(default)s Hz)")
     parser.add_argument("--all-cores", action="store_true", help="do not pin the process to one core")
     args = parser.parse_args(argv)
     if not args.all_cores and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     layout = resolve(args.map).sample(np.random.default_rng(args.seed))
-    config = PhysicsConfig()
+    config = PhysicsConfig(control_hz=args.control_hz)
 
     build_ms = 1000 / best_rate(lambda: (build_spec(layout, config.timestep).compile(), 1)[1], repeats=5)
     world = MujocoWorld(config)
     world.reset(layout, layout.start, np.random.default_rng(args.seed))
-    plain, pattern = bare_rates(world, args.steps)
+    plain, bare, pattern = bare_rates(world, args.steps)
     w = walk(world, layout, args.moves, args.seed)
     steps_per_move = w["steps"] / w["executed"]
     bound = pattern / steps_per_move
@@ -139,6 +147,7 @@ def main(argv: list[str] | None = None) -> int:
         ("map", f"{args.map} ({layout.rows}x{layout.cols}, {int(layout.obstacles.sum())} shelf cells)"),
         ("build + compile", f"{build_ms:.1f} ms"),
         ("bare mj_step, every sensor every step", f"{plain:,.0f} steps/s"),
+        ("bare mj_step, sensors off", f"{bare:,.0f} steps/s"),
         ("bare mj_step, world pattern", f"{pattern:,.0f} steps/s (sensors on 1 step in "
                                         f"{config.steps_per_tick})"),
         ("moves", f"{w['executed']} executed, {w['blocked']} blocked (no physics), {w['timeouts']} timeouts"),
