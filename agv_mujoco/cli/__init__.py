@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from agv_mujoco.cli.common import CLIError, OneLineParser
 
 COMMAND_MODULES = (
+    "agv_mujoco.cli.demo_cmd",
     "agv_mujoco.cli.map_cmd",
     "agv_mujoco.cli.inspect_cmd",
     "agv_mujoco.cli.render_cmd",

@@ -1,0 +1,90 @@
+"""`agv demo`: the whole product in one short run, on defaults.
+
+It shows a map and its optimal path, trains B-PER DQN briefly on the fast grid, evaluates the policy greedily and
+stochastically with the paper's metrics, then lets the physical MuJoCo AGV drive it and writes the video and an MCAP
+log of that drive.  Each step calls the same library functions as the dedicated commands (`agv map show`,
+`agv train`, `agv eval`, `agv render --record`), which are printed so a user can go on from there.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from agv_mujoco.cli.common import user_errors
+from agv_mujoco.drawing import ascii_map
+from agv_mujoco.maps import resolve
+from agv_mujoco.planning import shortest_path
+
+VIDEO_MOVES_PER_OPTIMAL = 3
+"""The demo video stops after this many times the optimal number of moves, so a looping policy cannot make it long."""
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    parser = sub.add_parser("demo", help="train briefly, evaluate, and film the physical AGV (video + MCAP log)")
+    parser.add_argument("--map", default="paper-10", help="a single map: shipped name or file (default paper-10)")
+    parser.add_argument("--episodes", type=int, default=150, help="training episodes (default 150)")
+    parser.add_argument("--tasks", type=int, default=100, help="evaluation tasks per mode (default 100)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, default=Path("runs/demo"), help="output folder (default runs/demo)")
+    parser.add_argument("--camera", choices=("chase", "top"), default="chase")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser.set_defaults(func=demo)
+
+
+@user_errors
+def demo(args: argparse.Namespace) -> int:
+    from agv_mujoco.agents import load_policy
+    from agv_mujoco.evaluation import evaluate, summary_lines
+    from agv_mujoco.recording import open_recorder
+    from agv_mujoco.training import TrainConfig, train
+
+    if args.episodes < 1 or args.tasks < 1:
+        raise ValueError("--episodes and --tasks must be at least 1")
+    source = resolve(args.map)
+    if not source.fixed or len(source.layouts) != 1:
+        raise ValueError(f"--map {args.map!r} must be a single map for the demo")
+    layout = source.layouts[0]
+    path = shortest_path(layout.obstacles, layout.start, layout.goal)
+    optimal = len(path) - 1
+    print(f"== 1. map {args.map} ({layout.rows}x{layout.cols}), optimal path {optimal} moves   [agv map show]")
+    print(ascii_map(layout, path=path), end="")
+
+    run_dir = args.out / "train"
+    print(f"\n== 2. training B-PER DQN on the grid, {args.episodes} episodes   "
+          f"[agv train --algo bper --map {args.map} --episodes {args.episodes} --seed {args.seed} --out {run_dir}]")
+    result = train(TrainConfig(algo="bper", map=args.map, episodes=args.episodes, seed=args.seed, out=str(run_dir)),
+                   progress=not args.no_progress)
+    print(f"completion rate (Eq. 13) {result.completion_rate:.3f} over {args.episodes} episodes, "
+          f"{result.env_steps} env steps in {result.wall_s:.1f} s")
+
+    policy = load_policy(result.policy_path)
+    reports = {}
+    for mode in ("greedy", "softmax"):
+        print(f"\n== 3. evaluation, {mode}   [agv eval --policy {result.policy_path} --map {args.map} "
+              f"--tasks {args.tasks} --mode {mode}]")
+        reports[mode] = evaluate(policy, args.map, tasks=args.tasks, seed=args.seed, mode=mode)
+        print("\n".join(summary_lines(reports[mode])))
+
+    from agv_mujoco.rendering import render_episode  # imports MuJoCo (headless EGL unless MUJOCO_GL is set)
+
+    mode = max(("greedy", "softmax"), key=lambda m: reports[m]["success_rate"])  # greedy wins ties
+    video_path, log_path = args.out / "demo.mp4", args.out / "demo.mcap"
+    print(f"\n== 4. the physical AGV drives the policy ({mode}), filmed and logged   "
+          f"[agv render --policy {result.policy_path} --map {args.map} --mode {mode} --record {log_path}]")
+    recorder = open_recorder(log_path, command="agv demo", arguments={k: str(v) for k, v in vars(args).items()
+                                                                       if k != "func"},
+                             config={"map": args.map, "mode": mode, "policy": str(result.policy_path)},
+                             seeds={"train": args.seed, "render": args.seed})
+    try:
+        video = render_episode(policy, layout, video_path, args.camera, 30.0, [recorder], mode=mode, seed=args.seed,
+                               width=320, height=240, max_steps=VIDEO_MOVES_PER_OPTIMAL * optimal,
+                               progress=not args.no_progress)
+    finally:
+        recorder.close()
+    outcome = "reached the goal" if video.success else "did not reach the goal"
+    print(f"the AGV {outcome} in {video.steps} moves (optimal {optimal}); {video.contacts} contacts, "
+          f"{video.timeouts} controller timeouts, {video.sim_time:.1f} s simulated in {video.wall_time:.1f} s")
+    print(f"\nvideo  {video.path} ({video.frames} frames)\nlog    {log_path}   (open in Foxglove, or: agv inspect "
+          f"{log_path})\npolicy {result.policy_path}")
+    return 0
