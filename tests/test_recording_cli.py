@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import csv
+import subprocess
+import sys
 
 import pytest
 from recording_helpers import record_run
 
 from agv_mujoco.cli import main
+from agv_mujoco.recording import LogScan
+from agv_mujoco.recording.inspection import episode_steps
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -87,7 +91,6 @@ def test_actions_are_exclusive(log, capsys):
 def test_record_flag_gives_a_recorder_with_the_run_metadata(tmp_path):
     import argparse
 
-    from agv_mujoco.recording import LogScan
     from agv_mujoco.recording.cli_support import add_record_argument, record_observers
 
     parser = argparse.ArgumentParser()
@@ -101,3 +104,19 @@ def test_record_flag_gives_a_recorder_with_the_run_metadata(tmp_path):
     recorder.close()
     metadata = {m.name: m.metadata for m in LogScan(path).metadata()}
     assert metadata["run"]["command"] == "agv train" and metadata["seeds"] == {"seed": "3"}
+
+
+def test_train_and_eval_record_their_runs(tmp_path, capsys):
+    # Real processes: training switches the FPU to flush-to-zero (TensorBoard's stack), which hypothesis refuses.
+    train_log, eval_log = tmp_path / "train.mcap", tmp_path / "eval.mcap"
+    for argv in (["train", "--episodes", "3", "--out", str(tmp_path / "run"), "--no-progress", "--mdp", "max_steps=30",
+                  "--record", str(train_log)],
+                 ["eval", "--policy", str(tmp_path / "run" / "policy.pt"), "--tasks", "2", "--record", str(eval_log)]):
+        done = subprocess.run([sys.executable, "-m", "agv_mujoco", *argv], capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr
+    for log, command, episodes in ((train_log, "agv train", 3), (eval_log, "agv eval", 2)):
+        code, out, _ = run(capsys, "inspect", str(log))
+        assert code == 0 and f"episodes: {episodes}," in out
+        assert {m.name: m.metadata for m in LogScan(log).metadata()}["run"]["command"] == command
+    first = next(episode_steps(train_log, 0))
+    assert len(first["q_values"]) == 4 and first["epsilon"] is not None  # training records what the agent saw

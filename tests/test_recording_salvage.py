@@ -34,10 +34,10 @@ def recorded(tmp_path_factory):
 
 
 @settings(max_examples=25, deadline=None)
-@given(fraction=st.floats(0.0, 1.0))
-def test_every_flushed_episode_survives_a_cut(recorded, tmp_path_factory, fraction):
+@given(per_million=st.integers(0, 1_000_000))  # integers: another test's library may have set flush-to-zero,
+def test_every_flushed_episode_survives_a_cut(recorded, tmp_path_factory, per_million):  # which hypothesis refuses
     data, flushed = recorded
-    cut = 8 + round(fraction * (len(data) - 8))  # keep the magic: a file without it is not MCAP at all
+    cut = 8 + per_million * (len(data) - 8) // 1_000_000  # keep the magic: a file without it is not MCAP at all
     folder = tmp_path_factory.mktemp("cut")
     (folder / "cut.mcap").write_bytes(data[:cut])
     report = salvage(folder / "cut.mcap", folder / "saved.mcap")

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import IO, Any
 
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
-from mcap.exceptions import EndOfFile, McapError
+from mcap.exceptions import EndOfFile, McapError, RecordLengthLimitExceeded
 from mcap.records import Attachment, Channel, Chunk, Footer, Header, McapRecord, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
@@ -88,9 +88,14 @@ class LogScan:
                         elif isinstance(item, Footer):
                             self.complete = True
                         yield item
+            except (EndOfFile, RecordLengthLimitExceeded):
+                # foxglove-sdk opens a chunk with a placeholder length (all ones) that it fills in when the chunk
+                # is closed, so a killed writer leaves a length far beyond the end of the file.
+                self.complete = False
+                self.error = "the file ends inside a record"
             except (McapError, ValueError, RuntimeError) as exc:  # zstd and CRC failures are ValueError/McapError
                 self.complete = False
-                self.error = f"{type(exc).__name__}: {exc}" if str(exc) else "the file ends inside a record"
+                self.error = f"{type(exc).__name__}: {exc}"
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[tuple[Channel, Message]]:
         wanted = None if topics is None else set(topics)
