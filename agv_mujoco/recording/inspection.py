@@ -102,9 +102,11 @@ def episode_steps(path: str | Path, episode: int) -> Iterator[dict[str, Any]]:
             yield step
 
 
+SIDES = ("up", "down", "left", "right")
 CSV_COLUMNS = (["log_time_ns", "episode", "step"] + [f"state_{i}" for i in range(6)] + ["action"]
                + [f"q_{i}" for i in range(4)] + ["reward", "r1", "r2", "r3", "r4", "rho", "epsilon", "tau",
-                                                 "terminated", "truncated", "done", "row", "col", "blocked"])
+                                                 "terminated", "truncated", "done", "row", "col", "blocked"]
+               + [f"neighbour_{side}" for side in SIDES])
 
 
 def _csv_row(log_time: int, step: dict[str, Any]) -> list[Any]:
@@ -112,7 +114,8 @@ def _csv_row(log_time: int, step: dict[str, Any]) -> list[Any]:
     terms = step["terms"]
     return ([log_time, step["episode"], step["step"], *step["state"], step["action"], *q, step["reward"],
              terms["r1"], terms["r2"], terms["r3"], terms["r4"], terms["rho"], step["epsilon"], step["tau"],
-             step["terminated"], step["truncated"], step["done"], *step["cell"], step["blocked"]])
+             step["terminated"], step["truncated"], step["done"], *step["cell"], step["blocked"],
+             *(step["neighbours"][side] for side in SIDES)])
 
 
 def export_csv(path: str | Path, out: str | Path) -> int:
