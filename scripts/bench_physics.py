@@ -43,9 +43,7 @@ def best_rate(run, repeats: int = 3) -> float:
 def bare_rates(world: MujocoWorld, steps: int) -> tuple[float, float, float]:
     """Steps/s of plain mj_step with every sensor, with none, and in the world's stepping pattern."""
     m, d, cfg = world.model, world.data, world.config
-    ctl = world.controller
-    wheel = 2.0
-    d.ctrl[ctl._ctrl_left], d.ctrl[ctl._ctrl_right] = -wheel, wheel
+    d.ctrl[m.actuator("wheel_left").id], d.ctrl[m.actuator("wheel_right").id] = -2.0, 2.0  # turn in place
     mujoco.mj_step(m, d, 200)
 
     def plain() -> int:
