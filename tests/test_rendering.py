@@ -63,3 +63,22 @@ def test_render_cli_rejects_bad_values_in_one_line(capsys):
     assert main(["render", "--policy", "optimal", "--map", "no-such-map"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 2 and "Traceback" not in err
+
+
+class _Scripted:
+    """A stand-in for a trained policy: plays a fixed list of actions, checking it is called like `Policy.act`."""
+
+    def __init__(self, actions: list[int]) -> None:
+        self.actions = list(actions)
+
+    def act(self, obs: np.ndarray, mode: str, rng: np.random.Generator) -> int:
+        assert obs.shape == (6,) and mode == "softmax" and isinstance(rng, np.random.Generator)
+        return self.actions.pop(0)
+
+
+def test_a_policy_that_only_bumps_is_capped_and_its_video_has_no_motion(tmp_path):
+    fps = 10
+    video = render_episode(_Scripted([0, 2, 0]), TINY, tmp_path / "bump.mp4", "top", fps, mode="softmax",
+                           max_steps=3, width=160, height=120, progress=False)
+    assert not video.success and video.steps == 3 and video.blocked == 3 and video.path_length == 0
+    assert video.sim_time == 0.0 and video.frames == 1 + round(END_HOLD_S * fps)
