@@ -95,8 +95,8 @@ class _RunFiles:
         self.timing.write(f"{row['episode']},{wall_s:.3f},{steps_per_s:.1f}\n")
         if self.tb is not None:
             for key in ("return", "steps", "success", "completion_rate", "epsilon", "tau", "mean_loss"):
-                if isinstance(row[key], int | float) and not (isinstance(row[key], float) and math.isnan(row[key])):
-                    self.tb.add_scalar(f"train/{key}", row[key], row["episode"], walltime=None)
+                if not math.isnan(row[key]):  # tau of an epsilon-greedy run, loss before learning starts
+                    self.tb.add_scalar(f"train/{key}", row[key], row["episode"])
             self.tb.add_scalar("train/steps_per_s", steps_per_s, row["episode"])
 
     def flush(self) -> None:

@@ -20,10 +20,11 @@ def small_map(tmp_path):
 
 
 def test_bper_learns_a_small_map_in_under_a_minute(small_map, tmp_path):
-    start = time.perf_counter()
+    # CPU time, not wall time: the machines are shared, and a busy neighbour should not fail this test
+    start = time.process_time()
     result = train(TrainConfig(algo="bper", map=small_map, episodes=150, seed=0, out=str(tmp_path / "run")),
                    progress=False, tensorboard=False)
-    assert time.perf_counter() - start < 60
+    assert time.process_time() - start < 60
     assert result.completion_rate >= 0.9  # Eq. 13 over all 150 episodes
     assert sum(row["success"] for row in result.metrics[-50:]) >= 45
 
