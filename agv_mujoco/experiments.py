@@ -1,0 +1,178 @@
+"""The paper's experiments over seeds (issue 7): which runs a sweep holds, running one, and dispatching many.
+
+A sweep is a list of `RunSpec`s, each one training run (`agv_mujoco.training.train`) followed by its evaluations
+(`agv_mujoco.evaluation.evaluate`).  Every run lives in its own directory under the sweep root, so a run is the
+unit of work for any executor (local processes or Ray tasks) and a re-run skips what is on disk already:
+
+    ROOT/<map>/<algo>/seed<N>/{config.json, metrics.csv, timing.csv, policy.pt, eval-<map>-<mode>.json}
+
+Two groups of runs:
+- *paper*: trained and evaluated on one fixed map (``paper-10``, ``paper-30``), the same task every episode
+  (Sections 4.2-4.3: Figures 6-10, Tables 2-4);
+- *generalisation* (beyond the paper): trained on a new random layout per episode and evaluated on layouts it never
+  saw, drawn from an evaluation seed stream disjoint from the training one (``random:10x10`` and
+  ``warehouse:20x30``).
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+from agv_mujoco.agents import PRESETS, load_policy
+from agv_mujoco.evaluation import evaluate
+from agv_mujoco.training import TrainConfig, read_metrics, train
+
+ALGOS: tuple[str, ...] = ("bper", "dqn", "ddqn", "dueling", "per")
+PAPER_MAPS: tuple[str, ...] = ("paper-10", "paper-30")
+GENERAL_TRAIN_MAP = "random:10x10"
+GENERAL_EVAL_MAPS: tuple[str, ...] = ("random:10x10", "warehouse:20x30")
+MODES: tuple[str, ...] = ("greedy", "softmax")
+EVAL_SEED_OFFSET = 10_000
+"""Evaluation seeds are the run seed plus this, so evaluation layouts and tasks come from another stream than the
+training ones (unseen layouts for generator maps)."""
+
+
+def slug(map_spec: str) -> str:
+    """A map spec as a directory/file name (``random:10x10`` -> ``random_10x10``)."""
+    return map_spec.replace(":", "_").replace("/", "_")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One training run and the evaluations that follow it.  `out` is relative to the sweep root, so the same spec
+    runs on any machine (a Ray worker writes into its own scratch directory)."""
+
+    algo: str
+    map: str
+    seed: int
+    episodes: int
+    eval_maps: tuple[str, ...]
+    tasks: int
+
+    @property
+    def out(self) -> str:
+        return f"{slug(self.map)}/{self.algo}/seed{self.seed}"
+
+    def eval_path(self, run_dir: Path, eval_map: str, mode: str) -> Path:
+        return run_dir / f"eval-{slug(eval_map)}-{mode}.json"
+
+
+def plan(algos: Sequence[str] = ALGOS, maps: Sequence[str] = PAPER_MAPS, seeds: int = 5, episodes: int = 500,
+         tasks: int = 500, general: bool = True, seeds_for: Mapping[str, int] | None = None) -> list[RunSpec]:
+    """Every run of a sweep: algos x paper maps x seeds, plus (with `general`) algos x seeds on random layouts.
+    `seeds_for` gives some training maps (``paper-30``, `GENERAL_TRAIN_MAP`) another seed count, to fit a budget."""
+    unknown = sorted(set(algos) - set(PRESETS))
+    if unknown:
+        raise ValueError(f"unknown algorithms {', '.join(unknown)}; choose from {', '.join(PRESETS)}")
+    seeds_for = seeds_for or {}
+    groups = [(m, (m,)) for m in maps] + ([(GENERAL_TRAIN_MAP, GENERAL_EVAL_MAPS)] if general else [])
+    return [RunSpec(a, m, s, episodes, eval_maps, tasks) for m, eval_maps in groups for a in algos
+            for s in range(seeds_for.get(m, seeds))]
+
+
+def _trained(run_dir: Path, episodes: int) -> bool:
+    return (run_dir / "policy.pt").exists() and len(read_metrics(run_dir / "metrics.csv")) == episodes
+
+
+def _evaluated(path: Path, tasks: int) -> bool:
+    return path.exists() and json.loads(path.read_text())["tasks"] == tasks
+
+
+def is_done(spec: RunSpec, root: Path) -> bool:
+    """Trained for `spec.episodes` and every evaluation on disk with `spec.tasks` tasks: nothing left to do."""
+    run_dir = root / spec.out
+    return _trained(run_dir, spec.episodes) and all(
+        _evaluated(spec.eval_path(run_dir, m, mode), spec.tasks) for m in spec.eval_maps for mode in MODES)
+
+
+def execute(spec: RunSpec, root: str | Path) -> dict[str, Any]:
+    """Train (or resume: an interrupted run continues from its state.pt, a shorter one is extended) and evaluate
+    what is missing; returns the spec and the wall seconds this call spent."""
+    start = time.perf_counter()
+    run_dir = Path(root) / spec.out
+    config = TrainConfig(algo=spec.algo, map=spec.map, episodes=spec.episodes, seed=spec.seed, out=str(run_dir))
+    if not _trained(run_dir, spec.episodes):
+        resume = (run_dir / "state.pt").exists() and _same_run(run_dir, config)
+        train(config, resume=resume, progress=False, tensorboard=False)
+    policy = load_policy(run_dir / "policy.pt")
+    for eval_map in spec.eval_maps:
+        for mode in MODES:
+            path = spec.eval_path(run_dir, eval_map, mode)
+            if not _evaluated(path, spec.tasks):
+                result = evaluate(policy, eval_map, tasks=spec.tasks, seed=EVAL_SEED_OFFSET + spec.seed, mode=mode)
+                for episode in result["episodes"]:
+                    del episode["path"]  # up to 1200 cells per task: the figures need lengths only
+                path.write_text(json.dumps(result) + "\n")
+    return {"spec": asdict(spec), "wall_s": time.perf_counter() - start}
+
+
+def _same_run(run_dir: Path, config: TrainConfig) -> bool:
+    saved = json.loads((run_dir / "config.json").read_text())["train"]
+    return all(saved[k] == getattr(config, k) for k in ("algo", "map", "seed", "task", "world"))
+
+
+def _execute_packed(spec: RunSpec, files: dict[str, bytes]) -> tuple[dict[str, Any], dict[str, bytes]]:
+    """`execute` in a scratch directory seeded with the run's files so far; returns them all, for executors whose
+    workers share no filesystem with the driver (Ray)."""
+    with tempfile.TemporaryDirectory() as scratch:
+        run_dir = Path(scratch) / spec.out
+        unpack(files, run_dir)
+        summary = execute(spec, scratch)
+        return summary, pack(run_dir)
+
+
+def pack(run_dir: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in run_dir.glob("*") if p.is_file()} if run_dir.exists() else {}
+
+
+def unpack(files: dict[str, bytes], run_dir: Path) -> None:
+    run_dir.mkdir(parents=True, exist_ok=True)
+    for name, data in files.items():
+        (run_dir / name).write_bytes(data)
+
+
+def _cost(spec: RunSpec) -> tuple[int, int]:
+    """Sort key for longest first (a 30x30 run takes several times a 10x10 one; more evaluation maps cost more), so
+    the last worker does not finish alone."""
+    return max(int(n) for n in spec.map.replace("-", "x").replace(":", "x").split("x") if n.isdigit()), len(
+        spec.eval_maps)
+
+
+def run_local(specs: Iterable[RunSpec], root: Path, workers: int,
+              report: Callable[[dict[str, Any]], None] = print) -> None:
+    """Run specs in `workers` processes (spawned: a fresh interpreter per worker, no inherited BLAS threads)."""
+    specs = sorted(specs, key=_cost, reverse=True)
+    if workers <= 1:
+        for spec in specs:
+            report(execute(spec, root))
+        return
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+        for future in as_completed([pool.submit(execute, spec, root) for spec in specs]):
+            report(future.result())
+
+
+def run_ray(specs: Iterable[RunSpec], root: Path, address: str,
+            report: Callable[[dict[str, Any]], None] = print) -> None:
+    """Run specs as Ray tasks (one CPU each) on the cluster at `address`; run files travel with the tasks, so the
+    workers need no shared filesystem.  Ray is the optional extra ``agv-mujoco[ray]``."""
+    try:
+        import ray
+    except ImportError:
+        raise SystemExit("--ray needs Ray, which is not installed: pip install 'agv-mujoco[ray]'") from None
+    ray.init(address=address)
+    remote = ray.remote(num_cpus=1)(_execute_packed)
+    pending = {remote.remote(spec, pack(root / spec.out)): spec for spec in sorted(specs, key=_cost, reverse=True)}
+    while pending:
+        [ready], _ = ray.wait(list(pending))
+        spec = pending.pop(ready)
+        summary, files = ray.get(ready)
+        unpack(files, root / spec.out)
+        report(summary)

@@ -1,0 +1,83 @@
+"""Reproduce the paper's experiments over seeds: train, evaluate, then draw Figures 6-10 and Tables 2-4.
+
+Default sweep: 5 algorithms x {paper-10, paper-30} x 5 seeds x 500 episodes, each run evaluated on 500 tasks with
+greedy and softmax acting, plus the generalisation runs (trained on random:10x10, evaluated on unseen random:10x10
+and warehouse:20x30 layouts).  Runs go to local processes (--workers, default the CPU count) or to a Ray cluster
+(--ray ADDRESS, needs the optional extra agv-mujoco[ray]).  Finished runs are skipped on a re-run; interrupted ones
+resume from their last checkpoint.  Figures and tables/markdown go to --docs.
+
+    python scripts/reproduce_paper.py                       # the default sweep
+    python scripts/reproduce_paper.py --quick --workers 2   # tiny budgets: checks the whole pipeline in seconds
+    python scripts/reproduce_paper.py --maps paper-10 --seeds 3 --no-general
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+import sys
+import time
+from pathlib import Path
+
+from agv_mujoco.experiment_report import write_report
+from agv_mujoco.experiments import ALGOS, PAPER_MAPS, is_done, plan, run_local, run_ray
+
+QUICK = {"episodes": 5, "tasks": 3, "seeds": 1}
+"""--quick budgets: enough to run every stage (train, both evaluations, every figure) in seconds."""
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--algos", nargs="+", default=list(ALGOS), choices=ALGOS)
+    parser.add_argument("--maps", nargs="+", default=list(PAPER_MAPS), help="fixed maps of the paper group")
+    parser.add_argument("--seeds", type=int, help="seeds per algorithm and map (default 5)")
+    parser.add_argument("--episodes", type=int, help="training episodes per run (default 500)")
+    parser.add_argument("--tasks", type=int, help="evaluation tasks per run and mode (default 500)")
+    parser.add_argument("--seeds-for", nargs="+", default=[], metavar="MAP=N",
+                        help="another seed count for some training maps, e.g. paper-30=2 random:10x10=3")
+    parser.add_argument("--no-general", action="store_true", help="skip the generalisation runs (random layouts)")
+    parser.add_argument("--quick", action="store_true", help=f"tiny budgets {QUICK} unless given explicitly")
+    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local processes")
+    parser.add_argument("--ray", metavar="ADDRESS", help="run on the Ray cluster at ADDRESS instead")
+    parser.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="sweep root (run directories)")
+    parser.add_argument("--docs", type=Path, default=Path("docs/results"), help="where figures and tables go")
+    parser.add_argument("--no-report", action="store_true", help="run the sweep only")
+    args = parser.parse_args(argv)
+    defaults = QUICK if args.quick else {"episodes": 500, "tasks": 500, "seeds": 5}
+    for key, value in defaults.items():
+        if getattr(args, key) is None:
+            setattr(args, key, value)
+    try:
+        args.seeds_for = {m: int(n) for m, n in (item.rsplit("=", 1) for item in args.seeds_for)}
+    except ValueError:
+        parser.error("--seeds-for takes MAP=N items, e.g. paper-30=2")
+    return args
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
+    specs = plan(args.algos, args.maps, args.seeds, args.episodes, args.tasks, general=not args.no_general,
+                 seeds_for=args.seeds_for)
+    todo = [s for s in specs if not is_done(s, args.out)]
+    print(f"{len(specs)} runs, {len(specs) - len(todo)} finished already, {len(todo)} to run")
+    start = time.perf_counter()
+
+    def report(summary: dict) -> None:
+        spec = summary["spec"]
+        print(f"done {spec['map']} {spec['algo']} seed {spec['seed']} in {summary['wall_s']:.0f} s "
+              f"({time.perf_counter() - start:.0f} s into the sweep)", flush=True)
+
+    if args.ray:
+        run_ray(todo, args.out, args.ray, report)
+    else:
+        run_local(todo, args.out, args.workers, report)
+    print(f"sweep wall time {time.perf_counter() - start:.0f} s for {len(todo)} runs")
+    if not args.no_report:
+        command = "python scripts/reproduce_paper.py " + shlex.join(sys.argv[1:] if argv is None else argv)
+        for path in write_report(specs, args.out, args.docs, command.strip()):
+            print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

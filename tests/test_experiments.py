@@ -1,0 +1,71 @@
+"""The paper-reproduction sweep (scripts/reproduce_paper.py): --quick end to end through local worker processes,
+finished runs skipped on a re-run, interrupted runs resumed, the Ray path's packing, and Ray's absence reported."""
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+from agv_mujoco.experiments import MODES, RunSpec, _execute_packed, execute, is_done, plan, run_ray
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+import reproduce_paper  # noqa: E402
+
+
+def test_quick_sweep_end_to_end_then_skips_finished_runs(tmp_path, capsys):
+    argv = ["--quick", "--algos", "bper", "dqn", "--maps", "paper-10", "--workers", "2",
+            "--out", str(tmp_path / "runs"), "--docs", str(tmp_path / "docs")]
+    reproduce_paper.main(argv)
+    assert "4 runs, 0 finished already, 4 to run" in capsys.readouterr().out
+    docs = tmp_path / "docs"
+    for name in ("fig6_return_paper-10.png", "fig8_path_length_paper-10.png", "fig10_completion_rate.png",
+                 "generalisation.png"):
+        assert (docs / name).stat().st_size > 10_000, name
+    tables = (docs / "tables.md").read_text()
+    assert "Table 2" in tables and "24.35" in tables and "Table 4" in tables and "warehouse:20x30" in tables
+    assert "--quick" in tables  # the command that produced them
+    run = tmp_path / "runs" / "paper-10" / "bper" / "seed0"
+    report = json.loads((run / "eval-paper-10-softmax.json").read_text())
+    assert report["tasks"] == reproduce_paper.QUICK["tasks"] and "path" not in report["episodes"][0]
+    assert (tmp_path / "runs" / "random_10x10" / "dqn" / "seed0" / "eval-warehouse_20x30-greedy.json").exists()
+
+    trained_at = (run / "metrics.csv").stat().st_mtime_ns
+    reproduce_paper.main([*argv, "--no-report"])
+    assert "4 runs, 4 finished already, 0 to run" in capsys.readouterr().out
+    assert (run / "metrics.csv").stat().st_mtime_ns == trained_at
+
+
+def test_plan_counts_and_seed_overrides():
+    specs = plan(seeds=5, seeds_for={"paper-30": 2, "random:10x10": 3})
+    count = {m: sum(s.map == m for s in specs) for m in ("paper-10", "paper-30", "random:10x10")}
+    assert count == {"paper-10": 25, "paper-30": 10, "random:10x10": 15}
+    with pytest.raises(ValueError, match="unknown algorithms"):
+        plan(algos=["a2c"])
+
+
+def test_a_shorter_run_is_extended_not_retrained(tmp_path):
+    short = RunSpec("per", "paper-10", 0, 3, ("paper-10",), 2)
+    execute(short, tmp_path)
+    before = (tmp_path / short.out / "metrics.csv").read_text().splitlines()
+    longer = RunSpec("per", "paper-10", 0, 5, ("paper-10",), 2)
+    assert not is_done(longer, tmp_path)
+    execute(longer, tmp_path)
+    after = (tmp_path / longer.out / "metrics.csv").read_text().splitlines()
+    assert len(after) == 1 + 5 and after[:4] == before and is_done(longer, tmp_path)
+
+
+def test_packed_execution_returns_every_file(tmp_path):
+    """What a Ray task does, without Ray: run in a scratch directory, hand the run's files back."""
+    spec = RunSpec("bper", "paper-10", 1, 2, ("paper-10",), 2)
+    summary, files = _execute_packed(spec, {})
+    assert summary["spec"]["algo"] == "bper"
+    assert {"config.json", "metrics.csv", "policy.pt", *(f"eval-paper-10-{m}.json" for m in MODES)} <= set(files)
+
+
+@pytest.mark.skipif(importlib.util.find_spec("ray") is not None, reason="Ray is installed")
+def test_ray_missing_is_one_line(tmp_path):
+    with pytest.raises(SystemExit, match=r"pip install 'agv-mujoco\[ray\]'") as exc:
+        run_ray([], tmp_path, "auto")
+    assert "\n" not in str(exc.value)
