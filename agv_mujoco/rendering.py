@@ -154,6 +154,76 @@ class EpisodeVideo:
     wall_time: float
 
 
+class Filming:
+    """The tick hook that films a world: every 1/fps of simulated time it renders a frame with the trail driven so
+    far, writes it and hands it to the observers that take frames (``on_frame``, e.g. the MCAP recorder)."""
+
+    def __init__(self, world: MujocoWorld, out_path: str | Path, camera: str, fps: float, width: int, height: int,
+                 observers: Sequence[Any] = ()) -> None:
+        self.world, self.camera, self.fps = world, camera, fps
+        self.renderer = FrameRenderer(world.model, width, height)
+        self.writer = VideoWriter(out_path, fps)
+        self.trail = Trail()
+        self.frame_observers = [o for o in observers if hasattr(o, "on_frame")]
+        self._next = world.data.time
+
+    def __call__(self) -> None:
+        x, y, _ = self.world.controller.pose()
+        self.trail.add(x, y)
+        if self.world.data.time + 1e-9 >= self._next:
+            frame = self.frame()
+            self.writer.write(frame)
+            for observer in self.frame_observers:
+                observer.on_frame(frame)
+            self._next += 1.0 / self.fps
+
+    def frame(self) -> np.ndarray:
+        return self.renderer.render(self.world.data, self.camera, self.trail.points)
+
+    def hold(self, seconds: float) -> None:
+        """Repeat the current picture for `seconds` of video (not handed to observers: nothing happens in it)."""
+        last = self.frame()
+        for _ in range(round(seconds * self.fps)):
+            self.writer.write(last)
+
+    def close(self) -> None:
+        self.writer.close()
+        self.renderer.close()
+
+
+@dataclass
+class _Tally:
+    episode_return: float = 0.0
+    steps: int = 0
+    blocked: int = 0
+    timeouts: int = 0
+
+
+def _drive(env: AGVEnv, actor: Actor, obs: np.ndarray, info: dict[str, Any], observers: Sequence[RunObserver],
+           progress: bool) -> tuple[_Tally, dict[str, Any]]:
+    """Act until the episode ends, reporting every step to `observers` as training does; the last `info`."""
+    tally, done = _Tally(), False
+    bar = tqdm(total=env.max_steps, unit="move", desc=f"render {env.layout.name or 'map'}", disable=not progress,
+               leave=False)
+    while not done:
+        action = actor(obs, info)
+        next_obs, reward, terminated, truncated, info = env.step(action)
+        tally.steps += 1
+        tally.episode_return += reward
+        tally.blocked += int(info["blocked"])
+        tally.timeouts += int(info["timeout"])
+        done = terminated or truncated
+        event = StepEvent(0, tally.steps, obs, action, float(reward), info["reward_terms"], terminated, truncated,
+                          next_obs, info)
+        for observer in observers:
+            observer.on_step(event)
+        obs = next_obs
+        bar.update(1)
+        bar.set_postfix(cell=str(info["cell"]), sim=f"{info['sim_time']:.1f}s")
+    bar.close()
+    return tally, info
+
+
 def render_episode(
     policy: ActingPolicy | Literal["optimal"],
     layout: Layout,
@@ -173,8 +243,9 @@ def render_episode(
     """Drive one episode of `layout` on the physical AGV and write it as an mp4.
 
     `policy` is a trained policy (acting in `mode`, "greedy" or "softmax", with an rng seeded by `seed`) or
-    "optimal".  `observers` see every step like in training (a recorder can log the same episode); they are not
-    closed here.  `max_steps` caps the episode (the MDP's map-size cap by default).
+    "optimal".  `observers` see every step like in training (a recorder can log the same episode), and those with
+    an ``on_frame(frame)`` method every video frame; they are not closed here.  `max_steps` caps the episode (the
+    MDP's map-size cap by default).
     """
     if camera not in CAMERAS:
         raise ValueError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
@@ -185,67 +256,31 @@ def render_episode(
         mdp_settings["max_steps"] = max_steps
     env = AGVEnv(layout, world="mujoco", mdp_config=MDPConfig(**mdp_settings),
                  world_options={"config": physics, "camera": camera})
-    rng = np.random.default_rng(seed)
-    actor = make_actor(policy, layout, mode, rng)
+    actor = make_actor(policy, layout, mode, np.random.default_rng(seed))
     t0 = time.perf_counter()
     try:
         obs, info = env.reset(seed=seed)
         world: MujocoWorld = env.world
-        renderer = FrameRenderer(world.model, width, height)
-        writer = VideoWriter(out_path, fps)
-        trail = Trail()
-        next_frame = [world.data.time]
-
-        frame_observers = [o for o in observers if hasattr(o, "on_frame")]
-
-        def capture() -> None:
-            x, y, _ = world.controller.pose()
-            trail.add(x, y)
-            if world.data.time + 1e-9 >= next_frame[0]:
-                frame = renderer.render(world.data, camera, trail.points)
-                writer.write(frame)
-                for observer in frame_observers:  # a recorder logs the same frames (foxglove.CompressedImage)
-                    observer.on_frame(frame)
-                next_frame[0] += 1.0 / fps
-
-        world.controller.tick_hooks.append(capture)
+        filming = Filming(world, out_path, camera, fps, width, height, observers)
+        world.controller.tick_hooks.append(filming)
         try:
-            capture()
+            filming()  # the first frame, at rest on the start cell
             for observer in observers:
                 observer.on_episode_start(0, env)
-            episode_return, steps, blocked, timeouts, done = 0.0, 0, 0, 0, False
-            bar = tqdm(total=env.max_steps, unit="move", desc=f"render {layout.name or 'map'}", disable=not progress,
-                       leave=False)
-            while not done:
-                action = actor(obs, info)
-                next_obs, reward, terminated, truncated, info = env.step(action)
-                steps += 1
-                episode_return += reward
-                blocked += int(info["blocked"])
-                timeouts += int(info["timeout"])
-                done = terminated or truncated
-                event = StepEvent(0, steps, obs, action, float(reward), info["reward_terms"], terminated, truncated,
-                                  next_obs, info)
-                for observer in observers:
-                    observer.on_step(event)
-                obs = next_obs
-                bar.update(1)
-                bar.set_postfix(cell=str(info["cell"]), sim=f"{info['sim_time']:.1f}s")
-            bar.close()
-            last = renderer.render(world.data, camera, trail.points)
-            for _ in range(round(END_HOLD_S * fps)):
-                writer.write(last)
-            summary = EpisodeSummary(0, episode_return, steps, bool(info["success"]), info["optimal_length"],
-                                     info["collisions"], {"contacts": info["contacts_total"],
-                                                          "sim_time": info["sim_time"], "timeouts": timeouts})
+            tally, info = _drive(env, actor, obs, info, observers, progress)
+            filming.hold(END_HOLD_S)
+            summary = EpisodeSummary(0, tally.episode_return, tally.steps, bool(info["success"]),
+                                     info["optimal_length"], info["collisions"],
+                                     {"contacts": info["contacts_total"], "sim_time": info["sim_time"],
+                                      "timeouts": tally.timeouts})
             for observer in observers:
                 observer.on_episode_end(summary)
         finally:
-            world.controller.tick_hooks.remove(capture)
-            writer.close()
-            renderer.close()
-        return EpisodeVideo(writer.path, writer.frames, fps, steps, bool(info["success"]), len(info["path"]) - 1,
-                            info["optimal_length"], blocked, int(info["contacts_total"]), timeouts,
-                            float(info["sim_time"]), time.perf_counter() - t0)
+            world.controller.tick_hooks.remove(filming)
+            filming.close()
+        return EpisodeVideo(filming.writer.path, filming.writer.frames, fps, tally.steps, bool(info["success"]),
+                            len(info["path"]) - 1, info["optimal_length"], tally.blocked,
+                            int(info["contacts_total"]), tally.timeouts, float(info["sim_time"]),
+                            time.perf_counter() - t0)
     finally:
         env.close()
