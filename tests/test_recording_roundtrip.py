@@ -152,3 +152,18 @@ def test_the_mujoco_world_records_its_physical_channels(tmp_path):
     with (tmp_path / "m.mcap").open("rb") as f:
         (attachment,) = make_reader(f).iter_attachments()
     assert attachment.data.lstrip().startswith(b"<mujoco")
+
+
+def test_a_render_records_its_video_frames(tmp_path):
+    pytest.importorskip("agv_mujoco.worlds.mujoco")
+    from agv_mujoco.recording import open_recorder
+    from agv_mujoco.rendering import render_episode
+
+    recorder = open_recorder(tmp_path / "r.mcap", command="test")
+    video = render_episode("optimal", LAYOUT, tmp_path / "r.mp4", fps=4, observers=[recorder], width=64, height=48,
+                           max_steps=2, progress=False)
+    recorder.close()
+    frames = [(t, m) for _, t, m in read_messages(tmp_path / "r.mcap", [topics.CAMERA])]
+    assert 0 < len(frames) <= video.frames and all(m.format == "jpeg" for _, m in frames)
+    steps = [t for _, t, _ in read_messages(tmp_path / "r.mcap", [topics.STEP])]
+    assert frames[0][0] <= steps[0] <= frames[-1][0]  # frames sit on the same clock as the steps
