@@ -24,7 +24,6 @@ import io
 import json
 import signal
 import threading
-import weakref
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -88,8 +87,8 @@ def _jsonable(value: Any) -> Any:
 
 
 _ENCODER = json.JSONEncoder(separators=(",", ":"), default=_jsonable)
-"""One encoder for every record: `json.dumps` with any non-default option builds a new encoder per call, which
-was a third of the recorder's time per step."""
+"""One encoder for every record: `json.dumps` with any non-default option builds a new encoder per call (11 µs
+instead of 7 µs for a step record)."""
 
 
 def _dumps(record: Mapping[str, Any]) -> bytes:
@@ -194,7 +193,7 @@ class McapRecorder:
                                            for k, v in values.items()})
 
     def on_frame(self, rgb: np.ndarray, quality: int = 85) -> None:
-        """A camera frame (H x W x 3 uint8), JPEG-compressed (~1 ms at 320x240), for renderers to pass on.
+        """A camera frame (H x W x 3 uint8), JPEG-compressed (0.8 ms at 320x240), for renderers to pass on.
 
         It is stamped with the physical world's simulated time when there is one (a renderer samples frames
         mid-move), else with the time of the last step."""
@@ -351,7 +350,8 @@ class McapRecorder:
 
 
 # -- process-wide safety net -----------------------------------------------------------------------------------------
-_OPEN: weakref.WeakSet[McapRecorder] = weakref.WeakSet()
+_OPEN: set[McapRecorder] = set()
+"""Open recorders, held strongly: one its owner forgot still gets its last episode written and closed at exit."""
 _previous_sigterm: Any = None
 
 
