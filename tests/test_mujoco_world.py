@@ -81,7 +81,7 @@ def test_the_contact_sensor_counts_a_touch():
     world.place((0, 0), 0.0)  # facing the shelf at (0, 1)
     ctl = world.controller
     for _ in range(100):
-        ctl._tick(0.5, 0.0)
+        ctl.tick(0.5, 0.0)
     assert ctl.touches >= 1
 
 

@@ -83,7 +83,7 @@ class WheelController:
         return math.hypot(vx, vy), wz
 
     # -- actuation ----------------------------------------------------------------------------------------------
-    def _tick(self, v: float, w: float) -> None:
+    def tick(self, v: float, w: float) -> None:
         """Command travel speed v (m/s, body +x) and yaw rate w (rad/s), then run one control period."""
         half = 0.5 * w * self.track
         left, right = (v - half) / self.wheel_radius, (v + half) / self.wheel_radius
@@ -132,7 +132,7 @@ class WheelController:
             mag = min(w_max, math.sqrt(2 * alpha * abs(left)), cfg.turn_gain * abs(left))
             w_ref = math.copysign(mag, left)
             w_cmd = min(max(w_ref, w_cmd - dw), w_cmd + dw)
-            self._tick(0.0, w_cmd)
+            self.tick(0.0, w_cmd)
         self.stop()
         return PhaseResult(ticks * self._n, timeout=True)
 
@@ -165,6 +165,6 @@ class WheelController:
             v_cmd = min(max(v_ref, v_cmd - dv), v_cmd + dv)
             w = -cfg.heading_gain * e + cfg.cross_track_gain * v_cmd * cross
             w = min(max(w, -w_max), w_max)
-            self._tick(sign * v_cmd, w)
+            self.tick(sign * v_cmd, w)
         self.stop()
         return PhaseResult(ticks * self._n, timeout=True)
