@@ -16,7 +16,7 @@ from typing import IO, Any
 
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from mcap.exceptions import EndOfFile, McapError, RecordLengthLimitExceeded
-from mcap.records import Attachment, Channel, Chunk, Footer, Header, McapRecord, Message, Metadata, Schema
+from mcap.records import Channel, Chunk, Footer, Header, McapRecord, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader, breakup_chunk
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -107,9 +107,6 @@ class LogScan:
 
     def metadata(self) -> Iterator[Metadata]:
         return (r for r in self.records() if isinstance(r, Metadata))
-
-    def attachments(self) -> Iterator[Attachment]:
-        return (r for r in self.records() if isinstance(r, Attachment))
 
 
 def protobuf_decoder(schema: Schema) -> Callable[[bytes], Any]:
