@@ -53,9 +53,9 @@ def _walk(world: MujocoWorld, grid: GridWorld, moves: int, rng: np.random.Genera
     return details
 
 
-@pytest.mark.parametrize("seed", [3, 4, 5])
-def test_random_walks_match_the_grid_and_every_primitive_ends_within_tolerance(seed):
-    layout = random_layout(5, 5, 0.25, seed=seed)
+@pytest.mark.parametrize(("seed", "cell_size"), [(3, 1.0), (4, 1.0), (5, 1.0), (6, 1.5)])
+def test_random_walks_match_the_grid_and_every_primitive_ends_within_tolerance(seed, cell_size):
+    layout = random_layout(5, 5, 0.25, seed=seed, cell_size=cell_size)
     world, grid = _pair(layout)
     details = _walk(world, grid, 80, np.random.default_rng(seed))
     moved = [d for d in details if d["physics_steps"] > 0]
