@@ -108,3 +108,13 @@ def test_exported_mjcf_reloads_with_the_same_bodies_and_geoms(tmp_path):
     assert _names(reloaded) == _names(built)
     assert np.allclose(reloaded.geom_pos, built.geom_pos) and np.allclose(reloaded.geom_size, built.geom_size)
     assert reloaded.nmeshvert == built.nmeshvert
+
+
+def test_map_mjcf_command_writes_a_loadable_world(tmp_path, capsys):
+    from agv_mujoco.cli import main
+
+    out = tmp_path / "out" / "world.xml"
+    assert main(["map", "mjcf", "paper-10", "--out", str(out)]) == 0
+    assert "3 mesh files" in capsys.readouterr().out
+    assert mujoco.MjModel.from_xml_path(str(out)).body("shelves").id > 0
+    assert main(["map", "mjcf", "no-such-map", "--out", str(out)]) == 2
