@@ -27,7 +27,6 @@ from foxglove.messages import (
 )
 
 from agv_mujoco.layout import Cell, Layout
-from agv_mujoco.mdp import world_xy
 from agv_mujoco.recording.topics import AGV_FRAME, WORLD_FRAME
 
 ACTION_YAWS = (math.pi / 2, -math.pi / 2, math.pi, 0.0)
@@ -40,9 +39,9 @@ AGV_COLOR = Color(r=0.95, g=0.6, b=0.1, a=1.0)
 
 
 def cell_centre(cell: Cell, layout: Layout) -> tuple[float, float]:
-    """The centre of a cell in metres, on the MDP's own world coordinates (`mdp.world_xy`)."""
-    x, y = world_xy(cell, layout.rows)
-    return (x + 0.5) * layout.cell_size, (y + 0.5) * layout.cell_size
+    """The centre of a cell in metres (the convention in this module's docstring and DESIGN.md)."""
+    s = layout.cell_size
+    return (cell[1] + 0.5) * s, (layout.rows - cell[0] - 0.5) * s
 
 
 def stamp(ns: int) -> Timestamp:
