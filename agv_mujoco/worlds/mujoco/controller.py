@@ -10,9 +10,9 @@ also rate-limited to the acceleration.  While driving, heading and cross-track f
 (w = -k_h e - k_c v c, a Lyapunov-stable line follower for either travel direction) hold the AGV on the line
 between cell centres.
 
-Sensors are the expensive part of a physics step here (four rays and the contact sensor cost ~2/3 of it), so the
-physics runs with sensors disabled except on the last step of each control period: every sensor value the
-controller reads is fresh, at a third of the cost.
+Sensors are half the cost of a physics step on a 30x30 map (nearly all of it the four rangefinder rays, which test
+every geom), so the physics runs with sensors disabled except on the last step of each control period: every sensor
+value read at a tick is fresh, for a tenth of the cost (scripts/bench_physics.py, docs/physics.md).
 """
 
 from __future__ import annotations
@@ -119,13 +119,13 @@ class WheelController:
         dw = alpha * self._dt
         ticks = math.ceil(cfg.timeout / self._dt)
         w_cmd = 0.0
-        for tick in range(ticks):
+        for i in range(ticks):
             _, _, yaw = self.pose()
             e = wrap(target_yaw - yaw)
             speed, w_now = self._speeds()
             if abs(e) < tol and abs(w_now) < settle_rate and speed < settle:
                 self.stop()
-                return PhaseResult(tick * self._n)
+                return PhaseResult(i * self._n)
             # Brake on the angle left after this control period: a command acts one period late, and braking on
             # the angle left now overshoots by degrees, then takes longer to come back than the turn itself took.
             left = e - w_now * self._dt
@@ -149,7 +149,7 @@ class WheelController:
         dv = a * self._dt
         ticks = math.ceil(cfg.timeout / self._dt)
         v_cmd = 0.0
-        for tick in range(ticks):
+        for i in range(ticks):
             x, y, yaw = self.pose()
             dx, dy = tx - x, ty - y
             along = dx * ux + dy * uy  # distance still to go along the line
@@ -158,7 +158,7 @@ class WheelController:
             speed, w_now = self._speeds()
             if math.hypot(dx, dy) < tol_p and abs(e) < tol_h and speed < settle and abs(w_now) < settle_rate:
                 self.stop()
-                return PhaseResult(tick * self._n)
+                return PhaseResult(i * self._n)
             left = along - v_cmd * self._dt  # as in `turn`: brake on what is left after this period
             mag = min(v_max, math.sqrt(2 * a * abs(left)), cfg.approach_gain * abs(left))
             v_ref = math.copysign(mag, left)
