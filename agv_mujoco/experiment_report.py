@@ -77,9 +77,10 @@ def mean_std(values: Sequence[float | None]) -> str:
 
 # -- figures ------------------------------------------------------------------------------------------------------
 def _band(ax: plt.Axes, data: np.ndarray, algo: str) -> None:
-    """Mean over seeds (rows) with a +-1 std band; episodes on x, counted from 1 as the paper's rounds."""
+    """Mean over seeds (rows) with a +-1 sample std band; episodes on x, counted from 1 as the paper's rounds."""
     x = np.arange(1, data.shape[1] + 1)
-    mean, std = data.mean(axis=0), data.std(axis=0)
+    mean = data.mean(axis=0)
+    std = data.std(axis=0, ddof=1) if len(data) > 1 else np.zeros_like(mean)
     ax.plot(x, mean, color=COLORS[algo], lw=1.0, label=f"{NAMES[algo]} (n={len(data)})")
     ax.fill_between(x, mean - std, mean + std, color=COLORS[algo], alpha=0.2, lw=0)
 
@@ -141,11 +142,10 @@ def figure_generalisation(specs: Sequence[RunSpec], root: Path, path: Path) -> N
     for i, algo in enumerate(algos):
         runs = _runs(general, GENERAL_TRAIN_MAP, algo)
         for ax, key in zip(axes, ("success_rate", "optimal_ratio"), strict=True):
-            values = [[_value(_eval(s, root, m, mode), key) for s in runs] for m, mode in groups]
-            means = [np.mean([v for v in vs if v is not None]) if any(v is not None for v in vs) else np.nan
-                     for vs in values]
-            stds = [np.std([v for v in vs if v is not None]) if any(v is not None for v in vs) else 0 for vs in values]
-            ax.bar(np.arange(len(groups)) + i * width, means, width, yerr=stds, color=COLORS[algo],
+            values = [[v for s in runs if (v := _value(_eval(s, root, m, mode), key)) is not None] or [np.nan]
+                      for m, mode in groups]
+            ax.bar(np.arange(len(groups)) + i * width, [np.mean(v) for v in values], width,
+                   yerr=[np.std(v, ddof=1) if len(v) > 1 else 0 for v in values], color=COLORS[algo],
                    label=NAMES[algo], capsize=2)
     labels = [f"{m}\n{mode}" for m, mode in groups]
     for ax, title in zip(axes, ("success rate", "path length / shortest path (successes)"), strict=True):

@@ -79,7 +79,14 @@ def plan(algos: Sequence[str] = ALGOS, maps: Sequence[str] = PAPER_MAPS, seeds: 
 
 
 def _trained(run_dir: Path, episodes: int) -> bool:
-    return (run_dir / "policy.pt").exists() and len(read_metrics(run_dir / "metrics.csv")) == episodes
+    """Finished with exactly `episodes`; a run with more is another experiment, which this sweep must not report."""
+    if not (run_dir / "policy.pt").exists():
+        return False
+    done = len(read_metrics(run_dir / "metrics.csv"))
+    if done > episodes:
+        raise ValueError(f"{run_dir} holds a run of {done} episodes, more than the {episodes} asked; "
+                         "give this sweep another root (--out)")
+    return done == episodes
 
 
 def _evaluated(path: Path, tasks: int) -> bool:
