@@ -70,11 +70,12 @@ def make_tasks(map_spec: str, count: int, seed: int, task: TaskMode = "random") 
 
 
 class _Renumbered:
-    """Passes events on to a caller's observer under the transfer's episode number (2 i grid, 2 i + 1 physics), and
-    keeps `evaluate` from closing it after each single-episode call: the transfer closes it once, at the end."""
+    """Passes events on to a caller's observer under the transfer's episode number (2 i grid, 2 i + 1 physics), with
+    the world and task in the episode summary's `extra`, and keeps `evaluate` from closing it after each
+    single-episode call: the transfer closes it once, at the end."""
 
-    def __init__(self, observer: RunObserver, episode: int) -> None:
-        self.observer, self.episode = observer, episode
+    def __init__(self, observer: RunObserver, episode: int, world: str, task: int) -> None:
+        self.observer, self.episode, self.world, self.task = observer, episode, world, task
 
     def on_episode_start(self, episode: int, env: AGVEnv) -> None:
         self.observer.on_episode_start(self.episode, env)
@@ -83,7 +84,8 @@ class _Renumbered:
         self.observer.on_step(replace(event, episode=self.episode))
 
     def on_episode_end(self, summary: EpisodeSummary) -> None:
-        self.observer.on_episode_end(replace(summary, episode=self.episode))
+        extra = {**summary.extra, "world": self.world, "task": self.task}
+        self.observer.on_episode_end(replace(summary, episode=self.episode, extra=extra))
 
     def close(self) -> None:
         """Left to the transfer."""
@@ -95,7 +97,7 @@ def run_episode(policy: Policy, task: Task, world: str, mode: ActMode = "greedy"
     """One episode of `task` in `world` through the evaluation loop, as a trace."""
     tracer = TraceObserver()
     evaluate(policy, task.layout, tasks=1, seed=task.seed, mode=mode, world=world, task="fixed",
-             observers=[tracer, *(_Renumbered(o, episode) for o in observers)],
+             observers=[tracer, *(_Renumbered(o, episode, world, task.index) for o in observers)],
              world_options=physics if world == "mujoco" else None, tau=tau)
     return tracer.trace
 

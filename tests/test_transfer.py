@@ -105,7 +105,9 @@ def test_cli_writes_the_report_and_records_both_worlds(policy, tmp_path, capsys)
     report = json.loads(out.read_text())
     assert report["summary"]["tasks"] == 2 and len(report["episodes"]) == 2
     assert report["settings"]["policy"] == str(SHIPPED) and report["settings"]["max_steps"] == CAP
-    assert sorted(e["episode"] for e in tally(log).episodes) == [0, 1, 2, 3]
+    episodes = sorted(tally(log).episodes, key=lambda e: e["episode"])
+    assert [(e["episode"], e["extra"]["world"], e["extra"]["task"]) for e in episodes] == [
+        (0, "grid", 0), (1, "mujoco", 0), (2, "grid", 1), (3, "mujoco", 1)]
 
 
 @pytest.mark.parametrize("argv, message", [
