@@ -239,3 +239,23 @@ def summary_lines(report: dict[str, Any]) -> list[str]:
         f"time per move sim {num(s['sim_time_per_move_s'], '.3f')} s  wall {num(s['wall_time_per_move_s'], '.4f')} s"
         f"  ({s['wall_s']:.1f} s wall in all, {s['workers']} worker{'s' if s['workers'] > 1 else ''})",
     ]
+
+
+ACTION_NAMES = ("up", "down", "left", "right")
+
+
+def divergence_lines(report: dict[str, Any], limit: int = 10) -> list[str]:
+    """One line per divergent episode (the first `limit`): where the worlds parted and why."""
+    lines = []
+    divergent = [e for e in report["episodes"] if e["divergence"]]
+    for e in divergent[:limit]:
+        d = e["divergence"]
+        g, m = d["grid"], d["mujoco"]
+        because = f"{d['cause']} at step {d['cause_step']}" if d["cause_step"] != d["step"] else d["cause"]
+        lines.append(f"task {e['task']}: step {d['step']} at {tuple(g['cell'])}, {because}; sensed grid {g['sensed']} "
+                     f"mujoco {m['sensed']}, action grid {ACTION_NAMES[g['action']]} mujoco "
+                     f"{ACTION_NAMES[m['action']]}, to {tuple(g['cell_after'])} vs {tuple(m['cell_after'])}")
+    if len(divergent) > limit:
+        lines.append(f"... {len(divergent) - limit} more in the --json report")
+    return lines
+

@@ -39,7 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 @user_errors
 def run(args: argparse.Namespace) -> int:
     from agv_mujoco.agents import load_policy
-    from agv_mujoco.transfer import summary_lines, transfer
+    from agv_mujoco.transfer import divergence_lines, summary_lines, transfer
     from agv_mujoco.worlds.mujoco import PhysicsConfig
 
     if args.tasks < 1:
@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
                       physics=physics, workers=args.workers, observers=observers, tau=args.tau,
                       max_steps=args.max_steps, progress=not args.no_progress)
     report["settings"]["policy"] = str(args.policy)
-    print("\n".join(summary_lines(report)))
+    print("\n".join(summary_lines(report) + divergence_lines(report)))
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(report) + "\n")
