@@ -120,3 +120,14 @@ def test_cli_user_errors_are_one_line(argv, message, capsys):
     assert main(["transfer", "--policy", str(SHIPPED), *argv]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
+
+
+def test_a_policy_trained_in_the_physical_world_is_evaluated_on_both(tmp_path):
+    """The reverse direction, on a tiny budget: train on MuJoCo, then the same transfer evaluates it on the grid."""
+    from agv_mujoco.training import TrainConfig, train
+
+    result = train(TrainConfig(map="paper-10", world="mujoco", episodes=2, out=str(tmp_path / "run"),
+                               mdp={"max_steps": 15}), progress=False, tensorboard=False)
+    report = transfer(load_policy(result.policy_path), "paper-10", tasks=2, max_steps=15)
+    assert report["settings"]["trained_world"] == "mujoco"
+    assert report["summary"]["tasks"] == 2 and report["summary"]["contacts"] == 0
