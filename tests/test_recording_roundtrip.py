@@ -167,3 +167,17 @@ def test_a_render_records_its_video_frames(tmp_path):
     assert 0 < len(frames) <= video.frames and all(m.format == "jpeg" for _, m in frames)
     steps = [t for _, t, _ in read_messages(tmp_path / "r.mcap", [topics.STEP])]
     assert frames[0][0] <= steps[0] <= frames[-1][0]  # frames sit on the same clock as the steps
+
+
+def test_a_new_task_on_the_same_map_republishes_only_the_pads(tmp_path):
+    from agv_mujoco.env import AGVEnv
+    from agv_mujoco.recording import RecordingWrapper
+
+    env = RecordingWrapper(AGVEnv("paper-10", task="random"), tmp_path / "t.mcap")
+    for seed in range(3):
+        env.reset(seed=seed)
+        env.step(0)
+    env.close()
+    updates = [m for _, _, m in read_messages(tmp_path / "t.mcap", [topics.SCENE])]
+    assert [sorted(e.id for e in u.entities) for u in updates] == [
+        ["agv", "goal", "shelves", "start"], ["goal", "start"], ["goal", "start"]]

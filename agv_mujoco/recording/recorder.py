@@ -45,7 +45,7 @@ from agv_mujoco.layout import Layout
 from agv_mujoco.observers import EpisodeSummary, StepEvent
 from agv_mujoco.recording import scene, topics
 from agv_mujoco.recording.clock import LogClock
-from agv_mujoco.recording.telemetry import Telemetry, read_telemetry
+from agv_mujoco.recording.telemetry import RANGEFINDER_ANGLES, Telemetry, scan_ranges, telemetry_source
 
 if TYPE_CHECKING:
     from agv_mujoco.env import AGVEnv
@@ -139,7 +139,8 @@ class McapRecorder:
         self._model: Any = None
         self._mjcf_hash: int | None = None
         self._sim_start = 0.0
-        self._physical = False
+        self._telemetry: Callable[[], Telemetry] | None = None
+        self._data: Any = None
         self._pending: list[tuple[Callable[..., None], int, tuple[Any, ...]]] = []
         self._closed = False
         for name, values in (metadata or {}).items():
@@ -156,9 +157,9 @@ class McapRecorder:
     def on_step(self, event: StepEvent) -> None:
         if self._env is None:
             raise RuntimeError("on_step before on_episode_start: the recorder needs the env to place the AGV")
-        if self._physical:
-            telemetry = read_telemetry(self._env.world)
-            ns = self._clock.at(telemetry.sim_time - self._sim_start)
+        if self._telemetry is not None:
+            telemetry = self._telemetry()
+            ns = self._clock.at(telemetry["sim_time"] - self._sim_start)
         else:
             telemetry, ns = None, self._clock.at(event.step * self._grid_step_s)
         self._defer(self._write_step, ns, event, telemetry)
@@ -240,11 +241,12 @@ class McapRecorder:
         env = self._env
         layout = env.layout
         previous = self._layout
-        if previous is None or previous.cell_size != layout.cell_size or not np.array_equal(
-                previous.obstacles, layout.obstacles) or previous.goal != layout.goal:
+        new_map = previous is None or previous.cell_size != layout.cell_size or not np.array_equal(
+            previous.obstacles, layout.obstacles)
+        if new_map or previous.goal != layout.goal:
             self._channel(topics.MAP).log(scene.map_grid(layout, ns), log_time=ns)
-        if previous is None or previous != layout:
-            self._channel(topics.SCENE).log(scene.scene(layout, ns), log_time=ns)
+        if new_map or previous != layout:
+            self._channel(topics.SCENE).log(scene.scene(layout, ns, with_shelves=new_map), log_time=ns)
         self._layout = layout
         mjcf = getattr(env.world, "mjcf_xml", None)
         model = getattr(env.world, "model", None)
@@ -257,24 +259,22 @@ class McapRecorder:
                 self._mjcf_hash = hash(xml)
                 self._writer.attach(log_time=ns, create_time=ns, name=f"episode-{self._episode}.xml",
                                     media_type=topics.MJCF_MEDIA_TYPE, data=xml.encode())
-        telemetry = read_telemetry(env.world)
-        self._physical = telemetry is not None
-        if telemetry is None:
+        self._telemetry = telemetry_source(env.world)
+        if self._telemetry is None:
             x, y = scene.cell_centre(layout.start, layout)
-            yaw = 0.0
+            self._log_pose(x, y, 0.0, ns)
         else:
-            self._sim_start = telemetry.sim_time
-            x, y, yaw = telemetry.x, telemetry.y, telemetry.yaw
-            self._log_physical(telemetry, ns)
+            telemetry = self._telemetry()
+            self._sim_start = telemetry["sim_time"]
+            self._write_sample(ns, telemetry)
             self._attach_motion()
-        self._log_pose(x, y, yaw, ns)
 
     def _attach_motion(self) -> None:
         self._detach_motion()
         hooks = getattr(getattr(self._env.world, "controller", None), "tick_hooks", None)
         if self._motion_period and isinstance(hooks, list):
             hooks.append(self._on_tick)
-            self._hooks = hooks
+            self._hooks, self._data = hooks, self._env.world.data
             self._next_sample = self._sim_start + self._motion_period
 
     def _detach_motion(self) -> None:
@@ -284,12 +284,12 @@ class McapRecorder:
 
     def _on_tick(self) -> None:
         """A wheel-controller tick mid-move (50 per simulated second by default): sample the AGV when one is due."""
-        world = self._env.world
-        if world.data.time + 1e-9 < self._next_sample:
+        if self._data.time + 1e-9 < self._next_sample:
             return
-        telemetry = read_telemetry(world)
-        self._next_sample = telemetry.sim_time + self._motion_period
-        self._defer(self._write_sample, self._clock.at(telemetry.sim_time - self._sim_start), telemetry)
+        telemetry = self._telemetry()
+        sim_time = telemetry["sim_time"]
+        self._next_sample = sim_time + self._motion_period
+        self._defer(self._write_sample, self._clock.at(sim_time - self._sim_start), telemetry)
 
     # -- deferred writes: what a step captured, written at the episode's end -----------------------------------------
     def _defer(self, write: Callable[..., None], ns: int, *args: Any) -> None:
@@ -329,8 +329,14 @@ class McapRecorder:
         }, ns)
 
     def _write_sample(self, ns: int, telemetry: Telemetry) -> None:
-        self._log_pose(telemetry.x, telemetry.y, telemetry.yaw, ns)
-        self._log_physical(telemetry, ns)
+        """The physical AGV at one moment: pose, rangefinders (`foxglove.LaserScan` in the AGV frame), wheels."""
+        self._log_pose(telemetry["x"], telemetry["y"], telemetry["yaw"], ns)
+        self._channel(topics.RANGEFINDERS).log(LaserScan(
+            timestamp=scene.stamp(ns), frame_id=topics.AGV_FRAME, start_angle=RANGEFINDER_ANGLES[0],
+            end_angle=RANGEFINDER_ANGLES[-1], ranges=scan_ranges(telemetry["rangefinders"])), log_time=ns)
+        wheels = {"command": telemetry["wheel_commands"], "velocity": telemetry["wheel_velocities"],
+                  "sim_time": telemetry["sim_time"]}
+        self._log_json(topics.WHEELS, wheels, ns)
 
     def _write_frame(self, ns: int, jpeg: bytes) -> None:
         self._channel(topics.CAMERA).log(
@@ -340,13 +346,6 @@ class McapRecorder:
         transform, pose = scene.agv_pose(x, y, yaw, ns)
         self._channel(topics.TF).log(transform, log_time=ns)
         self._channel(topics.POSE).log(pose, log_time=ns)
-
-    def _log_physical(self, telemetry: Telemetry, ns: int) -> None:
-        self._channel(topics.RANGEFINDERS).log(LaserScan(
-            timestamp=scene.stamp(ns), frame_id=topics.AGV_FRAME, start_angle=telemetry.scan_start,
-            end_angle=telemetry.scan_end, ranges=telemetry.scan_ranges), log_time=ns)
-        self._log_json(topics.WHEELS, {"command": telemetry.wheel_command, "velocity": telemetry.wheel_velocity,
-                                       "sim_time": telemetry.sim_time}, ns)
 
 
 # -- process-wide safety net -----------------------------------------------------------------------------------------

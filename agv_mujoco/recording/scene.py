@@ -74,26 +74,28 @@ def _cube(cell: Cell, layout: Layout, height: float, color: Color, shrink: float
     return CubePrimitive(pose=_pose(x, y, height / 2), size=Vector3(x=s * shrink, y=s * shrink, z=height), color=color)
 
 
-def scene(layout: Layout, ns: int) -> SceneUpdate:
-    """Shelves as cubes one cell high, flat start and goal pads, and an AGV box locked to the AGV frame.
+def scene(layout: Layout, ns: int, with_shelves: bool = True) -> SceneUpdate:
+    """Flat start and goal pads; with `with_shelves` (a new map) also the shelves as cubes one cell high and an AGV
+    box locked to the AGV frame.
 
-    Entities keep fixed ids, so each update replaces the previous episode's scene in Foxglove's 3D panel.
+    Entities keep fixed ids, so an update replaces the previous one in Foxglove's 3D panel and a new task on the same
+    map only needs the pads.
     """
-    s = layout.cell_size
-    obstacles = [(int(r), int(c)) for r, c in zip(*np.nonzero(layout.obstacles), strict=True)]
     t = stamp(ns)
 
     def entity(name: str, frame: str, cubes: list[CubePrimitive], locked: bool = False) -> SceneEntity:
         return SceneEntity(timestamp=t, frame_id=frame, id=name, frame_locked=locked, cubes=cubes)
 
-    agv = CubePrimitive(pose=_pose(0.0, 0.0, 0.15 * s), size=Vector3(x=0.6 * s, y=0.45 * s, z=0.3 * s),
-                        color=AGV_COLOR)
-    return SceneUpdate(entities=[
-        entity("shelves", WORLD_FRAME, [_cube(cell, layout, s, SHELF_COLOR) for cell in obstacles]),
-        entity("goal", WORLD_FRAME, [_cube(layout.goal, layout, 0.02 * s, GOAL_COLOR, 0.8)]),
-        entity("start", WORLD_FRAME, [_cube(layout.start, layout, 0.02 * s, START_COLOR, 0.8)]),
-        entity("agv", AGV_FRAME, [agv], locked=True),
-    ])
+    entities = [entity("goal", WORLD_FRAME, [_cube(layout.goal, layout, 0.02 * layout.cell_size, GOAL_COLOR, 0.8)]),
+                entity("start", WORLD_FRAME, [_cube(layout.start, layout, 0.02 * layout.cell_size, START_COLOR, 0.8)])]
+    if with_shelves:
+        s = layout.cell_size
+        obstacles = [(int(r), int(c)) for r, c in zip(*np.nonzero(layout.obstacles), strict=True)]
+        agv = CubePrimitive(pose=_pose(0.0, 0.0, 0.15 * s), size=Vector3(x=0.6 * s, y=0.45 * s, z=0.3 * s),
+                            color=AGV_COLOR)
+        entities += [entity("shelves", WORLD_FRAME, [_cube(cell, layout, s, SHELF_COLOR) for cell in obstacles]),
+                     entity("agv", AGV_FRAME, [agv], locked=True)]
+    return SceneUpdate(entities=entities)
 
 
 def agv_pose(x: float, y: float, yaw: float, ns: int) -> tuple[FrameTransform, PoseInFrame]:
