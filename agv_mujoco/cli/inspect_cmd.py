@@ -61,6 +61,9 @@ def _summary(path: Path, result: Tally) -> None:
     if result.start_ns is not None:
         began = datetime.fromtimestamp(result.start_ns / 1e9, UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
         print(f"duration {result.duration_s:.2f} s of log time from {began}, {result.messages:,} messages")
+    command = result.metadata.get("run", {}).get("command")
+    if command:
+        print(f"recorded by: {command}")
     print(f"metadata: {', '.join(result.metadata) or '-'}; attachments: {', '.join(result.attachments) or '-'}")
     stats = result.channel_stats()
     width = max([len(s.topic) for s in stats] + [5])

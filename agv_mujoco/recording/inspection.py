@@ -40,7 +40,7 @@ class Tally:
     backwards: int = 0
     episodes: list[dict[str, Any]] = field(default_factory=list)
     steps: dict[int, list[int]] = field(default_factory=lambda: defaultdict(list))
-    metadata: list[str] = field(default_factory=list)
+    metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     attachments: list[str] = field(default_factory=list)
 
     def add(self, record: McapRecord) -> None:
@@ -58,7 +58,7 @@ class Tally:
                 step = json.loads(record.data)
                 self.steps[step["episode"]].append(step["step"])
         elif isinstance(record, Metadata):
-            self.metadata.append(record.name)
+            self.metadata[record.name] = record.metadata
         elif isinstance(record, Attachment):
             self.attachments.append(record.name)
 
