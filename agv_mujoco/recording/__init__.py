@@ -53,7 +53,7 @@ def open_recorder(
     `config` is a dataclass or a mapping (each top-level field becomes one key, values as JSON); `options` go to
     `McapRecorder` (e.g. `grid_step_s`, `start_time_ns`).
     """
-    run = {"command": command if command is not None else " ".join(sys.argv)}
+    run: dict[str, Any] = {"command": command if command is not None else " ".join(sys.argv)}
     if arguments:
         run["arguments"] = dict(arguments)
     metadata: dict[str, Mapping[str, Any]] = {"run": run, "versions": versions()}
