@@ -13,11 +13,13 @@ import gymnasium as gym
 import numpy as np
 
 from agv_mujoco.observers import EpisodeSummary, StepEvent
+from agv_mujoco.recording.metadata import open_recorder
 from agv_mujoco.recording.recorder import McapRecorder
 
 
 class RecordingWrapper(gym.Wrapper):
-    """Record every episode of `env` to `recorder` (a `McapRecorder`, or a path to open one at).
+    """Record every episode of `env` to `recorder` (a `McapRecorder`, or a path to open one at with
+    `open_recorder`, which records the command line and package versions).
 
     Episodes are numbered from 0 in reset order.  An episode that is reset (or closed) before it terminates is
     still summarised, with ``extra["interrupted"] = True``.  Closing the wrapper closes a recorder it opened.
@@ -26,7 +28,7 @@ class RecordingWrapper(gym.Wrapper):
     def __init__(self, env: gym.Env, recorder: McapRecorder | str | Path) -> None:
         super().__init__(env)
         self._owns_recorder = not isinstance(recorder, McapRecorder)
-        self.recorder = McapRecorder(recorder) if self._owns_recorder else recorder
+        self.recorder = open_recorder(recorder) if self._owns_recorder else recorder
         self._episode = -1
         self._obs: np.ndarray | None = None
         self._return = 0.0
