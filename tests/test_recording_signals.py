@@ -39,7 +39,10 @@ CHILD = textwrap.dedent(f"""
 
 
 def run_until_in_flight(path, sig: int) -> int:
-    child = subprocess.Popen([sys.executable, "-c", CHILD, str(path)], stdout=subprocess.PIPE, text=True)
+    # A shell without job control starts background jobs with SIGINT ignored, and Python then never installs its
+    # KeyboardInterrupt handler: give the child the default disposition whatever this process inherited.
+    child = subprocess.Popen([sys.executable, "-c", CHILD, str(path)], stdout=subprocess.PIPE, text=True,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         assert child.stdout.readline().strip() == "in flight"
         child.send_signal(sig)
