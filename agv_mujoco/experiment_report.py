@@ -182,6 +182,8 @@ def table_path_lengths(specs: Sequence[RunSpec], root: Path, train_map: str) -> 
         for key, label in (("success_rate", "success rate"), ("optimal_ratio", "path / shortest (successes)")):
             ours = [mean_std([_value(r, key) for r in results[mode]]) for mode in MODES]
             lines.append(f"| {NAMES[algo]} | {label} | – | {' | '.join(ours)} |")
+        lines.append(f"| {NAMES[algo]} | softmax τ (final training τ) | – | – | "
+                     f"{mean_std([r['tau'] for r in results['softmax']])} |")
     return lines
 
 
