@@ -60,3 +60,15 @@ def test_salvage_refuses_to_overwrite_its_source(recorded, tmp_path):
     (tmp_path / "a.mcap").write_bytes(recorded[0])
     with pytest.raises(ValueError, match="new file"):
         salvage(tmp_path / "a.mcap", tmp_path / "a.mcap")
+
+
+def test_a_damaged_chunk_costs_only_its_own_episode(recorded, tmp_path):
+    data, flushed = recorded
+    damaged = bytearray(data)
+    damaged[(flushed[1] + flushed[2]) // 2] ^= 0xFF  # inside the chunk of episode 2
+    (tmp_path / "bad.mcap").write_bytes(bytes(damaged))
+    assert any(p.startswith("damaged chunk") for p in check(tmp_path / "bad.mcap").problems)
+    report = salvage(tmp_path / "bad.mcap", tmp_path / "saved.mcap")
+    saved = tally(tmp_path / "saved.mcap")
+    assert len(report.damaged) == 1 and [e["episode"] for e in saved.episodes] == [0, 1, 3, 4, 5]
+    assert check(tmp_path / "saved.mcap").problems == []

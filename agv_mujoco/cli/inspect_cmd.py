@@ -9,6 +9,7 @@ from pathlib import Path
 from agv_mujoco.cli.common import CLIError, user_errors
 from agv_mujoco.layout import ACTION_NAMES
 from agv_mujoco.recording.inspection import Tally, check, episode_steps, export_csv, tally
+from agv_mujoco.recording.reader import TRUNCATED
 from agv_mujoco.recording.salvage import salvage
 
 
@@ -56,8 +57,11 @@ def _yes(flag: bool) -> str:
 def _summary(path: Path, result: Tally) -> None:
     scan = result.scan
     state = "complete" if scan.complete else (
-        f"TRUNCATED, readable up to byte {scan.good_bytes:,} ({scan.error}); --salvage OUT recovers it")
+        f"{'TRUNCATED' if scan.error == TRUNCATED else 'UNREADABLE'}, readable up to byte {scan.good_bytes:,} "
+        f"({scan.error}); --salvage OUT recovers it")
     print(f"{path}: {scan.size:,} bytes, {state}")
+    for chunk in scan.damaged:
+        print(f"DAMAGED {chunk}: skipped")
     if result.start_ns is not None:
         began = datetime.fromtimestamp(result.start_ns / 1e9, UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
         print(f"duration {result.duration_s:.2f} s of log time from {began}, {result.messages:,} messages")

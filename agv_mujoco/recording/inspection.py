@@ -18,7 +18,7 @@ from mcap.reader import make_reader
 from mcap.records import Attachment, McapRecord, Message, Metadata
 
 from agv_mujoco.recording import topics
-from agv_mujoco.recording.reader import LogScan
+from agv_mujoco.recording.reader import TRUNCATED, LogScan
 
 
 @dataclass
@@ -143,8 +143,10 @@ def check(path: str | Path) -> CheckReport:
     scan = result.scan
     problems: list[str] = []
     notes: list[str] = []
+    problems += [f"damaged {chunk}; --salvage OUT keeps every other record" for chunk in scan.damaged]
     if not scan.complete:
-        problems.append(f"truncated: readable up to byte {scan.good_bytes} of {scan.size} ({scan.error}); "
+        what = "truncated" if scan.error == TRUNCATED else "unreadable"
+        problems.append(f"{what}: readable up to byte {scan.good_bytes} of {scan.size} ({scan.error}); "
                         "--salvage OUT rewrites what is readable")
     else:
         with Path(path).open("rb") as f:

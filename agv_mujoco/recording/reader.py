@@ -9,6 +9,7 @@ Inspection, integrity checks and salvage are all built on this one pass.
 from __future__ import annotations
 
 import json
+import struct
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,12 +44,17 @@ class _StrictReads:
         return self._stream.tell()
 
 
+TRUNCATED = "the file ends inside a record"
+
+
 @dataclass
 class LogScan:
     """One forward pass over an MCAP file; the attributes are filled as `records()` is consumed.
 
     `complete` is True when the footer and closing magic were reached; otherwise `error` says why the pass stopped
-    and `good_bytes` is where the last intact record ended.
+    (`TRUNCATED` for a file cut short) and `good_bytes` is where the last intact record ended.  A chunk that is
+    framed correctly but does not decompress or fails its CRC is skipped, named in `damaged`, and the pass goes on:
+    one bad chunk costs its own episode, not the rest of the file.
     """
 
     path: Path
@@ -58,6 +64,7 @@ class LogScan:
     channels: dict[int, Channel] = field(default_factory=dict)
     complete: bool = False
     error: str | None = None
+    damaged: list[str] = field(default_factory=list)
     good_bytes: int = 0
     size: int = 0
 
@@ -76,8 +83,8 @@ class LogScan:
             reader = StreamReader(strict, emit_chunks=True, validate_crcs=self.validate_crcs)  # type: ignore[arg-type]
             try:
                 for record in reader.records:
-                    inner = breakup_chunk(record, self.validate_crcs) if isinstance(record, Chunk) else [record]
-                    self.good_bytes = strict.tell()
+                    start, self.good_bytes = self.good_bytes, strict.tell()
+                    inner = self._open_chunk(record, start) if isinstance(record, Chunk) else [record]
                     for item in inner:
                         if isinstance(item, Header):
                             self.header = item
@@ -91,11 +98,16 @@ class LogScan:
             except (EndOfFile, RecordLengthLimitExceeded):
                 # foxglove-sdk opens a chunk with a placeholder length (all ones) that it fills in when the chunk
                 # is closed, so a killed writer leaves a length far beyond the end of the file.
-                self.complete = False
-                self.error = "the file ends inside a record"
-            except (McapError, ValueError, RuntimeError) as exc:  # zstd and CRC failures are ValueError/McapError
-                self.complete = False
-                self.error = f"{type(exc).__name__}: {exc}"
+                self.complete, self.error = False, TRUNCATED
+            except (McapError, ValueError, struct.error) as exc:  # a record outside chunks that does not parse
+                self.complete, self.error = False, f"{type(exc).__name__}: {exc}"
+
+    def _open_chunk(self, chunk: Chunk, start: int) -> list[McapRecord]:
+        try:
+            return breakup_chunk(chunk, self.validate_crcs)
+        except Exception as exc:  # zstd, lz4, struct and CRC failures share no base class
+            self.damaged.append(f"chunk at byte {start}: {type(exc).__name__}: {exc}")
+            return []
 
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[tuple[Channel, Message]]:
         wanted = None if topics is None else set(topics)

@@ -26,14 +26,16 @@ class SalvageReport:
     episodes: int
     in_flight: dict[int, int]
     """Episodes whose summary was lost: episode -> steps recovered from it."""
+    damaged: list[str]
+    """Chunks skipped because they did not decompress or failed their CRC."""
     error: str | None
 
     def describe(self) -> str:
         head = ("the file was complete; rewrote it" if self.was_complete else
                 f"read {self.kept_bytes} of {self.total_bytes} bytes ({self.error})")
-        lost = "".join(f"; episode {ep} was in flight: {n} steps kept, no summary"
-                       for ep, n in sorted(self.in_flight.items()))
-        return f"{head}; recovered {self.messages} messages, {self.episodes} complete episodes{lost}"
+        lost = "".join(f"; episode {ep} has {n} steps and no summary" for ep, n in sorted(self.in_flight.items()))
+        skipped = f"; skipped {len(self.damaged)} damaged chunk(s)" if self.damaged else ""
+        return f"{head}; recovered {self.messages} messages, {self.episodes} complete episodes{lost}{skipped}"
 
 
 def salvage(source: str | Path, out: str | Path) -> SalvageReport:
@@ -69,4 +71,4 @@ def salvage(source: str | Path, out: str | Path) -> SalvageReport:
             writer.start()
         writer.finish()
     return SalvageReport(scan.complete, scan.good_bytes, scan.size, tally.messages, len(tally.episodes),
-                         tally.in_flight(), scan.error)
+                         tally.in_flight(), scan.damaged, scan.error)
