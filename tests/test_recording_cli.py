@@ -7,6 +7,8 @@ import subprocess
 import sys
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from recording_helpers import record_run
 
 from agv_mujoco.cli import main
@@ -120,3 +122,20 @@ def test_train_and_eval_record_their_runs(tmp_path, capsys):
         assert {m.name: m.metadata for m in LogScan(log).metadata()}["run"]["command"] == command
     first = next(episode_steps(train_log, 0))
     assert len(first["q_values"]) == 4 and first["epsilon"] is not None  # training records what the agent saw
+
+
+@settings(max_examples=15, deadline=None)
+@given(flips=st.lists(st.integers(0, 10**6), min_size=1, max_size=4), cut=st.integers(0, 10**6))
+def test_a_mangled_file_never_gives_a_traceback(log, tmp_path_factory, flips, cut):
+    data = bytearray(log[0].read_bytes())
+    for flip in flips:
+        data[8 + flip * (len(data) - 9) // 10**6] ^= 0x5A
+    folder = tmp_path_factory.mktemp("mangled")
+    path = folder / "m.mcap"
+    path.write_bytes(bytes(data[: 8 + cut * (len(data) - 8) // 10**6]))
+    for extra in ([], ["--check"], ["--episode", "0"], ["--salvage", str(folder / "s.mcap")]):
+        try:
+            code = main(["inspect", str(path), *extra])
+        except SystemExit as exc:
+            code = exc.code
+        assert code in (0, 1, 2)

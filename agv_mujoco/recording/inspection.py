@@ -8,12 +8,14 @@ from __future__ import annotations
 
 import csv
 import json
+import struct
 from collections import Counter, defaultdict
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Attachment, McapRecord, Message, Metadata
 
@@ -149,10 +151,14 @@ def check(path: str | Path) -> CheckReport:
         problems.append(f"{what}: readable up to byte {scan.good_bytes} of {scan.size} ({scan.error}); "
                         "--salvage OUT rewrites what is readable")
     else:
-        with Path(path).open("rb") as f:
-            summary = make_reader(f).get_summary()
+        try:
+            with Path(path).open("rb") as f:
+                summary = make_reader(f).get_summary()
+        except (McapError, ValueError, struct.error) as exc:
+            summary = None
+            problems.append(f"the stock reader cannot read the summary section: {exc}")
         stats = summary.statistics if summary else None
-        if stats is None:
+        if summary is not None and stats is None:
             problems.append("no statistics in the summary section: the stock reader cannot index this file")
         elif stats.message_count != result.messages:
             problems.append(f"the summary counts {stats.message_count} messages, the file holds {result.messages}")
