@@ -103,3 +103,17 @@ def test_loop_memory_breaks_the_loop_that_plain_greedy_cannot():
     assert straight["episodes"][0]["steps"] == 3  # without a revisit it is exactly greedy
     with pytest.raises(ValueError, match="greedy"):
         evaluate(shuttle, CORRIDOR, tasks=1, mode="softmax", loop_memory=True)
+
+
+def test_shipped_policies_load_and_reach_the_goal(capsys):
+    from pathlib import Path
+
+    from agv_mujoco.agents import load_policy
+
+    folder = Path(__file__).resolve().parents[1] / "policies"
+    for path in sorted(folder.glob("*.pt")):
+        assert path.stat().st_size < 1_000_000
+        assert path.with_suffix(".md").exists(), f"{path.name} has no card"
+        load_policy(path)
+    assert main(["eval", "--policy", str(folder / "bper-paper10.pt"), "--map", "paper-10", "--tasks", "3"]) == 0
+    assert "success rate  1.000" in capsys.readouterr().out
