@@ -5,7 +5,7 @@ by epsilon-greedy or the paper's hybrid (Eq. 8).  `docs/algorithms.md` explains 
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -22,7 +22,7 @@ class EpsilonSchedule:
     eps_min: float = 0.2
     floor_episodes: int = 100
     eps_final: float = 0.0
-    value: float = 1.0
+    value: float = field(init=False)
 
     def __post_init__(self) -> None:
         self.value = self.start
@@ -52,7 +52,7 @@ class AdaptiveTemperature:
     up: float = 1.05
     tau_min: float = 0.1
     tau_max: float = 1.0
-    value: float = 1.0
+    value: float = field(init=False)
 
     def __post_init__(self) -> None:
         self.value = self.start

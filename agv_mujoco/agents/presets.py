@@ -6,8 +6,6 @@ Every preset shares Table 1 (gamma, Adam 1e-3, 128x3 network, batch 32, target s
 
 from __future__ import annotations
 
-from dataclasses import fields, replace
-
 from agv_mujoco.agents.dqn import DQNConfig
 
 PRESETS: dict[str, DQNConfig] = {
@@ -25,7 +23,4 @@ def preset(name: str, **overrides) -> DQNConfig:
     """A preset with some fields replaced, e.g. ``preset("bper", mask_blocked=True)``."""
     if name not in PRESETS:
         raise ValueError(f"unknown algorithm {name!r}; choose one of {', '.join(PRESETS)}")
-    unknown = sorted(set(overrides) - {f.name for f in fields(DQNConfig)})
-    if unknown:
-        raise ValueError(f"unknown learner options: {', '.join(unknown)}")
-    return replace(PRESETS[name], **overrides)
+    return DQNConfig.from_dict(PRESETS[name].to_dict() | overrides)
