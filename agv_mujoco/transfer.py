@@ -47,6 +47,16 @@ if TYPE_CHECKING:
 
 
 @dataclass(frozen=True)
+class Acting:
+    """How the policy acts, the same in both worlds (`evaluation.evaluate`'s options): `mode`, the softmax `tau`
+    (None: the policy's final training tau), and greedy `loop_memory` (which needs only the reported cell)."""
+
+    mode: ActMode = "greedy"
+    tau: float | None = None
+    loop_memory: bool = False
+
+
+@dataclass(frozen=True)
 class Task:
     """One comparison: the layout (with its start and goal) and the seed both worlds' episodes run with."""
 
@@ -91,22 +101,22 @@ class _Renumbered:
         """Left to the transfer."""
 
 
-def run_episode(policy: Policy, task: Task, world: str, mode: ActMode = "greedy",
-                physics: dict[str, Any] | None = None, observers: Sequence[RunObserver] = (), episode: int = 0,
-                tau: float | None = None) -> Trace:
+def run_episode(policy: Policy, task: Task, world: str, acting: Acting = Acting(),
+                physics: dict[str, Any] | None = None, observers: Sequence[RunObserver] = (),
+                episode: int = 0) -> Trace:
     """One episode of `task` in `world` through the evaluation loop, as a trace."""
     tracer = TraceObserver()
-    evaluate(policy, task.layout, tasks=1, seed=task.seed, mode=mode, world=world, task="fixed",
+    evaluate(policy, task.layout, tasks=1, seed=task.seed, mode=acting.mode, world=world, task="fixed",
              observers=[tracer, *(_Renumbered(o, episode, world, task.index) for o in observers)],
-             world_options=physics if world == "mujoco" else None, tau=tau)
+             world_options=physics if world == "mujoco" else None, tau=acting.tau, loop_memory=acting.loop_memory)
     return tracer.trace
 
 
-def compare_task(policy: Policy, task: Task, mode: ActMode = "greedy", physics: dict[str, Any] | None = None,
-                 observers: Sequence[RunObserver] = (), tau: float | None = None) -> dict[str, Any]:
+def compare_task(policy: Policy, task: Task, acting: Acting = Acting(), physics: dict[str, Any] | None = None,
+                 observers: Sequence[RunObserver] = ()) -> dict[str, Any]:
     """Run `task` in both worlds and return its episode record (see the module doc)."""
-    grid = run_episode(policy, task, "grid", mode, None, observers, 2 * task.index, tau)
-    mujoco = run_episode(policy, task, "mujoco", mode, physics, observers, 2 * task.index + 1, tau)
+    grid = run_episode(policy, task, "grid", acting, None, observers, 2 * task.index)
+    mujoco = run_episode(policy, task, "mujoco", acting, physics, observers, 2 * task.index + 1)
     divergence = first_divergence(grid, mujoco)
     layout = task.layout
     return {
@@ -127,18 +137,17 @@ def compare_task(policy: Policy, task: Task, mode: ActMode = "greedy", physics: 
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(policy: Policy, mode: ActMode, physics: dict[str, Any] | None, tau: float | None) -> None:
-    _WORKER.update(policy=policy, mode=mode, physics=physics, tau=tau)
+def _init_worker(policy: Policy, acting: Acting, physics: dict[str, Any] | None) -> None:
+    _WORKER.update(policy=policy, acting=acting, physics=physics)
 
 
 def _worker_compare(task: Task) -> dict[str, Any]:
-    w = _WORKER
-    return compare_task(w["policy"], task, w["mode"], w["physics"], tau=w["tau"])
+    return compare_task(_WORKER["policy"], task, _WORKER["acting"], _WORKER["physics"])
 
 
-def compare_tasks(policy: Policy, tasks: Sequence[Task], mode: ActMode = "greedy",
-                  physics: dict[str, Any] | None = None, workers: int = 1, observers: Sequence[RunObserver] = (),
-                  tau: float | None = None) -> Iterator[dict[str, Any]]:
+def compare_tasks(policy: Policy, tasks: Sequence[Task], acting: Acting = Acting(),
+                  physics: dict[str, Any] | None = None, workers: int = 1,
+                  observers: Sequence[RunObserver] = ()) -> Iterator[dict[str, Any]]:
     """The episode records of `tasks`, in task order, one process or `workers` processes.  Observers need the
     live env, so they only run in-process (`workers` 1)."""
     if workers < 1:
@@ -147,27 +156,30 @@ def compare_tasks(policy: Policy, tasks: Sequence[Task], mode: ActMode = "greedy
         raise ValueError("observers (--record) watch the live env, so they need workers 1")
     if workers == 1:
         for task in tasks:
-            yield compare_task(policy, task, mode, physics, observers, tau)
+            yield compare_task(policy, task, acting, physics, observers)
         return
-    with ProcessPoolExecutor(workers, initializer=_init_worker, initargs=(policy, mode, physics, tau)) as pool:
+    with ProcessPoolExecutor(workers, initializer=_init_worker, initargs=(policy, acting, physics)) as pool:
         yield from pool.map(_worker_compare, tasks)
 
 
 def transfer(policy: Policy, map_spec: str, tasks: int = 200, seed: int = 0, mode: ActMode = "greedy",
              task: TaskMode = "random", physics: dict[str, Any] | None = None, workers: int = 1,
-             observers: Sequence[RunObserver] = (), tau: float | None = None, max_steps: int | None = None,
-             progress: bool = False) -> dict[str, Any]:
+             observers: Sequence[RunObserver] = (), tau: float | None = None, loop_memory: bool = False,
+             max_steps: int | None = None, progress: bool = False) -> dict[str, Any]:
     """Compare `policy` in both worlds on `tasks` tasks of `map_spec` and return the report (module doc).
     `physics` are `PhysicsConfig` overrides for the physical world (e.g. the disturbances).  `max_steps` caps the
     episodes below the policy's MDP cap: a greedy policy that loops costs the cap in physical moves (~7 s)."""
     from tqdm import tqdm
 
+    if loop_memory and mode != "greedy":
+        raise ValueError("loop memory is a greedy-mode option")
     if max_steps is not None:
         policy = replace(policy, mdp={**policy.mdp, "max_steps": max_steps})
+    acting = Acting(mode, tau, loop_memory)
     task_list = make_tasks(map_spec, tasks, seed, task)
     t0 = time.perf_counter()
     try:
-        episodes = list(tqdm(compare_tasks(policy, task_list, mode, physics, workers, observers, tau),
+        episodes = list(tqdm(compare_tasks(policy, task_list, acting, physics, workers, observers),
                              total=len(task_list), unit="task", disable=not progress, leave=False))
     finally:
         for observer in observers:
@@ -175,7 +187,8 @@ def transfer(policy: Policy, map_spec: str, tasks: int = 200, seed: int = 0, mod
     wall = time.perf_counter() - t0
     settings = {"map": map_spec, "tasks": tasks, "seed": seed, "mode": mode, "task": task,
                 "tau": (policy.tau if tau is None else tau) if mode == "softmax" else None,
-                "physics": dict(physics or {}), "max_steps": max_steps, "workers": workers, "mdp": policy.mdp,
+                "loop_memory": loop_memory, "physics": dict(physics or {}), "max_steps": max_steps,
+                "workers": workers, "mdp": policy.mdp,
                 "trained_world": policy.meta.get("train", {}).get("world", "grid")}
     return {"settings": settings, "summary": summarize(episodes, wall, workers), "episodes": episodes}
 
@@ -227,8 +240,9 @@ def summary_lines(report: dict[str, Any]) -> list[str]:
 
     causes = ", ".join(f"{k} {v}" for k, v in s["causes"].items() if v) or "none"
     disturbances = ", ".join(f"{k}={v}" for k, v in cfg["physics"].items()) or "none"
+    memory = " with loop memory" if cfg["loop_memory"] else ""
     return [
-        f"{s['tasks']} tasks on {cfg['map']} ({cfg['task']} tasks, {cfg['mode']}, seed {cfg['seed']}; "
+        f"{s['tasks']} tasks on {cfg['map']} ({cfg['task']} tasks, {cfg['mode']}{memory}, seed {cfg['seed']}; "
         f"physics overrides: {disturbances})",
         f"success       grid {s['success_grid']:.3f}  mujoco {s['success_mujoco']:.3f}  "
         f"difference {s['success_difference']:+.3f}",

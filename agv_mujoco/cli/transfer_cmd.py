@@ -24,6 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="random (default): start and goal drawn among free cells; fixed: the map's own")
     parser.add_argument("--mode", choices=("greedy", "softmax"), default="greedy")
     parser.add_argument("--tau", type=float, help="softmax temperature (default: the policy's final training tau)")
+    parser.add_argument("--loop-memory", action="store_true",
+                        help="greedy acting takes the least-tried action in a cell it comes back to (see agv eval)")
     parser.add_argument("--physics", action="append", default=[], metavar="KEY=VALUE",
                         help="override a physical-world setting (PhysicsConfig field), e.g. rangefinder_noise=0.2, "
                              "floor_friction=0.3, wheel_torque_limit=4; repeatable")
@@ -63,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
                                  seeds={"transfer": args.seed})
     report = transfer(policy, args.map, tasks=args.tasks, seed=args.seed, mode=args.mode, task=args.task,
                       physics=physics, workers=args.workers, observers=observers, tau=args.tau,
-                      max_steps=args.max_steps, progress=not args.no_progress)
+                      loop_memory=args.loop_memory, max_steps=args.max_steps, progress=not args.no_progress)
     report["settings"]["policy"] = str(args.policy)
     print("\n".join(summary_lines(report) + divergence_lines(report)))
     if args.json is not None:
