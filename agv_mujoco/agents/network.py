@@ -126,6 +126,15 @@ class QNetwork:
                 delta *= inputs[i] > 0  # ReLU: inputs[i] is the post-ReLU activation of layer i - 1
 
 
+DENORMAL_GUARD = 1e-30
+"""Moments below this are set to zero every `GUARD_EVERY` updates."""
+GUARD_EVERY = 64
+"""Why: the first moment of a parameter whose gradient is zero (a dead ReLU unit) decays by 0.9 per update into the
+float32 denormal range (< 1.2e-38), where each operation costs ~100 cycles (the update went from ~60 us to ~480 us).
+In 64 updates a moment shrinks by at most 0.9**64 ~ 1e-3, so zeroing those below 1e-30 keeps them out of that range
+without touching the process's floating-point mode; their contribution to a step (< 1e-22 x lr) is nil."""
+
+
 class Adam:
     """Adam (Kingma & Ba) over one flat vector, with PyTorch's bias correction, done in place with two scratch
     buffers: ~10 vector ops per update regardless of the number of layers."""
@@ -152,6 +161,10 @@ class Adam:
         np.divide(self.m, tmp, out=tmp)
         tmp *= self.lr / (1.0 - b1 ** self.t)
         params -= tmp
+        if self.t % GUARD_EVERY == 0:
+            for moment in (self.m, self.v):
+                np.abs(moment, out=tmp)
+                np.putmask(moment, tmp < DENORMAL_GUARD, 0.0)
 
     def state(self) -> dict[str, np.ndarray | int]:
         return {"m": self.m.copy(), "v": self.v.copy(), "t": self.t}
