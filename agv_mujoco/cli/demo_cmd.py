@@ -1,6 +1,8 @@
 """`agv demo`: the whole product in one short run, on defaults.
 
-It shows a map and its optimal path, trains B-PER DQN briefly on the fast grid, evaluates the policy greedily and
+It shows a map and its optimal path, trains B-PER DQN briefly on the fast grid (with the goal-offset state extension
+and per-step epsilon decay, the settings that reach the paper's completion rates in docs/results.md; the paper's
+plain 6-D state aliases and a greedy policy loops on it), evaluates the policy greedily and
 stochastically with the paper's metrics, then lets the physical MuJoCo AGV drive it and writes the video and an MCAP
 log of that drive.  Each step calls the same library functions as the dedicated commands (`agv map show`,
 `agv train`, `agv eval`, `agv render --record`), which are printed so a user can go on from there.
@@ -16,6 +18,8 @@ from agv_mujoco.drawing import ascii_map
 from agv_mujoco.maps import resolve
 from agv_mujoco.planning import shortest_path
 
+DEMO_LEARNER = {"eps_decay_unit": "step"}
+DEMO_MDP = {"observation_extension": "offset"}
 VIDEO_MOVES_PER_OPTIMAL = 3
 """The demo video stops after this many times the optimal number of moves, so a looping policy cannot make it long."""
 
@@ -52,9 +56,11 @@ def demo(args: argparse.Namespace) -> int:
 
     run_dir = args.out / "train"
     print(f"\n== 2. training B-PER DQN on the grid, {args.episodes} episodes   "
-          f"[agv train --algo bper --map {args.map} --episodes {args.episodes} --seed {args.seed} --out {run_dir}]")
-    result = train(TrainConfig(algo="bper", map=args.map, episodes=args.episodes, seed=args.seed, out=str(run_dir)),
-                   progress=not args.no_progress)
+          f"[agv train --algo bper --map {args.map} --episodes {args.episodes} --seed {args.seed} --out {run_dir} "
+          "--set eps_decay_unit=step --mdp observation_extension=offset]")
+    config = TrainConfig(algo="bper", map=args.map, episodes=args.episodes, seed=args.seed, out=str(run_dir),
+                         learner=DEMO_LEARNER, mdp=DEMO_MDP)
+    result = train(config, progress=not args.no_progress)
     print(f"completion rate (Eq. 13) {result.completion_rate:.3f} over {args.episodes} episodes, "
           f"{result.env_steps} env steps in {result.wall_s:.1f} s")
 
