@@ -21,6 +21,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--task", choices=("fixed", "random"), default="fixed",
                         help="fixed: each map's own start and goal (the paper); random: drawn among free cells")
+    parser.add_argument("--world", choices=("grid", "mujoco"), default="grid",
+                        help="grid (default) or mujoco: train on the physical AGV (~20 ms per move; short budgets)")
     parser.add_argument("--out", type=Path, required=True, help="run directory")
     parser.add_argument("--resume", action="store_true", help="continue the run in --out from its state.pt")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -60,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     if unknown:
         raise CLIError(f"unknown MDP options: {', '.join(unknown)}")
     config = TrainConfig(algo=args.algo, map=args.map, episodes=args.episodes, seed=args.seed, task=args.task,
-                         out=str(args.out), learner=parse_overrides(args.set), mdp=mdp)
+                         world=args.world, out=str(args.out), learner=parse_overrides(args.set), mdp=mdp)
     observers = record_observers(args, config=config.to_dict(), seeds={"train": args.seed})
     result = train(config, observers=observers, resume=args.resume, progress=not args.no_progress)
     print(f"{result.out_dir}: {len(result.metrics)} episodes, completion rate {result.completion_rate:.3f}, "
