@@ -122,12 +122,12 @@ def test_cli_user_errors_are_one_line(argv, message, capsys):
     assert message in err and err.count("\n") == 1
 
 
-def test_a_policy_trained_in_the_physical_world_is_evaluated_on_both(tmp_path):
-    """The reverse direction, on a tiny budget: train on MuJoCo, then the same transfer evaluates it on the grid."""
-    from agv_mujoco.training import TrainConfig, train
-
-    result = train(TrainConfig(map="paper-10", world="mujoco", episodes=2, out=str(tmp_path / "run"),
-                               mdp={"max_steps": 15}), progress=False, tensorboard=False)
-    report = transfer(load_policy(result.policy_path), "paper-10", tasks=2, max_steps=15)
+def test_a_policy_trained_in_the_physical_world_is_evaluated_on_both(tmp_path, capsys):
+    """The reverse direction, on a tiny budget: `agv train --world mujoco`, then the same transfer evaluates the
+    policy it wrote on the grid as well."""
+    run = tmp_path / "run"
+    assert main(["train", "--world", "mujoco", "--map", "paper-10", "--episodes", "2", "--mdp", "max_steps=15",
+                 "--out", str(run), "--no-progress"]) == 0
+    report = transfer(load_policy(run / "policy.pt"), "paper-10", tasks=2, max_steps=15)
     assert report["settings"]["trained_world"] == "mujoco"
     assert report["summary"]["tasks"] == 2 and report["summary"]["contacts"] == 0
