@@ -113,7 +113,7 @@ class TraceObserver:
     def on_step(self, event: StepEvent) -> None:
         now = time.perf_counter()
         info = event.info
-        physics = {k: info[k] for k in ("move_time", "physics_steps", "pose_error", "contacts", "timeout")
+        physics = {k: info[k] for k in ("move_time", "pose_error", "contacts", "timeout")
                    if k in info}
         cell = tuple(info["cell"])
         self.trace.steps.append(StepRecord(self._cell, tuple(float(v) for v in event.obs), int(event.action), cell,

@@ -8,7 +8,7 @@ def obs(*sensed: int) -> tuple[float, ...]:
 
 
 def step(before, action, after, sensed=(0, 0, 0, 0), blocked=False, timeout=False, contacts=0, physical=True):
-    physics = {"move_time": 1.0, "physics_steps": 500, "pose_error": (0.01, 0.5), "contacts": contacts,
+    physics = {"move_time": 1.0, "pose_error": (0.01, 0.5), "contacts": contacts,
                "timeout": timeout} if physical else {}
     return StepRecord(before, obs(*sensed), action, after, blocked, 0.02, physics, [0.9] * 4 if physical else None)
 
@@ -85,7 +85,7 @@ def test_another_action_on_the_same_observation_is_named_policy():
 def test_figures_skip_blocked_moves_in_the_physics_means():
     steps = straight(True)
     steps.insert(1, StepRecord((0, 1), obs(0, 0, 0, -1), 0, (0, 1), True, 0.0,
-                               {"move_time": 0.0, "physics_steps": 0, "pose_error": (0.0, 0.0), "contacts": 0,
+                               {"move_time": 0.0, "pose_error": (0.0, 0.0), "contacts": 0,
                                 "timeout": False}))
     trace = physical_trace(*steps)
     figures = trace.figures()
