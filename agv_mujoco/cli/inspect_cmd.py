@@ -62,6 +62,8 @@ def _summary(path: Path, result: Tally) -> None:
     print(f"{path}: {scan.size:,} bytes, {state}")
     for chunk in scan.damaged:
         print(f"DAMAGED {chunk}: skipped")
+    for reason, count in sorted(result.bad_records.items()):
+        print(f"DAMAGED {count} {reason}(s): skipped")
     if result.start_ns is not None:
         began = datetime.fromtimestamp(result.start_ns / 1e9, UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
         print(f"duration {result.duration_s:.2f} s of log time from {began}, {result.messages:,} messages")

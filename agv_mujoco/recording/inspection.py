@@ -22,6 +22,20 @@ from mcap.records import Attachment, McapRecord, Message, Metadata
 from agv_mujoco.recording import topics
 from agv_mujoco.recording.reader import TRUNCATED, LogScan
 
+EPISODE_KEYS = ("episode", "return", "steps", "success", "optimal_length", "collisions")
+STEP_KEYS = ("episode", "step", "state", "action", "q_values", "reward", "terms", "epsilon", "tau", "terminated",
+             "truncated", "done", "cell", "blocked", "neighbours")
+
+
+def decode_record(data: bytes, keys: tuple[str, ...]) -> dict[str, Any] | None:
+    """A JSON record with every key the tools read, or None: a damaged byte in an uncompressed chunk can leave
+    valid JSON with a mangled key, and inspection must report that, not fail on it."""
+    try:
+        record = json.loads(data)
+    except (ValueError, UnicodeDecodeError):
+        return None
+    return record if isinstance(record, dict) and all(k in record for k in keys) else None
+
 
 @dataclass
 class ChannelStats:
@@ -44,21 +58,31 @@ class Tally:
     steps: dict[int, list[int]] = field(default_factory=lambda: defaultdict(list))
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     attachments: list[str] = field(default_factory=list)
+    bad_records: Counter[str] = field(default_factory=Counter)
+    """Messages that cannot be used, by reason (an unknown channel, a malformed JSON record on a topic)."""
 
     def add(self, record: McapRecord) -> None:
         if isinstance(record, Message):
+            channel = self.scan.channels.get(record.channel_id)
+            if channel is None:
+                self.bad_records[f"message on unknown channel {record.channel_id}"] += 1
+                return
             self.counts[record.channel_id] += 1
             t = record.log_time
             if self.end_ns is not None and t < self.end_ns:
                 self.backwards += 1
             self.start_ns = t if self.start_ns is None else min(self.start_ns, t)
             self.end_ns = t if self.end_ns is None else max(self.end_ns, t)
-            topic = self.scan.channels[record.channel_id].topic
-            if topic == topics.EPISODE:
-                self.episodes.append(json.loads(record.data))
-            elif topic == topics.STEP:
-                step = json.loads(record.data)
-                self.steps[step["episode"]].append(step["step"])
+            keys = {topics.EPISODE: EPISODE_KEYS, topics.STEP: STEP_KEYS}.get(channel.topic)
+            if keys is None:
+                return
+            decoded = decode_record(record.data, keys)
+            if decoded is None:
+                self.bad_records[f"malformed {channel.topic} record"] += 1
+            elif channel.topic == topics.EPISODE:
+                self.episodes.append(decoded)
+            else:
+                self.steps[decoded["episode"]].append(decoded["step"])
         elif isinstance(record, Metadata):
             self.metadata[record.name] = record.metadata
         elif isinstance(record, Attachment):
@@ -97,11 +121,16 @@ def tally(path: str | Path, validate_crcs: bool = False) -> Tally:
     return result
 
 
-def episode_steps(path: str | Path, episode: int) -> Iterator[dict[str, Any]]:
+def step_records(path: str | Path) -> Iterator[tuple[int, dict[str, Any]]]:
+    """(log time ns, step record) for every well-formed step record, in file order."""
     for _, message in LogScan(Path(path)).messages([topics.STEP]):
-        step = json.loads(message.data)
-        if step["episode"] == episode:
-            yield step
+        step = decode_record(message.data, STEP_KEYS)
+        if step is not None:
+            yield message.log_time, step
+
+
+def episode_steps(path: str | Path, episode: int) -> Iterator[dict[str, Any]]:
+    return (step for _, step in step_records(path) if step["episode"] == episode)
 
 
 SIDES = ("up", "down", "left", "right")
@@ -126,8 +155,8 @@ def export_csv(path: str | Path, out: str | Path) -> int:
     with Path(out).open("w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(CSV_COLUMNS)
-        for _, message in LogScan(Path(path)).messages([topics.STEP]):
-            writer.writerow(_csv_row(message.log_time, json.loads(message.data)))
+        for log_time, step in step_records(path):
+            writer.writerow(_csv_row(log_time, step))
             rows += 1
     return rows
 
@@ -162,6 +191,7 @@ def check(path: str | Path) -> CheckReport:
             problems.append("no statistics in the summary section: the stock reader cannot index this file")
         elif stats.message_count != result.messages:
             problems.append(f"the summary counts {stats.message_count} messages, the file holds {result.messages}")
+    problems += [f"{count} {reason}(s)" for reason, count in sorted(result.bad_records.items())]
     if result.backwards:
         problems.append(f"{result.backwards} messages go back in log time")
     for stat in result.channel_stats():

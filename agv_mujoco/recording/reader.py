@@ -113,8 +113,8 @@ class LogScan:
         wanted = None if topics is None else set(topics)
         for record in self.records():
             if isinstance(record, Message):
-                channel = self.channels[record.channel_id]
-                if wanted is None or channel.topic in wanted:
+                channel = self.channels.get(record.channel_id)  # None: a damaged id (`inspection.Tally` counts it)
+                if channel is not None and (wanted is None or channel.topic in wanted):
                     yield channel, record
 
     def metadata(self) -> Iterator[Metadata]:

@@ -28,6 +28,8 @@ class SalvageReport:
     """Episodes whose summary was lost: episode -> steps recovered from it."""
     damaged: list[str]
     """Chunks skipped because they did not decompress or failed their CRC."""
+    unusable: int
+    """Messages dropped or unreadable inside intact chunks (a damaged channel id, a malformed JSON record)."""
     error: str | None
 
     def describe(self) -> str:
@@ -35,6 +37,7 @@ class SalvageReport:
                 f"read {self.kept_bytes} of {self.total_bytes} bytes ({self.error})")
         lost = "".join(f"; episode {ep} has {n} steps and no summary" for ep, n in sorted(self.in_flight.items()))
         skipped = f"; skipped {len(self.damaged)} damaged chunk(s)" if self.damaged else ""
+        skipped += f"; {self.unusable} unusable message(s)" if self.unusable else ""
         return f"{head}; recovered {self.messages} messages, {self.episodes} complete episodes{lost}{skipped}"
 
 
@@ -55,10 +58,10 @@ def salvage(source: str | Path, out: str | Path) -> SalvageReport:
                 started = True
             elif isinstance(record, Schema) and record.id not in schema_ids:
                 schema_ids[record.id] = writer.register_schema(record.name, record.encoding, record.data)
-            elif isinstance(record, Channel) and record.id not in channel_ids:
+            elif isinstance(record, Channel) and record.id not in channel_ids and record.schema_id in schema_ids:
                 channel_ids[record.id] = writer.register_channel(
                     record.topic, record.message_encoding, schema_ids[record.schema_id], record.metadata)
-            elif isinstance(record, Message):
+            elif isinstance(record, Message) and record.channel_id in channel_ids:  # else a damaged id: dropped
                 writer.add_message(channel_ids[record.channel_id], record.log_time, record.data,
                                    record.publish_time, record.sequence)
             elif isinstance(record, Metadata):
@@ -71,4 +74,4 @@ def salvage(source: str | Path, out: str | Path) -> SalvageReport:
             writer.start()
         writer.finish()
     return SalvageReport(scan.complete, scan.good_bytes, scan.size, tally.messages, len(tally.episodes),
-                         tally.in_flight(), scan.damaged, scan.error)
+                         tally.in_flight(), scan.damaged, sum(tally.bad_records.values()), scan.error)
