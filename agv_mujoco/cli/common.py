@@ -27,6 +27,26 @@ class OneLineParser(argparse.ArgumentParser):
         raise SystemExit(2)
 
 
+def positive_float(text: str) -> float:
+    """argparse type for a number that must be > 0 (a temperature, a rate)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid number: {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    return value
+
+
+def add_acting_arguments(parser: argparse.ArgumentParser) -> None:
+    """How a trained policy chooses actions, the same in every command that runs one (eval, transfer)."""
+    parser.add_argument("--mode", choices=("greedy", "softmax"), default="greedy")
+    parser.add_argument("--tau", type=positive_float,
+                        help="softmax temperature (default: the policy's final training tau)")
+    parser.add_argument("--loop-memory", action="store_true",
+                        help="greedy mode: in a cell seen before, take the least-tried action (ties by Q)")
+
+
 def user_errors(func: Callable[[argparse.Namespace], Any]) -> Callable[[argparse.Namespace], Any]:
     """Decorate a subcommand so that bad maps, missing files and bad values become a `CLIError`."""
 

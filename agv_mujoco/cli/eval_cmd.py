@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from agv_mujoco.cli.common import CLIError, user_errors
+from agv_mujoco.cli.common import CLIError, add_acting_arguments, user_errors
 from agv_mujoco.recording.cli_support import add_record_argument, record_observers
 
 
@@ -16,12 +16,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--map", default="paper-10", help="map spec (as for agv train)")
     parser.add_argument("--tasks", type=int, default=500)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--mode", choices=("greedy", "softmax"), default="greedy")
-    parser.add_argument("--tau", type=float, help="softmax temperature (default: the policy's final training tau)")
+    add_acting_arguments(parser)
     parser.add_argument("--task", choices=("fixed", "random"), default="fixed",
                         help="fixed: the map's own start and goal (the paper); random: drawn among free cells")
-    parser.add_argument("--loop-memory", action="store_true",
-                        help="greedy mode: in a cell seen before, take the least-tried action (ties by Q)")
     parser.add_argument("--world", choices=("grid", "mujoco"), default="grid")
     parser.add_argument("--json", type=Path, help="write the full report (with every episode) here")
     add_record_argument(parser)
@@ -35,8 +32,6 @@ def run(args: argparse.Namespace) -> int:
 
     if args.tasks < 1:
         raise CLIError("--tasks must be at least 1")
-    if args.tau is not None and args.tau <= 0:
-        raise CLIError("--tau must be positive")
     policy = load_policy(args.policy)
     observers = record_observers(args, config={"policy": str(args.policy), "mdp": policy.mdp},
                                  seeds={"eval": args.seed})

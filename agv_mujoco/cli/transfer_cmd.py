@@ -7,7 +7,7 @@ import dataclasses
 import json
 from pathlib import Path
 
-from agv_mujoco.cli.common import CLIError, user_errors
+from agv_mujoco.cli.common import CLIError, add_acting_arguments, user_errors
 from agv_mujoco.cli.train_cmd import parse_overrides
 from agv_mujoco.recording.cli_support import add_record_argument, record_observers
 
@@ -22,10 +22,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=int, default=0, help="task i is drawn from (seed, i) alone")
     parser.add_argument("--task", choices=("fixed", "random"), default="random",
                         help="random (default): start and goal drawn among free cells; fixed: the map's own")
-    parser.add_argument("--mode", choices=("greedy", "softmax"), default="greedy")
-    parser.add_argument("--tau", type=float, help="softmax temperature (default: the policy's final training tau)")
-    parser.add_argument("--loop-memory", action="store_true",
-                        help="greedy acting takes the least-tried action in a cell it comes back to (see agv eval)")
+    add_acting_arguments(parser)
     parser.add_argument("--physics", action="append", default=[], metavar="KEY=VALUE",
                         help="override a physical-world setting (PhysicsConfig field), e.g. rangefinder_noise=0.2, "
                              "floor_friction=0.3, wheel_torque_limit=4; repeatable")
@@ -48,8 +45,6 @@ def run(args: argparse.Namespace) -> int:
         raise CLIError("--tasks must be at least 1")
     if args.max_steps is not None and args.max_steps < 1:
         raise CLIError("--max-steps must be at least 1")
-    if args.tau is not None and args.tau <= 0:
-        raise CLIError("--tau must be positive")
     if args.record is not None and args.workers != 1:
         raise CLIError("--record watches the live episodes, so it needs --workers 1")
     physics = parse_overrides(args.physics)
