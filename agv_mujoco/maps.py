@@ -68,11 +68,6 @@ class LayoutSource:
         rows, cols, block, aisle, docks = self.args
         return warehouse_layout(rows, cols, block, aisle, docks, seed=rng)
 
-    @property
-    def shape(self) -> tuple[int, int]:
-        """The map size, for episode caps and reward scaling; the first layout's for a folder of mixed sizes."""
-        return self.layouts[0].shape if self.layouts else self.args[0:2]
-
 
 def _generator_source(spec: str) -> LayoutSource:
     kind, _, rest = spec.partition(":")
