@@ -25,7 +25,7 @@ from agv_mujoco.agents.runtime import configure_cpu
 from agv_mujoco.env import AGVEnv, TaskMode
 from agv_mujoco.layout import Layout
 from agv_mujoco.mdp import MDPConfig
-from agv_mujoco.observers import EpisodeSummary, RunObserver, StepEvent
+from agv_mujoco.observers import EpisodeSummary, RunObserver, observed_step
 
 BUMP_WINDOW = 20
 
@@ -99,16 +99,12 @@ def evaluate(policy: Policy, map_spec: str | Layout, tasks: int = 500, seed: int
                     action = memory.choose(info["cell"], q, policy.allowed(obs))
                 else:
                     action = policy.act(obs, mode, rng, tau_used)
-                next_obs, reward, terminated, truncated, info = env.step(action)
+                next_obs, reward, terminated, truncated, info = observed_step(env, action, obs, episode, observers,
+                                                                              q, None, tau_used)
                 steps += 1
                 episode_return += reward
                 blocked_tail = blocked_tail + 1 if info["blocked"] else 0
                 done = terminated or truncated
-                if observers:
-                    event = StepEvent(episode, steps, obs, action, float(reward), info["reward_terms"], terminated,
-                                      truncated, next_obs, info, q, None, tau_used)
-                    for observer in observers:
-                        observer.on_step(event)
                 obs = next_obs
             success = bool(info["success"])
             failure = classify_failure(success, blocked_tail)

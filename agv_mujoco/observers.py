@@ -6,9 +6,11 @@ loops stay ignorant of what is done with the data, and a recorder needs no knowl
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Protocol
 
+import gymnasium as gym
 import numpy as np
 
 from agv_mujoco.mdp import RewardTerms
@@ -45,6 +47,22 @@ class EpisodeSummary:
     optimal_length: int | None
     collisions: int
     extra: dict[str, Any] = field(default_factory=dict)
+
+
+def observed_step(env: gym.Env, action: int, obs: np.ndarray, episode: int, observers: Sequence[RunObserver],
+                  q_values: np.ndarray | None = None, epsilon: float | None = None, tau: float | None = None):
+    """`env.step(action)` reported to every observer as a `StepEvent`; returns env.step's five values.
+
+    The one place the acting loops (training, evaluation, rendering, the recording wrapper) turn a step into an
+    event, so an observer sees the same record whichever loop ran.  The step index is the env's own count.
+    """
+    next_obs, reward, terminated, truncated, info = env.step(action)
+    if observers:
+        event = StepEvent(episode, int(info["step"]), obs, int(action), float(reward), info["reward_terms"],
+                          bool(terminated), bool(truncated), next_obs, info, q_values, epsilon, tau)
+        for observer in observers:
+            observer.on_step(event)
+    return next_obs, reward, terminated, truncated, info
 
 
 class RunObserver(Protocol):

@@ -28,7 +28,7 @@ from tqdm import tqdm
 from agv_mujoco.env import AGVEnv
 from agv_mujoco.layout import Layout
 from agv_mujoco.mdp import MDPConfig
-from agv_mujoco.observers import EpisodeSummary, RunObserver, StepEvent
+from agv_mujoco.observers import EpisodeSummary, RunObserver, observed_step
 from agv_mujoco.planning import distance_field, optimal_action
 
 CAMERAS = ("chase", "top")
@@ -207,16 +207,12 @@ def _drive(env: AGVEnv, actor: Actor, obs: np.ndarray, info: dict[str, Any], obs
                leave=False)
     while not done:
         action = actor(obs, info)
-        next_obs, reward, terminated, truncated, info = env.step(action)
+        next_obs, reward, terminated, truncated, info = observed_step(env, action, obs, 0, observers)
         tally.steps += 1
         tally.episode_return += reward
         tally.blocked += int(info["blocked"])
         tally.timeouts += int(info["timeout"])
         done = terminated or truncated
-        event = StepEvent(0, tally.steps, obs, action, float(reward), info["reward_terms"], terminated, truncated,
-                          next_obs, info)
-        for observer in observers:
-            observer.on_step(event)
         obs = next_obs
         bar.update(1)
         bar.set_postfix(cell=str(info["cell"]), sim=f"{info['sim_time']:.1f}s")

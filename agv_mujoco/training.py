@@ -27,7 +27,7 @@ from agv_mujoco.agents import DQNLearner, preset
 from agv_mujoco.agents.policy import read_checkpoint, save_checkpoint
 from agv_mujoco.env import AGVEnv, TaskMode
 from agv_mujoco.mdp import MDPConfig
-from agv_mujoco.observers import EpisodeSummary, RunObserver, StepEvent
+from agv_mujoco.observers import EpisodeSummary, RunObserver, observed_step
 
 METRIC_FIELDS = ("episode", "return", "steps", "success", "completion_rate", "epsilon", "tau", "mean_loss",
                  "updates")
@@ -207,18 +207,14 @@ def _run_episode(env: AGVEnv, learner: DQNLearner, episode: int, observers: Sequ
     done = False
     while not done:
         action, q = learner.act(obs)
-        next_obs, reward, terminated, truncated, info = env.step(action)
+        next_obs, reward, terminated, truncated, info = observed_step(env, action, obs, episode, observers, q,
+                                                                      epsilon, tau)
         loss = learner.observe(obs, action, reward, next_obs, terminated)
         if loss is not None:
             losses.append(loss)
         episode_return += reward
         steps += 1
         done = terminated or truncated
-        if observers:
-            event = StepEvent(episode, steps, obs, action, float(reward), info["reward_terms"], terminated,
-                              truncated, next_obs, info, q, epsilon, tau)
-            for observer in observers:
-                observer.on_step(event)
         obs = next_obs
     success = bool(info["success"])
     learner.end_episode(episode_return)

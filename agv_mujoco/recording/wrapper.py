@@ -12,7 +12,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from agv_mujoco.observers import EpisodeSummary, StepEvent
+from agv_mujoco.observers import EpisodeSummary, observed_step
 from agv_mujoco.recording.metadata import open_recorder
 from agv_mujoco.recording.recorder import McapRecorder
 
@@ -53,12 +53,9 @@ class RecordingWrapper(gym.Wrapper):
     def step(self, action: Any):
         if not self._in_flight:
             raise gym.error.ResetNeeded("call reset() before step() on a recorded env")
-        obs, reward, terminated, truncated, info = self.env.step(action)
+        obs, reward, terminated, truncated, info = observed_step(self.env, action, self._obs, self._episode,
+                                                                 [self.recorder], **self._annotation)
         self._return += float(reward)
-        self.recorder.on_step(StepEvent(
-            episode=self._episode, step=int(info["step"]), obs=self._obs, action=int(action), reward=float(reward),
-            terms=info["reward_terms"], terminated=bool(terminated), truncated=bool(truncated), next_obs=obs,
-            info=info, **self._annotation))
         self._annotation = {}
         self._obs, self._info = obs, info
         if terminated or truncated:
