@@ -121,6 +121,10 @@ class AGVEnv(gym.Env):
 
     def _observe(self) -> np.ndarray:
         obs = mdp.observation(self._cell, self.layout.goal, self.world.sense())
+        if self.config.senses_scan:
+            scan = self.world.scan(self.config.lidar_beams, self.config.lidar_range * self.layout.cell_size)
+            obs = mdp.sensing_observation(obs, self._cell, self.layout.goal, scan, self.layout.cell_size,
+                                          self.layout.centre(self._cell), self.config)
         return mdp.extended_observation(obs, self._cell, self.layout.goal, self.layout.rows, self.layout.cols,
                                         self.config)
 

@@ -108,6 +108,11 @@ class Layout:
             return OBSTACLE
         return GOAL if cell == self.goal else FREE
 
+    def centre(self, cell: Cell) -> tuple[float, float]:
+        """World (x, y) of a cell's centre in metres: x grows with the column, y upward against the row."""
+        s = self.cell_size
+        return (cell[1] + 0.5) * s, (self.rows - cell[0] - 0.5) * s
+
     def is_free(self, cell: Cell) -> bool:
         return self.inside(cell) and not self.obstacles[cell]
 

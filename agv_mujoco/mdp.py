@@ -15,9 +15,14 @@ from typing import Literal
 import numpy as np
 
 from agv_mujoco.layout import Cell, Layout
+from agv_mujoco.scan import Scan, local_window
 
 OBS_DIM = 6
 N_ACTIONS = 4
+GOAL_DIMS = 3
+"""Goal features of the sensing kinds: the unit vector towards the goal (x, y) and d / (d + GOAL_SCALE), d in cells."""
+GOAL_SCALE = 10.0
+ObservationKind = Literal["paper", "lidar", "local"]
 
 
 @dataclass(frozen=True)
@@ -49,6 +54,37 @@ class MDPConfig:
     cells look the same, so a greedy policy loops).  "offset": (xA - xF, yA - yF) / (side - 1), which tells apart
     every cell of one map for a fixed goal; "position": the AGV's and the goal's coordinates / (side - 1), which does
     so for any goal (see `extended_observation`)."""
+
+    observation: ObservationKind = "paper"
+    """What the learner sees. "paper": Eq. 2 (the default; the reproduction). "lidar": Eq. 2, the goal features and
+    the LiDAR ranges / range.  "local": Eq. 2, the goal features and a `local_size` x `local_size` occupancy window
+    built from the scan (`agv_mujoco.scan.local_window`; world-aligned, row 0 north).  Every kind starts with Eq. 2,
+    so masking blocked moves (obs[2:6]) works on all of them; docs/generalisation.md gives the layout."""
+    lidar_beams: int = 32
+    """LiDAR beams over 360 degrees (sensing kinds only)."""
+    lidar_range: float = 8.0
+    """LiDAR range in cells (metres = cells x cell size); at least the local window's corner distance."""
+    local_size: int = 9
+    """Side of the local window in cells (odd, so the AGV sits in its centre)."""
+
+    def __post_init__(self) -> None:
+        if self.observation not in ("paper", "lidar", "local"):
+            raise ValueError(f"observation must be 'paper', 'lidar' or 'local', got {self.observation!r}")
+        if self.lidar_beams < 4:
+            raise ValueError(f"lidar_beams must be at least 4, got {self.lidar_beams}")
+        if self.local_size < 3 or self.local_size % 2 == 0:
+            raise ValueError(f"local_size must be an odd number >= 3, got {self.local_size}")
+        corner = (self.local_size // 2 + 0.5) * 2 ** 0.5
+        if self.observation == "local" and self.lidar_range < corner:
+            raise ValueError(f"lidar_range {self.lidar_range} cells does not reach the corners of a "
+                             f"{self.local_size}x{self.local_size} window ({corner:.2f} cells)")
+        if not self.lidar_range > 0:
+            raise ValueError(f"lidar_range must be positive, got {self.lidar_range}")
+
+    @property
+    def senses_scan(self) -> bool:
+        """Whether this observation needs a LiDAR scan from the world."""
+        return self.observation != "paper"
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -95,7 +131,35 @@ EXTENSION_DIMS = {"none": 0, "offset": 2, "position": 4}
 
 
 def observation_dim(config: MDPConfig) -> int:
-    return OBS_DIM + EXTENSION_DIMS[config.observation_extension]
+    payload = {"paper": 0, "lidar": GOAL_DIMS + config.lidar_beams,
+               "local": GOAL_DIMS + config.local_size ** 2}[config.observation]
+    return OBS_DIM + payload + EXTENSION_DIMS[config.observation_extension]
+
+
+def goal_features(cell: Cell, goal: Cell) -> np.ndarray:
+    """(ux, uy, d / (d + GOAL_SCALE)): where the goal lies and how far, in a form that does not depend on the map
+    size, so one network drives 10x10 and 50x50 maps alike; zeros at the goal."""
+    dx, dy = goal[1] - cell[1], cell[0] - goal[0]
+    d = float(np.hypot(dx, dy))
+    if d == 0:
+        return np.zeros(GOAL_DIMS, dtype=np.float32)
+    return np.array([dx / d, dy / d, d / (d + GOAL_SCALE)], dtype=np.float32)
+
+
+def sensing_observation(obs: np.ndarray, cell: Cell, goal: Cell, scan: Scan, cell_size: float,
+                        cell_centre: tuple[float, float], config: MDPConfig) -> np.ndarray:
+    """Eq. 2 (`obs`) followed by the goal features and the scan as `config.observation` asks: ranges / range
+    ("lidar") or the flattened local window ("local").  `scan` is in metres, `cell_centre` the AGV cell's centre in
+    the world frame (metres), so the physical AGV's few-centimetre offset from it is accounted for."""
+    ranges = np.asarray(scan.ranges, dtype=np.float64) / cell_size
+    max_range = scan.max_range / cell_size
+    if config.observation == "lidar":
+        payload = (np.minimum(ranges, max_range) / max_range).astype(np.float32)
+    else:
+        origin = ((scan.origin[0] - cell_centre[0]) / cell_size, (scan.origin[1] - cell_centre[1]) / cell_size)
+        offset = (goal[0] - cell[0], goal[1] - cell[1])
+        payload = local_window(origin, scan.angles, ranges, max_range, config.local_size, offset).ravel()
+    return np.concatenate([obs, goal_features(cell, goal), payload])
 
 
 def extended_observation(obs: np.ndarray, cell: Cell, goal: Cell, rows: int, cols: int,

@@ -66,6 +66,9 @@
       <site name="range_left" class="range" pos="0 0.18 0.135" zaxis="0 1 0"/>
       <site name="range_back" class="range" pos="-0.25 0 0.135" zaxis="-1 0 0"/>
       <site name="range_right" class="range" pos="0 -0.18 0.135" zaxis="0 -1 0"/>
+      <!-- Planar LiDAR (worlds/mujoco/lidar.py casts its beams with mj_multiRay): on the chassis axis, so it turns in
+           place with the AGV, and above the deck and wheel tops, below the walls (0.5 m) and shelves. -->
+      <site name="lidar" type="cylinder" size="0.03 0.01" pos="0 0 0.17" rgba="0.1 0.1 0.1 1" group="4"/>
       <!-- Chase camera: follows the AGV's position, keeps a fixed world orientation so turns do not swing it. -->
       <camera name="chase" mode="track" pos="0 -1.9 3.3" xyaxes="1 0 0 0 0.867 0.499" fovy="55"/>
 

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from agv_mujoco.layout import Cell, Layout
+from agv_mujoco.scan import Scan
 
 Sensed = tuple[int, int, int, int]
 
@@ -48,6 +49,11 @@ class World(ABC):
     @abstractmethod
     def move(self, action: int) -> MoveResult:
         """Try one action (0 up, 1 down, 2 left, 3 right) and report what happened."""
+
+    def scan(self, beams: int, max_range: float) -> Scan:
+        """A planar LiDAR sweep of `beams` world-aligned beams (`agv_mujoco.scan.beam_angles`) out to `max_range`
+        metres, hitting only physical geometry; the last one stays in `last_scan` for recorders."""
+        raise NotImplementedError(f"the {self.name} world has no LiDAR")
 
     def render(self, width: int, height: int) -> np.ndarray | None:
         """An RGB frame of the world, or None when the world has no picture of its own."""

@@ -6,6 +6,7 @@ import numpy as np
 
 from agv_mujoco.layout import Cell, Layout
 from agv_mujoco.planning import ACTION_DELTAS
+from agv_mujoco.scan import Scan, beam_angles, cast_on_grid
 from agv_mujoco.worlds.base import MoveResult, Sensed, World
 
 
@@ -18,6 +19,7 @@ class GridWorld(World):
         self._layout: Layout | None = None
         self._values: list[list[int]] = []
         self._cell: Cell = (0, 0)
+        self.last_scan: Scan | None = None
 
     def reset(self, layout: Layout, start: Cell, rng: np.random.Generator) -> None:
         if layout is not self._layout:
@@ -35,6 +37,14 @@ class GridWorld(World):
         r, c = self._cell[0] + 1, self._cell[1] + 1
         v = self._values
         return v[r - 1][c], v[r + 1][c], v[r][c - 1], v[r][c + 1]
+
+    def scan(self, beams: int, max_range: float) -> Scan:
+        """Exact ray casting from the cell centre against the shelf cells and the walls around the map."""
+        layout = self._layout
+        s = layout.cell_size
+        ranges = cast_on_grid(layout.obstacles, self._cell, beams, max_range / s) * s
+        self.last_scan = Scan(layout.centre(self._cell), beam_angles(beams), ranges, max_range)
+        return self.last_scan
 
     def move(self, action: int) -> MoveResult:
         dr, dc = ACTION_DELTAS[action]

@@ -22,6 +22,10 @@ WALL_THICKNESS = 0.2
 WALL_HEIGHT = 0.5
 COLLIDER_GROUP = 3
 """Geom group of the shelf colliders: MuJoCo draws groups 0-2 by default, so the boxes are hidden behind the racks."""
+VISUAL_GROUPS = (1, 2)
+"""Geoms that are only pictures (rack meshes group 1, the goal marker group 2): sensors never see them."""
+PHYSICAL_GROUPS = (0, COLLIDER_GROUP)
+"""Geoms a sensor may hit: the floor, walls and AGV parts (group 0) and the shelf colliders."""
 AGV_CLEARANCE = 0.03
 """Metres kept between the turning AGV and a neighbouring shelf; sets the smallest cell size a world accepts."""
 TOP_CAMERA_FOVY = 45.0
@@ -44,8 +48,7 @@ def agv_model_path() -> Path:
 
 def cell_centre(layout: Layout, cell: Cell) -> tuple[float, float]:
     """World (x, y) of a cell's centre: x grows with the column, y upward against the row (DESIGN.md)."""
-    s = layout.cell_size
-    return (cell[1] + 0.5) * s, (layout.rows - cell[0] - 0.5) * s
+    return layout.centre(cell)
 
 
 def cell_at(layout: Layout, x: float, y: float) -> Cell:
@@ -91,7 +94,7 @@ def build_spec(layout: Layout, timestep: float = 0.002) -> mujoco.MjSpec:
     goal = spec.worldbody.add_body(name="goal", mocap=True, pos=[*cell_centre(layout, layout.goal), 0])
     goal.add_geom(name="goal_marker", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
                   size=[0.35 * layout.cell_size, 0.002, 0], pos=[0, 0, 0.002], material="goal",
-                  contype=0, conaffinity=0)
+                  contype=0, conaffinity=0, group=VISUAL_GROUPS[1])
 
     spec.worldbody.add_light(name="fill", pos=[width / 2, height / 2, 6.0], dir=[0, 0, -1], cutoff=80,
                              type=mujoco.mjtLightType.mjLIGHT_SPOT, diffuse=[0.35, 0.35, 0.35], castshadow=0)
@@ -110,7 +113,7 @@ def _add_shelves(spec: mujoco.MjSpec, body: mujoco.MjsBody, layout: Layout) -> N
         for part, (verts, faces) in tiled_racks(layout.obstacles, s).items():
             spec.add_mesh(name=f"racks_{part}", uservert=verts.ravel().tolist(), userface=faces.ravel().tolist())
             body.add_geom(name=f"racks_{part}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"racks_{part}",
-                          material=f"shelf_{part}", contype=0, conaffinity=0, group=1)
+                          material=f"shelf_{part}", contype=0, conaffinity=0, group=VISUAL_GROUPS[0])
     for i, rect in enumerate(merge_cells(layout.obstacles)):
         x0, y1 = cell_centre(layout, (rect.row0, rect.col0))
         x1, y0 = cell_centre(layout, (rect.row1 - 1, rect.col1 - 1))

@@ -17,11 +17,13 @@ import numpy as np
 
 from agv_mujoco.layout import Cell, Layout
 from agv_mujoco.planning import ACTION_DELTAS
+from agv_mujoco.scan import Scan
 from agv_mujoco.worlds.base import MoveResult, Sensed, World
 from agv_mujoco.worlds.mujoco.builder import build_spec, cell_at, cell_centre
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.controller import PhaseResult, WheelController, wrap
 from agv_mujoco.worlds.mujoco.disturbances import RangeNoise, apply_to_spec
+from agv_mujoco.worlds.mujoco.lidar import Lidar
 from agv_mujoco.worlds.mujoco.sensing import BODY_ORDER, neighbour_values
 
 AXIS_YAW = (math.pi / 2, -math.pi / 2, math.pi, 0.0)
@@ -57,6 +59,8 @@ class MujocoWorld(World):
         self._renderers: dict[tuple[int, int], Any] = {}
         self._body_yaw = 0.0
         self._noise: RangeNoise | None = None
+        self._lidar: Lidar | None = None
+        self.last_scan: Scan | None = None
 
     # -- building -----------------------------------------------------------------------------------------------
     def _same_map(self, layout: Layout) -> bool:
@@ -88,8 +92,13 @@ class MujocoWorld(World):
         self.spec.body("goal").pos = [*goal_xy, 0.0]
         self.spec.body("agv").pos = [*cell_centre(layout, start), self._ride_height]
         self.model.body_pos[self.model.body("goal").id, :2] = goal_xy
-        if self.config.rangefinder_noise > 0:  # its own stream, drawn from the reset rng only when noise is on
-            self._noise = RangeNoise(self.config.rangefinder_noise, np.random.default_rng(rng.integers(2 ** 63)))
+        lidar_noise = None
+        if self.config.rangefinder_noise > 0:  # its own streams, drawn from the reset rng only when noise is on
+            seed = int(rng.integers(2 ** 63))
+            self._noise = RangeNoise(self.config.rangefinder_noise, np.random.default_rng(seed))
+            lidar_noise = RangeNoise(self.config.rangefinder_noise, np.random.default_rng([seed, 1]))
+        self._lidar = Lidar(self.model, self.data, lidar_noise)
+        self.last_scan = None
         heading = self.config.start_heading_deg
         if heading is None:
             heading = 90.0 * int(rng.integers(4))
@@ -126,6 +135,11 @@ class MujocoWorld(World):
     def sense(self) -> Sensed:
         _, _, yaw = self.controller.pose()
         return neighbour_values(self.ranges(), self._thresholds, yaw, self.cell, self.layout.goal)
+
+    def scan(self, beams: int, max_range: float) -> Scan:
+        _, _, yaw = self.controller.pose()
+        self.last_scan = self._lidar.scan(beams, max_range, yaw)
+        return self.last_scan
 
     def move(self, action: int) -> MoveResult:
         ctl = self.controller
@@ -177,7 +191,16 @@ class MujocoWorld(World):
             "rangefinders": self.ranges(),
             "wheel_commands": [float(v) for v in self.data.ctrl[:2]],
             "wheel_velocities": [float(self.data.sensordata[a]) for a in self._encoder_adr],
+            **({"lidar": self._lidar_telemetry()} if self.last_scan is not None else {}),
         }
+
+    def _lidar_telemetry(self) -> dict[str, Any]:
+        """The last LiDAR sweep in the sensor's own frame (a LaserScan): site pose, body-frame angles, ranges (m)."""
+        scan = self.last_scan
+        site = self.model.site("lidar")
+        return {"frame": "lidar", "origin": [*scan.origin, float(self.data.site_xpos[site.id][2])],
+                "heading": scan.heading, "angles": scan.body_angles().tolist(), "ranges": scan.ranges.tolist(),
+                "max_range": scan.max_range}
 
     def mjcf_xml(self) -> str:
         """The current world as one self-contained MJCF document (meshes inline), e.g. for an MCAP attachment."""

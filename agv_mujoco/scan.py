@@ -1,0 +1,170 @@
+"""The planar LiDAR's geometry, shared by both worlds and the MDP: beam angles, exact casting on the grid, and the
+occupancy window a scan reveals.
+
+Units are cells (one cell = 1) here; the worlds report metres and divide by the cell size.  Beams are world-aligned:
+beam i points at angle (i + 1/2) * 2 pi / N counter-clockwise from +x (east).  The half-beam offset is deliberate:
+with N = 32 no beam passes closer than 0.07 cells to a grid corner within the local window (whole-beam angles send
+the 45-degree beams exactly through corners, where "which cell did it hit" has no answer), so a pose error of a few
+centimetres on the physical AGV never changes which cell a beam reports.  The physical LiDAR casts the same
+world-aligned beams from its real position (the scan resampled into the map frame by the heading, as a robot does
+with its localisation), so the grid agent, which has no heading, and the physical AGV see the same thing.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+WINDOW_OBSTACLE = -1.0
+WINDOW_UNKNOWN = 0.0
+WINDOW_FREE = 0.5
+WINDOW_GOAL = 1.0
+"""Values of a local-window cell: a beam ended in it, no beam reached it, a beam passed through it, the goal."""
+
+SAMPLE_STEP = 0.05
+"""Spacing (cells) of the points along a beam that mark the cells it passed through as free."""
+
+HIT_NUDGE = 1e-3
+"""A hit point lies on a cell face; moving it this far (cells) along the beam puts it inside the cell that was hit."""
+
+
+@dataclass(frozen=True)
+class Scan:
+    """One LiDAR sweep as a world reports it, in the world frame (metres, radians).
+
+    `origin` is where the beams start (the sensor site, x and y), `angles` the world direction of each beam,
+    `ranges` the distance to the first physical surface or `max_range` when nothing lies closer, `heading` the
+    AGV's yaw (0 on the grid, whose agent has none), so a viewer can show the scan in the sensor's own frame.
+    """
+
+    origin: tuple[float, float]
+    angles: np.ndarray
+    ranges: np.ndarray
+    max_range: float
+    heading: float = 0.0
+
+    def body_angles(self) -> np.ndarray:
+        """The beam angles in the sensor's frame (what a LaserScan message carries)."""
+        return np.mod(self.angles - self.heading + np.pi, 2 * np.pi) - np.pi
+
+
+def beam_angles(beams: int) -> np.ndarray:
+    """World angle of each beam: (i + 1/2) 2 pi / N, counter-clockwise from +x."""
+    if beams < 4:
+        raise ValueError(f"a LiDAR needs at least 4 beams, got {beams}")
+    return (np.arange(beams) + 0.5) * (2 * np.pi / beams)
+
+
+@lru_cache(maxsize=16)
+def beam_cells(beams: int, max_range: float) -> tuple[np.ndarray, np.ndarray]:
+    """For a beam from a cell centre: the cells it enters, as (row, col) offsets, and the distance at which it
+    enters each, padded to one length per beam (distance inf past the range).  Shape (beams, L, 2) and (beams, L).
+
+    Cells are unit boxes centred on integer offsets; the beam from (0, 0) crosses the face x = k - 1/2 (or y) at
+    t = (k - 1/2) / |cos| (or / |sin|), and each crossing enters the next cell along that axis (exact, no stepping).
+    """
+    per_beam = []
+    for theta in beam_angles(beams):
+        dx, dy = np.cos(theta), np.sin(theta)
+        crossings = []
+        for axis, d in ((1, dx), (0, dy)):
+            if abs(d) < 1e-12:
+                continue
+            k = 1
+            while (t := (k - 0.5) / abs(d)) < max_range:
+                crossings.append((t, axis))
+                k += 1
+        crossings.sort()
+        row, col, cells = 0, 0, []
+        for t, axis in crossings:
+            if axis == 1:
+                col += 1 if dx > 0 else -1
+            else:
+                row += -1 if dy > 0 else 1  # y grows upwards, against the row
+            cells.append((row, col, t))
+        per_beam.append(cells)
+    length = max(len(c) for c in per_beam)
+    offsets = np.zeros((beams, length, 2), dtype=np.int64)
+    enter = np.full((beams, length), np.inf)
+    for b, cells in enumerate(per_beam):
+        for j, (row, col, t) in enumerate(cells):
+            offsets[b, j] = (row, col)
+            enter[b, j] = t
+    return offsets, enter
+
+
+def cast_on_grid(obstacles: np.ndarray, cell: tuple[int, int], beams: int, max_range: float) -> np.ndarray:
+    """Exact ranges (cells) from the centre of `cell`: the distance at which each beam enters its first obstacle
+    cell or leaves the map (the map is walled), `max_range` when that is farther."""
+    offsets, enter = beam_cells(beams, max_range)
+    rows, cols = obstacles.shape
+    r = cell[0] + offsets[..., 0]
+    c = cell[1] + offsets[..., 1]
+    inside = (r >= 0) & (r < rows) & (c >= 0) & (c < cols)
+    blocked = ~inside
+    blocked[inside] = obstacles[r[inside], c[inside]]
+    blocked &= np.isfinite(enter)
+    first = np.argmax(blocked, axis=1)
+    hit = blocked[np.arange(beams), first]
+    return np.where(hit, enter[np.arange(beams), first], max_range)
+
+
+def _window_samples(
+    origin: tuple[float, float], angles: np.ndarray, size: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Distances of the sample points along every beam, the flat window index of each and whether it lies inside;
+    cached for the grid's zero origin, where a step would otherwise spend most of its time here."""
+    if origin == (0.0, 0.0) or origin == (0, 0):
+        return _centred_samples(len(angles), float(angles[0]), size)
+    return _samples(origin, angles, size)
+
+
+@lru_cache(maxsize=16)
+def _centred_samples(beams: int, first_angle: float, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    angles = first_angle + np.arange(beams) * (2 * np.pi / beams)
+    return _samples((0.0, 0.0), angles, size)
+
+
+def _samples(origin: tuple[float, float], angles: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    half = size // 2
+    t = np.arange(0.0, (half + 1) * np.sqrt(2) + SAMPLE_STEP, SAMPLE_STEP)
+    cols = np.floor(origin[0] + t[None, :] * np.cos(angles)[:, None] + 0.5).astype(np.int64)
+    rows = -np.floor(origin[1] + t[None, :] * np.sin(angles)[:, None] + 0.5).astype(np.int64)
+    inside = (np.abs(rows) <= half) & (np.abs(cols) <= half)
+    flat = np.where(inside, (rows + half) * size + cols + half, 0)
+    return t, flat, inside
+
+
+def local_window(
+    origin: tuple[float, float],
+    angles: np.ndarray,
+    ranges: np.ndarray,
+    max_range: float,
+    size: int,
+    goal_offset: tuple[int, int] | None,
+) -> np.ndarray:
+    """The `size` x `size` occupancy window centred on the AGV's cell, world-aligned (row 0 is north, like the map),
+    from one scan in cell units.
+
+    `origin` is the sensor's offset (x right, y up, cells) from the centre of the AGV's cell: 0 on the grid, a few
+    hundredths on the physical AGV.  A cell holding a beam's hit point (nudged into the surface) is an obstacle;
+    a cell holding a sample point before the hit is free; the rest is unknown.  `goal_offset` (row, col from the
+    AGV) marks the goal when it lies inside the window, since the AGV knows where it is sent.
+    """
+    half = size // 2
+    window = np.full((size, size), WINDOW_UNKNOWN, dtype=np.float32)
+    t, flat, inside = _window_samples(origin, angles, size)
+    keep = inside & (t[None, :] < np.minimum(ranges, max_range)[:, None])
+    window.ravel()[flat[keep]] = WINDOW_FREE
+    dx, dy = np.cos(angles), np.sin(angles)
+    hits = ranges < max_range
+    end = ranges[hits] + HIT_NUDGE
+    hc = np.floor(origin[0] + end * dx[hits] + 0.5).astype(np.int64)
+    hr = -np.floor(origin[1] + end * dy[hits] + 0.5).astype(np.int64)
+    inside = (np.abs(hr) <= half) & (np.abs(hc) <= half)
+    window[hr[inside] + half, hc[inside] + half] = WINDOW_OBSTACLE
+    if goal_offset is not None and abs(goal_offset[0]) <= half and abs(goal_offset[1]) <= half:
+        window[goal_offset[0] + half, goal_offset[1] + half] = WINDOW_GOAL
+    return window

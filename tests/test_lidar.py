@@ -1,0 +1,139 @@
+"""The planar LiDAR: exact on the grid (hand-computed ranges), the same scan on the physical AGV, and the observation
+kinds built from it (issue 11)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from agv_mujoco.env import AGVEnv
+from agv_mujoco.generators import random_layout, warehouse_layout
+from agv_mujoco.layout import Layout
+from agv_mujoco.mdp import GOAL_DIMS, OBS_DIM, MDPConfig, observation_dim
+from agv_mujoco.scan import WINDOW_FREE, WINDOW_GOAL, WINDOW_OBSTACLE, WINDOW_UNKNOWN, beam_angles, local_window
+from agv_mujoco.worlds import GridWorld
+
+SIN, COS = math.sin(math.pi / 8), math.cos(math.pi / 8)
+
+RANGE_TOLERANCE_M = 0.1
+"""Physical ranges may differ from the grid's by the AGV's offset from its cell centre (<= 2 cm) divided by the sine
+of the angle between beam and surface: up to ~6 cm measured on 1 m cells for the shallowest of 32 beams."""
+
+
+def _grid_scan(text: str, cell: tuple[int, int], beams: int, max_range: float, cell_size: float = 1.0):
+    layout = Layout.from_text(text, cell_size=cell_size)
+    world = GridWorld()
+    world.reset(layout, cell, np.random.default_rng(0))
+    return world.scan(beams, max_range)
+
+
+def test_beams_are_world_aligned_half_a_beam_off_the_axes():
+    np.testing.assert_allclose(np.degrees(beam_angles(8)), [22.5, 67.5, 112.5, 157.5, 202.5, 247.5, 292.5, 337.5])
+
+
+def test_grid_ranges_equal_hand_computed_ray_box_intersections():
+    # 5x5 map, AGV in the centre (2, 2), one shelf up-right at (1, 3), one at (3, 0), 8 beams.
+    text = ".....\n...#.\n..S..\n#....\n....G"
+    scan = _grid_scan(text, (2, 2), 8, 10.0)
+    expected = [
+        0.5 / SIN,  # 22.5 deg: crosses y = 0.5 at x = 1.21, into the shelf cell (1, 3)
+        0.5 / SIN,  # 67.5 deg: crosses x = 0.5 at y = 1.21, into the same shelf cell
+        2.5 / COS,  # 112.5 deg: north wall
+        2.5 / COS,  # 157.5 deg: the west wall x = -2.5 (y = 1.04)
+        1.5 / COS,  # 202.5 deg: x = -1.5 at y = -0.62, which is the shelf cell (3, 0)
+        2.5 / COS,  # 247.5 deg: south wall
+        2.5 / COS,  # 292.5 deg: south wall
+        2.5 / COS,  # 337.5 deg: east wall
+    ]
+    np.testing.assert_allclose(scan.ranges, expected, rtol=1e-12)
+    assert scan.origin == (2.5, 2.5)
+
+
+def test_grid_ranges_scale_with_the_cell_size_and_stop_at_the_range():
+    text = "S....\n....G"
+    near = _grid_scan(text, (0, 0), 8, 3.0, cell_size=2.0)  # the map is 10 m x 4 m, the range 3 m
+    assert near.ranges[0] == pytest.approx(2 * 0.5 / SIN)  # up-right: the north wall, 1 m up
+    assert near.ranges[7] == pytest.approx(3.0)  # down-right: the south wall lies 3 m / sin = 7.8 m away
+    assert near.max_range == 3.0
+
+
+def test_local_window_marks_hits_passes_and_the_goal():
+    # 3x5 map: the AGV at (1, 1), a shelf at (1, 3), the goal at (2, 3), one row down and two columns right.
+    layout = Layout.from_text(".....\n.S.#.\n...G.")
+    world = GridWorld()
+    world.reset(layout, (1, 1), np.random.default_rng(0))
+    scan = world.scan(32, 8.0)
+    window = local_window((0.0, 0.0), scan.angles, scan.ranges, 8.0, 5, (1, 2))
+    assert window[2, 4] == WINDOW_OBSTACLE  # the shelf, two cells to the right
+    assert window[2, 3] == WINDOW_FREE  # the free cell before it
+    assert window[0, 2] == WINDOW_OBSTACLE  # above the top row lies the wall
+    assert window[3, 4] == WINDOW_GOAL
+    assert window[2, 0] == WINDOW_OBSTACLE  # left of column 0: the wall
+    assert window[4, 2] == WINDOW_OBSTACLE  # below the bottom row: the wall
+    assert (window != WINDOW_UNKNOWN).sum() >= 15
+
+
+def test_sensing_kinds_start_with_eq2_and_fit_the_observation_space():
+    layout = random_layout(10, 10, 0.2, seed=0)
+    for kind, payload in (("lidar", 32), ("local", 81)):
+        config = MDPConfig(observation=kind)
+        env = AGVEnv(layout, mdp_config=config, task="random")
+        paper = AGVEnv(layout, task="random")
+        obs, _ = env.reset(seed=3)
+        eq2, _ = paper.reset(seed=3)
+        assert obs.shape == (observation_dim(config),) == (OBS_DIM + GOAL_DIMS + payload,)
+        np.testing.assert_array_equal(obs[:OBS_DIM], eq2)
+        assert env.observation_space.contains(obs)
+
+
+def test_bad_sensing_settings_are_refused():
+    with pytest.raises(ValueError, match="observation"):
+        MDPConfig(observation="camera")
+    with pytest.raises(ValueError, match="local_size"):
+        MDPConfig(observation="local", local_size=4)
+    with pytest.raises(ValueError, match="corners"):
+        MDPConfig(observation="local", local_size=15, lidar_range=5.0)
+
+
+@pytest.mark.parametrize(
+    "layout", [random_layout(10, 10, 0.25, seed=4), warehouse_layout(12, 14, seed=5)], ids=["random", "warehouse"]
+)
+def test_physical_lidar_observations_equal_the_grid_under_random_moves(layout):
+    """The physical AGV drives random moves; at every step its local window equals the grid's exactly and its
+    ranges match within RANGE_TOLERANCE_M (the racks are visual meshes the beams must not hit)."""
+    config = MDPConfig(observation="local")
+    grid = AGVEnv(layout, mdp_config=config, task="random")
+    physical = AGVEnv(layout, world="mujoco", mdp_config=config, task="random")
+    obs_g, _ = grid.reset(seed=7)
+    obs_p, _ = physical.reset(seed=7)
+    rng = np.random.default_rng(7)
+    for _ in range(25):
+        np.testing.assert_array_equal(obs_p, obs_g)
+        np.testing.assert_allclose(physical.world.last_scan.ranges, grid.world.last_scan.ranges, atol=RANGE_TOLERANCE_M)
+        action = int(rng.integers(4))
+        obs_g, _, done, _, info_g = grid.step(action)
+        obs_p, _, _, _, info_p = physical.step(action)
+        assert info_p["cell"] == info_g["cell"]
+        if done:
+            break
+    telemetry = physical.world.telemetry()["lidar"]
+    assert len(telemetry["angles"]) == len(telemetry["ranges"]) == 32
+    assert telemetry["origin"][2] > 0.2  # above the wheels and the deck, below the walls
+
+
+def test_the_lidar_only_tests_physical_geometry():
+    """Every geom in the LiDAR's groups, other than the AGV's own, collides: no picture can stop a beam."""
+    from agv_mujoco.worlds.mujoco import MujocoWorld
+    from agv_mujoco.worlds.mujoco.builder import PHYSICAL_GROUPS
+
+    world = MujocoWorld()
+    layout = warehouse_layout(10, 12, seed=1)
+    world.reset(layout, layout.start, np.random.default_rng(0))
+    model = world.model
+    agv = model.body("agv").id
+    seen = [g for g in range(model.ngeom) if model.geom_group[g] in PHYSICAL_GROUPS and model.geom_bodyid[g] != agv]
+    assert any(model.geom(g).name.startswith("shelf_collider") for g in seen)
+    for g in seen:
+        assert model.geom_contype[g] or model.geom_conaffinity[g], model.geom(g).name
