@@ -137,3 +137,85 @@ def random_task(layout: Layout, seed: SeedLike = None) -> Layout:
         if targets:
             return layout.with_task(start, targets[int(rng.integers(len(targets)))])
     return layout  # every draw landed in an isolated cell: keep the map's own task, which is known to be valid
+
+
+def u_trap_layout(rows: int, cols: int, seed: SeedLike = None, clutter: float = 0.05,
+                  cell_size: float = 1.0) -> Layout:
+    """A U-shaped shelf wall around the start whose closed side faces the goal, plus sparse clutter.
+
+    The trap that defeats a goal-greedy planner: heading straight for the goal runs into the cup's bottom, and the
+    way out leads away from the goal first.  The cup is 3-6 cells deep and 3-7 cells wide inside (clipped to the map);
+    the map is then turned a random quarter and maybe mirrored, so the trap opens in any direction.  `clutter` is the
+    density of single shelf cells added where they keep the goal reachable.
+    """
+    if rows < 8 or cols < 8:
+        raise LayoutError(f"a U-trap needs a map of at least 8x8, got {rows}x{cols}")
+    rng = as_rng(seed)
+    turns, mirror = int(rng.integers(4)), bool(rng.integers(2))
+    # Build it with the goal to the east in a frame that the final turn maps onto rows x cols.
+    h, w = (rows, cols) if turns % 2 == 0 else (cols, rows)
+    depth = min(int(rng.integers(3, 7)), w // 2 - 2)
+    half = min(int(rng.integers(2, 4)), (h - 5) // 2)
+    sr = int(rng.integers(half + 1, h - half - 1))
+    bottom = int(rng.integers(depth + 1, w // 2 + 1))
+    grid = np.zeros((h, w), dtype=bool)
+    grid[sr - half - 1:sr + half + 2, bottom] = True
+    for arm in (sr - half - 1, sr + half + 1):
+        grid[arm, bottom - depth:bottom + 1] = True
+    start = (sr, bottom - 1)
+    goal = (int(rng.integers(h)), int(rng.integers(max(bottom + 2, 2 * w // 3), w)))
+    grid = _add_clutter(grid, start, goal, clutter, rng)
+    grid, start, goal = _turn(grid, start, goal, turns, mirror)
+    return Layout(grid, start, goal, cell_size, name=f"utrap-{rows}x{cols}")
+
+
+def _add_clutter(grid: np.ndarray, start: Cell, goal: Cell, density: float, rng: np.random.Generator) -> np.ndarray:
+    free = [(int(r), int(c)) for r, c in zip(*np.nonzero(~grid), strict=True) if (r, c) not in (start, goal)]
+    for index in rng.permutation(len(free))[:round(density * grid.size)]:
+        cell = free[int(index)]
+        grid[cell] = True
+        if not reachable(grid, start, goal):
+            grid[cell] = False
+    return grid
+
+
+def _turn(grid: np.ndarray, start: Cell, goal: Cell, turns: int, mirror: bool) -> tuple[np.ndarray, Cell, Cell]:
+    """Rotate a grid by `turns` quarter turns counter-clockwise (then mirror left-right), carrying two cells along."""
+    marks = np.zeros(grid.shape, dtype=np.int8)
+    marks[start], marks[goal] = 1, 2
+    grid, marks = np.rot90(grid, turns), np.rot90(marks, turns)
+    if mirror:
+        grid, marks = grid[:, ::-1], marks[:, ::-1]
+    find = lambda value: tuple(int(v) for v in np.argwhere(marks == value)[0])  # noqa: E731
+    return np.ascontiguousarray(grid), find(1), find(2)
+
+
+def maze_layout(rows: int, cols: int, loops: float = 0.0, seed: SeedLike = None, cell_size: float = 1.0) -> Layout:
+    """A maze of one-cell corridors (recursive backtracker on the even cells), start and goal in random corridor
+    cells; `loops` is the fraction of the remaining inner walls knocked down afterwards (0: a perfect maze, where
+    every pair of cells has exactly one path)."""
+    if rows < 3 or cols < 3:
+        raise LayoutError(f"a maze needs a map of at least 3x3, got {rows}x{cols}")
+    if not 0.0 <= loops <= 1.0:
+        raise LayoutError(f"maze loops must be in [0, 1], got {loops}")
+    rng = as_rng(seed)
+    grid = np.ones((rows, cols), dtype=bool)
+    nodes = [(r, c) for r in range(0, rows, 2) for c in range(0, cols, 2)]
+    grid[0, 0] = False
+    stack, seen = [(0, 0)], {(0, 0)}
+    while stack:
+        r, c = stack[-1]
+        options = [(r + dr, c + dc) for dr, dc in ((-2, 0), (2, 0), (0, -2), (0, 2))
+                   if 0 <= r + dr < rows and 0 <= c + dc < cols and (r + dr, c + dc) not in seen]
+        if not options:
+            stack.pop()
+            continue
+        nr, nc = options[int(rng.integers(len(options)))]
+        grid[(r + nr) // 2, (c + nc) // 2] = grid[nr, nc] = False
+        seen.add((nr, nc))
+        stack.append((nr, nc))
+    walls = [(r, c) for r in range(rows) for c in range(cols) if grid[r, c] and (r % 2) != (c % 2)]
+    for index in rng.permutation(len(walls))[:round(loops * len(walls))]:
+        grid[walls[int(index)]] = False
+    start, goal = (nodes[int(i)] for i in rng.choice(len(nodes), size=2, replace=False))
+    return Layout(grid, start, goal, cell_size, name=f"maze-{rows}x{cols}")

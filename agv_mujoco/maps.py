@@ -6,7 +6,8 @@ A *map spec* is the one string every command and the env accept for "which map(s
 - a map file (``m.txt``) or a directory of ``*.txt`` map files (one drawn per episode);
 - a generator spec, a new layout per episode (the paper's "random obstacle configuration"):
   ``random:10x10``, ``random:30x30:0.25`` (density), ``warehouse:20x30`` or ``warehouse:20x30:2x5:1:2``
-  (block rows x cols, aisle width, dock rows).
+  (block rows x cols, aisle width, dock rows), ``utrap:20x20`` (a U-shaped trap around the start),
+  ``maze:21x21`` or ``maze:21x21:0.1`` (the fraction of inner walls knocked down to make loops).
 
 A `LayoutSource` turns a spec into layouts: `sample(rng)` gives the next episode's layout.
 """
@@ -19,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agv_mujoco.generators import random_layout, warehouse_layout
+from agv_mujoco.generators import maze_layout, random_layout, u_trap_layout, warehouse_layout
 from agv_mujoco.layout import Layout, LayoutError
 
 
@@ -62,11 +63,11 @@ class LayoutSource:
             return self.layouts[0]
         if self.layouts:
             return self.layouts[int(rng.integers(len(self.layouts)))]
-        if self.generator == "random":
-            rows, cols, density = self.args
-            return random_layout(rows, cols, density, seed=rng)
-        rows, cols, block, aisle, docks = self.args
-        return warehouse_layout(rows, cols, block, aisle, docks, seed=rng)
+        return GENERATORS[self.generator](*self.args, seed=rng)
+
+
+GENERATORS = {"random": random_layout, "warehouse": warehouse_layout, "utrap": u_trap_layout, "maze": maze_layout}
+"""Generator name in a map spec -> the function that draws a layout from the spec's arguments and a seed."""
 
 
 def _generator_source(spec: str) -> LayoutSource:
@@ -82,6 +83,17 @@ def _generator_source(spec: str) -> LayoutSource:
             density = float(fields[1]) if len(fields) == 2 else 0.2
             random_layout(rows, cols, density, seed=0)  # validate the arguments once, here
             return LayoutSource(spec, generator="random", args=(rows, cols, density))
+        if kind == "utrap":
+            if len(fields) > 1:
+                raise ValueError
+            u_trap_layout(rows, cols, seed=0)
+            return LayoutSource(spec, generator="utrap", args=(rows, cols))
+        if kind == "maze":
+            if len(fields) > 2:
+                raise ValueError
+            loops = float(fields[1]) if len(fields) == 2 else 0.0
+            maze_layout(rows, cols, loops, seed=0)
+            return LayoutSource(spec, generator="maze", args=(rows, cols, loops))
         if len(fields) > 4:
             raise ValueError
         block = parse_size(fields[1]) if len(fields) > 1 else (2, 4)
@@ -99,7 +111,7 @@ def resolve(spec: str | Layout | LayoutSource) -> LayoutSource:
         return spec
     if isinstance(spec, Layout):
         return LayoutSource(spec.name or "layout", layouts=(spec,))
-    if spec.split(":")[0] in ("random", "warehouse") and ":" in spec:
+    if spec.split(":")[0] in GENERATORS and ":" in spec:
         return _generator_source(spec)
     if spec in shipped_maps():
         return LayoutSource(spec, layouts=(load_named(spec),))

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agv_mujoco.generators import random_layout, random_task, warehouse_layout
+from agv_mujoco.generators import maze_layout, random_layout, random_task, u_trap_layout, warehouse_layout
 from agv_mujoco.layout import LayoutError
 from agv_mujoco.maps import load_named, resolve
 from agv_mujoco.planning import reachable, shortest_length
@@ -34,8 +34,15 @@ def test_different_seeds_differ() -> None:
     assert not np.array_equal(random_layout(20, 20, seed=1).obstacles, random_layout(20, 20, seed=2).obstacles)
 
 
-@given(st.integers(8, 40), st.integers(8, 40), st.integers(1, 3), st.integers(1, 6), st.integers(1, 2),
-       st.integers(0, 2), st.integers(0, 1000))
+@given(
+    st.integers(8, 40),
+    st.integers(8, 40),
+    st.integers(1, 3),
+    st.integers(1, 6),
+    st.integers(1, 2),
+    st.integers(0, 2),
+    st.integers(0, 1000),
+)
 @settings(max_examples=60, deadline=None)
 def test_warehouse_layouts(rows, cols, block_rows, block_cols, aisle, docks, seed) -> None:
     try:
@@ -44,7 +51,7 @@ def test_warehouse_layouts(rows, cols, block_rows, block_cols, aisle, docks, see
         assert "dock rows" in str(exc)
         return
     assert reachable(layout.obstacles, layout.start, layout.goal)
-    assert not layout.obstacles[:docks].any() and not layout.obstacles[rows - docks:].any()
+    assert not layout.obstacles[:docks].any() and not layout.obstacles[rows - docks :].any()
     assert layout == warehouse_layout(rows, cols, (block_rows, block_cols), aisle, docks, seed=seed)
 
 
@@ -84,3 +91,41 @@ def test_map_specs(tmp_path) -> None:
     for bad in ("random:10", "random:10x10:abc", "nowhere", str(tmp_path / "missing.txt")):
         with pytest.raises(LayoutError):
             resolve(bad)
+
+
+@given(st.integers(8, 40), st.integers(8, 40), st.integers(0, 10_000))
+@settings(max_examples=40, deadline=None)
+def test_u_traps_are_solvable_deterministic_and_trap_the_greedy_line(rows, cols, seed) -> None:
+    a = u_trap_layout(rows, cols, seed=seed)
+    assert np.array_equal(a.obstacles, u_trap_layout(rows, cols, seed=seed).obstacles)
+    assert a.shape == (rows, cols) and reachable(a.obstacles, a.start, a.goal)
+    # The start sits in the cup: three of its four straight lines of sight end at a shelf, not at the map edge.
+    walled = 0
+    for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+        r, c = a.start
+        while 0 <= r < rows and 0 <= c < cols and not a.obstacles[r, c]:
+            r, c = r + dr, c + dc
+        walled += 0 <= r < rows and 0 <= c < cols
+    assert walled >= 3
+
+
+@pytest.mark.parametrize("rows,cols", [(11, 11), (15, 21), (10, 12)])
+def test_perfect_mazes_have_one_corridor_between_any_two_cells(rows, cols) -> None:
+    maze = maze_layout(rows, cols, seed=3)
+    free = int((~maze.obstacles).sum())
+    edges = int(
+        (~maze.obstacles[1:] & ~maze.obstacles[:-1]).sum() + (~maze.obstacles[:, 1:] & ~maze.obstacles[:, :-1]).sum()
+    )
+    assert edges == free - 1  # a spanning tree of the free cells: no loops, all connected
+    braided = maze_layout(rows, cols, 0.3, seed=3)
+    assert braided.obstacles.sum() < maze.obstacles.sum()
+
+
+def test_trap_and_maze_specs_resolve() -> None:
+    rng = np.random.default_rng(0)
+    assert resolve("utrap:12x14").sample(rng).shape == (12, 14)
+    assert resolve("maze:11x11:0.2").sample(rng).name == "maze-11x11"
+    with pytest.raises(LayoutError):
+        resolve("maze:11x11:0.2:3")
+    with pytest.raises(LayoutError):
+        resolve("utrap:5x5")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from agv_mujoco.cli.common import CLIError, user_errors
 from agv_mujoco.drawing import ascii_map, save_png, top_down
-from agv_mujoco.generators import random_layout, warehouse_layout
+from agv_mujoco.generators import maze_layout, random_layout, u_trap_layout, warehouse_layout
 from agv_mujoco.layout import Layout
 from agv_mujoco.maps import parse_size, resolve
 from agv_mujoco.planning import shortest_path
@@ -19,12 +19,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     maps.required = True
 
     gen = maps.add_parser("generate", help="write a new map file")
-    gen.add_argument("--kind", choices=("random", "warehouse"), default="random")
+    gen.add_argument("--kind", choices=("random", "warehouse", "utrap", "maze"), default="random")
     gen.add_argument("--size", default="10x10", help="ROWSxCOLS (default 10x10)")
     gen.add_argument("--density", type=float, default=0.2, help="obstacle density for --kind random (default 0.2)")
     gen.add_argument("--block", default="2x4", help="shelf block ROWSxCOLS for --kind warehouse (default 2x4)")
     gen.add_argument("--aisle", type=int, default=1, help="aisle width in cells for --kind warehouse (default 1)")
     gen.add_argument("--docks", type=int, default=2, help="empty dock rows top and bottom (default 2)")
+    gen.add_argument("--loops", type=float, default=0.0,
+                     help="fraction of inner walls knocked down for --kind maze (default 0: a perfect maze)")
     gen.add_argument("--seed", type=int, default=0)
     gen.add_argument("--out", type=Path, help="map file to write (default: print to stdout)")
     gen.set_defaults(func=generate)
@@ -56,6 +58,10 @@ def generate(args: argparse.Namespace) -> int:
     rows, cols = parse_size(args.size)
     if args.kind == "random":
         layout = random_layout(rows, cols, args.density, seed=args.seed)
+    elif args.kind == "utrap":
+        layout = u_trap_layout(rows, cols, seed=args.seed)
+    elif args.kind == "maze":
+        layout = maze_layout(rows, cols, args.loops, seed=args.seed)
     else:
         layout = warehouse_layout(rows, cols, parse_size(args.block), args.aisle, args.docks, seed=args.seed)
     if args.out is None:
