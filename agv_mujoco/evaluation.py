@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from agv_mujoco.agents.baselines import Baseline
 from agv_mujoco.agents.policy import ActMode, Policy
 from agv_mujoco.agents.runtime import configure_cpu
 from agv_mujoco.env import AGVEnv, TaskMode
@@ -67,7 +68,8 @@ def classify_failure(success: bool, blocked_tail: int) -> str | None:
     return "bumped" if blocked_tail >= BUMP_WINDOW else "looped"
 
 
-def evaluate(policy: Policy, map_spec: str | Layout, tasks: int = 500, seed: int = 0, mode: ActMode = "greedy",
+def evaluate(policy: Policy | Baseline, map_spec: str | Layout, tasks: int = 500, seed: int = 0,
+             mode: ActMode = "greedy",
              world: str = "grid", task: TaskMode = "fixed", observers: Sequence[RunObserver] = (),
              world_options: dict[str, Any] | None = None, tau: float | None = None,
              loop_memory: bool = False) -> dict[str, Any]:
@@ -77,10 +79,13 @@ def evaluate(policy: Policy, map_spec: str | Layout, tasks: int = 500, seed: int
     the observations it learned on.  `task="fixed"` keeps each layout's start and goal (the paper: the same task
     500 times, which only a stochastic `mode` makes more than one experiment on a fixed map); "random" draws start
     and goal among the free cells.  `tau` is the softmax temperature (default: the policy's final training tau).
-    `loop_memory` makes greedy acting use `LoopMemory` (it is a greedy-mode option).
+    `loop_memory` makes greedy acting use `LoopMemory` (it is a greedy-mode option).  A `Baseline` acts through
+    the same loop; it is told about each episode's env (`Baseline.start_episode`) and has no Q-values to record.
     """
     if loop_memory and mode != "greedy":
         raise ValueError("loop memory is an option of greedy acting (mode='greedy')")
+    if loop_memory and isinstance(policy, Baseline):
+        raise ValueError(f"loop memory ranks a policy's Q-values; the {policy.name} baseline has none")
     configure_cpu()
     env = AGVEnv(map_spec, world=world, mdp_config=MDPConfig(**policy.mdp), task=task, world_options=world_options)
     rng = np.random.default_rng([seed, 1])
@@ -89,12 +94,14 @@ def evaluate(policy: Policy, map_spec: str | Layout, tasks: int = 500, seed: int
     try:
         for episode in range(tasks):
             obs, info = env.reset(seed=seed if episode == 0 else None)
+            if isinstance(policy, Baseline):
+                policy.start_episode(env)
             for observer in observers:
                 observer.on_episode_start(episode, env)
             steps, blocked_tail, episode_return, done = 0, 0, 0.0, False
             memory = LoopMemory() if loop_memory else None
             while not done:
-                q = policy.q_values(obs) if observers or memory else None
+                q = policy.q_values(obs) if (observers or memory) and not isinstance(policy, Baseline) else None
                 if memory is not None:
                     action = memory.choose(info["cell"], q, policy.allowed(obs))
                 else:

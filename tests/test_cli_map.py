@@ -44,7 +44,7 @@ def test_generate_show_check(tmp_path, capsys) -> None:
         (["map", "generate", "--size", "500x5"], "outside the supported"),
         (["map", "generate", "--density", "high"], "invalid float value"),
         (["map", "generate", "--density", "0.95"], "density"),
-        (["map", "generate", "--kind", "maze"], "invalid choice"),
+        (["map", "generate", "--kind", "hexagons"], "invalid choice"),
         (["map", "frobnicate"], "invalid choice"),
         (["map", "generate", "--kind", "warehouse", "--size", "4x10", "--docks", "2"], "dock rows"),
     ],

@@ -1,0 +1,234 @@
+"""Baselines every generalisation figure stands beside, acting through the same `act` call as a trained policy.
+
+- ``random``: a uniform random action; the observation only.
+- ``untrained``: an untrained Q-network with loop memory (`evaluation.LoopMemory`, which uses the TRUE CELL); it
+  is a `Policy` with fresh weights, evaluated with ``loop_memory=True`` (`untrained_policy`).
+- ``bug2``: Bug2 (Lumelsky and Stepanov 1987) on the grid: follow the start-goal line (the m-line); on a blocked
+  move follow the obstacle with the left hand on it until the m-line is met again closer to the goal.  Memoryless
+  apart from the hit point; uses the observation's four neighbour values and the TRUE CELL (localisation).
+- ``mapping``: A* on the cells the LiDAR has shown so far, unknown cells taken as free, replanned every step (what
+  D* Lite computes incrementally); uses the observation's local window, the TRUE CELL and the map's bounds.
+- ``astar``: the shortest path on the FULL MAP: the optimum, which no sensor gives.
+
+A baseline is told about each episode by `start_episode(env)`; what it reads from the env beyond the observation
+is listed in `uses`, so a table can name it (the project's rule: a heuristic that uses information the observation
+lacks is named wherever a figure depends on it).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from agv_mujoco.agents.dqn import DQNConfig
+from agv_mujoco.agents.network import NetSpec, QNetwork, init_params
+from agv_mujoco.agents.policy import Policy
+from agv_mujoco.mdp import GOAL_DIMS, N_ACTIONS, OBS_DIM, MDPConfig, observation_dim
+from agv_mujoco.planning import ACTION_DELTAS, UNREACHABLE, distance_field
+from agv_mujoco.scan import WINDOW_OBSTACLE
+
+if TYPE_CHECKING:
+    from agv_mujoco.env import AGVEnv
+
+Cell = tuple[int, int]
+
+BASELINE_USES = {
+    "random": "the observation only",
+    "untrained": "loop memory: the true cell",
+    "bug2": "the true cell (localisation)",
+    "mapping": "the true cell (localisation) and the map's bounds",
+    "astar": "the full map",
+}
+"""What each baseline knows beyond the observation, for every table that shows it."""
+
+LEFT_OF = {0: 2, 2: 1, 1: 3, 3: 0}
+"""The action a quarter turn counter-clockwise of each action (up -> left -> down -> right -> up)."""
+RIGHT_OF = {v: k for k, v in LEFT_OF.items()}
+
+
+def _blocked(obs: np.ndarray) -> np.ndarray:
+    """The four neighbour values of Eq. 2 (every observation kind starts with them): True where a move is refused."""
+    return obs[2:6] == -1
+
+
+def _step(cell: Cell, action: int) -> Cell:
+    dr, dc = ACTION_DELTAS[action]
+    return cell[0] + dr, cell[1] + dc
+
+
+def _action_to(cell: Cell, nxt: Cell) -> int:
+    return ACTION_DELTAS.index((nxt[0] - cell[0], nxt[1] - cell[1]))
+
+
+class Baseline(ABC):
+    """A planner that acts like a `Policy`: `act(obs, mode, rng, tau)`; `mode` and `tau` are ignored (every
+    baseline here is deterministic except `random`)."""
+
+    name = "baseline"
+    tau: float | None = None
+
+    def __init__(self, mdp: MDPConfig | None = None) -> None:
+        self.mdp = (mdp or MDPConfig()).to_dict()
+        self.env: AGVEnv | None = None
+
+    @property
+    def uses(self) -> str:
+        return BASELINE_USES[self.name]
+
+    def start_episode(self, env: AGVEnv) -> None:
+        """Called after each reset, before the first action."""
+        self.env = env
+
+    @property
+    def cell(self) -> Cell:
+        return self.env.world.cell
+
+    @abstractmethod
+    def act(
+        self, obs: np.ndarray, mode: str = "greedy", rng: np.random.Generator | None = None, tau: float | None = None
+    ) -> int:
+        """The next action for `obs`."""
+
+
+class RandomBaseline(Baseline):
+    name = "random"
+
+    def act(self, obs, mode="greedy", rng=None, tau=None) -> int:
+        return int(rng.integers(4))
+
+
+class AStarBaseline(Baseline):
+    """Steps down the distance field of the full map: a shortest path, the optimum of every path-ratio figure."""
+
+    name = "astar"
+
+    def start_episode(self, env: AGVEnv) -> None:
+        super().start_episode(env)
+        self._dist = distance_field(env.layout.obstacles, env.layout.goal)
+
+    def act(self, obs, mode="greedy", rng=None, tau=None) -> int:
+        return _downhill(self._dist, self.cell, _blocked(obs))
+
+
+def _downhill(dist: np.ndarray, cell: Cell, blocked: np.ndarray) -> int:
+    """The first action (in action order) to a reachable neighbour with the smallest distance to the goal."""
+    rows, cols = dist.shape
+    best, best_d = 0, None
+    for action in range(4):
+        r, c = _step(cell, action)
+        if blocked[action] or not (0 <= r < rows and 0 <= c < cols) or dist[r, c] == UNREACHABLE:
+            continue
+        if best_d is None or dist[r, c] < best_d:
+            best, best_d = action, dist[r, c]
+    return best
+
+
+class MappingBaseline(Baseline):
+    """A* on what the LiDAR has shown, unknown as free, replanned every step: on a static map this is exactly the
+    path D* Lite follows (it only computes it incrementally).  Needs the "local" observation (its window)."""
+
+    name = "mapping"
+
+    def __init__(self, mdp: MDPConfig | None = None) -> None:
+        config = mdp or MDPConfig(observation="local")
+        if config.observation != "local":
+            raise ValueError("the mapping baseline reads the local window: use observation='local'")
+        super().__init__(config)
+        self._size = config.local_size
+
+    def start_episode(self, env: AGVEnv) -> None:
+        super().start_episode(env)
+        self.known = np.zeros(env.layout.shape, dtype=bool)
+
+    def act(self, obs, mode="greedy", rng=None, tau=None) -> int:
+        cell, k = self.cell, self._size
+        window = obs[OBS_DIM + GOAL_DIMS : OBS_DIM + GOAL_DIMS + k * k].reshape(k, k)
+        rows, cols = np.nonzero(window == WINDOW_OBSTACLE)
+        rows, cols = rows + cell[0] - k // 2, cols + cell[1] - k // 2
+        inside = (rows >= 0) & (rows < self.known.shape[0]) & (cols >= 0) & (cols < self.known.shape[1])
+        self.known[rows[inside], cols[inside]] = True
+        return _downhill(distance_field(self.known, self.env.layout.goal), cell, _blocked(obs))
+
+
+class Bug2Baseline(Baseline):
+    """Bug2 on the 4-connected grid.  The m-line is the 4-connected digital line from start to goal, which a
+    4-connected path cannot cross without stepping on it, so the leave test "on the m-line, closer to the goal than
+    the hit point, and the next m-line cell is free" is never skipped."""
+
+    name = "bug2"
+
+    def start_episode(self, env: AGVEnv) -> None:
+        super().start_episode(env)
+        self.line = m_line(env.layout.start, env.layout.goal)
+        self.index = {cell: i for i, cell in enumerate(self.line)}
+        self.following = False
+        self.heading = 0
+        self.hit_index = -1
+
+    def act(self, obs, mode="greedy", rng=None, tau=None) -> int:
+        blocked, cell = _blocked(obs), self.cell
+        i = self.index.get(cell)
+        if i is not None and i + 1 < len(self.line) and (not self.following or i > self.hit_index):
+            along = _action_to(cell, self.line[i + 1])
+            if not blocked[along]:
+                self.following = False
+                return along
+            # A hit (or, while following, the m-line met closer to the goal but blocked: leave and hit at once):
+            # turn so that this obstacle is on the left hand, then follow it.
+            self.following, self.hit_index, self.heading = True, i, RIGHT_OF[along]
+        elif not self.following:  # off the m-line without a hit (a physical move that ended elsewhere)
+            self.following, self.hit_index = True, -1
+        for action in (LEFT_OF[self.heading], self.heading, RIGHT_OF[self.heading], LEFT_OF[LEFT_OF[self.heading]]):
+            if not blocked[action]:
+                self.heading = action
+                return action
+        return self.heading
+
+
+def m_line(start: Cell, goal: Cell) -> list[Cell]:
+    """The 4-connected cells the straight segment from start to goal passes through, in order (ties at a corner
+    step along rows first)."""
+    (r0, c0), (r1, c1) = start, goal
+    dr, dc = r1 - r0, c1 - c0
+    sr, sc = int(np.sign(dr)), int(np.sign(dc))
+    cells, r, c = [start], r0, c0
+    n_r, n_c = abs(dr), abs(dc)
+    i = j = 0
+    while (i, j) != (n_r, n_c):
+        # Next boundary crossing along each axis, as a fraction of the segment: (k + 1/2) / n.
+        t_r = (i + 0.5) / n_r if i < n_r else np.inf
+        t_c = (j + 0.5) / n_c if j < n_c else np.inf
+        if t_r <= t_c:
+            r, i = r + sr, i + 1
+        else:
+            c, j = c + sc, j + 1
+        cells.append((r, c))
+    return cells
+
+
+BASELINES: dict[str, type[Baseline]] = {
+    cls.name: cls for cls in (RandomBaseline, Bug2Baseline, MappingBaseline, AStarBaseline)
+}
+BASELINE_NAMES = ("random", "untrained", "bug2", "mapping", "astar")
+
+
+def make_baseline(name: str, mdp: MDPConfig | None = None) -> Baseline:
+    """A baseline by name (not ``untrained``, which is a `Policy`: see `untrained_policy`)."""
+    if name not in BASELINES:
+        raise ValueError(f"unknown baseline {name!r}; choose one of {', '.join(BASELINE_NAMES)}")
+    return BASELINES[name](mdp)
+
+
+def untrained_policy(mdp: MDPConfig, config: DQNConfig | None = None, seed: int = 0) -> Policy:
+    """The `untrained` baseline: the learner's network with fresh weights, acting by the learner's rules; evaluate
+    it with ``loop_memory=True`` (the baseline is defined with it)."""
+    config = config or DQNConfig(mask_blocked=True)
+    spec = NetSpec(observation_dim(mdp), tuple(config.hidden), N_ACTIONS, config.dueling)
+    network = QNetwork(spec, init_params(spec, np.random.default_rng(seed)))
+    return Policy(network, config, mdp.to_dict(), config.tau_start, {"baseline": "untrained", "seed": seed})
+
+
+def describe(name: str) -> dict[str, Any]:
+    return {"baseline": name, "uses": BASELINE_USES[name]}
