@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from agv_mujoco.atomic import atomic_write
 from agv_mujoco.layout import Cell, Layout
 
 FREE_RGB = (245, 245, 240)
@@ -40,7 +41,8 @@ def top_down(
 def save_png(image: np.ndarray, path: str | Path) -> None:
     from PIL import Image
 
-    Image.fromarray(image).save(Path(path), format="PNG")
+    with atomic_write(path, "wb") as fh:
+        Image.fromarray(image).save(fh, format="PNG")
 
 
 def ascii_map(layout: Layout, agv: Cell | None = None, path: Sequence[Cell] = ()) -> str:

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from agv_mujoco.atomic import atomic_write_text
 from agv_mujoco.planning import Cell, reachable
 
 OBSTACLE = -1
@@ -140,7 +141,7 @@ class Layout:
         return "\n".join("".join(row) for row in chars) + "\n"
 
     def save(self, path: str | Path) -> None:
-        Path(path).write_text(self.to_text(), encoding="utf-8")
+        atomic_write_text(path, self.to_text())
 
     @classmethod
     def from_text(cls, text: str, cell_size: float = 1.0, name: str = "") -> Layout:

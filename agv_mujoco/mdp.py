@@ -16,6 +16,7 @@ import numpy as np
 
 from agv_mujoco.layout import Cell, Layout
 from agv_mujoco.scan import Scan, local_window
+from agv_mujoco.typed_config import PositiveInt
 
 OBS_DIM = 6
 N_ACTIONS = 4
@@ -47,7 +48,7 @@ class MDPConfig:
     """How rho = h + d scales the sum of the four terms."""
     blocked_stays: bool = True
     """A blocked move leaves the AGV where it was (paper, Section 2.2). False ends the episode on a collision."""
-    max_steps: int | None = None
+    max_steps: PositiveInt | None = None
     """Episode cap; None derives it from the map size with `default_max_steps`."""
     observation_extension: Literal["none", "offset", "position"] = "none"
     """Beyond the paper, off by default: features appended to the 6-D state, because that state aliases (distinct

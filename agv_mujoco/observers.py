@@ -73,3 +73,28 @@ class RunObserver(Protocol):
     def on_episode_end(self, summary: EpisodeSummary) -> None: ...
 
     def close(self) -> None: ...
+
+
+class EpisodeProgress:
+    """A progress bar that moves at each episode end, with the success rate so far: an observer, so a loop with no
+    bar of its own (evaluation) gets one without knowing about terminals."""
+
+    def __init__(self, total: int, description: str, unit: str = "task") -> None:
+        from tqdm import tqdm
+
+        self.bar = tqdm(total=total, desc=description, unit=unit, dynamic_ncols=True, leave=False)
+        self.successes = 0
+
+    def on_episode_start(self, episode: int, env: AGVEnv) -> None:
+        pass
+
+    def on_step(self, event: StepEvent) -> None:
+        pass
+
+    def on_episode_end(self, summary: EpisodeSummary) -> None:
+        self.successes += bool(summary.success)
+        self.bar.update(1)
+        self.bar.set_postfix(success=f"{self.successes / self.bar.n:.3f}")
+
+    def close(self) -> None:
+        self.bar.close()

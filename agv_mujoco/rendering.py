@@ -14,6 +14,7 @@ from agv_mujoco.worlds.mujoco import MujocoWorld, PhysicsConfig
 
 # isort: split
 import math
+import os
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -93,12 +94,16 @@ class Trail:
 
 
 class VideoWriter:
-    """An H.264 mp4 (yuv420p, so every player decodes it) written frame by frame through imageio-ffmpeg."""
+    """An H.264 mp4 (yuv420p, so every player decodes it) written frame by frame through imageio-ffmpeg.
+
+    Frames go to a hidden ``.NAME.partial.mp4`` beside `path`, renamed to `path` by ``close(keep=True)``: a failed
+    or killed render never leaves a half-written video under the name the user asked for."""
 
     def __init__(self, path: str | Path, fps: float) -> None:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._writer = imageio.get_writer(str(self.path), fps=fps, codec="libx264", pixelformat="yuv420p",
+        self._partial = self.path.with_name(f".{self.path.name}.partial{self.path.suffix}")
+        self._writer = imageio.get_writer(str(self._partial), fps=fps, codec="libx264", pixelformat="yuv420p",
                                           macro_block_size=8, ffmpeg_log_level="error")
         self.frames = 0
 
@@ -106,8 +111,13 @@ class VideoWriter:
         self._writer.append_data(frame)
         self.frames += 1
 
-    def close(self) -> None:
+    def close(self, keep: bool = True) -> None:
+        """Finish the file and give it its name, or (`keep` False) delete it."""
         self._writer.close()
+        if keep:
+            os.replace(self._partial, self.path)
+        else:
+            self._partial.unlink(missing_ok=True)
 
 
 class ActingPolicy(Protocol):
@@ -186,8 +196,8 @@ class Filming:
         for _ in range(round(seconds * self.fps)):
             self.writer.write(last)
 
-    def close(self) -> None:
-        self.writer.close()
+    def close(self, keep: bool = True) -> None:
+        self.writer.close(keep)
         self.renderer.close()
 
 
@@ -259,6 +269,7 @@ def render_episode(
         world: MujocoWorld = env.world
         filming = Filming(world, out_path, camera, fps, width, height, observers)
         world.controller.tick_hooks.append(filming)
+        completed = False
         try:
             filming()  # the first frame, at rest on the start cell
             for observer in observers:
@@ -271,9 +282,10 @@ def render_episode(
                                       "timeouts": tally.timeouts})
             for observer in observers:
                 observer.on_episode_end(summary)
+            completed = True
         finally:
             world.controller.tick_hooks.remove(filming)
-            filming.close()
+            filming.close(keep=completed)
         return EpisodeVideo(filming.writer.path, filming.writer.frames, fps, tally.steps, bool(info["success"]),
                             len(info["path"]) - 1, info["optimal_length"], tally.blocked,
                             int(info["contacts_total"]), tally.timeouts, float(info["sim_time"]),

@@ -8,6 +8,12 @@ A run directory holds:
 - a TensorBoard event file (``tb/``) with the same curves plus wall time;
 - ``policy.pt``: weights, config and the obs/action spec (`agv_mujoco.agents.load_policy`);
 - ``state.pt``: everything needed to continue bit-for-bit (``resume=True`` / ``agv train --resume``).
+
+Nothing is lost to a crash: metrics.csv and timing.csv are flushed after every episode (so after a SIGKILL they
+agree with the MCAP log to within the episode in flight), config.json, state.pt and policy.pt are replaced
+atomically (`agv_mujoco.atomic`), a resumed run tells TensorBoard to drop the events after its checkpoint
+(``purge_step``) so each episode appears once, a NaN or infinite loss stops the run before it can overwrite the last
+good checkpoint (`TrainingDiverged`), and ``.agv.lock`` keeps a second process out of the folder (`run_lock`).
 """
 
 from __future__ import annotations
@@ -25,12 +31,37 @@ import numpy as np
 
 from agv_mujoco.agents import DQNLearner, preset
 from agv_mujoco.agents.policy import read_checkpoint, save_checkpoint
+from agv_mujoco.atomic import atomic_write_json, atomic_write_text
 from agv_mujoco.env import AGVEnv, TaskMode
 from agv_mujoco.mdp import MDPConfig
 from agv_mujoco.observers import EpisodeSummary, RunObserver, observed_step
+from agv_mujoco.run_lock import run_lock
 
 METRIC_FIELDS = ("episode", "return", "steps", "success", "completion_rate", "epsilon", "tau", "mean_loss",
                  "updates")
+RUN_FILES = ("config.json", "metrics.csv", "timing.csv", "policy.pt", "state.pt", "tb")
+"""What a run folder holds (the module doc); `holds_run` and `clear_run` look at these names only."""
+
+
+class TrainingDiverged(ValueError):
+    """The loss became NaN or infinite: the run stopped and its last checkpoint (state.pt) is as it was."""
+
+
+def holds_run(out: str | Path) -> bool:
+    """Whether `out` already holds (part of) a run, which a new run would overwrite."""
+    return any((Path(out) / name).exists() for name in RUN_FILES)
+
+
+def clear_run(out: str | Path) -> None:
+    """Delete a run's files from `out` (``agv train --force``), leaving anything else there alone."""
+    import shutil
+
+    for name in RUN_FILES:
+        path = Path(out) / name
+        if path.is_dir():
+            shutil.rmtree(path)
+        else:
+            path.unlink(missing_ok=True)
 
 
 @dataclass(frozen=True)
@@ -74,21 +105,22 @@ def _fmt(value: Any) -> str:
 
 
 class _RunFiles:
-    """metrics.csv, timing.csv and TensorBoard, opened for appending (a resumed run continues the same files)."""
+    """metrics.csv, timing.csv and TensorBoard, opened for appending (a resumed run continues the same files from
+    its checkpoint: rows after it are dropped, and TensorBoard purges its events from that episode on)."""
 
     def __init__(self, out: Path, keep_episodes: int, tensorboard: bool) -> None:
         self.metrics_path, self.timing_path = out / "metrics.csv", out / "timing.csv"
         for path, header in ((self.metrics_path, METRIC_FIELDS), (self.timing_path, ("episode", "wall_s",
                                                                                       "steps_per_s"))):
             rows = path.read_text().splitlines()[1:keep_episodes + 1] if keep_episodes and path.exists() else []
-            path.write_text("\n".join([",".join(header), *rows]) + "\n")
+            atomic_write_text(path, "\n".join([",".join(header), *rows]) + "\n")
         self.metrics = self.metrics_path.open("a", newline="")
         self.timing = self.timing_path.open("a", newline="")
         self.tb = None
         if tensorboard:
             from torch.utils.tensorboard import SummaryWriter  # imported here: it costs ~1 s and tests skip it
 
-            self.tb = SummaryWriter(str(out / "tb"))
+            self.tb = SummaryWriter(str(out / "tb"), purge_step=keep_episodes or None)
 
     def write(self, row: dict[str, Any], wall_s: float, steps_per_s: float) -> None:
         self.metrics.write(",".join(_fmt(row[k]) for k in METRIC_FIELDS) + "\n")
@@ -98,6 +130,8 @@ class _RunFiles:
                 if not math.isnan(row[key]):  # tau of an epsilon-greedy run, loss before learning starts
                     self.tb.add_scalar(f"train/{key}", row[key], row["episode"])
             self.tb.add_scalar("train/steps_per_s", steps_per_s, row["episode"])
+        self.metrics.flush()  # per episode: after a kill the CSV agrees with the MCAP log (flushed per episode too)
+        self.timing.flush()
 
     def flush(self) -> None:
         self.metrics.flush()
@@ -131,8 +165,15 @@ def train(config: TrainConfig, observers: Sequence[RunObserver] = (), resume: bo
 
     With `resume`, the run continues from ``out/state.pt`` under the configuration saved in config.json (its
     `episodes` replaced by this call's, so a run can also be extended) and the files continue where the state was
-    saved; the result is the same as an uninterrupted run.
+    saved; the result is the same as an uninterrupted run.  Raises `RunLocked` if another process trains in the
+    same folder and `TrainingDiverged` on a NaN or infinite loss.
     """
+    with run_lock(config.out):
+        return _train(config, observers, resume, progress, tensorboard)
+
+
+def _train(config: TrainConfig, observers: Sequence[RunObserver], resume: bool, progress: bool,
+           tensorboard: bool) -> TrainResult:
     out = Path(config.out)
     if resume:
         saved = json.loads((out / "config.json").read_text())["train"]
@@ -151,8 +192,8 @@ def train(config: TrainConfig, observers: Sequence[RunObserver] = (), resume: bo
     else:
         out.mkdir(parents=True, exist_ok=True)
         env.reset(seed=config.seed)  # seeds the env's rng once; every episode below draws from it
-    (out / "config.json").write_text(json.dumps({"train": config.to_dict(), "learner": learner_config.to_dict(),
-                                                 "mdp": env.config.to_dict()}, indent=2) + "\n")
+    atomic_write_json(out / "config.json", {"train": config.to_dict(), "learner": learner_config.to_dict(),
+                                            "mdp": env.config.to_dict()}, indent=2)
     files = _RunFiles(out, start_episode, tensorboard)
     metrics = read_metrics(files.metrics_path)
     bar = None
@@ -161,17 +202,26 @@ def train(config: TrainConfig, observers: Sequence[RunObserver] = (), resume: bo
 
         bar = tqdm(total=config.episodes, initial=start_episode, unit="ep", dynamic_ncols=True)
     t0 = time.perf_counter() - wall_offset
+    checkpoint = start_episode
 
     def save_state(episode: int) -> None:
+        nonlocal checkpoint
         state = {"learner": learner.state(), "env_rng": env.np_random.bit_generator.state, "episode": episode,
                  "successes": successes, "env_steps": env_steps, "wall_s": time.perf_counter() - t0}
         save_checkpoint(state_path, learner.online.params, learner.spec, learner_config, env.config.to_dict(),
                         learner.temperature.value, {"train": config.to_dict()}, learner_state=state)
         files.flush()
+        checkpoint = episode
 
     try:
         for episode in range(start_episode, config.episodes):
-            row = _run_episode(env, learner, episode, observers)
+            try:
+                row = _run_episode(env, learner, episode, observers)
+            except TrainingDiverged as exc:
+                kept = (f"the last good checkpoint {state_path} (episode {checkpoint}) is kept" if checkpoint
+                        else "no checkpoint had been written yet")
+                raise TrainingDiverged(f"training diverged: {exc}; stopped, {kept}. A smaller --set lr usually "
+                                       "helps") from None
             env_steps += row["steps"]
             successes += row["success"]
             row["completion_rate"] = successes / (episode + 1)
@@ -211,6 +261,8 @@ def _run_episode(env: AGVEnv, learner: DQNLearner, episode: int, observers: Sequ
                                                                       epsilon, tau)
         loss = learner.observe(obs, action, reward, next_obs, terminated)
         if loss is not None:
+            if not math.isfinite(loss):
+                raise TrainingDiverged(f"the loss is {loss} at episode {episode}, update {learner.updates}")
             losses.append(loss)
         episode_return += reward
         steps += 1

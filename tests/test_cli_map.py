@@ -42,7 +42,7 @@ def test_generate_show_check(tmp_path, capsys) -> None:
         (["map", "show", "nowhere-map"], "not a shipped map"),
         (["map", "generate", "--size", "3"], "ROWSxCOLS"),
         (["map", "generate", "--size", "500x5"], "outside the supported"),
-        (["map", "generate", "--density", "high"], "invalid float value"),
+        (["map", "generate", "--density", "high"], "invalid number"),
         (["map", "generate", "--density", "0.95"], "density"),
         (["map", "generate", "--kind", "hexagons"], "invalid choice"),
         (["map", "frobnicate"], "invalid choice"),

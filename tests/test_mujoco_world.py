@@ -142,7 +142,7 @@ def test_options_reach_the_physics_config_and_unknown_ones_are_refused():
     assert world.config.timestep == 0.001 and world.config.steps_per_tick == 10
     with pytest.raises(ValueError, match="unknown physics options"):
         MujocoWorld(wheel_count=3)
-    with pytest.raises(ValueError, match="must be positive"):
+    with pytest.raises(ValueError, match="max_speed=0: input should be greater than 0"):
         PhysicsConfig(max_speed=0)
 
 

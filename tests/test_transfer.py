@@ -111,10 +111,9 @@ def test_cli_writes_the_report_and_records_both_worlds(policy, tmp_path, capsys)
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["--physics", "no_such=1"], "unknown physics settings: no_such"),
-    (["--physics", "floor_friction=-1"], "floor_friction must be positive"),
+    (["--physics", "no_such=1"], "--physics: unknown option no_such"),
+    (["--physics", "floor_friction=-1"], "--physics floor_friction=-1: input should be greater than 0"),
     (["--record", "x.mcap", "--workers", "2"], "needs --workers 1"),
-    (["--tasks", "0"], "--tasks must be at least 1"),
 ])
 def test_cli_user_errors_are_one_line(argv, message, capsys):
     assert main(["transfer", "--policy", str(SHIPPED), *argv]) == 2

@@ -17,6 +17,14 @@ from agv_mujoco.agents.exploration import AdaptiveTemperature, EpsilonSchedule, 
 from agv_mujoco.agents.network import DTYPE, Adam, NetSpec, QNetwork, init_params
 from agv_mujoco.agents.replay import Batch, PrioritizedReplay, UniformReplay
 from agv_mujoco.agents.runtime import configure_cpu
+from agv_mujoco.typed_config import (
+    LayerSizes,
+    NonNegativeFloat,
+    NonNegativeInt,
+    PositiveFloat,
+    PositiveInt,
+    UnitFloat,
+)
 
 
 @dataclass(frozen=True)
@@ -24,41 +32,41 @@ class DQNConfig:
     """Learner settings; defaults are Table 1 and the issue's reading of Eqs. 5, 8-10 (see docs/algorithms.md)."""
 
     algo: str = "dqn"
-    gamma: float = 0.99
-    lr: float = 1e-3
-    hidden: tuple[int, ...] = (128, 128, 128)
-    batch_size: int = 32
-    target_sync: int = 100
+    gamma: UnitFloat = 0.99
+    lr: PositiveFloat = 1e-3
+    hidden: LayerSizes = (128, 128, 128)
+    batch_size: PositiveInt = 32
+    target_sync: PositiveInt = 100
     """Copy the online weights to the target network every this many updates."""
-    buffer_size: int = 2000
-    learning_starts: int = 256
+    buffer_size: PositiveInt = 2000
+    learning_starts: NonNegativeInt = 256
     """Updates begin once the buffer holds more than this many transitions (Algorithm 1, line 8)."""
     double: bool = False
     dueling: bool = False
     replay: Literal["uniform", "prioritized"] = "uniform"
-    per_alpha: float = 0.6
-    per_beta: float = 0.4
-    per_beta_final: float | None = None
+    per_alpha: NonNegativeFloat = 0.6
+    per_beta: UnitFloat = 0.4
+    per_beta_final: UnitFloat | None = None
     """Anneal beta linearly to this value over `per_beta_episodes` episodes; None keeps beta fixed (the paper)."""
-    per_beta_episodes: int = 500
-    per_eps: float = 1e-5
+    per_beta_episodes: PositiveInt = 500
+    per_eps: PositiveFloat = 1e-5
     exploration: Literal["epsilon", "hybrid"] = "epsilon"
     """'epsilon': epsilon-greedy; 'hybrid': Eq. 8, epsilon-uniform else softmax(Q / tau)."""
-    eps_start: float = 1.0
-    eps_decay: float = 0.995
-    eps_min: float = 0.2
-    eps_floor_episodes: int = 100
-    eps_final: float = 0.0
+    eps_start: UnitFloat = 1.0
+    eps_decay: UnitFloat = 0.995
+    eps_min: UnitFloat = 0.2
+    eps_floor_episodes: NonNegativeInt = 100
+    eps_final: UnitFloat = 0.0
     eps_decay_unit: Literal["episode", "step"] = "episode"
     """Apply Eq. 9 after every episode (Algorithm 1, line 13) or after every env step (the reading under which the
     0.2 floor of the first 100 episodes binds: 0.995^100 = 0.61 per episode never reaches it)."""
-    tau_start: float = 0.1
+    tau_start: PositiveFloat = 0.1
     """The paper gives no tau_0; 0.1 measured best (paper-10, 500 episodes: 0.61 vs 0.33 completion for 1.0)."""
-    tau_window: int = 10
-    tau_down: float = 0.95
-    tau_up: float = 1.05
-    tau_min: float = 0.1
-    tau_max: float = 1.0
+    tau_window: PositiveInt = 10
+    tau_down: PositiveFloat = 0.95
+    tau_up: PositiveFloat = 1.05
+    tau_min: PositiveFloat = 0.1
+    tau_max: PositiveFloat = 1.0
     mask_blocked: bool = False
     """Beyond the paper: never choose a move the state shows as blocked (E_i = -1), when acting and in the
     bootstrap max (an untrained masked action's Q would otherwise poison the target, DESIGN.md)."""

@@ -18,6 +18,7 @@ import torch
 from agv_mujoco.agents.dqn import DQNConfig, allowed_actions
 from agv_mujoco.agents.exploration import masked, select_action
 from agv_mujoco.agents.network import NetSpec, QNetwork
+from agv_mujoco.atomic import atomic_write
 
 FORMAT = "agv-mujoco/dqn-policy/1"
 ActMode = Literal["greedy", "softmax"]
@@ -82,8 +83,8 @@ def save_checkpoint(path: str | Path, params: np.ndarray, spec: NetSpec, config:
     }
     if learner_state is not None:
         payload["learner_state"] = _to_torch(learner_state)
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    torch.save(payload, path)
+    with atomic_write(path, "wb") as fh:  # a kill mid-write leaves the previous file, never half of one
+        torch.save(payload, fh)
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:

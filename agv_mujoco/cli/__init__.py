@@ -11,7 +11,7 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from agv_mujoco.cli.common import CLIError, OneLineParser
+from agv_mujoco.cli.common import CLIError, OneLineParser, examples
 
 COMMAND_MODULES = (
     "agv_mujoco.cli.demo_cmd",
@@ -25,7 +25,9 @@ COMMAND_MODULES = (
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = OneLineParser(prog="agv", description="Warehouse AGV path planning with B-PER DQN in MuJoCo.")
+    parser = OneLineParser(prog="agv", description="Warehouse AGV path planning with B-PER DQN in MuJoCo.",
+                           epilog=examples("agv demo", "agv train --map paper-10 --episodes 500 --out runs/p10",
+                                           "agv eval --policy runs/p10/policy.pt --map paper-10 --tasks 500"))
     from agv_mujoco import __version__
 
     parser.add_argument("--version", action="version", version=f"agv-mujoco {__version__}")
@@ -42,7 +44,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except CLIError as exc:
-        print(f"agv {args.command}: {exc}", file=sys.stderr)
+        message = " ".join(str(exc).split())  # one line, whatever the library put in it
+        print(f"agv {args.command}: {message}", file=sys.stderr)
         return exc.code
     except KeyboardInterrupt:
         print(f"agv {args.command}: interrupted", file=sys.stderr)

@@ -1,14 +1,27 @@
-"""What every subcommand shares: one-line errors with exit 2, and turning library errors into them."""
+"""What every subcommand shares: one error path, argument checks that run before any work, help that explains.
+
+The one error path: a user error is a `CLIError` (or a `ValueError`/`OSError` from the library, turned into one by
+`user_errors`), printed by `agv_mujoco.cli.main` as one line on stderr, exit status 2, no traceback.  Commands call
+`check_paths` first, so a missing input, an output that cannot be written, or an output that would overwrite an
+input is refused before anything runs; `config_overrides` checks ``--set/--mdp/--physics`` values against the
+config dataclass's declared field types and ranges (`agv_mujoco.typed_config`).
+"""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
-from collections.abc import Callable
+import tempfile
+from collections.abc import Callable, Iterable, Mapping
 from functools import wraps
-from typing import Any, NoReturn
+from pathlib import Path
+from typing import Any, NoReturn, TypeVar
 
 from agv_mujoco.layout import LayoutError
+from agv_mujoco.typed_config import build_config, parse_assignments
+
+Config = TypeVar("Config")
 
 
 class CLIError(Exception):
@@ -19,32 +32,199 @@ class CLIError(Exception):
         self.code = code
 
 
+class HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the examples epilog as written and appends "(default: X)" to a flag's help unless it says already."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        default = action.default
+        if (action.option_strings and default not in (None, False, argparse.SUPPRESS, [])
+                and "default" not in text):
+            text += " (default: %(default)s)"
+        return text
+
+
 class OneLineParser(argparse.ArgumentParser):
     """argparse prints usage plus the error; we print one line naming the problem and point at --help."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> NoReturn:
         print(f"{self.prog}: {message} (see {self.prog} --help)", file=sys.stderr)
         raise SystemExit(2)
 
 
+def examples(*lines: str) -> str:
+    """The epilog every `agv` help ends with: two or three command lines a user can copy."""
+    return "examples:\n" + "\n".join(f"  {line}" for line in lines)
+
+
+def _number(text: str, kind: type) -> Any:
+    try:
+        return kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid {'integer' if kind is int else 'number'}: {text!r}") from None
+
+
 def positive_float(text: str) -> float:
     """argparse type for a number that must be > 0 (a temperature, a rate)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"invalid number: {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be positive, got {text}")
+    value = _number(text, float)
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
     return value
+
+
+def unit_float(text: str) -> float:
+    """argparse type for a fraction in [0, 1] (a density)."""
+    value = _number(text, float)
+    if not 0 <= value <= 1:
+        raise argparse.ArgumentTypeError(f"must be between 0 and 1, got {text}")
+    return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type for a count that must be at least 1 (episodes, tasks, moves, workers)."""
+    value = _number(text, int)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {text}")
+    return value
+
+
+def non_negative_int(text: str) -> int:
+    """argparse type for a seed or a count that may be 0."""
+    value = _number(text, int)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be 0 or more, got {text}")
+    return value
+
+
+def add_seed_argument(parser: argparse.ArgumentParser, what: str) -> None:
+    parser.add_argument("--seed", type=non_negative_int, default=0, help=f"random seed for {what}")
+
+
+def add_progress_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--no-progress", action="store_true",
+                        help="no progress bar (there is none either when stderr is not a terminal)")
+
+
+def show_progress(args: argparse.Namespace) -> bool:
+    """A progress bar only for a person watching: not with --no-progress, not into a file or a pipe."""
+    return not args.no_progress and sys.stderr.isatty()
 
 
 def add_acting_arguments(parser: argparse.ArgumentParser) -> None:
     """How a trained policy chooses actions, the same in every command that runs one (eval, transfer)."""
-    parser.add_argument("--mode", choices=("greedy", "softmax"), default="greedy")
+    parser.add_argument("--mode", choices=("greedy", "softmax"), default="greedy",
+                        help="greedy: the best action by Q; softmax: sample by softmax(Q / tau)")
     parser.add_argument("--tau", type=positive_float,
-                        help="softmax temperature (default: the policy's final training tau)")
+                        help="softmax temperature, no unit (default: the policy's final training tau)")
     parser.add_argument("--loop-memory", action="store_true",
-                        help="greedy mode: in a cell seen before, take the least-tried action (ties by Q)")
+                        help="greedy mode: in a cell seen before, take the least-tried action (ties by Q); uses the "
+                             "true cell, which the observation lacks")
+
+
+def config_overrides(cls: type[Config], items: Iterable[str], flag: str, base: Config | None = None) -> dict[str, Any]:
+    """``--set KEY=VALUE ...`` as ``{KEY: typed value}``: each value converted to and checked against its `cls`
+    field's type and range, and the whole (`base` with them replaced) built once so rules across fields apply."""
+    values = parse_assignments(items, flag)
+    config = build_config(cls, values, flag, base)
+    return {name: getattr(config, name) for name in values}
+
+
+def check_paths(inputs: Mapping[str, Path | None] = {}, outputs: Mapping[str, Path | None] = {}) -> None:  # noqa: B006
+    """Refuse, before any work, a missing or unreadable input, an output that cannot be written, and an output that
+    is one of the inputs or another output.  Keys are the flags (``{"--policy": path}``); None values are skipped."""
+    given_inputs = {flag: path for flag, path in inputs.items() if path is not None}
+    given_outputs = {flag: path for flag, path in outputs.items() if path is not None}
+    for flag, path in given_inputs.items():
+        check_input_file(path, flag)
+    seen: dict[str, str] = {os.path.realpath(path): flag for flag, path in given_inputs.items()}
+    for flag, path in given_outputs.items():
+        check_output_file(path, flag)
+        other = seen.get(os.path.realpath(path))
+        if other is not None:
+            kind = "input" if other in given_inputs else "output"
+            raise CLIError(f"{flag} {path} is also the {other} {kind}; writing it would destroy that file")
+        seen[os.path.realpath(path)] = flag
+
+
+def load_map(spec: str, flag: str = "--map") -> Any:
+    """`agv_mujoco.maps.resolve(spec)`, with a bad map refused as a line that names the flag and the map."""
+    from agv_mujoco.maps import resolve
+
+    try:
+        return resolve(spec)
+    except (LayoutError, ValueError, OSError) as exc:
+        raise CLIError(f"{flag} {spec}: {error_text(exc)}") from None
+
+
+def load_policy_file(path: Path, flag: str = "--policy") -> Any:
+    """`agv_mujoco.agents.load_policy(path)`, with a file that is not a policy refused naming the flag."""
+    from agv_mujoco.agents import load_policy
+
+    try:
+        return load_policy(path)
+    except (ValueError, OSError, KeyError) as exc:
+        raise CLIError(f"{flag} {path}: {error_text(exc)}") from None
+
+
+def error_text(exc: BaseException) -> str:
+    """An exception as the tail of a one-line message (an OSError by its strerror, without the errno)."""
+    return exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+
+
+def map_file(spec: str) -> Path | None:
+    """The file a map spec names, when it names one (not a shipped name or a generator), so outputs can be checked
+    against it."""
+    path = Path(spec)
+    return path if path.is_file() else None
+
+
+def check_input_file(path: Path, flag: str) -> None:
+    if not path.exists():
+        raise CLIError(f"{flag} {path}: no such file")
+    if path.is_dir():
+        raise CLIError(f"{flag} {path} is a directory, not a file")
+    if not os.access(path, os.R_OK):
+        raise CLIError(f"{flag} {path}: permission denied")
+
+
+def check_output_file(path: Path, flag: str) -> None:
+    """`path` can be created or replaced: not a folder, in a folder (or under one that can be made) we can write."""
+    if path.is_dir():
+        raise CLIError(f"{flag} {path} is a directory; give a file name such as {path / ('out' + _suffix(flag))}")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise CLIError(f"{flag} {path}: permission denied")
+    _check_writable_folder(path.parent, flag, path)
+
+
+def check_output_dir(path: Path, flag: str) -> None:
+    """`path` is or can become a folder we can write in."""
+    if path.exists() and not path.is_dir():
+        raise CLIError(f"{flag} {path} is a file, not a folder")
+    _check_writable_folder(path, flag, path)
+
+
+def _check_writable_folder(folder: Path, flag: str, shown: Path) -> None:
+    """Write a probe file in `folder`, or in its nearest existing ancestor when it does not exist yet: a permission
+    bit, a read-only file system or a pseudo file system (/proc) all fail here, before the work."""
+    existing = folder.absolute()
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise CLIError(f"{flag} {shown}: {existing} is a file, so nothing can be written under it")
+    try:
+        with tempfile.TemporaryFile(dir=existing, prefix=".agv-probe-"):
+            pass
+    except OSError as exc:
+        raise CLIError(f"{flag} {shown}: cannot write in {existing} ({exc.strerror or exc})") from None
+
+
+def _suffix(flag: str) -> str:
+    return {"--record": ".mcap", "--json": ".json", "--csv": ".csv", "--salvage": ".mcap", "--png": ".png"}.get(
+        flag, "")
 
 
 def user_errors(func: Callable[[argparse.Namespace], Any]) -> Callable[[argparse.Namespace], Any]:
@@ -62,5 +242,7 @@ def user_errors(func: Callable[[argparse.Namespace], Any]) -> Callable[[argparse
             raise CLIError(f"{exc.filename} is a directory") from None
         except PermissionError as exc:
             raise CLIError(f"permission denied: {exc.filename}") from None
+        except OSError as exc:
+            raise CLIError(f"{exc.filename or 'file system'}: {exc.strerror or exc}") from None
 
     return run

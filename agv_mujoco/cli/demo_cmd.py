@@ -13,9 +13,17 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from agv_mujoco.cli.common import user_errors
+from agv_mujoco.cli.common import (
+    add_progress_argument,
+    add_seed_argument,
+    check_output_dir,
+    examples,
+    load_map,
+    positive_int,
+    show_progress,
+    user_errors,
+)
 from agv_mujoco.drawing import ascii_map
-from agv_mujoco.maps import resolve
 from agv_mujoco.planning import shortest_path
 
 DEMO_LEARNER = {"eps_decay_unit": "step"}
@@ -25,14 +33,20 @@ VIDEO_MOVES_PER_OPTIMAL = 3
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("demo", help="train briefly, evaluate, and film the physical AGV (video + MCAP log)")
-    parser.add_argument("--map", default="paper-10", help="a single map: shipped name or file (default paper-10)")
-    parser.add_argument("--episodes", type=int, default=150, help="training episodes (default 150)")
-    parser.add_argument("--tasks", type=int, default=100, help="evaluation tasks per mode (default 100)")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("runs/demo"), help="output folder (default runs/demo)")
-    parser.add_argument("--camera", choices=("chase", "top"), default="chase")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bars")
+    parser = sub.add_parser(
+        "demo", help="train briefly, evaluate, and film the physical AGV (video + MCAP log)",
+        description="The whole product in one short run: a map and its optimal path, brief B-PER DQN training, "
+                    "evaluation with the paper's metrics, and the physical AGV filmed and logged driving the policy.",
+        epilog=examples("agv demo", "agv demo --map paper-30 --episodes 300 --out runs/demo30",
+                        "agv demo --episodes 20 --tasks 10 --camera top --no-progress"))
+    parser.add_argument("--map", default="paper-10", help="a single map: shipped name or file")
+    parser.add_argument("--episodes", type=positive_int, default=150, help="training episodes")
+    parser.add_argument("--tasks", type=positive_int, default=100, help="evaluation tasks per mode")
+    add_seed_argument(parser, "training, evaluation and the drive")
+    parser.add_argument("--out", type=Path, default=Path("runs/demo"),
+                        help="output folder: train/ (the run), demo.mp4, demo.mcap")
+    parser.add_argument("--camera", choices=("chase", "top"), default="chase", help="chase camera or top view")
+    add_progress_argument(parser)
     parser.set_defaults(func=demo)
 
 
@@ -43,9 +57,8 @@ def demo(args: argparse.Namespace) -> int:
     from agv_mujoco.recording import open_recorder
     from agv_mujoco.training import TrainConfig, train
 
-    if args.episodes < 1 or args.tasks < 1:
-        raise ValueError("--episodes and --tasks must be at least 1")
-    source = resolve(args.map)
+    check_output_dir(args.out, "--out")
+    source = load_map(args.map)
     if not source.fixed or len(source.layouts) != 1:
         raise ValueError(f"--map {args.map!r} must be a single map for the demo")
     layout = source.layouts[0]
@@ -60,7 +73,7 @@ def demo(args: argparse.Namespace) -> int:
           "--set eps_decay_unit=step --mdp observation_extension=offset]")
     config = TrainConfig(algo="bper", map=args.map, episodes=args.episodes, seed=args.seed, out=str(run_dir),
                          learner=DEMO_LEARNER, mdp=DEMO_MDP)
-    result = train(config, progress=not args.no_progress)
+    result = train(config, progress=show_progress(args))
     print(f"completion rate (Eq. 13) {result.completion_rate:.3f} over {args.episodes} episodes, "
           f"{result.env_steps} env steps in {result.wall_s:.1f} s")
 
@@ -85,7 +98,7 @@ def demo(args: argparse.Namespace) -> int:
     try:
         video = render_episode(policy, layout, video_path, args.camera, 30.0, [recorder], mode=mode, seed=args.seed,
                                width=320, height=240, max_steps=VIDEO_MOVES_PER_OPTIMAL * optimal,
-                               progress=not args.no_progress)
+                               progress=show_progress(args))
     finally:
         recorder.close()
     outcome = "reached the goal" if video.success else "did not reach the goal"

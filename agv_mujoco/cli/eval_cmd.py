@@ -3,60 +3,90 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
-from agv_mujoco.cli.common import CLIError, add_acting_arguments, user_errors
+from agv_mujoco.cli.common import (
+    CLIError,
+    add_acting_arguments,
+    add_progress_argument,
+    add_seed_argument,
+    check_paths,
+    examples,
+    load_map,
+    load_policy_file,
+    map_file,
+    positive_int,
+    show_progress,
+    user_errors,
+)
 from agv_mujoco.recording.cli_support import add_record_argument, record_observers
+
+BASELINE_PREFIX = "baseline:"
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("eval", help="evaluate a policy: path-length statistics, completion rate, loops")
+    parser = sub.add_parser(
+        "eval", help="evaluate a policy: path-length statistics, completion rate, loops",
+        description="Run a trained policy (or a baseline) on a map spec and report the paper's statistics (Tables "
+                    "2-3): success and completion rate, path lengths, their ratio to the optimum, and looped/bumped "
+                    "failures.",
+        epilog=examples("agv eval --policy policies/bper-paper10.pt --map paper-10 --tasks 500",
+                        "agv eval --policy baseline:bug2 --map random:10x10 --task random --json bug2.json",
+                        "agv eval --policy runs/p10/policy.pt --mode softmax --tasks 20 --record eval.mcap"))
     parser.add_argument("--policy", required=True,
                         help="policy.pt from agv train, policies/*.pt, or baseline:NAME with NAME one of random, "
                              "untrained (with loop memory: uses the true cell), bug2, mapping (both use the true "
                              "cell), astar (uses the full map: the optimum)")
     parser.add_argument("--map", default="paper-10", help="map spec (as for agv train)")
-    parser.add_argument("--tasks", type=int, default=500)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--tasks", type=positive_int, default=500, help="episodes to run")
+    add_seed_argument(parser, "the tasks and softmax acting")
     add_acting_arguments(parser)
     parser.add_argument("--task", choices=("fixed", "random"), default="fixed",
                         help="fixed: the map's own start and goal (the paper); random: drawn among free cells")
-    parser.add_argument("--world", choices=("grid", "mujoco"), default="grid")
-    parser.add_argument("--json", type=Path, help="write the full report (with every episode) here")
+    parser.add_argument("--world", choices=("grid", "mujoco"), default="grid",
+                        help="grid, or mujoco: the physical AGV (about 20 ms per move)")
+    parser.add_argument("--json", type=Path, metavar="FILE.json",
+                        help="write the full report (with every episode) here")
+    add_progress_argument(parser)
     add_record_argument(parser)
     parser.set_defaults(func=run)
 
 
 @user_errors
 def run(args: argparse.Namespace) -> int:
+    from agv_mujoco.atomic import atomic_write_json
     from agv_mujoco.evaluation import evaluate, summary_lines
+    from agv_mujoco.observers import EpisodeProgress
 
-    if args.tasks < 1:
-        raise CLIError("--tasks must be at least 1")
+    policy_file = None if args.policy.startswith(BASELINE_PREFIX) else Path(args.policy)
+    check_paths(inputs={"--policy": policy_file, "--map": map_file(args.map)},
+                outputs={"--json": args.json, "--record": args.record})
+    if args.loop_memory and args.mode != "greedy":
+        raise CLIError("--loop-memory is an option of greedy acting; drop it or use --mode greedy")
     policy, loop_memory = _policy(args.policy, args.loop_memory)
+    load_map(args.map)  # a bad map is refused before the log is opened
     observers = record_observers(args, config={"policy": str(args.policy), "mdp": policy.mdp},
                                  seeds={"eval": args.seed})
+    if show_progress(args):
+        observers.append(EpisodeProgress(args.tasks, f"eval {args.map}"))
     result = evaluate(policy, args.map, tasks=args.tasks, seed=args.seed, mode=args.mode, world=args.world,
                       task=args.task, observers=observers, tau=args.tau, loop_memory=loop_memory)
     result["policy"] = args.policy
     print("\n".join(summary_lines(result)))
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(result) + "\n")
+        atomic_write_json(args.json, result)
         print(f"wrote {args.json}")
     return 0
 
 
 def _policy(name: str, loop_memory: bool):
     """A policy file, or a baseline (`agv_mujoco.agents.baselines`) with the observation the generalist uses."""
-    from agv_mujoco.agents import load_policy
     from agv_mujoco.agents.baselines import BASELINE_NAMES, make_baseline, untrained_policy
     from agv_mujoco.mdp import MDPConfig
 
-    if not name.startswith("baseline:"):
-        return load_policy(Path(name)), loop_memory
-    baseline = name.partition(":")[2]
+    if not name.startswith(BASELINE_PREFIX):
+        return load_policy_file(Path(name)), loop_memory
+    baseline = name.removeprefix(BASELINE_PREFIX)
     if baseline not in BASELINE_NAMES:
         raise CLIError(f"--policy: unknown baseline {baseline!r}; choose one of {', '.join(BASELINE_NAMES)}")
     mdp = MDPConfig(observation="local")

@@ -6,7 +6,7 @@ import argparse
 from datetime import UTC, datetime
 from pathlib import Path
 
-from agv_mujoco.cli.common import CLIError, user_errors
+from agv_mujoco.cli.common import CLIError, check_paths, examples, non_negative_int, user_errors
 from agv_mujoco.layout import ACTION_NAMES
 from agv_mujoco.recording.inspection import Tally, check, episode_steps, export_csv, tally
 from agv_mujoco.recording.reader import TRUNCATED
@@ -14,18 +14,24 @@ from agv_mujoco.recording.salvage import salvage
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("inspect", help="summarise, export, check or salvage an MCAP run log")
+    parser = sub.add_parser(
+        "inspect", help="summarise, export, check or salvage an MCAP run log",
+        description="Summarise an MCAP run log written with --record (channels, episodes), print one episode step "
+                    "by step, export the steps as CSV, check its integrity, or salvage a truncated file.",
+        epilog=examples("agv inspect run.mcap", "agv inspect run.mcap --episode 3",
+                        "agv inspect killed.mcap --check || agv inspect killed.mcap --salvage fixed.mcap"))
     parser.add_argument("file", type=Path, help="an .mcap file written with --record")
     action = parser.add_mutually_exclusive_group()
-    action.add_argument("--episode", type=int, metavar="N", help="print episode N step by step")
-    action.add_argument("--csv", type=Path, metavar="OUT", help="export the step channel as CSV")
+    action.add_argument("--episode", type=non_negative_int, metavar="N", help="print episode N step by step")
+    action.add_argument("--csv", type=Path, metavar="OUT.csv", help="export the step channel as CSV")
     action.add_argument("--check", action="store_true", help="verify integrity; exit 1 on problems")
-    action.add_argument("--salvage", type=Path, metavar="OUT", help="rewrite a truncated file into a valid one")
+    action.add_argument("--salvage", type=Path, metavar="OUT.mcap", help="rewrite a truncated file into a valid one")
     parser.set_defaults(func=inspect)
 
 
 @user_errors
 def inspect(args: argparse.Namespace) -> int:
+    check_paths(inputs={"FILE": args.file}, outputs={"--csv": args.csv, "--salvage": args.salvage})
     if args.check:
         return _check(args.file)
     if args.salvage is not None:

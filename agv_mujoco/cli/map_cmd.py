@@ -5,49 +5,75 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from agv_mujoco.cli.common import CLIError, user_errors
+from agv_mujoco.cli.common import (
+    CLIError,
+    add_seed_argument,
+    check_paths,
+    error_text,
+    examples,
+    load_map,
+    map_file,
+    non_negative_int,
+    positive_int,
+    unit_float,
+    user_errors,
+)
 from agv_mujoco.drawing import ascii_map, save_png, top_down
 from agv_mujoco.generators import maze_layout, random_layout, u_trap_layout, warehouse_layout
-from agv_mujoco.layout import Layout
-from agv_mujoco.maps import parse_size, resolve
+from agv_mujoco.layout import Layout, LayoutError
+from agv_mujoco.maps import parse_size
 from agv_mujoco.planning import shortest_path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("map", help="generate, show and check warehouse maps")
+    parser = sub.add_parser(
+        "map", help="generate, show and check warehouse maps",
+        description="Make warehouse maps, look at them with their optimal path, validate them, export them to MJCF.",
+        epilog=examples("agv map generate --kind warehouse --size 20x30 --out wh.txt", "agv map show wh.txt",
+                        "agv map check my-map.txt"))
     maps = parser.add_subparsers(dest="map_command", metavar="SUBCOMMAND", parser_class=type(parser))
     maps.required = True
 
-    gen = maps.add_parser("generate", help="write a new map file")
-    gen.add_argument("--kind", choices=("random", "warehouse", "utrap", "maze"), default="random")
-    gen.add_argument("--size", default="10x10", help="ROWSxCOLS (default 10x10)")
-    gen.add_argument("--density", type=float, default=0.2, help="obstacle density for --kind random (default 0.2)")
-    gen.add_argument("--block", default="2x4", help="shelf block ROWSxCOLS for --kind warehouse (default 2x4)")
-    gen.add_argument("--aisle", type=int, default=1, help="aisle width in cells for --kind warehouse (default 1)")
-    gen.add_argument("--docks", type=int, default=2, help="empty dock rows top and bottom (default 2)")
-    gen.add_argument("--loops", type=float, default=0.0,
-                     help="fraction of inner walls knocked down for --kind maze (default 0: a perfect maze)")
-    gen.add_argument("--seed", type=int, default=0)
-    gen.add_argument("--out", type=Path, help="map file to write (default: print to stdout)")
+    gen = maps.add_parser("generate", help="write a new map file",
+                          epilog=examples("agv map generate --size 10x10 --density 0.3 --seed 4 --out r10.txt",
+                                          "agv map generate --kind warehouse --size 30x30 --block 2x6 --aisle 2",
+                                          "agv map generate --kind maze --size 21x21 --loops 0.1 --out maze.txt"))
+    gen.add_argument("--kind", choices=("random", "warehouse", "utrap", "maze"), default="random",
+                     help="random obstacles, shelf blocks with aisles, a U-shaped trap, or a maze")
+    gen.add_argument("--size", default="10x10", help="ROWSxCOLS in cells")
+    gen.add_argument("--density", type=unit_float, default=0.2,
+                     help="obstacle share of the cells, 0 to 1, for --kind random")
+    gen.add_argument("--block", default="2x4", help="shelf block ROWSxCOLS in cells for --kind warehouse")
+    gen.add_argument("--aisle", type=positive_int, default=1, help="aisle width in cells for --kind warehouse")
+    gen.add_argument("--docks", type=non_negative_int, default=2, help="empty dock rows top and bottom, in cells")
+    gen.add_argument("--loops", type=unit_float, default=0.0,
+                     help="fraction of inner walls knocked down for --kind maze, 0 to 1 (0: a perfect maze)")
+    add_seed_argument(gen, "the obstacle placement")
+    gen.add_argument("--out", type=Path, metavar="FILE.txt", help="map file to write (default: print to stdout)")
     gen.set_defaults(func=generate)
 
-    show = maps.add_parser("show", help="print a map with its optimal path and length")
+    show = maps.add_parser("show", help="print a map with its optimal path and length",
+                           epilog=examples("agv map show paper-10", "agv map show wh.txt --png wh.png"))
     show.add_argument("map", help="map file or shipped map name")
-    show.add_argument("--png", type=Path, help="also write a top-down picture")
+    show.add_argument("--png", type=Path, metavar="FILE.png", help="also write a top-down picture")
     show.set_defaults(func=show_map)
 
-    check = maps.add_parser("check", help="exit 0 when the map is valid, 2 with the problem otherwise")
+    check = maps.add_parser("check", help="exit 0 when the map is valid, 2 with the problem otherwise",
+                            epilog=examples("agv map check my-map.txt",
+                                            "for f in maps/*.txt; do agv map check $f; done"))
     check.add_argument("map", help="map file")
     check.set_defaults(func=check_map)
 
-    mjcf = maps.add_parser("mjcf", help="export the map as a standalone MuJoCo world (MJCF and its mesh files)")
+    mjcf = maps.add_parser("mjcf", help="export the map as a standalone MuJoCo world (MJCF and its mesh files)",
+                           epilog=examples("agv map mjcf paper-10 --out world/paper10.xml",
+                                           "python -m mujoco.viewer --mjcf world/paper10.xml"))
     mjcf.add_argument("map", help="map file or shipped map name")
-    mjcf.add_argument("--out", type=Path, required=True, help="MJCF file to write, e.g. world.xml")
+    mjcf.add_argument("--out", type=Path, required=True, metavar="FILE.xml", help="MJCF file to write")
     mjcf.set_defaults(func=export_world)
 
 
 def _single(spec: str) -> Layout:
-    source = resolve(spec)
+    source = load_map(spec, "MAP")
     if not source.fixed or len(source.layouts) != 1:
         raise CLIError(f"{spec!r} is not a single map")
     return source.layouts[0]
@@ -55,6 +81,7 @@ def _single(spec: str) -> Layout:
 
 @user_errors
 def generate(args: argparse.Namespace) -> int:
+    check_paths(outputs={"--out": args.out})
     rows, cols = parse_size(args.size)
     if args.kind == "random":
         layout = random_layout(rows, cols, args.density, seed=args.seed)
@@ -74,6 +101,7 @@ def generate(args: argparse.Namespace) -> int:
 
 @user_errors
 def show_map(args: argparse.Namespace) -> int:
+    check_paths(inputs={"MAP": map_file(args.map)}, outputs={"--png": args.png})
     layout = _single(args.map)
     path = shortest_path(layout.obstacles, layout.start, layout.goal)
     print(ascii_map(layout, path=path), end="")
@@ -85,15 +113,23 @@ def show_map(args: argparse.Namespace) -> int:
     return 0
 
 
+def _loaded(path: str) -> Layout:
+    try:
+        return Layout.load(path)
+    except (LayoutError, OSError) as exc:
+        raise CLIError(f"MAP {path}: {error_text(exc)}") from None
+
+
 @user_errors
 def check_map(args: argparse.Namespace) -> int:
-    layout = Layout.load(args.map)
+    layout = _loaded(args.map)
     print(f"{args.map}: valid {layout.rows}x{layout.cols} map")
     return 0
 
 
 @user_errors
 def export_world(args: argparse.Namespace) -> int:
+    check_paths(inputs={"MAP": map_file(args.map)}, outputs={"--out": args.out})
     from agv_mujoco.worlds.mujoco.builder import export_mjcf  # MuJoCo is imported only for this subcommand
 
     written = export_mjcf(_single(args.map), args.out)

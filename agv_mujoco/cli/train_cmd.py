@@ -3,68 +3,101 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 from agv_mujoco.agents import PRESETS
-from agv_mujoco.cli.common import CLIError, user_errors
+from agv_mujoco.cli.common import (
+    CLIError,
+    add_progress_argument,
+    add_seed_argument,
+    check_output_dir,
+    check_paths,
+    config_overrides,
+    examples,
+    load_map,
+    map_file,
+    positive_int,
+    show_progress,
+    user_errors,
+)
 from agv_mujoco.recording.cli_support import add_record_argument, record_observers
+from agv_mujoco.training import TrainConfig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("train", help="train B-PER DQN or a baseline; writes config, metrics, TensorBoard, "
-                                          "policy.pt")
-    parser.add_argument("--algo", choices=tuple(PRESETS), default="bper")
+    parser = sub.add_parser(
+        "train", help="train B-PER DQN or a baseline; writes config, metrics, TensorBoard, policy.pt",
+        description="Train a DQN-family learner (Algorithm 1) and write a run folder: config.json, metrics.csv, "
+                    "timing.csv, tb/ (TensorBoard), state.pt (for --resume) and policy.pt.",
+        epilog=examples("agv train --map paper-10 --episodes 500 --out runs/p10",
+                        "agv train --algo dqn --map random:10x10 --task random --set lr=5e-4 --out runs/r10",
+                        "agv train --out runs/p10 --episodes 800 --resume --record runs/p10/log.mcap"))
+    parser.add_argument("--algo", choices=tuple(PRESETS), default="bper", help="learner preset (docs/algorithms.md)")
     parser.add_argument("--map", default="paper-10",
                         help="shipped name, map file, folder of maps, or generator spec such as random:10x10")
-    parser.add_argument("--episodes", type=int, default=500)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--episodes", type=positive_int, default=500,
+                        help="training episodes in total (with --resume: the new total)")
+    add_seed_argument(parser, "the learner and the tasks")
     parser.add_argument("--task", choices=("fixed", "random"), default="fixed",
                         help="fixed: each map's own start and goal (the paper); random: drawn among free cells")
     parser.add_argument("--world", choices=("grid", "mujoco"), default="grid",
-                        help="grid (default) or mujoco: train on the physical AGV (~20 ms per move; short budgets)")
-    parser.add_argument("--out", type=Path, required=True, help="run directory")
-    parser.add_argument("--resume", action="store_true", help="continue the run in --out from its state.pt")
+                        help="grid or mujoco: train on the physical AGV (~20 ms per move; short budgets)")
+    parser.add_argument("--out", type=Path, required=True,
+                        help="run folder; one that holds a run needs --resume or --force")
+    what = parser.add_mutually_exclusive_group()
+    what.add_argument("--resume", action="store_true", help="continue the run in --out from its state.pt")
+    what.add_argument("--force", action="store_true", help="delete the run already in --out and start afresh")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a learner option (DQNConfig field), e.g. --set tau_start=0.1; repeatable")
+                        help="override a learner option (DQNConfig field, checked against its type and range), "
+                             "e.g. --set tau_start=0.1; repeatable")
     parser.add_argument("--mdp", action="append", default=[], metavar="KEY=VALUE",
-                        help="override an MDP option (MDPConfig field), e.g. --mdp observation_extension=offset")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+                        help="override an MDP option (MDPConfig field), e.g. --mdp observation_extension=offset; "
+                             "repeatable")
+    parser.add_argument("--checkpoint-every", type=positive_int, default=TrainConfig.checkpoint_every,
+                        metavar="EPISODES", help="write state.pt every this many episodes (and at the end)")
+    add_progress_argument(parser)
     add_record_argument(parser)
     parser.set_defaults(func=run)
 
 
-def parse_overrides(items: list[str]) -> dict:
-    """KEY=VALUE pairs; VALUE is read as JSON when it parses (numbers, true/false, null), else kept as a string."""
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise CLIError(f"expected KEY=VALUE, got {item!r}")
-        try:
-            out[key] = json.loads(value)
-        except json.JSONDecodeError:
-            out[key] = value
-    return out
-
-
 @user_errors
 def run(args: argparse.Namespace) -> int:
+    from agv_mujoco.agents.dqn import DQNConfig
     from agv_mujoco.mdp import MDPConfig
-    from agv_mujoco.training import TrainConfig, train
+    from agv_mujoco.run_lock import run_lock
+    from agv_mujoco.training import clear_run, holds_run, train
 
-    if args.episodes < 1:
-        raise CLIError("--episodes must be at least 1")
-    if args.resume and not (args.out / "state.pt").exists():
-        raise CLIError(f"nothing to resume: {args.out / 'state.pt'} does not exist")
-    mdp = parse_overrides(args.mdp)
-    unknown = sorted(set(mdp) - set(MDPConfig.__dataclass_fields__))
-    if unknown:
-        raise CLIError(f"unknown MDP options: {', '.join(unknown)}")
+    check_output_dir(args.out, "--out")
+    if args.resume and not (args.out / "state.pt").is_file():
+        raise CLIError(f"--resume: nothing to resume, {args.out / 'state.pt'} does not exist")
+    if not args.resume and not args.force and holds_run(args.out):
+        raise CLIError(f"--out {args.out} already holds a run; --resume continues it, --force replaces it")
+    learner = config_overrides(DQNConfig, args.set, "--set", base=PRESETS[args.algo])
+    mdp = config_overrides(MDPConfig, args.mdp, "--mdp")
+    load_map(args.map)  # a bad map is refused before any file is written
+    record = args.record
+    if args.resume and record is not None and record.exists():
+        record = _beside(record)  # the killed run's log is kept; the resumed part goes in a new file beside it
+    check_paths(inputs={"--map": map_file(args.map)}, outputs={"--record": record})
     config = TrainConfig(algo=args.algo, map=args.map, episodes=args.episodes, seed=args.seed, task=args.task,
-                         world=args.world, out=str(args.out), learner=parse_overrides(args.set), mdp=mdp)
-    observers = record_observers(args, config=config.to_dict(), seeds={"train": args.seed})
-    result = train(config, observers=observers, resume=args.resume, progress=not args.no_progress)
+                         world=args.world, out=str(args.out), learner=learner, mdp=mdp,
+                         checkpoint_every=args.checkpoint_every)
+    with run_lock(args.out):
+        if args.force:
+            clear_run(args.out)
+        if record != args.record:
+            print(f"--record {args.record} exists: the resumed run is logged to {record}")
+        args.record = record
+        observers = record_observers(args, config=config.to_dict(), seeds={"train": args.seed})
+        result = train(config, observers=observers, resume=args.resume, progress=show_progress(args))
     print(f"{result.out_dir}: {len(result.metrics)} episodes, completion rate {result.completion_rate:.3f}, "
           f"{result.env_steps} env steps in {result.wall_s:.1f} s; policy {result.policy_path}")
     return 0
+
+
+def _beside(path: Path) -> Path:
+    """The first free ``NAME.resumeN.mcap`` next to `path`."""
+    n = 1
+    while (candidate := path.with_name(f"{path.stem}.resume{n}{path.suffix}")).exists():
+        n += 1
+    return candidate

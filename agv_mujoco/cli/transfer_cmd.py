@@ -3,68 +3,81 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import json
 from pathlib import Path
 
-from agv_mujoco.cli.common import CLIError, add_acting_arguments, user_errors
-from agv_mujoco.cli.train_cmd import parse_overrides
+from agv_mujoco.cli.common import (
+    CLIError,
+    add_acting_arguments,
+    add_progress_argument,
+    add_seed_argument,
+    check_paths,
+    config_overrides,
+    examples,
+    load_map,
+    load_policy_file,
+    map_file,
+    positive_int,
+    show_progress,
+    user_errors,
+)
 from agv_mujoco.recording.cli_support import add_record_argument, record_observers
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    parser = sub.add_parser("transfer", help="run a policy in the grid and the MuJoCo world on the same tasks and "
-                                             "compare them: success, paths, where and why they diverge")
+    parser = sub.add_parser(
+        "transfer", help="run a policy in the grid and the MuJoCo world on the same tasks and compare them: "
+                         "success, paths, where and why they diverge",
+        description="Run one policy on the same tasks in the grid world and on the physical MuJoCo AGV and "
+                    "compare them episode by episode (docs/transfer.md).",
+        epilog=examples("agv transfer --policy policies/bper-paper10.pt --map paper-10 --tasks 50",
+                        "agv transfer --policy runs/p10/policy.pt --physics rangefinder_noise=0.2 --workers 2",
+                        "agv transfer --policy runs/p10/policy.pt --tasks 5 --record transfer.mcap --json t.json"))
     parser.add_argument("--policy", type=Path, required=True,
                         help="policy.pt from agv train (trained on either world), or policies/*.pt")
     parser.add_argument("--map", default="paper-10", help="map spec (as for agv train), e.g. random:10x10")
-    parser.add_argument("--tasks", type=int, default=200)
-    parser.add_argument("--seed", type=int, default=0, help="task i is drawn from (seed, i) alone")
+    parser.add_argument("--tasks", type=positive_int, default=200, help="tasks, each run in both worlds")
+    add_seed_argument(parser, "the tasks (task i is drawn from (seed, i) alone)")
     parser.add_argument("--task", choices=("fixed", "random"), default="random",
-                        help="random (default): start and goal drawn among free cells; fixed: the map's own")
+                        help="random: start and goal drawn among free cells; fixed: the map's own")
     add_acting_arguments(parser)
     parser.add_argument("--physics", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a physical-world setting (PhysicsConfig field), e.g. rangefinder_noise=0.2, "
-                             "floor_friction=0.3, wheel_torque_limit=4; repeatable")
-    parser.add_argument("--max-steps", type=int,
-                        help="episode cap (default: the policy's MDP cap); a looping greedy episode costs the cap")
-    parser.add_argument("--workers", type=int, default=1, help="worker processes for the episodes (default 1)")
-    parser.add_argument("--json", type=Path, help="write the full report (every episode, both worlds) here")
-    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+                        help="override a physical-world setting (PhysicsConfig field, checked against its type and "
+                             "range), e.g. rangefinder_noise=0.2 (m), floor_friction=0.3, wheel_torque_limit=4 "
+                             "(N m); repeatable")
+    parser.add_argument("--max-steps", type=positive_int,
+                        help="episode cap in moves (default: the policy's MDP cap); a looping greedy episode costs "
+                             "the cap")
+    parser.add_argument("--workers", type=positive_int, default=1, help="worker processes for the episodes")
+    parser.add_argument("--json", type=Path, metavar="FILE.json",
+                        help="write the full report (every episode, both worlds) here")
+    add_progress_argument(parser)
     add_record_argument(parser)
     parser.set_defaults(func=run)
 
 
 @user_errors
 def run(args: argparse.Namespace) -> int:
-    from agv_mujoco.agents import load_policy
+    from agv_mujoco.atomic import atomic_write_json
     from agv_mujoco.transfer import divergence_lines, summary_lines, transfer
     from agv_mujoco.worlds.mujoco import PhysicsConfig
 
-    if args.tasks < 1:
-        raise CLIError("--tasks must be at least 1")
-    if args.max_steps is not None and args.max_steps < 1:
-        raise CLIError("--max-steps must be at least 1")
+    check_paths(inputs={"--policy": args.policy, "--map": map_file(args.map)},
+                outputs={"--json": args.json, "--record": args.record})
     if args.record is not None and args.workers != 1:
         raise CLIError("--record watches the live episodes, so it needs --workers 1")
-    physics = parse_overrides(args.physics)
-    unknown = sorted(set(physics) - {f.name for f in dataclasses.fields(PhysicsConfig)})
-    if unknown:
-        raise CLIError(f"unknown physics settings: {', '.join(unknown)} (see PhysicsConfig in docs/transfer.md)")
-    try:
-        PhysicsConfig(**physics)  # check the values before any episode runs
-    except TypeError:
-        raise CLIError(f"--physics values must be numbers, true/false or null, got {physics}") from None
-    policy = load_policy(args.policy)
+    if args.loop_memory and args.mode != "greedy":
+        raise CLIError("--loop-memory is an option of greedy acting; drop it or use --mode greedy")
+    physics = config_overrides(PhysicsConfig, args.physics, "--physics")
+    policy = load_policy_file(args.policy)
+    load_map(args.map)  # a bad map is refused before the log is opened
     observers = record_observers(args, config={"policy": str(args.policy), "mdp": policy.mdp, "physics": physics},
                                  seeds={"transfer": args.seed})
     report = transfer(policy, args.map, tasks=args.tasks, seed=args.seed, mode=args.mode, task=args.task,
                       physics=physics, workers=args.workers, observers=observers, tau=args.tau,
-                      loop_memory=args.loop_memory, max_steps=args.max_steps, progress=not args.no_progress)
+                      loop_memory=args.loop_memory, max_steps=args.max_steps, progress=show_progress(args))
     report["settings"]["policy"] = str(args.policy)
     print("\n".join(summary_lines(report) + divergence_lines(report)))
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(report) + "\n")
+        atomic_write_json(args.json, report)
         print(f"wrote {args.json}")
     return 0

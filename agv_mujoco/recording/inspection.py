@@ -19,6 +19,7 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Attachment, McapRecord, Message, Metadata
 
+from agv_mujoco.atomic import atomic_write
 from agv_mujoco.recording import topics
 from agv_mujoco.recording.reader import TRUNCATED, LogScan
 
@@ -152,7 +153,7 @@ def _csv_row(log_time: int, step: dict[str, Any]) -> list[Any]:
 def export_csv(path: str | Path, out: str | Path) -> int:
     """Write the step channel as one CSV row per step (empty cells where a value was not recorded)."""
     rows = 0
-    with Path(out).open("w", newline="") as f:
+    with atomic_write(out, newline="") as f:  # a failed export leaves no half CSV
         writer = csv.writer(f)
         writer.writerow(CSV_COLUMNS)
         for log_time, step in step_records(path):
@@ -187,7 +188,9 @@ def check(path: str | Path) -> CheckReport:
             summary = None
             problems.append(f"the stock reader cannot read the summary section: {exc}")
         stats = summary.statistics if summary else None
-        if summary is not None and stats is None:
+        if summary is None:
+            notes.append("no summary section (valid MCAP: readers scan it from the start instead of seeking)")
+        elif stats is None:
             problems.append("no statistics in the summary section: the stock reader cannot index this file")
         elif stats.message_count != result.messages:
             problems.append(f"the summary counts {stats.message_count} messages, the file holds {result.messages}")

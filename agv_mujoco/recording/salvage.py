@@ -13,6 +13,7 @@ from pathlib import Path
 from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 from mcap.writer import CompressionType, Writer
 
+from agv_mujoco.atomic import atomic_write
 from agv_mujoco.recording.inspection import Tally
 from agv_mujoco.recording.reader import LogScan
 
@@ -49,7 +50,7 @@ def salvage(source: str | Path, out: str | Path) -> SalvageReport:
     tally = Tally(scan)
     schema_ids: dict[int, int] = {0: 0}
     channel_ids: dict[int, int] = {}
-    with out.open("wb") as f:
+    with atomic_write(out, "wb") as f:  # the salvaged file appears whole or not at all
         writer = Writer(f, compression=CompressionType.ZSTD)
         started = False
         for record in scan.records():

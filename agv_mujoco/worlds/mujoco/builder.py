@@ -15,6 +15,7 @@ from pathlib import Path
 
 import mujoco
 
+from agv_mujoco.atomic import atomic_write_text
 from agv_mujoco.layout import Cell, Layout
 from agv_mujoco.worlds.mujoco.shelves import SHELF_HEIGHT, merge_cells, tiled_racks
 
@@ -158,5 +159,5 @@ def export_mjcf(layout: Layout, out_path: str | Path) -> list[Path]:
     spec.modelfiledir = str(out_path.parent)  # resolve the mesh files as the written XML will
     spec.compile()
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    out_path.write_text(spec.to_xml(), encoding="utf-8")
+    atomic_write_text(out_path, spec.to_xml())
     return written

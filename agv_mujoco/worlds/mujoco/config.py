@@ -5,63 +5,56 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+from agv_mujoco.typed_config import NonNegativeFloat, PositiveFloat, check_fields
+
 
 @dataclass(frozen=True)
 class PhysicsConfig:
     """Settings of `MujocoWorld`; the defaults are the ones measured in docs/physics.md."""
 
-    timestep: float = 0.002
+    timestep: PositiveFloat = 0.002
     """Physics step (s). 2 ms keeps the wheel servos and the tyre contacts stable under `implicitfast`."""
-    control_hz: float = 50.0
+    control_hz: PositiveFloat = 50.0
     """Wheel controller rate; the physics runs timestep-sized steps in C between two ticks."""
-    max_speed: float = 1.2
+    max_speed: PositiveFloat = 1.2
     """Top travel speed (m/s)."""
-    max_accel: float = 2.0
+    max_accel: PositiveFloat = 2.0
     """Travel acceleration and braking limit (m/s^2); well under the tyres' grip (about 4 m/s^2 here)."""
-    max_turn_rate_deg: float = 180.0
+    max_turn_rate_deg: PositiveFloat = 180.0
     """Top yaw rate when turning in place (deg/s)."""
-    max_turn_accel_deg: float = 720.0
+    max_turn_accel_deg: PositiveFloat = 720.0
     """Yaw acceleration limit (deg/s^2)."""
-    turn_gain: float = 20.0
+    turn_gain: NonNegativeFloat = 20.0
     """Yaw rate per radian of heading error (1/s) in the last degrees of a turn, where the braking curve flattens."""
-    heading_gain: float = 8.0
+    heading_gain: NonNegativeFloat = 8.0
     """Yaw rate per radian of heading error (1/s) while driving."""
-    cross_track_gain: float = 12.0
+    cross_track_gain: NonNegativeFloat = 12.0
     """Yaw rate per metre of cross-track error per m/s of speed (1/m^2) while driving."""
-    approach_gain: float = 10.0
+    approach_gain: NonNegativeFloat = 10.0
     """Speed per metre of remaining distance (1/s) in the last centimetres, where the braking curve flattens."""
-    position_tolerance: float = 0.02
+    position_tolerance: PositiveFloat = 0.02
     """A primitive ends when the AGV is this close to the target cell centre (m) ..."""
-    heading_tolerance_deg: float = 2.0
+    heading_tolerance_deg: PositiveFloat = 2.0
     """... and this close to the target heading (deg) ..."""
-    settle_speed: float = 0.05
+    settle_speed: PositiveFloat = 0.05
     """... and moving slower than this (m/s): the wheels then stop it within about a millimetre ..."""
-    settle_rate_deg: float = 5.0
+    settle_rate_deg: PositiveFloat = 5.0
     """... and turning slower than this (deg/s), which the wheels stop within about 0.1 degree."""
-    timeout: float = 4.0
+    timeout: PositiveFloat = 4.0
     """A rotation or a drive that has not ended after this much simulated time (s) stops and reports a timeout."""
     reverse: bool = True
     """Drive backwards instead of turning 180 degrees: the AGV is symmetric, with rangefinders front and back."""
     start_heading_deg: float | None = 0.0
     """Heading at reset (0 faces +x, i.e. 'right'); None draws one of the four axis headings from the reset rng."""
-    rangefinder_noise: float = 0.0
+    rangefinder_noise: NonNegativeFloat = 0.0
     """Disturbance, off by default: std (m) of Gaussian noise on every rangefinder hit (disturbances.py)."""
-    floor_friction: float | None = None
+    floor_friction: PositiveFloat | None = None
     """Disturbance, off by default: tyre-floor sliding friction (1.0 in agv.xml); lower values make the wheels slip."""
-    wheel_torque_limit: float | None = None
+    wheel_torque_limit: PositiveFloat | None = None
     """Disturbance, off by default: the wheel servos' torque cap (N m; 12 in agv.xml)."""
 
     def __post_init__(self) -> None:
-        positive = ("timestep", "control_hz", "max_speed", "max_accel", "max_turn_rate_deg", "max_turn_accel_deg",
-                    "position_tolerance", "heading_tolerance_deg", "settle_speed", "settle_rate_deg", "timeout")
-        for name in positive:
-            if not getattr(self, name) > 0:
-                raise ValueError(f"physics setting {name} must be positive, got {getattr(self, name)}")
-        if self.rangefinder_noise < 0:
-            raise ValueError(f"physics setting rangefinder_noise must be >= 0, got {self.rangefinder_noise}")
-        for name in ("floor_friction", "wheel_torque_limit"):
-            if getattr(self, name) is not None and not getattr(self, name) > 0:
-                raise ValueError(f"physics setting {name} must be positive or None, got {getattr(self, name)}")
+        check_fields(self)  # each field's declared type and range
         if self.steps_per_tick < 1:
             raise ValueError(f"control_hz {self.control_hz} is faster than the physics step {self.timestep} s")
 

@@ -1,0 +1,245 @@
+"""The bad-input suite: every command, called in-process as a user would type it, with maps, values, files and paths
+that are wrong.  Each case asserts exit status 2, exactly one line on stderr naming the argument and the problem, no
+traceback, and that the folder it ran in is byte for byte as before (nothing half-written, no input overwritten).
+
+Unwritable paths: the tests run as root here, for whom a read-only folder is still writable, so they use paths that
+no user can write whatever the permission bits: a path under a regular file, a folder where a file is expected, and
+/proc, which takes no new files.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import shutil
+from pathlib import Path
+
+import pytest
+
+from agv_mujoco.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ROOT / "policies" / "bper-paper10.pt"
+
+
+def run(capsys, argv: list[str]) -> tuple[int, str, str]:
+    try:
+        code = main(argv)
+    except SystemExit as exc:  # argparse errors and --help
+        code = int(exc.code or 0)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def snapshot(folder: Path) -> dict[str, str]:
+    """Every file and folder under `folder` with a hash of its bytes, to tell whether anything was written."""
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest() if p.is_file() else "dir"
+            for p in sorted(folder.rglob("*"))}
+
+
+@pytest.fixture(scope="module")
+def workspace(tmp_path_factory) -> Path:
+    """A folder with the inputs the cases refer to; each case gets its own copy (`case_dir`)."""
+    ws = tmp_path_factory.mktemp("inputs")
+    shutil.copy(SHIPPED, ws / "policy.pt")
+    (ws / "map.txt").write_text("S...\n.#..\n...G\n")
+    (ws / "bad.txt").write_text("S..\n.x.\n..G\n")
+    (ws / "nostart.txt").write_text("...\n.#.\n..G\n")
+    (ws / "walled.txt").write_text("S.#.\n###.\n...G\n")
+    (ws / "empty.txt").write_text("")
+    (ws / "garbage.pt").write_bytes(b"not a checkpoint at all")
+    (ws / "afile").write_text("a regular file\n")
+    (ws / "adir").mkdir()
+    (ws / "text.mcap").write_text("this is not an mcap file\n")
+    run_dir = ws / "oldrun"
+    run_dir.mkdir()
+    (run_dir / "config.json").write_text("{}\n")
+    (run_dir / "metrics.csv").write_text("episode\n0\n")
+    return ws
+
+
+@pytest.fixture(scope="module")
+def log(workspace, tmp_path_factory) -> Path:
+    """A valid MCAP run log: two greedy evaluation episodes, recorded."""
+    path = tmp_path_factory.mktemp("log") / "eval.mcap"
+    assert main(["eval", "--policy", str(SHIPPED), "--tasks", "2", "--record", str(path), "--no-progress"]) == 0
+    return path
+
+
+@pytest.fixture
+def case_dir(workspace, tmp_path) -> Path:
+    folder = tmp_path / "ws"
+    shutil.copytree(workspace, folder)
+    return folder
+
+
+def expand(argv: list[str], folder: Path, log: Path | None = None) -> list[str]:
+    """WS/ in an argument is the case's folder; LOG the recorded log."""
+    out = []
+    for a in argv:
+        a = a.replace("WS/", f"{folder}/")
+        if log is not None:
+            a = a.replace("LOG", str(log))
+        out.append(a)
+    return out
+
+
+CASES = {
+    # ---- maps
+    "map check: unknown character": (["map", "check", "WS/bad.txt"], "line 2, column 2: unknown character"),
+    "map check: missing file": (["map", "check", "WS/none.txt"], "no such map file"),
+    "map check: a folder": (["map", "check", "WS/adir"], "adir"),
+    "map check: empty file": (["map", "check", "WS/empty.txt"], "empty"),
+    "map check: no start": (["map", "check", "WS/nostart.txt"], "start"),
+    "map check: goal unreachable": (["map", "check", "WS/walled.txt"], "reach"),
+    "map show: unknown name": (["map", "show", "nowhere-map"], "not a shipped map"),
+    "map show: bad map, --png not written": (["map", "show", "WS/bad.txt", "--png", "WS/m.png"], "column 2"),
+    "map show: --png over the map": (["map", "show", "WS/map.txt", "--png", "WS/map.txt"], "--png"),
+    "map mjcf: bad map": (["map", "mjcf", "WS/bad.txt", "--out", "WS/w.xml"], "unknown character"),
+    "map mjcf: --out over the map": (["map", "mjcf", "WS/map.txt", "--out", "WS/map.txt"], "--out"),
+    "map mjcf: --out under a file": (["map", "mjcf", "paper-10", "--out", "WS/afile/w.xml"], "is a file"),
+    "map generate: size": (["map", "generate", "--size", "3"], "ROWSxCOLS"),
+    "map generate: huge size": (["map", "generate", "--size", "500x5"], "outside the supported"),
+    "map generate: density word": (["map", "generate", "--density", "high"], "--density: invalid number"),
+    "map generate: density > 1": (["map", "generate", "--density", "1.5"], "--density: must be between 0 and 1"),
+    "map generate: aisle 0": (["map", "generate", "--kind", "warehouse", "--aisle", "0"], "--aisle: must be at"),
+    "map generate: negative docks": (["map", "generate", "--docks", "-1"], "--docks: must be 0 or more"),
+    "map generate: negative seed": (["map", "generate", "--seed", "-1"], "--seed: must be 0 or more"),
+    "map generate: unknown kind": (["map", "generate", "--kind", "maze"], "invalid choice"),
+    "map generate: --out a folder": (["map", "generate", "--out", "WS/adir"], "is a directory"),
+    "map generate: --out in /proc": (["map", "generate", "--out", "/proc/agv-map.txt"], "cannot write in /proc"),
+    "map: unknown subcommand": (["map", "frobnicate"], "invalid choice"),
+    "train: bad map, no run folder": (["train", "--map", "WS/bad.txt", "--out", "WS/run", "--record", "WS/r.mcap"],
+                                      "unknown character"),
+    "train: unknown map": (["train", "--map", "nowhere", "--out", "WS/run"], "nowhere"),
+    "train: bad generator size": (["train", "--map", "random:0x10", "--out", "WS/run"], "random:0x10"),
+    "eval: bad map, no log": (["eval", "--policy", "WS/policy.pt", "--map", "WS/bad.txt", "--record", "WS/e.mcap"],
+                              "unknown character"),
+    "render: bad map": (["render", "--policy", "optimal", "--map", "WS/bad.txt", "--out", "WS/v.mp4"], "column 2"),
+    "transfer: bad map, no log": (["transfer", "--policy", "WS/policy.pt", "--map", "WS/bad.txt", "--record",
+                                   "WS/t.mcap"], "unknown character"),
+    "demo: not a single map": (["demo", "--map", "random:10x10", "--out", "WS/demo"], "single map"),
+    # ---- values: learner, MDP, physics (checked against the config fields' declared types and ranges)
+    "--set lr=abc": (["train", "--set", "lr=abc", "--out", "WS/run"], "--set lr=abc: input should be a valid number"),
+    "--set hidden=abc": (["train", "--set", "hidden=abc", "--out", "WS/run"], "--set hidden=abc"),
+    "--set hidden=[0]": (["train", "--set", "hidden=[0]", "--out", "WS/run"], "--set hidden[0]=[0]"),
+    "--set hidden=[]": (["train", "--set", "hidden=[]", "--out", "WS/run"], "--set hidden=[]"),
+    "--set batch_size=0": (["train", "--set", "batch_size=0", "--out", "WS/run"], "greater than or equal to 1"),
+    "--set batch_size=1.5": (["train", "--set", "batch_size=1.5", "--out", "WS/run"], "valid integer"),
+    "--set lr=-1": (["train", "--set", "lr=-1", "--out", "WS/run"], "--set lr=-1: input should be greater than 0"),
+    "--set lr=NaN": (["train", "--set", "lr=NaN", "--out", "WS/run"], "finite number"),
+    "--set gamma=2": (["train", "--set", "gamma=2", "--out", "WS/run"], "a number from 0 to 1"),
+    "--set double=maybe": (["train", "--set", "double=maybe", "--out", "WS/run"], "valid boolean"),
+    "--set replay=ring": (["train", "--set", "replay=ring", "--out", "WS/run"], "'uniform' or 'prioritized'"),
+    "--set unknown key": (["train", "--set", "lrr=0.1", "--out", "WS/run"], "unknown option lrr; did you mean lr?"),
+    "--set without =": (["train", "--set", "lr", "--out", "WS/run"], "--set expects KEY=VALUE"),
+    "--mdp observation_extension=bogus": (["train", "--mdp", "observation_extension=bogus", "--out", "WS/run"],
+                                          "'none', 'offset' or 'position'"),
+    "--mdp max_steps=0": (["train", "--mdp", "max_steps=0", "--out", "WS/run"], "--mdp max_steps=0"),
+    "--mdp unknown key": (["train", "--mdp", "goal=1", "--out", "WS/run"], "--mdp: unknown option goal"),
+    "train --episodes 0": (["train", "--episodes", "0", "--out", "WS/run"], "--episodes: must be at least 1"),
+    "train --episodes abc": (["train", "--episodes", "abc", "--out", "WS/run"], "--episodes: invalid integer"),
+    "train --seed -1": (["train", "--seed", "-1", "--out", "WS/run"], "--seed: must be 0 or more"),
+    "train --algo": (["train", "--algo", "sarsa", "--out", "WS/run"], "invalid choice"),
+    "train --checkpoint-every 0": (["train", "--checkpoint-every", "0", "--out", "WS/run"], "--checkpoint-every"),
+    "train --resume --force": (["train", "--resume", "--force", "--out", "WS/run"], "not allowed with"),
+    "train: --out missing": (["train"], "--out"),
+    "eval --tasks 0": (["eval", "--policy", "WS/policy.pt", "--tasks", "0"], "--tasks: must be at least 1"),
+    "eval --tau 0": (["eval", "--policy", "WS/policy.pt", "--tau", "0"], "--tau: must be a positive number"),
+    "eval --tau inf": (["eval", "--policy", "WS/policy.pt", "--tau", "inf"], "--tau: must be a positive number"),
+    "eval softmax + loop memory": (["eval", "--policy", "WS/policy.pt", "--mode", "softmax", "--loop-memory"],
+                                   "--loop-memory"),
+    "eval --mode": (["eval", "--policy", "WS/policy.pt", "--mode", "best"], "invalid choice"),
+    "eval --world": (["eval", "--policy", "WS/policy.pt", "--world", "isaac"], "invalid choice"),
+    "--physics start_heading_deg=None": (["transfer", "--policy", "WS/policy.pt", "--physics",
+                                          "start_heading_deg=None"], "--physics start_heading_deg=None"),
+    "--physics floor_friction=-1": (["transfer", "--policy", "WS/policy.pt", "--physics", "floor_friction=-1"],
+                                    "greater than 0"),
+    "--physics timestep=abc": (["transfer", "--policy", "WS/policy.pt", "--physics", "timestep=abc"],
+                               "--physics timestep=abc"),
+    "--physics unknown key": (["transfer", "--policy", "WS/policy.pt", "--physics", "wheels=3"],
+                              "--physics: unknown option wheels"),
+    "--physics control faster than physics": (["transfer", "--policy", "WS/policy.pt", "--physics",
+                                               "control_hz=10000"], "faster than the physics step"),
+    "transfer --workers 0": (["transfer", "--policy", "WS/policy.pt", "--workers", "0"], "--workers"),
+    "transfer --max-steps 0": (["transfer", "--policy", "WS/policy.pt", "--max-steps", "0"], "--max-steps"),
+    "transfer --record with workers": (["transfer", "--policy", "WS/policy.pt", "--record", "WS/t.mcap",
+                                        "--workers", "2"], "needs --workers 1"),
+    "render --max-steps 0": (["render", "--policy", "optimal", "--max-steps", "0", "--out", "WS/v.mp4"],
+                             "--max-steps: must be at least 1"),
+    "render --size 0x10": (["render", "--policy", "optimal", "--size", "0x10", "--out", "WS/v.mp4"], "--size"),
+    "render --size too big": (["render", "--policy", "optimal", "--size", "4000x4000", "--out", "WS/v.mp4"],
+                              "offscreen buffer"),
+    "render --fps 0": (["render", "--policy", "optimal", "--fps", "0", "--out", "WS/v.mp4"], "--fps"),
+    "render --camera": (["render", "--policy", "optimal", "--camera", "side", "--out", "WS/v.mp4"], "invalid choice"),
+    "render --out not mp4": (["render", "--policy", "optimal", "--out", "WS/v.avi"], "ending in .mp4"),
+    "demo --episodes 0": (["demo", "--episodes", "0", "--out", "WS/demo"], "--episodes: must be at least 1"),
+    "demo --tasks -3": (["demo", "--tasks", "-3", "--out", "WS/demo"], "--tasks"),
+    # ---- files
+    "eval: missing policy": (["eval", "--policy", "WS/none.pt"], "--policy"),
+    "eval: policy is a folder": (["eval", "--policy", "WS/adir"], "is a directory"),
+    "eval: garbage policy": (["eval", "--policy", "WS/garbage.pt"], "not a policy checkpoint"),
+    "eval: a map as policy": (["eval", "--policy", "WS/map.txt"], "not a policy checkpoint"),
+    "render: missing policy": (["render", "--policy", "WS/none.pt", "--out", "WS/v.mp4"], "no such file"),
+    "transfer: garbage policy": (["transfer", "--policy", "WS/garbage.pt"], "not a policy checkpoint"),
+    "inspect: missing log": (["inspect", "WS/none.mcap"], "no such file"),
+    "inspect: a folder": (["inspect", "WS/adir"], "is a directory"),
+    "inspect: not an mcap": (["inspect", "WS/text.mcap"], "text.mcap"),
+    "inspect --episode -1": (["inspect", "LOG", "--episode", "-1"], "--episode: must be 0 or more"),
+    "inspect --episode not recorded": (["inspect", "LOG", "--episode", "99"], "episode 99 is not in"),
+    "inspect --salvage over the input": (["inspect", "LOG", "--salvage", "LOG"], "--salvage"),
+    "inspect --csv over the input": (["inspect", "LOG", "--csv", "LOG"], "--csv"),
+    "inspect two actions": (["inspect", "LOG", "--check", "--csv", "WS/x.csv"], "not allowed with"),
+    "train --resume without state": (["train", "--resume", "--out", "WS/adir"], "nothing to resume"),
+    "train: --out holds another run": (["train", "--out", "WS/oldrun"], "already holds a run; --resume"),
+    # ---- paths and permissions
+    "eval --record over the policy": (["eval", "--policy", "WS/policy.pt", "--record", "WS/policy.pt"],
+                                      "is also the --policy input"),
+    "eval --json over the policy": (["eval", "--policy", "WS/policy.pt", "--json", "WS/policy.pt"],
+                                    "is also the --policy input"),
+    "eval --json = --record": (["eval", "--policy", "WS/policy.pt", "--json", "WS/x", "--record", "WS/x"],
+                               "is also the --json output"),
+    "eval --json a folder": (["eval", "--policy", "WS/policy.pt", "--json", "WS/adir"], "is a directory"),
+    "eval --json under a file": (["eval", "--policy", "WS/policy.pt", "--json", "WS/afile/r.json"], "is a file"),
+    "eval --json in /proc": (["eval", "--policy", "WS/policy.pt", "--json", "/proc/agv/r.json"], "cannot write in"),
+    "eval --record under a file": (["eval", "--policy", "WS/policy.pt", "--record", "WS/afile/x.mcap"], "is a file"),
+    "train --out is a file": (["train", "--out", "WS/afile"], "is a file, not a folder"),
+    "train --out under a file": (["train", "--out", "WS/afile/run"], "is a file"),
+    "train --out in /proc": (["train", "--out", "/proc/agv-run"], "cannot write in /proc"),
+    "train --record in /proc": (["train", "--out", "WS/run", "--record", "/proc/x.mcap"], "cannot write in /proc"),
+    "train --record over the map": (["train", "--map", "WS/map.txt", "--out", "WS/run", "--record", "WS/map.txt"],
+                                    "is also the --map input"),
+    "render --out over the policy": (["render", "--policy", "WS/policy.pt", "--out", "WS/policy.pt"],
+                                     "is also the --policy input"),
+    "render --out in /proc": (["render", "--policy", "optimal", "--out", "/proc/v.mp4"], "cannot write in /proc"),
+    "render --out a folder": (["render", "--policy", "optimal", "--out", "WS/adir"], "is a directory"),
+    "render --record = --out": (["render", "--policy", "optimal", "--out", "WS/v.mp4", "--record", "WS/v.mp4"],
+                                "is also the --out output"),
+    "transfer --json under a file": (["transfer", "--policy", "WS/policy.pt", "--json", "WS/afile/t.json"],
+                                     "is a file"),
+    "transfer --record over the policy": (["transfer", "--policy", "WS/policy.pt", "--record", "WS/policy.pt"],
+                                          "is also the --policy input"),
+    "inspect --csv in /proc": (["inspect", "LOG", "--csv", "/proc/steps.csv"], "cannot write in /proc"),
+    "inspect --salvage under a file": (["inspect", "LOG", "--salvage", "WS/afile/s.mcap"], "is a file"),
+    "demo --out is a file": (["demo", "--out", "WS/afile"], "is a file, not a folder"),
+}
+
+
+@pytest.mark.parametrize("argv, needle", list(CASES.values()), ids=list(CASES))
+def test_refused_with_one_line_and_nothing_written(argv, needle, case_dir, log, capsys):
+    log_before = log.read_bytes()
+    before = snapshot(case_dir)
+    code, out, err = run(capsys, expand(argv, case_dir, log))
+    lines = err.strip().splitlines()
+    assert code == 2, (code, out, err)
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert needle in lines[0], lines[0]
+    assert snapshot(case_dir) == before, "the refused command wrote or changed files"
+    assert log.read_bytes() == log_before
+
+
+def test_the_suite_covers_every_command():
+    from agv_mujoco.cli import build_parser
+
+    commands = set(build_parser()._subparsers._group_actions[0].choices)
+    assert commands <= {argv[0] for argv, _ in CASES.values()}
+    assert len(CASES) >= 60
