@@ -104,7 +104,7 @@ CASES = {
     "map generate: aisle 0": (["map", "generate", "--kind", "warehouse", "--aisle", "0"], "--aisle: must be at"),
     "map generate: negative docks": (["map", "generate", "--docks", "-1"], "--docks: must be 0 or more"),
     "map generate: negative seed": (["map", "generate", "--seed", "-1"], "--seed: must be 0 or more"),
-    "map generate: unknown kind": (["map", "generate", "--kind", "maze"], "invalid choice"),
+    "map generate: unknown kind": (["map", "generate", "--kind", "castle"], "invalid choice"),
     "map generate: --out a folder": (["map", "generate", "--out", "WS/adir"], "is a directory"),
     "map generate: --out in /proc": (["map", "generate", "--out", "/proc/agv-map.txt"], "cannot write in /proc"),
     "map: unknown subcommand": (["map", "frobnicate"], "invalid choice"),
