@@ -219,3 +219,19 @@ def maze_layout(rows: int, cols: int, loops: float = 0.0, seed: SeedLike = None,
         grid[walls[int(index)]] = False
     start, goal = (nodes[int(i)] for i in rng.choice(len(nodes), size=2, replace=False))
     return Layout(grid, start, goal, cell_size, name=f"maze-{rows}x{cols}")
+
+
+def mixed_layout(min_side: int = 10, max_side: int = 30, seed: SeedLike = None, cell_size: float = 1.0) -> Layout:
+    """One layout from the generalist's training mix: half warehouses with varied shelf blocks (1-3 x 2-6 cells),
+    aisles (1-2) and docks (0-2 rows), half random fields at 10-30 % density; each side drawn in
+    [min_side, max_side].  Start and goal are the generator's; training draws random tasks on top."""
+    if not 8 <= min_side <= max_side:
+        raise LayoutError(f"mixed layouts need 8 <= min side <= max side, got {min_side}..{max_side}")
+    rng = as_rng(seed)
+    rows, cols = (int(v) for v in rng.integers(min_side, max_side + 1, size=2))
+    if rng.random() < 0.5:
+        block = (int(rng.integers(1, 4)), int(rng.integers(2, 7)))
+        aisle, docks = int(rng.integers(1, 3)), int(rng.integers(0, 3))
+        docks = min(docks, (rows - 1) // 2 - 1)
+        return warehouse_layout(rows, cols, block, aisle, max(docks, 0), seed=rng, cell_size=cell_size)
+    return random_layout(rows, cols, float(rng.uniform(0.1, 0.3)), seed=rng, cell_size=cell_size)

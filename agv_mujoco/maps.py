@@ -7,7 +7,8 @@ A *map spec* is the one string every command and the env accept for "which map(s
 - a generator spec, a new layout per episode (the paper's "random obstacle configuration"):
   ``random:10x10``, ``random:30x30:0.25`` (density), ``warehouse:20x30`` or ``warehouse:20x30:2x5:1:2``
   (block rows x cols, aisle width, dock rows), ``utrap:20x20`` (a U-shaped trap around the start),
-  ``maze:21x21`` or ``maze:21x21:0.1`` (the fraction of inner walls knocked down to make loops).
+  ``maze:21x21`` or ``maze:21x21:0.1`` (the fraction of inner walls knocked down to make loops), and
+  ``mix:10-30``, the generalist's training mix (warehouses and random fields, sides 10 to 30; `mixed_layout`).
 
 A `LayoutSource` turns a spec into layouts: `sample(rng)` gives the next episode's layout.
 """
@@ -20,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agv_mujoco.generators import maze_layout, random_layout, u_trap_layout, warehouse_layout
+from agv_mujoco.generators import maze_layout, mixed_layout, random_layout, u_trap_layout, warehouse_layout
 from agv_mujoco.layout import Layout, LayoutError
 
 
@@ -66,7 +67,8 @@ class LayoutSource:
         return GENERATORS[self.generator](*self.args, seed=rng)
 
 
-GENERATORS = {"random": random_layout, "warehouse": warehouse_layout, "utrap": u_trap_layout, "maze": maze_layout}
+GENERATORS = {"random": random_layout, "warehouse": warehouse_layout, "utrap": u_trap_layout, "maze": maze_layout,
+              "mix": mixed_layout}
 """Generator name in a map spec -> the function that draws a layout from the spec's arguments and a seed."""
 
 
@@ -75,6 +77,8 @@ def _generator_source(spec: str) -> LayoutSource:
     fields = rest.split(":") if rest else []
     if not fields:
         raise LayoutError(f"generator spec {spec!r} needs a size, e.g. {kind}:10x10")
+    if kind == "mix":
+        return _mix_source(spec, fields)
     rows, cols = parse_size(fields[0])
     try:
         if kind == "random":
@@ -103,6 +107,14 @@ def _generator_source(spec: str) -> LayoutSource:
         raise LayoutError(f"cannot read generator spec {spec!r}: see `agv map generate --help`") from None
     warehouse_layout(rows, cols, block, aisle, docks, seed=0)
     return LayoutSource(spec, generator="warehouse", args=(rows, cols, block, aisle, docks))
+
+
+def _mix_source(spec: str, fields: list[str]) -> LayoutSource:
+    low, _, high = fields[0].partition("-")
+    if len(fields) != 1 or not (low.isdigit() and high.isdigit()):
+        raise LayoutError(f"cannot read {spec!r}: the mix takes a side range, e.g. mix:10-30")
+    mixed_layout(int(low), int(high), seed=0)
+    return LayoutSource(spec, generator="mix", args=(int(low), int(high)))
 
 
 def resolve(spec: str | Layout | LayoutSource) -> LayoutSource:

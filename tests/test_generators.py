@@ -129,3 +129,12 @@ def test_trap_and_maze_specs_resolve() -> None:
         resolve("maze:11x11:0.2:3")
     with pytest.raises(LayoutError):
         resolve("utrap:5x5")
+
+
+def test_training_mix_draws_warehouses_and_random_fields_in_the_side_range() -> None:
+    source, rng = resolve("mix:10-16"), np.random.default_rng(0)
+    layouts = [source.sample(rng) for _ in range(40)]
+    assert {layout.name.split("-")[0] for layout in layouts} == {"warehouse", "random"}
+    assert all(10 <= side <= 16 for layout in layouts for side in layout.shape)
+    with pytest.raises(LayoutError):
+        resolve("mix:30-10")
