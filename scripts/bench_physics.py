@@ -1,170 +1,188 @@
-"""Physics speed of the MuJoCo world in one run: bare step rates, steps per move, the bound they imply, the moves/s
-the world really reaches, build time and rendering frame rates. Pinned to one core by default; every rate is per
-CPU second of this process, so that the other users of a shared machine do not skew one figure against another.
+"""Moves/s of the MuJoCo world against its true bound and against an older version of itself, in one run.
 
-    python scripts/bench_physics.py                 # paper-30, 300 random moves, seed 0
-    python scripts/bench_physics.py --map paper-10 --moves 500 --all-cores
+    python scripts/bench_physics.py                                  # paper-30 and a 50x50 warehouse
+    python scripts/bench_physics.py --map paper-10 --moves 500 --peer-ref none
+    python scripts/bench_physics.py --peer-ref 57ddd78               # the peer: main before issue 14
 
-"Bare" rates step the compiled world in C with the AGV turning in place (its usual four tyre and caster contacts):
-once with every sensor on at every step, once in the world's own pattern (sensors on only at the last step of a
-control period). The bound is the pattern rate divided by the steps a move needs; what the world reaches below
-that is Python's share (the controller, sensing, bookkeeping).
+For each map, a random walk of `--moves` actions (seed `--seed`) runs in the world; its moves/s count the moves that
+drove (a blocked move runs no physics) and time the whole `MujocoWorld.move`, sensing included.
+
+The **bound** is the bare AGV doing the same primitives on an empty floor of the same size: the same AGV, cell
+size and physics settings, the walk's executed actions replayed from the same start through
+`MujocoWorld.drive_to_neighbour` (turn + drive, no sensing, no bookkeeping). It is what the world would reach if
+shelves, sensing and everything but driving the AGV were free; the world's share of it is its overhead.
+
+The **peer** is the same walk in a git revision of this project (`--peer-ref`, default `57ddd78`: main before issue
+14), exported to a temporary folder and run in a subprocess on the same core: the speed-up is measured, not recalled.
+
+Pinned to one core by default; every rate is per CPU second of the process that did the work, so other users of a
+shared machine do not skew one figure against another.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import subprocess
 import sys
+import tarfile
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
+from agv_mujoco.layout import Layout
 from agv_mujoco.maps import resolve
-from agv_mujoco.rendering import FrameRenderer
 from agv_mujoco.worlds.mujoco import MujocoWorld, PhysicsConfig
 from agv_mujoco.worlds.mujoco.builder import build_spec
 
 # isort: split
 import mujoco  # after agv_mujoco.worlds.mujoco, which picks the headless GL backend
 
+REPO = Path(__file__).resolve().parent.parent
+DEFAULT_PEER = "57ddd78"
+TARGET_BOUND_SHARE = 0.8
+TARGET_SPEEDUP = 3.0
 
-def best_rate(run, repeats: int = 3) -> float:
-    """Best of `repeats` runs of `run() -> units done`, in units per CPU second of this process: on a shared
-    machine other processes' load then does not count, so rates measured minutes apart stay comparable."""
-    rates = []
-    for _ in range(repeats):
-        t = time.process_time()
-        units = run()
-        rates.append(units / (time.process_time() - t))
-    return max(rates)
-
-
-def bare_rates(world: MujocoWorld, steps: int) -> tuple[float, float, float]:
-    """Steps/s of plain mj_step with every sensor, with none, and in the world's stepping pattern."""
-    m, d, cfg = world.model, world.data, world.config
-    d.ctrl[m.actuator("wheel_left").id], d.ctrl[m.actuator("wheel_right").id] = -2.0, 2.0  # turn in place
-    mujoco.mj_step(m, d, 200)
-
-    def plain() -> int:
-        mujoco.mj_step(m, d, steps)
-        return steps
-
-    n = cfg.steps_per_tick
-    fast = int(m.opt.disableflags) | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
-    normal = int(m.opt.disableflags)
-
-    def no_sensors() -> int:
-        m.opt.disableflags = fast
-        mujoco.mj_step(m, d, steps)
-        m.opt.disableflags = normal
-        return steps
-
-    def pattern() -> int:
-        for _ in range(steps // n):
-            m.opt.disableflags = fast
-            mujoco.mj_step(m, d, n - 1)
-            m.opt.disableflags = normal
-            mujoco.mj_step(m, d)
-        return steps // n * n
-
-    return best_rate(plain), best_rate(no_sensors), best_rate(pattern)
+# Runs in the peer's interpreter with the peer's package first on sys.path: only API both versions have.
+PEER_WALK = """
+import json, sys, time
+import numpy as np
+from agv_mujoco.layout import Layout
+from agv_mujoco.worlds.mujoco import MujocoWorld
+text, cell_size, actions = json.loads(sys.stdin.read())
+layout = Layout.from_text(text, cell_size)
+world = MujocoWorld()
+world.reset(layout, layout.start, np.random.default_rng(0))
+executed, cpu = 0, 0.0
+for action in actions:
+    t = time.process_time()
+    result = world.move(action)
+    dt = time.process_time() - t
+    if not result.blocked:
+        executed, cpu = executed + 1, cpu + dt
+print(json.dumps({"executed": executed, "cpu": cpu}))
+"""
 
 
-def walk(world: MujocoWorld, layout, moves: int, seed: int) -> dict:
-    """A random walk; wall time and physics steps of the executed moves, blocked moves counted apart."""
-    rng = np.random.default_rng(seed)
-    world.reset(layout, layout.start, rng)
-    executed = blocked = steps = timeouts = 0
-    wall = 0.0
-    worst_pos = worst_deg = 0.0
-    for _ in range(moves):
-        action = int(rng.integers(4))
+def walk(world: MujocoWorld, layout: Layout, actions: list[int]) -> dict:
+    """The world's random walk: CPU time of the executed moves and their physical figures."""
+    world.reset(layout, layout.start, np.random.default_rng(0))
+    executed, cpu, steps, timeouts, worst_pos, worst_deg = [], 0.0, 0, 0, 0.0, 0.0
+    for action in actions:
         t = time.process_time()
         result = world.move(action)
         dt = time.process_time() - t
         if result.blocked:
-            blocked += 1
             continue
-        executed += 1
-        wall += dt
+        executed.append(action)
+        cpu += dt
         steps += result.details["physics_steps"]
         timeouts += result.details["timeout"]
         worst_pos = max(worst_pos, result.details["pose_error"][0])
         worst_deg = max(worst_deg, result.details["pose_error"][1])
-    return {"executed": executed, "blocked": blocked, "steps": steps, "wall": wall, "timeouts": timeouts,
-            "contacts": world.controller.touches, "worst_pos": worst_pos, "worst_deg": worst_deg,
-            "sim_time": world.data.time}
+    return {"executed": executed, "cpu": cpu, "steps": steps, "timeouts": timeouts, "worst_pos": worst_pos,
+            "worst_deg": worst_deg, "contacts": world.controller.touches, "sim_time": float(world.data.time)}
 
 
-def render_rates(world: MujocoWorld, frames: int) -> dict[str, float]:
-    renderer = FrameRenderer(world.model, 320, 240)
-    out = {}
-    for camera in ("chase", "top"):
-        renderer.render(world.data, camera)
+def bound(layout: Layout, executed: list[int], config: PhysicsConfig) -> float:
+    """Moves/s of the bare primitives of `executed` on an empty floor of the layout's size, from its start."""
+    empty = Layout(np.zeros(layout.shape, dtype=bool), layout.start, layout.goal, layout.cell_size)
+    world = MujocoWorld(config)
+    world.reset(empty, empty.start, np.random.default_rng(0))
+    t = time.process_time()
+    for action in executed:
+        world.drive_to_neighbour(action)
+    return len(executed) / (time.process_time() - t)
 
-        def run(camera=camera) -> int:
-            for _ in range(frames):
-                renderer.render(world.data, camera)
-            return frames
 
-        out[camera] = best_rate(run, repeats=2)
-    renderer.close()
-    return out
+def peer_rate(ref: str, layout: Layout, actions: list[int]) -> float | None:
+    """Moves/s of the same walk in git revision `ref` of this repository (None when it cannot be exported)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        archive = Path(tmp) / "peer.tar"
+        done = subprocess.run(["git", "-C", str(REPO), "archive", "-o", str(archive), ref, "agv_mujoco"],
+                              capture_output=True, text=True)
+        if done.returncode != 0:
+            print(f"peer {ref}: cannot export ({done.stderr.strip()})", file=sys.stderr)
+            return None
+        with tarfile.open(archive) as tar:
+            tar.extractall(tmp, filter="data")
+        env = {**os.environ, "PYTHONPATH": tmp}
+        out = subprocess.run([sys.executable, "-c", PEER_WALK], input=json.dumps(
+            [layout.to_text(), layout.cell_size, actions]), capture_output=True, text=True, env=env, cwd=tmp)
+        if out.returncode != 0:
+            print(f"peer {ref} failed: {out.stderr.strip().splitlines()[-1:]}", file=sys.stderr)
+            return None
+        result = json.loads(out.stdout.strip().splitlines()[-1])
+        return result["executed"] / result["cpu"]
+
+
+def bench_map(spec: str, moves: int, seed: int, config: PhysicsConfig, peer: str | None, repeats: int) -> dict:
+    """One table row; world, bound and peer rates are each the best of `repeats` runs of the same walk."""
+    layout = resolve(spec).sample(np.random.default_rng(seed))
+    actions = [int(a) for a in np.random.default_rng(seed).integers(4, size=moves)]
+    t = time.process_time()
+    model = build_spec(layout, config.timestep).compile()
+    build_ms = 1000 * (time.process_time() - t)
+    world = MujocoWorld(config)
+    walks = [walk(world, layout, actions) for _ in range(repeats)]
+    w = walks[0]
+    executed = len(w["executed"])
+    row = {"map": spec, "size": f"{layout.rows}x{layout.cols}", "shelf_cells": int(layout.obstacles.sum()),
+           "geoms": model.ngeom, "build_ms": build_ms, "executed": executed, "blocked": moves - executed,
+           "world": max(executed / r["cpu"] for r in walks),
+           "bound": max(bound(layout, w["executed"], config) for _ in range(repeats)),
+           "steps_per_move": w["steps"] / executed, "timeouts": w["timeouts"], "contacts": w["contacts"],
+           "sim_time": w["sim_time"], "worst_pos_cm": 100 * w["worst_pos"], "worst_deg": w["worst_deg"]}
+    row["share"] = row["world"] / row["bound"]
+    peers = [peer_rate(peer, layout, actions) for _ in range(repeats)] if peer else [None]
+    row["peer"] = None if None in peers else max(peers)
+    row["speedup"] = row["world"] / row["peer"] if row["peer"] else None
+    return row
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--map", default="paper-30")
-    parser.add_argument("--moves", type=int, default=300)
-    parser.add_argument("--steps", type=int, default=20000, help="steps per bare-rate sample")
-    parser.add_argument("--frames", type=int, default=60, help="frames per rendering sample")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--control-hz", type=float, default=PhysicsConfig.control_hz,
-                        help="controller rate (default %(default)s Hz)")
+    parser.add_argument("--map", action="append", help="map spec, repeatable (default: paper-30 and warehouse:50x50)")
+    parser.add_argument("--moves", type=int, default=300, help="random actions per map (default %(default)s)")
+    parser.add_argument("--seed", type=int, default=0, help="draws the map (for a generator) and the walk")
+    parser.add_argument("--repeats", type=int, default=3, help="runs of each rate; the best counts (default 3)")
+    parser.add_argument("--peer-ref", default=DEFAULT_PEER,
+                        help="git revision timed on the same walk as the peer (default %(default)s, main before "
+                             "issue 14); 'none' skips it")
+    parser.add_argument("--physics", action="append", default=[], metavar="KEY=VALUE",
+                        help="a PhysicsConfig setting for this world (not the peer's), e.g. timestep=0.004")
     parser.add_argument("--all-cores", action="store_true", help="do not pin the process to one core")
+    parser.add_argument("--json", type=Path, help="also write the rows here")
     args = parser.parse_args(argv)
     if not args.all_cores and hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
-    layout = resolve(args.map).sample(np.random.default_rng(args.seed))
-    config = PhysicsConfig(control_hz=args.control_hz)
-
-    build_ms = 1000 / best_rate(lambda: (build_spec(layout, config.timestep).compile(), 1)[1], repeats=5)
-    world = MujocoWorld(config)
-    world.reset(layout, layout.start, np.random.default_rng(args.seed))
-    plain, bare, pattern = bare_rates(world, args.steps)
-    w = walk(world, layout, args.moves, args.seed)
-    steps_per_move = w["steps"] / w["executed"]
-    bound = pattern / steps_per_move
-    reached = w["executed"] / w["wall"]
-    physics_share = w["steps"] / pattern / w["wall"]
-    fps = render_rates(world, args.frames)
-
-    cores = "all cores" if args.all_cores else "one core"
-    rows = [
-        ("map", f"{args.map} ({layout.rows}x{layout.cols}, {int(layout.obstacles.sum())} shelf cells)"),
-        ("build + compile", f"{build_ms:.1f} ms"),
-        ("bare mj_step, every sensor every step", f"{plain:,.0f} steps/s"),
-        ("bare mj_step, sensors off", f"{bare:,.0f} steps/s"),
-        ("bare mj_step, world pattern", f"{pattern:,.0f} steps/s (sensors on 1 step in "
-                                        f"{config.steps_per_tick})"),
-        ("moves", f"{w['executed']} executed, {w['blocked']} blocked (no physics), {w['timeouts']} timeouts"),
-        ("physics steps per executed move", f"{steps_per_move:.0f} ({steps_per_move * config.timestep:.2f} s "
-                                            "simulated)"),
-        ("bound: pattern rate / steps per move", f"{bound:.1f} moves/s"),
-        ("world reaches", f"{reached:.1f} moves/s = {reached / bound:.2f} x bound "
-                          f"(Python and other overhead {100 * (1 - physics_share):.0f} %)"),
-        ("worst pose error at a move's end", f"{100 * w['worst_pos']:.2f} cm, {w['worst_deg']:.2f} deg"),
-        ("contacts with shelves or walls", f"{w['contacts']} in {w['sim_time']:.0f} s simulated"),
-        ("render 320x240 chase / top", f"{fps['chase']:.0f} / {fps['top']:.0f} frames/s"),
-    ]
-    width = max(len(k) for k, _ in rows)
-    print(f"bench_physics ({cores}, rates per CPU second, MuJoCo {mujoco.__version__}, dt {config.timestep} s, control "
-          f"{config.control_hz:g} Hz)")
-    for key, value in rows:
-        print(f"  {key:<{width}}  {value}")
-    ok = reached >= 0.8 * bound and reached >= 40 and min(fps.values()) >= 30
-    print("targets (>= 0.8 x bound, >= 40 moves/s, >= 30 frames/s):", "met" if ok else "NOT met")
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # the peer subprocess inherits the pinning
+    config = PhysicsConfig(**{k: float(v) for k, v in (item.split("=", 1) for item in args.physics)})
+    peer = None if args.peer_ref == "none" else args.peer_ref
+    rows = [bench_map(spec, args.moves, args.seed, config, peer, args.repeats) for spec in args.map or ["paper-30",
+                                                                                          "warehouse:50x50"]]
+    print(f"bench_physics ({'all cores' if args.all_cores else 'one core'}, rates per CPU second, MuJoCo "
+          f"{mujoco.__version__}, dt {config.timestep} s, control {config.control_hz:g} Hz, {args.moves} random "
+          f"actions, seed {args.seed}, best of {args.repeats})")
+    print("| map | geoms | build (ms) | executed / blocked | steps per move | bound: bare primitives, empty floor "
+          "(moves/s) | world (moves/s) | world / bound | peer " + (peer or "-") + " (moves/s) | speed-up | "
+          "timeouts | contacts | worst end error |")
+    print("| --- " * 13 + "|")
+    ok = True
+    for r in rows:
+        peer_text = "-" if r["peer"] is None else f"{r['peer']:.1f}"
+        speed_text = "-" if r["speedup"] is None else f"{r['speedup']:.2f}x"
+        print(f"| {r['map']} ({r['size']}, {r['shelf_cells']} shelf cells) | {r['geoms']} | {r['build_ms']:.0f} | "
+              f"{r['executed']} / {r['blocked']} | {r['steps_per_move']:.0f} | {r['bound']:.1f} | {r['world']:.1f} | "
+              f"{r['share']:.2f} | {peer_text} | {speed_text} | {r['timeouts']} | {r['contacts']} in "
+              f"{r['sim_time']:.0f} s | {r['worst_pos_cm']:.2f} cm, {r['worst_deg']:.2f} deg |")
+        ok &= r["share"] >= TARGET_BOUND_SHARE and (r["speedup"] is None or r["speedup"] >= TARGET_SPEEDUP)
+    print(f"targets (world >= {TARGET_BOUND_SHARE} x bound, >= {TARGET_SPEEDUP:g}x the peer):",
+          "met" if ok else "NOT met")
+    if args.json is not None:
+        args.json.write_text(json.dumps(rows, indent=1) + "\n", encoding="utf-8")
     return 0 if ok else 1
 
 

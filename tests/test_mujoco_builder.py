@@ -53,9 +53,11 @@ def test_shelf_colliders_cover_every_obstacle_cell_and_no_free_cell(layout, cell
     layout = Layout(layout.obstacles, layout.start, layout.goal, cell_size)
     model = build_spec(layout).compile()
     assert (_collider_cells(model, layout) == layout.obstacles).all()
-    shelves = model.body("shelves").id
-    colliders = [g for g in range(model.ngeom) if model.geom_bodyid[g] == shelves and model.geom_contype[g]]
-    assert all(model.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX for g in colliders)
+    # The world body holds the obstacles and nothing else that collides: the touch sensor counts contacts with it.
+    obstacles = [model.geom(g).name for g in range(model.ngeom) if model.geom_bodyid[g] == 0 and model.geom_contype[g]]
+    assert all(model.geom(name).type == mujoco.mjtGeom.mjGEOM_BOX for name in obstacles)
+    assert {n for n in obstacles if not n.startswith("shelf_collider_")} == {"wall_north", "wall_south", "wall_east",
+                                                                           "wall_west"}
 
 
 def test_racks_are_visual_meshes_with_one_rack_per_shelf_cell():
@@ -73,8 +75,9 @@ def test_agv_file_loads_on_its_own_and_has_its_parts():
     model = mujoco.MjModel.from_xml_path(str(agv_model_path()))
     assert model.nu == 2 and {model.actuator(i).name for i in range(2)} == {"wheel_left", "wheel_right"}
     assert model.joint("wheel_left").type == mujoco.mjtJoint.mjJNT_HINGE
-    assert [model.sensor(i).name for i in range(5)] == ["range_front", "range_left", "range_back", "range_right",
-                                                         "touch"]
+    assert [model.sensor(i).name for i in range(model.nsensor)] == ["touch", "wheel_left_vel", "wheel_right_vel"]
+    assert {"range_front", "range_left", "range_back", "range_right"} <= {model.site(i).name
+                                                                          for i in range(model.nsite)}
     for caster in ("caster_front", "caster_back"):
         assert model.geom(caster).condim == 1
     assert 30 < model.body_subtreemass[model.body("agv").id] < 60
@@ -116,5 +119,5 @@ def test_map_mjcf_command_writes_a_loadable_world(tmp_path, capsys):
     out = tmp_path / "out" / "world.xml"
     assert main(["map", "mjcf", "paper-10", "--out", str(out)]) == 0
     assert "3 mesh files" in capsys.readouterr().out
-    assert mujoco.MjModel.from_xml_path(str(out)).body("shelves").id > 0
+    assert mujoco.MjModel.from_xml_path(str(out)).geom("wall_north").bodyid == 0
     assert main(["map", "mjcf", "no-such-map", "--out", str(out)]) == 2

@@ -21,7 +21,7 @@ def test_defaults_are_the_nominal_world():
     nominal = world()
     assert nominal.model.geom_friction[nominal.model.geom("floor").id][0] == 1.0
     assert list(nominal.model.actuator_forcerange[0]) == [-12.0, 12.0]
-    assert nominal.ranges() == nominal.ranges() == [float(nominal.data.sensordata[a]) for a in nominal._range_adr]
+    assert nominal.ranges() == nominal.ranges() == nominal._rangefinders.read()
 
 
 @pytest.mark.parametrize("options", [{"rangefinder_noise": -0.1}, {"floor_friction": 0.0},

@@ -4,14 +4,14 @@
 
   Frame: the `agv` body origin is the midpoint of the wheel axle; body +x is the front, +y the left.
   The warehouse builder (agv_mujoco/worlds/mujoco/builder.py) loads this file as the base of every world, grows the
-  floor to the map, fills the empty static `shelves` body with colliders and places the AGV at the start cell.
+  floor to the map, adds the shelf colliders and walls to the world body and places the AGV at the start cell.
   Every figure below is listed, with the reason for it, in docs/physics.md.
 -->
 <mujoco model="agv">
   <compiler angle="degree" autolimits="true"/>
-  <!-- implicitfast keeps the stiff velocity servos stable at 2 ms; elliptic cones with impratio 10 stop the wheels
-       creeping sideways under the steering torque. -->
-  <option timestep="0.002" integrator="implicitfast" cone="elliptic" impratio="10"/>
+  <!-- implicitfast keeps the stiff velocity servos stable at 5 ms (10 ms is not: docs/physics.md); elliptic cones
+       with impratio 10 stop the wheels creeping sideways under the steering torque. -->
+  <option timestep="0.005" integrator="implicitfast" cone="elliptic" impratio="10"/>
 
   <visual>
     <global offwidth="1920" offheight="1080"/>
@@ -48,20 +48,26 @@
 
   <worldbody>
     <light name="sun" directional="true" pos="0 0 10" dir="0 0 -1" diffuse="0.7 0.7 0.7" castshadow="false"/>
-    <geom name="floor" type="plane" size="5 5 0.1" material="floor"/>
-    <!-- Every shelf and wall lives on this one static body, so one contact sensor watches all of them. -->
-    <body name="shelves"/>
+    <!-- The floor has a static body of its own, so that the world body holds exactly the obstacles: the builder
+         puts every shelf collider and wall there (MuJoCo's broadphase sorts world geoms one by one, where a body
+         with many geoms would be tested as one map-sized box), and the contact sensor `touch` watches them all. -->
+    <body name="floor">
+      <geom name="floor" type="plane" size="5 5 0.1" material="floor"/>
+    </body>
 
     <body name="agv" pos="0 0 0.075">
       <freejoint name="agv_root"/>
       <!-- Chassis 0.50 x 0.36 x 0.14 m, 40 kg with its battery; inertia from the box. -->
       <geom name="chassis" type="box" pos="0 0 0.05" size="0.25 0.18 0.07" mass="40" material="body"/>
       <geom name="deck" type="box" pos="0 0 0.125" size="0.23 0.16 0.005" mass="0.5" material="deck"
-            contype="0" conaffinity="0"/>
+            contype="0" conaffinity="0" group="1"/>
       <geom name="caster_front" class="caster" pos="0.19 0 -0.045"/>
       <geom name="caster_back" class="caster" pos="-0.19 0 -0.045"/>
       <!-- Four rangefinders look along their site's +z; they sit on the deck, above the wheel tops (0.15 m), so
-           their rays clear the wheels, which are other bodies and would otherwise be seen. -->
+           their rays clear the wheels, which are other bodies and would otherwise be seen. The world casts their
+           rays itself (agv_mujoco/worlds/mujoco/rangefinders.py: mj_ray against physical geom groups only, with a
+           range limit, only when read), so they are sites, not MuJoCo rangefinder sensors: those test every geom,
+           visual meshes included, at every step. -->
       <site name="range_front" class="range" pos="0.25 0 0.135" zaxis="1 0 0"/>
       <site name="range_left" class="range" pos="0 0.18 0.135" zaxis="0 1 0"/>
       <site name="range_back" class="range" pos="-0.25 0 0.135" zaxis="-1 0 0"/>
@@ -96,12 +102,9 @@
   </actuator>
 
   <sensor>
-    <rangefinder name="range_front" site="range_front"/>
-    <rangefinder name="range_left" site="range_left"/>
-    <rangefinder name="range_back" site="range_back"/>
-    <rangefinder name="range_right" site="range_right"/>
-    <!-- Number of contacts between anything of the AGV and any shelf or wall: must read 0 in normal driving. -->
-    <contact name="touch" subtree1="agv" body2="shelves" data="found" num="1"/>
+    <!-- Number of contacts between anything of the AGV and any shelf or wall (world-body geoms): 0 in normal
+         driving. -->
+    <contact name="touch" subtree1="agv" body2="world" data="found" num="1"/>
     <!-- Wheel encoders (rad/s), what a real drive reports; telemetry reads them. -->
     <jointvel name="wheel_left_vel" joint="wheel_left"/>
     <jointvel name="wheel_right_vel" joint="wheel_right"/>

@@ -1,10 +1,13 @@
 """The warehouse builder: `Layout` -> `mujoco.MjSpec` -> `MjModel`, with the AGV of ``agv.xml`` at the start cell.
 
 The AGV file is the base of every world (its options, defaults, sensors and actuators stay exactly as written there);
-the builder grows its floor to the map, fills its empty static ``shelves`` body with one box collider per merged run
-of shelf cells, a rack mesh per shelf cell (visual only) and the four boundary walls, and adds the goal marker,
-lights and a top camera fitted to the map.  Building and compiling a 30x30 map takes a few milliseconds, so a new
-map per episode is cheap.
+the builder grows its floor to the map, puts on the world body one box collider per merged run of shelf cells, the
+rack meshes (visual only) and the four boundary walls, and adds the goal marker, lights and a top camera fitted to
+the map.  The world body holds the obstacles and nothing else (the floor has a body of its own): the contact sensor
+``touch`` counts exactly the AGV's contacts with them, and MuJoCo's broadphase sorts world geoms one by one, so the
+AGV is tested only against the shelves near it (a static body with all of them was one map-sized box that always
+overlapped the AGV: 61k against 76k steps/s on a 50x50 warehouse, docs/physics.md).  Building and compiling a
+30x30 map takes tens of milliseconds, so a new map per episode is cheap.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ from importlib import resources
 from pathlib import Path
 
 import mujoco
+import numpy as np
 
 from agv_mujoco.atomic import atomic_write_text
 from agv_mujoco.layout import Cell, Layout
@@ -21,12 +25,23 @@ from agv_mujoco.worlds.mujoco.shelves import SHELF_HEIGHT, merge_cells, tiled_ra
 
 WALL_THICKNESS = 0.2
 WALL_HEIGHT = 0.5
+
+# Geom groups: one convention for every world, so that every ray (the rangefinders, a LiDAR) sees the same physical
+# geometry and never the purely visual one.
+PHYSICAL_GROUP = 0
+"""Physical and drawn: the floor, the walls, every part of an AGV that touches something."""
+VISUAL_GROUP = 1
+"""Drawn only, never hit by a ray and never in contact: the rack meshes, the AGV's deck."""
+MARKER_GROUP = 2
+"""Drawn only: task markers (the goal disc)."""
 COLLIDER_GROUP = 3
-"""Geom group of the shelf colliders: MuJoCo draws groups 0-2 by default, so the boxes are hidden behind the racks."""
-VISUAL_GROUPS = (1, 2)
-"""Geoms that are only pictures (rack meshes group 1, the goal marker group 2): sensors never see them."""
-PHYSICAL_GROUPS = (0, COLLIDER_GROUP)
-"""Geoms a sensor may hit: the floor, walls and AGV parts (group 0) and the shelf colliders."""
+"""Physical but not drawn: the shelf colliders (MuJoCo draws groups 0-2 by default), hidden behind the racks."""
+VISUAL_GROUPS = (VISUAL_GROUP, MARKER_GROUP)
+"""Geoms that are only pictures: sensors never see them."""
+PHYSICAL_GROUPS = (PHYSICAL_GROUP, COLLIDER_GROUP)
+"""Geoms a sensor may hit: the floor, walls and AGV parts and the shelf colliders."""
+RAY_GEOMGROUP = np.array([g in PHYSICAL_GROUPS for g in range(mujoco.mjNGROUP)], dtype=np.uint8)
+"""The `geomgroup` mask for `mujoco.mj_ray` / `mj_multiRay`: physical geometry only."""
 AGV_CLEARANCE = 0.03
 """Metres kept between the turning AGV and a neighbouring shelf; sets the smallest cell size a world accepts."""
 TOP_CAMERA_FOVY = 45.0
@@ -70,14 +85,16 @@ def min_cell_size(spec: mujoco.MjSpec) -> float:
     return 2 * (agv_radius(spec) + AGV_CLEARANCE)
 
 
-def build_spec(layout: Layout, timestep: float = 0.002) -> mujoco.MjSpec:
-    """The full warehouse for `layout` as an uncompiled spec, AGV at the start cell facing +x."""
+def build_spec(layout: Layout, timestep: float | None = None) -> mujoco.MjSpec:
+    """The full warehouse for `layout` as an uncompiled spec, AGV at the start cell facing +x; `timestep` overrides
+    agv.xml's."""
     spec = mujoco.MjSpec.from_file(str(agv_model_path()))
     if layout.cell_size < min_cell_size(spec):
         raise ValueError(f"cell size {layout.cell_size} m is too small for the AGV to turn in place; "
                          f"the MuJoCo world needs at least {min_cell_size(spec):.2f} m")
     spec.modelname = f"warehouse_{layout.name or 'map'}_{layout.rows}x{layout.cols}"
-    spec.option.timestep = timestep
+    if timestep is not None:
+        spec.option.timestep = timestep
     width, height = layout.cols * layout.cell_size, layout.rows * layout.cell_size
     for name, rgba in _MATERIALS.items():
         spec.add_material(name=name, rgba=rgba)
@@ -88,14 +105,13 @@ def build_spec(layout: Layout, timestep: float = 0.002) -> mujoco.MjSpec:
     # The checker texture holds 2x2 squares: one repeat per two cells makes one square per cell.
     spec.material("floor").texrepeat = [0.5 / layout.cell_size, 0.5 / layout.cell_size]
 
-    shelves = spec.body("shelves")
-    _add_shelves(spec, shelves, layout)
-    _add_walls(shelves, width, height)
+    _add_shelves(spec, spec.worldbody, layout)
+    _add_walls(spec.worldbody, width, height)
 
     goal = spec.worldbody.add_body(name="goal", mocap=True, pos=[*cell_centre(layout, layout.goal), 0])
     goal.add_geom(name="goal_marker", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
                   size=[0.35 * layout.cell_size, 0.002, 0], pos=[0, 0, 0.002], material="goal",
-                  contype=0, conaffinity=0, group=VISUAL_GROUPS[1])
+                  contype=0, conaffinity=0, group=MARKER_GROUP)
 
     spec.worldbody.add_light(name="fill", pos=[width / 2, height / 2, 6.0], dir=[0, 0, -1], cutoff=80,
                              type=mujoco.mjtLightType.mjLIGHT_SPOT, diffuse=[0.35, 0.35, 0.35], castshadow=0)
@@ -114,7 +130,7 @@ def _add_shelves(spec: mujoco.MjSpec, body: mujoco.MjsBody, layout: Layout) -> N
         for part, (verts, faces) in tiled_racks(layout.obstacles, s).items():
             spec.add_mesh(name=f"racks_{part}", uservert=verts.ravel().tolist(), userface=faces.ravel().tolist())
             body.add_geom(name=f"racks_{part}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"racks_{part}",
-                          material=f"shelf_{part}", contype=0, conaffinity=0, group=VISUAL_GROUPS[0])
+                          material=f"shelf_{part}", contype=0, conaffinity=0, group=VISUAL_GROUP)
     for i, rect in enumerate(merge_cells(layout.obstacles)):
         x0, y1 = cell_centre(layout, (rect.row0, rect.col0))
         x1, y0 = cell_centre(layout, (rect.row1 - 1, rect.col1 - 1))

@@ -12,8 +12,9 @@ from agv_mujoco.typed_config import NonNegativeFloat, PositiveFloat, check_field
 class PhysicsConfig:
     """Settings of `MujocoWorld`; the defaults are the ones measured in docs/physics.md."""
 
-    timestep: PositiveFloat = 0.002
-    """Physics step (s). 2 ms keeps the wheel servos and the tyre contacts stable under `implicitfast`."""
+    timestep: PositiveFloat = 0.005
+    """Physics step (s). Under `implicitfast` 5 ms keeps the wheel servos and tyre contacts stable with the same
+    outcome as 2 ms (0 timeouts, end errors under 1 cm) at 2.5x fewer steps; 10 ms times out (docs/physics.md)."""
     control_hz: PositiveFloat = 50.0
     """Wheel controller rate; the physics runs timestep-sized steps in C between two ticks."""
     max_speed: PositiveFloat = 1.2
@@ -46,6 +47,10 @@ class PhysicsConfig:
     """Drive backwards instead of turning 180 degrees: the AGV is symmetric, with rangefinders front and back."""
     start_heading_deg: float | None = 0.0
     """Heading at reset (0 faces +x, i.e. 'right'); None draws one of the four axis headings from the reset rng."""
+    rangefinder_range: PositiveFloat = 8.0
+    """Range limit of the rangefinders (m), a typical time-of-flight distance sensor's: farther surfaces read as a
+    miss (-1). Must exceed the cell size less the sensor offset, or a shelf in the next cell could not be told from
+    one beyond it."""
     rangefinder_noise: NonNegativeFloat = 0.0
     """Disturbance, off by default: std (m) of Gaussian noise on every rangefinder hit (disturbances.py)."""
     floor_friction: PositiveFloat | None = None

@@ -10,9 +10,9 @@ also rate-limited to the acceleration.  While driving, heading and cross-track f
 (w = -k_h e - k_c v c, a Lyapunov-stable line follower for either travel direction) hold the AGV on the line
 between cell centres.
 
-Sensors are half the cost of a physics step on a 30x30 map (nearly all of it the four rangefinder rays, which test
-every geom), so the physics runs with sensors disabled except on the last step of each control period: every sensor
-value read at a tick is fresh, for a tenth of the cost (scripts/bench_physics.py, docs/physics.md).
+The physics runs with sensors disabled except on the last step of each control period, so every sensor value read
+at a tick (the contact sensor, the wheel encoders) is fresh; the rangefinders are not MuJoCo sensors but rays cast
+when the world reads them (rangefinders.py), so stepping never pays for them (docs/physics.md, Speed).
 """
 
 from __future__ import annotations

@@ -24,6 +24,7 @@ from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.controller import PhaseResult, WheelController, wrap
 from agv_mujoco.worlds.mujoco.disturbances import RangeNoise, apply_to_spec
 from agv_mujoco.worlds.mujoco.lidar import Lidar
+from agv_mujoco.worlds.mujoco.rangefinders import Rangefinders
 from agv_mujoco.worlds.mujoco.sensing import BODY_ORDER, neighbour_values
 
 AXIS_YAW = (math.pi / 2, -math.pi / 2, math.pi, 0.0)
@@ -75,10 +76,16 @@ class MujocoWorld(World):
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         self.controller = WheelController(self.model, self.data, self.config)
-        self._range_adr = [int(self.model.sensor(f"range_{side}").adr[0]) for side in BODY_ORDER]
+        self._rangefinders = Rangefinders(self.model, self.data, self.config.rangefinder_range)
         # Threshold per sensor: cell size less the sensor's offset from the chassis centre along its ray (sensing.py).
         self._thresholds = [layout.cell_size - float(np.linalg.norm(self.model.site(f"range_{side}").pos[:2]))
                             for side in BODY_ORDER]
+        if max(self._thresholds) >= self.config.rangefinder_range:
+            raise ValueError(f"physics setting rangefinder_range {self.config.rangefinder_range} m cannot tell a "
+                             f"shelf in the next {layout.cell_size} m cell from one beyond it; it must exceed "
+                             f"{max(self._thresholds):.2f} m")
+        self._ranges_time: float | None = None
+        self._ranges: list[float] = []
         self._root_qpos = int(self.model.joint("agv_root").qposadr[0])
         self._ride_height = float(self.model.body("agv").pos[2])
         self._encoder_adr = [int(self.model.sensor(f"wheel_{side}_vel").adr[0]) for side in ("left", "right")]
@@ -116,6 +123,7 @@ class MujocoWorld(World):
         a = self._root_qpos
         self.data.qpos[a:a + 7] = [x, y, self._ride_height, math.cos(half), 0.0, 0.0, math.sin(half)]
         mujoco.mj_forward(self.model, self.data)
+        self._ranges_time = None
         self._body_yaw = math.radians(heading_deg)
         self.controller.reset_counters()
 
@@ -126,10 +134,13 @@ class MujocoWorld(World):
         return cell_at(self.layout, x, y)
 
     def ranges(self) -> list[float]:
-        """The four rangefinder distances (m) in body order front, left, back, right; -1 when nothing is hit.
-        With `rangefinder_noise`, the noisy measurements."""
-        sd = self.data.sensordata
-        ranges = [float(sd[a]) for a in self._range_adr]
+        """The four rangefinder distances (m) in body order front, left, back, right; -1 when nothing is hit
+        within `rangefinder_range`. With `rangefinder_noise`, the noisy measurements. Cast once per simulated instant
+        (rangefinders.py), however often they are read at that instant."""
+        now = float(self.data.time)
+        if now != self._ranges_time:
+            self._ranges_time, self._ranges = now, self._rangefinders.read()
+        ranges = list(self._ranges)
         return self._noise(ranges, float(self.data.time)) if self._noise is not None else ranges
 
     def sense(self) -> Sensed:
@@ -142,11 +153,19 @@ class MujocoWorld(World):
         return self.last_scan
 
     def move(self, action: int) -> MoveResult:
-        ctl = self.controller
-        start_time, touches_before = self.data.time, ctl.touches
+        start_time, touches_before = self.data.time, self.controller.touches
         here = self.cell
         if self.sense()[action] == -1:
             return MoveResult(here, True, self._details(here, start_time, touches_before, PhaseResult()))
+        phases = self.drive_to_neighbour(action)
+        cell = self.cell
+        return MoveResult(cell, False, self._details(cell, start_time, touches_before, phases))
+
+    def drive_to_neighbour(self, action: int) -> PhaseResult:
+        """The motion of a move without its sensing: turn to the travel axis if needed, drive to the neighbour
+        cell's centre. `move` calls it once the way is clear; scripts/bench_physics.py times it bare."""
+        ctl = self.controller
+        here = self.cell
         _, _, yaw = ctl.pose()
         axis = AXIS_YAW[action]
         body_yaw = axis
@@ -159,9 +178,7 @@ class MujocoWorld(World):
         dr, dc = ACTION_DELTAS[action]
         tx, ty = cell_centre(self.layout, (here[0] + dr, here[1] + dc))
         drive = PhaseResult(timeout=True) if turn.timeout else ctl.drive(tx, ty, axis, body_yaw)
-        phases = PhaseResult(turn.steps + drive.steps, turn.timeout or drive.timeout)
-        cell = self.cell
-        return MoveResult(cell, False, self._details(cell, start_time, touches_before, phases))
+        return PhaseResult(turn.steps + drive.steps, turn.timeout or drive.timeout)
 
     def _details(self, cell: Cell, start_time: float, touches_before: int, phases: PhaseResult) -> dict[str, Any]:
         """The physical figures of one move, for the env's `info` (documented in docs/physics.md)."""
