@@ -71,6 +71,14 @@ class DQNConfig:
     """Beyond the paper: never choose a move the state shows as blocked (E_i = -1), when acting and in the
     bootstrap max (an untrained masked action's Q would otherwise poison the target, DESIGN.md)."""
 
+    def __post_init__(self) -> None:
+        """Rules across fields (each field's own range is in its annotation, `agv_mujoco.typed_config`)."""
+        if self.batch_size > self.buffer_size:
+            raise ValueError(f"batch_size {self.batch_size} exceeds buffer_size {self.buffer_size}")
+        if self.learning_starts >= self.buffer_size:
+            raise ValueError(f"learning_starts {self.learning_starts} must be below buffer_size {self.buffer_size}, "
+                             "or updates never start")
+
     def to_dict(self) -> dict:
         d = asdict(self)
         d["hidden"] = list(self.hidden)

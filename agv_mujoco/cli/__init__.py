@@ -7,9 +7,11 @@ Every user error (bad file, bad flag, bad value) ends as one line on stderr and 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import sys
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
 
 from agv_mujoco.cli.common import CLIError, OneLineParser, examples
 
@@ -22,6 +24,21 @@ COMMAND_MODULES = (
     "agv_mujoco.cli.eval_cmd",
     "agv_mujoco.cli.transfer_cmd",
 )
+
+
+@contextlib.contextmanager
+def quiet_libraries() -> Iterator[None]:
+    """Library warnings (NumPy overflow, deprecations, gymnasium's checker) never reach the user's terminal: what
+    they signal is checked where it matters (a NaN loss stops training with one line, `TrainingDiverged`; config
+    values must be finite).  A user who asks for warnings (``python -W ...``, PYTHONWARNINGS) still gets them."""
+    if sys.warnoptions:
+        yield
+        return
+    import numpy as np
+
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        yield
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -42,7 +59,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return int(args.func(args) or 0)
+        with quiet_libraries():
+            return int(args.func(args) or 0)
     except CLIError as exc:
         message = " ".join(str(exc).split())  # one line, whatever the library put in it
         print(f"agv {args.command}: {message}", file=sys.stderr)
