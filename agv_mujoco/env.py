@@ -17,7 +17,7 @@ from agv_mujoco.drawing import ascii_map, top_down
 from agv_mujoco.generators import random_task
 from agv_mujoco.layout import Cell, Layout
 from agv_mujoco.maps import LayoutSource, resolve
-from agv_mujoco.planning import shortest_length
+from agv_mujoco.planning import UNREACHABLE, distance_field
 from agv_mujoco.worlds import World, make_world
 
 TaskMode = Literal["fixed", "random"]
@@ -93,7 +93,9 @@ class AGVEnv(gym.Env):
         self._cell = self.world.cell
         self._steps = 0
         self._collisions = 0
-        self._optimal = shortest_length(layout.obstacles, layout.start, layout.goal)
+        self._goal_distances = distance_field(layout.obstacles, layout.goal)
+        optimal = int(self._goal_distances[layout.start])
+        self._optimal = None if optimal == UNREACHABLE else optimal
         self._path = [self._cell]
         return self._observe(), self._info()
 
@@ -110,7 +112,7 @@ class AGVEnv(gym.Env):
         else:
             self._path.append(result.cell)
         terms = mdp.reward(previous, result.cell, self.layout.goal, result.blocked, self._steps, self.layout,
-                           self.config)
+                           self.config, self._goal_distances)
         terminated = mdp.terminated(result.cell, self.layout.goal, result.blocked, self.config)
         truncated = not terminated and mdp.truncated(self._steps, self.max_steps)
         info = self._info()

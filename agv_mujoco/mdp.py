@@ -16,7 +16,7 @@ import numpy as np
 
 from agv_mujoco.layout import Cell, Layout
 from agv_mujoco.scan import Scan, local_window
-from agv_mujoco.typed_config import PositiveInt
+from agv_mujoco.typed_config import PositiveFloat, PositiveInt
 
 OBS_DIM = 6
 N_ACTIONS = 4
@@ -61,11 +61,15 @@ class MDPConfig:
     the LiDAR ranges / range.  "local": Eq. 2, the goal features and a `local_size` x `local_size` occupancy window
     built from the scan (`agv_mujoco.scan.local_window`; world-aligned, row 0 north).  Every kind starts with Eq. 2,
     so masking blocked moves (obs[2:6]) works on all of them; docs/generalisation.md gives the layout."""
-    lidar_beams: int = 32
+    distance: Literal["manhattan", "geodesic"] = "manhattan"
+    """What r1 rewards getting closer in: the Manhattan distance (the paper) or the shortest-path distance on the map
+    (the reward of navigation benchmarks such as Habitat's PointNav), which does not pay for walking into a dead end
+    that points at the goal.  A training signal only: what the AGV observes is the same either way."""
+    lidar_beams: PositiveInt = 32
     """LiDAR beams over 360 degrees (sensing kinds only)."""
-    lidar_range: float = 8.0
+    lidar_range: PositiveFloat = 8.0
     """LiDAR range in cells (metres = cells x cell size); at least the local window's corner distance."""
-    local_size: int = 9
+    local_size: PositiveInt = 9
     """Side of the local window in cells (odd, so the AGV sits in its centre)."""
 
     def __post_init__(self) -> None:
@@ -179,10 +183,15 @@ def manhattan(a: Cell, b: Cell) -> int:
 
 
 def reward(
-    previous: Cell, current: Cell, goal: Cell, blocked: bool, step: int, layout: Layout, config: MDPConfig
+    previous: Cell, current: Cell, goal: Cell, blocked: bool, step: int, layout: Layout, config: MDPConfig,
+    goal_distances: np.ndarray | None = None,
 ) -> RewardTerms:
-    """Eq. 3: R = rho (r1 + r2 + r3 + r4) with rho = h + d; `step` is the 1-based index of this step."""
-    gained = manhattan(previous, goal) - manhattan(current, goal)
+    """Eq. 3: R = rho (r1 + r2 + r3 + r4) with rho = h + d; `step` is the 1-based index of this step.
+    `goal_distances` (`planning.distance_field` from the goal) is needed when `config.distance` is "geodesic"."""
+    if config.distance == "geodesic":
+        gained = int(goal_distances[previous]) - int(goal_distances[current])
+    else:
+        gained = manhattan(previous, goal) - manhattan(current, goal)
     r1 = config.closer_reward * gained if gained > 0 else config.not_closer_reward
     r2 = config.goal_reward if current == goal else config.not_goal_reward
     r3 = config.collision_reward if blocked else 0.0
