@@ -2,7 +2,7 @@
 
 The site sits on the chassis axis (above the axle midpoint, so it turns in place with the AGV) and above the wheel
 tops, and the AGV's own body is excluded, so the beams see shelves, walls and other AGVs, never the AGV itself.
-Only the builder's physical geom groups (`PHYSICAL_GROUPS`: walls, floor and the shelf colliders) are tested, never
+Only the builder's physical geom groups (`RAY_GEOMGROUP`: walls, floor and the shelf colliders) are tested, never
 the rack meshes, which are visual (DESIGN.md: rays through meshes cost 4x and change nothing).
 
 The beams are cast in world-aligned directions (`agv_mujoco.scan.beam_angles`) from the site's real position: the
@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from agv_mujoco.scan import Scan, beam_angles
-from agv_mujoco.worlds.mujoco.builder import PHYSICAL_GROUPS
+from agv_mujoco.worlds.mujoco.builder import RAY_GEOMGROUP
 from agv_mujoco.worlds.mujoco.disturbances import RangeNoise
 
 SITE = "lidar"
@@ -29,8 +29,6 @@ class Lidar:
         self.model, self.data, self.noise = model, data, noise
         self.site = int(model.site(SITE).id)
         self.body = int(model.site_bodyid[self.site])
-        self.groups = np.zeros(mujoco.mjNGROUP, dtype=np.uint8)
-        self.groups[list(PHYSICAL_GROUPS)] = 1
 
     def scan(self, beams: int, max_range: float, heading: float) -> Scan:
         """Ranges (m) of `beams` world-aligned beams; `max_range` where nothing physical lies closer."""
@@ -41,7 +39,7 @@ class Lidar:
         geom = np.zeros(beams, dtype=np.int32)
         dist = np.zeros(beams)
         mujoco.mj_multiRay(
-            self.model, self.data, origin, vec.ravel(), self.groups, 1, self.body, geom, dist, None, beams, max_range
+            self.model, self.data, origin, vec.ravel(), RAY_GEOMGROUP, 1, self.body, geom, dist, None, beams, max_range
         )
         hit = (geom >= 0) & (dist >= 0) & (dist < max_range)
         ranges = np.where(hit, dist, max_range)
