@@ -23,6 +23,7 @@ COMMAND_MODULES = (
     "agv_mujoco.cli.train_cmd",
     "agv_mujoco.cli.eval_cmd",
     "agv_mujoco.cli.transfer_cmd",
+    "agv_mujoco.cli.fleet_cmd",
 )
 
 

@@ -1,0 +1,67 @@
+"""Fleet planners: the coordinating ones never conflict or deadlock; the learned one runs the MDP's policy."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agv_mujoco.agents import load_policy
+from agv_mujoco.fleet import LearnedPlanner, make_planner, run_grid
+from agv_mujoco.generators import warehouse_layout
+
+POLICIES = Path(__file__).resolve().parents[1] / "policies"
+
+
+@pytest.fixture(scope="module")
+def small_warehouse():
+    return warehouse_layout(12, 14, seed=0)
+
+
+@pytest.mark.parametrize("name", ["prioritised", "pibt"])
+@pytest.mark.parametrize("agvs", [4, 12])
+def test_classical_planners_never_collide_nor_deadlock(small_warehouse, name, agvs):
+    run = run_grid(small_warehouse, agvs, make_planner(name), steps=300, seed=1, keep_log=True)
+    report = run.report
+    assert report["collisions"]["total"] == 0
+    assert report["deadlocks"] == 0
+    assert report["tasks_completed"] >= agvs  # every AGV keeps finishing tasks
+    # The log itself: one cell per AGV at every step, moves of at most one cell, no swaps.
+    cols = small_warehouse.cols
+    for before, after in zip(run.cells[:-1], run.cells[1:], strict=True):
+        assert len(set(after.tolist())) == agvs
+        dr, dc = np.divmod(after, cols)[0] - np.divmod(before, cols)[0], after % cols - before % cols
+        assert (np.abs(dr) + np.abs(dc) <= 1).all()
+        pairs = {(int(a), int(b)) for a, b in zip(before, after, strict=True) if a != b}
+        assert not any((b, a) in pairs for a, b in pairs)
+
+
+def test_coordination_beats_random_moves(small_warehouse):
+    random = run_grid(small_warehouse, 8, make_planner("random"), 200, seed=0).report
+    pibt = run_grid(small_warehouse, 8, make_planner("pibt"), 200, seed=0).report
+    assert random["collisions"]["total"] > 0
+    assert pibt["tasks_completed"] > 5 * max(random["tasks_completed"], 1)
+
+
+def test_same_seed_same_run(small_warehouse):
+    a = run_grid(small_warehouse, 6, make_planner("prioritised"), 100, seed=2, keep_log=True)
+    b = run_grid(small_warehouse, 6, make_planner("prioritised"), 100, seed=2, keep_log=True)
+    assert np.array_equal(a.cells, b.cells)
+
+
+def test_learned_planner_acts_on_each_agvs_own_observation(small_warehouse):
+    policy = load_policy(POLICIES / "bper-paper10-6d.pt")
+    planner = LearnedPlanner(policy)
+    run = run_grid(small_warehouse, 6, planner, 100, seed=0, keep_log=True)
+    fleet = run.fleet
+    obs = fleet.observations()
+    q = policy.q_values(obs)
+    expected = np.where(obs[:, 2:6] != -1, q, -np.inf).argmax(axis=1)
+    assert np.array_equal(planner.plan(fleet), expected)
+    assert run.report["bumps"] == 0  # it never asks to move into what it senses as blocked
+
+
+def test_unknown_planner_is_an_error():
+    with pytest.raises(ValueError, match="unknown planner"):
+        make_planner("astar")
