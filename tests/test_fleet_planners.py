@@ -65,3 +65,29 @@ def test_learned_planner_acts_on_each_agvs_own_observation(small_warehouse):
 def test_unknown_planner_is_an_error():
     with pytest.raises(ValueError, match="unknown planner"):
         make_planner("astar")
+
+
+def test_learned_lidar_view_sees_other_agvs_and_equals_the_single_agv_env_alone(small_warehouse):
+    from types import SimpleNamespace
+
+    from agv_mujoco.env import AGVEnv
+    from agv_mujoco.fleet import FleetGrid
+    from agv_mujoco.mdp import MDPConfig
+
+    config = MDPConfig(observation="lidar")
+    planner = LearnedPlanner(SimpleNamespace(mdp=config.to_dict()))
+    fleet = FleetGrid(small_warehouse, 2, tasks="uniform", seed=0)
+    cols = small_warehouse.cols
+    free = [c for c in range(small_warehouse.rows * cols) if fleet.free[c]]
+    # AGV 1 far away first: AGV 0's view is the single-AGV env's.
+    fleet.place([free[0], free[-1]], [free[5], free[6]])
+    env = AGVEnv(small_warehouse, mdp_config=config)
+    single, _ = env.reset(options={"start": divmod(free[0], cols), "goal": divmod(free[5], cols)})
+    alone = planner.observations(fleet)[0]
+    assert np.allclose(alone, single)
+    # AGV 1 right next to it (east): the neighbour value and the eastward beams now stop one cell away.
+    east = free[0] + 1
+    fleet.place([free[0], east], [free[5], free[6]])
+    crowded = planner.observations(fleet)[0]
+    assert crowded[5] == -1 and alone[5] != -1
+    assert crowded[6 + 3:].sum() < alone[6 + 3:].sum()

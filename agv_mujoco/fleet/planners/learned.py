@@ -1,10 +1,11 @@
 """The decentralised learned planner: a single-AGV policy on every AGV, the others only obstacles in its view.
 
-Each AGV acts on its own observation, built exactly as in the single-AGV MDP (Eq. 2, plus the policy's observation
-extension), in which a neighbouring AGV reads as an obstacle.  There is no communication and no reservation: two
-AGVs heading for the same free cell conflict, and the fleet's rule (`agv_mujoco.fleet.conflicts`) decides.  Acting is
-greedy over the moves the AGV does not sense as blocked (an AGV boxed in on all four sides waits); that mask uses
-nothing beyond the observation.
+Each AGV acts on its own observation, built exactly as in the single-AGV MDP (Eq. 2, the policy's observation kind
+and extension), in which another AGV reads as an obstacle: a neighbour value of -1 and, for the LiDAR kinds, a cell
+that stops the beams (on the grid an AGV fills its cell, as a shelf does).  There is no communication and no
+reservation: two AGVs heading for the same free cell conflict, and the fleet's rule (`agv_mujoco.fleet.conflicts`)
+decides.  Acting is greedy over the moves the AGV does not sense as blocked (an AGV boxed in on all four sides
+waits); that mask uses nothing beyond the observation.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from agv_mujoco import mdp
 from agv_mujoco.fleet.conflicts import WAIT
 from agv_mujoco.fleet.grid import FleetGrid
 from agv_mujoco.fleet.planners.base import Planner
+from agv_mujoco.scan import Scan, beam_angles, cast_on_grid
 
 
 class LearnedPlanner(Planner):
@@ -27,11 +29,27 @@ class LearnedPlanner(Planner):
     def observations(self, fleet: FleetGrid) -> np.ndarray:
         """Every AGV's observation in the policy's own MDP settings."""
         obs = fleet.observations()
-        if self.mdp_config.observation_extension == "none":
+        config = self.mdp_config
+        if config.observation_extension == "none" and not config.senses_scan:
             return obs
         cells, goals = fleet.rc(fleet.cells).tolist(), fleet.rc(fleet.goals).tolist()
-        return np.stack([mdp.extended_observation(o, tuple(c), tuple(g), fleet.rows, fleet.cols, self.mdp_config)
-                         for o, c, g in zip(obs, cells, goals, strict=True)])
+        occupied = fleet.layout.obstacles.copy()
+        occupied.ravel()[fleet.cells] = True
+        rows = []
+        for o, cell, goal in zip(obs, map(tuple, cells), map(tuple, goals), strict=True):
+            if config.senses_scan:
+                o = mdp.sensing_observation(o, cell, goal, self._scan(fleet, occupied, cell), fleet.layout.cell_size,
+                                            fleet.layout.centre(cell), config)
+            rows.append(mdp.extended_observation(o, cell, goal, fleet.rows, fleet.cols, config))
+        return np.stack(rows)
+
+    def _scan(self, fleet: FleetGrid, occupied: np.ndarray, cell: tuple[int, int]) -> Scan:
+        """The LiDAR sweep from `cell` with every other AGV in the way (the grid world's exact casting)."""
+        config, s = self.mdp_config, fleet.layout.cell_size
+        occupied[cell] = False
+        ranges = cast_on_grid(occupied, cell, config.lidar_beams, config.lidar_range)
+        occupied[cell] = True
+        return Scan(fleet.layout.centre(cell), beam_angles(config.lidar_beams), ranges * s, config.lidar_range * s)
 
     def plan(self, fleet: FleetGrid) -> np.ndarray:
         obs = self.observations(fleet)
