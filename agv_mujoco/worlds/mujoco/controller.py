@@ -18,7 +18,7 @@ when the world reads them (rangefinders.py), so stepping never pays for them (do
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Generator
 from dataclasses import dataclass
 
 import mujoco
@@ -41,19 +41,27 @@ class PhaseResult:
     timeout: bool = False
 
 
-class WheelController:
-    """Drives the AGV of a compiled warehouse model through its two wheel velocity actuators."""
+Primitive = Generator[tuple[float, float], None, PhaseResult]
+"""A motion primitive as a generator: it yields one (v, w) command per control period and returns its result, so one
+AGV can run it to the end (`WheelController.run`) or a fleet can interleave many AGVs' primitives tick by tick."""
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, config: PhysicsConfig) -> None:
+
+class WheelController:
+    """Drives the AGV of a compiled warehouse model through its two wheel velocity actuators.
+
+    `prefix` names the AGV's elements when a model holds several (a fleet: ``agv3_wheel_left``, ...)."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, config: PhysicsConfig, prefix: str = "") -> None:
         self.model, self.data, self.config = model, data, config
-        self.wheel_radius = float(model.geom("wheel_left").size[0])
-        self.track = float(abs(model.body("wheel_left").pos[1]) + abs(model.body("wheel_right").pos[1]))
-        root = model.joint("agv_root")
+        self.wheel_radius = float(model.geom(prefix + "wheel_left").size[0])
+        self.track = float(abs(model.body(prefix + "wheel_left").pos[1])
+                           + abs(model.body(prefix + "wheel_right").pos[1]))
+        root = model.joint(prefix + "agv_root")
         self._qpos_adr, self._qvel_adr = int(root.qposadr[0]), int(root.dofadr[0])
-        self._ctrl_left, self._ctrl_right = model.actuator("wheel_left").id, model.actuator("wheel_right").id
-        self._max_wheel = float(min(model.actuator("wheel_left").ctrlrange[1],
-                                    model.actuator("wheel_right").ctrlrange[1]))
-        self._touch_adr = int(model.sensor("touch").adr[0])
+        left, right = model.actuator(prefix + "wheel_left"), model.actuator(prefix + "wheel_right")
+        self._ctrl_left, self._ctrl_right = left.id, right.id
+        self._max_wheel = float(min(left.ctrlrange[1], right.ctrlrange[1]))
+        self._touch_adr = int(model.sensor(prefix + "touch").adr[0])
         self._n = config.steps_per_tick
         self._dt = self._n * model.opt.timestep
         self._flags = int(model.opt.disableflags)
@@ -83,8 +91,8 @@ class WheelController:
         return math.hypot(vx, vy), wz
 
     # -- actuation ----------------------------------------------------------------------------------------------
-    def tick(self, v: float, w: float) -> None:
-        """Command travel speed v (m/s, body +x) and yaw rate w (rad/s), then run one control period."""
+    def command(self, v: float, w: float) -> None:
+        """Set the wheel speeds for travel speed v (m/s, body +x) and yaw rate w (rad/s), without stepping."""
         half = 0.5 * w * self.track
         left, right = (v - half) / self.wheel_radius, (v + half) / self.wheel_radius
         peak = max(abs(left), abs(right))
@@ -93,6 +101,10 @@ class WheelController:
         ctrl = self._ctrl
         ctrl[self._ctrl_left] = left
         ctrl[self._ctrl_right] = right
+
+    def tick(self, v: float, w: float) -> None:
+        """Command travel speed v (m/s, body +x) and yaw rate w (rad/s), then run one control period."""
+        self.command(v, w)
         m, d, opt = self.model, self.data, self.model.opt
         if self._n > 1:
             opt.disableflags = self._flags_fast
@@ -110,8 +122,26 @@ class WheelController:
         self._ctrl[self._ctrl_left] = self._ctrl[self._ctrl_right] = 0.0
 
     # -- primitives ---------------------------------------------------------------------------------------------
+    def run(self, primitive: Primitive) -> PhaseResult:
+        """Run a primitive to its end, one control tick per command."""
+        while True:
+            try:
+                v, w = next(primitive)
+            except StopIteration as done:
+                return done.value
+            self.tick(v, w)
+
     def turn(self, target_yaw: float) -> PhaseResult:
         """Rotate in place to `target_yaw` (rad): trapezoidal yaw rate, proportional in the last degrees."""
+        return self.run(self.turning(target_yaw))
+
+    def drive(self, tx: float, ty: float, axis_yaw: float, body_yaw: float) -> PhaseResult:
+        """Drive to (tx, ty) along the line of direction `axis_yaw`, the chassis held at `body_yaw` (the axis for
+        forward travel, the axis + pi for reverse)."""
+        return self.run(self.driving(tx, ty, axis_yaw, body_yaw))
+
+    def turning(self, target_yaw: float) -> Primitive:
+        """`turn` as a primitive: the commands of each control period."""
         cfg = self.config
         w_max, alpha = math.radians(cfg.max_turn_rate_deg), math.radians(cfg.max_turn_accel_deg)
         tol, settle, settle_rate = math.radians(cfg.heading_tolerance_deg), cfg.settle_speed, math.radians(
@@ -132,13 +162,12 @@ class WheelController:
             mag = min(w_max, math.sqrt(2 * alpha * abs(left)), cfg.turn_gain * abs(left))
             w_ref = math.copysign(mag, left)
             w_cmd = min(max(w_ref, w_cmd - dw), w_cmd + dw)
-            self.tick(0.0, w_cmd)
+            yield 0.0, w_cmd
         self.stop()
         return PhaseResult(ticks * self._n, timeout=True)
 
-    def drive(self, tx: float, ty: float, axis_yaw: float, body_yaw: float) -> PhaseResult:
-        """Drive to (tx, ty) along the line of direction `axis_yaw`, the chassis held at `body_yaw` (the axis for
-        forward travel, the axis + pi for reverse)."""
+    def driving(self, tx: float, ty: float, axis_yaw: float, body_yaw: float) -> Primitive:
+        """`drive` as a primitive: the commands of each control period."""
         cfg = self.config
         ux, uy = math.cos(axis_yaw), math.sin(axis_yaw)
         sign = 1.0 if abs(wrap(body_yaw - axis_yaw)) < math.pi / 2 else -1.0
@@ -165,6 +194,6 @@ class WheelController:
             v_cmd = min(max(v_ref, v_cmd - dv), v_cmd + dv)
             w = -cfg.heading_gain * e + cfg.cross_track_gain * v_cmd * cross
             w = min(max(w, -w_max), w_max)
-            self.tick(sign * v_cmd, w)
+            yield sign * v_cmd, w
         self.stop()
         return PhaseResult(ticks * self._n, timeout=True)
