@@ -1,0 +1,202 @@
+"""`MujocoFleet`: every AGV of a fleet a real body in one MuJoCo warehouse, each driven by its own wheel controller.
+
+The warehouse is the single-AGV builder's (`build_spec`: floor, shelf colliders, walls, camera, lights) with its AGV
+taken out and N copies of ``agv.xml``'s AGV attached under name prefixes ``agv0_``, ``agv1_``, ... (MjSpec attach
+carries each copy's joints, actuators and sensors along).  Each copy gets its own colour, and a goal disc of the same
+colour shows where it is heading.
+
+AGVs move at the same time: each runs a motion primitive (`WheelController.turning` / `driving`, the same code the
+single-AGV world runs) that yields one wheel command per control period; `tick` collects every AGV's command and then
+lets the physics run one period for all of them.  Contacts are read from MuJoCo's contact list each tick and counted
+when they begin: AGV-AGV and AGV-shelf (walls included); wheel-floor contacts are the AGV standing.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+
+from agv_mujoco.layout import Cell, Layout
+from agv_mujoco.worlds.mujoco.builder import agv_model_path, build_spec, cell_at, cell_centre
+from agv_mujoco.worlds.mujoco.config import PhysicsConfig
+from agv_mujoco.worlds.mujoco.controller import PhaseResult, Primitive, WheelController, wrap
+
+AXIS_YAW = (math.pi / 2, -math.pi / 2, math.pi, 0.0)
+"""World direction of each action (up, down, left, right) as a yaw angle."""
+
+FLEET_COLOURS = (
+    (0.90, 0.60, 0.10), (0.12, 0.47, 0.71), (0.17, 0.63, 0.17), (0.84, 0.15, 0.16), (0.58, 0.40, 0.74),
+    (0.55, 0.34, 0.29), (0.89, 0.47, 0.76), (0.50, 0.50, 0.50), (0.74, 0.74, 0.13), (0.09, 0.75, 0.81),
+)
+"""One colour per AGV id (cycled past ten), shared by the scene, the video labels and the recording."""
+SHELVES = 1 << 30
+"""Owner id of the shelf and wall geoms in `MujocoFleet`'s contact accounting (above every AGV id)."""
+
+
+def agv_prefix(agv: int) -> str:
+    return f"agv{agv}_"
+
+
+def agv_colour(agv: int) -> tuple[float, float, float]:
+    return FLEET_COLOURS[agv % len(FLEET_COLOURS)]
+
+
+def build_fleet_spec(layout: Layout, starts: Sequence[Cell], timestep: float = 0.002) -> mujoco.MjSpec:
+    """The warehouse of `layout` with one AGV per start cell (facing +x), AGV i's elements prefixed ``agv{i}_``."""
+    spec = build_spec(layout, timestep)
+    for element in (*spec.sensors, *spec.actuators, *spec.excludes):
+        spec.delete(element)
+    spec.delete(spec.body("agv"))
+    spec.delete(spec.body("goal"))
+    ride_height = float(mujoco.MjSpec.from_file(str(agv_model_path())).body("agv").pos[2])
+    for i, cell in enumerate(starts):
+        child = mujoco.MjSpec.from_file(str(agv_model_path()))
+        chassis = child.geom("chassis")
+        chassis.material = ""
+        chassis.rgba = [*agv_colour(i), 1.0]
+        frame = spec.worldbody.add_frame(pos=[*cell_centre(layout, cell), ride_height])
+        frame.attach_body(child.body("agv"), agv_prefix(i), "")
+        marker = spec.worldbody.add_body(name=f"goal_{i}", mocap=True, pos=[*cell_centre(layout, cell), 0.0])
+        marker.add_geom(name=f"goal_{i}_marker", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                        size=[0.3 * layout.cell_size, 0.002, 0], pos=[0, 0, 0.003 + 0.0005 * i],
+                        rgba=[*agv_colour(i), 0.55], contype=0, conaffinity=0)
+    spec.modelname = f"fleet_{len(starts)}_{spec.modelname}"
+    # Nothing here reads a sensor (the execution layer uses poses), and the rangefinders are most of a step's cost.
+    spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+    return spec
+
+
+class MujocoFleet:
+    """N physical AGVs on `layout`, started at rest on `starts` facing +x.
+
+    Args:
+        layout: the map.
+        starts: one start cell per AGV.
+        configs: one `PhysicsConfig` for all AGVs, or one per AGV (e.g. a slower AGV: a lower `max_speed`).
+    """
+
+    def __init__(self, layout: Layout, starts: Sequence[Cell], configs: PhysicsConfig | Sequence[PhysicsConfig]):
+        self.layout = layout
+        self.n = len(starts)
+        self.configs = [configs] * self.n if isinstance(configs, PhysicsConfig) else list(configs)
+        if len(self.configs) != self.n:
+            raise ValueError(f"{len(self.configs)} physics configs for {self.n} AGVs")
+        ticks = {c.steps_per_tick for c in self.configs} | {c.timestep for c in self.configs}
+        if len(ticks) != 2:
+            raise ValueError("every AGV of a fleet needs the same timestep and control rate")
+        self.spec = build_fleet_spec(layout, starts, self.configs[0].timestep)
+        self.model = self.spec.compile()
+        self.data = mujoco.MjData(self.model)
+        mujoco.mj_forward(self.model, self.data)
+        self.controllers = [WheelController(self.model, self.data, cfg, prefix=agv_prefix(i))
+                            for i, cfg in enumerate(self.configs)]
+        self._steps_per_tick = self.configs[0].steps_per_tick
+        self._primitives: list[Primitive | None] = [None] * self.n
+        self.results: list[PhaseResult | None] = [None] * self.n
+        """The result of each AGV's last finished primitive (None while one runs)."""
+        self._goal_mocap = [int(self.model.body_mocapid[self.model.body(f"goal_{i}").id]) for i in range(self.n)]
+        self._owner = self._geom_owners()
+        self._touching: set[tuple[int, int]] = set()
+        self.agv_contacts = 0
+        """AGV-AGV contacts begun so far (sampled once per control tick)."""
+        self.shelf_contacts = 0
+        """AGV-shelf and AGV-wall contacts begun so far."""
+        self.tick_hooks: list = []
+        """Called after every control tick (the video renderer samples frames here)."""
+
+    def _geom_owners(self) -> np.ndarray:
+        """Per geom: the AGV id that owns it, SHELVES for shelves and walls, -1 for the rest (floor, markers)."""
+        m = self.model
+        root_of_agv = {m.body(agv_prefix(i) + "agv").id: i for i in range(self.n)}
+        shelves = m.body("shelves").id
+        owner = np.full(m.ngeom, -1, dtype=np.int64)
+        for g in range(m.ngeom):
+            body = int(m.geom_bodyid[g])
+            if body == shelves:
+                owner[g] = SHELVES
+            else:
+                owner[g] = root_of_agv.get(int(m.body_rootid[body]), -1)
+        return owner
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def pose(self, agv: int) -> tuple[float, float, float]:
+        return self.controllers[agv].pose()
+
+    def cell(self, agv: int) -> Cell:
+        x, y, _ = self.pose(agv)
+        return cell_at(self.layout, x, y)
+
+    def show_goal(self, agv: int, cell: Cell) -> None:
+        self.data.mocap_pos[self._goal_mocap[agv], :2] = cell_centre(self.layout, cell)
+
+    def busy(self, agv: int) -> bool:
+        return self._primitives[agv] is not None
+
+    def start_move(self, agv: int, target: Cell) -> None:
+        """Begin AGV `agv`'s move to the neighbouring cell `target`: turn to the travel axis if needed (or drive in
+        reverse when that is the shorter way, as `PhysicsConfig.reverse` allows), then drive to its centre."""
+        if self.busy(agv):
+            raise RuntimeError(f"AGV {agv} is still moving")
+        here = self.cell(agv)
+        delta = (target[0] - here[0], target[1] - here[1])
+        action = {(-1, 0): 0, (1, 0): 1, (0, -1): 2, (0, 1): 3}.get(delta)
+        if action is None:
+            raise ValueError(f"AGV {agv} at {here} cannot move to {target} in one step")
+        self._primitives[agv] = self._cell_move(agv, action, target)
+        self.results[agv] = None
+
+    def _cell_move(self, agv: int, action: int, target: Cell) -> Primitive:
+        ctl, cfg = self.controllers[agv], self.configs[agv]
+        _, _, yaw = ctl.pose()
+        axis = AXIS_YAW[action]
+        body_yaw = axis
+        if cfg.reverse and abs(wrap(axis + math.pi - yaw)) < abs(wrap(axis - yaw)):
+            body_yaw = wrap(axis + math.pi)
+        turn = PhaseResult()
+        if abs(wrap(body_yaw - yaw)) >= math.radians(cfg.heading_tolerance_deg):
+            turn = yield from ctl.turning(body_yaw)
+        if turn.timeout:
+            return turn
+        drive = yield from ctl.driving(*cell_centre(self.layout, target), axis, body_yaw)
+        return PhaseResult(turn.steps + drive.steps, drive.timeout)
+
+    def tick(self) -> list[int]:
+        """One control period for the whole fleet; returns the AGVs whose primitive ended in it."""
+        finished = []
+        for agv, primitive in enumerate(self._primitives):
+            ctl = self.controllers[agv]
+            if primitive is None:
+                ctl.stop()
+                continue
+            try:
+                ctl.command(*next(primitive))
+            except StopIteration as done:
+                ctl.stop()
+                self.results[agv] = done.value
+                self._primitives[agv] = None
+                finished.append(agv)
+        mujoco.mj_step(self.model, self.data, self._steps_per_tick)
+        self._count_contacts()
+        for hook in self.tick_hooks:
+            hook()
+        return finished
+
+    def _count_contacts(self) -> None:
+        d = self.data
+        a, b = self._owner[d.contact.geom1], self._owner[d.contact.geom2]
+        real = (a != b) & (a >= 0) & (b >= 0)
+        low, high = np.minimum(a[real], b[real]), np.maximum(a[real], b[real])
+        touching = set(zip(low.tolist(), high.tolist(), strict=True))
+        for pair in touching - self._touching:
+            if pair[1] == SHELVES:
+                self.shelf_contacts += 1
+            else:
+                self.agv_contacts += 1
+        self._touching = touching
+
