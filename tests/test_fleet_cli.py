@@ -31,10 +31,10 @@ def test_fleet_runs_a_policy_on_every_agv(tmp_path):
 
 
 @pytest.mark.parametrize(("argv", "message"), [
-    (["--agvs", "0"], "--agvs must be at least 1"),
-    (["--steps", "0"], "--steps must be at least 1"),
+    (["--agvs", "0"], "--agvs: must be at least 1"),
+    (["--steps", "0"], "--steps: must be at least 1"),
     (["--agvs", "5000"], "do not fit"),
-    (["--policy", "missing.pt"], "no such policy file"),
+    (["--policy", "missing.pt"], "--policy missing.pt: no such file"),
     (["--map", "no-such-map"], "not a shipped map"),
     (["--planner", "astar"], "invalid choice"),
     (["--planner", "pibt", "--policy", str(POLICY)], "not allowed with"),
@@ -51,5 +51,29 @@ def test_json_never_overwrites_an_input(tmp_path, capsys):
     map_file = tmp_path / "m.txt"
     map_file.write_text("S....\n.....\n....G\n")
     assert main(["fleet", "--map", str(map_file), "--agvs", "2", "--steps", "5", "--json", str(map_file)]) == 2
-    assert "overwrite an input" in capsys.readouterr().err
+    assert "is also the --map input" in capsys.readouterr().err
     assert map_file.read_text() == "S....\n.....\n....G\n"
+
+
+def test_fleet_in_mujoco_records_every_agv(tmp_path):
+    from agv_mujoco.recording.reader import read_messages
+
+    log, out = tmp_path / "fleet.mcap", tmp_path / "fleet.json"
+    assert main(["fleet", "--map", "warehouse:8x10:2x3", "--agvs", "3", "--planner", "prioritised", "--steps", "8",
+                 "--world", "mujoco", "--seed", "1", "--record", str(log), "--json", str(out)]) == 0
+    physical = json.loads(out.read_text())["mujoco"]
+    assert physical["finished"] and physical["agv_agv_contacts"] == 0 and physical["visit_order_kept"]
+    frames, entities = set(), set()
+    for topic, _, message in read_messages(log):
+        if topic == "/tf":
+            frames.add(message.child_frame_id)
+        elif topic == "/scene":
+            entities |= {entity.id for entity in message.entities}
+    assert frames == {"agv0", "agv1", "agv2"}
+    assert {"shelves", "agv0", "agv1", "agv2"} <= entities
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_record_and_video_need_the_physical_world(tmp_path, capsys):
+    assert main(["fleet", "--steps", "5", "--video", str(tmp_path / "v.mp4")]) == 2
+    assert "--video needs --world mujoco" in capsys.readouterr().err

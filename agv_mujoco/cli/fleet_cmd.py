@@ -3,66 +3,59 @@
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import tempfile
 from pathlib import Path
 
-from agv_mujoco.cli.common import CLIError, user_errors
+from agv_mujoco.cli.common import (
+    CLIError,
+    add_seed_argument,
+    check_paths,
+    examples,
+    load_map,
+    load_policy_file,
+    map_file,
+    positive_int,
+    user_errors,
+)
 
-WORLDS = ("grid",)
+WORLDS = ("grid", "mujoco")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     from agv_mujoco.fleet import PLANNERS, TASK_KINDS
 
-    parser = sub.add_parser("fleet", help="a fleet of AGVs with lifelong tasks: throughput, conflicts, deadlocks")
+    parser = sub.add_parser(
+        "fleet", help="a fleet of AGVs with lifelong tasks: throughput, conflicts, deadlocks",
+        description="Run N AGVs on one map, each with its own lifelong task stream, planned by a classical planner "
+                    "or by a single-AGV policy on every AGV, and report throughput, collisions, deadlocks, task "
+                    "times against the shortest path and planner time (docs/fleet.md). With --world mujoco the "
+                    "grid plan is executed by physical AGVs through the visit-order layer.",
+        epilog=examples("agv fleet --map warehouse-20x30 --agvs 16 --planner pibt --steps 1000 --json fleet.json",
+                        "agv fleet --agvs 8 --policy policies/bper-paper10-6d.pt --steps 500",
+                        "agv fleet --agvs 8 --planner prioritised --steps 200 --world mujoco --video fleet.mp4"))
     parser.add_argument("--map", default="warehouse-20x30", help="map spec (a generator spec draws one layout)")
-    parser.add_argument("--agvs", type=int, default=8, help="number of AGVs")
+    parser.add_argument("--agvs", type=positive_int, default=8, help="number of AGVs")
     how = parser.add_mutually_exclusive_group()
     how.add_argument("--planner", choices=tuple(PLANNERS), help="a classical planner (default: prioritised)")
     how.add_argument("--policy", type=Path, help="a single-AGV policy.pt run on every AGV (decentralised)")
-    parser.add_argument("--steps", type=int, default=1000, help="fleet steps (every AGV moves or waits once)")
-    parser.add_argument("--world", choices=WORLDS, default="grid")
+    parser.add_argument("--steps", type=positive_int, default=1000,
+                        help="plan steps (every AGV moves one cell or waits once per step)")
+    parser.add_argument("--world", choices=WORLDS, default="grid",
+                        help="grid, or mujoco: the plan executed by physical AGVs (seconds per AGV move)")
     parser.add_argument("--tasks", choices=TASK_KINDS, default="shelves",
                         help="shelves: shelf face -> dock -> shelf face ...; uniform: any free cell")
-    parser.add_argument("--seed", type=int, default=0, help="seeds the starts, every task stream and tie-breaks")
-    parser.add_argument("--json", type=Path, help="write the report here (atomically)")
+    add_seed_argument(parser, "the starts, every task stream and the planners' tie-breaks")
+    parser.add_argument("--json", type=Path, metavar="FILE.json", help="write the report here (atomically)")
+    parser.add_argument("--record", type=Path, metavar="FILE.mcap",
+                        help="--world mujoco: log every AGV's pose, goal and the scene as MCAP for Foxglove")
+    parser.add_argument("--video", type=Path, metavar="FILE.mp4",
+                        help="--world mujoco: a top-down video, each AGV in its own colour with its id")
     parser.set_defaults(func=run)
-
-
-def _validate(args: argparse.Namespace) -> None:
-    if args.agvs < 1:
-        raise CLIError(f"--agvs must be at least 1, got {args.agvs}")
-    if args.steps < 1:
-        raise CLIError(f"--steps must be at least 1, got {args.steps}")
-    if args.policy is not None and not args.policy.is_file():
-        raise CLIError(f"--policy: no such policy file: {args.policy}")
-    if args.json is not None:
-        if args.json.is_dir():
-            raise CLIError(f"--json: {args.json} is a directory")
-        inputs = [Path(args.map)] + ([args.policy] if args.policy is not None else [])
-        if any(p.exists() and p.resolve() == args.json.resolve() for p in inputs):
-            raise CLIError(f"--json {args.json} would overwrite an input")
-
-
-def write_json_atomic(path: Path, payload: dict) -> None:
-    """Write to a temporary file beside `path`, then rename: a crash never leaves half a report."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(json.dumps(payload, indent=1) + "\n")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def summary_lines(report: dict) -> list[str]:
     collisions = report["collisions"]
     ratio = report["mean_task_time_ratio"]
-    return [
+    lines = [
         f"{report['planner']} on {report['map']}: {report['agvs']} AGVs, {report['steps']} steps, "
         f"seed {report['seed']}",
         f"tasks completed {report['tasks_completed']}: {report['throughput_per_100_steps']:.2f} per 100 steps, "
@@ -74,28 +67,46 @@ def summary_lines(report: dict) -> list[str]:
                              "single-AGV shortest path"),
         f"planner time {report['planner_ms_per_step']:.3f} ms per step",
     ]
+    physical = report.get("mujoco")
+    if physical is not None:
+        lines.append(
+            f"mujoco: {physical['moves_executed']}/{physical['moves_planned']} moves, {physical['tasks_completed']} "
+            f"tasks in {physical['sim_seconds']:.1f} s simulated ({physical['throughput_per_hour']:.0f} per hour, "
+            f"{physical['throughput_vs_grid']:.3f}x the grid's), contacts AGV-AGV {physical['agv_agv_contacts']}, "
+            f"AGV-shelf {physical['agv_shelf_contacts']}, visit order kept {physical['visit_order_kept']}, "
+            f"deadlock {physical['deadlock']}")
+    return lines
 
 
 @user_errors
 def run(args: argparse.Namespace) -> int:
+    from agv_mujoco.atomic import atomic_write_json
+    from agv_mujoco.fleet import LearnedPlanner, make_planner, run_grid
+
+    check_paths(inputs={"--policy": args.policy, "--map": map_file(args.map)},
+                outputs={"--json": args.json, "--record": args.record, "--video": args.video})
+    for flag, value in (("--record", args.record), ("--video", args.video)):
+        if value is not None and args.world != "mujoco":
+            raise CLIError(f"{flag} needs --world mujoco (the grid fleet has no physical scene to show)")
     import numpy as np
 
-    from agv_mujoco.fleet import LearnedPlanner, make_planner, run_grid
-    from agv_mujoco.maps import resolve
-
-    _validate(args)
-    layout = resolve(args.map).sample(np.random.default_rng(args.seed))
-    if args.policy is not None:
-        from agv_mujoco.agents import load_policy
-
-        planner = LearnedPlanner(load_policy(args.policy))
-    else:
-        planner = make_planner(args.planner or "prioritised")
-    report = run_grid(layout, args.agvs, planner, args.steps, seed=args.seed, tasks=args.tasks).report
+    layout = load_map(args.map).sample(np.random.default_rng(args.seed))
+    planner = LearnedPlanner(load_policy_file(args.policy)) if args.policy is not None else make_planner(
+        args.planner or "prioritised")
+    run_ = run_grid(layout, args.agvs, planner, args.steps, seed=args.seed, tasks=args.tasks,
+                    keep_log=args.world == "mujoco")
+    report = run_.report
     if args.policy is not None:
         report["policy"] = str(args.policy)
+    if args.world == "mujoco":
+        from agv_mujoco.fleet.physical_run import execute_plan
+        from agv_mujoco.fleet.views import fleet_views
+
+        with fleet_views(layout, args.record, args.video, report) as attach:
+            report["mujoco"] = execute_plan(layout, run_, seed=args.seed, on_fleet=attach)
+        report["world"] = "mujoco"
     print("\n".join(summary_lines(report)))
     if args.json is not None:
-        write_json_atomic(args.json, report)
+        atomic_write_json(args.json, report, indent=1)
         print(f"wrote {args.json}")
     return 0

@@ -13,6 +13,11 @@ when they begin: AGV-AGV and AGV-shelf (walls included); wheel-floor contacts ar
 
 from __future__ import annotations
 
+# MuJoCo picks its GL backend when first imported; the world package chooses headless EGL when MUJOCO_GL is unset,
+# so it must be imported before mujoco itself (the video renders from this fleet's model).
+from agv_mujoco.worlds.mujoco.builder import agv_model_path, build_spec, cell_at, cell_centre
+
+# isort: split
 import math
 from collections.abc import Sequence
 
@@ -20,7 +25,6 @@ import mujoco
 import numpy as np
 
 from agv_mujoco.layout import Cell, Layout
-from agv_mujoco.worlds.mujoco.builder import agv_model_path, build_spec, cell_at, cell_centre
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.controller import PhaseResult, Primitive, WheelController, wrap
 
@@ -54,9 +58,10 @@ def build_fleet_spec(layout: Layout, starts: Sequence[Cell], timestep: float = 0
     ride_height = float(mujoco.MjSpec.from_file(str(agv_model_path())).body("agv").pos[2])
     for i, cell in enumerate(starts):
         child = mujoco.MjSpec.from_file(str(agv_model_path()))
-        chassis = child.geom("chassis")
-        chassis.material = ""
-        chassis.rgba = [*agv_colour(i), 1.0]
+        # The deck is what the top camera sees: it carries the colour, the chassis a darker shade of it.
+        for geom, shade in (("deck", 1.0), ("chassis", 0.6)):
+            child.geom(geom).material = ""
+            child.geom(geom).rgba = [*(shade * c for c in agv_colour(i)), 1.0]
         frame = spec.worldbody.add_frame(pos=[*cell_centre(layout, cell), ride_height])
         frame.attach_body(child.body("agv"), agv_prefix(i), "")
         marker = spec.worldbody.add_body(name=f"goal_{i}", mocap=True, pos=[*cell_centre(layout, cell), 0.0])
@@ -97,6 +102,7 @@ class MujocoFleet:
         self._primitives: list[Primitive | None] = [None] * self.n
         self.results: list[PhaseResult | None] = [None] * self.n
         """The result of each AGV's last finished primitive (None while one runs)."""
+        self._goals: list[Cell | None] = [None] * self.n
         self._goal_mocap = [int(self.model.body_mocapid[self.model.body(f"goal_{i}").id]) for i in range(self.n)]
         self._owner = self._geom_owners()
         self._touching: set[tuple[int, int]] = set()
@@ -133,7 +139,12 @@ class MujocoFleet:
         return cell_at(self.layout, x, y)
 
     def show_goal(self, agv: int, cell: Cell) -> None:
+        """Move AGV `agv`'s goal disc to `cell` (what the video and the recording show it heading for)."""
+        self._goals[agv] = cell
         self.data.mocap_pos[self._goal_mocap[agv], :2] = cell_centre(self.layout, cell)
+
+    def goal_cell(self, agv: int) -> Cell | None:
+        return self._goals[agv]
 
     def busy(self, agv: int) -> bool:
         return self._primitives[agv] is not None

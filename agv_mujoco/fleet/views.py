@@ -1,0 +1,229 @@
+"""What a user opens after a physical fleet run: an MCAP log with every AGV, and a video where each is told apart.
+
+- **MCAP** (Foxglove's own schemas, written with foxglove-sdk like `agv_mujoco.recording`, under a hidden partial name
+  renamed when the run ends well): ``/map`` (the value grid), ``/scene`` (shelves, and per AGV a box in its colour
+  with its id as text, locked to its frame, plus a goal pad), ``/tf`` (world -> ``agv{i}`` for every AGV), sampled
+  `MCAP_HZ` times per simulated second; the scene is re-sent every `SCENE_PERIOD_S` so a seek rebuilds it, the MJCF
+  travels as an attachment and the report as metadata.
+- **Video**: the top camera (`agv_mujoco.rendering.FrameRenderer`, shadows off), each AGV in its own colour with its
+  id drawn beside it, one frame every `VIDEO_PERIOD_S` simulated seconds at `VIDEO_FPS` (a 10x time-lapse).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+
+from agv_mujoco.fleet.physics import MujocoFleet, agv_colour
+from agv_mujoco.layout import Layout
+
+MCAP_HZ = 10.0
+SCENE_PERIOD_S = 5.0
+VIDEO_PERIOD_S = 0.5
+VIDEO_FPS = 20
+VIDEO_SIZE = (640, 480)
+LABEL_PX = 16
+
+
+def agv_frame(agv: int) -> str:
+    return f"agv{agv}"
+
+
+class FleetRecording:
+    """Logs a `MujocoFleet` to MCAP from its tick hook."""
+
+    def __init__(self, path: Path, layout: Layout) -> None:
+        import foxglove
+        from foxglove.channels import FrameTransformChannel, GridChannel, SceneUpdateChannel
+        from foxglove.mcap import MCAPCompression, MCAPWriteOptions
+
+        self.path, self.layout = path, layout
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self._partial = path.with_name(f".{path.name}.partial{path.suffix}")  # renamed to `path` by a good close
+        self._context = foxglove.Context()
+        self._writer = foxglove.open_mcap(self._partial, allow_overwrite=True, context=self._context,
+                                          writer_options=MCAPWriteOptions(compression=MCAPCompression.Zstd,
+                                                                          compression_threads=0))
+        self._map = GridChannel("/map", context=self._context)
+        self._scene = SceneUpdateChannel("/scene", context=self._context)
+        self._tf = FrameTransformChannel("/tf", context=self._context)
+        self._start_ns = time.time_ns()
+        self._next_sample = 0.0
+        self._next_scene = 0.0
+        self._fleet: MujocoFleet | None = None
+
+    def attach(self, fleet: MujocoFleet) -> None:
+        self._fleet = fleet
+        ns = self._start_ns
+        self._writer.attach(log_time=ns, create_time=ns, name="fleet.xml", media_type="application/xml",
+                            data=fleet.spec.to_xml().encode())
+        fleet.tick_hooks.append(self._on_tick)
+        self._on_tick()
+
+    def _ns(self) -> int:
+        return self._start_ns + round(self._fleet.time * 1e9)
+
+    def _on_tick(self) -> None:
+        from agv_mujoco.recording.scene import map_grid
+
+        fleet = self._fleet
+        if fleet.time + 1e-9 < self._next_sample:
+            return
+        self._next_sample = fleet.time + 1.0 / MCAP_HZ
+        ns = self._ns()
+        if fleet.time + 1e-9 >= self._next_scene:
+            self._next_scene = fleet.time + SCENE_PERIOD_S
+            self._map.log(map_grid(self.layout, ns), log_time=ns)
+            self._scene.log(self._scene_update(ns), log_time=ns)
+        for transform in self._transforms(ns):
+            self._tf.log(transform, log_time=ns)
+
+    def _transforms(self, ns: int) -> list:
+        from foxglove.messages import FrameTransform, Quaternion, Vector3
+
+        from agv_mujoco.recording.scene import stamp
+
+        out = []
+        for agv in range(self._fleet.n):
+            x, y, yaw = self._fleet.pose(agv)
+            out.append(FrameTransform(timestamp=stamp(ns), parent_frame_id="world", child_frame_id=agv_frame(agv),
+                                      translation=Vector3(x=x, y=y, z=0.0),
+                                      rotation=Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))))
+        return out
+
+    def _scene_update(self, ns: int):
+        from foxglove.messages import (
+            Color,
+            CubePrimitive,
+            Pose,
+            Quaternion,
+            SceneEntity,
+            SceneUpdate,
+            TextPrimitive,
+            Vector3,
+        )
+
+        from agv_mujoco.recording.scene import SHELF_COLOR, cell_centre, stamp
+
+        layout, s, t = self.layout, self.layout.cell_size, stamp(ns)
+        level = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+
+        def cube(x: float, y: float, z: float, size: tuple[float, float, float], color) -> CubePrimitive:
+            return CubePrimitive(pose=Pose(position=Vector3(x=x, y=y, z=z), orientation=level),
+                                 size=Vector3(x=size[0], y=size[1], z=size[2]), color=color)
+
+        shelves = [cube(*cell_centre((int(r), int(c)), layout), s / 2, (s, s, s), SHELF_COLOR)
+                   for r, c in zip(*np.nonzero(layout.obstacles), strict=True)]
+        entities = [SceneEntity(timestamp=t, frame_id="world", id="shelves", cubes=shelves)]
+        for agv in range(self._fleet.n):
+            r, g, b = agv_colour(agv)
+            color = Color(r=r, g=g, b=b, a=1.0)
+            label = TextPrimitive(pose=Pose(position=Vector3(x=0.0, y=0.0, z=0.45 * s), orientation=level),
+                                  billboard=True, font_size=14.0, scale_invariant=True,
+                                  color=Color(r=1.0, g=1.0, b=1.0, a=1.0), text=str(agv))
+            entities.append(SceneEntity(timestamp=t, frame_id=agv_frame(agv), id=f"agv{agv}", frame_locked=True,
+                                        cubes=[cube(0.0, 0.0, 0.1, (0.5, 0.36, 0.2), color)], texts=[label]))
+            goal = self._fleet.goal_cell(agv)
+            if goal is not None:
+                entities.append(SceneEntity(timestamp=t, frame_id="world", id=f"goal{agv}", cubes=[
+                    cube(*cell_centre(goal, layout), 0.01, (0.6 * s, 0.6 * s, 0.02), Color(r=r, g=g, b=b, a=0.5))]))
+        return SceneUpdate(entities=entities)
+
+    def close(self, report: dict | None = None, keep: bool = True) -> None:
+        """Finish the file (with `report` as metadata) and give it its name, or (`keep` False) delete it."""
+        if report is not None:
+            self._writer.write_metadata("fleet_report", {k: json.dumps(v) for k, v in report.items()})
+        self._writer.close()
+        if keep:
+            os.replace(self._partial, self.path)
+        else:
+            self._partial.unlink(missing_ok=True)
+
+
+class FleetVideo:
+    """A top-down time-lapse of a `MujocoFleet`, every AGV labelled with its id in its own colour."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self._next = 0.0
+        self._fleet: MujocoFleet | None = None
+
+    def attach(self, fleet: MujocoFleet) -> None:
+        from agv_mujoco.rendering import FrameRenderer, VideoWriter
+
+        self._fleet = fleet
+        self._renderer = FrameRenderer(fleet.model, *VIDEO_SIZE)
+        self._writer = VideoWriter(self.path, VIDEO_FPS)
+        camera = fleet.model.camera("top")
+        self._camera_xyz = camera.pos.copy()
+        self._focal = (VIDEO_SIZE[1] / 2) / math.tan(math.radians(float(camera.fovy[0])) / 2)
+        fleet.tick_hooks.append(self._on_tick)
+        self._on_tick()
+
+    def _pixel(self, x: float, y: float, z: float) -> tuple[float, float]:
+        """Where a world point lands in the top camera's image (it looks straight down, image up = world +y)."""
+        cx, cy, cz = self._camera_xyz
+        scale = self._focal / (cz - z)
+        return VIDEO_SIZE[0] / 2 + scale * (x - cx), VIDEO_SIZE[1] / 2 - scale * (y - cy)
+
+    def _on_tick(self) -> None:
+        fleet = self._fleet
+        if fleet.time + 1e-9 < self._next:
+            return
+        self._next = fleet.time + VIDEO_PERIOD_S
+        self._writer.write(self._labelled(self._renderer.render(fleet.data, "top")))
+
+    def _labelled(self, frame: np.ndarray) -> np.ndarray:
+        from PIL import Image, ImageDraw, ImageFont
+
+        image = Image.fromarray(frame)
+        draw = ImageDraw.Draw(image)
+        font = ImageFont.load_default(size=LABEL_PX)
+        for agv in range(self._fleet.n):
+            x, y, _ = self._fleet.pose(agv)
+            u, v = self._pixel(x, y, 0.2)
+            colour = tuple(int(255 * c) for c in agv_colour(agv))
+            draw.text((u + 8, v - LABEL_PX - 4), str(agv), fill=colour, font=font, stroke_width=2,
+                      stroke_fill=(0, 0, 0))
+        return np.asarray(image)
+
+    def close(self, keep: bool = True) -> None:
+        self._writer.close(keep)
+        self._renderer.close()
+
+
+@contextlib.contextmanager
+def fleet_views(layout: Layout, record: Path | None, video: Path | None,
+                report: dict) -> Iterator[Callable[[MujocoFleet], None]]:
+    """Yield the `on_fleet` hook for `execute_plan` that attaches the asked-for recording and video; on the way out
+    the MCAP gets `report` as metadata, and a failed run leaves no video under the asked-for name."""
+    wanted: list = []
+    if record is not None:
+        wanted.append(FleetRecording(record, layout))
+    if video is not None:
+        wanted.append(FleetVideo(video))
+    views: list = [v for v in wanted if isinstance(v, FleetRecording)]  # the ones with a file open
+
+    def attach(fleet: MujocoFleet) -> None:
+        for view in wanted:
+            view.attach(fleet)
+            if view not in views:
+                views.append(view)
+
+    ok = False
+    try:
+        yield attach
+        ok = True
+    finally:
+        for view in views:
+            if isinstance(view, FleetRecording):
+                view.close(report if ok else None, keep=ok)
+            else:
+                view.close(keep=ok)
