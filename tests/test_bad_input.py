@@ -225,6 +225,18 @@ CASES = {
     "inspect --csv in /proc": (["inspect", "LOG", "--csv", "/proc/steps.csv"], "cannot write in /proc"),
     "inspect --salvage under a file": (["inspect", "LOG", "--salvage", "WS/afile/s.mcap"], "is a file"),
     "demo --out is a file": (["demo", "--out", "WS/afile"], "is a file, not a folder"),
+    # ---- fleet
+    "fleet --agvs 0": (["fleet", "--agvs", "0"], "--agvs: must be at least 1"),
+    "fleet: more AGVs than cells": (["fleet", "--map", "WS/map.txt", "--agvs", "20", "--json", "WS/f.json"],
+                                    "do not fit"),
+    "fleet: bad map": (["fleet", "--map", "WS/bad.txt", "--json", "WS/f.json"], "unknown character"),
+    "fleet --planner": (["fleet", "--planner", "astar"], "invalid choice"),
+    "fleet: planner and policy": (["fleet", "--planner", "pibt", "--policy", "WS/policy.pt"], "not allowed with"),
+    "fleet: garbage policy": (["fleet", "--policy", "WS/garbage.pt", "--json", "WS/f.json"], "not a policy"),
+    "fleet --json over the map": (["fleet", "--map", "WS/map.txt", "--agvs", "2", "--json", "WS/map.txt"],
+                                  "is also the --map input"),
+    "fleet --video on the grid": (["fleet", "--video", "WS/f.mp4"], "--video needs --world mujoco"),
+    "fleet --record under a file": (["fleet", "--world", "mujoco", "--record", "WS/afile/f.mcap"], "is a file"),
 }
 
 

@@ -114,15 +114,16 @@ class MujocoFleet:
         """Called after every control tick (the video renderer samples frames here)."""
 
     def _geom_owners(self) -> np.ndarray:
-        """Per geom: the AGV id that owns it, SHELVES for shelves and walls, -1 for the rest (floor, markers)."""
+        """Per geom: the AGV id that owns it, SHELVES for the static shelves and walls (every world-body geom but
+        the floor), -1 for the rest (the floor, markers)."""
         m = self.model
         root_of_agv = {m.body(agv_prefix(i) + "agv").id: i for i in range(self.n)}
-        shelves = m.body("shelves").id
+        floor = m.geom("floor").id
         owner = np.full(m.ngeom, -1, dtype=np.int64)
         for g in range(m.ngeom):
             body = int(m.geom_bodyid[g])
-            if body == shelves:
-                owner[g] = SHELVES
+            if body == 0:
+                owner[g] = -1 if g == floor else SHELVES
             else:
                 owner[g] = root_of_agv.get(int(m.body_rootid[body]), -1)
         return owner
