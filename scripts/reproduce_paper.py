@@ -20,6 +20,8 @@ import sys
 import time
 from pathlib import Path
 
+from tqdm import tqdm
+
 from agv_mujoco.experiment_report import write_report
 from agv_mujoco.experiments import ALGOS, PAPER_MAPS, is_done, plan, run_local, run_ray
 
@@ -43,6 +45,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="sweep root (run directories)")
     parser.add_argument("--docs", type=Path, default=Path("docs/results"), help="where figures and tables go")
     parser.add_argument("--no-report", action="store_true", help="run the sweep only")
+    parser.add_argument("--no-progress", action="store_true",
+                        help="no progress bar (there is none either when stderr is not a terminal)")
     args = parser.parse_args(argv)
     defaults = QUICK if args.quick else {"episodes": 500, "tasks": 500, "seeds": 5}
     for key, value in defaults.items():
@@ -63,15 +67,20 @@ def main(argv: list[str] | None = None) -> None:
     print(f"{len(specs)} runs, {len(specs) - len(todo)} finished already, {len(todo)} to run")
     start = time.perf_counter()
 
+    bar = tqdm(total=len(todo), unit="run", desc="sweep", dynamic_ncols=True,
+               disable=args.no_progress or not sys.stderr.isatty())
+
     def report(summary: dict) -> None:
         spec = summary["spec"]
-        print(f"done {spec['map']} {spec['algo']} seed {spec['seed']} in {summary['wall_s']:.0f} s "
-              f"({time.perf_counter() - start:.0f} s into the sweep)", flush=True)
+        bar.write(f"done {spec['map']} {spec['algo']} seed {spec['seed']} in {summary['wall_s']:.0f} s "
+                  f"({time.perf_counter() - start:.0f} s into the sweep)")
+        bar.update(1)
 
-    if args.ray:
-        run_ray(todo, args.out, args.ray, report)
-    else:
-        run_local(todo, args.out, args.workers, report)
+    with bar:
+        if args.ray:
+            run_ray(todo, args.out, args.ray, report)
+        else:
+            run_local(todo, args.out, args.workers, report)
     print(f"sweep wall time {time.perf_counter() - start:.0f} s for {len(todo)} runs")
     if not args.no_report:
         command = "python scripts/reproduce_paper.py " + shlex.join(sys.argv[1:] if argv is None else argv)

@@ -54,6 +54,8 @@ def workspace(tmp_path_factory) -> Path:
     run_dir.mkdir()
     (run_dir / "config.json").write_text("{}\n")
     (run_dir / "metrics.csv").write_text("episode\n0\n")
+    (ws / "olddemo" / "train").mkdir(parents=True)
+    (ws / "olddemo" / "train" / "metrics.csv").write_text("episode\n0\n")
     return ws
 
 
@@ -224,6 +226,7 @@ CASES = {
                                           "is also the --policy input"),
     "inspect --csv in /proc": (["inspect", "LOG", "--csv", "/proc/steps.csv"], "cannot write in /proc"),
     "inspect --salvage under a file": (["inspect", "LOG", "--salvage", "WS/afile/s.mcap"], "is a file"),
+    "demo: --out holds a demo run": (["demo", "--out", "WS/olddemo"], "already holds a demo run; --force"),
     "demo --out is a file": (["demo", "--out", "WS/afile"], "is a file, not a folder"),
     # ---- fleet
     "fleet --agvs 0": (["fleet", "--agvs", "0"], "--agvs: must be at least 1"),

@@ -90,6 +90,37 @@ def test_force_replaces_a_run_and_resume_extends_it(tmp_path, capsys):
     assert [r["episode"] for r in read_metrics(out / "metrics.csv")] == [0, 1, 2]
 
 
+@pytest.fixture
+def immutable_dir(tmp_path):
+    """A folder even root cannot write in (`chattr +i`); skipped where the file system or the sandbox refuses."""
+    folder = tmp_path / "immutable"
+    folder.mkdir()
+    if subprocess.run(["chattr", "+i", str(folder)], capture_output=True, check=False).returncode != 0:
+        pytest.skip("chattr +i is not available here")
+    try:
+        yield folder
+    finally:
+        subprocess.run(["chattr", "-i", str(folder)], check=False)
+
+
+@pytest.mark.parametrize("argv, flag", [
+    (["eval", "--policy", str(SHIPPED), "--json", "IMM/r.json"], "--json"),
+    (["train", "--out", "IMM/run"], "--out"),
+    (["render", "--policy", "optimal", "--out", "IMM/v.mp4"], "--out"),
+    (["inspect", "LOG", "--csv", "IMM/s.csv"], "--csv"),
+])
+def test_an_unwritable_folder_is_refused_before_any_work(argv, flag, immutable_dir, tmp_path, capsys):
+    log = tmp_path / "e.mcap"
+    if "LOG" in argv:
+        assert main(["eval", "--policy", str(SHIPPED), "--tasks", "1", "--record", str(log), "--no-progress"]) == 0
+        capsys.readouterr()
+    argv = [a.replace("IMM", str(immutable_dir)).replace("LOG", str(log)) for a in argv]
+    code, _, err = run(capsys, argv)
+    line = one_line(err)
+    assert code == 2 and line.startswith(f"agv {argv[0]}: {flag} ") and "Operation not permitted" in line, line
+    assert list(immutable_dir.iterdir()) == []
+
+
 # ---- logs and help
 
 
@@ -136,9 +167,8 @@ def test_help_explains_every_flag_and_ends_with_examples(name, parser):
     for action in parser._actions:
         if action.option_strings and action.dest != "help":
             assert action.help, f"{name} {action.option_strings[0]} has no help"
-            takes_value = action.nargs != 0
-            if takes_value and action.default not in (None, [], False):
-                assert "default" in parser.formatter_class("x")._get_help_string(action) or "default" in action.help
+            if action.nargs != 0 and action.default is not None and action.default != []:
+                assert "default" in parser.formatter_class("x")._get_help_string(action), (name, action.dest)
     text = parser.format_help()
     tail = text.rstrip().splitlines()
     examples = tail[tail.index("examples:") + 1:]

@@ -14,6 +14,7 @@ import argparse
 from pathlib import Path
 
 from agv_mujoco.cli.common import (
+    CLIError,
     add_progress_argument,
     add_seed_argument,
     check_output_dir,
@@ -46,6 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", type=Path, default=Path("runs/demo"),
                         help="output folder: train/ (the run), demo.mp4, demo.mcap")
     parser.add_argument("--camera", choices=("chase", "top"), default="chase", help="chase camera or top view")
+    parser.add_argument("--force", action="store_true", help="replace the demo run already in --out")
     add_progress_argument(parser)
     parser.set_defaults(func=demo)
 
@@ -55,9 +57,11 @@ def demo(args: argparse.Namespace) -> int:
     from agv_mujoco.agents import load_policy
     from agv_mujoco.evaluation import evaluate, summary_lines
     from agv_mujoco.recording import open_recorder
-    from agv_mujoco.training import TrainConfig, train
+    from agv_mujoco.training import TrainConfig, clear_run, holds_run, train
 
     check_output_dir(args.out, "--out")
+    if holds_run(args.out / "train") and not args.force:
+        raise CLIError(f"--out {args.out} already holds a demo run; --force replaces it")
     source = load_map(args.map)
     if not source.fixed or len(source.layouts) != 1:
         raise ValueError(f"--map {args.map!r} must be a single map for the demo")
@@ -71,6 +75,7 @@ def demo(args: argparse.Namespace) -> int:
     print(f"\n== 2. training B-PER DQN on the grid, {args.episodes} episodes   "
           f"[agv train --algo bper --map {args.map} --episodes {args.episodes} --seed {args.seed} --out {run_dir} "
           "--set eps_decay_unit=step --mdp observation_extension=offset]")
+    clear_run(run_dir)
     config = TrainConfig(algo="bper", map=args.map, episodes=args.episodes, seed=args.seed, out=str(run_dir),
                          learner=DEMO_LEARNER, mdp=DEMO_MDP)
     result = train(config, progress=show_progress(args))
