@@ -21,6 +21,15 @@ from agv_mujoco.planning import UNREACHABLE, distance_field
 from agv_mujoco.worlds import World, make_world
 
 TaskMode = Literal["fixed", "random"]
+TASK_MODES: tuple[str, ...] = ("fixed", "random")
+
+
+def episode_layout(source: LayoutSource, task: TaskMode, rng: np.random.Generator) -> Layout:
+    """The layout and task of the next episode, drawn from `rng`: the source's next layout, with its own start and
+    goal ("fixed") or a connected pair drawn among its free cells ("random").  Every env (`AGVEnv`, `GridVectorEnv`)
+    and the batched evaluation draw episodes here, so one seed gives the same tasks whichever runs them."""
+    layout = source.sample(rng)
+    return random_task(layout, rng) if task == "random" else layout
 
 
 class AGVEnv(gym.Env):
@@ -54,7 +63,7 @@ class AGVEnv(gym.Env):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
-        if task not in ("fixed", "random"):
+        if task not in TASK_MODES:
             raise ValueError(f"task must be 'fixed' or 'random', got {task!r}")
         self.source = resolve(map)
         self.world_name = world
@@ -71,6 +80,7 @@ class AGVEnv(gym.Env):
         self._steps = 0
         self._collisions = 0
         self._optimal: int | None = None
+        self._goal_distances: np.ndarray | None = None
         self._path: list[Cell] = []
 
     # -- episode ---------------------------------------------------------------------------------------------------
@@ -78,24 +88,21 @@ class AGVEnv(gym.Env):
         super().reset(seed=seed)
         options = options or {}
         layout = options.get("layout")
-        if layout is None:
-            layout = self.source.sample(self.np_random)
-        elif not isinstance(layout, Layout):
-            layout = resolve(layout).sample(self.np_random)
-        if self.task == "random":
-            layout = random_task(layout, self.np_random)
+        source = self.source if layout is None else resolve(layout)
+        layout = episode_layout(source, self.task, self.np_random)
         if "start" in options or "goal" in options:
             start, goal = options.get("start", layout.start), options.get("goal", layout.goal)
             layout = layout.with_task(tuple(start), tuple(goal))
+        if layout is not self.layout or self._goal_distances is None:  # a fixed map repeats its layout: search once
+            self._goal_distances = distance_field(layout.obstacles, layout.goal)
+            optimal = int(self._goal_distances[layout.start])
+            self._optimal = None if optimal == UNREACHABLE else optimal
         self.layout = layout
         self.max_steps = mdp.episode_cap(layout, self.config)
         self.world.reset(layout, layout.start, self.np_random)
         self._cell = self.world.cell
         self._steps = 0
         self._collisions = 0
-        self._goal_distances = distance_field(layout.obstacles, layout.goal)
-        optimal = int(self._goal_distances[layout.start])
-        self._optimal = None if optimal == UNREACHABLE else optimal
         self._path = [self._cell]
         return self._observe(), self._info()
 
@@ -111,10 +118,10 @@ class AGVEnv(gym.Env):
             self._collisions += 1
         else:
             self._path.append(result.cell)
-        terms = mdp.reward(previous, result.cell, self.layout.goal, result.blocked, self._steps, self.layout,
+        terms = mdp.reward(previous, result.cell, self.layout.goal, result.blocked, self._steps, self.layout.shape,
                            self.config, self._goal_distances)
         terminated = mdp.terminated(result.cell, self.layout.goal, result.blocked, self.config)
-        truncated = not terminated and mdp.truncated(self._steps, self.max_steps)
+        truncated = mdp.truncated(self._steps, self.max_steps, terminated)
         info = self._info()
         info["blocked"] = result.blocked
         info["reward_terms"] = terms
@@ -122,13 +129,13 @@ class AGVEnv(gym.Env):
         return self._observe(), terms.total, terminated, truncated, info
 
     def _observe(self) -> np.ndarray:
-        obs = mdp.observation(self._cell, self.layout.goal, self.world.sense())
+        sensing = None
         if self.config.senses_scan:
             scan = self.world.scan(self.config.lidar_beams, self.config.lidar_range * self.layout.cell_size)
-            obs = mdp.sensing_observation(obs, self._cell, self.layout.goal, scan, self.layout.cell_size,
-                                          self.layout.centre(self._cell), self.config)
-        return mdp.extended_observation(obs, self._cell, self.layout.goal, self.layout.rows, self.layout.cols,
-                                        self.config)
+            sensing = mdp.sensing_features(self._cell, self.layout.goal, scan, self.layout.cell_size,
+                                           self.layout.centre(self._cell), self.config)
+        return mdp.observation(self._cell, self.layout.goal, self.layout.shape, self.world.sense(), self.config,
+                               sensing)
 
     def _info(self) -> dict[str, Any]:
         return {

@@ -9,8 +9,9 @@ Coordinates for Eq. 2 are the world frame of DESIGN.md: x grows with the column,
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -54,7 +55,7 @@ class MDPConfig:
     """Beyond the paper, off by default: features appended to the 6-D state, because that state aliases (distinct
     cells look the same, so a greedy policy loops).  "offset": (xA - xF, yA - yF) / (side - 1), which tells apart
     every cell of one map for a fixed goal; "position": the AGV's and the goal's coordinates / (side - 1), which does
-    so for any goal (see `extended_observation`)."""
+    so for any goal (see `OBSERVATION_EXTENSIONS`)."""
 
     observation: ObservationKind = "paper"
     """What the learner sees. "paper": Eq. 2 (the default; the reproduction). "lidar": Eq. 2, the goal features and
@@ -97,14 +98,16 @@ class MDPConfig:
 
 @dataclass(frozen=True)
 class RewardTerms:
-    r1: float
-    r2: float
-    r3: float
-    r4: float
-    rho: float
-    total: float
+    """The four terms of Eq. 3, rho and the reward: floats for one env, arrays of shape (N,) for a vector env."""
 
-    def to_dict(self) -> dict[str, float]:
+    r1: float | np.ndarray
+    r2: float | np.ndarray
+    r3: float | np.ndarray
+    r4: float | np.ndarray
+    rho: float | np.ndarray
+    total: float | np.ndarray
+
+    def to_dict(self) -> dict[str, float | np.ndarray]:
         return asdict(self)
 
 
@@ -121,7 +124,34 @@ def episode_cap(layout: Layout, config: MDPConfig) -> int:
     return config.max_steps if config.max_steps is not None else default_max_steps(layout.rows, layout.cols)
 
 
-def observation(cell: Cell, goal: Cell, sensed: tuple[int, int, int, int] | np.ndarray) -> np.ndarray:
+# Every function below takes one env's values (Python numbers, cells as (row, col) tuples) or N envs' values at
+# once (NumPy arrays of shape (N,), cells as (rows, cols) pairs of such arrays) and runs the same expressions on
+# either: `AGVEnv` and `GridVectorEnv` share one definition of the MDP, not two copies that could drift apart.
+Value = int | float | bool | np.ndarray
+Pair = tuple[Value, Value]
+"""A cell (row, col) or a map shape (rows, cols), for one env or N."""
+
+
+def _where(condition: Value, if_true: Value, if_false: Value) -> Value:
+    """`if_true if condition else if_false`, elementwise when `condition` is an array."""
+    if isinstance(condition, np.ndarray):
+        return np.where(condition, if_true, if_false)
+    return if_true if condition else if_false
+
+
+def _sign(x: Value) -> Value:
+    """-1, 0 or 1 as an int (or an int array): Python's bools subtract, NumPy's do not, ints do in both."""
+    return (x > 0) * 1 - (x < 0) * 1
+
+
+def _columns_to_observation(columns: list[Value]) -> np.ndarray:
+    """Feature columns -> one float32 observation (D,) or a batch (N, D)."""
+    if isinstance(columns[0], np.ndarray):
+        return np.stack(columns, axis=-1).astype(np.float32)
+    return np.array(columns, dtype=np.float32)
+
+
+def _eq2_features(cell: Pair, goal: Pair, shape: Pair, sensed: Sequence[Value]) -> list[Value]:
     """Eq. 2: s = (Px, Py, E0, E1, E2, E3) with Px = sign(xA - xF), Py = sign(yA - yF).
 
     `sensed` holds the four neighbour values in action order (up, down, left, right): -1 obstacle or outside, 0 free,
@@ -129,16 +159,55 @@ def observation(cell: Cell, goal: Cell, sensed: tuple[int, int, int, int] | np.n
     """
     dx = cell[1] - goal[1]
     dy = goal[0] - cell[0]  # y grows upwards, against the row
-    return np.array([(dx > 0) - (dx < 0), (dy > 0) - (dy < 0), *sensed], dtype=np.float32)
+    return [_sign(dx), _sign(dy), *sensed]
 
 
-EXTENSION_DIMS = {"none": 0, "offset": 2, "position": 4}
+def _world_coordinates(cell: Pair, shape: Pair) -> Pair:
+    """A cell's (x, y) in world coordinates scaled to [0, 1] by the map's side minus one."""
+    rows, cols = shape
+    sx, sy = 1.0 / _where(cols > 1, cols - 1, 1), 1.0 / _where(rows > 1, rows - 1, 1)
+    return cell[1] * sx, (rows - 1 - cell[0]) * sy
+
+
+def _offset_features(cell: Pair, goal: Pair, shape: Pair, sensed: Sequence[Value]) -> list[Value]:
+    (xa, ya), (xf, yf) = _world_coordinates(cell, shape), _world_coordinates(goal, shape)
+    return [xa - xf, ya - yf]
+
+
+def _position_features(cell: Pair, goal: Pair, shape: Pair, sensed: Sequence[Value]) -> list[Value]:
+    return [*_world_coordinates(cell, shape), *_world_coordinates(goal, shape)]
+
+
+@dataclass(frozen=True)
+class ObservationFeatures:
+    """One block of the observation: its width and the function that computes its columns from what the world
+    reported (cell, goal, map shape, sensed neighbours), for one env or N (see the note above `_where`)."""
+
+    dim: int
+    columns: Callable[[Pair, Pair, Pair, Sequence[Value]], list[Value]]
+
+
+OBSERVATION_EXTENSIONS: dict[str, ObservationFeatures] = {
+    "none": ObservationFeatures(0, lambda cell, goal, shape, sensed: []),
+    "offset": ObservationFeatures(2, _offset_features),
+    "position": ObservationFeatures(4, _position_features),
+}
+"""`MDPConfig.observation_extension` -> the features appended to the observation.  A feature computed from the
+cell, the goal and the map shape is one entry here (and its name in the `Literal` of `MDPConfig`): `AGVEnv`,
+`GridVectorEnv` and the observation spaces all read this table, and the vector env gets it vectorised for free.
+Features that need a sensor scan are `MDPConfig.observation` kinds, computed per env by `sensing_features`."""
+
+EQ2_FEATURES = ObservationFeatures(OBS_DIM, _eq2_features)
 
 
 def observation_dim(config: MDPConfig) -> int:
-    payload = {"paper": 0, "lidar": GOAL_DIMS + config.lidar_beams,
-               "local": GOAL_DIMS + config.local_size ** 2}[config.observation]
-    return OBS_DIM + payload + EXTENSION_DIMS[config.observation_extension]
+    return EQ2_FEATURES.dim + sensing_dim(config) + OBSERVATION_EXTENSIONS[config.observation_extension].dim
+
+
+def sensing_dim(config: MDPConfig) -> int:
+    """Width of the sensing block (goal features and scan) of the "lidar" and "local" kinds; 0 for "paper"."""
+    return {"paper": 0, "lidar": GOAL_DIMS + config.lidar_beams,
+            "local": GOAL_DIMS + config.local_size ** 2}[config.observation]
 
 
 def goal_features(cell: Cell, goal: Cell) -> np.ndarray:
@@ -151,9 +220,9 @@ def goal_features(cell: Cell, goal: Cell) -> np.ndarray:
     return np.array([dx / d, dy / d, d / (d + GOAL_SCALE)], dtype=np.float32)
 
 
-def sensing_observation(obs: np.ndarray, cell: Cell, goal: Cell, scan: Scan, cell_size: float,
-                        cell_centre: tuple[float, float], config: MDPConfig) -> np.ndarray:
-    """Eq. 2 (`obs`) followed by the goal features and the scan as `config.observation` asks: ranges / range
+def sensing_features(cell: Cell, goal: Cell, scan: Scan, cell_size: float, cell_centre: tuple[float, float],
+                     config: MDPConfig) -> np.ndarray:
+    """The sensing block of one env: the goal features and the scan as `config.observation` asks: ranges / range
     ("lidar") or the flattened local window ("local").  `scan` is in metres, `cell_centre` the AGV cell's centre in
     the world frame (metres), so the physical AGV's few-centimetre offset from it is accounted for."""
     ranges = np.asarray(scan.ranges, dtype=np.float64) / cell_size
@@ -164,48 +233,56 @@ def sensing_observation(obs: np.ndarray, cell: Cell, goal: Cell, scan: Scan, cel
         origin = ((scan.origin[0] - cell_centre[0]) / cell_size, (scan.origin[1] - cell_centre[1]) / cell_size)
         offset = (goal[0] - cell[0], goal[1] - cell[1])
         payload = local_window(origin, scan.angles, ranges, max_range, config.local_size, offset).ravel()
-    return np.concatenate([obs, goal_features(cell, goal), payload])
+    return np.concatenate([goal_features(cell, goal), payload])
 
 
-def extended_observation(obs: np.ndarray, cell: Cell, goal: Cell, rows: int, cols: int,
-                         config: MDPConfig) -> np.ndarray:
-    """`obs` (Eq. 2) with the features of `config.observation_extension` appended, in world coordinates."""
-    if config.observation_extension == "none":
-        return obs
-    sx, sy = 1.0 / max(cols - 1, 1), 1.0 / max(rows - 1, 1)
-    xa, ya, xf, yf = cell[1] * sx, (rows - 1 - cell[0]) * sy, goal[1] * sx, (rows - 1 - goal[0]) * sy
-    extra = [xa - xf, ya - yf] if config.observation_extension == "offset" else [xa, ya, xf, yf]
-    return np.concatenate([obs, np.asarray(extra, dtype=np.float32)])
+def observation(cell: Pair, goal: Pair, shape: Pair, sensed: Sequence[Value], config: MDPConfig,
+                sensing: np.ndarray | None = None) -> np.ndarray:
+    """The state the learner sees, float32, (D,) for one env or (N, D) for N: Eq. 2, then the sensing block of the
+    "lidar" / "local" kinds (`sensing`, from `sensing_features`: (P,) or (N, P)), then the features of
+    `config.observation_extension`."""
+    extension = OBSERVATION_EXTENSIONS[config.observation_extension]
+    columns = [*EQ2_FEATURES.columns(cell, goal, shape, sensed), *extension.columns(cell, goal, shape, sensed)]
+    if not config.senses_scan:
+        return _columns_to_observation(columns)
+    if sensing is None:
+        raise ValueError(f"observation={config.observation!r} needs the sensing block (a LiDAR scan)")
+    obs = _columns_to_observation(columns)
+    return np.concatenate([obs[..., :OBS_DIM], sensing, obs[..., OBS_DIM:]], axis=-1)
 
 
-def manhattan(a: Cell, b: Cell) -> int:
+def manhattan(a: Pair, b: Pair) -> Value:
     return abs(a[0] - b[0]) + abs(a[1] - b[1])
 
 
-def reward(
-    previous: Cell, current: Cell, goal: Cell, blocked: bool, step: int, layout: Layout, config: MDPConfig,
-    goal_distances: np.ndarray | None = None,
-) -> RewardTerms:
-    """Eq. 3: R = rho (r1 + r2 + r3 + r4) with rho = h + d; `step` is the 1-based index of this step.
-    `goal_distances` (`planning.distance_field` from the goal) is needed when `config.distance` is "geodesic"."""
+def same_cell(a: Pair, b: Pair) -> Value:
+    return (a[0] == b[0]) & (a[1] == b[1])
+
+
+def reward(previous: Pair, current: Pair, goal: Pair, blocked: Value, step: Value, shape: Pair,
+           config: MDPConfig, goal_distances: Any = None) -> RewardTerms:
+    """Eq. 3: R = rho (r1 + r2 + r3 + r4) with rho = h + d; `step` is the 1-based index of this step and `shape` the
+    map's (rows, cols).  `goal_distances[cell]` is the shortest-path distance to the goal (`planning.distance_field`
+    from the goal, or the vector env's per-env gather), needed when `config.distance` is "geodesic"."""
     if config.distance == "geodesic":
-        gained = int(goal_distances[previous]) - int(goal_distances[current])
+        gained = goal_distances[previous] - goal_distances[current]
     else:
         gained = manhattan(previous, goal) - manhattan(current, goal)
-    r1 = config.closer_reward * gained if gained > 0 else config.not_closer_reward
-    r2 = config.goal_reward if current == goal else config.not_goal_reward
-    r3 = config.collision_reward if blocked else 0.0
-    r4 = config.step_reward * (step if config.step_penalty == "linear" else 1)
-    rho = float(layout.rows + layout.cols)
+    r1 = _where(gained > 0, config.closer_reward * gained, config.not_closer_reward)
+    r2 = _where(same_cell(current, goal), config.goal_reward, config.not_goal_reward)
+    r3 = _where(blocked, config.collision_reward, 0.0)
+    r4 = config.step_reward * (step if config.step_penalty == "linear" else step ** 0)  # step ** 0: 1, or N ones
+    rho = (shape[0] + shape[1]) * 1.0
     raw = r1 + r2 + r3 + r4
     total = {"divide": raw / rho, "multiply": raw * rho, "none": raw}[config.rho]
-    return RewardTerms(float(r1), float(r2), float(r3), float(r4), rho, float(total))
+    return RewardTerms(r1, r2, r3, r4, rho, total)
 
 
-def terminated(current: Cell, goal: Cell, blocked: bool, config: MDPConfig) -> bool:
+def terminated(current: Pair, goal: Pair, blocked: Value, config: MDPConfig) -> Value:
     """The episode ends on the goal, and on a collision when blocked moves do not leave the AGV in place."""
-    return current == goal or (blocked and not config.blocked_stays)
+    return same_cell(current, goal) | (blocked & (not config.blocked_stays))
 
 
-def truncated(step: int, cap: int) -> bool:
-    return step >= cap
+def truncated(step: Value, cap: Value, terminated: Value) -> Value:
+    """Cut at the cap, unless the episode terminated on that very step."""
+    return _where(terminated, False, step >= cap)

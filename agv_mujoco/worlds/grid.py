@@ -39,11 +39,7 @@ class GridWorld(World):
         return v[r - 1][c], v[r + 1][c], v[r][c - 1], v[r][c + 1]
 
     def scan(self, beams: int, max_range: float) -> Scan:
-        """Exact ray casting from the cell centre against the shelf cells and the walls around the map."""
-        layout = self._layout
-        s = layout.cell_size
-        ranges = cast_on_grid(layout.obstacles, self._cell, beams, max_range / s) * s
-        self.last_scan = Scan(layout.centre(self._cell), beam_angles(beams), ranges, max_range)
+        self.last_scan = grid_scan(self._layout, self._cell, beams, max_range)
         return self.last_scan
 
     def move(self, action: int) -> MoveResult:
@@ -53,3 +49,11 @@ class GridWorld(World):
             return MoveResult(self._cell, True)
         self._cell = target
         return MoveResult(self._cell, False)
+
+
+def grid_scan(layout: Layout, cell: Cell, beams: int, max_range: float) -> Scan:
+    """The grid's LiDAR (`GridWorld.scan`, `GridVectorEnv`): exact ray casting from the cell centre against the
+    shelf cells and the walls around the map; `max_range` in metres."""
+    s = layout.cell_size
+    ranges = cast_on_grid(layout.obstacles, cell, beams, max_range / s) * s
+    return Scan(layout.centre(cell), beam_angles(beams), ranges, max_range)
