@@ -19,37 +19,50 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from gymnasium.vector import AutoresetMode
 
 from agv_mujoco.agents.baselines import Baseline
+from agv_mujoco.agents.exploration import masked
 from agv_mujoco.agents.policy import ActMode, Policy
 from agv_mujoco.agents.runtime import configure_cpu
-from agv_mujoco.env import AGVEnv, TaskMode
+from agv_mujoco.env import AGVEnv, TaskMode, episode_layout
 from agv_mujoco.layout import Layout
-from agv_mujoco.mdp import MDPConfig
+from agv_mujoco.maps import LayoutSource, resolve
+from agv_mujoco.mdp import N_ACTIONS, MDPConfig, episode_cap
 from agv_mujoco.observers import EpisodeSummary, RunObserver, observed_step
+from agv_mujoco.vector_env import GridVectorEnv
 
 BUMP_WINDOW = 20
+EVAL_ENVS = 64
+"""Greedy grid-world episodes run this many at a time (`evaluate(envs=...)`); the report does not depend on it."""
 
 
 class LoopMemory:
     """Loop handling for a greedy policy, beyond the paper: remember how often each action was taken in each cell
-    and take the least-tried action there, ties broken by Q.
+    and take the least-tried action there, ties broken by Q (then by the lower action index).
 
     On a first visit every count is zero, so the choice is exactly the greedy one; only when the AGV comes back to
     a cell (the signature of a loop through aliased states, or of bumping) does it try the next-best action.  That
     turns any greedy policy into a complete search on a finite map, in either world, because it needs nothing but
-    the cell the world reports.  Masked (blocked) actions of a `mask_blocked` policy are never chosen.
+    the cell the world reports.  Masked (blocked) actions of a `mask_blocked` policy are never chosen.  One memory
+    serves N episodes side by side (the batched evaluation); `forget` clears one of them for its next episode.
     """
 
-    def __init__(self) -> None:
-        self.counts: dict[tuple[int, int], np.ndarray] = {}
+    def __init__(self, episodes: int, shape: tuple[int, int]) -> None:
+        self.counts = np.zeros((episodes, *shape, N_ACTIONS), dtype=np.int64)
+        self._rows = np.arange(episodes)
 
-    def choose(self, cell: tuple[int, int], q: np.ndarray, allowed: np.ndarray | None) -> int:
-        counts = self.counts.setdefault(cell, np.zeros(len(q)))
-        keys = counts if allowed is None else np.where(allowed, counts, np.inf)
-        action = int(np.lexsort((-q, keys))[0])
-        counts[action] += 1
-        return action
+    def forget(self, index: int) -> None:
+        self.counts[index] = 0
+
+    def choose(self, cells: np.ndarray, q: np.ndarray, allowed: np.ndarray | None) -> np.ndarray:
+        """Actions for N episodes at `cells` (N, 2) with Q-values `q` (N, 4); counts the choice."""
+        here = self.counts[self._rows, cells[:, 0], cells[:, 1]]
+        keys = here if allowed is None else np.where(allowed, here, np.iinfo(np.int64).max)
+        least_tried = keys == keys.min(axis=1, keepdims=True)
+        actions = np.argmax(np.where(least_tried, q, -np.inf), axis=1)
+        self.counts[self._rows, cells[:, 0], cells[:, 1], actions] += 1
+        return actions
 
 
 def stats(values: Sequence[float]) -> dict[str, float | None]:
@@ -72,7 +85,7 @@ def evaluate(policy: Policy | Baseline, map_spec: str | Layout, tasks: int = 500
              mode: ActMode = "greedy",
              world: str = "grid", task: TaskMode = "fixed", observers: Sequence[RunObserver] = (),
              world_options: dict[str, Any] | None = None, tau: float | None = None,
-             loop_memory: bool = False) -> dict[str, Any]:
+             loop_memory: bool = False, envs: int = EVAL_ENVS) -> dict[str, Any]:
     """Run `tasks` episodes of `policy` and return the report (see the module doc).
 
     The env is built with the policy's own MDP settings, so a policy trained with an observation extension sees
@@ -80,16 +93,50 @@ def evaluate(policy: Policy | Baseline, map_spec: str | Layout, tasks: int = 500
     500 times, which only a stochastic `mode` makes more than one experiment on a fixed map); "random" draws start
     and goal among the free cells.  `tau` is the softmax temperature (default: the policy's final training tau).
     `loop_memory` makes greedy acting use `LoopMemory` (it is a greedy-mode option).  A `Baseline` acts through
-    the same loop; it is told about each episode's env (`Baseline.start_episode`) and has no Q-values to record.
+    the one-by-one loop; it is told about each episode's env (`Baseline.start_episode`) and has no Q-values to
+    record.
+
+    Greedy episodes of a policy on the grid world run `envs` at a time in one `GridVectorEnv` (batched Q-values,
+    one vector step for all); the report is the same as running them one by one (`envs=1`), because the tasks are
+    drawn in the same order from the same seed and greedy acting is deterministic.  Softmax acting, baselines,
+    observers (recording) and the physical world run episode by episode in `AGVEnv`: softmax episodes (and the
+    random baseline) draw their actions from one random stream in episode order, and episode k's first draw
+    depends on how long the k - 1 earlier ones ran, so they cannot run side by side and keep their results.
     """
     if loop_memory and mode != "greedy":
         raise ValueError("loop memory is an option of greedy acting (mode='greedy')")
     if loop_memory and isinstance(policy, Baseline):
         raise ValueError(f"loop memory ranks a policy's Q-values; the {policy.name} baseline has none")
+    if envs < 1:
+        raise ValueError(f"envs must be at least 1, got {envs}")
     configure_cpu()
-    env = AGVEnv(map_spec, world=world, mdp_config=MDPConfig(**policy.mdp), task=task, world_options=world_options)
-    rng = np.random.default_rng([seed, 1])
+    config = MDPConfig(**policy.mdp)
     tau_used = (policy.tau if tau is None else tau) if mode == "softmax" else None
+    settings = {"map": str(map_spec), "world": world, "task": task, "mode": mode, "tau": tau_used,
+                "loop_memory": loop_memory, "seed": seed}
+    batched = world == "grid" and mode == "greedy" and not observers and not isinstance(policy, Baseline)
+    if batched and envs > 1:
+        episodes, cap = _evaluate_batched(policy, resolve(map_spec), tasks, seed, task, config, loop_memory, envs)
+    else:
+        episodes, cap = _evaluate_one_by_one(policy, map_spec, tasks, seed, mode, world, task, observers,
+                                             world_options, tau_used, loop_memory, config)
+    return report(episodes, {**settings, "cap": cap})
+
+
+def _episode_record(layout: Layout, map_name: str, success: bool, steps: int, optimal: int | None,
+                    path: list[list[int]], collisions: int, blocked_tail: int) -> dict[str, Any]:
+    return {"map": layout.name or map_name, "start": list(layout.start), "goal": list(layout.goal),
+            "success": success, "steps": steps, "optimal": optimal, "path": path, "collisions": collisions,
+            "failure": classify_failure(success, blocked_tail)}
+
+
+def _evaluate_one_by_one(policy: Policy | Baseline, map_spec: str | Layout, tasks: int, seed: int, mode: ActMode,
+                         world: str, task: TaskMode, observers: Sequence[RunObserver],
+                         world_options: dict[str, Any] | None, tau: float | None, loop_memory: bool,
+                         config: MDPConfig) -> tuple[list[dict], int]:
+    """Episodes in one `AGVEnv`, one after another, each step reported to the observers."""
+    env = AGVEnv(map_spec, world=world, mdp_config=config, task=task, world_options=world_options)
+    rng = np.random.default_rng([seed, 1])
     episodes = []
     try:
         for episode in range(tasks):
@@ -99,36 +146,84 @@ def evaluate(policy: Policy | Baseline, map_spec: str | Layout, tasks: int = 500
             for observer in observers:
                 observer.on_episode_start(episode, env)
             steps, blocked_tail, episode_return, done = 0, 0, 0.0, False
-            memory = LoopMemory() if loop_memory else None
+            memory = LoopMemory(1, env.layout.shape) if loop_memory else None
             while not done:
                 q = policy.q_values(obs) if (observers or memory) and not isinstance(policy, Baseline) else None
                 if memory is not None:
-                    action = memory.choose(info["cell"], q, policy.allowed(obs))
+                    allowed = policy.allowed(obs)
+                    action = int(memory.choose(np.array([info["cell"]]), q[None],
+                                               None if allowed is None else allowed[None])[0])
                 else:
-                    action = policy.act(obs, mode, rng, tau_used)
+                    action = policy.act(obs, mode, rng, tau)
                 next_obs, reward, terminated, truncated, info = observed_step(env, action, obs, episode, observers,
-                                                                              q, None, tau_used)
+                                                                              q, None, tau)
                 steps += 1
                 episode_return += reward
                 blocked_tail = blocked_tail + 1 if info["blocked"] else 0
                 done = terminated or truncated
                 obs = next_obs
-            success = bool(info["success"])
-            failure = classify_failure(success, blocked_tail)
+            record = _episode_record(env.layout, env.source.spec, bool(info["success"]), steps,
+                                     info["optimal_length"], [list(c) for c in info["path"]], info["collisions"],
+                                     blocked_tail)
             for observer in observers:
-                observer.on_episode_end(EpisodeSummary(episode, episode_return, steps, success,
+                observer.on_episode_end(EpisodeSummary(episode, episode_return, steps, record["success"],
                                                        info["optimal_length"], info["collisions"],
-                                                       {"failure": failure}))
-            episodes.append({"map": env.layout.name or env.source.spec, "start": list(info["start"]),
-                             "goal": list(info["goal"]), "success": success, "steps": steps,
-                             "optimal": info["optimal_length"], "path": [list(c) for c in info["path"]],
-                             "collisions": info["collisions"], "failure": failure})
+                                                       {"failure": record["failure"]}))
+            episodes.append(record)
     finally:
         env.close()
         for observer in observers:
             observer.close()
-    return report(episodes, {"map": str(map_spec), "world": world, "task": task, "mode": mode, "tau": tau_used,
-                             "loop_memory": loop_memory, "seed": seed, "cap": env.max_steps})
+    return episodes, env.max_steps
+
+
+def _evaluate_batched(policy: Policy, source: LayoutSource, tasks: int, seed: int, task: TaskMode,
+                      config: MDPConfig, loop_memory: bool, envs: int) -> tuple[list[dict], int]:
+    """Greedy episodes `envs` at a time in a `GridVectorEnv`.  The episodes are drawn up front from the generator
+    `AGVEnv.reset(seed=seed)` would seed, in the same order, and handed to the sub-envs as they free up."""
+    rng = np.random.default_rng(seed)  # what gymnasium's seeding gives AGVEnv for reset(seed=seed)
+    layouts = [episode_layout(source, task, rng) for _ in range(tasks)]
+    caps = [episode_cap(layout, config) for layout in layouts]
+    n = min(envs, tasks)
+    vector = GridVectorEnv(n, map=source, mdp_config=config, task=task, autoreset_mode=AutoresetMode.DISABLED)
+    obs, info = vector.reset(options={"layouts": layouts[:n]})
+    shape = (max(layout.rows for layout in layouts), max(layout.cols for layout in layouts))
+    memory = LoopMemory(n, shape) if loop_memory else None
+    cells = np.zeros((n, max(caps) + 1, 2), dtype=np.int16)  # each sub-env's cells, step by step, this episode
+    moved = np.zeros((n, max(caps) + 1), dtype=bool)
+    cells[:, 0], moved[:, 0] = info["cell"], True
+    episode_of, next_task, blocked_tail = np.arange(n), n, np.zeros(n, dtype=np.int64)
+    active = np.ones(n, dtype=bool)
+    episodes: list[dict | None] = [None] * tasks
+    while active.any():
+        q = policy.q_values(obs)
+        allowed = policy.allowed(obs)
+        actions = memory.choose(info["cell"], q, allowed) if memory else np.argmax(masked(q, allowed), axis=1)
+        obs, _, terminated, truncated, info = vector.step(actions)
+        live = np.flatnonzero(active)
+        cells[live, info["step"][live]] = info["cell"][live]
+        moved[live, info["step"][live]] = ~info["blocked"][live]
+        blocked_tail = np.where(info["blocked"], blocked_tail + 1, 0)
+        ended = np.flatnonzero((terminated | truncated) & active)
+        for i in ended:
+            steps = int(info["step"][i])
+            path = cells[i, : steps + 1][moved[i, : steps + 1]].tolist()
+            episodes[episode_of[i]] = _episode_record(layouts[episode_of[i]], source.spec, bool(info["success"][i]),
+                                                      steps, int(info["optimal_length"][i]), path,
+                                                      int(info["collisions"][i]), int(blocked_tail[i]))
+        restart = ended[: tasks - next_task]  # sub-envs that take the next episodes, in index order
+        active[ended[len(restart) :]] = False
+        if len(restart):
+            mask = np.zeros(n, dtype=bool)
+            mask[restart] = True
+            episode_of[restart] = np.arange(next_task, next_task + len(restart))
+            next_task += len(restart)
+            obs, info = vector.reset(options={"reset_mask": mask, "layouts": [layouts[k] for k in episode_of[restart]]})
+            cells[restart, 0], moved[restart, 0], blocked_tail[restart] = info["cell"][restart], True, 0
+            if memory is not None:
+                for i in restart:
+                    memory.forget(i)
+    return episodes, caps[-1]
 
 
 def report(episodes: list[dict[str, Any]], settings: dict[str, Any]) -> dict[str, Any]:

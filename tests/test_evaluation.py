@@ -11,7 +11,7 @@ from agv_mujoco.layout import Layout
 
 
 class ScriptedPolicy:
-    """Duck-typed Policy: acts from the observation with a fixed rule."""
+    """Duck-typed Policy: acts from the observation (or a batch of them) with a fixed rule."""
 
     mdp: dict = {}
     tau = 1.0
@@ -20,13 +20,18 @@ class ScriptedPolicy:
         self.rule = rule
 
     def q_values(self, obs):
-        return np.eye(4)[self.rule(obs)]
+        return np.eye(4)[np.broadcast_to(self.rule(obs), obs.shape[:-1])]
 
     def allowed(self, obs):
         return None
 
     def act(self, obs, mode="greedy", rng=None, tau=None):
-        return self.rule(obs)
+        return int(self.rule(obs))
+
+
+def shuttle(obs):
+    """Right when the left neighbour is blocked, else left: shuttles between the first two cells."""
+    return np.where(obs[..., 4] == -1, 3, 2)
 
 
 CORRIDOR = Layout.from_text("S..G\n....\n")
@@ -47,8 +52,7 @@ def test_bumping_and_looping_are_counted_and_failures_sit_at_the_cap():
     assert bump["failures"] == {"looped": 0, "bumped": 2}
     assert bump["path_length"]["max"] == bump["cap"] and bump["success_rate"] == 0.0
     assert bump["optimal_ratio"]["mean"] is None
-    # right when the left neighbour is blocked, else left: shuttles between the first two cells
-    loop = evaluate(ScriptedPolicy(lambda obs: 3 if obs[4] == -1 else 2), CORRIDOR, tasks=1)
+    loop = evaluate(ScriptedPolicy(shuttle), CORRIDOR, tasks=1)
     assert loop["failures"] == {"looped": 1, "bumped": 0}
     assert loop["episodes"][0]["collisions"] == 0
     assert bump["cap"] > BUMP_WINDOW
@@ -94,15 +98,14 @@ def test_eval_command_writes_the_documented_json(tmp_path, capsys):
 
 
 def test_loop_memory_breaks_the_loop_that_plain_greedy_cannot():
-    shuttle = ScriptedPolicy(lambda obs: 3 if obs[4] == -1 else 2)
-    plain = evaluate(shuttle, CORRIDOR, tasks=1)
-    remembered = evaluate(shuttle, CORRIDOR, tasks=1, loop_memory=True)
+    plain = evaluate(ScriptedPolicy(shuttle), CORRIDOR, tasks=1)
+    remembered = evaluate(ScriptedPolicy(shuttle), CORRIDOR, tasks=1, loop_memory=True)
     assert plain["success_rate"] == 0.0 and remembered["success_rate"] == 1.0
     assert remembered["loop_memory"] and remembered["path_length"]["max"] < 60
     straight = evaluate(ScriptedPolicy(lambda obs: 3), CORRIDOR, tasks=1, loop_memory=True)
     assert straight["episodes"][0]["steps"] == 3  # without a revisit it is exactly greedy
     with pytest.raises(ValueError, match="greedy"):
-        evaluate(shuttle, CORRIDOR, tasks=1, mode="softmax", loop_memory=True)
+        evaluate(ScriptedPolicy(shuttle), CORRIDOR, tasks=1, mode="softmax", loop_memory=True)
 
 
 def test_shipped_policies_load_and_reach_the_goal(capsys):
@@ -117,3 +120,30 @@ def test_shipped_policies_load_and_reach_the_goal(capsys):
         load_policy(path)
     assert main(["eval", "--policy", str(folder / "bper-paper10.pt"), "--map", "paper-10", "--tasks", "3"]) == 0
     assert "success rate  1.000" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(("policy_name", "map_spec", "task", "loop_memory"), [
+    ("bper-paper10.pt", "paper-10", "fixed", False),
+    ("bper-paper10.pt", "paper-10", "random", False),
+    ("bper-paper10-6d.pt", "paper-10", "random", True),
+    ("bper-paper10-random.pt", "paper-10", "random", False),
+    ("bper-random10.pt", "random:10x10", "fixed", True),
+    ("bper-random10.pt", "mixed sizes", "random", False),
+])
+def test_batched_evaluation_reports_what_one_by_one_does(policy_name, map_spec, task, loop_memory):
+    """Greedy grid episodes side by side in a GridVectorEnv: the same tasks, paths and report as one at a time."""
+    from pathlib import Path
+
+    from agv_mujoco.agents import load_policy
+    from agv_mujoco.generators import random_layout, warehouse_layout
+    from agv_mujoco.maps import LayoutSource
+
+    policy = load_policy(Path(__file__).resolve().parents[1] / "policies" / policy_name)
+    if map_spec == "mixed sizes":
+        map_spec = LayoutSource("mixed", layouts=(random_layout(6, 9, seed=1), warehouse_layout(14, 12, seed=2),
+                                                  random_layout(10, 10, seed=3)))
+    kwargs = {"tasks": 40, "seed": 5, "task": task, "loop_memory": loop_memory}
+    one_by_one = evaluate(policy, map_spec, envs=1, **kwargs)
+    batched = evaluate(policy, map_spec, envs=7, **kwargs)
+    assert batched == one_by_one
+    assert len({(tuple(e["start"]), tuple(e["goal"])) for e in batched["episodes"]}) > (1 if task == "random" else 0)
