@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from agv_mujoco.agents import PRESETS, load_policy
+from agv_mujoco.atomic import atomic_write
 from agv_mujoco.evaluation import evaluate
 from agv_mujoco.training import TrainConfig, read_metrics, train
 
@@ -100,15 +101,19 @@ def is_done(spec: RunSpec, root: Path) -> bool:
         _evaluated(spec.eval_path(run_dir, m, mode), spec.tasks) for m in spec.eval_maps for mode in MODES)
 
 
-def execute(spec: RunSpec, root: str | Path) -> dict[str, Any]:
+def execute(spec: RunSpec, root: str | Path, until: int | None = None) -> dict[str, Any]:
     """Train (or resume: an interrupted run continues from its state.pt, a shorter one is extended) and evaluate
-    what is missing; returns the spec and the wall seconds this call spent."""
+    what is missing; returns the spec and the wall seconds this call spent.  `until` stops training at that many
+    episodes, before the evaluations (a chunk of the run: `run_ray` sends runs as chains of chunks)."""
     start = time.perf_counter()
     run_dir = Path(root) / spec.out
-    config = TrainConfig(algo=spec.algo, map=spec.map, episodes=spec.episodes, seed=spec.seed, out=str(run_dir))
-    if not _trained(run_dir, spec.episodes):
+    episodes = spec.episodes if until is None else min(until, spec.episodes)
+    config = TrainConfig(algo=spec.algo, map=spec.map, episodes=episodes, seed=spec.seed, out=str(run_dir))
+    if not _trained(run_dir, episodes):
         resume = (run_dir / "state.pt").exists() and _same_run(run_dir, config)
         train(config, resume=resume, progress=False, tensorboard=False)
+    if episodes < spec.episodes:
+        return {"spec": asdict(spec), "wall_s": time.perf_counter() - start}
     policy = load_policy(run_dir / "policy.pt")
     for eval_map in spec.eval_maps:
         for mode in MODES:
@@ -126,24 +131,29 @@ def _same_run(run_dir: Path, config: TrainConfig) -> bool:
     return all(saved[k] == getattr(config, k) for k in ("algo", "map", "seed", "task", "world"))
 
 
-def _execute_packed(spec: RunSpec, files: dict[str, bytes]) -> tuple[dict[str, Any], dict[str, bytes]]:
-    """`execute` in a scratch directory seeded with the run's files so far; returns them all, for executors whose
-    workers share no filesystem with the driver (Ray)."""
+def _execute_packed(spec: RunSpec, files: dict[str, bytes], until: int | None = None
+                    ) -> tuple[dict[str, Any], dict[str, bytes]]:
+    """`execute` (up to `until` episodes) in a scratch directory seeded with the run's files so far; returns them
+    all, for executors whose workers share no filesystem with the driver (Ray)."""
     with tempfile.TemporaryDirectory() as scratch:
         run_dir = Path(scratch) / spec.out
         unpack(files, run_dir)
-        summary = execute(spec, scratch)
+        summary = execute(spec, scratch, until)
         return summary, pack(run_dir)
 
 
 def pack(run_dir: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in run_dir.glob("*") if p.is_file()} if run_dir.exists() else {}
+    """A run's files by name; hidden ones (the run lock, a write in progress) stay where they are."""
+    if not run_dir.exists():
+        return {}
+    return {p.name: p.read_bytes() for p in run_dir.glob("*") if p.is_file() and not p.name.startswith(".")}
 
 
 def unpack(files: dict[str, bytes], run_dir: Path) -> None:
-    run_dir.mkdir(parents=True, exist_ok=True)
+    """Write a run's files, each whole or not at all, so a driver stopped here resumes from a consistent run."""
     for name, data in files.items():
-        (run_dir / name).write_bytes(data)
+        with atomic_write(run_dir / name, "wb") as fh:
+            fh.write(data)
 
 
 def _cost(spec: RunSpec) -> tuple[int, int]:
@@ -166,20 +176,56 @@ def run_local(specs: Iterable[RunSpec], root: Path, workers: int,
             report(future.result())
 
 
+RAY_CHUNK_EPISODES = 50
+"""Training episodes per Ray task: a run travels as a chain of tasks, so a lost worker costs at most this much."""
+RAY_TASK_RETRIES = 3
+"""How often Ray re-runs a task whose worker died (killed, out of memory, node lost) before the sweep fails."""
+
+
+def _episodes_on_disk(run_dir: Path) -> int:
+    path = run_dir / "metrics.csv"
+    return len(read_metrics(path)) if path.exists() else 0
+
+
 def run_ray(specs: Iterable[RunSpec], root: Path, address: str,
-            report: Callable[[dict[str, Any]], None] = print) -> None:
-    """Run specs as Ray tasks (one CPU each) on the cluster at `address`; run files travel with the tasks, so the
-    workers need no shared filesystem.  Ray is the optional extra ``agv-mujoco[ray]``."""
+            report: Callable[[dict[str, Any]], None] = print, chunk_episodes: int = RAY_CHUNK_EPISODES) -> None:
+    """Run specs as Ray tasks (one CPU each) on the cluster at `address` ("auto", "HOST:PORT", "ray://HOST:PORT").
+
+    Run files travel with the tasks, so the workers need no shared filesystem.  Each run is a chain of tasks of at
+    most `chunk_episodes` training episodes (the last one also evaluates); every task starts from the files the
+    previous one brought back to `root` (its state.pt), so a worker that dies mid-run loses only its chunk: Ray
+    re-runs that task (`RAY_TASK_RETRIES`) from the last files, and training resumes bit for bit, giving the same
+    files as an uninterrupted run.  A driver stopped mid-sweep resumes the same way on its next call.  Ray is the
+    optional extra ``agv-mujoco[ray]``; see docs/experiments.md for clusters.
+    """
     try:
         import ray
     except ImportError:
         raise SystemExit("--ray needs Ray, which is not installed: pip install 'agv-mujoco[ray]'") from None
-    ray.init(address=address)
-    remote = ray.remote(num_cpus=1)(_execute_packed)
-    pending = {remote.remote(spec, pack(root / spec.out)): spec for spec in sorted(specs, key=_cost, reverse=True)}
-    while pending:
-        [ready], _ = ray.wait(list(pending))
-        spec = pending.pop(ready)
-        summary, files = ray.get(ready)
-        unpack(files, root / spec.out)
-        report(summary)
+    if chunk_episodes < 1:
+        raise ValueError(f"chunk_episodes must be at least 1, got {chunk_episodes}")
+    ray.init(address=address, log_to_driver=False)
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=RAY_TASK_RETRIES)(_execute_packed)
+        pending: dict[Any, tuple[RunSpec, int]] = {}
+        wall: dict[str, float] = {}
+
+        def submit(spec: RunSpec) -> None:
+            run_dir = root / spec.out
+            until = min(spec.episodes, _episodes_on_disk(run_dir) + chunk_episodes)
+            pending[remote.remote(spec, pack(run_dir), until)] = (spec, until)
+
+        for spec in sorted(specs, key=_cost, reverse=True):
+            submit(spec)
+        while pending:
+            [ready], _ = ray.wait(list(pending))
+            spec, until = pending.pop(ready)
+            summary, files = ray.get(ready)
+            unpack(files, root / spec.out)
+            wall[spec.out] = wall.get(spec.out, 0.0) + summary["wall_s"]
+            if until < spec.episodes:
+                submit(spec)
+            else:
+                report({**summary, "wall_s": wall.pop(spec.out)})
+    finally:
+        ray.shutdown()

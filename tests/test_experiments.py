@@ -1,7 +1,7 @@
 """The paper-reproduction sweep (scripts/reproduce_paper.py): --quick end to end through local worker processes,
-finished runs skipped on a re-run, interrupted runs resumed, the Ray path's packing, and Ray's absence reported."""
+finished runs skipped on a re-run, interrupted runs resumed, the Ray path's packing, and Ray's absence reported.
+The Ray cluster itself: tests/test_ray.py."""
 
-import importlib.util
 import json
 import sys
 from pathlib import Path
@@ -64,8 +64,8 @@ def test_packed_execution_returns_every_file(tmp_path):
     assert {"config.json", "metrics.csv", "policy.pt", *(f"eval-paper-10-{m}.json" for m in MODES)} <= set(files)
 
 
-@pytest.mark.skipif(importlib.util.find_spec("ray") is not None, reason="Ray is installed")
-def test_ray_missing_is_one_line(tmp_path):
+def test_ray_missing_is_one_line(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # what `import ray` meets where the extra is not installed
     with pytest.raises(SystemExit, match=r"pip install 'agv-mujoco\[ray\]'") as exc:
         run_ray([], tmp_path, "auto")
     assert "\n" not in str(exc.value)
