@@ -60,8 +60,6 @@ def record_run(path: Path, episodes: int = 3, physical: bool = False, seed: int 
             sent.append({"episode": episode, "step": info["step"], "action": action, "q": q.tolist(),
                          "reward": reward, "cell": list(info["cell"]), "terms": info["reward_terms"]})
             done = terminated or truncated
-            if physical:
-                recorder.on_frame(np.full((24, 32, 3), 40 * episode, dtype=np.uint8))
     wrapped.close()
     recorder.close()
     return sent

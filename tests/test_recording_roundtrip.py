@@ -1,20 +1,23 @@
-"""Every channel round-trips through the stock `mcap` reader with Foxglove's exact schema names."""
+"""Every channel round-trips through the stock `mcap` reader with Foxglove's exact schema names, and holds what a
+Foxglove user needs: the whole scene in every `/scene`, a coloured map, paths, poses, sensor frames."""
 
 from __future__ import annotations
 
 import json
-import math
 
+import numpy as np
 import pytest
 from mcap.reader import make_reader
 from recording_helpers import START_NS, record_run
 
 from agv_mujoco.maps import resolve
+from agv_mujoco.planning import shortest_length
 from agv_mujoco.recording import read_messages, topics
 from agv_mujoco.recording.reader import protobuf_decoder
-from agv_mujoco.recording.scene import cell_centre
+from agv_mujoco.recording.scene import MAP_RGBA, cell_centre
 
 LAYOUT = resolve("paper-10").layouts[0]
+AGV = topics.ROOT
 
 
 @pytest.fixture(scope="module")
@@ -36,15 +39,15 @@ def stock_messages(path):
 
 
 def test_stock_reader_sees_foxglove_schemas(grid_log, physical_log):
-    for path, expected in ((grid_log[0], {topics.MAP, topics.SCENE, topics.TF, topics.POSE, topics.STEP,
-                                          topics.EPISODE}),
-                           (physical_log[0], {topics.MAP, topics.SCENE, topics.TF, topics.POSE, topics.RANGEFINDERS,
-                                              topics.WHEELS, topics.STEP, topics.EPISODE, topics.CAMERA})):
+    json_names = {topics.STEP: topics.STEP_SCHEMA, topics.EPISODE: topics.EPISODE_SCHEMA,
+                  AGV.wheels: topics.WHEELS_SCHEMA}
+    shared = {topics.MAP, topics.SCENE, AGV.tf, AGV.pose, AGV.path, topics.STEP, topics.EPISODE}
+    for path, expected in ((grid_log[0], shared), (physical_log[0], shared | {AGV.wheels})):
         messages, summary = stock_messages(path)
         seen = {c.topic: s.name for s, c, _ in messages}
         assert set(seen) == expected
         for topic, schema in seen.items():
-            assert schema == topics.FOXGLOVE_SCHEMAS.get(topic, topics.JSON_SCHEMAS.get(topic, ("",))[0])
+            assert schema == (topics.foxglove_schema(topic) or json_names[topic])
         assert summary.statistics.message_count == len(messages)
 
 
@@ -68,6 +71,25 @@ def test_step_records_carry_what_the_loop_sent(grid_log):
         assert set(got["neighbours"]) == {"up", "down", "left", "right"}
 
 
+def test_the_step_schema_follows_the_observation(tmp_path):
+    from agv_mujoco.env import AGVEnv
+    from agv_mujoco.mdp import MDPConfig
+    from agv_mujoco.recording import RecordingWrapper
+    from agv_mujoco.recording.inspection import check, csv_columns, export_csv, state_dim
+
+    env = RecordingWrapper(AGVEnv("paper-10", mdp_config=MDPConfig(observation_extension="position", max_steps=3)),
+                           tmp_path / "x.mcap")
+    env.reset(seed=0)
+    while not any(env.step(3)[2:4]):
+        pass
+    env.close()
+    assert state_dim(tmp_path / "x.mcap") == 10
+    assert check(tmp_path / "x.mcap").problems == []
+    assert export_csv(tmp_path / "x.mcap", tmp_path / "x.csv") == 3
+    header, *rows = [line.split(",") for line in (tmp_path / "x.csv").read_text().splitlines()]
+    assert header == csv_columns(10) and all(len(row) == len(header) for row in rows)
+
+
 def test_episode_summaries_match_the_steps(grid_log):
     path, sent = grid_log
     episodes = [m for _, _, m in read_messages(path, [topics.EPISODE])]
@@ -80,8 +102,8 @@ def test_episode_summaries_match_the_steps(grid_log):
 
 def test_pose_follows_the_cell_in_the_world_frame(grid_log):
     path, sent = grid_log
-    poses = [m for _, _, m in read_messages(path, [topics.POSE])]
-    transforms = [m for _, _, m in read_messages(path, [topics.TF])]
+    poses = [m for _, _, m in read_messages(path, [AGV.pose])]
+    transforms = [m.transforms[0] for _, _, m in read_messages(path, [AGV.tf])]
     assert len(poses) == len(transforms) == len(sent) + 3  # one initial pose per episode
     x, y = cell_centre(tuple(sent[-1]["cell"]), LAYOUT)
     assert (poses[-1].pose.position.x, poses[-1].pose.position.y) == pytest.approx((x, y))
@@ -89,27 +111,54 @@ def test_pose_follows_the_cell_in_the_world_frame(grid_log):
     assert transforms[-1].translation.x == pytest.approx(x)
 
 
-def test_map_grid_and_shelf_cubes(grid_log):
-    (_, _, grid), = read_messages(grid_log[0], [topics.MAP])
+def test_map_cells_carry_distinct_colours(grid_log):
+    (_, _, grid), *_ = read_messages(grid_log[0], [topics.MAP])
     assert grid.column_count == LAYOUT.cols and grid.cell_size.x == LAYOUT.cell_size
-    rows = [grid.data[i * grid.row_stride:(i + 1) * grid.row_stride] for i in range(LAYOUT.rows)]
-    top_row = [v - 256 if v > 127 else v for v in rows[-1]]  # int8 cells; a Grid's first row is at y = 0
-    assert top_row == LAYOUT.values()[0].tolist()
-    (_, _, update), = read_messages(grid_log[0], [topics.SCENE])
-    shelves = next(e for e in update.entities if e.id == "shelves")
-    assert len(shelves.cubes) == int(LAYOUT.obstacles.sum())
+    assert [f.name for f in grid.fields] == ["value", "red", "green", "blue", "alpha"]
+    cells = np.frombuffer(grid.data, dtype=np.uint8).reshape(LAYOUT.rows, LAYOUT.cols, grid.cell_stride)
+    top_row = cells[-1, :, 0].view(np.int8)  # a Grid's first row is at y = 0, so the map's top row comes last
+    assert top_row.tolist() == LAYOUT.values()[0].tolist()
+    for value, rgba in MAP_RGBA.items():
+        assert (cells[np.flipud(LAYOUT.values()) == value][:, 1:] == rgba).all()
+    assert len(set(MAP_RGBA.values())) == 3
+
+
+def test_every_scene_holds_the_whole_world(grid_log):
+    updates = [m for _, _, m in read_messages(grid_log[0], [topics.SCENE])]
+    assert len(updates) >= 3  # at least one per episode
+    for update in updates:
+        entities = {e.id: e for e in update.entities}
+        assert set(entities) == {"shelves", "goal", "start", "shortest_path", "agv"}
+        assert len(entities["shelves"].cubes) == int(LAYOUT.obstacles.sum())
+        (path,) = entities["shortest_path"].lines
+        assert len(path.points) == shortest_length(LAYOUT.obstacles, LAYOUT.start, LAYOUT.goal) + 1
+        assert entities["agv"].frame_locked and entities["agv"].frame_id == "agv"
+
+
+def test_the_scene_is_resent_within_a_long_episode(tmp_path):
+    from agv_mujoco.recording.recorder import SCENE_EVERY_S
+
+    record_run(tmp_path / "long.mcap", episodes=1, max_steps=200)
+    times = [t for _, t, _ in read_messages(tmp_path / "long.mcap", [topics.SCENE])]
+    gaps = np.diff(times) / 1e9
+    assert len(times) >= 4 and gaps.max() <= SCENE_EVERY_S + 0.3
+
+
+def test_the_driven_path_ends_where_the_agv_is(grid_log):
+    path, sent = grid_log
+    updates = [m for _, _, m in read_messages(path, [AGV.path])]
+    (last,) = updates[-1].entities[0].lines
+    x, y = cell_centre(tuple(sent[-1]["cell"]), LAYOUT)
+    assert (last.points[-1].x, last.points[-1].y) == pytest.approx((x, y))
+    start = cell_centre(LAYOUT.start, LAYOUT)
+    assert (last.points[0].x, last.points[0].y) == pytest.approx(start)
 
 
 def test_physical_channels(physical_log):
     path, sent = physical_log
-    scans = [m for _, _, m in read_messages(path, [topics.RANGEFINDERS])]
-    wheels = [m for _, _, m in read_messages(path, [topics.WHEELS])]
-    assert len(scans) == len(wheels) == len(sent) + 2
-    assert list(scans[-1].ranges[:1]) == [0.5] and math.isinf(scans[-1].ranges[1])
-    assert scans[-1].frame_id == "agv" and scans[-1].end_angle == pytest.approx(3 * math.pi / 2)
+    wheels = [m for _, _, m in read_messages(path, [AGV.wheels])]
+    assert len(wheels) == len(sent) + 2
     assert wheels[-1]["command"] == [1.0, -1.0] and wheels[-1]["velocity"] == [0.9, -0.8]
-    frames = [m for _, _, m in read_messages(path, [topics.CAMERA])]
-    assert len(frames) == len(sent) and frames[0].format == "jpeg" and frames[0].data[:2] == b"\xff\xd8"
 
 
 def test_metadata_and_mjcf_attachment(physical_log):
@@ -125,59 +174,5 @@ def test_metadata_and_mjcf_attachment(physical_log):
 
 def test_protobuf_decoder_reads_schema_records(grid_log):
     messages, _ = stock_messages(grid_log[0])
-    schema, _, message = next((s, c, m) for s, c, m in messages if c.topic == topics.TF)
-    assert protobuf_decoder(schema)(message.data).child_frame_id == "agv"
-
-
-def test_the_mujoco_world_records_its_physical_channels(tmp_path):
-    pytest.importorskip("agv_mujoco.worlds.mujoco")
-    from agv_mujoco.env import AGVEnv
-    from agv_mujoco.mdp import MDPConfig
-    from agv_mujoco.recording import RecordingWrapper
-
-    env = RecordingWrapper(AGVEnv("paper-10", world="mujoco", mdp_config=MDPConfig(max_steps=3)), tmp_path / "m.mcap")
-    for seed in range(2):
-        env.reset(seed=seed)
-        while not any(env.step(3)[2:4]):
-            pass
-    env.close()
-    scans = [m for _, _, m in read_messages(tmp_path / "m.mcap", [topics.RANGEFINDERS])]
-    wheels = [m for _, _, m in read_messages(tmp_path / "m.mcap", [topics.WHEELS])]
-    assert len(scans) == len(wheels) > 8 and len(scans[0].ranges) == 4  # sampled during moves, not only after
-    sim = [w["sim_time"] for w in wheels]
-    restart = sim.index(0.0, 1)
-    assert sim[0] == 0.0 and max(sim[:restart]) > 1.0  # simulated time restarts each episode ...
-    times = [t for _, t, _ in read_messages(tmp_path / "m.mcap")]
-    assert times == sorted(times)  # ... the log time does not
-    with (tmp_path / "m.mcap").open("rb") as f:
-        (attachment,) = make_reader(f).iter_attachments()
-    assert attachment.data.lstrip().startswith(b"<mujoco")
-
-
-def test_a_render_records_its_video_frames(tmp_path):
-    pytest.importorskip("agv_mujoco.worlds.mujoco")
-    from agv_mujoco.recording import open_recorder
-    from agv_mujoco.rendering import render_episode
-
-    recorder = open_recorder(tmp_path / "r.mcap", command="test")
-    video = render_episode("optimal", LAYOUT, tmp_path / "r.mp4", fps=4, observers=[recorder], width=64, height=48,
-                           max_steps=2, progress=False)
-    recorder.close()
-    frames = [(t, m) for _, t, m in read_messages(tmp_path / "r.mcap", [topics.CAMERA])]
-    assert 0 < len(frames) <= video.frames and all(m.format == "jpeg" for _, m in frames)
-    steps = [t for _, t, _ in read_messages(tmp_path / "r.mcap", [topics.STEP])]
-    assert frames[0][0] <= steps[0] <= frames[-1][0]  # frames sit on the same clock as the steps
-
-
-def test_a_new_task_on_the_same_map_republishes_only_the_pads(tmp_path):
-    from agv_mujoco.env import AGVEnv
-    from agv_mujoco.recording import RecordingWrapper
-
-    env = RecordingWrapper(AGVEnv("paper-10", task="random"), tmp_path / "t.mcap")
-    for seed in range(3):
-        env.reset(seed=seed)
-        env.step(0)
-    env.close()
-    updates = [m for _, _, m in read_messages(tmp_path / "t.mcap", [topics.SCENE])]
-    assert [sorted(e.id for e in u.entities) for u in updates] == [
-        ["agv", "goal", "shelves", "start"], ["goal", "start"], ["goal", "start"]]
+    schema, _, message = next((s, c, m) for s, c, m in messages if c.topic == AGV.tf)
+    assert protobuf_decoder(schema)(message.data).transforms[0].child_frame_id == "agv"

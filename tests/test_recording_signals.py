@@ -73,4 +73,4 @@ def test_sigkill_loses_at_most_the_episode_in_flight(tmp_path):
     assert [e["episode"] for e in saved.episodes] == list(range(FINISHED))
     assert all(len(saved.steps[e["episode"]]) == e["steps"] for e in saved.episodes)
     assert check(tmp_path / "saved.mcap").problems == []
-    assert {s.topic for s in saved.channel_stats()} >= {topics.STEP, topics.TF, topics.MAP}
+    assert {s.topic for s in saved.channel_stats()} >= {topics.STEP, topics.ROOT.tf, topics.MAP}

@@ -63,15 +63,15 @@ def run(args: argparse.Namespace) -> int:
 
     check_paths(inputs={"--policy": args.policy, "--map": map_file(args.map)},
                 outputs={"--json": args.json, "--record": args.record})
-    if args.record is not None and args.workers != 1:
-        raise CLIError("--record watches the live episodes, so it needs --workers 1")
+    if (args.record is not None or args.live is not None) and args.workers != 1:
+        raise CLIError("--record and --live watch the episodes as they run: each needs --workers 1")
     if args.loop_memory and args.mode != "greedy":
         raise CLIError("--loop-memory is an option of greedy acting; drop it or use --mode greedy")
     physics = config_overrides(PhysicsConfig, args.physics, "--physics")
     policy = load_policy_file(args.policy)
     load_map(args.map)  # a bad map is refused before the log is opened
     observers = record_observers(args, config={"policy": str(args.policy), "mdp": policy.mdp, "physics": physics},
-                                 seeds={"transfer": args.seed})
+                                 seeds={"transfer": args.seed}, world_namespaces=True)
     report = transfer(policy, args.map, tasks=args.tasks, seed=args.seed, mode=args.mode, task=args.task,
                       physics=physics, workers=args.workers, observers=observers, tau=args.tau,
                       loop_memory=args.loop_memory, max_steps=args.max_steps, progress=show_progress(args))

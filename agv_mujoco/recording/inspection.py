@@ -22,6 +22,7 @@ from mcap.records import Attachment, McapRecord, Message, Metadata
 from agv_mujoco.atomic import atomic_write
 from agv_mujoco.recording import topics
 from agv_mujoco.recording.reader import TRUNCATED, LogScan
+from agv_mujoco.recording.validation import MessageValidator
 
 EPISODE_KEYS = ("episode", "return", "steps", "success", "optimal_length", "collisions")
 STEP_KEYS = ("episode", "step", "state", "action", "q_values", "reward", "terms", "epsilon", "tau", "terminated",
@@ -46,11 +47,38 @@ class ChannelStats:
     messages: int
 
 
+@dataclass(frozen=True)
+class Selection:
+    """Which messages a pass looks at: `topics` (None: all) between `start_s` and `end_s` seconds after the log's
+    first message (None: open)."""
+
+    topics: frozenset[str] | None = None
+    start_s: float | None = None
+    end_s: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.start_s is not None and self.end_s is not None and self.end_s < self.start_s:
+            raise ValueError(f"--end {self.end_s:g} is before --start {self.start_s:g}")
+
+    def wants(self, topic: str, seconds: float) -> bool:
+        return ((self.topics is None or topic in self.topics)
+                and (self.start_s is None or seconds >= self.start_s)
+                and (self.end_s is None or seconds <= self.end_s))
+
+
+EVERYTHING = Selection()
+
+
 @dataclass
 class Tally:
-    """Running counts over a pass: per-channel messages, time span and order, episode summaries, steps seen."""
+    """Running counts over a pass: per-channel messages, time span and order, episode summaries, steps seen.
+
+    `selection` limits what is counted (topics, a time range); `origin_ns`, the log's first message, is what the
+    time range is measured from whatever the selection."""
 
     scan: LogScan
+    selection: Selection = EVERYTHING
+    origin_ns: int | None = None
     counts: Counter[int] = field(default_factory=Counter)
     start_ns: int | None = None
     end_ns: int | None = None
@@ -68,8 +96,12 @@ class Tally:
             if channel is None:
                 self.bad_records[f"message on unknown channel {record.channel_id}"] += 1
                 return
-            self.counts[record.channel_id] += 1
             t = record.log_time
+            if self.origin_ns is None:
+                self.origin_ns = t
+            if not self.selection.wants(channel.topic, (t - self.origin_ns) / 1e9):
+                return
+            self.counts[record.channel_id] += 1
             if self.end_ns is not None and t < self.end_ns:
                 self.backwards += 1
             self.start_ns = t if self.start_ns is None else min(self.start_ns, t)
@@ -100,6 +132,8 @@ class Tally:
     def channel_stats(self) -> list[ChannelStats]:
         out = []
         for cid, channel in sorted(self.scan.channels.items()):
+            if self.selection.topics is not None and channel.topic not in self.selection.topics:
+                continue
             schema = self.scan.schemas.get(channel.schema_id)
             out.append(ChannelStats(channel.topic, schema.name if schema else "", channel.message_encoding,
                                     self.counts[cid]))
@@ -114,20 +148,30 @@ class Tally:
         return {ep: len(steps) for ep, steps in self.steps.items() if ep not in done}
 
 
-def tally(path: str | Path, validate_crcs: bool = False) -> Tally:
+def tally(path: str | Path, validate_crcs: bool = False, selection: Selection = EVERYTHING) -> Tally:
     scan = LogScan(Path(path), validate_crcs=validate_crcs)
-    result = Tally(scan)
+    result = Tally(scan, selection)
     for record in scan.records():
         result.add(record)
     return result
 
 
-def step_records(path: str | Path) -> Iterator[tuple[int, dict[str, Any]]]:
-    """(log time ns, step record) for every well-formed step record, in file order."""
-    for _, message in LogScan(Path(path)).messages([topics.STEP]):
-        step = decode_record(message.data, STEP_KEYS)
-        if step is not None:
-            yield message.log_time, step
+def selected_messages(scan: LogScan, selection: Selection = EVERYTHING) -> Iterator[tuple[Any, Message]]:
+    """(channel, message) in file order for the messages `selection` wants."""
+    origin = None
+    for channel, message in scan.messages():
+        origin = message.log_time if origin is None else origin
+        if selection.wants(channel.topic, (message.log_time - origin) / 1e9):
+            yield channel, message
+
+
+def step_records(path: str | Path, selection: Selection = EVERYTHING) -> Iterator[tuple[int, dict[str, Any]]]:
+    """(log time ns, step record) for every well-formed step record `selection` wants, in file order."""
+    for channel, message in selected_messages(LogScan(Path(path)), selection):
+        if channel.topic == topics.STEP:
+            step = decode_record(message.data, STEP_KEYS)
+            if step is not None:
+                yield message.log_time, step
 
 
 def episode_steps(path: str | Path, episode: int) -> Iterator[dict[str, Any]]:
@@ -135,13 +179,31 @@ def episode_steps(path: str | Path, episode: int) -> Iterator[dict[str, Any]]:
 
 
 SIDES = ("up", "down", "left", "right")
-CSV_COLUMNS = (["log_time_ns", "episode", "step"] + [f"state_{i}" for i in range(6)] + ["action"]
-               + [f"q_{i}" for i in range(4)] + ["reward", "r1", "r2", "r3", "r4", "rho", "epsilon", "tau",
-                                                 "terminated", "truncated", "done", "row", "col", "blocked"]
-               + [f"neighbour_{side}" for side in SIDES])
 
 
-def _csv_row(log_time: int, step: dict[str, Any]) -> list[Any]:
+def state_dim(path: str | Path) -> int | None:
+    """The observation size the log's step schema declares (None: no step record, or a schema without a size)."""
+    scan = LogScan(Path(path))
+    for channel, _ in scan.messages([topics.STEP]):
+        schema = scan.schemas.get(channel.schema_id)
+        try:
+            return int(json.loads(schema.data)["properties"]["state"]["maxItems"])
+        except (AttributeError, ValueError, KeyError, TypeError):
+            return None
+    return None
+
+
+def csv_columns(dim: int) -> list[str]:
+    return (["log_time_ns", "episode", "step"] + [f"state_{i}" for i in range(dim)] + ["action"]
+            + [f"q_{i}" for i in range(4)] + ["reward", "r1", "r2", "r3", "r4", "rho", "epsilon", "tau",
+                                              "terminated", "truncated", "done", "row", "col", "blocked"]
+            + [f"neighbour_{side}" for side in SIDES])
+
+
+def _csv_row(log_time: int, step: dict[str, Any], dim: int) -> list[Any]:
+    if len(step["state"]) != dim:
+        raise ValueError(f"episode {step['episode']} step {step['step']} has {len(step['state'])} state values, "
+                         f"the log's step schema {dim}")
     q = step["q_values"] or [None] * 4
     terms = step["terms"]
     return ([log_time, step["episode"], step["step"], *step["state"], step["action"], *q, step["reward"],
@@ -150,14 +212,21 @@ def _csv_row(log_time: int, step: dict[str, Any]) -> list[Any]:
              *(step["neighbours"][side] for side in SIDES)])
 
 
-def export_csv(path: str | Path, out: str | Path) -> int:
-    """Write the step channel as one CSV row per step (empty cells where a value was not recorded)."""
+def export_csv(path: str | Path, out: str | Path, selection: Selection = EVERYTHING) -> int:
+    """Write the step channel as one CSV row per step (empty cells where a value was not recorded), with one
+    state column per value the log's step schema declares (the first record's size for a schema without one)."""
     rows = 0
+    steps = step_records(path, selection)
+    first = next(steps, None)
+    dim = state_dim(path) or (len(first[1]["state"]) if first else 6)
     with atomic_write(out, newline="") as f:  # a failed export leaves no half CSV
         writer = csv.writer(f)
-        writer.writerow(CSV_COLUMNS)
-        for log_time, step in step_records(path):
-            writer.writerow(_csv_row(log_time, step))
+        writer.writerow(csv_columns(dim))
+        for log_time, step in [first] if first else []:
+            writer.writerow(_csv_row(log_time, step, dim))
+            rows += 1
+        for log_time, step in steps:
+            writer.writerow(_csv_row(log_time, step, dim))
             rows += 1
     return rows
 
@@ -170,9 +239,15 @@ class CheckReport:
 
 def check(path: str | Path) -> CheckReport:
     """Integrity: readable to the end with valid CRCs, an index the stock reader accepts and agrees with, log times
-    that never go back, Foxglove's schema names, and every episode's steps numbered 1..n matching its summary."""
-    result = tally(path, validate_crcs=True)
-    scan = result.scan
+    that never go back, every message valid against its schema (`validation.MessageValidator`: the official
+    Foxglove protobuf classes, JSON Schema for ours), and every episode's steps numbered 1..n matching its summary."""
+    scan = LogScan(Path(path), validate_crcs=True)
+    result = Tally(scan)
+    validator = MessageValidator(scan.schemas, scan.channels)
+    for record in scan.records():
+        result.add(record)
+        if isinstance(record, Message):
+            validator.add(record)
     problems: list[str] = []
     notes: list[str] = []
     problems += [f"damaged {chunk}; --salvage OUT keeps every other record" for chunk in scan.damaged]
@@ -197,10 +272,7 @@ def check(path: str | Path) -> CheckReport:
     problems += [f"{count} {reason}(s)" for reason, count in sorted(result.bad_records.items())]
     if result.backwards:
         problems.append(f"{result.backwards} messages go back in log time")
-    for stat in result.channel_stats():
-        expected = topics.FOXGLOVE_SCHEMAS.get(stat.topic)
-        if expected is not None and stat.schema != expected:
-            problems.append(f"{stat.topic} has schema {stat.schema!r}, Foxglove expects {expected!r}")
+    problems += validator.problems()
     by_episode = {e["episode"]: e for e in result.episodes}
     for episode, steps in sorted(result.steps.items()):
         if steps != list(range(1, len(steps) + 1)):

@@ -34,7 +34,7 @@ def _as_mapping(config: Any) -> Mapping[str, Any]:
 
 
 def open_recorder(
-    path: str | Path,
+    path: str | Path | None,
     *,
     command: str | None = None,
     arguments: Mapping[str, Any] | None = None,
@@ -42,11 +42,11 @@ def open_recorder(
     seeds: Mapping[str, Any] | None = None,
     **options: Any,
 ) -> McapRecorder:
-    """Open an MCAP log at `path` with metadata records "run" (command and its parsed arguments), "config", "seeds"
-    and "versions".
+    """Open an MCAP log at `path` (None: a live view only, `live=Address(...)`) with metadata records "run" (command
+    and its parsed arguments), "config", "seeds" and "versions".
 
     `config` is a dataclass or a mapping (each top-level field becomes one key, values as JSON); `options` go to
-    `McapRecorder` (e.g. `grid_step_s`, `start_time_ns`).
+    `McapRecorder` (e.g. `grid_step_s`, `start_time_ns`, `live`, `world_namespaces`).
     """
     run: dict[str, Any] = {"command": command if command is not None else " ".join(sys.argv)}
     if arguments:

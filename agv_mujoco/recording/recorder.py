@@ -1,11 +1,18 @@
-"""`McapRecorder`: a `RunObserver` that writes a run to one MCAP file that Foxglove opens as it is.
+"""`McapRecorder`: a `RunObserver` that publishes a run as Foxglove channels, to an MCAP file that Foxglove opens as
+it is, to a live Foxglove WebSocket view (`live.LiveServer`), or both.
 
-It writes through foxglove-sdk, which encodes Foxglove's own schemas natively, into a private `foxglove.Context`,
-so two recorders, or any other Foxglove logging in the process, never mix their channels.
+It publishes through foxglove-sdk, which encodes Foxglove's own schemas natively, into a private `foxglove.Context`,
+so two recorders, or any other Foxglove logging in the process, never mix their channels; the MCAP writer and the
+live server are that context's sinks.
 
 A step only captures what it must (its log time, the event, the physical pose at that moment); the messages are
 built and written in one burst when the episode ends.  Written step by step between the learner's updates, the
-same work cost ~90 µs a step in training (cold caches), ~3x what the burst costs (docs/recording.md).
+same work cost ~90 µs a step in training (cold caches), ~3x what the burst costs (docs/recording.md).  While a live
+client watches, messages go out as they happen instead; while nobody watches a live-only run, nothing is built.
+
+What makes a log readable from any point: every `/scene` holds the whole world and is re-sent at each episode start
+and every `SCENE_EVERY_S` of log time (with the map), and every transform message carries the sensors' static
+frames, so a seek anywhere finds the shelves, the map, the paths and the frames.
 
 What makes the file survive a crash:
 
@@ -31,21 +38,24 @@ from typing import TYPE_CHECKING, Any
 import foxglove
 import numpy as np
 from foxglove.channels import (
+    CameraCalibrationChannel,
     CompressedImageChannel,
-    FrameTransformChannel,
+    FrameTransformsChannel,
     GridChannel,
     LaserScanChannel,
     PoseInFrameChannel,
     SceneUpdateChannel,
 )
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
-from foxglove.messages import CompressedImage, LaserScan
+from foxglove.messages import CompressedImage, FrameTransform, FrameTransforms
 
 from agv_mujoco.layout import Layout
 from agv_mujoco.observers import EpisodeSummary, StepEvent
-from agv_mujoco.recording import scene, topics
+from agv_mujoco.recording import scene, sensors, topics
+from agv_mujoco.recording.camera import CameraView, calibration
 from agv_mujoco.recording.clock import LogClock
-from agv_mujoco.recording.telemetry import RANGEFINDER_ANGLES, Telemetry, scan_ranges, telemetry_source
+from agv_mujoco.recording.live import Address, LiveServer
+from agv_mujoco.recording.telemetry import Telemetry, telemetry_source
 
 if TYPE_CHECKING:
     from agv_mujoco.env import AGVEnv
@@ -57,21 +67,33 @@ MAX_PENDING = 20_000
 """Deferred writes held before they are written anyway (without a flush), bounding memory in very long episodes."""
 
 MOTION_HZ = 10.0
-"""Pose, rangefinder and wheel samples per simulated second while the physical AGV moves (one move is ~1.3 s):
-a dozen samples per move plays back smoothly in Foxglove; 20 Hz doubled the recorder's share of a physical
-evaluation (scripts/bench_mcap.py)."""
+"""Pose, ray and wheel samples per simulated second while the physical AGV moves (one move is ~1.3 s): a dozen
+samples per move plays back smoothly in Foxglove; 20 Hz doubled the recorder's share of a physical evaluation
+(scripts/bench_mcap.py)."""
+
+SCENE_EVERY_S = 10.0
+"""Log seconds between re-sends of the scene and map within an episode (besides one at every episode start), so
+a player that looks back only a little, or a live client that just connected, still finds the world."""
+
+PATH_EVERY_S = 2.5
+"""Log seconds between updates of the driven path (10 grid steps, about two physical moves), and one at the
+episode end: the path is one growing line, so updating it every step would cost O(steps^2)."""
+
+PATH_SPACING = 0.05
+"""New driven-path point only once the AGV moved this many cell sizes from the last (turning in place adds none)."""
 
 _WRITE_OPTIONS = MCAPWriteOptions(compression=MCAPCompression.Zstd, compression_threads=0)
 """zstd on the calling thread: the default spawns a compression thread per core, which competes with the training
 loop on a small machine; an episode's chunk is small, so compressing it inline is cheap."""
 
 _TYPED_CHANNELS = {
-    topics.MAP: GridChannel,
-    topics.SCENE: SceneUpdateChannel,
-    topics.TF: FrameTransformChannel,
-    topics.POSE: PoseInFrameChannel,
-    topics.RANGEFINDERS: LaserScanChannel,
-    topics.CAMERA: CompressedImageChannel,
+    "foxglove.Grid": GridChannel,
+    "foxglove.SceneUpdate": SceneUpdateChannel,
+    "foxglove.FrameTransforms": FrameTransformsChannel,
+    "foxglove.PoseInFrame": PoseInFrameChannel,
+    "foxglove.LaserScan": LaserScanChannel,
+    "foxglove.CompressedImage": CompressedImageChannel,
+    "foxglove.CameraCalibration": CameraCalibrationChannel,
 }
 
 
@@ -101,46 +123,79 @@ def _floats(values: Any) -> list[float] | None:
     return values.tolist() if isinstance(values, np.ndarray) else [float(v) for v in values]
 
 
+def observation_kind(config: Any) -> str:
+    """What the observation holds, for the step schema: the MDP's observation kind and any extension."""
+    kind = str(getattr(config, "observation", "paper"))
+    extension = getattr(config, "observation_extension", "none")
+    return kind if extension in (None, "none") else f"{kind}+{extension}"
+
+
+class _AgvTrack:
+    """What the recorder keeps per AGV namespace: its sensor mounts and the path driven this episode."""
+
+    def __init__(self, agv: topics.AgvNamespace) -> None:
+        self.agv = agv
+        self.static: list[FrameTransform] = []
+        self.rangefinders: list[sensors.SensorMount] = []
+        self.lidar: sensors.SensorMount | None = None
+        self.path: list[tuple[float, float]] = []
+        self.path_ns = 0
+
+
 class McapRecorder:
-    """Write a run (episodes of steps) as Foxglove channels, JSON RL records, metadata and attachments.
+    """Publish a run (episodes of steps) as Foxglove channels, JSON RL records, metadata and attachments.
 
     Args:
-        path: the .mcap file to write (replaced when `overwrite`, the default, as a rerun should).
+        path: the .mcap file to write (replaced when `overwrite`, the default, as a rerun should); None for a
+            live view only.
         metadata: MCAP metadata records, name -> {key: value}; values that are not strings are stored as JSON.
         grid_step_s: log time per step where the world has no clock of its own (the grid).
         motion_hz: samples per simulated second during a physical move, taken from the wheel controller's tick
             hooks; 0 logs the physical channels once per step only.
         start_time_ns: log time of the first record; the wall clock by default, so Foxglove shows when it ran.
+        live: serve the channels over the Foxglove WebSocket protocol at this address as well.
+        world_namespaces: put each world's AGV under its own namespace (`/grid/...`, `/mujoco/...`), for logs
+            that hold episodes of both worlds (a transfer).
     """
 
     def __init__(
         self,
-        path: str | Path,
+        path: str | Path | None,
         *,
         metadata: Mapping[str, Mapping[str, Any]] | None = None,
         grid_step_s: float = GRID_STEP_S,
         motion_hz: float = MOTION_HZ,
         start_time_ns: int | None = None,
         overwrite: bool = True,
+        live: Address | None = None,
+        world_namespaces: bool = False,
     ) -> None:
-        self.path = Path(path)
+        if path is None and live is None:
+            raise ValueError("a recorder needs a file, a live address or both")
+        self.path = None if path is None else Path(path)
         self._context = foxglove.Context()
-        self._writer = foxglove.open_mcap(self.path, allow_overwrite=overwrite, context=self._context,
-                                          writer_options=_WRITE_OPTIONS)
+        self._writer = None if path is None else foxglove.open_mcap(
+            self.path, allow_overwrite=overwrite, context=self._context, writer_options=_WRITE_OPTIONS)
+        self.live = None if live is None else LiveServer(live, self._context)
         self._channels: dict[str, Any] = {}
         self._clock = LogClock(start_time_ns)
         self._grid_step_s = grid_step_s
         self._motion_period = 1.0 / motion_hz if motion_hz > 0 else 0.0
+        self._world_namespaces = world_namespaces
         self._hooks: list[Any] | None = None
         self._next_sample = 0.0
         self._env: AGVEnv | None = None
         self._episode = 0
         self._layout: Layout | None = None
+        self._tracks: dict[topics.AgvNamespace, _AgvTrack] = {}
+        self._track: _AgvTrack | None = None
+        self._scene_ns = 0
         self._model: Any = None
         self._mjcf_hash: int | None = None
         self._sim_start = 0.0
         self._telemetry: Callable[[], Telemetry] | None = None
         self._data: Any = None
+        self._camera: CameraView | None = None
         self._pending: list[tuple[Callable[..., None], int, tuple[Any, ...]]] = []
         self._closed = False
         for name, values in (metadata or {}).items():
@@ -157,16 +212,22 @@ class McapRecorder:
     def on_step(self, event: StepEvent) -> None:
         if self._env is None:
             raise RuntimeError("on_step before on_episode_start: the recorder needs the env to place the AGV")
+        if not self._publishing():
+            return
         if self._telemetry is not None:
             telemetry = self._telemetry()
             ns = self._clock.at(telemetry["sim_time"] - self._sim_start)
         else:
             telemetry, ns = None, self._clock.at(event.step * self._grid_step_s)
-        self._defer(self._write_step, ns, event, telemetry)
+        self._capture(self._write_step, ns, event, telemetry, getattr(self._env.world, "last_scan", None))
 
     def on_episode_end(self, summary: EpisodeSummary) -> None:
         self._detach_motion()
         self._drain()
+        ns = self._clock.last
+        if self._track is not None and self._publishing():
+            self._log(self._track.agv.path, scene.driven_path(self._track.agv, self._track.path,
+                                                              self._layout.cell_size, ns), ns)
         self._log_json(topics.EPISODE, {
             "episode": summary.episode,
             "return": float(summary.episode_return),
@@ -175,40 +236,53 @@ class McapRecorder:
             "optimal_length": summary.optimal_length,
             "collisions": int(summary.collisions),
             "extra": summary.extra,
-        }, self._clock.last)
+        }, ns)
         self.flush()
 
     def close(self) -> None:
-        """Finish the file (summary section, indexes). Safe to call twice, and called at exit if forgotten."""
+        """Finish the file (summary section, indexes) and stop the live server. Safe to call twice, and called at
+        exit if forgotten."""
         if self._closed:
             return
         self._detach_motion()
         self._drain()
         self._closed = True
-        self._writer.close()
+        if self._writer is not None:
+            self._writer.close()
+        if self.live is not None:
+            self.live.stop()
         _unregister(self)
 
     # -- extras for loops that have more to say ----------------------------------------------------------------------
     def write_metadata(self, name: str, values: Mapping[str, Any]) -> None:
-        self._writer.write_metadata(name, {str(k): v if isinstance(v, str) else json.dumps(v, default=_jsonable)
-                                           for k, v in values.items()})
+        if self._writer is not None:
+            self._writer.write_metadata(name, {str(k): v if isinstance(v, str) else json.dumps(v, default=_jsonable)
+                                               for k, v in values.items()})
 
     def on_frame(self, rgb: np.ndarray, quality: int = 85) -> None:
-        """A camera frame (H x W x 3 uint8), JPEG-compressed (0.8 ms at 320x240), for renderers to pass on.
+        """A camera frame (H x W x 3 uint8) of the world's camera, JPEG-compressed (0.8 ms at 320x240), for renderers
+        to pass on, with the camera's pose and calibration.
 
         It is stamped with the physical world's simulated time when there is one (a renderer samples frames
         mid-move), else with the time of the last step."""
+        if not self._publishing():
+            return
         from PIL import Image
 
         buffer = io.BytesIO()
-        Image.fromarray(np.asarray(rgb, dtype=np.uint8)).save(buffer, format="JPEG", quality=quality)
-        data = getattr(getattr(self._env, "world", None), "data", None)
+        frame = np.asarray(rgb, dtype=np.uint8)
+        Image.fromarray(frame).save(buffer, format="JPEG", quality=quality)
+        world = getattr(self._env, "world", None)
+        data = getattr(world, "data", None)
         ns = self._clock.last if data is None else self._clock.at(data.time - self._sim_start)
-        self._defer(self._write_frame, ns, buffer.getvalue())
+        if self._camera is None and data is not None:
+            self._camera = CameraView(world, world.camera)
+        pose = None if self._camera is None else self._camera.transform(ns)
+        self._capture(self._write_frame, ns, buffer.getvalue(), frame.shape[1], frame.shape[0], pose)
 
     def flush(self) -> None:
         """Close the chunk in progress and hand it to the OS: what is written so far survives a SIGKILL."""
-        if not self._closed:
+        if not self._closed and self._writer is not None:
             self._writer.flush()
 
     def __enter__(self) -> McapRecorder:
@@ -218,39 +292,100 @@ class McapRecorder:
         self.close()
 
     # -- internals ---------------------------------------------------------------------------------------------------
+    def _publishing(self) -> bool:
+        """Whether messages are wanted at all: always with a file, only while a client watches a live-only run."""
+        return self._writer is not None or self.live.watched
+
     def _channel(self, topic: str) -> Any:
         channel = self._channels.get(topic)
         if channel is None:
-            if topic in _TYPED_CHANNELS:
-                channel = _TYPED_CHANNELS[topic](topic, context=self._context)
-            else:
-                name, _ = topics.JSON_SCHEMAS[topic]
-                schema = foxglove.Schema(name=name, encoding="jsonschema", data=topics.json_schema_bytes(topic))
-                channel = foxglove.Channel(topic, schema=schema, message_encoding="json", context=self._context)
-            self._channels[topic] = channel
+            schema = topics.foxglove_schema(topic)
+            if schema is None:
+                raise KeyError(f"{topic}: a JSON channel must be opened with its schema first")
+            channel = self._channels[topic] = _TYPED_CHANNELS[schema](topic, context=self._context)
         return channel
 
+    def _open_json(self, topic: str, name: str, schema: dict[str, Any]) -> None:
+        if topic not in self._channels:
+            self._channels[topic] = foxglove.Channel(
+                topic, schema=foxglove.Schema(name=name, encoding="jsonschema", data=topics.schema_bytes(schema)),
+                message_encoding="json", context=self._context)
+
+    def _log(self, topic: str, message: Any, ns: int) -> None:
+        self._channel(topic).log(message, log_time=ns)
+
     def _log_json(self, topic: str, record: Mapping[str, Any], ns: int) -> None:
-        self._channel(topic).log(_dumps(record), log_time=ns)
+        self._channels[topic].log(_dumps(record), log_time=ns)
+
+    def _namespace(self) -> topics.AgvNamespace:
+        return topics.AgvNamespace(world=self._env.world.name) if self._world_namespaces else topics.ROOT
+
+    def _open_channels(self, track: _AgvTrack) -> None:
+        """Every channel of the episode exists before its first message, so a live client can subscribe to all of
+        them from the start; the step schema follows this run's observation."""
+        env, agv = self._env, track.agv
+        state_dim = int(env.observation_space.shape[0])
+        step = self._channels.get(topics.STEP)
+        if step is None:
+            self._open_json(topics.STEP, topics.STEP_SCHEMA, topics.step_schema(state_dim,
+                                                                                observation_kind(env.config)))
+            self._state_dim = state_dim
+        elif state_dim != self._state_dim:
+            raise ValueError(f"the observation changed from {self._state_dim} to {state_dim} values within one log")
+        self._open_json(topics.EPISODE, topics.EPISODE_SCHEMA, topics.EPISODE_JSON_SCHEMA)
+        for topic in (topics.MAP, topics.SCENE, agv.tf, agv.pose, agv.path):
+            self._channel(topic)
+        if self._telemetry is not None:
+            self._channel(agv.rays)
+            self._open_json(agv.wheels, topics.WHEELS_SCHEMA, topics.WHEELS_JSON_SCHEMA)
 
     def _open_episode(self) -> None:
-        """Start the episode's stretch of log time; publish the map, scene and MJCF when they changed."""
+        """Start the episode's stretch of log time; publish the world; attach the MJCF when the model is new."""
         self._detach_motion()
         self._drain()  # a loop that skipped on_episode_end still gets the last episode written
         ns = self._clock.begin_episode()
         env = self._env
         layout = env.layout
-        previous = self._layout
-        new_map = previous is None or previous.cell_size != layout.cell_size or not np.array_equal(
-            previous.obstacles, layout.obstacles)
-        if new_map or previous.goal != layout.goal:
-            self._channel(topics.MAP).log(scene.map_grid(layout, ns), log_time=ns)
-        if new_map or previous != layout:
-            self._channel(topics.SCENE).log(scene.scene(layout, ns, with_shelves=new_map), log_time=ns)
+        new_layout = layout != self._layout
         self._layout = layout
-        mjcf = getattr(env.world, "mjcf_xml", None)
-        model = getattr(env.world, "model", None)
-        if callable(mjcf) and (model is None or model is not self._model):
+        agv = self._namespace()
+        track = self._tracks.get(agv)
+        if track is None:
+            track = self._tracks[agv] = _AgvTrack(agv)
+        self._track = track
+        self._telemetry = telemetry_source(env.world)
+        self._camera = None
+        self._open_channels(track)
+        self._attach_mjcf(ns)
+        if self._telemetry is None:
+            x, y = scene.cell_centre(layout.start, layout)
+            yaw = 0.0
+        else:
+            telemetry = self._telemetry()
+            self._sim_start = telemetry["sim_time"]
+            x, y, yaw = telemetry["x"], telemetry["y"], telemetry["yaw"]
+        track.rangefinders = sensors.rangefinder_mounts(env.world) if self._telemetry is not None else []
+        track.lidar = None
+        track.static = sensors.mount_transforms(agv, track.rangefinders, ns)
+        track.path, track.path_ns = [(x, y)], ns
+        if self._publishing():
+            self._write_world(ns)
+            stale = self._tracks.values() if new_layout else [track]
+            for other in stale:  # paths driven on another map, or in this world's previous episode
+                self._log(other.agv.path, scene.driven_path(other.agv, [(x, y)] if other is track else [],
+                                                            layout.cell_size, ns), ns)
+            if self._telemetry is None:
+                self._log_pose(x, y, yaw, ns)
+            else:
+                self._write_sample(ns, telemetry)
+        if self._telemetry is not None:
+            self._attach_motion()
+
+    def _attach_mjcf(self, ns: int) -> None:
+        world = self._env.world
+        mjcf = getattr(world, "mjcf_xml", None)
+        model = getattr(world, "model", None)
+        if self._writer is not None and callable(mjcf) and (model is None or model is not self._model):
             # The world keeps its compiled model while the map stays; writing the XML costs ~20 ms, so only a new
             # model gets a new attachment.
             self._model = model
@@ -259,15 +394,12 @@ class McapRecorder:
                 self._mjcf_hash = hash(xml)
                 self._writer.attach(log_time=ns, create_time=ns, name=f"episode-{self._episode}.xml",
                                     media_type=topics.MJCF_MEDIA_TYPE, data=xml.encode())
-        self._telemetry = telemetry_source(env.world)
-        if self._telemetry is None:
-            x, y = scene.cell_centre(layout.start, layout)
-            self._log_pose(x, y, 0.0, ns)
-        else:
-            telemetry = self._telemetry()
-            self._sim_start = telemetry["sim_time"]
-            self._write_sample(ns, telemetry)
-            self._attach_motion()
+
+    def _write_world(self, ns: int) -> None:
+        """The map and the whole scene (every AGV seen so far gets its box)."""
+        self._scene_ns = ns
+        self._log(topics.MAP, scene.map_grid(self._layout, ns), ns)
+        self._log(topics.SCENE, scene.scene(self._layout, list(self._tracks), ns), ns)
 
     def _attach_motion(self) -> None:
         self._detach_motion()
@@ -284,15 +416,19 @@ class McapRecorder:
 
     def _on_tick(self) -> None:
         """A wheel-controller tick mid-move (50 per simulated second by default): sample the AGV when one is due."""
-        if self._data.time + 1e-9 < self._next_sample:
+        if self._data.time + 1e-9 < self._next_sample or not self._publishing():
             return
         telemetry = self._telemetry()
         sim_time = telemetry["sim_time"]
         self._next_sample = sim_time + self._motion_period
-        self._defer(self._write_sample, self._clock.at(sim_time - self._sim_start), telemetry)
+        self._capture(self._write_sample, self._clock.at(sim_time - self._sim_start), telemetry)
 
-    # -- deferred writes: what a step captured, written at the episode's end -----------------------------------------
-    def _defer(self, write: Callable[..., None], ns: int, *args: Any) -> None:
+    # -- captured writes: deferred to the episode's end, or written at once while a live client watches ----------------
+    def _capture(self, write: Callable[..., None], ns: int, *args: Any) -> None:
+        if self.live is not None and self.live.watched:
+            self._drain()
+            write(ns, *args)
+            return
         self._pending.append((write, ns, args))
         if len(self._pending) >= MAX_PENDING:
             self._drain()
@@ -302,12 +438,16 @@ class McapRecorder:
         for write, ns, args in pending:
             write(ns, *args)
 
-    def _write_step(self, ns: int, event: StepEvent, telemetry: Telemetry | None) -> None:
+    def _write_step(self, ns: int, event: StepEvent, telemetry: Telemetry | None, lidar: Any) -> None:
         if telemetry is None:
             x, y = scene.cell_centre(event.info["cell"], self._layout)
-            self._log_pose(x, y, scene.ACTION_YAWS[event.action], ns)
+            yaw = scene.ACTION_YAWS[event.action]
+            self._log_pose(x, y, yaw, ns)
         else:
+            x, y, yaw = telemetry["x"], telemetry["y"], telemetry["yaw"]
             self._write_sample(ns, telemetry)
+        if lidar is not None:
+            self._write_lidar(ns, lidar, x, y, yaw)
         terms = event.terms  # read field by field: dataclasses.asdict deep-copies and costs 6 µs a step
         up, down, left, right = np.asarray(event.next_obs)[2:6].tolist()
         self._log_json(topics.STEP, {
@@ -328,24 +468,46 @@ class McapRecorder:
             "blocked": bool(event.info.get("blocked", False)),
         }, ns)
 
+    def _write_lidar(self, ns: int, scan: Any, x: float, y: float, yaw: float) -> None:
+        track = self._track
+        if track.lidar is None:
+            track.lidar = sensors.lidar_mount(x, y, yaw, scan)
+            track.static = [*track.static, *sensors.mount_transforms(track.agv, [track.lidar], ns)]
+        self._log(track.agv.lidar, sensors.laser_scan(track.agv, scan, yaw, ns), ns)
+
     def _write_sample(self, ns: int, telemetry: Telemetry) -> None:
-        """The physical AGV at one moment: pose, rangefinders (`foxglove.LaserScan` in the AGV frame), wheels."""
+        """The physical AGV at one moment: pose, rangefinder rays (from each sensor's frame), wheels."""
+        agv = self._track.agv
         self._log_pose(telemetry["x"], telemetry["y"], telemetry["yaw"], ns)
-        self._channel(topics.RANGEFINDERS).log(LaserScan(
-            timestamp=scene.stamp(ns), frame_id=topics.AGV_FRAME, start_angle=RANGEFINDER_ANGLES[0],
-            end_angle=RANGEFINDER_ANGLES[-1], ranges=scan_ranges(telemetry["rangefinders"])), log_time=ns)
+        if self._track.rangefinders:
+            self._log(agv.rays, sensors.rays(agv, self._track.rangefinders, telemetry["rangefinders"], ns), ns)
         wheels = {"command": telemetry["wheel_commands"], "velocity": telemetry["wheel_velocities"],
                   "sim_time": telemetry["sim_time"]}
-        self._log_json(topics.WHEELS, wheels, ns)
+        self._log_json(agv.wheels, wheels, ns)
 
-    def _write_frame(self, ns: int, jpeg: bytes) -> None:
-        self._channel(topics.CAMERA).log(
-            CompressedImage(timestamp=scene.stamp(ns), frame_id="camera", data=jpeg, format="jpeg"), log_time=ns)
+    def _write_frame(self, ns: int, jpeg: bytes, width: int, height: int, pose: FrameTransforms | None) -> None:
+        if pose is not None:
+            self._log(topics.CAMERA_TF, pose, ns)
+            self._log(topics.CAMERA_CALIBRATION, calibration(self._camera.fovy, width, height, ns), ns)
+        self._log(topics.CAMERA, CompressedImage(timestamp=scene.stamp(ns), frame_id=topics.CAMERA_FRAME, data=jpeg,
+                                                 format="jpeg"), ns)
 
     def _log_pose(self, x: float, y: float, yaw: float, ns: int) -> None:
-        transform, pose = scene.agv_pose(x, y, yaw, ns)
-        self._channel(topics.TF).log(transform, log_time=ns)
-        self._channel(topics.POSE).log(pose, log_time=ns)
+        """The AGV's pose (with its static sensor frames), the driven path when due, the world when due."""
+        track = self._track
+        agv = track.agv
+        moving, pose = scene.agv_pose(agv, x, y, yaw, ns)
+        self._log(agv.tf, FrameTransforms(transforms=[moving, *track.static]), ns)
+        self._log(agv.pose, pose, ns)
+        spacing = PATH_SPACING * self._layout.cell_size
+        last_x, last_y = track.path[-1]
+        if abs(x - last_x) + abs(y - last_y) >= spacing:
+            track.path.append((x, y))
+        if ns - track.path_ns >= PATH_EVERY_S * 1e9:
+            track.path_ns = ns
+            self._log(agv.path, scene.driven_path(agv, track.path, self._layout.cell_size, ns), ns)
+        if ns - self._scene_ns >= SCENE_EVERY_S * 1e9 or (self.live is not None and self.live.take_new_subscription()):
+            self._write_world(ns)
 
 
 # -- process-wide safety net -----------------------------------------------------------------------------------------

@@ -1,12 +1,18 @@
-"""The map, the shelves and the AGV's pose as Foxglove messages, in the world frame of DESIGN.md.
+"""The map, the scene (shelves, pads, shortest path, AGV boxes), paths and poses as Foxglove messages, in the world
+frame of DESIGN.md.
 
 x grows with the column, y grows upwards (against the row); cell centres sit at ((col + 1/2) s, (rows - row - 1/2) s).
 A `foxglove.Grid` stores its rows from the origin upwards, so the map's rows are written bottom row first.
+
+Every `/scene` message holds the whole world.  Foxglove's 3D panel shows the latest message of a topic at the
+playback time, so a scene split over several messages (shelves once, pads per task) loses the shelves as soon as a
+seek lands after a pads-only update; a complete scene, re-sent per episode and periodically, rebuilds on any seek.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from foxglove.messages import (
@@ -14,8 +20,11 @@ from foxglove.messages import (
     CubePrimitive,
     FrameTransform,
     Grid,
+    LinePrimitive,
+    LinePrimitiveLineType,
     PackedElementField,
     PackedElementFieldNumericType,
+    Point3,
     Pose,
     PoseInFrame,
     Quaternion,
@@ -27,7 +36,8 @@ from foxglove.messages import (
 )
 
 from agv_mujoco.layout import Cell, Layout
-from agv_mujoco.recording.topics import AGV_FRAME, WORLD_FRAME
+from agv_mujoco.planning import shortest_path
+from agv_mujoco.recording.topics import WORLD_FRAME, AgvNamespace
 
 ACTION_YAWS = (math.pi / 2, -math.pi / 2, math.pi, 0.0)
 """Heading after each action (up, down, left, right): on the grid the AGV faces where it last tried to go."""
@@ -35,7 +45,16 @@ ACTION_YAWS = (math.pi / 2, -math.pi / 2, math.pi, 0.0)
 SHELF_COLOR = Color(r=0.55, g=0.4, b=0.25, a=1.0)
 GOAL_COLOR = Color(r=0.1, g=0.8, b=0.2, a=0.6)
 START_COLOR = Color(r=0.2, g=0.4, b=0.9, a=0.6)
-AGV_COLOR = Color(r=0.95, g=0.6, b=0.1, a=1.0)
+SHORTEST_COLOR = Color(r=0.1, g=0.9, b=0.9, a=0.9)
+AGV_COLORS = {"": Color(r=0.95, g=0.6, b=0.1, a=1.0), "mujoco": Color(r=0.95, g=0.6, b=0.1, a=1.0),
+              "grid": Color(r=0.6, g=0.3, b=0.9, a=0.7)}
+"""AGV box and driven-path colour per world: orange for the physical AGV (and a single-world log), violet for the
+grid's in a transfer log, so the two overlaid episodes are told apart."""
+
+MAP_RGBA = {-1: (60, 60, 66, 255), 0: (225, 225, 225, 255), 1: (40, 200, 70, 255)}
+"""Colour of each map value (obstacle dark grey, free light grey, goal green), carried in the grid's own
+red/green/blue/alpha fields: the 3D panel's "RGBA (separate fields)" colour mode shows them exactly, whatever the
+value range (the shipped layout selects it; docs/recording.md says how to by hand)."""
 
 
 def cell_centre(cell: Cell, layout: Layout) -> tuple[float, float]:
@@ -48,23 +67,30 @@ def stamp(ns: int) -> Timestamp:
     return Timestamp(ns // 1_000_000_000, ns % 1_000_000_000)
 
 
-def _yaw_quaternion(yaw: float) -> Quaternion:
+def yaw_quaternion(yaw: float) -> Quaternion:
     return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
 
 
 def _pose(x: float, y: float, z: float = 0.0, yaw: float = 0.0) -> Pose:
-    return Pose(position=Vector3(x=x, y=y, z=z), orientation=_yaw_quaternion(yaw))
+    return Pose(position=Vector3(x=x, y=y, z=z), orientation=yaw_quaternion(yaw))
+
+
+_MAP_FIELDS = [PackedElementField(name="value", offset=0, type=PackedElementFieldNumericType.Int8)] + [
+    PackedElementField(name=name, offset=1 + i, type=PackedElementFieldNumericType.Uint8)
+    for i, name in enumerate(("red", "green", "blue", "alpha"))]
 
 
 def map_grid(layout: Layout, ns: int) -> Grid:
-    """The paper's value map (-1 obstacle, 0 free, 1 goal) as one int8 field named "value"."""
-    data = np.ascontiguousarray(np.flipud(layout.values()), dtype=np.int8)
+    """The paper's value map: field "value" (int8: -1 obstacle, 0 free, 1 goal) and its colour (`MAP_RGBA`)."""
+    values = np.flipud(layout.values()).astype(np.int8)
+    cells = np.zeros(values.shape + (5,), dtype=np.uint8)
+    cells[..., 0] = values.view(np.uint8)
+    for value, rgba in MAP_RGBA.items():
+        cells[values == value, 1:] = rgba
     return Grid(
         timestamp=stamp(ns), frame_id=WORLD_FRAME, pose=_pose(0.0, 0.0),
         column_count=layout.cols, cell_size=Vector2(x=layout.cell_size, y=layout.cell_size),
-        row_stride=layout.cols, cell_stride=1,
-        fields=[PackedElementField(name="value", offset=0, type=PackedElementFieldNumericType.Int8)],
-        data=data.tobytes(),
+        row_stride=5 * layout.cols, cell_stride=5, fields=_MAP_FIELDS, data=cells.tobytes(),
     )
 
 
@@ -74,34 +100,57 @@ def _cube(cell: Cell, layout: Layout, height: float, color: Color, shrink: float
     return CubePrimitive(pose=_pose(x, y, height / 2), size=Vector3(x=s * shrink, y=s * shrink, z=height), color=color)
 
 
-def scene(layout: Layout, ns: int, with_shelves: bool = True) -> SceneUpdate:
-    """Flat start and goal pads; with `with_shelves` (a new map) also the shelves as cubes one cell high and an AGV
-    box locked to the AGV frame.
+def line(points: Sequence[tuple[float, float]], z: float, thickness: float, color: Color) -> LinePrimitive:
+    return LinePrimitive(type=LinePrimitiveLineType.LineStrip, pose=_pose(0.0, 0.0), thickness=thickness,
+                         points=[Point3(x=x, y=y, z=z) for x, y in points], color=color)
 
-    Entities keep fixed ids, so an update replaces the previous one in Foxglove's 3D panel and a new task on the same
-    map only needs the pads.
-    """
-    t = stamp(ns)
 
-    def entity(name: str, frame: str, cubes: list[CubePrimitive], locked: bool = False) -> SceneEntity:
-        return SceneEntity(timestamp=t, frame_id=frame, id=name, frame_locked=locked, cubes=cubes)
+def shortest_path_points(layout: Layout) -> list[tuple[float, float]]:
+    """Cell centres of one shortest path from start to goal (empty when the goal cannot be reached)."""
+    cells = shortest_path(layout.obstacles, layout.start, layout.goal) or []
+    return [cell_centre(cell, layout) for cell in cells]
 
-    entities = [entity("goal", WORLD_FRAME, [_cube(layout.goal, layout, 0.02 * layout.cell_size, GOAL_COLOR, 0.8)]),
-                entity("start", WORLD_FRAME, [_cube(layout.start, layout, 0.02 * layout.cell_size, START_COLOR, 0.8)])]
-    if with_shelves:
-        s = layout.cell_size
-        obstacles = [(int(r), int(c)) for r, c in zip(*np.nonzero(layout.obstacles), strict=True)]
-        agv = CubePrimitive(pose=_pose(0.0, 0.0, 0.15 * s), size=Vector3(x=0.6 * s, y=0.45 * s, z=0.3 * s),
-                            color=AGV_COLOR)
-        entities += [entity("shelves", WORLD_FRAME, [_cube(cell, layout, s, SHELF_COLOR) for cell in obstacles]),
-                     entity("agv", AGV_FRAME, [agv], locked=True)]
+
+def scene(layout: Layout, agvs: Sequence[AgvNamespace], ns: int) -> SceneUpdate:
+    """The whole world: shelves (cubes one cell high), start and goal pads, the shortest path, and one box per AGV
+    locked to its frame.  Entities keep fixed ids, so each update replaces the last in Foxglove's 3D panel."""
+    t, s = stamp(ns), layout.cell_size
+
+    def entity(name: str, frame: str, locked: bool = False, **primitives: list) -> SceneEntity:
+        return SceneEntity(timestamp=t, frame_id=frame, id=name, frame_locked=locked, **primitives)
+
+    obstacles = [(int(r), int(c)) for r, c in zip(*np.nonzero(layout.obstacles), strict=True)]
+    entities = [
+        entity("shelves", WORLD_FRAME, cubes=[_cube(cell, layout, s, SHELF_COLOR) for cell in obstacles]),
+        entity("goal", WORLD_FRAME, cubes=[_cube(layout.goal, layout, 0.02 * s, GOAL_COLOR, 0.8)]),
+        entity("start", WORLD_FRAME, cubes=[_cube(layout.start, layout, 0.02 * s, START_COLOR, 0.8)]),
+        entity("shortest_path", WORLD_FRAME,
+               lines=[line(shortest_path_points(layout), 0.03 * s, 0.06 * s, SHORTEST_COLOR)]),
+    ]
+    for agv in agvs:
+        box = CubePrimitive(pose=_pose(0.0, 0.0, 0.15 * s), size=Vector3(x=0.6 * s, y=0.45 * s, z=0.3 * s),
+                            color=AGV_COLORS.get(agv.world, AGV_COLORS[""]))
+        entities.append(entity(agv.frame, agv.frame, locked=True, cubes=[box]))
     return SceneUpdate(entities=entities)
 
 
-def agv_pose(x: float, y: float, yaw: float, ns: int) -> tuple[FrameTransform, PoseInFrame]:
-    """The world -> agv transform (what moves the AGV box and the scan in the 3D panel) and the same pose as a
-    `PoseInFrame` (what plots and the pose display read); the parts are built once for both."""
-    t, position, orientation = stamp(ns), Vector3(x=x, y=y, z=0.0), _yaw_quaternion(yaw)
-    return (FrameTransform(timestamp=t, parent_frame_id=WORLD_FRAME, child_frame_id=AGV_FRAME, translation=position,
-                           rotation=orientation),
-            PoseInFrame(timestamp=t, frame_id=WORLD_FRAME, pose=Pose(position=position, orientation=orientation)))
+def driven_path(agv: AgvNamespace, points: Sequence[tuple[float, float]], cell_size: float, ns: int) -> SceneUpdate:
+    """The path the AGV has driven so far this episode, as one line strip (id "driven") in the world frame."""
+    color = AGV_COLORS.get(agv.world, AGV_COLORS[""])
+    strip = line(points, 0.05 * cell_size, 0.04 * cell_size, color)
+    return SceneUpdate(entities=[SceneEntity(timestamp=stamp(ns), frame_id=WORLD_FRAME, id="driven", lines=[strip])])
+
+
+def transform(parent: str, child: str, x: float, y: float, z: float, rotation: Quaternion,
+              ns: int) -> FrameTransform:
+    return FrameTransform(timestamp=stamp(ns), parent_frame_id=parent, child_frame_id=child,
+                          translation=Vector3(x=x, y=y, z=z), rotation=rotation)
+
+
+def agv_pose(agv: AgvNamespace, x: float, y: float, yaw: float, ns: int) -> tuple[FrameTransform, PoseInFrame]:
+    """The world -> AGV transform (what moves the AGV box, its sensors and rays in the 3D panel) and the same pose
+    as a `PoseInFrame` (what plots and the pose display read); the parts are built once for both."""
+    t, position, orientation = stamp(ns), Vector3(x=x, y=y, z=0.0), yaw_quaternion(yaw)
+    moving = FrameTransform(timestamp=t, parent_frame_id=WORLD_FRAME, child_frame_id=agv.frame, translation=position,
+                            rotation=orientation)
+    return moving, PoseInFrame(timestamp=t, frame_id=WORLD_FRAME, pose=Pose(position=position, orientation=orientation))

@@ -1,0 +1,56 @@
+"""Sensor readings are drawn from where they were measured: a rangefinder's ray in the log, carried into the world
+through the AGV's transform, ends where MuJoCo's own sensor site and reading put the hit."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from agv_mujoco.recording import read_messages, topics
+from agv_mujoco.recording.sensors import RANGEFINDER_SITES
+
+
+def _to_world(transform, point):
+    q, t = transform.rotation, transform.translation
+    yaw = 2 * math.atan2(q.z, q.w)
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([t.x + c * point.x - s * point.y, t.y + s * point.x + c * point.y, t.z + point.z])
+
+
+def test_rays_end_on_what_the_rangefinders_hit(tmp_path):
+    pytest.importorskip("agv_mujoco.worlds.mujoco")
+    from agv_mujoco.env import AGVEnv
+    from agv_mujoco.mdp import MDPConfig
+    from agv_mujoco.recording import RecordingWrapper
+
+    env = RecordingWrapper(AGVEnv("paper-10", world="mujoco", mdp_config=MDPConfig(max_steps=4)), tmp_path / "m.mcap")
+    env.reset(seed=0)
+    world = env.unwrapped.world
+    truth = []  # per step: MuJoCo's hit points, for the sensors that hit something
+    for action in (3, 1, 3, 1):
+        env.step(action)
+        hits = []
+        for name, distance in zip(RANGEFINDER_SITES, world.ranges(), strict=True):
+            site = world.data.site(f"range_{name}")
+            if distance >= 0:
+                hits.append(site.xpos + distance * site.xmat.reshape(3, 3)[:, 2])
+        truth.append(hits)
+    env.close()
+
+    steps = [t for _, t, _ in read_messages(tmp_path / "m.mcap", [topics.STEP])]
+    transforms = {t: m.transforms for _, t, m in read_messages(tmp_path / "m.mcap", [topics.ROOT.tf])}
+    rays = {t: m for _, t, m in read_messages(tmp_path / "m.mcap", [topics.ROOT.rays])}
+    assert len(steps) == 4
+    for t, hits in zip(steps, truth, strict=True):
+        moving = transforms[t][0]
+        assert moving.child_frame_id == "agv"
+        assert {f.child_frame_id for f in transforms[t][1:]} == {f"agv/range_{n}" for n in RANGEFINDER_SITES}
+        (entity,) = rays[t].entities
+        assert entity.frame_id == "agv" and entity.frame_locked
+        ends = entity.lines[0].points[1::2] if entity.lines else []
+        drawn = [_to_world(moving, p) for p in ends]
+        assert len(drawn) == len(hits) > 0
+        for got, want in zip(drawn, hits, strict=True):
+            assert np.linalg.norm(got - want) < 0.01  # within a centimetre of MuJoCo's hit point
