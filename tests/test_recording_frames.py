@@ -54,3 +54,34 @@ def test_rays_end_on_what_the_rangefinders_hit(tmp_path):
         assert len(drawn) == len(hits) > 0
         for got, want in zip(drawn, hits, strict=True):
             assert np.linalg.norm(got - want) < 0.01  # within a centimetre of MuJoCo's hit point
+
+
+def test_a_lidar_scan_is_a_laser_scan_in_its_own_frame(tmp_path):
+    from agv_mujoco.env import AGVEnv
+    from agv_mujoco.mdp import MDPConfig
+    from agv_mujoco.recording import RecordingWrapper
+
+    env = RecordingWrapper(AGVEnv("paper-10", mdp_config=MDPConfig(observation="lidar", max_steps=3)),
+                           tmp_path / "l.mcap")
+    env.reset(seed=0)
+    scans = []
+    for action in (1, 3, 0):  # down, right, up: the grid AGV faces each way in turn
+        env.step(action)
+        scans.append(env.unwrapped.world.last_scan)
+    env.close()
+    steps = [t for _, t, _ in read_messages(tmp_path / "l.mcap", [topics.STEP])]
+    transforms = {t: m.transforms for _, t, m in read_messages(tmp_path / "l.mcap", [topics.ROOT.tf])}
+    lasers = {t: m for _, t, m in read_messages(tmp_path / "l.mcap", [topics.ROOT.lidar])}
+    for t, scan in zip(steps, scans, strict=True):
+        laser = lasers[t]
+        assert laser.frame_id == "agv/lidar" and len(laser.ranges) == len(scan.ranges)
+        moving, mount = transforms[t][0], next(f for f in transforms[t] if f.child_frame_id == "agv/lidar")
+        step = (laser.end_angle - laser.start_angle) / (len(laser.ranges) - 1)
+        for i in (0, 7, len(scan.ranges) - 1):
+            bearing = laser.start_angle + i * step
+            beam = type(moving.translation)(x=mount.translation.x + laser.ranges[i] * math.cos(bearing),
+                                            y=mount.translation.y + laser.ranges[i] * math.sin(bearing), z=0.0)
+            got = _to_world(moving, beam)[:2]
+            want = np.asarray(scan.origin) + scan.ranges[i] * np.array([math.cos(scan.angles[i]),
+                                                                       math.sin(scan.angles[i])])
+            assert np.linalg.norm(got - want) < 1e-6

@@ -1,14 +1,27 @@
-"""`agv inspect FILE.mcap`: what a run log holds, one episode step by step, CSV export, integrity, salvage."""
+"""`agv inspect FILE.mcap`: what a run log holds, one episode step by step, CSV export, integrity, salvage, the
+episode figures, the messages themselves, and the Foxglove layout that fits the log."""
 
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 from datetime import UTC, datetime
 from pathlib import Path
 
 from agv_mujoco.cli.common import CLIError, check_paths, examples, non_negative_int, user_errors
 from agv_mujoco.layout import ACTION_NAMES
-from agv_mujoco.recording.inspection import Tally, check, episode_steps, export_csv, tally
+from agv_mujoco.recording.inspection import (
+    EVERYTHING,
+    Selection,
+    Tally,
+    check,
+    echo,
+    episode_steps,
+    export_csv,
+    log_namespaces,
+    tally,
+)
 from agv_mujoco.recording.reader import TRUNCATED
 from agv_mujoco.recording.salvage import salvage
 
@@ -17,8 +30,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
         "inspect", help="summarise, export, check or salvage an MCAP run log",
         description="Summarise an MCAP run log written with --record (channels, episodes), print one episode step "
-                    "by step, export the steps as CSV, check its integrity, or salvage a truncated file.",
+                    "by step, export the steps as CSV, plot the episode figures, print messages as JSON lines, "
+                    "check every message against its schema, salvage a truncated file, or write the Foxglove "
+                    "layout that opens it.  --topics, --start and --end narrow the summary, --csv, --plot and "
+                    "--echo to some topics and a stretch of log time.",
         epilog=examples("agv inspect run.mcap", "agv inspect run.mcap --episode 3",
+                        "agv inspect run.mcap --plot episodes.png --start 60",
+                        "agv inspect run.mcap --echo --topics /rl/episode",
+                        "agv inspect run.mcap --layout agv-layout.json",
                         "agv inspect killed.mcap --check || agv inspect killed.mcap --salvage fixed.mcap"))
     parser.add_argument("file", type=Path, help="an .mcap file written with --record")
     action = parser.add_mutually_exclusive_group()
@@ -26,23 +45,89 @@ def register(sub: argparse._SubParsersAction) -> None:
     action.add_argument("--csv", type=Path, metavar="OUT.csv", help="export the step channel as CSV")
     action.add_argument("--check", action="store_true", help="verify integrity; exit 1 on problems")
     action.add_argument("--salvage", type=Path, metavar="OUT.mcap", help="rewrite a truncated file into a valid one")
+    action.add_argument("--plot", type=Path, metavar="OUT.png",
+                        help="plot return, steps, success, epsilon and tau per episode")
+    action.add_argument("--echo", action="store_true",
+                        help="print the messages as JSON lines (topic, log time, decoded message)")
+    action.add_argument("--layout", type=Path, metavar="OUT.json",
+                        help="write the Foxglove layout for this log (3D scene, camera, plots); import it in "
+                             "Foxglove with Layouts -> Import from file")
+    parser.add_argument("--topics", nargs="+", metavar="TOPIC",
+                        help="only these topics (summary, --csv, --plot, --echo)")
+    parser.add_argument("--start", type=_seconds, metavar="S",
+                        help="only from S seconds after the log's first message (summary, --csv, --plot, --echo)")
+    parser.add_argument("--end", type=_seconds, metavar="S",
+                        help="only up to S seconds after the log's first message (summary, --csv, --plot, --echo)")
     parser.set_defaults(func=inspect)
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"invalid number of seconds: {text!r}") from None
+    if not value >= 0:
+        raise argparse.ArgumentTypeError(f"must be 0 or more seconds, got {text}")
+    return value
+
+
+def _selection(args: argparse.Namespace) -> Selection:
+    """The --topics/--start/--end selection, refused where it does not apply and for topics the log lacks."""
+    if args.topics is None and args.start is None and args.end is None:
+        return EVERYTHING
+    for flag, given in (("--check", args.check), ("--salvage", args.salvage), ("--episode", args.episode),
+                        ("--layout", args.layout)):
+        if given not in (None, False):
+            raise CLIError(f"--topics/--start/--end do not apply to {flag}, which reads the whole log")
+    if args.topics is not None:
+        known = {s.topic for s in tally(args.file).channel_stats()}
+        unknown = sorted(set(args.topics) - known)
+        if unknown:
+            raise CLIError(f"--topics: {', '.join(unknown)} not in {args.file} (it has {', '.join(sorted(known))})")
+    return Selection(None if args.topics is None else frozenset(args.topics), args.start, args.end)
 
 
 @user_errors
 def inspect(args: argparse.Namespace) -> int:
-    check_paths(inputs={"FILE": args.file}, outputs={"--csv": args.csv, "--salvage": args.salvage})
+    check_paths(inputs={"FILE": args.file}, outputs={"--csv": args.csv, "--salvage": args.salvage,
+                                                     "--plot": args.plot, "--layout": args.layout})
+    selection = _selection(args)
+    if args.layout is not None:
+        from agv_mujoco.atomic import atomic_write_text
+        from agv_mujoco.recording.foxglove_layout import layout_for, layout_json
+
+        namespaces, camera = log_namespaces(args.file)
+        atomic_write_text(args.layout, layout_json(layout_for(namespaces, camera=camera)))
+        names = ", ".join(agv.prefix or "/" for agv in namespaces)
+        print(f"wrote {args.layout}: Foxglove layout for {names}{' with the camera' if camera else ''}")
+        return 0
+    if args.plot is not None:
+        from agv_mujoco.recording.figures import plot_episodes
+
+        print(f"wrote {args.plot}: {plot_episodes(args.file, args.plot, selection)} episodes")
+        return 0
+    if args.echo:
+        return _echo(args.file, selection)
     if args.check:
         return _check(args.file)
     if args.salvage is not None:
         print(f"wrote {args.salvage}: {salvage(args.file, args.salvage).describe()}")
         return 0
     if args.csv is not None:
-        print(f"wrote {args.csv}: {export_csv(args.file, args.csv)} steps")
+        print(f"wrote {args.csv}: {export_csv(args.file, args.csv, selection)} steps")
         return 0
     if args.episode is not None:
         return _episode(args.file, args.episode)
-    _summary(args.file, tally(args.file))
+    _summary(args.file, tally(args.file, selection=selection))
+    return 0
+
+
+def _echo(path: Path, selection: Selection) -> int:
+    try:
+        for line in echo(path, selection):
+            print(line)
+    except BrokenPipeError:  # `agv inspect --echo ... | head`: the reader has all it wanted
+        sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - Python flushes stdout at exit; keep that quiet
     return 0
 
 

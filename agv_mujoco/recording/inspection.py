@@ -22,7 +22,7 @@ from mcap.records import Attachment, McapRecord, Message, Metadata
 from agv_mujoco.atomic import atomic_write
 from agv_mujoco.recording import topics
 from agv_mujoco.recording.reader import TRUNCATED, LogScan
-from agv_mujoco.recording.validation import MessageValidator
+from agv_mujoco.recording.validation import MessageValidator, official_class
 
 EPISODE_KEYS = ("episode", "return", "steps", "success", "optimal_length", "collisions")
 STEP_KEYS = ("episode", "step", "state", "action", "q_values", "reward", "terms", "epsilon", "tau", "terminated",
@@ -172,6 +172,40 @@ def step_records(path: str | Path, selection: Selection = EVERYTHING) -> Iterato
             step = decode_record(message.data, STEP_KEYS)
             if step is not None:
                 yield message.log_time, step
+
+
+def echo(path: str | Path, selection: Selection = EVERYTHING) -> Iterator[str]:
+    """The selected messages as JSON lines: topic, log time (ns and seconds from the log's first message) and the
+    message, decoded with the official Foxglove classes (protobuf) or as recorded (JSON)."""
+    from google.protobuf.json_format import MessageToDict
+
+    origin, decoders = None, {}
+    for channel, message in selected_messages(LogScan(Path(path)), selection):
+        origin = message.log_time if origin is None else origin
+        decode = decoders.get(channel.id)
+        if decode is None:
+            cls = official_class(channel.topic and topics.foxglove_schema(channel.topic) or "")
+            decode = decoders[channel.id] = json.loads if cls is None else (
+                lambda data, cls=cls: MessageToDict(cls.FromString(data), preserving_proto_field_name=True))
+        try:
+            body = decode(message.data)
+        except Exception as exc:  # a damaged record: say so on its line and go on
+            body = {"undecodable": f"{type(exc).__name__}: {exc}"}
+        yield json.dumps({"topic": channel.topic, "log_time_ns": message.log_time,
+                          "t_s": round((message.log_time - origin) / 1e9, 6), "message": body})
+
+
+def log_namespaces(path: str | Path) -> tuple[list[topics.AgvNamespace], bool]:
+    """The AGV namespaces a log's topics use (from its `.../pose` topics) and whether it has camera frames."""
+    found, camera = [], False
+    for stat in tally(path).channel_stats():
+        parts = stat.topic.strip("/").split("/")
+        camera |= stat.topic == topics.CAMERA
+        if parts[-1] == "pose" and len(parts) in (2, 3):
+            agv = topics.AgvNamespace(world=parts[0] if len(parts) == 3 else "", agv=parts[-2])
+            if agv not in found:
+                found.append(agv)
+    return found or [topics.ROOT], camera
 
 
 def episode_steps(path: str | Path, episode: int) -> Iterator[dict[str, Any]]:

@@ -442,12 +442,18 @@ class McapRecorder:
         if telemetry is None:
             x, y = scene.cell_centre(event.info["cell"], self._layout)
             yaw = scene.ACTION_YAWS[event.action]
-            self._log_pose(x, y, yaw, ns)
         else:
             x, y, yaw = telemetry["x"], telemetry["y"], telemetry["yaw"]
+        track = self._track
+        if lidar is not None and track.lidar is None:  # before the pose, whose transforms carry the LiDAR's frame
+            track.lidar = sensors.lidar_mount(x, y, yaw, lidar)
+            track.static = [*track.static, *sensors.mount_transforms(track.agv, [track.lidar], ns)]
+        if telemetry is None:
+            self._log_pose(x, y, yaw, ns)
+        else:
             self._write_sample(ns, telemetry)
         if lidar is not None:
-            self._write_lidar(ns, lidar, x, y, yaw)
+            self._log(track.agv.lidar, sensors.laser_scan(track.agv, lidar, yaw, ns), ns)
         terms = event.terms  # read field by field: dataclasses.asdict deep-copies and costs 6 µs a step
         up, down, left, right = np.asarray(event.next_obs)[2:6].tolist()
         self._log_json(topics.STEP, {
@@ -467,13 +473,6 @@ class McapRecorder:
             "neighbours": {"up": up, "down": down, "left": left, "right": right},
             "blocked": bool(event.info.get("blocked", False)),
         }, ns)
-
-    def _write_lidar(self, ns: int, scan: Any, x: float, y: float, yaw: float) -> None:
-        track = self._track
-        if track.lidar is None:
-            track.lidar = sensors.lidar_mount(x, y, yaw, scan)
-            track.static = [*track.static, *sensors.mount_transforms(track.agv, [track.lidar], ns)]
-        self._log(track.agv.lidar, sensors.laser_scan(track.agv, scan, yaw, ns), ns)
 
     def _write_sample(self, ns: int, telemetry: Telemetry) -> None:
         """The physical AGV at one moment: pose, rangefinder rays (from each sensor's frame), wheels."""

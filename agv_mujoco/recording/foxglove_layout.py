@@ -1,0 +1,73 @@
+"""The Foxglove layout that opens a run log ready to read: a 3D scene (map, shelves, AGV, rays, LiDAR, shortest and
+driven paths, camera frustum) beside the camera image and plots of reward, return, epsilon and tau.
+
+Built with foxglove-sdk's `foxglove.layouts`, the official types of Foxglove's layout JSON, so the format is
+Foxglove's own rather than a guess.  `layout_for(namespaces, ...)` fits the topics of one log (a transfer log has
+two AGV namespaces); `SHIPPED` is the layout for a single-world log, shipped as `foxglove-layout.json` beside this
+module (`agv inspect FILE --layout OUT.json` writes the one that fits FILE).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+
+import foxglove.layouts as fl
+
+from agv_mujoco.recording import topics
+
+SHIPPED = Path(__file__).with_name("foxglove-layout.json")
+
+MAP_SETTINGS = fl.BaseRendererGridTopicSettings(visible=True, color_mode="rgba-fields", frame_locked=False)
+"""The map's cells carry their own colour (`scene.MAP_RGBA`); "rgba-fields" shows it exactly."""
+
+
+def _three_d(namespaces: Sequence[topics.AgvNamespace], camera: bool) -> fl.ThreeDeePanel:
+    settings: dict[str, fl.BaseRendererTopicSettings] = {
+        topics.MAP: MAP_SETTINGS,
+        topics.SCENE: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
+    }
+    for agv in namespaces:
+        settings[agv.path] = fl.BaseRendererSceneUpdateTopicSettings(visible=True)
+        settings[agv.rays] = fl.BaseRendererSceneUpdateTopicSettings(visible=True)
+        settings[agv.lidar] = fl.BaseRendererLaserScanTopicSettings(visible=True, point_size=4, color_mode="flat",
+                                                                    flat_color="#ff3030")
+    if camera:
+        settings[topics.CAMERA] = fl.BaseRendererImageTopicSettings(visible=True,
+                                                                    camera_info_topic=topics.CAMERA_CALIBRATION)
+    return fl.ThreeDeePanel(title="warehouse", config=fl.ThreeDeeConfig(
+        fixed_frame=topics.WORLD_FRAME, follow_tf=topics.WORLD_FRAME, follow_mode="follow-none",
+        camera_state=fl.ThreeDeeCameraState(perspective=True, distance=18.0, phi=50.0, theta_offset=-90.0,
+                                            target_offset=(5.0, 5.0, 0.0)),
+        topics=settings,
+        scene=fl.BaseRendererSceneSettings(transforms=fl.BaseRendererTransforms(show_label=False, axis_size=0.25)),
+    ))
+
+
+def _plot(title: str, *series: tuple[str, str]) -> fl.PlotPanel:
+    return fl.PlotPanel(title=title, config=fl.PlotConfig(
+        paths=[fl.PlotSeries(value=value, label=label, enabled=True) for value, label in series], show_legend=True))
+
+
+def layout_for(namespaces: Sequence[topics.AgvNamespace] = (topics.ROOT,), camera: bool = True) -> fl.Layout:
+    """The layout for a log whose AGVs live under `namespaces`, with the camera panel when it has `/camera`."""
+    side: list[fl.SplitItem] = []
+    if camera:
+        side.append(fl.SplitItem(proportion=1.2, content=fl.ImagePanel(title="camera", config=fl.ImageConfig(
+            image_mode=fl.ImageModeConfig(image_topic=topics.CAMERA, calibration_topic=topics.CAMERA_CALIBRATION)))))
+    side += [
+        fl.SplitItem(content=_plot("reward", (f"{topics.STEP}.reward", "reward per step"))),
+        fl.SplitItem(content=_plot("return", (f"{topics.EPISODE}.return", "episode return"))),
+        fl.SplitItem(content=_plot("exploration", (f"{topics.STEP}.epsilon", "epsilon"),
+                                   (f"{topics.STEP}.tau", "tau"))),
+    ]
+    return fl.Layout(content=fl.SplitContainer(direction="row", items=[
+        fl.SplitItem(proportion=2, content=_three_d(namespaces, camera)),
+        fl.SplitItem(proportion=1, content=fl.SplitContainer(direction="column", items=side)),
+    ]))
+
+
+def layout_json(layout: fl.Layout) -> str:
+    """The layout as Foxglove imports it (Layouts -> Import from file), indented for people to read."""
+    return json.dumps(json.loads(layout.to_json()), indent=2) + "\n"
