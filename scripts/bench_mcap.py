@@ -1,14 +1,16 @@
-"""Cost of MCAP recording, in one run: a physical evaluation and a grid training, each with and without a recorder,
-and the recorder's own write rate.
+"""Cost of MCAP recording and of the live view, in one run: a physical evaluation and a grid training, each without
+an observer, recorded to MCAP, streamed live with no client connected, and both; and the recorder's own write rate.
 
-Variants alternate (off, on, off, on, ...) and the best of `--repeats` timings of each is compared; the timings are
+Variants alternate (off, record, live, record+live, off, ...) and the best of `--repeats` timings of each is
+compared; the timings are
 CPU seconds of this process (`time.process_time`), which other processes on a shared machine disturb far less than
 wall time, and which include every thread the writer could use.  Only ratios from the same run are reported.
 
 * physical evaluation: the shortest-path policy on the MuJoCo AGV, random tasks on paper-10 (the recorder samples
   the AGV at 10 Hz of simulated time and attaches the MJCF);
 * grid training: B-PER DQN (`agv_mujoco.training.train`) on paper-10, the recorder as a training observer;
-* write rate: grid steps fed straight to `McapRecorder.on_step` (3 messages each), messages per CPU second.
+* live: the same runs with a Foxglove WebSocket server on a free loopback port that no client connects to;
+* write rate: grid steps fed straight to `McapRecorder.on_step` (4 messages each), messages per CPU second.
 
     python scripts/bench_mcap.py [--physical-episodes 8] [--train-episodes 15] [--repeats 5]
 """
@@ -28,9 +30,14 @@ from agv_mujoco.observers import EpisodeSummary, RunObserver, StepEvent
 from agv_mujoco.planning import ACTION_DELTAS, shortest_path
 from agv_mujoco.recording import McapRecorder, open_recorder
 from agv_mujoco.recording.inspection import tally
+from agv_mujoco.recording.live import Address
 
 LIMITS = {"physical evaluation": 0.10, "grid training": 0.15}
+LIVE_LIMIT = 0.05
+"""Live streaming with nobody connected, against the same run without it (live alone vs off, record+live vs record)."""
 MIN_RATE = 50_000
+
+VARIANTS = ("off", "record", "live", "record+live")
 
 
 def shortest_path_episodes(observers: list[RunObserver], episodes: int) -> None:
@@ -68,18 +75,24 @@ def grid_training(observers: list[RunObserver], episodes: int, out: Path) -> Non
           tensorboard=False)
 
 
-def best_times(run: Callable[[list[RunObserver]], None], log: Path, repeats: int) -> tuple[float, float]:
-    """Best CPU time without and with a recorder, alternating the two after one untimed warm-up run."""
+def observers_for(variant: str, log: Path) -> list[RunObserver]:
+    if variant == "off":
+        return []
+    live = Address("127.0.0.1", 0) if "live" in variant else None  # port 0: any free port, nobody connects
+    return [open_recorder(log if "record" in variant else None, command="bench_mcap", live=live)]
+
+
+def best_times(run: Callable[[list[RunObserver]], None], log: Path, repeats: int) -> dict[str, float]:
+    """Best CPU time of each variant, alternating them after one untimed warm-up run."""
     run([])
-    off, on = [], []
+    times: dict[str, list[float]] = {v: [] for v in VARIANTS}
     for _ in range(repeats):
-        start = time.process_time()
-        run([])
-        off.append(time.process_time() - start)
-        start = time.process_time()
-        run([open_recorder(log, command="bench_mcap")])
-        on.append(time.process_time() - start)
-    return min(off), min(on)
+        for variant in VARIANTS:
+            observers = observers_for(variant, log)
+            start = time.process_time()
+            run(observers)
+            times[variant].append(time.process_time() - start)
+    return {v: min(t) for v, t in times.items()}
 
 
 def write_rate(log: Path, steps: int) -> tuple[int, float]:
@@ -126,13 +139,19 @@ def main() -> None:
         messages = {name: tally(folder / f).messages for name, f in (("physical evaluation", "physical.mcap"),
                                                                       ("grid training", "train.mcap"))}
         written, elapsed = write_rate(folder / "rate.mcap", args.steps)
-    print(f"{'run':22} {'off cpu s':>9} {'on cpu s':>8} {'overhead':>9} {'limit':>6} {'messages':>9} {'MB':>6}")
+    print(f"{'run':22} {'off':>6} {'record':>6} {'live':>6} {'rec+live':>8}   {'record':>7} {'limit':>5}   "
+          f"{'live':>6} {'rec+live':>8} {'limit':>5}  {'messages':>8} {'MB':>5}")
+    print(f"{'':22} {'cpu s':>6} {'cpu s':>6} {'cpu s':>6} {'cpu s':>8}   {'vs off':>7} {'':>5}   {'vs off':>6} "
+          f"{'vs rec':>8}")
     ok = True
-    for name, (off, on) in timings.items():
-        overhead = on / off - 1
-        ok &= overhead <= LIMITS[name]
-        print(f"{name:22} {off:9.2f} {on:8.2f} {100 * overhead:8.1f}% {100 * LIMITS[name]:5.0f}% "
-              f"{messages[name]:9d} {sizes[name] / 1e6:6.2f}")
+    for name, t in timings.items():
+        record = t["record"] / t["off"] - 1
+        live = t["live"] / t["off"] - 1
+        both = t["record+live"] / t["record"] - 1
+        ok &= record <= LIMITS[name] and live <= LIVE_LIMIT and both <= LIVE_LIMIT
+        print(f"{name:22} {t['off']:6.2f} {t['record']:6.2f} {t['live']:6.2f} {t['record+live']:8.2f}   "
+              f"{100 * record:6.1f}% {100 * LIMITS[name]:4.0f}%   {100 * live:5.1f}% {100 * both:7.1f}% "
+              f"{100 * LIVE_LIMIT:4.0f}%  {messages[name]:8d} {sizes[name] / 1e6:5.2f}")
     rate = written / elapsed
     ok &= rate >= MIN_RATE
     print(f"\nrecorder write rate: {written} messages in {elapsed:.3f} s = {rate:,.0f} messages/s "

@@ -19,6 +19,18 @@ def _to_world(transform, point):
     return np.array([t.x + c * point.x - s * point.y, t.y + s * point.x + c * point.y, t.z + point.z])
 
 
+def _transforms(path):
+    """The world -> agv transform at each log time, and the static transforms below `agv` by child frame."""
+    moving, static = {}, {}
+    for _, t, message in read_messages(path, [topics.ROOT.tf]):
+        for f in message.transforms:
+            if f.parent_frame_id == "world":
+                moving[t] = f
+            else:
+                static[f.child_frame_id] = f
+    return moving, static
+
+
 def test_rays_end_on_what_the_rangefinders_hit(tmp_path):
     pytest.importorskip("agv_mujoco.worlds.mujoco")
     from agv_mujoco.env import AGVEnv
@@ -40,13 +52,13 @@ def test_rays_end_on_what_the_rangefinders_hit(tmp_path):
     env.close()
 
     steps = [t for _, t, _ in read_messages(tmp_path / "m.mcap", [topics.STEP])]
-    transforms = {t: m.transforms for _, t, m in read_messages(tmp_path / "m.mcap", [topics.ROOT.tf])}
+    moving_at, static = _transforms(tmp_path / "m.mcap")
+    assert set(static) == {f"agv/range_{n}" for n in RANGEFINDER_SITES}
+    assert all(f.parent_frame_id == "agv" for f in static.values())
     rays = {t: m for _, t, m in read_messages(tmp_path / "m.mcap", [topics.ROOT.rays])}
     assert len(steps) == 4
     for t, hits in zip(steps, truth, strict=True):
-        moving = transforms[t][0]
-        assert moving.child_frame_id == "agv"
-        assert {f.child_frame_id for f in transforms[t][1:]} == {f"agv/range_{n}" for n in RANGEFINDER_SITES}
+        moving = moving_at[t]
         (entity,) = rays[t].entities
         assert entity.frame_id == "agv" and entity.frame_locked
         ends = entity.lines[0].points[1::2] if entity.lines else []
@@ -70,12 +82,13 @@ def test_a_lidar_scan_is_a_laser_scan_in_its_own_frame(tmp_path):
         scans.append(env.unwrapped.world.last_scan)
     env.close()
     steps = [t for _, t, _ in read_messages(tmp_path / "l.mcap", [topics.STEP])]
-    transforms = {t: m.transforms for _, t, m in read_messages(tmp_path / "l.mcap", [topics.ROOT.tf])}
+    moving_at, static = _transforms(tmp_path / "l.mcap")
+    mount = static["agv/lidar"]
     lasers = {t: m for _, t, m in read_messages(tmp_path / "l.mcap", [topics.ROOT.lidar])}
     for t, scan in zip(steps, scans, strict=True):
         laser = lasers[t]
         assert laser.frame_id == "agv/lidar" and len(laser.ranges) == len(scan.ranges)
-        moving, mount = transforms[t][0], next(f for f in transforms[t] if f.child_frame_id == "agv/lidar")
+        moving = moving_at[t]
         step = (laser.end_angle - laser.start_angle) / (len(laser.ranges) - 1)
         for i in (0, 7, len(scan.ranges) - 1):
             bearing = laser.start_angle + i * step

@@ -3,6 +3,7 @@ a log cut short says what produced it (command, parsed arguments, config, seeds,
 
 from __future__ import annotations
 
+import functools
 import platform
 import sys
 from collections.abc import Mapping
@@ -16,15 +17,21 @@ from agv_mujoco.recording.recorder import McapRecorder
 VERSIONED = ("agv-mujoco", "mujoco", "gymnasium", "numpy", "torch", "foxglove-sdk", "mcap")
 
 
-def versions() -> dict[str, str]:
-    """Installed versions of what shapes a run, read from package metadata (importing torch here would cost ~1 s)."""
-    found = {"python": platform.python_version()}
+@functools.cache
+def _installed_versions() -> tuple[tuple[str, str], ...]:
+    found = [("python", platform.python_version())]
     for name in VERSIONED:
         try:
-            found[name] = version(name)
+            found.append((name, version(name)))
         except PackageNotFoundError:
-            found[name] = "not installed"
-    return found
+            found.append((name, "not installed"))
+    return tuple(found)
+
+
+def versions() -> dict[str, str]:
+    """Installed versions of what shapes a run, read from package metadata (importing torch here would cost ~1 s);
+    read once per process (~50 ms: each package's metadata file is parsed)."""
+    return dict(_installed_versions())
 
 
 def _as_mapping(config: Any) -> Mapping[str, Any]:

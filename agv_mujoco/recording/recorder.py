@@ -11,8 +11,8 @@ same work cost ~90 µs a step in training (cold caches), ~3x what the burst cost
 client watches, messages go out as they happen instead; while nobody watches a live-only run, nothing is built.
 
 What makes a log readable from any point: every `/scene` holds the whole world and is re-sent at each episode start
-and every `SCENE_EVERY_S` of log time (with the map), and every transform message carries the sensors' static
-frames, so a seek anywhere finds the shelves, the map, the paths and the frames.
+and every `SCENE_EVERY_S` of log time, with the map and the sensors' static frames, so a seek anywhere finds the
+shelves, the map, the paths and the frames.
 
 What makes the file survive a crash:
 
@@ -55,7 +55,7 @@ from agv_mujoco.recording import scene, sensors, topics
 from agv_mujoco.recording.camera import CameraView, calibration
 from agv_mujoco.recording.clock import LogClock
 from agv_mujoco.recording.live import Address, LiveServer
-from agv_mujoco.recording.telemetry import Telemetry, telemetry_source
+from agv_mujoco.recording.telemetry import Telemetry, motion_source, telemetry_source
 
 if TYPE_CHECKING:
     from agv_mujoco.env import AGVEnv
@@ -67,9 +67,9 @@ MAX_PENDING = 20_000
 """Deferred writes held before they are written anyway (without a flush), bounding memory in very long episodes."""
 
 MOTION_HZ = 10.0
-"""Pose, ray and wheel samples per simulated second while the physical AGV moves (one move is ~1.3 s): a dozen
-samples per move plays back smoothly in Foxglove; 20 Hz doubled the recorder's share of a physical evaluation
-(scripts/bench_mcap.py)."""
+"""Pose and wheel samples per simulated second while the physical AGV moves (one move is ~1.3 s): a dozen samples
+per move plays back smoothly in Foxglove; 20 Hz doubled the recorder's share of a physical evaluation
+(scripts/bench_mcap.py).  Rays are drawn at cell arrivals only (`telemetry.motion_source`)."""
 
 SCENE_EVERY_S = 10.0
 """Log seconds between re-sends of the scene and map within an episode (besides one at every episode start), so
@@ -81,6 +81,10 @@ episode end: the path is one growing line, so updating it every step would cost 
 
 PATH_SPACING = 0.05
 """New driven-path point only once the AGV moved this many cell sizes from the last (turning in place adds none)."""
+
+MAX_PATH_POINTS = 1000
+"""A longer driven path keeps every other point (the line stays the same shape at half the resolution), so one path
+message stays small however long an episode runs."""
 
 _WRITE_OPTIONS = MCAPWriteOptions(compression=MCAPCompression.Zstd, compression_threads=0)
 """zstd on the calling thread: the default spawns a compression thread per core, which competes with the training
@@ -187,13 +191,15 @@ class McapRecorder:
         self._env: AGVEnv | None = None
         self._episode = 0
         self._layout: Layout | None = None
+        self._world: scene.WorldScene | None = None
         self._tracks: dict[topics.AgvNamespace, _AgvTrack] = {}
         self._track: _AgvTrack | None = None
         self._scene_ns = 0
-        self._model: Any = None
+        self._world_kind: type | None = None
         self._mjcf_hash: int | None = None
         self._sim_start = 0.0
         self._telemetry: Callable[[], Telemetry] | None = None
+        self._motion: Callable[[], Telemetry] | None = None
         self._data: Any = None
         self._camera: CameraView | None = None
         self._pending: list[tuple[Callable[..., None], int, tuple[Any, ...]]] = []
@@ -346,17 +352,23 @@ class McapRecorder:
         ns = self._clock.begin_episode()
         env = self._env
         layout = env.layout
-        new_layout = layout != self._layout
-        self._layout = layout
+        previous = self._layout
+        new_layout = layout != previous
+        new_map = previous is None or previous.cell_size != layout.cell_size or not np.array_equal(
+            previous.obstacles, layout.obstacles) or type(self._env.world) is not self._world_kind
+        self._layout, self._world_kind = layout, type(self._env.world)
+        if new_layout:
+            self._world = scene.WorldScene(layout, self._world)
         agv = self._namespace()
         track = self._tracks.get(agv)
         if track is None:
             track = self._tracks[agv] = _AgvTrack(agv)
         self._track = track
         self._telemetry = telemetry_source(env.world)
+        self._motion = motion_source(env.world)
         self._camera = None
         self._open_channels(track)
-        self._attach_mjcf(ns)
+        self._attach_mjcf(ns, new_map)
         if self._telemetry is None:
             x, y = scene.cell_centre(layout.start, layout)
             yaw = 0.0
@@ -381,25 +393,26 @@ class McapRecorder:
         if self._telemetry is not None:
             self._attach_motion()
 
-    def _attach_mjcf(self, ns: int) -> None:
-        world = self._env.world
-        mjcf = getattr(world, "mjcf_xml", None)
-        model = getattr(world, "model", None)
-        if self._writer is not None and callable(mjcf) and (model is None or model is not self._model):
-            # The world keeps its compiled model while the map stays; writing the XML costs ~20 ms, so only a new
-            # model gets a new attachment.
-            self._model = model
-            xml = mjcf()
-            if hash(xml) != self._mjcf_hash:
-                self._mjcf_hash = hash(xml)
-                self._writer.attach(log_time=ns, create_time=ns, name=f"episode-{self._episode}.xml",
-                                    media_type=topics.MJCF_MEDIA_TYPE, data=xml.encode())
+    def _attach_mjcf(self, ns: int, new_map: bool) -> None:
+        """The world's MJCF as an attachment, once per map: writing the XML costs ~10-20 ms, and a new task on the
+        same map compiles a model that differs only in where the AGV starts, which the log's poses say."""
+        mjcf = getattr(self._env.world, "mjcf_xml", None)
+        if self._writer is None or not callable(mjcf) or not new_map:
+            return
+        xml = mjcf()
+        if hash(xml) != self._mjcf_hash:
+            self._mjcf_hash = hash(xml)
+            self._writer.attach(log_time=ns, create_time=ns, name=f"episode-{self._episode}.xml",
+                                media_type=topics.MJCF_MEDIA_TYPE, data=xml.encode())
 
     def _write_world(self, ns: int) -> None:
-        """The map and the whole scene (every AGV seen so far gets its box)."""
+        """The map, the whole scene (every AGV seen so far gets its box) and the AGV's static sensor frames."""
         self._scene_ns = ns
-        self._log(topics.MAP, scene.map_grid(self._layout, ns), ns)
-        self._log(topics.SCENE, scene.scene(self._layout, list(self._tracks), ns), ns)
+        self._log(topics.MAP, self._world.grid(ns), ns)
+        self._log(topics.SCENE, self._world.update(list(self._tracks), ns), ns)
+        track = self._track
+        if track.static:
+            self._log(track.agv.tf, FrameTransforms(transforms=track.static), ns)
 
     def _attach_motion(self) -> None:
         self._detach_motion()
@@ -418,7 +431,7 @@ class McapRecorder:
         """A wheel-controller tick mid-move (50 per simulated second by default): sample the AGV when one is due."""
         if self._data.time + 1e-9 < self._next_sample or not self._publishing():
             return
-        telemetry = self._telemetry()
+        telemetry = self._motion()
         sim_time = telemetry["sim_time"]
         self._next_sample = sim_time + self._motion_period
         self._capture(self._write_sample, self._clock.at(sim_time - self._sim_start), telemetry)
@@ -445,9 +458,10 @@ class McapRecorder:
         else:
             x, y, yaw = telemetry["x"], telemetry["y"], telemetry["yaw"]
         track = self._track
-        if lidar is not None and track.lidar is None:  # before the pose, whose transforms carry the LiDAR's frame
+        if lidar is not None and track.lidar is None:  # the LiDAR's frame goes out before its first scan
             track.lidar = sensors.lidar_mount(x, y, yaw, lidar)
             track.static = [*track.static, *sensors.mount_transforms(track.agv, [track.lidar], ns)]
+            self._log(track.agv.tf, FrameTransforms(transforms=track.static), ns)
         if telemetry is None:
             self._log_pose(x, y, yaw, ns)
         else:
@@ -475,10 +489,11 @@ class McapRecorder:
         }, ns)
 
     def _write_sample(self, ns: int, telemetry: Telemetry) -> None:
-        """The physical AGV at one moment: pose, rangefinder rays (from each sensor's frame), wheels."""
+        """The physical AGV at one moment: pose, wheels, and the rangefinder rays (from each sensor's frame) when the
+        sample holds them (at cell arrivals)."""
         agv = self._track.agv
         self._log_pose(telemetry["x"], telemetry["y"], telemetry["yaw"], ns)
-        if self._track.rangefinders:
+        if self._track.rangefinders and "rangefinders" in telemetry:
             self._log(agv.rays, sensors.rays(agv, self._track.rangefinders, telemetry["rangefinders"], ns), ns)
         wheels = {"command": telemetry["wheel_commands"], "velocity": telemetry["wheel_velocities"],
                   "sim_time": telemetry["sim_time"]}
@@ -496,12 +511,14 @@ class McapRecorder:
         track = self._track
         agv = track.agv
         moving, pose = scene.agv_pose(agv, x, y, yaw, ns)
-        self._log(agv.tf, FrameTransforms(transforms=[moving, *track.static]), ns)
+        self._log(agv.tf, FrameTransforms(transforms=[moving]), ns)
         self._log(agv.pose, pose, ns)
         spacing = PATH_SPACING * self._layout.cell_size
         last_x, last_y = track.path[-1]
         if abs(x - last_x) + abs(y - last_y) >= spacing:
             track.path.append((x, y))
+            if len(track.path) > MAX_PATH_POINTS:
+                track.path = track.path[::2] + ([] if len(track.path) % 2 else [track.path[-1]])
         if ns - track.path_ns >= PATH_EVERY_S * 1e9:
             track.path_ns = ns
             self._log(agv.path, scene.driven_path(agv, track.path, self._layout.cell_size, ns), ns)

@@ -80,18 +80,14 @@ _MAP_FIELDS = [PackedElementField(name="value", offset=0, type=PackedElementFiel
     for i, name in enumerate(("red", "green", "blue", "alpha"))]
 
 
-def map_grid(layout: Layout, ns: int) -> Grid:
-    """The paper's value map: field "value" (int8: -1 obstacle, 0 free, 1 goal) and its colour (`MAP_RGBA`)."""
+def _map_cells(layout: Layout) -> bytes:
+    """Field "value" (int8: -1 obstacle, 0 free, 1 goal) and its colour (`MAP_RGBA`) per cell, bottom row first."""
     values = np.flipud(layout.values()).astype(np.int8)
     cells = np.zeros(values.shape + (5,), dtype=np.uint8)
     cells[..., 0] = values.view(np.uint8)
     for value, rgba in MAP_RGBA.items():
         cells[values == value, 1:] = rgba
-    return Grid(
-        timestamp=stamp(ns), frame_id=WORLD_FRAME, pose=_pose(0.0, 0.0),
-        column_count=layout.cols, cell_size=Vector2(x=layout.cell_size, y=layout.cell_size),
-        row_stride=5 * layout.cols, cell_stride=5, fields=_MAP_FIELDS, data=cells.tobytes(),
-    )
+    return cells.tobytes()
 
 
 def _cube(cell: Cell, layout: Layout, height: float, color: Color, shrink: float = 1.0) -> CubePrimitive:
@@ -111,27 +107,47 @@ def shortest_path_points(layout: Layout) -> list[tuple[float, float]]:
     return [cell_centre(cell, layout) for cell in cells]
 
 
-def scene(layout: Layout, agvs: Sequence[AgvNamespace], ns: int) -> SceneUpdate:
-    """The whole world: shelves (cubes one cell high), start and goal pads, the shortest path, and one box per AGV
-    locked to its frame.  Entities keep fixed ids, so each update replaces the last in Foxglove's 3D panel."""
-    t, s = stamp(ns), layout.cell_size
+class WorldScene:
+    """The map and the scene of one layout, built once (a shortest path and a few hundred cubes cost milliseconds)
+    and stamped anew each time they are sent."""
 
-    def entity(name: str, frame: str, locked: bool = False, **primitives: list) -> SceneEntity:
-        return SceneEntity(timestamp=t, frame_id=frame, id=name, frame_locked=locked, **primitives)
+    def __init__(self, layout: Layout, previous: WorldScene | None = None) -> None:
+        """`previous`, the last task's scene, lends its shelves when the map is the same (a new random task)."""
+        s = layout.cell_size
+        self.layout = layout
+        self._cells = _map_cells(layout)
+        same_map = previous is not None and previous.layout.cell_size == s and np.array_equal(
+            previous.layout.obstacles, layout.obstacles)
+        if same_map:
+            shelves = previous._primitives["shelves"]
+        else:
+            obstacles = [(int(r), int(c)) for r, c in zip(*np.nonzero(layout.obstacles), strict=True)]
+            shelves = {"cubes": [_cube(cell, layout, s, SHELF_COLOR) for cell in obstacles]}
+        self._primitives = {
+            "shelves": shelves,
+            "goal": {"cubes": [_cube(layout.goal, layout, 0.02 * s, GOAL_COLOR, 0.8)]},
+            "start": {"cubes": [_cube(layout.start, layout, 0.02 * s, START_COLOR, 0.8)]},
+            "shortest_path": {"lines": [line(shortest_path_points(layout), 0.03 * s, 0.06 * s, SHORTEST_COLOR)]},
+        }
 
-    obstacles = [(int(r), int(c)) for r, c in zip(*np.nonzero(layout.obstacles), strict=True)]
-    entities = [
-        entity("shelves", WORLD_FRAME, cubes=[_cube(cell, layout, s, SHELF_COLOR) for cell in obstacles]),
-        entity("goal", WORLD_FRAME, cubes=[_cube(layout.goal, layout, 0.02 * s, GOAL_COLOR, 0.8)]),
-        entity("start", WORLD_FRAME, cubes=[_cube(layout.start, layout, 0.02 * s, START_COLOR, 0.8)]),
-        entity("shortest_path", WORLD_FRAME,
-               lines=[line(shortest_path_points(layout), 0.03 * s, 0.06 * s, SHORTEST_COLOR)]),
-    ]
-    for agv in agvs:
-        box = CubePrimitive(pose=_pose(0.0, 0.0, 0.15 * s), size=Vector3(x=0.6 * s, y=0.45 * s, z=0.3 * s),
-                            color=AGV_COLORS.get(agv.world, AGV_COLORS[""]))
-        entities.append(entity(agv.frame, agv.frame, locked=True, cubes=[box]))
-    return SceneUpdate(entities=entities)
+    def grid(self, ns: int) -> Grid:
+        layout = self.layout
+        return Grid(timestamp=stamp(ns), frame_id=WORLD_FRAME, pose=_pose(0.0, 0.0), column_count=layout.cols,
+                    cell_size=Vector2(x=layout.cell_size, y=layout.cell_size), row_stride=5 * layout.cols,
+                    cell_stride=5, fields=_MAP_FIELDS, data=self._cells)
+
+    def update(self, agvs: Sequence[AgvNamespace], ns: int) -> SceneUpdate:
+        """The whole world: shelves (cubes one cell high), start and goal pads, the shortest path, and one box per
+        AGV locked to its frame.  Entities keep fixed ids, so each update replaces the last in the 3D panel."""
+        t, s = stamp(ns), self.layout.cell_size
+        entities = [SceneEntity(timestamp=t, frame_id=WORLD_FRAME, id=name, **primitives)
+                    for name, primitives in self._primitives.items()]
+        for agv in agvs:
+            box = CubePrimitive(pose=_pose(0.0, 0.0, 0.15 * s), size=Vector3(x=0.6 * s, y=0.45 * s, z=0.3 * s),
+                                color=AGV_COLORS.get(agv.world, AGV_COLORS[""]))
+            entities.append(SceneEntity(timestamp=t, frame_id=agv.frame, id=agv.frame, frame_locked=True,
+                                        cubes=[box]))
+        return SceneUpdate(entities=entities)
 
 
 def driven_path(agv: AgvNamespace, points: Sequence[tuple[float, float]], cell_size: float, ns: int) -> SceneUpdate:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 MAP = "/map"
@@ -33,21 +34,21 @@ class AgvNamespace:
     """Topic and frame names of one AGV in one world.
 
     `world` is "" for a single-world log, else the world's name ("grid", "mujoco"); `agv` the AGV's name ("agv";
-    a fleet numbers them).
+    a fleet numbers them).  Names are computed once per namespace: the recorder asks for them at every sample.
     """
 
     world: str = ""
     agv: str = "agv"
 
-    @property
+    @cached_property
     def prefix(self) -> str:
         return f"/{self.world}" if self.world else ""
 
-    @property
+    @cached_property
     def frame(self) -> str:
         return f"{self.world}/{self.agv}" if self.world else self.agv
 
-    @property
+    @cached_property
     def tf(self) -> str:
         """The moving world -> AGV transform and the AGV's static sensor frames (`foxglove.FrameTransforms`)."""
         return f"{self.prefix}/tf"
@@ -55,23 +56,23 @@ class AgvNamespace:
     def topic(self, name: str) -> str:
         return f"{self.prefix}/{self.agv}/{name}"
 
-    @property
+    @cached_property
     def pose(self) -> str:
         return self.topic("pose")
 
-    @property
+    @cached_property
     def rays(self) -> str:
         return self.topic("rangefinders")
 
-    @property
+    @cached_property
     def lidar(self) -> str:
         return self.topic(LIDAR)
 
-    @property
+    @cached_property
     def wheels(self) -> str:
         return self.topic("wheels")
 
-    @property
+    @cached_property
     def path(self) -> str:
         return self.topic("path")
 

@@ -195,17 +195,18 @@ class MujocoWorld(World):
         }
 
     # -- views for recorders and renderers ----------------------------------------------------------------------
-    def telemetry(self) -> dict[str, Any]:
+    def telemetry(self, rangefinders: bool = True) -> dict[str, Any]:
         """A snapshot for recorders: pose (m, rad), the raw rangefinder distances in body order front, left, back,
         right (m, -1 = nothing hit), wheel speed commands and the wheel encoders (rad/s, left then right), sim
-        time (s). Sensor values are those of the last control tick, which is when recorders sample."""
+        time (s). Sensor values are those of the last control tick, which is when recorders sample.  Without
+        `rangefinders` the snapshot casts no rays (mid-move samples: four casts cost ~4x the rest)."""
         x, y, yaw = self.controller.pose()
         return {
             "sim_time": float(self.data.time),
             "x": x,
             "y": y,
             "yaw": yaw,
-            "rangefinders": self.ranges(),
+            **({"rangefinders": self.ranges()} if rangefinders else {}),
             "wheel_commands": [float(v) for v in self.data.ctrl[:2]],
             "wheel_velocities": [float(self.data.sensordata[a]) for a in self._encoder_adr],
             **({"lidar": self._lidar_telemetry()} if self.last_scan is not None else {}),
