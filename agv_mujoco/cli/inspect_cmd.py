@@ -34,10 +34,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "check every message against its schema, salvage a truncated file, or write the Foxglove "
                     "layout that opens it.  --topics, --start and --end narrow the summary, --csv, --plot and "
                     "--echo to some topics and a stretch of log time.",
-        epilog=examples("agv inspect run.mcap", "agv inspect run.mcap --episode 3",
-                        "agv inspect run.mcap --plot episodes.png --start 60",
-                        "agv inspect run.mcap --echo --topics /rl/episode",
-                        "agv inspect run.mcap --layout agv-layout.json",
+        epilog=examples("agv inspect run.mcap --echo --topics /rl/episode --start 60",
+                        "agv inspect run.mcap --plot episodes.png; agv inspect run.mcap --layout agv-layout.json",
                         "agv inspect killed.mcap --check || agv inspect killed.mcap --salvage fixed.mcap"))
     parser.add_argument("file", type=Path, help="an .mcap file written with --record")
     action = parser.add_mutually_exclusive_group()
