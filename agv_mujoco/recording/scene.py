@@ -90,6 +90,13 @@ def _map_cells(layout: Layout) -> bytes:
     return cells.tobytes()
 
 
+def map_grid(layout: Layout, ns: int, cells: bytes | None = None) -> Grid:
+    """The value map as a `foxglove.Grid` coloured by its own RGBA fields; `cells` reuses `_map_cells(layout)`."""
+    return Grid(timestamp=stamp(ns), frame_id=WORLD_FRAME, pose=_pose(0.0, 0.0), column_count=layout.cols,
+                cell_size=Vector2(x=layout.cell_size, y=layout.cell_size), row_stride=5 * layout.cols,
+                cell_stride=5, fields=_MAP_FIELDS, data=_map_cells(layout) if cells is None else cells)
+
+
 def _cube(cell: Cell, layout: Layout, height: float, color: Color, shrink: float = 1.0) -> CubePrimitive:
     s = layout.cell_size
     x, y = cell_centre(cell, layout)
@@ -131,10 +138,7 @@ class WorldScene:
         }
 
     def grid(self, ns: int) -> Grid:
-        layout = self.layout
-        return Grid(timestamp=stamp(ns), frame_id=WORLD_FRAME, pose=_pose(0.0, 0.0), column_count=layout.cols,
-                    cell_size=Vector2(x=layout.cell_size, y=layout.cell_size), row_stride=5 * layout.cols,
-                    cell_stride=5, fields=_MAP_FIELDS, data=self._cells)
+        return map_grid(self.layout, ns, self._cells)
 
     def update(self, agvs: Sequence[AgvNamespace], ns: int) -> SceneUpdate:
         """The whole world: shelves (cubes one cell high), start and goal pads, the shortest path, and one box per
