@@ -154,6 +154,17 @@ def read_metrics(path: str | Path) -> list[dict[str, Any]]:
     return [{k: (int(v) if k in ints else float(v)) for k, v in row.items()} for row in rows]
 
 
+def _saved_config(out: Path) -> TrainConfig:
+    """The configuration a run folder was trained with (config.json), or ValueError naming what is wrong."""
+    path = out / "config.json"
+    try:
+        return TrainConfig(**json.loads(path.read_text())["train"])
+    except FileNotFoundError:
+        raise ValueError(f"{path} is missing: the run cannot be resumed") from None
+    except (json.JSONDecodeError, KeyError, TypeError):
+        raise ValueError(f"{path} is not a run configuration written by agv train") from None
+
+
 def make_env(config: TrainConfig, world_options: dict | None = None) -> AGVEnv:
     return AGVEnv(config.map, world=config.world, mdp_config=MDPConfig(**config.mdp), task=config.task,
                   world_options=world_options)
@@ -176,15 +187,19 @@ def _train(config: TrainConfig, observers: Sequence[RunObserver], resume: bool, 
            tensorboard: bool) -> TrainResult:
     out = Path(config.out)
     if resume:
-        saved = json.loads((out / "config.json").read_text())["train"]
-        config = replace(TrainConfig(**saved), episodes=config.episodes, out=config.out)
+        config = replace(_saved_config(out), episodes=config.episodes, out=config.out)
     learner_config = preset(config.algo, **config.learner)
     env = make_env(config)
     learner = DQNLearner(learner_config, env.observation_space.shape[0], env.action_space.n, config.seed)
     start_episode, successes, env_steps, wall_offset = 0, 0, 0, 0.0
     state_path = out / "state.pt"
     if resume:
-        state = read_checkpoint(state_path)["learner_state"]
+        state = read_checkpoint(state_path).get("learner_state")
+        if state is None:
+            raise ValueError(f"{state_path} is a policy, not a training state: it cannot be resumed")
+        if config.episodes < int(state["episode"]):
+            raise ValueError(f"--episodes {config.episodes} is fewer than the {state['episode']} episodes "
+                             f"{state_path} has trained already")
         learner.load_state(state["learner"])
         env.np_random.bit_generator.state = state["env_rng"]
         start_episode, successes = int(state["episode"]), int(state["successes"])
@@ -200,7 +215,8 @@ def _train(config: TrainConfig, observers: Sequence[RunObserver], resume: bool, 
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=config.episodes, initial=start_episode, unit="ep", dynamic_ncols=True)
+        bar = tqdm(total=config.episodes, initial=start_episode, unit="ep", dynamic_ncols=True,
+                   desc=f"train {config.algo} {config.map}")
     t0 = time.perf_counter() - wall_offset
     checkpoint = start_episode
 

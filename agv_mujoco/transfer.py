@@ -180,7 +180,8 @@ def transfer(policy: Policy, map_spec: str, tasks: int = 200, seed: int = 0, mod
     t0 = time.perf_counter()
     try:
         episodes = list(tqdm(compare_tasks(policy, task_list, acting, physics, workers, observers),
-                             total=len(task_list), unit="task", disable=not progress, leave=False))
+                             total=len(task_list), unit="task", disable=not progress, leave=False,
+                             desc=f"transfer {map_spec} (grid + mujoco)"))
     finally:
         for observer in observers:
             observer.close()

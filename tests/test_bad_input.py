@@ -10,6 +10,7 @@ no user can write whatever the permission bits: a path under a regular file, a f
 from __future__ import annotations
 
 import hashlib
+import json
 import shutil
 from pathlib import Path
 
@@ -54,6 +55,10 @@ def workspace(tmp_path_factory) -> Path:
     run_dir.mkdir()
     (run_dir / "config.json").write_text("{}\n")
     (run_dir / "metrics.csv").write_text("episode\n0\n")
+    for name, config in (("broken", "{}\n"), ("policyrun", json.dumps({"train": {"episodes": 5}}))):
+        (ws / name).mkdir()
+        (ws / name / "config.json").write_text(config)
+        shutil.copy(SHIPPED, ws / name / "state.pt")
     (ws / "olddemo" / "train").mkdir(parents=True)
     (ws / "olddemo" / "train" / "metrics.csv").write_text("episode\n0\n")
     return ws
@@ -196,6 +201,8 @@ CASES = {
     "inspect --csv over the input": (["inspect", "LOG", "--csv", "LOG"], "--csv"),
     "inspect two actions": (["inspect", "LOG", "--check", "--csv", "WS/x.csv"], "not allowed with"),
     "train --resume without state": (["train", "--resume", "--out", "WS/adir"], "nothing to resume"),
+    "train --resume: broken config.json": (["train", "--resume", "--out", "WS/broken"], "not a run configuration"),
+    "train --resume: state.pt is a policy": (["train", "--resume", "--out", "WS/policyrun"], "is a policy, not a"),
     "train: --out holds another run": (["train", "--out", "WS/oldrun"], "already holds a run; --resume"),
     # ---- paths and permissions
     "eval --record over the policy": (["eval", "--policy", "WS/policy.pt", "--record", "WS/policy.pt"],
