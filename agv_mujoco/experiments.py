@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from agv_mujoco.agents import PRESETS, load_policy
-from agv_mujoco.atomic import atomic_write
+from agv_mujoco.atomic import atomic_write, atomic_write_json
 from agv_mujoco.evaluation import evaluate
 from agv_mujoco.training import TrainConfig, read_metrics, train
 
@@ -122,7 +122,7 @@ def execute(spec: RunSpec, root: str | Path, until: int | None = None) -> dict[s
                 result = evaluate(policy, eval_map, tasks=spec.tasks, seed=EVAL_SEED_OFFSET + spec.seed, mode=mode)
                 for episode in result["episodes"]:
                     del episode["path"]  # up to 1200 cells per task: the figures need lengths only
-                path.write_text(json.dumps(result) + "\n")
+                atomic_write_json(path, result)  # a killed sweep never leaves a half report that looks done
     return {"spec": asdict(spec), "wall_s": time.perf_counter() - start}
 
 
