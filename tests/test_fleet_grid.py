@@ -120,7 +120,7 @@ def test_other_agvs_read_as_obstacles_and_own_goal_as_one():
     obs = fleet.observations()
     for i in range(2):
         cell, goal = divmod(int(fleet.cells[i]), 4), divmod(int(fleet.goals[i]), 4)
-        assert np.array_equal(obs[i], mdp.observation(cell, goal, tuple(sensed[i])))
+        assert np.array_equal(obs[i], mdp.observation(cell, goal, layout.shape, tuple(sensed[i]), mdp.MDPConfig()))
 
 
 def test_fleet_rewards_match_the_single_agv_mdp():
@@ -132,7 +132,8 @@ def test_fleet_rewards_match_the_single_agv_mdp():
         blocked = rng.random(50) < 0.3
         ours = fleet_rewards(prev, cur, goal, blocked, 7, layout.rows, layout.cols, config)
         for i in range(50):
-            single = mdp.reward(tuple(prev[i]), tuple(cur[i]), tuple(goal[i]), bool(blocked[i]), 7, layout, config)
+            single = mdp.reward(tuple(prev[i]), tuple(cur[i]), tuple(goal[i]), bool(blocked[i]), 7, layout.shape,
+                                config)
             assert ours[i] == pytest.approx(single.total)
 
 

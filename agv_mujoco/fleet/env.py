@@ -129,7 +129,7 @@ class FleetAgentEnv(gym.Env):
         result = self.fleet.step(joint)
         self._steps += 1
         terminated = bool(result.arrived[0])
-        truncated = not terminated and mdp.truncated(self._steps, self.max_steps)
+        truncated = bool(mdp.truncated(self._steps, self.max_steps, terminated))
         info = {**_info(self.fleet, 0), "conflict": bool(result.resolution.conflicts[0]),
                 "bumped": bool(result.resolution.bumped[0]), "step": self._steps}
         return self.fleet.observations()[0], float(result.rewards[0]), terminated, truncated, info

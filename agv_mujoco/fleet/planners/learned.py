@@ -37,10 +37,11 @@ class LearnedPlanner(Planner):
         occupied.ravel()[fleet.cells] = True
         rows = []
         for o, cell, goal in zip(obs, map(tuple, cells), map(tuple, goals), strict=True):
+            sensing = None
             if config.senses_scan:
-                o = mdp.sensing_observation(o, cell, goal, self._scan(fleet, occupied, cell), fleet.layout.cell_size,
-                                            fleet.layout.centre(cell), config)
-            rows.append(mdp.extended_observation(o, cell, goal, fleet.rows, fleet.cols, config))
+                sensing = mdp.sensing_features(cell, goal, self._scan(fleet, occupied, cell), fleet.layout.cell_size,
+                                               fleet.layout.centre(cell), config)
+            rows.append(mdp.observation(cell, goal, (fleet.rows, fleet.cols), tuple(o[2:6]), config, sensing))
         return np.stack(rows)
 
     def _scan(self, fleet: FleetGrid, occupied: np.ndarray, cell: tuple[int, int]) -> Scan:
