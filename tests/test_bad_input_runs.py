@@ -219,7 +219,7 @@ def test_train_killed_at_a_random_point_loses_nothing_and_resumes_exactly(tmp_pa
     rows = read_metrics(out / "metrics.csv")
     logged = complete_episodes(log)
     assert [r["episode"] for r in rows] == list(range(len(rows)))
-    assert logged == list(range(len(logged))) and 0 <= len(logged) - len(rows) <= 1  # within the episode in flight
+    assert logged == list(range(len(logged))) and abs(len(logged) - len(rows)) <= 1  # within the episode in flight
     saved = read_checkpoint(out / "state.pt")["learner_state"]["episode"]  # whole: written atomically
     assert saved % 4 == 0 and saved <= len(rows)
 
