@@ -15,20 +15,13 @@ import shutil
 from pathlib import Path
 
 import pytest
+from cli_helpers import run_cli as run
 
 from agv_mujoco.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "policies" / "bper-paper10.pt"
 
-
-def run(capsys, argv: list[str]) -> tuple[int, str, str]:
-    try:
-        code = main(argv)
-    except SystemExit as exc:  # argparse errors and --help
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def snapshot(folder: Path) -> dict[str, str]:

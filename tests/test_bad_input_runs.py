@@ -17,6 +17,8 @@ import time
 from pathlib import Path
 
 import pytest
+from cli_helpers import one_line
+from cli_helpers import run_cli as run
 
 from agv_mujoco.agents.policy import read_checkpoint
 from agv_mujoco.cli import build_parser, main
@@ -28,19 +30,6 @@ ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "policies" / "bper-paper10.pt"
 
 
-def run(capsys, argv: list[str]) -> tuple[int, str, str]:
-    try:
-        code = main(argv)
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def one_line(err: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and "Traceback" not in err, err
-    return lines[0]
 
 
 # ---- training that goes wrong
