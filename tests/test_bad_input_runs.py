@@ -282,6 +282,20 @@ def test_transfer_killed_at_a_random_point_leaves_no_report(tmp_path, capsys):
     assert code == 0 and f"episodes: {len(episodes)}" in out
 
 
+def test_a_write_that_fails_halfway_leaves_the_old_file_and_no_temporary(tmp_path):
+    from agv_mujoco.atomic import FILE_MODE, atomic_write
+
+    target = tmp_path / "policy.pt"
+    target.write_bytes(b"the good policy")
+    with pytest.raises(RuntimeError), atomic_write(target, "wb") as fh:
+        fh.write(b"half of a new one")
+        raise RuntimeError("disk full, say")
+    assert target.read_bytes() == b"the good policy" and sorted(p.name for p in tmp_path.iterdir()) == ["policy.pt"]
+    with atomic_write(target, "wb") as fh:
+        fh.write(b"the new policy")
+    assert target.read_bytes() == b"the new policy" and target.stat().st_mode & 0o777 == FILE_MODE  # not mkstemp's 0600
+
+
 def test_reports_are_valid_json_written_whole(tmp_path, capsys):
     report = tmp_path / "sub" / "eval.json"
     code, _, _ = run(capsys, ["eval", "--policy", str(SHIPPED), "--tasks", "3", "--json", str(report), "--no-progress"])

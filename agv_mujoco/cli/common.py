@@ -243,6 +243,6 @@ def user_errors(func: Callable[[argparse.Namespace], Any]) -> Callable[[argparse
         except PermissionError as exc:
             raise CLIError(f"permission denied: {exc.filename}") from None
         except OSError as exc:
-            raise CLIError(f"{exc.filename or 'file system'}: {exc.strerror or exc}") from None
+            raise CLIError(f"{exc.filename}: {error_text(exc)}" if exc.filename else error_text(exc)) from None
 
     return run
