@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from agv_mujoco.agents import load_policy
-from agv_mujoco.experiments import RunSpec, execute, plan, run_local, run_ray
+from agv_mujoco.experiments import RunSpec, execute, plan, run_ray
 
 pytest.importorskip("ray")  # in the `test` extra; skipped only where someone installed the package without it
 
@@ -148,8 +148,8 @@ def test_reproduce_paper_on_a_ray_cluster_gives_the_local_results(cluster, tmp_p
     printed = capsys.readouterr().out
     assert "2 runs, 0 finished already, 2 to run" in printed and printed.count("done paper-10") == 2
     specs = plan(["bper", "dqn"], ["paper-10"], general=False, **{k: v for k, v in reproduce_paper.QUICK.items()})
-    run_local(specs, tmp_path / "local", workers=1, report=lambda summary: None)
-    for spec in specs:
+    for spec in specs:  # each run on its own here, as a Ray task trains it
+        execute(spec, tmp_path / "local")
         assert_same_run(tmp_path / "ray" / spec.out, tmp_path / "local" / spec.out)
     reproduce_paper.main(argv)
     assert "2 runs, 2 finished already, 0 to run" in capsys.readouterr().out
