@@ -98,3 +98,20 @@ def test_contacts_between_agvs_and_with_shelves_are_counted():
     while fleet.busy(1):
         fleet.tick()
     assert fleet.shelf_contacts >= 1
+
+
+def test_straight_runs_drive_through_without_stopping_at_every_cell():
+    from agv_mujoco.fleet.runner import FleetRun
+    from agv_mujoco.layout import Layout
+
+    layout = Layout.from_text("S.....\n.....G\n")
+
+    def seconds(path: list[int]) -> float:
+        cells = np.array(path)[:, None]
+        run = FleetRun({}, cells, np.full((len(path) - 1, 1), path[-1]))
+        report = execute_plan(layout, run)
+        assert report["finished"] and report["tasks_completed"] == 1
+        return report["sim_seconds"]
+
+    one, four = seconds([0, 1]), seconds([0, 1, 2, 3, 4])
+    assert four < 0.75 * 4 * one  # one braking profile over four cells, not four stops

@@ -151,31 +151,56 @@ class MujocoFleet:
         return self._primitives[agv] is not None
 
     def start_move(self, agv: int, target: Cell) -> None:
-        """Begin AGV `agv`'s move to the neighbouring cell `target`: turn to the travel axis if needed (or drive in
-        reverse when that is the shorter way, as `PhysicsConfig.reverse` allows), then drive to its centre."""
+        """Begin AGV `agv`'s move to `target`, a cell in a straight line from its own: turn to the travel axis if
+        needed (or drive in reverse when that is the shorter way, as `PhysicsConfig.reverse` allows), then drive to
+        its centre without stopping on the way."""
+        self._start(agv, self._cell_move(agv, self._action(agv, target), target))
+
+    def start_turn(self, agv: int, target: Cell) -> bool:
+        """Begin turning AGV `agv` in place to face its move to `target`, without leaving its cell (safe while the
+        cell ahead is still taken); False, and nothing started, when it already faces that way."""
+        turn = self._turn(agv, self._action(agv, target))
+        if turn is None:
+            return False
+        self._start(agv, turn)
+        return True
+
+    def _start(self, agv: int, primitive: Primitive) -> None:
         if self.busy(agv):
             raise RuntimeError(f"AGV {agv} is still moving")
-        here = self.cell(agv)
-        delta = (target[0] - here[0], target[1] - here[1])
-        action = {(-1, 0): 0, (1, 0): 1, (0, -1): 2, (0, 1): 3}.get(delta)
-        if action is None:
-            raise ValueError(f"AGV {agv} at {here} cannot move to {target} in one step")
-        self._primitives[agv] = self._cell_move(agv, action, target)
+        self._primitives[agv] = primitive
         self.results[agv] = None
 
-    def _cell_move(self, agv: int, action: int, target: Cell) -> Primitive:
-        ctl, cfg = self.controllers[agv], self.configs[agv]
-        _, _, yaw = ctl.pose()
+    def _action(self, agv: int, target: Cell) -> int:
+        here = self.cell(agv)
+        dr, dc = target[0] - here[0], target[1] - here[1]
+        if (dr == 0) == (dc == 0):
+            raise ValueError(f"AGV {agv} at {here} cannot drive straight to {target}")
+        return (0 if dr < 0 else 1) if dr else (2 if dc < 0 else 3)
+
+    def _body_yaw(self, agv: int, action: int) -> float:
+        """The chassis heading for `action`: its travel axis, or the reverse of it when that is the shorter turn."""
+        _, _, yaw = self.controllers[agv].pose()
         axis = AXIS_YAW[action]
-        body_yaw = axis
-        if cfg.reverse and abs(wrap(axis + math.pi - yaw)) < abs(wrap(axis - yaw)):
-            body_yaw = wrap(axis + math.pi)
-        turn = PhaseResult()
-        if abs(wrap(body_yaw - yaw)) >= math.radians(cfg.heading_tolerance_deg):
-            turn = yield from ctl.turning(body_yaw)
+        if self.configs[agv].reverse and abs(wrap(axis + math.pi - yaw)) < abs(wrap(axis - yaw)):
+            return wrap(axis + math.pi)
+        return axis
+
+    def _turn(self, agv: int, action: int) -> Primitive | None:
+        ctl, body_yaw = self.controllers[agv], self._body_yaw(agv, action)
+        _, _, yaw = ctl.pose()
+        if abs(wrap(body_yaw - yaw)) < math.radians(self.configs[agv].heading_tolerance_deg):
+            return None
+        return ctl.turning(body_yaw)
+
+    def _cell_move(self, agv: int, action: int, target: Cell) -> Primitive:
+        turning = self._turn(agv, action)
+        turn = PhaseResult() if turning is None else (yield from turning)
         if turn.timeout:
             return turn
-        drive = yield from ctl.driving(*cell_centre(self.layout, target), axis, body_yaw)
+        body_yaw = self._body_yaw(agv, action)
+        drive = yield from self.controllers[agv].driving(*cell_centre(self.layout, target), AXIS_YAW[action],
+                                                         body_yaw)
         return PhaseResult(turn.steps + drive.steps, drive.timeout)
 
     def tick(self) -> list[int]:

@@ -1,0 +1,59 @@
+"""The physical-fleet figures of docs/fleet.md: grid plans executed by MuJoCo AGVs through the visit-order layer.
+
+    python scripts/fleet_physics_figures.py [--agvs 8] [--steps 200] [--seeds 0,1,2] [--json out.json]
+
+For each classical planner and seed: plan `--steps` grid steps for `--agvs` AGVs on warehouse-20x30, then execute
+the plan in physics twice, nominal and with AGVs made late (each move preceded by a pause of up to 3 s with
+probability 0.2, and two AGVs at 60 % speed).  Prints contacts (AGV-AGV, AGV-shelf), deadlock, whether every cell
+saw its AGVs in the plan's order, and throughput against the grid's for the same plan (1.43 s per grid step).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from agv_mujoco.fleet import make_planner, run_grid
+from agv_mujoco.fleet.physical_run import execute_plan
+from agv_mujoco.maps import load_named
+
+LATE = {"pause_probability": 0.2, "max_pause": 3.0, "slow_agvs": 2, "slow_factor": 0.6}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--map", default="warehouse-20x30")
+    parser.add_argument("--agvs", type=int, default=8)
+    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--seeds", default="0,1,2")
+    parser.add_argument("--planners", default="prioritised,pibt")
+    parser.add_argument("--json", type=Path)
+    args = parser.parse_args()
+    layout = load_named(args.map)
+    rows = []
+    print("| planner | seed | AGVs made late | moves | tasks | sim s (grid s) | throughput vs grid | s / move "
+          "| AGV-AGV | AGV-shelf | deadlock | order kept | wall s |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+    for planner in args.planners.split(","):
+        for seed in (int(s) for s in args.seeds.split(",")):
+            run = run_grid(layout, args.agvs, make_planner(planner), args.steps, seed=seed, keep_log=True)
+            for late in (False, True):
+                began = time.perf_counter()
+                report = execute_plan(layout, run, seed=seed, **(LATE if late else {}))
+                wall = time.perf_counter() - began
+                rows.append({"planner": planner, "seed": seed, "late": late, "grid": run.report, "mujoco": report})
+                print(f"| {planner} | {seed} | {'yes' if late else 'no'} | "
+                      f"{report['moves_executed']}/{report['moves_planned']} | "
+                      f"{report['tasks_completed']}/{report['tasks_planned']} | "
+                      f"{report['sim_seconds']:.1f} ({report['grid_seconds']:.1f}) | "
+                      f"{report['throughput_vs_grid']:.3f} | {report['seconds_per_move']:.2f} | "
+                      f"{report['agv_agv_contacts']} | {report['agv_shelf_contacts']} | {report['deadlock']} | "
+                      f"{report['visit_order_kept']} | {wall:.0f} |", flush=True)
+    if args.json is not None:
+        args.json.write_text(json.dumps(rows) + "\n")
+
+
+if __name__ == "__main__":
+    main()
