@@ -26,7 +26,6 @@ import dataclasses
 import math
 from collections.abc import Callable
 
-import mujoco
 import numpy as np
 
 from agv_mujoco.fleet.execution import VisitOrder
@@ -34,7 +33,7 @@ from agv_mujoco.fleet.grid import DEFAULT_STEP_SECONDS
 from agv_mujoco.fleet.physics import MujocoFleet
 from agv_mujoco.fleet.runner import FleetRun
 from agv_mujoco.layout import Layout
-from agv_mujoco.worlds.mujoco.builder import AGV_CLEARANCE, agv_model_path, agv_radius, cell_centre
+from agv_mujoco.worlds.mujoco.builder import cell_centre
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 
 MAX_RETRIES = 3
@@ -85,7 +84,7 @@ class PlanExecution:
         for agv in range(self.n):
             self.entries[int(run.cells[0, agv])].append(agv)
             self._show_goal(agv)
-        self.clearance = agv_radius(mujoco.MjSpec.from_file(str(agv_model_path()))) + AGV_CLEARANCE
+        self.clearance = fleet.release_distance
         self.tasks = self.pauses = self.retries = 0
         self.ticks = {"moving": 0, "paused": 0, "waiting": 0}
         self.stalled = False

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 # MuJoCo picks its GL backend when first imported; the world package chooses headless EGL when MUJOCO_GL is unset,
 # so it must be imported before mujoco itself (the video renders from this fleet's model).
-from agv_mujoco.worlds.mujoco.builder import agv_model_path, build_spec, cell_at, cell_centre
+from agv_mujoco.worlds.mujoco.builder import AGV_CLEARANCE, agv_model_path, agv_radius, build_spec, cell_at, cell_centre
 
 # isort: split
 import math
@@ -99,6 +99,8 @@ class MujocoFleet:
         self.controllers = [WheelController(self.model, self.data, cfg, prefix=agv_prefix(i))
                             for i, cfg in enumerate(self.configs)]
         self._steps_per_tick = self.configs[0].steps_per_tick
+        self.release_distance = agv_radius(mujoco.MjSpec.from_file(str(agv_model_path()))) + AGV_CLEARANCE
+        """How far (m) an AGV's centre must be past a cell's boundary for its body to be out of that cell."""
         self._primitives: list[Primitive | None] = [None] * self.n
         self.results: list[PhaseResult | None] = [None] * self.n
         """The result of each AGV's last finished primitive (None while one runs)."""
