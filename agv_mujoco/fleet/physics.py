@@ -112,6 +112,8 @@ class MujocoFleet:
         """AGV-AGV contacts begun so far (sampled once per control tick)."""
         self.shelf_contacts = 0
         """AGV-shelf and AGV-wall contacts begun so far."""
+        self.contact_log: list[tuple[float, int, int]] = []
+        """(sim time, AGV id, other AGV id or SHELVES) of every contact begun."""
         self.tick_hooks: list = []
         """Called after every control tick (the video renderer samples frames here)."""
 
@@ -233,6 +235,7 @@ class MujocoFleet:
         low, high = np.minimum(a[real], b[real]), np.maximum(a[real], b[real])
         touching = set(zip(low.tolist(), high.tolist(), strict=True))
         for pair in touching - self._touching:
+            self.contact_log.append((self.time, *pair))
             if pair[1] == SHELVES:
                 self.shelf_contacts += 1
             else:
