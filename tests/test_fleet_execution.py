@@ -72,7 +72,7 @@ def test_physical_fleet_with_late_agvs_has_no_contacts_and_keeps_the_order():
     assert report["agv_agv_contacts"] == 0 and report["agv_shelf_contacts"] == 0
     assert report["visit_order_kept"]
     assert report["tasks_completed"] == report["tasks_planned"]
-    assert report["pauses"] > 0
+    assert report["pauses"] > 0 and report["retries"] == 0
 
 
 def test_contacts_between_agvs_and_with_shelves_are_counted():
@@ -113,5 +113,5 @@ def test_straight_runs_drive_through_without_stopping_at_every_cell():
         assert report["finished"] and report["tasks_completed"] == 1
         return report["sim_seconds"]
 
-    one, four = seconds([0, 1]), seconds([0, 1, 2, 3, 4])
-    assert four < 0.75 * 4 * one  # one braking profile over four cells, not four stops
+    one, three = seconds([0, 1]), seconds([0, 1, 2, 3])
+    assert three < 0.85 * 3 * one  # one braking profile over three cells, not three stops

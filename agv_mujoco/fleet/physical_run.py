@@ -41,6 +41,22 @@ MAX_RETRIES = 3
 stops."""
 MAX_RUN = 5
 """Most cells one straight drive covers: a longer run brakes later, and holds its cells' order no longer than this."""
+TIMEOUT_SHARE = 0.8
+"""A straight run is kept short enough that its ideal drive time takes at most this share of the primitive timeout."""
+CENTRE_TOLERANCE = 0.1
+"""A drive that ends further than this (m) from its cell centre, or by a timeout, is driven again: the next drive
+would otherwise start off its line."""
+
+
+def max_run_cells(config: PhysicsConfig, cell_size: float) -> int:
+    """The longest straight run (cells, at least 1) whose ideal drive, accelerating to top speed and braking,
+    fits `TIMEOUT_SHARE` of the primitive timeout: a slower AGV gets shorter runs."""
+    v, a = config.max_speed, config.max_accel
+    budget = TIMEOUT_SHARE * config.timeout
+    cells = 1
+    while cells < MAX_RUN and (cells + 1) * cell_size / v + v / a <= budget:
+        cells += 1
+    return cells
 
 
 def goal_visits(run: FleetRun, order: VisitOrder) -> list[set[int]]:
@@ -85,6 +101,7 @@ class PlanExecution:
             self.entries[int(run.cells[0, agv])].append(agv)
             self._show_goal(agv)
         self.clearance = fleet.release_distance
+        self.longest_run = [max_run_cells(config, layout.cell_size) for config in fleet.configs]
         self.tasks = self.pauses = self.retries = 0
         self.ticks = {"moving": 0, "paused": 0, "waiting": 0}
         self.stalled = False
@@ -109,7 +126,8 @@ class PlanExecution:
         visits = order.visits[agv]
         run = [visits[k + 1]]
         step = visits[k + 1] - visits[k]
-        while (len(run) < MAX_RUN and k + len(run) not in self.arrivals[agv] and k + len(run) + 1 < len(visits)):
+        longest = self.longest_run[agv]
+        while len(run) < longest and k + len(run) not in self.arrivals[agv] and k + len(run) + 1 < len(visits):
             nxt = visits[k + len(run) + 1]
             if nxt - run[-1] != step or abs(step) == 1 and nxt // self.layout.cols != run[-1] // self.layout.cols:
                 break
@@ -163,14 +181,19 @@ class PlanExecution:
             self._advance(agv)
 
     def _finish(self, agv: int) -> None:
-        state = self.agvs[agv]
-        if self.fleet.cell(agv) != self.cell(state.run[-1]):
+        state, fleet = self.agvs[agv], self.fleet
+        x, y, _ = fleet.pose(agv)
+        result = fleet.results[agv]
+        centre = cell_centre(self.layout, self.cell(state.run[-1]))
+        if result.timeout or math.dist((x, y), centre) > CENTRE_TOLERANCE:
             state.retries += 1
             self.retries += 1
             if state.retries > MAX_RETRIES:
                 self.stalled = True
+            elif fleet.cell(agv) == self.cell(state.run[-1]):
+                fleet.start_move_to_centre(agv)
             else:
-                self.fleet.start_move(agv, self.cell(state.run[-1]))
+                fleet.start_move(agv, self.cell(state.run[-1]))
             return
         while state.released < len(state.run):
             state.released += 1

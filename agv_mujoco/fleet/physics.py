@@ -160,6 +160,13 @@ class MujocoFleet:
         its centre without stopping on the way."""
         self._start(agv, self._cell_move(agv, self._action(agv, target), target))
 
+    def start_move_to_centre(self, agv: int) -> None:
+        """Drive AGV `agv` back onto the centre of the cell it is in, along its nearest axis heading (after a drive
+        that timed out or stopped off its line)."""
+        _, _, yaw = self.pose(agv)
+        heading = wrap(round(yaw / (math.pi / 2)) * (math.pi / 2))
+        self._start(agv, self.controllers[agv].driving(*cell_centre(self.layout, self.cell(agv)), heading, heading))
+
     def start_turn(self, agv: int, target: Cell) -> bool:
         """Begin turning AGV `agv` in place to face its move to `target`, without leaving its cell (safe while the
         cell ahead is still taken); False, and nothing started, when it already faces that way."""
