@@ -109,7 +109,12 @@ def _reason(error: dict) -> str:
 
 
 def _show(value: Any) -> str:
-    return json.dumps(value) if isinstance(value, (int, float, bool, type(None), list)) else str(value)
+    """A value as the error line shows it; a string with a newline or another control character as its repr, so
+    the message stays one line."""
+    if isinstance(value, (int, float, bool, type(None), list)):
+        return json.dumps(value)
+    text = str(value)
+    return text if text.isprintable() else repr(text)
 
 
 def _describe(hint: Any) -> str:
