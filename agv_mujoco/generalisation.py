@@ -68,9 +68,11 @@ def held_out_layouts(family: str, per_size: int = 10) -> list[Layout]:
 
 def contenders(policy: Policy | None, mdp: MDPConfig) -> list[tuple[str, Any, bool]]:
     """(label, actor, loop memory) for every column of the table: the learned policy greedy and with loop memory
-    (when given), then the baselines."""
+    (when given), then the baselines, all under `mdp` (its episode cap included: a policy trained with a shorter
+    cap is evaluated under the default one, like every baseline)."""
     rows: list[tuple[str, Any, bool]] = []
     if policy is not None:
+        policy.mdp = {**policy.mdp, "max_steps": mdp.max_steps}  # every column runs to the same episode cap
         rows += [("learned", policy, False), ("learned+loop memory", policy, True)]
     untrained = untrained_policy(mdp, policy.config if policy is not None else None)
     rows += [("random", make_baseline("random", mdp), False), ("untrained+loop memory", untrained, True),

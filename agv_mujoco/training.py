@@ -31,6 +31,7 @@ import numpy as np
 
 from agv_mujoco.agents import DQNLearner, preset
 from agv_mujoco.agents.policy import read_checkpoint, save_checkpoint
+from agv_mujoco.agents.presets import PRESET_MDP
 from agv_mujoco.atomic import atomic_write_json, atomic_write_text
 from agv_mujoco.env import AGVEnv, TaskMode
 from agv_mujoco.mdp import MDPConfig
@@ -166,7 +167,9 @@ def _saved_config(out: Path) -> TrainConfig:
 
 
 def make_env(config: TrainConfig, world_options: dict | None = None) -> AGVEnv:
-    return AGVEnv(config.map, world=config.world, mdp_config=MDPConfig(**config.mdp), task=config.task,
+    """The training env; the preset's MDP settings (`PRESET_MDP`) first, the run's own `mdp` over them."""
+    mdp = {**PRESET_MDP.get(config.algo, {}), **config.mdp}
+    return AGVEnv(config.map, world=config.world, mdp_config=MDPConfig(**mdp), task=config.task,
                   world_options=world_options)
 
 

@@ -44,7 +44,7 @@ def main() -> int:
         print(f"eval_generalist: --policy: no such file {args.policy}", file=sys.stderr)
         return 2
     policy = load_policy(args.policy) if args.policy is not None else None
-    mdp = MDPConfig(**policy.mdp) if policy is not None else MDPConfig(observation="local")
+    mdp = MDPConfig(**{**policy.mdp, "max_steps": None}) if policy is not None else MDPConfig(observation="local")
     results: dict[str, dict] = {}
     start = time.perf_counter()
     for family in families:

@@ -18,6 +18,24 @@ PRESETS: dict[str, DQNConfig] = {
 """bper = prioritized replay (Eq. 5) + the hybrid epsilon/Boltzmann selection (Eq. 8) with adaptive tau (Eq. 10);
 the paper adds neither double targets nor a dueling head to it."""
 
+PRESETS["generalist"] = DQNConfig(
+    algo="generalist", double=True, dueling=True, mask_blocked=True, gamma=0.7, lr=5e-4, hidden=(128, 128),
+    batch_size=64, buffer_size=50_000, target_sync=250, learning_starts=1000, eps_decay=0.99, eps_min=0.3,
+    eps_floor_episodes=50, eps_final=0.1,
+)
+"""Beyond the paper (issue 11, docs/generalisation.md): one policy for unseen layouts.  A short horizon (gamma 0.7)
+with the geodesic reward makes Q rank "which neighbour lies on a shortest path", which the local window shows;
+at gamma 0.99 the values (~25) swamp the action gaps (~0.5) and the greedy policy oscillates."""
+
+PRESET_MDP: dict[str, dict] = {
+    "generalist": {"observation": "local", "distance": "geodesic", "rho": "none", "closer_reward": 1.0,
+                   "not_closer_reward": -1.0, "goal_reward": 10.0, "not_goal_reward": 0.0, "collision_reward": -1.0,
+                   "step_reward": -0.1, "max_steps": 150},
+}
+"""MDP settings a preset trains under (a run's own `mdp` overrides them): the generalist sees the LiDAR's local
+window and is rewarded in shortest-path distance; its episodes stop at 150 steps so failed ones do not flood the
+replay buffer (evaluation uses the default cap)."""
+
 
 def preset(name: str, **overrides) -> DQNConfig:
     """A preset with some fields replaced, e.g. ``preset("bper", mask_blocked=True)``."""

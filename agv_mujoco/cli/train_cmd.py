@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from agv_mujoco.agents import PRESETS
+from agv_mujoco.agents.presets import PRESET_MDP
 from agv_mujoco.cli.common import (
     CLIError,
     add_progress_argument,
@@ -73,7 +74,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.resume and not args.force and holds_run(args.out):
         raise CLIError(f"--out {args.out} already holds a run; --resume continues it, --force replaces it")
     learner = config_overrides(DQNConfig, args.set, "--set", base=PRESETS[args.algo])
-    mdp = config_overrides(MDPConfig, args.mdp, "--mdp")
+    mdp = config_overrides(MDPConfig, args.mdp, "--mdp", base=MDPConfig(**PRESET_MDP.get(args.algo, {})))
     load_map(args.map)  # a bad map is refused before any file is written
     record = args.record
     if args.resume and record is not None and record.exists():
