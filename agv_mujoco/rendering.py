@@ -42,6 +42,23 @@ END_HOLD_S = 1.0
 """Seconds the last frame is held at the end of a video, so a viewer sees where the AGV stopped."""
 
 
+class OffscreenUnavailable(RuntimeError):
+    """No offscreen OpenGL context can be made with this machine's MUJOCO_GL backend."""
+
+
+def check_offscreen_rendering() -> None:
+    """Make and free a tiny offscreen context, so a machine without a working MUJOCO_GL backend is told before any
+    work starts rather than by a MuJoCo fatal error in the middle (each backend fails its own way: a FatalError
+    for glx without a display, a NullFunctionError for osmesa without libOSMesa, a RuntimeError for a bad name)."""
+    try:
+        mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), height=8, width=8).close()
+    except Exception as exc:  # noqa: BLE001 - a capability probe: any failure means "cannot render here"
+        backend = os.environ.get("MUJOCO_GL", "egl")
+        detail = " ".join(str(exc).split())[:160]
+        raise OffscreenUnavailable(f"no offscreen OpenGL with MUJOCO_GL={backend} ({type(exc).__name__}: {detail}); "
+                                   "headless machines use MUJOCO_GL=egl, or osmesa with libOSMesa") from None
+
+
 class FrameRenderer:
     """RGB frames of a compiled warehouse model from one of its cameras, optionally with a trail of points."""
 

@@ -164,6 +164,22 @@ def test_help_explains_every_flag_and_ends_with_examples(name, parser):
     assert 2 <= len(examples) <= 3 and all(line.strip().startswith(("agv ", "for ", "python ")) for line in examples)
 
 
+@pytest.mark.parametrize("backend", ["bogus", "glx"])
+def test_a_machine_that_cannot_render_is_told_before_any_work(backend, tmp_path):
+    """MUJOCO_GL picks MuJoCo's GL backend when it is imported, so this needs a fresh process: an unknown name, and
+    glx without a display (the usual mistake on a headless server)."""
+    env = {k: v for k, v in os.environ.items() if k != "DISPLAY"} | {"MUJOCO_GL": backend}
+    video, log = tmp_path / "v.mp4", tmp_path / "v.mcap"
+    done = subprocess.run([sys.executable, "-m", "agv_mujoco", "render", "--policy", "optimal", "--size", "64x48",
+                           "--out", str(video), "--record", str(log), "--no-progress"], capture_output=True,
+                          text=True, env=env, cwd=ROOT, check=False)
+    if done.returncode == 0:
+        pytest.skip(f"MUJOCO_GL={backend} renders on this machine")
+    line = one_line(done.stderr)
+    assert done.returncode == 2 and line.startswith("agv render: ") and "MUJOCO_GL" in line, line
+    assert list(tmp_path.iterdir()) == []
+
+
 # ---- kills at random points
 
 

@@ -66,6 +66,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         message = " ".join(str(exc).split())  # one line, whatever the library put in it
         print(f"agv {args.command}: {message}", file=sys.stderr)
         return exc.code
+    except RuntimeError as exc:
+        if "MUJOCO_GL" not in str(exc):  # MuJoCo refuses to import with a MUJOCO_GL it does not know
+            raise
+        print(f"agv {args.command}: {exc} (headless machines use MUJOCO_GL=egl)", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print(f"agv {args.command}: interrupted", file=sys.stderr)
         return 130

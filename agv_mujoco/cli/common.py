@@ -175,6 +175,16 @@ def error_text(exc: BaseException) -> str:
     return exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
 
 
+def require_rendering() -> None:
+    """Refuse, before any work, a command that writes video on a machine where MuJoCo cannot render offscreen."""
+    from agv_mujoco.rendering import OffscreenUnavailable, check_offscreen_rendering
+
+    try:
+        check_offscreen_rendering()
+    except OffscreenUnavailable as exc:
+        raise CLIError(str(exc)) from None
+
+
 def map_file(spec: str) -> Path | None:
     """The file a map spec names, when it names one (not a shipped name or a generator), so outputs can be checked
     against it."""

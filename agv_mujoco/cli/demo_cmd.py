@@ -21,6 +21,7 @@ from agv_mujoco.cli.common import (
     examples,
     load_map,
     positive_int,
+    require_rendering,
     show_progress,
     user_errors,
 )
@@ -62,6 +63,7 @@ def demo(args: argparse.Namespace) -> int:
     check_output_dir(args.out, "--out")
     if holds_run(args.out / "train") and not args.force:
         raise CLIError(f"--out {args.out} already holds a demo run; --force replaces it")
+    require_rendering()  # the demo ends with a video: refuse now, not after training
     source = load_map(args.map)
     if not source.fixed or len(source.layouts) != 1:
         raise ValueError(f"--map {args.map!r} must be a single map for the demo")

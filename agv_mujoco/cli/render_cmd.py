@@ -18,6 +18,7 @@ from agv_mujoco.cli.common import (
     map_file,
     positive_float,
     positive_int,
+    require_rendering,
     show_progress,
     user_errors,
 )
@@ -71,6 +72,7 @@ def render(args: argparse.Namespace) -> int:
         raise CLIError(f"--out {args.out}: the video is an H.264 mp4, give a name ending in .mp4")
     layout = load_map(args.map).sample(np.random.default_rng(args.seed))
     policy = "optimal" if policy_file is None else load_policy_file(policy_file)
+    require_rendering()
     from agv_mujoco.rendering import render_episode  # imports MuJoCo (headless EGL unless MUJOCO_GL is set)
 
     with recording(args, config={"policy": str(args.policy), "map": args.map}, seeds={"render": args.seed}) as obs:
