@@ -97,3 +97,29 @@ def test_any_set_value_is_typed_or_refused_in_one_line(key, value):
         assert accepted >= 1
     if key == "hidden":
         assert len(accepted) >= 1 and all(isinstance(h, int) and h >= 1 for h in accepted)
+
+
+def _mdp_and_physics():
+    from agv_mujoco.mdp import MDPConfig
+    from agv_mujoco.worlds.mujoco import PhysicsConfig
+
+    return st.sampled_from([("--mdp", MDPConfig), ("--physics", PhysicsConfig)])
+
+
+@FAST
+@given(which=_mdp_and_physics(), data=st.data(), value=values)
+def test_any_mdp_or_physics_value_is_typed_or_refused_in_one_line(which, data, value):
+    """The same rule for --mdp and --physics: a built config holds the typed value, a refusal is one line naming
+    the flag and the option."""
+    flag, cls = which
+    key = data.draw(st.sampled_from(list(cls.__dataclass_fields__)))
+    try:
+        config = build_config(cls, parse_assignments([f"{key}={value}"], flag), flag)
+    except ConfigError as exc:
+        assert "\n" not in str(exc) and str(exc).startswith(flag)
+        return
+    accepted, default = getattr(config, key), getattr(cls(), key)
+    if isinstance(default, bool):
+        assert isinstance(accepted, bool)
+    elif isinstance(default, float):
+        assert isinstance(accepted, float) and abs(accepted) != float("inf") and accepted == accepted
