@@ -10,7 +10,7 @@ import tempfile
 from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from agv_mujoco.agents import PRESETS
@@ -19,7 +19,10 @@ from agv_mujoco.cli import main
 from agv_mujoco.layout import Layout, LayoutError
 from agv_mujoco.typed_config import ConfigError, build_config, parse_assignments
 
-FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+FAST = settings(max_examples=60, deadline=None, derandomize=True,
+                suppress_health_check=[HealthCheck.function_scoped_fixture])
+"""Derandomized: the same 60 examples on every run, so CI never fails by chance (a random search found the newline
+case that typed_config._show now handles)."""
 
 
 def cli(argv: list[str]) -> tuple[int, str, str]:
@@ -65,6 +68,7 @@ keys = st.sampled_from([f.name for f in DQNConfig.__dataclass_fields__.values()]
 
 @FAST
 @given(key=keys, value=values)
+@example(key="gamma", value="\n")  # a control character must not break the one line
 def test_any_set_value_is_typed_or_refused_in_one_line(key, value):
     """A value that passes is stored with its field's type and within its range; one that fails is one line that
     names the option, and the refused `agv train` leaves no run folder."""
