@@ -1,4 +1,4 @@
-"""Algorithm 1: train a DQN-family learner on AGVEnv and write a run directory.
+"""Algorithm 1: train DQN-family learners on AGVEnv, one or many seeds per process, each writing a run directory.
 
 A run directory holds:
 - ``config.json``: the full training, learner and MDP configuration;
@@ -14,6 +14,10 @@ agree with the MCAP log to within the episode in flight), config.json, state.pt 
 atomically (`agv_mujoco.atomic`), a resumed run tells TensorBoard to drop the events after its checkpoint
 (``purge_step``) so each episode appears once, a NaN or infinite loss stops the run before it can overwrite the last
 good checkpoint (`TrainingDiverged`), and ``.agv.lock`` keeps a second process out of the folder (`run_lock`).
+
+`train_many` trains several runs (seeds, and algorithms sharing a network shape) as one batched learner
+(`agv_mujoco.agents.DQNLearner`): every run steps its own env in lockstep with the others and writes exactly the
+files a single `train` writes.  A run's files do not depend on which runs share its process (docs/algorithms.md).
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ import json
 import math
 import time
 from collections.abc import Sequence
+from contextlib import ExitStack
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -30,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from agv_mujoco.agents import DQNLearner, preset
+from agv_mujoco.agents.dqn import DQNConfig
 from agv_mujoco.agents.policy import read_checkpoint, save_checkpoint
 from agv_mujoco.agents.presets import PRESET_MDP
 from agv_mujoco.atomic import atomic_write_json, atomic_write_text
@@ -182,117 +188,221 @@ def train(config: TrainConfig, observers: Sequence[RunObserver] = (), resume: bo
     saved; the result is the same as an uninterrupted run.  Raises `RunLocked` if another process trains in the
     same folder and `TrainingDiverged` on a NaN or infinite loss.
     """
-    with run_lock(config.out):
-        return _train(config, observers, resume, progress, tensorboard)
+    return train_many([config], observers, resume, progress, tensorboard)[0]
 
 
-def _train(config: TrainConfig, observers: Sequence[RunObserver], resume: bool, progress: bool,
-           tensorboard: bool) -> TrainResult:
-    out = Path(config.out)
-    if resume:
-        config = replace(_saved_config(out), episodes=config.episodes, out=config.out)
-    learner_config = preset(config.algo, **config.learner)
-    env = make_env(config)
-    learner = DQNLearner(learner_config, env.observation_space.shape[0], env.action_space.n, config.seed)
-    start_episode, successes, env_steps, wall_offset = 0, 0, 0, 0.0
-    state_path = out / "state.pt"
-    if resume:
-        state = read_checkpoint(state_path).get("learner_state")
-        if state is None:
-            raise ValueError(f"{state_path} is a policy, not a training state: it cannot be resumed")
-        if config.episodes < int(state["episode"]):
-            raise ValueError(f"--episodes {config.episodes} is fewer than the {state['episode']} episodes "
-                             f"{state_path} has trained already")
-        learner.load_state(state["learner"])
-        env.np_random.bit_generator.state = state["env_rng"]
-        start_episode, successes = int(state["episode"]), int(state["successes"])
-        env_steps, wall_offset = int(state["env_steps"]), float(state["wall_s"])
-    else:
-        out.mkdir(parents=True, exist_ok=True)
-        env.reset(seed=config.seed)  # seeds the env's rng once; every episode below draws from it
-    atomic_write_json(out / "config.json", {"train": config.to_dict(), "learner": learner_config.to_dict(),
-                                            "mdp": env.config.to_dict()}, indent=2)
-    files = _RunFiles(out, start_episode, tensorboard)
-    metrics = read_metrics(files.metrics_path)
+def train_many(configs: Sequence[TrainConfig], observers: Sequence[RunObserver] = (),
+               resume: bool | Sequence[bool] = False, progress: bool = True,
+               tensorboard: bool = True) -> list[TrainResult]:
+    """Train every config as one member of a batched learner (they must share the network shape and update
+    schedule, `agv_mujoco.agents.dqn.BATCH_FIELDS`); results in the order given.  `resume` is one flag for all or
+    one per config; `observers` need a single run.  Each run folder is locked while it trains (`run_lock`).
+
+    Resumed runs whose checkpoints are at different points of the update schedule cannot share Adam's step count;
+    they continue in separate batches, one after another (`DQNLearner.sync_key`), so each still ends exactly as an
+    uninterrupted run would.
+    """
+    if observers and len(configs) != 1:
+        raise ValueError("observers (recording) watch a single run; train several runs without them")
+    outs = [str(Path(c.out).resolve()) for c in configs]
+    for out in set(outs):
+        if outs.count(out) > 1:
+            raise ValueError(f"two runs write to one directory: {out}")
+    resumes = [resume] * len(configs) if isinstance(resume, bool) else list(resume)
+    with ExitStack() as locks:
+        for config in configs:
+            locks.enter_context(run_lock(config.out))
+        return _train_locked(configs, resumes, observers, progress, tensorboard)
+
+
+def _train_locked(configs: Sequence[TrainConfig], resumes: Sequence[bool], observers: Sequence[RunObserver],
+                  progress: bool, tensorboard: bool) -> list[TrainResult]:
+    runs = [_Run(c, r) for c, r in zip(configs, resumes, strict=True)]
+    groups: dict[tuple, list[_Run]] = {}
+    for run in runs:
+        groups.setdefault(run.sync_key(), []).append(run)
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=config.episodes, initial=start_episode, unit="ep", dynamic_ncols=True,
-                   desc=f"train {config.algo} {config.map}")
-    t0 = time.perf_counter() - wall_offset
-    checkpoint = start_episode
-
-    def save_state(episode: int) -> None:
-        nonlocal checkpoint
-        state = {"learner": learner.state(), "env_rng": env.np_random.bit_generator.state, "episode": episode,
-                 "successes": successes, "env_steps": env_steps, "wall_s": time.perf_counter() - t0}
-        save_checkpoint(state_path, learner.online.params, learner.spec, learner_config, env.config.to_dict(),
-                        learner.temperature.value, {"train": config.to_dict()}, learner_state=state)
-        files.flush()
-        checkpoint = episode
-
+        what = {f"{r.config.algo} {r.config.map}" for r in runs}
+        bar = tqdm(total=sum(r.config.episodes for r in runs), initial=sum(r.start_episode for r in runs), unit="ep",
+                   dynamic_ncols=True, desc=f"train {', '.join(sorted(what))}" + (f" x{len(runs)}" if len(runs) > 1
+                                                                                   else ""))
     try:
-        for episode in range(start_episode, config.episodes):
-            try:
-                row = _run_episode(env, learner, episode, observers)
-            except TrainingDiverged as exc:
-                kept = (f"the last good checkpoint {state_path} (episode {checkpoint}) is kept" if checkpoint
-                        else "no checkpoint had been written yet")
-                raise TrainingDiverged(f"training diverged: {exc}; stopped, {kept}. A smaller --set lr usually "
-                                       "helps") from None
-            env_steps += row["steps"]
-            successes += row["success"]
-            row["completion_rate"] = successes / (episode + 1)
-            metrics.append(row)
-            wall = time.perf_counter() - t0
-            files.write(row, wall, env_steps / max(wall, 1e-9))
-            if bar is not None:
-                bar.update(1)
-                bar.set_postfix(SR=f"{row['completion_rate']:.3f}", steps_s=f"{env_steps / max(wall, 1e-9):.0f}")
-            if (episode + 1) % config.checkpoint_every == 0 or episode + 1 == config.episodes:
-                save_state(episode + 1)
+        for group in groups.values():
+            _train_batch(group, observers, tensorboard, bar)
     finally:
         if bar is not None:
             bar.close()
-        files.close()
         for observer in observers:
             observer.close()
-    policy_path = out / "policy.pt"
-    save_checkpoint(policy_path, learner.online.params, learner.spec, learner_config, env.config.to_dict(),
-                    learner.temperature.value, {"train": config.to_dict(), "episodes": len(metrics),
-                                                "env_steps": env_steps, "completion_rate": metrics[-1][
-                                                    "completion_rate"] if metrics else 0.0})
-    return TrainResult(out, metrics, policy_path, env_steps, time.perf_counter() - t0)
+    return [r.result for r in runs]
 
 
-def _run_episode(env: AGVEnv, learner: DQNLearner, episode: int, observers: Sequence[RunObserver]) -> dict:
-    """One episode of Algorithm 1 (lines 4-13); returns its metrics row (completion rate filled in by the caller)."""
-    obs, info = env.reset()
-    for observer in observers:
-        observer.on_episode_start(episode, env)
-    episode_return, losses, steps, terminated = 0.0, [], 0, False
-    epsilon, tau = learner.epsilon.value, learner.tau
-    done = False
-    while not done:
-        action, q = learner.act(obs)
-        next_obs, reward, terminated, truncated, info = observed_step(env, action, obs, episode, observers, q,
-                                                                      epsilon, tau)
-        loss = learner.observe(obs, action, reward, next_obs, terminated)
-        if loss is not None:
-            if not math.isfinite(loss):
-                raise TrainingDiverged(f"the loss is {loss} at episode {episode}, update {learner.updates}")
-            losses.append(loss)
-        episode_return += reward
-        steps += 1
-        done = terminated or truncated
-        obs = next_obs
-    success = bool(info["success"])
-    learner.end_episode(episode_return)
-    summary = EpisodeSummary(episode, episode_return, steps, success, info["optimal_length"], info["collisions"],
-                             {"epsilon": epsilon, "tau": tau})
-    for observer in observers:
-        observer.on_episode_end(summary)
-    return {"episode": episode, "return": episode_return, "steps": steps, "success": int(success),
-            "epsilon": epsilon, "tau": float("nan") if tau is None else tau,
-            "mean_loss": float(np.mean(losses)) if losses else float("nan"), "updates": learner.updates}
+class _Run:
+    """One run of a batch: its config, env, files, counters, and the episode in flight."""
+
+    def __init__(self, config: TrainConfig, resume: bool) -> None:
+        out = Path(config.out)
+        if resume:
+            config = replace(_saved_config(out), episodes=config.episodes, out=config.out)
+        self.config, self.out = config, out
+        self.learner_config: DQNConfig = preset(config.algo, **config.learner)
+        self.env = make_env(config)
+        self.state_path = out / "state.pt"
+        self.start_episode, self.successes, self.env_steps, self.wall_offset = 0, 0, 0, 0.0
+        self.saved: dict | None = None
+        if resume:
+            self.saved = read_checkpoint(self.state_path).get("learner_state")
+            if self.saved is None:
+                raise ValueError(f"{self.state_path} is a policy, not a training state: it cannot be resumed")
+            if config.episodes < int(self.saved["episode"]):
+                raise ValueError(f"--episodes {config.episodes} is fewer than the {self.saved['episode']} episodes "
+                                 f"{self.state_path} has trained already")
+            self.env.np_random.bit_generator.state = self.saved["env_rng"]
+            self.start_episode, self.successes = int(self.saved["episode"]), int(self.saved["successes"])
+            self.env_steps, self.wall_offset = int(self.saved["env_steps"]), float(self.saved["wall_s"])
+        else:
+            out.mkdir(parents=True, exist_ok=True)
+            self.env.reset(seed=config.seed)  # seeds the env's rng once; every episode below draws from it
+        self.result: TrainResult | None = None
+
+    def sync_key(self) -> tuple:
+        """`DQNLearner.sync_key` of the saved state (a fresh run: nothing learned yet)."""
+        if self.saved is None:
+            return (0, 0, 0)
+        s, c = self.saved["learner"], self.learner_config
+        return int(s["updates"]), int(s["ticks"]) % c.train_freq, min(int(s["buffer"]["size"]), c.learning_starts + 1)
+
+    def open(self, tensorboard: bool) -> None:
+        atomic_write_json(self.out / "config.json", {"train": self.config.to_dict(),
+                                                     "learner": self.learner_config.to_dict(),
+                                                     "mdp": self.env.config.to_dict()}, indent=2)
+        self.files = _RunFiles(self.out, self.start_episode, tensorboard)
+        self.metrics = read_metrics(self.files.metrics_path)
+        self.episode = self.checkpoint = self.start_episode
+
+    def begin_episode(self, learner: DQNLearner, k: int, observers: Sequence[RunObserver]) -> None:
+        self.obs, _ = self.env.reset()
+        for observer in observers:
+            observer.on_episode_start(self.episode, self.env)
+        member = learner.members[k]
+        self.episode_return, self.losses, self.steps = 0.0, [], 0
+        self.epsilon, self.tau = member.epsilon.value, member.tau
+
+    def end_episode(self, learner: DQNLearner, k: int, info: dict, observers: Sequence[RunObserver],
+                    t0: float) -> dict[str, Any]:
+        """Algorithm 1, lines 12-13 and the bookkeeping: metrics row, files, periodic state.pt."""
+        success = bool(info["success"])
+        learner.end_episode(k, self.episode_return)
+        summary = EpisodeSummary(self.episode, self.episode_return, self.steps, success, info["optimal_length"],
+                                 info["collisions"], {"epsilon": self.epsilon, "tau": self.tau})
+        for observer in observers:
+            observer.on_episode_end(summary)
+        self.env_steps += self.steps
+        self.successes += success
+        row = {"episode": self.episode, "return": self.episode_return, "steps": self.steps, "success": int(success),
+               "completion_rate": self.successes / (self.episode + 1), "epsilon": self.epsilon,
+               "tau": float("nan") if self.tau is None else self.tau,
+               "mean_loss": float(np.mean(self.losses)) if self.losses else float("nan"),
+               "updates": learner.members[k].updates}
+        self.metrics.append(row)
+        wall = self.wall(t0)
+        self.files.write(row, wall, self.env_steps / max(wall, 1e-9))
+        self.episode += 1
+        if self.episode % self.config.checkpoint_every == 0 or self.episode == self.config.episodes:
+            self.save_state(learner, k, t0)
+        return row
+
+    def wall(self, t0: float) -> float:
+        return time.perf_counter() - t0 + self.wall_offset
+
+    def save_state(self, learner: DQNLearner, k: int, t0: float) -> None:
+        state = {"learner": learner.member_state(k), "env_rng": self.env.np_random.bit_generator.state,
+                 "episode": self.episode, "successes": self.successes, "env_steps": self.env_steps,
+                 "wall_s": self.wall(t0)}
+        save_checkpoint(self.state_path, learner.online.member_state_dict(k), learner.spec, self.learner_config,
+                        self.env.config.to_dict(), learner.members[k].temperature.value,
+                        {"train": self.config.to_dict()}, learner_state=state)
+        self.files.flush()
+        self.checkpoint = self.episode
+
+    def diverged(self, loss: float, learner: DQNLearner, k: int) -> TrainingDiverged:
+        kept = (f"the last good checkpoint {self.state_path} (episode {self.checkpoint}) is kept" if self.checkpoint
+                else "no checkpoint had been written yet")
+        return TrainingDiverged(f"training diverged: the loss is {loss} at episode {self.episode}, update "
+                                f"{learner.members[k].updates} of {self.out}; stopped, {kept}. A smaller --set lr "
+                                "usually helps")
+
+    def finish(self, learner: DQNLearner, k: int, t0: float) -> None:
+        """Write policy.pt and the result; the member stops acting and learning."""
+        learner.members[k].active = False
+        policy_path = self.out / "policy.pt"
+        rate = self.metrics[-1]["completion_rate"] if self.metrics else 0.0
+        save_checkpoint(policy_path, learner.online.member_state_dict(k), learner.spec, self.learner_config,
+                        self.env.config.to_dict(), learner.members[k].temperature.value,
+                        {"train": self.config.to_dict(), "episodes": len(self.metrics), "env_steps": self.env_steps,
+                         "completion_rate": rate})
+        self.result = TrainResult(self.out, self.metrics, policy_path, self.env_steps, self.wall(t0))
+
+    def close(self) -> None:
+        self.files.close()
+        self.env.close()
+
+
+def _train_batch(runs: list[_Run], observers: Sequence[RunObserver], tensorboard: bool, bar: Any) -> None:
+    """Algorithm 1 for runs whose members update in lockstep: every active run takes one env step per tick, one
+    batched forward picks all actions, one batched update learns for all."""
+    env = runs[0].env
+    learner = DQNLearner([r.learner_config for r in runs], env.observation_space.shape[0], env.action_space.n,
+                         [r.config.seed for r in runs])
+    for k, run in enumerate(runs):
+        if run.saved is not None:
+            learner.load_member_state(k, run.saved["learner"])
+        run.open(tensorboard)
+    t0 = time.perf_counter()
+    obs_dim = env.observation_space.shape[0]
+    obs = np.zeros((len(runs), 1, obs_dim), dtype=np.float32)
+    next_obs, rewards, terminated = np.zeros_like(obs), np.zeros((len(runs), 1)), np.zeros((len(runs), 1), bool)
+    try:
+        for k, run in enumerate(runs):
+            if run.episode >= run.config.episodes:
+                run.finish(learner, k, t0)
+            else:
+                run.begin_episode(learner, k, observers)
+                obs[k, 0] = run.obs
+        while any(m.active for m in learner.members):
+            actions, q = learner.act(obs)
+            infos: dict[int, tuple[dict, bool]] = {}
+            for k, run in enumerate(runs):
+                if not learner.members[k].active:
+                    continue
+                step = observed_step(run.env, int(actions[k, 0]), run.obs, run.episode, observers, q[k, 0],
+                                     run.epsilon, run.tau)
+                next_obs[k, 0], rewards[k, 0], terminated[k, 0] = step[0], step[1], step[2]
+                run.episode_return += step[1]
+                run.steps += 1
+                infos[k] = (step[4], step[2] or step[3])
+            losses = learner.observe(obs, actions, rewards, next_obs, terminated)
+            for k, (info, done) in infos.items():
+                run = runs[k]
+                if losses is not None:
+                    if not math.isfinite(losses[k]):
+                        raise run.diverged(float(losses[k]), learner, k)
+                    run.losses.append(float(losses[k]))
+                run.obs = obs[k, 0] = next_obs[k, 0]
+                if not done:
+                    continue
+                row = run.end_episode(learner, k, info, observers, t0)
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(SR=f"{row['completion_rate']:.3f}")
+                if run.episode >= run.config.episodes:
+                    run.finish(learner, k, t0)
+                else:
+                    run.begin_episode(learner, k, observers)
+                    obs[k, 0] = run.obs
+    finally:
+        for run in runs:
+            run.close()

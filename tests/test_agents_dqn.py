@@ -1,63 +1,103 @@
-"""The learner: double-DQN vs vanilla targets on a hand-built batch, masking, presets, one update's direction."""
+"""The learner: one update against a hand-computed DQN / double-DQN target and gradient, Huber and clipping options,
+masking, presets, target syncs, and members that learn independently."""
 
 import numpy as np
 import pytest
+import torch
 
 from agv_mujoco.agents import PRESETS, DQNLearner, preset
-from agv_mujoco.agents.replay import Batch
+
+S1, S2 = [1, 0, 0, 0, 0, 0], [0, 2, 0, 0, 0, 0]
 
 
-def hand_built_batch(next_obs: np.ndarray) -> Batch:
-    n = len(next_obs)
-    return Batch(obs=np.zeros((n, 6), np.float32), actions=np.zeros(n, np.int64),
-                 rewards=np.array([1.0, -1.0], np.float32)[:n], next_obs=next_obs,
-                 dones=np.array([0.0, 1.0], np.float32)[:n], weights=np.ones(n, np.float32), indices=np.arange(n))
+def tiny_batch(k: int = 1, next_obs=None) -> dict[str, torch.Tensor]:
+    """Two transitions: (s1, a=0, r=1, not done) with weight 1 and (s2, a=2, r=-1, done) with weight 0.5."""
+    one = {"obs": torch.tensor([S1, S2], dtype=torch.float32), "actions": torch.tensor([0, 2]),
+           "rewards": torch.tensor([1.0, -1.0]), "dones": torch.tensor([0.0, 1.0]),
+           "weights": torch.tensor([1.0, 0.5]),
+           "next_obs": torch.zeros(2, 6) if next_obs is None else torch.tensor(next_obs, dtype=torch.float32)}
+    return {key: value.expand(k, *value.shape).clone() for key, value in one.items()}
 
 
-class Fixed:
-    """A stand-in network returning fixed Q-values for the batch."""
+def linear_learner(k: int = 1, **options) -> DQNLearner:
+    """No hidden layer and zero weights: Q(s, a) = b_a, so every target and gradient can be written by hand."""
+    learner = DQNLearner(preset("dqn", hidden=(), **options), 6, 4, seeds=list(range(k)))
+    with torch.no_grad():
+        learner.online.head.weight.zero_()
+        learner.online.head.bias.copy_(torch.tensor([0.5, 0.0, 0.25, 0.0]))
+        learner.target.head.weight.zero_()
+        learner.target.head.bias.copy_(torch.tensor([1.0, 5.0, 2.0, 0.0]))
+    return learner
 
-    def __init__(self, q):
-        self.q = np.asarray(q, np.float32)
 
-    def q_values(self, obs):
-        return self.q
+@pytest.mark.parametrize("double", [False, True])
+def test_one_update_matches_the_hand_computed_target_loss_and_gradient(double):
+    learner = linear_learner(double=double)
+    # vanilla: y1 = r + gamma max_a Q_target(s', a) = 1 + 0.99 * 5; double: the online net picks a* = 0
+    # (bias 0.5 is its largest) and the target net values it at 1; a done transition keeps only r
+    y1 = 1 + 0.99 * (1.0 if double else 5.0)
+    torch.testing.assert_close(learner.targets(tiny_batch())[0], torch.tensor([y1, -1.0]))
+    td1, td2 = 0.5 - y1, 0.25 - (-1.0)
+    loss = learner.update(tiny_batch())
+    assert loss[0] == pytest.approx((1.0 * td1 ** 2 + 0.5 * td2 ** 2) / 2, rel=1e-6)
+    grad_b = learner.online.head.bias.grad[0, 0]
+    torch.testing.assert_close(grad_b, torch.tensor([td1, 0.0, 0.5 * td2, 0.0]))  # d/db_a of the mean: (2/B) w td
+    grad_w = learner.online.head.weight.grad[0]
+    assert grad_w[0, 0].item() == pytest.approx(td1) and grad_w[1, 2].item() == pytest.approx(0.5 * td2 * 2)
+    assert torch.count_nonzero(grad_w) == 2
 
 
-def test_double_target_evaluates_the_online_argmax_with_the_target_network():
-    next_obs = np.zeros((2, 6), np.float32)
-    batch = hand_built_batch(next_obs)
-    target_q = [[1.0, 5.0, 2.0, 0.0], [3.0, 0.0, 0.0, 9.0]]
-    online_q = [[0.0, 0.0, 7.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
-    results = {}
-    for double in (False, True):
-        learner = DQNLearner(preset("dqn", double=double), 6, 4, seed=0)
-        learner.target, learner.online = Fixed(target_q), Fixed(online_q)
-        results[double] = learner.targets(batch)
-    # vanilla: r + gamma max_a Q_target = 1 + 0.99 * 5; done transitions keep only r
-    np.testing.assert_allclose(results[False], [1 + 0.99 * 5.0, -1.0], rtol=1e-6)
-    # double: online picks action 2, the target network values it at 2
-    np.testing.assert_allclose(results[True], [1 + 0.99 * 2.0, -1.0], rtol=1e-6)
+def test_huber_loss_is_linear_beyond_delta():
+    learner = linear_learner(loss="huber", huber_delta=1.0)
+    td1, td2 = 0.5 - (1 + 0.99 * 5), 1.25  # |td1| > 1: linear part; |td2| > 1 too
+    loss = learner.update(tiny_batch())
+    assert loss[0] == pytest.approx(((abs(td1) - 0.5) + 0.5 * (td2 - 0.5)) / 2, rel=1e-6)
+    torch.testing.assert_close(learner.online.head.bias.grad[0, 0], torch.tensor([-0.5, 0.0, 0.25, 0.0]))
+
+
+def test_gradient_clipping_is_per_member():
+    learner = linear_learner(k=2, max_grad_norm=1.0)
+    batch = tiny_batch(2)
+    batch["weights"][1] *= 1e-3  # member 1's gradient is tiny and must not be scaled
+    learner.update(batch)
+    norms = [torch.cat([p.grad[k].flatten() for p in learner.online.parameters()]).norm().item() for k in (0, 1)]
+    assert norms[0] == pytest.approx(1.0, rel=1e-4)
+    # the nonzero gradients: b0 and W00 (td1 each), b2 (w td2) and W12 (w td2 s2[1])
+    unclipped = np.sqrt(2 * (1 + 0.99 * 5 - 0.5) ** 2 + (0.5 * 1.25) ** 2 + (0.5 * 1.25 * 2) ** 2) * 1e-3
+    assert norms[1] == pytest.approx(unclipped, rel=1e-4)
 
 
 def test_masking_removes_blocked_actions_from_the_bootstrap():
-    next_obs = np.array([[0, 0, 0, -1, 0, 0]], np.float32)  # action 1 (down) is blocked in s'
-    batch = hand_built_batch(next_obs)
-    learner = DQNLearner(preset("dqn", mask_blocked=True), 6, 4, seed=0)
-    learner.target = learner.online = Fixed([[1.0, 5.0, 2.0, 0.0]])
-    np.testing.assert_allclose(learner.targets(batch), [1 + 0.99 * 2.0], rtol=1e-6)
+    learner = linear_learner(mask_blocked=True)
+    blocked_down = [[0, 0, 0, -1, 0, 0]] * 2  # action 1 (down, Q_target 5) is blocked in s'
+    torch.testing.assert_close(learner.targets(tiny_batch(next_obs=blocked_down))[0], torch.tensor([1 + 0.99 * 2.0,
+                                                                                                   -1.0]))
 
 
-def test_an_update_moves_q_towards_the_target():
-    learner = DQNLearner(preset("per"), 6, 4, seed=0)
+def test_updates_move_q_towards_the_target():
+    learner = DQNLearner(preset("per"), 6, 4, seeds=0)
+    member = learner.members[0]
     for _ in range(40):
-        learner.buffer.add(np.full(6, 0.5, np.float32), 2, 1.0, np.zeros(6, np.float32), True)
-    before = learner.online.q_values(np.full(6, 0.5, np.float32))[2]
+        member.buffer.add(np.full(6, 0.5, np.float32), 2, 1.0, np.zeros(6, np.float32), True)
+    probe = np.full((1, 1, 6), 0.5, np.float32)
+    before = learner.q_values(probe)[0, 0, 2]
     for _ in range(30):
-        learner.update(learner.buffer.sample(32, learner.rng))
-    after = learner.online.q_values(np.full(6, 0.5, np.float32))[2]
+        learner.update()
+    after = learner.q_values(probe)[0, 0, 2]
     assert abs(after - 1.0) < abs(before - 1.0) * 0.5
-    assert learner.buffer.max_priority > 0
+    assert member.buffer.max_priority > 0
+
+
+def test_train_freq_and_gradient_steps_set_the_update_schedule():
+    learner = DQNLearner(preset("dqn", learning_starts=4, train_freq=3, gradient_steps=2), 6, 4, seeds=0)
+    rng = np.random.default_rng(0)
+    done = []
+    for _ in range(12):
+        obs, nxt = rng.standard_normal((2, 1, 1, 6)).astype(np.float32)
+        learner.observe(obs, np.zeros((1, 1), np.int64), np.ones((1, 1)), nxt, np.zeros((1, 1), bool))
+        done.append(learner.members[0].updates)
+    # warm from the 5th transition; updates on every 3rd env step after that, two gradient steps each
+    assert done == [0, 0, 0, 0, 0, 2, 2, 2, 4, 4, 4, 6]
 
 
 def test_presets_differ_only_in_what_they_are_named_after():
@@ -68,19 +108,45 @@ def test_presets_differ_only_in_what_they_are_named_after():
     c = PRESETS["dqn"]
     assert (c.gamma, c.lr, c.hidden, c.batch_size, c.target_sync, c.buffer_size, c.learning_starts) == (
         0.99, 1e-3, (128, 128, 128), 32, 100, 2000, 256)
+    assert (c.loss, c.max_grad_norm, c.train_freq, c.gradient_steps) == ("mse", None, 1, 1)  # options off
     assert (PRESETS["per"].per_alpha, PRESETS["per"].per_beta, PRESETS["per"].per_beta_final) == (0.6, 0.4, None)
     with pytest.raises(ValueError, match="unknown learner options"):
         preset("bper", nonsense=1)
     with pytest.raises(ValueError, match="unknown algorithm"):
         preset("a3c")
+    with pytest.raises(ValueError, match="must share 'dueling'"):
+        DQNLearner([preset("dqn"), preset("dueling")], 6, 4, seeds=[0, 1])
 
 
 def test_target_network_syncs_every_100_updates():
-    learner = DQNLearner(preset("dqn", learning_starts=32), 6, 4, seed=0)
+    learner = DQNLearner(preset("dqn", learning_starts=32), 6, 4, seeds=0)
     rng = np.random.default_rng(0)
     for _ in range(33):
-        learner.buffer.add(rng.standard_normal(6), int(rng.integers(4)), 1.0, rng.standard_normal(6), False)
+        learner.members[0].buffer.add(rng.standard_normal(6), int(rng.integers(4)), 1.0, rng.standard_normal(6),
+                                      False)
     for i in range(100):
-        learner.update(learner.buffer.sample(32, learner.rng))
-        synced = np.array_equal(learner.target.params, learner.online.params)
+        learner.update()
+        synced = all(torch.equal(a, b) for a, b in zip(learner.target.parameters(), learner.online.parameters(),
+                                                       strict=True))
         assert synced == (i == 99)
+
+
+def test_batched_members_learn_exactly_as_alone():
+    """Three seeds of two algorithms in one batch against each seed alone, on the same transitions."""
+    configs = [preset("per"), preset("bper"), preset("ddqn", replay="prioritized")]
+    batch = DQNLearner(configs, 6, 4, seeds=[3, 4, 5])
+    alone = [DQNLearner(c, 6, 4, seeds=s) for c, s in zip(configs, [3, 4, 5], strict=True)]
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        obs, nxt = rng.uniform(-1, 1, (2, 3, 1, 6)).astype(np.float32)
+        actions, _ = batch.act(obs)
+        rewards, terminated = rng.standard_normal((3, 1)), rng.random((3, 1)) < 0.1
+        batch.observe(obs, actions, rewards, nxt, terminated)
+        for k, learner in enumerate(alone):
+            a, _ = learner.act(obs[k:k + 1])
+            assert a[0, 0] == actions[k, 0]
+            learner.observe(obs[k:k + 1], a, rewards[k:k + 1], nxt[k:k + 1], terminated[k:k + 1])
+    for k, learner in enumerate(alone):
+        assert learner.members[0].updates == batch.members[k].updates > 0
+        for name, tensor in learner.online.state_dict().items():
+            assert torch.equal(tensor, batch.online.member_state_dict(k)[name]), name

@@ -1,69 +1,51 @@
-"""The hand-written network: forward and backward against torch autograd, dueling aggregation, Adam against torch."""
+"""The torch Q-network: the paper's shape, dueling aggregation, members that never mix, member state round trips."""
 
-import numpy as np
 import pytest
 import torch
 
-from agv_mujoco.agents.network import Adam, NetSpec, QNetwork, aggregate, init_params, layer_views
-
-
-def torch_q(spec: NetSpec, params: np.ndarray, x: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
-    flat = torch.tensor(params, requires_grad=True)
-    h, offset, sizes = torch.tensor(x), 0, spec.sizes
-    for i, (a, b) in enumerate(zip(sizes[:-1], sizes[1:], strict=True)):
-        w = flat[offset:offset + a * b].reshape(a, b)
-        offset += a * b
-        h = h @ w + flat[offset:offset + b]
-        offset += b
-        if i < len(sizes) - 2:
-            h = torch.relu(h)
-    if spec.dueling:
-        h = h[:, :1] + h[:, 1:] - h[:, 1:].mean(dim=1, keepdim=True)
-    return h, flat
-
-
-@pytest.mark.parametrize("dueling", [False, True])
-def test_forward_and_backward_match_autograd(dueling):
-    spec = NetSpec(6, (32, 32, 32), 4, dueling)
-    rng = np.random.default_rng(0)
-    net = QNetwork(spec, init_params(spec, rng))
-    x = rng.standard_normal((16, 6)).astype(np.float32)
-    upstream = rng.standard_normal((16, 4)).astype(np.float32)
-    q, inputs = net.forward(x)
-    grad = np.zeros_like(net.params)
-    net.backward(upstream, inputs, grad)
-    ref, flat = torch_q(spec, net.params, x)
-    (ref * torch.tensor(upstream)).sum().backward()
-    np.testing.assert_allclose(q, ref.detach().numpy(), atol=1e-5)
-    np.testing.assert_allclose(grad, flat.grad.numpy(), atol=1e-5)
-    np.testing.assert_allclose(net.q_values(x[3]), q[3], atol=1e-6)
-
-
-def test_dueling_aggregation_is_value_plus_centred_advantage():
-    out = np.array([[2.0, 1.0, 3.0, -1.0, 1.0]])  # V = 2, A = (1, 3, -1, 1), mean(A) = 1
-    np.testing.assert_allclose(aggregate(out, dueling=True), [[2.0, 4.0, 0.0, 2.0]])
-    q = aggregate(out, dueling=True)
-    assert q.mean() == pytest.approx(out[0, 0])  # V is the mean of Q over actions
-    np.testing.assert_array_equal(aggregate(out[:, 1:], dueling=False), out[:, 1:])
+from agv_mujoco.agents.network import NetSpec, QNetwork, SingleMember, aggregate
 
 
 def test_paper_network_shape():
-    spec = NetSpec()
-    assert spec.sizes == [6, 128, 128, 128, 4]
-    assert [w.shape for w, _ in layer_views(np.zeros(spec.n_params, np.float32), spec)] == [
-        (6, 128), (128, 128), (128, 128), (128, 4)]
-    assert NetSpec(dueling=True).sizes[-1] == 5
+    net = QNetwork(NetSpec(), members=1)
+    assert sum(p.numel() for p in net.parameters()) == 6 * 128 + 128 + 2 * (128 * 128 + 128) + 128 * 4 + 4
+    assert net(torch.zeros(1, 7, 6)).shape == (1, 7, 4)
+    assert QNetwork(NetSpec(dueling=True), members=3)(torch.zeros(3, 2, 6)).shape == (3, 2, 4)
 
 
-def test_adam_matches_torch():
-    rng = np.random.default_rng(1)
-    params = rng.standard_normal(50).astype(np.float32)
-    ref = torch.tensor(params.copy(), requires_grad=True)
-    ours = Adam(50, lr=1e-2)
-    opt = torch.optim.Adam([ref], lr=1e-2)
-    for _ in range(20):
-        grad = rng.standard_normal(50).astype(np.float32)
-        ours.step(params, grad)
-        ref.grad = torch.tensor(grad)
-        opt.step()
-    np.testing.assert_allclose(params, ref.detach().numpy(), atol=1e-5)
+def test_dueling_aggregation_is_value_plus_centred_advantage():
+    out = torch.tensor([[2.0, 1.0, 3.0, -1.0, 1.0]])  # V = 2, A = (1, 3, -1, 1), mean(A) = 1
+    torch.testing.assert_close(aggregate(out, dueling=True), torch.tensor([[2.0, 4.0, 0.0, 2.0]]))
+    torch.testing.assert_close(aggregate(out, dueling=False), out)
+    # the head of a dueling network has 1 + n_actions units and its Q-values follow the same rule
+    net = QNetwork(NetSpec(obs_dim=2, hidden=(), dueling=True), members=1)
+    with torch.no_grad():
+        net.head.weight.zero_()
+        net.head.bias.copy_(out.view(1, 1, 5))
+    torch.testing.assert_close(net(torch.zeros(1, 1, 2))[0], torch.tensor([[2.0, 4.0, 0.0, 2.0]]))
+
+
+def test_a_member_depends_only_on_its_own_seed_and_parameters():
+    spec = NetSpec(dueling=True)
+    batch, alone = QNetwork(spec, 3, seeds=[5, 6, 7]), QNetwork(spec, 1, seeds=[6])
+    for name, tensor in batch.member_state_dict(1).items():
+        assert torch.equal(tensor, alone.state_dict()[name]), name
+    x = torch.randn(3, 16, 6)
+    assert torch.equal(batch(x)[1], alone(x[1:2])[0])
+    # changing another member changes nothing for member 1
+    other = QNetwork(spec, 1, seeds=[42])
+    batch.load_member_state_dict(0, other.state_dict())
+    assert torch.equal(batch(x)[1], alone(x[1:2])[0])
+    assert torch.equal(batch(x)[0], other(x[0:1])[0])
+
+
+def test_member_state_dict_fits_a_one_member_network_and_rejects_others():
+    net = QNetwork(NetSpec(), 2, seeds=[0, 1])
+    single = QNetwork(NetSpec(), 1)
+    single.load_state_dict(net.member_state_dict(1))
+    x = torch.randn(4, 6)
+    torch.testing.assert_close(SingleMember(single)(x), net(x.expand(2, 4, 6))[1], rtol=0, atol=0)
+    with pytest.raises(ValueError, match="does not fit"):
+        QNetwork(NetSpec(dueling=True, hidden=(8,)), 1).load_member_state_dict(0, net.member_state_dict(0))
+    with pytest.raises(ValueError, match="unknown encoder"):
+        QNetwork(NetSpec(encoder="nonsense"))

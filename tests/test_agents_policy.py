@@ -1,40 +1,98 @@
-"""Checkpoints: a saved policy loads with one call and acts exactly as the learner's network did."""
+"""Checkpoints: a saved policy is a standard state_dict that loads with one call and acts exactly as the learner's
+network did; first-format (NumPy) policies are converted, their resume states refused; ONNX export matches torch."""
+
+import json
 
 import numpy as np
 import pytest
 import torch
 
 from agv_mujoco.agents import DQNLearner, load_policy, preset
-from agv_mujoco.agents.policy import read_checkpoint, save_checkpoint
+from agv_mujoco.agents.export import export_onnx
+from agv_mujoco.agents.network import NetSpec, QNetwork
+from agv_mujoco.agents.policy import OLD_FORMAT, read_checkpoint, save_checkpoint
 from agv_mujoco.mdp import MDPConfig
+
+
+def saved_learner(tmp_path, config, seeds=(3, 4), member=1, **kwargs):
+    learner = DQNLearner(config, 6, 4, seeds=list(seeds))
+    path = tmp_path / "policy.pt"
+    save_checkpoint(path, learner.online.member_state_dict(member), learner.spec, config, MDPConfig().to_dict(), 0.37,
+                    {"note": "x"}, **kwargs)
+    return learner, path
 
 
 def test_checkpoint_round_trip(tmp_path):
     config = preset("bper", dueling=True, mask_blocked=True)
-    learner = DQNLearner(config, 6, 4, seed=3)
-    path = tmp_path / "policy.pt"
-    save_checkpoint(path, learner.online.params, learner.spec, config, MDPConfig().to_dict(), 0.37, {"note": "x"},
-                    learner_state=learner.state())
-    assert set(torch.load(path, weights_only=True)) >= {"params", "spec", "config", "mdp"}  # safe to load
+    learner, path = saved_learner(tmp_path, config, learner_state=None)
+    learner.members[1].rng.random()  # the member's RNG moves on; its saved state must not
+    payload = torch.load(path, weights_only=True)  # safe to load, and a standard state_dict inside
+    module = QNetwork(NetSpec.from_dict(payload["spec"]))
+    module.load_state_dict(payload["state_dict"])
+    assert json.loads(payload["config"]) == config.to_dict()
     policy = load_policy(path)
     obs = np.random.default_rng(0).uniform(-1, 1, (20, 6)).astype(np.float32)
-    np.testing.assert_array_equal(policy.q_values(obs), learner.online.q_values(obs))
-    assert policy.config == config
-    assert policy.tau == pytest.approx(0.37)
-    assert policy.mdp == MDPConfig().to_dict()
+    expected = learner.q_values(np.stack([obs, obs]))[1]
+    np.testing.assert_array_equal(policy.q_values(obs), expected)
+    np.testing.assert_array_equal(policy.q_values(obs[3]), policy.q_values(obs[3:4])[0])  # one obs = a batch of 1
+    assert isinstance(policy.module, torch.nn.Module) and policy.config == config
+    assert policy.tau == pytest.approx(0.37) and policy.mdp == MDPConfig().to_dict()
     assert policy.spec == {"obs_dim": 6, "n_actions": 4, "actions": ["up", "down", "left", "right"],
-                           "hidden": [128, 128, 128], "dueling": True}
-    restored = DQNLearner(config, 6, 4, seed=99)
-    restored.load_state(read_checkpoint(path)["learner_state"])
-    np.testing.assert_array_equal(restored.online.params, learner.online.params)
-    assert restored.rng.random() == learner.rng.random()
+                           "hidden": [128, 128, 128], "dueling": True, "encoder": "flat"}
+
+
+def test_resume_state_round_trip(tmp_path):
+    config = preset("per")
+    learner = DQNLearner(config, 6, 4, seeds=[3, 4])
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        obs, nxt = rng.uniform(-1, 1, (2, 2, 1, 6)).astype(np.float32)
+        actions, _ = learner.act(obs)
+        learner.observe(obs, actions, rng.standard_normal((2, 1)), nxt, np.zeros((2, 1), bool))
+    _, path = saved_learner(tmp_path, config, learner_state={"learner": learner.member_state(1)})
+    restored = DQNLearner(config, 6, 4, seeds=[99])
+    restored.load_member_state(0, read_checkpoint(path)["learner_state"]["learner"])
+    for name, tensor in restored.online.member_state_dict(0).items():
+        assert torch.equal(tensor, learner.online.member_state_dict(1)[name])
+    assert restored.members[0].rng.random() == learner.members[1].rng.random()
+    assert restored.sync_key(0) == learner.sync_key(1) and restored.members[0].updates == 300 - 256
+    # one more identical transition and update gives identical weights: Adam's moments came back too
+    obs, nxt = rng.uniform(-1, 1, (2, 1, 1, 6)).astype(np.float32)
+    restored.observe(obs, np.zeros((1, 1), np.int64), np.ones((1, 1)), nxt, np.zeros((1, 1), bool))
+    learner.members[0].active = False
+    learner.observe(np.concatenate([obs, obs]), np.zeros((2, 1), np.int64), np.ones((2, 1)),
+                    np.concatenate([nxt, nxt]), np.zeros((2, 1), bool))
+    for name, tensor in restored.online.member_state_dict(0).items():
+        assert torch.equal(tensor, learner.online.member_state_dict(1)[name]), name
+
+
+def first_format(tmp_path, spec: NetSpec, flat: torch.Tensor, **extra) -> str:
+    path = tmp_path / "old.pt"
+    torch.save({"format": OLD_FORMAT, "params": flat,
+                "spec": {"obs_dim": spec.obs_dim, "hidden": list(spec.hidden), "n_actions": spec.n_actions,
+                         "dueling": spec.dueling},
+                "config": json.dumps(preset("dqn", hidden=spec.hidden).to_dict() | {"hidden": list(spec.hidden)}),
+                "mdp": "{}", "tau": 0.5, "meta": "{}", **extra}, path)
+    return path
+
+
+def test_first_format_policies_are_converted_and_their_resume_states_refused(tmp_path):
+    spec = NetSpec(obs_dim=3, hidden=(5,), n_actions=4)
+    rng = np.random.default_rng(0)
+    w1, b1, w2, b2 = (rng.standard_normal(s).astype(np.float32) for s in ((3, 5), (5,), (5, 4), (4,)))
+    flat = torch.from_numpy(np.concatenate([w1.ravel(), b1, w2.ravel(), b2]))
+    policy = load_policy(first_format(tmp_path, spec, flat))
+    x = rng.standard_normal((7, 3)).astype(np.float32)
+    np.testing.assert_allclose(policy.q_values(x), np.maximum(x @ w1 + b1, 0) @ w2 + b2, rtol=1e-6, atol=1e-6)
+    with pytest.raises(ValueError, match="NumPy learner .format 1., which the torch learner cannot continue"):
+        read_checkpoint(first_format(tmp_path, spec, flat, learner_state={"online": flat}))
+    with pytest.raises(ValueError, match="do not fit"):
+        load_policy(first_format(tmp_path, spec, flat[:-1]))
 
 
 def test_policy_acts_greedy_and_softmax_and_respects_masking(tmp_path):
     config = preset("dqn", mask_blocked=True)
-    learner = DQNLearner(config, 6, 4, seed=0)
-    path = tmp_path / "p.pt"
-    save_checkpoint(path, learner.online.params, learner.spec, config, {}, 0.5, {})
+    _, path = saved_learner(tmp_path, config)
     policy = load_policy(path)
     obs = np.array([1, -1, -1, 0, -1, 0], np.float32)  # only down and right are free
     rng = np.random.default_rng(0)
@@ -52,3 +110,31 @@ def test_not_a_policy_is_one_clear_error(tmp_path):
     (tmp_path / "y.pt").write_text("hello")
     with pytest.raises(ValueError, match="not a policy checkpoint"):
         load_policy(tmp_path / "y.pt")
+
+
+@pytest.mark.parametrize("dueling", [False, True])
+def test_onnx_export_matches_the_torch_module(tmp_path, dueling):
+    ort = pytest.importorskip("onnxruntime")
+    _, path = saved_learner(tmp_path, preset("dqn", dueling=dueling))
+    policy = load_policy(path)
+    out = export_onnx(policy, tmp_path / "q.onnx")
+    session = ort.InferenceSession(str(out))
+    obs = np.random.default_rng(1).uniform(-1, 1, (64, 6)).astype(np.float32)
+    (q,) = session.run(["q_values"], {"obs": obs})
+    assert q.shape == (64, 4)
+    assert np.abs(q - policy.q_values(obs)).max() <= 1e-5
+    meta = {p.key: p.value for p in __import__("onnx").load(str(out)).metadata_props}
+    assert json.loads(meta["actions"]) == ["up", "down", "left", "right"]
+
+
+def test_export_command_writes_onnx_and_refuses_bad_paths(tmp_path, capsys):
+    from agv_mujoco.cli import main
+
+    pytest.importorskip("onnxruntime")
+    _, path = saved_learner(tmp_path, preset("bper"))
+    assert main(["export", "--policy", str(path), "--onnx", str(tmp_path / "q.onnx")]) == 0
+    assert "q_values [batch, 4]" in capsys.readouterr().out and (tmp_path / "q.onnx").stat().st_size > 0
+    for bad, message in ((path, "is the input policy"), (tmp_path / "nope" / "q.onnx", "does not exist")):
+        assert main(["export", "--policy", str(path), "--onnx", str(bad)]) == 2
+        assert message in capsys.readouterr().err
+    assert torch.load(path, weights_only=True)["format"] == "agv-mujoco/dqn-policy/2"  # the input is untouched

@@ -83,8 +83,8 @@ def test_eval_command_writes_the_documented_json(tmp_path, capsys):
     from agv_mujoco.agents.policy import save_checkpoint
     from agv_mujoco.mdp import MDPConfig
 
-    learner = DQNLearner(preset("bper"), 6, 4, seed=0)
-    save_checkpoint(tmp_path / "p.pt", learner.online.params, learner.spec, learner.config,
+    learner = DQNLearner(preset("bper"), 6, 4, seeds=0)
+    save_checkpoint(tmp_path / "p.pt", learner.online.member_state_dict(0), learner.spec, learner.config,
                     MDPConfig().to_dict(), 0.2, {})
     out = tmp_path / "r.json"
     assert main(["eval", "--policy", str(tmp_path / "p.pt"), "--map", "paper-10", "--tasks", "4", "--mode",

@@ -3,11 +3,14 @@ resumes bit-for-bit, and calls its observers."""
 
 import json
 import time
+from dataclasses import replace
+from pathlib import Path
 
 import pytest
+import torch
 
 from agv_mujoco.agents import load_policy
-from agv_mujoco.training import METRIC_FIELDS, TrainConfig, read_metrics, train
+from agv_mujoco.training import METRIC_FIELDS, TrainConfig, read_metrics, train, train_many
 
 SMALL_MAP = "S..#..\n.#....\n...#.#\n.#....\n...##.\n.#...G\n"
 
@@ -85,3 +88,35 @@ def test_observers_see_every_step(small_map, tmp_path):
     assert counter.starts == 3 and counter.closed
     assert counter.ends == [r["steps"] for r in result.metrics]
     assert counter.steps == result.env_steps
+
+
+def test_batched_seeds_write_exactly_the_files_of_single_runs(small_map, tmp_path):
+    """K = 3 runs of two algorithms in one process against each run alone: a seed's learning does not depend on
+    which seeds share its process, to the bit (docs/algorithms.md)."""
+    configs = [TrainConfig(algo=algo, map=small_map, episodes=10, seed=seed, out=str(tmp_path / "batch" / name))
+               for algo, seed, name in (("bper", 0, "a"), ("bper", 1, "b"), ("per", 2, "c"))]
+    train_many(configs, progress=False, tensorboard=False)
+    for config in configs:
+        alone = replace(config, out=str(tmp_path / "alone" / Path(config.out).name))
+        train(alone, progress=False, tensorboard=False)
+        for name in ("metrics.csv", "config.json"):
+            assert (Path(alone.out) / name).read_text() == (Path(config.out) / name).read_text().replace(
+                str(tmp_path / "batch"), str(tmp_path / "alone")), name
+        a, b = load_policy(Path(alone.out) / "policy.pt"), load_policy(Path(config.out) / "policy.pt")
+        for key, tensor in a.module.state_dict().items():
+            assert torch.equal(tensor, b.module.state_dict()[key])
+
+
+def test_batched_seeds_resume_exactly(small_map, tmp_path):
+    """Interrupted after 6 episodes (checkpoints every 3) and resumed to 10: the seeds' checkpoints sit at different
+    update counts, so they continue in separate batches, and end as the uninterrupted batch did."""
+    def configs(root, episodes):
+        return [TrainConfig(algo="bper", map=small_map, episodes=episodes, seed=s, out=str(tmp_path / root / f"s{s}"),
+                            checkpoint_every=3) for s in (0, 1)]
+
+    train_many(configs("whole", 10), progress=False, tensorboard=False)
+    train_many(configs("part", 6), progress=False, tensorboard=False)
+    train_many(configs("part", 10), resume=True, progress=False, tensorboard=False)
+    for s in (0, 1):
+        assert (tmp_path / "part" / f"s{s}" / "metrics.csv").read_bytes() == (
+            tmp_path / "whole" / f"s{s}" / "metrics.csv").read_bytes()

@@ -4,18 +4,27 @@ The update is Eq. 11 with the target of Eq. 12 (or its double-DQN form), weighte
     L = mean_i w_i (y_i - Q(s_i, a_i))^2,   y_i = r_i + gamma (1 - done_i) Q_target(s'_i, a*_i)
 with a*_i = argmax_a Q_target(s'_i, a) (vanilla) or argmax_a Q_online(s'_i, a) (double).  Only `terminated`
 stops the bootstrap; a truncation at the episode cap is not a property of the state.
+
+The learner holds K independent *members* (seeds) and N envs per member.  Their networks are one `QNetwork` with a
+member axis, updated by one `torch.optim.Adam` step on the sum of the members' losses; since Adam is elementwise
+and no operation mixes members, member k's parameters move exactly as if it trained alone, provided every member of
+the batch takes the same number of updates (Adam's bias correction uses one step count per parameter tensor).
+Members that step their envs in lockstep do; `sync_key` tells which members can share a batch after a resume.  Each
+member keeps its own replay buffer, exploration schedule, temperature and NumPy RNG.  K = 1, N = 1 is a single run.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
 from typing import Literal
 
 import numpy as np
+import torch
 
 from agv_mujoco.agents.exploration import AdaptiveTemperature, EpsilonSchedule, select_action
-from agv_mujoco.agents.network import DTYPE, Adam, NetSpec, QNetwork, init_params
-from agv_mujoco.agents.replay import Batch, PrioritizedReplay, UniformReplay
+from agv_mujoco.agents.network import NetSpec, QNetwork
+from agv_mujoco.agents.replay import PrioritizedReplay, UniformReplay
 from agv_mujoco.agents.runtime import configure_cpu
 from agv_mujoco.typed_config import (
     LayerSizes,
@@ -35,12 +44,23 @@ class DQNConfig:
     gamma: UnitFloat = 0.99
     lr: PositiveFloat = 1e-3
     hidden: LayerSizes = (128, 128, 128)
+    encoder: str = "flat"
+    """The observation encoder in front of the MLP (`agv_mujoco.agents.network.ENCODERS`)."""
     batch_size: PositiveInt = 32
     target_sync: PositiveInt = 100
     """Copy the online weights to the target network every this many updates."""
     buffer_size: PositiveInt = 2000
     learning_starts: NonNegativeInt = 256
     """Updates begin once the buffer holds more than this many transitions (Algorithm 1, line 8)."""
+    train_freq: PositiveInt = 1
+    """Update every this many env steps (vector steps with several envs) ..."""
+    gradient_steps: PositiveInt = 1
+    """... taking this many gradient steps each time (the paper: one update per step)."""
+    loss: Literal["mse", "huber"] = "mse"
+    """'mse': Eq. 11; 'huber': smooth L1 with `huber_delta` (what most DQN code uses since Mnih et al. 2015)."""
+    huber_delta: PositiveFloat = 1.0
+    max_grad_norm: PositiveFloat | None = None
+    """Clip each member's gradient to this L2 norm before the Adam step; None (the paper): no clipping."""
     double: bool = False
     dueling: bool = False
     replay: Literal["uniform", "prioritized"] = "uniform"
@@ -95,24 +115,27 @@ class DQNConfig:
             data["hidden"] = tuple(data["hidden"])
         return cls(**data)
 
+    def net_spec(self, obs_dim: int, n_actions: int) -> NetSpec:
+        return NetSpec(int(obs_dim), tuple(self.hidden), int(n_actions), self.dueling, self.encoder)
+
+
+BATCH_FIELDS = ("hidden", "encoder", "dueling", "lr", "batch_size", "target_sync", "learning_starts", "train_freq",
+                "gradient_steps", "loss", "huber_delta", "max_grad_norm")
+"""Settings every member of one batched learner shares (network shape, optimizer, update schedule); all other
+fields may differ per member, so runs of several algorithms can share a batch."""
+
 
 def allowed_actions(obs: np.ndarray) -> np.ndarray:
     """Actions whose neighbour (E_0..E_3 = obs[2:6], action order) is not an obstacle; works for batches too."""
     return obs[..., 2:6] != -1
 
 
-class DQNLearner:
-    """Acts, stores transitions, and learns: `act` -> env.step -> `observe` ... `end_episode`."""
+class Member:
+    """One seed's own learning state: config, RNG, replay buffer, epsilon schedule, temperature, counters."""
 
-    def __init__(self, config: DQNConfig, obs_dim: int, n_actions: int, seed: int) -> None:
-        configure_cpu()
-        self.config = config
+    def __init__(self, config: DQNConfig, seed: int, obs_dim: int) -> None:
+        self.config, self.seed = config, seed
         self.rng = np.random.default_rng(seed)
-        self.spec = NetSpec(obs_dim, tuple(config.hidden), n_actions, config.dueling)
-        self.online = QNetwork(self.spec, init_params(self.spec, self.rng))
-        self.target = QNetwork(self.spec, self.online.params.copy())
-        self.grad = np.zeros_like(self.online.params)
-        self.optimizer = Adam(self.spec.n_params, lr=config.lr)
         if config.replay == "prioritized":
             self.buffer: UniformReplay = PrioritizedReplay(config.buffer_size, obs_dim, config.per_alpha,
                                                            config.per_beta, config.per_eps)
@@ -124,56 +147,19 @@ class DQNLearner:
                                                config.tau_up, config.tau_min, config.tau_max)
         self.updates = 0
         self.episodes = 0
-        self._rows = np.arange(config.batch_size)
+        self.ticks = 0
+        """Env steps (vector steps) observed; with `train_freq` it decides when the member updates."""
+        self.active = True
+        """False once the member's run is over: it no longer acts, stores or learns."""
 
     @property
     def tau(self) -> float | None:
         """The Boltzmann temperature in use, None for epsilon-greedy."""
         return self.temperature.value if self.config.exploration == "hybrid" else None
 
-    def act(self, obs: np.ndarray) -> tuple[int, np.ndarray]:
-        """The behaviour policy's action and the Q-values it was chosen from."""
-        q = self.online.q_values(obs)
-        allowed = allowed_actions(obs) if self.config.mask_blocked else None
-        action = select_action(q, self.rng, self.epsilon.value, self.tau, allowed)
-        if self.config.eps_decay_unit == "step":
-            self.epsilon.decay_once(self.episodes)
-        return action, q
-
-    def observe(self, obs: np.ndarray, action: int, reward: float, next_obs: np.ndarray,
-                terminated: bool) -> float | None:
-        """Store the transition and, once the buffer is warm, run one update; returns its loss or None."""
-        self.buffer.add(obs, action, reward, next_obs, terminated)
-        if len(self.buffer) <= self.config.learning_starts:
-            return None
-        return self.update(self.buffer.sample(self.config.batch_size, self.rng))
-
-    def targets(self, batch: Batch) -> np.ndarray:
-        """y = r + gamma (1 - done) Q_target(s', a*), a* from the target (vanilla) or online (double) network."""
-        q_next = self.target.q_values(batch.next_obs)
-        chooser = self.online.q_values(batch.next_obs) if self.config.double else q_next
-        if self.config.mask_blocked:
-            chooser = np.where(allowed_actions(batch.next_obs), chooser, -np.inf)
-        best = np.argmax(chooser, axis=1)
-        bootstrap = q_next[np.arange(len(best)), best]
-        return (batch.rewards + self.config.gamma * (1.0 - batch.dones) * bootstrap).astype(DTYPE)
-
-    def update(self, batch: Batch) -> float:
-        """One Adam step on the importance-weighted squared TD error (Eq. 11), returning the loss; syncs the
-        target network every `target_sync` updates."""
-        y = self.targets(batch)
-        q, inputs = self.online.forward(batch.obs)
-        rows = self._rows[:len(y)]
-        td = q[rows, batch.actions] - y
-        grad_q = np.zeros_like(q)
-        grad_q[rows, batch.actions] = (2.0 / len(y)) * batch.weights * td
-        self.online.backward(grad_q, inputs, self.grad)
-        self.optimizer.step(self.online.params, self.grad)
-        self.buffer.update_priorities(batch.indices, td)
-        self.updates += 1
-        if self.updates % self.config.target_sync == 0:
-            self.target.params[...] = self.online.params
-        return float(np.mean(batch.weights * td * td))
+    @property
+    def warm(self) -> bool:
+        return len(self.buffer) > self.config.learning_starts
 
     def end_episode(self, episode_return: float) -> None:
         """Algorithm 1, lines 12-13: adapt tau (Eq. 10), decay epsilon (Eq. 9), anneal beta when asked."""
@@ -186,26 +172,228 @@ class DQNLearner:
             progress = min(1.0, self.episodes / c.per_beta_episodes)
             self.buffer.beta = c.per_beta + progress * (c.per_beta_final - c.per_beta)
 
-    # -- checkpoints -----------------------------------------------------------------------------------------------
-    def state(self) -> dict:
-        """Everything needed to resume bit-for-bit: weights, optimizer, buffer, schedules, counters, rng."""
+
+class DQNLearner:
+    """K members acting on N envs each: `act` -> envs step -> `observe` ... `end_episode(k, return)`.
+
+    Arrays are member-major: observations ``[K, N, obs_dim]``, actions/rewards/flags ``[K, N]``.
+    """
+
+    def __init__(self, config: DQNConfig | Sequence[DQNConfig], obs_dim: int, n_actions: int,
+                 seeds: int | Sequence[int] = 0) -> None:
+        configure_cpu()
+        seeds = [seeds] if isinstance(seeds, int) else [int(s) for s in seeds]
+        configs = [config] * len(seeds) if isinstance(config, DQNConfig) else list(config)
+        if len(configs) != len(seeds):
+            raise ValueError(f"{len(configs)} configs for {len(seeds)} seeds")
+        for name in BATCH_FIELDS:
+            values = {repr(getattr(c, name)) for c in configs}
+            if len(values) > 1:
+                raise ValueError(f"members of one batch must share {name!r}, got {', '.join(sorted(values))}")
+        self.config = shared = configs[0]
+        self.spec = shared.net_spec(obs_dim, n_actions)
+        self.members = [Member(c, s, obs_dim) for c, s in zip(configs, seeds, strict=True)]
+        self.online = QNetwork(self.spec, len(seeds), seeds)
+        self.target = QNetwork(self.spec, len(seeds), seeds)
+        self.target.load_state_dict(self.online.state_dict())
+        self.target.requires_grad_(False)
+        self.optimizers = _adam_pair(self.online, shared.lr)
+        column = (len(seeds), 1, 1)
+        self._gamma = torch.tensor([c.gamma for c in configs], dtype=torch.float32).view(len(seeds), 1)
+        self._double = torch.tensor([c.double for c in configs]).view(column)
+        self._mask = torch.tensor([c.mask_blocked for c in configs]).view(column)
+
+    @property
+    def k(self) -> int:
+        return len(self.members)
+
+    def q_values(self, obs: np.ndarray) -> np.ndarray:
+        """Q of every member for its own observations ``[K, N, obs_dim] -> [K, N, n_actions]``."""
+        with torch.no_grad():
+            return self.online(torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32))).numpy()
+
+    def act(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The behaviour policy's actions ``[K, N]`` and the Q-values ``[K, N, A]`` they were chosen from, in one
+        forward pass for all members; an inactive member's actions are 0 and draw nothing from its RNG."""
+        q = self.q_values(obs)
+        actions = np.zeros(obs.shape[:2], dtype=np.int64)
+        for k, m in enumerate(self.members):
+            if not m.active:
+                continue
+            allowed = allowed_actions(obs[k]) if m.config.mask_blocked else None
+            for i in range(obs.shape[1]):
+                actions[k, i] = select_action(q[k, i], m.rng, m.epsilon.value, m.tau,
+                                              None if allowed is None else allowed[i])
+                if m.config.eps_decay_unit == "step":
+                    m.epsilon.decay_once(m.episodes)
+        return actions, q
+
+    def observe(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, next_obs: np.ndarray,
+                terminated: np.ndarray) -> np.ndarray | None:
+        """Store every active member's N transitions and, when the members are warm and `train_freq` says so, run
+        `gradient_steps` updates; returns the last update's loss per member (nan where inactive) or None."""
+        for k, m in enumerate(self.members):
+            if m.active:
+                for i in range(obs.shape[1]):
+                    m.buffer.add(obs[k, i], actions[k, i], rewards[k, i], next_obs[k, i], terminated[k, i])
+                m.ticks += 1
+        learning = [m for m in self.members if m.active and m.warm and m.ticks % m.config.train_freq == 0]
+        if not learning:
+            return None
+        if len(learning) != sum(m.active for m in self.members):
+            raise RuntimeError("active members disagree on when to update; batch only members with one sync_key")
+        loss = None
+        for _ in range(self.config.gradient_steps):
+            loss = self.update()
+        return loss
+
+    def sample(self) -> tuple[dict[str, torch.Tensor], list[np.ndarray | None]]:
+        """One mini-batch per member, stacked member-major, and the replay slots it came from (for the priority
+        updates); an inactive member gets zeros and weight 0."""
+        c, obs_dim = self.config, self.spec.obs_dim
+        empty = {"obs": np.zeros((c.batch_size, obs_dim), np.float32), "actions": np.zeros(c.batch_size, np.int64),
+                 "rewards": np.zeros(c.batch_size, np.float32), "next_obs": np.zeros((c.batch_size, obs_dim),
+                                                                                     np.float32),
+                 "dones": np.zeros(c.batch_size, np.float32), "weights": np.zeros(c.batch_size, np.float32)}
+        parts, indices = [], []
+        for m in self.members:
+            if m.active:
+                b = m.buffer.sample(c.batch_size, m.rng)
+                parts.append({"obs": b.obs, "actions": b.actions, "rewards": b.rewards, "next_obs": b.next_obs,
+                              "dones": b.dones, "weights": b.weights})
+                indices.append(b.indices)
+            else:
+                parts.append(empty)
+                indices.append(None)
+        return {key: torch.from_numpy(np.stack([p[key] for p in parts])) for key in empty}, indices
+
+    def targets(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
+        """y = r + gamma (1 - done) Q_target(s', a*), a* from the target (vanilla) or online (double) network,
+        per member ``[K, B]``."""
+        with torch.no_grad():
+            next_obs = batch["next_obs"]
+            q_next = self.target(next_obs)
+            chooser = torch.where(self._double, self.online(next_obs), q_next) if bool(self._double.any()) else q_next
+            if bool(self._mask.any()):
+                blocked = torch.from_numpy(~allowed_actions(next_obs.numpy())) & self._mask
+                chooser = chooser.masked_fill(blocked, -torch.inf)
+            bootstrap = q_next.gather(2, chooser.argmax(dim=2, keepdim=True)).squeeze(2)
+            return batch["rewards"] + self._gamma * (1.0 - batch["dones"]) * bootstrap
+
+    def update(self, batch: dict[str, torch.Tensor] | None = None) -> np.ndarray:
+        """One Adam step on every member's importance-weighted TD loss (Eq. 11), summed over members, on `batch`
+        (default: one sampled from each member's buffer, whose priorities it then updates); returns the loss per
+        member (nan where inactive).  Syncs the target networks every `target_sync` updates."""
+        c = self.config
+        indices: list[np.ndarray | None] = [None] * self.k
+        if batch is None:
+            batch, indices = self.sample()
+        y = self.targets(batch)
+        q = self.online(batch["obs"]).gather(2, batch["actions"].unsqueeze(2)).squeeze(2)
+        if c.loss == "huber":
+            per_sample = torch.nn.functional.huber_loss(q, y, reduction="none", delta=c.huber_delta)
+        else:
+            per_sample = (q - y).square()
+        member_loss = (batch["weights"] * per_sample).mean(dim=1)
+        self.online.zero_grad(set_to_none=True)
+        member_loss.sum().backward()
+        if c.max_grad_norm is not None:
+            self._clip_gradients(c.max_grad_norm)
+        for optimizer in self.optimizers:
+            optimizer.step()
+        td = (q - y).detach().numpy()
+        losses = member_loss.detach().numpy().astype(float)
+        for k, m in enumerate(self.members):
+            if m.active:
+                if indices[k] is not None:
+                    m.buffer.update_priorities(indices[k], td[k])
+                m.updates += 1
+            else:
+                losses[k] = float("nan")
+        updates = max(m.updates for m in self.members)
+        if updates % c.target_sync == 0:
+            self.target.load_state_dict(self.online.state_dict())
+        return losses
+
+    def _clip_gradients(self, max_norm: float) -> None:
+        """`torch.nn.utils.clip_grad_norm_` applied to each member on its own (norms never mix members)."""
+        grads = [p.grad for p in self.online.parameters() if p.grad is not None]
+        norms = torch.stack([g.flatten(1).square().sum(dim=1) for g in grads]).sum(dim=0).sqrt()
+        scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)
+        for g in grads:
+            g.mul_(scale.view(-1, *([1] * (g.dim() - 1))))
+
+    def end_episode(self, k: int, episode_return: float) -> None:
+        self.members[k].end_episode(episode_return)
+
+    # -- per-member checkpoints ------------------------------------------------------------------------------------
+    def sync_key(self, k: int) -> tuple[int, int, int]:
+        """Members with equal keys update on the same env steps from now on, so they may share one batch."""
+        m = self.members[k]
+        return m.updates, m.ticks % m.config.train_freq, min(len(m.buffer), m.config.learning_starts + 1)
+
+    def member_state(self, k: int) -> dict:
+        """Everything member k needs to resume bit-for-bit: weights, its slice of Adam's moments, buffer,
+        schedules, counters, RNG."""
+        m = self.members[k]
+        moments: dict[str, dict[str, torch.Tensor]] = {"exp_avg": {}, "exp_avg_sq": {}}
+        for name, p in self.online.named_parameters():
+            state = self._optimizer_state(p)
+            for key in moments:
+                moments[key][name] = (state[key][k:k + 1].clone() if key in state else torch.zeros_like(p[k:k + 1]))
         return {
-            "online": self.online.params.copy(), "target": self.target.params.copy(),
-            "optimizer": self.optimizer.state(), "buffer": self.buffer.state(),
-            "epsilon": self.epsilon.value, "temperature": self.temperature.state(),
-            "updates": self.updates, "episodes": self.episodes, "rng": self.rng.bit_generator.state,
-            "beta": getattr(self.buffer, "beta", None),
+            "online": self.online.member_state_dict(k), "target": self.target.member_state_dict(k),
+            "optimizer": moments, "buffer": m.buffer.state(), "epsilon": m.epsilon.value,
+            "temperature": m.temperature.state(), "updates": m.updates, "episodes": m.episodes, "ticks": m.ticks,
+            "rng": m.rng.bit_generator.state, "beta": getattr(m.buffer, "beta", None),
         }
 
-    def load_state(self, state: dict) -> None:
-        self.online.params[...] = state["online"]
-        self.target.params[...] = state["target"]
-        self.optimizer.load_state(state["optimizer"])
-        self.buffer.load_state(state["buffer"])
-        self.epsilon.value = float(state["epsilon"])
-        self.temperature.load_state(state["temperature"])
-        self.updates = int(state["updates"])
-        self.episodes = int(state["episodes"])
-        self.rng.bit_generator.state = state["rng"]
+    def load_member_state(self, k: int, state: dict) -> None:
+        m = self.members[k]
+        self.online.load_member_state_dict(k, _tensors(state["online"]))
+        self.target.load_member_state_dict(k, _tensors(state["target"]))
+        m.buffer.load_state(state["buffer"])
+        m.epsilon.value = float(state["epsilon"])
+        m.temperature.load_state(state["temperature"])
+        m.updates, m.episodes, m.ticks = int(state["updates"]), int(state["episodes"]), int(state["ticks"])
+        m.rng.bit_generator.state = state["rng"]
         if state.get("beta") is not None:
-            self.buffer.beta = float(state["beta"])
+            m.buffer.beta = float(state["beta"])
+        steps = {mm.updates for mm in self.members if mm.updates}
+        if len(steps) > 1:
+            raise ValueError(f"members of one batch must have taken the same number of updates, got {sorted(steps)}")
+        with torch.no_grad():
+            for name, p in self.online.named_parameters():
+                if m.updates == 0:
+                    continue
+                opt_state = self._optimizer_state(p)
+                if not opt_state:
+                    opt_state.update(step=torch.tensor(0.0), exp_avg=torch.zeros_like(p),
+                                     exp_avg_sq=torch.zeros_like(p))
+                opt_state["step"].fill_(float(m.updates))
+                for key in ("exp_avg", "exp_avg_sq"):
+                    opt_state[key][k].copy_(torch.as_tensor(state["optimizer"][key][name])[0])
+
+
+    def _optimizer_state(self, p: torch.nn.Parameter) -> dict:
+        return next(o.state[p] for o in self.optimizers if any(p is q for q in o.param_groups[0]["params"]))
+
+
+FUSED_ALIGNMENT = 16
+"""Fused Adam runs SIMD lanes over the whole tensor and a scalar loop over its last numel % lanes elements, and the
+two round differently (measured: a 4-element head bias drifts apart in some runs).  A member's elements go through
+the same path for any K only when its slice fills whole lanes, so only such parameters get the fused kernel."""
+
+
+def _adam_pair(network: QNetwork, lr: float) -> list[torch.optim.Adam]:
+    """torch.optim.Adam, fused where that is exact per member (`FUSED_ALIGNMENT`), foreach for the rest (a few
+    bias elements): the same update rule, and a member's result never depends on K."""
+    aligned, rest = [], []
+    for p in network.parameters():
+        (aligned if p[0].numel() % FUSED_ALIGNMENT == 0 else rest).append(p)
+    return [torch.optim.Adam(params, lr=lr, **kind) for params, kind in ((aligned, {"fused": True}),
+                                                                          (rest, {"foreach": True})) if params]
+
+
+def _tensors(state: dict) -> dict[str, torch.Tensor]:
+    return {name: torch.as_tensor(value) for name, value in state.items()}

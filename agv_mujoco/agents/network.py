@@ -1,175 +1,153 @@
-"""The Q-network (Table 1: obs -> 128 -> 128 -> 128 -> 4, ReLU) as plain NumPy, with its own backward pass.
+"""The Q-network (Table 1: obs -> 128 -> 128 -> 128 -> 4, ReLU) as a `torch.nn.Module` holding K independent members.
 
-Why not PyTorch: with batch 32 and 128 units every tensor op is tiny, so a step's cost is framework overhead, not
-arithmetic.  One forward/backward/Adam update in eager PyTorch took ~0.9 ms here (fused Adam, one thread); the same
-update written out in NumPy on one flat float32 parameter vector takes ~0.45 ms, and acting on one observation
-~10 us instead of ~40 us.  All parameters live in one contiguous array so that Adam, target syncs and checkpoints
-are single vector operations.
+Why K members in one module: the paper's experiments train many seeds of the same small network, and at batch 32
+with 128 units a single update is framework overhead, not arithmetic.  Stacking the seeds' parameters along a
+leading axis turns K updates into one batched matmul chain and one fused Adam step (DESIGN.md: ~0.2 ms per learner
+at K = 8 against ~0.8 ms for one eager update).  K = 1 is the single-run case and the shape a saved policy has.
 
-Dueling (Wang et al. 2016) is an output convention, not a different trunk: the last layer has 1 + n_actions units
-(V, A_0..A_3) and `aggregate` forms Q = V + A - mean(A).
+Every parameter of every submodule has the member axis first (``[K, ...]``) and members never mix: member k's output
+depends only on member k's parameters.  That is what lets a checkpoint take one member out (`member_state_dict`) and
+put it back into any other batch (`load_member_state_dict`), and what keeps a seed's learning independent of the
+seeds sharing its process.
+
+Layout: ``encoder -> trunk (ReLU MLP) -> head``.  The encoder turns an observation batch ``[K, B, *obs_shape]`` into
+features ``[K, B, F]``; it is chosen by name (`NetSpec.encoder`) from `ENCODERS`, so a conv or recurrent encoder is
+one registered class (see "The encoder slot" in docs/algorithms.md for its contract).  Dueling (Wang et al. 2016)
+is a head with 1 + n_actions units (V, A_0..A_3) aggregated as Q = V + A - mean(A).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
-import numpy as np
-
-DTYPE = np.float32
+import torch
+from torch import nn
 
 
 @dataclass(frozen=True)
 class NetSpec:
-    """The shape of a Q-network: input size, hidden widths, number of actions, and whether the head is dueling."""
+    """The shape of a Q-network: input size, encoder, hidden widths, number of actions, dueling head or not."""
 
     obs_dim: int = 6
     hidden: tuple[int, ...] = (128, 128, 128)
     n_actions: int = 4
     dueling: bool = False
+    encoder: str = "flat"
 
-    @property
-    def sizes(self) -> list[int]:
-        out = self.n_actions + 1 if self.dueling else self.n_actions
-        return [self.obs_dim, *self.hidden, out]
+    def to_dict(self) -> dict:
+        return {"obs_dim": int(self.obs_dim), "hidden": [int(h) for h in self.hidden],
+                "n_actions": int(self.n_actions), "dueling": bool(self.dueling), "encoder": str(self.encoder)}
 
-    @property
-    def n_params(self) -> int:
-        s = self.sizes
-        return sum(a * b + b for a, b in zip(s[:-1], s[1:], strict=True))
-
-
-def layer_views(flat: np.ndarray, spec: NetSpec) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(W, b) views into a flat parameter (or gradient) vector; W is (fan_in, fan_out) so a batch is x @ W + b."""
-    views, offset = [], 0
-    s = spec.sizes
-    for fan_in, fan_out in zip(s[:-1], s[1:], strict=True):
-        w = flat[offset:offset + fan_in * fan_out].reshape(fan_in, fan_out)
-        offset += fan_in * fan_out
-        views.append((w, flat[offset:offset + fan_out]))
-        offset += fan_out
-    return views
+    @classmethod
+    def from_dict(cls, data: dict) -> NetSpec:
+        return cls(int(data["obs_dim"]), tuple(int(h) for h in data["hidden"]), int(data["n_actions"]),
+                   bool(data["dueling"]), str(data.get("encoder", "flat")))
 
 
-def init_params(spec: NetSpec, rng: np.random.Generator) -> np.ndarray:
-    """PyTorch's nn.Linear default, U(-1/sqrt(fan_in), 1/sqrt(fan_in)) for weights and biases, so that results
-    compare with a torch implementation of the same network (the SB3 benchmark)."""
-    flat = np.empty(spec.n_params, dtype=DTYPE)
-    for w, b in layer_views(flat, spec):
-        bound = 1.0 / np.sqrt(w.shape[0])
-        w[...] = rng.uniform(-bound, bound, w.shape)
-        b[...] = rng.uniform(-bound, bound, b.shape)
-    return flat
+class MemberLinear(nn.Module):
+    """K independent affine maps: ``x [K, B, fan_in] -> x @ weight[k] + bias[k]`` in one `baddbmm`."""
+
+    def __init__(self, members: int, fan_in: int, fan_out: int) -> None:
+        super().__init__()
+        self.weight = nn.Parameter(torch.zeros(members, fan_in, fan_out))
+        self.bias = nn.Parameter(torch.zeros(members, 1, fan_out))
+
+    def init_member(self, k: int, generator: torch.Generator) -> None:
+        """nn.Linear's default, U(-1/sqrt(fan_in), 1/sqrt(fan_in)) for weights and biases, drawn from the member's
+        own generator so that a member's start does not depend on its batch-mates."""
+        bound = 1.0 / math.sqrt(self.weight.shape[1])
+        with torch.no_grad():
+            self.weight[k].uniform_(-bound, bound, generator=generator)
+            self.bias[k].uniform_(-bound, bound, generator=generator)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.baddbmm(self.bias, x, self.weight)
 
 
-def aggregate(out: np.ndarray, dueling: bool) -> np.ndarray:
-    """Network output -> Q-values; for a dueling head Q = V + A - mean(A) (the mean makes V and A identifiable)."""
+class FlatEncoder(nn.Module):
+    """The identity on a flat observation vector (the paper's 6-D state): features are the observation."""
+
+    def __init__(self, members: int, obs_dim: int) -> None:
+        super().__init__()
+        self.out_features = obs_dim
+
+    def init_member(self, k: int, generator: torch.Generator) -> None:
+        """No parameters."""
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return obs
+
+
+EncoderFactory = Callable[[int, int], nn.Module]
+ENCODERS: dict[str, EncoderFactory] = {"flat": FlatEncoder}
+"""Encoder name -> class called as ``cls(members, obs_dim)``.  The instance must expose `out_features` and
+`init_member(k, generator)`, keep every parameter's member axis first, and map ``[K, B, obs_dim]`` to
+``[K, B, out_features]`` without mixing members."""
+
+
+def register_encoder(name: str, factory: EncoderFactory) -> None:
+    """Make `factory` selectable as ``DQNConfig(encoder=name)``."""
+    ENCODERS[name] = factory
+
+
+def aggregate(out: torch.Tensor, dueling: bool) -> torch.Tensor:
+    """Head output -> Q-values; for a dueling head Q = V + A - mean(A) (the mean makes V and A identifiable)."""
     if not dueling:
         return out
     adv = out[..., 1:]
-    return out[..., :1] + adv - adv.mean(axis=-1, keepdims=True)
+    return out[..., :1] + adv - adv.mean(dim=-1, keepdim=True)
 
 
-def aggregate_backward(grad_q: np.ndarray, dueling: bool) -> np.ndarray:
-    """dLoss/d(output) from dLoss/dQ: dV = sum_a dQ_a, dA_a = dQ_a - mean(dQ)."""
-    if not dueling:
-        return grad_q
-    out = np.empty((grad_q.shape[0], grad_q.shape[1] + 1), dtype=grad_q.dtype)
-    out[:, 0] = grad_q.sum(axis=1)
-    out[:, 1:] = grad_q - grad_q.mean(axis=1, keepdims=True)
-    return out
+class QNetwork(nn.Module):
+    """K members of ``encoder -> ReLU MLP -> (dueling) head``; ``forward([K, B, obs_dim]) -> [K, B, n_actions]``."""
+
+    def __init__(self, spec: NetSpec, members: int = 1, seeds: list[int] | None = None) -> None:
+        super().__init__()
+        if spec.encoder not in ENCODERS:
+            raise ValueError(f"unknown encoder {spec.encoder!r}; registered: {', '.join(sorted(ENCODERS))}")
+        self.spec, self.members = spec, members
+        self.encoder = ENCODERS[spec.encoder](members, spec.obs_dim)
+        widths = [self.encoder.out_features, *spec.hidden]
+        self.trunk = nn.ModuleList(MemberLinear(members, a, b) for a, b in zip(widths[:-1], widths[1:], strict=True))
+        self.head = MemberLinear(members, widths[-1], spec.n_actions + 1 if spec.dueling else spec.n_actions)
+        for k, seed in enumerate(seeds if seeds is not None else range(members)):
+            self.init_member(k, torch.Generator().manual_seed(int(seed)))
+
+    def init_member(self, k: int, generator: torch.Generator) -> None:
+        for module in (self.encoder, *self.trunk, self.head):
+            module.init_member(k, generator)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        h = self.encoder(obs)
+        for layer in self.trunk:
+            h = torch.relu(layer(h))
+        return aggregate(self.head(h), self.spec.dueling)
+
+    def member_state_dict(self, k: int) -> dict[str, torch.Tensor]:
+        """Member k alone, as the state_dict of a one-member network (every tensor ``[1, ...]``)."""
+        return {name: t[k:k + 1].detach().clone() for name, t in self.state_dict().items()}
+
+    def load_member_state_dict(self, k: int, state: dict[str, torch.Tensor]) -> None:
+        """Put a one-member state_dict (from `member_state_dict` or a policy.pt) into slot k."""
+        own = self.state_dict()
+        missing, unexpected = sorted(set(own) - set(state)), sorted(set(state) - set(own))
+        if missing or unexpected:
+            raise ValueError(f"state_dict does not fit this network: missing {missing}, unexpected {unexpected}")
+        with torch.no_grad():
+            for name, tensor in own.items():
+                tensor[k].copy_(state[name][0])
 
 
-class QNetwork:
-    """A ReLU MLP over a flat parameter vector; `forward` keeps the activations that `backward` needs."""
+class SingleMember(nn.Module):
+    """A one-member `QNetwork` seen as an ordinary Q-function ``[B, obs_dim] -> [B, n_actions]`` (ONNX export)."""
 
-    def __init__(self, spec: NetSpec, params: np.ndarray) -> None:
-        if params.shape != (spec.n_params,):
-            raise ValueError(f"expected {spec.n_params} parameters for {spec}, got {params.shape}")
-        self.spec = spec
-        self.params = params
-        self.layers = layer_views(params, spec)
+    def __init__(self, network: QNetwork) -> None:
+        super().__init__()
+        if network.members != 1:
+            raise ValueError(f"expected a one-member network, got {network.members} members")
+        self.network = network
 
-    def q_values(self, obs: np.ndarray) -> np.ndarray:
-        """Q for one observation (shape (obs_dim,)) or a batch (shape (n, obs_dim))."""
-        h = np.asarray(obs, dtype=DTYPE)
-        last = len(self.layers) - 1
-        for i, (w, b) in enumerate(self.layers):
-            h = h @ w + b
-            if i < last:
-                np.maximum(h, 0.0, out=h)
-        return aggregate(h, self.spec.dueling)
-
-    def forward(self, obs: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
-        """Q for a batch and the layer inputs [x, h1, h2, h3] (post-ReLU) that `backward` reuses."""
-        inputs = []
-        h = np.asarray(obs, dtype=DTYPE)
-        last = len(self.layers) - 1
-        for i, (w, b) in enumerate(self.layers):
-            inputs.append(h)
-            h = h @ w + b
-            if i < last:
-                np.maximum(h, 0.0, out=h)
-        return aggregate(h, self.spec.dueling), inputs
-
-    def backward(self, grad_q: np.ndarray, inputs: Sequence[np.ndarray], grad: np.ndarray) -> None:
-        """Write dLoss/dparams into the flat vector `grad` given dLoss/dQ for the batch `forward` saw."""
-        delta = aggregate_backward(grad_q, self.spec.dueling)
-        grads = layer_views(grad, self.spec)
-        for i in range(len(self.layers) - 1, -1, -1):
-            gw, gb = grads[i]
-            np.matmul(inputs[i].T, delta, out=gw)
-            delta.sum(axis=0, out=gb)
-            if i > 0:
-                delta = delta @ self.layers[i][0].T
-                delta *= inputs[i] > 0  # ReLU: inputs[i] is the post-ReLU activation of layer i - 1
-
-
-DENORMAL_GUARD = 1e-30
-"""Moments below this are set to zero every `GUARD_EVERY` updates."""
-GUARD_EVERY = 64
-"""Why: the first moment of a parameter whose gradient is zero (a dead ReLU unit) decays by 0.9 per update into the
-float32 denormal range (< 1.2e-38), where each operation costs ~100 cycles (the update went from ~60 us to ~480 us).
-In 64 updates a moment shrinks by at most 0.9**64 ~ 1e-3, so zeroing those below 1e-30 keeps them out of that range
-without touching the process's floating-point mode; their contribution to a step (< 1e-22 x lr) is nil."""
-
-
-class Adam:
-    """Adam (Kingma & Ba) over one flat vector, with PyTorch's bias correction, done in place with two scratch
-    buffers: ~10 vector ops per update regardless of the number of layers."""
-
-    def __init__(self, n: int, lr: float = 1e-3, betas: tuple[float, float] = (0.9, 0.999), eps: float = 1e-8):
-        self.lr, (self.beta1, self.beta2), self.eps = lr, betas, eps
-        self.m = np.zeros(n, dtype=DTYPE)
-        self.v = np.zeros(n, dtype=DTYPE)
-        self.t = 0
-        self._tmp = np.empty(n, dtype=DTYPE)
-
-    def step(self, params: np.ndarray, grad: np.ndarray) -> None:
-        self.t += 1
-        b1, b2, tmp = self.beta1, self.beta2, self._tmp
-        self.m *= b1
-        self.m += (1.0 - b1) * grad
-        np.multiply(grad, grad, out=tmp)
-        tmp *= 1.0 - b2
-        self.v *= b2
-        self.v += tmp
-        np.multiply(self.v, 1.0 / (1.0 - b2 ** self.t), out=tmp)
-        np.sqrt(tmp, out=tmp)
-        tmp += self.eps
-        np.divide(self.m, tmp, out=tmp)
-        tmp *= self.lr / (1.0 - b1 ** self.t)
-        params -= tmp
-        if self.t % GUARD_EVERY == 0:
-            for moment in (self.m, self.v):
-                np.abs(moment, out=tmp)
-                np.putmask(moment, tmp < DENORMAL_GUARD, 0.0)
-
-    def state(self) -> dict[str, np.ndarray | int]:
-        return {"m": self.m.copy(), "v": self.v.copy(), "t": self.t}
-
-    def load_state(self, state: dict) -> None:
-        self.m[...] = state["m"]
-        self.v[...] = state["v"]
-        self.t = int(state["t"])
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.network(obs.unsqueeze(0)).squeeze(0)

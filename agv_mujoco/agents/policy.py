@@ -1,8 +1,16 @@
-"""Checkpoints (`policy.pt`) and the `Policy` a trained learner becomes: weights, config and the obs/action spec.
+"""Checkpoints (`policy.pt`) and the `Policy` a trained learner becomes: a one-member `QNetwork` plus its specs.
 
-A checkpoint is a plain ``torch.save`` of tensors, numbers and strings, so ``torch.load(path, weights_only=True)``
-reads it safely, and one call turns it into something that acts: ``policy = agv_mujoco.agents.load_policy(path)``.
-Acting is a NumPy forward pass (~10 us), independent of torch.
+A checkpoint is a plain ``torch.save`` of a dict of tensors, numbers and strings, so
+``torch.load(path, weights_only=True)`` reads it safely anywhere torch runs::
+
+    {"format": "agv-mujoco/dqn-policy/2",
+     "state_dict": {...},          # QNetwork(NetSpec.from_dict(spec), members=1).load_state_dict(...)
+     "spec": {"obs_dim", "hidden", "n_actions", "dueling", "encoder", "actions"},
+     "config": "<DQNConfig as JSON>", "mdp": "<MDPConfig as JSON>", "tau": float, "meta": "<JSON>",
+     "learner_state": {...}}       # state.pt only: what `--resume` needs
+
+``agv_mujoco.agents.load_policy(path)`` turns it into a `Policy` whose `module` is that network.  Files of the first
+format (a flat NumPy parameter vector, written before the learner moved to torch) are converted on load.
 """
 
 from __future__ import annotations
@@ -20,16 +28,19 @@ from agv_mujoco.agents.exploration import masked, select_action
 from agv_mujoco.agents.network import NetSpec, QNetwork
 from agv_mujoco.atomic import atomic_write
 
-FORMAT = "agv-mujoco/dqn-policy/1"
+FORMAT = "agv-mujoco/dqn-policy/2"
+OLD_FORMAT = "agv-mujoco/dqn-policy/1"
+ACTIONS = ("up", "down", "left", "right")
 ActMode = Literal["greedy", "softmax"]
 
 
 @dataclass
 class Policy:
-    """A trained Q-network that acts. `config` is the learner's, `mdp` the MDP settings it was trained under (build
-    the evaluation env with them), `tau` the final training temperature (the default for softmax acting)."""
+    """A trained Q-network that acts. `module` is the one-member torch network, `config` the learner's, `mdp` the
+    MDP settings it was trained under (build the evaluation env with them), `tau` the final training temperature
+    (the default for softmax acting)."""
 
-    network: QNetwork
+    module: QNetwork
     config: DQNConfig
     mdp: dict[str, Any]
     tau: float
@@ -38,12 +49,13 @@ class Policy:
     @property
     def spec(self) -> dict[str, Any]:
         """What the network expects and returns."""
-        s = self.network.spec
-        return {"obs_dim": s.obs_dim, "n_actions": s.n_actions, "actions": ["up", "down", "left", "right"],
-                "hidden": list(s.hidden), "dueling": s.dueling}
+        return self.module.spec.to_dict() | {"actions": list(ACTIONS)}
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
-        return self.network.q_values(obs)
+        """Q for one observation ``(obs_dim,)`` or a batch ``(n, obs_dim)``."""
+        x = torch.from_numpy(np.asarray(obs, dtype=np.float32))
+        with torch.no_grad():
+            return self.module(x.reshape(1, -1, x.shape[-1])).numpy().reshape(*x.shape[:-1], -1)
 
     def allowed(self, obs: np.ndarray) -> np.ndarray | None:
         """The actions this policy may take in `obs`: None (all) unless it was trained with `mask_blocked`."""
@@ -53,8 +65,9 @@ class Policy:
             tau: float | None = None) -> int:
         """'greedy': argmax Q; 'softmax': a draw from softmax(Q / tau), tau defaulting to `self.tau`.  Blocked moves
         are excluded when the policy was trained with `mask_blocked`, so it acts as it learned."""
-        if obs.shape[-1] != self.network.spec.obs_dim:
-            raise ValueError(f"this policy takes {self.network.spec.obs_dim}-D observations, got {obs.shape[-1]}-D; "
+        obs_dim = self.module.spec.obs_dim
+        if obs.shape[-1] != obs_dim:
+            raise ValueError(f"this policy takes {obs_dim}-D observations, got {obs.shape[-1]}-D; "
                              "build the env with the policy's MDP settings (`policy.mdp`)")
         q = self.q_values(obs)
         allowed = self.allowed(obs)
@@ -67,15 +80,14 @@ class Policy:
         raise ValueError(f"mode must be 'greedy' or 'softmax', got {mode!r}")
 
 
-def save_checkpoint(path: str | Path, params: np.ndarray, spec: NetSpec, config: DQNConfig, mdp: dict[str, Any],
-                    tau: float, meta: dict[str, Any], learner_state: dict | None = None) -> None:
-    """Write a policy file; `learner_state` (optimizer, buffer, rng...) is added for `--resume` and kept out of
-    shipped policies to keep them small."""
+def save_checkpoint(path: str | Path, state_dict: dict[str, torch.Tensor], spec: NetSpec, config: DQNConfig,
+                    mdp: dict[str, Any], tau: float, meta: dict[str, Any], learner_state: dict | None = None) -> None:
+    """Write a policy file (a one-member state_dict, e.g. `QNetwork.member_state_dict(k)`); `learner_state`
+    (optimizer, buffer, rng...) is added for `--resume` and kept out of shipped policies to keep them small."""
     payload: dict[str, Any] = {
         "format": FORMAT,
-        "params": torch.from_numpy(params.copy()),
-        "spec": {"obs_dim": int(spec.obs_dim), "hidden": [int(h) for h in spec.hidden],
-                 "n_actions": int(spec.n_actions), "dueling": bool(spec.dueling)},
+        "state_dict": {name: t.detach().clone().contiguous() for name, t in state_dict.items()},
+        "spec": spec.to_dict() | {"actions": list(ACTIONS)},
         "config": json.dumps(config.to_dict()),
         "mdp": json.dumps(mdp),
         "tau": float(tau),
@@ -88,12 +100,16 @@ def save_checkpoint(path: str | Path, params: np.ndarray, spec: NetSpec, config:
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:
+    """The checkpoint's payload in the current format (a first-format policy is converted); `learner_state` comes
+    back as NumPy arrays and Python numbers."""
     try:
         payload = torch.load(path, weights_only=True)
     except FileNotFoundError:
         raise FileNotFoundError(2, "no such policy file", str(path)) from None
     except Exception as exc:  # torch raises assorted errors for files that are not checkpoints
         raise ValueError(f"{path} is not a policy checkpoint ({type(exc).__name__})") from None
+    if isinstance(payload, dict) and payload.get("format") == OLD_FORMAT:
+        payload = _convert_first_format(path, payload)
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise ValueError(f"{path} is not an agv-mujoco policy (expected format {FORMAT})")
     if "learner_state" in payload:
@@ -101,13 +117,36 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     return payload
 
 
+def _convert_first_format(path: str | Path, payload: dict[str, Any]) -> dict[str, Any]:
+    """Format 1 stored one flat float32 vector: per layer W (fan_in x fan_out, row-major) then b, which is exactly
+    `MemberLinear`'s layout for one member.  Its resume state (a NumPy Adam) has no torch counterpart: refused."""
+    if "learner_state" in payload:
+        raise ValueError(f"{path} is a resume state of the NumPy learner (format 1), which the torch learner cannot "
+                         "continue; start the run again")
+    spec = NetSpec.from_dict(payload["spec"])
+    flat, offset, state = payload["params"], 0, {}
+    sizes = [spec.obs_dim, *spec.hidden, spec.n_actions + 1 if spec.dueling else spec.n_actions]
+    names = [f"trunk.{i}" for i in range(len(spec.hidden))] + ["head"]
+    expected = sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:], strict=True))
+    if flat.numel() != expected:
+        raise ValueError(f"{path}: {flat.numel()} parameters do not fit the network {spec} ({expected})")
+    for name, fan_in, fan_out in zip(names, sizes[:-1], sizes[1:], strict=True):
+        state[f"{name}.weight"] = flat[offset:offset + fan_in * fan_out].reshape(1, fan_in, fan_out).clone()
+        offset += fan_in * fan_out
+        state[f"{name}.bias"] = flat[offset:offset + fan_out].reshape(1, 1, fan_out).clone()
+        offset += fan_out
+    return {key: value for key, value in payload.items() if key != "params"} | {
+        "format": FORMAT, "state_dict": state, "spec": spec.to_dict() | {"actions": list(ACTIONS)}}
+
+
 def load_policy(path: str | Path) -> Policy:
     """The one documented call: a `Policy` from a `policy.pt` written by `agv train` (or shipped in policies/)."""
     payload = read_checkpoint(path)
-    s = payload["spec"]
-    spec = NetSpec(int(s["obs_dim"]), tuple(s["hidden"]), int(s["n_actions"]), bool(s["dueling"]))
-    network = QNetwork(spec, payload["params"].numpy().copy())
-    return Policy(network, DQNConfig.from_dict(json.loads(payload["config"])), json.loads(payload["mdp"]),
+    module = QNetwork(NetSpec.from_dict(payload["spec"]), members=1)
+    module.load_state_dict(payload["state_dict"])
+    module.eval()
+    module.requires_grad_(False)
+    return Policy(module, DQNConfig.from_dict(json.loads(payload["config"])), json.loads(payload["mdp"]),
                   float(payload["tau"]), json.loads(payload["meta"]))
 
 

@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agv_mujoco.agents.network import DTYPE
+DTYPE = np.float32
+
 
 
 @dataclass

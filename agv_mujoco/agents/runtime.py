@@ -1,10 +1,14 @@
-"""CPU settings the NumPy learner needs to be fast; every loop that trains or acts calls `configure_cpu` first.
+"""CPU settings the learner needs to be fast; every loop that trains or acts calls `configure_cpu` first.
 
-Measured on this project's 2-core machines (DESIGN.md, "Learning facts"): OpenBLAS's matmuls on 32x128 blocks are
-too small to split, and with the cores shared the threaded version fell from ~2200 to ~190 env steps/s.  One thread
-is what the paper's setting wants anyway.  (Denormals, the other slowdown, are kept out by `network.Adam` itself
-rather than by switching the process to flush-to-zero, which would change every later float computation of the
-caller's process: hypothesis, for one, then refuses to run.)
+Measured on this project's 2-core machines (DESIGN.md, "Learning facts"): matmuls on 32x128 blocks are too small to
+split, and with the cores shared a second thread only adds contention (NumPy/OpenBLAS fell from ~2200 to ~190 env
+steps/s threaded; torch's own pool behaves alike).  One thread is what the paper's setting wants anyway.
+
+Denormals: the NumPy learner this replaced had to zero Adam moments that decayed into the float32 denormal range
+(each operation on one cost ~100 cycles).  torch's CPU kernels are not slowed by them here: 30 episodes of B-PER on
+paper-10 ran as fast with ``torch.set_flush_denormal(True)`` as without and gave the same metrics
+(docs/algorithms.md), so the process's floating-point mode is left alone (flush-to-zero is process-wide: it would
+change every later float computation of the caller, and hypothesis, for one, refuses to run under it).
 """
 
 from __future__ import annotations
@@ -16,7 +20,7 @@ _limits: threadpool_limits | None = None
 
 
 def configure_cpu() -> None:
-    """One BLAS thread for this process (idempotent)."""
+    """One BLAS thread and one torch thread for this process (idempotent)."""
     global _limits
     if _limits is None:
         _limits = threadpool_limits(limits=1, user_api="blas")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from contextlib import ExitStack
 from pathlib import Path
 
 from agv_mujoco.agents import PRESETS
@@ -22,7 +23,7 @@ from agv_mujoco.cli.common import (
     user_errors,
 )
 from agv_mujoco.recording.cli_support import add_record_argument, record_observers
-from agv_mujoco.training import TrainConfig
+from agv_mujoco.training import TrainConfig, TrainResult
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -32,13 +33,17 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "timing.csv, tb/ (TensorBoard), state.pt (for --resume) and policy.pt.",
         epilog=examples("agv train --map paper-10 --episodes 500 --out runs/p10",
                         "agv train --algo dqn --map random:10x10 --task random --set lr=5e-4 --out runs/r10",
-                        "agv train --out runs/p10 --episodes 800 --resume --record runs/p10/log.mcap"))
+                        "agv train --out runs/p10 --episodes 800 --resume --record runs/p10/log.mcap",
+                        "agv train --algo bper --map paper-10 --seeds 0-9 --out runs/p10-seeds"))
     parser.add_argument("--algo", choices=tuple(PRESETS), default="bper", help="learner preset (docs/algorithms.md)")
     parser.add_argument("--map", default="paper-10",
                         help="shipped name, map file, folder of maps, or generator spec such as random:10x10")
     parser.add_argument("--episodes", type=positive_int, default=500,
                         help="training episodes in total (with --resume: the new total)")
     add_seed_argument(parser, "the learner and the tasks")
+    parser.add_argument("--seeds", type=seed_list, metavar="LIST",
+                        help="train several seeds as one batched learner in this process, e.g. 0-9 or 0,3,7 "
+                             "(instead of --seed); each writes OUT/seed-S/ exactly as a single run would")
     parser.add_argument("--task", choices=("fixed", "random"), default="fixed",
                         help="fixed: each map's own start and goal (the paper); random: drawn among free cells")
     parser.add_argument("--world", choices=("grid", "mujoco"), default="grid",
@@ -61,6 +66,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.set_defaults(func=run)
 
 
+def seed_list(text: str) -> list[int]:
+    """argparse type: comma-separated seeds and inclusive ranges ("0-9", "0,3,7", "0-4,10"), no repeats."""
+    seeds: list[int] = []
+    try:
+        for part in text.split(","):
+            first, sep, last = part.strip().partition("-")
+            seeds.extend(range(int(first), int(last) + 1) if sep else [int(first)])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seeds such as 0-9 or 0,3,7, got {text!r}") from None
+    if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
+        raise argparse.ArgumentTypeError(f"expected distinct non-negative seeds such as 0-9, got {text!r}")
+    return seeds
+
+
 @user_errors
 def run(args: argparse.Namespace) -> int:
     from agv_mujoco.agents.dqn import DQNConfig
@@ -69,10 +88,17 @@ def run(args: argparse.Namespace) -> int:
     from agv_mujoco.training import clear_run, holds_run, train
 
     check_output_dir(args.out, "--out")
-    if args.resume and not (args.out / "state.pt").is_file():
-        raise CLIError(f"--resume: nothing to resume, {args.out / 'state.pt'} does not exist")
-    if not args.resume and not args.force and holds_run(args.out):
-        raise CLIError(f"--out {args.out} already holds a run; --resume continues it, --force replaces it")
+    if args.seeds is not None:
+        if args.seed != 0:
+            raise CLIError("--seed and --seeds exclude each other; give the seeds as --seeds LIST")
+        if args.record is not None:
+            raise CLIError("--record logs a single run; drop --seeds or --record")
+    outs = [args.out / f"seed-{s}" for s in args.seeds] if args.seeds is not None else [args.out]
+    for out in outs:
+        if args.resume and not (out / "state.pt").is_file():
+            raise CLIError(f"--resume: nothing to resume, {out / 'state.pt'} does not exist")
+        if not args.resume and not args.force and holds_run(out):
+            raise CLIError(f"--out {out} already holds a run; --resume continues it, --force replaces it")
     learner = config_overrides(DQNConfig, args.set, "--set", base=PRESETS[args.algo])
     mdp = config_overrides(MDPConfig, args.mdp, "--mdp", base=MDPConfig(**PRESET_MDP.get(args.algo, {})))
     load_map(args.map)  # a bad map is refused before any file is written
@@ -83,6 +109,8 @@ def run(args: argparse.Namespace) -> int:
     config = TrainConfig(algo=args.algo, map=args.map, episodes=args.episodes, seed=args.seed, task=args.task,
                          world=args.world, out=str(args.out), learner=learner, mdp=mdp,
                          checkpoint_every=args.checkpoint_every)
+    if args.seeds is not None:
+        return _train_seeds(args, config, outs)
     with run_lock(args.out):
         if args.force:
             clear_run(args.out)
@@ -91,8 +119,7 @@ def run(args: argparse.Namespace) -> int:
         args.record = record
         observers = record_observers(args, config=config.to_dict(), seeds={"train": args.seed})
         result = train(config, observers=observers, resume=args.resume, progress=show_progress(args))
-    print(f"{result.out_dir}: {len(result.metrics)} episodes, completion rate {result.completion_rate:.3f}, "
-          f"{result.env_steps} env steps in {result.wall_s:.1f} s; policy {result.policy_path}")
+    _report(result)
     return 0
 
 
@@ -102,3 +129,27 @@ def _beside(path: Path) -> Path:
     while (candidate := path.with_name(f"{path.stem}.resume{n}{path.suffix}")).exists():
         n += 1
     return candidate
+
+
+def _report(result: TrainResult) -> None:
+    print(f"{result.out_dir}: {len(result.metrics)} episodes, completion rate {result.completion_rate:.3f}, "
+          f"{result.env_steps} env steps in {result.wall_s:.1f} s; policy {result.policy_path}")
+
+
+def _train_seeds(args: argparse.Namespace, config: TrainConfig, outs: list[Path]) -> int:
+    """--seeds: one batched learner, one run folder per seed (``OUT/seed-S``), each locked while it trains."""
+    from dataclasses import replace
+
+    from agv_mujoco.run_lock import run_lock
+    from agv_mujoco.training import clear_run, train_many
+
+    configs = [replace(config, seed=s, out=str(out)) for s, out in zip(args.seeds, outs, strict=True)]
+    with ExitStack() as locks:
+        for out in outs:
+            locks.enter_context(run_lock(out))
+            if args.force:
+                clear_run(out)
+        results = train_many(configs, resume=args.resume, progress=show_progress(args))
+    for result in results:
+        _report(result)
+    return 0

@@ -1,0 +1,56 @@
+"""ONNX export of a trained policy: the Q-function ``obs [batch, obs_dim] -> q [batch, n_actions]``.
+
+The graph holds the network only; acting rules (greedy, softmax with the policy's tau, masking of blocked moves
+for a `mask_blocked` policy) stay with the caller, and the model's metadata carries what they need: the action
+names, tau, whether to mask, the MDP settings the observations must be built with.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import tempfile
+import warnings
+from pathlib import Path
+
+import torch
+
+from agv_mujoco.agents.network import SingleMember
+from agv_mujoco.agents.policy import Policy
+
+OPSET = 18
+
+
+def export_onnx(policy: Policy, path: str | Path) -> Path:
+    """Write `policy`'s Q-network as an ONNX model with a dynamic batch axis (input ``obs``, output ``q_values``);
+    written to a temporary name and renamed, so an interrupted export never leaves a half file at `path`."""
+    import onnx  # the `onnx` extra; imported here so the rest of the package does not need it
+
+    path = Path(path)
+    model = SingleMember(policy.module).eval()
+    example = torch.zeros(2, policy.module.spec.obs_dim)  # not 1: torch.export would specialise a size-1 axis
+    fd, tmp = tempfile.mkstemp(suffix=".onnx", dir=path.parent if path.parent.exists() else None)
+    os.close(fd)
+    registry_log = logging.getLogger("torch.onnx._internal.exporter._registration")
+    level = registry_log.level
+    registry_log.setLevel(logging.ERROR)  # "torchvision is not installed" x4: nothing a user of this model needs
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", FutureWarning)  # torch.export's own pytree deprecations, not ours
+            torch.onnx.export(model, (example,), tmp, input_names=["obs"], output_names=["q_values"],
+                              dynamic_shapes=({0: torch.export.Dim("batch")},), opset_version=OPSET, verbose=False)
+        proto = onnx.load(tmp)
+        for key, value in {"actions": json.dumps(policy.spec["actions"]), "tau": repr(policy.tau),
+                           "mask_blocked": json.dumps(policy.config.mask_blocked), "mdp": json.dumps(policy.mdp),
+                           "algo": policy.config.algo}.items():
+            entry = proto.metadata_props.add()
+            entry.key, entry.value = key, value
+        onnx.checker.check_model(proto)
+        onnx.save(proto, tmp)
+        os.replace(tmp, path)
+    finally:
+        registry_log.setLevel(level)
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return path
