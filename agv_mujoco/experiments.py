@@ -1,8 +1,10 @@
 """The paper's experiments over seeds (issue 7): which runs a sweep holds, running one, and dispatching many.
 
-A sweep is a list of `RunSpec`s, each one training run (`agv_mujoco.training.train`) followed by its evaluations
-(`agv_mujoco.evaluation.evaluate`).  Every run lives in its own directory under the sweep root, so a run is the
-unit of work for any executor (local processes or Ray tasks) and a re-run skips what is on disk already:
+A sweep is a list of `RunSpec`s, each one training run followed by its evaluations (`agv_mujoco.evaluation.evaluate`).
+Every run lives in its own directory under the sweep root, and a re-run skips what is on disk already.  Locally,
+runs of one map whose learners share a network shape and update schedule (every preset but `dueling`, over all
+seeds) train as one batched learner in one process (`batches`, `agv_mujoco.training.train_many`), which costs far
+less than one process per run; a Ray task carries one run's chunk, so the runs spread over a cluster:
 
     ROOT/<map>/<algo>/seed<N>/{config.json, metrics.csv, timing.csv, policy.pt, eval-<map>-<mode>.json}
 
@@ -27,9 +29,10 @@ from pathlib import Path
 from typing import Any
 
 from agv_mujoco.agents import PRESETS, load_policy
+from agv_mujoco.agents.dqn import BATCH_FIELDS
 from agv_mujoco.atomic import atomic_write, atomic_write_json
 from agv_mujoco.evaluation import evaluate
-from agv_mujoco.training import TrainConfig, read_metrics, train
+from agv_mujoco.training import TrainConfig, read_metrics, train_many
 
 ALGOS: tuple[str, ...] = ("bper", "dqn", "ddqn", "dueling", "per")
 PAPER_MAPS: tuple[str, ...] = ("paper-10", "paper-30")
@@ -105,15 +108,37 @@ def execute(spec: RunSpec, root: str | Path, until: int | None = None) -> dict[s
     """Train (or resume: an interrupted run continues from its state.pt, a shorter one is extended) and evaluate
     what is missing; returns the spec and the wall seconds this call spent.  `until` stops training at that many
     episodes, before the evaluations (a chunk of the run: `run_ray` sends runs as chains of chunks)."""
+    return execute_batch([spec], root, until)[0]
+
+
+def batches(specs: Iterable[RunSpec], max_members: int = 25) -> list[list[RunSpec]]:
+    """Runs that can train as one batched learner: one training map, one `BATCH_FIELDS` signature of the preset
+    (network shape, optimizer, update schedule), at most `max_members` per batch."""
+    groups: dict[tuple, list[RunSpec]] = {}
+    for spec in specs:
+        preset = PRESETS[spec.algo]
+        groups.setdefault((spec.map, *(repr(getattr(preset, f)) for f in BATCH_FIELDS)), []).append(spec)
+    return [group[i:i + max_members] for group in groups.values() for i in range(0, len(group), max_members)]
+
+
+def execute_batch(specs: Sequence[RunSpec], root: str | Path, until: int | None = None) -> list[dict[str, Any]]:
+    """`execute` for runs of one batch (`batches`): the untrained ones train together as one batched learner,
+    each then evaluated; returns one summary per spec (the wall seconds are the whole batch's)."""
     start = time.perf_counter()
-    run_dir = Path(root) / spec.out
-    episodes = spec.episodes if until is None else min(until, spec.episodes)
-    config = TrainConfig(algo=spec.algo, map=spec.map, episodes=episodes, seed=spec.seed, out=str(run_dir))
-    if not _trained(run_dir, episodes):
-        resume = (run_dir / "state.pt").exists() and _same_run(run_dir, config)
-        train(config, resume=resume, progress=False, tensorboard=False)
-    if episodes < spec.episodes:
-        return {"spec": asdict(spec), "wall_s": time.perf_counter() - start}
+    run_dirs = [Path(root) / spec.out for spec in specs]
+    configs = [TrainConfig(algo=s.algo, map=s.map, episodes=s.episodes if until is None else min(until, s.episodes),
+                           seed=s.seed, out=str(d)) for s, d in zip(specs, run_dirs, strict=True)]
+    todo = [c for c in configs if not _trained(Path(c.out), c.episodes)]
+    if todo:
+        resume = [(Path(c.out) / "state.pt").exists() and _same_run(Path(c.out), c) for c in todo]
+        train_many(todo, resume=resume, progress=False, tensorboard=False)
+    for spec, config, run_dir in zip(specs, configs, run_dirs, strict=True):
+        if config.episodes == spec.episodes:
+            _evaluate_missing(spec, run_dir)
+    return [{"spec": asdict(spec), "wall_s": time.perf_counter() - start} for spec in specs]
+
+
+def _evaluate_missing(spec: RunSpec, run_dir: Path) -> None:
     policy = load_policy(run_dir / "policy.pt")
     for eval_map in spec.eval_maps:
         for mode in MODES:
@@ -123,7 +148,6 @@ def execute(spec: RunSpec, root: str | Path, until: int | None = None) -> dict[s
                 for episode in result["episodes"]:
                     del episode["path"]  # up to 1200 cells per task: the figures need lengths only
                 atomic_write_json(path, result)  # a killed sweep never leaves a half report that looks done
-    return {"spec": asdict(spec), "wall_s": time.perf_counter() - start}
 
 
 def _same_run(run_dir: Path, config: TrainConfig) -> bool:
@@ -164,16 +188,19 @@ def _cost(spec: RunSpec) -> tuple[int, int]:
 
 
 def run_local(specs: Iterable[RunSpec], root: Path, workers: int,
-              report: Callable[[dict[str, Any]], None] = print) -> None:
-    """Run specs in `workers` processes (spawned: a fresh interpreter per worker, no inherited BLAS threads)."""
-    specs = sorted(specs, key=_cost, reverse=True)
+              report: Callable[[dict[str, Any]], None] = print, max_members: int = 25) -> None:
+    """Run specs as batches (`batches`) in `workers` processes (spawned: a fresh interpreter per worker, no
+    inherited BLAS threads), the costliest batch first."""
+    groups = sorted(batches(specs, max_members), key=lambda g: (max(_cost(s) for s in g), len(g)), reverse=True)
     if workers <= 1:
-        for spec in specs:
-            report(execute(spec, root))
+        for group in groups:
+            for summary in execute_batch(group, root):
+                report(summary)
         return
     with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-        for future in as_completed([pool.submit(execute, spec, root) for spec in specs]):
-            report(future.result())
+        for future in as_completed([pool.submit(execute_batch, group, root) for group in groups]):
+            for summary in future.result():
+                report(summary)
 
 
 RAY_CHUNK_EPISODES = 50

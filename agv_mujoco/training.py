@@ -352,8 +352,9 @@ class _Run:
 
 
 def _train_batch(runs: list[_Run], observers: Sequence[RunObserver], tensorboard: bool, bar: Any) -> None:
-    """Algorithm 1 for runs whose members update in lockstep: every active run takes one env step per tick, one
-    batched forward picks all actions, one batched update learns for all."""
+    """Algorithm 1 for runs whose members update in lockstep: every run takes one env step per tick, one batched
+    forward picks all actions, one batched update learns for all.  A run that finishes leaves the batch (the
+    learner is rebuilt from the others' states, so nobody pays for its slice any more)."""
     env = runs[0].env
     learner = DQNLearner([r.learner_config for r in runs], env.observation_space.shape[0], env.action_space.n,
                          [r.config.seed for r in runs])
@@ -362,37 +363,32 @@ def _train_batch(runs: list[_Run], observers: Sequence[RunObserver], tensorboard
             learner.load_member_state(k, run.saved["learner"])
         run.open(tensorboard)
     t0 = time.perf_counter()
-    obs_dim = env.observation_space.shape[0]
-    obs = np.zeros((len(runs), 1, obs_dim), dtype=np.float32)
-    next_obs, rewards, terminated = np.zeros_like(obs), np.zeros((len(runs), 1)), np.zeros((len(runs), 1), bool)
+    batch = list(runs)
     try:
-        for k, run in enumerate(runs):
+        for k, run in enumerate(batch):
             if run.episode >= run.config.episodes:
                 run.finish(learner, k, t0)
             else:
                 run.begin_episode(learner, k, observers)
-                obs[k, 0] = run.obs
-        while any(m.active for m in learner.members):
+        learner, batch = _active_only(learner, batch)
+        while batch:
+            obs = np.stack([run.obs for run in batch])[:, None]
             actions, q = learner.act(obs)
-            infos: dict[int, tuple[dict, bool]] = {}
-            for k, run in enumerate(runs):
-                if not learner.members[k].active:
-                    continue
-                step = observed_step(run.env, int(actions[k, 0]), run.obs, run.episode, observers, q[k, 0],
-                                     run.epsilon, run.tau)
-                next_obs[k, 0], rewards[k, 0], terminated[k, 0] = step[0], step[1], step[2]
-                run.episode_return += step[1]
+            steps = [observed_step(run.env, int(actions[k, 0]), run.obs, run.episode, observers, q[k, 0],
+                                   run.epsilon, run.tau) for k, run in enumerate(batch)]
+            losses = learner.observe(obs, actions, np.array([[s[1]] for s in steps]),
+                                     np.stack([s[0] for s in steps])[:, None], np.array([[s[2]] for s in steps]))
+            finished = False
+            for k, (run, (next_obs, reward, terminated, truncated, info)) in enumerate(zip(batch, steps,
+                                                                                         strict=True)):
+                run.episode_return += reward
                 run.steps += 1
-                infos[k] = (step[4], step[2] or step[3])
-            losses = learner.observe(obs, actions, rewards, next_obs, terminated)
-            for k, (info, done) in infos.items():
-                run = runs[k]
+                run.obs = next_obs
                 if losses is not None:
                     if not math.isfinite(losses[k]):
                         raise run.diverged(float(losses[k]), learner, k)
                     run.losses.append(float(losses[k]))
-                run.obs = obs[k, 0] = next_obs[k, 0]
-                if not done:
+                if not (terminated or truncated):
                     continue
                 row = run.end_episode(learner, k, info, observers, t0)
                 if bar is not None:
@@ -400,9 +396,25 @@ def _train_batch(runs: list[_Run], observers: Sequence[RunObserver], tensorboard
                     bar.set_postfix(SR=f"{row['completion_rate']:.3f}")
                 if run.episode >= run.config.episodes:
                     run.finish(learner, k, t0)
+                    finished = True
                 else:
                     run.begin_episode(learner, k, observers)
-                    obs[k, 0] = run.obs
+            if finished:
+                learner, batch = _active_only(learner, batch)
     finally:
         for run in runs:
             run.close()
+
+
+def _active_only(learner: DQNLearner, batch: list[_Run]) -> tuple[DQNLearner, list[_Run]]:
+    """The learner and runs without the members that finished; each kept member's state moves over unchanged."""
+    keep = [k for k, m in enumerate(learner.members) if m.active]
+    if len(keep) == learner.k:
+        return learner, batch
+    if not keep:
+        return learner, []
+    smaller = DQNLearner([learner.members[k].config for k in keep], learner.spec.obs_dim, learner.spec.n_actions,
+                         [learner.members[k].seed for k in keep])
+    for i, k in enumerate(keep):
+        smaller.load_member_state(i, learner.member_state(k))
+    return smaller, [batch[k] for k in keep]

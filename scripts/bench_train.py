@@ -1,16 +1,21 @@
-"""Training speed: our B-PER DQN against Stable-Baselines3's DQN on the same env, side by side.
+"""Training speed: our B-PER DQN (torch, one learner: K = 1, N = 1) against Stable-Baselines3's DQN on the same env,
+side by side.
 
 Both learners get the same network (6 -> 128 -> 128 -> 128 -> 4), batch 32, one gradient update per env step after
 256 warm-up transitions, target sync every 100, one thread.  Ours runs `agv_mujoco.training.train` for --episodes
 episodes (no TensorBoard, no progress bar); SB3 then runs `DQN.learn` for the same number of env steps.  Prints the
 env steps/s of both and the ratio.
 
-    python scripts/bench_train.py --episodes 60
+    python scripts/bench_train.py --episodes 60 --repeats 2
+
+With --repeats R the two are run R times, alternating, so that a busy neighbour slows both alike; the table shows
+each pair and the ratio of the summed rates.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 
@@ -44,15 +49,22 @@ def main() -> None:
     parser.add_argument("--map", default="paper-10")
     parser.add_argument("--episodes", type=int, default=60)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--repeats", type=int, default=1)
     args = parser.parse_args()
     torch.set_num_threads(1)
-    steps, ours = bench_ours(args.map, args.episodes, args.seed)
-    sb3 = bench_sb3(args.map, steps, args.seed)
-    ours_rate, sb3_rate = steps / ours, steps / sb3
     print(f"{'learner':<28}{'env steps':>10}{'seconds':>10}{'steps/s':>10}")
-    print(f"{'agv-mujoco B-PER DQN':<28}{steps:>10}{ours:>10.1f}{ours_rate:>10.0f}")
-    print(f"{'stable-baselines3 DQN':<28}{steps:>10}{sb3:>10.1f}{sb3_rate:>10.0f}")
-    print(f"ratio {ours_rate / sb3_rate:.2f}x ({args.map}, one update per step, batch 32, 1 thread)")
+    totals = {"ours": [0, 0.0], "sb3": [0, 0.0]}
+    for _ in range(args.repeats):
+        steps, ours = bench_ours(args.map, args.episodes, args.seed)
+        sb3 = bench_sb3(args.map, steps, args.seed)
+        for key, wall in (("ours", ours), ("sb3", sb3)):
+            totals[key][0] += steps
+            totals[key][1] += wall
+        print(f"{'agv-mujoco B-PER DQN':<28}{steps:>10}{ours:>10.1f}{steps / ours:>10.0f}")
+        print(f"{'stable-baselines3 DQN':<28}{steps:>10}{sb3:>10.1f}{steps / sb3:>10.0f}")
+    ours_rate, sb3_rate = (totals[k][0] / totals[k][1] for k in ("ours", "sb3"))
+    print(f"ratio {ours_rate / sb3_rate:.2f}x ({args.map}, one update per step, batch 32, 1 thread, load average "
+          f"{os.getloadavg()[0]:.1f})")
 
 
 if __name__ == "__main__":

@@ -3,8 +3,10 @@
 Default sweep: 5 algorithms x {paper-10, paper-30} x 5 seeds x 500 episodes, each run evaluated on 500 tasks with
 greedy and softmax acting, plus the generalisation runs (trained on random:10x10, evaluated on unseen random:10x10
 and warehouse:20x30 layouts).  Runs go to local processes (--workers, default the CPU count) or to a Ray cluster
-(--ray ADDRESS, needs the optional extra agv-mujoco[ray]).  Finished runs are skipped on a re-run; interrupted ones
-resume from their last checkpoint.  Figures and tables/markdown go to --docs.
+(--ray ADDRESS, needs the optional extra agv-mujoco[ray]).  Locally, runs of one map whose learners share a network
+shape train as one batched learner per process (up to --max-batch runs: `agv_mujoco.experiments.batches`).
+Finished runs are skipped on a re-run; interrupted ones resume from their last checkpoint.  Figures and
+tables/markdown go to --docs.
 
     python scripts/reproduce_paper.py                       # the default sweep
     python scripts/reproduce_paper.py --quick --workers 2   # tiny budgets: checks the whole pipeline in seconds
@@ -41,6 +43,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--no-general", action="store_true", help="skip the generalisation runs (random layouts)")
     parser.add_argument("--quick", action="store_true", help=f"tiny budgets {QUICK} unless given explicitly")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local processes")
+    parser.add_argument("--max-batch", type=int, default=10, metavar="K",
+                        help="at most K runs (seeds, and algorithms sharing a network shape) train as one batched "
+                             "learner in one local process")
     parser.add_argument("--ray", metavar="ADDRESS", help="run on the Ray cluster at ADDRESS instead")
     parser.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="sweep root (run directories)")
     parser.add_argument("--docs", type=Path, default=Path("docs/results"), help="where figures and tables go")
@@ -80,7 +85,7 @@ def main(argv: list[str] | None = None) -> None:
         if args.ray:
             run_ray(todo, args.out, args.ray, report)
         else:
-            run_local(todo, args.out, args.workers, report)
+            run_local(todo, args.out, args.workers, report, max_members=args.max_batch)
     print(f"sweep wall time {time.perf_counter() - start:.0f} s for {len(todo)} runs")
     if not args.no_report:
         command = "python scripts/reproduce_paper.py " + shlex.join(sys.argv[1:] if argv is None else argv)

@@ -134,7 +134,9 @@ def test_export_command_writes_onnx_and_refuses_bad_paths(tmp_path, capsys):
     _, path = saved_learner(tmp_path, preset("bper"))
     assert main(["export", "--policy", str(path), "--onnx", str(tmp_path / "q.onnx")]) == 0
     assert "q_values [batch, 4]" in capsys.readouterr().out and (tmp_path / "q.onnx").stat().st_size > 0
-    for bad, message in ((path, "is the input policy"), (tmp_path / "nope" / "q.onnx", "does not exist")):
-        assert main(["export", "--policy", str(path), "--onnx", str(bad)]) == 2
+    for policy, onnx, message in ((path, path, "would destroy that file"),
+                                  (tmp_path / "none.pt", tmp_path / "r.onnx", "no such file")):
+        assert main(["export", "--policy", str(policy), "--onnx", str(onnx)]) == 2
         assert message in capsys.readouterr().err
+    assert not (tmp_path / "r.onnx").exists()
     assert torch.load(path, weights_only=True)["format"] == "agv-mujoco/dqn-policy/2"  # the input is untouched

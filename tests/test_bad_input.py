@@ -240,6 +240,16 @@ CASES = {
                                   "is also the --map input"),
     "fleet --video on the grid": (["fleet", "--video", "WS/f.mp4"], "--video needs --world mujoco"),
     "fleet --record under a file": (["fleet", "--world", "mujoco", "--record", "WS/afile/f.mcap"], "is a file"),
+    "export --onnx over the policy": (["export", "--policy", "WS/policy.pt", "--onnx", "WS/policy.pt"],
+                                      "writing it would destroy that file"),
+    "export: missing policy": (["export", "--policy", "WS/none.pt", "--onnx", "WS/q.onnx"], "no such file"),
+    "export: not a policy": (["export", "--policy", "WS/bad.txt", "--onnx", "WS/q.onnx"], "not a policy"),
+    "train --seeds bad list": (["train", "--seeds", "3-x", "--out", "WS/run"], "expected seeds such as 0-9"),
+    "train --seeds repeated": (["train", "--seeds", "0,0", "--out", "WS/run"], "distinct"),
+    "train --seeds with --seed": (["train", "--seeds", "0-2", "--seed", "4", "--out", "WS/run"],
+                                  "--seed and --seeds exclude each other"),
+    "train --seeds with --record": (["train", "--seeds", "0-2", "--record", "WS/r.mcap", "--out", "WS/run"],
+                                    "--record logs a single run"),
 }
 
 

@@ -69,3 +69,16 @@ def test_ray_missing_is_one_line(tmp_path, monkeypatch):
     with pytest.raises(SystemExit, match=r"pip install 'agv-mujoco\[ray\]'") as exc:
         run_ray([], tmp_path, "auto")
     assert "\n" not in str(exc.value)
+
+
+def test_runs_sharing_a_network_shape_batch_together():
+    from agv_mujoco.experiments import batches
+
+    specs = plan(maps=("paper-10",), seeds=3, episodes=5, tasks=2, general=True)
+    groups = batches(specs, max_members=5)
+    flat = [s for g in groups for s in g]
+    assert len(flat) == len(specs) and set(flat) == set(specs)  # every run exactly once
+    for group in groups:
+        assert len(group) <= 5 and len({s.map for s in group}) == 1
+        assert len({s.algo == "dueling" for s in group}) == 1  # a dueling head is another network shape
+    assert {len(g) for g in batches(specs, max_members=25)} == {12, 3}  # 4 presets x 3 seeds, dueling x 3

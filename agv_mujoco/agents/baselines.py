@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from agv_mujoco.agents.dqn import DQNConfig
-from agv_mujoco.agents.network import NetSpec, QNetwork, init_params
+from agv_mujoco.agents.network import QNetwork
 from agv_mujoco.agents.policy import Policy
 from agv_mujoco.mdp import GOAL_DIMS, N_ACTIONS, OBS_DIM, MDPConfig, observation_dim
 from agv_mujoco.planning import ACTION_DELTAS, UNREACHABLE, distance_field
@@ -225,8 +225,7 @@ def untrained_policy(mdp: MDPConfig, config: DQNConfig | None = None, seed: int 
     """The `untrained` baseline: the learner's network with fresh weights, acting by the learner's rules; evaluate
     it with ``loop_memory=True`` (the baseline is defined with it)."""
     config = config or DQNConfig(mask_blocked=True)
-    spec = NetSpec(observation_dim(mdp), tuple(config.hidden), N_ACTIONS, config.dueling)
-    network = QNetwork(spec, init_params(spec, np.random.default_rng(seed)))
+    network = QNetwork(config.net_spec(observation_dim(mdp), N_ACTIONS), members=1, seeds=[seed]).eval()
     return Policy(network, config, mdp.to_dict(), config.tau_start, {"baseline": "untrained", "seed": seed})
 
 
