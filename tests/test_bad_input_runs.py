@@ -244,8 +244,8 @@ def test_train_killed_at_a_random_point_loses_nothing_and_resumes_exactly(tmp_pa
     reference = tmp_path / "reference"
     train(TrainConfig(episodes=episodes, checkpoint_every=4, out=str(reference)), progress=False, tensorboard=False)
     assert (out / "metrics.csv").read_bytes() == (reference / "metrics.csv").read_bytes()
-    weights = [read_checkpoint(folder / "policy.pt")["params"] for folder in (out, reference)]
-    assert weights[0].equal(weights[1])
+    weights = [read_checkpoint(folder / "policy.pt")["state_dict"] for folder in (out, reference)]
+    assert all(weights[0][name].equal(weights[1][name]) for name in weights[1])
 
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 

@@ -14,7 +14,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Write a policy's Q-network as an ONNX model: input obs [batch, obs_dim], output "
                     "q_values [batch, 4] (up, down, left, right); tau, mask_blocked and the MDP settings go in "
                     "the model's metadata.",
-        epilog=examples("agv export --policy policies/bper-paper10.pt --onnx bper-paper10.onnx"))
+        epilog=examples("agv export --policy policies/bper-paper10.pt --onnx bper-paper10.onnx",
+                        "agv export --policy runs/p10/seed-3/policy.pt --onnx p10-seed3.onnx"))
     parser.add_argument("--policy", type=Path, required=True, help="policy.pt from agv train or policies/")
     parser.add_argument("--onnx", type=Path, required=True, metavar="OUT.onnx", help="the ONNX file to write")
     parser.set_defaults(func=run)

@@ -32,7 +32,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Train a DQN-family learner (Algorithm 1) and write a run folder: config.json, metrics.csv, "
                     "timing.csv, tb/ (TensorBoard), state.pt (for --resume) and policy.pt.",
         epilog=examples("agv train --map paper-10 --episodes 500 --out runs/p10",
-                        "agv train --algo dqn --map random:10x10 --task random --set lr=5e-4 --out runs/r10",
                         "agv train --out runs/p10 --episodes 800 --resume --record runs/p10/log.mcap",
                         "agv train --algo bper --map paper-10 --seeds 0-9 --out runs/p10-seeds"))
     parser.add_argument("--algo", choices=tuple(PRESETS), default="bper", help="learner preset (docs/algorithms.md)")
