@@ -54,8 +54,8 @@ class LearnedPlanner(Planner):
 
     def plan(self, fleet: FleetGrid) -> np.ndarray:
         obs = self.observations(fleet)
-        if obs.shape[1] != self.policy.network.spec.obs_dim:
-            raise ValueError(f"the policy takes {self.policy.network.spec.obs_dim}-D observations, the fleet gives "
+        if obs.shape[1] != self.policy.module.spec.obs_dim:
+            raise ValueError(f"the policy takes {self.policy.module.spec.obs_dim}-D observations, the fleet gives "
                              f"{obs.shape[1]}-D")
         q = self.policy.q_values(obs)
         free = obs[:, 2:6] != -1
