@@ -19,6 +19,7 @@ Two groups of runs:
 from __future__ import annotations
 
 import json
+import socket
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -209,6 +210,25 @@ RAY_TASK_RETRIES = 3
 """How often Ray re-runs a task whose worker died (killed, out of memory, node lost) before the sweep fails."""
 
 
+RAY_CONNECT_TIMEOUT_S = 3.0
+
+
+def ray_address_problem(address: str) -> str | None:
+    """Why `address` cannot be a Ray cluster's (None when it may be): "auto" (a cluster this machine belongs to) or
+    [ray://]HOST:PORT with something listening there.  Checked before any work, because `ray.init` retries a dead
+    address for minutes."""
+    if address == "auto":
+        return None
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not host or not port.isdigit():
+        return "expected HOST:PORT, ray://HOST:PORT or auto"
+    try:
+        socket.create_connection((host, int(port)), timeout=RAY_CONNECT_TIMEOUT_S).close()
+    except OSError as exc:
+        return f"no Ray cluster answers there ({exc.strerror or exc})"
+    return None
+
+
 def _episodes_on_disk(run_dir: Path) -> int:
     path = run_dir / "metrics.csv"
     return len(read_metrics(path)) if path.exists() else 0
@@ -231,7 +251,10 @@ def run_ray(specs: Iterable[RunSpec], root: Path, address: str,
         raise SystemExit("--ray needs Ray, which is not installed: pip install 'agv-mujoco[ray]'") from None
     if chunk_episodes < 1:
         raise ValueError(f"chunk_episodes must be at least 1, got {chunk_episodes}")
-    ray.init(address=address, log_to_driver=False)
+    try:
+        ray.init(address=address, log_to_driver=False)
+    except ConnectionError as exc:  # Ray's AuthenticationError among them: a missing or wrong token
+        raise SystemExit(f"--ray {address}: {str(exc).splitlines()[0]} (see docs/experiments.md)") from None
     try:
         remote = ray.remote(num_cpus=1, max_retries=RAY_TASK_RETRIES)(_execute_packed)
         pending: dict[Any, tuple[RunSpec, int]] = {}

@@ -25,7 +25,7 @@ from pathlib import Path
 from tqdm import tqdm
 
 from agv_mujoco.experiment_report import write_report
-from agv_mujoco.experiments import ALGOS, PAPER_MAPS, is_done, plan, run_local, run_ray
+from agv_mujoco.experiments import ALGOS, PAPER_MAPS, is_done, plan, ray_address_problem, run_local, run_ray
 
 QUICK = {"episodes": 5, "tasks": 3, "seeds": 1}
 """--quick budgets: enough to run every stage (train, both evaluations, every figure) in seconds."""
@@ -61,6 +61,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         args.seeds_for = {m: int(n) for m, n in (item.rsplit("=", 1) for item in args.seeds_for)}
     except ValueError:
         parser.error("--seeds-for takes MAP=N items, e.g. paper-30=2")
+    if args.ray is not None and (problem := ray_address_problem(args.ray)):
+        parser.error(f"--ray {args.ray}: {problem}")
     return args
 
 

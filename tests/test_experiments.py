@@ -82,3 +82,19 @@ def test_runs_sharing_a_network_shape_batch_together():
         assert len(group) <= 5 and len({s.map for s in group}) == 1
         assert len({s.algo == "dueling" for s in group}) == 1  # a dueling head is another network shape
     assert {len(g) for g in batches(specs, max_members=25)} == {12, 3}  # 4 presets x 3 seeds, dueling x 3
+
+
+def test_a_ray_address_nobody_answers_is_refused_before_any_work(tmp_path, capsys):
+    """ray.init would retry a dead address for minutes; the script says so in one line, exit 2, nothing written."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # free once closed: nothing listens there
+    for address, problem in ((f"127.0.0.1:{port}", "no Ray cluster answers there"),
+                             ("head-node", "expected HOST:PORT, ray://HOST:PORT or auto")):
+        with pytest.raises(SystemExit) as exc:
+            reproduce_paper.main(["--quick", "--ray", address, "--out", str(tmp_path / "runs")])
+        assert exc.value.code == 2
+        assert f"--ray {address}: {problem}" in capsys.readouterr().err
+    assert not (tmp_path / "runs").exists()
