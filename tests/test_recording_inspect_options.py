@@ -44,6 +44,9 @@ def test_a_time_range_keeps_only_that_stretch(log, capsys):
     code, out, _ = run(capsys, "inspect", str(log), "--echo", "--topics", topics.STEP, "--end", "2")
     steps = [json.loads(line)["message"] for line in out.splitlines()]
     assert code == 0 and [s["step"] for s in steps] == list(range(1, int(2 / GRID_STEP_S) + 1))
+    code, out, _ = run(capsys, "inspect", str(log), "--echo", "--topics", topics.EPISODE, "--start", "3")
+    (first, *_) = [json.loads(line) for line in out.splitlines()]
+    assert first["t_s"] == pytest.approx(20 * GRID_STEP_S)  # seconds from the log's start, not the selection's
     code, out, _ = run(capsys, "inspect", str(log), "--topics", topics.STEP, "--start", "2")
     assert code == 0 and f"{topics.STEP}  " in out and topics.MAP not in out
 

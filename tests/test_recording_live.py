@@ -13,6 +13,7 @@ import pytest
 from agv_mujoco.env import AGVEnv
 from agv_mujoco.mdp import MDPConfig
 from agv_mujoco.recording import RecordingWrapper, open_recorder, topics
+from agv_mujoco.recording.inspection import check
 from agv_mujoco.recording.live import Address, parse_address
 from agv_mujoco.recording.validation import official_class
 
@@ -79,6 +80,8 @@ def test_a_live_client_receives_and_decodes_every_channel(tmp_path):
     assert received[topics.EPISODE][0]["steps"] == 12
     assert {e.id for e in received[topics.SCENE][-1].entities} >= {"shelves", "goal", "start", "shortest_path"}
     assert received[topics.ROOT.tf][-1].transforms[0].child_frame_id == "agv"
+    report = check(tmp_path / "also-recorded.mcap")  # written as it went, while the client watched
+    assert report.problems == [] and report.notes == []
 
 
 def test_a_live_only_run_with_nobody_watching_builds_nothing(tmp_path):

@@ -24,13 +24,13 @@ from agv_mujoco.recording.inspection import (
 from agv_mujoco.recording.reader import LogScan
 
 SUCCESS_WINDOW = 20
-"""Episodes in the moving success rate."""
+"""Episodes in the moving success rate (at most half the log's episodes)."""
 
 
 def episode_table(path: str | Path, selection: Selection = EVERYTHING) -> list[dict[str, Any]]:
     """One row per summarised episode in `selection`: episode, return, steps, success, epsilon, tau."""
     rows, last_step = [], {}
-    for channel, message in selected_messages(LogScan(Path(path)), selection):
+    for channel, message, _ in selected_messages(LogScan(Path(path)), selection):
         if channel.topic == topics.STEP:
             step = decode_record(message.data, STEP_KEYS)
             if step is not None:
@@ -63,7 +63,7 @@ def plot_episodes(path: str | Path, out: str | Path, selection: Selection = EVER
         raise ValueError(f"{path} has no episode summaries{'' if selection == EVERYTHING else ' in that selection'}")
     x = np.array([r["episode"] for r in rows])
     success = _values(rows, "success")
-    window = min(SUCCESS_WINDOW, len(rows))
+    window = max(1, min(SUCCESS_WINDOW, len(rows) // 2))  # a short log still gets a line, not one point
     rate = np.convolve(success, np.ones(window) / window, mode="valid")
     figure, axes = plt.subplots(5, 1, figsize=(8, 11), sharex=True)
     axes[0].plot(x, _values(rows, "return"), lw=1)

@@ -156,18 +156,20 @@ def tally(path: str | Path, validate_crcs: bool = False, selection: Selection = 
     return result
 
 
-def selected_messages(scan: LogScan, selection: Selection = EVERYTHING) -> Iterator[tuple[Any, Message]]:
-    """(channel, message) in file order for the messages `selection` wants."""
+def selected_messages(scan: LogScan, selection: Selection = EVERYTHING) -> Iterator[tuple[Any, Message, float]]:
+    """(channel, message, seconds after the log's first message) in file order for the messages `selection`
+    wants."""
     origin = None
     for channel, message in scan.messages():
         origin = message.log_time if origin is None else origin
-        if selection.wants(channel.topic, (message.log_time - origin) / 1e9):
-            yield channel, message
+        seconds = (message.log_time - origin) / 1e9
+        if selection.wants(channel.topic, seconds):
+            yield channel, message, seconds
 
 
 def step_records(path: str | Path, selection: Selection = EVERYTHING) -> Iterator[tuple[int, dict[str, Any]]]:
     """(log time ns, step record) for every well-formed step record `selection` wants, in file order."""
-    for channel, message in selected_messages(LogScan(Path(path)), selection):
+    for channel, message, _ in selected_messages(LogScan(Path(path)), selection):
         if channel.topic == topics.STEP:
             step = decode_record(message.data, STEP_KEYS)
             if step is not None:
@@ -179,9 +181,8 @@ def echo(path: str | Path, selection: Selection = EVERYTHING) -> Iterator[str]:
     message, decoded with the official Foxglove classes (protobuf) or as recorded (JSON)."""
     from google.protobuf.json_format import MessageToDict
 
-    origin, decoders = None, {}
-    for channel, message in selected_messages(LogScan(Path(path)), selection):
-        origin = message.log_time if origin is None else origin
+    decoders = {}
+    for channel, message, seconds in selected_messages(LogScan(Path(path)), selection):
         decode = decoders.get(channel.id)
         if decode is None:
             cls = official_class(channel.topic and topics.foxglove_schema(channel.topic) or "")
@@ -192,7 +193,7 @@ def echo(path: str | Path, selection: Selection = EVERYTHING) -> Iterator[str]:
         except Exception as exc:  # a damaged record: say so on its line and go on
             body = {"undecodable": f"{type(exc).__name__}: {exc}"}
         yield json.dumps({"topic": channel.topic, "log_time_ns": message.log_time,
-                          "t_s": round((message.log_time - origin) / 1e9, 6), "message": body})
+                          "t_s": round(seconds, 6), "message": body})
 
 
 def log_namespaces(path: str | Path) -> tuple[list[topics.AgvNamespace], bool]:
