@@ -116,6 +116,29 @@ def write_rate(log: Path, steps: int) -> tuple[int, float]:
     return tally(log).messages, elapsed
 
 
+def scene_resend_cost(train_log: Path, repeats: int = 200) -> dict[str, float]:
+    """What re-sending the world costs: its share of the training log, and the CPU time to build and encode one
+    re-send (map + whole scene) of paper-30, the largest shipped map."""
+    from agv_mujoco.maps import resolve
+    from agv_mujoco.recording import topics
+    from agv_mujoco.recording.reader import LogScan
+    from agv_mujoco.recording.scene import WorldScene
+
+    world_bytes = total = world_messages = 0
+    for channel, message in LogScan(train_log).messages():
+        total += len(message.data)
+        if channel.topic in (topics.MAP, topics.SCENE):
+            world_bytes += len(message.data)
+            world_messages += 1
+    world = WorldScene(resolve("paper-30").layouts[0])
+    start = time.process_time()
+    for i in range(repeats):
+        world.grid(i).encode()
+        world.update([topics.ROOT], i).encode()
+    return {"messages": world_messages, "share": world_bytes / total,
+            "us": (time.process_time() - start) / repeats * 1e6}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--physical-episodes", type=int, default=8)
@@ -139,6 +162,7 @@ def main() -> None:
         messages = {name: tally(folder / f).messages for name, f in (("physical evaluation", "physical.mcap"),
                                                                       ("grid training", "train.mcap"))}
         written, elapsed = write_rate(folder / "rate.mcap", args.steps)
+        resend = scene_resend_cost(folder / "train.mcap")
     print(f"{'run':22} {'off':>6} {'record':>6} {'live':>6} {'rec+live':>8}   {'record':>7} {'limit':>5}   "
           f"{'live':>6} {'rec+live':>8} {'limit':>5}  {'messages':>8} {'MB':>5}")
     print(f"{'':22} {'cpu s':>6} {'cpu s':>6} {'cpu s':>6} {'cpu s':>8}   {'vs off':>7} {'':>5}   {'vs off':>6} "
@@ -156,6 +180,9 @@ def main() -> None:
     ok &= rate >= MIN_RATE
     print(f"\nrecorder write rate: {written} messages in {elapsed:.3f} s = {rate:,.0f} messages/s "
           f"(target >= {MIN_RATE:,})")
+    print(f"scene re-sends (map + whole scene, per episode and every 10 s): {resend['messages']} messages, "
+          f"{100 * resend['share']:.1f} % of the training log's message bytes; one paper-30 re-send "
+          f"{resend['us']:.0f} µs to build and encode")
     print("all targets met" if ok else "TARGET MISSED")
 
 

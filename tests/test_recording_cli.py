@@ -34,7 +34,7 @@ def log(tmp_path_factory):
 def test_summary_lists_channels_and_episodes(log, capsys):
     code, out, _ = run(capsys, "inspect", str(log[0]))
     assert code == 0 and "complete" in out and "metadata: run, versions, config, seeds" in out
-    assert "/tf          foxglove.FrameTransforms  protobuf" in out
+    assert "/tf          foxglove.FrameTransform   protobuf" in out
     assert "episodes: 2" in out and out.count("     20  ") >= 2  # steps column of both capped episodes
 
 

@@ -78,8 +78,7 @@ def test_a_transfer_log_keeps_each_world_in_its_own_namespace(logs):
     seen = {c.topic for c, _ in LogScan(logs["transfer"]).messages()}
     assert {grid.tf, grid.pose, grid.path, mujoco.tf, mujoco.pose, mujoco.rays, mujoco.wheels} <= seen
     assert topics.ROOT.tf not in seen and topics.ROOT.pose not in seen
-    children = {t.child_frame_id for _, _, m in read_messages(logs["transfer"], [grid.tf, mujoco.tf])
-                for t in m.transforms}
+    children = {m.child_frame_id for _, _, m in read_messages(logs["transfer"], [grid.tf, mujoco.tf])}
     assert {"grid/agv", "mujoco/agv", "mujoco/agv/range_front"} <= children
     *_, (_, _, last_scene) = read_messages(logs["transfer"], [topics.SCENE])
     assert {"grid/agv", "mujoco/agv", "shelves", "shortest_path"} <= {e.id for e in last_scene.entities}

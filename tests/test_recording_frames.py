@@ -23,11 +23,10 @@ def _transforms(path):
     """The world -> agv transform at each log time, and the static transforms below `agv` by child frame."""
     moving, static = {}, {}
     for _, t, message in read_messages(path, [topics.ROOT.tf]):
-        for f in message.transforms:
-            if f.parent_frame_id == "world":
-                moving[t] = f
-            else:
-                static[f.child_frame_id] = f
+        if message.parent_frame_id == "world":
+            moving[t] = message
+        else:
+            static[message.child_frame_id] = message
     return moving, static
 
 

@@ -36,7 +36,7 @@ def test_echo_prints_the_selected_messages_decoded(log, capsys):
     assert code == 0 and {line["topic"] for line in lines} == {topics.EPISODE, topics.ROOT.tf}
     assert [line["message"]["episode"] for line in lines if line["topic"] == topics.EPISODE] == [0, 1, 2]
     tf = next(line for line in lines if line["topic"] == topics.ROOT.tf)
-    assert tf["message"]["transforms"][0]["child_frame_id"] == "agv"
+    assert tf["message"]["child_frame_id"] == "agv"
 
 
 def test_a_time_range_keeps_only_that_stretch(log, capsys):

@@ -79,7 +79,7 @@ def test_a_live_client_receives_and_decodes_every_channel(tmp_path):
     assert len(received[topics.STEP]) == steps == 12
     assert received[topics.EPISODE][0]["steps"] == 12
     assert {e.id for e in received[topics.SCENE][-1].entities} >= {"shelves", "goal", "start", "shortest_path"}
-    assert received[topics.ROOT.tf][-1].transforms[0].child_frame_id == "agv"
+    assert received[topics.ROOT.tf][-1].child_frame_id == "agv"
     report = check(tmp_path / "also-recorded.mcap")  # written as it went, while the client watched
     assert report.problems == [] and report.notes == []
 

@@ -103,7 +103,7 @@ def test_episode_summaries_match_the_steps(grid_log):
 def test_pose_follows_the_cell_in_the_world_frame(grid_log):
     path, sent = grid_log
     poses = [m for _, _, m in read_messages(path, [AGV.pose])]
-    transforms = [m.transforms[0] for _, _, m in read_messages(path, [AGV.tf])]
+    transforms = [m for _, _, m in read_messages(path, [AGV.tf])]
     assert len(poses) == len(transforms) == len(sent) + 3  # one initial pose per episode
     x, y = cell_centre(tuple(sent[-1]["cell"]), LAYOUT)
     assert (poses[-1].pose.position.x, poses[-1].pose.position.y) == pytest.approx((x, y))
@@ -175,4 +175,4 @@ def test_metadata_and_mjcf_attachment(physical_log):
 def test_protobuf_decoder_reads_schema_records(grid_log):
     messages, _ = stock_messages(grid_log[0])
     schema, _, message = next((s, c, m) for s, c, m in messages if c.topic == AGV.tf)
-    assert protobuf_decoder(schema)(message.data).transforms[0].child_frame_id == "agv"
+    assert protobuf_decoder(schema)(message.data).child_frame_id == "agv"

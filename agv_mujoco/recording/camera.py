@@ -13,7 +13,7 @@ import math
 from typing import Any
 
 import numpy as np
-from foxglove.messages import CameraCalibration, FrameTransforms, Quaternion
+from foxglove.messages import CameraCalibration, FrameTransform, Quaternion
 
 from agv_mujoco.recording.scene import stamp, transform
 from agv_mujoco.recording.topics import CAMERA_FRAME, WORLD_FRAME
@@ -42,12 +42,11 @@ class CameraView:
             raise ValueError(f"the world has no camera named {camera!r}")
         self.fovy = float(world.model.cam_fovy[self._id])
 
-    def transform(self, ns: int) -> FrameTransforms:
+    def transform(self, ns: int) -> FrameTransform:
         """world -> camera (optical axes) at the data's current state."""
         x, y, z = (float(v) for v in self._data.cam_xpos[self._id])
         rotation = self._data.cam_xmat[self._id].reshape(3, 3) @ _TO_OPTICAL
         quat = np.zeros(4)
         self._mju_mat2quat(quat, rotation.ravel())
         w, qx, qy, qz = (float(v) for v in quat)
-        return FrameTransforms(transforms=[transform(WORLD_FRAME, CAMERA_FRAME, x, y, z,
-                                                     Quaternion(x=qx, y=qy, z=qz, w=w), ns)])
+        return transform(WORLD_FRAME, CAMERA_FRAME, x, y, z, Quaternion(x=qx, y=qy, z=qz, w=w), ns)

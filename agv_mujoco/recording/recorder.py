@@ -40,14 +40,14 @@ import numpy as np
 from foxglove.channels import (
     CameraCalibrationChannel,
     CompressedImageChannel,
-    FrameTransformsChannel,
+    FrameTransformChannel,
     GridChannel,
     LaserScanChannel,
     PoseInFrameChannel,
     SceneUpdateChannel,
 )
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
-from foxglove.messages import CompressedImage, FrameTransform, FrameTransforms
+from foxglove.messages import CompressedImage, FrameTransform
 
 from agv_mujoco.layout import Layout
 from agv_mujoco.observers import EpisodeSummary, StepEvent
@@ -75,16 +75,15 @@ SCENE_EVERY_S = 10.0
 """Log seconds between re-sends of the scene and map within an episode (besides one at every episode start), so
 a player that looks back only a little, or a live client that just connected, still finds the world."""
 
-PATH_EVERY_S = 2.5
-"""Log seconds between updates of the driven path (10 grid steps, about two physical moves), and one at the
+PATH_EVERY_S = 5.0
+"""Log seconds between updates of the driven path (20 grid steps, about four physical moves), and one at the
 episode end: the path is one growing line, so updating it every step would cost O(steps^2)."""
 
 PATH_SPACING = 0.05
-"""New driven-path point only once the AGV moved this many cell sizes from the last (turning in place adds none)."""
+"""New driven-path point only once the AGV moved this many cell sizes from the last (`scene.DrivenPath`)."""
 
 MAX_PATH_POINTS = 1000
-"""A longer driven path keeps every other point (the line stays the same shape at half the resolution), so one path
-message stays small however long an episode runs."""
+"""A longer driven path keeps every other point, so one path message stays small however long an episode runs."""
 
 _WRITE_OPTIONS = MCAPWriteOptions(compression=MCAPCompression.Zstd, compression_threads=0)
 """zstd on the calling thread: the default spawns a compression thread per core, which competes with the training
@@ -93,7 +92,7 @@ loop on a small machine; an episode's chunk is small, so compressing it inline i
 _TYPED_CHANNELS = {
     "foxglove.Grid": GridChannel,
     "foxglove.SceneUpdate": SceneUpdateChannel,
-    "foxglove.FrameTransforms": FrameTransformsChannel,
+    "foxglove.FrameTransform": FrameTransformChannel,
     "foxglove.PoseInFrame": PoseInFrameChannel,
     "foxglove.LaserScan": LaserScanChannel,
     "foxglove.CompressedImage": CompressedImageChannel,
@@ -142,7 +141,7 @@ class _AgvTrack:
         self.static: list[FrameTransform] = []
         self.rangefinders: list[sensors.SensorMount] = []
         self.lidar: sensors.SensorMount | None = None
-        self.path: list[tuple[float, float]] = []
+        self.path: scene.DrivenPath | None = None
         self.path_ns = 0
 
 
@@ -232,8 +231,7 @@ class McapRecorder:
         self._drain()
         ns = self._clock.last
         if self._track is not None and self._publishing():
-            self._log(self._track.agv.path, scene.driven_path(self._track.agv, self._track.path,
-                                                              self._layout.cell_size, ns), ns)
+            self._log(self._track.agv.path, self._track.path.message(ns), ns)
         self._log_json(topics.EPISODE, {
             "episode": summary.episode,
             "return": float(summary.episode_return),
@@ -379,19 +377,29 @@ class McapRecorder:
         track.rangefinders = sensors.rangefinder_mounts(env.world) if self._telemetry is not None else []
         track.lidar = None
         track.static = sensors.mount_transforms(agv, track.rangefinders, ns)
-        track.path, track.path_ns = [(x, y)], ns
+        track.path, track.path_ns = self._new_path(agv), ns
+        track.path.add(x, y)
         if self._publishing():
             self._write_world(ns)
             stale = self._tracks.values() if new_layout else [track]
             for other in stale:  # paths driven on another map, or in this world's previous episode
-                self._log(other.agv.path, scene.driven_path(other.agv, [(x, y)] if other is track else [],
-                                                            layout.cell_size, ns), ns)
+                self._log(other.agv.path, (track.path if other is track else self._new_path(other.agv)).message(ns),
+                          ns)
             if self._telemetry is None:
                 self._log_pose(x, y, yaw, ns)
             else:
                 self._write_sample(ns, telemetry)
         if self._telemetry is not None:
             self._attach_motion()
+
+    def _log_static(self, track: _AgvTrack, ns: int) -> None:
+        """The AGV's sensor frames, one `FrameTransform` each (a `FrameTransforms` message cost ~8x as much to log,
+        which mattered for the moving transform at every sample)."""
+        for static in track.static:
+            self._log(track.agv.tf, static, ns)
+
+    def _new_path(self, agv: topics.AgvNamespace) -> scene.DrivenPath:
+        return scene.DrivenPath(agv, self._layout.cell_size, PATH_SPACING, MAX_PATH_POINTS)
 
     def _attach_mjcf(self, ns: int, new_map: bool) -> None:
         """The world's MJCF as an attachment, once per map: writing the XML costs ~10-20 ms, and a new task on the
@@ -412,7 +420,7 @@ class McapRecorder:
         self._log(topics.SCENE, self._world.update(list(self._tracks), ns), ns)
         track = self._track
         if track.static:
-            self._log(track.agv.tf, FrameTransforms(transforms=track.static), ns)
+            self._log_static(track, ns)
 
     def _attach_motion(self) -> None:
         self._detach_motion()
@@ -461,7 +469,7 @@ class McapRecorder:
         if lidar is not None and track.lidar is None:  # the LiDAR's frame goes out before its first scan
             track.lidar = sensors.lidar_mount(x, y, yaw, lidar)
             track.static = [*track.static, *sensors.mount_transforms(track.agv, [track.lidar], ns)]
-            self._log(track.agv.tf, FrameTransforms(transforms=track.static), ns)
+            self._log_static(track, ns)
         if telemetry is None:
             self._log_pose(x, y, yaw, ns)
         else:
@@ -499,7 +507,7 @@ class McapRecorder:
                   "sim_time": telemetry["sim_time"]}
         self._log_json(agv.wheels, wheels, ns)
 
-    def _write_frame(self, ns: int, jpeg: bytes, width: int, height: int, pose: FrameTransforms | None) -> None:
+    def _write_frame(self, ns: int, jpeg: bytes, width: int, height: int, pose: FrameTransform | None) -> None:
         if pose is not None:
             self._log(topics.CAMERA_TF, pose, ns)
             self._log(topics.CAMERA_CALIBRATION, calibration(self._camera.fovy, width, height, ns), ns)
@@ -511,17 +519,12 @@ class McapRecorder:
         track = self._track
         agv = track.agv
         moving, pose = scene.agv_pose(agv, x, y, yaw, ns)
-        self._log(agv.tf, FrameTransforms(transforms=[moving]), ns)
+        self._log(agv.tf, moving, ns)
         self._log(agv.pose, pose, ns)
-        spacing = PATH_SPACING * self._layout.cell_size
-        last_x, last_y = track.path[-1]
-        if abs(x - last_x) + abs(y - last_y) >= spacing:
-            track.path.append((x, y))
-            if len(track.path) > MAX_PATH_POINTS:
-                track.path = track.path[::2] + ([] if len(track.path) % 2 else [track.path[-1]])
+        track.path.add(x, y)
         if ns - track.path_ns >= PATH_EVERY_S * 1e9:
             track.path_ns = ns
-            self._log(agv.path, scene.driven_path(agv, track.path, self._layout.cell_size, ns), ns)
+            self._log(agv.path, track.path.message(ns), ns)
         if ns - self._scene_ns >= SCENE_EVERY_S * 1e9 or (self.live is not None and self.live.take_new_subscription()):
             self._write_world(ns)
 

@@ -154,11 +154,41 @@ class WorldScene:
         return SceneUpdate(entities=entities)
 
 
-def driven_path(agv: AgvNamespace, points: Sequence[tuple[float, float]], cell_size: float, ns: int) -> SceneUpdate:
-    """The path the AGV has driven so far this episode, as one line strip (id "driven") in the world frame."""
-    color = AGV_COLORS.get(agv.world, AGV_COLORS[""])
-    strip = line(points, 0.05 * cell_size, 0.04 * cell_size, color)
-    return SceneUpdate(entities=[SceneEntity(timestamp=stamp(ns), frame_id=WORLD_FRAME, id="driven", lines=[strip])])
+class DrivenPath:
+    """The path one AGV has driven this episode, as one line strip (entity "driven") in the world frame.
+
+    A point is added once the AGV moved `spacing` cell sizes from the last one (turning in place adds none); past
+    `max_points` every other point is dropped (the same shape at half the resolution), so a message stays small
+    however long the episode.  Points are kept as Foxglove `Point3`s, built once each: the strip is re-sent
+    whole, and building its points anew each time cost more than the rest of a grid step's messages."""
+
+    def __init__(self, agv: AgvNamespace, cell_size: float, spacing: float, max_points: int) -> None:
+        self._agv, self._cell_size = agv, cell_size
+        self._spacing_squared, self._max_points = (spacing * cell_size) ** 2, max_points
+        self._z = 0.05 * cell_size
+        self.points: list[tuple[float, float]] = []
+        self._point3s: list[Point3] = []
+
+    def add(self, x: float, y: float) -> None:
+        if self.points:
+            last_x, last_y = self.points[-1]
+            if (x - last_x) ** 2 + (y - last_y) ** 2 < self._spacing_squared:
+                return
+        self.points.append((x, y))
+        self._point3s.append(Point3(x=x, y=y, z=self._z))
+        if len(self.points) > self._max_points:
+            keep = list(range(0, len(self.points), 2))
+            if keep[-1] != len(self.points) - 1:
+                keep.append(len(self.points) - 1)
+            self.points = [self.points[i] for i in keep]
+            self._point3s = [self._point3s[i] for i in keep]
+
+    def message(self, ns: int) -> SceneUpdate:
+        strip = LinePrimitive(type=LinePrimitiveLineType.LineStrip, pose=_pose(0.0, 0.0),
+                              thickness=0.04 * self._cell_size, points=self._point3s,
+                              color=AGV_COLORS.get(self._agv.world, AGV_COLORS[""]))
+        return SceneUpdate(entities=[SceneEntity(timestamp=stamp(ns), frame_id=WORLD_FRAME, id="driven",
+                                                 lines=[strip])])
 
 
 def transform(parent: str, child: str, x: float, y: float, z: float, rotation: Quaternion,

@@ -50,7 +50,7 @@ class AgvNamespace:
 
     @cached_property
     def tf(self) -> str:
-        """The moving world -> AGV transform and the AGV's static sensor frames (`foxglove.FrameTransforms`)."""
+        """The moving world -> AGV transform and the AGV's static sensor frames (`foxglove.FrameTransform`)."""
         return f"{self.prefix}/tf"
 
     def topic(self, name: str) -> str:
@@ -84,11 +84,11 @@ ROOT = AgvNamespace()
 
 FOXGLOVE_SCHEMA_BY_SUFFIX = (
     ("/camera/calibration", "foxglove.CameraCalibration"),
-    ("/camera/tf", "foxglove.FrameTransforms"),
+    ("/camera/tf", "foxglove.FrameTransform"),
     ("/camera", "foxglove.CompressedImage"),
     ("/map", "foxglove.Grid"),
     ("/scene", "foxglove.SceneUpdate"),
-    ("/tf", "foxglove.FrameTransforms"),
+    ("/tf", "foxglove.FrameTransform"),
     ("/pose", "foxglove.PoseInFrame"),
     ("/rangefinders", "foxglove.SceneUpdate"),
     ("/path", "foxglove.SceneUpdate"),
