@@ -116,6 +116,11 @@ _ENCODER = json.JSONEncoder(separators=(",", ":"), default=_jsonable)
 instead of 7 µs for a step record)."""
 
 
+_WHEELS_JSON = b'{"command":[%r,%r],"velocity":[%r,%r],"sim_time":%r}'
+"""The wheel record (`topics.WHEELS_JSON_SCHEMA`) formatted directly: it goes out at every motion sample, and the
+JSON encoder took 4x as long for these five floats (finite always: servo commands, encoder speeds, time)."""
+
+
 def _dumps(record: Mapping[str, Any]) -> bytes:
     return _ENCODER.encode(record).encode()
 
@@ -503,9 +508,9 @@ class McapRecorder:
         self._log_pose(telemetry["x"], telemetry["y"], telemetry["yaw"], ns)
         if self._track.rangefinders and "rangefinders" in telemetry:
             self._log(agv.rays, sensors.rays(agv, self._track.rangefinders, telemetry["rangefinders"], ns), ns)
-        wheels = {"command": telemetry["wheel_commands"], "velocity": telemetry["wheel_velocities"],
-                  "sim_time": telemetry["sim_time"]}
-        self._log_json(agv.wheels, wheels, ns)
+        (c0, c1), (v0, v1) = telemetry["wheel_commands"], telemetry["wheel_velocities"]
+        numbers = (float(c0), float(c1), float(v0), float(v1), float(telemetry["sim_time"]))  # %r of a numpy float
+        self._channels[agv.wheels].log(_WHEELS_JSON % numbers, log_time=ns)                 # is not JSON
 
     def _write_frame(self, ns: int, jpeg: bytes, width: int, height: int, pose: FrameTransform | None) -> None:
         if pose is not None:
