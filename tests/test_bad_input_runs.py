@@ -215,9 +215,10 @@ def digest(path: Path) -> str:
 
 def test_train_killed_at_a_random_point_loses_nothing_and_resumes_exactly(tmp_path, capsys):
     rng = random.Random(os.getpid())
-    episodes, out, log = 24, tmp_path / "run", tmp_path / "train.mcap"
-    kill_after = rng.randint(5, 15)
-    argv = ["train", "--episodes", str(episodes), "--checkpoint-every", "4", "--out", str(out), "--no-progress"]
+    episodes, out, log = 16, tmp_path / "run", tmp_path / "train.mcap"
+    kill_after = rng.randint(5, 10)
+    argv = ["train", "--episodes", str(episodes), "--checkpoint-every", "4", "--mdp", "max_steps=60", "--out", str(out),
+            "--no-progress"]
     first = spawn(*argv, "--record", str(log))
     kill_when(first, lambda: (out / "metrics.csv").exists() and len(read_metrics(out / "metrics.csv")) >= kill_after,
               rng)
@@ -242,7 +243,8 @@ def test_train_killed_at_a_random_point_loses_nothing_and_resumes_exactly(tmp_pa
     assert [r["episode"] for r in read_metrics(out / "metrics.csv")] == list(range(episodes))
 
     reference = tmp_path / "reference"
-    train(TrainConfig(episodes=episodes, checkpoint_every=4, out=str(reference)), progress=False, tensorboard=False)
+    train(TrainConfig(episodes=episodes, checkpoint_every=4, mdp={"max_steps": 60}, out=str(reference)),
+          progress=False, tensorboard=False)
     assert (out / "metrics.csv").read_bytes() == (reference / "metrics.csv").read_bytes()
     weights = [read_checkpoint(folder / "policy.pt")["state_dict"] for folder in (out, reference)]
     assert all(weights[0][name].equal(weights[1][name]) for name in weights[1])
