@@ -215,8 +215,8 @@ def digest(path: Path) -> str:
 
 def test_train_killed_at_a_random_point_loses_nothing_and_resumes_exactly(tmp_path, capsys):
     rng = random.Random(os.getpid())
-    episodes, out, log = 16, tmp_path / "run", tmp_path / "train.mcap"
-    kill_after = rng.randint(5, 10)
+    episodes, out, log = 30, tmp_path / "run", tmp_path / "train.mcap"
+    kill_after = rng.randint(4, 10)  # leaves 20+ short episodes (~1 s or more) for the random delay to land in
     argv = ["train", "--episodes", str(episodes), "--checkpoint-every", "4", "--mdp", "max_steps=60", "--out", str(out),
             "--no-progress"]
     first = spawn(*argv, "--record", str(log))
