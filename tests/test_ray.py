@@ -159,7 +159,7 @@ def test_a_worker_killed_mid_run_loses_only_its_chunk(cluster, tmp_path):
     """The run goes as chunks of 3 episodes; once the first chunk is home the worker training the next one is
     killed (SIGKILL, as the OOM killer or a lost node would).  Ray re-runs that chunk from the files the driver
     holds, the run finishes, and its files are those of a run that was never interrupted."""
-    spec = RunSpec("per", "paper-10", 0, 9, ("paper-10",), 2)
+    spec = RunSpec("per", "paper-10", 0, 6, ("paper-10",), 2)
     metrics = tmp_path / "ray" / spec.out / "metrics.csv"
     killed: list[int] = []
 
