@@ -14,6 +14,7 @@ from agv_mujoco.cli.common import (
     load_policy_file,
     map_file,
     positive_int,
+    require_rendering,
     user_errors,
 )
 
@@ -88,6 +89,8 @@ def run(args: argparse.Namespace) -> int:
     for flag, value in (("--record", args.record), ("--video", args.video)):
         if value is not None and args.world != "mujoco":
             raise CLIError(f"{flag} needs --world mujoco (the grid fleet has no physical scene to show)")
+    if args.video is not None:
+        require_rendering()  # before the plan and the physical run, not at the first frame
     import numpy as np
 
     layout = load_map(args.map).sample(np.random.default_rng(args.seed))
