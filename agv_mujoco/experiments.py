@@ -251,6 +251,9 @@ def run_ray(specs: Iterable[RunSpec], root: Path, address: str,
         raise SystemExit("--ray needs Ray, which is not installed: pip install 'agv-mujoco[ray]'") from None
     if chunk_episodes < 1:
         raise ValueError(f"chunk_episodes must be at least 1, got {chunk_episodes}")
+    specs = sorted(specs, key=_cost, reverse=True)
+    if not specs:
+        return  # nothing left to run: no need to join the cluster
     try:
         ray.init(address=address, log_to_driver=False)
     except ConnectionError as exc:  # Ray's AuthenticationError among them: a missing or wrong token
@@ -265,7 +268,7 @@ def run_ray(specs: Iterable[RunSpec], root: Path, address: str,
             until = min(spec.episodes, _episodes_on_disk(run_dir) + chunk_episodes)
             pending[remote.remote(spec, pack(run_dir), until)] = (spec, until)
 
-        for spec in sorted(specs, key=_cost, reverse=True):
+        for spec in specs:
             submit(spec)
         while pending:
             [ready], _ = ray.wait(list(pending))
