@@ -6,7 +6,10 @@ from, so it validates everything once, here, and raises `LayoutError` with the l
 Cell values follow the paper (Section 2.1): obstacle -1, free 0, goal 1.  Cells are ``(row, col)``, row 0 at the top.
 
 Text format (one line per row): ``#`` obstacle or shelf, ``.`` free, ``S`` start, ``G`` goal.  Blank lines at the
-end of a file and ``\\r`` line endings are tolerated; anything else is an error.
+end of a file and ``\\r`` line endings are tolerated; anything else is an error.  An optional first line
+``cell_size: 1.5`` gives the side of a cell in metres (1 m without it, so files without the header keep their
+meaning); an explicit cell size passed by the caller (``--cell-size``) wins over it.  Line numbers in errors are
+the file's, header included.
 """
 
 from __future__ import annotations
@@ -29,12 +32,16 @@ MAX_SIDE = 200
 need episode caps and physics worlds far beyond what this project is sized for."""
 
 ACTION_NAMES = ("up", "down", "left", "right")
+CELL_SIZE_HEADER = "cell_size:"
+"""The optional first line of a map file: ``cell_size: <metres>``."""
+DEFAULT_CELL_SIZE = 1.0
 
 
 class LayoutError(ValueError):
     """A map that cannot be used, with the 1-based line and column of the problem when it has one."""
 
     def __init__(self, message: str, line: int | None = None, column: int | None = None):
+        self.message = message
         self.line = line
         self.column = column
         where = ""
@@ -128,6 +135,10 @@ class Layout:
         """The same map with another start and goal (validated like any layout)."""
         return Layout(self.obstacles, start, goal, self.cell_size, self.name)
 
+    def with_cell_size(self, cell_size: float) -> Layout:
+        """The same map and task with cells `cell_size` metres wide."""
+        return Layout(self.obstacles, self.start, self.goal, cell_size, self.name)
+
     def values(self) -> np.ndarray:
         """The paper's state map: -1 obstacle, 0 free, 1 goal, as an int8 array."""
         out = np.where(self.obstacles, OBSTACLE, FREE).astype(np.int8)
@@ -135,21 +146,38 @@ class Layout:
         return out
 
     def to_text(self) -> str:
+        """The text format; the ``cell_size:`` header only when the cell is not the default 1 m, so a map written
+        from an old file reads back byte for byte."""
         chars = np.where(self.obstacles, "#", ".").astype("<U1")
         chars[self.start] = "S"
         chars[self.goal] = "G"
-        return "\n".join("".join(row) for row in chars) + "\n"
+        header = "" if self.cell_size == DEFAULT_CELL_SIZE else f"{CELL_SIZE_HEADER} {self.cell_size:g}\n"
+        return header + "\n".join("".join(row) for row in chars) + "\n"
 
     def save(self, path: str | Path) -> None:
         atomic_write_text(path, self.to_text())
 
     @classmethod
-    def from_text(cls, text: str, cell_size: float = 1.0, name: str = "") -> Layout:
+    def from_text(cls, text: str, cell_size: float | None = None, name: str = "") -> Layout:
+        """Parse the text format; `cell_size` (m), when given, overrides the file's header."""
         lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
         while lines and lines[-1].strip() == "":
             lines.pop()
+        header_size, offset = None, 0
+        if lines and lines[0].startswith(CELL_SIZE_HEADER):
+            header_size, offset = _header_cell_size(lines.pop(0)), 1
         if not lines:
             raise LayoutError("the map is empty")
+        try:
+            size = cell_size if cell_size is not None else header_size
+            return cls._from_rows(lines, DEFAULT_CELL_SIZE if size is None else size, name)
+        except LayoutError as exc:
+            if exc.line is None or not offset:
+                raise
+            raise LayoutError(exc.message, line=exc.line + offset, column=exc.column) from None
+
+    @classmethod
+    def _from_rows(cls, lines: list[str], cell_size: float, name: str) -> Layout:
         width = len(lines[0])
         if width == 0:
             raise LayoutError("the first row is empty", line=1)
@@ -178,7 +206,7 @@ class Layout:
         return cls(grid, starts[0], goals[0], cell_size, name)
 
     @classmethod
-    def load(cls, path: str | Path, cell_size: float = 1.0) -> Layout:
+    def load(cls, path: str | Path, cell_size: float | None = None) -> Layout:
         path = Path(path)
         try:
             text = path.read_text(encoding="utf-8")
@@ -192,3 +220,15 @@ class Layout:
             raise LayoutError(f"cannot read {path}: {exc.strerror}") from None
         return cls.from_text(text, cell_size, name=path.stem)
 
+
+
+def _header_cell_size(line: str) -> float:
+    """The metres of a ``cell_size: 1.5`` header line; a LayoutError naming line 1 otherwise."""
+    text = line[len(CELL_SIZE_HEADER):].strip()
+    try:
+        value = float(text)
+    except ValueError:
+        raise LayoutError(f"cell size must be a number of metres, got {text!r}", line=1) from None
+    if not 0 < value < float("inf"):
+        raise LayoutError(f"cell size must be positive, got {text}", line=1)
+    return value

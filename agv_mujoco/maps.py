@@ -10,6 +10,10 @@ A *map spec* is the one string every command and the env accept for "which map(s
   ``maze:21x21`` or ``maze:21x21:0.1`` (the fraction of inner walls knocked down to make loops), and
   ``mix:10-30``, the generalist's training mix (warehouses and random fields, sides 10 to 30; `mixed_layout`).
 
+Any of them may end in ``@METRES`` for the side of a cell in metres (``paper-10@1.5``, ``warehouse:20x30@2``): what
+``--cell-size`` adds, so the cell size travels with the spec into run configs and reports and a run reproduces. It
+overrides a map file's ``cell_size:`` header; without either a cell is 1 m.
+
 A `LayoutSource` turns a spec into layouts: `sample(rng)` gives the next episode's layout.
 """
 
@@ -54,6 +58,8 @@ class LayoutSource:
     layouts: tuple[Layout, ...] = ()
     generator: str = ""
     args: tuple = ()
+    cell_size: float | None = None
+    """Metres per cell for the generated layouts (None: the generator's 1 m); fixed layouts carry their own."""
 
     @property
     def fixed(self) -> bool:
@@ -64,7 +70,9 @@ class LayoutSource:
             return self.layouts[0]
         if self.layouts:
             return self.layouts[int(rng.integers(len(self.layouts)))]
-        return GENERATORS[self.generator](*self.args, seed=rng)
+        if self.cell_size is None:
+            return GENERATORS[self.generator](*self.args, seed=rng)
+        return GENERATORS[self.generator](*self.args, seed=rng, cell_size=self.cell_size)
 
 
 GENERATORS = {"random": random_layout, "warehouse": warehouse_layout, "utrap": u_trap_layout, "maze": maze_layout,
@@ -117,12 +125,43 @@ def _mix_source(spec: str, fields: list[str]) -> LayoutSource:
     return LayoutSource(spec, generator="mix", args=(int(low), int(high)))
 
 
+def with_cell_size(spec: str, cell_size: float | None) -> str:
+    """`spec` with its cells `cell_size` metres wide (``SPEC@METRES``); `spec` itself when `cell_size` is None."""
+    return spec if cell_size is None else f"{split_cell_size(spec)[0]}@{cell_size:g}"
+
+
+def split_cell_size(spec: str) -> tuple[str, float | None]:
+    """``"paper-10@1.5"`` -> ``("paper-10", 1.5)``; a spec without ``@`` (or an existing file whose name has one)
+    -> ``(spec, None)``."""
+    base, at, tail = spec.rpartition("@")
+    if not at or Path(spec).exists():
+        return spec, None
+    try:
+        cell_size = float(tail)
+    except ValueError:
+        raise LayoutError(f"map spec {spec!r}: the cell size after '@' must be a number of metres, "
+                          f"got {tail!r}") from None
+    if not 0 < cell_size < float("inf"):
+        raise LayoutError(f"map spec {spec!r}: the cell size must be positive, got {tail}")
+    return base, cell_size
+
+
 def resolve(spec: str | Layout | LayoutSource) -> LayoutSource:
     """Turn a map spec (see the module doc), a Layout or a LayoutSource into a LayoutSource."""
     if isinstance(spec, LayoutSource):
         return spec
     if isinstance(spec, Layout):
         return LayoutSource(spec.name or "layout", layouts=(spec,))
+    base, cell_size = split_cell_size(spec)
+    if cell_size is None:
+        return _resolve(spec)
+    source = _resolve(base)
+    if source.fixed:
+        return LayoutSource(spec, layouts=tuple(layout.with_cell_size(cell_size) for layout in source.layouts))
+    return LayoutSource(spec, generator=source.generator, args=source.args, cell_size=cell_size)
+
+
+def _resolve(spec: str) -> LayoutSource:
     if spec.split(":")[0] in GENERATORS and ":" in spec:
         return _generator_source(spec)
     if spec in shipped_maps():

@@ -119,7 +119,7 @@ def test_reverse_drives_backwards_instead_of_turning_around():
 
 def test_a_primitive_that_cannot_finish_reports_a_timeout_and_the_true_cell():
     layout = Layout.from_text("S..\n..G\n")
-    world, _ = _pair(layout, timeout=0.3)
+    world, _ = _pair(layout, timeout_factor=0.1, timeout_slack=0.1)
     result = world.move(3)
     assert result.details["timeout"]
     assert result.cell == world.cell

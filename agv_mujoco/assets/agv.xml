@@ -78,12 +78,13 @@
       <!-- Chase camera: follows the AGV's position, keeps a fixed world orientation so turns do not swing it. -->
       <camera name="chase" mode="track" pos="0 -1.9 3.3" xyaxes="1 0 0 0 0.867 0.499" fovy="55"/>
 
-      <!-- Wheels: track 0.44 m (centre to centre), radius 0.075 m; the hinge axis is the body's y axis. -->
-      <body name="wheel_left" pos="0 0.22 0" euler="-90 0 0">
+      <!-- Wheels: track 0.30 m (centre to centre), radius 0.075 m, in wheel wells inside the chassis outline (outer
+           faces at 0.17 m < 0.18 m), so the footprint is the chassis; the hinge axis is the body's y axis. -->
+      <body name="wheel_left" pos="0 0.15 0" euler="-90 0 0">
         <joint name="wheel_left" class="wheel"/>
         <geom name="wheel_left" class="wheel"/>
       </body>
-      <body name="wheel_right" pos="0 -0.22 0" euler="-90 0 0">
+      <body name="wheel_right" pos="0 -0.15 0" euler="-90 0 0">
         <joint name="wheel_right" class="wheel"/>
         <geom name="wheel_right" class="wheel"/>
       </body>

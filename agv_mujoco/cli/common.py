@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any, NoReturn, TypeVar
 
 from agv_mujoco.layout import LayoutError
+from agv_mujoco.maps import split_cell_size, with_cell_size
 from agv_mujoco.typed_config import build_config, parse_assignments
 
 Config = TypeVar("Config")
@@ -188,8 +189,31 @@ def require_rendering() -> None:
 def map_file(spec: str) -> Path | None:
     """The file a map spec names, when it names one (not a shipped name or a generator), so outputs can be checked
     against it."""
-    path = Path(spec)
+    path = Path(split_cell_size(spec)[0])
     return path if path.is_file() else None
+
+
+def add_cell_size_argument(parser: argparse.ArgumentParser) -> None:
+    """``--cell-size`` for every command that builds a physical world (agv_mujoco.maps: it becomes ``MAP@METRES``)."""
+    parser.add_argument("--cell-size", type=positive_float, metavar="METRES",
+                        help="side of one grid cell in metres; the MuJoCo warehouse, the AGV's moves, timeouts and "
+                             "sensing thresholds scale with it; the AGV needs at least 0.68 m to turn in a cell and "
+                             "the 8 m rangefinders allow up to 8.18 m (default: the map file's 'cell_size:' header, "
+                             "else 1 m)")
+
+
+def sized_map(args: argparse.Namespace, physical: bool = True) -> str:
+    """``args.map`` with ``--cell-size`` applied, the size checked against the AGV and its rangefinders before any
+    work when the command builds a physical world."""
+    if args.cell_size is not None and physical:
+        from agv_mujoco.worlds.mujoco import PhysicsConfig
+        from agv_mujoco.worlds.mujoco.builder import check_cell_size
+
+        try:
+            check_cell_size(args.cell_size, PhysicsConfig().rangefinder_range)
+        except ValueError as exc:
+            raise CLIError(f"--cell-size: {exc}") from None
+    return with_cell_size(args.map, args.cell_size)
 
 
 def check_input_file(path: Path, flag: str) -> None:

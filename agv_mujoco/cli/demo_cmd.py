@@ -15,6 +15,7 @@ from pathlib import Path
 
 from agv_mujoco.cli.common import (
     CLIError,
+    add_cell_size_argument,
     add_progress_argument,
     add_seed_argument,
     check_output_dir,
@@ -23,6 +24,7 @@ from agv_mujoco.cli.common import (
     positive_int,
     require_rendering,
     show_progress,
+    sized_map,
     user_errors,
 )
 from agv_mujoco.drawing import ascii_map
@@ -49,6 +51,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="output folder: train/ (the run), demo.mp4, demo.mcap")
     parser.add_argument("--camera", choices=("chase", "top"), default="chase", help="chase camera or top view")
     parser.add_argument("--force", action="store_true", help="replace the demo run already in --out")
+    add_cell_size_argument(parser)
     add_progress_argument(parser)
     parser.set_defaults(func=demo)
 
@@ -60,6 +63,7 @@ def demo(args: argparse.Namespace) -> int:
     from agv_mujoco.recording import open_recorder
     from agv_mujoco.training import TrainConfig, clear_run, holds_run, train
 
+    args.map = sized_map(args)
     check_output_dir(args.out, "--out")
     if holds_run(args.out / "train") and not args.force:
         raise CLIError(f"--out {args.out} already holds a demo run; --force replaces it")

@@ -8,6 +8,7 @@ from pathlib import Path
 from agv_mujoco.cli.common import (
     CLIError,
     add_acting_arguments,
+    add_cell_size_argument,
     add_progress_argument,
     add_seed_argument,
     check_paths,
@@ -17,6 +18,7 @@ from agv_mujoco.cli.common import (
     map_file,
     positive_int,
     show_progress,
+    sized_map,
     user_errors,
 )
 from agv_mujoco.recording.cli_support import add_record_argument, record_observers
@@ -47,6 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="grid, or mujoco: the physical AGV (about 20 ms per move)")
     parser.add_argument("--json", type=Path, metavar="FILE.json",
                         help="write the full report (with every episode) here")
+    add_cell_size_argument(parser)
     add_progress_argument(parser)
     add_record_argument(parser)
     parser.set_defaults(func=run)
@@ -58,6 +61,7 @@ def run(args: argparse.Namespace) -> int:
     from agv_mujoco.evaluation import evaluate, summary_lines
     from agv_mujoco.observers import EpisodeProgress
 
+    args.map = sized_map(args, physical=args.world == "mujoco")
     policy_file = None if args.policy.startswith(BASELINE_PREFIX) else Path(args.policy)
     check_paths(inputs={"--policy": policy_file, "--map": map_file(args.map)},
                 outputs={"--json": args.json, "--record": args.record})

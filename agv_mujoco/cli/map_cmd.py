@@ -7,6 +7,7 @@ from pathlib import Path
 
 from agv_mujoco.cli.common import (
     CLIError,
+    add_cell_size_argument,
     add_seed_argument,
     check_paths,
     error_text,
@@ -15,6 +16,7 @@ from agv_mujoco.cli.common import (
     map_file,
     non_negative_int,
     positive_int,
+    sized_map,
     unit_float,
     user_errors,
 )
@@ -69,6 +71,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                                            "python -m mujoco.viewer --mjcf world/paper10.xml"))
     mjcf.add_argument("map", help="map file or shipped map name")
     mjcf.add_argument("--out", type=Path, required=True, metavar="FILE.xml", help="MJCF file to write")
+    add_cell_size_argument(mjcf)
     mjcf.set_defaults(func=export_world)
 
 
@@ -129,6 +132,7 @@ def check_map(args: argparse.Namespace) -> int:
 
 @user_errors
 def export_world(args: argparse.Namespace) -> int:
+    args.map = sized_map(args)
     check_paths(inputs={"MAP": map_file(args.map)}, outputs={"--out": args.out})
     from agv_mujoco.worlds.mujoco.builder import export_mjcf  # MuJoCo is imported only for this subcommand
 

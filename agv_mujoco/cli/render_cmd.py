@@ -9,6 +9,7 @@ import numpy as np
 
 from agv_mujoco.cli.common import (
     CLIError,
+    add_cell_size_argument,
     add_progress_argument,
     add_seed_argument,
     check_paths,
@@ -20,6 +21,7 @@ from agv_mujoco.cli.common import (
     positive_int,
     require_rendering,
     show_progress,
+    sized_map,
     user_errors,
 )
 from agv_mujoco.recording.cli_support import add_record_argument, recording
@@ -47,6 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_seed_argument(parser, "the map generator, the start heading and softmax acting")
     parser.add_argument("--max-steps", type=positive_int,
                         help="cap on moves (default: the MDP's cap for the map size)")
+    add_cell_size_argument(parser)
     add_progress_argument(parser)
     add_record_argument(parser)
     parser.set_defaults(func=render)
@@ -65,6 +68,7 @@ def _frame_size(text: str) -> tuple[int, int]:
 @user_errors
 def render(args: argparse.Namespace) -> int:
     width, height = _frame_size(args.size)
+    args.map = sized_map(args)
     policy_file = None if args.policy == "optimal" else Path(args.policy)
     check_paths(inputs={"--policy": policy_file, "--map": map_file(args.map)},
                 outputs={"--out": args.out, "--record": args.record})

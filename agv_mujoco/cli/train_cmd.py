@@ -10,6 +10,7 @@ from agv_mujoco.agents import PRESETS
 from agv_mujoco.agents.presets import PRESET_MDP
 from agv_mujoco.cli.common import (
     CLIError,
+    add_cell_size_argument,
     add_progress_argument,
     add_seed_argument,
     check_output_dir,
@@ -20,6 +21,7 @@ from agv_mujoco.cli.common import (
     map_file,
     positive_int,
     show_progress,
+    sized_map,
     user_errors,
 )
 from agv_mujoco.recording.cli_support import add_record_argument, record_observers
@@ -60,6 +62,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                              "repeatable")
     parser.add_argument("--checkpoint-every", type=positive_int, default=TrainConfig.checkpoint_every,
                         metavar="EPISODES", help="write state.pt every this many episodes (and at the end)")
+    add_cell_size_argument(parser)
     add_progress_argument(parser)
     add_record_argument(parser)
     parser.set_defaults(func=run)
@@ -86,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
     from agv_mujoco.run_lock import run_lock
     from agv_mujoco.training import clear_run, holds_run, train
 
+    args.map = sized_map(args, physical=args.world == "mujoco")
     check_output_dir(args.out, "--out")
     if args.seeds is not None:
         if args.seed != 0:

@@ -8,6 +8,7 @@ from pathlib import Path
 from agv_mujoco.cli.common import (
     CLIError,
     add_acting_arguments,
+    add_cell_size_argument,
     add_progress_argument,
     add_seed_argument,
     check_paths,
@@ -18,6 +19,7 @@ from agv_mujoco.cli.common import (
     map_file,
     positive_int,
     show_progress,
+    sized_map,
     user_errors,
 )
 from agv_mujoco.recording.cli_support import add_record_argument, record_observers
@@ -50,6 +52,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--workers", type=positive_int, default=1, help="worker processes for the episodes")
     parser.add_argument("--json", type=Path, metavar="FILE.json",
                         help="write the full report (every episode, both worlds) here")
+    add_cell_size_argument(parser)
     add_progress_argument(parser)
     add_record_argument(parser)
     parser.set_defaults(func=run)
@@ -61,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
     from agv_mujoco.transfer import divergence_lines, summary_lines, transfer
     from agv_mujoco.worlds.mujoco import PhysicsConfig
 
+    args.map = sized_map(args)
     check_paths(inputs={"--policy": args.policy, "--map": map_file(args.map)},
                 outputs={"--json": args.json, "--record": args.record})
     if (args.record is not None or args.live is not None) and args.workers != 1:

@@ -21,6 +21,7 @@ import numpy as np
 
 from agv_mujoco.atomic import atomic_write_text
 from agv_mujoco.layout import Cell, Layout
+from agv_mujoco.worlds.mujoco.sensing import BODY_ORDER
 from agv_mujoco.worlds.mujoco.shelves import SHELF_HEIGHT, merge_cells, tiled_racks
 
 WALL_THICKNESS = 0.2
@@ -85,13 +86,32 @@ def min_cell_size(spec: mujoco.MjSpec) -> float:
     return 2 * (agv_radius(spec) + AGV_CLEARANCE)
 
 
+def rangefinder_offsets(spec: mujoco.MjSpec) -> list[float]:
+    """Distance of each rangefinder site from the chassis centre, body order front, left, back, right."""
+    return [math.hypot(*spec.site(f"range_{side}").pos[:2]) for side in BODY_ORDER]
+
+
+def check_cell_size(cell_size: float, rangefinder_range: float | None = None,
+                    spec: mujoco.MjSpec | None = None) -> None:
+    """Refuse (ValueError) a cell the AGV cannot turn in place in, or, given the rangefinders' range limit, one
+    so large that a shelf in the next cell could not be told from one beyond it (sensing.py's threshold, the cell
+    size less the sensor offset, must lie within range)."""
+    spec = spec or mujoco.MjSpec.from_file(str(agv_model_path()))
+    if cell_size < min_cell_size(spec):
+        raise ValueError(f"cell size {cell_size:g} m is too small for the AGV to turn in place; "
+                         f"the MuJoCo world needs at least {min_cell_size(spec):.2f} m")
+    if rangefinder_range is not None:
+        largest = rangefinder_range + min(rangefinder_offsets(spec))
+        if cell_size >= largest:
+            raise ValueError(f"cell size {cell_size:g} m is too large for the rangefinders' {rangefinder_range:g} m "
+                             f"range (physics setting rangefinder_range): cells must be under {largest:.2f} m")
+
+
 def build_spec(layout: Layout, timestep: float | None = None) -> mujoco.MjSpec:
     """The full warehouse for `layout` as an uncompiled spec, AGV at the start cell facing +x; `timestep` overrides
     agv.xml's."""
     spec = mujoco.MjSpec.from_file(str(agv_model_path()))
-    if layout.cell_size < min_cell_size(spec):
-        raise ValueError(f"cell size {layout.cell_size} m is too small for the AGV to turn in place; "
-                         f"the MuJoCo world needs at least {min_cell_size(spec):.2f} m")
+    check_cell_size(layout.cell_size, spec=spec)
     spec.modelname = f"warehouse_{layout.name or 'map'}_{layout.rows}x{layout.cols}"
     if timestep is not None:
         spec.option.timestep = timestep

@@ -41,8 +41,11 @@ class PhysicsConfig:
     """... and moving slower than this (m/s): the wheels then stop it within about a millimetre ..."""
     settle_rate_deg: PositiveFloat = 5.0
     """... and turning slower than this (deg/s), which the wheels stop within about 0.1 degree."""
-    timeout: PositiveFloat = 4.0
-    """A rotation or a drive that has not ended after this much simulated time (s) stops and reports a timeout."""
+    timeout_factor: PositiveFloat = 2.0
+    """A rotation or a drive that has not ended after `timeout_factor` times its ideal duration (the trapezoidal
+    profile at the speed and acceleration limits, so it grows with the cell size) ..."""
+    timeout_slack: PositiveFloat = 1.0
+    """... plus this much simulated time (s) stops and reports a timeout (a 1 m move: 2 x 1.43 + 1 = 3.9 s)."""
     reverse: bool = True
     """Drive backwards instead of turning 180 degrees: the AGV is symmetric, with rangefinders front and back."""
     start_heading_deg: float | None = 0.0

@@ -33,6 +33,15 @@ def wrap(angle: float) -> float:
     return (angle + math.pi) % TAU - math.pi
 
 
+def profile_time(distance: float, top: float, accel: float) -> float:
+    """Seconds a rest-to-rest trapezoidal profile needs for `distance` at speed limit `top` and acceleration
+    `accel` (triangular when the distance is too short to reach the top speed): the ideal a timeout scales with."""
+    distance = abs(distance)
+    if distance >= top * top / accel:
+        return distance / top + top / accel
+    return 2 * math.sqrt(distance / accel)
+
+
 @dataclass
 class PhaseResult:
     """What one primitive phase did: physics steps run, and whether it gave up at the timeout."""
@@ -122,6 +131,11 @@ class WheelController:
         self._ctrl[self._ctrl_left] = self._ctrl[self._ctrl_right] = 0.0
 
     # -- primitives ---------------------------------------------------------------------------------------------
+    def _timeout_ticks(self, ideal: float) -> int:
+        """Control ticks a primitive whose ideal profile takes `ideal` seconds may run before it gives up: the
+        timeout follows the cell size and the speed limits (a fixed 4 s timed out every move on 4.5 m cells)."""
+        return math.ceil((self.config.timeout_factor * ideal + self.config.timeout_slack) / self._dt)
+
     def run(self, primitive: Primitive) -> PhaseResult:
         """Run a primitive to its end, one control tick per command."""
         while True:
@@ -147,7 +161,7 @@ class WheelController:
         tol, settle, settle_rate = math.radians(cfg.heading_tolerance_deg), cfg.settle_speed, math.radians(
             cfg.settle_rate_deg)
         dw = alpha * self._dt
-        ticks = math.ceil(cfg.timeout / self._dt)
+        ticks = self._timeout_ticks(profile_time(wrap(target_yaw - self.pose()[2]), w_max, alpha))
         w_cmd = 0.0
         for i in range(ticks):
             _, _, yaw = self.pose()
@@ -176,7 +190,8 @@ class WheelController:
         tol_p, tol_h, settle = cfg.position_tolerance, math.radians(cfg.heading_tolerance_deg), cfg.settle_speed
         settle_rate = math.radians(cfg.settle_rate_deg)
         dv = a * self._dt
-        ticks = math.ceil(cfg.timeout / self._dt)
+        x, y, _ = self.pose()
+        ticks = self._timeout_ticks(profile_time(math.hypot(tx - x, ty - y), v_max, a))
         v_cmd = 0.0
         for i in range(ticks):
             x, y, yaw = self.pose()

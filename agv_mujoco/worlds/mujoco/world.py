@@ -19,13 +19,13 @@ from agv_mujoco.layout import Cell, Layout
 from agv_mujoco.planning import ACTION_DELTAS
 from agv_mujoco.scan import Scan
 from agv_mujoco.worlds.base import MoveResult, Sensed, World
-from agv_mujoco.worlds.mujoco.builder import build_spec, cell_at, cell_centre
+from agv_mujoco.worlds.mujoco.builder import build_spec, cell_at, cell_centre, check_cell_size, rangefinder_offsets
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.controller import PhaseResult, WheelController, wrap
 from agv_mujoco.worlds.mujoco.disturbances import RangeNoise, apply_to_spec
 from agv_mujoco.worlds.mujoco.lidar import Lidar
 from agv_mujoco.worlds.mujoco.rangefinders import Rangefinders
-from agv_mujoco.worlds.mujoco.sensing import BODY_ORDER, neighbour_values
+from agv_mujoco.worlds.mujoco.sensing import neighbour_values
 
 AXIS_YAW = (math.pi / 2, -math.pi / 2, math.pi, 0.0)
 """World direction of each action (up, down, left, right) as a yaw angle."""
@@ -71,6 +71,7 @@ class MujocoWorld(World):
 
     def _build(self, layout: Layout) -> None:
         self.close()
+        check_cell_size(layout.cell_size, self.config.rangefinder_range)
         self.spec = build_spec(layout, self.config.timestep)
         apply_to_spec(self.spec, self.config)
         self.model = self.spec.compile()
@@ -78,12 +79,7 @@ class MujocoWorld(World):
         self.controller = WheelController(self.model, self.data, self.config)
         self._rangefinders = Rangefinders(self.model, self.data, self.config.rangefinder_range)
         # Threshold per sensor: cell size less the sensor's offset from the chassis centre along its ray (sensing.py).
-        self._thresholds = [layout.cell_size - float(np.linalg.norm(self.model.site(f"range_{side}").pos[:2]))
-                            for side in BODY_ORDER]
-        if max(self._thresholds) >= self.config.rangefinder_range:
-            raise ValueError(f"physics setting rangefinder_range {self.config.rangefinder_range} m cannot tell a "
-                             f"shelf in the next {layout.cell_size} m cell from one beyond it; it must exceed "
-                             f"{max(self._thresholds):.2f} m")
+        self._thresholds = [layout.cell_size - offset for offset in rangefinder_offsets(self.spec)]
         self._ranges_time: float | None = None
         self._ranges: list[float] = []
         self._root_qpos = int(self.model.joint("agv_root").qposadr[0])
