@@ -1,9 +1,11 @@
-"""Offscreen frames and H.264 videos of the physical AGV driving a policy.
+"""H.264 videos of the physical AGV driving a policy, that explain themselves.
 
-`FrameRenderer` wraps `mujoco.Renderer` with shadows and reflections off (on a CPU renderer they cost ~10x) and can
-overlay the path driven as a trail.  `render_episode` runs one episode of the MuJoCo env and samples a frame every
-1/fps of *simulated* time from the wheel controller's tick hook, so the video plays at the AGV's real speed however
-long each move takes to compute.
+`render_episode` runs one episode of the MuJoCo env and samples a frame every 1/fps of *simulated* time from the
+wheel controller's tick hook, so the video plays at the AGV's real speed however long each move takes to compute.
+Each frame (worlds/mujoco/frames.py) shows the driven trail, the planned shortest path, a start disc and the goal
+disc, a heading arrow over the AGV and the four rangefinder rays to what they hit; with `overlay` a text panel says
+the step, the action being driven, the four sensed neighbour values, the last reward and the successes so far, so a
+looping policy reads as looping rather than frozen.
 """
 
 from __future__ import annotations
@@ -24,20 +26,22 @@ from typing import Any, Literal, Protocol
 import imageio.v2 as imageio
 import mujoco
 import numpy as np
+from PIL import Image, ImageDraw
 from tqdm import tqdm
 
-from agv_mujoco.env import AGVEnv
-from agv_mujoco.layout import Layout
+from agv_mujoco.env import AGVEnv, TaskMode
+from agv_mujoco.evaluation import LoopMemory
+from agv_mujoco.layout import ACTION_NAMES, Layout
 from agv_mujoco.mdp import MDPConfig
 from agv_mujoco.observers import EpisodeSummary, RunObserver, observed_step
-from agv_mujoco.planning import distance_field, optimal_action
+from agv_mujoco.planning import distance_field, optimal_action, shortest_path
+from agv_mujoco.worlds.mujoco.frames import FrameRenderer, Marks
 
-CAMERAS = ("chase", "top")
-TRAIL_RGBA = np.array([0.1, 0.9, 1.0, 0.9], dtype=np.float32)
+CAMERAS = ("chase", "top", "split")
+"""Views: the chase camera, the whole map from above, or both side by side (top left, chase right)."""
 TRAIL_STEP = 0.05
 """Metres between trail points: fine enough to look continuous, few enough for thousands of moves."""
-TRAIL_WIDTH = 0.03
-TRAIL_HEIGHT = 0.01
+SENSED_NAMES = {-1: "shelf", 0: "free", 1: "goal"}
 END_HOLD_S = 1.0
 """Seconds the last frame is held at the end of a video, so a viewer sees where the AGV stopped."""
 
@@ -57,36 +61,6 @@ def check_offscreen_rendering() -> None:
         detail = " ".join(str(exc).split())[:160]
         raise OffscreenUnavailable(f"no offscreen OpenGL with MUJOCO_GL={backend} ({type(exc).__name__}: {detail}); "
                                    "headless machines use MUJOCO_GL=egl, or osmesa with libOSMesa") from None
-
-
-class FrameRenderer:
-    """RGB frames of a compiled warehouse model from one of its cameras, optionally with a trail of points."""
-
-    def __init__(self, model: mujoco.MjModel, width: int, height: int, shadows: bool = False) -> None:
-        self.renderer = mujoco.Renderer(model, height=height, width=width)
-        flags = self.renderer.scene.flags
-        flags[mujoco.mjtRndFlag.mjRND_SHADOW] = shadows
-        flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = False
-        self.option = mujoco.MjvOption()
-        self.option.flags[mujoco.mjtVisFlag.mjVIS_RANGEFINDER] = False  # rays drawn across the map distract
-
-    def render(self, data: mujoco.MjData, camera: str, trail: Sequence[tuple[float, float]] = ()) -> np.ndarray:
-        """One (height, width, 3) uint8 frame."""
-        self.renderer.update_scene(data, camera=camera, scene_option=self.option)
-        scene = self.renderer.scene
-        for a, b in zip(trail, trail[1:], strict=False):
-            if scene.ngeom >= scene.maxgeom:
-                break
-            geom = scene.geoms[scene.ngeom]
-            mujoco.mjv_initGeom(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(),
-                                TRAIL_RGBA)
-            mujoco.mjv_connector(geom, mujoco.mjtGeom.mjGEOM_CAPSULE, TRAIL_WIDTH,
-                                 np.array([a[0], a[1], TRAIL_HEIGHT]), np.array([b[0], b[1], TRAIL_HEIGHT]))
-            scene.ngeom += 1
-        return self.renderer.render()
-
-    def close(self) -> None:
-        self.renderer.close()
 
 
 class Trail:
@@ -147,9 +121,10 @@ Actor = Callable[[np.ndarray, dict[str, Any]], int]
 
 
 def make_actor(policy: ActingPolicy | Literal["optimal"], layout: Layout, mode: str,
-               rng: np.random.Generator) -> Actor:
+               rng: np.random.Generator, loop_memory: bool = False) -> Actor:
     """An (obs, info) -> action function: a policy acting on the observation, or for "optimal" the BFS planner
-    acting on the true cell (the reference every path length is measured against)."""
+    acting on the true cell (the reference every path length is measured against). `loop_memory` makes a greedy
+    policy take the least-tried action in a cell seen before (`evaluation.LoopMemory`; it uses the true cell)."""
     if policy == "optimal":
         goal_distances = distance_field(layout.obstacles, layout.goal)
 
@@ -160,18 +135,25 @@ def make_actor(policy: ActingPolicy | Literal["optimal"], layout: Layout, mode: 
             return action
 
         return optimal
+    if loop_memory:
+        memory = LoopMemory()
+        return lambda obs, info: memory.choose(info["cell"], policy.q_values(obs), policy.allowed(obs))
     return lambda obs, info: int(policy.act(obs, mode, rng))
 
 
 @dataclass(frozen=True)
 class EpisodeVideo:
-    """What `render_episode` produced: the file and the episode's figures."""
+    """What `render_episode` produced: the file and the figures of its episodes (summed over them; `path_length`
+    and `optimal_length` are the last episode's)."""
 
     path: Path
     frames: int
     fps: float
     steps: int
     success: bool
+    """Every episode reached its goal."""
+    episodes: int
+    successes: int
     path_length: int
     optimal_length: int | None
     blocked: int
@@ -181,17 +163,65 @@ class EpisodeVideo:
     wall_time: float
 
 
+class Overlay:
+    """The text panel of a frame: what the policy saw and did. `status` is updated by the acting loop before and
+    after every step; the frames in between show the move being driven."""
+
+    def __init__(self) -> None:
+        self.step = 0
+        self.action: int | None = None
+        self.sensed: tuple[int, ...] = ()
+        self.reward: float | None = None
+        self.successes = 0
+        self.episodes = 0
+
+    def lines(self) -> list[str]:
+        action = "-" if self.action is None else ACTION_NAMES[self.action]
+        reward = "-" if self.reward is None else f"{self.reward:+.2f}"
+        sensed = " ".join(f"{name[0].upper()}:{SENSED_NAMES.get(int(v), str(v))}"
+                          for name, v in zip(ACTION_NAMES, self.sensed, strict=False))
+        return [f"step {self.step}  action {action}  reward {reward}",
+                f"sensed {sensed}",
+                f"success {self.successes}/{self.episodes}"]
+
+    def draw(self, frame: np.ndarray) -> np.ndarray:
+        image = Image.fromarray(frame)
+        pen = ImageDraw.Draw(image)
+        lines = self.lines()
+        height = 4 + 11 * len(lines)
+        pen.rectangle([0, 0, min(frame.shape[1], 230), height], fill=(0, 0, 0))
+        for k, line in enumerate(lines):
+            pen.text((4, 2 + 11 * k), line, fill=(255, 255, 255))
+        return np.asarray(image)
+
+
 class Filming:
-    """The tick hook that films a world: every 1/fps of simulated time it renders a frame with the trail driven so
-    far, writes it and hands it to the observers that take frames (``on_frame``, e.g. the MCAP recorder)."""
+    """The tick hook that films a world: every 1/fps of simulated time it renders a frame with the marks (trail,
+    plan, start, heading, rays) and, unless `overlay` is off, the text panel, writes it and hands it to the
+    observers that take frames (``on_frame``, e.g. the MCAP recorder)."""
 
     def __init__(self, world: MujocoWorld, out_path: str | Path, camera: str, fps: float, width: int, height: int,
-                 observers: Sequence[Any] = ()) -> None:
+                 observers: Sequence[Any] = (), overlay: bool = True) -> None:
         self.world, self.camera, self.fps = world, camera, fps
-        self.renderer = FrameRenderer(world.model, width, height)
+        views = ("top", "chase") if camera == "split" else (camera,)
+        self.renderer_model = world.model
+        self.views = [(view, FrameRenderer(world.model, width // len(views), height)) for view in views]
         self.writer = VideoWriter(out_path, fps)
         self.trail = Trail()
+        self.overlay = Overlay() if overlay else None
+        self.planned: list[tuple[float, float]] = []
+        self.start: tuple[float, float] | None = None
         self.frame_observers = [o for o in observers if hasattr(o, "on_frame")]
+        self._next = world.data.time
+
+    def new_episode(self) -> None:
+        """A fresh trail, the episode's planned path and start; call after the env's reset."""
+        layout, world = self.world.layout, self.world
+        x, y, _ = world.controller.pose()
+        self.start = (x, y)
+        self.trail = Trail()
+        path = shortest_path(layout.obstacles, world.cell, layout.goal) or []
+        self.planned = [layout.centre(cell) for cell in path]
         self._next = world.data.time
 
     def __call__(self) -> None:
@@ -205,7 +235,11 @@ class Filming:
             self._next += 1.0 / self.fps
 
     def frame(self) -> np.ndarray:
-        return self.renderer.render(self.world.data, self.camera, self.trail.points)
+        world = self.world
+        marks = Marks(trail=self.trail.points, planned=self.planned, start=self.start,
+                      start_radius=0.3 * world.layout.cell_size, heading=world.controller.pose(), rays=world.rays())
+        frame = np.hstack([renderer.render(world.data, view, marks) for view, renderer in self.views])
+        return frame if self.overlay is None else self.overlay.draw(frame)
 
     def hold(self, seconds: float) -> None:
         """Repeat the current picture for `seconds` of video (not handed to observers: nothing happens in it)."""
@@ -215,7 +249,8 @@ class Filming:
 
     def close(self, keep: bool = True) -> None:
         self.writer.close(keep)
-        self.renderer.close()
+        for _, renderer in self.views:
+            renderer.close()
 
 
 @dataclass
@@ -224,17 +259,24 @@ class _Tally:
     steps: int = 0
     blocked: int = 0
     timeouts: int = 0
+    contacts: int = 0
+    sim_time: float = 0.0
 
 
 def _drive(env: AGVEnv, actor: Actor, obs: np.ndarray, info: dict[str, Any], observers: Sequence[RunObserver],
-           progress: bool) -> tuple[_Tally, dict[str, Any]]:
-    """Act until the episode ends, reporting every step to `observers` as training does; the last `info`."""
+           progress: bool, overlay: Overlay | None = None) -> tuple[_Tally, dict[str, Any]]:
+    """Act until the episode ends, reporting every step to `observers` as training does (and to the `overlay`
+    before and after it); the last `info`."""
     tally, done = _Tally(), False
     bar = tqdm(total=env.max_steps, unit="move", desc=f"render {env.layout.name or 'map'}", disable=not progress,
                leave=False)
     while not done:
         action = actor(obs, info)
+        if overlay is not None:
+            overlay.step, overlay.action, overlay.sensed = tally.steps + 1, action, tuple(env.world.sense())
         next_obs, reward, terminated, truncated, info = observed_step(env, action, obs, 0, observers)
+        if overlay is not None:
+            overlay.reward = float(reward)
         tally.steps += 1
         tally.episode_return += reward
         tally.blocked += int(info["blocked"])
@@ -249,7 +291,7 @@ def _drive(env: AGVEnv, actor: Actor, obs: np.ndarray, info: dict[str, Any], obs
 
 def render_episode(
     policy: ActingPolicy | Literal["optimal"],
-    layout: Layout,
+    layout: Layout | str,
     out_path: str | Path,
     camera: str = "chase",
     fps: float = 30.0,
@@ -262,50 +304,72 @@ def render_episode(
     physics: PhysicsConfig | None = None,
     max_steps: int | None = None,
     progress: bool = True,
+    overlay: bool = True,
+    episodes: int = 1,
+    task: TaskMode = "fixed",
+    loop_memory: bool = False,
 ) -> EpisodeVideo:
-    """Drive one episode of `layout` on the physical AGV and write it as an mp4.
+    """Drive `episodes` episodes of `layout` (a Layout or a map spec) on the physical AGV and write them as one mp4.
 
-    `policy` is a trained policy (acting in `mode`, "greedy" or "softmax", with an rng seeded by `seed`) or
-    "optimal".  `observers` see every step like in training (a recorder can log the same episode), and those with
-    an ``on_frame(frame)`` method every video frame; they are not closed here.  `max_steps` caps the episode (the
-    MDP's map-size cap by default).
+    `policy` is a trained policy (acting in `mode`, "greedy" or "softmax", with an rng seeded by `seed`; with
+    `loop_memory` in greedy mode) or "optimal".  `task` "random" draws each episode's start and goal among the
+    free cells (the env's rule).  `observers` see every step like in training (a recorder can log the same
+    episodes), and those with an ``on_frame(frame)`` method every video frame; they are not closed here.
+    `max_steps` caps each episode (the MDP's map-size cap by default).  `overlay` draws the text panel (the marks
+    are always drawn); `camera` "split" puts the top view and the chase view side by side.
     """
     if camera not in CAMERAS:
         raise ValueError(f"camera must be one of {', '.join(CAMERAS)}, got {camera!r}")
     if not fps > 0:
         raise ValueError(f"fps must be positive, got {fps}")
+    if episodes < 1:
+        raise ValueError(f"episodes must be at least 1, got {episodes}")
+    if loop_memory and (policy == "optimal" or mode != "greedy"):
+        raise ValueError("loop memory is an option of a trained policy acting greedily")
     mdp_settings = dict(getattr(policy, "mdp", None) or {})
     if max_steps is not None:
         mdp_settings["max_steps"] = max_steps
-    env = AGVEnv(layout, world="mujoco", mdp_config=MDPConfig(**mdp_settings),
-                 world_options={"config": physics, "camera": camera})
-    actor = make_actor(policy, layout, mode, np.random.default_rng(seed))
+    env = AGVEnv(layout, world="mujoco", mdp_config=MDPConfig(**mdp_settings), task=task,
+                 world_options={"config": physics, "camera": "chase" if camera == "split" else camera})
+    rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
+    total, successes, filming, completed = _Tally(), 0, None, False
     try:
-        obs, info = env.reset(seed=seed)
-        world: MujocoWorld = env.world
-        filming = Filming(world, out_path, camera, fps, width, height, observers)
-        world.controller.tick_hooks.append(filming)
-        completed = False
-        try:
+        for episode in range(episodes):
+            obs, info = env.reset(seed=seed if episode == 0 else None)
+            world: MujocoWorld = env.world
+            if filming is None:
+                filming = Filming(world, out_path, camera, fps, width, height, observers, overlay)
+                world.controller.tick_hooks.append(filming)
+            elif filming.renderer_model is not world.model:
+                raise ValueError("a video of several episodes needs one map: use a fixed map with --task random")
+            filming.new_episode()
             filming()  # the first frame, at rest on the start cell
             for observer in observers:
-                observer.on_episode_start(0, env)
-            tally, info = _drive(env, actor, obs, info, observers, progress)
+                observer.on_episode_start(episode, env)
+            actor = make_actor(policy, env.layout, mode, rng, loop_memory)
+            tally, info = _drive(env, actor, obs, info, observers, progress, filming.overlay)
+            successes += bool(info["success"])
+            if filming.overlay is not None:
+                filming.overlay.episodes, filming.overlay.successes = episode + 1, successes
             filming.hold(END_HOLD_S)
-            summary = EpisodeSummary(0, tally.episode_return, tally.steps, bool(info["success"]),
+            summary = EpisodeSummary(episode, tally.episode_return, tally.steps, bool(info["success"]),
                                      info["optimal_length"], info["collisions"],
                                      {"contacts": info["contacts_total"], "sim_time": info["sim_time"],
                                       "timeouts": tally.timeouts})
             for observer in observers:
                 observer.on_episode_end(summary)
-            completed = True
-        finally:
-            world.controller.tick_hooks.remove(filming)
-            filming.close(keep=completed)
-        return EpisodeVideo(filming.writer.path, filming.writer.frames, fps, tally.steps, bool(info["success"]),
-                            len(info["path"]) - 1, info["optimal_length"], tally.blocked,
-                            int(info["contacts_total"]), tally.timeouts, float(info["sim_time"]),
-                            time.perf_counter() - t0)
+            total.steps += tally.steps
+            total.blocked += tally.blocked
+            total.timeouts += tally.timeouts
+            total.contacts += int(info["contacts_total"])
+            total.sim_time += float(info["sim_time"])
+        completed = True
     finally:
+        if filming is not None:
+            env.world.controller.tick_hooks.remove(filming)
+            filming.close(keep=completed)
         env.close()
+    return EpisodeVideo(filming.writer.path, filming.writer.frames, fps, total.steps, successes == episodes,
+                        episodes, successes, len(info["path"]) - 1, info["optimal_length"], total.blocked,
+                        total.contacts, total.timeouts, total.sim_time, time.perf_counter() - t0)

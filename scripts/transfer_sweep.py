@@ -1,11 +1,15 @@
 """Success and path agreement of one policy against each physical disturbance: rangefinder noise, floor friction
-(wheel slip) and the wheel torque limit, one at a time, the others nominal.  Prints a table and draws a PNG.
+(wheel slip), the wheel torque limit and the cell size, one at a time, the others nominal.  Prints a table and
+draws a PNG.
 
 Every level runs the same tasks (`agv_mujoco.transfer.make_tasks`), so the grid column is the same policy on the
 same tasks at every level and only the physical world changes.
 
     python scripts/transfer_sweep.py --policy policies/bper-paper10.pt [--map paper-10] [--tasks 40] [--seed 0]
         [--workers 2] [--max-steps 100] [--out docs/img/transfer_sweep.png] [--json sweep.json]
+        [--only cell_size]
+
+The cell size is a map setting (``MAP@METRES``, agv_mujoco.maps), the others `PhysicsConfig` fields.
 """
 
 from __future__ import annotations
@@ -16,23 +20,31 @@ from pathlib import Path
 from typing import Any
 
 from agv_mujoco.agents import load_policy
+from agv_mujoco.maps import with_cell_size
 from agv_mujoco.transfer import transfer
 
 SWEEPS: dict[str, tuple[str, str, list[float]]] = {
     "rangefinder_noise": ("rangefinder noise std (m)", "nominal 0", [0.0, 0.05, 0.1, 0.2, 0.3, 0.5]),
     "floor_friction": ("tyre-floor friction", "nominal 1.0", [1.0, 0.5, 0.3, 0.2, 0.1, 0.05]),
     "wheel_torque_limit": ("wheel torque limit (N m)", "nominal 12", [12.0, 6.0, 4.0, 2.0, 1.0, 0.5]),
+    "cell_size": ("cell size (m)", "nominal 1", [0.75, 1.0, 2.0, 3.5, 5.0]),
 }
+MAP_SETTINGS = {"cell_size"}
+"""Sweeps that change the map spec rather than the physics."""
 
 
 def sweep(policy_path: Path, map_spec: str, tasks: int, seed: int, workers: int,
-          max_steps: int | None) -> list[dict[str, Any]]:
+          max_steps: int | None, only: list[str]) -> list[dict[str, Any]]:
     """One row per (disturbance, level) with the transfer summary's figures."""
     policy = load_policy(policy_path)
     rows = []
     for name, (_, _, levels) in SWEEPS.items():
+        if only and name not in only:
+            continue
         for level in levels:
-            report = transfer(policy, map_spec, tasks=tasks, seed=seed, physics={name: level}, workers=workers,
+            spec = with_cell_size(map_spec, level) if name in MAP_SETTINGS else map_spec
+            physics = {} if name in MAP_SETTINGS else {name: level}
+            report = transfer(policy, spec, tasks=tasks, seed=seed, physics=physics, workers=workers,
                               max_steps=max_steps)
             s = report["summary"]
             rows.append({"disturbance": name, "level": level, **{k: s[k] for k in (
@@ -55,8 +67,11 @@ def draw(rows: list[dict[str, Any]], out: Path, title: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(SWEEPS), figsize=(4.2 * len(SWEEPS), 3.6), sharey=True)
-    for ax, (name, (label, nominal, _)) in zip(axes, SWEEPS.items(), strict=True):
+    swept = [name for name in SWEEPS if any(r["disturbance"] == name for r in rows)]
+    fig, axes = plt.subplots(1, len(swept), figsize=(4.2 * len(swept), 3.6), sharey=True, squeeze=False)
+    axes = axes[0]
+    for ax, name in zip(axes, swept, strict=True):
+        label, nominal, _ = SWEEPS[name]
         mine = [r for r in rows if r["disturbance"] == name]
         levels = [r["level"] for r in mine]
         ax.plot(levels, [r["success_grid"] for r in mine], "k--", label="success, grid")
@@ -65,7 +80,7 @@ def draw(rows: list[dict[str, Any]], out: Path, title: str) -> None:
         ax.set_xlabel(f"{label} ({nominal})")
         ax.set_ylim(-0.03, 1.03)
         ax.grid(alpha=0.3)
-        if name != "rangefinder_noise":
+        if name in ("floor_friction", "wheel_torque_limit"):
             ax.invert_xaxis()  # harder to the right in every panel
     axes[0].set_ylabel("fraction of tasks")
     axes[0].legend(loc="lower left", fontsize=8)
@@ -86,11 +101,13 @@ def main() -> None:
                         help="episode cap: a disturbed AGV that loops would otherwise drive the MDP's full cap")
     parser.add_argument("--out", type=Path, default=Path("docs/img/transfer_sweep.png"))
     parser.add_argument("--json", type=Path, help="also write the rows here")
+    parser.add_argument("--only", action="append", default=[], choices=sorted(SWEEPS),
+                        help="sweep only this setting (repeatable; default: all)")
     args = parser.parse_args()
     print("| disturbance | level | success grid | success MuJoCo | identical paths | contacts | timeouts "
           "| pose error mean (m) | divergence causes | wall (s) |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    rows = sweep(args.policy, args.map, args.tasks, args.seed, args.workers, args.max_steps)
+    rows = sweep(args.policy, args.map, args.tasks, args.seed, args.workers, args.max_steps, args.only)
     draw(rows, args.out, f"{args.policy.name} on {args.map}: {args.tasks} tasks per level, greedy, "
                          f"cap {args.max_steps}")
     print(f"wrote {args.out}")

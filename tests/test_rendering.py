@@ -82,3 +82,62 @@ def test_a_policy_that_only_bumps_is_capped_and_its_video_has_no_motion(tmp_path
                            max_steps=3, width=160, height=120, progress=False)
     assert not video.success and video.steps == 3 and video.blocked == 3 and video.path_length == 0
     assert video.sim_time == 0.0 and video.frames == 1 + round(END_HOLD_S * fps)
+
+
+def test_marks_and_overlay_change_the_frame_where_they_are_drawn():
+    from agv_mujoco.rendering import Overlay
+    from agv_mujoco.worlds.mujoco import MujocoWorld
+    from agv_mujoco.worlds.mujoco.frames import FrameRenderer, Marks
+
+    world = MujocoWorld()
+    world.reset(TINY, TINY.start, np.random.default_rng(0))
+    renderer = FrameRenderer(world.model, 160, 120)
+    plain = renderer.render(world.data, "top")
+    marks = Marks(planned=[TINY.centre(c) for c in [(0, 0), (1, 0), (1, 1)]], start=TINY.centre(TINY.start),
+                  heading=world.controller.pose(), rays=world.rays())
+    marked = renderer.render(world.data, "top", marks)
+    renderer.close()
+    assert len(world.rays()) == 4 and sum(r.hit for r in world.rays()) >= 2  # the wall and the shelf next door
+    assert (np.abs(marked.astype(int) - plain).sum(axis=2) > 30).mean() > 0.01
+    overlay = Overlay()
+    overlay.step, overlay.action, overlay.sensed, overlay.reward = 3, 1, (-1, 0, -1, 1), -0.1
+    assert overlay.lines()[0] == "step 3  action down  reward -0.10"
+    assert overlay.lines()[1] == "sensed U:shelf D:free L:shelf R:goal"
+    panel = overlay.draw(plain)[:30, :120]
+    assert (panel.min(axis=2) > 150).sum() > 50 and (panel.max(axis=2) == 0).mean() > 0.5  # white text on black
+
+
+def test_the_world_imports_nothing_above_it():
+    import subprocess
+    import sys
+
+    code = ("import sys, agv_mujoco.worlds.mujoco.world; "
+            "print(sorted(m for m in sys.modules if m in ('agv_mujoco.rendering', 'agv_mujoco.env')))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
+
+
+def test_the_chase_cameras_line_of_sight_clears_the_racks_in_the_smallest_cell():
+    import mujoco
+
+    from agv_mujoco.worlds.mujoco.builder import agv_model_path, min_cell_size
+    from agv_mujoco.worlds.mujoco.shelves import SHELF_HEIGHT
+
+    spec = mujoco.MjSpec.from_file(str(agv_model_path()))
+    behind, up = abs(spec.camera("chase").pos[1]), spec.camera("chase").pos[2]
+    deck = spec.body("agv").pos[2] + spec.geom("deck").pos[2]
+    # Where the sight line from the camera to the deck's centre crosses the racks' top, measured from the centre.
+    offset = behind * (SHELF_HEIGHT - deck) / (up - deck)
+    assert offset < min_cell_size(spec) / 2
+
+
+def test_several_random_tasks_in_a_split_view_video(tmp_path):
+    fps = 5
+    layout = Layout.from_text("S..\n.#.\n..G\n", name="ring")
+    video = render_episode("optimal", layout, tmp_path / "three.mp4", "split", fps, width=160, height=64,
+                           progress=False, episodes=3, task="random", seed=4)
+    assert video.episodes == 3 and video.successes == 3 and video.success
+    frames = iio.imread(video.path, index=None)
+    assert frames.shape == (video.frames, 64, 160, 3)
+    left, right = frames[0][:, :80], frames[0][:, 80:]
+    assert left.std() > 10 and right.std() > 10 and np.abs(left.astype(int) - right).mean() > 5

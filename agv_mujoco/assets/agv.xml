@@ -75,8 +75,11 @@
       <!-- Planar LiDAR (worlds/mujoco/lidar.py casts its beams with mj_multiRay): on the chassis axis, so it turns in
            place with the AGV, and above the deck and wheel tops, below the walls (0.5 m) and shelves. -->
       <site name="lidar" type="cylinder" size="0.03 0.01" pos="0 0 0.17" rgba="0.1 0.1 0.1 1" group="4"/>
-      <!-- Chase camera: follows the AGV's position, keeps a fixed world orientation so turns do not swing it. -->
-      <camera name="chase" mode="track" pos="0 -1.9 3.3" xyaxes="1 0 0 0 0.867 0.499" fovy="55"/>
+      <!-- Chase camera: follows the AGV's position from above, keeps a fixed world orientation so turns do not swing
+           it. 5 m up and 0.7 m behind, its line of sight to the AGV is 0.27 m from the AGV's centre at the racks'
+           2 m tops, inside the AGV's own cell for any cell the AGV fits in (0.68 m): no rack can hide the AGV
+           (1.9 m behind and 3.3 m up, racks hid it in ~9 % of frames). -->
+      <camera name="chase" mode="track" pos="0 -0.7 5.0" xyaxes="1 0 0 0 0.990 0.139" fovy="55"/>
 
       <!-- Wheels: track 0.30 m (centre to centre), radius 0.075 m, in wheel wells inside the chassis outline (outer
            faces at 0.17 m < 0.18 m), so the footprint is the chassis; the hinge axis is the body's y axis. -->

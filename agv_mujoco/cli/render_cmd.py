@@ -33,16 +33,28 @@ MAX_FRAME = (1920, 1080)
 def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
         "render", help="write an mp4 of the MuJoCo AGV driving a policy on a map",
-        description="Drive one episode on the physical MuJoCo AGV and film it headless (H.264 mp4).",
+        description="Drive episodes on the physical MuJoCo AGV and film them headless (H.264 mp4): trail, planned "
+                    "path, start and goal, heading arrow, rangefinder rays, and a text panel with the step, action, "
+                    "sensed values, reward and successes so far.",
         epilog=examples("agv render --policy optimal --map paper-10 --out optimal.mp4",
                         "agv render --policy policies/bper-paper10.pt --camera top --size 320x240 --out p10.mp4",
-                        "agv render --policy runs/p10/policy.pt --max-steps 60 --record drive.mcap"))
+                        "agv render --policy runs/p10/policy.pt --max-steps 60 --record drive.mcap",
+                        "agv render --policy policies/bper-paper10.pt --task random --loop-memory --episodes 5 "
+                        "--camera split --out five.mp4"))
     parser.add_argument("--policy", required=True,
                         help="a policy.pt from `agv train`, or 'optimal' for the shortest-path planner")
     parser.add_argument("--map", default="paper-10",
                         help="map spec: shipped name, file or generator; a generator draws one map with --seed")
     parser.add_argument("--out", type=Path, default=Path("run.mp4"), metavar="FILE.mp4", help="mp4 file to write")
-    parser.add_argument("--camera", choices=("chase", "top"), default="chase", help="chase camera or top view")
+    parser.add_argument("--camera", choices=("chase", "top", "split"), default="chase",
+                        help="chase camera (from above, never hidden by a rack), top view, or split: both side by side")
+    parser.add_argument("--episodes", type=positive_int, default=1, help="episodes filmed one after another")
+    parser.add_argument("--task", choices=("fixed", "random"), default="fixed",
+                        help="fixed: the map's start and goal; random: each episode draws both among free cells")
+    parser.add_argument("--loop-memory", action="store_true",
+                        help="greedy mode: in a cell seen before, take the least-tried action (ties by Q); uses the "
+                             "true cell, which the observation lacks")
+    parser.add_argument("--no-overlay", action="store_true", help="no text panel (the marks stay)")
     parser.add_argument("--fps", type=positive_float, default=30.0, help="video frames per simulated second")
     parser.add_argument("--size", default="640x480", help="frame WIDTHxHEIGHT in pixels, at most 1920x1080")
     parser.add_argument("--mode", choices=("greedy", "softmax"), default="greedy", help="how a trained policy acts")
@@ -72,6 +84,8 @@ def render(args: argparse.Namespace) -> int:
     policy_file = None if args.policy == "optimal" else Path(args.policy)
     check_paths(inputs={"--policy": policy_file, "--map": map_file(args.map)},
                 outputs={"--out": args.out, "--record": args.record})
+    if args.loop_memory and (args.policy == "optimal" or args.mode != "greedy"):
+        raise CLIError("--loop-memory is an option of a trained policy acting greedily; drop it or use --mode greedy")
     if args.out.suffix.lower() != ".mp4":
         raise CLIError(f"--out {args.out}: the video is an H.264 mp4, give a name ending in .mp4")
     layout = load_map(args.map).sample(np.random.default_rng(args.seed))
@@ -81,10 +95,17 @@ def render(args: argparse.Namespace) -> int:
 
     with recording(args, config={"policy": str(args.policy), "map": args.map}, seeds={"render": args.seed}) as obs:
         video = render_episode(policy, layout, args.out, args.camera, args.fps, obs, mode=args.mode, seed=args.seed,
-                               width=width, height=height, max_steps=args.max_steps, progress=show_progress(args))
-    outcome = "reached the goal" if video.success else "did not reach the goal"
+                               width=width, height=height, max_steps=args.max_steps, progress=show_progress(args),
+                               overlay=not args.no_overlay, episodes=args.episodes, task=args.task,
+                               loop_memory=args.loop_memory)
     print(f"wrote {video.path}: {video.frames} frames at {video.fps:g} fps, {width}x{height}, camera {args.camera}")
-    print(f"{layout.name or args.map}: {outcome} in {video.steps} moves (optimal {video.optimal_length}), "
-          f"{video.blocked} blocked, {video.contacts} contacts, {video.timeouts} timeouts, "
-          f"{video.sim_time:.1f} s simulated in {video.wall_time:.1f} s")
+    if video.episodes == 1:
+        outcome = "reached the goal" if video.success else "did not reach the goal"
+        print(f"{layout.name or args.map}: {outcome} in {video.steps} moves (optimal {video.optimal_length}), "
+              f"{video.blocked} blocked, {video.contacts} contacts, {video.timeouts} timeouts, "
+              f"{video.sim_time:.1f} s simulated in {video.wall_time:.1f} s")
+    else:
+        print(f"{layout.name or args.map}: {video.successes}/{video.episodes} episodes reached the goal in "
+              f"{video.steps} moves, {video.blocked} blocked, {video.contacts} contacts, {video.timeouts} timeouts, "
+              f"{video.sim_time:.1f} s simulated in {video.wall_time:.1f} s")
     return 0

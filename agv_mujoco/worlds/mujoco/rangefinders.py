@@ -33,6 +33,16 @@ class Rangefinders:
         self._body = int(model.site_bodyid[self._sites[0]])
         self._geomid = np.zeros(1, dtype=np.int32)
 
+    def rays(self, ranges: list[float]) -> list[tuple[np.ndarray, np.ndarray, bool]]:
+        """(origin, end, hit) of each ray for `ranges` as read: to the hit point, or to the range limit."""
+        out = []
+        for site, distance in zip(self._sites, ranges, strict=True):
+            origin = self.data.site_xpos[site].copy()
+            direction = self.data.site_xmat[site].reshape(3, 3)[:, 2]
+            hit = distance >= 0
+            out.append((origin, origin + (distance if hit else self.max_range) * direction, hit))
+        return out
+
     def read(self) -> list[float]:
         """Distance (m) from each site to the first physical surface along its ray, `MISS` beyond the range."""
         m, d = self.model, self.data

@@ -23,6 +23,7 @@ from agv_mujoco.worlds.mujoco.builder import build_spec, cell_at, cell_centre, c
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.controller import PhaseResult, WheelController, wrap
 from agv_mujoco.worlds.mujoco.disturbances import RangeNoise, apply_to_spec
+from agv_mujoco.worlds.mujoco.frames import FrameRenderer, Ray
 from agv_mujoco.worlds.mujoco.lidar import Lidar
 from agv_mujoco.worlds.mujoco.rangefinders import Rangefinders
 from agv_mujoco.worlds.mujoco.sensing import neighbour_values
@@ -139,6 +140,10 @@ class MujocoWorld(World):
         ranges = list(self._ranges)
         return self._noise(ranges, float(self.data.time)) if self._noise is not None else ranges
 
+    def rays(self) -> list[Ray]:
+        """The four rangefinder rays as last read, for drawing (frames.Marks)."""
+        return [Ray(tuple(o), tuple(e), hit) for o, e, hit in self._rangefinders.rays(self.ranges())]
+
     def sense(self) -> Sensed:
         _, _, yaw = self.controller.pose()
         return neighbour_values(self.ranges(), self._thresholds, yaw, self.cell, self.layout.goal)
@@ -223,8 +228,6 @@ class MujocoWorld(World):
     def render(self, width: int, height: int) -> np.ndarray | None:
         if self.model is None:
             return None
-        from agv_mujoco.rendering import FrameRenderer
-
         renderer = self._renderers.get((width, height))
         if renderer is None:
             renderer = self._renderers[(width, height)] = FrameRenderer(self.model, width, height)
