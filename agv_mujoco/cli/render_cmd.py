@@ -37,7 +37,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "path, start and goal, heading arrow, rangefinder rays, and a text panel with the step, action, "
                     "sensed values, reward and successes so far.",
         epilog=examples("agv render --policy optimal --map paper-10 --out optimal.mp4",
-                        "agv render --policy policies/bper-paper10.pt --camera top --size 320x240 --out p10.mp4",
                         "agv render --policy runs/p10/policy.pt --max-steps 60 --record drive.mcap",
                         "agv render --policy policies/bper-paper10.pt --task random --loop-memory --episodes 5 "
                         "--camera split --out five.mp4"))
