@@ -81,7 +81,7 @@ def test_contacts_between_agvs_and_with_shelves_are_counted():
     from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 
     layout = Layout.from_text("S...#\n....G\n")
-    fleet = MujocoFleet(layout, [(0, 0), (0, 2), (1, 0)], PhysicsConfig(timeout=1.5))
+    fleet = MujocoFleet(layout, [(0, 0), (0, 2), (1, 0)], PhysicsConfig(timeout_factor=0.5, timeout_slack=0.8))
     assert fleet.model.body("agv2_agv") is not None
     fleet.start_move(0, (0, 1))
     while fleet.busy(0):
