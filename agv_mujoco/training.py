@@ -87,6 +87,8 @@ class TrainConfig:
     mdp: dict[str, Any] = field(default_factory=dict)
     checkpoint_every: int = 50
     """Write state.pt every this many episodes (and at the end), so an interrupted run loses little."""
+    physics: dict[str, Any] = field(default_factory=dict)
+    """`PhysicsConfig` fields for ``world="mujoco"`` (e.g. training with rangefinder noise, the paper's remedy)."""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -173,10 +175,12 @@ def _saved_config(out: Path) -> TrainConfig:
 
 
 def make_env(config: TrainConfig, world_options: dict | None = None) -> AGVEnv:
-    """The training env; the preset's MDP settings (`PRESET_MDP`) first, the run's own `mdp` over them."""
+    """The training env; the preset's MDP settings (`PRESET_MDP`) first, the run's own `mdp` over them, and for the
+    physical world the run's `physics` settings."""
     mdp = {**PRESET_MDP.get(config.algo, {}), **config.mdp}
+    options = {**config.physics, **(world_options or {})} if config.world == "mujoco" else world_options
     return AGVEnv(config.map, world=config.world, mdp_config=MDPConfig(**mdp), task=config.task,
-                  world_options=world_options)
+                  world_options=options)
 
 
 def train(config: TrainConfig, observers: Sequence[RunObserver] = (), resume: bool = False, progress: bool = True,

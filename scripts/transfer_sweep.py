@@ -1,6 +1,6 @@
-"""Success and path agreement of one policy against each physical disturbance: rangefinder noise, floor friction
-(wheel slip), the wheel torque limit and the cell size, one at a time, the others nominal.  Prints a table and
-draws a PNG.
+"""Success and path agreement of one policy against each physical disturbance: rangefinder noise, wheel-odometry
+noise (odometry on), actuator latency, payload, floor friction (wheel slip), the wheel torque limit and the cell
+size, one at a time, the others nominal.  Prints a table and draws a PNG.
 
 Every level runs the same tasks (`agv_mujoco.transfer.make_tasks`), so the grid column is the same policy on the
 same tasks at every level and only the physical world changes.
@@ -20,22 +20,28 @@ from pathlib import Path
 from typing import Any
 
 from agv_mujoco.agents import load_policy
+from agv_mujoco.atomic import atomic_write_text
 from agv_mujoco.maps import with_cell_size
 from agv_mujoco.transfer import transfer
 
 SWEEPS: dict[str, tuple[str, str, list[float]]] = {
     "rangefinder_noise": ("rangefinder noise std (m)", "nominal 0", [0.0, 0.05, 0.1, 0.2, 0.3, 0.5]),
     "floor_friction": ("tyre-floor friction", "nominal 1.0", [1.0, 0.5, 0.3, 0.2, 0.1, 0.05]),
+    "odometry_noise": ("odometry on: encoder noise (relative)", "default 0.01", [0.0, 0.01, 0.02, 0.05, 0.1]),
+    "actuator_latency": ("actuator latency (s)", "nominal 0", [0.0, 0.02, 0.06, 0.1, 0.2]),
+    "payload_mass": ("payload (kg)", "nominal 0", [0.0, 20.0, 50.0, 100.0]),
     "wheel_torque_limit": ("wheel torque limit (N m)", "nominal 12", [12.0, 6.0, 4.0, 2.0, 1.0, 0.5]),
     "cell_size": ("cell size (m)", "nominal 1", [0.75, 1.0, 2.0, 3.5, 5.0]),
 }
+EXTRA = {"odometry_noise": {"odometry": True}}
+"""Settings a sweep needs beside its own (the odometry noise means nothing with odometry off)."""
 MAP_SETTINGS = {"cell_size"}
 """Sweeps that change the map spec rather than the physics."""
 
 
 def sweep(policy_path: Path, map_spec: str, tasks: int, seed: int, workers: int,
-          max_steps: int | None, only: list[str]) -> list[dict[str, Any]]:
-    """One row per (disturbance, level) with the transfer summary's figures."""
+          max_steps: int | None, only: list[str], on_row=lambda rows: None) -> list[dict[str, Any]]:
+    """One row per (disturbance, level) with the transfer summary's figures; `on_row(rows)` after each."""
     policy = load_policy(policy_path)
     rows = []
     for name, (_, _, levels) in SWEEPS.items():
@@ -43,7 +49,7 @@ def sweep(policy_path: Path, map_spec: str, tasks: int, seed: int, workers: int,
             continue
         for level in levels:
             spec = with_cell_size(map_spec, level) if name in MAP_SETTINGS else map_spec
-            physics = {} if name in MAP_SETTINGS else {name: level}
+            physics = {} if name in MAP_SETTINGS else {**EXTRA.get(name, {}), name: level}
             report = transfer(policy, spec, tasks=tasks, seed=seed, physics=physics, workers=workers,
                               max_steps=max_steps)
             s = report["summary"]
@@ -51,6 +57,7 @@ def sweep(policy_path: Path, map_spec: str, tasks: int, seed: int, workers: int,
                 "success_grid", "success_mujoco", "identical_paths", "contacts", "timeouts", "causes",
                 "pose_error_mean_m", "wall_s")}})
             print(_row(rows[-1]), flush=True)
+            on_row(rows)
     return rows
 
 
@@ -68,9 +75,14 @@ def draw(rows: list[dict[str, Any]], out: Path, title: str) -> None:
     import matplotlib.pyplot as plt
 
     swept = [name for name in SWEEPS if any(r["disturbance"] == name for r in rows)]
-    fig, axes = plt.subplots(1, len(swept), figsize=(4.2 * len(swept), 3.6), sharey=True, squeeze=False)
-    axes = axes[0]
-    for ax, name in zip(axes, swept, strict=True):
+    cols = min(4, len(swept))
+    rows_of_panels = -(-len(swept) // cols)
+    fig, grid = plt.subplots(rows_of_panels, cols, figsize=(4.2 * cols, 3.4 * rows_of_panels), sharey=True,
+                             squeeze=False)
+    axes = grid.ravel()
+    for ax in axes[len(swept):]:
+        ax.set_visible(False)
+    for ax, name in zip(axes, swept, strict=False):
         label, nominal, _ = SWEEPS[name]
         mine = [r for r in rows if r["disturbance"] == name]
         levels = [r["level"] for r in mine]
@@ -88,6 +100,7 @@ def draw(rows: list[dict[str, Any]], out: Path, title: str) -> None:
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)
+    plt.close(fig)
 
 
 def main() -> None:
@@ -107,12 +120,16 @@ def main() -> None:
     print("| disturbance | level | success grid | success MuJoCo | identical paths | contacts | timeouts "
           "| pose error mean (m) | divergence causes | wall (s) |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    rows = sweep(args.policy, args.map, args.tasks, args.seed, args.workers, args.max_steps, args.only)
-    draw(rows, args.out, f"{args.policy.name} on {args.map}: {args.tasks} tasks per level, greedy, "
-                         f"cap {args.max_steps}")
+    title = f"{args.policy.name} on {args.map}: {args.tasks} tasks per level, greedy, cap {args.max_steps}"
+
+    def save(rows: list[dict[str, Any]]) -> None:
+        """The plot and the rows so far, after every level: a long sweep cut short keeps what it measured."""
+        draw(rows, args.out, title)
+        if args.json is not None:
+            atomic_write_text(args.json, json.dumps(rows, indent=1) + "\n")
+
+    sweep(args.policy, args.map, args.tasks, args.seed, args.workers, args.max_steps, args.only, save)
     print(f"wrote {args.out}")
-    if args.json is not None:
-        args.json.write_text(json.dumps(rows, indent=1) + "\n")
 
 
 if __name__ == "__main__":

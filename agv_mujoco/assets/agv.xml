@@ -20,14 +20,25 @@
 
   <default>
     <default class="wheel">
-      <!-- Rubber on concrete: sliding friction 1.0, some torsional friction so the tyres do not spin in place. -->
-      <geom type="cylinder" size="0.075 0.02" friction="1.0 0.01 0.001" mass="1.5" rgba="0.1 0.1 0.1 1"/>
+      <!-- Rubber on concrete: sliding friction 1.0 and torsional 0.01 (the contact patch's spin resistance, m),
+           which condim 4 makes MuJoCo apply (condim 3 ignores it). Rolling friction (condim 6) is left out: it cost
+           a quarter of the world's speed for a rolling resistance the wheel servos overcome anyway
+           (docs/physics.md). The tyre is an ellipsoid (radius 0.075 m, half width 0.02 m), so it touches the
+           floor at one point under its centre line: a cylinder touches at its two rim edges, which scrub against
+           each other when the AGV turns (it turned up to 14 % slower than its wheels). -->
+      <geom type="ellipsoid" size="0.075 0.075 0.02" condim="4" friction="1.0 0.01 0.001" mass="1.5"
+            rgba="0.1 0.1 0.1 1"/>
       <!-- Armature: the reflected inertia of the motor rotor through the gearbox, which also damps servo chatter. -->
       <joint type="hinge" axis="0 0 1" armature="0.02" damping="0.01"/>
     </default>
     <default class="caster">
-      <!-- Frictionless ball casters: condim 1 (normal force only) and priority 1 so the floor's friction is ignored. -->
-      <geom type="sphere" size="0.03" condim="1" priority="1" mass="0.2" rgba="0.6 0.6 0.6 1"/>
+      <!-- Frictionless ball casters: condim 1 (normal force only) and priority 1 so the floor's friction is ignored.
+           Compliant: their contact is twice as soft as the tyres' (solref time constant 0.04 s against MuJoCo's
+           0.02), a sprung caster mount, so they steady the chassis and leave most of the weight on the drive
+           wheels, where the grip is; a rigid four-point support put it on the casters (42 % on the wheels). A
+           spring-loaded slide joint per caster did the same at 30 % more cost per step (two more degrees of
+           freedom; docs/physics.md). -->
+      <geom type="sphere" size="0.03" condim="1" priority="1" solref="0.04 1" mass="0.2" rgba="0.6 0.6 0.6 1"/>
     </default>
     <default class="drive">
       <!-- Velocity servo on wheel speed (rad/s): torque = kv (ctrl - qvel), capped at the motor's stall torque. -->

@@ -49,6 +49,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="fixed: each map's own start and goal (the paper); random: drawn among free cells")
     parser.add_argument("--world", choices=("grid", "mujoco"), default="grid",
                         help="grid or mujoco: train on the physical AGV (~20 ms per move; short budgets)")
+    parser.add_argument("--physics", action="append", default=[], metavar="KEY=VALUE",
+                        help="with --world mujoco: a physical-world setting (PhysicsConfig field), e.g. "
+                             "rangefinder_noise=0.3 to train with noise; repeatable")
     parser.add_argument("--out", type=Path, required=True,
                         help="run folder; one that holds a run needs --resume or --force")
     what = parser.add_mutually_exclusive_group()
@@ -104,13 +107,20 @@ def run(args: argparse.Namespace) -> int:
             raise CLIError(f"--out {out} already holds a run; --resume continues it, --force replaces it")
     learner = config_overrides(DQNConfig, args.set, "--set", base=PRESETS[args.algo])
     mdp = config_overrides(MDPConfig, args.mdp, "--mdp", base=MDPConfig(**PRESET_MDP.get(args.algo, {})))
+    physics = {}
+    if args.physics:
+        if args.world != "mujoco":
+            raise CLIError("--physics sets the physical world; it needs --world mujoco")
+        from agv_mujoco.worlds.mujoco import PhysicsConfig  # imports MuJoCo, which a grid run does not need
+
+        physics = config_overrides(PhysicsConfig, args.physics, "--physics")
     load_map(args.map)  # a bad map is refused before any file is written
     record = args.record
     if args.resume and record is not None and record.exists():
         record = _beside(record)  # the killed run's log is kept; the resumed part goes in a new file beside it
     check_paths(inputs={"--map": map_file(args.map)}, outputs={"--record": record})
     config = TrainConfig(algo=args.algo, map=args.map, episodes=args.episodes, seed=args.seed, task=args.task,
-                         world=args.world, out=str(args.out), learner=learner, mdp=mdp,
+                         world=args.world, out=str(args.out), learner=learner, mdp=mdp, physics=physics,
                          checkpoint_every=args.checkpoint_every)
     if args.seeds is not None:
         return _train_seeds(args, config, outs)

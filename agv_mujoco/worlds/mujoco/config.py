@@ -60,6 +60,16 @@ class PhysicsConfig:
     """Disturbance, off by default: tyre-floor sliding friction (1.0 in agv.xml); lower values make the wheels slip."""
     wheel_torque_limit: PositiveFloat | None = None
     """Disturbance, off by default: the wheel servos' torque cap (N m; 12 in agv.xml)."""
+    payload_mass: NonNegativeFloat = 0.0
+    """Disturbance, off by default: a load (kg) on the deck, a box of the deck's footprint (disturbances.py)."""
+    actuator_latency: NonNegativeFloat = 0.0
+    """Disturbance, off by default: seconds between a wheel command and the motors acting on it, in whole control
+    ticks (rounded to 1 / control_hz)."""
+    odometry: bool = False
+    """The AGV's cell (and the pose its primitives steer on) from integrated wheel encoders instead of the true pose
+    (odometry.py); off by default."""
+    odometry_noise: NonNegativeFloat = 0.01
+    """With `odometry`: std of the relative error of each wheel's encoder increment per control tick."""
 
     def __post_init__(self) -> None:
         check_fields(self)  # each field's declared type and range

@@ -18,8 +18,10 @@ when the world reads them (rangefinders.py), so stepping never pays for them (do
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Callable, Generator
 from dataclasses import dataclass
+from typing import Protocol
 
 import mujoco
 
@@ -55,6 +57,14 @@ Primitive = Generator[tuple[float, float], None, PhaseResult]
 AGV can run it to the end (`WheelController.run`) or a fleet can interleave many AGVs' primitives tick by tick."""
 
 
+class PoseEstimate(Protocol):
+    """Where the AGV believes it is (odometry.WheelOdometry), updated after every control tick."""
+
+    def update(self) -> None: ...
+
+    def pose(self) -> tuple[float, float, float]: ...
+
+
 class WheelController:
     """Drives the AGV of a compiled warehouse model through its two wheel velocity actuators.
 
@@ -82,6 +92,11 @@ class WheelController:
         """Contacts begun with shelves or walls since `reset_counters` (sampled once per control tick)."""
         self.tick_hooks: list[Callable[[], None]] = []
         """Called after every control tick (the video renderer samples frames here)."""
+        self.estimate: PoseEstimate | None = None
+        """With odometry on, the pose the primitives steer on and the world reports the cell of."""
+        latency = round(config.actuator_latency * config.control_hz)
+        self._pending: deque[tuple[float, float]] = deque([(0.0, 0.0)] * latency)
+        """Wheel commands on their way to the motors: `actuator_latency` holds each back that many ticks."""
 
     def reset_counters(self) -> None:
         self.touching = self._sensordata[self._touch_adr] > 0
@@ -92,6 +107,10 @@ class WheelController:
         """Chassis (x, y, yaw) in the world frame, yaw in radians."""
         x, y, _, w, qx, qy, qz = self._qpos[self._qpos_adr:self._qpos_adr + 7].tolist()
         return x, y, math.atan2(2 * (w * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+
+    def believed_pose(self) -> tuple[float, float, float]:
+        """The pose the AGV acts on: its odometry estimate when it has one, else the true `pose`."""
+        return self.pose() if self.estimate is None else self.estimate.pose()
 
     def _speeds(self) -> tuple[float, float]:
         """Planar speed (m/s) and yaw rate (rad/s); a free joint's angular velocity is in the body frame, and the
@@ -107,6 +126,9 @@ class WheelController:
         peak = max(abs(left), abs(right))
         if peak > self._max_wheel:  # scale both wheels: keeps the curvature, so the path stays the planned one
             left, right = left * self._max_wheel / peak, right * self._max_wheel / peak
+        if self._pending:
+            self._pending.append((left, right))
+            left, right = self._pending.popleft()
         ctrl = self._ctrl
         ctrl[self._ctrl_left] = left
         ctrl[self._ctrl_right] = right
@@ -124,11 +146,16 @@ class WheelController:
         if touching and not self.touching:
             self.touches += 1
         self.touching = touching
+        if self.estimate is not None:
+            self.estimate.update()
         for hook in self.tick_hooks:
             hook()
 
     def stop(self) -> None:
+        """Zero both wheel commands now, and any still on their way to the motors."""
         self._ctrl[self._ctrl_left] = self._ctrl[self._ctrl_right] = 0.0
+        for i in range(len(self._pending)):
+            self._pending[i] = (0.0, 0.0)
 
     # -- primitives ---------------------------------------------------------------------------------------------
     def _timeout_ticks(self, ideal: float) -> int:
@@ -161,10 +188,10 @@ class WheelController:
         tol, settle, settle_rate = math.radians(cfg.heading_tolerance_deg), cfg.settle_speed, math.radians(
             cfg.settle_rate_deg)
         dw = alpha * self._dt
-        ticks = self._timeout_ticks(profile_time(wrap(target_yaw - self.pose()[2]), w_max, alpha))
+        ticks = self._timeout_ticks(profile_time(wrap(target_yaw - self.believed_pose()[2]), w_max, alpha))
         w_cmd = 0.0
         for i in range(ticks):
-            _, _, yaw = self.pose()
+            _, _, yaw = self.believed_pose()
             e = wrap(target_yaw - yaw)
             speed, w_now = self._speeds()
             if abs(e) < tol and abs(w_now) < settle_rate and speed < settle:
@@ -190,11 +217,11 @@ class WheelController:
         tol_p, tol_h, settle = cfg.position_tolerance, math.radians(cfg.heading_tolerance_deg), cfg.settle_speed
         settle_rate = math.radians(cfg.settle_rate_deg)
         dv = a * self._dt
-        x, y, _ = self.pose()
+        x, y, _ = self.believed_pose()
         ticks = self._timeout_ticks(profile_time(math.hypot(tx - x, ty - y), v_max, a))
         v_cmd = 0.0
         for i in range(ticks):
-            x, y, yaw = self.pose()
+            x, y, yaw = self.believed_pose()
             dx, dy = tx - x, ty - y
             along = dx * ux + dy * uy  # distance still to go along the line
             cross = dy * ux - dx * uy  # the AGV's offset to the left of the line, negated

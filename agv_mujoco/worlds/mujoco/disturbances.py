@@ -8,6 +8,10 @@ Each is a `PhysicsConfig` field that is off by default, so the nominal world is 
 - ``floor_friction``: the tyre-floor sliding friction.  MuJoCo takes the larger coefficient of the two geoms in
   contact, so both the floor and the tyres get it; the frictionless casters (priority 1) are unaffected.
 - ``wheel_torque_limit``: the wheel servos' torque cap (N m), i.e. a weaker motor or a heavier load.
+- ``payload_mass``: a load (kg) on the deck: a box of the deck's footprint, 0.1 m tall, that adds its mass and
+  inertia to the chassis (no contacts, drawn as visual geometry, so no ray sees it).
+- ``actuator_latency``: seconds a wheel command takes to reach the motors (the controller holds commands back that
+  many control ticks, controller.py).
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from agv_mujoco.worlds.mujoco.builder import VISUAL_GROUP
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 
 TYRE_GEOMS = ("wheel_left", "wheel_right")
@@ -26,6 +31,13 @@ def apply_to_spec(spec: mujoco.MjSpec, config: PhysicsConfig) -> None:
     if config.floor_friction is not None:
         for name in ("floor", *TYRE_GEOMS):
             spec.geom(name).friction[0] = config.floor_friction
+    if config.payload_mass > 0:
+        deck = spec.geom("deck")
+        height = 0.05
+        spec.body("agv").add_geom(name="payload", type=mujoco.mjtGeom.mjGEOM_BOX, mass=config.payload_mass,
+                                  size=[deck.size[0], deck.size[1], height],
+                                  pos=[deck.pos[0], deck.pos[1], deck.pos[2] + deck.size[2] + height],
+                                  contype=0, conaffinity=0, group=VISUAL_GROUP, rgba=[0.6, 0.45, 0.25, 1])
     if config.wheel_torque_limit is not None:
         for name in WHEEL_ACTUATORS:
             spec.actuator(name).forcerange = [-config.wheel_torque_limit, config.wheel_torque_limit]

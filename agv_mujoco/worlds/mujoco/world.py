@@ -25,6 +25,7 @@ from agv_mujoco.worlds.mujoco.controller import PhaseResult, WheelController, wr
 from agv_mujoco.worlds.mujoco.disturbances import RangeNoise, apply_to_spec
 from agv_mujoco.worlds.mujoco.frames import FrameRenderer, Ray
 from agv_mujoco.worlds.mujoco.lidar import Lidar
+from agv_mujoco.worlds.mujoco.odometry import WheelOdometry, commissioned_track
 from agv_mujoco.worlds.mujoco.rangefinders import Rangefinders
 from agv_mujoco.worlds.mujoco.sensing import neighbour_values
 
@@ -83,6 +84,8 @@ class MujocoWorld(World):
         self._thresholds = [layout.cell_size - offset for offset in rangefinder_offsets(self.spec)]
         self._ranges_time: float | None = None
         self._ranges: list[float] = []
+        self._track: float | None = None
+        """The odometry's commissioned effective track (odometry.py), measured once per built model."""
         self._root_qpos = int(self.model.joint("agv_root").qposadr[0])
         self._ride_height = float(self.model.body("agv").pos[2])
         self._encoder_adr = [int(self.model.sensor(f"wheel_{side}_vel").adr[0]) for side in ("left", "right")]
@@ -103,6 +106,12 @@ class MujocoWorld(World):
             lidar_noise = RangeNoise(self.config.rangefinder_noise, np.random.default_rng([seed, 1]))
         self._lidar = Lidar(self.model, self.data, lidar_noise)
         self.last_scan = None
+        if self.config.odometry:  # as the noise: its own stream, drawn only when odometry is on
+            if self._track is None:
+                self._track = commissioned_track(self.model, lambda d: WheelController(self.model, d, self.config))
+            ctl = self.controller
+            ctl.estimate = WheelOdometry(self.model, self.data, ctl.wheel_radius, self._track,
+                                         self.config.odometry_noise, np.random.default_rng(int(rng.integers(2 ** 63))))
         heading = self.config.start_heading_deg
         if heading is None:
             heading = 90.0 * int(rng.integers(4))
@@ -123,11 +132,14 @@ class MujocoWorld(World):
         self._ranges_time = None
         self._body_yaw = math.radians(heading_deg)
         self.controller.reset_counters()
+        if self.controller.estimate is not None:
+            self.controller.estimate.reset(x, y, self._body_yaw)
 
     # -- the World interface ------------------------------------------------------------------------------------
     @property
     def cell(self) -> Cell:
-        x, y, _ = self.controller.pose()
+        """The cell the AGV believes it is in: of its true pose, or with `odometry` of its estimate."""
+        x, y, _ = self.controller.believed_pose()
         return cell_at(self.layout, x, y)
 
     def ranges(self) -> list[float]:
@@ -145,7 +157,7 @@ class MujocoWorld(World):
         return [Ray(tuple(o), tuple(e), hit) for o, e, hit in self._rangefinders.rays(self.ranges())]
 
     def sense(self) -> Sensed:
-        _, _, yaw = self.controller.pose()
+        _, _, yaw = self.controller.believed_pose()
         return neighbour_values(self.ranges(), self._thresholds, yaw, self.cell, self.layout.goal)
 
     def scan(self, beams: int, max_range: float) -> Scan:
@@ -167,7 +179,7 @@ class MujocoWorld(World):
         cell's centre. `move` calls it once the way is clear; scripts/bench_physics.py times it bare."""
         ctl = self.controller
         here = self.cell
-        _, _, yaw = ctl.pose()
+        _, _, yaw = ctl.believed_pose()
         axis = AXIS_YAW[action]
         body_yaw = axis
         if self.config.reverse and abs(wrap(axis + math.pi - yaw)) < abs(wrap(axis - yaw)):
@@ -185,7 +197,7 @@ class MujocoWorld(World):
         """The physical figures of one move, for the env's `info` (documented in docs/physics.md)."""
         x, y, yaw = self.controller.pose()
         cx, cy = cell_centre(self.layout, cell)
-        return {
+        details = {
             "sim_time": float(self.data.time),
             "move_time": float(self.data.time - start_time),
             "physics_steps": phases.steps,
@@ -194,6 +206,10 @@ class MujocoWorld(World):
             "contacts_total": self.controller.touches,
             "timeout": phases.timeout,
         }
+        if self.controller.estimate is not None:  # how far the odometry estimate has drifted from the truth
+            ex, ey, eyaw = self.controller.estimate.pose()
+            details["odometry_error"] = (math.hypot(ex - x, ey - y), abs(math.degrees(wrap(eyaw - yaw))))
+        return details
 
     # -- views for recorders and renderers ----------------------------------------------------------------------
     def telemetry(self, rangefinders: bool = True) -> dict[str, Any]:
