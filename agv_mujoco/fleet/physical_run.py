@@ -35,6 +35,7 @@ from agv_mujoco.fleet.runner import FleetRun
 from agv_mujoco.layout import Layout
 from agv_mujoco.worlds.mujoco.builder import cell_centre
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
+from agv_mujoco.worlds.mujoco.controller import profile_time
 
 MAX_RETRIES = 3
 """Drives that end outside their last cell (a primitive timeout) are retried this often per AGV before the run
@@ -50,11 +51,15 @@ would otherwise start off its line."""
 
 def max_run_cells(config: PhysicsConfig, cell_size: float) -> int:
     """The longest straight run (cells, at least 1) whose ideal drive, accelerating to top speed and braking,
-    fits `TIMEOUT_SHARE` of the primitive timeout: a slower AGV gets shorter runs."""
-    v, a = config.max_speed, config.max_accel
-    budget = TIMEOUT_SHARE * config.timeout
+    fits `TIMEOUT_SHARE` of the primitive timeout for that drive (which grows with the drive: controller.py)."""
+    def ideal(cells: int) -> float:
+        return profile_time(cells * cell_size, config.max_speed, config.max_accel)
+
+    def timeout(cells: int) -> float:  # the controller's primitive timeout for that drive
+        return config.timeout_factor * ideal(cells) + config.timeout_slack
+
     cells = 1
-    while cells < MAX_RUN and (cells + 1) * cell_size / v + v / a <= budget:
+    while cells < MAX_RUN and ideal(cells + 1) <= TIMEOUT_SHARE * timeout(cells + 1):
         cells += 1
     return cells
 
