@@ -5,7 +5,7 @@
   with its id as text, locked to its frame, plus a goal pad), ``/tf`` (world -> ``agv{i}`` for every AGV), sampled
   `MCAP_HZ` times per simulated second; the scene is re-sent every `SCENE_PERIOD_S` so a seek rebuilds it, the MJCF
   travels as an attachment and the report as metadata.
-- **Video**: the top camera (`agv_mujoco.rendering.FrameRenderer`, shadows off), each AGV in its own colour with its
+- **Video**: the top camera (`worlds.mujoco.frames.FrameRenderer`, shadows off), each AGV in its own colour with its
   id drawn beside it, one frame every `VIDEO_PERIOD_S` simulated seconds at `VIDEO_FPS` (a 10x time-lapse).
 """
 
@@ -156,7 +156,8 @@ class FleetVideo:
         self._fleet: MujocoFleet | None = None
 
     def attach(self, fleet: MujocoFleet) -> None:
-        from agv_mujoco.rendering import FrameRenderer, VideoWriter
+        from agv_mujoco.rendering import VideoWriter
+        from agv_mujoco.worlds.mujoco.frames import FrameRenderer
 
         self._fleet = fleet
         self._renderer = FrameRenderer(fleet.model, *VIDEO_SIZE)
