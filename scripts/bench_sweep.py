@@ -22,15 +22,18 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import torch
 from bench_train import bench_sb3
 
 from agv_mujoco.agents import load_policy
+from agv_mujoco.agents.policy import read_checkpoint
 from agv_mujoco.agents.runtime import configure_cpu
 from agv_mujoco.training import TrainConfig, clear_run, train, train_many
 
-COMPARED = ("metrics.csv", "config.json", "policy.pt", "state.pt")
-"""The files a run must reproduce exactly (timing.csv and TensorBoard hold wall-clock times)."""
+COMPARED = ("metrics.csv", "config.json", "policy.pt")
+"""The files a run must reproduce byte for byte.  timing.csv and TensorBoard hold wall-clock times, and so does
+state.pt (its ``wall_s``, from which a resumed run's timing.csv continues): state.pt is compared without it."""
 
 
 def batched(configs: list[TrainConfig]) -> tuple[int, float]:
@@ -48,8 +51,24 @@ def sequential(configs: list[TrainConfig]) -> tuple[int, float]:
     return steps, wall
 
 
-def snapshot(configs: list[TrainConfig]) -> dict[str, bytes]:
-    return {f"{c.out}/{name}": (Path(c.out) / name).read_bytes() for c in configs for name in COMPARED}
+def snapshot(configs: list[TrainConfig]) -> dict[str, object]:
+    files: dict[str, object] = {f"{c.out}/{n}": (Path(c.out) / n).read_bytes() for c in configs for n in COMPARED}
+    for c in configs:
+        state = read_checkpoint(Path(c.out) / "state.pt")
+        del state["learner_state"]["wall_s"]
+        files[f"{c.out}/state.pt (without wall_s)"] = state
+    return files
+
+
+def same(a: object, b: object) -> bool:
+    """Equality through dicts, lists, arrays and tensors (what a checkpoint holds)."""
+    if isinstance(a, dict):
+        return isinstance(b, dict) and a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
+    if isinstance(a, list | tuple):
+        return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, torch.Tensor | np.ndarray):
+        return bool(np.array_equal(np.asarray(a), np.asarray(b)))
+    return a == b
 
 
 def same_as_alone(batch: TrainConfig, alone: TrainConfig) -> bool:
@@ -83,7 +102,7 @@ def main() -> None:
             for config in configs:
                 clear_run(config.out)
             batched(configs)
-            differing = [path for path, data in snapshot(configs).items() if first[path] != data]
+            differing = [path for path, data in snapshot(configs).items() if not same(first[path], data)]
     k_rate, seq_rate, sb3_rate = k_steps / k_wall, seq_steps / seq_wall, args.sb3_steps / sb3_wall
     print(f"{'learner':<44}{'env steps':>10}{'seconds':>10}{'steps/s':>10}")
     print(f"{f'agv-mujoco {args.algo}, K = {args.seeds} batched, 1 process':<44}{k_steps:>10}{k_wall:>10.1f}"
@@ -96,7 +115,7 @@ def main() -> None:
     print(f"batched seeds identical to their K = 1 runs (metrics.csv, final weights): "
           f"{f'no, seeds {not_alike}' if not_alike else 'yes'}")
     if differing is not None:
-        print(f"determinism (batched run twice, {', '.join(COMPARED)} of every seed): "
+        print(f"determinism (batched run twice, {', '.join(COMPARED)}, state.pt without wall_s, every seed): "
               f"{'identical' if not differing else 'DIFFER: ' + ', '.join(differing)}")
 
 
