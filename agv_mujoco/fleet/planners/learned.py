@@ -19,6 +19,33 @@ from agv_mujoco.fleet.planners.base import Planner
 from agv_mujoco.scan import Scan, beam_angles, cast_on_grid
 
 
+def fleet_observations(fleet: FleetGrid, config: mdp.MDPConfig) -> np.ndarray:
+    """Every AGV's observation under `config` (its observation kind and extension), the other AGVs as obstacles."""
+    obs = fleet.observations()
+    if config.observation_extension == "none" and not config.senses_scan:
+        return obs
+    cells, goals = fleet.rc(fleet.cells).tolist(), fleet.rc(fleet.goals).tolist()
+    occupied = fleet.layout.obstacles.copy()
+    occupied.ravel()[fleet.cells] = True
+    rows = []
+    for o, cell, goal in zip(obs, map(tuple, cells), map(tuple, goals), strict=True):
+        sensing = None
+        if config.senses_scan:
+            sensing = mdp.sensing_features(cell, goal, _scan(fleet, config, occupied, cell), fleet.layout.cell_size,
+                                           fleet.layout.centre(cell), config)
+        rows.append(mdp.observation(cell, goal, (fleet.rows, fleet.cols), tuple(o[2:6]), config, sensing))
+    return np.stack(rows)
+
+
+def _scan(fleet: FleetGrid, config: mdp.MDPConfig, occupied: np.ndarray, cell: tuple[int, int]) -> Scan:
+    """The LiDAR sweep from `cell` with every other AGV in the way (the grid world's exact casting)."""
+    s = fleet.layout.cell_size
+    occupied[cell] = False
+    ranges = cast_on_grid(occupied, cell, config.lidar_beams, config.lidar_range)
+    occupied[cell] = True
+    return Scan(fleet.layout.centre(cell), beam_angles(config.lidar_beams), ranges * s, config.lidar_range * s)
+
+
 class LearnedPlanner(Planner):
     name = "learned"
 
@@ -28,29 +55,7 @@ class LearnedPlanner(Planner):
 
     def observations(self, fleet: FleetGrid) -> np.ndarray:
         """Every AGV's observation in the policy's own MDP settings."""
-        obs = fleet.observations()
-        config = self.mdp_config
-        if config.observation_extension == "none" and not config.senses_scan:
-            return obs
-        cells, goals = fleet.rc(fleet.cells).tolist(), fleet.rc(fleet.goals).tolist()
-        occupied = fleet.layout.obstacles.copy()
-        occupied.ravel()[fleet.cells] = True
-        rows = []
-        for o, cell, goal in zip(obs, map(tuple, cells), map(tuple, goals), strict=True):
-            sensing = None
-            if config.senses_scan:
-                sensing = mdp.sensing_features(cell, goal, self._scan(fleet, occupied, cell), fleet.layout.cell_size,
-                                               fleet.layout.centre(cell), config)
-            rows.append(mdp.observation(cell, goal, (fleet.rows, fleet.cols), tuple(o[2:6]), config, sensing))
-        return np.stack(rows)
-
-    def _scan(self, fleet: FleetGrid, occupied: np.ndarray, cell: tuple[int, int]) -> Scan:
-        """The LiDAR sweep from `cell` with every other AGV in the way (the grid world's exact casting)."""
-        config, s = self.mdp_config, fleet.layout.cell_size
-        occupied[cell] = False
-        ranges = cast_on_grid(occupied, cell, config.lidar_beams, config.lidar_range)
-        occupied[cell] = True
-        return Scan(fleet.layout.centre(cell), beam_angles(config.lidar_beams), ranges * s, config.lidar_range * s)
+        return fleet_observations(fleet, self.mdp_config)
 
     def plan(self, fleet: FleetGrid) -> np.ndarray:
         obs = self.observations(fleet)
