@@ -1,6 +1,6 @@
 """A fleet policy trained with parameter sharing on the project's DQN core (issue 15, item 6).
 
-    python scripts/train_fleet_policy.py [--agvs 8] [--steps 20000] [--seed 0] [--out policies/fleet-shared-8.pt]
+    python scripts/train_fleet_policy.py [--agvs 8] [--steps 20000] [--seed 0] [--out runs/fleet-shared-8.pt]
 
 One `DQNLearner` (the `bper` preset) learns from every AGV of a `FleetGrid` at once: each AGV acts on its own
 observation (Eq. 2 with the other AGVs as obstacles, plus the "position" extension so one map's goals can be told
@@ -32,7 +32,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20000, help="fleet steps (each gives one transition per AGV)")
     parser.add_argument("--segment", type=int, default=200, help="fleet steps per schedule update")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("policies/fleet-shared-8.pt"))
+    parser.add_argument("--out", type=Path, default=Path("runs/fleet-shared-8.pt"))
     args = parser.parse_args()
     layout = load_named(args.map)
     mdp_config = MDPConfig(observation_extension="position")

@@ -91,3 +91,17 @@ def test_learned_lidar_view_sees_other_agvs_and_equals_the_single_agv_env_alone(
     crowded = planner.observations(fleet)[0]
     assert crowded[5] == -1 and alone[5] != -1
     assert crowded[6 + 3:].sum() < alone[6 + 3:].sum()
+
+
+def test_parameter_shared_training_writes_a_policy_the_fleet_runs(tmp_path, small_warehouse):
+    import subprocess
+    import sys
+
+    out = tmp_path / "shared.pt"
+    script = Path(__file__).resolve().parents[1] / "scripts" / "train_fleet_policy.py"
+    subprocess.run([sys.executable, str(script), "--agvs", "3", "--steps", "60", "--segment", "30", "--out", str(out)],
+                   check=True, capture_output=True)
+    planner = LearnedPlanner(load_policy(out))
+    assert planner.mdp_config.observation_extension == "position"
+    report = run_grid(small_warehouse, 3, planner, 20, seed=0).report
+    assert report["steps"] == 20 and report["bumps"] == 0
