@@ -15,6 +15,11 @@ def run_cli(capsys, argv: list[str]) -> tuple[int, str, str]:
     return code, out, err
 
 
+def agv(capsys, *argv: str) -> tuple[int, str, str]:
+    """`run_cli` with the arguments written out, as the command line reads: ``agv(capsys, "map", "check", f)``."""
+    return run_cli(capsys, list(argv))
+
+
 def one_line(err: str) -> str:
     """The single stderr line of a refused command (asserting there is exactly one and no traceback)."""
     lines = err.strip().splitlines()

@@ -6,18 +6,9 @@ import subprocess
 import sys
 
 import pytest
+from cli_helpers import agv as run
 
-from agv_mujoco.cli import main
 from agv_mujoco.layout import Layout
-
-
-def run(capsys, *argv: str) -> tuple[int, str, str]:
-    try:
-        code = main(list(argv))
-    except SystemExit as exc:  # argparse errors and --help
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_generate_show_check(tmp_path, capsys) -> None:

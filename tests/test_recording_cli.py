@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import pytest
+from cli_helpers import agv as run
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from recording_helpers import record_run
@@ -14,15 +15,6 @@ from recording_helpers import record_run
 from agv_mujoco.cli import main
 from agv_mujoco.recording import LogScan
 from agv_mujoco.recording.inspection import episode_steps
-
-
-def run(capsys, *argv: str) -> tuple[int, str, str]:
-    try:
-        code = main(list(argv))
-    except SystemExit as exc:  # argparse errors
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.fixture(scope="module")

@@ -5,22 +5,13 @@ from __future__ import annotations
 import json
 
 import pytest
+from cli_helpers import agv as run
 from recording_helpers import record_run
 
-from agv_mujoco.cli import main
 from agv_mujoco.recording import topics
 from agv_mujoco.recording.figures import episode_table
 from agv_mujoco.recording.foxglove_layout import SHIPPED, layout_for, layout_json
 from agv_mujoco.recording.recorder import GRID_STEP_S
-
-
-def run(capsys, *argv: str) -> tuple[int, str, str]:
-    try:
-        code = main(list(argv))
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 @pytest.fixture(scope="module")
