@@ -1,6 +1,7 @@
-"""Success and path agreement of one policy against each physical disturbance: rangefinder noise, wheel-odometry
-noise (odometry on), actuator latency, payload, floor friction (wheel slip), the wheel torque limit and the cell
-size, one at a time, the others nominal.  Prints a table and draws a PNG.
+"""Success and path agreement of one policy against each physical disturbance: rangefinder noise, odometry (the
+encoder noise with the shipped encoders + gyro, with encoders only and with floor codes; the gyro bias), actuator
+latency, payload, floor friction (wheel slip), the wheel torque limit and the cell size, one at a time, the others
+nominal.  Prints a table and draws a PNG.
 
 Every level runs the same tasks (`agv_mujoco.transfer.make_tasks`), so the grid column is the same policy on the
 same tasks at every level and only the physical world changes.
@@ -16,6 +17,8 @@ from __future__ import annotations
 
 import argparse
 import json
+from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from pathlib import Path
 from typing import Any
 
@@ -24,19 +27,40 @@ from agv_mujoco.atomic import atomic_write_text
 from agv_mujoco.maps import with_cell_size
 from agv_mujoco.transfer import transfer
 
-SWEEPS: dict[str, tuple[str, str, list[float]]] = {
-    "rangefinder_noise": ("rangefinder noise std (m)", "nominal 0", [0.0, 0.05, 0.1, 0.2, 0.3, 0.5]),
-    "floor_friction": ("tyre-floor friction", "nominal 1.0", [1.0, 0.5, 0.3, 0.2, 0.1, 0.05]),
-    "odometry_noise": ("odometry on: encoder noise (relative)", "default 0.01", [0.0, 0.01, 0.02, 0.05, 0.1]),
-    "actuator_latency": ("actuator latency (s)", "nominal 0", [0.0, 0.02, 0.06, 0.1, 0.2]),
-    "payload_mass": ("payload (kg)", "nominal 0", [0.0, 20.0, 50.0, 100.0]),
-    "wheel_torque_limit": ("wheel torque limit (N m)", "nominal 12", [12.0, 6.0, 4.0, 2.0, 1.0, 0.5]),
-    "cell_size": ("cell size (m)", "nominal 1", [0.75, 1.0, 2.0, 3.5, 5.0]),
+
+@dataclass(frozen=True)
+class Sweep:
+    """One panel: the setting it varies (a `PhysicsConfig` field, or ``cell_size`` for the map spec's ``@METRES``),
+    its levels, and the settings it needs beside it (the odometry noise means nothing with odometry off)."""
+
+    field: str
+    label: str
+    nominal: str
+    levels: list[float]
+    extra: dict[str, Any] = dataclass_field(default_factory=dict)
+
+
+ODOMETRY = {"odometry": True}
+SWEEPS: dict[str, Sweep] = {
+    "rangefinder_noise": Sweep("rangefinder_noise", "rangefinder noise std (m)", "nominal 0",
+                               [0.0, 0.05, 0.1, 0.2, 0.3, 0.5]),
+    "floor_friction": Sweep("floor_friction", "tyre-floor friction", "nominal 1.0", [1.0, 0.5, 0.3, 0.2, 0.1, 0.05]),
+    "odometry_noise": Sweep("odometry_noise", "odometry (encoders + gyro): encoder noise", "default 0.01",
+                            [0.0, 0.01, 0.02, 0.05, 0.1], ODOMETRY),
+    "odometry_noise_encoders_only": Sweep("odometry_noise", "odometry, encoders only: encoder noise", "default 0.01",
+                                          [0.0, 0.01, 0.02, 0.05, 0.1], {**ODOMETRY, "odometry_gyro": False}),
+    "odometry_noise_floor_codes": Sweep("odometry_noise", "odometry + floor codes: encoder noise", "default 0.01",
+                                        [0.0, 0.01, 0.02, 0.05, 0.1], {**ODOMETRY, "floor_codes": True}),
+    "gyro_bias": Sweep("gyro_bias", "odometry: gyro bias std (deg/s)", "default 0.003",
+                       [0.0, 0.003, 0.01, 0.03, 0.1], ODOMETRY),
+    "actuator_latency": Sweep("actuator_latency", "actuator latency (s)", "nominal 0", [0.0, 0.02, 0.06, 0.1, 0.2]),
+    "payload_mass": Sweep("payload_mass", "payload (kg)", "nominal 0", [0.0, 20.0, 50.0, 100.0]),
+    "wheel_torque_limit": Sweep("wheel_torque_limit", "wheel torque limit (N m)", "nominal 12",
+                                [12.0, 6.0, 4.0, 2.0, 1.0, 0.5]),
+    "cell_size": Sweep("cell_size", "cell size (m)", "nominal 1", [0.75, 1.0, 2.0, 3.5, 5.0]),
 }
-EXTRA = {"odometry_noise": {"odometry": True}}
-"""Settings a sweep needs beside its own (the odometry noise means nothing with odometry off)."""
 MAP_SETTINGS = {"cell_size"}
-"""Sweeps that change the map spec rather than the physics."""
+"""Settings of the map spec rather than the physics."""
 
 
 def sweep(policy_path: Path, map_spec: str, tasks: int, seed: int, workers: int,
@@ -44,12 +68,13 @@ def sweep(policy_path: Path, map_spec: str, tasks: int, seed: int, workers: int,
     """One row per (disturbance, level) with the transfer summary's figures; `on_row(rows)` after each."""
     policy = load_policy(policy_path)
     rows = []
-    for name, (_, _, levels) in SWEEPS.items():
+    for name, setting in SWEEPS.items():
         if only and name not in only:
             continue
-        for level in levels:
-            spec = with_cell_size(map_spec, level) if name in MAP_SETTINGS else map_spec
-            physics = {} if name in MAP_SETTINGS else {**EXTRA.get(name, {}), name: level}
+        for level in setting.levels:
+            on_map = setting.field in MAP_SETTINGS
+            spec = with_cell_size(map_spec, level) if on_map else map_spec
+            physics = {} if on_map else {**setting.extra, setting.field: level}
             report = transfer(policy, spec, tasks=tasks, seed=seed, physics=physics, workers=workers,
                               max_steps=max_steps)
             s = report["summary"]
@@ -83,7 +108,7 @@ def draw(rows: list[dict[str, Any]], out: Path, title: str) -> None:
     for ax in axes[len(swept):]:
         ax.set_visible(False)
     for ax, name in zip(axes, swept, strict=False):
-        label, nominal, _ = SWEEPS[name]
+        label, nominal = SWEEPS[name].label, SWEEPS[name].nominal
         mine = [r for r in rows if r["disturbance"] == name]
         levels = [r["level"] for r in mine]
         ax.plot(levels, [r["success_grid"] for r in mine], "k--", label="success, grid")

@@ -75,7 +75,8 @@ def test_agv_file_loads_on_its_own_and_has_its_parts():
     model = mujoco.MjModel.from_xml_path(str(agv_model_path()))
     assert model.nu == 2 and {model.actuator(i).name for i in range(2)} == {"wheel_left", "wheel_right"}
     assert model.joint("wheel_left").type == mujoco.mjtJoint.mjJNT_HINGE
-    assert [model.sensor(i).name for i in range(model.nsensor)] == ["touch", "wheel_left_vel", "wheel_right_vel"]
+    assert [model.sensor(i).name for i in range(model.nsensor)] == ["touch", "wheel_left_vel", "wheel_right_vel",
+                                                                   "imu_gyro"]
     assert {"range_front", "range_left", "range_back", "range_right"} <= {model.site(i).name
                                                                           for i in range(model.nsite)}
     for caster in ("caster_front", "caster_back"):

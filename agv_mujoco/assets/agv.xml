@@ -85,6 +85,13 @@
       <site name="range_right" class="range" pos="0 -0.18 0.135" zaxis="0 -1 0"/>
       <!-- Planar LiDAR (worlds/mujoco/lidar.py casts its beams with mj_multiRay): on the chassis axis, so it turns in
            place with the AGV, and above the deck and wheel tops, below the walls (0.5 m) and shelves. -->
+      <!-- IMU at the chassis centre: its gyro's z axis is the yaw rate the odometry integrates
+           (worlds/mujoco/odometry.py). -->
+      <site name="imu" type="box" size="0.02 0.02 0.005" pos="0 0 0.03" rgba="0.2 0.6 0.2 1" group="4"/>
+      <!-- Downward camera under the chassis centre that reads the floor codes at cell centres, when they are on
+           (worlds/mujoco/floor_codes.py); its x axis is the chassis front. -->
+      <site name="floor_camera" type="cylinder" size="0.01 0.002" pos="0 0 -0.015" euler="180 0 0" rgba="0.1 0.1 0.1 1"
+            group="4"/>
       <site name="lidar" type="cylinder" size="0.03 0.01" pos="0 0 0.17" rgba="0.1 0.1 0.1 1" group="4"/>
       <!-- Chase camera: follows the AGV's position from above, keeps a fixed world orientation so turns do not swing
            it. 5 m up and 0.7 m behind, its line of sight to the AGV is 0.27 m from the AGV's centre at the racks'
@@ -123,5 +130,7 @@
     <!-- Wheel encoders (rad/s), what a real drive reports; telemetry reads them. -->
     <jointvel name="wheel_left_vel" joint="wheel_left"/>
     <jointvel name="wheel_right_vel" joint="wheel_right"/>
+    <!-- Chassis gyro (rad/s, site frame): the heading source of the odometry. -->
+    <gyro name="imu_gyro" site="imu"/>
   </sensor>
 </mujoco>

@@ -70,6 +70,25 @@ class PhysicsConfig:
     (odometry.py); off by default."""
     odometry_noise: NonNegativeFloat = 0.01
     """With `odometry`: std of the relative error of each wheel's encoder increment per control tick."""
+    odometry_gyro: bool = True
+    """With `odometry`: the heading from the chassis gyro (`odometry.Gyro`) rather than from the difference of the
+    wheel encoders, which slip unseen when the AGV turns in place; distance comes from the encoders either way."""
+    gyro_noise_density: NonNegativeFloat = 0.014
+    """Gyro white rate noise (deg/s/sqrt(Hz)): a consumer-grade MEMS IMU's (Bosch BMI088: 0.014)."""
+    gyro_bias: NonNegativeFloat = 0.003
+    """Std (deg/s) of the gyro bias left after the standstill calibration, drawn per reset: about 10 deg/h, five times
+    the BMI088's bias stability."""
+    gyro_scale_error: NonNegativeFloat = 0.002
+    """Std of the gyro's relative scale-factor error, drawn per reset (0.2 %)."""
+    floor_codes: bool = False
+    """With `odometry`: a 2-D code on the floor at every free cell centre, read by a downward camera under the AGV
+    that replaces the estimate with the measured pose (floor_codes.py, as Kiva-style AGVs); off by default."""
+    floor_code_range: PositiveFloat = 0.04
+    """How far (m) the camera may be from a code's centre and still read it: its field of view less the code."""
+    floor_code_noise: NonNegativeFloat = 0.002
+    """Std (m) of the camera's measured offset from a code, per axis."""
+    floor_code_heading_noise_deg: NonNegativeFloat = 0.2
+    """Std (deg) of the camera's measured heading relative to a code."""
 
     def __post_init__(self) -> None:
         check_fields(self)  # each field's declared type and range

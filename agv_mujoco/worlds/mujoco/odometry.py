@@ -1,25 +1,44 @@
-"""Wheel odometry: the AGV's pose integrated from its wheel encoders, with noise, instead of read from the simulator.
+"""Dead reckoning: the AGV's pose from its own sensors, with their noise, instead of read from the simulator.
 
-A real AGV does not know its true pose; it integrates its encoders.  With ``PhysicsConfig.odometry`` on, the world
-reports the cell of this estimate and the controller steers on it, so encoder noise (and any wheel slip, which the
-encoders cannot see) drifts the AGV away from where it believes it is, as on the real vehicle.
+A real AGV does not know its true pose. With ``PhysicsConfig.odometry`` on, the world reports the cell of this
+estimate and the controller steers on it, so sensor noise and any wheel slip (which encoders cannot see) drift the
+AGV away from where it believes it is, as on the real vehicle. The estimate is what a warehouse AGV runs:
 
-At every control tick each wheel's angle increment (the hinge joint, what an encoder counts) is scaled by
-``1 + N(0, odometry_noise^2)`` (a relative error per increment: tyre wear, encoder quantisation), and the
-differential-drive model turns the two increments into a pose step: ``ds = r (dl + dr) / 2``,
-``dyaw = r (dr - dl) / track``, integrated at the mid-point heading.
+- **distance from the wheel encoders.** At every control tick each wheel's angle increment (the hinge joint, what
+  an encoder counts) is scaled by ``1 + N(0, odometry_noise^2)`` (a relative error per increment: tyre wear,
+  encoder quantisation); the travel is ``ds = r (dl + dr) / 2``.
+- **heading from the gyro** (`Gyro`, ``odometry_gyro``, on by default): the chassis IMU's yaw rate, sampled once
+  per tick and integrated with the trapezoidal rule, with white rate noise, a residual bias and a scale-factor
+  error. Encoder heading (``dyaw = r (dr - dl) / track``) is the fallback when the gyro is off: it is poor for an
+  AGV that turns in place, because the tyres slip under the combined torsional and braking load in a way the
+  encoders do not see (a quarter turn that starts while the AGV still rolls at a few cm/s turns 3-5 degrees more
+  than the encoders say; docs/physics.md), which is why real AGVs carry a gyro.
+- **floor codes** (`floor_codes.FloorCodeReader`, ``floor_codes``, off by default): a downward camera reads the
+  2-D code at a cell centre when it passes within range and replaces the estimate with the measured pose, as
+  Kiva-style AGVs do.
 
-``track`` is the *effective* track, commissioned as on a real AGV (`commissioned_track`): the tyres' contact patches
-scrub when the AGV turns in place, so it turns about 2 % less than its wheel centres' 0.30 m track implies; an
-uncalibrated estimate would gain ~2 degrees of heading error per quarter turn.
+Each tick's step is integrated as an exact circular arc: the chord ``ds sinc(dyaw / 2)`` along the mid-point
+heading.
+
+``track`` (used only for encoder heading) is the *effective* track, commissioned as on a real AGV
+(`commissioned_track`): the tyres' contact patches scrub when the AGV turns in place.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Protocol
 
 import mujoco
 import numpy as np
+
+from agv_mujoco.worlds.mujoco.config import PhysicsConfig
+
+
+class PoseFix(Protocol):
+    """An absolute pose sensor (floor_codes.FloorCodeReader): a measured (x, y, yaw), or None when it sees nothing."""
+
+    def read(self) -> tuple[float, float, float] | None: ...
 
 
 def commissioned_track(model: mujoco.MjModel, controller_factory, turns: int = 4) -> float:
@@ -41,20 +60,63 @@ def commissioned_track(model: mujoco.MjModel, controller_factory, turns: int = 4
     return controller.track * encoder_turn / true_turn
 
 
+class Gyro:
+    """The yaw axis of the chassis IMU (the ``imu_gyro`` sensor of agv.xml), read once per control tick.
+
+    A reading is ``(1 + scale) * rate + bias + N(0, (density * sqrt(hz))^2)`` rad/s: white rate noise of the given
+    noise density (the sensor's angle random walk), and a scale-factor error and a bias drawn per reset, what
+    remains after the factory calibration and the standstill bias estimate an AGV makes when it stops.
+    `delta_yaw` integrates two consecutive readings with the trapezoidal rule."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, config: PhysicsConfig, rng: np.random.Generator,
+                 prefix: str = "") -> None:
+        self.data, self.rng = data, rng
+        self._adr = int(model.sensor(f"{prefix}imu_gyro").adr[0]) + 2  # the site's z axis: the chassis yaw rate
+        self._dt = config.steps_per_tick * model.opt.timestep
+        self._white = math.radians(config.gyro_noise_density) * math.sqrt(1.0 / self._dt)
+        self._bias_std, self._scale_std = math.radians(config.gyro_bias), config.gyro_scale_error
+        self.bias = self.scale = 0.0
+        self._last = 0.0
+
+    def reset(self) -> None:
+        self.bias = self._bias_std * float(self.rng.standard_normal())
+        self.scale = self._scale_std * float(self.rng.standard_normal())
+        self._last = self._read()
+
+    def _read(self) -> float:
+        rate = float(self.data.sensordata[self._adr])
+        return (1.0 + self.scale) * rate + self.bias + self._white * float(self.rng.standard_normal())
+
+    def delta_yaw(self) -> float:
+        """Yaw turned since the last call (rad)."""
+        now = self._read()
+        delta = 0.5 * (self._last + now) * self._dt
+        self._last = now
+        return delta
+
+
 class WheelOdometry:
-    """The pose estimate of one AGV, updated once per control tick from its wheel joint angles."""
+    """The pose estimate of one AGV, updated once per control tick from its wheel joint angles, its gyro (when it
+    has one) and absolute fixes (when a `PoseFix` sensor sees something)."""
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, wheel_radius: float, track: float, noise: float,
-                 rng: np.random.Generator, prefix: str = "") -> None:
+                 rng: np.random.Generator, prefix: str = "", gyro: Gyro | None = None,
+                 fixes: PoseFix | None = None) -> None:
         self.data, self.radius, self.track, self.noise, self.rng = data, wheel_radius, track, noise, rng
+        self.gyro, self.fixes = gyro, fixes
         self._adr = [int(model.joint(f"{prefix}wheel_{side}").qposadr[0]) for side in ("left", "right")]
         self.x = self.y = self.yaw = 0.0
         self._angles = (0.0, 0.0)
+        self.fix_count = 0
+        """Absolute fixes taken since the last reset."""
 
     def reset(self, x: float, y: float, yaw: float) -> None:
         """Start from a known pose (the AGV is placed on a cell centre at a known heading)."""
         self.x, self.y, self.yaw = x, y, yaw
         self._angles = self._read()
+        self.fix_count = 0
+        if self.gyro is not None:
+            self.gyro.reset()
 
     def _read(self) -> tuple[float, float]:
         q = self.data.qpos
@@ -68,11 +130,16 @@ class WheelOdometry:
             dl, dr = (d * (1.0 + self.noise * float(e)) for d, e in zip((dl, dr), self.rng.standard_normal(2),
                                                                          strict=True))
         ds = self.radius * (dl + dr) / 2
-        dyaw = self.radius * (dr - dl) / self.track
+        dyaw = self.gyro.delta_yaw() if self.gyro is not None else self.radius * (dr - dl) / self.track
+        chord = ds if abs(dyaw) < 1e-9 else ds * math.sin(dyaw / 2) / (dyaw / 2)
         mid = self.yaw + dyaw / 2
-        self.x += ds * math.cos(mid)
-        self.y += ds * math.sin(mid)
+        self.x += chord * math.cos(mid)
+        self.y += chord * math.sin(mid)
         self.yaw = math.remainder(self.yaw + dyaw, 2 * math.pi)
+        fix = self.fixes.read() if self.fixes is not None else None
+        if fix is not None:
+            self.x, self.y, self.yaw = fix
+            self.fix_count += 1
 
     def pose(self) -> tuple[float, float, float]:
         return self.x, self.y, self.yaw

@@ -23,9 +23,10 @@ from agv_mujoco.worlds.mujoco.builder import build_spec, cell_at, cell_centre, c
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.controller import PhaseResult, WheelController, wrap
 from agv_mujoco.worlds.mujoco.disturbances import RangeNoise, apply_to_spec
+from agv_mujoco.worlds.mujoco.floor_codes import FloorCodeReader, add_to_spec
 from agv_mujoco.worlds.mujoco.frames import FrameRenderer, Ray
 from agv_mujoco.worlds.mujoco.lidar import Lidar
-from agv_mujoco.worlds.mujoco.odometry import WheelOdometry, commissioned_track
+from agv_mujoco.worlds.mujoco.odometry import Gyro, WheelOdometry, commissioned_track
 from agv_mujoco.worlds.mujoco.rangefinders import Rangefinders
 from agv_mujoco.worlds.mujoco.sensing import neighbour_values
 
@@ -76,6 +77,8 @@ class MujocoWorld(World):
         check_cell_size(layout.cell_size, self.config.rangefinder_range)
         self.spec = build_spec(layout, self.config.timestep)
         apply_to_spec(self.spec, self.config)
+        if self.config.odometry and self.config.floor_codes:
+            add_to_spec(self.spec, layout)
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         self.controller = WheelController(self.model, self.data, self.config)
@@ -106,16 +109,25 @@ class MujocoWorld(World):
             lidar_noise = RangeNoise(self.config.rangefinder_noise, np.random.default_rng([seed, 1]))
         self._lidar = Lidar(self.model, self.data, lidar_noise)
         self.last_scan = None
-        if self.config.odometry:  # as the noise: its own stream, drawn only when odometry is on
-            if self._track is None:
-                self._track = commissioned_track(self.model, lambda d: WheelController(self.model, d, self.config))
-            ctl = self.controller
-            ctl.estimate = WheelOdometry(self.model, self.data, ctl.wheel_radius, self._track,
-                                         self.config.odometry_noise, np.random.default_rng(int(rng.integers(2 ** 63))))
+        if self.config.odometry:  # as the noise: its own streams, drawn only when odometry is on
+            self.controller.estimate = self._odometry(layout, int(rng.integers(2 ** 63)))
         heading = self.config.start_heading_deg
         if heading is None:
             heading = 90.0 * int(rng.integers(4))
         self.place(start, heading)
+
+    def _odometry(self, layout: Layout, seed: int) -> WheelOdometry:
+        """The dead-reckoning estimate the odometry options ask for (odometry.py), its sensors' noise drawn from
+        `seed`: encoders always, the gyro for heading or the commissioned encoder track, floor codes if on."""
+        cfg, ctl = self.config, self.controller
+        gyro = Gyro(self.model, self.data, cfg, np.random.default_rng([seed, 1])) if cfg.odometry_gyro else None
+        if gyro is None and self._track is None:
+            self._track = commissioned_track(self.model, lambda d: WheelController(self.model, d, cfg))
+        codes = None
+        if cfg.floor_codes:
+            codes = FloorCodeReader(self.model, self.data, layout, cfg, np.random.default_rng([seed, 2]))
+        return WheelOdometry(self.model, self.data, ctl.wheel_radius, self._track or ctl.track, cfg.odometry_noise,
+                             np.random.default_rng(seed), gyro=gyro, fixes=codes)
 
     def place(self, cell: Cell, heading_deg: float) -> None:
         """Put the AGV at rest on a cell centre with a heading (0 faces +x): tests and resets start from here."""
@@ -209,6 +221,7 @@ class MujocoWorld(World):
         if self.controller.estimate is not None:  # how far the odometry estimate has drifted from the truth
             ex, ey, eyaw = self.controller.estimate.pose()
             details["odometry_error"] = (math.hypot(ex - x, ey - y), abs(math.degrees(wrap(eyaw - yaw))))
+            details["odometry_fixes"] = self.controller.estimate.fix_count
         return details
 
     # -- views for recorders and renderers ----------------------------------------------------------------------
