@@ -24,8 +24,8 @@ import torch
 
 from agv_mujoco.agents.exploration import AdaptiveTemperature, EpsilonSchedule, select_action
 from agv_mujoco.agents.network import NetSpec, QNetwork
-from agv_mujoco.agents.replay import PrioritizedReplay, UniformReplay
-from agv_mujoco.agents.runtime import configure_cpu
+from agv_mujoco.agents.replay import Batch, PrioritizedReplay, UniformReplay
+from agv_mujoco.agents.runtime import configure_cpu, flush_denormals
 from agv_mujoco.typed_config import (
     LayerSizes,
     NonNegativeFloat,
@@ -202,6 +202,8 @@ class DQNLearner:
         self._gamma = torch.tensor([c.gamma for c in configs], dtype=torch.float32).view(len(seeds), 1)
         self._double = torch.tensor([c.double for c in configs]).view(column)
         self._mask = torch.tensor([c.mask_blocked for c in configs]).view(column)
+        self._batch: dict[str, np.ndarray] | None = None
+        self._slices: list[Batch] = []
 
     @property
     def k(self) -> int:
@@ -209,7 +211,7 @@ class DQNLearner:
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """Q of every member for its own observations ``[K, N, obs_dim] -> [K, N, n_actions]``."""
-        with torch.no_grad():
+        with torch.no_grad(), flush_denormals():
             return self.online(torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32))).numpy()
 
     def act(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -248,24 +250,28 @@ class DQNLearner:
         return loss
 
     def sample(self) -> tuple[dict[str, torch.Tensor], list[np.ndarray | None]]:
-        """One mini-batch per member, stacked member-major, and the replay slots it came from (for the priority
-        updates); an inactive member gets zeros and weight 0."""
-        c, obs_dim = self.config, self.spec.obs_dim
-        empty = {"obs": np.zeros((c.batch_size, obs_dim), np.float32), "actions": np.zeros(c.batch_size, np.int64),
-                 "rewards": np.zeros(c.batch_size, np.float32), "next_obs": np.zeros((c.batch_size, obs_dim),
-                                                                                     np.float32),
-                 "dones": np.zeros(c.batch_size, np.float32), "weights": np.zeros(c.batch_size, np.float32)}
-        parts, indices = [], []
-        for m in self.members:
+        """One mini-batch per member, member-major ``[K, B, ...]``, and the replay slots it came from (for the
+        priority updates); an inactive member's slice is zeros with weight 0.  The arrays are reused from update to
+        update (each member's buffer writes its slice in place), and the tensors share their memory."""
+        c, k = self.config, self.k
+        if self._batch is None:
+            self._batch = {"obs": np.zeros((k, c.batch_size, self.spec.obs_dim), np.float32),
+                           "actions": np.zeros((k, c.batch_size), np.int64),
+                           "rewards": np.zeros((k, c.batch_size), np.float32),
+                           "next_obs": np.zeros((k, c.batch_size, self.spec.obs_dim), np.float32),
+                           "dones": np.zeros((k, c.batch_size), np.float32),
+                           "weights": np.zeros((k, c.batch_size), np.float32)}
+            self._slices = [Batch(indices=np.zeros(0, np.int64), **{key: a[i] for key, a in self._batch.items()})
+                            for i in range(k)]
+        indices: list[np.ndarray | None] = []
+        for m, out in zip(self.members, self._slices, strict=True):
             if m.active:
-                b = m.buffer.sample(c.batch_size, m.rng)
-                parts.append({"obs": b.obs, "actions": b.actions, "rewards": b.rewards, "next_obs": b.next_obs,
-                              "dones": b.dones, "weights": b.weights})
-                indices.append(b.indices)
+                indices.append(m.buffer.sample(c.batch_size, m.rng, out).indices)
             else:
-                parts.append(empty)
+                for array in (out.obs, out.actions, out.rewards, out.next_obs, out.dones, out.weights):
+                    array[...] = 0
                 indices.append(None)
-        return {key: torch.from_numpy(np.stack([p[key] for p in parts])) for key in empty}, indices
+        return {key: torch.from_numpy(a) for key, a in self._batch.items()}, indices
 
     def targets(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """y = r + gamma (1 - done) Q_target(s', a*), a* from the target (vanilla) or online (double) network,
@@ -288,19 +294,20 @@ class DQNLearner:
         indices: list[np.ndarray | None] = [None] * self.k
         if batch is None:
             batch, indices = self.sample()
-        y = self.targets(batch)
-        q = self.online(batch["obs"]).gather(2, batch["actions"].unsqueeze(2)).squeeze(2)
-        if c.loss == "huber":
-            per_sample = torch.nn.functional.huber_loss(q, y, reduction="none", delta=c.huber_delta)
-        else:
-            per_sample = (q - y).square()
-        member_loss = (batch["weights"] * per_sample).mean(dim=1)
-        self.online.zero_grad(set_to_none=True)
-        member_loss.sum().backward()
-        if c.max_grad_norm is not None:
-            self._clip_gradients(c.max_grad_norm)
-        for optimizer in self.optimizers:
-            optimizer.step()
+        with flush_denormals():
+            y = self.targets(batch)
+            q = self.online(batch["obs"]).gather(2, batch["actions"].unsqueeze(2)).squeeze(2)
+            if c.loss == "huber":
+                per_sample = torch.nn.functional.huber_loss(q, y, reduction="none", delta=c.huber_delta)
+            else:
+                per_sample = (q - y).square()
+            member_loss = (batch["weights"] * per_sample).mean(dim=1)
+            self.online.zero_grad(set_to_none=True)
+            member_loss.sum().backward()
+            if c.max_grad_norm is not None:
+                self._clip_gradients(c.max_grad_norm)
+            for optimizer in self.optimizers:
+                optimizer.step()
         td = (q - y).detach().numpy()
         losses = member_loss.detach().numpy().astype(float)
         for k, m in enumerate(self.members):

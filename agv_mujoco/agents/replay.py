@@ -14,7 +14,6 @@ import numpy as np
 DTYPE = np.float32
 
 
-
 @dataclass
 class Batch:
     """A sampled mini-batch; `weights` are the importance weights (all ones for uniform replay)."""
@@ -56,13 +55,21 @@ class UniformReplay:
         self.size = min(self.size + 1, self.capacity)
         return i
 
-    def _gather(self, idx: np.ndarray, weights: np.ndarray) -> Batch:
-        return Batch(self.obs[idx], self.actions[idx], self.rewards[idx], self.next_obs[idx], self.dones[idx],
-                     weights, idx)
+    def _gather(self, idx: np.ndarray, weights: np.ndarray, out: Batch | None) -> Batch:
+        """The transitions at `idx`, into `out`'s arrays when given (the batched learner hands each member its slice
+        of one [K, B, ...] batch, so nothing is allocated or stacked per update)."""
+        if out is None:
+            return Batch(self.obs[idx], self.actions[idx], self.rewards[idx], self.next_obs[idx], self.dones[idx],
+                         weights, idx)
+        for name in ("obs", "actions", "rewards", "next_obs", "dones"):
+            np.take(getattr(self, name), idx, axis=0, out=getattr(out, name))
+        out.weights[...] = weights
+        out.indices = idx
+        return out
 
-    def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
+    def sample(self, batch_size: int, rng: np.random.Generator, out: Batch | None = None) -> Batch:
         idx = rng.integers(self.size, size=batch_size)
-        return self._gather(idx, np.ones(batch_size, dtype=DTYPE))
+        return self._gather(idx, np.ones(batch_size, dtype=DTYPE), out)
 
     def update_priorities(self, indices: np.ndarray, td_errors: np.ndarray) -> None:
         """Uniform replay ignores TD errors; the method exists so the learner needs no branch."""
@@ -107,7 +114,7 @@ class PrioritizedReplay(UniformReplay):
         p = self.scaled[:self.size]
         return p / p.sum()
 
-    def sample(self, batch_size: int, rng: np.random.Generator) -> Batch:
+    def sample(self, batch_size: int, rng: np.random.Generator, out: Batch | None = None) -> Batch:
         cumulative = np.cumsum(self.scaled[:self.size])
         total = cumulative[-1]
         idx = np.searchsorted(cumulative, rng.random(batch_size) * total, side="right")
@@ -115,7 +122,7 @@ class PrioritizedReplay(UniformReplay):
         probs = self.scaled[idx] / total
         weights = (self.size * probs) ** -self.beta
         weights /= weights.max()
-        return self._gather(idx, weights.astype(DTYPE))
+        return self._gather(idx, weights.astype(DTYPE), out)
 
     def update_priorities(self, indices: np.ndarray, td_errors: np.ndarray) -> None:
         priorities = np.abs(td_errors).astype(np.float64) + self.priority_eps
