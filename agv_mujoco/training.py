@@ -29,10 +29,13 @@ import time
 from collections.abc import Sequence
 from contextlib import ExitStack
 from dataclasses import asdict, dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
+from gymnasium.vector import AutoresetMode
 
 from agv_mujoco.agents import DQNLearner, preset
 from agv_mujoco.agents.dqn import DQNConfig
@@ -43,6 +46,7 @@ from agv_mujoco.env import AGVEnv, TaskMode
 from agv_mujoco.mdp import MDPConfig
 from agv_mujoco.observers import EpisodeSummary, RunObserver, observed_step
 from agv_mujoco.run_lock import run_lock
+from agv_mujoco.vector_env import GridVectorEnv
 
 METRIC_FIELDS = ("episode", "return", "steps", "success", "completion_rate", "epsilon", "tau", "mean_loss",
                  "updates")
@@ -89,6 +93,10 @@ class TrainConfig:
     """Write state.pt every this many episodes (and at the end), so an interrupted run loses little."""
     physics: dict[str, Any] = field(default_factory=dict)
     """`PhysicsConfig` fields for ``world="mujoco"`` (e.g. training with rangefinder noise, the paper's remedy)."""
+    envs: int = 1
+    """Envs feeding the run's learner (``agv train --envs N``): each learner tick steps all N (a `GridVectorEnv` on
+    the grid, a `SyncVectorEnv` of physical worlds) and stores N transitions; `train_freq` counts ticks.  See
+    "Several envs per learner" in docs/algorithms.md for what changes with N > 1."""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -183,6 +191,22 @@ def make_env(config: TrainConfig, world_options: dict | None = None) -> AGVEnv:
                   world_options=options)
 
 
+def make_vector_env(config: TrainConfig) -> gym.vector.VectorEnv:
+    """`config.envs` training envs as one vector env that resets an ended sub-env in the same step (its last
+    observation stays in ``info["final_obs"]``, which the replay buffer needs); sub-env i is seeded seed + i."""
+    mdp = MDPConfig(**{**PRESET_MDP.get(config.algo, {}), **config.mdp})
+    if config.world == "grid":
+        return GridVectorEnv(config.envs, config.map, mdp, config.task, AutoresetMode.SAME_STEP)
+    return gym.vector.SyncVectorEnv([partial(make_env, config)] * config.envs, autoreset_mode=AutoresetMode.SAME_STEP)
+
+
+def _sub_env_rngs(envs: gym.vector.VectorEnv) -> list[np.random.Generator]:
+    """The task generators of a vector env's sub-envs (what a checkpoint saves and a resume restores)."""
+    if isinstance(envs, GridVectorEnv):
+        return envs.sub_env_rngs
+    return [env.unwrapped.np_random for env in envs.envs]
+
+
 def train(config: TrainConfig, observers: Sequence[RunObserver] = (), resume: bool = False, progress: bool = True,
           tensorboard: bool = True) -> TrainResult:
     """Run Algorithm 1 for `config.episodes` episodes and write the run directory (see the module doc).
@@ -206,8 +230,11 @@ def train_many(configs: Sequence[TrainConfig], observers: Sequence[RunObserver] 
     they continue in separate batches, one after another (`DQNLearner.sync_key`), so each still ends exactly as an
     uninterrupted run would.
     """
-    if observers and len(configs) != 1:
-        raise ValueError("observers (recording) watch a single run; train several runs without them")
+    if observers and (len(configs) != 1 or configs[0].envs != 1):
+        raise ValueError("observers (recording) watch a single run on one env; train without them")
+    if len({c.envs for c in configs}) > 1:
+        raise ValueError(f"runs of one batch must feed their learners from as many envs, got "
+                         f"{sorted({c.envs for c in configs})}")
     outs = [str(Path(c.out).resolve()) for c in configs]
     for out in set(outs):
         if outs.count(out) > 1:
@@ -249,11 +276,14 @@ class _Run:
 
     def __init__(self, config: TrainConfig, resume: bool) -> None:
         out = Path(config.out)
+        if config.envs < 1:
+            raise ValueError(f"envs must be a positive integer, got {config.envs!r}")
         if resume:
             config = replace(_saved_config(out), episodes=config.episodes, out=config.out)
         self.config, self.out = config, out
         self.learner_config: DQNConfig = preset(config.algo, **config.learner)
-        self.env = make_env(config)
+        self.env = make_env(config) if config.envs == 1 else make_vector_env(config)
+        self.mdp_config = MDPConfig(**{**PRESET_MDP.get(config.algo, {}), **config.mdp})
         self.state_path = out / "state.pt"
         self.start_episode, self.successes, self.env_steps, self.wall_offset = 0, 0, 0, 0.0
         self.saved: dict | None = None
@@ -264,13 +294,19 @@ class _Run:
             if config.episodes < int(self.saved["episode"]):
                 raise ValueError(f"--episodes {config.episodes} is fewer than the {self.saved['episode']} episodes "
                                  f"{self.state_path} has trained already")
-            self.env.np_random.bit_generator.state = self.saved["env_rng"]
             self.start_episode, self.successes = int(self.saved["episode"]), int(self.saved["successes"])
             self.env_steps, self.wall_offset = int(self.saved["env_steps"]), float(self.saved["wall_s"])
         else:
             out.mkdir(parents=True, exist_ok=True)
-            self.env.reset(seed=config.seed)  # seeds the env's rng once; every episode below draws from it
+        self.env.reset(seed=config.seed)  # seeds the env's rng once; every episode below draws from it
+        if resume:
+            for rng, state in zip(self._rngs(), self.saved["env_rng"] if config.envs > 1 else
+                                  [self.saved["env_rng"]], strict=True):
+                rng.bit_generator.state = state
         self.result: TrainResult | None = None
+
+    def _rngs(self) -> list[np.random.Generator]:
+        return [self.env.np_random] if self.config.envs == 1 else _sub_env_rngs(self.env)
 
     def sync_key(self) -> tuple:
         """`DQNLearner.sync_key` of the saved state (a fresh run: nothing learned yet)."""
@@ -282,34 +318,67 @@ class _Run:
     def open(self, tensorboard: bool) -> None:
         atomic_write_json(self.out / "config.json", {"train": self.config.to_dict(),
                                                      "learner": self.learner_config.to_dict(),
-                                                     "mdp": self.env.config.to_dict()}, indent=2)
+                                                     "mdp": self.mdp_config.to_dict()}, indent=2)
         self.files = _RunFiles(self.out, self.start_episode, tensorboard)
         self.metrics = read_metrics(self.files.metrics_path)
         self.episode = self.checkpoint = self.start_episode
 
-    def begin_episode(self, learner: DQNLearner, k: int, observers: Sequence[RunObserver]) -> None:
-        self.obs, _ = self.env.reset()
-        for observer in observers:
-            observer.on_episode_start(self.episode, self.env)
+    def begin_episode(self, learner: DQNLearner, k: int, observers: Sequence[RunObserver],
+                      slot: int | None = None) -> None:
+        """Start the next episode in one env slot, or in every slot (`slot` None: the run's first tick).  A
+        vector env has already reset an ended slot itself (SAME_STEP autoreset); a single env is reset here."""
+        if self.config.envs == 1:
+            obs, _ = self.env.reset()
+            self.obs = obs[None]
+            for observer in observers:
+                observer.on_episode_start(self.episode, self.env)
+        elif slot is None:
+            self.obs, _ = self.env.reset()
         member = learner.members[k]
-        self.episode_return, self.losses, self.steps = 0.0, [], 0
-        self.epsilon, self.tau = member.epsilon.value, member.tau
+        for i in range(self.config.envs) if slot is None else (slot,):
+            if slot is None and i == 0:
+                self.returns, self.losses = [0.0] * self.config.envs, [[] for _ in range(self.config.envs)]
+                self.steps, self.epsilons, self.taus = [0] * self.config.envs, [0.0] * self.config.envs, \
+                    [None] * self.config.envs
+            self.returns[i], self.losses[i], self.steps[i] = 0.0, [], 0
+            self.epsilons[i], self.taus[i] = member.epsilon.value, member.tau
+
+    def step(self, actions: np.ndarray, q: np.ndarray, observers: Sequence[RunObserver]) -> tuple:
+        """Step the run's envs with `actions` [N]: (the transitions' next observations [N, D] (an ended episode's
+        last one), rewards [N], terminated [N], per ended slot its final info); `self.obs` becomes what the
+        learner sees next."""
+        if self.config.envs == 1:
+            next_obs, reward, terminated, truncated, info = observed_step(
+                self.env, int(actions[0]), self.obs[0], self.episode, observers, q[0], self.epsilons[0],
+                self.taus[0])
+            self.obs = next_obs[None]
+            return self.obs, np.array([reward]), np.array([terminated]), {0: info} if terminated or truncated else {}
+        next_obs, rewards, terminated, truncated, info = self.env.step(actions)
+        ended = np.flatnonzero(terminated | truncated)
+        stored = next_obs.copy()
+        finals: dict[int, dict] = {}
+        for i in ended:
+            stored[i] = info["final_obs"][i]
+            finals[int(i)] = {key: info["final_info"][key][i] for key in ("success", "optimal_length", "collisions")}
+        self.obs = next_obs
+        return stored, rewards, terminated, finals
 
     def end_episode(self, learner: DQNLearner, k: int, info: dict, observers: Sequence[RunObserver],
-                    t0: float) -> dict[str, Any]:
+                    t0: float, slot: int = 0) -> dict[str, Any]:
         """Algorithm 1, lines 12-13 and the bookkeeping: metrics row, files, periodic state.pt."""
-        success = bool(info["success"])
-        learner.end_episode(k, self.episode_return)
-        summary = EpisodeSummary(self.episode, self.episode_return, self.steps, success, info["optimal_length"],
-                                 info["collisions"], {"epsilon": self.epsilon, "tau": self.tau})
+        success, episode_return, steps = bool(info["success"]), self.returns[slot], self.steps[slot]
+        epsilon, tau, losses = self.epsilons[slot], self.taus[slot], self.losses[slot]
+        learner.end_episode(k, episode_return)
+        summary = EpisodeSummary(self.episode, episode_return, steps, success, int(info["optimal_length"]),
+                                 int(info["collisions"]), {"epsilon": epsilon, "tau": tau})
         for observer in observers:
             observer.on_episode_end(summary)
-        self.env_steps += self.steps
+        self.env_steps += steps
         self.successes += success
-        row = {"episode": self.episode, "return": self.episode_return, "steps": self.steps, "success": int(success),
-               "completion_rate": self.successes / (self.episode + 1), "epsilon": self.epsilon,
-               "tau": float("nan") if self.tau is None else self.tau,
-               "mean_loss": float(np.mean(self.losses)) if self.losses else float("nan"),
+        row = {"episode": self.episode, "return": episode_return, "steps": steps, "success": int(success),
+               "completion_rate": self.successes / (self.episode + 1), "epsilon": epsilon,
+               "tau": float("nan") if tau is None else tau,
+               "mean_loss": float(np.mean(losses)) if losses else float("nan"),
                "updates": learner.members[k].updates}
         self.metrics.append(row)
         wall = self.wall(t0)
@@ -323,11 +392,12 @@ class _Run:
         return time.perf_counter() - t0 + self.wall_offset
 
     def save_state(self, learner: DQNLearner, k: int, t0: float) -> None:
-        state = {"learner": learner.member_state(k), "env_rng": self.env.np_random.bit_generator.state,
+        rngs = [rng.bit_generator.state for rng in self._rngs()]
+        state = {"learner": learner.member_state(k), "env_rng": rngs[0] if self.config.envs == 1 else rngs,
                  "episode": self.episode, "successes": self.successes, "env_steps": self.env_steps,
                  "wall_s": self.wall(t0)}
         save_checkpoint(self.state_path, learner.online.member_state_dict(k), learner.spec, self.learner_config,
-                        self.env.config.to_dict(), learner.members[k].temperature.value,
+                        self.mdp_config.to_dict(), learner.members[k].temperature.value,
                         {"train": self.config.to_dict()}, learner_state=state)
         self.files.flush()
         self.checkpoint = self.episode
@@ -345,7 +415,7 @@ class _Run:
         policy_path = self.out / "policy.pt"
         rate = self.metrics[-1]["completion_rate"] if self.metrics else 0.0
         save_checkpoint(policy_path, learner.online.member_state_dict(k), learner.spec, self.learner_config,
-                        self.env.config.to_dict(), learner.members[k].temperature.value,
+                        self.mdp_config.to_dict(), learner.members[k].temperature.value,
                         {"train": self.config.to_dict(), "episodes": len(self.metrics), "env_steps": self.env_steps,
                          "completion_rate": rate})
         self.result = TrainResult(self.out, self.metrics, policy_path, self.env_steps, self.wall(t0))
@@ -360,7 +430,9 @@ def _train_batch(runs: list[_Run], observers: Sequence[RunObserver], tensorboard
     forward picks all actions, one batched update learns for all.  A run that finishes leaves the batch (the
     learner is rebuilt from the others' states, so nobody pays for its slice any more)."""
     env = runs[0].env
-    learner = DQNLearner([r.learner_config for r in runs], env.observation_space.shape[0], env.action_space.n,
+    obs_space, action_space = ((env.observation_space, env.action_space) if runs[0].config.envs == 1 else
+                               (env.single_observation_space, env.single_action_space))
+    learner = DQNLearner([r.learner_config for r in runs], obs_space.shape[0], int(action_space.n),
                          [r.config.seed for r in runs])
     for k, run in enumerate(runs):
         if run.saved is not None:
@@ -376,33 +448,31 @@ def _train_batch(runs: list[_Run], observers: Sequence[RunObserver], tensorboard
                 run.begin_episode(learner, k, observers)
         learner, batch = _active_only(learner, batch)
         while batch:
-            obs = np.stack([run.obs for run in batch])[:, None]
+            obs = np.stack([run.obs for run in batch])
             actions, q = learner.act(obs)
-            steps = [observed_step(run.env, int(actions[k, 0]), run.obs, run.episode, observers, q[k, 0],
-                                   run.epsilon, run.tau) for k, run in enumerate(batch)]
-            losses = learner.observe(obs, actions, np.array([[s[1]] for s in steps]),
-                                     np.stack([s[0] for s in steps])[:, None], np.array([[s[2]] for s in steps]))
+            steps = [run.step(actions[k], q[k], observers) for k, run in enumerate(batch)]
+            losses = learner.observe(obs, actions, np.stack([s[1] for s in steps]), np.stack([s[0] for s in steps]),
+                                     np.stack([s[2] for s in steps]))
             finished = False
-            for k, (run, (next_obs, reward, terminated, truncated, info)) in enumerate(zip(batch, steps,
-                                                                                         strict=True)):
-                run.episode_return += reward
-                run.steps += 1
-                run.obs = next_obs
+            for k, (run, (_, rewards, _, finals)) in enumerate(zip(batch, steps, strict=True)):
+                for i in range(run.config.envs):
+                    run.returns[i] += float(rewards[i])
+                    run.steps[i] += 1
                 if losses is not None:
                     if not math.isfinite(losses[k]):
                         raise run.diverged(float(losses[k]), learner, k)
-                    run.losses.append(float(losses[k]))
-                if not (terminated or truncated):
-                    continue
-                row = run.end_episode(learner, k, info, observers, t0)
-                if bar is not None:
-                    bar.update(1)
-                    bar.set_postfix(SR=f"{row['completion_rate']:.3f}")
-                if run.episode >= run.config.episodes:
-                    run.finish(learner, k, t0)
-                    finished = True
-                else:
-                    run.begin_episode(learner, k, observers)
+                    for slot_losses in run.losses:
+                        slot_losses.append(float(losses[k]))
+                for i, info in finals.items():
+                    row = run.end_episode(learner, k, info, observers, t0, i)
+                    if bar is not None:
+                        bar.update(1)
+                        bar.set_postfix(SR=f"{row['completion_rate']:.3f}")
+                    if run.episode >= run.config.episodes:
+                        run.finish(learner, k, t0)
+                        finished = True
+                        break
+                    run.begin_episode(learner, k, observers, i)
             if finished:
                 learner, batch = _active_only(learner, batch)
     finally:

@@ -147,6 +147,13 @@ class GridVectorEnv(VectorEnv):
         self._ended[indices] = False
         return self._observe(), self._info()
 
+    @property
+    def sub_env_rngs(self) -> list[np.random.Generator]:
+        """Each sub-env's episode generator (after the first reset): what a training checkpoint saves."""
+        if any(rng is None for rng in self._rngs):
+            raise RuntimeError("GridVectorEnv.sub_env_rngs before the first reset")
+        return list(self._rngs)
+
     def _seeds(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
         if seed is None:
             return [None] * self.num_envs

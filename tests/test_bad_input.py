@@ -250,6 +250,9 @@ CASES = {
                                   "--seed and --seeds exclude each other"),
     "train --seeds with --record": (["train", "--seeds", "0-2", "--record", "WS/r.mcap", "--out", "WS/run"],
                                     "--record logs a single run"),
+    "train --envs 0": (["train", "--envs", "0", "--out", "WS/run"], "--envs"),
+    "train --envs with --record": (["train", "--envs", "2", "--record", "WS/r.mcap", "--out", "WS/run"],
+                                   "--record logs a run on one env"),
 }
 
 

@@ -6,10 +6,15 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
+from cli_helpers import agv
 
 from agv_mujoco.agents import load_policy
+from agv_mujoco.agents.policy import read_checkpoint
+from agv_mujoco.env import AGVEnv
+from agv_mujoco.planning import shortest_path
 from agv_mujoco.training import METRIC_FIELDS, TrainConfig, read_metrics, train, train_many
 
 SMALL_MAP = "S..#..\n.#....\n...#.#\n.#....\n...##.\n.#...G\n"
@@ -120,3 +125,58 @@ def test_batched_seeds_resume_exactly(small_map, tmp_path):
     for s in (0, 1):
         assert (tmp_path / "part" / f"s{s}" / "metrics.csv").read_bytes() == (
             tmp_path / "whole" / f"s{s}" / "metrics.csv").read_bytes()
+
+
+def _goal_observation(map_path: str) -> np.ndarray:
+    """What the AGV sees on arriving at the goal, by driving the shortest path in a single env."""
+    env = AGVEnv(map_path)
+    env.reset(seed=0)
+    layout = env.layout
+    path = shortest_path(layout.obstacles, layout.start, layout.goal)
+    moves = {(-1, 0): 0, (1, 0): 1, (0, -1): 2, (0, 1): 3}
+    for a, b in zip(path, path[1:], strict=False):
+        obs, _, terminated, _, _ = env.step(moves[(b[0] - a[0], b[1] - a[1])])
+    assert terminated
+    return obs
+
+
+def test_several_envs_feed_one_learner(small_map, tmp_path):
+    """--envs 4: one learner ticks four grid envs at once; each finished episode is a metrics row, terminal
+    transitions keep the goal state (not the next episode's start, which the vector env has already reset to), one
+    update per tick, and the same command twice writes the same files."""
+    configs = [TrainConfig(algo="bper", map=small_map, episodes=120, seed=5, envs=4, out=str(tmp_path / n))
+               for n in ("a", "b")]
+    results = [train(c, progress=False, tensorboard=False) for c in configs]
+    a, b = (Path(c.out) for c in configs)
+    assert (a / "metrics.csv").read_bytes() == (b / "metrics.csv").read_bytes()
+    weights = [load_policy(d / "policy.pt").module.state_dict() for d in (a, b)]
+    assert all(torch.equal(t, weights[1][name]) for name, t in weights[0].items())
+    rows = results[0].metrics
+    assert [r["episode"] for r in rows] == list(range(120))
+    assert sum(r["success"] for r in rows[-40:]) >= 36  # it learns the map from the four envs' transitions
+    buffer = read_checkpoint(a / "state.pt")["learner_state"]["learner"]["buffer"]
+    done = buffer["dones"][: buffer["size"]] == 1
+    assert done.any()
+    assert np.array_equal(buffer["next_obs"][: buffer["size"]][done],
+                          np.repeat(_goal_observation(small_map)[None], done.sum(), axis=0))
+    ticks = read_checkpoint(a / "state.pt")["learner_state"]["learner"]["ticks"]
+    assert rows[-1]["updates"] == ticks - 256 // 4  # warm once over 256 transitions: from the 65th tick of 4
+
+
+def test_several_envs_resume(small_map, tmp_path):
+    """A run on several envs resumes from its checkpoint to the new total; the episodes in flight at the
+    checkpoint start again (docs/algorithms.md), so the rows continue without a gap or a repeat."""
+    config = TrainConfig(algo="dqn", map=small_map, episodes=8, seed=2, envs=3, out=str(tmp_path / "v"),
+                         checkpoint_every=4)
+    train(config, progress=False, tensorboard=False)
+    result = train(replace(config, episodes=14), resume=True, progress=False, tensorboard=False)
+    assert [r["episode"] for r in read_metrics(tmp_path / "v" / "metrics.csv")] == list(range(14))
+    assert result.metrics[-1]["episode"] == 13
+
+
+def test_the_cli_trains_on_several_envs(small_map, tmp_path, capsys):
+    code, out, err = agv(capsys, "train", "--map", small_map, "--episodes", "6", "--envs", "3", "--out",
+                         str(tmp_path / "cli"), "--no-progress")
+    assert code == 0, err
+    assert json.loads((tmp_path / "cli" / "config.json").read_text())["train"]["envs"] == 3
+    assert len(read_metrics(tmp_path / "cli" / "metrics.csv")) == 6

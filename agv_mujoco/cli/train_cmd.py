@@ -35,7 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "timing.csv, tb/ (TensorBoard), state.pt (for --resume) and policy.pt.",
         epilog=examples("agv train --map paper-10 --episodes 500 --out runs/p10",
                         "agv train --out runs/p10 --episodes 800 --resume --record runs/p10/log.mcap",
-                        "agv train --algo bper --map paper-10 --seeds 0-9 --out runs/p10-seeds"))
+                        "agv train --map random:10x10 --task random --seeds 0-9 --envs 8 --out runs/r10"))
     parser.add_argument("--algo", choices=tuple(PRESETS), default="bper", help="learner preset (docs/algorithms.md)")
     parser.add_argument("--map", default="paper-10",
                         help="shipped name, map file, folder of maps, or generator spec such as random:10x10")
@@ -45,6 +45,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--seeds", type=seed_list, metavar="LIST",
                         help="train several seeds as one batched learner in this process, e.g. 0-9 or 0,3,7 "
                              "(instead of --seed); each writes OUT/seed-S/ exactly as a single run would")
+    parser.add_argument("--envs", type=positive_int, default=1, metavar="N",
+                        help="feed each learner from N envs stepped together (a vector env); a tick stores N "
+                             "transitions and makes one update (docs/algorithms.md, \"Several envs per learner\")")
     parser.add_argument("--task", choices=("fixed", "random"), default="fixed",
                         help="fixed: each map's own start and goal (the paper); random: drawn among free cells")
     parser.add_argument("--world", choices=("grid", "mujoco"), default="grid",
@@ -99,6 +102,8 @@ def run(args: argparse.Namespace) -> int:
             raise CLIError("--seed and --seeds exclude each other; give the seeds as --seeds LIST")
         if args.record is not None:
             raise CLIError("--record logs a single run; drop --seeds or --record")
+    if args.envs > 1 and args.record is not None:
+        raise CLIError("--record logs a run on one env; drop --envs or --record")
     outs = [args.out / f"seed-{s}" for s in args.seeds] if args.seeds is not None else [args.out]
     for out in outs:
         if args.resume and not (out / "state.pt").is_file():
@@ -121,7 +126,7 @@ def run(args: argparse.Namespace) -> int:
     check_paths(inputs={"--map": map_file(args.map)}, outputs={"--record": record})
     config = TrainConfig(algo=args.algo, map=args.map, episodes=args.episodes, seed=args.seed, task=args.task,
                          world=args.world, out=str(args.out), learner=learner, mdp=mdp, physics=physics,
-                         checkpoint_every=args.checkpoint_every)
+                         checkpoint_every=args.checkpoint_every, envs=args.envs)
     if args.seeds is not None:
         return _train_seeds(args, config, outs)
     with run_lock(args.out):
