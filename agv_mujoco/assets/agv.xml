@@ -69,7 +69,11 @@
     <body name="agv" pos="0 0 0.075">
       <freejoint name="agv_root"/>
       <!-- Chassis 0.50 x 0.36 x 0.14 m, 40 kg with its battery; inertia from the box. -->
-      <geom name="chassis" type="box" pos="0 0 0.05" size="0.25 0.18 0.07" mass="40" material="body"/>
+      <!-- Collision bits (builder.FLOOR_CONTACT = 1, OBSTACLE_CONTACT = 2): the chassis is what touches shelves,
+           walls and other AGVs (2); its outline holds the wheels and casters, which only roll on the floor (1, the
+           default), and it rides 5.5 cm above the floor, so neither pair is ever tested. -->
+      <geom name="chassis" type="box" pos="0 0 0.05" size="0.25 0.18 0.07" mass="40" material="body" contype="2"
+            conaffinity="2"/>
       <geom name="deck" type="box" pos="0 0 0.125" size="0.23 0.16 0.005" mass="0.5" material="deck"
             contype="0" conaffinity="0" group="1"/>
       <geom name="caster_front" class="caster" pos="0.19 0 -0.045"/>
@@ -111,12 +115,6 @@
       </body>
     </body>
   </worldbody>
-
-  <contact>
-    <!-- The chassis overlaps the wheel cylinders' inner faces; those contacts are not physical. -->
-    <exclude body1="agv" body2="wheel_left"/>
-    <exclude body1="agv" body2="wheel_right"/>
-  </contact>
 
   <actuator>
     <velocity name="wheel_left" class="drive" joint="wheel_left"/>

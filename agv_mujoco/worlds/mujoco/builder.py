@@ -1,13 +1,14 @@
 """The warehouse builder: `Layout` -> `mujoco.MjSpec` -> `MjModel`, with the AGV of ``agv.xml`` at the start cell.
 
 The AGV file is the base of every world (its options, defaults, sensors and actuators stay exactly as written there);
-the builder grows its floor to the map, puts on the world body one box collider per merged run of shelf cells, the
-rack meshes (visual only) and the four boundary walls, and adds the goal marker, lights and a top camera fitted to
-the map.  The world body holds the obstacles and nothing else (the floor has a body of its own): the contact sensor
-``touch`` counts exactly the AGV's contacts with them, and MuJoCo's broadphase sorts world geoms one by one, so the
-AGV is tested only against the shelves near it (a static body with all of them was one map-sized box that always
-overlapped the AGV: 61k against 76k steps/s on a 50x50 warehouse, docs/physics.md).  Building and compiling a
-30x30 map takes tens of milliseconds, so a new map per episode is cheap.
+the builder grows its floor to the map, puts on the world body one box collider per merged run of shelf cells and
+the four boundary walls, puts the rack meshes (visual only) on a static ``scenery`` body, and adds the goal marker,
+lights and a top camera fitted to the map.  The world body holds the obstacles and nothing else (the floor has a
+body of its own): the contact sensor ``touch`` counts exactly the AGV's contacts with them, and MuJoCo's broadphase
+sorts world geoms one by one, so the AGV is tested only against the shelves near it (a static body with all of them
+was one map-sized box that always overlapped the AGV: 61k against 76k steps/s on a 50x50 warehouse,
+docs/physics.md); a static body none of whose geoms can collide, like ``scenery``, it skips altogether.  Building
+and compiling a 30x30 map takes tens of milliseconds, so a new map per episode is cheap.
 """
 
 from __future__ import annotations
@@ -41,6 +42,11 @@ VISUAL_GROUPS = (VISUAL_GROUP, MARKER_GROUP)
 """Geoms that are only pictures: sensors never see them."""
 PHYSICAL_GROUPS = (PHYSICAL_GROUP, COLLIDER_GROUP)
 """Geoms a sensor may hit: the floor, walls and AGV parts and the shelf colliders."""
+FLOOR_CONTACT = 1
+"""Collision bit of what rolls on the floor: the floor, the tyres and casters (MuJoCo's default contype 1)."""
+OBSTACLE_CONTACT = 2
+"""Collision bit of what can touch an obstacle: the shelf colliders, the walls and the AGV's chassis, whose outline
+holds the wheels and casters (agv.xml), so they need no tests against obstacles, nor the chassis against the floor."""
 RAY_GEOMGROUP = np.array([g in PHYSICAL_GROUPS for g in range(mujoco.mjNGROUP)], dtype=np.uint8)
 """The `geomgroup` mask for `mujoco.mj_ray` / `mj_multiRay`: physical geometry only."""
 AGV_CLEARANCE = 0.03
@@ -125,7 +131,10 @@ def build_spec(layout: Layout, timestep: float | None = None) -> mujoco.MjSpec:
     # The checker texture holds 2x2 squares: one repeat per two cells makes one square per cell.
     spec.material("floor").texrepeat = [0.5 / layout.cell_size, 0.5 / layout.cell_size]
 
-    _add_shelves(spec, spec.worldbody, layout)
+    # Pictures go on a static body of their own: MuJoCo's broadphase tests every world-body geom on its own, even one
+    # that collides with nothing, but skips a body none of whose geoms can collide (docs/physics.md, Speed).
+    scenery = spec.worldbody.add_body(name="scenery")
+    _add_shelves(spec, spec.worldbody, scenery, layout)
     _add_walls(spec.worldbody, width, height)
 
     goal = spec.worldbody.add_body(name="goal", mocap=True, pos=[*cell_centre(layout, layout.goal), 0])
@@ -144,12 +153,13 @@ def build_spec(layout: Layout, timestep: float | None = None) -> mujoco.MjSpec:
     return spec
 
 
-def _add_shelves(spec: mujoco.MjSpec, body: mujoco.MjsBody, layout: Layout) -> None:
+def _add_shelves(spec: mujoco.MjSpec, body: mujoco.MjsBody, scenery: mujoco.MjsBody, layout: Layout) -> None:
+    """Shelf colliders on `body` (the world body), rack meshes on the static `scenery` body."""
     s = layout.cell_size
     if layout.obstacles.any():
         for part, (verts, faces) in tiled_racks(layout.obstacles, s).items():
             spec.add_mesh(name=f"racks_{part}", uservert=verts.ravel().tolist(), userface=faces.ravel().tolist())
-            body.add_geom(name=f"racks_{part}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"racks_{part}",
+            scenery.add_geom(name=f"racks_{part}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"racks_{part}",
                           material=f"shelf_{part}", contype=0, conaffinity=0, group=VISUAL_GROUP)
     for i, rect in enumerate(merge_cells(layout.obstacles)):
         x0, y1 = cell_centre(layout, (rect.row0, rect.col0))
@@ -157,7 +167,8 @@ def _add_shelves(spec: mujoco.MjSpec, body: mujoco.MjsBody, layout: Layout) -> N
         body.add_geom(name=f"shelf_collider_{i}", type=mujoco.mjtGeom.mjGEOM_BOX,
                       pos=[(x0 + x1) / 2, (y0 + y1) / 2, SHELF_HEIGHT / 2],
                       size=[(rect.col1 - rect.col0) * s / 2, (rect.row1 - rect.row0) * s / 2, SHELF_HEIGHT / 2],
-                      group=COLLIDER_GROUP, rgba=[0.8, 0.2, 0.2, 0.3])
+                      group=COLLIDER_GROUP, rgba=[0.8, 0.2, 0.2, 0.3], contype=OBSTACLE_CONTACT,
+                      conaffinity=OBSTACLE_CONTACT)
 
 
 def _add_walls(body: mujoco.MjsBody, width: float, height: float) -> None:
@@ -169,7 +180,8 @@ def _add_walls(body: mujoco.MjsBody, width: float, height: float) -> None:
         ("wall_west", [-t, height / 2, h], [t, height / 2, h]),
         ("wall_east", [width + t, height / 2, h], [t, height / 2, h]),
     ):
-        body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=pos, size=size, material="wall")
+        body.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_BOX, pos=pos, size=size, material="wall",
+                      contype=OBSTACLE_CONTACT, conaffinity=OBSTACLE_CONTACT)
 
 
 def export_mjcf(layout: Layout, out_path: str | Path) -> list[Path]:

@@ -6,7 +6,7 @@ which measures the code's offset and rotation in its image, so the AGV knows its
 passes over one. Here:
 
 - the codes are in the physical world: square decals ``floor_code_size`` wide at every free cell centre, drawn as
-  one visual mesh (geom group 1, so no ray and no contact sees them; `add_to_spec`);
+  one visual mesh on the static ``scenery`` body (geom group 1, so no ray and no contact sees them; `add_to_spec`);
 - the camera is the ``floor_camera`` site under the chassis centre (agv.xml), looking down. It reads a code when its
   centre is within ``floor_code_range`` of the code's centre (its field of view less the code), at every control
   tick (a global-shutter camera at 50 Hz: at 1.2 m/s the AGV moves 2.4 cm between frames, so it gets a few frames
@@ -43,7 +43,7 @@ def add_to_spec(spec: mujoco.MjSpec, layout: Layout) -> None:
     spec.add_mesh(name="floor_codes", uservert=(verts[None] + centres[:, None]).reshape(-1).tolist(),
                   userface=(faces[None] + (np.arange(len(rows)) * len(verts))[:, None, None]).reshape(-1).tolist())
     spec.add_material(name="floor_code", rgba=[0.05, 0.05, 0.05, 1])
-    spec.worldbody.add_geom(name="floor_codes", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="floor_codes",
+    spec.body("scenery").add_geom(name="floor_codes", type=mujoco.mjtGeom.mjGEOM_MESH, meshname="floor_codes",
                             material="floor_code", contype=0, conaffinity=0, group=VISUAL_GROUP)
 
 
