@@ -31,6 +31,8 @@ class LogClock:
         return self.at(0.0)
 
     def at(self, seconds_into_episode: float) -> int:
-        ns = max(self._episode_start + round(seconds_into_episode * 1e9), self._last + 1)
+        ns = self._episode_start + round(seconds_into_episode * 1e9)
+        if ns <= self._last:
+            ns = self._last + 1
         self._last = ns
         return ns

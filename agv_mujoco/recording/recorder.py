@@ -74,10 +74,12 @@ per move plays back smoothly in Foxglove; 20 Hz doubled the recorder's share of 
 SCENE_EVERY_S = 10.0
 """Log seconds between re-sends of the scene and map within an episode (besides one at every episode start), so
 a player that looks back only a little, or a live client that just connected, still finds the world."""
+_SCENE_EVERY_NS = round(SCENE_EVERY_S * 1e9)
 
 PATH_EVERY_S = 5.0
 """Log seconds between updates of the driven path (20 grid steps, about four physical moves), and one at the
 episode end: the path is one growing line, so updating it every step would cost O(steps^2)."""
+_PATH_EVERY_NS = round(PATH_EVERY_S * 1e9)
 
 PATH_SPACING = 0.05
 """New driven-path point only once the AGV moved this many cell sizes from the last (`scene.DrivenPath`)."""
@@ -85,9 +87,11 @@ PATH_SPACING = 0.05
 MAX_PATH_POINTS = 1000
 """A longer driven path keeps every other point, so one path message stays small however long an episode runs."""
 
-_WRITE_OPTIONS = MCAPWriteOptions(compression=MCAPCompression.Zstd, compression_threads=0)
+_WRITE_OPTIONS = MCAPWriteOptions(compression=MCAPCompression.Zstd, compression_level=1, compression_threads=0)
 """zstd on the calling thread: the default spawns a compression thread per core, which competes with the training
-loop on a small machine; an episode's chunk is small, so compressing it inline is cheap."""
+loop on a small machine; an episode's chunk is small, so compressing it inline is cheap.  Level 1 rather than the
+default 3: compressing 8 physical episodes took 1.7 instead of 3.7 ms of CPU for a file 1.3 % larger (318 vs
+314 kB; lz4 0.8 ms but 400 kB)."""
 
 _TYPED_CHANNELS = {
     "foxglove.Grid": GridChannel,
@@ -116,9 +120,12 @@ _ENCODER = json.JSONEncoder(separators=(",", ":"), default=_jsonable)
 instead of 7 µs for a step record)."""
 
 
-_WHEELS_JSON = b'{"command":[%r,%r],"velocity":[%r,%r],"sim_time":%r}'
-"""The wheel record (`topics.WHEELS_JSON_SCHEMA`) formatted directly: it goes out at every motion sample, and the
-JSON encoder took 4x as long for these five floats (finite always: servo commands, encoder speeds, time)."""
+_WHEELS_JSON = b'{"command":[%.9g,%.9g],"velocity":[%.9g,%.9g],"sim_time":%.9g}'
+"""The wheel record (`topics.WHEELS_JSON_SCHEMA`) formatted directly, as it goes out at every motion sample: the
+JSON encoder took 4x as long for these five floats (finite always: servo commands, encoder speeds, time), and
+`%r`'s shortest round-trip repr still 6x as long as 9 significant digits (3.8 vs 0.6 µs), which is finer than the
+encoders resolve and keeps sim_time to 0.1 ms for a day.  `%g` also formats numpy floats, which `%r` does not as
+JSON."""
 
 
 def _dumps(record: Mapping[str, Any]) -> bytes:
@@ -139,15 +146,20 @@ def observation_kind(config: Any) -> str:
 
 
 class _AgvTrack:
-    """What the recorder keeps per AGV namespace: its sensor mounts and the path driven this episode."""
+    """What the recorder keeps per AGV namespace: its sensor mounts, the path driven this episode, and the `log`
+    methods of the channels written at every pose sample, looked up once here rather than per message."""
 
-    def __init__(self, agv: topics.AgvNamespace) -> None:
+    def __init__(self, agv: topics.AgvNamespace, channel: Callable[[str], Any]) -> None:
         self.agv = agv
         self.static: list[FrameTransform] = []
         self.rangefinders: list[sensors.SensorMount] = []
+        self.mounts_of: Any = None
+        """The compiled model `rangefinders` were read from."""
         self.lidar: sensors.SensorMount | None = None
         self.path: scene.DrivenPath | None = None
-        self.path_ns = 0
+        self.path_due = 0
+        """Log time (ns) from which the next pose sample also re-sends the driven path."""
+        self.log_tf, self.log_pose, self.log_path = (channel(topic).log for topic in (agv.tf, agv.pose, agv.path))
 
 
 class McapRecorder:
@@ -198,10 +210,12 @@ class McapRecorder:
         self._world: scene.WorldScene | None = None
         self._tracks: dict[topics.AgvNamespace, _AgvTrack] = {}
         self._track: _AgvTrack | None = None
-        self._scene_ns = 0
+        self._scene_due = 0
         self._world_kind: type | None = None
         self._mjcf_hash: int | None = None
         self._sim_start = 0.0
+        self._sources_of: Any = None
+        """The world `_telemetry` and `_motion` were taken from."""
         self._telemetry: Callable[[], Telemetry] | None = None
         self._motion: Callable[[], Telemetry] | None = None
         self._data: Any = None
@@ -236,7 +250,7 @@ class McapRecorder:
         self._drain()
         ns = self._clock.last
         if self._track is not None and self._publishing():
-            self._log(self._track.agv.path, self._track.path.message(ns), ns)
+            self._track.log_path(self._track.path.message(ns), log_time=ns)
         self._log_json(topics.EPISODE, {
             "episode": summary.episode,
             "return": float(summary.episode_return),
@@ -365,10 +379,11 @@ class McapRecorder:
         agv = self._namespace()
         track = self._tracks.get(agv)
         if track is None:
-            track = self._tracks[agv] = _AgvTrack(agv)
+            track = self._tracks[agv] = _AgvTrack(agv, self._channel)
         self._track = track
-        self._telemetry = telemetry_source(env.world)
-        self._motion = motion_source(env.world)
+        if env.world is not self._sources_of:  # the same world object across tasks: inspect its methods once
+            self._sources_of = env.world
+            self._telemetry, self._motion = telemetry_source(env.world), motion_source(env.world)
         self._camera = None
         self._open_channels(track)
         self._attach_mjcf(ns, new_map)
@@ -379,10 +394,14 @@ class McapRecorder:
             telemetry = self._telemetry()
             self._sim_start = telemetry["sim_time"]
             x, y, yaw = telemetry["x"], telemetry["y"], telemetry["yaw"]
-        track.rangefinders = sensors.rangefinder_mounts(env.world) if self._telemetry is not None else []
+        model = getattr(env.world, "model", None)
+        if self._telemetry is None:
+            track.rangefinders, track.mounts_of = [], None
+        elif model is not track.mounts_of:  # a new map compiles a new model; a new task on it keeps the model
+            track.rangefinders, track.mounts_of = sensors.rangefinder_mounts(env.world), model
         track.lidar = None
         track.static = sensors.mount_transforms(agv, track.rangefinders, ns)
-        track.path, track.path_ns = self._new_path(agv), ns
+        track.path, track.path_due = self._new_path(agv), ns + _PATH_EVERY_NS
         track.path.add(x, y)
         if self._publishing():
             self._write_world(ns)
@@ -420,7 +439,7 @@ class McapRecorder:
 
     def _write_world(self, ns: int) -> None:
         """The map, the whole scene (every AGV seen so far gets its box) and the AGV's static sensor frames."""
-        self._scene_ns = ns
+        self._scene_due = ns + _SCENE_EVERY_NS
         self._log(topics.MAP, self._world.grid(ns), ns)
         self._log(topics.SCENE, self._world.update(list(self._tracks), ns), ns)
         track = self._track
@@ -441,13 +460,15 @@ class McapRecorder:
             self._hooks = None
 
     def _on_tick(self) -> None:
-        """A wheel-controller tick mid-move (50 per simulated second by default): sample the AGV when one is due."""
-        if self._data.time + 1e-9 < self._next_sample or not self._publishing():
+        """A wheel-controller tick mid-move (50 per simulated second by default): sample the AGV when one is due.
+        The next sample is scheduled even when nobody takes this one (a live view without a client), so the ticks in
+        between stay one comparison each."""
+        now = self._data.time
+        if now + 1e-9 < self._next_sample:
             return
-        telemetry = self._motion()
-        sim_time = telemetry["sim_time"]
-        self._next_sample = sim_time + self._motion_period
-        self._capture(self._write_sample, self._clock.at(sim_time - self._sim_start), telemetry)
+        self._next_sample = now + self._motion_period
+        if self._publishing():
+            self._capture(self._write_sample, self._clock.at(now - self._sim_start), self._motion())
 
     # -- captured writes: deferred to the episode's end, or written at once while a live client watches ----------------
     def _capture(self, write: Callable[..., None], ns: int, *args: Any) -> None:
@@ -509,8 +530,7 @@ class McapRecorder:
         if self._track.rangefinders and "rangefinders" in telemetry:
             self._log(agv.rays, sensors.rays(agv, self._track.rangefinders, telemetry["rangefinders"], ns), ns)
         (c0, c1), (v0, v1) = telemetry["wheel_commands"], telemetry["wheel_velocities"]
-        numbers = (float(c0), float(c1), float(v0), float(v1), float(telemetry["sim_time"]))  # %r of a numpy float
-        self._channels[agv.wheels].log(_WHEELS_JSON % numbers, log_time=ns)                 # is not JSON
+        self._channels[agv.wheels].log(_WHEELS_JSON % (c0, c1, v0, v1, telemetry["sim_time"]), log_time=ns)
 
     def _write_frame(self, ns: int, jpeg: bytes, width: int, height: int, pose: FrameTransform | None) -> None:
         if pose is not None:
@@ -522,15 +542,14 @@ class McapRecorder:
     def _log_pose(self, x: float, y: float, yaw: float, ns: int) -> None:
         """The AGV's pose (with its static sensor frames), the driven path when due, the world when due."""
         track = self._track
-        agv = track.agv
-        moving, pose = scene.agv_pose(agv, x, y, yaw, ns)
-        self._log(agv.tf, moving, ns)
-        self._log(agv.pose, pose, ns)
+        moving, pose = scene.agv_pose(track.agv, x, y, yaw, ns)
+        track.log_tf(moving, log_time=ns)
+        track.log_pose(pose, log_time=ns)
         track.path.add(x, y)
-        if ns - track.path_ns >= PATH_EVERY_S * 1e9:
-            track.path_ns = ns
-            self._log(agv.path, track.path.message(ns), ns)
-        if ns - self._scene_ns >= SCENE_EVERY_S * 1e9 or (self.live is not None and self.live.take_new_subscription()):
+        if ns >= track.path_due:
+            track.path_due = ns + _PATH_EVERY_NS
+            track.log_path(track.path.message(ns), log_time=ns)
+        if ns >= self._scene_due or (self.live is not None and self.live.take_new_subscription()):
             self._write_world(ns)
 
 

@@ -231,16 +231,15 @@ class MujocoWorld(World):
         time (s). Sensor values are those of the last control tick, which is when recorders sample.  Without
         `rangefinders` the snapshot casts no rays (mid-move samples: four casts cost ~4x the rest)."""
         x, y, yaw = self.controller.pose()
-        return {
-            "sim_time": float(self.data.time),
-            "x": x,
-            "y": y,
-            "yaw": yaw,
-            **({"rangefinders": self.ranges()} if rangefinders else {}),
-            "wheel_commands": [float(v) for v in self.data.ctrl[:2]],
-            "wheel_velocities": [float(self.data.sensordata[a]) for a in self._encoder_adr],
-            **({"lidar": self._lidar_telemetry()} if self.last_scan is not None else {}),
-        }
+        data = self.data  # read once, and no ** merges: recorders take ~1,300 snapshots per 8 physical episodes
+        snapshot = {"sim_time": float(data.time), "x": x, "y": y, "yaw": yaw,
+                    "wheel_commands": data.ctrl[:2].tolist(),
+                    "wheel_velocities": data.sensordata[self._encoder_adr].tolist()}
+        if rangefinders:
+            snapshot["rangefinders"] = self.ranges()
+        if self.last_scan is not None:
+            snapshot["lidar"] = self._lidar_telemetry()
+        return snapshot
 
     def _lidar_telemetry(self) -> dict[str, Any]:
         """The last LiDAR sweep in the sensor's own frame (a LaserScan): site pose, body-frame angles, ranges (m)."""
