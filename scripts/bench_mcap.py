@@ -1,10 +1,17 @@
 """Cost of MCAP recording and of the live view, in one run: a physical evaluation and a grid training, each without
 an observer, recorded to MCAP, streamed live with no client connected, and both; and the recorder's own write rate.
 
-Variants alternate (off, record, live, record+live, off, ...) and the best of `--repeats` timings of each is
-compared; the timings are
-CPU seconds of this process (`time.process_time`), which other processes on a shared machine disturb far less than
-wall time, and which include every thread the writer could use.  Only ratios from the same run are reported.
+Every figure is a ratio against its peer in the same run (the same work without the recorder, or without the live
+server), measured as follows:
+
+* timings are CPU seconds of this process (`time.process_time`), which other processes on a shared machine disturb
+  far less than wall time, and which include every thread the writer or the server could use; the recorder is
+  built inside the timed span (opening the file, starting the server);
+* every variant runs once untimed first (imports, caches, MuJoCo's first compile);
+* each round then runs all four variants, in an order rotated from round to round (no variant always runs right
+  after another), each after a `gc.collect()` so that no run pays for garbage an earlier one left behind;
+* an overhead is the median over rounds of variant / peer - 1 within each round, so that a change of the machine's
+  load between rounds cancels out; the quartiles of those ratios are printed beside it, as the figure's noise.
 
 * physical evaluation: the shortest-path policy on the MuJoCo AGV, random tasks on paper-10 (the recorder samples
   the AGV at 10 Hz of simulated time and attaches the MJCF);
@@ -12,12 +19,15 @@ wall time, and which include every thread the writer could use.  Only ratios fro
 * live: the same runs with a Foxglove WebSocket server on a free loopback port that no client connects to;
 * write rate: grid steps fed straight to `McapRecorder.on_step` (4 messages each), messages per CPU second.
 
-    python scripts/bench_mcap.py [--physical-episodes 8] [--train-episodes 15] [--repeats 5]
+    python scripts/bench_mcap.py [--physical-episodes 8] [--train-episodes 15] [--repeats 9]
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
+import statistics
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -82,17 +92,29 @@ def observers_for(variant: str, log: Path) -> list[RunObserver]:
     return [open_recorder(log if "record" in variant else None, command="bench_mcap", live=live)]
 
 
-def best_times(run: Callable[[list[RunObserver]], None], log: Path, repeats: int) -> dict[str, float]:
-    """Best CPU time of each variant, alternating them after one untimed warm-up run."""
-    run([])
+PEERS = {"record": "off", "live": "off", "record+live": "record"}
+"""What each variant is compared with: the same run without what the variant adds."""
+
+
+def round_times(run: Callable[[list[RunObserver]], None], log: Path, repeats: int) -> dict[str, list[float]]:
+    """CPU seconds of each variant in each of `repeats` rounds (see the module docstring for the order)."""
+    for variant in VARIANTS:
+        run(observers_for(variant, log))
     times: dict[str, list[float]] = {v: [] for v in VARIANTS}
-    for _ in range(repeats):
-        for variant in VARIANTS:
-            observers = observers_for(variant, log)
+    for r in range(repeats):
+        for variant in VARIANTS[r % len(VARIANTS):] + VARIANTS[:r % len(VARIANTS)]:
+            gc.collect()
             start = time.process_time()
-            run(observers)
+            run(observers_for(variant, log))
             times[variant].append(time.process_time() - start)
-    return {v: min(t) for v, t in times.items()}
+    return times
+
+
+def overhead(times: dict[str, list[float]], variant: str) -> tuple[float, float, float]:
+    """Median and quartiles over rounds of variant / peer - 1, each round's variant against that round's peer."""
+    ratios = [t / peer - 1 for t, peer in zip(times[variant], times[PEERS[variant]], strict=True)]
+    low, median, high = statistics.quantiles(ratios, n=4, method="inclusive")
+    return median, low, high
 
 
 def write_rate(log: Path, steps: int) -> tuple[int, float]:
@@ -143,19 +165,22 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--physical-episodes", type=int, default=8)
     parser.add_argument("--train-episodes", type=int, default=15)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=9, help="rounds of the four variants (at least 2)")
     parser.add_argument("--steps", type=int, default=20_000, help="grid steps for the write rate")
     args = parser.parse_args()
+    if args.repeats < 2:
+        print(f"--repeats: at least 2 rounds give a median and quartiles, got {args.repeats}", file=sys.stderr)
+        raise SystemExit(2)
     import torch
 
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         timings = {
-            "physical evaluation": best_times(lambda obs: shortest_path_episodes(obs, args.physical_episodes),
-                                              folder / "physical.mcap", args.repeats),
-            "grid training": best_times(lambda obs: grid_training(obs, args.train_episodes, folder / "run"),
-                                        folder / "train.mcap", args.repeats),
+            "physical evaluation": round_times(lambda obs: shortest_path_episodes(obs, args.physical_episodes),
+                                               folder / "physical.mcap", args.repeats),
+            "grid training": round_times(lambda obs: grid_training(obs, args.train_episodes, folder / "run"),
+                                         folder / "train.mcap", args.repeats),
         }
         sizes = {name: (folder / f).stat().st_size for name, f in (("physical evaluation", "physical.mcap"),
                                                                      ("grid training", "train.mcap"))}
@@ -163,19 +188,18 @@ def main() -> None:
                                                                       ("grid training", "train.mcap"))}
         written, elapsed = write_rate(folder / "rate.mcap", args.steps)
         resend = scene_resend_cost(folder / "train.mcap")
-    print(f"{'run':22} {'off':>6} {'record':>6} {'live':>6} {'rec+live':>8}   {'record':>7} {'limit':>5}   "
-          f"{'live':>6} {'rec+live':>8} {'limit':>5}  {'messages':>8} {'MB':>5}")
-    print(f"{'':22} {'cpu s':>6} {'cpu s':>6} {'cpu s':>6} {'cpu s':>8}   {'vs off':>7} {'':>5}   {'vs off':>6} "
-          f"{'vs rec':>8}")
+    print(f"median CPU seconds of {args.repeats} rounds; overheads: median [quartiles] of the per-round ratios\n")
+    print(f"{'run':20} {'off':>6} {'record':>6} {'live':>6} {'rec+live':>8}  {'record vs off':>20} {'limit':>5}  "
+          f"{'live vs off':>20} {'rec+live vs record':>20} {'limit':>5}  {'messages':>8} {'MB':>5}")
     ok = True
     for name, t in timings.items():
-        record = t["record"] / t["off"] - 1
-        live = t["live"] / t["off"] - 1
-        both = t["record+live"] / t["record"] - 1
-        ok &= record <= LIMITS[name] and live <= LIVE_LIMIT and both <= LIVE_LIMIT
-        print(f"{name:22} {t['off']:6.2f} {t['record']:6.2f} {t['live']:6.2f} {t['record+live']:8.2f}   "
-              f"{100 * record:6.1f}% {100 * LIMITS[name]:4.0f}%   {100 * live:5.1f}% {100 * both:7.1f}% "
-              f"{100 * LIVE_LIMIT:4.0f}%  {messages[name]:8d} {sizes[name] / 1e6:5.2f}")
+        figures = {variant: overhead(t, variant) for variant in PEERS}
+        ok &= figures["record"][0] <= LIMITS[name] and max(figures["live"][0], figures["record+live"][0]) <= LIVE_LIMIT
+        cells = {v: f"{100 * m:5.1f}% [{100 * lo:5.1f},{100 * hi:5.1f}]" for v, (m, lo, hi) in figures.items()}
+        off, record, live, both = (statistics.median(t[v]) for v in VARIANTS)
+        print(f"{name:20} {off:6.3f} {record:6.3f} {live:6.3f} {both:8.3f}  {cells['record']:>20} "
+              f"{100 * LIMITS[name]:4.0f}%  {cells['live']:>20} {cells['record+live']:>20} {100 * LIVE_LIMIT:4.0f}%  "
+              f"{messages[name]:8d} {sizes[name] / 1e6:5.2f}")
     rate = written / elapsed
     ok &= rate >= MIN_RATE
     print(f"\nrecorder write rate: {written} messages in {elapsed:.3f} s = {rate:,.0f} messages/s "
