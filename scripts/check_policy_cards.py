@@ -22,7 +22,10 @@ from agv_mujoco.evaluation import evaluate
 def rows(card: Path) -> list[tuple[list[str], float, float]]:
     """(eval argv, card success, card mean path length) per table row of the card."""
     text = card.read_text()
-    base = re.search(r"`agv eval ([^`]+)`", text).group(1)
+    found = re.search(r"`agv eval ([^`]+)`", text)
+    if found is None:  # a fleet policy's card: its figures come from `agv fleet` (docs/fleet.md), not `agv eval`
+        return []
+    base = found.group(1)
     out = []
     for line in text.splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]

@@ -115,3 +115,38 @@ def test_straight_runs_drive_through_without_stopping_at_every_cell():
 
     one, three = seconds([0, 1]), seconds([0, 1, 2, 3])
     assert three < 0.85 * 3 * one  # one braking profile over three cells, not three stops
+
+
+def test_agvs_start_on_the_floor_and_odometry_tracks_a_straight_drive():
+    """Each AGV stands on its wheels at t = 0 (a spawn in the air spun the wheels at the first move and fooled the
+    encoders by 3 %), so its wheel odometry follows a straight drive within a centimetre."""
+    from agv_mujoco.fleet.physics import MujocoFleet
+    from agv_mujoco.layout import Layout
+    from agv_mujoco.worlds.mujoco.config import PhysicsConfig
+
+    layout = Layout.from_text("S....\n....G\n")
+    fleet = MujocoFleet(layout, [(0, 0), (1, 0)], PhysicsConfig(odometry=True, odometry_noise=0.0))
+    ride = float(fleet.model.body("agv0_agv").pos[2])
+    assert fleet.data.qpos[2] == pytest.approx(ride, abs=1e-3)
+    fleet.start_move(0, (0, 3))
+    while fleet.busy(0):
+        fleet.tick()
+    assert fleet.cell(0) == (0, 3)
+    assert fleet.odometry_errors()[0] < 0.01 and fleet.odometry_errors()[1] < 0.001
+
+
+def test_odometry_with_latency_drifts_and_floor_markers_keep_the_fleet_apart():
+    """The physics issue's disturbances on every AGV (3 control ticks of actuator latency, wheel odometry at the
+    default noise): the AGVs steer on their own estimates, which drift; re-anchored on the cells' floor markers the
+    plan still runs to the end with no contact, in the plan's order."""
+    from agv_mujoco.worlds.mujoco.config import PhysicsConfig
+
+    layout = warehouse_layout(8, 10, block=(2, 3), seed=0)
+    run = run_grid(layout, 4, make_planner("pibt"), 30, seed=1, keep_log=True)
+    disturbed = PhysicsConfig(actuator_latency=0.06, odometry=True)
+    report = execute_plan(layout, run, disturbed, seed=2, fiducials=True)
+    assert report["disturbances"]["odometry"] and report["disturbances"]["actuator_latency"] == 0.06
+    assert report["finished"] and report["moves_executed"] == report["moves_planned"] > 40
+    assert report["agv_agv_contacts"] == 0 and report["agv_shelf_contacts"] == 0 and report["visit_order_kept"]
+    assert report["fiducial_reads"] >= report["moves_planned"] and report["fiducial_misses"] == 0
+    assert 0.0 < report["odometry_error_m"]["worst"] < 0.1  # the estimates drifted, and were caught in range

@@ -75,7 +75,7 @@ def test_learned_lidar_view_sees_other_agvs_and_equals_the_single_agv_env_alone(
     from agv_mujoco.mdp import MDPConfig
 
     config = MDPConfig(observation="lidar")
-    planner = LearnedPlanner(SimpleNamespace(mdp=config.to_dict()))
+    planner = LearnedPlanner(SimpleNamespace(mdp=config.to_dict(), meta={}))
     fleet = FleetGrid(small_warehouse, 2, tasks="uniform", seed=0)
     cols = small_warehouse.cols
     free = [c for c in range(small_warehouse.rows * cols) if fleet.free[c]]
@@ -99,9 +99,11 @@ def test_parameter_shared_training_writes_a_policy_the_fleet_runs(tmp_path, smal
 
     out = tmp_path / "shared.pt"
     script = Path(__file__).resolve().parents[1] / "scripts" / "train_fleet_policy.py"
-    subprocess.run([sys.executable, str(script), "--agvs", "3", "--steps", "60", "--segment", "30", "--out", str(out)],
+    subprocess.run([sys.executable, str(script), "--stages", "3:60", "--segment", "30", "--out", str(out)],
                    check=True, capture_output=True)
     planner = LearnedPlanner(load_policy(out))
-    assert planner.mdp_config.observation_extension == "position"
+    assert planner.fleet_policy  # acts on the fleet observation, whatever map it is run on
     report = run_grid(small_warehouse, 3, planner, 20, seed=0).report
     assert report["steps"] == 20 and report["bumps"] == 0
+    bad = subprocess.run([sys.executable, str(script), "--stages", "3:0"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "--stages" in bad.stderr and "Traceback" not in bad.stderr

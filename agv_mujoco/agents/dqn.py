@@ -125,9 +125,14 @@ BATCH_FIELDS = ("hidden", "encoder", "dueling", "lr", "batch_size", "target_sync
 fields may differ per member, so runs of several algorithms can share a batch."""
 
 
-def allowed_actions(obs: np.ndarray) -> np.ndarray:
-    """Actions whose neighbour (E_0..E_3 = obs[2:6], action order) is not an obstacle; works for batches too."""
-    return obs[..., 2:6] != -1
+def allowed_actions(obs: np.ndarray, n_actions: int = 4) -> np.ndarray:
+    """Actions whose neighbour (E_0..E_3 = obs[2:6], action order) is not an obstacle; works for batches too.
+    Actions past the four moves (a fleet's wait, `agv_mujoco.fleet`) have no neighbour and are always allowed."""
+    moves = obs[..., 2:6] != -1
+    if n_actions == 4:
+        return moves
+    extra = np.ones((*moves.shape[:-1], n_actions - 4), dtype=bool)
+    return np.concatenate([moves, extra], axis=-1)
 
 
 class Member:
@@ -222,7 +227,7 @@ class DQNLearner:
         for k, m in enumerate(self.members):
             if not m.active:
                 continue
-            allowed = allowed_actions(obs[k]) if m.config.mask_blocked else None
+            allowed = allowed_actions(obs[k], self.spec.n_actions) if m.config.mask_blocked else None
             for i in range(obs.shape[1]):
                 actions[k, i] = select_action(q[k, i], m.rng, m.epsilon.value, m.tau,
                                               None if allowed is None else allowed[i])
@@ -281,7 +286,7 @@ class DQNLearner:
             q_next = self.target(next_obs)
             chooser = torch.where(self._double, self.online(next_obs), q_next) if bool(self._double.any()) else q_next
             if bool(self._mask.any()):
-                blocked = torch.from_numpy(~allowed_actions(next_obs.numpy())) & self._mask
+                blocked = torch.from_numpy(~allowed_actions(next_obs.numpy(), self.spec.n_actions)) & self._mask
                 chooser = chooser.masked_fill(blocked, -torch.inf)
             bootstrap = q_next.gather(2, chooser.argmax(dim=2, keepdim=True)).squeeze(2)
             return batch["rewards"] + self._gamma * (1.0 - batch["dones"]) * bootstrap

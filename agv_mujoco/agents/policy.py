@@ -16,6 +16,7 @@ format (a flat NumPy parameter vector, written before the learner moved to torch
 from __future__ import annotations
 
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -59,7 +60,7 @@ class Policy:
 
     def allowed(self, obs: np.ndarray) -> np.ndarray | None:
         """The actions this policy may take in `obs`: None (all) unless it was trained with `mask_blocked`."""
-        return allowed_actions(obs) if self.config.mask_blocked else None
+        return allowed_actions(obs, self.module.spec.n_actions) if self.config.mask_blocked else None
 
     def act(self, obs: np.ndarray, mode: ActMode = "greedy", rng: np.random.Generator | None = None,
             tau: float | None = None) -> int:
@@ -81,13 +82,17 @@ class Policy:
 
 
 def save_checkpoint(path: str | Path, state_dict: dict[str, torch.Tensor], spec: NetSpec, config: DQNConfig,
-                    mdp: dict[str, Any], tau: float, meta: dict[str, Any], learner_state: dict | None = None) -> None:
+                    mdp: dict[str, Any], tau: float, meta: dict[str, Any], learner_state: dict | None = None,
+                    actions: Sequence[str] = ACTIONS) -> None:
     """Write a policy file (a one-member state_dict, e.g. `QNetwork.member_state_dict(k)`); `learner_state`
-    (optimizer, buffer, rng...) is added for `--resume` and kept out of shipped policies to keep them small."""
+    (optimizer, buffer, rng...) is added for `--resume` and kept out of shipped policies to keep them small.
+    `actions` names the network's outputs (a fleet policy adds "wait")."""
+    if len(actions) != spec.n_actions:
+        raise ValueError(f"{len(actions)} action names for a network with {spec.n_actions} outputs")
     payload: dict[str, Any] = {
         "format": FORMAT,
         "state_dict": {name: t.detach().clone().contiguous() for name, t in state_dict.items()},
-        "spec": spec.to_dict() | {"actions": list(ACTIONS)},
+        "spec": spec.to_dict() | {"actions": list(actions)},
         "config": json.dumps(config.to_dict()),
         "mdp": json.dumps(mdp),
         "tau": float(tau),

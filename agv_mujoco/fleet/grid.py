@@ -82,6 +82,11 @@ class FleetGrid:
         return self.streams.goals
 
     @property
+    def goal_fields(self) -> np.ndarray:
+        """(N, cells) row i: moves from every cell to AGV i's current goal (-1 where unreachable)."""
+        return self._goal_fields
+
+    @property
     def t(self) -> int:
         return self.metrics.steps
 

@@ -9,6 +9,20 @@ AGVs move at the same time: each runs a motion primitive (`WheelController.turni
 single-AGV world runs) that yields one wheel command per control period; `tick` collects every AGV's command and then
 lets the physics run one period for all of them.  Contacts are read from MuJoCo's contact list each tick and counted
 when they begin: AGV-AGV and AGV-shelf (walls included); wheel-floor contacts are the AGV standing.
+
+The physics issue's disturbances apply per AGV through its `PhysicsConfig`: `actuator_latency` in its controller's
+command queue, and with `odometry` each AGV steers on, and reports the cell of, its own wheel-encoder estimate
+(`odometry.WheelOdometry`, own noise stream), commissioned once per fleet model as the single-AGV world does.  `pose`
+is what an AGV believes (what the execution layer acts on); `true_pose` is the simulator's truth (contacts, views).
+
+Wheel odometry alone drifts (about 4 degrees of heading per turn after a reverse drive with this AGV, docs/fleet.md),
+so warehouse fleets re-anchor it on floor fiducials, as Kiva-style robots read a 2-D code on every cell with a
+downward camera.  With ``fiducials=True`` an AGV whose camera comes within `FIDUCIAL_READ_RANGE` of a cell's
+centre marker reads it, once per cell it drives through and again after every turn in place and every stop (not
+in the last cell of a drive before it stops: a correction there would leave the endpoint controller a sideways
+offset that a differential drive cannot remove without driving on, and the primitive would time out): its
+estimate becomes the true pose plus the reader's noise (`FIDUCIAL_NOISE_M`, `FIDUCIAL_NOISE_DEG`).  An AGV that has
+drifted further than the range from the markers reads nothing and keeps its estimate.
 """
 
 from __future__ import annotations
@@ -27,6 +41,7 @@ import numpy as np
 from agv_mujoco.layout import Cell, Layout
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.controller import PhaseResult, Primitive, WheelController, wrap
+from agv_mujoco.worlds.mujoco.odometry import WheelOdometry, commissioned_track
 
 AXIS_YAW = (math.pi / 2, -math.pi / 2, math.pi, 0.0)
 """World direction of each action (up, down, left, right) as a yaw angle."""
@@ -36,6 +51,11 @@ FLEET_COLOURS = (
     (0.55, 0.34, 0.29), (0.89, 0.47, 0.76), (0.50, 0.50, 0.50), (0.74, 0.74, 0.13), (0.09, 0.75, 0.81),
 )
 """One colour per AGV id (cycled past ten), shared by the scene, the video labels and the recording."""
+FIDUCIAL_READ_RANGE = 0.1
+"""How far (m) from a cell's centre marker an AGV's camera still reads it."""
+FIDUCIAL_NOISE_M = 0.005
+FIDUCIAL_NOISE_DEG = 0.5
+"""Std of a marker reading's position (m) and heading (deg) error."""
 SHELVES = 1 << 30
 """Owner id of the shelf and wall geoms in `MujocoFleet`'s contact accounting (above every AGV id)."""
 
@@ -55,14 +75,15 @@ def build_fleet_spec(layout: Layout, starts: Sequence[Cell], timestep: float = 0
         spec.delete(element)
     spec.delete(spec.body("agv"))
     spec.delete(spec.body("goal"))
-    ride_height = float(mujoco.MjSpec.from_file(str(agv_model_path())).body("agv").pos[2])
     for i, cell in enumerate(starts):
         child = mujoco.MjSpec.from_file(str(agv_model_path()))
         # The deck is what the top camera sees: it carries the colour, the chassis a darker shade of it.
         for geom, shade in (("deck", 1.0), ("chassis", 0.6)):
             child.geom(geom).material = ""
             child.geom(geom).rgba = [*(shade * c for c in agv_colour(i)), 1.0]
-        frame = spec.worldbody.add_frame(pos=[*cell_centre(layout, cell), ride_height])
+        # The frame sits on the floor: the attached body keeps its own pos, which is already the ride height (a
+        # frame at the ride height dropped every AGV from twice it, wheels spinning in the air at the first move).
+        frame = spec.worldbody.add_frame(pos=[*cell_centre(layout, cell), 0.0])
         frame.attach_body(child.body("agv"), agv_prefix(i), "")
         marker = spec.worldbody.add_body(name=f"goal_{i}", mocap=True, pos=[*cell_centre(layout, cell), 0.0])
         marker.add_geom(name=f"goal_{i}_marker", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
@@ -81,9 +102,12 @@ class MujocoFleet:
         layout: the map.
         starts: one start cell per AGV.
         configs: one `PhysicsConfig` for all AGVs, or one per AGV (e.g. a slower AGV: a lower `max_speed`).
+        seed: seeds the AGVs' odometry noise (one stream per AGV), used only where odometry is on.
+        fiducials: with odometry, re-anchor an AGV's estimate on the floor marker of the cell it stops in.
     """
 
-    def __init__(self, layout: Layout, starts: Sequence[Cell], configs: PhysicsConfig | Sequence[PhysicsConfig]):
+    def __init__(self, layout: Layout, starts: Sequence[Cell], configs: PhysicsConfig | Sequence[PhysicsConfig],
+                 seed: int = 0, fiducials: bool = False):
         self.layout = layout
         self.n = len(starts)
         self.configs = [configs] * self.n if isinstance(configs, PhysicsConfig) else list(configs)
@@ -98,6 +122,14 @@ class MujocoFleet:
         mujoco.mj_forward(self.model, self.data)
         self.controllers = [WheelController(self.model, self.data, cfg, prefix=agv_prefix(i))
                             for i, cfg in enumerate(self.configs)]
+        self.fiducials = fiducials
+        self.fiducial_reads = self.fiducial_misses = 0
+        self._drive_target: list[Cell | None] = [None] * len(starts)
+        """Where each AGV's running move ends (None when it is not driving)."""
+        self._marker_read: list[Cell | None] = [None] * len(starts)
+        """The cell whose marker each AGV read last (a marker is read once per pass, `fiducials`)."""
+        self._fiducial_rng = np.random.default_rng([seed, 16])
+        self._attach_odometry(seed)
         self._steps_per_tick = self.configs[0].steps_per_tick
         self.release_distance = agv_radius(mujoco.MjSpec.from_file(str(agv_model_path()))) + AGV_CLEARANCE
         """How far (m) an AGV's centre must be past a cell's boundary for its body to be out of that cell."""
@@ -116,6 +148,53 @@ class MujocoFleet:
         """(sim time, AGV id, other AGV id or SHELVES) of every contact begun."""
         self.tick_hooks: list = []
         """Called after every control tick (the video renderer samples frames here)."""
+
+    def _attach_odometry(self, seed: int) -> None:
+        """Give every AGV whose config asks for it a wheel-odometry estimate started at its true start pose."""
+        wanted = [i for i, cfg in enumerate(self.configs) if cfg.odometry]
+        if not wanted:
+            return
+        first = wanted[0]
+        track = commissioned_track(self.model, lambda d: WheelController(self.model, d, self.configs[first],
+                                                                         prefix=agv_prefix(first)),
+                                   prefix=agv_prefix(first))
+        streams = np.random.SeedSequence([seed, 15]).spawn(self.n)
+        for i in wanted:
+            ctl = self.controllers[i]
+            ctl.estimate = WheelOdometry(self.model, self.data, ctl.wheel_radius, track, self.configs[i].odometry_noise,
+                                         np.random.default_rng(streams[i]), prefix=agv_prefix(i))
+            ctl.estimate.reset(*ctl.pose())
+
+    def read_fiducial(self, agv: int) -> bool:
+        """Re-anchor AGV `agv`'s odometry on the marker of the cell it is over, if its camera is within range of
+        it; True when it read one."""
+        estimate = self.controllers[agv].estimate
+        if estimate is None:
+            return False
+        x, y, yaw = self.true_pose(agv)
+        cell = cell_at(self.layout, x, y)
+        if math.dist((x, y), cell_centre(self.layout, cell)) > FIDUCIAL_READ_RANGE:
+            self.fiducial_misses += 1
+            return False
+        self._marker_read[agv] = cell
+        dx, dy = self._fiducial_rng.normal(0.0, FIDUCIAL_NOISE_M, 2)
+        dyaw = math.radians(float(self._fiducial_rng.normal(0.0, FIDUCIAL_NOISE_DEG)))
+        estimate.reset(x + float(dx), y + float(dy), wrap(yaw + dyaw))
+        self.fiducial_reads += 1
+        return True
+
+    def _pass_markers(self, stopped: list[int]) -> None:
+        """Read the marker of every cell an AGV has come over since its last read, and at every stop."""
+        for agv in range(self.n):
+            x, y, _ = self.true_pose(agv)
+            cell = cell_at(self.layout, x, y)
+            near = math.dist((x, y), cell_centre(self.layout, cell)) <= FIDUCIAL_READ_RANGE
+            if agv in stopped or near and cell != self._marker_read[agv] and cell != self._drive_target[agv]:
+                self.read_fiducial(agv)
+
+    def odometry_errors(self) -> list[float]:
+        """Per AGV: metres between where it believes it is and where it is (0 without odometry)."""
+        return [math.dist(self.pose(i)[:2], self.true_pose(i)[:2]) for i in range(self.n)]
 
     def _geom_owners(self) -> np.ndarray:
         """Per geom: the AGV id that owns it, SHELVES for the static shelves and walls (every world-body geom but
@@ -137,6 +216,11 @@ class MujocoFleet:
         return float(self.data.time)
 
     def pose(self, agv: int) -> tuple[float, float, float]:
+        """Where AGV `agv` believes it is: its odometry estimate when it has one, else the true pose."""
+        return self.controllers[agv].believed_pose()
+
+    def true_pose(self, agv: int) -> tuple[float, float, float]:
+        """Where AGV `agv` really is (the simulator's chassis pose)."""
         return self.controllers[agv].pose()
 
     def cell(self, agv: int) -> Cell:
@@ -159,13 +243,27 @@ class MujocoFleet:
         needed (or drive in reverse when that is the shorter way, as `PhysicsConfig.reverse` allows), then drive to
         its centre without stopping on the way."""
         self._start(agv, self._cell_move(agv, self._action(agv, target), target))
+        self._drive_target[agv] = target
 
     def start_move_to_centre(self, agv: int) -> None:
-        """Drive AGV `agv` back onto the centre of the cell it is in, along its nearest axis heading (after a drive
-        that timed out or stopped off its line)."""
-        _, _, yaw = self.pose(agv)
-        heading = wrap(round(yaw / (math.pi / 2)) * (math.pi / 2))
-        self._start(agv, self.controllers[agv].driving(*cell_centre(self.layout, self.cell(agv)), heading, heading))
+        """Bring AGV `agv` back onto the centre of the cell it is in (after a drive that timed out or stopped off
+        its line, e.g. an odometry correction that revealed a sideways offset): turn to face the centre (or its
+        back to it, whichever turn is shorter), drive straight to it."""
+        self._start(agv, self._to_centre(agv))
+
+    def _to_centre(self, agv: int) -> Primitive:
+        x, y, yaw = self.pose(agv)
+        cx, cy = cell_centre(self.layout, self.cell(agv))
+        ctl = self.controllers[agv]
+        if math.hypot(cx - x, cy - y) < self.configs[agv].position_tolerance:
+            return PhaseResult()
+        axis = math.atan2(cy - y, cx - x)
+        body = axis if abs(wrap(axis - yaw)) <= math.pi / 2 else wrap(axis + math.pi)
+        turn = yield from ctl.turning(body)
+        if turn.timeout:
+            return turn
+        drive = yield from ctl.driving(cx, cy, axis, body)
+        return PhaseResult(turn.steps + drive.steps, drive.timeout)
 
     def start_turn(self, agv: int, target: Cell) -> bool:
         """Begin turning AGV `agv` in place to face its move to `target`, without leaving its cell (safe while the
@@ -179,6 +277,7 @@ class MujocoFleet:
     def _start(self, agv: int, primitive: Primitive) -> None:
         if self.busy(agv):
             raise RuntimeError(f"AGV {agv} is still moving")
+        self._drive_target[agv] = None
         self._primitives[agv] = primitive
         self.results[agv] = None
 
@@ -191,7 +290,7 @@ class MujocoFleet:
 
     def _body_yaw(self, agv: int, action: int) -> float:
         """The chassis heading for `action`: its travel axis, or the reverse of it when that is the shorter turn."""
-        _, _, yaw = self.controllers[agv].pose()
+        _, _, yaw = self.pose(agv)
         axis = AXIS_YAW[action]
         if self.configs[agv].reverse and abs(wrap(axis + math.pi - yaw)) < abs(wrap(axis - yaw)):
             return wrap(axis + math.pi)
@@ -199,7 +298,7 @@ class MujocoFleet:
 
     def _turn(self, agv: int, action: int) -> Primitive | None:
         ctl, body_yaw = self.controllers[agv], self._body_yaw(agv, action)
-        _, _, yaw = ctl.pose()
+        _, _, yaw = self.pose(agv)
         if abs(wrap(body_yaw - yaw)) < math.radians(self.configs[agv].heading_tolerance_deg):
             return None
         return ctl.turning(body_yaw)
@@ -209,6 +308,8 @@ class MujocoFleet:
         turn = PhaseResult() if turning is None else (yield from turning)
         if turn.timeout:
             return turn
+        if self.fiducials and turning is not None:  # turned in place on the marker: read it before driving off
+            self.read_fiducial(agv)
         body_yaw = self._body_yaw(agv, action)
         drive = yield from self.controllers[agv].driving(*cell_centre(self.layout, target), AXIS_YAW[action],
                                                          body_yaw)
@@ -228,8 +329,14 @@ class MujocoFleet:
                 ctl.stop()
                 self.results[agv] = done.value
                 self._primitives[agv] = None
+                self._drive_target[agv] = None
                 finished.append(agv)
         mujoco.mj_step(self.model, self.data, self._steps_per_tick)
+        for ctl in self.controllers:
+            if ctl.estimate is not None:
+                ctl.estimate.update()
+        if self.fiducials:
+            self._pass_markers(finished)
         self._count_contacts()
         for hook in self.tick_hooks:
             hook()

@@ -92,7 +92,7 @@ class FleetRecording:
 
         out = []
         for agv in range(self._fleet.n):
-            x, y, yaw = self._fleet.pose(agv)
+            x, y, yaw = self._fleet.true_pose(agv)
             out.append(FrameTransform(timestamp=stamp(ns), parent_frame_id="world", child_frame_id=agv_frame(agv),
                                       translation=Vector3(x=x, y=y, z=0.0),
                                       rotation=Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))))
@@ -188,7 +188,7 @@ class FleetVideo:
         draw = ImageDraw.Draw(image)
         font = ImageFont.load_default(size=LABEL_PX)
         for agv in range(self._fleet.n):
-            x, y, _ = self._fleet.pose(agv)
+            x, y, _ = self._fleet.true_pose(agv)
             u, v = self._pixel(x, y, 0.2)
             colour = tuple(int(255 * c) for c in agv_colour(agv))
             draw.text((u + 8, v - LABEL_PX - 4), str(agv), fill=colour, font=font, stroke_width=2,

@@ -1,4 +1,8 @@
-"""The decentralised learned planner: a single-AGV policy on every AGV, the others only obstacles in its view.
+"""The decentralised learned planner: a policy on every AGV, acting on that AGV's own observation.
+
+A *fleet policy* (trained by `agv_mujoco.fleet.training`, its file's ``meta["fleet_observation"]`` naming the
+observation) acts on `fleet_heuristic_observations`, which holds the map's distance field (named wherever its figures
+appear), and may also wait (a fifth output).  A *single-AGV policy* acts on the MDP's observation as follows.
 
 Each AGV acts on its own observation, built exactly as in the single-AGV MDP (Eq. 2, the policy's observation kind
 and extension), in which another AGV reads as an obstacle: a neighbour value of -1 and, for the LiDAR kinds, a cell
@@ -15,6 +19,7 @@ import numpy as np
 from agv_mujoco import mdp
 from agv_mujoco.fleet.conflicts import WAIT
 from agv_mujoco.fleet.grid import FleetGrid
+from agv_mujoco.fleet.observation import OBSERVATION_KIND, fleet_heuristic_observations, neighbour_table
 from agv_mujoco.fleet.planners.base import Planner
 from agv_mujoco.scan import Scan, beam_angles, cast_on_grid
 
@@ -52,9 +57,19 @@ class LearnedPlanner(Planner):
     def __init__(self, policy) -> None:
         self.policy = policy
         self.mdp_config = mdp.MDPConfig(**policy.mdp)
+        kind = policy.meta.get("fleet_observation")
+        if kind not in (None, OBSERVATION_KIND):
+            raise ValueError(f"the policy acts on a fleet observation {kind!r} this version does not know")
+        self.fleet_policy = kind == OBSERVATION_KIND
+        self._table: np.ndarray | None = None
+
+    def reset(self, fleet: FleetGrid, seed: int) -> None:
+        self._table = neighbour_table(fleet) if self.fleet_policy else None
 
     def observations(self, fleet: FleetGrid) -> np.ndarray:
-        """Every AGV's observation in the policy's own MDP settings."""
+        """Every AGV's observation: the fleet observation for a fleet policy, else the policy's own MDP's."""
+        if self.fleet_policy:
+            return fleet_heuristic_observations(fleet, self._table)
         return fleet_observations(fleet, self.mdp_config)
 
     def plan(self, fleet: FleetGrid) -> np.ndarray:
@@ -63,6 +78,8 @@ class LearnedPlanner(Planner):
             raise ValueError(f"the policy takes {self.policy.module.spec.obs_dim}-D observations, the fleet gives "
                              f"{obs.shape[1]}-D")
         q = self.policy.q_values(obs)
-        free = obs[:, 2:6] != -1
-        actions = np.argmax(np.where(free, q, -np.inf), axis=1)
-        return np.where(free.any(axis=1), actions, WAIT)
+        allowed = obs[:, 2:6] != -1
+        if q.shape[1] > WAIT:  # a fleet policy may also wait, always
+            allowed = np.concatenate([allowed, np.ones((len(obs), q.shape[1] - WAIT), dtype=bool)], axis=1)
+        actions = np.argmax(np.where(allowed, q, -np.inf), axis=1)
+        return np.where(allowed.any(axis=1), actions, WAIT)

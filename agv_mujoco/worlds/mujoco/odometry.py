@@ -41,13 +41,15 @@ class PoseFix(Protocol):
     def read(self) -> tuple[float, float, float] | None: ...
 
 
-def commissioned_track(model: mujoco.MjModel, controller_factory, turns: int = 4) -> float:
+def commissioned_track(model: mujoco.MjModel, controller_factory, turns: int = 4, prefix: str = "") -> float:
     """The track that makes encoder-integrated yaw equal the true yaw over `turns` quarter turns in place, run on a
-    scratch copy of the world's state (the AGV at its start pose), like a commissioning run on a real AGV."""
+    scratch copy of the world's state (the AGV at its start pose), like a commissioning run on a real AGV.
+    `prefix` names the AGV's elements in a model of several (a fleet), as for `WheelOdometry`."""
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     controller = controller_factory(data)
-    odometry = WheelOdometry(model, data, controller.wheel_radius, controller.track, 0.0, np.random.default_rng(0))
+    odometry = WheelOdometry(model, data, controller.wheel_radius, controller.track, 0.0, np.random.default_rng(0),
+                             prefix=prefix)
     odometry.reset(*controller.pose())
     controller.estimate = None
     true_turn = encoder_turn = 0.0

@@ -1,0 +1,188 @@
+"""Training the fleet policy: parameter sharing on the project's DQN core, every AGV one of the learner's envs.
+
+One `DQNLearner` member learns from every AGV of a `FleetGrid` at once: each AGV acts on its own
+`fleet_heuristic_observations` row (the map's distance field is in it, see that module), all AGVs' transitions go
+into the one replay buffer, and the member takes one update per fleet step.  An AGV's arrival at its goal ends its
+transition (the next task starts a new one).  The exploration schedules advance every `segment` fleet steps, the
+"episode" of a lifelong run, and every `restart` fleet steps the AGVs start afresh from new cells (a jam in one long
+run would otherwise fill the buffer with itself).  A curriculum trains on fewer AGVs first (`stages`).
+
+Snapshot selection: every `validate_every` fleet steps of the last stage, the greedy policy runs `VALIDATION_STEPS`
+steps on validation seeds (`VALIDATION_SEEDS`, which no figure uses), and the weights that completed the most tasks
+with at most `MAX_CONFLICT_RATE` conflicts per 1000 AGV-steps are the ones kept (value-based learners oscillate;
+the last weights are not the best ones).
+
+The reward is shaped for the fleet, not Eq. 3 (`FleetShaping`, every term named): progress along the goal's
+distance field, a conflict penalty, a penalty for entering a cell an AGV of precedence may also step into (the
+right of way), a penalty for standing in the way of an AGV of precedence that wants the cell, and a goal bonus.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from agv_mujoco.agents import DQNLearner, preset
+from agv_mujoco.agents.dqn import DQNConfig
+from agv_mujoco.agents.network import QNetwork
+from agv_mujoco.agents.policy import ACTIONS, Policy, save_checkpoint
+from agv_mujoco.fleet.conflicts import N_FLEET_ACTIONS, WAIT
+from agv_mujoco.fleet.grid import FleetGrid
+from agv_mujoco.fleet.observation import (
+    CHANNELS,
+    FLEET_OBS_DIM,
+    OBSERVATION_KIND,
+    fleet_heuristic_observations,
+    neighbour_table,
+)
+from agv_mujoco.fleet.planners.learned import LearnedPlanner
+from agv_mujoco.fleet.runner import run_grid
+from agv_mujoco.fleet.tasks import TaskKind
+from agv_mujoco.layout import Layout
+
+FLEET_ACTIONS = (*ACTIONS, "wait")
+VALIDATION_SEEDS = (1000, 1001, 1002)
+VALIDATION_STEPS = 400
+MAX_CONFLICT_RATE = 0.5
+
+
+def channel(obs: np.ndarray, name: str) -> np.ndarray:
+    """(N, 4) bool: one per-move channel of `fleet_heuristic_observations` by its name in `CHANNELS`."""
+    k = CHANNELS.index(name)
+    return obs[:, 6 + 4 * k:10 + 4 * k] > 0.5
+
+
+@dataclass(frozen=True)
+class FleetShaping:
+    """The fleet policy's training reward per AGV and step (each term is added when it applies)."""
+
+    progress: float = 1.0
+    """Times the drop of the AGV's distance-field distance to its goal (-1, 0 or +1 per step)."""
+    step: float = -0.1
+    """Every step: time costs."""
+    goal: float = 5.0
+    """Reaching the goal (the transition ends there)."""
+    conflict: float = -3.0
+    """A move refused because of another AGV (vertex, swap, rotation)."""
+    bump: float = -1.0
+    """A move into a shelf or wall."""
+    right_of_way: float = -2.0
+    """A move into a cell next to another AGV of precedence (``rival_first``), whether or not it moved there too."""
+    in_the_way: float = -2.0
+    """Staying put while an AGV of precedence wants this AGV's cell, or while pushed (priority inherited)."""
+
+
+def shaped_rewards(obs: np.ndarray, actions: np.ndarray, before: np.ndarray, after: np.ndarray,
+                   arrived: np.ndarray, refused: np.ndarray, bumped: np.ndarray, moved: np.ndarray,
+                   shaping: FleetShaping) -> np.ndarray:
+    """`FleetShaping` for one fleet step: `obs` the observations acted on, `before` / `after` each AGV's distance
+    to the goal it held during the step, the rest per-AGV flags of the step's resolution."""
+    moves = actions < WAIT
+    into = np.zeros_like(moves)
+    into[moves] = channel(obs, "rival_first")[moves, actions[moves]]
+    wanted = (channel(obs, "agv_wants_mine") & channel(obs, "agv_first")).any(axis=1) | (obs[:, -1] > 0.5)
+    return (shaping.progress * (before - np.where(arrived, 0, after)) + shaping.step + shaping.goal * arrived
+            + shaping.conflict * refused + shaping.bump * bumped + shaping.right_of_way * into
+            + shaping.in_the_way * (wanted & ~moved)).astype(np.float32)
+
+
+def fleet_learner_config(**overrides) -> DQNConfig:
+    """The `bper` preset (prioritised replay, the hybrid epsilon/Boltzmann acting) sized for a fleet: double
+    targets, a short horizon (gamma 0.8: the decisions are local), blocked moves masked, a buffer that holds a few
+    thousand fleet steps, epsilon decayed per segment."""
+    return preset("bper", double=True, gamma=0.8, lr=5e-4, hidden=(128, 128), batch_size=64, buffer_size=50_000,
+                  learning_starts=1000, target_sync=250, mask_blocked=True, eps_decay=0.85, eps_min=0.02,
+                  eps_floor_episodes=0, eps_final=0.02, tau_start=0.1, tau_min=0.05, tau_max=0.3, **overrides)
+
+
+def validate(learner: DQNLearner, layout: Layout, agvs: int, tasks: TaskKind) -> tuple[int, float]:
+    """Greedy tasks completed and conflicts per 1000 AGV-steps of the learner's current weights on the validation
+    seeds (the planner `agv fleet --policy` runs)."""
+    planner = LearnedPlanner(_policy_of(learner))
+    reports = [run_grid(layout, agvs, planner, VALIDATION_STEPS, seed=s, tasks=tasks).report for s in VALIDATION_SEEDS]
+    return (sum(r["tasks_completed"] for r in reports),
+            float(np.mean([r["conflicts_per_1000_agv_steps"] for r in reports])))
+
+
+def _policy_of(learner: DQNLearner) -> Policy:
+    """The learner's current weights as the `Policy` a saved file would load as."""
+    module = QNetwork(learner.spec, members=1)
+    module.load_state_dict(learner.online.member_state_dict(0))
+    module.requires_grad_(False)
+    return Policy(module, learner.config, {}, learner.members[0].temperature.value,
+                  {"fleet_observation": OBSERVATION_KIND})
+
+
+def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: int = 0,
+                       tasks: TaskKind = "shelves", segment: int = 100, restart: int = 500,
+                       validate_every: int = 1000, shaping: FleetShaping | None = None,
+                       config: DQNConfig | None = None,
+                       progress: Callable[[str], None] | None = None) -> tuple[DQNLearner, dict]:
+    """Train one shared Q-network on `stages` [(AGVs, fleet steps), ...] in order, a fresh fleet every `restart`
+    steps (seeded from `seed`, the stage and the restart); returns the learner holding the selected weights and a
+    summary (per segment: tasks, conflicts; per validation: tasks, conflicts)."""
+    shaping = shaping or FleetShaping()
+    config = config or fleet_learner_config()
+    learner = DQNLearner(config, FLEET_OBS_DIM, N_FLEET_ACTIONS, seed)
+    began = time.perf_counter()
+    history, validations = [], []
+    best: tuple[int, dict] | None = None
+    for index, (agvs, steps) in enumerate(stages):
+        last_stage = index == len(stages) - 1
+        returns, tasks_done, conflicts = 0.0, 0, 0
+        for step in range(1, steps + 1):
+            if (step - 1) % restart == 0:
+                start_seed = int(np.random.SeedSequence([seed, index, step]).generate_state(1)[0])
+                fleet = FleetGrid(layout, agvs, tasks, start_seed)
+                table = neighbour_table(fleet)
+                obs = fleet_heuristic_observations(fleet, table)
+            actions = learner.act(obs[None])[0][0]
+            before = fleet.goal_distances()
+            result = fleet.step(actions)
+            res = result.resolution
+            after = fleet.goal_fields[np.arange(fleet.n), fleet.cells]  # the goals just reached already replaced
+            rewards = shaped_rewards(obs, actions, before, after, result.arrived, res.conflicts, res.bumped,
+                                     res.moved, shaping)
+            next_obs = fleet_heuristic_observations(fleet, table)
+            learner.observe(obs[None], actions[None], rewards[None], next_obs[None], result.arrived[None])
+            obs = next_obs
+            returns += float(rewards.sum())
+            tasks_done += int(result.arrived.sum())
+            conflicts += int(res.conflicts.sum())
+            if step % segment == 0:
+                learner.end_episode(0, returns / agvs)
+                row = {"stage": index, "agvs": agvs, "step": step, "tasks_per_100_steps": 100.0 * tasks_done / segment,
+                       "conflicts_per_1000_agv_steps": 1000.0 * conflicts / (segment * agvs),
+                       "epsilon": learner.members[0].epsilon.value, "seconds": time.perf_counter() - began}
+                history.append(row)
+                if progress is not None:
+                    progress(f"stage {index} ({agvs} AGVs) step {step}: {row['tasks_per_100_steps']:.1f} tasks / 100 "
+                             f"steps, {row['conflicts_per_1000_agv_steps']:.2f} conflicts / 1000 AGV-steps, "
+                             f"epsilon {row['epsilon']:.3f}, {row['seconds']:.0f} s")
+                returns, tasks_done, conflicts = 0.0, 0, 0
+            if last_stage and step % validate_every == 0:
+                done, rate = validate(learner, layout, agvs, tasks)
+                validations.append({"step": step, "tasks": done, "conflicts_per_1000_agv_steps": rate})
+                if rate <= MAX_CONFLICT_RATE and (best is None or done > best[0]):
+                    best = (done, {k: v.clone() for k, v in learner.online.member_state_dict(0).items()})
+                if progress is not None:
+                    progress(f"validation at step {step}: {done} tasks, {rate:.2f} conflicts / 1000 AGV-steps")
+    if best is not None:
+        learner.online.load_member_state_dict(0, best[1])
+    summary = {"stages": [list(s) for s in stages], "seed": seed, "tasks": tasks, "segment": segment,
+               "restart": restart, "validate_every": validate_every, "validation_seeds": list(VALIDATION_SEEDS),
+               "validation_steps": VALIDATION_STEPS, "selected_validation_tasks": None if best is None else best[0],
+               "shaping": asdict(shaping), "seconds": time.perf_counter() - began, "history": history,
+               "validations": validations}
+    return learner, summary
+
+
+def save_fleet_policy(path, learner: DQNLearner, summary: dict) -> None:
+    """Write the trained member as an ordinary policy file that `agv fleet --policy` runs on every AGV; its meta
+    names the observation (`OBSERVATION_KIND`) so the planner builds the same one."""
+    save_checkpoint(path, learner.online.member_state_dict(0), learner.spec, learner.config, {},
+                    learner.members[0].temperature.value,
+                    {"fleet_observation": OBSERVATION_KIND, "fleet_training": summary}, actions=FLEET_ACTIONS)
