@@ -101,13 +101,13 @@ def fleet_learner_config(**overrides) -> DQNConfig:
 def validate(learner: DQNLearner, layout: Layout, agvs: int, tasks: TaskKind) -> tuple[int, float]:
     """Greedy tasks completed and conflicts per 1000 AGV-steps of the learner's current weights on the validation
     seeds (the planner `agv fleet --policy` runs)."""
-    planner = LearnedPlanner(_policy_of(learner))
+    planner = LearnedPlanner(policy_of(learner))
     reports = [run_grid(layout, agvs, planner, VALIDATION_STEPS, seed=s, tasks=tasks).report for s in VALIDATION_SEEDS]
     return (sum(r["tasks_completed"] for r in reports),
             float(np.mean([r["conflicts_per_1000_agv_steps"] for r in reports])))
 
 
-def _policy_of(learner: DQNLearner) -> Policy:
+def policy_of(learner: DQNLearner) -> Policy:
     """The learner's current weights as the `Policy` a saved file would load as."""
     module = QNetwork(learner.spec, members=1)
     module.load_state_dict(learner.online.member_state_dict(0))

@@ -1,0 +1,67 @@
+"""The learned fleet policy beside its baselines (docs/fleet.md): warehouse-20x30, 8 AGVs, 1000 steps, seeds 0-4.
+
+    python scripts/fleet_policy_figures.py [--policy policies/fleet-heuristic-8.pt ...] [--agvs 8] [--steps 1000]
+
+Rows: prioritised planning and PIBT (classical, centralised), random moves, an untrained network with the same
+observation and acting rules (greedy, blocked moves masked, may wait), and every `--policy` file.  The fleet
+observation holds the map's shortest-path distance field (`agv_mujoco.fleet.observation`), so the learned and
+untrained rows use the map; the task time column's denominator is the optimum, the single-AGV shortest path.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from agv_mujoco.agents import DQNLearner, load_policy
+from agv_mujoco.fleet import LearnedPlanner, make_planner, run_grid
+from agv_mujoco.fleet.conflicts import N_FLEET_ACTIONS
+from agv_mujoco.fleet.observation import FLEET_OBS_DIM
+from agv_mujoco.fleet.training import fleet_learner_config, policy_of
+from agv_mujoco.maps import load_named
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--map", default="warehouse-20x30")
+    parser.add_argument("--agvs", type=int, default=8)
+    parser.add_argument("--steps", type=int, default=1000)
+    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--policy", type=Path, action="append", default=[], help="a fleet policy file (repeatable)")
+    parser.add_argument("--json", type=Path)
+    args = parser.parse_args()
+    layout = load_named(args.map)
+    untrained = policy_of(DQNLearner(fleet_learner_config(), FLEET_OBS_DIM, N_FLEET_ACTIONS, 0))
+    rows = [("prioritised", lambda: make_planner("prioritised")), ("pibt", lambda: make_planner("pibt")),
+            ("random", lambda: make_planner("random")),
+            ("untrained network, same observation and acting (seed 0)", lambda: LearnedPlanner(untrained))]
+    for path in args.policy:
+        policy = load_policy(path)
+        rows.append((f"learned ({path.name})", lambda policy=policy: LearnedPlanner(policy)))
+    print(f"{args.map}, {args.agvs} AGVs, {args.steps} steps, seeds 0-{args.seeds - 1}; mean ± std over seeds, "
+          "collisions and deadlocks summed")
+    print("| planner | tasks / 100 steps | x prioritised | conflicts / 1000 AGV-steps | collisions | deadlocks "
+          "| task time / shortest | tasks / 100 steps per seed |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- |")
+    out, reference = [], None
+    for label, build in rows:
+        reports = [run_grid(layout, args.agvs, build(), args.steps, seed=s).report for s in range(args.seeds)]
+        throughput = np.array([r["throughput_per_100_steps"] for r in reports])
+        reference = throughput.mean() if reference is None else reference
+        conflicts = sum(r["collisions"]["total"] for r in reports)
+        rate = 1000.0 * conflicts / (args.seeds * args.steps * args.agvs)
+        ratios = [r["mean_task_time_ratio"] for r in reports if r["mean_task_time_ratio"] is not None]
+        print(f"| {label} | {throughput.mean():.2f} ± {throughput.std():.2f} | {throughput.mean() / reference:.3f} | "
+              f"{rate:.2f} | {conflicts} | {sum(r['deadlocks'] for r in reports)} | "
+              f"{np.mean(ratios) if ratios else float('nan'):.3f} | "
+              f"{', '.join(f'{t:.1f}' for t in throughput)} |", flush=True)
+        out.append({"planner": label, "runs": reports})
+    if args.json is not None:
+        args.json.write_text(json.dumps(out) + "\n")
+
+
+if __name__ == "__main__":
+    main()
