@@ -1,6 +1,6 @@
 """Train the fleet policy (issue 15): parameter sharing on the project's DQN core, other AGVs in view.
 
-    python scripts/train_fleet_policy.py [--stages 4:2000,8:6000] [--seed 0] [--out policies/fleet-heuristic-8.pt]
+    python scripts/train_fleet_policy.py [--stages 4:2000,8:12000] [--seed 0] [--out policies/fleet-heuristic-8.pt]
 
 One `bper` learner member whose envs are the AGVs (`agv_mujoco.fleet.training`), acting on the fleet observation
 (`agv_mujoco.fleet.observation`: the Eq. 2 state, the heuristic channels of the map's shortest-path distance field,
@@ -32,7 +32,7 @@ def stages(text: str) -> list[tuple[int, int]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--map", default="warehouse-20x30")
-    parser.add_argument("--stages", type=stages, default=stages("4:2000,8:6000"),
+    parser.add_argument("--stages", type=stages, default=stages("4:2000,8:12000"),
                         help="curriculum: AGVS:FLEET_STEPS,... trained in order")
     parser.add_argument("--segment", type=int, default=100, help="fleet steps per exploration-schedule update")
     parser.add_argument("--seed", type=int, default=0)
