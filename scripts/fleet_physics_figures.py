@@ -8,7 +8,8 @@ the plan in physics twice, nominal and with AGVs made late (each move preceded b
 probability 0.2, and two AGVs at 60 % speed).  Prints contacts (AGV-AGV, AGV-shelf), deadlock, whether every cell
 saw its AGVs in the plan's order, and throughput against the grid's for the same plan (1.43 s per grid step).
 `--physics KEY=VALUE` sets `PhysicsConfig` fields for every AGV (the physics issue's disturbances: actuator latency,
-wheel odometry and its noise); with odometry on, the table adds how far the AGVs' estimates drifted from the truth.
+odometry and its noise, floor codes); with odometry on, the table adds how far the AGVs' estimates drifted from the
+truth and how many floor-code fixes they took.
 """
 
 from __future__ import annotations
@@ -36,26 +37,26 @@ def main() -> None:
     parser.add_argument("--planners", default="prioritised,pibt")
     parser.add_argument("--late", default="no,yes", help="which runs: no (nominal), yes (AGVs made late), or both")
     parser.add_argument("--physics", action="append", default=[], metavar="KEY=VALUE",
-                        help="a PhysicsConfig field for every AGV, e.g. actuator_latency=0.06, odometry=true")
-    parser.add_argument("--fiducials", action="store_true",
-                        help="with odometry: re-anchor each AGV's estimate on the floor markers (docs/fleet.md)")
+                        help="a PhysicsConfig field for every AGV, e.g. actuator_latency=0.06, odometry=true, "
+                             "floor_codes=true")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     layout = load_named(args.map)
     physics = PhysicsConfig(**config_overrides(PhysicsConfig, args.physics, "--physics"))
     print(f"physics: actuator_latency {physics.actuator_latency} s, odometry {physics.odometry}"
-          + (f" (noise {physics.odometry_noise})" if physics.odometry else "") + f", fiducials {args.fiducials}")
+          + (f" (encoder noise {physics.odometry_noise}, gyro {physics.odometry_gyro}, floor codes "
+             f"{physics.floor_codes})" if physics.odometry else ""))
     rows = []
     print("| planner | seed | AGVs made late | moves | tasks | sim s (grid s) | throughput vs grid | s / move "
-          "| AGV-AGV | AGV-shelf | deadlock | order kept | retries | odometry drift m (worst, mean worst) | wall s |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+          "| AGV-AGV | AGV-shelf | deadlock | order kept | retries | odometry drift m (worst, mean worst) "
+          "| floor-code fixes | wall s |")
+    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
     for planner in args.planners.split(","):
         for seed in (int(s) for s in args.seeds.split(",")):
             run = run_grid(layout, args.agvs, make_planner(planner), args.steps, seed=seed, keep_log=True)
             for late in (flag == "yes" for flag in args.late.split(",")):
                 began = time.perf_counter()
-                report = execute_plan(layout, run, physics, seed=seed, fiducials=args.fiducials,
-                                      **(LATE if late else {}))
+                report = execute_plan(layout, run, physics, seed=seed, **(LATE if late else {}))
                 wall = time.perf_counter() - began
                 rows.append({"planner": planner, "seed": seed, "late": late, "grid": run.report, "mujoco": report})
                 print(f"| {planner} | {seed} | {'yes' if late else 'no'} | "
@@ -64,7 +65,8 @@ def main() -> None:
                       f"{report['sim_seconds']:.1f} ({report['grid_seconds']:.1f}) | "
                       f"{report['throughput_vs_grid']:.3f} | {report['seconds_per_move']:.2f} | "
                       f"{report['agv_agv_contacts']} | {report['agv_shelf_contacts']} | {report['deadlock']} | "
-                      f"{report['visit_order_kept']} | {report['retries']} | {_drift(report)} | {wall:.0f} |",
+                      f"{report['visit_order_kept']} | {report['retries']} | {_drift(report)} | "
+                      f"{report['floor_code_fixes']} | {wall:.0f} |",
                       flush=True)
     if args.json is not None:
         args.json.write_text(json.dumps(rows) + "\n")

@@ -40,7 +40,6 @@ def test_fleet_runs_a_policy_on_every_agv(tmp_path):
     (["--planner", "pibt", "--policy", str(POLICY)], "not allowed with"),
     (["--physics", "odometry=true"], "--physics needs --world mujoco"),
     (["--world", "mujoco", "--physics", "actuator_latency=-1"], "actuator_latency"),
-    (["--world", "mujoco", "--fiducials"], "--fiducials re-anchors wheel odometry"),
 ])
 def test_bad_input_is_one_line_and_exit_2(argv, message, capsys):
     with pytest.raises(SystemExit) as exc:
@@ -64,10 +63,12 @@ def test_fleet_in_mujoco_records_every_agv(tmp_path):
     log, out = tmp_path / "fleet.mcap", tmp_path / "fleet.json"
     assert main(["fleet", "--map", "warehouse:8x10:2x3", "--agvs", "3", "--planner", "prioritised", "--steps", "8",
                  "--world", "mujoco", "--seed", "1", "--record", str(log), "--json", str(out),
-                 "--physics", "actuator_latency=0.06", "--physics", "odometry=true", "--fiducials"]) == 0
+                 "--physics", "actuator_latency=0.06", "--physics", "odometry=true",
+                 "--physics", "floor_codes=true"]) == 0
     physical = json.loads(out.read_text())["mujoco"]
     assert physical["finished"] and physical["agv_agv_contacts"] == 0 and physical["visit_order_kept"]
-    assert physical["disturbances"]["actuator_latency"] == 0.06 and physical["disturbances"]["fiducials"]
+    assert physical["disturbances"]["actuator_latency"] == 0.06 and physical["disturbances"]["floor_codes"]
+    assert physical["floor_code_fixes"] > 0
     frames, entities = set(), set()
     for topic, _, message in read_messages(log):
         if topic == "/tf":

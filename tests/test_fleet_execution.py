@@ -135,18 +135,18 @@ def test_agvs_start_on_the_floor_and_odometry_tracks_a_straight_drive():
     assert fleet.odometry_errors()[0] < 0.01 and fleet.odometry_errors()[1] < 0.001
 
 
-def test_odometry_with_latency_drifts_and_floor_markers_keep_the_fleet_apart():
-    """The physics issue's disturbances on every AGV (3 control ticks of actuator latency, wheel odometry at the
-    default noise): the AGVs steer on their own estimates, which drift; re-anchored on the cells' floor markers the
-    plan still runs to the end with no contact, in the plan's order."""
+def test_odometry_with_latency_and_floor_codes_keeps_the_fleet_apart():
+    """The physics issue's disturbances on every AGV (3 control ticks of actuator latency, dead reckoning at the
+    default noise, re-anchored on the floor codes): each AGV steers on its own estimate, which drifts between codes;
+    the plan still runs to the end with no contact, in the plan's order."""
     from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 
     layout = warehouse_layout(8, 10, block=(2, 3), seed=0)
     run = run_grid(layout, 4, make_planner("pibt"), 30, seed=1, keep_log=True)
-    disturbed = PhysicsConfig(actuator_latency=0.06, odometry=True)
-    report = execute_plan(layout, run, disturbed, seed=2, fiducials=True)
+    disturbed = PhysicsConfig(actuator_latency=0.06, odometry=True, floor_codes=True)
+    report = execute_plan(layout, run, disturbed, seed=2)
     assert report["disturbances"]["odometry"] and report["disturbances"]["actuator_latency"] == 0.06
     assert report["finished"] and report["moves_executed"] == report["moves_planned"] > 40
     assert report["agv_agv_contacts"] == 0 and report["agv_shelf_contacts"] == 0 and report["visit_order_kept"]
-    assert report["fiducial_reads"] >= report["moves_planned"] and report["fiducial_misses"] == 0
-    assert 0.0 < report["odometry_error_m"]["worst"] < 0.1  # the estimates drifted, and were caught in range
+    assert report["floor_code_fixes"] > report["moves_planned"]  # codes are read at every cell passed
+    assert 0.0 < report["odometry_error_m"]["worst"] < 0.1  # the estimates drifted, and were re-anchored

@@ -28,29 +28,27 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser = sub.add_parser(
         "fleet", help="a fleet of AGVs with lifelong tasks: throughput, conflicts, deadlocks",
         description="Run N AGVs on one map, each with its own lifelong task stream, planned by a classical planner "
-                    "or by a single-AGV policy on every AGV, and report throughput, collisions, deadlocks, task "
+                    "or by a policy on every AGV, and report throughput, collisions, deadlocks, task "
                     "times against the shortest path and planner time (docs/fleet.md). With --world mujoco the "
                     "grid plan is executed by physical AGVs through the visit-order layer.",
         epilog=examples("agv fleet --map warehouse-20x30 --agvs 16 --planner pibt --steps 1000 --json fleet.json",
-                        "agv fleet --agvs 8 --policy policies/bper-paper10-6d.pt --steps 500",
-                        "agv fleet --agvs 8 --planner prioritised --steps 200 --world mujoco --video fleet.mp4",
+                        "agv fleet --agvs 8 --policy policies/fleet-heuristic-8.pt --steps 1000",
                         "agv fleet --agvs 8 --steps 200 --world mujoco --physics actuator_latency=0.06 "
-                        "--physics odometry=true --fiducials"))
+                        "--physics odometry=true --video fleet.mp4"))
     parser.add_argument("--map", default="warehouse-20x30", help="map spec (a generator spec draws one layout)")
     parser.add_argument("--agvs", type=positive_int, default=8, help="number of AGVs")
     how = parser.add_mutually_exclusive_group()
     how.add_argument("--planner", choices=tuple(PLANNERS), help="a classical planner (default: prioritised)")
-    how.add_argument("--policy", type=Path, help="a single-AGV policy.pt run on every AGV (decentralised)")
+    how.add_argument("--policy", type=Path, help="a policy.pt run on every AGV (decentralised): a fleet policy "
+                     "(policies/fleet-heuristic-8.pt, it uses the map) or a single-AGV one")
     parser.add_argument("--steps", type=positive_int, default=1000,
                         help="plan steps (every AGV moves one cell or waits once per step)")
     parser.add_argument("--world", choices=WORLDS, default="grid",
                         help="grid, or mujoco: the plan executed by physical AGVs (seconds per AGV move)")
     parser.add_argument("--physics", action="append", default=[], metavar="KEY=VALUE",
                         help="--world mujoco: a physical-world setting for every AGV (PhysicsConfig field, checked "
-                             "against its type and range), e.g. actuator_latency=0.06, odometry=true; repeatable")
-    parser.add_argument("--fiducials", action="store_true",
-                        help="--world mujoco with odometry=true: re-anchor each AGV's odometry on the floor marker of "
-                             "every cell it drives over or stops in (docs/fleet.md)")
+                             "against its type and range), e.g. actuator_latency=0.06, odometry=true, "
+                             "floor_codes=true; repeatable")
     parser.add_argument("--tasks", choices=TASK_KINDS, default="shelves",
                         help="shelves: shelf face -> dock -> shelf face ...; uniform: any free cell")
     add_seed_argument(parser, "the starts, every task stream and the planners' tie-breaks")
@@ -98,14 +96,11 @@ def run(args: argparse.Namespace) -> int:
     for flag, value in (("--record", args.record), ("--video", args.video)):
         if value is not None and args.world != "mujoco":
             raise CLIError(f"{flag} needs --world mujoco (the grid fleet has no physical scene to show)")
-    if (args.physics or args.fiducials) and args.world != "mujoco":
-        raise CLIError(f"{'--physics' if args.physics else '--fiducials'} needs --world mujoco (the grid fleet has "
-                       "no physics)")
+    if args.physics and args.world != "mujoco":
+        raise CLIError("--physics needs --world mujoco (the grid fleet has no physics)")
     from agv_mujoco.worlds.mujoco import PhysicsConfig
 
     physics = PhysicsConfig(**config_overrides(PhysicsConfig, args.physics, "--physics"))
-    if args.fiducials and not physics.odometry:
-        raise CLIError("--fiducials re-anchors wheel odometry: it needs --physics odometry=true")
     if args.video is not None:
         require_rendering()  # before the plan and the physical run, not at the first frame
     import numpy as np
@@ -123,8 +118,7 @@ def run(args: argparse.Namespace) -> int:
         from agv_mujoco.fleet.views import fleet_views
 
         with fleet_views(layout, args.record, args.video, report) as attach:
-            report["mujoco"] = execute_plan(layout, run_, physics, seed=args.seed, fiducials=args.fiducials,
-                                            on_fleet=attach)
+            report["mujoco"] = execute_plan(layout, run_, physics, seed=args.seed, on_fleet=attach)
         report["world"] = "mujoco"
     print("\n".join(summary_lines(report)))
     if args.json is not None:

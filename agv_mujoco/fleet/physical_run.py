@@ -230,11 +230,10 @@ class PlanExecution:
 
 def execute_plan(layout: Layout, run: FleetRun, config: PhysicsConfig | None = None, pause_probability: float = 0.0,
                  max_pause: float = 0.0, slow_agvs: int = 0, slow_factor: float = 1.0, seed: int = 0,
-                 max_sim_seconds: float | None = None, pre_turn: bool = True, fiducials: bool = False,
+                 max_sim_seconds: float | None = None, pre_turn: bool = True,
                  on_fleet: Callable[[MujocoFleet], None] | None = None) -> dict:
     """Run the plan of `run` (made with ``keep_log=True``) on physical AGVs; see the module doc for the options.
-    `config` applies to every AGV (its latency and odometry settings included); `fiducials` re-anchors odometry on
-    floor markers at every stop (`MujocoFleet`).
+    `config` applies to every AGV (its latency, odometry and floor-code settings included).
 
     `on_fleet` is called with the fleet before the first tick (a recorder or a video attaches its tick hook there).
     """
@@ -249,7 +248,7 @@ def execute_plan(layout: Layout, run: FleetRun, config: PhysicsConfig | None = N
     slow = dataclasses.replace(config, max_speed=config.max_speed * slow_factor,
                                max_turn_rate_deg=config.max_turn_rate_deg * slow_factor)
     fleet = MujocoFleet(layout, [divmod(int(c), layout.cols) for c in run.cells[0]],
-                        [slow if i < slow_agvs else config for i in range(n)], seed=seed, fiducials=fiducials)
+                        [slow if i < slow_agvs else config for i in range(n)], seed=seed)
     execution = PlanExecution(layout, run, fleet, np.random.default_rng(seed), pause_probability, max_pause, pre_turn)
     if on_fleet is not None:
         on_fleet(fleet)
@@ -291,9 +290,9 @@ def execute_plan(layout: Layout, run: FleetRun, config: PhysicsConfig | None = N
                          "slow_factor": slow_factor, "seed": seed, "actuator_latency": config.actuator_latency,
                          "odometry": config.odometry,
                          "odometry_noise": config.odometry_noise if config.odometry else None,
-                         "fiducials": fiducials},
-        "fiducial_reads": fleet.fiducial_reads,
-        "fiducial_misses": fleet.fiducial_misses,
+                         "odometry_gyro": config.odometry and config.odometry_gyro,
+                         "floor_codes": config.odometry and config.floor_codes},
+        "floor_code_fixes": fleet.odometry_fixes(),
         "odometry_error_m": ({"worst": max(worst_drift), "mean_worst": float(np.mean(worst_drift)),
                               "final_mean": float(np.mean(fleet.odometry_errors()))} if config.odometry else None),
         "pre_turn": pre_turn,

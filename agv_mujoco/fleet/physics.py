@@ -11,18 +11,10 @@ lets the physics run one period for all of them.  Contacts are read from MuJoCo'
 when they begin: AGV-AGV and AGV-shelf (walls included); wheel-floor contacts are the AGV standing.
 
 The physics issue's disturbances apply per AGV through its `PhysicsConfig`: `actuator_latency` in its controller's
-command queue, and with `odometry` each AGV steers on, and reports the cell of, its own wheel-encoder estimate
-(`odometry.WheelOdometry`, own noise stream), commissioned once per fleet model as the single-AGV world does.  `pose`
-is what an AGV believes (what the execution layer acts on); `true_pose` is the simulator's truth (contacts, views).
-
-Wheel odometry alone drifts (about 4 degrees of heading per turn after a reverse drive with this AGV, docs/fleet.md),
-so warehouse fleets re-anchor it on floor fiducials, as Kiva-style robots read a 2-D code on every cell with a
-downward camera.  With ``fiducials=True`` an AGV whose camera comes within `FIDUCIAL_READ_RANGE` of a cell's
-centre marker reads it, once per cell it drives through and again after every turn in place and every stop (not
-in the last cell of a drive before it stops: a correction there would leave the endpoint controller a sideways
-offset that a differential drive cannot remove without driving on, and the primitive would time out): its
-estimate becomes the true pose plus the reader's noise (`FIDUCIAL_NOISE_M`, `FIDUCIAL_NOISE_DEG`).  An AGV that has
-drifted further than the range from the markers reads nothing and keeps its estimate.
+command queue, and with `odometry` each AGV steers on, and reports the cell of, its own dead-reckoning estimate
+(`odometry.dead_reckoning`: wheel encoders, the chassis gyro for heading, and with `floor_codes` the downward camera
+reading the code at every cell centre; its own noise streams).  `pose` is what an AGV believes (what the execution
+layer acts on); `true_pose` is the simulator's truth (contacts, views).
 """
 
 from __future__ import annotations
@@ -41,7 +33,8 @@ import numpy as np
 from agv_mujoco.layout import Cell, Layout
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.controller import PhaseResult, Primitive, WheelController, wrap
-from agv_mujoco.worlds.mujoco.odometry import WheelOdometry, commissioned_track
+from agv_mujoco.worlds.mujoco.floor_codes import add_to_spec as add_floor_codes
+from agv_mujoco.worlds.mujoco.odometry import commissioned_track, dead_reckoning
 
 AXIS_YAW = (math.pi / 2, -math.pi / 2, math.pi, 0.0)
 """World direction of each action (up, down, left, right) as a yaw angle."""
@@ -51,11 +44,6 @@ FLEET_COLOURS = (
     (0.55, 0.34, 0.29), (0.89, 0.47, 0.76), (0.50, 0.50, 0.50), (0.74, 0.74, 0.13), (0.09, 0.75, 0.81),
 )
 """One colour per AGV id (cycled past ten), shared by the scene, the video labels and the recording."""
-FIDUCIAL_READ_RANGE = 0.1
-"""How far (m) from a cell's centre marker an AGV's camera still reads it."""
-FIDUCIAL_NOISE_M = 0.005
-FIDUCIAL_NOISE_DEG = 0.5
-"""Std of a marker reading's position (m) and heading (deg) error."""
 SHELVES = 1 << 30
 """Owner id of the shelf and wall geoms in `MujocoFleet`'s contact accounting (above every AGV id)."""
 
@@ -68,9 +56,10 @@ def agv_colour(agv: int) -> tuple[float, float, float]:
     return FLEET_COLOURS[agv % len(FLEET_COLOURS)]
 
 
-def build_fleet_spec(layout: Layout, starts: Sequence[Cell], timestep: float = 0.002) -> mujoco.MjSpec:
-    """The warehouse of `layout` with one AGV per start cell (facing +x), AGV i's elements prefixed ``agv{i}_``."""
-    spec = build_spec(layout, timestep)
+def build_fleet_spec(layout: Layout, starts: Sequence[Cell], config: PhysicsConfig) -> mujoco.MjSpec:
+    """The warehouse of `layout` with one AGV per start cell (facing +x), AGV i's elements prefixed ``agv{i}_``; the
+    floor codes drawn when `config` asks for them, the sensors computed only when odometry reads the gyro."""
+    spec = build_spec(layout, config.timestep)
     for element in (*spec.sensors, *spec.actuators, *spec.excludes):
         spec.delete(element)
     spec.delete(spec.body("agv"))
@@ -90,8 +79,10 @@ def build_fleet_spec(layout: Layout, starts: Sequence[Cell], timestep: float = 0
                         size=[0.3 * layout.cell_size, 0.002, 0], pos=[0, 0, 0.003 + 0.0005 * i],
                         rgba=[*agv_colour(i), 0.55], contype=0, conaffinity=0)
     spec.modelname = f"fleet_{len(starts)}_{spec.modelname}"
-    # Nothing here reads a sensor (the execution layer uses poses), and the rangefinders are most of a step's cost.
-    spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+    if not config.odometry:  # then nothing reads a sensor: the execution layer uses the true poses
+        spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+    elif config.floor_codes:
+        add_floor_codes(spec, layout)
     return spec
 
 
@@ -102,12 +93,11 @@ class MujocoFleet:
         layout: the map.
         starts: one start cell per AGV.
         configs: one `PhysicsConfig` for all AGVs, or one per AGV (e.g. a slower AGV: a lower `max_speed`).
-        seed: seeds the AGVs' odometry noise (one stream per AGV), used only where odometry is on.
-        fiducials: with odometry, re-anchor an AGV's estimate on the floor marker of the cell it stops in.
+        seed: seeds the AGVs' odometry sensors' noise (streams per AGV), used only where odometry is on.
     """
 
     def __init__(self, layout: Layout, starts: Sequence[Cell], configs: PhysicsConfig | Sequence[PhysicsConfig],
-                 seed: int = 0, fiducials: bool = False):
+                 seed: int = 0):
         self.layout = layout
         self.n = len(starts)
         self.configs = [configs] * self.n if isinstance(configs, PhysicsConfig) else list(configs)
@@ -116,19 +106,15 @@ class MujocoFleet:
         ticks = {c.steps_per_tick for c in self.configs} | {c.timestep for c in self.configs}
         if len(ticks) != 2:
             raise ValueError("every AGV of a fleet needs the same timestep and control rate")
-        self.spec = build_fleet_spec(layout, starts, self.configs[0].timestep)
+        sensing = {(c.odometry, c.odometry and c.floor_codes) for c in self.configs}
+        if len(sensing) != 1:
+            raise ValueError("every AGV of a fleet needs the same odometry and floor-code settings")
+        self.spec = build_fleet_spec(layout, starts, self.configs[0])
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         mujoco.mj_forward(self.model, self.data)
         self.controllers = [WheelController(self.model, self.data, cfg, prefix=agv_prefix(i))
                             for i, cfg in enumerate(self.configs)]
-        self.fiducials = fiducials
-        self.fiducial_reads = self.fiducial_misses = 0
-        self._drive_target: list[Cell | None] = [None] * len(starts)
-        """Where each AGV's running move ends (None when it is not driving)."""
-        self._marker_read: list[Cell | None] = [None] * len(starts)
-        """The cell whose marker each AGV read last (a marker is read once per pass, `fiducials`)."""
-        self._fiducial_rng = np.random.default_rng([seed, 16])
         self._attach_odometry(seed)
         self._steps_per_tick = self.configs[0].steps_per_tick
         self.release_distance = agv_radius(mujoco.MjSpec.from_file(str(agv_model_path()))) + AGV_CLEARANCE
@@ -150,47 +136,24 @@ class MujocoFleet:
         """Called after every control tick (the video renderer samples frames here)."""
 
     def _attach_odometry(self, seed: int) -> None:
-        """Give every AGV whose config asks for it a wheel-odometry estimate started at its true start pose."""
-        wanted = [i for i, cfg in enumerate(self.configs) if cfg.odometry]
-        if not wanted:
+        """Give every AGV whose config asks for it its own dead-reckoning estimate, started at its true start pose;
+        encoder heading (gyro off) uses the track commissioned once on AGV 0, as the single-AGV world does."""
+        if not self.configs[0].odometry:
             return
-        first = wanted[0]
-        track = commissioned_track(self.model, lambda d: WheelController(self.model, d, self.configs[first],
-                                                                         prefix=agv_prefix(first)),
-                                   prefix=agv_prefix(first))
-        streams = np.random.SeedSequence([seed, 15]).spawn(self.n)
-        for i in wanted:
-            ctl = self.controllers[i]
-            ctl.estimate = WheelOdometry(self.model, self.data, ctl.wheel_radius, track, self.configs[i].odometry_noise,
-                                         np.random.default_rng(streams[i]), prefix=agv_prefix(i))
+        track = None
+        if not self.configs[0].odometry_gyro:
+            track = commissioned_track(self.model, lambda d: WheelController(self.model, d, self.configs[0],
+                                                                             prefix=agv_prefix(0)),
+                                       prefix=agv_prefix(0))
+        streams = np.random.SeedSequence([seed, 15]).generate_state(self.n).tolist()
+        for i, ctl in enumerate(self.controllers):
+            ctl.estimate = dead_reckoning(self.model, self.data, self.layout, self.configs[i], ctl.wheel_radius,
+                                          track or ctl.track, int(streams[i]), prefix=agv_prefix(i))
             ctl.estimate.reset(*ctl.pose())
 
-    def read_fiducial(self, agv: int) -> bool:
-        """Re-anchor AGV `agv`'s odometry on the marker of the cell it is over, if its camera is within range of
-        it; True when it read one."""
-        estimate = self.controllers[agv].estimate
-        if estimate is None:
-            return False
-        x, y, yaw = self.true_pose(agv)
-        cell = cell_at(self.layout, x, y)
-        if math.dist((x, y), cell_centre(self.layout, cell)) > FIDUCIAL_READ_RANGE:
-            self.fiducial_misses += 1
-            return False
-        self._marker_read[agv] = cell
-        dx, dy = self._fiducial_rng.normal(0.0, FIDUCIAL_NOISE_M, 2)
-        dyaw = math.radians(float(self._fiducial_rng.normal(0.0, FIDUCIAL_NOISE_DEG)))
-        estimate.reset(x + float(dx), y + float(dy), wrap(yaw + dyaw))
-        self.fiducial_reads += 1
-        return True
-
-    def _pass_markers(self, stopped: list[int]) -> None:
-        """Read the marker of every cell an AGV has come over since its last read, and at every stop."""
-        for agv in range(self.n):
-            x, y, _ = self.true_pose(agv)
-            cell = cell_at(self.layout, x, y)
-            near = math.dist((x, y), cell_centre(self.layout, cell)) <= FIDUCIAL_READ_RANGE
-            if agv in stopped or near and cell != self._marker_read[agv] and cell != self._drive_target[agv]:
-                self.read_fiducial(agv)
+    def odometry_fixes(self) -> int:
+        """Floor-code fixes the AGVs' estimates took so far (0 without floor codes)."""
+        return sum(ctl.estimate.fix_count for ctl in self.controllers if ctl.estimate is not None)
 
     def odometry_errors(self) -> list[float]:
         """Per AGV: metres between where it believes it is and where it is (0 without odometry)."""
@@ -243,7 +206,6 @@ class MujocoFleet:
         needed (or drive in reverse when that is the shorter way, as `PhysicsConfig.reverse` allows), then drive to
         its centre without stopping on the way."""
         self._start(agv, self._cell_move(agv, self._action(agv, target), target))
-        self._drive_target[agv] = target
 
     def start_move_to_centre(self, agv: int) -> None:
         """Bring AGV `agv` back onto the centre of the cell it is in (after a drive that timed out or stopped off
@@ -277,7 +239,6 @@ class MujocoFleet:
     def _start(self, agv: int, primitive: Primitive) -> None:
         if self.busy(agv):
             raise RuntimeError(f"AGV {agv} is still moving")
-        self._drive_target[agv] = None
         self._primitives[agv] = primitive
         self.results[agv] = None
 
@@ -308,8 +269,6 @@ class MujocoFleet:
         turn = PhaseResult() if turning is None else (yield from turning)
         if turn.timeout:
             return turn
-        if self.fiducials and turning is not None:  # turned in place on the marker: read it before driving off
-            self.read_fiducial(agv)
         body_yaw = self._body_yaw(agv, action)
         drive = yield from self.controllers[agv].driving(*cell_centre(self.layout, target), AXIS_YAW[action],
                                                          body_yaw)
@@ -329,14 +288,11 @@ class MujocoFleet:
                 ctl.stop()
                 self.results[agv] = done.value
                 self._primitives[agv] = None
-                self._drive_target[agv] = None
                 finished.append(agv)
         mujoco.mj_step(self.model, self.data, self._steps_per_tick)
         for ctl in self.controllers:
             if ctl.estimate is not None:
                 ctl.estimate.update()
-        if self.fiducials:
-            self._pass_markers(finished)
         self._count_contacts()
         for hook in self.tick_hooks:
             hook()

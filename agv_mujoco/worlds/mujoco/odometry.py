@@ -32,7 +32,9 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
+from agv_mujoco.layout import Layout
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
+from agv_mujoco.worlds.mujoco.floor_codes import FloorCodeReader
 
 
 class PoseFix(Protocol):
@@ -145,3 +147,16 @@ class WheelOdometry:
 
     def pose(self) -> tuple[float, float, float]:
         return self.x, self.y, self.yaw
+
+
+def dead_reckoning(model: mujoco.MjModel, data: mujoco.MjData, layout: Layout, config: PhysicsConfig,
+                   wheel_radius: float, track: float, seed: int, prefix: str = "") -> WheelOdometry:
+    """The estimate the odometry options of `config` ask for, its sensors' noise drawn from `seed`: encoders always,
+    the gyro for heading (else the encoders' difference over `track`), floor codes if on.  `prefix` names one AGV's
+    elements in a model of several (a fleet)."""
+    gyro = Gyro(model, data, config, np.random.default_rng([seed, 1]), prefix) if config.odometry_gyro else None
+    codes = None
+    if config.floor_codes:
+        codes = FloorCodeReader(model, data, layout, config, np.random.default_rng([seed, 2]), prefix)
+    return WheelOdometry(model, data, wheel_radius, track, config.odometry_noise, np.random.default_rng(seed), prefix,
+                         gyro=gyro, fixes=codes)

@@ -23,10 +23,10 @@ from agv_mujoco.worlds.mujoco.builder import build_spec, cell_at, cell_centre, c
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.controller import PhaseResult, WheelController, wrap
 from agv_mujoco.worlds.mujoco.disturbances import RangeNoise, apply_to_spec
-from agv_mujoco.worlds.mujoco.floor_codes import FloorCodeReader, add_to_spec
+from agv_mujoco.worlds.mujoco.floor_codes import add_to_spec
 from agv_mujoco.worlds.mujoco.frames import FrameRenderer, Ray
 from agv_mujoco.worlds.mujoco.lidar import Lidar
-from agv_mujoco.worlds.mujoco.odometry import Gyro, WheelOdometry, commissioned_track
+from agv_mujoco.worlds.mujoco.odometry import WheelOdometry, commissioned_track, dead_reckoning
 from agv_mujoco.worlds.mujoco.rangefinders import Rangefinders
 from agv_mujoco.worlds.mujoco.sensing import neighbour_values
 
@@ -120,14 +120,9 @@ class MujocoWorld(World):
         """The dead-reckoning estimate the odometry options ask for (odometry.py), its sensors' noise drawn from
         `seed`: encoders always, the gyro for heading or the commissioned encoder track, floor codes if on."""
         cfg, ctl = self.config, self.controller
-        gyro = Gyro(self.model, self.data, cfg, np.random.default_rng([seed, 1])) if cfg.odometry_gyro else None
-        if gyro is None and self._track is None:
+        if not cfg.odometry_gyro and self._track is None:
             self._track = commissioned_track(self.model, lambda d: WheelController(self.model, d, cfg))
-        codes = None
-        if cfg.floor_codes:
-            codes = FloorCodeReader(self.model, self.data, layout, cfg, np.random.default_rng([seed, 2]))
-        return WheelOdometry(self.model, self.data, ctl.wheel_radius, self._track or ctl.track, cfg.odometry_noise,
-                             np.random.default_rng(seed), gyro=gyro, fixes=codes)
+        return dead_reckoning(self.model, self.data, layout, cfg, ctl.wheel_radius, self._track or ctl.track, seed)
 
     def place(self, cell: Cell, heading_deg: float) -> None:
         """Put the AGV at rest on a cell centre with a heading (0 faces +x): tests and resets start from here."""
