@@ -82,6 +82,7 @@ class AGVEnv(gym.Env):
         self._optimal: int | None = None
         self._goal_distances: np.ndarray | None = None
         self._path: list[Cell] = []
+        self._memory = mdp.new_memory(self.layout.shape, self.config)
 
     # -- episode ---------------------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -104,6 +105,7 @@ class AGVEnv(gym.Env):
         self._steps = 0
         self._collisions = 0
         self._path = [self._cell]
+        self._memory = mdp.new_memory(layout.shape, self.config)
         return self._observe(), self._info()
 
     def step(self, action):
@@ -133,7 +135,7 @@ class AGVEnv(gym.Env):
         if self.config.senses_scan:
             scan = self.world.scan(self.config.lidar_beams, self.config.lidar_range * self.layout.cell_size)
             sensing = mdp.sensing_features(self._cell, self.layout.goal, scan, self.layout.cell_size,
-                                           self.layout.centre(self._cell), self.config)
+                                           self.layout.centre(self._cell), self.config, self._memory, self._steps)
         return mdp.observation(self._cell, self.layout.goal, self.layout.shape, self.world.sense(), self.config,
                                sensing)
 

@@ -221,13 +221,27 @@ def maze_layout(rows: int, cols: int, loops: float = 0.0, seed: SeedLike = None,
     return Layout(grid, start, goal, cell_size, name=f"maze-{rows}x{cols}")
 
 
-def mixed_layout(min_side: int = 10, max_side: int = 30, seed: SeedLike = None, cell_size: float = 1.0) -> Layout:
+def mixed_layout(min_side: int = 10, max_side: int = 30, traps: bool = False, seed: SeedLike = None,
+                 cell_size: float = 1.0) -> Layout:
     """One layout from the generalist's training mix: half warehouses with varied shelf blocks (1-3 x 2-6 cells),
     aisles (1-2) and docks (0-2 rows), half random fields at 10-30 % density; each side drawn in
-    [min_side, max_side].  Start and goal are the generator's; training draws random tasks on top."""
+    [min_side, max_side].  Start and goal are the generator's; training draws random tasks on top.
+
+    With `traps` (``mix:10-30:traps``) a fifth of the layouts are U-traps with their own task (start in the cup)
+    and a fifth perfect mazes, and every other layout comes with a random task already: train it with
+    ``--task fixed`` so the U-traps keep the start that makes them traps."""
     if not 8 <= min_side <= max_side:
         raise LayoutError(f"mixed layouts need 8 <= min side <= max side, got {min_side}..{max_side}")
     rng = as_rng(seed)
+    if traps:
+        kind = rng.random()
+        if kind < 0.2:
+            side = int(rng.integers(min_side, max_side + 1))
+            return u_trap_layout(side, side, seed=rng, cell_size=cell_size)
+        if kind < 0.4:
+            side = int(rng.integers(min_side, max_side + 1))
+            return random_task(maze_layout(side, side, seed=rng, cell_size=cell_size), rng)
+        return random_task(mixed_layout(min_side, max_side, seed=rng, cell_size=cell_size), rng)
     rows, cols = (int(v) for v in rng.integers(min_side, max_side + 1, size=2))
     if rng.random() < 0.5:
         block = (int(rng.integers(1, 4)), int(rng.integers(2, 7)))

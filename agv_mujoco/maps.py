@@ -8,7 +8,9 @@ A *map spec* is the one string every command and the env accept for "which map(s
   ``random:10x10``, ``random:30x30:0.25`` (density), ``warehouse:20x30`` or ``warehouse:20x30:2x5:1:2``
   (block rows x cols, aisle width, dock rows), ``utrap:20x20`` (a U-shaped trap around the start),
   ``maze:21x21`` or ``maze:21x21:0.1`` (the fraction of inner walls knocked down to make loops), and
-  ``mix:10-30``, the generalist's training mix (warehouses and random fields, sides 10 to 30; `mixed_layout`).
+  ``mix:10-30``, the generalist's training mix (warehouses and random fields, sides 10 to 30; `mixed_layout`), and
+  ``mix:10-30:traps``, the same with U-traps and mazes added (train it with ``--task fixed``: its layouts carry
+  their own tasks).
 
 Any of them may end in ``@METRES`` for the side of a cell in metres (``paper-10@1.5``, ``warehouse:20x30@2``): what
 ``--cell-size`` adds, so the cell size travels with the spec into run configs and reports and a run reproduces. It
@@ -119,10 +121,12 @@ def _generator_source(spec: str) -> LayoutSource:
 
 def _mix_source(spec: str, fields: list[str]) -> LayoutSource:
     low, _, high = fields[0].partition("-")
-    if len(fields) != 1 or not (low.isdigit() and high.isdigit()):
-        raise LayoutError(f"cannot read {spec!r}: the mix takes a side range, e.g. mix:10-30")
-    mixed_layout(int(low), int(high), seed=0)
-    return LayoutSource(spec, generator="mix", args=(int(low), int(high)))
+    traps = fields[1:] == ["traps"]
+    if not (len(fields) == 1 or traps) or not (low.isdigit() and high.isdigit()):
+        raise LayoutError(f"cannot read {spec!r}: the mix takes a side range and optionally 'traps', e.g. mix:10-30 "
+                          "or mix:10-30:traps")
+    mixed_layout(int(low), int(high), traps, seed=0)
+    return LayoutSource(spec, generator="mix", args=(int(low), int(high), traps))
 
 
 def with_cell_size(spec: str, cell_size: float | None) -> str:

@@ -16,6 +16,7 @@ from typing import Any, Literal
 import numpy as np
 
 from agv_mujoco.layout import Cell, Layout
+from agv_mujoco.memory import MEMORY_CHANNELS, EpisodeMemory
 from agv_mujoco.scan import Scan, local_window
 from agv_mujoco.typed_config import PositiveFloat, PositiveInt
 
@@ -24,7 +25,8 @@ N_ACTIONS = 4
 GOAL_DIMS = 3
 """Goal features of the sensing kinds: the unit vector towards the goal (x, y) and d / (d + GOAL_SCALE), d in cells."""
 GOAL_SCALE = 10.0
-ObservationKind = Literal["paper", "lidar", "local"]
+ObservationKind = Literal["paper", "lidar", "local", "memory"]
+OBSERVATION_KINDS: tuple[str, ...] = ("paper", "lidar", "local", "memory")
 
 
 @dataclass(frozen=True)
@@ -60,7 +62,9 @@ class MDPConfig:
     observation: ObservationKind = "paper"
     """What the learner sees. "paper": Eq. 2 (the default; the reproduction). "lidar": Eq. 2, the goal features and
     the LiDAR ranges / range.  "local": Eq. 2, the goal features and a `local_size` x `local_size` occupancy window
-    built from the scan (`agv_mujoco.scan.local_window`; world-aligned, row 0 north).  Every kind starts with Eq. 2,
+    built from the scan (`agv_mujoco.scan.local_window`; world-aligned, row 0 north).  "memory": Eq. 2, the goal
+    features and the same window of the AGV's own memory of the episode (`agv_mujoco.memory`): the map its scans
+    have drawn so far, then how often it has stood on each cell (2 x k x k).  Every kind starts with Eq. 2,
     so masking blocked moves (obs[2:6]) works on all of them; docs/generalisation.md gives the layout."""
     distance: Literal["manhattan", "geodesic"] = "manhattan"
     """What r1 rewards getting closer in: the Manhattan distance (the paper) or the shortest-path distance on the map
@@ -74,14 +78,14 @@ class MDPConfig:
     """Side of the local window in cells (odd, so the AGV sits in its centre)."""
 
     def __post_init__(self) -> None:
-        if self.observation not in ("paper", "lidar", "local"):
-            raise ValueError(f"observation must be 'paper', 'lidar' or 'local', got {self.observation!r}")
+        if self.observation not in OBSERVATION_KINDS:
+            raise ValueError(f"observation must be one of {', '.join(OBSERVATION_KINDS)}, got {self.observation!r}")
         if self.lidar_beams < 4:
             raise ValueError(f"lidar_beams must be at least 4, got {self.lidar_beams}")
         if self.local_size < 3 or self.local_size % 2 == 0:
             raise ValueError(f"local_size must be an odd number >= 3, got {self.local_size}")
         corner = (self.local_size // 2 + 0.5) * 2 ** 0.5
-        if self.observation == "local" and self.lidar_range < corner:
+        if self.observation in ("local", "memory") and self.lidar_range < corner:
             raise ValueError(f"lidar_range {self.lidar_range} cells does not reach the corners of a "
                              f"{self.local_size}x{self.local_size} window ({corner:.2f} cells)")
         if not self.lidar_range > 0:
@@ -91,6 +95,11 @@ class MDPConfig:
     def senses_scan(self) -> bool:
         """Whether this observation needs a LiDAR scan from the world."""
         return self.observation != "paper"
+
+    @property
+    def remembers(self) -> bool:
+        """Whether this observation needs the episode's memory (`new_memory`), kept by the env across steps."""
+        return self.observation == "memory"
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -205,9 +214,14 @@ def observation_dim(config: MDPConfig) -> int:
 
 
 def sensing_dim(config: MDPConfig) -> int:
-    """Width of the sensing block (goal features and scan) of the "lidar" and "local" kinds; 0 for "paper"."""
-    return {"paper": 0, "lidar": GOAL_DIMS + config.lidar_beams,
-            "local": GOAL_DIMS + config.local_size ** 2}[config.observation]
+    """Width of the sensing block (goal features and scan) of the sensing kinds; 0 for "paper"."""
+    return {"paper": 0, "lidar": GOAL_DIMS + config.lidar_beams, "local": GOAL_DIMS + config.local_size ** 2,
+            "memory": GOAL_DIMS + MEMORY_CHANNELS * config.local_size ** 2}[config.observation]
+
+
+def new_memory(shape: tuple[int, int], config: MDPConfig) -> EpisodeMemory | None:
+    """A fresh memory for an episode on a map of `shape` when `config` observes one (the "memory" kind), else None."""
+    return EpisodeMemory(shape, config.local_size, config.lidar_range) if config.remembers else None
 
 
 def goal_features(cell: Cell, goal: Cell) -> np.ndarray:
@@ -221,16 +235,22 @@ def goal_features(cell: Cell, goal: Cell) -> np.ndarray:
 
 
 def sensing_features(cell: Cell, goal: Cell, scan: Scan, cell_size: float, cell_centre: tuple[float, float],
-                     config: MDPConfig) -> np.ndarray:
+                     config: MDPConfig, memory: EpisodeMemory | None = None, step: int = 0) -> np.ndarray:
     """The sensing block of one env: the goal features and the scan as `config.observation` asks: ranges / range
-    ("lidar") or the flattened local window ("local").  `scan` is in metres, `cell_centre` the AGV cell's centre in
-    the world frame (metres), so the physical AGV's few-centimetre offset from it is accounted for."""
+    ("lidar"), the flattened local window ("local"), or the scan added to the episode's `memory` at `step` and the
+    memory's window ("memory").  `scan` is in metres, `cell_centre` the AGV cell's centre in the world frame
+    (metres), so the physical AGV's few-centimetre offset from it is accounted for."""
     ranges = np.asarray(scan.ranges, dtype=np.float64) / cell_size
     max_range = scan.max_range / cell_size
+    origin = ((scan.origin[0] - cell_centre[0]) / cell_size, (scan.origin[1] - cell_centre[1]) / cell_size)
     if config.observation == "lidar":
         payload = (np.minimum(ranges, max_range) / max_range).astype(np.float32)
+    elif config.observation == "memory":
+        if memory is None:
+            raise ValueError("observation='memory' needs the episode's memory (mdp.new_memory), kept across steps")
+        memory.record(step, cell, origin, scan.angles, ranges, max_range)
+        payload = memory.window(cell, goal).ravel()
     else:
-        origin = ((scan.origin[0] - cell_centre[0]) / cell_size, (scan.origin[1] - cell_centre[1]) / cell_size)
         offset = (goal[0] - cell[0], goal[1] - cell[1])
         payload = local_window(origin, scan.angles, ranges, max_range, config.local_size, offset).ravel()
     return np.concatenate([goal_features(cell, goal), payload])

@@ -41,6 +41,7 @@ from agv_mujoco import mdp
 from agv_mujoco.env import TASK_MODES, TaskMode, episode_layout
 from agv_mujoco.layout import Layout
 from agv_mujoco.maps import LayoutSource, resolve
+from agv_mujoco.memory import EpisodeMemory
 from agv_mujoco.planning import UNREACHABLE, distance_field
 from agv_mujoco.worlds.grid import grid_scan
 from agv_mujoco.worlds.vector_grid import VectorGridWorld
@@ -119,6 +120,7 @@ class GridVectorEnv(VectorEnv):
         self._start = np.zeros((2, n), dtype=np.int64)
         self._caps, self._optimal = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
         self._goal_distances = GoalDistances(n)
+        self._memories: list[EpisodeMemory | None] = [None] * n
         self._steps, self._collisions = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
         self._ended = np.zeros(n, dtype=bool)
         self._all = np.ones(n, dtype=bool)
@@ -176,6 +178,7 @@ class GridVectorEnv(VectorEnv):
         self._goal[:, i], self._start[:, i] = layout.goal, layout.start
         self._caps[i] = mdp.episode_cap(layout, self.config)
         self._steps[i] = self._collisions[i] = 0
+        self._memories[i] = mdp.new_memory(layout.shape, self.config)
 
     # -- stepping --------------------------------------------------------------------------------------------------
     def step(self, actions):
@@ -255,14 +258,15 @@ class GridVectorEnv(VectorEnv):
         )
 
     def _sensing(self) -> np.ndarray:
-        """The "lidar" / "local" block, env by env through the scalar functions (`grid_scan`, `sensing_features`):
-        the same numbers as AGVEnv's, at a Python call per sub-env; the "paper" kind and the extensions are
-        vectorised."""
+        """The sensing block, env by env through the scalar functions (`grid_scan`, `sensing_features`, each
+        sub-env's episode memory for the "memory" kind): the same numbers as AGVEnv's, at a Python call per sub-env;
+        the "paper" kind and the extensions are vectorised."""
         config, blocks = self.config, []
         for i, layout in enumerate(self.layouts):
             cell = (int(self.world.row[i]), int(self.world.col[i]))
             scan = grid_scan(layout, cell, config.lidar_beams, config.lidar_range * layout.cell_size)
-            blocks.append(mdp.sensing_features(cell, layout.goal, scan, layout.cell_size, layout.centre(cell), config))
+            blocks.append(mdp.sensing_features(cell, layout.goal, scan, layout.cell_size, layout.centre(cell), config,
+                                               self._memories[i], int(self._steps[i])))
         return np.stack(blocks)
 
     def _info(self) -> dict[str, Any]:

@@ -127,14 +127,15 @@ def _downhill(dist: np.ndarray, cell: Cell, blocked: np.ndarray) -> int:
 
 class MappingBaseline(Baseline):
     """A* on what the LiDAR has shown, unknown as free, replanned every step: on a static map this is exactly the
-    path D* Lite follows (it only computes it incrementally).  Needs the "local" observation (its window)."""
+    path D* Lite follows (it only computes it incrementally).  Needs the "local" or "memory" observation (its
+    window; in the "memory" one the window is already remembered, which the planner does itself anyway)."""
 
     name = "mapping"
 
     def __init__(self, mdp: MDPConfig | None = None) -> None:
         config = mdp or MDPConfig(observation="local")
-        if config.observation != "local":
-            raise ValueError("the mapping baseline reads the local window: use observation='local'")
+        if config.observation not in ("local", "memory"):
+            raise ValueError("the mapping baseline reads the local window: use observation='local' or 'memory'")
         super().__init__(config)
         self._size = config.local_size
 

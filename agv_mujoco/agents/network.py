@@ -80,8 +80,74 @@ class FlatEncoder(nn.Module):
         return obs
 
 
+class MemberConv2d(nn.Module):
+    """K independent 3x3 convolutions (padding 1) in one grouped `conv2d`: ``x [B, K * c_in, H, W] ->
+    [B, K * c_out, H', W']``, member k's channels only ever meeting member k's kernels (groups = K)."""
+
+    def __init__(self, members: int, c_in: int, c_out: int, stride: int = 1) -> None:
+        super().__init__()
+        self.members, self.stride = members, stride
+        self.weight = nn.Parameter(torch.zeros(members, c_out, c_in, 3, 3))
+        self.bias = nn.Parameter(torch.zeros(members, c_out))
+
+    def init_member(self, k: int, generator: torch.Generator) -> None:
+        """nn.Conv2d's default bound, 1/sqrt(fan_in), from the member's own generator."""
+        bound = 1.0 / math.sqrt(self.weight[0].numel() / self.weight.shape[1])
+        with torch.no_grad():
+            self.weight[k].uniform_(-bound, bound, generator=generator)
+            self.bias[k].uniform_(-bound, bound, generator=generator)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        weight = self.weight.reshape(-1, *self.weight.shape[2:])
+        return nn.functional.conv2d(x, weight, self.bias.reshape(-1), self.stride, 1, groups=self.members)
+
+
+WINDOW_PREFIX = 9
+"""Values before the window in the "local" and "memory" observations: Eq. 2 (6) and the goal features (3)."""
+
+
+def window_layout(obs_dim: int) -> tuple[int, int]:
+    """(channels, side) of the k x k window in an observation of `obs_dim` values: one channel ("local", 9 + k^2)
+    or two ("memory", 9 + 2 k^2).  The two never collide (k^2 = 2 k'^2 has no integer solution)."""
+    for channels in (1, 2):
+        side = math.isqrt(max(obs_dim - WINDOW_PREFIX, 0) // channels)
+        if side >= 3 and side % 2 == 1 and WINDOW_PREFIX + channels * side * side == obs_dim:
+            return channels, side
+    raise ValueError(f"the conv encoder reads a 'local' or 'memory' observation (9 + c k^2 values, k odd), "
+                     f"got {obs_dim} values")
+
+
+class WindowConvEncoder(nn.Module):
+    """A small conv net over the window of the "local" / "memory" observations, its features beside the 9 values
+    before the window: conv 3x3 (16) -> ReLU -> conv 3x3 stride 2 (32) -> ReLU -> flatten.
+
+    Why: the window is an image whose meaning (a wall beside me, a gap two cells up) does not depend on where in
+    the window it lies; weights shared over positions learn it once instead of once per cell, as an MLP must."""
+
+    def __init__(self, members: int, obs_dim: int) -> None:
+        super().__init__()
+        self.channels, self.side = window_layout(obs_dim)
+        self.members = members
+        self.conv1 = MemberConv2d(members, self.channels, 16)
+        self.conv2 = MemberConv2d(members, 16, 32, stride=2)
+        reduced = (self.side + 1) // 2
+        self.out_features = WINDOW_PREFIX + 32 * reduced * reduced
+
+    def init_member(self, k: int, generator: torch.Generator) -> None:
+        self.conv1.init_member(k, generator)
+        self.conv2.init_member(k, generator)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        members, batch = obs.shape[0], obs.shape[1]
+        window = obs[..., WINDOW_PREFIX:].reshape(members, batch, self.channels, self.side, self.side)
+        x = window.transpose(0, 1).reshape(batch, members * self.channels, self.side, self.side)
+        x = torch.relu(self.conv2(torch.relu(self.conv1(x))))
+        features = x.reshape(batch, members, -1).transpose(0, 1)
+        return torch.cat([obs[..., :WINDOW_PREFIX], features], dim=-1)
+
+
 EncoderFactory = Callable[[int, int], nn.Module]
-ENCODERS: dict[str, EncoderFactory] = {"flat": FlatEncoder}
+ENCODERS: dict[str, EncoderFactory] = {"flat": FlatEncoder, "conv": WindowConvEncoder}
 """Encoder name -> class called as ``cls(members, obs_dim)``.  The instance must expose `out_features` and
 `init_member(k, generator)`, keep every parameter's member axis first, and map ``[K, B, obs_dim]`` to
 ``[K, B, out_features]`` without mixing members."""

@@ -1,0 +1,89 @@
+"""The AGV's own memory of an episode: the map its LiDAR has drawn so far and the cells it has stood on.
+
+The "memory" observation kind (`MDPConfig.observation`) shows the AGV a k x k window of this memory around itself
+instead of only what the current scan shows.  Why: a memoryless window policy fails by 2-cycles wherever the way
+out lies outside its view (a rack longer than the window, a U-trap's cup, a maze's dead end); remembering what it
+has seen, and where it has already been, is what lets one policy tell its second visit of a cell from its first.
+
+What it is built from, and nothing else:
+- every LiDAR scan of the episode, turned into cell evidence by `scan.local_window` over the whole footprint of the
+  scan (range `lidar_range`): per cell, how many scans ended a beam in it (hits) and how many passed a beam through
+  it (free passes).  A cell reads as an obstacle when its hits outnumber its free passes, free when it has free
+  passes and no more hits, unknown when no beam has reached it.  Counting both lets the evidence of many scans
+  outvote one noisy range (`rangefinder_noise`);
+- the AGV's own cell at each step, to place each scan in the memory and to count visits.  On the grid that is the
+  world's cell (the grid agent's position); on the physical AGV it is `MujocoWorld.cell`, the cell of its pose
+  (true pose, or the wheel-odometry estimate when odometry is on): the same localisation Bug2 and the mapping
+  planner use, the one a warehouse AGV has;
+- the goal cell, which the AGV is sent to.
+
+It never reads the map: cells off the map are learnt as obstacles the way every wall is, from the beams that end
+in them.  Arrays are sized from the map's shape plus the scan's reach only so that no index check is needed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from agv_mujoco.scan import WINDOW_FREE, WINDOW_GOAL, WINDOW_OBSTACLE, WINDOW_UNKNOWN, local_window
+
+MEMORY_CHANNELS = 2
+"""The memory window's channels: the remembered map, then the visits."""
+
+VISIT_DECAY = 0.5
+"""A cell visited n times reads 1 - VISIT_DECAY ** n in the visit channel: 0 never, 0.5 once, 0.75 twice, ...,
+bounded below 1 so the observation stays in [-1, 1]."""
+
+
+def scan_reach(max_range: float) -> int:
+    """How many cells from its own a scan of `max_range` cells can mark (the half side of its footprint)."""
+    return math.ceil(max_range)
+
+
+class EpisodeMemory:
+    """Scan evidence and visit counts of one episode, in map cells (row, col), for one AGV.
+
+    `record(step, cell, ...)` adds the scan taken at `step` from `cell` and counts the visit; a second call for the
+    same step is ignored, so an env may rebuild an observation without counting it twice.  `window(cell, goal)`
+    is the k x k x 2 view the observation carries.
+    """
+
+    def __init__(self, shape: tuple[int, int], size: int, max_range: float) -> None:
+        self.size = size
+        self.margin = max(size // 2, scan_reach(max_range))
+        rows, cols = shape[0] + 2 * self.margin, shape[1] + 2 * self.margin
+        self.hits = np.zeros((rows, cols), dtype=np.int32)
+        self.frees = np.zeros((rows, cols), dtype=np.int32)
+        self.visits = np.zeros((rows, cols), dtype=np.int32)
+        self._last_step: int | None = None
+
+    def record(self, step: int, cell: tuple[int, int], origin: tuple[float, float], angles: np.ndarray,
+               ranges: np.ndarray, max_range: float) -> None:
+        """Add one scan in cell units (`origin`: the sensor's offset from the centre of `cell`, x right, y up)."""
+        if step == self._last_step:
+            return
+        self._last_step = step
+        reach = scan_reach(max_range)
+        footprint = local_window(origin, angles, ranges, max_range, 2 * reach + 1, None)
+        r0, c0 = cell[0] + self.margin - reach, cell[1] + self.margin - reach
+        region = (slice(r0, r0 + 2 * reach + 1), slice(c0, c0 + 2 * reach + 1))
+        self.hits[region] += footprint == WINDOW_OBSTACLE
+        self.frees[region] += footprint == WINDOW_FREE
+        self.visits[cell[0] + self.margin, cell[1] + self.margin] += 1
+
+    def window(self, cell: tuple[int, int], goal: tuple[int, int]) -> np.ndarray:
+        """(2, k, k) float32 around `cell`, world-aligned (row 0 north): the remembered map in the local window's
+        values (obstacle -1, free 0.5, unknown 0, the goal 1) and the visit channel (1 - VISIT_DECAY ** visits)."""
+        half = self.size // 2
+        r0, c0 = cell[0] + self.margin - half, cell[1] + self.margin - half
+        region = (slice(r0, r0 + self.size), slice(c0, c0 + self.size))
+        hits, frees = self.hits[region], self.frees[region]
+        known = np.where(frees > 0, WINDOW_FREE, WINDOW_UNKNOWN)
+        remembered = np.where(hits > frees, WINDOW_OBSTACLE, known).astype(np.float32)
+        dr, dc = goal[0] - cell[0], goal[1] - cell[1]
+        if abs(dr) <= half and abs(dc) <= half:
+            remembered[dr + half, dc + half] = WINDOW_GOAL
+        visits = (1.0 - VISIT_DECAY ** self.visits[region]).astype(np.float32)
+        return np.stack([remembered, visits])

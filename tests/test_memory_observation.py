@@ -1,0 +1,150 @@
+"""The "memory" observation: the AGV's own map and visits, hand-checked on a 3x3 map, kept across steps, the same in
+the vector env, and the same on the physical AGV as on the grid."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agv_mujoco.env import AGVEnv
+from agv_mujoco.generators import random_layout, warehouse_layout
+from agv_mujoco.layout import Layout
+from agv_mujoco.mdp import GOAL_DIMS, OBS_DIM, MDPConfig, observation_dim
+from agv_mujoco.vector_env import GridVectorEnv
+
+UP, DOWN, LEFT, RIGHT = range(4)
+X, F, U, G = -1.0, 0.5, 0.0, 1.0  # obstacle, free, unknown, goal
+
+
+def _split(obs: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    window = obs[OBS_DIM + GOAL_DIMS:].reshape(2, k, k)
+    return window[0], window[1]
+
+
+def _tiny() -> Layout:
+    """3x3, a shelf in the centre, the AGV in the bottom-right corner, the goal top-left."""
+    obstacles = np.zeros((3, 3), dtype=bool)
+    obstacles[1, 1] = True
+    return Layout(obstacles, start=(2, 2), goal=(0, 0))
+
+
+def test_memory_window_on_a_hand_checked_map():
+    """From (2, 2) with a 3x3 window: the shelf at (1, 1) and the walls east and south are hits, the two free
+    neighbours are free, and the south-east corner cell is unknown: every beam towards it leaves the map through the
+    east or south wall first.  The visit channel holds one visit, on the AGV's own cell."""
+    config = MDPConfig(observation="memory", local_size=3)
+    env = AGVEnv(_tiny(), mdp_config=config)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (observation_dim(config),) == (OBS_DIM + GOAL_DIMS + 2 * 9,)
+    remembered, visits = _split(obs, 3)
+    np.testing.assert_array_equal(remembered, [[X, F, X], [F, F, X], [X, X, U]])
+    np.testing.assert_array_equal(visits, [[0, 0, 0], [0, 0.5, 0], [0, 0, 0]])
+
+    obs, *_ = env.step(UP)  # to (1, 2): the goal (0, 0) is two columns west, outside the 3x3 window
+    remembered, visits = _split(obs, 3)
+    np.testing.assert_array_equal(remembered, [[F, F, X], [X, F, X], [F, F, X]])
+    np.testing.assert_array_equal(visits, [[0, 0, 0], [0, 0.5, 0], [0, 0.5, 0]])
+
+    obs, *_ = env.step(DOWN)  # back: the first cell now has two visits, the corner is still unknown
+    remembered, visits = _split(obs, 3)
+    np.testing.assert_array_equal(remembered, [[X, F, X], [F, F, X], [X, X, U]])
+    np.testing.assert_array_equal(visits, [[0, 0.5, 0], [0, 0.75, 0], [0, 0, 0]])
+
+    obs, *_ = env.step(RIGHT)  # blocked by the wall: the AGV stays, and a step spent there counts as a visit
+    np.testing.assert_array_equal(_split(obs, 3)[1], [[0, 0.5, 0], [0, 0.875, 0], [0, 0, 0]])
+    obs, _ = env.reset(seed=0)  # a new episode forgets
+    np.testing.assert_array_equal(_split(obs, 3)[1], [[0, 0, 0], [0, 0.5, 0], [0, 0, 0]])
+
+
+def _truth(layout: Layout, cell: tuple[int, int], k: int) -> np.ndarray:
+    """The map's k x k window around `cell`: -1 shelf or off the map, 0.5 free, 1 the goal."""
+    half, truth = k // 2, np.full((k, k), X)
+    for i in range(k):
+        for j in range(k):
+            r, c = cell[0] + i - half, cell[1] + j - half
+            if 0 <= r < layout.rows and 0 <= c < layout.cols and not layout.obstacles[r, c]:
+                truth[i, j] = G if (r, c) == layout.goal else F
+    return truth
+
+
+def test_memory_is_true_and_keeps_what_the_current_scan_no_longer_shows():
+    """Under random moves on a cluttered map, every cell the memory shows as known is what the map holds there;
+    every cell the same step's "local" window knows, the memory knows; and cells seen earlier but hidden now stay
+    known, so the memory shows strictly more than the window at some steps."""
+    layout = random_layout(14, 14, 0.3, seed=2)
+    memory_env = AGVEnv(layout, mdp_config=MDPConfig(observation="memory"), task="random")
+    local_env = AGVEnv(layout, mdp_config=MDPConfig(observation="local"), task="random")
+    memory_obs, info = memory_env.reset(seed=1)
+    local_obs, _ = local_env.reset(seed=1)
+    rng, more = np.random.default_rng(1), 0
+    for _ in range(60):
+        remembered, _ = _split(memory_obs, 9)
+        window = local_obs[OBS_DIM + GOAL_DIMS:].reshape(9, 9)
+        known = remembered != U
+        np.testing.assert_array_equal(remembered[known], _truth(memory_env.layout, info["cell"], 9)[known])
+        assert (known | (window == U)).all()
+        more += int((known & (window == U)).sum())
+        action = int(rng.integers(4))
+        memory_obs, _, done, _, info = memory_env.step(action)
+        local_obs, *_ = local_env.step(action)
+        if done:
+            break
+    assert more > 0
+
+
+def test_the_vector_env_gives_the_same_memory_observations():
+    """GridVectorEnv keeps one memory per sub-env, resets it with the sub-env and counts each step once, even when a
+    reset of other sub-envs rebuilds every observation."""
+    config = MDPConfig(observation="memory", max_steps=12)
+    vector = GridVectorEnv(2, map="random:10x10", mdp_config=config, task="random")
+    singles = [AGVEnv("random:10x10", mdp_config=config, task="random") for _ in range(2)]
+    obs, _ = vector.reset(seed=3)
+    for i, env in enumerate(singles):
+        np.testing.assert_array_equal(obs[i], env.reset(seed=3 + i)[0])
+    rng, ended = np.random.default_rng(0), [False, False]
+    for _ in range(30):
+        actions = rng.integers(4, size=2)
+        obs, *_ = vector.step(actions)
+        for i, env in enumerate(singles):
+            if ended[i]:  # NEXT_STEP autoreset: this step starts the sub-env's next episode
+                expected, _ = env.reset()
+                ended[i] = False
+            else:
+                expected, _, terminated, truncated, _ = env.step(int(actions[i]))
+                ended[i] = terminated or truncated
+            np.testing.assert_array_equal(obs[i], expected)
+
+
+@pytest.mark.parametrize(
+    "layout", [random_layout(10, 10, 0.25, seed=4), warehouse_layout(12, 14, seed=5)], ids=["random", "warehouse"]
+)
+def test_physical_memory_observations_equal_the_grid_under_random_moves(layout):
+    """The physical AGV drives random moves; its memory observation (built from its own LiDAR and its own cell)
+    equals the grid's exactly at every step."""
+    config = MDPConfig(observation="memory")
+    grid = AGVEnv(layout, mdp_config=config, task="random")
+    physical = AGVEnv(layout, world="mujoco", mdp_config=config, task="random")
+    obs_g, _ = grid.reset(seed=7)
+    obs_p, _ = physical.reset(seed=7)
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        np.testing.assert_array_equal(obs_p, obs_g)
+        action = int(rng.integers(4))
+        obs_g, _, done, _, info_g = grid.step(action)
+        obs_p, _, _, _, info_p = physical.step(action)
+        assert info_p["cell"] == info_g["cell"]
+        if done:
+            break
+
+
+def test_the_memory_kind_is_validated():
+    with pytest.raises(ValueError, match="corners"):
+        MDPConfig(observation="memory", local_size=15, lidar_range=5.0)
+    with pytest.raises(ValueError, match="memory"):
+        from agv_mujoco.mdp import sensing_features
+        from agv_mujoco.worlds.grid import grid_scan
+
+        layout = _tiny()
+        scan = grid_scan(layout, layout.start, 32, 8.0)
+        sensing_features(layout.start, layout.goal, scan, 1.0, layout.centre(layout.start),
+                         MDPConfig(observation="memory"))
