@@ -17,7 +17,7 @@ import numpy as np
 
 from agv_mujoco.layout import Cell, Layout
 from agv_mujoco.memory import MEMORY_CHANNELS, EpisodeMemory
-from agv_mujoco.scan import Scan, local_window
+from agv_mujoco.scan import Scan, local_window, snap_to_cell_faces
 from agv_mujoco.typed_config import PositiveFloat, PositiveInt
 
 OBS_DIM = 6
@@ -238,14 +238,17 @@ def sensing_features(cell: Cell, goal: Cell, scan: Scan, cell_size: float, cell_
                      config: MDPConfig, memory: EpisodeMemory | None = None, step: int = 0) -> np.ndarray:
     """The sensing block of one env: the goal features and the scan as `config.observation` asks: ranges / range
     ("lidar"), the flattened local window ("local"), or the scan added to the episode's `memory` at `step` and the
-    memory's window ("memory").  `scan` is in metres, `cell_centre` the AGV cell's centre in the world frame
-    (metres), so the physical AGV's few-centimetre offset from it is accounted for."""
+    memory's window ("memory"); the window kinds read each hit at the nearest cell face (`snap_to_cell_faces`).
+    `scan` is in metres, `cell_centre` the AGV cell's centre in the world frame (metres), so the physical AGV's
+    few-centimetre offset from it is accounted for."""
     ranges = np.asarray(scan.ranges, dtype=np.float64) / cell_size
     max_range = scan.max_range / cell_size
     origin = ((scan.origin[0] - cell_centre[0]) / cell_size, (scan.origin[1] - cell_centre[1]) / cell_size)
     if config.observation == "lidar":
         payload = (np.minimum(ranges, max_range) / max_range).astype(np.float32)
-    elif config.observation == "memory":
+        return np.concatenate([goal_features(cell, goal), payload])
+    ranges = snap_to_cell_faces(origin, scan.angles, ranges, max_range)
+    if config.observation == "memory":
         if memory is None:
             raise ValueError("observation='memory' needs the episode's memory (mdp.new_memory), kept across steps")
         memory.record(step, cell, origin, scan.angles, ranges, max_range)

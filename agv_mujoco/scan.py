@@ -137,6 +137,30 @@ def _samples(origin: tuple[float, float], angles: np.ndarray, size: int) -> tupl
     return t, flat, inside
 
 
+def snap_to_cell_faces(origin: tuple[float, float], angles: np.ndarray, ranges: np.ndarray,
+                       max_range: float) -> np.ndarray:
+    """Each hit moved to the nearest point where its beam crosses a cell face (cell units; `origin` as in
+    `local_window`).  Why: shelves and walls are whole cells, so every true hit lies on a face; a range error
+    smaller than half the distance between two face crossings of the beam (5 cm noise on 1 m cells) then no longer
+    moves the hit into the free cell before the shelf or the one behind it.  Exact ranges (the grid's, the
+    noiseless physical LiDAR's) lie on a face already and are returned unchanged."""
+    ranges = np.asarray(ranges, dtype=np.float64)
+    snapped = ranges.copy()
+    hits = ranges < max_range
+    if not hits.any():
+        return snapped
+    best = np.full(int(hits.sum()), np.inf)
+    r = ranges[hits]
+    for start, direction in ((origin[0], np.cos(angles[hits])), (origin[1], np.sin(angles[hits]))):
+        moving = np.abs(direction) > 1e-9
+        d = np.where(moving, direction, 1.0)
+        face = np.round(start + r * d - 0.5) + 0.5  # the face nearest to the measured hit along this axis
+        t = np.where(moving, (face - start) / d, np.inf)
+        best = np.where(np.abs(t - r) < np.abs(best - r), t, best)
+    snapped[hits] = np.where(np.isfinite(best) & (best > 0), best, r)
+    return snapped
+
+
 def local_window(
     origin: tuple[float, float],
     angles: np.ndarray,
