@@ -12,7 +12,16 @@ from agv_mujoco.env import AGVEnv
 from agv_mujoco.generators import random_layout, warehouse_layout
 from agv_mujoco.layout import Layout
 from agv_mujoco.mdp import GOAL_DIMS, OBS_DIM, MDPConfig, observation_dim
-from agv_mujoco.scan import WINDOW_FREE, WINDOW_GOAL, WINDOW_OBSTACLE, WINDOW_UNKNOWN, beam_angles, local_window
+from agv_mujoco.scan import (
+    WINDOW_FREE,
+    WINDOW_GOAL,
+    WINDOW_OBSTACLE,
+    WINDOW_UNKNOWN,
+    beam_angles,
+    cast_on_grid,
+    local_window,
+    snap_to_cell_faces,
+)
 from agv_mujoco.worlds import GridWorld
 
 SIN, COS = math.sin(math.pi / 8), math.cos(math.pi / 8)
@@ -137,3 +146,18 @@ def test_the_lidar_only_tests_physical_geometry():
     assert any(model.geom(g).name.startswith("shelf_collider") for g in seen)
     for g in seen:
         assert model.geom_contype[g] or model.geom_conaffinity[g], model.geom(g).name
+
+
+def test_hits_are_read_at_the_nearest_cell_face():
+    """A shelf face 1.5 cells east: the first beam (5.625 degrees) enters it at 1.5 / cos; a range 4 cm long or short
+    snaps back onto that face, exact grid ranges are unchanged, and misses stay misses."""
+    angles = beam_angles(32)
+    exact = 1.5 / np.cos(angles[0])
+    snapped = snap_to_cell_faces((0.0, 0.0), angles[:1], np.array([exact + 0.04]), 8.0)
+    np.testing.assert_allclose(snapped, [exact])
+    np.testing.assert_allclose(snap_to_cell_faces((0.0, 0.0), angles[:1], np.array([exact - 0.04]), 8.0), [exact])
+    layout = random_layout(12, 12, 0.3, seed=3)
+    for cell in layout.free_cells()[:20]:
+        ranges = cast_on_grid(layout.obstacles, cell, 32, 8.0)
+        np.testing.assert_array_equal(snap_to_cell_faces((0.0, 0.0), angles, ranges, 8.0), ranges)
+    np.testing.assert_array_equal(snap_to_cell_faces((0.0, 0.0), angles[:2], np.array([8.0, 8.0]), 8.0), [8.0, 8.0])
