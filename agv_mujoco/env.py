@@ -120,8 +120,9 @@ class AGVEnv(gym.Env):
             self._collisions += 1
         else:
             self._path.append(result.cell)
+        visited = self._memory.visit_value(result.cell) if self._memory is not None else 0.0
         terms = mdp.reward(previous, result.cell, self.layout.goal, result.blocked, self._steps, self.layout.shape,
-                           self.config, self._goal_distances)
+                           self.config, self._goal_distances, visited)
         terminated = mdp.terminated(result.cell, self.layout.goal, result.blocked, self.config)
         truncated = mdp.truncated(self._steps, self.max_steps, terminated)
         info = self._info()

@@ -70,6 +70,10 @@ class MDPConfig:
     """What r1 rewards getting closer in: the Manhattan distance (the paper) or the shortest-path distance on the map
     (the reward of navigation benchmarks such as Habitat's PointNav), which does not pay for walking into a dead end
     that points at the goal.  A training signal only: what the AGV observes is the same either way."""
+    revisit_reward: float = 0.0
+    """Beyond the paper, off by default ("memory" kind only): added x (1 - 0.5^n) on entering a cell the AGV has
+    stood on n times before in the episode (its own memory's visit channel, not the map).  Why: a greedy policy
+    that loops pays for it in a quantity its observation shows, so it learns to read that channel."""
     lidar_beams: PositiveInt = 32
     """LiDAR beams over 360 degrees (sensing kinds only)."""
     lidar_range: PositiveFloat = 8.0
@@ -88,6 +92,8 @@ class MDPConfig:
         if self.observation in ("local", "memory") and self.lidar_range < corner:
             raise ValueError(f"lidar_range {self.lidar_range} cells does not reach the corners of a "
                              f"{self.local_size}x{self.local_size} window ({corner:.2f} cells)")
+        if self.revisit_reward != 0 and self.observation != "memory":
+            raise ValueError("revisit_reward needs observation='memory' (the visits are the AGV's memory)")
         if not self.lidar_range > 0:
             raise ValueError(f"lidar_range must be positive, got {self.lidar_range}")
 
@@ -115,6 +121,8 @@ class RewardTerms:
     r4: float | np.ndarray
     rho: float | np.ndarray
     total: float | np.ndarray
+    revisit: float | np.ndarray = 0.0
+    """`MDPConfig.revisit_reward` x the visit value of the entered cell (0 unless configured); part of `total`."""
 
     def to_dict(self) -> dict[str, float | np.ndarray]:
         return asdict(self)
@@ -283,10 +291,11 @@ def same_cell(a: Pair, b: Pair) -> Value:
 
 
 def reward(previous: Pair, current: Pair, goal: Pair, blocked: Value, step: Value, shape: Pair,
-           config: MDPConfig, goal_distances: Any = None) -> RewardTerms:
+           config: MDPConfig, goal_distances: Any = None, visited: Value = 0.0) -> RewardTerms:
     """Eq. 3: R = rho (r1 + r2 + r3 + r4) with rho = h + d; `step` is the 1-based index of this step and `shape` the
     map's (rows, cols).  `goal_distances[cell]` is the shortest-path distance to the goal (`planning.distance_field`
-    from the goal, or the vector env's per-env gather), needed when `config.distance` is "geodesic"."""
+    from the goal, or the vector env's per-env gather), needed when `config.distance` is "geodesic".  `visited` is
+    the entered cell's visit value before this step (`EpisodeMemory.visit_value`), for `config.revisit_reward`."""
     if config.distance == "geodesic":
         gained = goal_distances[previous] - goal_distances[current]
     else:
@@ -298,7 +307,8 @@ def reward(previous: Pair, current: Pair, goal: Pair, blocked: Value, step: Valu
     rho = (shape[0] + shape[1]) * 1.0
     raw = r1 + r2 + r3 + r4
     total = {"divide": raw / rho, "multiply": raw * rho, "none": raw}[config.rho]
-    return RewardTerms(r1, r2, r3, r4, rho, total)
+    revisit = config.revisit_reward * visited
+    return RewardTerms(r1, r2, r3, r4, rho, total + revisit, revisit)
 
 
 def terminated(current: Pair, goal: Pair, blocked: Value, config: MDPConfig) -> Value:

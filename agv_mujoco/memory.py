@@ -73,6 +73,10 @@ class EpisodeMemory:
         self.frees[region] += footprint == WINDOW_FREE
         self.visits[cell[0] + self.margin, cell[1] + self.margin] += 1
 
+    def visit_value(self, cell: tuple[int, int]) -> float:
+        """The visit channel's value at `cell` now: 1 - VISIT_DECAY ** visits."""
+        return 1.0 - VISIT_DECAY ** int(self.visits[cell[0] + self.margin, cell[1] + self.margin])
+
     def window(self, cell: tuple[int, int], goal: tuple[int, int]) -> np.ndarray:
         """(2, k, k) float32 around `cell`, world-aligned (row 0 north): the remembered map in the local window's
         values (obstacle -1, free 0.5, unknown 0, the goal 1) and the visit channel (1 - VISIT_DECAY ** visits)."""

@@ -195,7 +195,8 @@ class GridVectorEnv(VectorEnv):
         self._steps += 1
         self._collisions += blocked
         cell, goal, shape = (self.world.row, self.world.col), (self._goal[0], self._goal[1]), (self._rows, self._cols)
-        terms = mdp.reward(previous, cell, goal, blocked, self._steps, shape, self.config, self._goal_distances)
+        terms = mdp.reward(previous, cell, goal, blocked, self._steps, shape, self.config, self._goal_distances,
+                           self._visited())
         terminated = mdp.terminated(cell, goal, blocked, self.config)
         truncated = mdp.truncated(self._steps, self._caps, terminated)
         reward = np.array(terms.total, dtype=np.float64)
@@ -256,6 +257,13 @@ class GridVectorEnv(VectorEnv):
             self.config,
             self._sensing() if self.config.senses_scan else None,
         )
+
+    def _visited(self) -> np.ndarray | float:
+        """Each sub-env's visit value of the cell it is in, before this step is recorded (the "memory" kind)."""
+        if not self.config.remembers:
+            return 0.0
+        return np.array([memory.visit_value((int(r), int(c)))
+                         for memory, r, c in zip(self._memories, self.world.row, self.world.col, strict=True)])
 
     def _sensing(self) -> np.ndarray:
         """The sensing block, env by env through the scalar functions (`grid_scan`, `sensing_features`, each

@@ -148,3 +148,18 @@ def test_the_memory_kind_is_validated():
         scan = grid_scan(layout, layout.start, 32, 8.0)
         sensing_features(layout.start, layout.goal, scan, 1.0, layout.centre(layout.start),
                          MDPConfig(observation="memory"))
+
+
+def test_revisit_reward_charges_entering_a_cell_stood_on_before():
+    """With revisit_reward -1: the first entry of a cell costs nothing extra, coming back to the start (stood on
+    once) costs 0.5, a blocked move there (stood on twice) 0.75; the vector env charges the same."""
+    config = MDPConfig(observation="memory", local_size=3, revisit_reward=-1.0)
+    env = AGVEnv(_tiny(), mdp_config=config)
+    env.reset(seed=0)
+    revisits = [env.step(action)[4]["reward_terms"].revisit for action in (UP, DOWN, RIGHT)]
+    assert revisits == [0.0, -0.5, -0.75]
+    vector = GridVectorEnv(1, map=_tiny(), mdp_config=config)
+    vector.reset(seed=0)
+    assert [float(vector.step(np.array([a]))[4]["reward_terms"].revisit[0]) for a in (UP, DOWN, RIGHT)] == revisits
+    with pytest.raises(ValueError, match="revisit_reward"):
+        MDPConfig(observation="local", revisit_reward=-1.0)
