@@ -14,7 +14,7 @@ def test_short_generalist_training_beats_random_on_held_out_layouts(tmp_path):
                          out=str(tmp_path / "run"), learner={"learning_starts": 300})
     result = train(config, progress=False, tensorboard=False)
     policy = load_policy(result.policy_path)
-    assert policy.mdp["observation"] == "local" and policy.mdp["distance"] == "geodesic"
+    assert policy.mdp["observation"] == "memory" and policy.mdp["distance"] == "geodesic"
     policy.mdp = {**policy.mdp, "max_steps": None}  # evaluate under the default cap, as the baseline is
     learned = evaluate_family(policy, "random", tasks=40, seed=0, loop_memory=False, per_size=2)
     random = evaluate_family(make_baseline("random", MDPConfig(**policy.mdp)), "random", tasks=40, seed=0,

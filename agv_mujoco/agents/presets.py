@@ -28,13 +28,16 @@ with the geodesic reward makes Q rank "which neighbour lies on a shortest path",
 at gamma 0.99 the values (~25) swamp the action gaps (~0.5) and the greedy policy oscillates."""
 
 PRESET_MDP: dict[str, dict] = {
-    "generalist": {"observation": "local", "distance": "geodesic", "rho": "none", "closer_reward": 1.0,
-                   "not_closer_reward": -1.0, "goal_reward": 10.0, "not_goal_reward": 0.0, "collision_reward": -1.0,
-                   "step_reward": -0.1, "max_steps": 150},
+    "generalist": {"observation": "memory", "distance": "geodesic", "revisit_reward": -1.0, "rho": "none",
+                   "closer_reward": 1.0, "not_closer_reward": -1.0, "goal_reward": 10.0, "not_goal_reward": 0.0,
+                   "collision_reward": -1.0, "step_reward": -0.1, "max_steps": 150},
 }
-"""MDP settings a preset trains under (a run's own `mdp` overrides them): the generalist sees the LiDAR's local
-window and is rewarded in shortest-path distance; its episodes stop at 150 steps so failed ones do not flood the
-replay buffer (evaluation uses the default cap)."""
+"""MDP settings a preset trains under (a run's own `mdp` overrides them): the generalist sees the window of its own
+memory (the map its LiDAR has drawn this episode and the cells it has stood on, `agv_mujoco.memory`), is rewarded
+in shortest-path distance and pays for re-entering cells it has stood on (`revisit_reward`, which its visit
+channel shows: without it the network ignores the channel and still loops); its episodes stop at 150 steps so
+failed ones do not flood the replay buffer (evaluation uses the default cap).  docs/generalisation.md has the runs
+that chose this."""
 
 
 def preset(name: str, **overrides) -> DQNConfig:
