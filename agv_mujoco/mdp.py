@@ -307,7 +307,7 @@ def reward(previous: Pair, current: Pair, goal: Pair, blocked: Value, step: Valu
     rho = (shape[0] + shape[1]) * 1.0
     raw = r1 + r2 + r3 + r4
     total = {"divide": raw / rho, "multiply": raw * rho, "none": raw}[config.rho]
-    revisit = config.revisit_reward * visited
+    revisit = config.revisit_reward * visited * step ** 0  # as r4: a float for one env, (N,) for N
     return RewardTerms(r1, r2, r3, r4, rho, total + revisit, revisit)
 
 

@@ -9,7 +9,7 @@ faces the same layouts and tasks.
     python scripts/eval_generalist.py [--policy policies/agv-generalist.pt] [--tasks 200] [--per-size 10]
         [--families warehouse,random,utrap,maze] [--json out.json]
 
-Without --policy only the baselines run (with the generalist's observation, `MDPConfig(observation="local")`).
+Without --policy only the baselines run (with the generalist preset's observation, "memory").
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 from agv_mujoco.agents import load_policy
+from agv_mujoco.agents.presets import PRESET_MDP
 from agv_mujoco.generalisation import FAMILIES, contenders, evaluate_family, table
 from agv_mujoco.mdp import MDPConfig
 
@@ -44,7 +45,8 @@ def main() -> int:
         print(f"eval_generalist: --policy: no such file {args.policy}", file=sys.stderr)
         return 2
     policy = load_policy(args.policy) if args.policy is not None else None
-    mdp = MDPConfig(**{**policy.mdp, "max_steps": None}) if policy is not None else MDPConfig(observation="local")
+    generalist = MDPConfig(observation=PRESET_MDP["generalist"]["observation"])
+    mdp = MDPConfig(**{**policy.mdp, "max_steps": None}) if policy is not None else generalist
     results: dict[str, dict] = {}
     start = time.perf_counter()
     for family in families:

@@ -106,13 +106,15 @@ def test_bad_sensing_settings_are_refused():
         MDPConfig(observation="local", local_size=15, lidar_range=5.0)
 
 
+@pytest.mark.parametrize("kind", ["local", "memory"])
 @pytest.mark.parametrize(
     "layout", [random_layout(10, 10, 0.25, seed=4), warehouse_layout(12, 14, seed=5)], ids=["random", "warehouse"]
 )
-def test_physical_lidar_observations_equal_the_grid_under_random_moves(layout):
-    """The physical AGV drives random moves; at every step its local window equals the grid's exactly and its
-    ranges match within RANGE_TOLERANCE_M (the racks are visual meshes the beams must not hit)."""
-    config = MDPConfig(observation="local")
+def test_physical_lidar_observations_equal_the_grid_under_random_moves(layout, kind):
+    """The physical AGV drives random moves; at every step its observation (the local window, or the memory built
+    from its own scans and cell) equals the grid's exactly and its ranges match within RANGE_TOLERANCE_M (the racks
+    are visual meshes the beams must not hit)."""
+    config = MDPConfig(observation=kind)
     grid = AGVEnv(layout, mdp_config=config, task="random")
     physical = AGVEnv(layout, world="mujoco", mdp_config=config, task="random")
     obs_g, _ = grid.reset(seed=7)

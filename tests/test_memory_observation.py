@@ -1,5 +1,5 @@
 """The "memory" observation: the AGV's own map and visits, hand-checked on a 3x3 map, kept across steps, the same in
-the vector env, and the same on the physical AGV as on the grid."""
+the vector env (grid == physics for it: tests/test_lidar.py), and the revisit reward it enables."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from agv_mujoco.env import AGVEnv
-from agv_mujoco.generators import random_layout, warehouse_layout
+from agv_mujoco.generators import random_layout
 from agv_mujoco.layout import Layout
 from agv_mujoco.mdp import GOAL_DIMS, OBS_DIM, MDPConfig, observation_dim
 from agv_mujoco.vector_env import GridVectorEnv
@@ -113,28 +113,6 @@ def test_the_vector_env_gives_the_same_memory_observations():
                 expected, _, terminated, truncated, _ = env.step(int(actions[i]))
                 ended[i] = terminated or truncated
             np.testing.assert_array_equal(obs[i], expected)
-
-
-@pytest.mark.parametrize(
-    "layout", [random_layout(10, 10, 0.25, seed=4), warehouse_layout(12, 14, seed=5)], ids=["random", "warehouse"]
-)
-def test_physical_memory_observations_equal_the_grid_under_random_moves(layout):
-    """The physical AGV drives random moves; its memory observation (built from its own LiDAR and its own cell)
-    equals the grid's exactly at every step."""
-    config = MDPConfig(observation="memory")
-    grid = AGVEnv(layout, mdp_config=config, task="random")
-    physical = AGVEnv(layout, world="mujoco", mdp_config=config, task="random")
-    obs_g, _ = grid.reset(seed=7)
-    obs_p, _ = physical.reset(seed=7)
-    rng = np.random.default_rng(7)
-    for _ in range(20):
-        np.testing.assert_array_equal(obs_p, obs_g)
-        action = int(rng.integers(4))
-        obs_g, _, done, _, info_g = grid.step(action)
-        obs_p, _, _, _, info_p = physical.step(action)
-        assert info_p["cell"] == info_g["cell"]
-        if done:
-            break
 
 
 def test_the_memory_kind_is_validated():

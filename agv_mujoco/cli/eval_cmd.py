@@ -86,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
 def _policy(name: str, loop_memory: bool):
     """A policy file, or a baseline (`agv_mujoco.agents.baselines`) with the observation the generalist uses."""
     from agv_mujoco.agents.baselines import BASELINE_NAMES, make_baseline, untrained_policy
+    from agv_mujoco.agents.presets import PRESET_MDP
     from agv_mujoco.mdp import MDPConfig
 
     if not name.startswith(BASELINE_PREFIX):
@@ -93,7 +94,7 @@ def _policy(name: str, loop_memory: bool):
     baseline = name.removeprefix(BASELINE_PREFIX)
     if baseline not in BASELINE_NAMES:
         raise CLIError(f"--policy: unknown baseline {baseline!r}; choose one of {', '.join(BASELINE_NAMES)}")
-    mdp = MDPConfig(observation="local")
+    mdp = MDPConfig(observation=PRESET_MDP["generalist"]["observation"])
     if baseline == "untrained":
         return untrained_policy(mdp), True
     if loop_memory:
