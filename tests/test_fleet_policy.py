@@ -81,6 +81,7 @@ def test_a_short_seeded_training_beats_random_moves(short_training, tmp_path):
     save_fleet_policy(path, learner, summary)
     policy = load_policy(path)
     assert policy.module.spec.n_actions == len(FLEET_ACTIONS) == 5
+    assert policy.spec["actions"] == ["up", "down", "left", "right", "wait"]  # what an ONNX export records
     assert policy.meta["fleet_observation"] == "fleet-heuristic"
     learned = [run_grid(layout, 8, LearnedPlanner(policy), 300, seed=s).report for s in (0, 1)]
     random = [run_grid(layout, 8, make_planner("random"), 300, seed=s).report for s in (0, 1)]

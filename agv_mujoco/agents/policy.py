@@ -46,11 +46,13 @@ class Policy:
     mdp: dict[str, Any]
     tau: float
     meta: dict[str, Any]
+    actions: tuple[str, ...] = ACTIONS
+    """The name of each output (a fleet policy's fifth is "wait")."""
 
     @property
     def spec(self) -> dict[str, Any]:
         """What the network expects and returns."""
-        return self.module.spec.to_dict() | {"actions": list(ACTIONS)}
+        return self.module.spec.to_dict() | {"actions": list(self.actions)}
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """Q for one observation ``(obs_dim,)`` or a batch ``(n, obs_dim)``."""
@@ -152,7 +154,7 @@ def load_policy(path: str | Path) -> Policy:
     module.eval()
     module.requires_grad_(False)
     return Policy(module, DQNConfig.from_dict(json.loads(payload["config"])), json.loads(payload["mdp"]),
-                  float(payload["tau"]), json.loads(payload["meta"]))
+                  float(payload["tau"]), json.loads(payload["meta"]), tuple(payload["spec"].get("actions", ACTIONS)))
 
 
 def _to_torch(value: Any) -> Any:

@@ -113,7 +113,7 @@ def policy_of(learner: DQNLearner) -> Policy:
     module.load_state_dict(learner.online.member_state_dict(0))
     module.requires_grad_(False)
     return Policy(module, learner.config, {}, learner.members[0].temperature.value,
-                  {"fleet_observation": OBSERVATION_KIND})
+                  {"fleet_observation": OBSERVATION_KIND}, FLEET_ACTIONS)
 
 
 def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: int = 0,
