@@ -19,7 +19,7 @@ server), measured as follows:
 * live: the same runs with a Foxglove WebSocket server on a free loopback port that no client connects to;
 * write rate: grid steps fed straight to `McapRecorder.on_step` (4 messages each), messages per CPU second.
 
-    python scripts/bench_mcap.py [--physical-episodes 8] [--train-episodes 15] [--repeats 9]
+    python scripts/bench_mcap.py [--physical-episodes 8] [--train-episodes 15] [--repeats 9] [--physical-repeats 25]
 """
 
 from __future__ import annotations
@@ -165,12 +165,17 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--physical-episodes", type=int, default=8)
     parser.add_argument("--train-episodes", type=int, default=15)
-    parser.add_argument("--repeats", type=int, default=9, help="rounds of the four variants (at least 2)")
+    parser.add_argument("--repeats", type=int, default=9, help="rounds of the four training variants (at least 2)")
+    parser.add_argument("--physical-repeats", type=int, default=25,
+                        help="rounds of the four physical variants (at least 2): a physical run is ~20x shorter than "
+                             "a training run and its figure is the closest to its limit, so it gets more rounds")
     parser.add_argument("--steps", type=int, default=20_000, help="grid steps for the write rate")
     args = parser.parse_args()
-    if args.repeats < 2:
-        print(f"--repeats: at least 2 rounds give a median and quartiles, got {args.repeats}", file=sys.stderr)
-        raise SystemExit(2)
+    for name in ("repeats", "physical_repeats"):
+        if getattr(args, name) < 2:
+            print(f"--{name.replace('_', '-')}: at least 2 rounds give a median and quartiles, got "
+                  f"{getattr(args, name)}", file=sys.stderr)
+            raise SystemExit(2)
     import torch
 
     torch.set_num_threads(1)
@@ -178,7 +183,7 @@ def main() -> None:
         folder = Path(tmp)
         timings = {
             "physical evaluation": round_times(lambda obs: shortest_path_episodes(obs, args.physical_episodes),
-                                               folder / "physical.mcap", args.repeats),
+                                               folder / "physical.mcap", args.physical_repeats),
             "grid training": round_times(lambda obs: grid_training(obs, args.train_episodes, folder / "run"),
                                          folder / "train.mcap", args.repeats),
         }
@@ -188,7 +193,8 @@ def main() -> None:
                                                                       ("grid training", "train.mcap"))}
         written, elapsed = write_rate(folder / "rate.mcap", args.steps)
         resend = scene_resend_cost(folder / "train.mcap")
-    print(f"median CPU seconds of {args.repeats} rounds; overheads: median [quartiles] of the per-round ratios\n")
+    print(f"median CPU seconds of {args.physical_repeats} physical and {args.repeats} training rounds; overheads: "
+          "median [quartiles] of the per-round ratios\n")
     print(f"{'run':20} {'off':>6} {'record':>6} {'live':>6} {'rec+live':>8}  {'record vs off':>20} {'limit':>5}  "
           f"{'live vs off':>20} {'rec+live vs record':>20} {'limit':>5}  {'messages':>8} {'MB':>5}")
     ok = True

@@ -329,10 +329,13 @@ class McapRecorder:
         return channel
 
     def _open_json(self, topic: str, name: str, schema: dict[str, Any]) -> None:
+        """A JSON channel; `_channels` holds its bytes-only `log`: `foxglove.Channel.log` first checks in Python
+        whether it was handed a dict to encode, which doubled the cost of logging a ready record (1.8 vs 0.9 µs)."""
         if topic not in self._channels:
-            self._channels[topic] = foxglove.Channel(
+            channel = foxglove.Channel(
                 topic, schema=foxglove.Schema(name=name, encoding="jsonschema", data=topics.schema_bytes(schema)),
                 message_encoding="json", context=self._context)
+            self._channels[topic] = getattr(channel, "base", channel)
 
     def _log(self, topic: str, message: Any, ns: int) -> None:
         self._channel(topic).log(message, log_time=ns)
