@@ -107,3 +107,39 @@ def test_parameter_shared_training_writes_a_policy_the_fleet_runs(tmp_path, smal
     assert report["steps"] == 20 and report["bumps"] == 0
     bad = subprocess.run([sys.executable, str(script), "--stages", "3:0"], capture_output=True, text=True)
     assert bad.returncode == 2 and "--stages" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_memory_policies_remember_per_agv_and_task(small_warehouse):
+    """The "memory" kind in the fleet: an AGV alone sees what the single-AGV env shows over the same moves (its own
+    scans and visits accumulate alike), and a new goal starts a new memory, as a new episode does."""
+    from types import SimpleNamespace
+
+    from agv_mujoco.env import AGVEnv
+    from agv_mujoco.fleet import FleetGrid
+    from agv_mujoco.mdp import MDPConfig
+    from agv_mujoco.planning import shortest_path
+
+    config = MDPConfig(observation="memory")
+    planner = LearnedPlanner(SimpleNamespace(mdp=config.to_dict(), meta={}))
+    fleet = FleetGrid(small_warehouse, 2, tasks="uniform", seed=0)
+    cols = small_warehouse.cols
+    free = [c for c in range(small_warehouse.rows * cols) if fleet.free[c]]
+    start, goal = divmod(free[0], cols), divmod(free[40], cols)
+    fleet.place([free[0], free[-1]], [free[40], free[-2]])
+    env = AGVEnv(small_warehouse, mdp_config=config)
+    single, _ = env.reset(options={"start": start, "goal": goal})
+    assert np.array_equal(planner.observations(fleet)[0], single)
+    path = shortest_path(small_warehouse.obstacles, start, goal)
+    moves = {(-1, 0): 0, (1, 0): 1, (0, -1): 2, (0, 1): 3}
+    for a, b in list(zip(path, path[1:], strict=False))[:6] + [(path[6], path[5])]:  # six steps on, one back
+        action = moves[(b[0] - a[0], b[1] - a[1])]
+        fleet.step(np.array([action, 4]))
+        single, *_ = env.step(action)
+        assert np.array_equal(planner.observations(fleet)[0], single)
+    remembered = planner.observations(fleet)[0]
+    here = int(fleet.cells[0])
+    fleet.place([here, int(fleet.cells[1])], [free[41], free[-2]])  # a new task from where it stands
+    single, _ = env.reset(options={"start": divmod(here, cols), "goal": divmod(free[41], cols)})
+    fresh = planner.observations(fleet)[0]
+    assert not np.array_equal(fresh, remembered)
+    assert np.array_equal(fresh, single)

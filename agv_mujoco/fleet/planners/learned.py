@@ -21,11 +21,14 @@ from agv_mujoco.fleet.conflicts import WAIT
 from agv_mujoco.fleet.grid import FleetGrid
 from agv_mujoco.fleet.observation import OBSERVATION_KIND, fleet_heuristic_observations, neighbour_table
 from agv_mujoco.fleet.planners.base import Planner
+from agv_mujoco.memory import EpisodeMemory
 from agv_mujoco.scan import Scan, beam_angles, cast_on_grid
 
 
-def fleet_observations(fleet: FleetGrid, config: mdp.MDPConfig) -> np.ndarray:
-    """Every AGV's observation under `config` (its observation kind and extension), the other AGVs as obstacles."""
+def fleet_observations(fleet: FleetGrid, config: mdp.MDPConfig,
+                       memories: list[EpisodeMemory | None] | None = None) -> np.ndarray:
+    """Every AGV's observation under `config` (its observation kind and extension), the other AGVs as obstacles;
+    the "memory" kind adds each AGV's scan to its own `memories[i]` (`TaskMemories`)."""
     obs = fleet.observations()
     if config.observation_extension == "none" and not config.senses_scan:
         return obs
@@ -33,11 +36,12 @@ def fleet_observations(fleet: FleetGrid, config: mdp.MDPConfig) -> np.ndarray:
     occupied = fleet.layout.obstacles.copy()
     occupied.ravel()[fleet.cells] = True
     rows = []
-    for o, cell, goal in zip(obs, map(tuple, cells), map(tuple, goals), strict=True):
+    memories = memories or [None] * len(obs)
+    for o, cell, goal, memory in zip(obs, map(tuple, cells), map(tuple, goals), memories, strict=True):
         sensing = None
         if config.senses_scan:
             sensing = mdp.sensing_features(cell, goal, _scan(fleet, config, occupied, cell), fleet.layout.cell_size,
-                                           fleet.layout.centre(cell), config)
+                                           fleet.layout.centre(cell), config, memory, fleet.t)
         rows.append(mdp.observation(cell, goal, (fleet.rows, fleet.cols), tuple(o[2:6]), config, sensing))
     return np.stack(rows)
 
@@ -51,6 +55,27 @@ def _scan(fleet: FleetGrid, config: mdp.MDPConfig, occupied: np.ndarray, cell: t
     return Scan(fleet.layout.centre(cell), beam_angles(config.lidar_beams), ranges * s, config.lidar_range * s)
 
 
+class TaskMemories:
+    """Each AGV's own memory for the "memory" observation kind, one `EpisodeMemory` per task: a task is what an
+    episode is to the single-AGV MDP (the policy learned to read its visits and scans since the episode began), so
+    an AGV that is sent to a new goal starts a new memory.  Other AGVs enter it as the obstacles its scans saw them
+    as, and later free passes outvote them once they have moved on."""
+
+    def __init__(self, config: mdp.MDPConfig) -> None:
+        self.config = config
+        self.memories: list[EpisodeMemory | None] = []
+        self.goals: np.ndarray | None = None
+
+    def current(self, fleet: FleetGrid) -> list[EpisodeMemory | None]:
+        """The memories for this step, a fresh one for every AGV whose goal changed since the last step."""
+        if self.goals is None or len(self.goals) != len(fleet.goals):
+            self.memories, self.goals = [None] * len(fleet.goals), np.full(len(fleet.goals), -1)
+        for i in np.flatnonzero(fleet.goals != self.goals):
+            self.memories[i] = mdp.new_memory((fleet.rows, fleet.cols), self.config)
+        self.goals = fleet.goals.copy()
+        return self.memories
+
+
 class LearnedPlanner(Planner):
     name = "learned"
 
@@ -62,15 +87,18 @@ class LearnedPlanner(Planner):
             raise ValueError(f"the policy acts on a fleet observation {kind!r} this version does not know")
         self.fleet_policy = kind == OBSERVATION_KIND
         self._table: np.ndarray | None = None
+        self._memories = TaskMemories(self.mdp_config)
 
     def reset(self, fleet: FleetGrid, seed: int) -> None:
         self._table = neighbour_table(fleet) if self.fleet_policy else None
+        self._memories = TaskMemories(self.mdp_config)
 
     def observations(self, fleet: FleetGrid) -> np.ndarray:
         """Every AGV's observation: the fleet observation for a fleet policy, else the policy's own MDP's."""
         if self.fleet_policy:
             return fleet_heuristic_observations(fleet, self._table)
-        return fleet_observations(fleet, self.mdp_config)
+        memories = self._memories.current(fleet) if self.mdp_config.remembers else None
+        return fleet_observations(fleet, self.mdp_config, memories)
 
     def plan(self, fleet: FleetGrid) -> np.ndarray:
         obs = self.observations(fleet)
