@@ -182,21 +182,23 @@ def _saved_config(out: Path) -> TrainConfig:
         raise ValueError(f"{path} is not a run configuration written by agv train") from None
 
 
+def training_mdp(config: TrainConfig) -> MDPConfig:
+    """The run's MDP: the preset's settings (`PRESET_MDP`) first, the run's own `mdp` over them."""
+    return MDPConfig(**{**PRESET_MDP.get(config.algo, {}), **config.mdp})
+
+
 def make_env(config: TrainConfig, world_options: dict | None = None) -> AGVEnv:
-    """The training env; the preset's MDP settings (`PRESET_MDP`) first, the run's own `mdp` over them, and for the
-    physical world the run's `physics` settings."""
-    mdp = {**PRESET_MDP.get(config.algo, {}), **config.mdp}
+    """The training env under `training_mdp`, and for the physical world the run's `physics` settings."""
     options = {**config.physics, **(world_options or {})} if config.world == "mujoco" else world_options
-    return AGVEnv(config.map, world=config.world, mdp_config=MDPConfig(**mdp), task=config.task,
+    return AGVEnv(config.map, world=config.world, mdp_config=training_mdp(config), task=config.task,
                   world_options=options)
 
 
 def make_vector_env(config: TrainConfig) -> gym.vector.VectorEnv:
     """`config.envs` training envs as one vector env that resets an ended sub-env in the same step (its last
     observation stays in ``info["final_obs"]``, which the replay buffer needs); sub-env i is seeded seed + i."""
-    mdp = MDPConfig(**{**PRESET_MDP.get(config.algo, {}), **config.mdp})
     if config.world == "grid":
-        return GridVectorEnv(config.envs, config.map, mdp, config.task, AutoresetMode.SAME_STEP)
+        return GridVectorEnv(config.envs, config.map, training_mdp(config), config.task, AutoresetMode.SAME_STEP)
     return gym.vector.SyncVectorEnv([partial(make_env, config)] * config.envs, autoreset_mode=AutoresetMode.SAME_STEP)
 
 
@@ -283,7 +285,7 @@ class _Run:
         self.config, self.out = config, out
         self.learner_config: DQNConfig = preset(config.algo, **config.learner)
         self.env = make_env(config) if config.envs == 1 else make_vector_env(config)
-        self.mdp_config = MDPConfig(**{**PRESET_MDP.get(config.algo, {}), **config.mdp})
+        self.mdp_config = training_mdp(config)
         self.state_path = out / "state.pt"
         self.start_episode, self.successes, self.env_steps, self.wall_offset = 0, 0, 0, 0.0
         self.saved: dict | None = None
@@ -334,12 +336,13 @@ class _Run:
                 observer.on_episode_start(self.episode, self.env)
         elif slot is None:
             self.obs, _ = self.env.reset()
+        n = self.config.envs
+        if slot is None:  # per env slot: the episode in flight's return, losses, length, and epsilon / tau at its start
+            self.returns, self.losses, self.steps = [0.0] * n, [[] for _ in range(n)], [0] * n
+            self.epsilons: list[float] = [0.0] * n
+            self.taus: list[float | None] = [None] * n
         member = learner.members[k]
-        for i in range(self.config.envs) if slot is None else (slot,):
-            if slot is None and i == 0:
-                self.returns, self.losses = [0.0] * self.config.envs, [[] for _ in range(self.config.envs)]
-                self.steps, self.epsilons, self.taus = [0] * self.config.envs, [0.0] * self.config.envs, \
-                    [None] * self.config.envs
+        for i in range(n) if slot is None else (slot,):
             self.returns[i], self.losses[i], self.steps[i] = 0.0, [], 0
             self.epsilons[i], self.taus[i] = member.epsilon.value, member.tau
 

@@ -374,10 +374,10 @@ class DQNLearner:
         steps = {mm.updates for mm in self.members if mm.updates}
         if len(steps) > 1:
             raise ValueError(f"members of one batch must have taken the same number of updates, got {sorted(steps)}")
+        if m.updates == 0:
+            return  # a member that never updated has no Adam moments to restore
         with torch.no_grad():
             for name, p in self.online.named_parameters():
-                if m.updates == 0:
-                    continue
                 opt_state = self._optimizer_state(p)
                 if not opt_state:
                     opt_state.update(step=torch.tensor(0.0), exp_avg=torch.zeros_like(p),
@@ -385,7 +385,6 @@ class DQNLearner:
                 opt_state["step"].fill_(float(m.updates))
                 for key in ("exp_avg", "exp_avg_sq"):
                     opt_state[key][k].copy_(torch.as_tensor(state["optimizer"][key][name])[0])
-
 
     def _optimizer_state(self, p: torch.nn.Parameter) -> dict:
         return next(o.state[p] for o in self.optimizers if any(p is q for q in o.param_groups[0]["params"]))
