@@ -17,7 +17,7 @@ import numpy as np
 
 from agv_mujoco.layout import Cell, Layout
 from agv_mujoco.memory import MEMORY_CHANNELS, EpisodeMemory
-from agv_mujoco.scan import Scan, local_window, snap_to_cell_faces
+from agv_mujoco.scan import Scan, local_window, read_hits
 from agv_mujoco.typed_config import PositiveFloat, PositiveInt
 
 OBS_DIM = 6
@@ -242,28 +242,35 @@ def goal_features(cell: Cell, goal: Cell) -> np.ndarray:
     return np.array([dx / d, dy / d, d / (d + GOAL_SCALE)], dtype=np.float32)
 
 
+def scan_in_cells(scan: Scan, cell_size: float, cell_centre: tuple[float, float]
+                  ) -> tuple[tuple[float, float], np.ndarray, float]:
+    """A scan in cell units as the window kinds read it: the sensor's offset from `cell_centre` (the world position
+    of its cell's centre, metres), the ranges and the range."""
+    origin = ((scan.origin[0] - cell_centre[0]) / cell_size, (scan.origin[1] - cell_centre[1]) / cell_size)
+    return origin, np.asarray(scan.ranges, dtype=np.float64) / cell_size, scan.max_range / cell_size
+
+
 def sensing_features(cell: Cell, goal: Cell, scan: Scan, cell_size: float, cell_centre: tuple[float, float],
                      config: MDPConfig, memory: EpisodeMemory | None = None, step: int = 0) -> np.ndarray:
     """The sensing block of one env: the goal features and the scan as `config.observation` asks: ranges / range
     ("lidar"), the flattened local window ("local"), or the scan added to the episode's `memory` at `step` and the
-    memory's window ("memory"); the window kinds read each hit at the nearest cell face (`snap_to_cell_faces`).
+    memory's window ("memory"); the window kinds read the hits at cell faces, leaving out what noise could change
+    (`read_hits`).
     `scan` is in metres, `cell_centre` the AGV cell's centre in the world frame (metres), so the physical AGV's
     few-centimetre offset from it is accounted for."""
-    ranges = np.asarray(scan.ranges, dtype=np.float64) / cell_size
-    max_range = scan.max_range / cell_size
-    origin = ((scan.origin[0] - cell_centre[0]) / cell_size, (scan.origin[1] - cell_centre[1]) / cell_size)
+    origin, ranges, max_range = scan_in_cells(scan, cell_size, cell_centre)
     if config.observation == "lidar":
         payload = (np.minimum(ranges, max_range) / max_range).astype(np.float32)
         return np.concatenate([goal_features(cell, goal), payload])
-    ranges = snap_to_cell_faces(origin, scan.angles, ranges, max_range)
+    reading = read_hits(origin, scan.angles, ranges, max_range)
     if config.observation == "memory":
         if memory is None:
             raise ValueError("observation='memory' needs the episode's memory (mdp.new_memory), kept across steps")
-        memory.record(step, cell, origin, scan.angles, ranges, max_range)
+        memory.record(step, cell, origin, scan.angles, reading, max_range)
         payload = memory.window(cell, goal).ravel()
     else:
         offset = (goal[0] - cell[0], goal[1] - cell[1])
-        payload = local_window(origin, scan.angles, ranges, max_range, config.local_size, offset).ravel()
+        payload = local_window(origin, reading, scan.angles, config.local_size, offset).ravel()
     return np.concatenate([goal_features(cell, goal), payload])
 
 

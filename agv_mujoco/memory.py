@@ -6,11 +6,11 @@ out lies outside its view (a rack longer than the window, a U-trap's cup, a maze
 has seen, and where it has already been, is what lets one policy tell its second visit of a cell from its first.
 
 What it is built from, and nothing else:
-- every LiDAR scan of the episode, turned into cell evidence by `scan.local_window` over the whole footprint of the
-  scan (range `lidar_range`): per cell, how many scans ended a beam in it (hits) and how many passed a beam through
-  it (free passes).  A cell reads as an obstacle when its hits outnumber its free passes, free when it has free
-  passes and no more hits, unknown when no beam has reached it.  Counting both lets the evidence of many scans
-  outvote one noisy range (`rangefinder_noise`);
+- every LiDAR scan of the episode, read by `scan.read_hits` (hits at cell faces, nothing that range noise could
+  change) and turned into cell evidence by `scan.local_window` over the whole footprint of the scan (range
+  `lidar_range`): per cell, how many scans ended a beam in it (hits) and how many passed a beam through it (free
+  passes).  A cell reads as an obstacle when its hits outnumber its free passes, free when it has free passes and
+  no more hits, unknown when no beam has reached it;
 - the AGV's own cell at each step, to place each scan in the memory and to count visits.  On the grid that is the
   world's cell (the grid agent's position); on the physical AGV it is `MujocoWorld.cell`, the cell of its pose
   (true pose, or the wheel-odometry estimate when odometry is on): the same localisation Bug2 and the mapping
@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from agv_mujoco.scan import WINDOW_FREE, WINDOW_GOAL, WINDOW_OBSTACLE, WINDOW_UNKNOWN, local_window
+from agv_mujoco.scan import WINDOW_FREE, WINDOW_GOAL, WINDOW_OBSTACLE, WINDOW_UNKNOWN, HitReading, local_window
 
 MEMORY_CHANNELS = 2
 """The memory window's channels: the remembered map, then the visits."""
@@ -60,13 +60,14 @@ class EpisodeMemory:
         self._last_step: int | None = None
 
     def record(self, step: int, cell: tuple[int, int], origin: tuple[float, float], angles: np.ndarray,
-               ranges: np.ndarray, max_range: float) -> None:
-        """Add one scan in cell units (`origin`: the sensor's offset from the centre of `cell`, x right, y up)."""
+               reading: HitReading, max_range: float) -> None:
+        """Add one scan's evidence (`scan.read_hits`) in cell units (`origin`: the sensor's offset from the centre of
+        `cell`, x right, y up; `max_range` the scan's range, which sets its footprint)."""
         if step == self._last_step:
             return
         self._last_step = step
         reach = scan_reach(max_range)
-        footprint = local_window(origin, angles, ranges, max_range, 2 * reach + 1, None)
+        footprint = local_window(origin, reading, angles, 2 * reach + 1, None)
         r0, c0 = cell[0] + self.margin - reach, cell[1] + self.margin - reach
         region = (slice(r0, r0 + 2 * reach + 1), slice(c0, c0 + 2 * reach + 1))
         self.hits[region] += footprint == WINDOW_OBSTACLE

@@ -137,56 +137,93 @@ def _samples(origin: tuple[float, float], angles: np.ndarray, size: int) -> tupl
     return t, flat, inside
 
 
-def snap_to_cell_faces(origin: tuple[float, float], angles: np.ndarray, ranges: np.ndarray,
-                       max_range: float) -> np.ndarray:
-    """Each hit moved to the nearest point where its beam crosses a cell face (cell units; `origin` as in
-    `local_window`).  Why: shelves and walls are whole cells, so every true hit lies on a face; a range error
-    smaller than half the distance between two face crossings of the beam (5 cm noise on 1 m cells) then no longer
-    moves the hit into the free cell before the shelf or the one behind it.  Exact ranges (the grid's, the
-    noiseless physical LiDAR's) lie on a face already and are returned unchanged."""
-    ranges = np.asarray(ranges, dtype=np.float64)
-    snapped = ranges.copy()
-    hits = ranges < max_range
-    if not hits.any():
-        return snapped
-    best = np.full(int(hits.sum()), np.inf)
-    r = ranges[hits]
-    for start, direction in ((origin[0], np.cos(angles[hits])), (origin[1], np.sin(angles[hits]))):
+AMBIGUOUS_GAP = 0.25
+"""Face crossings of one beam closer than this (cells) are one ambiguous cluster (see `read_hits`).  Why this value:
+the gaps between successive face crossings of the 32 beams from a cell centre are 0.022, 0.054, 0.141, 0.155,
+0.201, then 0.304 cells and more, so 0.25 puts every corner-grazing pair in a cluster and leaves the next gap
+0.05 cells clear on both sides; a noisy range must then be off by more than 0.125 cells (2.5 sigma of 5 cm noise
+on 1 m cells) to be read at a face of another cluster."""
+
+
+@dataclass(frozen=True)
+class HitReading:
+    """What one scan tells about the cells, beam by beam, in cell units: each beam passed freely through every point
+    closer than `reach`, and, where `hit` is set, entered an obstacle cell at `reach`."""
+
+    reach: np.ndarray
+    hit: np.ndarray
+
+
+def _face_crossings(origin: tuple[float, float], angles: np.ndarray, limit: float) -> np.ndarray:
+    """(beams, F) distances, sorted, at which each beam from `origin` (inside its cell, |x|, |y| < 1/2) crosses a
+    cell face, up to `limit`; inf pads."""
+    steps = np.arange(int(np.ceil(limit)) + 2) + 0.5  # faces at +-(j + 1/2) from the cell centre
+    per_axis = []
+    for start, direction in ((origin[0], np.cos(angles)), (origin[1], np.sin(angles))):
         moving = np.abs(direction) > 1e-9
-        d = np.where(moving, direction, 1.0)
-        face = np.round(start + r * d - 0.5) + 0.5  # the face nearest to the measured hit along this axis
-        t = np.where(moving, (face - start) / d, np.inf)
-        best = np.where(np.abs(t - r) < np.abs(best - r), t, best)
-    snapped[hits] = np.where(np.isfinite(best) & (best > 0), best, r)
-    return snapped
+        d = np.where(moving, direction, 1.0)[:, None]
+        t = (np.sign(d) * steps[None, :] - start) / d
+        per_axis.append(np.where(moving[:, None] & (t > 0) & (t <= limit), t, np.inf))
+    return np.sort(np.concatenate(per_axis, axis=1), axis=1)
+
+
+def read_hits(origin: tuple[float, float], angles: np.ndarray, ranges: np.ndarray, max_range: float) -> HitReading:
+    """The cell evidence of a scan (cell units; `origin` as in `local_window`), read the same way from an exact scan
+    and from a noisy one.
+
+    Shelves and walls are whole cells, so a true hit lies on a cell face: each hit is read at the face crossing of
+    its beam nearest to the measured range, which a range error smaller than half the gap to the next crossing does
+    not change.  Near a cell corner two crossings lie closer than any noise allows to tell apart (a beam entering
+    the cell beside the corner, or the one diagonally beyond it): crossings closer than `AMBIGUOUS_GAP` form a
+    cluster, and a hit read in a cluster of several crossings marks no obstacle, only the free way up to the
+    cluster, since either of its cells may be the one hit.  For the same reason the last `AMBIGUOUS_GAP` before
+    `max_range` is not used: a hit there may read as a miss (a range pushed past the limit), and a miss as a free
+    way through the cell where the hit was.  Exact and noisy ranges therefore give the same evidence unless the
+    noise exceeds AMBIGUOUS_GAP / 2."""
+    ranges = np.asarray(ranges, dtype=np.float64)
+    usable = max_range - AMBIGUOUS_GAP
+    reach = np.full(ranges.shape, usable)
+    hit = np.zeros(ranges.shape, dtype=bool)
+    measured = ranges < max_range
+    if not measured.any():
+        return HitReading(reach, hit)
+    crossings = _face_crossings(origin, angles[measured], max_range + AMBIGUOUS_GAP)
+    r = ranges[measured]
+    nearest = np.argmin(np.abs(crossings - r[:, None]), axis=1)
+    gaps = np.diff(np.where(np.isfinite(crossings), crossings, np.finfo(np.float64).max), axis=1)
+    cluster = np.concatenate([np.zeros((len(r), 1), dtype=np.int64), np.cumsum(gaps >= AMBIGUOUS_GAP, axis=1)], axis=1)
+    members = (cluster == cluster[np.arange(len(r)), nearest][:, None]) & np.isfinite(crossings)
+    first = np.where(members, crossings, np.inf).min(axis=1)
+    inside = first < usable
+    reach[measured] = np.where(inside, first, usable)
+    hit[measured] = inside & (members.sum(axis=1) == 1)
+    return HitReading(reach, hit)
 
 
 def local_window(
     origin: tuple[float, float],
+    reading: HitReading,
     angles: np.ndarray,
-    ranges: np.ndarray,
-    max_range: float,
     size: int,
     goal_offset: tuple[int, int] | None,
 ) -> np.ndarray:
     """The `size` x `size` occupancy window centred on the AGV's cell, world-aligned (row 0 is north, like the map),
-    from one scan in cell units.
+    from one scan's `read_hits` evidence in cell units.
 
     `origin` is the sensor's offset (x right, y up, cells) from the centre of the AGV's cell: 0 on the grid, a few
     hundredths on the physical AGV.  A cell holding a beam's hit point (nudged into the surface) is an obstacle;
-    a cell holding a sample point before the hit is free; the rest is unknown.  `goal_offset` (row, col from the
-    AGV) marks the goal when it lies inside the window, since the AGV knows where it is sent.
+    a cell holding a sample point closer than the beam's reach is free; the rest is unknown.  `goal_offset` (row,
+    col from the AGV) marks the goal when it lies inside the window, since the AGV knows where it is sent.
     """
     half = size // 2
     window = np.full((size, size), WINDOW_UNKNOWN, dtype=np.float32)
     t, flat, inside = _window_samples(origin, angles, size)
-    keep = inside & (t[None, :] < np.minimum(ranges, max_range)[:, None])
+    keep = inside & (t[None, :] < reading.reach[:, None])
     window.ravel()[flat[keep]] = WINDOW_FREE
-    dx, dy = np.cos(angles), np.sin(angles)
-    hits = ranges < max_range
-    end = ranges[hits] + HIT_NUDGE
-    hc = np.floor(origin[0] + end * dx[hits] + 0.5).astype(np.int64)
-    hr = -np.floor(origin[1] + end * dy[hits] + 0.5).astype(np.int64)
+    hits = reading.hit
+    end = reading.reach[hits] + HIT_NUDGE
+    hc = np.floor(origin[0] + end * np.cos(angles[hits]) + 0.5).astype(np.int64)
+    hr = -np.floor(origin[1] + end * np.sin(angles[hits]) + 0.5).astype(np.int64)
     inside = (np.abs(hr) <= half) & (np.abs(hc) <= half)
     window[hr[inside] + half, hc[inside] + half] = WINDOW_OBSTACLE
     if goal_offset is not None and abs(goal_offset[0]) <= half and abs(goal_offset[1]) <= half:

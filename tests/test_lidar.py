@@ -13,6 +13,7 @@ from agv_mujoco.generators import random_layout, warehouse_layout
 from agv_mujoco.layout import Layout
 from agv_mujoco.mdp import GOAL_DIMS, OBS_DIM, MDPConfig, observation_dim
 from agv_mujoco.scan import (
+    AMBIGUOUS_GAP,
     WINDOW_FREE,
     WINDOW_GOAL,
     WINDOW_OBSTACLE,
@@ -20,7 +21,7 @@ from agv_mujoco.scan import (
     beam_angles,
     cast_on_grid,
     local_window,
-    snap_to_cell_faces,
+    read_hits,
 )
 from agv_mujoco.worlds import GridWorld
 
@@ -74,7 +75,8 @@ def test_local_window_marks_hits_passes_and_the_goal():
     world = GridWorld()
     world.reset(layout, (1, 1), np.random.default_rng(0))
     scan = world.scan(32, 8.0)
-    window = local_window((0.0, 0.0), scan.angles, scan.ranges, 8.0, 5, (1, 2))
+    reading = read_hits((0.0, 0.0), scan.angles, scan.ranges, 8.0)
+    window = local_window((0.0, 0.0), reading, scan.angles, 5, (1, 2))
     assert window[2, 4] == WINDOW_OBSTACLE  # the shelf, two cells to the right
     assert window[2, 3] == WINDOW_FREE  # the free cell before it
     assert window[0, 2] == WINDOW_OBSTACLE  # above the top row lies the wall
@@ -151,15 +153,64 @@ def test_the_lidar_only_tests_physical_geometry():
 
 
 def test_hits_are_read_at_the_nearest_cell_face():
-    """A shelf face 1.5 cells east: the first beam (5.625 degrees) enters it at 1.5 / cos; a range 4 cm long or short
-    snaps back onto that face, exact grid ranges are unchanged, and misses stay misses."""
+    """A shelf face 1.5 cells east: the first beam (5.625 degrees) enters it at 1.5 / cos, and the next face it
+    crosses lies a whole cell on; a range 4 cm long or short reads as a hit on that face."""
     angles = beam_angles(32)
     exact = 1.5 / np.cos(angles[0])
-    snapped = snap_to_cell_faces((0.0, 0.0), angles[:1], np.array([exact + 0.04]), 8.0)
-    np.testing.assert_allclose(snapped, [exact])
-    np.testing.assert_allclose(snap_to_cell_faces((0.0, 0.0), angles[:1], np.array([exact - 0.04]), 8.0), [exact])
-    layout = random_layout(12, 12, 0.3, seed=3)
-    for cell in layout.free_cells()[:20]:
-        ranges = cast_on_grid(layout.obstacles, cell, 32, 8.0)
-        np.testing.assert_array_equal(snap_to_cell_faces((0.0, 0.0), angles, ranges, 8.0), ranges)
-    np.testing.assert_array_equal(snap_to_cell_faces((0.0, 0.0), angles[:2], np.array([8.0, 8.0]), 8.0), [8.0, 8.0])
+    for measured in (exact, exact + 0.04, exact - 0.04):
+        reading = read_hits((0.0, 0.0), angles[:1], np.array([measured]), 8.0)
+        np.testing.assert_allclose(reading.reach, [exact])
+        assert reading.hit.tolist() == [True]
+
+
+def test_a_hit_beside_a_cell_corner_marks_no_obstacle():
+    """The second beam (16.875 degrees) from the centre of (1, 1) enters (1, 3) at 1.5 / cos = 1.567 cells and
+    (0, 3) at 0.5 / sin = 1.722: 0.155 apart, closer than 5 cm noise on both faces lets one tell.  A range read
+    anywhere near either face says only that the way up to (1, 3) is free; the shelf at (1, 3) is still marked,
+    by the first beam, whose hit is unambiguous."""
+    angles = beam_angles(32)
+    near, far = 1.5 / np.cos(angles[1]), 0.5 / np.sin(angles[1])
+    assert far - near < AMBIGUOUS_GAP
+    for measured in (near, far, near + 0.04, far - 0.04, far + 0.04):
+        reading = read_hits((0.0, 0.0), angles[1:2], np.array([measured]), 8.0)
+        np.testing.assert_allclose(reading.reach, [near])
+        assert reading.hit.tolist() == [False]
+    layout = Layout.from_text("....\n.S.#\n...G")
+    world = GridWorld()
+    world.reset(layout, (1, 1), np.random.default_rng(0))
+    scan = world.scan(32, 8.0)
+    assert scan.ranges[1] == pytest.approx(near)  # the second beam does hit the shelf, at the near face
+    reading = read_hits((0.0, 0.0), scan.angles, scan.ranges, 8.0)
+    assert not reading.hit[1] and reading.hit[0]
+    only_second = local_window((0.0, 0.0), type(reading)(reading.reach[1:2], reading.hit[1:2]), angles[1:2], 5, None)
+    assert (only_second != WINDOW_OBSTACLE).all()
+    assert only_second[2, 3] == WINDOW_FREE  # the cell before the shelf
+    assert local_window((0.0, 0.0), reading, scan.angles, 5, None)[2, 4] == WINDOW_OBSTACLE
+
+
+def test_the_last_stretch_before_the_range_is_not_read():
+    """A hit 0.16 cells short of the 8-cell range and a miss give the same evidence: free up to 8 - AMBIGUOUS_GAP,
+    no obstacle (5 cm noise pushes such a hit past the range half the time)."""
+    angles = beam_angles(32)
+    face = 7.5 / np.cos(angles[1])  # 7.84 cells; the beam's other faces lie at 5.17 and 8.61
+    reading = read_hits((0.0, 0.0), angles[1:3], np.array([face, 8.0]), 8.0)
+    np.testing.assert_allclose(reading.reach, [8.0 - AMBIGUOUS_GAP] * 2)
+    assert not reading.hit.any()
+
+
+def test_noise_below_half_the_ambiguous_gap_never_changes_the_reading():
+    """Exact grid scans and the same scans with every hit off by up to 0.12 cells (a hit pushed past the range
+    reads as a miss, as on the physical LiDAR) give identical evidence, beam for beam; exact hits are read where
+    they lie."""
+    rng = np.random.default_rng(7)
+    angles = beam_angles(32)
+    layout = random_layout(16, 16, 0.3, seed=5)
+    for cell in layout.free_cells()[:40]:
+        exact = cast_on_grid(layout.obstacles, cell, 32, 8.0)
+        hit = exact < 8.0
+        noisy = np.where(hit, np.minimum(exact + rng.uniform(-0.12, 0.12, 32), 8.0), 8.0)
+        truth, seen = read_hits((0.0, 0.0), angles, exact, 8.0), read_hits((0.0, 0.0), angles, noisy, 8.0)
+        np.testing.assert_array_equal(seen.reach, truth.reach)
+        np.testing.assert_array_equal(seen.hit, truth.hit)
+        assert set(np.flatnonzero(truth.hit)) <= set(np.flatnonzero(hit))
+        np.testing.assert_array_equal(truth.reach[truth.hit], exact[truth.hit])  # exact hits are read in place
