@@ -44,6 +44,8 @@ TRAIL_STEP = 0.05
 SENSED_NAMES = {-1: "shelf", 0: "free", 1: "goal"}
 END_HOLD_S = 1.0
 """Seconds the last frame is held at the end of a video, so a viewer sees where the AGV stopped."""
+PANEL_WIDTH = 230
+"""Pixels of the overlay's black box, enough for its longest line (~175 px in PIL's default font)."""
 
 
 class OffscreenUnavailable(RuntimeError):
@@ -64,10 +66,11 @@ def check_offscreen_rendering() -> None:
 
 
 class Trail:
-    """The path the AGV drove as a polyline. A point that continues the last segment's straight line moves that
-    segment's end; any other point starts a new segment once it is `TRAIL_STEP` from the last point (closer ones
-    are the jitter of a turn in place). Primitives drive straight lines, so the trail keeps about one point per
-    turn, and drawing it stays cheap (each segment is a capsule the CPU renderer has to shade)."""
+    """A path (the one the AGV drove, or the planned one) as a polyline that keeps only its corners. A point that
+    continues the last segment's straight line moves that segment's end; any other point starts a new segment once
+    it is `TRAIL_STEP` from the last point (closer ones are the jitter of a turn in place). Primitives drive straight
+    lines, so the trail keeps about one point per turn, and drawing it stays cheap (each segment is a geom the CPU
+    renderer has to set up and shade)."""
 
     def __init__(self) -> None:
         self.points: list[tuple[float, float]] = []
@@ -174,6 +177,7 @@ class Overlay:
         self.reward: float | None = None
         self.successes = 0
         self.episodes = 0
+        self._panel: tuple[tuple[tuple[str, ...], int], np.ndarray] | None = None
 
     def lines(self) -> list[str]:
         action = "-" if self.action is None else ACTION_NAMES[self.action]
@@ -185,11 +189,24 @@ class Overlay:
                 f"success {self.successes}/{self.episodes}"]
 
     def draw(self, frame: np.ndarray) -> np.ndarray:
-        image = Image.fromarray(frame)
+        """Paint the panel into the top left corner of `frame` and return it. The panel is opaque (white text on a
+        black box), so it is the same picture whatever lies under it: it is drawn once per distinct text and
+        copied into every frame (the text changes once per step, a frame comes 1/fps apart)."""
+        key = tuple(self.lines()), frame.shape[1]
+        if self._panel is None or self._panel[0] != key:
+            self._panel = key, self._draw_panel(*key)
+        panel = self._panel[1][: frame.shape[0]]
+        frame[: panel.shape[0], : panel.shape[1]] = panel
+        return frame
+
+    @staticmethod
+    def _draw_panel(lines: tuple[str, ...], frame_width: int) -> np.ndarray:
+        """The black box, `PANEL_WIDTH` px wide (or the frame's width), and the lines in white; widened to the text
+        should a line be longer than the box, so that no letter is ever drawn over the scene."""
+        pen = ImageDraw.Draw(Image.new("RGB", (1, 1)))
+        text_right = max(pen.textbbox((4, 2 + 11 * k), line)[2] for k, line in enumerate(lines))
+        image = Image.new("RGB", (min(frame_width, max(PANEL_WIDTH + 1, text_right + 1)), 5 + 11 * len(lines)))
         pen = ImageDraw.Draw(image)
-        lines = self.lines()
-        height = 4 + 11 * len(lines)
-        pen.rectangle([0, 0, min(frame.shape[1], 230), height], fill=(0, 0, 0))
         for k, line in enumerate(lines):
             pen.text((4, 2 + 11 * k), line, fill=(255, 255, 255))
         return np.asarray(image)
@@ -203,9 +220,9 @@ class Filming:
     def __init__(self, world: MujocoWorld, out_path: str | Path, camera: str, fps: float, width: int, height: int,
                  observers: Sequence[Any] = (), overlay: bool = True) -> None:
         self.world, self.camera, self.fps = world, camera, fps
-        views = ("top", "chase") if camera == "split" else (camera,)
+        self.views = ("top", "chase") if camera == "split" else (camera,)
         self.renderer_model = world.model
-        self.views = [(view, FrameRenderer(world.model, width // len(views), height)) for view in views]
+        self.renderer = FrameRenderer(world.model, width // len(self.views) * len(self.views), height)
         self.writer = VideoWriter(out_path, fps)
         self.trail = Trail()
         self.overlay = Overlay() if overlay else None
@@ -220,8 +237,10 @@ class Filming:
         x, y, _ = world.controller.pose()
         self.start = (x, y)
         self.trail = Trail()
-        path = shortest_path(layout.obstacles, world.cell, layout.goal) or []
-        self.planned = [layout.centre(cell) for cell in path]
+        planned = Trail()  # the shortest path's corners: one box per straight run, not per cell
+        for cell in shortest_path(layout.obstacles, world.cell, layout.goal) or []:
+            planned.add(*layout.centre(cell))
+        self.planned = planned.points
         self._next = world.data.time
 
     def __call__(self) -> None:
@@ -238,7 +257,7 @@ class Filming:
         world = self.world
         marks = Marks(trail=self.trail.points, planned=self.planned, start=self.start,
                       start_radius=0.3 * world.layout.cell_size, heading=world.controller.pose(), rays=world.rays())
-        frame = np.hstack([renderer.render(world.data, view, marks) for view, renderer in self.views])
+        frame = self.renderer.render_views(world.data, self.views, marks)
         return frame if self.overlay is None else self.overlay.draw(frame)
 
     def hold(self, seconds: float) -> None:
@@ -249,8 +268,7 @@ class Filming:
 
     def close(self, keep: bool = True) -> None:
         self.writer.close(keep)
-        for _, renderer in self.views:
-            renderer.close()
+        self.renderer.close()
 
 
 @dataclass

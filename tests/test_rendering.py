@@ -107,6 +107,43 @@ def test_marks_and_overlay_change_the_frame_where_they_are_drawn():
     assert (panel.min(axis=2) > 150).sum() > 50 and (panel.max(axis=2) == 0).mean() > 0.5  # white text on black
 
 
+def test_the_overlay_panel_follows_its_text_and_covers_only_its_corner():
+    from agv_mujoco.rendering import Overlay
+
+    overlay = Overlay()
+    overlay.step, overlay.action, overlay.sensed, overlay.reward = 3, 1, (-1, 0, -1, 1), -0.1
+    noise = np.random.default_rng(0).integers(0, 256, (120, 320, 3), dtype=np.uint8)
+    on_noise = overlay.draw(noise.copy())
+    on_black = overlay.draw(np.zeros_like(noise))
+    height = 5 + 11 * len(overlay.lines())
+    assert np.array_equal(on_noise[:height, :231], on_black[:height, :231])  # opaque: the scene never shows through
+    assert np.array_equal(on_noise[height:], noise[height:]) and np.array_equal(on_noise[:, 231:], noise[:, 231:])
+    overlay.step = 4
+    assert not np.array_equal(overlay.draw(np.zeros_like(noise))[:height], on_black[:height])  # not a stale panel
+    narrow = overlay.draw(np.zeros((20, 100, 3), dtype=np.uint8))
+    assert narrow.shape == (20, 100, 3) and narrow.max() > 200  # clipped to a small frame, still drawn
+
+
+def test_a_split_frame_holds_each_camera_as_it_renders_alone():
+    from agv_mujoco.worlds.mujoco import MujocoWorld
+    from agv_mujoco.worlds.mujoco.frames import FrameRenderer
+
+    world = MujocoWorld()
+    world.reset(TINY, TINY.start, np.random.default_rng(0))
+    limit = world.model.vis.global_.offwidth, world.model.vis.global_.offheight
+    split, single = FrameRenderer(world.model, 320, 120), FrameRenderer(world.model, 160, 120)
+    both = split.render_views(world.data, ("top", "chase"))
+    top, chase = single.render(world.data, "top"), single.render(world.data, "chase")
+    split.close()
+    single.close()
+    assert (world.model.vis.global_.offwidth, world.model.vis.global_.offheight) == limit
+    assert both.shape == (120, 320, 3) and np.array_equal(both[:, :160], top)
+    # The right viewport's rasterisation may round a few antialiased edge pixels differently.
+    assert (np.abs(both[:, 160:].astype(int) - chase).max(axis=2) > 32).mean() < 0.01
+    with pytest.raises(ValueError, match="offscreen limit"):
+        FrameRenderer(world.model, limit[0] + 1, 120)
+
+
 def test_the_world_imports_nothing_above_it():
     import subprocess
     import sys
