@@ -8,8 +8,9 @@ the plan in physics twice, nominal and with AGVs made late (each move preceded b
 probability 0.2, and two AGVs at 60 % speed).  Prints contacts (AGV-AGV, AGV-shelf), deadlock, whether every cell
 saw its AGVs in the plan's order, and throughput against the grid's for the same plan (1.43 s per grid step).
 `--physics KEY=VALUE` sets `PhysicsConfig` fields for every AGV (the physics issue's disturbances: actuator latency,
-odometry and its noise, floor codes); with odometry on, the table adds how far the AGVs' estimates drifted from the
-truth and how many floor-code fixes they took.
+odometry and its noise, floor codes, map ranging, latency compensation); with odometry on, the table adds how far
+the AGVs' estimates drifted from the truth and how many floor-code fixes and map-ranging corrections (axes
+corrected, readings rejected) they took.
 """
 
 from __future__ import annotations
@@ -44,13 +45,14 @@ def main() -> None:
     layout = load_named(args.map)
     physics = PhysicsConfig(**config_overrides(PhysicsConfig, args.physics, "--physics"))
     print(f"physics: actuator_latency {physics.actuator_latency} s, odometry {physics.odometry}"
+          + f", latency compensation {physics.latency_compensation}"
           + (f" (encoder noise {physics.odometry_noise}, gyro {physics.odometry_gyro}, floor codes "
-             f"{physics.floor_codes})" if physics.odometry else ""))
+             f"{physics.floor_codes}, map ranging {physics.map_ranging is not False})" if physics.odometry else ""))
     rows = []
     print("| planner | seed | AGVs made late | moves | tasks | sim s (grid s) | throughput vs grid | s / move "
           "| AGV-AGV | AGV-shelf | deadlock | order kept | retries | odometry drift m (worst, mean worst) "
-          "| floor-code fixes | wall s |")
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+          "| floor-code fixes | map-ranging fixes (axes, rejected) | wall s |")
+    print("| --- " * 17 + "|")
     for planner in args.planners.split(","):
         for seed in (int(s) for s in args.seeds.split(",")):
             run = run_grid(layout, args.agvs, make_planner(planner), args.steps, seed=seed, keep_log=True)
@@ -66,10 +68,15 @@ def main() -> None:
                       f"{report['throughput_vs_grid']:.3f} | {report['seconds_per_move']:.2f} | "
                       f"{report['agv_agv_contacts']} | {report['agv_shelf_contacts']} | {report['deadlock']} | "
                       f"{report['visit_order_kept']} | {report['retries']} | {_drift(report)} | "
-                      f"{report['floor_code_fixes']} | {wall:.0f} |",
+                      f"{report['floor_code_fixes']} | {_ranging(report)} | {wall:.0f} |",
                       flush=True)
     if args.json is not None:
         args.json.write_text(json.dumps(rows) + "\n")
+
+
+def _ranging(report: dict) -> str:
+    fixes = report["map_ranging_fixes"]
+    return f"{fixes['axes']}, {fixes['rejected']}" if report["disturbances"]["map_ranging"] else "-"
 
 
 def _drift(report: dict) -> str:

@@ -13,7 +13,10 @@ when they begin: AGV-AGV and AGV-shelf (walls included); wheel-floor contacts ar
 The physics issue's disturbances apply per AGV through its `PhysicsConfig`: `actuator_latency` in its controller's
 command queue, and with `odometry` each AGV steers on, and reports the cell of, its own dead-reckoning estimate
 (`odometry.dead_reckoning`: wheel encoders, the chassis gyro for heading, and with `floor_codes` the downward camera
-reading the code at every cell centre; its own noise streams).  `pose` is what an AGV believes (what the execution
+reading the code at every cell centre; its own noise streams), corrected whenever a primitive ends (the AGV at rest
+in a cell) by its rangefinders against the map (`map_ranging.MapRanging`; on by default here, because the fleet's
+execution layer plans on the map and a mapped-warehouse AGV re-localises against it: ``map_ranging=false`` turns
+it off; with ``rangefinder_noise`` the readings carry that noise).  `pose` is what an AGV believes (what the execution
 layer acts on); `true_pose` is the simulator's truth (contacts, views).
 """
 
@@ -33,8 +36,11 @@ import numpy as np
 from agv_mujoco.layout import Cell, Layout
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.controller import PhaseResult, Primitive, WheelController, wrap
+from agv_mujoco.worlds.mujoco.disturbances import RangeNoise
 from agv_mujoco.worlds.mujoco.floor_codes import add_to_spec as add_floor_codes
+from agv_mujoco.worlds.mujoco.map_ranging import MapRanging, range_sites
 from agv_mujoco.worlds.mujoco.odometry import commissioned_track, dead_reckoning
+from agv_mujoco.worlds.mujoco.rangefinders import Rangefinders
 
 AXIS_YAW = (math.pi / 2, -math.pi / 2, math.pi, 0.0)
 """World direction of each action (up, down, left, right) as a yaw angle."""
@@ -116,6 +122,7 @@ class MujocoFleet:
         self.controllers = [WheelController(self.model, self.data, cfg, prefix=agv_prefix(i))
                             for i, cfg in enumerate(self.configs)]
         self._attach_odometry(seed)
+        self._ranging = self._attach_ranging(seed)
         self._steps_per_tick = self.configs[0].steps_per_tick
         self.release_distance = agv_radius(mujoco.MjSpec.from_file(str(agv_model_path()))) + AGV_CLEARANCE
         """How far (m) an AGV's centre must be past a cell's boundary for its body to be out of that cell."""
@@ -150,6 +157,35 @@ class MujocoFleet:
             ctl.estimate = dead_reckoning(self.model, self.data, self.layout, self.configs[i], ctl.wheel_radius,
                                           track or ctl.track, int(streams[i]), prefix=agv_prefix(i))
             ctl.estimate.reset(*ctl.pose())
+
+    def _attach_ranging(self, seed: int) -> list[tuple[Rangefinders, MapRanging, RangeNoise | None]] | None:
+        """Per AGV its rangefinders, the map ranging that reads them and their noise, when odometry is on and map
+        ranging not turned off (module doc)."""
+        config = self.configs[0]
+        if not config.odometry or config.map_ranging is False:
+            return None
+        streams = np.random.SeedSequence([seed, 16]).generate_state(self.n).tolist()
+        ranging = []
+        for i, cfg in enumerate(self.configs):
+            noise = (RangeNoise(cfg.rangefinder_noise, np.random.default_rng(int(streams[i])))
+                     if cfg.rangefinder_noise > 0 else None)
+            ranging.append((Rangefinders(self.model, self.data, cfg.rangefinder_range, agv_prefix(i)),
+                            MapRanging(self.layout, range_sites(self.model, agv_prefix(i)), cfg.rangefinder_range),
+                            noise))
+        return ranging
+
+    def _relocalise(self, agv: int) -> None:
+        """Correct AGV `agv`'s estimate from its rangefinders against the map (it has just come to rest)."""
+        rays, ranging, noise = self._ranging[agv]
+        ranges = rays.read()
+        ranging.correct(self.controllers[agv].estimate, ranges if noise is None else noise(ranges, self.time))
+
+    def range_fixes(self) -> tuple[int, int]:
+        """(axes corrected, readings rejected) by the AGVs' map ranging so far; (0, 0) without it."""
+        if self._ranging is None:
+            return 0, 0
+        return (sum(ctl.estimate.range_fixes for ctl in self.controllers),
+                sum(ranging.rejected for _, ranging, _ in self._ranging))
 
     def odometry_fixes(self) -> int:
         """Floor-code fixes the AGVs' estimates took so far (0 without floor codes)."""
@@ -293,6 +329,9 @@ class MujocoFleet:
         for ctl in self.controllers:
             if ctl.estimate is not None:
                 ctl.estimate.update()
+        if self._ranging is not None:
+            for agv in finished:
+                self._relocalise(agv)
         self._count_contacts()
         for hook in self.tick_hooks:
             hook()

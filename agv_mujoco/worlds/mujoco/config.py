@@ -65,6 +65,9 @@ class PhysicsConfig:
     actuator_latency: NonNegativeFloat = 0.0
     """Disturbance, off by default: seconds between a wheel command and the motors acting on it, in whole control
     ticks (rounded to 1 / control_hz)."""
+    latency_compensation: bool = True
+    """With `actuator_latency`: the primitives steer and brake on the pose the commands still queued for the motors
+    will reach (a Smith predictor, controller.py); false steers on the current pose, which overshoots every stop."""
     odometry: bool = False
     """The AGV's cell (and the pose its primitives steer on) from integrated wheel encoders instead of the true pose
     (odometry.py); off by default."""
@@ -89,6 +92,10 @@ class PhysicsConfig:
     """Std (m) of the camera's measured offset from a code, per axis."""
     floor_code_heading_noise_deg: NonNegativeFloat = 0.2
     """Std (deg) of the camera's measured heading relative to a code."""
+    map_ranging: bool | None = None
+    """With `odometry`: correct the estimate at each cell arrival from the rangefinders against the known map (a
+    shelf face or wall the map puts along a ray; map_ranging.py). None is the world's default: on in the fleet,
+    whose execution layer plans on the map; off in the single-AGV world, whose figures are measured without it."""
 
     def __post_init__(self) -> None:
         check_fields(self)  # each field's declared type and range

@@ -10,6 +10,13 @@ also rate-limited to the acceleration.  While driving, heading and cross-track f
 (w = -k_h e - k_c v c, a Lyapunov-stable line follower for either travel direction) hold the AGV on the line
 between cell centres.
 
+With `actuator_latency` the controller knows the commands still on their way to the motors (it holds them in its
+queue), so it predicts the pose they will bring the AGV to, integrating them from the current estimate, and steers
+and brakes on that predicted pose (``latency_compensation``, on by default: a Smith predictor; the queued
+commands are the delay line's model). Braking on the current pose instead starts every stop `actuator_latency`
+late: the AGV overshoots and settles back, and each move takes longer (docs/fleet.md). The end of a primitive is
+still judged on the current pose. Without latency the queue is empty and nothing changes.
+
 The physics runs with sensors disabled except on the last step of each control period, so every sensor value read
 at a tick (the contact sensor, the wheel encoders) is fresh; the rangefinders are not MuJoCo sensors but rays cast
 when the world reads them (rangefinders.py), so stepping never pays for them (docs/physics.md, Speed).
@@ -97,6 +104,8 @@ class WheelController:
         latency = round(config.actuator_latency * config.control_hz)
         self._pending: deque[tuple[float, float]] = deque([(0.0, 0.0)] * latency)
         """Wheel commands on their way to the motors: `actuator_latency` holds each back that many ticks."""
+        self._predict = bool(latency) and config.latency_compensation
+        """Steer on the pose the queued commands will reach (module doc)."""
 
     def reset_counters(self) -> None:
         self.touching = self._sensordata[self._touch_adr] > 0
@@ -111,6 +120,16 @@ class WheelController:
     def believed_pose(self) -> tuple[float, float, float]:
         """The pose the AGV acts on: its odometry estimate when it has one, else the true `pose`."""
         return self.pose() if self.estimate is None else self.estimate.pose()
+
+    def _predicted(self, x: float, y: float, yaw: float) -> tuple[float, float, float]:
+        """(x, y, yaw) advanced through the wheel commands still queued for the motors, one control period each:
+        where the AGV will be when the command computed now reaches them (module doc)."""
+        r, dt = self.wheel_radius, self._dt
+        for left, right in self._pending:
+            v, w = r * (left + right) / 2, r * (right - left) / self.track
+            mid = yaw + w * dt / 2
+            x, y, yaw = x + v * dt * math.cos(mid), y + v * dt * math.sin(mid), yaw + w * dt
+        return x, y, yaw
 
     def _speeds(self) -> tuple[float, float]:
         """Planar speed (m/s) and yaw rate (rad/s); a free joint's angular velocity is in the body frame, and the
@@ -191,7 +210,7 @@ class WheelController:
         ticks = self._timeout_ticks(profile_time(wrap(target_yaw - self.believed_pose()[2]), w_max, alpha))
         w_cmd = 0.0
         for i in range(ticks):
-            _, _, yaw = self.believed_pose()
+            x, y, yaw = self.believed_pose()
             e = wrap(target_yaw - yaw)
             speed, w_now = self._speeds()
             if abs(e) < tol and abs(w_now) < settle_rate and speed < settle:
@@ -199,7 +218,9 @@ class WheelController:
                 return PhaseResult(i * self._n)
             # Brake on the angle left after this control period: a command acts one period late, and braking on
             # the angle left now overshoots by degrees, then takes longer to come back than the turn itself took.
-            left = e - w_now * self._dt
+            # With latency, on the angle left once the queued commands have run, at the rate they end on.
+            left = (wrap(target_yaw - self._predicted(x, y, yaw)[2]) - w_cmd * self._dt if self._predict
+                    else e - w_now * self._dt)
             mag = min(w_max, math.sqrt(2 * alpha * abs(left)), cfg.turn_gain * abs(left))
             w_ref = math.copysign(mag, left)
             w_cmd = min(max(w_ref, w_cmd - dw), w_cmd + dw)
@@ -230,6 +251,10 @@ class WheelController:
             if math.hypot(dx, dy) < tol_p and abs(e) < tol_h and speed < settle and abs(w_now) < settle_rate:
                 self.stop()
                 return PhaseResult(i * self._n)
+            if self._predict:  # steer and brake on where the queued commands will have taken the AGV
+                x, y, yaw = self._predicted(x, y, yaw)
+                dx, dy = tx - x, ty - y
+                along, cross, e = dx * ux + dy * uy, dy * ux - dx * uy, wrap(yaw - body_yaw)
             left = along - v_cmd * self._dt  # as in `turn`: brake on what is left after this period
             mag = min(v_max, math.sqrt(2 * a * abs(left)), cfg.approach_gain * abs(left))
             v_ref = math.copysign(mag, left)

@@ -16,6 +16,9 @@ AGV away from where it believes it is, as on the real vehicle. The estimate is w
 - **floor codes** (`floor_codes.FloorCodeReader`, ``floor_codes``, off by default): a downward camera reads the
   2-D code at a cell centre when it passes within range and replaces the estimate with the measured pose, as
   Kiva-style AGVs do.
+- **map ranging** (`map_ranging.MapRanging`, ``map_ranging``): at cell arrival the rangefinders' readings against
+  the shelf faces and walls the map puts along their rays correct the position along each axis (the world that
+  owns the rangefinders calls it: the fleet by default, the single-AGV world when asked).
 
 Each tick's step is integrated as an exact circular arc: the chord ``ds sinc(dyaw / 2)`` along the mid-point
 heading.
@@ -35,6 +38,9 @@ import numpy as np
 from agv_mujoco.layout import Layout
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.floor_codes import FloorCodeReader
+
+TURN_STEP_DEG = 0.2
+"""Yaw change in one control tick (10 deg/s at 50 Hz) above which the AGV counts as turning, not holding a line."""
 
 
 class PoseFix(Protocol):
@@ -113,12 +119,25 @@ class WheelOdometry:
         self._angles = (0.0, 0.0)
         self.fix_count = 0
         """Absolute fixes taken since the last reset."""
+        self.range_fixes = 0
+        """Axes corrected by map ranging (map_ranging.py) since the last reset."""
+        self.path = 0.0
+        """Distance travelled (m, every increment counted positive) since the last reset."""
+        self.turned = 0.0
+        """Signed yaw turned (rad) since the last reset, as estimated."""
+        self.yaw_scale = 1.0
+        """Factor on every yaw increment: 1 unless map ranging has calibrated the gyro's scale factor
+        (map_ranging.py)."""
+        self.path_at_turn = 0.0
+        """`path` when the AGV last turned (more than `TURN_STEP_DEG` in one tick): map ranging tells a straight
+        drive from one with turns by it."""
 
     def reset(self, x: float, y: float, yaw: float) -> None:
         """Start from a known pose (the AGV is placed on a cell centre at a known heading)."""
         self.x, self.y, self.yaw = x, y, yaw
         self._angles = self._read()
-        self.fix_count = 0
+        self.fix_count = self.range_fixes = 0
+        self.path = self.path_at_turn = self.turned = 0.0
         if self.gyro is not None:
             self.gyro.reset()
 
@@ -135,11 +154,16 @@ class WheelOdometry:
                                                                          strict=True))
         ds = self.radius * (dl + dr) / 2
         dyaw = self.gyro.delta_yaw() if self.gyro is not None else self.radius * (dr - dl) / self.track
+        dyaw *= self.yaw_scale
         chord = ds if abs(dyaw) < 1e-9 else ds * math.sin(dyaw / 2) / (dyaw / 2)
         mid = self.yaw + dyaw / 2
         self.x += chord * math.cos(mid)
         self.y += chord * math.sin(mid)
         self.yaw = math.remainder(self.yaw + dyaw, 2 * math.pi)
+        self.path += abs(ds)
+        self.turned += dyaw
+        if abs(dyaw) > math.radians(TURN_STEP_DEG):
+            self.path_at_turn = self.path
         fix = self.fixes.read() if self.fixes is not None else None
         if fix is not None:
             self.x, self.y, self.yaw = fix

@@ -26,6 +26,7 @@ from agv_mujoco.worlds.mujoco.disturbances import RangeNoise, apply_to_spec
 from agv_mujoco.worlds.mujoco.floor_codes import add_to_spec
 from agv_mujoco.worlds.mujoco.frames import FrameRenderer, Ray
 from agv_mujoco.worlds.mujoco.lidar import Lidar
+from agv_mujoco.worlds.mujoco.map_ranging import MapRanging, range_sites
 from agv_mujoco.worlds.mujoco.odometry import WheelOdometry, commissioned_track, dead_reckoning
 from agv_mujoco.worlds.mujoco.rangefinders import Rangefinders
 from agv_mujoco.worlds.mujoco.sensing import neighbour_values
@@ -109,6 +110,9 @@ class MujocoWorld(World):
             lidar_noise = RangeNoise(self.config.rangefinder_noise, np.random.default_rng([seed, 1]))
         self._lidar = Lidar(self.model, self.data, lidar_noise)
         self.last_scan = None
+        self._ranging = None  # off by default here: the single-AGV figures are without it (map_ranging.py)
+        if self.config.odometry and self.config.map_ranging:
+            self._ranging = MapRanging(layout, range_sites(self.model), self.config.rangefinder_range)
         if self.config.odometry:  # as the noise: its own streams, drawn only when odometry is on
             self.controller.estimate = self._odometry(layout, int(rng.integers(2 ** 63)))
         heading = self.config.start_heading_deg
@@ -178,6 +182,8 @@ class MujocoWorld(World):
         if self.sense()[action] == -1:
             return MoveResult(here, True, self._details(here, start_time, touches_before, PhaseResult()))
         phases = self.drive_to_neighbour(action)
+        if self._ranging is not None:  # at rest in the new cell: correct the estimate against the map
+            self._ranging.correct(self.controller.estimate, self.ranges())
         cell = self.cell
         return MoveResult(cell, False, self._details(cell, start_time, touches_before, phases))
 

@@ -1,0 +1,221 @@
+"""Map-based re-localisation: the AGV's four rangefinders read against the known map when it arrives at a cell.
+
+A warehouse AGV without floor codes does not run on dead reckoning alone for long: its fleet software knows the
+map (it plans on it), so the range from the AGV to a shelf face or wall that the map puts along a sensor's ray is
+known, and the measured range corrects the estimate along that axis: the lateral coordinate in an aisle between
+shelves, the longitudinal one facing a shelf end or a wall. This is what `MapRanging.correct` does, with the same
+rangefinders (rangefinders.py, real ray casts against the physical geometry) that sense the neighbour cells. The
+sensors are not made better: the encoders and the gyro keep their noise, the rangefinders theirs
+(``rangefinder_noise``); only the estimator uses more of what the AGV measures.
+
+For each ray, with the estimated pose:
+
+1. its world direction must lie within `AXIS_TOLERANCE_DEG` of a grid axis (the primitives hold the heading within
+   2 degrees of one, so at rest in a cell every ray qualifies);
+2. the map gives the first face along that axis from the sensor: a shelf cell's side or the wall at the map's edge
+   (shelf colliders fill their cells exactly and the walls' inner faces lie on the map's edge, builder.py). The face
+   must be *unambiguous*: every parallel ray within the pose uncertainty (`gate`, plus the lateral spread of a
+   heading error of `HEADING_UNCERTAINTY_DEG` over the range) meets the same face, or a ray that may pass the end
+   of a shelf could be matched to the face behind it; and it must lie within the sensor's range limit;
+3. the reading must be within `gate` of the expected range. A shorter reading is something not on the map in the
+   way, i.e. another AGV: an AGV stands in a free cell, so the side of it a ray meets is at least its own depth
+   (0.36 m) before any face, well beyond the 0.2 m gate; a miss or a longer reading means the face is not where
+   the estimate says, so it is not trusted either. Rejected readings change nothing. One exception lets an
+   estimate that drifted past the gate come back: when both opposing rays of an axis (left and right in an aisle)
+   agree on the same offset within `AGREEMENT`, nothing can be in the way of both, and up to `AGREEING_GATE` is
+   accepted. (This AGV's rangefinders ride 2 cm above the other AGVs' chassis, agv.xml, so in the simulation
+   they look over them; the gate is what keeps a sensor at chassis height, or an unmapped obstacle such as a
+   pallet, from corrupting the estimate.)
+
+The sensor coordinate along the axis is then the face's coordinate less the measured range (projected with the
+estimated heading), and the estimate moves by the difference; two opposing rays on one axis give the mean of their
+two corrections.
+
+**Heading.** One ray per side cannot measure the heading at rest, but driving does: an estimate whose heading is
+off by e puts the AGV e * D to the side after a straight drive of D metres, which the next lateral correction
+measures. So when the AGV has made one straight drive (it may have turned in place before it, not after:
+`TURN_SLACK`) along one axis (within `STRAIGHT_TOLERANCE`) of at least `MIN_BASELINE` metres since the last
+correction of the other axis, that correction over the distance is the heading error of the drive, and the
+heading is corrected too (at most `MAX_HEADING_FIX_DEG`; a larger one is not trusted).
+
+**Gyro scale.** The gyro's residual scale-factor error (0.2 % std, `PhysicsConfig.gyro_scale_error`; up to 0.4 %
+drawn on some AGVs of the figures) adds 0.4-0.7 degrees per quarter turn on such an AGV, 1-3 degrees over a fleet
+run's hundreds of turns, i.e. 2-5 cm of lateral drift per metre: more than the gate after a few cells without a
+lateral face (measured, docs/fleet.md). So the ranging also calibrates the scale, as an AGV's localisation filter
+does: the heading error a correction finds, over the signed turning since the previous heading correction (at
+least `MIN_CALIBRATION_TURN_DEG`), is the scale-factor error, and the estimate's `yaw_scale` takes `SCALE_GAIN` of
+it (within `MAX_SCALE_CORRECTION`). The gyro and its noise are unchanged; the estimator learns its scale.
+
+Where it runs: in the fleet (`fleet/physics.py`) whenever an AGV's primitive ends, i.e. at rest in a cell, on by
+default there (``PhysicsConfig.map_ranging`` None means "the world's default"): the fleet's execution layer plans
+on the map, and this is what a mapped-warehouse AGV does. In the single-AGV world (`MujocoWorld`) after each move,
+off by default: its figures (docs/transfer.md) are measured without it, and the single-AGV policy does not know
+the map; docs/fleet.md has the comparison with it on.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Protocol
+
+import mujoco
+
+from agv_mujoco.layout import Layout
+from agv_mujoco.worlds.mujoco.sensing import BODY_ORDER
+
+AXIS_TOLERANCE_DEG = 5.0
+"""A ray is used only when its estimated direction is within this of a grid axis."""
+HEADING_UNCERTAINTY_DEG = 1.0
+"""Heading error the ambiguity test allows for: the gyro keeps the estimate within a fraction of a degree over a
+run (docs/transfer.md); the lateral spread it causes grows with the range."""
+GATE = 0.2
+"""Largest accepted difference (m) between a measured and an expected range; also the position uncertainty the
+ambiguity test allows for. Below the 0.36 m that another AGV in the way shortens a reading by at least."""
+AGREEMENT = 0.02
+"""Two opposing rays on one axis whose residuals agree within this (m) see the same offset from both sides, which
+no AGV in the way can cause (it blocks one side): they are trusted up to `AGREEING_GATE`."""
+AGREEING_GATE = 0.45
+"""Largest correction (m) two agreeing opposing rays may make: under half a cell, so the cell stays the same."""
+MIN_BASELINE = 1.5
+"""Shortest straight drive (m) whose lateral correction also corrects the heading: over 1.5 m a millimetre of
+lateral error is 0.04 degrees."""
+STRAIGHT_TOLERANCE = 0.05
+"""A drive counts as straight along one axis when it moved at most this share of its length along the other."""
+TURN_SLACK = 0.05
+"""A heading correction needs the drive since the lateral anchor to be one straight line: the AGV may have turned in
+place at the anchor (which changes the heading error: the gyro's scale factor; the drive then measures the new
+one), but not after it had moved more than this (m) from there."""
+MIN_CALIBRATION_TURN_DEG = 80.0
+"""Signed turning (deg) between two heading corrections above which the second also calibrates the gyro's scale."""
+SCALE_GAIN = 0.5
+"""Share of the measured scale-factor error corrected at once: a heading error also holds a little bias drift."""
+MAX_SCALE_CORRECTION = 0.02
+"""Largest scale-factor correction (2 %, ten times the gyro's specified 0.2 % std)."""
+MAX_HEADING_FIX_DEG = 5.0
+"""Largest heading correction (deg) trusted; the gyro is never off by more over a run."""
+
+
+class Correctable(Protocol):
+    """A pose estimate the ranging can move (odometry.WheelOdometry)."""
+
+    x: float
+    y: float
+    yaw: float
+    path: float
+    path_at_turn: float
+    turned: float
+    yaw_scale: float
+    range_fixes: int
+
+
+def range_sites(model: mujoco.MjModel, prefix: str = "") -> list[tuple[float, float]]:
+    """Body-frame (x, y) of the four rangefinder sites, body order front, left, back, right (agv.xml puts them on
+    the chassis body, whose origin is the pose the odometry estimates)."""
+    return [tuple(float(v) for v in model.site(f"{prefix}range_{side}").pos[:2]) for side in BODY_ORDER]
+
+
+class MapRanging:
+    """Corrects a pose estimate from the four rangefinder readings and the map (module doc)."""
+
+    def __init__(self, layout: Layout, sites: list[tuple[float, float]], max_range: float, gate: float = GATE) -> None:
+        self.layout, self.sites, self.max_range, self.gate = layout, sites, max_range, gate
+        self.rejected = 0
+        """Readings that had a face to compare with but fell outside the gate (another AGV in the way, mostly)."""
+        self._anchors: list[tuple[float, float, float] | None] = [None, None]
+        """Per axis (x, y): where the estimate was just after that coordinate was last corrected, and its `path`
+        then."""
+        self._turned_at_fix: float | None = None
+        """The estimate's `turned` at the last heading correction."""
+
+    def expected_face(self, axis: int, normal: float, lateral: float) -> float | None:
+        """The coordinate of the first face along grid `axis` (0 +x, 1 +y, 2 -x, 3 -y) from the point at `normal`
+        (the coordinate along the axis) and `lateral` (the other one), or None when the point is not in a free cell."""
+        layout, s = self.layout, self.layout.cell_size
+        x, y = (normal, lateral) if axis % 2 == 0 else (lateral, normal)
+        row, col = layout.rows - 1 - math.floor(y / s), math.floor(x / s)
+        if not layout.is_free((row, col)):
+            return None
+        dr, dc = ((0, 1), (-1, 0), (0, -1), (1, 0))[axis]
+        while layout.is_free((row + dr, col + dc)):
+            row, col = row + dr, col + dc
+        # The face is the far side of the last free cell along the axis: its boundary with a shelf or the map edge.
+        if axis == 0:
+            return (col + 1) * s
+        if axis == 2:
+            return col * s
+        return (layout.rows - row) * s if axis == 1 else (layout.rows - row - 1) * s
+
+    def _residual(self, axis: int, sx: float, sy: float, error: float, reading: float) -> float | None:
+        """Measured minus estimated sensor coordinate (m, along the axis's positive direction) for one reading; None
+        when the map has no unambiguous face within range along the ray, inf for a miss where it has one."""
+        positive = 1.0 if axis < 2 else -1.0
+        normal, lateral = (sx, sy) if axis % 2 == 0 else (sy, sx)
+        face = self.expected_face(axis, normal, lateral)
+        if face is None:
+            return None
+        expected = positive * (face - normal)
+        if expected > self.max_range:
+            return None
+        spread = self.gate + expected * math.tan(math.radians(HEADING_UNCERTAINTY_DEG))
+        if any(self.expected_face(axis, normal, lateral + side * spread) != face for side in (-1.0, 1.0)):
+            return None  # the ray may pass a shelf's end: the face it meets is not certain
+        if reading < 0:
+            return math.inf
+        return positive * (expected - reading * math.cos(error))
+
+    def correct(self, estimate: Correctable, ranges: list[float]) -> int:
+        """Move `estimate` by what `ranges` (body order, -1 a miss) say against the map; returns the number of axes
+        (0-2) corrected."""
+        c, s = math.cos(estimate.yaw), math.sin(estimate.yaw)
+        residuals: dict[int, list[float]] = {0: [], 1: []}
+        for j, ((ox, oy), reading) in enumerate(zip(self.sites, ranges, strict=True)):
+            direction = estimate.yaw + j * math.pi / 2
+            axis = round(direction / (math.pi / 2)) % 4
+            error = math.remainder(direction - axis * math.pi / 2, 2 * math.pi)
+            if abs(error) > math.radians(AXIS_TOLERANCE_DEG):
+                continue
+            sx, sy = estimate.x + c * ox - s * oy, estimate.y + s * ox + c * oy
+            residual = self._residual(axis, sx, sy, error, reading)
+            if residual is not None:
+                residuals[axis % 2].append(residual)
+        corrected = 0
+        for k in (0, 1):
+            accepted = [r for r in residuals[k] if abs(r) <= self.gate]
+            if not accepted and len(residuals[k]) == 2 and abs(residuals[k][0] - residuals[k][1]) <= AGREEMENT:
+                accepted = [r for r in residuals[k] if abs(r) <= AGREEING_GATE]  # both sides: no AGV in the way
+            self.rejected += len(residuals[k]) - len(accepted)
+            if not accepted:
+                continue
+            shift = sum(accepted) / len(accepted)
+            self._correct_heading(estimate, k, shift)
+            if k == 0:
+                estimate.x += shift
+            else:
+                estimate.y += shift
+            self._anchors[k] = (estimate.x, estimate.y, estimate.path)
+            corrected += 1
+        estimate.range_fixes += corrected
+        return corrected
+
+    def _correct_heading(self, estimate: Correctable, axis: int, shift: float) -> None:
+        """Correct the heading from a lateral correction `shift` (m along coordinate `axis`) after a straight drive
+        along the other axis since the last correction of this one (module doc)."""
+        anchor = self._anchors[axis]
+        if anchor is None or estimate.path_at_turn > anchor[2] + TURN_SLACK:
+            return  # the AGV turned after it left the anchor: not one straight drive
+        dx, dy = estimate.x - anchor[0], estimate.y - anchor[1]
+        travel, across = (dy, dx) if axis == 0 else (dx, dy)
+        if abs(travel) < MIN_BASELINE or abs(across) > STRAIGHT_TOLERANCE * abs(travel):
+            return
+        # The estimate went e * travel to the left of the true drive (heading e too far anticlockwise); the shift
+        # brings it back: e = -shift . left(d) / |d|^2, left(d) = (-dy, dx).
+        error = (shift * dy if axis == 0 else -shift * dx) / (dx * dx + dy * dy)
+        if abs(error) > math.radians(MAX_HEADING_FIX_DEG):
+            return
+        estimate.yaw = math.remainder(estimate.yaw - error, 2 * math.pi)
+        if self._turned_at_fix is not None:  # the error grew over the turns since the last fix: the gyro's scale
+            turned = estimate.turned - self._turned_at_fix
+            if abs(turned) >= math.radians(MIN_CALIBRATION_TURN_DEG):
+                scale = estimate.yaw_scale / (1.0 + SCALE_GAIN * error / turned)
+                estimate.yaw_scale = min(max(scale, 1.0 - MAX_SCALE_CORRECTION), 1.0 + MAX_SCALE_CORRECTION)
+        self._turned_at_fix = estimate.turned
