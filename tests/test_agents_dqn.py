@@ -40,7 +40,7 @@ def test_one_update_matches_the_hand_computed_target_loss_and_gradient(double):
     td1, td2 = 0.5 - y1, 0.25 - (-1.0)
     loss = learner.update(tiny_batch())
     assert loss[0] == pytest.approx((1.0 * td1 ** 2 + 0.5 * td2 ** 2) / 2, rel=1e-6)
-    grad_b = learner.online.head.bias.grad[0, 0]
+    grad_b = learner.online.head.padded_bias.grad[0, 0, :4]
     torch.testing.assert_close(grad_b, torch.tensor([td1, 0.0, 0.5 * td2, 0.0]))  # d/db_a of the mean: (2/B) w td
     grad_w = learner.online.head.weight.grad[0]
     assert grad_w[0, 0].item() == pytest.approx(td1) and grad_w[1, 2].item() == pytest.approx(0.5 * td2 * 2)
@@ -52,7 +52,7 @@ def test_huber_loss_is_linear_beyond_delta():
     td1, td2 = 0.5 - (1 + 0.99 * 5), 1.25  # |td1| > 1: linear part; |td2| > 1 too
     loss = learner.update(tiny_batch())
     assert loss[0] == pytest.approx(((abs(td1) - 0.5) + 0.5 * (td2 - 0.5)) / 2, rel=1e-6)
-    torch.testing.assert_close(learner.online.head.bias.grad[0, 0], torch.tensor([-0.5, 0.0, 0.25, 0.0]))
+    torch.testing.assert_close(learner.online.head.padded_bias.grad[0, 0, :4], torch.tensor([-0.5, 0.0, 0.25, 0.0]))
 
 
 def test_gradient_clipping_is_per_member():
@@ -150,3 +150,19 @@ def test_batched_members_learn_exactly_as_alone():
         assert learner.members[0].updates == batch.members[k].updates > 0
         for name, tensor in learner.online.state_dict().items():
             assert torch.equal(tensor, batch.online.member_state_dict(k)[name]), name
+
+
+def test_the_paper_network_takes_one_fused_adam_step_and_its_bias_padding_stays_zero():
+    """Every parameter of the default network is lane-aligned per member (`MemberLinear`'s padded bias), so one fused
+    kernel updates all of it; the padding is never read, so its gradient and its value stay zero."""
+    learner = DQNLearner(preset("bper"), 6, 4, seeds=[0])
+    fused = [p for g in learner.optimizer.param_groups if g["fused"] for p in g["params"]]
+    assert len(fused) == len(list(learner.online.parameters()))
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        obs, nxt = rng.uniform(-1, 1, (2, 1, 1, 6)).astype(np.float32)
+        actions, _ = learner.act(obs)
+        learner.observe(obs, actions, rng.standard_normal((1, 1)), nxt, rng.random((1, 1)) < 0.1)
+    assert learner.members[0].updates > 0
+    padding = learner.online.head.padded_bias[..., 4:]
+    assert torch.count_nonzero(padding) == 0 and torch.count_nonzero(learner.online.head.padded_bias.grad[..., 4:]) == 0

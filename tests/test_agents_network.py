@@ -8,7 +8,10 @@ from agv_mujoco.agents.network import NetSpec, QNetwork, SingleMember, aggregate
 
 def test_paper_network_shape():
     net = QNetwork(NetSpec(), members=1)
-    assert sum(p.numel() for p in net.parameters()) == 6 * 128 + 128 + 2 * (128 * 128 + 128) + 128 * 4 + 4
+    # the state_dict (what a checkpoint, ONNX and other tools see) is the paper's network; the biases' lane padding
+    # (MemberLinear) is not in it
+    assert sum(t.numel() for t in net.state_dict().values()) == 6 * 128 + 128 + 2 * (128 * 128 + 128) + 128 * 4 + 4
+    assert net.state_dict()["head.bias"].shape == (1, 1, 4)
     assert net(torch.zeros(1, 7, 6)).shape == (1, 7, 4)
     assert QNetwork(NetSpec(dueling=True), members=3)(torch.zeros(3, 2, 6)).shape == (3, 2, 4)
 

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from agv_mujoco.agents.exploration import AdaptiveTemperature, EpsilonSchedule, select_action
-from agv_mujoco.agents.network import NetSpec, QNetwork
+from agv_mujoco.agents.network import LANES, NetSpec, QNetwork
 from agv_mujoco.agents.replay import Batch, PrioritizedReplay, UniformReplay
 from agv_mujoco.agents.runtime import configure_cpu, flush_denormals
 from agv_mujoco.typed_config import (
@@ -202,12 +202,15 @@ class DQNLearner:
         self.target = QNetwork(self.spec, len(seeds), seeds)
         self.target.load_state_dict(self.online.state_dict())
         self.target.requires_grad_(False)
-        self.optimizers = _adam_pair(self.online, shared.lr)
+        self.optimizer = _adam(self.online, shared.lr)
+        self._parameters = list(self.online.parameters())
         column = (len(seeds), 1, 1)
         self._gamma = torch.tensor([c.gamma for c in configs], dtype=torch.float32).view(len(seeds), 1)
         self._double = torch.tensor([c.double for c in configs]).view(column)
         self._mask = torch.tensor([c.mask_blocked for c in configs]).view(column)
+        self._any_double, self._any_mask = bool(self._double.any()), bool(self._mask.any())
         self._batch: dict[str, np.ndarray] | None = None
+        self._batch_tensors: dict[str, torch.Tensor] = {}
         self._slices: list[Batch] = []
 
     @property
@@ -268,6 +271,7 @@ class DQNLearner:
                            "weights": np.zeros((k, c.batch_size), np.float32)}
             self._slices = [Batch(indices=np.zeros(0, np.int64), **{key: a[i] for key, a in self._batch.items()})
                             for i in range(k)]
+            self._batch_tensors = {key: torch.from_numpy(a) for key, a in self._batch.items()}
         indices: list[np.ndarray | None] = []
         for m, out in zip(self.members, self._slices, strict=True):
             if m.active:
@@ -276,7 +280,7 @@ class DQNLearner:
                 for array in (out.obs, out.actions, out.rewards, out.next_obs, out.dones, out.weights):
                     array[...] = 0
                 indices.append(None)
-        return {key: torch.from_numpy(a) for key, a in self._batch.items()}, indices
+        return self._batch_tensors, indices
 
     def targets(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """y = r + gamma (1 - done) Q_target(s', a*), a* from the target (vanilla) or online (double) network,
@@ -284,11 +288,14 @@ class DQNLearner:
         with torch.no_grad():
             next_obs = batch["next_obs"]
             q_next = self.target(next_obs)
-            chooser = torch.where(self._double, self.online(next_obs), q_next) if bool(self._double.any()) else q_next
-            if bool(self._mask.any()):
-                blocked = torch.from_numpy(~allowed_actions(next_obs.numpy(), self.spec.n_actions)) & self._mask
-                chooser = chooser.masked_fill(blocked, -torch.inf)
-            bootstrap = q_next.gather(2, chooser.argmax(dim=2, keepdim=True)).squeeze(2)
+            if self._any_double or self._any_mask:
+                chooser = torch.where(self._double, self.online(next_obs), q_next) if self._any_double else q_next
+                if self._any_mask:
+                    blocked = torch.from_numpy(~allowed_actions(next_obs.numpy(), self.spec.n_actions)) & self._mask
+                    chooser = chooser.masked_fill(blocked, -torch.inf)
+                bootstrap = q_next.gather(2, chooser.argmax(dim=2, keepdim=True)).squeeze(2)
+            else:  # the target network both chooses and values a*: its max, the same number in fewer tensor calls
+                bootstrap = q_next.amax(dim=2)
             return batch["rewards"] + self._gamma * (1.0 - batch["dones"]) * bootstrap
 
     def update(self, batch: dict[str, torch.Tensor] | None = None) -> np.ndarray:
@@ -302,18 +309,19 @@ class DQNLearner:
         with flush_denormals():
             y = self.targets(batch)
             q = self.online(batch["obs"]).gather(2, batch["actions"].unsqueeze(2)).squeeze(2)
+            td_error = q - y
             if c.loss == "huber":
                 per_sample = torch.nn.functional.huber_loss(q, y, reduction="none", delta=c.huber_delta)
             else:
-                per_sample = (q - y).square()
+                per_sample = td_error.square()
             member_loss = (batch["weights"] * per_sample).mean(dim=1)
-            self.online.zero_grad(set_to_none=True)
+            for p in self._parameters:
+                p.grad = None
             member_loss.sum().backward()
             if c.max_grad_norm is not None:
                 self._clip_gradients(c.max_grad_norm)
-            for optimizer in self.optimizers:
-                optimizer.step()
-        td = (q - y).detach().numpy()
+            self.optimizer.step()
+        td = td_error.detach().numpy()
         losses = member_loss.detach().numpy().astype(float)
         for k, m in enumerate(self.members):
             if m.active:
@@ -329,7 +337,7 @@ class DQNLearner:
 
     def _clip_gradients(self, max_norm: float) -> None:
         """`torch.nn.utils.clip_grad_norm_` applied to each member on its own (norms never mix members)."""
-        grads = [p.grad for p in self.online.parameters() if p.grad is not None]
+        grads = [p.grad for p in self._parameters if p.grad is not None]
         norms = torch.stack([g.flatten(1).square().sum(dim=1) for g in grads]).sum(dim=0).sqrt()
         scale = (max_norm / (norms + 1e-6)).clamp(max=1.0)
         for g in grads:
@@ -349,10 +357,11 @@ class DQNLearner:
         schedules, counters, RNG."""
         m = self.members[k]
         moments: dict[str, dict[str, torch.Tensor]] = {"exp_avg": {}, "exp_avg_sq": {}}
-        for name, p in self.online.named_parameters():
+        for name, p, width in self.online.state_parameters():
             state = self._optimizer_state(p)
             for key in moments:
-                moments[key][name] = (state[key][k:k + 1].clone() if key in state else torch.zeros_like(p[k:k + 1]))
+                moment = state[key][k:k + 1] if key in state else torch.zeros_like(p[k:k + 1])
+                moments[key][name] = moment[..., :width].clone()
         return {
             "online": self.online.member_state_dict(k), "target": self.target.member_state_dict(k),
             "optimizer": moments, "buffer": m.buffer.state(), "epsilon": m.epsilon.value,
@@ -377,33 +386,39 @@ class DQNLearner:
         if m.updates == 0:
             return  # a member that never updated has no Adam moments to restore
         with torch.no_grad():
-            for name, p in self.online.named_parameters():
+            for name, p, width in self.online.state_parameters():
                 opt_state = self._optimizer_state(p)
                 if not opt_state:
                     opt_state.update(step=torch.tensor(0.0), exp_avg=torch.zeros_like(p),
                                      exp_avg_sq=torch.zeros_like(p))
                 opt_state["step"].fill_(float(m.updates))
                 for key in ("exp_avg", "exp_avg_sq"):
-                    opt_state[key][k].copy_(torch.as_tensor(state["optimizer"][key][name])[0])
+                    opt_state[key][k][..., :width].copy_(torch.as_tensor(state["optimizer"][key][name])[0])
 
     def _optimizer_state(self, p: torch.nn.Parameter) -> dict:
-        return next(o.state[p] for o in self.optimizers if any(p is q for q in o.param_groups[0]["params"]))
+        return self.optimizer.state[p]
 
 
-FUSED_ALIGNMENT = 16
+FUSED_ALIGNMENT = LANES
 """Fused Adam runs SIMD lanes over the whole tensor and a scalar loop over its last numel % lanes elements, and the
-two round differently (measured: a 4-element head bias drifts apart in some runs).  A member's elements go through
-the same path for any K only when its slice fills whole lanes, so only such parameters get the fused kernel."""
+two round differently (measured: an unpadded 4-element head bias drifted apart after ~20 episodes).  A member's
+elements go through the same path for any K only when its slice fills whole lanes, so only such parameters get the
+fused kernel.  `MemberLinear` pads its bias to whole lanes, so in the default networks that is every parameter; a
+layer whose weight does not fill them (e.g. 6 inputs x 10 units) falls back to single-tensor Adam."""
 
 
-def _adam_pair(network: QNetwork, lr: float) -> list[torch.optim.Adam]:
-    """torch.optim.Adam, fused where that is exact per member (`FUSED_ALIGNMENT`), foreach for the rest (a few
-    bias elements): the same update rule, and a member's result never depends on K."""
+def _adam(network: QNetwork, lr: float) -> torch.optim.Adam:
+    """One torch.optim.Adam, fused where that is exact per member (`FUSED_ALIGNMENT`), single-tensor for the rest, in
+    two parameter groups of one optimizer.  The same update rule and a member's result never depends on K.  Why one
+    optimizer and the fused kernel everywhere it can: at K = 1 Adam's Python overhead is most of its cost (one step
+    of the paper's network, measured: fused for all 86 us, fused + a foreach optimizer for one 4-element bias 571 us;
+    `python scripts/bench_train.py` shows the whole effect)."""
     aligned, rest = [], []
     for p in network.parameters():
         (aligned if p[0].numel() % FUSED_ALIGNMENT == 0 else rest).append(p)
-    return [torch.optim.Adam(params, lr=lr, **kind) for params, kind in ((aligned, {"fused": True}),
-                                                                          (rest, {"foreach": True})) if params]
+    groups = [{"params": params, **kind} for params, kind in ((aligned, {"fused": True, "foreach": False}),
+                                                               (rest, {"fused": False, "foreach": False})) if params]
+    return torch.optim.Adam(groups, lr=lr)
 
 
 def _tensors(state: dict) -> dict[str, torch.Tensor]:

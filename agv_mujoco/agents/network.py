@@ -19,7 +19,7 @@ is a head with 1 + n_actions units (V, A_0..A_3) aggregated as Q = V + A - mean(
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
 import torch
@@ -46,13 +46,32 @@ class NetSpec:
                    bool(data["dueling"]), str(data.get("encoder", "flat")))
 
 
+LANES = 16
+"""Float32 SIMD width that fused Adam's CPU kernel steps through a tensor with (AVX-512; AVX2's 8 divides it)."""
+
+
 class MemberLinear(nn.Module):
-    """K independent affine maps: ``x [K, B, fan_in] -> x @ weight[k] + bias[k]`` in one `baddbmm`."""
+    """K independent affine maps: ``x [K, B, fan_in] -> x @ weight[k] + bias[k]`` in one `baddbmm`.
+
+    The bias is stored padded to whole `LANES` per member (`padded_bias`, the spare entries zero, never read, their
+    gradient zero) and `bias` is the view of its first `fan_out` entries.  Why: fused Adam takes its SIMD lanes over
+    a tensor and a scalar loop over the tail, and the two round differently, so a 4-action head's 4-element bias took
+    the scalar path in a K = 1 run and the SIMD path in a K = 16 batch.  Padded, every member's slice fills whole
+    lanes in any batch, so the whole default network gets one fused step and stays exact per member
+    (`agv_mujoco.agents.dqn.FUSED_ALIGNMENT`).  The state_dict holds the unpadded ``bias`` (what a checkpoint, ONNX
+    and other tools see)."""
 
     def __init__(self, members: int, fan_in: int, fan_out: int) -> None:
         super().__init__()
+        self.fan_out = fan_out
         self.weight = nn.Parameter(torch.zeros(members, fan_in, fan_out))
-        self.bias = nn.Parameter(torch.zeros(members, 1, fan_out))
+        self.padded_bias = nn.Parameter(torch.zeros(members, 1, -(-fan_out // LANES) * LANES))
+
+    @property
+    def bias(self) -> torch.Tensor:
+        if self.padded_bias.shape[-1] == self.fan_out:
+            return self.padded_bias
+        return self.padded_bias.narrow(-1, 0, self.fan_out)
 
     def init_member(self, k: int, generator: torch.Generator) -> None:
         """nn.Linear's default, U(-1/sqrt(fan_in), 1/sqrt(fan_in)) for weights and biases, drawn from the member's
@@ -64,6 +83,25 @@ class MemberLinear(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         return torch.baddbmm(self.bias, x, self.weight)
+
+    def _save_to_state_dict(self, destination: dict, prefix: str, keep_vars: bool) -> None:
+        """``weight`` and the unpadded ``bias``, as an nn.Linear-like layer has them (nn.Module's extension point)."""
+        destination[prefix + "weight"] = self.weight if keep_vars else self.weight.detach()
+        destination[prefix + "bias"] = self.bias if keep_vars else self.bias.detach()
+
+    def _load_from_state_dict(self, state_dict: dict, prefix: str, local_metadata: dict, strict: bool,
+                              missing_keys: list, unexpected_keys: list, error_msgs: list) -> None:
+        """Load ``weight`` and ``bias`` (the padding stays zero)."""
+        with torch.no_grad():
+            for name, own in (("weight", self.weight), ("bias", self.bias)):
+                key = prefix + name
+                if key not in state_dict:
+                    missing_keys.append(key)
+                elif state_dict[key].shape != own.shape:
+                    error_msgs.append(f"size mismatch for {key}: copying a param with shape "
+                                      f"{tuple(state_dict[key].shape)}, the model has {tuple(own.shape)}")
+                else:
+                    own.copy_(state_dict[key])
 
 
 class FlatEncoder(nn.Module):
@@ -186,10 +224,24 @@ class QNetwork(nn.Module):
             module.init_member(k, generator)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        # The layers' `forward` is called directly: at batch 32 nn.Module.__call__'s hook machinery costs as much as
+        # a layer's arithmetic, and these modules never carry hooks.
         h = self.encoder(obs)
         for layer in self.trunk:
-            h = torch.relu(layer(h))
-        return aggregate(self.head(h), self.spec.dueling)
+            h = torch.relu(layer.forward(h))
+        return aggregate(self.head.forward(h), self.spec.dueling)
+
+    def state_parameters(self) -> Iterator[tuple[str, nn.Parameter, int]]:
+        """Each parameter with the state_dict entry it holds and how many entries of its last axis that entry has
+        (a padded bias holds `fan_out` of them).  The learner saves Adam's moments under these names and shapes, so a
+        resume file, like a policy, does not depend on the lane padding."""
+        for module_name, module in self.named_modules():
+            prefix = f"{module_name}." if module_name else ""
+            for name, p in module.named_parameters(recurse=False):
+                if isinstance(module, MemberLinear) and name == "padded_bias":
+                    yield prefix + "bias", p, module.fan_out
+                else:
+                    yield prefix + name, p, p.shape[-1]
 
     def member_state_dict(self, k: int) -> dict[str, torch.Tensor]:
         """Member k alone, as the state_dict of a one-member network (every tensor ``[1, ...]``)."""
