@@ -100,19 +100,23 @@ def test_the_fleet_without_floor_codes_stays_on_its_cells_with_map_ranging():
     assert bare["odometry_error_m"]["worst"] > ranged["odometry_error_m"]["worst"]
 
 
-def test_a_heading_error_is_measured_by_the_lateral_drift_of_a_straight_drive():
+@pytest.mark.parametrize("stops", [(4,), (2, 3, 4)], ids=["one drive", "cell by cell"])
+def test_a_heading_error_is_measured_by_the_lateral_drift_of_a_straight_drive(stops):
     """The estimate's heading is put 1.5 degrees off; the AGV, steering on it, drives 3 m along the aisle and ends
     8 cm to the side of where it believes it is. The lateral correction at arrival measures that, and over the 3 m
-    baseline gives the heading error back."""
+    baseline gives the heading error back; cell by cell, the corrections of the first two cells (2.6 cm each) are
+    summed, and over their 2 m baseline give it back."""
     fleet, ranging, rays = _fleet([(2, 1)])
     estimate = fleet.controllers[0].estimate
     ranging[0].correct(estimate, rays[0].read())  # at the start cell: the anchor of the lateral coordinate
     estimate.yaw += math.radians(1.5)
-    fleet.start_move(0, (2, 4))
-    while fleet.busy(0):
-        fleet.tick()
-    assert abs(_error(fleet, 0)[1]) > 0.05  # the drive went off its line, unseen by the odometry
-    ranging[0].correct(estimate, rays[0].read())
+    for col in stops:
+        fleet.start_move(0, (2, col))
+        while fleet.busy(0):
+            fleet.tick()
+        if col == stops[0]:
+            assert abs(_error(fleet, 0)[1]) > 0.02 * (col - 1)  # off its line, unseen by the odometry
+        ranging[0].correct(estimate, rays[0].read())
     heading_error = math.degrees(math.remainder(estimate.yaw - fleet.true_pose(0)[2], 2 * math.pi))
     assert abs(heading_error) < 0.2
     assert max(abs(e) for e in _error(fleet, 0)) < 0.005

@@ -48,7 +48,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--physics", action="append", default=[], metavar="KEY=VALUE",
                         help="--world mujoco: a physical-world setting for every AGV (PhysicsConfig field, checked "
                              "against its type and range), e.g. actuator_latency=0.06, odometry=true, "
-                             "floor_codes=true; repeatable")
+                             "floor_codes=true; with odometry the fleet re-localises against the map "
+                             "(map_ranging=false turns it off); repeatable")
     parser.add_argument("--tasks", choices=TASK_KINDS, default="shelves",
                         help="shelves: shelf face -> dock -> shelf face ...; uniform: any free cell")
     add_seed_argument(parser, "the starts, every task stream and the planners' tie-breaks")

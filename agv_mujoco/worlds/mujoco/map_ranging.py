@@ -33,10 +33,10 @@ two corrections.
 
 **Heading.** One ray per side cannot measure the heading at rest, but driving does: an estimate whose heading is
 off by e puts the AGV e * D to the side after a straight drive of D metres, which the next lateral correction
-measures. So when the AGV has made one straight drive (it may have turned in place before it, not after:
-`TURN_SLACK`) along one axis (within `STRAIGHT_TOLERANCE`) of at least `MIN_BASELINE` metres since the last
-correction of the other axis, that correction over the distance is the heading error of the drive, and the
-heading is corrected too (at most `MAX_HEADING_FIX_DEG`; a larger one is not trusted).
+measures. So the lateral corrections along one straight drive (it may have turned in place at its start, not after:
+`TURN_SLACK`; along one axis within `STRAIGHT_TOLERANCE`) are summed, cell after cell, and once the drive is at
+least `MIN_BASELINE` metres long their sum over its length is the heading error, which is corrected too (at most
+`MAX_HEADING_FIX_DEG`; a larger one is not trusted); the next drive starts there.
 
 **Gyro scale.** The gyro's residual scale-factor error (0.2 % std, `PhysicsConfig.gyro_scale_error`; up to 0.4 %
 drawn on some AGVs of the figures) adds 0.4-0.7 degrees per quarter turn on such an AGV, 1-3 degrees over a fleet
@@ -121,9 +121,9 @@ class MapRanging:
         self.layout, self.sites, self.max_range, self.gate = layout, sites, max_range, gate
         self.rejected = 0
         """Readings that had a face to compare with but fell outside the gate (another AGV in the way, mostly)."""
-        self._anchors: list[tuple[float, float, float] | None] = [None, None]
-        """Per axis (x, y): where the estimate was just after that coordinate was last corrected, and its `path`
-        then."""
+        self._anchors: list[tuple[float, float, float, float] | None] = [None, None]
+        """Per axis (x, y): where a straight drive began (the estimate just after a correction of that coordinate),
+        the estimate's `path` then, and the sum of that coordinate's corrections since."""
         self._turned_at_fix: float | None = None
         """The estimate's `turned` at the last heading correction."""
 
@@ -187,31 +187,37 @@ class MapRanging:
             if not accepted:
                 continue
             shift = sum(accepted) / len(accepted)
-            self._correct_heading(estimate, k, shift)
+            keep_anchor = self._track_heading(estimate, k, shift)
             if k == 0:
                 estimate.x += shift
             else:
                 estimate.y += shift
-            self._anchors[k] = (estimate.x, estimate.y, estimate.path)
+            if not keep_anchor:
+                self._anchors[k] = (estimate.x, estimate.y, estimate.path, 0.0)
             corrected += 1
         estimate.range_fixes += corrected
         return corrected
 
-    def _correct_heading(self, estimate: Correctable, axis: int, shift: float) -> None:
-        """Correct the heading from a lateral correction `shift` (m along coordinate `axis`) after a straight drive
-        along the other axis since the last correction of this one (module doc)."""
+    def _track_heading(self, estimate: Correctable, axis: int, shift: float) -> bool:
+        """Account a lateral correction `shift` (m along coordinate `axis`, not yet applied) to the straight drive
+        since the axis's anchor, and correct the heading once that drive is `MIN_BASELINE` long (module doc).
+        Returns whether the anchor stays (a straight drive still too short); otherwise the caller sets a new one."""
         anchor = self._anchors[axis]
         if anchor is None or estimate.path_at_turn > anchor[2] + TURN_SLACK:
-            return  # the AGV turned after it left the anchor: not one straight drive
+            return False  # no anchor, or the AGV turned after it left it: not one straight drive
         dx, dy = estimate.x - anchor[0], estimate.y - anchor[1]
         travel, across = (dy, dx) if axis == 0 else (dx, dy)
-        if abs(travel) < MIN_BASELINE or abs(across) > STRAIGHT_TOLERANCE * abs(travel):
-            return
-        # The estimate went e * travel to the left of the true drive (heading e too far anticlockwise); the shift
-        # brings it back: e = -shift . left(d) / |d|^2, left(d) = (-dy, dx).
-        error = (shift * dy if axis == 0 else -shift * dx) / (dx * dx + dy * dy)
+        if abs(across) > STRAIGHT_TOLERANCE * max(abs(travel), MIN_BASELINE):
+            return False
+        total = anchor[3] + shift  # every lateral correction since the anchor: the drift of the whole drive
+        if abs(travel) < MIN_BASELINE:
+            self._anchors[axis] = (*anchor[:3], total)
+            return True
+        # The estimate went e * travel to the left of the true drive (heading e too far anticlockwise); the
+        # corrections bring it back: e = -total . left(d) / |d|^2, left(d) = (-dy, dx).
+        error = (total * dy if axis == 0 else -total * dx) / (dx * dx + dy * dy)
         if abs(error) > math.radians(MAX_HEADING_FIX_DEG):
-            return
+            return False
         estimate.yaw = math.remainder(estimate.yaw - error, 2 * math.pi)
         if self._turned_at_fix is not None:  # the error grew over the turns since the last fix: the gyro's scale
             turned = estimate.turned - self._turned_at_fix
@@ -219,3 +225,4 @@ class MapRanging:
                 scale = estimate.yaw_scale / (1.0 + SCALE_GAIN * error / turned)
                 estimate.yaw_scale = min(max(scale, 1.0 - MAX_SCALE_CORRECTION), 1.0 + MAX_SCALE_CORRECTION)
         self._turned_at_fix = estimate.turned
+        return False
