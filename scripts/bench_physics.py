@@ -24,14 +24,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import subprocess
 import sys
-import tarfile
-import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from revision_peer import run_in_revision
 
 from agv_mujoco.layout import Layout
 from agv_mujoco.maps import resolve
@@ -41,7 +39,6 @@ from agv_mujoco.worlds.mujoco.builder import build_spec
 # isort: split
 import mujoco  # after agv_mujoco.worlds.mujoco, which picks the headless GL backend
 
-REPO = Path(__file__).resolve().parent.parent
 DEFAULT_PEER = "57ddd78"
 TARGET_BOUND_SHARE = 0.8
 TARGET_SPEEDUP = 3.0
@@ -99,24 +96,12 @@ def bound(layout: Layout, executed: list[int], config: PhysicsConfig) -> float:
 
 
 def peer_rate(ref: str, layout: Layout, actions: list[int]) -> float | None:
-    """Moves/s of the same walk in git revision `ref` of this repository (None when it cannot be exported)."""
-    with tempfile.TemporaryDirectory() as tmp:
-        archive = Path(tmp) / "peer.tar"
-        done = subprocess.run(["git", "-C", str(REPO), "archive", "-o", str(archive), ref, "agv_mujoco"],
-                              capture_output=True, text=True)
-        if done.returncode != 0:
-            print(f"peer {ref}: cannot export ({done.stderr.strip()})", file=sys.stderr)
-            return None
-        with tarfile.open(archive) as tar:
-            tar.extractall(tmp, filter="data")
-        env = {**os.environ, "PYTHONPATH": tmp}
-        out = subprocess.run([sys.executable, "-c", PEER_WALK], input=json.dumps(
-            [layout.to_text(), layout.cell_size, actions]), capture_output=True, text=True, env=env, cwd=tmp)
-        if out.returncode != 0:
-            print(f"peer {ref} failed: {out.stderr.strip().splitlines()[-1:]}", file=sys.stderr)
-            return None
-        result = json.loads(out.stdout.strip().splitlines()[-1])
-        return result["executed"] / result["cpu"]
+    """Moves/s of the same walk in git revision `ref` of this repository (None when it cannot be run)."""
+    out = run_in_revision(ref, PEER_WALK, json.dumps([layout.to_text(), layout.cell_size, actions]))
+    if out is None:
+        return None
+    result = json.loads(out)
+    return result["executed"] / result["cpu"]
 
 
 def bench_map(spec: str, moves: int, seed: int, config: PhysicsConfig, peer: str | None, repeats: int) -> dict:
