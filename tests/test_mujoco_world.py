@@ -153,7 +153,11 @@ def test_telemetry_and_mjcf_for_recorders():
     t = world.telemetry()
     assert set(t) == {"sim_time", "x", "y", "yaw", "rangefinders", "wheel_commands", "wheel_velocities"}
     assert len(t["rangefinders"]) == 4 and len(t["wheel_commands"]) == 2 and t["sim_time"] > 0
-    model = mujoco.MjModel.from_xml_string(world.mjcf_xml())
+    sample = world.motion_sample()
+    assert sample == (t["sim_time"], t["x"], t["y"], t["yaw"], *t["wheel_commands"], *t["wheel_velocities"])
+    xml = world.mjcf_xml()
+    assert xml == world.spec.to_xml()  # written through a file, for speed: the same document
+    model = mujoco.MjModel.from_xml_string(xml)
     assert model.nbody == world.model.nbody and model.ngeom == world.model.ngeom
 
 

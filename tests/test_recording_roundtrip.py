@@ -12,7 +12,7 @@ from recording_helpers import START_NS, record_run
 
 from agv_mujoco.maps import resolve
 from agv_mujoco.planning import shortest_length
-from agv_mujoco.recording import read_messages, topics
+from agv_mujoco.recording import read_messages, scene, topics
 from agv_mujoco.recording.reader import protobuf_decoder
 from agv_mujoco.recording.scene import MAP_RGBA, cell_centre
 
@@ -176,3 +176,22 @@ def test_protobuf_decoder_reads_schema_records(grid_log):
     messages, _ = stock_messages(grid_log[0])
     schema, _, message = next((s, c, m) for s, c, m in messages if c.topic == AGV.tf)
     assert protobuf_decoder(schema)(message.data).child_frame_id == "agv"
+
+
+@pytest.mark.parametrize("agv", [topics.ROOT, topics.AgvNamespace(world="mujoco")], ids=["root", "mujoco"])
+def test_reused_pose_messages_encode_as_foxglove_sdk_messages(agv):
+    """The pose pair written at every sample comes from reused official protobuf messages: each encoding must equal
+    foxglove-sdk's own message for the same values, zeros (omitted in proto3) and a whole second included."""
+    from foxglove.messages import FrameTransform, Pose, PoseInFrame, Quaternion, Timestamp, Vector3
+
+    poses = scene.PoseMessages(agv)
+    for x, y, yaw, ns in ((1.25, 2.5, 0.3, START_NS + 123_456_789), (0.0, -3.0, 0.0, START_NS),
+                          (7.5, 0.0, -np.pi, 2 * START_NS + 1), (0.1, 0.2, np.pi / 2, 999)):
+        stamp = Timestamp(ns // 1_000_000_000, ns % 1_000_000_000)
+        position = Vector3(x=x, y=y, z=0.0)
+        rotation = Quaternion(x=0.0, y=0.0, z=float(np.sin(yaw / 2)), w=float(np.cos(yaw / 2)))
+        transform = FrameTransform(timestamp=stamp, parent_frame_id=topics.WORLD_FRAME, child_frame_id=agv.frame,
+                                   translation=position, rotation=rotation)
+        pose = PoseInFrame(timestamp=stamp, frame_id=topics.WORLD_FRAME,
+                           pose=Pose(position=position, orientation=rotation))
+        assert poses.encode(x, y, yaw, ns) == (transform.encode(), pose.encode())

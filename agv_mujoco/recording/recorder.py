@@ -29,6 +29,7 @@ from __future__ import annotations
 import atexit
 import io
 import json
+import math
 import signal
 import threading
 from collections.abc import Callable, Mapping
@@ -37,17 +38,16 @@ from typing import TYPE_CHECKING, Any
 
 import foxglove
 import numpy as np
-from foxglove.channels import (
-    CameraCalibrationChannel,
-    CompressedImageChannel,
-    FrameTransformChannel,
-    GridChannel,
-    LaserScanChannel,
-    PoseInFrameChannel,
-    SceneUpdateChannel,
-)
 from foxglove.mcap import MCAPCompression, MCAPWriteOptions
-from foxglove.messages import CompressedImage, FrameTransform
+from foxglove.messages import (
+    CameraCalibration,
+    CompressedImage,
+    FrameTransform,
+    Grid,
+    LaserScan,
+    PoseInFrame,
+    SceneUpdate,
+)
 
 from agv_mujoco.layout import Layout
 from agv_mujoco.observers import EpisodeSummary, StepEvent
@@ -55,7 +55,7 @@ from agv_mujoco.recording import scene, sensors, topics
 from agv_mujoco.recording.camera import CameraView, calibration
 from agv_mujoco.recording.clock import LogClock
 from agv_mujoco.recording.live import Address, LiveServer
-from agv_mujoco.recording.telemetry import Telemetry, motion_source, telemetry_source
+from agv_mujoco.recording.telemetry import MotionSample, Telemetry, motion_source, sample_of, telemetry_source
 
 if TYPE_CHECKING:
     from agv_mujoco.env import AGVEnv
@@ -93,15 +93,9 @@ loop on a small machine; an episode's chunk is small, so compressing it inline i
 default 3: compressing 8 physical episodes took 1.7 instead of 3.7 ms of CPU for a file 1.3 % larger (318 vs
 314 kB; lz4 0.8 ms but 400 kB)."""
 
-_TYPED_CHANNELS = {
-    "foxglove.Grid": GridChannel,
-    "foxglove.SceneUpdate": SceneUpdateChannel,
-    "foxglove.FrameTransform": FrameTransformChannel,
-    "foxglove.PoseInFrame": PoseInFrameChannel,
-    "foxglove.LaserScan": LaserScanChannel,
-    "foxglove.CompressedImage": CompressedImageChannel,
-    "foxglove.CameraCalibration": CameraCalibrationChannel,
-}
+_SCHEMAS = {f"foxglove.{message.__name__}": message.get_schema() for message in (
+    Grid, SceneUpdate, FrameTransform, PoseInFrame, LaserScan, CompressedImage, CameraCalibration)}
+"""The official Foxglove schema (protobuf, as foxglove-sdk's typed channels carry it) of each schema name."""
 
 
 def _jsonable(value: Any) -> Any:
@@ -146,11 +140,13 @@ def observation_kind(config: Any) -> str:
 
 
 class _AgvTrack:
-    """What the recorder keeps per AGV namespace: its sensor mounts, the path driven this episode, and the `log`
-    methods of the channels written at every pose sample, looked up once here rather than per message."""
+    """What the recorder keeps per AGV namespace: its sensor mounts, the path driven this episode, the encoder of
+    its poses, and the `log` methods of the channels written at every pose sample, looked up once here rather than
+    per message."""
 
     def __init__(self, agv: topics.AgvNamespace, channel: Callable[[str], Any]) -> None:
         self.agv = agv
+        self.poses = scene.PoseMessages(agv)
         self.static: list[FrameTransform] = []
         self.rangefinders: list[sensors.SensorMount] = []
         self.mounts_of: Any = None
@@ -160,6 +156,8 @@ class _AgvTrack:
         self.path_due = 0
         """Log time (ns) from which the next pose sample also re-sends the driven path."""
         self.log_tf, self.log_pose, self.log_path = (channel(topic).log for topic in (agv.tf, agv.pose, agv.path))
+        self.log_wheels: Callable[..., None] | None = None
+        """The bytes-only `log` of the wheels' JSON channel, set once the channel is opened (physical worlds)."""
 
 
 class McapRecorder:
@@ -203,7 +201,7 @@ class McapRecorder:
         self._motion_period = 1.0 / motion_hz if motion_hz > 0 else 0.0
         self._world_namespaces = world_namespaces
         self._hooks: list[Any] | None = None
-        self._next_sample = 0.0
+        self._ticks_per_sample = self._ticks_left = 0
         self._env: AGVEnv | None = None
         self._episode = 0
         self._layout: Layout | None = None
@@ -217,8 +215,7 @@ class McapRecorder:
         self._sources_of: Any = None
         """The world `_telemetry` and `_motion` were taken from."""
         self._telemetry: Callable[[], Telemetry] | None = None
-        self._motion: Callable[[], Telemetry] | None = None
-        self._data: Any = None
+        self._motion: Callable[[], MotionSample] | None = None
         self._camera: CameraView | None = None
         self._pending: list[tuple[Callable[..., None], int, tuple[Any, ...]]] = []
         self._closed = False
@@ -243,14 +240,14 @@ class McapRecorder:
             ns = self._clock.at(telemetry["sim_time"] - self._sim_start)
         else:
             telemetry, ns = None, self._clock.at(event.step * self._grid_step_s)
-        self._capture(self._write_step, ns, event, telemetry, getattr(self._env.world, "last_scan", None))
+        self._capture(self._write_step, ns, (event, telemetry, getattr(self._env.world, "last_scan", None)))
 
     def on_episode_end(self, summary: EpisodeSummary) -> None:
         self._detach_motion()
         self._drain()
         ns = self._clock.last
         if self._track is not None and self._publishing():
-            self._track.log_path(self._track.path.message(ns), log_time=ns)
+            self._track.log_path(self._track.path.message(ns).encode(), log_time=ns)
         self._log_json(topics.EPISODE, {
             "episode": summary.episode,
             "return": float(summary.episode_return),
@@ -301,7 +298,7 @@ class McapRecorder:
         if self._camera is None and data is not None:
             self._camera = CameraView(world, world.camera)
         pose = None if self._camera is None else self._camera.transform(ns)
-        self._capture(self._write_frame, ns, buffer.getvalue(), frame.shape[1], frame.shape[0], pose)
+        self._capture(self._write_frame, ns, (buffer.getvalue(), frame.shape[1], frame.shape[0], pose))
 
     def flush(self) -> None:
         """Close the chunk in progress and hand it to the OS: what is written so far survives a SIGKILL."""
@@ -320,25 +317,31 @@ class McapRecorder:
         return self._writer is not None or self.live.watched
 
     def _channel(self, topic: str) -> Any:
+        """A Foxglove topic's channel, opened on first use with the schema its topic carries (`topics`)."""
         channel = self._channels.get(topic)
         if channel is None:
             schema = topics.foxglove_schema(topic)
             if schema is None:
                 raise KeyError(f"{topic}: a JSON channel must be opened with its schema first")
-            channel = self._channels[topic] = _TYPED_CHANNELS[schema](topic, context=self._context)
+            channel = self._open(topic, _SCHEMAS[schema], "protobuf")
         return channel
 
+    def _open(self, topic: str, schema: foxglove.Schema, encoding: str) -> Any:
+        """A channel that logs ready bytes, kept in `_channels` as its bytes-only `log`: `foxglove.Channel.log`
+        first checks in Python whether it was handed a dict to encode, which doubled the cost of logging a ready
+        JSON record (1.8 vs 0.9 µs), and a typed channel (`foxglove.channels.FrameTransformChannel`, ...) took
+        0.99 µs to log a message that encodes in 0.09 µs and logs as bytes in 0.44 µs."""
+        channel = foxglove.Channel(topic, schema=schema, message_encoding=encoding, context=self._context)
+        self._channels[topic] = channel.base
+        return channel.base
+
     def _open_json(self, topic: str, name: str, schema: dict[str, Any]) -> None:
-        """A JSON channel; `_channels` holds its bytes-only `log`: `foxglove.Channel.log` first checks in Python
-        whether it was handed a dict to encode, which doubled the cost of logging a ready record (1.8 vs 0.9 µs)."""
         if topic not in self._channels:
-            channel = foxglove.Channel(
-                topic, schema=foxglove.Schema(name=name, encoding="jsonschema", data=topics.schema_bytes(schema)),
-                message_encoding="json", context=self._context)
-            self._channels[topic] = getattr(channel, "base", channel)
+            self._open(topic, foxglove.Schema(name=name, encoding="jsonschema", data=topics.schema_bytes(schema)),
+                       "json")
 
     def _log(self, topic: str, message: Any, ns: int) -> None:
-        self._channel(topic).log(message, log_time=ns)
+        self._channel(topic).log(message.encode(), log_time=ns)
 
     def _log_json(self, topic: str, record: Mapping[str, Any], ns: int) -> None:
         self._channels[topic].log(_dumps(record), log_time=ns)
@@ -364,6 +367,7 @@ class McapRecorder:
         if self._telemetry is not None:
             self._channel(agv.rays)
             self._open_json(agv.wheels, topics.WHEELS_SCHEMA, topics.WHEELS_JSON_SCHEMA)
+            track.log_wheels = self._channels[agv.wheels].log
 
     def _open_episode(self) -> None:
         """Start the episode's stretch of log time; publish the world; attach the MJCF when the model is new."""
@@ -429,8 +433,9 @@ class McapRecorder:
         return scene.DrivenPath(agv, self._layout.cell_size, PATH_SPACING, MAX_PATH_POINTS)
 
     def _attach_mjcf(self, ns: int, new_map: bool) -> None:
-        """The world's MJCF as an attachment, once per map: writing the XML costs ~10-20 ms, and a new task on the
-        same map compiles a model that differs only in where the AGV starts, which the log's poses say."""
+        """The world's MJCF as an attachment, once per map: writing the XML costs ~3 ms on paper-10 (~25 ms on
+        paper-30; `MujocoWorld.mjcf_xml`), and a new task on the same map compiles a model that differs only in
+        where the AGV starts, which the log's poses say."""
         mjcf = getattr(self._env.world, "mjcf_xml", None)
         if self._writer is None or not callable(mjcf) or not new_map:
             return
@@ -450,12 +455,16 @@ class McapRecorder:
             self._log_static(track, ns)
 
     def _attach_motion(self) -> None:
+        """Sample the AGV every `_ticks_per_sample` control ticks: the motion period in ticks of the world's
+        controller, rounded up as a schedule on its simulated time would be."""
         self._detach_motion()
-        hooks = getattr(getattr(self._env.world, "controller", None), "tick_hooks", None)
-        if self._motion_period and isinstance(hooks, list):
+        controller = getattr(self._env.world, "controller", None)
+        hooks = getattr(controller, "tick_hooks", None)
+        if self._motion_period and self._motion is not None and isinstance(hooks, list):
             hooks.append(self._on_tick)
-            self._hooks, self._data = hooks, self._env.world.data
-            self._next_sample = self._sim_start + self._motion_period
+            self._hooks = hooks
+            tick_s = controller.config.steps_per_tick * controller.model.opt.timestep
+            self._ticks_per_sample = self._ticks_left = max(1, math.ceil(self._motion_period / tick_s - 1e-6))
 
     def _detach_motion(self) -> None:
         if self._hooks is not None:
@@ -464,17 +473,19 @@ class McapRecorder:
 
     def _on_tick(self) -> None:
         """A wheel-controller tick mid-move (50 per simulated second by default): sample the AGV when one is due.
-        The next sample is scheduled even when nobody takes this one (a live view without a client), so the ticks in
-        between stay one comparison each."""
-        now = self._data.time
-        if now + 1e-9 < self._next_sample:
+        A countdown rather than a comparison with the simulated time (one MjData attribute read per tick, ~6,200
+        ticks per 8 physical episodes); it restarts even when nobody takes this sample (a live view without a
+        client), so the ticks in between stay one subtraction each."""
+        self._ticks_left -= 1
+        if self._ticks_left:
             return
-        self._next_sample = now + self._motion_period
+        self._ticks_left = self._ticks_per_sample
         if self._publishing():
-            self._capture(self._write_sample, self._clock.at(now - self._sim_start), self._motion())
+            sample = self._motion()
+            self._capture(self._write_motion, self._clock.at(sample[0] - self._sim_start), sample)
 
     # -- captured writes: deferred to the episode's end, or written at once while a live client watches ----------------
-    def _capture(self, write: Callable[..., None], ns: int, *args: Any) -> None:
+    def _capture(self, write: Callable[..., None], ns: int, args: tuple[Any, ...]) -> None:
         if self.live is not None and self.live.watched:
             self._drain()
             write(ns, *args)
@@ -526,14 +537,17 @@ class McapRecorder:
         }, ns)
 
     def _write_sample(self, ns: int, telemetry: Telemetry) -> None:
-        """The physical AGV at one moment: pose, wheels, and the rangefinder rays (from each sensor's frame) when the
-        sample holds them (at cell arrivals)."""
-        agv = self._track.agv
-        self._log_pose(telemetry["x"], telemetry["y"], telemetry["yaw"], ns)
-        if self._track.rangefinders and "rangefinders" in telemetry:
-            self._log(agv.rays, sensors.rays(agv, self._track.rangefinders, telemetry["rangefinders"], ns), ns)
-        (c0, c1), (v0, v1) = telemetry["wheel_commands"], telemetry["wheel_velocities"]
-        self._channels[agv.wheels].log(_WHEELS_JSON % (c0, c1, v0, v1, telemetry["sim_time"]), log_time=ns)
+        """The physical AGV at a step: pose, wheels, and the rangefinder rays (from each sensor's frame)."""
+        self._write_motion(ns, *sample_of(telemetry))
+        track = self._track
+        if track.rangefinders and "rangefinders" in telemetry:
+            self._log(track.agv.rays, sensors.rays(track.agv, track.rangefinders, telemetry["rangefinders"], ns), ns)
+
+    def _write_motion(self, ns: int, sim_time: float, x: float, y: float, yaw: float, left: float, right: float,
+                      left_speed: float, right_speed: float) -> None:
+        """The physical AGV at one moment (a `MotionSample`): its pose and its wheels."""
+        self._log_pose(x, y, yaw, ns)
+        self._track.log_wheels(_WHEELS_JSON % (left, right, left_speed, right_speed, sim_time), log_time=ns)
 
     def _write_frame(self, ns: int, jpeg: bytes, width: int, height: int, pose: FrameTransform | None) -> None:
         if pose is not None:
@@ -545,13 +559,13 @@ class McapRecorder:
     def _log_pose(self, x: float, y: float, yaw: float, ns: int) -> None:
         """The AGV's pose (with its static sensor frames), the driven path when due, the world when due."""
         track = self._track
-        moving, pose = scene.agv_pose(track.agv, x, y, yaw, ns)
+        moving, pose = track.poses.encode(x, y, yaw, ns)
         track.log_tf(moving, log_time=ns)
         track.log_pose(pose, log_time=ns)
         track.path.add(x, y)
         if ns >= track.path_due:
             track.path_due = ns + _PATH_EVERY_NS
-            track.log_path(track.path.message(ns), log_time=ns)
+            track.log_path(track.path.message(ns).encode(), log_time=ns)
         if ns >= self._scene_due or (self.live is not None and self.live.take_new_subscription()):
             self._write_world(ns)
 

@@ -26,7 +26,6 @@ from foxglove.messages import (
     PackedElementFieldNumericType,
     Point3,
     Pose,
-    PoseInFrame,
     Quaternion,
     SceneEntity,
     SceneUpdate,
@@ -197,10 +196,31 @@ def transform(parent: str, child: str, x: float, y: float, z: float, rotation: Q
                           translation=Vector3(x=x, y=y, z=z), rotation=rotation)
 
 
-def agv_pose(agv: AgvNamespace, x: float, y: float, yaw: float, ns: int) -> tuple[FrameTransform, PoseInFrame]:
+class PoseMessages:
     """The world -> AGV transform (what moves the AGV box, its sensors and rays in the 3D panel) and the same pose
-    as a `PoseInFrame` (what plots and the pose display read); the parts are built once for both."""
-    t, position, orientation = stamp(ns), Vector3(x=x, y=y, z=0.0), yaw_quaternion(yaw)
-    moving = FrameTransform(timestamp=t, parent_frame_id=WORLD_FRAME, child_frame_id=agv.frame, translation=position,
-                            rotation=orientation)
-    return moving, PoseInFrame(timestamp=t, frame_id=WORLD_FRAME, pose=Pose(position=position, orientation=orientation))
+    as a `PoseInFrame` (what plots and the pose display read), encoded for one AGV at every pose sample.
+
+    They are the two messages written most (at 10 Hz while a physical AGV moves, at every grid step), so they are
+    set field by field on two reused messages of the official `foxglove-schemas-protobuf` classes and serialised,
+    instead of building six foxglove-sdk objects per sample: the same bytes (tests/test_recording_roundtrip.py),
+    for 2.8 instead of 4.1 µs per pair, and the bytes-only channel log costs 0.44 instead of 0.99 µs per message
+    (scripts/bench_mcap.py measures the whole recorder)."""
+
+    def __init__(self, agv: AgvNamespace) -> None:
+        from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform as TransformProto
+        from foxglove_schemas_protobuf.PoseInFrame_pb2 import PoseInFrame as PoseProto
+
+        self._transform = TransformProto(parent_frame_id=WORLD_FRAME, child_frame_id=agv.frame)
+        self._pose = PoseProto(frame_id=WORLD_FRAME)
+        t, p = self._transform, self._pose
+        self._parts = (t.timestamp, p.timestamp, t.translation, p.pose.position, t.rotation, p.pose.orientation)
+
+    def encode(self, x: float, y: float, yaw: float, ns: int) -> tuple[bytes, bytes]:
+        """The transform and the pose of the AGV at (x, y) facing yaw at log time ns, serialised."""
+        t_stamp, p_stamp, t_position, p_position, t_rotation, p_rotation = self._parts
+        t_stamp.seconds, t_stamp.nanos = p_stamp.seconds, p_stamp.nanos = divmod(ns, 1_000_000_000)
+        t_position.x = p_position.x = x
+        t_position.y = p_position.y = y
+        t_rotation.z = p_rotation.z = math.sin(yaw / 2)
+        t_rotation.w = p_rotation.w = math.cos(yaw / 2)
+        return self._transform.SerializeToString(), self._pose.SerializeToString()

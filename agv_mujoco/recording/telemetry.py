@@ -1,20 +1,28 @@
-"""What the recorder reads from a physical world: `MujocoWorld.telemetry()`, a dict with keys x, y, yaw (m, rad),
-rangefinders (4 raw distances in the order of `sensors.RANGEFINDER_SITES`, m, -1 = nothing hit), wheel_commands and
-wheel_velocities (rad/s, left then right) and sim_time (s); mid-move samples may leave the rangefinders out
-(`motion_source`).  The dict is kept as it is until the episode's messages are written: converting it at capture
-time would cost the loop more than converting it in the burst at the episode end.
+"""What the recorder reads from a physical world.
 
-Only worlds with a `telemetry()` method have physical channels; the grid has none and gets its pose from the cell.
+* At every step, `MujocoWorld.telemetry()`: a dict with keys x, y, yaw (m, rad), rangefinders (4 raw distances in
+  the order of `sensors.RANGEFINDER_SITES`, m, -1 = nothing hit), wheel_commands and wheel_velocities (rad/s, left
+  then right) and sim_time (s).  At a cell arrival the world has just read its rangefinders for the observation
+  (cached), so the rays are drawn where the AGV senses for its next decision.
+* Between cell arrivals, at the motion rate, `MujocoWorld.motion_sample()`: the flat tuple `MotionSample`, without
+  rays (casting them mid-move at 10 Hz cost a physical evaluation +37 %, scripts/bench_mcap.py) and without the
+  dict, which these ~1,240 samples per 8 physical episodes never need.
+
+Both are kept as they are until the episode's messages are written: converting them at capture time would cost the
+loop more than converting them in the burst at the episode end.  Only worlds with a `telemetry()` method have
+physical channels (the grid has none and gets its pose from the cell); only those with `motion_sample()` as well
+are sampled mid-move.
 """
 
 from __future__ import annotations
 
-import functools
-import inspect
 from collections.abc import Callable
 from typing import Any
 
 Telemetry = dict[str, Any]
+
+MotionSample = tuple[float, float, float, float, float, float, float, float]
+"""(sim time, x, y, yaw, left and right wheel commands, left and right wheel encoders), units as in `Telemetry`."""
 
 
 def telemetry_source(world: Any) -> Callable[[], Telemetry] | None:
@@ -22,17 +30,13 @@ def telemetry_source(world: Any) -> Callable[[], Telemetry] | None:
     return source if callable(source) else None
 
 
-def motion_source(world: Any) -> Callable[[], Telemetry] | None:
-    """Telemetry for samples between cell arrivals: without the rangefinders where the world can leave them out.
+def motion_source(world: Any) -> Callable[[], MotionSample] | None:
+    source = getattr(world, "motion_sample", None)
+    return source if callable(source) and telemetry_source(world) is not None else None
 
-    The physical world casts its rays only when read; at a cell arrival it has just read them for the observation
-    (cached), but mid-move, at 10 Hz, casting them cost a physical evaluation +37 % (scripts/bench_mcap.py), so the
-    rays are drawn where the AGV senses for its next decision and the pose and wheels at the motion rate."""
-    source = telemetry_source(world)
-    if source is None:
-        return None
-    try:
-        parameters = inspect.signature(source).parameters
-    except (TypeError, ValueError):
-        return source
-    return functools.partial(source, rangefinders=False) if "rangefinders" in parameters else source
+
+def sample_of(telemetry: Telemetry) -> MotionSample:
+    """A step's telemetry as a motion sample, so both are written by the same code."""
+    t = telemetry
+    (left, right), (left_speed, right_speed) = t["wheel_commands"], t["wheel_velocities"]
+    return t["sim_time"], t["x"], t["y"], t["yaw"], left, right, left_speed, right_speed

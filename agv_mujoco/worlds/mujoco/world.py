@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import tempfile
+from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -93,6 +95,8 @@ class MujocoWorld(World):
         self._root_qpos = int(self.model.joint("agv_root").qposadr[0])
         self._ride_height = float(self.model.body("agv").pos[2])
         self._encoder_adr = [int(self.model.sensor(f"wheel_{side}_vel").adr[0]) for side in ("left", "right")]
+        # MjData's arrays are views valid for its lifetime; `data.ctrl` builds a new one per access (motion_sample).
+        self._ctrl, self._sensordata = self.data.ctrl, self.data.sensordata
 
     def reset(self, layout: Layout, start: Cell, rng: np.random.Generator) -> None:
         if not self._same_map(layout):
@@ -226,16 +230,25 @@ class MujocoWorld(World):
         return details
 
     # -- views for recorders and renderers ----------------------------------------------------------------------
+    def motion_sample(self) -> tuple[float, float, float, float, float, float, float, float]:
+        """The AGV mid-move, as one flat tuple for recorders that sample it at 10 Hz from the tick hooks: (sim time
+        (s), x, y, yaw (m, rad), left and right wheel speed commands, left and right wheel encoders (rad/s)).  A tuple
+        rather than `telemetry`'s dict: 1,240 samples per 8 physical episodes, and neither the dict nor its lists
+        are needed to write them (scripts/bench_mcap.py)."""
+        x, y, yaw = self.controller.pose()
+        ctrl, sensors = self._ctrl, self._sensordata
+        left, right = self._encoder_adr
+        return (self.data.time, x, y, yaw, float(ctrl[0]), float(ctrl[1]), float(sensors[left]),
+                float(sensors[right]))
+
     def telemetry(self, rangefinders: bool = True) -> dict[str, Any]:
         """A snapshot for recorders: pose (m, rad), the raw rangefinder distances in body order front, left, back,
         right (m, -1 = nothing hit), wheel speed commands and the wheel encoders (rad/s, left then right), sim
         time (s). Sensor values are those of the last control tick, which is when recorders sample.  Without
         `rangefinders` the snapshot casts no rays (mid-move samples: four casts cost ~4x the rest)."""
-        x, y, yaw = self.controller.pose()
-        data = self.data  # read once, and no ** merges: recorders take ~1,300 snapshots per 8 physical episodes
-        snapshot = {"sim_time": float(data.time), "x": x, "y": y, "yaw": yaw,
-                    "wheel_commands": data.ctrl[:2].tolist(),
-                    "wheel_velocities": data.sensordata[self._encoder_adr].tolist()}
+        sim_time, x, y, yaw, left, right, left_speed, right_speed = self.motion_sample()
+        snapshot = {"sim_time": sim_time, "x": x, "y": y, "yaw": yaw, "wheel_commands": [left, right],
+                    "wheel_velocities": [left_speed, right_speed]}
         if rangefinders:
             snapshot["rangefinders"] = self.ranges()
         if self.last_scan is not None:
@@ -251,8 +264,16 @@ class MujocoWorld(World):
                 "max_range": scan.max_range}
 
     def mjcf_xml(self) -> str:
-        """The current world as one self-contained MJCF document (meshes inline), e.g. for an MCAP attachment."""
-        return self.spec.to_xml()
+        """The current world as one self-contained MJCF document (meshes inline), e.g. for an MCAP attachment.
+
+        Written with `MjSpec.to_file` and read back: the same text as `MjSpec.to_xml()` (checked on paper-10 and
+        paper-30, with floor codes and disturbances), in 2.7 ms instead of 7.3 ms on paper-10, where it was the
+        largest single cost of recording a physical evaluation (`to_xml` does more work than writing the
+        file; scripts/bench_mcap.py)."""
+        with tempfile.TemporaryDirectory() as folder:
+            path = Path(folder) / "world.xml"
+            self.spec.to_file(str(path))
+            return path.read_text(encoding="utf-8")
 
     def render(self, width: int, height: int) -> np.ndarray | None:
         if self.model is None:
