@@ -136,6 +136,33 @@ def test_physical_lidar_observations_equal_the_grid_under_random_moves(layout, k
     assert telemetry["origin"][2] > 0.2  # above the wheels and the deck, below the walls
 
 
+@pytest.mark.parametrize(
+    "layout", [random_layout(12, 12, 0.25, seed=6), warehouse_layout(14, 16, seed=8)], ids=["random", "warehouse"]
+)
+def test_noisy_physical_memory_equals_the_grid_under_random_moves(layout):
+    """With 5 cm noise on every LiDAR hit (the issue's `rangefinder_noise`), the physical AGV's memory observation
+    still equals the grid's at every step of random moves: `read_hits` keeps noise out of the cell evidence.  The
+    noise is really there: the ranges differ from the grid's by more than the pose offset explains."""
+    config = MDPConfig(observation="memory")
+    grid = AGVEnv(layout, mdp_config=config, task="random")
+    physical = AGVEnv(layout, world="mujoco", mdp_config=config, task="random",
+                      world_options={"rangefinder_noise": 0.05})
+    obs_g, _ = grid.reset(seed=3)
+    obs_p, _ = physical.reset(seed=3)
+    rng = np.random.default_rng(3)
+    worst = 0.0
+    for _ in range(40):
+        np.testing.assert_array_equal(obs_p, obs_g)
+        worst = max(worst, float(np.abs(physical.world.last_scan.ranges - grid.world.last_scan.ranges).max()))
+        action = int(rng.integers(4))
+        obs_g, _, done, _, info_g = grid.step(action)
+        obs_p, _, _, _, info_p = physical.step(action)
+        assert info_p["cell"] == info_g["cell"]
+        if done:
+            break
+    assert worst > RANGE_TOLERANCE_M
+
+
 def test_the_lidar_only_tests_physical_geometry():
     """Every geom in the LiDAR's groups, other than the AGV's own, collides: no picture can stop a beam."""
     from agv_mujoco.worlds.mujoco import MujocoWorld
