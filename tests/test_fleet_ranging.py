@@ -120,3 +120,19 @@ def test_a_heading_error_is_measured_by_the_lateral_drift_of_a_straight_drive(st
     heading_error = math.degrees(math.remainder(estimate.yaw - fleet.true_pose(0)[2], 2 * math.pi))
     assert abs(heading_error) < 0.2
     assert max(abs(e) for e in _error(fleet, 0)) < 0.005
+
+
+def test_noisy_rangefinders_are_weighted_against_a_fresh_fix():
+    """With the rangefinders' noise declared (2 cm), a reading right after a fix, without moving, changes the
+    estimate only by the Kalman share of what it says (the estimate is known to 5 mm, the reading to 1.4 cm);
+    with exact rangefinders it is taken in full."""
+    layout = Layout.from_text(AISLE)
+    fleet, _, rays = _fleet([(2, 2)])
+    estimate = fleet.controllers[0].estimate
+    for noise, share in ((0.0, 1.0), (0.02, 0.005**2 / (0.005**2 + 0.02**2 / 2))):
+        ranging = MapRanging(layout, range_sites(fleet.model, agv_prefix(0)), 8.0, noise=noise)
+        ranging.correct(estimate, rays[0].read())  # the fix
+        estimate.y += 0.05
+        ranging.correct(estimate, rays[0].read())
+        assert _error(fleet, 0)[1] == pytest.approx(0.05 * (1.0 - share), abs=1e-4)
+        estimate.y = fleet.true_pose(0)[1]

@@ -170,7 +170,8 @@ class MujocoFleet:
             noise = (RangeNoise(cfg.rangefinder_noise, np.random.default_rng(int(streams[i])))
                      if cfg.rangefinder_noise > 0 else None)
             ranging.append((Rangefinders(self.model, self.data, cfg.rangefinder_range, agv_prefix(i)),
-                            MapRanging(self.layout, range_sites(self.model, agv_prefix(i)), cfg.rangefinder_range),
+                            MapRanging(self.layout, range_sites(self.model, agv_prefix(i)), cfg.rangefinder_range,
+                                       noise=cfg.rangefinder_noise),
                             noise))
         return ranging
 

@@ -46,6 +46,13 @@ does: the heading error a correction finds, over the signed turning since the pr
 least `MIN_CALIBRATION_TURN_DEG`), is the scale-factor error, and the estimate's `yaw_scale` takes `SCALE_GAIN` of
 it (within `MAX_SCALE_CORRECTION`). The gyro and its noise are unchanged; the estimator learns its scale.
 
+**Noise.** With exact rangefinders (``rangefinder_noise`` 0, the default) a reading is taken at face value:
+position, heading and scale are corrected in full. With noisy ones that would put their noise into the estimate
+(2 cm on a lateral reading is 0.8 degrees of "heading" over a 1.5 m drive), so each correction is weighted as a
+scalar Kalman filter would: the position by its drift since the last correction (`POSITION_FLOOR`, growing by
+`POSITION_DRIFT` per metre) against the readings' variance, the heading by its own variance (grown by turning at
+`SCALE_UNCERTAINTY`, shrunk by each correction) against that of the two lateral readings over the drive.
+
 Where it runs: in the fleet (`fleet/physics.py`) whenever an AGV's primitive ends, i.e. at rest in a cell, on by
 default there (``PhysicsConfig.map_ranging`` None means "the world's default"): the fleet's execution layer plans
 on the map, and this is what a mapped-warehouse AGV does. In the single-AGV world (`MujocoWorld`) after each move,
@@ -85,6 +92,13 @@ TURN_SLACK = 0.05
 """A heading correction needs the drive since the lateral anchor to be one straight line: the AGV may have turned in
 place at the anchor (which changes the heading error: the gyro's scale factor; the drive then measures the new
 one), but not after it had moved more than this (m) from there."""
+SCALE_UNCERTAINTY = 0.005
+"""Std of the gyro's scale-factor error the noise weighting assumes (0.5 %, over twice the specified 0.2 %): the
+heading's variance grows by its square times the turning."""
+POSITION_FLOOR = 0.005
+"""Std (m) of the estimate's position error just after a correction, as the noise weighting assumes ..."""
+POSITION_DRIFT = 0.02
+"""... growing by this much per metre travelled (2 %: a heading error of a degree)."""
 MIN_CALIBRATION_TURN_DEG = 80.0
 """Signed turning (deg) between two heading corrections above which the second also calibrates the gyro's scale."""
 SCALE_GAIN = 0.5
@@ -117,8 +131,16 @@ def range_sites(model: mujoco.MjModel, prefix: str = "") -> list[tuple[float, fl
 class MapRanging:
     """Corrects a pose estimate from the four rangefinder readings and the map (module doc)."""
 
-    def __init__(self, layout: Layout, sites: list[tuple[float, float]], max_range: float, gate: float = GATE) -> None:
-        self.layout, self.sites, self.max_range, self.gate = layout, sites, max_range, gate
+    def __init__(self, layout: Layout, sites: list[tuple[float, float]], max_range: float, gate: float = GATE,
+                 noise: float = 0.0) -> None:
+        """`noise` is the rangefinders' noise std (m) as specified (``rangefinder_noise``): with it, corrections are
+        weighted against the estimate's own uncertainty (module doc, Noise)."""
+        self.layout, self.sites, self.max_range, self.gate, self.noise = layout, sites, max_range, gate, noise
+        self._fixed_path: list[float | None] = [None, None]
+        """Per axis: the estimate's `path` at that coordinate's last correction."""
+        self._heading_var = math.radians(HEADING_UNCERTAINTY_DEG) ** 2
+        """Variance (rad^2) of the estimate's heading error, grown by turning, shrunk by heading corrections."""
+        self._turned_seen: float | None = None
         self.rejected = 0
         """Readings that had a face to compare with but fell outside the gate (another AGV in the way, mostly)."""
         self._anchors: list[tuple[float, float, float, float] | None] = [None, None]
@@ -178,30 +200,49 @@ class MapRanging:
             residual = self._residual(axis, sx, sy, error, reading)
             if residual is not None:
                 residuals[axis % 2].append(residual)
+        if self._turned_seen is not None:  # turning since the last call: the gyro's scale error grows the heading's
+            self._heading_var += (SCALE_UNCERTAINTY * (estimate.turned - self._turned_seen)) ** 2
+        self._turned_seen = estimate.turned
+        agreement = AGREEMENT + 3.0 * math.sqrt(2.0) * self.noise
         corrected = 0
         for k in (0, 1):
             accepted = [r for r in residuals[k] if abs(r) <= self.gate]
-            if not accepted and len(residuals[k]) == 2 and abs(residuals[k][0] - residuals[k][1]) <= AGREEMENT:
+            if not accepted and len(residuals[k]) == 2 and abs(residuals[k][0] - residuals[k][1]) <= agreement:
                 accepted = [r for r in residuals[k] if abs(r) <= AGREEING_GATE]  # both sides: no AGV in the way
             self.rejected += len(residuals[k]) - len(accepted)
             if not accepted:
                 continue
-            shift = sum(accepted) / len(accepted)
-            keep_anchor = self._track_heading(estimate, k, shift)
+            residual = sum(accepted) / len(accepted)
+            shift = residual * self._position_gain(estimate, k, len(accepted))
+            keep_anchor = self._track_heading(estimate, k, residual, shift)
             if k == 0:
                 estimate.x += shift
             else:
                 estimate.y += shift
+            self._fixed_path[k] = estimate.path
             if not keep_anchor:
                 self._anchors[k] = (estimate.x, estimate.y, estimate.path, 0.0)
             corrected += 1
         estimate.range_fixes += corrected
         return corrected
 
-    def _track_heading(self, estimate: Correctable, axis: int, shift: float) -> bool:
-        """Account a lateral correction `shift` (m along coordinate `axis`, not yet applied) to the straight drive
-        since the axis's anchor, and correct the heading once that drive is `MIN_BASELINE` long (module doc).
-        Returns whether the anchor stays (a straight drive still too short); otherwise the caller sets a new one."""
+    def _position_gain(self, estimate: Correctable, axis: int, readings: int) -> float:
+        """Share of a measured offset to correct: 1 with exact rangefinders, else the Kalman gain of the estimate's
+        drift since the axis's last correction against the readings' noise (module doc, Noise)."""
+        noise_var = self.noise * self.noise / readings
+        if noise_var == 0.0:
+            return 1.0
+        last = self._fixed_path[axis]
+        if last is None:
+            return 1.0
+        drift_var = (POSITION_FLOOR + POSITION_DRIFT * (estimate.path - last)) ** 2
+        return drift_var / (drift_var + noise_var)
+
+    def _track_heading(self, estimate: Correctable, axis: int, residual: float, shift: float) -> bool:
+        """Account a lateral offset `residual` (m along coordinate `axis`, of which `shift` is about to be
+        corrected) to the straight drive since the axis's anchor, and correct the heading once that drive is
+        `MIN_BASELINE` long (module doc). Returns whether the anchor stays (a straight drive still too short);
+        otherwise the caller sets a new one."""
         anchor = self._anchors[axis]
         if anchor is None or estimate.path_at_turn > anchor[2] + TURN_SLACK:
             return False  # no anchor, or the AGV turned after it left it: not one straight drive
@@ -209,15 +250,20 @@ class MapRanging:
         travel, across = (dy, dx) if axis == 0 else (dx, dy)
         if abs(across) > STRAIGHT_TOLERANCE * max(abs(travel), MIN_BASELINE):
             return False
-        total = anchor[3] + shift  # every lateral correction since the anchor: the drift of the whole drive
+        total = anchor[3] + residual  # the corrections since the anchor and what is left: the drive's whole drift
         if abs(travel) < MIN_BASELINE:
-            self._anchors[axis] = (*anchor[:3], total)
+            self._anchors[axis] = (*anchor[:3], anchor[3] + shift)
             return True
         # The estimate went e * travel to the left of the true drive (heading e too far anticlockwise); the
         # corrections bring it back: e = -total . left(d) / |d|^2, left(d) = (-dy, dx).
         error = (total * dy if axis == 0 else -total * dx) / (dx * dx + dy * dy)
         if abs(error) > math.radians(MAX_HEADING_FIX_DEG):
             return False
+        noise_var = 2.0 * self.noise * self.noise / (dx * dx + dy * dy)  # two readings, one at each end
+        if noise_var > 0.0:
+            gain = self._heading_var / (self._heading_var + noise_var)
+            error *= gain
+            self._heading_var *= 1.0 - gain
         estimate.yaw = math.remainder(estimate.yaw - error, 2 * math.pi)
         if self._turned_at_fix is not None:  # the error grew over the turns since the last fix: the gyro's scale
             turned = estimate.turned - self._turned_at_fix

@@ -116,7 +116,8 @@ class MujocoWorld(World):
         self.last_scan = None
         self._ranging = None  # off by default here: the single-AGV figures are without it (map_ranging.py)
         if self.config.odometry and self.config.map_ranging:
-            self._ranging = MapRanging(layout, range_sites(self.model), self.config.rangefinder_range)
+            self._ranging = MapRanging(layout, range_sites(self.model), self.config.rangefinder_range,
+                                       noise=self.config.rangefinder_noise)
         if self.config.odometry:  # as the noise: its own streams, drawn only when odometry is on
             self.controller.estimate = self._odometry(layout, int(rng.integers(2 ** 63)))
         heading = self.config.start_heading_deg
