@@ -73,14 +73,15 @@ from agv_mujoco.worlds.mujoco.sensing import BODY_ORDER
 AXIS_TOLERANCE_DEG = 5.0
 """A ray is used only when its estimated direction is within this of a grid axis."""
 HEADING_UNCERTAINTY_DEG = 1.0
-"""Heading error the ambiguity test allows for: the gyro keeps the estimate within a fraction of a degree over a
-run (docs/transfer.md); the lateral spread it causes grows with the range."""
+"""Heading error the ambiguity test allows for (and the heading's prior std with noisy rangefinders): the heading
+corrections below keep the estimate within about a degree; the lateral spread it causes grows with the range."""
 GATE = 0.2
 """Largest accepted difference (m) between a measured and an expected range; also the position uncertainty the
 ambiguity test allows for. Below the 0.36 m that another AGV in the way shortens a reading by at least."""
 AGREEMENT = 0.02
 """Two opposing rays on one axis whose residuals agree within this (m) see the same offset from both sides, which
-no AGV in the way can cause (it blocks one side): they are trusted up to `AGREEING_GATE`."""
+no AGV in the way can cause (it blocks one side): they are trusted up to `AGREEING_GATE`. Widened by three times
+the std of the two readings' difference with noisy rangefinders."""
 AGREEING_GATE = 0.45
 """Largest correction (m) two agreeing opposing rays may make: under half a cell, so the cell stays the same."""
 MIN_BASELINE = 1.5
