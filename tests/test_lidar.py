@@ -108,6 +108,24 @@ def test_bad_sensing_settings_are_refused():
         MDPConfig(observation="local", local_size=15, lidar_range=5.0)
 
 
+def walk_both(grid: AGVEnv, physical: AGVEnv, seed: int, moves: int):
+    """Drive both envs through the same random moves from the same reset; before each move assert that their
+    observations are equal, and yield (grid ranges, physical ranges) of that step's scan; after it, that both AGVs
+    are in the same cell."""
+    obs_g, _ = grid.reset(seed=seed)
+    obs_p, _ = physical.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    for _ in range(moves):
+        np.testing.assert_array_equal(obs_p, obs_g)
+        yield grid.world.last_scan.ranges, physical.world.last_scan.ranges
+        action = int(rng.integers(4))
+        obs_g, _, done, _, info_g = grid.step(action)
+        obs_p, _, _, _, info_p = physical.step(action)
+        assert info_p["cell"] == info_g["cell"]
+        if done:
+            break
+
+
 @pytest.mark.parametrize("kind", ["local", "memory"])
 @pytest.mark.parametrize(
     "layout", [random_layout(10, 10, 0.25, seed=4), warehouse_layout(12, 14, seed=5)], ids=["random", "warehouse"]
@@ -119,18 +137,8 @@ def test_physical_lidar_observations_equal_the_grid_under_random_moves(layout, k
     config = MDPConfig(observation=kind)
     grid = AGVEnv(layout, mdp_config=config, task="random")
     physical = AGVEnv(layout, world="mujoco", mdp_config=config, task="random")
-    obs_g, _ = grid.reset(seed=7)
-    obs_p, _ = physical.reset(seed=7)
-    rng = np.random.default_rng(7)
-    for _ in range(25):
-        np.testing.assert_array_equal(obs_p, obs_g)
-        np.testing.assert_allclose(physical.world.last_scan.ranges, grid.world.last_scan.ranges, atol=RANGE_TOLERANCE_M)
-        action = int(rng.integers(4))
-        obs_g, _, done, _, info_g = grid.step(action)
-        obs_p, _, _, _, info_p = physical.step(action)
-        assert info_p["cell"] == info_g["cell"]
-        if done:
-            break
+    for grid_ranges, physical_ranges in walk_both(grid, physical, seed=7, moves=25):
+        np.testing.assert_allclose(physical_ranges, grid_ranges, atol=RANGE_TOLERANCE_M)
     telemetry = physical.world.telemetry()["lidar"]
     assert len(telemetry["angles"]) == len(telemetry["ranges"]) == 32
     assert telemetry["origin"][2] > 0.2  # above the wheels and the deck, below the walls
@@ -147,19 +155,8 @@ def test_noisy_physical_memory_equals_the_grid_under_random_moves(layout):
     grid = AGVEnv(layout, mdp_config=config, task="random")
     physical = AGVEnv(layout, world="mujoco", mdp_config=config, task="random",
                       world_options={"rangefinder_noise": 0.05})
-    obs_g, _ = grid.reset(seed=3)
-    obs_p, _ = physical.reset(seed=3)
-    rng = np.random.default_rng(3)
-    worst = 0.0
-    for _ in range(40):
-        np.testing.assert_array_equal(obs_p, obs_g)
-        worst = max(worst, float(np.abs(physical.world.last_scan.ranges - grid.world.last_scan.ranges).max()))
-        action = int(rng.integers(4))
-        obs_g, _, done, _, info_g = grid.step(action)
-        obs_p, _, _, _, info_p = physical.step(action)
-        assert info_p["cell"] == info_g["cell"]
-        if done:
-            break
+    worst = max(float(np.abs(physical_ranges - grid_ranges).max())
+                for grid_ranges, physical_ranges in walk_both(grid, physical, seed=3, moves=40))
     assert worst > RANGE_TOLERANCE_M
 
 
