@@ -23,6 +23,7 @@ import numpy as np
 
 from agv_mujoco.fleet.physics import MujocoFleet, agv_colour
 from agv_mujoco.layout import Layout
+from agv_mujoco.worlds.mujoco.builder import mjcf_text
 
 MCAP_HZ = 10.0
 SCENE_PERIOD_S = 5.0
@@ -63,7 +64,7 @@ class FleetRecording:
         self._fleet = fleet
         ns = self._start_ns
         self._writer.attach(log_time=ns, create_time=ns, name="fleet.xml", media_type="application/xml",
-                            data=fleet.spec.to_xml().encode())
+                            data=mjcf_text(fleet.spec).encode())
         fleet.tick_hooks.append(self._on_tick)
         self._on_tick()
 

@@ -14,6 +14,7 @@ and compiling a 30x30 map takes tens of milliseconds, so a new map per episode i
 from __future__ import annotations
 
 import math
+import tempfile
 from importlib import resources
 from pathlib import Path
 
@@ -209,3 +210,16 @@ def export_mjcf(layout: Layout, out_path: str | Path) -> list[Path]:
     out_path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out_path, spec.to_xml())
     return written
+
+
+def mjcf_text(spec: mujoco.MjSpec) -> str:
+    """`spec` as one self-contained MJCF document (meshes inline), e.g. for an MCAP attachment.
+
+    Written with `MjSpec.to_file` and read back: the same text as `MjSpec.to_xml()` (checked on paper-10 and
+    paper-30, with floor codes and disturbances), in 2.7 ms instead of 7.3 ms on paper-10, where it was the largest
+    single cost of recording a physical evaluation (`to_xml` does more work than writing the file;
+    scripts/bench_mcap.py)."""
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "world.xml"
+        spec.to_file(str(path))
+        return path.read_text(encoding="utf-8")

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tempfile
-from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -21,7 +19,14 @@ from agv_mujoco.layout import Cell, Layout
 from agv_mujoco.planning import ACTION_DELTAS
 from agv_mujoco.scan import Scan
 from agv_mujoco.worlds.base import MoveResult, Sensed, World
-from agv_mujoco.worlds.mujoco.builder import build_spec, cell_at, cell_centre, check_cell_size, rangefinder_offsets
+from agv_mujoco.worlds.mujoco.builder import (
+    build_spec,
+    cell_at,
+    cell_centre,
+    check_cell_size,
+    mjcf_text,
+    rangefinder_offsets,
+)
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.controller import PhaseResult, WheelController, wrap
 from agv_mujoco.worlds.mujoco.disturbances import RangeNoise, apply_to_spec
@@ -242,16 +247,14 @@ class MujocoWorld(World):
         return (self.data.time, x, y, yaw, float(ctrl[0]), float(ctrl[1]), float(sensors[left]),
                 float(sensors[right]))
 
-    def telemetry(self, rangefinders: bool = True) -> dict[str, Any]:
+    def telemetry(self) -> dict[str, Any]:
         """A snapshot for recorders: pose (m, rad), the raw rangefinder distances in body order front, left, back,
         right (m, -1 = nothing hit), wheel speed commands and the wheel encoders (rad/s, left then right), sim
-        time (s). Sensor values are those of the last control tick, which is when recorders sample.  Without
-        `rangefinders` the snapshot casts no rays (mid-move samples: four casts cost ~4x the rest)."""
+        time (s). Sensor values are those of the last control tick, which is when recorders sample; mid-move samples
+        use `motion_sample`, which casts no rays."""
         sim_time, x, y, yaw, left, right, left_speed, right_speed = self.motion_sample()
         snapshot = {"sim_time": sim_time, "x": x, "y": y, "yaw": yaw, "wheel_commands": [left, right],
-                    "wheel_velocities": [left_speed, right_speed]}
-        if rangefinders:
-            snapshot["rangefinders"] = self.ranges()
+                    "wheel_velocities": [left_speed, right_speed], "rangefinders": self.ranges()}
         if self.last_scan is not None:
             snapshot["lidar"] = self._lidar_telemetry()
         return snapshot
@@ -265,16 +268,8 @@ class MujocoWorld(World):
                 "max_range": scan.max_range}
 
     def mjcf_xml(self) -> str:
-        """The current world as one self-contained MJCF document (meshes inline), e.g. for an MCAP attachment.
-
-        Written with `MjSpec.to_file` and read back: the same text as `MjSpec.to_xml()` (checked on paper-10 and
-        paper-30, with floor codes and disturbances), in 2.7 ms instead of 7.3 ms on paper-10, where it was the
-        largest single cost of recording a physical evaluation (`to_xml` does more work than writing the
-        file; scripts/bench_mcap.py)."""
-        with tempfile.TemporaryDirectory() as folder:
-            path = Path(folder) / "world.xml"
-            self.spec.to_file(str(path))
-            return path.read_text(encoding="utf-8")
+        """The current world as one self-contained MJCF document (`builder.mjcf_text`)."""
+        return mjcf_text(self.spec)
 
     def render(self, width: int, height: int) -> np.ndarray | None:
         if self.model is None:
