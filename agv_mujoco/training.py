@@ -13,7 +13,8 @@ Nothing is lost to a crash: metrics.csv and timing.csv are flushed after every e
 agree with the MCAP log to within the episode in flight), config.json, state.pt and policy.pt are replaced
 atomically (`agv_mujoco.atomic`), a resumed run tells TensorBoard to drop the events after its checkpoint
 (``purge_step``) so each episode appears once, a NaN or infinite loss stops the run before it can overwrite the last
-good checkpoint (`TrainingDiverged`), and ``.agv.lock`` keeps a second process out of the folder (`run_lock`).
+good checkpoint (`TrainingDiverged`; in a batch only that run stops, the others train on), and ``.agv.lock`` keeps
+a second process out of the folder (`run_lock`).
 
 `train_many` trains several runs (seeds, and algorithms sharing a network shape) as one batched learner
 (`agv_mujoco.agents.DQNLearner`): every run steps its own env in lockstep with the others and writes exactly the
@@ -55,7 +56,15 @@ RUN_FILES = ("config.json", "metrics.csv", "timing.csv", "policy.pt", "state.pt"
 
 
 class TrainingDiverged(ValueError):
-    """The loss became NaN or infinite: the run stopped and its last checkpoint (state.pt) is as it was."""
+    """The loss became NaN or infinite: the run stopped and its last checkpoint (state.pt) is as it was.
+
+    In a batch (`train_many`) the other runs are not stopped by it: a diverged member leaves the batch, the others
+    train to the end and write their files, and then this is raised once for all that diverged.  `results` holds
+    every run's `TrainResult` in the order given, None for a diverged run, so a caller can still report the rest."""
+
+    def __init__(self, message: str, results: Sequence[TrainResult | None] = ()) -> None:
+        super().__init__(message)
+        self.results = list(results)
 
 
 def holds_run(out: str | Path) -> bool:
@@ -270,6 +279,13 @@ def _train_locked(configs: Sequence[TrainConfig], resumes: Sequence[bool], obser
             bar.close()
         for observer in observers:
             observer.close()
+    failed = [r for r in runs if r.failure is not None]
+    if len(failed) == 1 and len(runs) == 1:
+        raise failed[0].failure
+    if failed:
+        raise TrainingDiverged(f"training diverged in {len(failed)} of {len(runs)} runs, which stopped and kept "
+                               f"their last good checkpoints ({'; '.join(str(r.failure) for r in failed)}); the "
+                               f"other runs finished", [r.result for r in runs])
     return [r.result for r in runs]
 
 
@@ -306,6 +322,7 @@ class _Run:
                                   [self.saved["env_rng"]], strict=True):
                 rng.bit_generator.state = state
         self.result: TrainResult | None = None
+        self.failure: TrainingDiverged | None = None
 
     def _rngs(self) -> list[np.random.Generator]:
         return [self.env.np_random] if self.config.envs == 1 else _sub_env_rngs(self.env)
@@ -463,7 +480,10 @@ def _train_batch(runs: list[_Run], observers: Sequence[RunObserver], tensorboard
                     run.steps[i] += 1
                 if losses is not None:
                     if not math.isfinite(losses[k]):
-                        raise run.diverged(float(losses[k]), learner, k)
+                        run.failure = run.diverged(float(losses[k]), learner, k)
+                        learner.members[k].active = False  # its episode in flight is not written
+                        finished = True
+                        continue
                     for slot_losses in run.losses:
                         slot_losses.append(float(losses[k]))
                 for i, info in finals.items():

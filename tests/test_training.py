@@ -12,10 +12,11 @@ import torch
 from cli_helpers import agv
 
 from agv_mujoco.agents import load_policy
+from agv_mujoco.agents.dqn import DQNLearner
 from agv_mujoco.agents.policy import read_checkpoint
 from agv_mujoco.env import AGVEnv
 from agv_mujoco.planning import shortest_path
-from agv_mujoco.training import METRIC_FIELDS, TrainConfig, read_metrics, train, train_many
+from agv_mujoco.training import METRIC_FIELDS, TrainConfig, TrainingDiverged, read_metrics, train, train_many
 
 SMALL_MAP = "S..#..\n.#....\n...#.#\n.#....\n...##.\n.#...G\n"
 
@@ -125,6 +126,38 @@ def test_batched_seeds_resume_exactly(small_map, tmp_path):
     for s in (0, 1):
         assert (tmp_path / "part" / f"s{s}" / "metrics.csv").read_bytes() == (
             tmp_path / "whole" / f"s{s}" / "metrics.csv").read_bytes()
+
+
+def test_a_diverged_seed_leaves_the_batch_and_the_others_train_on(small_map, tmp_path, monkeypatch):
+    """Seed 1's loss turns NaN at its 120th update (injected after the real update, as a diverging network would
+    report it): seed 1 stops with its last good checkpoint and no policy, and seeds 0 and 2 finish with exactly the
+    files they write alone, so one bad seed costs nothing of the others' work."""
+    real_update = DQNLearner.update
+
+    def update_that_diverges(learner, batch=None):
+        losses = real_update(learner, batch)
+        for k, member in enumerate(learner.members):
+            if member.seed == 1 and member.updates == 120:
+                losses[k] = float("nan")
+        return losses
+
+    configs = [TrainConfig(algo="bper", map=small_map, episodes=8, seed=s, out=str(tmp_path / "batch" / f"s{s}"),
+                           checkpoint_every=1) for s in (0, 1, 2)]
+    monkeypatch.setattr(DQNLearner, "update", update_that_diverges)
+    with pytest.raises(TrainingDiverged, match=r"training diverged in 1 of 3 runs") as caught:
+        train_many(configs, progress=False, tensorboard=False)
+    monkeypatch.undo()
+    assert [r is None for r in caught.value.results] == [False, True, False]
+    diverged = tmp_path / "batch" / "s1"
+    state = read_checkpoint(diverged / "state.pt")["learner_state"]
+    assert f"(episode {state['episode']})" in str(caught.value) and 0 < state["episode"] < 8
+    assert len(read_metrics(diverged / "metrics.csv")) == state["episode"] and not (diverged / "policy.pt").exists()
+    for config in (configs[0], configs[2]):
+        alone = replace(config, out=str(tmp_path / "alone" / Path(config.out).name))
+        train(alone, progress=False, tensorboard=False)
+        assert (Path(alone.out) / "metrics.csv").read_bytes() == (Path(config.out) / "metrics.csv").read_bytes()
+        a, b = load_policy(Path(alone.out) / "policy.pt"), load_policy(Path(config.out) / "policy.pt")
+        assert all(torch.equal(t, b.module.state_dict()[key]) for key, t in a.module.state_dict().items())
 
 
 def _goal_observation(map_path: str) -> np.ndarray:

@@ -159,7 +159,7 @@ def _train_seeds(args: argparse.Namespace, config: TrainConfig, outs: list[Path]
     from dataclasses import replace
 
     from agv_mujoco.run_lock import run_lock
-    from agv_mujoco.training import clear_run, train_many
+    from agv_mujoco.training import TrainingDiverged, clear_run, train_many
 
     configs = [replace(config, seed=s, out=str(out)) for s, out in zip(args.seeds, outs, strict=True)]
     with ExitStack() as locks:
@@ -167,7 +167,13 @@ def _train_seeds(args: argparse.Namespace, config: TrainConfig, outs: list[Path]
             locks.enter_context(run_lock(out))
             if args.force:
                 clear_run(out)
-        results = train_many(configs, resume=args.resume, progress=show_progress(args))
+        try:
+            results = train_many(configs, resume=args.resume, progress=show_progress(args))
+        except TrainingDiverged as exc:  # the runs that did not diverge finished: say so, then the one-line error
+            for result in exc.results:
+                if result is not None:
+                    _report(result)
+            raise
     for result in results:
         _report(result)
     return 0
