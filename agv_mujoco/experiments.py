@@ -33,7 +33,7 @@ from agv_mujoco.agents import PRESETS, load_policy
 from agv_mujoco.agents.dqn import BATCH_FIELDS
 from agv_mujoco.atomic import atomic_write, atomic_write_json
 from agv_mujoco.evaluation import evaluate
-from agv_mujoco.training import TrainConfig, read_metrics, train_many
+from agv_mujoco.training import TrainConfig, TrainingDiverged, read_metrics, train_many
 
 ALGOS: tuple[str, ...] = ("bper", "dqn", "ddqn", "dueling", "per")
 PAPER_MAPS: tuple[str, ...] = ("paper-10", "paper-30")
@@ -130,12 +130,18 @@ def execute_batch(specs: Sequence[RunSpec], root: str | Path, until: int | None 
     configs = [TrainConfig(algo=s.algo, map=s.map, episodes=s.episodes if until is None else min(until, s.episodes),
                            seed=s.seed, out=str(d)) for s, d in zip(specs, run_dirs, strict=True)]
     todo = [c for c in configs if not _trained(Path(c.out), c.episodes)]
+    diverged: TrainingDiverged | None = None
     if todo:
         resume = [(Path(c.out) / "state.pt").exists() and _same_run(Path(c.out), c) for c in todo]
-        train_many(todo, resume=resume, progress=False, tensorboard=False)
+        try:
+            train_many(todo, resume=resume, progress=False, tensorboard=False)
+        except TrainingDiverged as exc:  # the batch's other runs finished: evaluate them before saying so
+            diverged = exc
     for spec, config, run_dir in zip(specs, configs, run_dirs, strict=True):
-        if config.episodes == spec.episodes:
+        if config.episodes == spec.episodes and _trained(run_dir, config.episodes):
             _evaluate_missing(spec, run_dir)
+    if diverged is not None:
+        raise diverged
     return [{"spec": asdict(spec), "wall_s": time.perf_counter() - start} for spec in specs]
 
 

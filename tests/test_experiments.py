@@ -8,7 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from agv_mujoco.experiments import MODES, RunSpec, _execute_packed, execute, is_done, plan, run_ray
+from agv_mujoco.agents.dqn import DQNLearner
+from agv_mujoco.experiments import MODES, RunSpec, _execute_packed, execute, execute_batch, is_done, plan, run_ray
+from agv_mujoco.training import TrainingDiverged
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 import reproduce_paper  # noqa: E402
@@ -54,6 +56,23 @@ def test_a_shorter_run_is_extended_not_retrained(tmp_path):
     execute(longer, tmp_path)
     after = (tmp_path / longer.out / "metrics.csv").read_text().splitlines()
     assert len(after) == 1 + 5 and after[:4] == before and is_done(longer, tmp_path)
+
+
+def test_a_diverged_run_does_not_cost_its_batch_mates_their_evaluations(tmp_path, monkeypatch):
+    """Seed 1's loss turns NaN at its first update: the batch's other run still trains, is evaluated and is done;
+    the sweep then hears of the divergence."""
+    real_update = DQNLearner.update
+
+    def update_that_diverges(learner, batch=None):
+        losses = real_update(learner, batch)
+        losses[[k for k, m in enumerate(learner.members) if m.seed == 1]] = float("nan")
+        return losses
+
+    monkeypatch.setattr(DQNLearner, "update", update_that_diverges)
+    specs = [RunSpec("bper", "paper-10", seed, 4, ("paper-10",), 2) for seed in (0, 1)]
+    with pytest.raises(TrainingDiverged, match="1 of 2 runs"):
+        execute_batch(specs, tmp_path)
+    assert is_done(specs[0], tmp_path) and not is_done(specs[1], tmp_path)
 
 
 def test_packed_execution_returns_every_file(tmp_path):
