@@ -239,6 +239,8 @@ CASES = {
     "fleet --json over the map": (["fleet", "--map", "WS/map.txt", "--agvs", "2", "--json", "WS/map.txt"],
                                   "is also the --map input"),
     "fleet --video on the grid": (["fleet", "--video", "WS/f.mp4"], "--video needs --world mujoco"),
+    "fleet --network-only without a policy": (["fleet", "--planner", "pibt", "--network-only"],
+                                              "--network-only needs --policy"),
     "fleet --record under a file": (["fleet", "--world", "mujoco", "--record", "WS/afile/f.mcap"], "is a file"),
     "export --onnx over the policy": (["export", "--policy", "WS/policy.pt", "--onnx", "WS/policy.pt"],
                                       "writing it would destroy that file"),

@@ -12,10 +12,11 @@ from agv_mujoco.fleet import FleetGrid, LearnedPlanner, make_planner, run_grid
 from agv_mujoco.fleet.observation import (
     CHANNELS,
     FLEET_OBS_DIM,
+    channel,
     fleet_heuristic_observations,
     precedence,
 )
-from agv_mujoco.fleet.training import FLEET_ACTIONS, channel, save_fleet_policy, train_fleet_policy
+from agv_mujoco.fleet.training import FLEET_ACTIONS, save_fleet_policy, train_fleet_policy
 from agv_mujoco.layout import Layout
 from agv_mujoco.maps import load_named
 

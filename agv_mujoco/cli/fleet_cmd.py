@@ -41,6 +41,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     how.add_argument("--planner", choices=tuple(PLANNERS), help="a classical planner (default: prioritised)")
     how.add_argument("--policy", type=Path, help="a policy.pt run on every AGV (decentralised): a fleet policy "
                      "(policies/fleet-heuristic-8.pt, it uses the map) or a single-AGV one")
+    parser.add_argument("--network-only", action="store_true",
+                        help="a fleet policy's AGVs act on the network's greedy choice alone, without the right-of-way "
+                             "and unjam rules (docs/fleet.md)")
     parser.add_argument("--steps", type=positive_int, default=1000,
                         help="plan steps (every AGV moves one cell or waits once per step)")
     parser.add_argument("--world", choices=WORLDS, default="grid",
@@ -76,6 +79,12 @@ def summary_lines(report: dict) -> list[str]:
                              "single-AGV shortest path"),
         f"planner time {report['planner_ms_per_step']:.3f} ms per step",
     ]
+    rules = report.get("execution_rules")
+    if rules is not None:
+        changed = rules["changed_actions"]
+        lines.append(f"execution rules (right of way {'on' if rules['right_of_way'] else 'off'}, unjam after "
+                     f"{rules['patience']} steps without progress): changed {changed['right_of_way']} + "
+                     f"{changed['unjam']} of {changed['agv_steps']} AGV actions")
     physical = report.get("mujoco")
     if physical is not None:
         lines.append(
@@ -91,12 +100,15 @@ def summary_lines(report: dict) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     from agv_mujoco.atomic import atomic_write_json
     from agv_mujoco.fleet import LearnedPlanner, make_planner, run_grid
+    from agv_mujoco.fleet.planners.execution_rules import NO_RULES
 
     check_paths(inputs={"--policy": args.policy, "--map": map_file(args.map)},
                 outputs={"--json": args.json, "--record": args.record, "--video": args.video})
     for flag, value in (("--record", args.record), ("--video", args.video)):
         if value is not None and args.world != "mujoco":
             raise CLIError(f"{flag} needs --world mujoco (the grid fleet has no physical scene to show)")
+    if args.network_only and args.policy is None:
+        raise CLIError("--network-only needs --policy (the classical planners have no network)")
     if args.physics and args.world != "mujoco":
         raise CLIError("--physics needs --world mujoco (the grid fleet has no physics)")
     from agv_mujoco.worlds.mujoco import PhysicsConfig
@@ -107,7 +119,8 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     layout = load_map(args.map).sample(np.random.default_rng(args.seed))
-    planner = LearnedPlanner(load_policy_file(args.policy)) if args.policy is not None else make_planner(
+    rules = NO_RULES if args.network_only else None
+    planner = LearnedPlanner(load_policy_file(args.policy), rules) if args.policy is not None else make_planner(
         args.planner or "prioritised")
     run_ = run_grid(layout, args.agvs, planner, args.steps, seed=args.seed, tasks=args.tasks,
                     keep_log=args.world == "mujoco")

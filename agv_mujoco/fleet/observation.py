@@ -40,6 +40,12 @@ OPPOSITE = np.array([1, 0, 3, 2])
 """The move back: up <-> down, left <-> right (action order)."""
 
 
+def channel(obs: np.ndarray, name: str) -> np.ndarray:
+    """(N, 4) bool: one per-move channel of `fleet_heuristic_observations` by its name in `CHANNELS`."""
+    k = CHANNELS.index(name)
+    return obs[:, 6 + 4 * k:10 + 4 * k] > 0.5
+
+
 def neighbour_table(fleet: FleetGrid) -> np.ndarray:
     """(cells, 4) flat index of every cell's free neighbour in action order, -1 for a shelf, a wall or the edge."""
     rows, cols = fleet.rows, fleet.cols

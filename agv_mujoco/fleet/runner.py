@@ -51,5 +51,5 @@ def run_grid(layout: Layout, n: int, planner: Planner, steps: int, seed: int = 0
             cells.append(fleet.cells.copy())
     report = fleet.report(step_seconds)
     report.update({"planner": planner.name, "map": layout.name, "seed": seed, "tasks": fleet.streams.kind,
-                   "planner_ms_per_step": 1000.0 * planning / steps, "world": "grid"})
+                   "planner_ms_per_step": 1000.0 * planning / steps, "world": "grid", **planner.diagnostics()})
     return FleetRun(report, np.array(cells) if keep_log else None, np.array(goals) if keep_log else None, fleet)

@@ -32,12 +32,13 @@ from agv_mujoco.agents.policy import ACTIONS, Policy, save_checkpoint
 from agv_mujoco.fleet.conflicts import N_FLEET_ACTIONS, WAIT
 from agv_mujoco.fleet.grid import FleetGrid
 from agv_mujoco.fleet.observation import (
-    CHANNELS,
     FLEET_OBS_DIM,
     OBSERVATION_KIND,
+    channel,
     fleet_heuristic_observations,
     neighbour_table,
 )
+from agv_mujoco.fleet.planners.execution_rules import NO_RULES
 from agv_mujoco.fleet.planners.learned import LearnedPlanner
 from agv_mujoco.fleet.runner import run_grid
 from agv_mujoco.fleet.tasks import TaskKind
@@ -47,12 +48,6 @@ FLEET_ACTIONS = (*ACTIONS, "wait")
 VALIDATION_SEEDS = (1000, 1001, 1002)
 VALIDATION_STEPS = 400
 MAX_CONFLICT_RATE = 0.5
-
-
-def channel(obs: np.ndarray, name: str) -> np.ndarray:
-    """(N, 4) bool: one per-move channel of `fleet_heuristic_observations` by its name in `CHANNELS`."""
-    k = CHANNELS.index(name)
-    return obs[:, 6 + 4 * k:10 + 4 * k] > 0.5
 
 
 @dataclass(frozen=True)
@@ -100,8 +95,8 @@ def fleet_learner_config(**overrides) -> DQNConfig:
 
 def validate(learner: DQNLearner, layout: Layout, agvs: int, tasks: TaskKind) -> tuple[int, float]:
     """Greedy tasks completed and conflicts per 1000 AGV-steps of the learner's current weights on the validation
-    seeds (the planner `agv fleet --policy` runs)."""
-    planner = LearnedPlanner(policy_of(learner))
+    seeds, the network alone (`NO_RULES`: the selection judges what was learned, not the execution rules)."""
+    planner = LearnedPlanner(policy_of(learner), NO_RULES)
     reports = [run_grid(layout, agvs, planner, VALIDATION_STEPS, seed=s, tasks=tasks).report for s in VALIDATION_SEEDS]
     return (sum(r["tasks_completed"] for r in reports),
             float(np.mean([r["conflicts_per_1000_agv_steps"] for r in reports])))

@@ -1,15 +1,18 @@
-"""Fleet planners by name: ``prioritised`` (space-time reservations), ``pibt``, ``random``, and ``learned`` (a
-single-AGV policy file on every AGV, chosen with `--policy`)."""
+"""Fleet planners by name: ``prioritised`` (space-time reservations), ``pibt``, ``inheritance`` (a decentralised
+rule on the fleet observation, the learned fleet policy's baseline), ``random``, and ``learned`` (a policy file on
+every AGV, chosen with `--policy`)."""
 
 from __future__ import annotations
 
 from agv_mujoco.fleet.planners.base import Planner
+from agv_mujoco.fleet.planners.inheritance import InheritancePlanner
 from agv_mujoco.fleet.planners.learned import LearnedPlanner
 from agv_mujoco.fleet.planners.pibt import PIBTPlanner
 from agv_mujoco.fleet.planners.prioritised import PrioritisedPlanner
 from agv_mujoco.fleet.planners.random_moves import RandomPlanner
 
-PLANNERS: dict[str, type[Planner]] = {"prioritised": PrioritisedPlanner, "pibt": PIBTPlanner, "random": RandomPlanner}
+PLANNERS: dict[str, type[Planner]] = {"prioritised": PrioritisedPlanner, "pibt": PIBTPlanner,
+                                      "inheritance": InheritancePlanner, "random": RandomPlanner}
 """Planners that need no file; the learned one is built from a policy with `LearnedPlanner(load_policy(path))`."""
 
 
@@ -19,5 +22,5 @@ def make_planner(name: str) -> Planner:
     return PLANNERS[name]()
 
 
-__all__ = ["PLANNERS", "LearnedPlanner", "PIBTPlanner", "Planner", "PrioritisedPlanner", "RandomPlanner",
-           "make_planner"]
+__all__ = ["PLANNERS", "InheritancePlanner", "LearnedPlanner", "PIBTPlanner", "Planner", "PrioritisedPlanner",
+           "RandomPlanner", "make_planner"]

@@ -26,6 +26,10 @@ class Planner(ABC):
     def plan(self, fleet: FleetGrid) -> np.ndarray:
         """(N,) actions for the next step."""
 
+    def diagnostics(self) -> dict:
+        """What the planner has to add to a run's report (e.g. how often a rule overrode a policy)."""
+        return {}
+
 
 def move_table(layout: Layout) -> list[list[tuple[int, int]]]:
     """For every flat cell, the (action, neighbour cell) pairs of its free 4-neighbours, in action order."""

@@ -2,7 +2,9 @@
 
 A *fleet policy* (trained by `agv_mujoco.fleet.training`, its file's ``meta["fleet_observation"]`` naming the
 observation) acts on `fleet_heuristic_observations`, which holds the map's distance field (named wherever its figures
-appear), and may also wait (a fifth output).  A *single-AGV policy* acts on the MDP's observation as follows.
+appear), and may also wait (a fifth output).  Its AGVs follow `ExecutionRules` around the greedy choice (the right
+of way and unjamming, `agv_mujoco.fleet.planners.execution_rules`; `NO_RULES` runs the network alone).  A
+*single-AGV policy* acts on the MDP's observation as follows.
 
 Each AGV acts on its own observation, built exactly as in the single-AGV MDP (Eq. 2, the policy's observation kind
 and extension), in which another AGV reads as an obstacle: a neighbour value of -1 and, for the LiDAR kinds, a cell
@@ -21,6 +23,13 @@ from agv_mujoco.fleet.conflicts import WAIT
 from agv_mujoco.fleet.grid import FleetGrid
 from agv_mujoco.fleet.observation import OBSERVATION_KIND, fleet_heuristic_observations, neighbour_table
 from agv_mujoco.fleet.planners.base import Planner
+from agv_mujoco.fleet.planners.execution_rules import (
+    ExecutionRules,
+    ProgressClock,
+    RuleCounts,
+    right_of_way_mask,
+    unjam,
+)
 from agv_mujoco.memory import EpisodeMemory
 from agv_mujoco.scan import Scan, beam_angles, cast_on_grid
 
@@ -79,19 +88,32 @@ class TaskMemories:
 class LearnedPlanner(Planner):
     name = "learned"
 
-    def __init__(self, policy) -> None:
+    def __init__(self, policy, rules: ExecutionRules | None = None) -> None:
+        """`rules`: what a fleet policy's AGVs do around the greedy choice (default `ExecutionRules()`); a
+        single-AGV policy has no fleet channels to read them from and runs without."""
         self.policy = policy
         self.mdp_config = mdp.MDPConfig(**policy.mdp)
         kind = policy.meta.get("fleet_observation")
         if kind not in (None, OBSERVATION_KIND):
             raise ValueError(f"the policy acts on a fleet observation {kind!r} this version does not know")
         self.fleet_policy = kind == OBSERVATION_KIND
+        self.rules = (rules or ExecutionRules()) if self.fleet_policy else None
         self._table: np.ndarray | None = None
         self._memories = TaskMemories(self.mdp_config)
+        self.rule_counts = RuleCounts()
 
     def reset(self, fleet: FleetGrid, seed: int) -> None:
         self._table = neighbour_table(fleet) if self.fleet_policy else None
         self._memories = TaskMemories(self.mdp_config)
+        self._clock = ProgressClock()
+        self._rng = np.random.default_rng(seed)
+        self.rule_counts = RuleCounts()
+
+    def diagnostics(self) -> dict:
+        if self.rules is None:
+            return {}
+        return {"execution_rules": {"right_of_way": self.rules.right_of_way, "patience": self.rules.patience,
+                                    "changed_actions": self.rule_counts.as_dict()}}
 
     def observations(self, fleet: FleetGrid) -> np.ndarray:
         """Every AGV's observation: the fleet observation for a fleet policy, else the policy's own MDP's."""
@@ -109,5 +131,23 @@ class LearnedPlanner(Planner):
         allowed = obs[:, 2:6] != -1
         if q.shape[1] > WAIT:  # a fleet policy may also wait, always
             allowed = np.concatenate([allowed, np.ones((len(obs), q.shape[1] - WAIT), dtype=bool)], axis=1)
+        greedy = self._greedy(q, allowed)
+        if self.rules is None:
+            return greedy
+        actions = greedy
+        if self.rules.right_of_way:
+            allowed[:, :WAIT] &= right_of_way_mask(obs)
+            actions = self._greedy(q, allowed)
+            self.rule_counts.right_of_way += int((actions != greedy).sum())
+        stuck = self._clock.tick(fleet.goals, fleet.goal_distances())
+        if self.rules.patience is not None:
+            chosen = actions
+            actions = unjam(obs, chosen, stuck >= self.rules.patience, self._rng)
+            self.rule_counts.unjam += int((actions != chosen).sum())
+        self.rule_counts.agv_steps += len(actions)
+        return actions
+
+    @staticmethod
+    def _greedy(q: np.ndarray, allowed: np.ndarray) -> np.ndarray:
         actions = np.argmax(np.where(allowed, q, -np.inf), axis=1)
         return np.where(allowed.any(axis=1), actions, WAIT)
