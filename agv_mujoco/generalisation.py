@@ -32,6 +32,10 @@ from agv_mujoco.mdp import MDPConfig
 HELD_OUT_KEY = 20_261_115
 """First entropy word of every held-out layout's seed sequence (never a training seed's)."""
 
+SPLITS = {"held-out": HELD_OUT_KEY, "validation": HELD_OUT_KEY + 1}
+"""The reported set and a validation set of the same families and sizes but other layouts, on which training
+choices (which run, which checkpoint) are made, so that the reported figures are not the ones that chose them."""
+
 FAMILIES = ("warehouse", "random", "utrap", "maze")
 
 
@@ -58,11 +62,11 @@ SET = {
 }
 
 
-def held_out_layouts(family: str, per_size: int = 10) -> list[Layout]:
-    """`per_size` layouts of each size of `family`, always the same ones."""
+def held_out_layouts(family: str, per_size: int = 10, split: str = "held-out") -> list[Layout]:
+    """`per_size` layouts of each size of `family` in `split` (SPLITS), always the same ones."""
     spec = SET[family]
     index = FAMILIES.index(family)
-    return [spec.draw(side, np.random.default_rng([HELD_OUT_KEY, index, side, i]))
+    return [spec.draw(side, np.random.default_rng([SPLITS[split], index, side, i]))
             for side in spec.sizes for i in range(per_size)]
 
 
@@ -82,9 +86,10 @@ def contenders(policy: Policy | None, mdp: MDPConfig) -> list[tuple[str, Any, bo
 
 
 def evaluate_family(actor: Any, family: str, tasks: int, seed: int, loop_memory: bool, per_size: int = 10,
-                    world: str = "grid", world_options: dict[str, Any] | None = None) -> dict[str, Any]:
-    """One policy or baseline on one held-out family."""
-    source = LayoutSource(f"held-out {family}", layouts=tuple(held_out_layouts(family, per_size)))
+                    world: str = "grid", world_options: dict[str, Any] | None = None,
+                    split: str = "held-out") -> dict[str, Any]:
+    """One policy or baseline on one family of the held-out (or validation) set."""
+    source = LayoutSource(f"{split} {family}", layouts=tuple(held_out_layouts(family, per_size, split)))
     spec = SET[family]
     return evaluate(actor, source, tasks=tasks, seed=seed, task=spec.task, loop_memory=loop_memory, world=world,
                     world_options=world_options)

@@ -7,9 +7,12 @@ planner (A* on what the LiDAR has shown, replanned every step) and A* on the ful
 faces the same layouts and tasks.
 
     python scripts/eval_generalist.py [--policy policies/agv-generalist.pt] [--tasks 200] [--per-size 10]
-        [--families warehouse,random,utrap,maze] [--json out.json]
+        [--families warehouse,random,utrap,maze] [--split held-out|validation] [--learned-only] [--json out.json]
 
-Without --policy only the baselines run (with the generalist preset's observation, "memory").
+Without --policy only the baselines run (with the generalist preset's observation, "memory").  `--split validation`
+evaluates on the validation layouts (same families and sizes, other seeds), where training choices are made;
+`--learned-only` runs only the learned policy's two columns, greedy and with loop memory (the baselines' columns do not
+depend on the policy: they are the same for every policy of one observation kind and episode cap).
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from pathlib import Path
 
 from agv_mujoco.agents import load_policy
 from agv_mujoco.agents.presets import PRESET_MDP
-from agv_mujoco.generalisation import FAMILIES, contenders, evaluate_family, table
+from agv_mujoco.generalisation import FAMILIES, SPLITS, contenders, evaluate_family, table
 from agv_mujoco.mdp import MDPConfig
 
 
@@ -33,6 +36,8 @@ def main() -> int:
     parser.add_argument("--per-size", type=int, default=10, help="held-out layouts per map size (default 10)")
     parser.add_argument("--families", default=",".join(FAMILIES), help="comma-separated subset of the families")
     parser.add_argument("--seed", type=int, default=0, help="the evaluation env's seed (draws the tasks)")
+    parser.add_argument("--split", choices=tuple(SPLITS), default="held-out", help="which layouts (default held-out)")
+    parser.add_argument("--learned-only", action="store_true", help="only the learned policy's columns (needs --policy)")
     parser.add_argument("--json", type=Path, help="write every family's summary here")
     args = parser.parse_args()
     families = [f for f in args.families.split(",") if f]
@@ -40,6 +45,9 @@ def main() -> int:
     if unknown or args.tasks < 1 or args.per_size < 1:
         problem = f"unknown families {unknown}" if unknown else "--tasks and --per-size must be at least 1"
         print(f"eval_generalist: {problem}", file=sys.stderr)
+        return 2
+    if args.learned_only and args.policy is None:
+        print("eval_generalist: --learned-only needs --policy", file=sys.stderr)
         return 2
     if args.policy is not None and not args.policy.is_file():
         print(f"eval_generalist: --policy: no such file {args.policy}", file=sys.stderr)
@@ -51,8 +59,8 @@ def main() -> int:
     start = time.perf_counter()
     for family in families:
         results[family] = {}
-        for label, actor, memory in contenders(policy, mdp):
-            report = evaluate_family(actor, family, args.tasks, args.seed, memory, args.per_size)
+        for label, actor, memory in contenders(policy, mdp)[:2 if args.learned_only else None]:
+            report = evaluate_family(actor, family, args.tasks, args.seed, memory, args.per_size, split=args.split)
             report.pop("episodes")
             results[family][label] = report
         print(f"{family}: done ({time.perf_counter() - start:.0f} s)", file=sys.stderr, flush=True)

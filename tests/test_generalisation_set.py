@@ -31,3 +31,15 @@ def test_table_has_one_row_per_family_and_names_the_extra_information() -> None:
     lines = table({"maze": {"bug2": row, "mapping": row}}, ["maze"])
     assert lines[1].startswith("maze") and "1.000 / 1.00" in lines[1]
     assert "true cell" in lines[-1]
+
+
+def test_validation_layouts_are_other_layouts_of_the_same_families() -> None:
+    for family in FAMILIES:
+        held = held_out_layouts(family, per_size=3)
+        validation = held_out_layouts(family, per_size=3, split="validation")
+        assert validation == held_out_layouts(family, per_size=3, split="validation")
+        assert [layout.rows for layout in validation] == [layout.rows for layout in held]
+        held_grids = {(layout.shape, layout.obstacles.tobytes()) for layout in held}
+        same = sum((v.shape, v.obstacles.tobytes()) in held_grids for v in validation)
+        # The warehouse generator has few shelf plans per size (all 10x10 ones are alike): only its tasks differ.
+        assert same == 0 if family != "warehouse" else same < len(validation)
