@@ -37,7 +37,7 @@ def main() -> int:
     parser.add_argument("--families", default=",".join(FAMILIES), help="comma-separated subset of the families")
     parser.add_argument("--seed", type=int, default=0, help="the evaluation env's seed (draws the tasks)")
     parser.add_argument("--split", choices=tuple(SPLITS), default="held-out", help="which layouts (default held-out)")
-    parser.add_argument("--learned-only", action="store_true", help="only the learned policy's columns (needs --policy)")
+    parser.add_argument("--learned-only", action="store_true", help="only the learned policy's columns (with --policy)")
     parser.add_argument("--json", type=Path, help="write every family's summary here")
     args = parser.parse_args()
     families = [f for f in args.families.split(",") if f]
