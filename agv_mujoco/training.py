@@ -125,8 +125,10 @@ class TrainResult:
 
 
 def _fmt(value: Any) -> str:
+    """A metrics.csv cell that `read_metrics` reads back: a NumPy float is written as the plain float it is (its own
+    repr is ``np.float64(...)``, which an earlier writer let into files that could then not be resumed)."""
     if isinstance(value, float):
-        return "nan" if math.isnan(value) else repr(round(value, 6))
+        return "nan" if math.isnan(value) else repr(round(float(value), 6))
     return str(value)
 
 

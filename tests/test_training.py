@@ -16,7 +16,7 @@ from agv_mujoco.agents.dqn import DQNLearner
 from agv_mujoco.agents.policy import read_checkpoint
 from agv_mujoco.env import AGVEnv
 from agv_mujoco.planning import shortest_path
-from agv_mujoco.training import METRIC_FIELDS, TrainConfig, TrainingDiverged, read_metrics, train, train_many
+from agv_mujoco.training import METRIC_FIELDS, TrainConfig, TrainingDiverged, _RunFiles, read_metrics, train, train_many
 
 SMALL_MAP = "S..#..\n.#....\n...#.#\n.#....\n...##.\n.#...G\n"
 
@@ -158,6 +158,19 @@ def test_a_diverged_seed_leaves_the_batch_and_the_others_train_on(small_map, tmp
         assert (Path(alone.out) / "metrics.csv").read_bytes() == (Path(config.out) / "metrics.csv").read_bytes()
         a, b = load_policy(Path(alone.out) / "policy.pt"), load_policy(Path(config.out) / "policy.pt")
         assert all(torch.equal(t, b.module.state_dict()[key]) for key, t in a.module.state_dict().items())
+
+
+def test_metrics_rows_of_numpy_floats_read_back(tmp_path):
+    """A NumPy float in a metrics row (np.float64's repr is "np.float64(...)") is written as the plain number, so
+    `read_metrics`, which a resume needs, reads the file back."""
+    files = _RunFiles(tmp_path, 0, tensorboard=False)
+    row = {name: 0 for name in METRIC_FIELDS} | {"return": np.float64(-134.7248581), "tau": np.float64("nan"),
+                                                 "epsilon": np.float64(0.99)}
+    files.write(row, 1.0, 100.0)
+    files.close()
+    back = read_metrics(tmp_path / "metrics.csv")[0]
+    assert back["return"] == -134.724858 and back["epsilon"] == 0.99 and np.isnan(back["tau"])
+    assert "np." not in (tmp_path / "metrics.csv").read_text()
 
 
 def _goal_observation(map_path: str) -> np.ndarray:
