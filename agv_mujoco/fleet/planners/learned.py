@@ -139,8 +139,8 @@ class LearnedPlanner(Planner):
             allowed[:, :WAIT] &= right_of_way_mask(obs)
             actions = self._greedy(q, allowed)
             self.rule_counts.right_of_way += int((actions != greedy).sum())
-        stuck = self._clock.tick(fleet.goals, fleet.goal_distances())
         if self.rules.patience is not None:
+            stuck = self._clock.tick(fleet.goals, fleet.goal_distances())
             chosen = actions
             actions = unjam(obs, chosen, stuck >= self.rules.patience, self._rng)
             self.rule_counts.unjam += int((actions != chosen).sum())
