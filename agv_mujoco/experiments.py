@@ -131,14 +131,16 @@ def execute_batch(specs: Sequence[RunSpec], root: str | Path, until: int | None 
                            seed=s.seed, out=str(d)) for s, d in zip(specs, run_dirs, strict=True)]
     todo = [c for c in configs if not _trained(Path(c.out), c.episodes)]
     diverged: TrainingDiverged | None = None
+    stopped: set[str] = set()
     if todo:
         resume = [(Path(c.out) / "state.pt").exists() and _same_run(Path(c.out), c) for c in todo]
         try:
             train_many(todo, resume=resume, progress=False, tensorboard=False)
         except TrainingDiverged as exc:  # the batch's other runs finished: evaluate them before saying so
             diverged = exc
+            stopped = {c.out for c, result in zip(todo, exc.results, strict=True) if result is None}
     for spec, config, run_dir in zip(specs, configs, run_dirs, strict=True):
-        if config.episodes == spec.episodes and _trained(run_dir, config.episodes):
+        if config.episodes == spec.episodes and config.out not in stopped:
             _evaluate_missing(spec, run_dir)
     if diverged is not None:
         raise diverged

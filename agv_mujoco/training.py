@@ -283,7 +283,7 @@ def _train_locked(configs: Sequence[TrainConfig], resumes: Sequence[bool], obser
             observer.close()
     failed = [r for r in runs if r.failure is not None]
     if len(failed) == 1 and len(runs) == 1:
-        raise failed[0].failure
+        raise TrainingDiverged(str(failed[0].failure), [None])
     if failed:
         raise TrainingDiverged(f"training diverged in {len(failed)} of {len(runs)} runs, which stopped and kept "
                                f"their last good checkpoints ({'; '.join(str(r.failure) for r in failed)}); the "

@@ -73,6 +73,9 @@ def test_a_diverged_run_does_not_cost_its_batch_mates_their_evaluations(tmp_path
     with pytest.raises(TrainingDiverged, match="1 of 2 runs"):
         execute_batch(specs, tmp_path)
     assert is_done(specs[0], tmp_path) and not is_done(specs[1], tmp_path)
+    with pytest.raises(TrainingDiverged, match="training diverged: the loss is"):  # a batch of that run alone
+        execute_batch(specs[1:], tmp_path / "alone")
+    assert not is_done(specs[1], tmp_path / "alone")
 
 
 def test_packed_execution_returns_every_file(tmp_path):
