@@ -34,7 +34,7 @@ from agv_mujoco.vector_env import GridVectorEnv
 
 BUMP_WINDOW = 20
 EVAL_ENVS = 64
-"""Greedy grid-world episodes run this many at a time (`evaluate(envs=...)`); the report does not depend on it."""
+"""A policy's grid-world episodes run this many at a time (`evaluate(envs=...)`); the report does not depend on it."""
 
 
 class LoopMemory:
@@ -96,12 +96,14 @@ def evaluate(policy: Policy | Baseline, map_spec: str | Layout, tasks: int = 500
     the one-by-one loop; it is told about each episode's env (`Baseline.start_episode`) and has no Q-values to
     record.
 
-    Greedy episodes of a policy on the grid world run `envs` at a time in one `GridVectorEnv` (batched Q-values,
-    one vector step for all); the report is the same as running them one by one (`envs=1`), because the tasks are
-    drawn in the same order from the same seed and greedy acting is deterministic.  Softmax acting, baselines,
-    observers (recording) and the physical world run episode by episode in `AGVEnv`: softmax episodes (and the
-    random baseline) draw their actions from one random stream in episode order, and episode k's first draw
-    depends on how long the k - 1 earlier ones ran, so they cannot run side by side and keep their results.
+    Episodes of a policy on the grid world run `envs` at a time in one `GridVectorEnv` (batched Q-values, one
+    vector step for all); the report is the same as running them one by one (`envs=1`), because the tasks are
+    drawn in the same order from the same seed, greedy acting is deterministic, and each softmax episode draws its
+    actions from its own random stream, `episode_stream(seed, k)`, whichever loop runs it.  Baselines, observers
+    (recording) and the physical world run episode by episode in `AGVEnv` (with the same per-episode streams for a
+    policy's softmax episodes, so a recorded or physical run samples as the batched grid run does).
+    Decision: the random baseline keeps the one stream `np.random.default_rng([seed, 1])` in episode order that its
+    documented figures were measured with; it always runs one by one, so nothing asks it to change.
     """
     if loop_memory and mode != "greedy":
         raise ValueError("loop memory is an option of greedy acting (mode='greedy')")
@@ -114,13 +116,20 @@ def evaluate(policy: Policy | Baseline, map_spec: str | Layout, tasks: int = 500
     tau_used = (policy.tau if tau is None else tau) if mode == "softmax" else None
     settings = {"map": str(map_spec), "world": world, "task": task, "mode": mode, "tau": tau_used,
                 "loop_memory": loop_memory, "seed": seed}
-    batched = world == "grid" and mode == "greedy" and not observers and not isinstance(policy, Baseline)
+    batched = world == "grid" and not observers and not isinstance(policy, Baseline)
     if batched and envs > 1:
-        episodes, cap = _evaluate_batched(policy, resolve(map_spec), tasks, seed, task, config, loop_memory, envs)
+        episodes, cap = _evaluate_batched(policy, resolve(map_spec), tasks, seed, mode, tau_used, task, config,
+                                          loop_memory, envs)
     else:
         episodes, cap = _evaluate_one_by_one(policy, map_spec, tasks, seed, mode, world, task, observers,
                                              world_options, tau_used, loop_memory, config)
     return report(episodes, {**settings, "cap": cap})
+
+
+def episode_stream(seed: int, episode: int) -> np.random.Generator:
+    """The random stream of a policy's softmax episode `episode`: its own, so that episodes can run side by side
+    (in any order, any batch size) and still draw what they would one after another."""
+    return np.random.default_rng([seed, 1, episode])
 
 
 def _episode_record(layout: Layout, map_name: str, success: bool, steps: int, optimal: int | None,
@@ -134,15 +143,19 @@ def _evaluate_one_by_one(policy: Policy | Baseline, map_spec: str | Layout, task
                          world: str, task: TaskMode, observers: Sequence[RunObserver],
                          world_options: dict[str, Any] | None, tau: float | None, loop_memory: bool,
                          config: MDPConfig) -> tuple[list[dict], int]:
-    """Episodes in one `AGVEnv`, one after another, each step reported to the observers."""
+    """Episodes in one `AGVEnv`, one after another, each step reported to the observers.  A baseline draws from
+    one stream in episode order (its documented figures), a policy from each episode's `episode_stream`."""
     env = AGVEnv(map_spec, world=world, mdp_config=config, task=task, world_options=world_options)
-    rng = np.random.default_rng([seed, 1])
+    baseline_rng = np.random.default_rng([seed, 1])
     episodes = []
     try:
         for episode in range(tasks):
             obs, info = env.reset(seed=seed if episode == 0 else None)
             if isinstance(policy, Baseline):
                 policy.start_episode(env)
+                rng = baseline_rng
+            else:
+                rng = episode_stream(seed, episode)
             for observer in observers:
                 observer.on_episode_start(episode, env)
             steps, blocked_tail, episode_return, done = 0, 0, 0.0, False
@@ -177,10 +190,11 @@ def _evaluate_one_by_one(policy: Policy | Baseline, map_spec: str | Layout, task
     return episodes, env.max_steps
 
 
-def _evaluate_batched(policy: Policy, source: LayoutSource, tasks: int, seed: int, task: TaskMode,
-                      config: MDPConfig, loop_memory: bool, envs: int) -> tuple[list[dict], int]:
-    """Greedy episodes `envs` at a time in a `GridVectorEnv`.  The episodes are drawn up front from the generator
-    `AGVEnv.reset(seed=seed)` would seed, in the same order, and handed to the sub-envs as they free up."""
+def _evaluate_batched(policy: Policy, source: LayoutSource, tasks: int, seed: int, mode: ActMode, tau: float | None,
+                      task: TaskMode, config: MDPConfig, loop_memory: bool, envs: int) -> tuple[list[dict], int]:
+    """Episodes `envs` at a time in a `GridVectorEnv`.  The episodes are drawn up front from the generator
+    `AGVEnv.reset(seed=seed)` would seed, in the same order, and handed to the sub-envs as they free up; a sub-env
+    samples softmax actions from its current episode's `episode_stream` through `Policy.choose` (`act`'s rule)."""
     rng = np.random.default_rng(seed)  # what gymnasium's seeding gives AGVEnv for reset(seed=seed)
     layouts = [episode_layout(source, task, rng) for _ in range(tasks)]
     caps = [episode_cap(layout, config) for layout in layouts]
@@ -193,12 +207,19 @@ def _evaluate_batched(policy: Policy, source: LayoutSource, tasks: int, seed: in
     moved = np.zeros((n, max(caps) + 1), dtype=bool)
     cells[:, 0], moved[:, 0] = info["cell"], True
     episode_of, next_task, blocked_tail = np.arange(n), n, np.zeros(n, dtype=np.int64)
+    streams = [episode_stream(seed, k) for k in range(n)] if mode == "softmax" else []
     active = np.ones(n, dtype=bool)
     episodes: list[dict | None] = [None] * tasks
     while active.any():
         q = policy.q_values(obs)
         allowed = policy.allowed(obs)
-        actions = memory.choose(info["cell"], q, allowed) if memory else np.argmax(masked(q, allowed), axis=1)
+        if memory is not None:
+            actions = memory.choose(info["cell"], q, allowed)
+        elif mode == "greedy":
+            actions = np.argmax(masked(q, allowed), axis=1)
+        else:  # a finished sub-env's draws come from its spent stream, which no episode reads again
+            actions = np.array([policy.choose(q[i], None if allowed is None else allowed[i], mode, streams[i], tau)
+                                for i in range(n)])
         obs, _, terminated, truncated, info = vector.step(actions)
         live = np.flatnonzero(active)
         cells[live, info["step"][live]] = info["cell"][live]
@@ -220,8 +241,10 @@ def _evaluate_batched(policy: Policy, source: LayoutSource, tasks: int, seed: in
             next_task += len(restart)
             obs, info = vector.reset(options={"reset_mask": mask, "layouts": [layouts[k] for k in episode_of[restart]]})
             cells[restart, 0], moved[restart, 0], blocked_tail[restart] = info["cell"][restart], True, 0
-            if memory is not None:
-                for i in restart:
+            for i in restart:
+                if streams:
+                    streams[i] = episode_stream(seed, int(episode_of[i]))
+                if memory is not None:
                     memory.forget(i)
     return episodes, caps[-1]
 

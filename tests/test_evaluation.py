@@ -122,16 +122,20 @@ def test_shipped_policies_load_and_reach_the_goal(capsys):
     assert "success rate  1.000" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize(("policy_name", "map_spec", "task", "loop_memory"), [
-    ("bper-paper10.pt", "paper-10", "fixed", False),
-    ("bper-paper10.pt", "paper-10", "random", False),
-    ("bper-paper10-6d.pt", "paper-10", "random", True),
-    ("bper-paper10-random.pt", "paper-10", "random", False),
-    ("bper-random10.pt", "random:10x10", "fixed", True),
-    ("bper-random10.pt", "mixed sizes", "random", False),
+@pytest.mark.parametrize(("policy_name", "map_spec", "task", "mode", "loop_memory"), [
+    ("bper-paper10.pt", "paper-10", "fixed", "greedy", False),
+    ("bper-paper10.pt", "paper-10", "random", "greedy", False),
+    ("bper-paper10-6d.pt", "paper-10", "random", "greedy", True),
+    ("bper-paper10-random.pt", "paper-10", "random", "greedy", False),
+    ("bper-random10.pt", "random:10x10", "fixed", "greedy", True),
+    ("bper-random10.pt", "mixed sizes", "random", "greedy", False),
+    ("bper-paper10.pt", "paper-10", "fixed", "softmax", False),
+    ("bper-paper10-6d.pt", "paper-10", "random", "softmax", False),
+    ("bper-random10.pt", "mixed sizes", "random", "softmax", False),
 ])
-def test_batched_evaluation_reports_what_one_by_one_does(policy_name, map_spec, task, loop_memory):
-    """Greedy grid episodes side by side in a GridVectorEnv: the same tasks, paths and report as one at a time."""
+def test_batched_evaluation_reports_what_one_by_one_does(policy_name, map_spec, task, mode, loop_memory):
+    """Grid episodes side by side in a GridVectorEnv: the same tasks, paths and report as one at a time, greedy
+    or sampled (each softmax episode has its own random stream)."""
     from pathlib import Path
 
     from agv_mujoco.agents import load_policy
@@ -142,8 +146,12 @@ def test_batched_evaluation_reports_what_one_by_one_does(policy_name, map_spec, 
     if map_spec == "mixed sizes":
         map_spec = LayoutSource("mixed", layouts=(random_layout(6, 9, seed=1), warehouse_layout(14, 12, seed=2),
                                                   random_layout(10, 10, seed=3)))
-    kwargs = {"tasks": 40, "seed": 5, "task": task, "loop_memory": loop_memory}
+    kwargs = {"tasks": 40, "seed": 5, "task": task, "mode": mode, "loop_memory": loop_memory}
     one_by_one = evaluate(policy, map_spec, envs=1, **kwargs)
     batched = evaluate(policy, map_spec, envs=7, **kwargs)
+    assert batched["episodes"] == one_by_one["episodes"]
     assert batched == one_by_one
+    if mode == "softmax":  # it really sampled: on the same tasks it takes paths that greedy acting does not
+        greedy = evaluate(policy, map_spec, envs=7, **(kwargs | {"mode": "greedy"}))
+        assert [e["path"] for e in batched["episodes"]] != [e["path"] for e in greedy["episodes"]]
     assert len({(tuple(e["start"]), tuple(e["goal"])) for e in batched["episodes"]}) > (1 if task == "random" else 0)

@@ -72,8 +72,12 @@ class Policy:
         if obs.shape[-1] != obs_dim:
             raise ValueError(f"this policy takes {obs_dim}-D observations, got {obs.shape[-1]}-D; "
                              "build the env with the policy's MDP settings (`policy.mdp`)")
-        q = self.q_values(obs)
-        allowed = self.allowed(obs)
+        return self.choose(self.q_values(obs), self.allowed(obs), mode, rng, tau)
+
+    def choose(self, q: np.ndarray, allowed: np.ndarray | None, mode: ActMode = "greedy",
+               rng: np.random.Generator | None = None, tau: float | None = None) -> int:
+        """`act`'s rule on one observation's Q-values ``(n_actions,)`` and allowed mask, already computed: batched
+        evaluation computes them for many episodes in one call and then picks each episode's action here."""
         if mode == "greedy":
             return int(np.argmax(masked(q, allowed)))
         if mode == "softmax":
