@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from bench_train import bench_sb3
+from bench_train import bench_sb3, require_sb3
 
 from agv_mujoco.agents import load_policy
 from agv_mujoco.agents.policy import read_checkpoint
@@ -87,6 +87,7 @@ def main() -> None:
     parser.add_argument("--sb3-steps", type=int, default=6000, help="env steps of the SB3 run")
     parser.add_argument("--determinism", action="store_true", help="repeat the batched run and compare its files")
     args = parser.parse_args()
+    require_sb3()
     configure_cpu()
     with tempfile.TemporaryDirectory() as root:
         configs = [TrainConfig(algo=args.algo, map=args.map, episodes=args.episodes, seed=s,

@@ -15,7 +15,9 @@ each pair and the ratio of the summed rates.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import os
+import sys
 import tempfile
 import time
 
@@ -29,6 +31,13 @@ def bench_ours(map_spec: str, episodes: int, seed: int) -> tuple[int, float]:
         result = train(TrainConfig(algo="bper", map=map_spec, episodes=episodes, seed=seed, out=out),
                        progress=False, tensorboard=False)
     return result.env_steps, result.wall_s
+
+
+def require_sb3() -> None:
+    """Stop before any work when the peer is missing: one line, exit 2 (the benchmark is a ratio against it)."""
+    if importlib.util.find_spec("stable_baselines3") is None:
+        print("the peer Stable-Baselines3 is not installed: pip install -e '.[bench]'", file=sys.stderr)
+        raise SystemExit(2)
 
 
 def bench_sb3(map_spec: str, steps: int, seed: int) -> float:
@@ -51,6 +60,7 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--repeats", type=int, default=1)
     args = parser.parse_args()
+    require_sb3()
     torch.set_num_threads(1)
     print(f"{'learner':<28}{'env steps':>10}{'seconds':>10}{'steps/s':>10}")
     totals = {"ours": [0, 0.0], "sb3": [0, 0.0]}

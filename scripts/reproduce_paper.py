@@ -5,6 +5,11 @@ greedy and softmax acting, plus the generalisation runs (trained on random:10x10
 and warehouse:20x30 layouts).  Runs go to local processes (--workers, default the CPU count) or to a Ray cluster
 (--ray ADDRESS, needs the optional extra agv-mujoco[ray]).  Locally, runs of one map whose learners share a network
 shape train as one batched learner per process (up to --max-batch runs: `agv_mujoco.experiments.batches`).
+Why 20 by default: a member-step costs less the more members share a tick (`python scripts/bench_sweep.py --map
+paper-30 --seeds K --episodes 3`, load ~2.4: 2 876 summed env steps/s at K = 10, 3 792 at K = 20, i.e. 0.35 and
+0.26 ms per member-step), and one K = 20 paper-30 batch on one worker takes about as long as all the other batches
+on the other (docs/results/README.md).  A member's results do not depend on its batch-mates, so this moves time,
+not figures.
 Finished runs are skipped on a re-run; interrupted ones resume from their last checkpoint.  Figures and
 tables/markdown go to --docs.
 
@@ -43,9 +48,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser.add_argument("--no-general", action="store_true", help="skip the generalisation runs (random layouts)")
     parser.add_argument("--quick", action="store_true", help=f"tiny budgets {QUICK} unless given explicitly")
     parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local processes")
-    parser.add_argument("--max-batch", type=int, default=10, metavar="K",
+    parser.add_argument("--max-batch", type=int, default=20, metavar="K",
                         help="at most K runs (seeds, and algorithms sharing a network shape) train as one batched "
-                             "learner in one local process")
+                             "learner in one local process (default 20: a map's four non-dueling presets x 5 seeds)")
     parser.add_argument("--ray", metavar="ADDRESS", help="run on the Ray cluster at ADDRESS instead")
     parser.add_argument("--out", type=Path, default=Path("runs/reproduce"), help="sweep root (run directories)")
     parser.add_argument("--docs", type=Path, default=Path("docs/results"), help="where figures and tables go")
