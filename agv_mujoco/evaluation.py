@@ -218,8 +218,7 @@ def _evaluate_batched(policy: Policy, source: LayoutSource, tasks: int, seed: in
         elif mode == "greedy":
             actions = np.argmax(masked(q, allowed), axis=1)
         else:  # a finished sub-env's draws come from its spent stream, which no episode reads again
-            actions = np.array([policy.choose(q[i], None if allowed is None else allowed[i], mode, streams[i], tau)
-                                for i in range(n)])
+            actions = policy.choose(q, allowed, mode, streams, tau)
         obs, _, terminated, truncated, info = vector.step(actions)
         live = np.flatnonzero(active)
         cells[live, info["step"][live]] = info["cell"][live]

@@ -22,7 +22,7 @@ from typing import Literal
 import numpy as np
 import torch
 
-from agv_mujoco.agents.exploration import AdaptiveTemperature, EpsilonSchedule, select_action
+from agv_mujoco.agents.exploration import AdaptiveTemperature, EpsilonSchedule, select_actions
 from agv_mujoco.agents.network import LANES, NetSpec, QNetwork
 from agv_mujoco.agents.replay import Batch, PrioritizedReplay, UniformReplay
 from agv_mujoco.agents.runtime import configure_cpu, flush_denormals
@@ -226,16 +226,23 @@ class DQNLearner:
         """The behaviour policy's actions ``[K, N]`` and the Q-values ``[K, N, A]`` they were chosen from, in one
         forward pass for all members; an inactive member's actions are 0 and draw nothing from its RNG."""
         q = self.q_values(obs)
+        n = obs.shape[1]
+        rows = [(k, i) for k, m in enumerate(self.members) if m.active for i in range(n)]
+        rngs, epsilons, taus = [], [], []
+        for k, _ in rows:  # a member's epsilon as each of its env slots chooses (a per-step schedule decays between)
+            m = self.members[k]
+            rngs.append(m.rng)
+            epsilons.append(m.epsilon.value)
+            taus.append(m.tau)
+            if m.config.eps_decay_unit == "step":
+                m.epsilon.decay_once(m.episodes)
         actions = np.zeros(obs.shape[:2], dtype=np.int64)
-        for k, m in enumerate(self.members):
-            if not m.active:
-                continue
-            allowed = allowed_actions(obs[k], self.spec.n_actions) if m.config.mask_blocked else None
-            for i in range(obs.shape[1]):
-                actions[k, i] = select_action(q[k, i], m.rng, m.epsilon.value, m.tau,
-                                              None if allowed is None else allowed[i])
-                if m.config.eps_decay_unit == "step":
-                    m.epsilon.decay_once(m.episodes)
+        if rows:
+            members, slots = np.array(rows).T
+            allowed = None
+            if self._any_mask:  # a member that does not mask allows every action
+                allowed = allowed_actions(obs[members, slots], self.spec.n_actions) | ~self._mask.numpy()[members, 0]
+            actions[members, slots] = select_actions(q[members, slots], rngs, epsilons, taus, allowed)
         return actions, q
 
     def observe(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, next_obs: np.ndarray,

@@ -5,6 +5,7 @@ by epsilon-greedy or the paper's hybrid (Eq. 8).  `docs/algorithms.md` explains 
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -75,11 +76,12 @@ class AdaptiveTemperature:
         self.recent = deque(state["recent"], maxlen=self.window)
 
 
-def softmax_probs(q: np.ndarray, tau: float) -> np.ndarray:
-    """Eq. 4, shifted by max(Q) so exp never overflows at small tau."""
-    z = (q - q.max()) / tau
+def softmax_probs(q: np.ndarray, tau: float | np.ndarray) -> np.ndarray:
+    """Eq. 4 over the last axis (one row of Q-values or many, `tau` a number or one per row as ``[n, 1]``), shifted
+    by max(Q) so exp never overflows at small tau."""
+    z = (q - q.max(axis=-1, keepdims=True)) / tau
     e = np.exp(z)
-    return e / e.sum()
+    return e / e.sum(axis=-1, keepdims=True)
 
 
 def masked(q: np.ndarray, allowed: np.ndarray | None) -> np.ndarray:
@@ -87,15 +89,36 @@ def masked(q: np.ndarray, allowed: np.ndarray | None) -> np.ndarray:
     return q if allowed is None else np.where(allowed, q, -np.inf)
 
 
-def select_action(q: np.ndarray, rng: np.random.Generator, epsilon: float, tau: float | None,
-                  allowed: np.ndarray | None = None) -> int:
-    """With probability epsilon a uniform action (over `allowed` when given); otherwise argmax Q (tau None:
-    epsilon-greedy) or a draw from softmax(Q / tau) (the hybrid of Eq. 8)."""
-    if rng.random() < epsilon:
-        choices = np.flatnonzero(allowed) if allowed is not None else np.arange(q.shape[-1])
-        return int(choices[rng.integers(len(choices))])
+def select_actions(q: np.ndarray, rngs: Sequence[np.random.Generator], epsilons: Sequence[float],
+                   taus: Sequence[float | None], allowed: np.ndarray | None = None) -> np.ndarray:
+    """For each row i of ``q [n, n_actions]``: with probability ``epsilons[i]`` a uniform action (over the row of
+    `allowed` when given); otherwise argmax Q (``taus[i]`` None: epsilon-greedy) or a draw from softmax(Q / tau)
+    (the hybrid of Eq. 8).  Row i draws from ``rngs[i]``.
+
+    Why rows at once: evaluation and the batched learner choose for many episodes per step, and done row by row the
+    small NumPy calls of the softmax cost more than the draws.  The draws stay per row and in row order (the epsilon
+    draw, then the uniform action's index or the softmax draw), so rows may share a generator and a row's draws do
+    not depend on the other rows; masking, softmax, cumulative sums and argmax then run on all rows at once, and give
+    the same numbers as one row alone (`tests/test_agents_exploration.py`)."""
+    n, n_actions = q.shape
+    actions = np.zeros(n, dtype=np.int64)
+    greedy, sampled = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+    draws, row_taus = np.zeros(n), np.ones(n)
+    for i in range(n):
+        rng = rngs[i]
+        if rng.random() < epsilons[i]:
+            choices = np.flatnonzero(allowed[i]) if allowed is not None else np.arange(n_actions)
+            actions[i] = choices[rng.integers(len(choices))]
+        elif taus[i] is None:
+            greedy[i] = True
+        else:
+            sampled[i], draws[i], row_taus[i] = True, rng.random(), taus[i]
     q = masked(q, allowed)
-    if tau is None:
-        return int(np.argmax(q))
-    probs = softmax_probs(q, tau)
-    return int(min(np.searchsorted(np.cumsum(probs), rng.random(), side="right"), len(probs) - 1))
+    if greedy.any():
+        actions[greedy] = np.argmax(q[greedy], axis=-1)
+    if sampled.any():
+        cumulative = np.cumsum(softmax_probs(q[sampled], row_taus[sampled, None]), axis=-1)
+        # searchsorted(cumulative, u, side="right") row by row: how many cumulative sums are <= u
+        actions[sampled] = np.minimum((cumulative <= draws[sampled, None]).sum(axis=-1), n_actions - 1)
+    return actions
+

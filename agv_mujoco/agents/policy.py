@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from agv_mujoco.agents.dqn import DQNConfig, allowed_actions
-from agv_mujoco.agents.exploration import masked, select_action
+from agv_mujoco.agents.exploration import masked, select_actions
 from agv_mujoco.agents.network import NetSpec, QNetwork
 from agv_mujoco.atomic import atomic_write
 
@@ -72,18 +72,21 @@ class Policy:
         if obs.shape[-1] != obs_dim:
             raise ValueError(f"this policy takes {obs_dim}-D observations, got {obs.shape[-1]}-D; "
                              "build the env with the policy's MDP settings (`policy.mdp`)")
-        return self.choose(self.q_values(obs), self.allowed(obs), mode, rng, tau)
+        allowed = self.allowed(obs)
+        return int(self.choose(self.q_values(obs)[None], None if allowed is None else allowed[None], mode,
+                               None if rng is None else [rng], tau)[0])
 
     def choose(self, q: np.ndarray, allowed: np.ndarray | None, mode: ActMode = "greedy",
-               rng: np.random.Generator | None = None, tau: float | None = None) -> int:
-        """`act`'s rule on one observation's Q-values ``(n_actions,)`` and allowed mask, already computed: batched
-        evaluation computes them for many episodes in one call and then picks each episode's action here."""
+               rngs: Sequence[np.random.Generator] | None = None, tau: float | None = None) -> np.ndarray:
+        """`act`'s rule on rows of Q-values ``[n, n_actions]`` (and allowed masks) already computed, row i drawing
+        from ``rngs[i]``: batched evaluation computes Q for many episodes in one call and picks all their actions
+        here (`agv_mujoco.agents.exploration.select_actions`)."""
         if mode == "greedy":
-            return int(np.argmax(masked(q, allowed)))
+            return np.argmax(masked(q, allowed), axis=-1)
         if mode == "softmax":
-            if rng is None:
+            if rngs is None:
                 raise ValueError("softmax acting needs a numpy Generator")
-            return select_action(q, rng, 0.0, self.tau if tau is None else tau, allowed)
+            return select_actions(q, rngs, [0.0] * len(q), [self.tau if tau is None else tau] * len(q), allowed)
         raise ValueError(f"mode must be 'greedy' or 'softmax', got {mode!r}")
 
 
