@@ -116,9 +116,16 @@ def select_actions(q: np.ndarray, rngs: Sequence[np.random.Generator], epsilons:
     q = masked(q, allowed)
     if greedy.any():
         actions[greedy] = np.argmax(q[greedy], axis=-1)
-    if sampled.any():
-        cumulative = np.cumsum(softmax_probs(q[sampled], row_taus[sampled, None]), axis=-1)
-        # searchsorted(cumulative, u, side="right") row by row: how many cumulative sums are <= u
-        actions[sampled] = np.minimum((cumulative <= draws[sampled, None]).sum(axis=-1), n_actions - 1)
+    if sampled.all():  # the usual case once epsilon is small; indexing every row would only copy
+        actions = _softmax_draw(q, row_taus, draws)
+    elif sampled.any():
+        actions[sampled] = _softmax_draw(q[sampled], row_taus[sampled], draws[sampled])
     return actions
+
+
+def _softmax_draw(q: np.ndarray, taus: np.ndarray, draws: np.ndarray) -> np.ndarray:
+    """Row i's action under softmax(q_i / tau_i) for its uniform draw u_i: searchsorted(cumsum(p_i), u_i,
+    side="right"), i.e. how many cumulative probabilities are <= u_i, capped at the last action."""
+    cumulative = np.cumsum(softmax_probs(q, taus[:, None]), axis=-1)
+    return np.minimum((cumulative <= draws[:, None]).sum(axis=-1), q.shape[-1] - 1)
 
