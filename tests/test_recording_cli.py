@@ -131,3 +131,25 @@ def test_a_mangled_file_never_gives_a_traceback(log, tmp_path_factory, flips, cu
         except SystemExit as exc:
             code = exc.code
         assert code in (0, 1, 2)
+
+
+def test_a_chunk_whose_data_length_runs_past_the_file_is_reported_not_allocated(log, tmp_path, capsys):
+    """A damaged length *inside* a chunk (its records' byte count, which the mcap reader's record-size limit does
+    not bound) once made inspection try to allocate 386 GB: now it is a file that ends inside a record."""
+    data = bytearray(log[0].read_bytes())
+    start = _first_chunk_offset(data)
+    compression_length = int.from_bytes(data[start + 37:start + 41], "little")
+    length_at = start + 41 + compression_length  # opcode, length, 3 x u64 times/size, u32 crc, compression string
+    data[length_at:length_at + 8] = (386_547_063_367).to_bytes(8, "little")
+    path = tmp_path / "long.mcap"
+    path.write_bytes(bytes(data))
+    code, out, err = run(capsys, "inspect", str(path), "--check")
+    assert code == 1 and "ends inside a record" in out + err
+
+
+def _first_chunk_offset(data: bytearray) -> int:
+    """Byte offset of the first Chunk record (opcode 0x06), walking records from the magic."""
+    at = 8
+    while data[at] != 0x06:
+        at += 9 + int.from_bytes(data[at + 1:at + 9], "little")
+    return at

@@ -29,12 +29,17 @@ class NotMcapError(ValueError):
 
 class _StrictReads:
     """A file whose short reads raise `EndOfFile`: the mcap stream reader would otherwise parse a record cut in
-    half from whatever bytes were left, and only sometimes notice."""
+    half from whatever bytes were left, and only sometimes notice.  A read longer than what is left of the file
+    raises it before reading: a damaged length field inside a record (a chunk's data length is not bound by the
+    reader's record-size limit) asked for 386 GB and ended in a MemoryError (found by the fuzz test of
+    `agv inspect`)."""
 
-    def __init__(self, stream: IO[bytes]) -> None:
-        self._stream = stream
+    def __init__(self, stream: IO[bytes], file_size: int) -> None:
+        self._stream, self._file_size = stream, file_size
 
     def read(self, size: int = -1) -> bytes:
+        if size > self._file_size - self._stream.tell():
+            raise EndOfFile()
         data = self._stream.read(size)
         if size > 0 and len(data) < size:
             raise EndOfFile()
@@ -79,7 +84,7 @@ class LogScan:
     def records(self) -> Iterator[McapRecord]:
         """Every record in file order, chunks opened; Schema and Channel records are also kept in the dicts."""
         with self.path.open("rb") as f:
-            strict = _StrictReads(f)
+            strict = _StrictReads(f, self.size)
             reader = StreamReader(strict, emit_chunks=True, validate_crcs=self.validate_crcs)  # type: ignore[arg-type]
             try:
                 for record in reader.records:
