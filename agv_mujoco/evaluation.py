@@ -22,7 +22,6 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 
 from agv_mujoco.agents.baselines import Baseline
-from agv_mujoco.agents.exploration import masked
 from agv_mujoco.agents.policy import ActMode, Policy
 from agv_mujoco.agents.runtime import configure_cpu
 from agv_mujoco.env import AGVEnv, TaskMode, episode_layout
@@ -215,10 +214,8 @@ def _evaluate_batched(policy: Policy, source: LayoutSource, tasks: int, seed: in
         allowed = policy.allowed(obs)
         if memory is not None:
             actions = memory.choose(info["cell"], q, allowed)
-        elif mode == "greedy":
-            actions = np.argmax(masked(q, allowed), axis=1)
-        else:  # a finished sub-env's draws come from its spent stream, which no episode reads again
-            actions = policy.choose(q, allowed, mode, streams, tau)
+        else:  # a finished softmax sub-env's draws come from its spent stream, which no episode reads again
+            actions = policy.choose(q, allowed, mode, streams or None, tau)
         obs, _, terminated, truncated, info = vector.step(actions)
         live = np.flatnonzero(active)
         cells[live, info["step"][live]] = info["cell"][live]

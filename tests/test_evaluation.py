@@ -28,6 +28,9 @@ class ScriptedPolicy:
     def act(self, obs, mode="greedy", rng=None, tau=None):
         return int(self.rule(obs))
 
+    def choose(self, q, allowed, mode="greedy", rngs=None, tau=None):
+        return np.argmax(q, axis=-1)
+
 
 def shuttle(obs):
     """Right when the left neighbour is blocked, else left: shuttles between the first two cells."""
