@@ -16,7 +16,7 @@ from typing import Any, Literal
 import numpy as np
 
 from agv_mujoco.layout import Cell, Layout
-from agv_mujoco.memory import MEMORY_CHANNELS, EpisodeMemory
+from agv_mujoco.memory import MEMORY_CHANNELS, OVERVIEW_CHANNELS, EpisodeMemory
 from agv_mujoco.scan import Scan, local_window, read_hits
 from agv_mujoco.typed_config import PositiveFloat, PositiveInt
 
@@ -80,6 +80,12 @@ class MDPConfig:
     """LiDAR range in cells (metres = cells x cell size); at least the local window's corner distance."""
     local_size: PositiveInt = 9
     """Side of the local window in cells (odd, so the AGV sits in its centre)."""
+    memory_overview: int = 0
+    """Beyond the window, off by default ("memory" kind only): an odd block side b >= 3 adds an overview of the
+    memory, `local_size` x `local_size` blocks of b x b cells centred on the AGV (27 x 27 cells for 9 and 3), three
+    channels: per block the fractions of cells remembered as obstacles, as free, and stood on
+    (`EpisodeMemory.overview_window`).  What the window cannot show: where, beyond its 4 cells, the remembered map
+    is open or unexplored."""
 
     def __post_init__(self) -> None:
         if self.observation not in OBSERVATION_KINDS:
@@ -92,6 +98,10 @@ class MDPConfig:
         if self.observation in ("local", "memory") and self.lidar_range < corner:
             raise ValueError(f"lidar_range {self.lidar_range} cells does not reach the corners of a "
                              f"{self.local_size}x{self.local_size} window ({corner:.2f} cells)")
+        if self.memory_overview != 0 and (self.observation != "memory" or self.memory_overview < 3
+                                          or self.memory_overview % 2 == 0):
+            raise ValueError(f"memory_overview must be 0 or an odd block side >= 3 with observation='memory', got "
+                             f"{self.memory_overview} with observation={self.observation!r}")
         if self.revisit_reward != 0 and self.observation != "memory":
             raise ValueError("revisit_reward needs observation='memory' (the visits are the AGV's memory)")
         if not self.lidar_range > 0:
@@ -224,12 +234,14 @@ def observation_dim(config: MDPConfig) -> int:
 def sensing_dim(config: MDPConfig) -> int:
     """Width of the sensing block (goal features and scan) of the sensing kinds; 0 for "paper"."""
     return {"paper": 0, "lidar": GOAL_DIMS + config.lidar_beams, "local": GOAL_DIMS + config.local_size ** 2,
-            "memory": GOAL_DIMS + MEMORY_CHANNELS * config.local_size ** 2}[config.observation]
+            "memory": GOAL_DIMS + (MEMORY_CHANNELS + (OVERVIEW_CHANNELS if config.memory_overview else 0))
+            * config.local_size ** 2}[config.observation]
 
 
 def new_memory(shape: tuple[int, int], config: MDPConfig) -> EpisodeMemory | None:
     """A fresh memory for an episode on a map of `shape` when `config` observes one (the "memory" kind), else None."""
-    return EpisodeMemory(shape, config.local_size, config.lidar_range) if config.remembers else None
+    return (EpisodeMemory(shape, config.local_size, config.lidar_range, config.memory_overview)
+            if config.remembers else None)
 
 
 def goal_features(cell: Cell, goal: Cell) -> np.ndarray:
@@ -268,6 +280,8 @@ def sensing_features(cell: Cell, goal: Cell, scan: Scan, cell_size: float, cell_
             raise ValueError("observation='memory' needs the episode's memory (mdp.new_memory), kept across steps")
         memory.record(step, cell, origin, scan.angles, reading, max_range)
         payload = memory.window(cell, goal).ravel()
+        if config.memory_overview:
+            payload = np.concatenate([payload, memory.overview_window(cell).ravel()])
     else:
         offset = (goal[0] - cell[0], goal[1] - cell[1])
         payload = local_window(origin, reading, scan.angles, config.local_size, offset).ravel()

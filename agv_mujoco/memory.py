@@ -32,6 +32,10 @@ from agv_mujoco.scan import WINDOW_FREE, WINDOW_GOAL, WINDOW_OBSTACLE, WINDOW_UN
 MEMORY_CHANNELS = 2
 """The memory window's channels: the remembered map, then the visits."""
 
+OVERVIEW_CHANNELS = 3
+"""The overview's channels (`MDPConfig.memory_overview`): per block, the fractions of its cells remembered as
+obstacles, remembered as free, and stood on."""
+
 VISIT_DECAY = 0.5
 """A cell visited n times reads 1 - VISIT_DECAY ** n in the visit channel: 0 never, 0.5 once, 0.75 twice, ...,
 bounded below 1 so the observation stays in [-1, 1]."""
@@ -50,9 +54,10 @@ class EpisodeMemory:
     is the k x k x 2 view the observation carries.
     """
 
-    def __init__(self, shape: tuple[int, int], size: int, max_range: float) -> None:
+    def __init__(self, shape: tuple[int, int], size: int, max_range: float, overview: int = 0) -> None:
         self.size = size
-        self.margin = max(size // 2, scan_reach(max_range))
+        self.overview = overview
+        self.margin = max(size * max(overview, 1) // 2, scan_reach(max_range))
         rows, cols = shape[0] + 2 * self.margin, shape[1] + 2 * self.margin
         self.hits = np.zeros((rows, cols), dtype=np.int32)
         self.frees = np.zeros((rows, cols), dtype=np.int32)
@@ -92,3 +97,17 @@ class EpisodeMemory:
             remembered[dr + half, dc + half] = WINDOW_GOAL
         visits = (1.0 - VISIT_DECAY ** self.visits[region]).astype(np.float32)
         return np.stack([remembered, visits])
+
+    def overview_window(self, cell: tuple[int, int]) -> np.ndarray:
+        """(3, k, k) float32: the memory around `cell` at `overview` cells per block, k blocks a side centred on
+        the AGV's block (so it sees k x overview cells a side, 27 x 27 for 9 x 3).  Per block, the fractions of
+        its cells remembered as obstacles, remembered as free, and stood on.  Why: the k x k window ends 4 cells
+        away, and the way out of a maze's dead end or a U-trap's cup often lies further; the overview shows where
+        the remembered map is open, walled or unexplored, and where the AGV has already been, that far."""
+        side = self.size * self.overview
+        r0, c0 = cell[0] + self.margin - side // 2, cell[1] + self.margin - side // 2
+        region = (slice(r0, r0 + side), slice(c0, c0 + side))
+        hits, frees = self.hits[region], self.frees[region]
+        cells = np.stack([hits > frees, (frees > 0) & (frees >= hits), self.visits[region] > 0])
+        blocks = cells.reshape(OVERVIEW_CHANNELS, self.size, self.overview, self.size, self.overview)
+        return blocks.mean(axis=(2, 4), dtype=np.float32)

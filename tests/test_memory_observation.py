@@ -92,10 +92,59 @@ def test_memory_is_true_and_keeps_what_the_current_scan_no_longer_shows():
     assert more > 0
 
 
-def test_the_vector_env_gives_the_same_memory_observations():
+def test_the_overview_on_a_hand_checked_map():
+    """3x3 blocks of 3x3 cells around (2, 2) of the tiny map: the AGV's own block holds exactly the 3x3 window
+    checked above (5 obstacles: the shelf and four wall cells; 3 free; the unknown corner; 1 visited cell), and the
+    blocks south and east of it lie wholly beyond the walls, where no beam reaches."""
+    config = MDPConfig(observation="memory", local_size=3, memory_overview=3)
+    env = AGVEnv(_tiny(), mdp_config=config)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (observation_dim(config),) == (OBS_DIM + GOAL_DIMS + 5 * 9,)
+    overview = obs[OBS_DIM + GOAL_DIMS + 2 * 9:].reshape(3, 3, 3) * 9
+    np.testing.assert_allclose(overview[:, 1, 1], [5, 3, 1], atol=1e-5)
+    np.testing.assert_array_equal(overview[:, 2, :], 0)
+    np.testing.assert_array_equal(overview[:, :, 2], 0)
+    obs, *_ = env.step(UP)
+    np.testing.assert_allclose(obs[OBS_DIM + GOAL_DIMS + 2 * 9:].reshape(3, 3, 3)[2] * 9,
+                               [[0, 0, 0], [0, 2, 0], [0, 0, 0]], atol=1e-5)  # both visited cells in one block
+
+
+def test_the_overview_is_true_to_the_map_and_to_the_visits():
+    """Under random moves on a 30x30 warehouse, each block's obstacle fraction is at most its share of shelf and
+    off-map cells, its free fraction at most its share of free cells (the memory is never wrong, only incomplete),
+    and its visited fraction is exactly the share of its cells the AGV has stood on."""
+    from agv_mujoco.generators import warehouse_layout
+
+    layout = warehouse_layout(30, 30, (2, 4), 1, 1, seed=3)
+    b, k = 3, 9
+    env = AGVEnv(layout, mdp_config=MDPConfig(observation="memory", memory_overview=b), task="random")
+    obs, info = env.reset(seed=4)
+    rng, stood = np.random.default_rng(4), {info["cell"]}
+    for _ in range(80):
+        overview = obs[OBS_DIM + GOAL_DIMS + 2 * k * k:].reshape(3, k, k)
+        r0, c0 = info["cell"][0] - k * b // 2, info["cell"][1] - k * b // 2
+        for i in range(k):
+            for j in range(k):
+                cells = [(r0 + i * b + u, c0 + j * b + v) for u in range(b) for v in range(b)]
+                on_map = [(r, c) for r, c in cells if 0 <= r < layout.rows and 0 <= c < layout.cols]
+                free = sum(not layout.obstacles[cell] for cell in on_map)
+                assert overview[0, i, j] <= (b * b - free) / (b * b) + 1e-6
+                assert overview[1, i, j] <= free / (b * b) + 1e-6
+                assert overview[2, i, j] == pytest.approx(sum(cell in stood for cell in cells) / (b * b))
+        obs, _, done, _, info = env.step(int(rng.integers(4)))
+        stood.add(info["cell"])
+        if done:
+            break
+    visited = obs[OBS_DIM + GOAL_DIMS + 2 * k * k:].reshape(3, k, k)[2]
+    # this walk stays inside 27 x 27 cells of its end, so the overview holds every cell it stood on
+    assert len(stood) > 10 and visited.sum() * b * b == pytest.approx(len(stood))
+
+
+@pytest.mark.parametrize("overview", [0, 3])
+def test_the_vector_env_gives_the_same_memory_observations(overview: int):
     """GridVectorEnv keeps one memory per sub-env, resets it with the sub-env and counts each step once, even when a
-    reset of other sub-envs rebuilds every observation."""
-    config = MDPConfig(observation="memory", max_steps=12)
+    reset of other sub-envs rebuilds every observation; with the overview too."""
+    config = MDPConfig(observation="memory", max_steps=12, memory_overview=overview)
     vector = GridVectorEnv(2, map="random:10x10", mdp_config=config, task="random")
     singles = [AGVEnv("random:10x10", mdp_config=config, task="random") for _ in range(2)]
     obs, _ = vector.reset(seed=3)
@@ -118,6 +167,9 @@ def test_the_vector_env_gives_the_same_memory_observations():
 def test_the_memory_kind_is_validated():
     with pytest.raises(ValueError, match="corners"):
         MDPConfig(observation="memory", local_size=15, lidar_range=5.0)
+    for kind, side in (("memory", 2), ("memory", 1), ("local", 3)):
+        with pytest.raises(ValueError, match="memory_overview"):
+            MDPConfig(observation=kind, memory_overview=side)
     with pytest.raises(ValueError, match="memory"):
         from agv_mujoco.mdp import sensing_features
         from agv_mujoco.worlds.grid import grid_scan
