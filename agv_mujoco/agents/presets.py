@@ -28,16 +28,20 @@ with the geodesic reward makes Q rank "which neighbour lies on a shortest path",
 at gamma 0.99 the values (~25) swamp the action gaps (~0.5) and the greedy policy oscillates."""
 
 PRESET_MDP: dict[str, dict] = {
-    "generalist": {"observation": "memory", "distance": "geodesic", "revisit_reward": -1.0, "rho": "none",
+    "generalist": {"observation": "memory", "distance": "geodesic", "revisit_reward": -10.0, "rho": "none",
                    "closer_reward": 1.0, "not_closer_reward": -1.0, "goal_reward": 10.0, "not_goal_reward": 0.0,
                    "collision_reward": -1.0, "step_reward": -0.1, "max_steps": 150},
 }
 """MDP settings a preset trains under (a run's own `mdp` overrides them): the generalist sees the window of its own
 memory (the map its LiDAR has drawn this episode and the cells it has stood on, `agv_mujoco.memory`), is rewarded
 in shortest-path distance and pays for re-entering cells it has stood on (`revisit_reward`, which its visit
-channel shows: without it the network ignores the channel and still loops); its episodes stop at 150 steps so
-failed ones do not flood the replay buffer (evaluation uses the default cap).  docs/generalisation.md has the runs
-that chose this."""
+channel shows: without it the network ignores the channel and still loops).  The charge is -10 x (1 - 0.5^n), not
+-1: the geodesic r1 differs by at most 2 between two moves, so at -1 a move along the guessed shortest path outbid
+leaving the AGV's own trail and a dead end's 2-cycle stayed the greedy choice; at -10 any re-entry (>= 5) costs more
+than any r1 gain, so the AGV re-enters a cell only when every open move does, and then the least-visited one: the
+order of a depth-first search, which is what gets out of a maze's dead end or a U-trap's cup.  Its episodes stop at
+150 steps so failed ones do not flood the replay buffer (evaluation uses the default cap).  docs/generalisation.md
+has the runs that chose this (m3: -1; r1-r4: -3 to -20)."""
 
 
 def preset(name: str, **overrides) -> DQNConfig:
