@@ -83,15 +83,25 @@ class EpisodeMemory:
         """The visit channel's value at `cell` now: 1 - VISIT_DECAY ** visits."""
         return 1.0 - VISIT_DECAY ** int(self.visits[cell[0] + self.margin, cell[1] + self.margin])
 
+    def _square(self, cell: tuple[int, int], side: int) -> tuple[slice, slice]:
+        """The array region of the `side` x `side` cells centred on `cell` (side odd)."""
+        r0, c0 = cell[0] + self.margin - side // 2, cell[1] + self.margin - side // 2
+        return slice(r0, r0 + side), slice(c0, c0 + side)
+
+    def _remembered(self, region: tuple[slice, slice]) -> tuple[np.ndarray, np.ndarray]:
+        """(obstacle, free) masks of `region`: an obstacle where hits outnumber free passes, free where a beam has
+        passed and hits do not outnumber the passes; neither where no beam has reached."""
+        hits, frees = self.hits[region], self.frees[region]
+        obstacle = hits > frees
+        return obstacle, (frees > 0) & ~obstacle
+
     def window(self, cell: tuple[int, int], goal: tuple[int, int]) -> np.ndarray:
         """(2, k, k) float32 around `cell`, world-aligned (row 0 north): the remembered map in the local window's
         values (obstacle -1, free 0.5, unknown 0, the goal 1) and the visit channel (1 - VISIT_DECAY ** visits)."""
         half = self.size // 2
-        r0, c0 = cell[0] + self.margin - half, cell[1] + self.margin - half
-        region = (slice(r0, r0 + self.size), slice(c0, c0 + self.size))
-        hits, frees = self.hits[region], self.frees[region]
-        known = np.where(frees > 0, WINDOW_FREE, WINDOW_UNKNOWN)
-        remembered = np.where(hits > frees, WINDOW_OBSTACLE, known).astype(np.float32)
+        region = self._square(cell, self.size)
+        obstacle, free = self._remembered(region)
+        remembered = np.where(obstacle, WINDOW_OBSTACLE, np.where(free, WINDOW_FREE, WINDOW_UNKNOWN)).astype(np.float32)
         dr, dc = goal[0] - cell[0], goal[1] - cell[1]
         if abs(dr) <= half and abs(dc) <= half:
             remembered[dr + half, dc + half] = WINDOW_GOAL
@@ -104,10 +114,7 @@ class EpisodeMemory:
         its cells remembered as obstacles, remembered as free, and stood on.  Why: the k x k window ends 4 cells
         away, and the way out of a maze's dead end or a U-trap's cup often lies further; the overview shows where
         the remembered map is open, walled or unexplored, and where the AGV has already been, that far."""
-        side = self.size * self.overview
-        r0, c0 = cell[0] + self.margin - side // 2, cell[1] + self.margin - side // 2
-        region = (slice(r0, r0 + side), slice(c0, c0 + side))
-        hits, frees = self.hits[region], self.frees[region]
-        cells = np.stack([hits > frees, (frees > 0) & (frees >= hits), self.visits[region] > 0])
+        region = self._square(cell, self.size * self.overview)
+        cells = np.stack([*self._remembered(region), self.visits[region] > 0])
         blocks = cells.reshape(OVERVIEW_CHANNELS, self.size, self.overview, self.size, self.overview)
         return blocks.mean(axis=(2, 4), dtype=np.float32)

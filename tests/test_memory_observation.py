@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from agv_mujoco.env import AGVEnv
-from agv_mujoco.generators import random_layout
+from agv_mujoco.generators import random_layout, warehouse_layout
 from agv_mujoco.layout import Layout
 from agv_mujoco.mdp import GOAL_DIMS, OBS_DIM, MDPConfig, observation_dim
 from agv_mujoco.vector_env import GridVectorEnv
@@ -113,8 +113,6 @@ def test_the_overview_is_true_to_the_map_and_to_the_visits():
     """Under random moves on a 30x30 warehouse, each block's obstacle fraction is at most its share of shelf and
     off-map cells, its free fraction at most its share of free cells (the memory is never wrong, only incomplete),
     and its visited fraction is exactly the share of its cells the AGV has stood on."""
-    from agv_mujoco.generators import warehouse_layout
-
     layout = warehouse_layout(30, 30, (2, 4), 1, 1, seed=3)
     b, k = 3, 9
     env = AGVEnv(layout, mdp_config=MDPConfig(observation="memory", memory_overview=b), task="random")

@@ -38,10 +38,10 @@ in shortest-path distance and pays for re-entering cells it has stood on (`revis
 channel shows: without it the network ignores the channel and still loops).  The charge is -10 x (1 - 0.5^n), not
 -1: the geodesic r1 differs by at most 2 between two moves, so at -1 a move along the guessed shortest path outbid
 leaving the AGV's own trail and a dead end's 2-cycle stayed the greedy choice; at -10 any re-entry (>= 5) costs more
-than any r1 gain, so the AGV re-enters a cell only when every open move does, and then the least-visited one: the
-order of a depth-first search, which is what gets out of a maze's dead end or a U-trap's cup.  Its episodes stop at
-150 steps so failed ones do not flood the replay buffer (evaluation uses the default cap).  docs/generalisation.md
-has the runs that chose this (m3: -1; r1-r4: -3 to -20)."""
+than any r1 gain, so the AGV re-enters a cell only when every open move does, and then the least-visited one: close
+to the order of a depth-first search, which is what gets out of a maze's dead end or a U-trap's cup.  Its episodes
+stop at 150 steps so failed ones do not flood the replay buffer (evaluation uses the default cap).
+docs/generalisation.md has the runs that chose this (m3: -1; r1-r4: -3 to -20)."""
 
 
 def preset(name: str, **overrides) -> DQNConfig:
