@@ -221,24 +221,33 @@ def maze_layout(rows: int, cols: int, loops: float = 0.0, seed: SeedLike = None,
     return Layout(grid, start, goal, cell_size, name=f"maze-{rows}x{cols}")
 
 
-def mixed_layout(min_side: int = 10, max_side: int = 30, traps: bool = False, seed: SeedLike = None,
-                 cell_size: float = 1.0) -> Layout:
+TRAP_SHARES = (0.2, 0.2)
+"""(U-trap, maze) shares of ``mix:A-B:traps`` layouts when the spec names none."""
+
+
+def mixed_layout(min_side: int = 10, max_side: int = 30, traps: tuple[float, float] | None = None,
+                 seed: SeedLike = None, cell_size: float = 1.0) -> Layout:
     """One layout from the generalist's training mix: half warehouses with varied shelf blocks (1-3 x 2-6 cells),
     aisles (1-2) and docks (0-2 rows), half random fields at 10-30 % density; each side drawn in
     [min_side, max_side].  Start and goal are the generator's; training draws random tasks on top.
 
-    With `traps` (``mix:10-30:traps``) a fifth of the layouts are U-traps with their own task (start in the cup)
-    and a fifth perfect mazes, and every other layout comes with a random task already: train it with
-    ``--task fixed`` so the U-traps keep the start that makes them traps."""
+    With `traps` = (U-trap share, maze share) (``mix:10-30:traps`` is (0.2, 0.2), ``mix:10-30:traps:maze=0.4``
+    (0.2, 0.4)) that share of the layouts are U-traps with their own task (start in the cup) and perfect mazes, and
+    every other layout comes with a random task already: train it with ``--task fixed`` so the U-traps keep the
+    start that makes them traps.  One uniform draw picks the kind, so the shares change only which kind a draw
+    gives, and (0.2, 0.2) draws exactly what ``mix:10-30:traps`` always drew."""
     if not 8 <= min_side <= max_side:
         raise LayoutError(f"mixed layouts need 8 <= min side <= max side, got {min_side}..{max_side}")
+    if traps is not None and not (min(traps) >= 0.0 and sum(traps) <= 1.0):
+        raise LayoutError(f"the U-trap and maze shares must be at least 0 and add up to at most 1, got {traps}")
     rng = as_rng(seed)
-    if traps:
+    if traps is not None:
+        utraps, mazes = traps
         kind = rng.random()
-        if kind < 0.2:
+        if kind < utraps:
             side = int(rng.integers(min_side, max_side + 1))
             return u_trap_layout(side, side, seed=rng, cell_size=cell_size)
-        if kind < 0.4:
+        if kind < utraps + mazes:
             side = int(rng.integers(min_side, max_side + 1))
             return random_task(maze_layout(side, side, seed=rng, cell_size=cell_size), rng)
         return random_task(mixed_layout(min_side, max_side, seed=rng, cell_size=cell_size), rng)

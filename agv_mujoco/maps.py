@@ -9,8 +9,8 @@ A *map spec* is the one string every command and the env accept for "which map(s
   (block rows x cols, aisle width, dock rows), ``utrap:20x20`` (a U-shaped trap around the start),
   ``maze:21x21`` or ``maze:21x21:0.1`` (the fraction of inner walls knocked down to make loops), and
   ``mix:10-30``, the generalist's training mix (warehouses and random fields, sides 10 to 30; `mixed_layout`), and
-  ``mix:10-30:traps``, the same with U-traps and mazes added (train it with ``--task fixed``: its layouts carry
-  their own tasks).
+  ``mix:10-30:traps``, the same with U-traps and mazes added, a fifth each (train it with ``--task fixed``: its
+  layouts carry their own tasks), and ``mix:10-30:traps:maze=0.4`` (or ``utrap=``) with other shares.
 
 Any of them may end in ``@METRES`` for the side of a cell in metres (``paper-10@1.5``, ``warehouse:20x30@2``): what
 ``--cell-size`` adds, so the cell size travels with the spec into run configs and reports and a run reproduces. It
@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agv_mujoco.generators import maze_layout, mixed_layout, random_layout, u_trap_layout, warehouse_layout
+from agv_mujoco.generators import TRAP_SHARES, maze_layout, mixed_layout, random_layout, u_trap_layout, warehouse_layout
 from agv_mujoco.layout import Layout, LayoutError
 
 
@@ -120,13 +120,29 @@ def _generator_source(spec: str) -> LayoutSource:
 
 
 def _mix_source(spec: str, fields: list[str]) -> LayoutSource:
+    """``mix:A-B``, or ``mix:A-B:traps`` optionally followed by ``utrap=U`` and/or ``maze=M`` (their shares)."""
     low, _, high = fields[0].partition("-")
-    traps = fields[1:] == ["traps"]
-    if not (len(fields) == 1 or traps) or not (low.isdigit() and high.isdigit()):
-        raise LayoutError(f"cannot read {spec!r}: the mix takes a side range and optionally 'traps', e.g. mix:10-30 "
-                          "or mix:10-30:traps")
+    traps = _trap_shares(spec, fields[2:]) if fields[1:2] == ["traps"] else None
+    if (len(fields) > 1 and traps is None) or not (low.isdigit() and high.isdigit()):
+        raise LayoutError(f"cannot read {spec!r}: the mix takes a side range and optionally 'traps' with the U-trap "
+                          "and maze shares, e.g. mix:10-30, mix:10-30:traps or mix:10-30:traps:maze=0.4")
     mixed_layout(int(low), int(high), traps, seed=0)
     return LayoutSource(spec, generator="mix", args=(int(low), int(high), traps))
+
+
+def _trap_shares(spec: str, fields: list[str]) -> tuple[float, float]:
+    """(U-trap, maze) shares from ``utrap=U`` / ``maze=M`` fields, each defaulting to its `TRAP_SHARES` value."""
+    shares = dict(zip(("utrap", "maze"), TRAP_SHARES, strict=True))
+    for field in fields:
+        name, _, value = field.partition("=")
+        try:
+            if name not in shares or not value:
+                raise ValueError
+            shares[name] = float(value)
+        except ValueError:
+            raise LayoutError(f"cannot read {field!r} in {spec!r}: after 'traps' come utrap=SHARE and/or "
+                              "maze=SHARE, e.g. mix:10-30:traps:maze=0.4") from None
+    return shares["utrap"], shares["maze"]
 
 
 def with_cell_size(spec: str, cell_size: float | None) -> str:

@@ -138,3 +138,24 @@ def test_training_mix_draws_warehouses_and_random_fields_in_the_side_range() -> 
     assert all(10 <= side <= 16 for layout in layouts for side in layout.shape)
     with pytest.raises(LayoutError):
         resolve("mix:30-10")
+
+
+def test_trap_mix_shares_choose_the_kinds_and_default_to_a_fifth_each() -> None:
+    def kinds(spec: str) -> list[str]:
+        source, rng = resolve(spec), np.random.default_rng(3)
+        return [source.sample(rng).name.split("-")[0] for _ in range(200)]
+
+    default = kinds("mix:10-16:traps")
+    assert kinds("mix:10-16:traps:utrap=0.2:maze=0.2") == default  # the shares named are the defaults' draws
+    assert 25 <= default.count("maze") <= 55 and 25 <= default.count("utrap") <= 55
+    more_mazes = kinds("mix:10-16:traps:maze=0.4")
+    assert 60 <= more_mazes.count("maze") <= 100 and 25 <= more_mazes.count("utrap") <= 55
+    assert set(kinds("mix:10-16:traps:utrap=0:maze=1")) == {"maze"}
+
+
+@pytest.mark.parametrize("spec", ["mix:10-16:traps:maze=0.7:utrap=0.4", "mix:10-16:traps:maze=-0.1",
+                                  "mix:10-16:traps:maze=", "mix:10-16:traps:dock=0.1", "mix:10-16:maze=0.4",
+                                  "mix:10-16:traps:maze=nan"])
+def test_trap_mix_refuses_shares_it_cannot_draw(spec: str) -> None:
+    with pytest.raises(LayoutError):
+        resolve(spec)
