@@ -71,9 +71,15 @@ class MDPConfig:
     (the reward of navigation benchmarks such as Habitat's PointNav), which does not pay for walking into a dead end
     that points at the goal.  A training signal only: what the AGV observes is the same either way."""
     revisit_reward: float = 0.0
-    """Beyond the paper, off by default ("memory" kind only): added x (1 - 0.5^n) on entering a cell the AGV has
-    stood on n times before in the episode (its own memory's visit channel, not the map).  Why: a greedy policy
+    """Beyond the paper, off by default ("memory" kind only): added x (1 - visit_decay^n) on entering a cell the AGV
+    has stood on n times before in the episode (its own memory's visit channel, not the map).  Why: a greedy policy
     that loops pays for it in a quantity its observation shows, so it learns to read that channel."""
+    visit_decay: float = 0.5
+    """("memory" kind) A cell stood on n times reads 1 - visit_decay^n in the visit channel, and `revisit_reward`
+    charges that much: 0.5 once, 0.75 twice, 0.97 after five visits at the default 0.5, always below 1 so the
+    observation stays in [-1, 1].  A decay nearer 1 keeps telling counts apart for longer (0.9: 0.1, 0.19, ...,
+    0.65 after ten visits), so a charge that keeps growing with every revisit can break a cycle that a saturated
+    one cannot (docs/generalisation.md, "Why the visit decay")."""
     lidar_beams: PositiveInt = 32
     """LiDAR beams over 360 degrees (sensing kinds only)."""
     lidar_range: PositiveFloat = 8.0
@@ -102,6 +108,9 @@ class MDPConfig:
                                           or self.memory_overview % 2 == 0):
             raise ValueError(f"memory_overview must be 0 or an odd block side >= 3 with observation='memory', got "
                              f"{self.memory_overview} with observation={self.observation!r}")
+        if not 0.0 < self.visit_decay < 1.0 or (self.visit_decay != 0.5 and self.observation != "memory"):
+            raise ValueError(f"visit_decay must be in (0, 1) with observation='memory', got {self.visit_decay} with "
+                             f"observation={self.observation!r}")
         if self.revisit_reward != 0 and self.observation != "memory":
             raise ValueError("revisit_reward needs observation='memory' (the visits are the AGV's memory)")
         if not self.lidar_range > 0:
@@ -240,7 +249,8 @@ def sensing_dim(config: MDPConfig) -> int:
 
 def new_memory(shape: tuple[int, int], config: MDPConfig) -> EpisodeMemory | None:
     """A fresh memory for an episode on a map of `shape` when `config` observes one (the "memory" kind), else None."""
-    return (EpisodeMemory(shape, config.local_size, config.lidar_range, config.memory_overview)
+    return (EpisodeMemory(shape, config.local_size, config.lidar_range, config.memory_overview,
+                          config.visit_decay)
             if config.remembers else None)
 
 

@@ -36,11 +36,6 @@ OVERVIEW_CHANNELS = 3
 """The overview's channels (`MDPConfig.memory_overview`): per block, the fractions of its cells remembered as
 obstacles, remembered as free, and stood on."""
 
-VISIT_DECAY = 0.5
-"""A cell visited n times reads 1 - VISIT_DECAY ** n in the visit channel: 0 never, 0.5 once, 0.75 twice, ...,
-bounded below 1 so the observation stays in [-1, 1]."""
-
-
 def scan_reach(max_range: float) -> int:
     """How many cells from its own a scan of `max_range` cells can mark (the half side of its footprint)."""
     return math.ceil(max_range)
@@ -54,8 +49,11 @@ class EpisodeMemory:
     is the k x k x 2 view the observation carries.
     """
 
-    def __init__(self, shape: tuple[int, int], size: int, max_range: float, overview: int = 0) -> None:
+    def __init__(self, shape: tuple[int, int], size: int, max_range: float, overview: int = 0,
+                 visit_decay: float = 0.5) -> None:
         self.size = size
+        self.visit_decay = visit_decay
+        """A cell stood on n times reads 1 - visit_decay ** n in the visit channel (`MDPConfig.visit_decay`)."""
         self.overview = overview
         self.margin = max(size * max(overview, 1) // 2, scan_reach(max_range))
         rows, cols = shape[0] + 2 * self.margin, shape[1] + 2 * self.margin
@@ -80,8 +78,8 @@ class EpisodeMemory:
         self.visits[cell[0] + self.margin, cell[1] + self.margin] += 1
 
     def visit_value(self, cell: tuple[int, int]) -> float:
-        """The visit channel's value at `cell` now: 1 - VISIT_DECAY ** visits."""
-        return 1.0 - VISIT_DECAY ** int(self.visits[cell[0] + self.margin, cell[1] + self.margin])
+        """The visit channel's value at `cell` now: 1 - visit_decay ** visits."""
+        return 1.0 - self.visit_decay ** int(self.visits[cell[0] + self.margin, cell[1] + self.margin])
 
     def _square(self, cell: tuple[int, int], side: int) -> tuple[slice, slice]:
         """The array region of the `side` x `side` cells centred on `cell` (side odd)."""
@@ -97,7 +95,7 @@ class EpisodeMemory:
 
     def window(self, cell: tuple[int, int], goal: tuple[int, int]) -> np.ndarray:
         """(2, k, k) float32 around `cell`, world-aligned (row 0 north): the remembered map in the local window's
-        values (obstacle -1, free 0.5, unknown 0, the goal 1) and the visit channel (1 - VISIT_DECAY ** visits)."""
+        values (obstacle -1, free 0.5, unknown 0, the goal 1) and the visit channel (1 - visit_decay ** visits)."""
         half = self.size // 2
         region = self._square(cell, self.size)
         obstacle, free = self._remembered(region)
@@ -105,7 +103,7 @@ class EpisodeMemory:
         dr, dc = goal[0] - cell[0], goal[1] - cell[1]
         if abs(dr) <= half and abs(dc) <= half:
             remembered[dr + half, dc + half] = WINDOW_GOAL
-        visits = (1.0 - VISIT_DECAY ** self.visits[region]).astype(np.float32)
+        visits = (1.0 - self.visit_decay ** self.visits[region]).astype(np.float32)
         return np.stack([remembered, visits])
 
     def overview_window(self, cell: tuple[int, int]) -> np.ndarray:

@@ -191,3 +191,25 @@ def test_revisit_reward_charges_entering_a_cell_stood_on_before():
     assert [float(vector.step(np.array([a]))[4]["reward_terms"].revisit[0]) for a in (UP, DOWN, RIGHT)] == revisits
     with pytest.raises(ValueError, match="revisit_reward"):
         MDPConfig(observation="local", revisit_reward=-1.0)
+
+
+def test_the_visit_decay_sets_both_the_visit_channel_and_the_revisit_charge():
+    """At visit_decay 0.8 a cell stood on n times reads 1 - 0.8^n: the start reads 0.2 after the first step's
+    record, and the charges of coming back (once) and bumping there (twice) are 0.2 and 0.36 x revisit_reward; the
+    vector env gives the same.  A decay outside (0, 1), or one on a kind without a memory, is refused."""
+    config = MDPConfig(observation="memory", local_size=3, revisit_reward=-10.0, visit_decay=0.8)
+    env = AGVEnv(_tiny(), mdp_config=config)
+    obs, _ = env.reset(seed=0)
+    np.testing.assert_allclose(_split(obs, 3)[1], [[0, 0, 0], [0, 0.2, 0], [0, 0, 0]], atol=1e-6)
+    steps = [env.step(action) for action in (UP, DOWN, RIGHT)]
+    np.testing.assert_allclose([s[4]["reward_terms"].revisit for s in steps], [0.0, -2.0, -3.6], atol=1e-9)
+    np.testing.assert_allclose(_split(steps[-1][0], 3)[1], [[0, 0.2, 0], [0, 1 - 0.8 ** 3, 0], [0, 0, 0]], atol=1e-6)
+    vector = GridVectorEnv(1, map=_tiny(), mdp_config=config)
+    vector.reset(seed=0)
+    for action, (expected, *_, info) in zip((UP, DOWN, RIGHT), steps, strict=True):
+        obs, _, _, _, vector_info = vector.step(np.array([action]))
+        np.testing.assert_array_equal(obs[0], expected)
+        assert float(vector_info["reward_terms"].revisit[0]) == info["reward_terms"].revisit
+    for decay, kind in ((0.0, "memory"), (1.0, "memory"), (0.9, "local")):
+        with pytest.raises(ValueError, match="visit_decay"):
+            MDPConfig(observation=kind, visit_decay=decay)
