@@ -28,20 +28,25 @@ with the geodesic reward makes Q rank "which neighbour lies on a shortest path",
 at gamma 0.99 the values (~25) swamp the action gaps (~0.5) and the greedy policy oscillates."""
 
 PRESET_MDP: dict[str, dict] = {
-    "generalist": {"observation": "memory", "distance": "geodesic", "revisit_reward": -10.0, "rho": "none",
-                   "closer_reward": 1.0, "not_closer_reward": -1.0, "goal_reward": 10.0, "not_goal_reward": 0.0,
-                   "collision_reward": -1.0, "step_reward": -0.1, "max_steps": 150},
+    "generalist": {"observation": "memory", "distance": "geodesic", "revisit_reward": -25.0, "visit_decay": 0.8,
+                   "rho": "none", "closer_reward": 1.0, "not_closer_reward": -1.0, "goal_reward": 10.0,
+                   "not_goal_reward": 0.0, "collision_reward": -1.0, "step_reward": -0.1, "max_steps": 150},
 }
 """MDP settings a preset trains under (a run's own `mdp` overrides them): the generalist sees the window of its own
 memory (the map its LiDAR has drawn this episode and the cells it has stood on, `agv_mujoco.memory`), is rewarded
 in shortest-path distance and pays for re-entering cells it has stood on (`revisit_reward`, which its visit
-channel shows: without it the network ignores the channel and still loops).  The charge is -10 x (1 - 0.5^n), not
--1: the geodesic r1 differs by at most 2 between two moves, so at -1 a move along the guessed shortest path outbid
-leaving the AGV's own trail and a dead end's 2-cycle stayed the greedy choice; at -10 any re-entry (>= 5) costs more
-than any r1 gain, so the AGV re-enters a cell only when every open move does, and then the least-visited one: close
-to the order of a depth-first search, which is what gets out of a maze's dead end or a U-trap's cup.  Its episodes
-stop at 150 steps so failed ones do not flood the replay buffer (evaluation uses the default cap).
-docs/generalisation.md has the runs that chose this (m3: -1; r1-r4: -3 to -20)."""
+channel shows: without it the network ignores the channel and still loops).  The charge is -25 x (1 - 0.8^n):
+- at least 5 on the first re-entry (n = 1), as -10 x (1 - 0.5^n) was: the geodesic r1 differs by at most 2 between
+  two moves, so at -1 a move along the guessed shortest path outbid leaving the AGV's own trail and a dead end's
+  2-cycle stayed the greedy choice; at >= 5 the AGV re-enters a cell only when every open move does, and then the
+  least-visited one, close to the order of a depth-first search;
+- and still growing after many visits (9.0, 12.2, 16.8, 22.3 at n = 2, 3, 5, 10), where 1 - 0.5^n reads ~1 from
+  n = 5 on: with the charge saturated, a 2-cycle between two cells stood on dozens of times cost no more per step
+  than any other way through visited cells, and at gamma 0.7 the network, which sees no further than its window,
+  kept it forever (every maze failure of the -10 policy).  A charge that keeps growing makes the cycle's cells
+  dearer than their less-visited neighbours, which is what node counting needs to leave every dead end.
+Its episodes stop at 150 steps so failed ones do not flood the replay buffer (evaluation uses the default cap).
+docs/generalisation.md has the runs that chose this (m3: -1; r1-r4: -3 to -20; v1-v3: the decay)."""
 
 
 def preset(name: str, **overrides) -> DQNConfig:
