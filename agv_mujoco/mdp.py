@@ -79,7 +79,7 @@ class MDPConfig:
     charges that much: 0.5 once, 0.75 twice, 0.97 after five visits at the default 0.5, always below 1 so the
     observation stays in [-1, 1].  A decay nearer 1 keeps telling counts apart for longer (0.9: 0.1, 0.19, ...,
     0.65 after ten visits), so a charge that keeps growing with every revisit can break a cycle that a saturated
-    one cannot (docs/generalisation.md, "Why the visit decay 0.8 and ...")."""
+    one cannot (docs/generalisation.md, "Why the visit decay 0.8")."""
     lidar_beams: PositiveInt = 32
     """LiDAR beams over 360 degrees (sensing kinds only)."""
     lidar_range: PositiveFloat = 8.0
