@@ -136,9 +136,9 @@ def _trap_shares(spec: str, fields: list[str]) -> tuple[float, float]:
     for field in fields:
         name, _, value = field.partition("=")
         try:
-            if name not in shares or not value:
+            if name not in shares:
                 raise ValueError
-            shares[name] = float(value)
+            shares[name] = float(value)  # "" and other non-numbers raise here too
         except ValueError:
             raise LayoutError(f"cannot read {field!r} in {spec!r}: after 'traps' come utrap=SHARE and/or "
                               "maze=SHARE, e.g. mix:10-30:traps:maze=0.4") from None

@@ -16,7 +16,7 @@ from typing import Any, Literal
 import numpy as np
 
 from agv_mujoco.layout import Cell, Layout
-from agv_mujoco.memory import MEMORY_CHANNELS, OVERVIEW_CHANNELS, EpisodeMemory
+from agv_mujoco.memory import DEFAULT_VISIT_DECAY, MEMORY_CHANNELS, OVERVIEW_CHANNELS, EpisodeMemory
 from agv_mujoco.scan import Scan, local_window, read_hits
 from agv_mujoco.typed_config import PositiveFloat, PositiveInt
 
@@ -74,7 +74,7 @@ class MDPConfig:
     """Beyond the paper, off by default ("memory" kind only): added x (1 - visit_decay^n) on entering a cell the AGV
     has stood on n times before in the episode (its own memory's visit channel, not the map).  Why: a greedy policy
     that loops pays for it in a quantity its observation shows, so it learns to read that channel."""
-    visit_decay: float = 0.5
+    visit_decay: float = DEFAULT_VISIT_DECAY
     """("memory" kind) A cell stood on n times reads 1 - visit_decay^n in the visit channel, and `revisit_reward`
     charges that much: 0.5 once, 0.75 twice, 0.97 after five visits at the default 0.5, always below 1 so the
     observation stays in [-1, 1].  A decay nearer 1 keeps telling counts apart for longer (0.9: 0.1, 0.19, ...,
@@ -108,7 +108,8 @@ class MDPConfig:
                                           or self.memory_overview % 2 == 0):
             raise ValueError(f"memory_overview must be 0 or an odd block side >= 3 with observation='memory', got "
                              f"{self.memory_overview} with observation={self.observation!r}")
-        if not 0.0 < self.visit_decay < 1.0 or (self.visit_decay != 0.5 and self.observation != "memory"):
+        decay_unused = self.visit_decay != DEFAULT_VISIT_DECAY and self.observation != "memory"
+        if not 0.0 < self.visit_decay < 1.0 or decay_unused:
             raise ValueError(f"visit_decay must be in (0, 1) with observation='memory', got {self.visit_decay} with "
                              f"observation={self.observation!r}")
         if self.revisit_reward != 0 and self.observation != "memory":

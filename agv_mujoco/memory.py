@@ -36,6 +36,10 @@ OVERVIEW_CHANNELS = 3
 """The overview's channels (`MDPConfig.memory_overview`): per block, the fractions of its cells remembered as
 obstacles, remembered as free, and stood on."""
 
+DEFAULT_VISIT_DECAY = 0.5
+"""`MDPConfig.visit_decay` unless a run sets it: the visit channel reads 0.5 once, 0.75 twice, ..."""
+
+
 def scan_reach(max_range: float) -> int:
     """How many cells from its own a scan of `max_range` cells can mark (the half side of its footprint)."""
     return math.ceil(max_range)
@@ -50,7 +54,7 @@ class EpisodeMemory:
     """
 
     def __init__(self, shape: tuple[int, int], size: int, max_range: float, overview: int = 0,
-                 visit_decay: float = 0.5) -> None:
+                 visit_decay: float = DEFAULT_VISIT_DECAY) -> None:
         self.size = size
         self.visit_decay = visit_decay
         """A cell stood on n times reads 1 - visit_decay ** n in the visit channel (`MDPConfig.visit_decay`)."""

@@ -46,7 +46,7 @@ channel shows: without it the network ignores the channel and still loops).  The
   kept it forever (every maze failure of the -10 policy).  A charge that keeps growing makes the cycle's cells
   dearer than their less-visited neighbours, which is what node counting needs to leave every dead end.
 Its episodes stop at 150 steps so failed ones do not flood the replay buffer (evaluation uses the default cap).
-docs/generalisation.md has the runs that chose this (m3: -1; r1-r4: -3 to -20; v1-v3: the decay)."""
+docs/generalisation.md has the runs that chose this (m3: -1; r1-r4: -3 to -20; x1-x5: more mazes; v1-v4: the decay)."""
 
 
 def preset(name: str, **overrides) -> DQNConfig:
