@@ -24,7 +24,7 @@ import torch
 
 from agv_mujoco.agents.exploration import AdaptiveTemperature, EpsilonSchedule, select_actions
 from agv_mujoco.agents.network import LANES, NetSpec, QNetwork
-from agv_mujoco.agents.replay import Batch, PrioritizedReplay, UniformReplay
+from agv_mujoco.agents.replay import MemberBuffer, MemberReplay, ReplaySpec
 from agv_mujoco.agents.runtime import configure_cpu, flush_denormals
 from agv_mujoco.typed_config import (
     LayerSizes,
@@ -138,14 +138,11 @@ def allowed_actions(obs: np.ndarray, n_actions: int = 4) -> np.ndarray:
 class Member:
     """One seed's own learning state: config, RNG, replay buffer, epsilon schedule, temperature, counters."""
 
-    def __init__(self, config: DQNConfig, seed: int, obs_dim: int) -> None:
+    def __init__(self, config: DQNConfig, seed: int, buffer: MemberBuffer) -> None:
         self.config, self.seed = config, seed
         self.rng = np.random.default_rng(seed)
-        if config.replay == "prioritized":
-            self.buffer: UniformReplay = PrioritizedReplay(config.buffer_size, obs_dim, config.per_alpha,
-                                                           config.per_beta, config.per_eps)
-        else:
-            self.buffer = UniformReplay(config.buffer_size, obs_dim)
+        self.buffer = buffer
+        """The member's row of the learner's `MemberReplay`."""
         self.epsilon = EpsilonSchedule(config.eps_start, config.eps_decay, config.eps_min,
                                        config.eps_floor_episodes, config.eps_final)
         self.temperature = AdaptiveTemperature(config.tau_start, config.tau_window, config.tau_down,
@@ -173,7 +170,7 @@ class Member:
             self.epsilon.decay_once(self.episodes)
         self.episodes += 1
         c = self.config
-        if c.per_beta_final is not None and isinstance(self.buffer, PrioritizedReplay):
+        if c.per_beta_final is not None and c.replay == "prioritized":
             progress = min(1.0, self.episodes / c.per_beta_episodes)
             self.buffer.beta = c.per_beta + progress * (c.per_beta_final - c.per_beta)
 
@@ -197,7 +194,9 @@ class DQNLearner:
                 raise ValueError(f"members of one batch must share {name!r}, got {', '.join(sorted(values))}")
         self.config = shared = configs[0]
         self.spec = shared.net_spec(obs_dim, n_actions)
-        self.members = [Member(c, s, obs_dim) for c, s in zip(configs, seeds, strict=True)]
+        self.replay = MemberReplay([replay_spec(c) for c in configs], obs_dim)
+        self.members = [Member(c, s, MemberBuffer(self.replay, k))
+                        for k, (c, s) in enumerate(zip(configs, seeds, strict=True))]
         self.online = QNetwork(self.spec, len(seeds), seeds)
         self.target = QNetwork(self.spec, len(seeds), seeds)
         self.target.load_state_dict(self.online.state_dict())
@@ -211,7 +210,6 @@ class DQNLearner:
         self._any_double, self._any_mask = bool(self._double.any()), bool(self._mask.any())
         self._batch: dict[str, np.ndarray] | None = None
         self._batch_tensors: dict[str, torch.Tensor] = {}
-        self._slices: list[Batch] = []
 
     @property
     def k(self) -> int:
@@ -249,11 +247,11 @@ class DQNLearner:
                 terminated: np.ndarray) -> np.ndarray | None:
         """Store every active member's N transitions and, when the members are warm and `train_freq` says so, run
         `gradient_steps` updates; returns the last update's loss per member (nan where inactive) or None."""
-        for k, m in enumerate(self.members):
-            if m.active:
-                for i in range(obs.shape[1]):
-                    m.buffer.add(obs[k, i], actions[k, i], rewards[k, i], next_obs[k, i], terminated[k, i])
-                m.ticks += 1
+        rows = self._active_rows()
+        for i in range(obs.shape[1]):  # env slot by env slot: a member's transitions go in in slot order
+            self.replay.add(rows, obs[:, i], actions[:, i], rewards[:, i], next_obs[:, i], terminated[:, i])
+        for k in rows.tolist():
+            self.members[k].ticks += 1
         learning = [m for m in self.members if m.active and m.warm and m.ticks % m.config.train_freq == 0]
         if not learning:
             return None
@@ -264,10 +262,14 @@ class DQNLearner:
             loss = self.update()
         return loss
 
-    def sample(self) -> tuple[dict[str, torch.Tensor], list[np.ndarray | None]]:
-        """One mini-batch per member, member-major ``[K, B, ...]``, and the replay slots it came from (for the
-        priority updates); an inactive member's slice is zeros with weight 0.  The arrays are reused from update to
-        update (each member's buffer writes its slice in place), and the tensors share their memory."""
+    def _active_rows(self) -> np.ndarray:
+        return np.array([k for k, m in enumerate(self.members) if m.active], dtype=np.int64)
+
+    def sample(self) -> tuple[dict[str, torch.Tensor], tuple[np.ndarray, np.ndarray]]:
+        """One mini-batch per member, member-major ``[K, B, ...]``, and where it came from: the active members and
+        their replay slots ``[len(rows), B]`` (for the priority updates); an inactive member's slice is zeros with
+        weight 0.  The arrays are reused from update to update (the replay writes them in place), and the tensors
+        share their memory."""
         c, k = self.config, self.k
         if self._batch is None:
             self._batch = {"obs": np.zeros((k, c.batch_size, self.spec.obs_dim), np.float32),
@@ -276,18 +278,13 @@ class DQNLearner:
                            "next_obs": np.zeros((k, c.batch_size, self.spec.obs_dim), np.float32),
                            "dones": np.zeros((k, c.batch_size), np.float32),
                            "weights": np.zeros((k, c.batch_size), np.float32)}
-            self._slices = [Batch(indices=np.zeros(0, np.int64), **{key: a[i] for key, a in self._batch.items()})
-                            for i in range(k)]
             self._batch_tensors = {key: torch.from_numpy(a) for key, a in self._batch.items()}
-        indices: list[np.ndarray | None] = []
-        for m, out in zip(self.members, self._slices, strict=True):
-            if m.active:
-                indices.append(m.buffer.sample(c.batch_size, m.rng, out).indices)
-            else:
-                for array in (out.obs, out.actions, out.rewards, out.next_obs, out.dones, out.weights):
-                    array[...] = 0
-                indices.append(None)
-        return self._batch_tensors, indices
+        rows = self._active_rows()
+        if len(rows) < k:
+            for array in self._batch.values():
+                array[...] = 0
+        slots = self.replay.sample(rows, c.batch_size, [self.members[r].rng for r in rows.tolist()], self._batch)
+        return self._batch_tensors, (rows, slots)
 
     def targets(self, batch: dict[str, torch.Tensor]) -> torch.Tensor:
         """y = r + gamma (1 - done) Q_target(s', a*), a* from the target (vanilla) or online (double) network,
@@ -310,9 +307,9 @@ class DQNLearner:
         (default: one sampled from each member's buffer, whose priorities it then updates); returns the loss per
         member (nan where inactive).  Syncs the target networks every `target_sync` updates."""
         c = self.config
-        indices: list[np.ndarray | None] = [None] * self.k
+        drawn: tuple[np.ndarray, np.ndarray] | None = None
         if batch is None:
-            batch, indices = self.sample()
+            batch, drawn = self.sample()
         with flush_denormals():
             y = self.targets(batch)
             q = self.online(batch["obs"]).gather(2, batch["actions"].unsqueeze(2)).squeeze(2)
@@ -328,12 +325,12 @@ class DQNLearner:
             if c.max_grad_norm is not None:
                 self._clip_gradients(c.max_grad_norm)
             self.optimizer.step()
-        td = td_error.detach().numpy()
         losses = member_loss.detach().numpy().astype(float)
+        if drawn is not None:
+            rows, slots = drawn
+            self.replay.update_priorities(rows, slots, td_error.detach().numpy()[rows])
         for k, m in enumerate(self.members):
             if m.active:
-                if indices[k] is not None:
-                    m.buffer.update_priorities(indices[k], td[k])
                 m.updates += 1
             else:
                 losses[k] = float("nan")
@@ -373,7 +370,7 @@ class DQNLearner:
             "online": self.online.member_state_dict(k), "target": self.target.member_state_dict(k),
             "optimizer": moments, "buffer": m.buffer.state(), "epsilon": m.epsilon.value,
             "temperature": m.temperature.state(), "updates": m.updates, "episodes": m.episodes, "ticks": m.ticks,
-            "rng": m.rng.bit_generator.state, "beta": getattr(m.buffer, "beta", None),
+            "rng": m.rng.bit_generator.state, "beta": m.buffer.beta if m.config.replay == "prioritized" else None,
         }
 
     def load_member_state(self, k: int, state: dict) -> None:
@@ -412,6 +409,12 @@ two round differently (measured: an unpadded 4-element head bias drifted apart a
 elements go through the same path for any K only when its slice fills whole lanes, so only such parameters get the
 fused kernel.  `MemberLinear` pads its bias to whole lanes, so in the default networks that is every parameter; a
 layer whose weight does not fill them (e.g. 6 inputs x 10 units) falls back to single-tensor Adam."""
+
+
+def replay_spec(config: DQNConfig) -> ReplaySpec:
+    """A member's replay buffer as its config asks for it."""
+    return ReplaySpec(config.buffer_size, config.replay == "prioritized", config.per_alpha, config.per_beta,
+                      config.per_eps)
 
 
 def _adam(network: QNetwork, lr: float) -> torch.optim.Adam:

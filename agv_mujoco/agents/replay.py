@@ -1,138 +1,207 @@
-"""Replay buffers: uniform, and proportional prioritized replay (paper Eq. 5, Schaul et al. 2016).
+"""Replay buffers of K members in one set of arrays: uniform, and proportional prioritized replay (paper Eq. 5,
+Schaul et al. 2016), member by member.
 
-Both are ring buffers of preallocated arrays.  The prioritized one keeps p_i^alpha in a flat array and samples with
-`cumsum` + `searchsorted`: for the paper's 2000 entries that is a few microseconds, faster than a Python sum tree,
-which only pays off from ~10^4 entries (DESIGN.md, measured).
+Why one object for all members: the batched learner (`agv_mujoco.agents.dqn`) stores K transitions and samples K
+mini-batches on every tick.  As rows of one ``[K, capacity, ...]`` array the members' cumulative priorities are one
+`cumsum` and their mini-batches one gather per field (at K = 16: one call where K buffer objects made 16 and 80);
+the stores, each member's draws from its own RNG, the search in its own cumulative priorities and its powers stay
+per member, because at the K of a single learner scalar stores and small calls cost less than fancy indexing
+(docs/results.md, "Many seeds in one process", has what it saved at K = 16 and that K = 1 lost nothing).
+
+Each row is still exactly one member's buffer: members never mix, a row's values are what that member's buffer
+alone would hold, and every elementwise operation runs on one row at a time with that member's own alpha, beta
+and eps (powers are taken row by row with the member's exponent, as a buffer alone takes them).  So a member's
+samples and priorities do not depend on K (`tests/test_agents_replay.py` checks a batched replay against each
+member alone, bit for bit).
+
+The prioritized rows keep p_i^alpha in a flat array and sample with `cumsum` + `searchsorted`: for the paper's 2000
+entries that is a few microseconds, faster than a Python sum tree, which only pays off from ~10^4 entries
+(DESIGN.md, measured).  A new transition gets the largest priority seen so far, so it is replayed at least once
+soon; after a replay its priority becomes |delta| + eps (eps keeps every transition sampleable).  Eq. 5 has no
+normalisation of w; we follow Schaul et al. and divide by the batch maximum, which only rescales the step size
+(w <= 1) and keeps the update bounded when a rare transition is drawn.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 DTYPE = np.float32
+FIELDS = ("obs", "actions", "rewards", "next_obs", "dones")
+"""The stored fields of a transition, in the order `add` takes them."""
 
 
-@dataclass
-class Batch:
-    """A sampled mini-batch; `weights` are the importance weights (all ones for uniform replay)."""
+@dataclass(frozen=True)
+class ReplaySpec:
+    """One member's buffer: its capacity and, for prioritized replay, P(i) = p_i^alpha / sum_k p_k^alpha and
+    w_i = (1 / (N P(i)))^beta (Eq. 5, N = stored count)."""
 
-    obs: np.ndarray
-    actions: np.ndarray
-    rewards: np.ndarray
-    next_obs: np.ndarray
-    dones: np.ndarray
-    weights: np.ndarray
-    indices: np.ndarray
+    capacity: int
+    prioritized: bool = False
+    alpha: float = 0.6
+    beta: float = 0.4
+    priority_eps: float = 1e-5
 
 
-class UniformReplay:
-    """A fixed-capacity FIFO of transitions sampled uniformly with replacement."""
+class MemberReplay:
+    """K fixed-capacity FIFO buffers of transitions, row k being member k's; uniform rows sample with replacement,
+    prioritized rows in proportion to p^alpha.  Methods take `rows`, the members concerned (an int array)."""
 
-    def __init__(self, capacity: int, obs_dim: int) -> None:
-        self.capacity = capacity
-        self.obs = np.zeros((capacity, obs_dim), dtype=DTYPE)
-        self.next_obs = np.zeros((capacity, obs_dim), dtype=DTYPE)
-        self.actions = np.zeros(capacity, dtype=np.int64)
-        self.rewards = np.zeros(capacity, dtype=DTYPE)
-        self.dones = np.zeros(capacity, dtype=DTYPE)
-        self.size = 0
-        self.cursor = 0
+    def __init__(self, specs: Sequence[ReplaySpec], obs_dim: int) -> None:
+        k, capacity = len(specs), max(s.capacity for s in specs)
+        self.specs = list(specs)
+        self.capacity = np.array([s.capacity for s in specs], dtype=np.int64)
+        self.obs = np.zeros((k, capacity, obs_dim), dtype=DTYPE)
+        self.next_obs = np.zeros((k, capacity, obs_dim), dtype=DTYPE)
+        self.actions = np.zeros((k, capacity), dtype=np.int64)
+        self.rewards = np.zeros((k, capacity), dtype=DTYPE)
+        self.dones = np.zeros((k, capacity), dtype=DTYPE)
+        self.scaled = np.zeros((k, capacity), dtype=np.float64)
+        """p_i^alpha of the prioritized rows (zero where nothing is stored, so a row's cumulative sum over the
+        longest row's length equals its own over its own length)."""
+        self.size = np.zeros(k, dtype=np.int64)
+        self.cursor = np.zeros(k, dtype=np.int64)
+        self.prioritized = np.array([s.prioritized for s in specs], dtype=bool)
+        self.beta = [float(s.beta) for s in specs]
+        """Per member; a member that anneals beta sets its own entry (`Member.end_episode`)."""
+        self.max_priority = [1.0] * k
+        self._max_scaled = [1.0 ** s.alpha for s in specs]
+        """max_priority ** alpha per member, the priority a new transition gets (recomputed when the max grows)."""
+        self._every = list(range(k))
+        self._flat = {name: getattr(self, name).reshape(k * capacity, *getattr(self, name).shape[2:])
+                      for name in FIELDS}
+        """Each field as one ``[K * capacity, ...]`` view, from which `sample` gathers every member's batch at once."""
 
     def __len__(self) -> int:
-        return self.size
+        return len(self.specs)
 
-    def add(self, obs: np.ndarray, action: int, reward: float, next_obs: np.ndarray, done: bool) -> int:
-        """Store one transition (`done` = terminated, so no bootstrap); returns the slot it went to."""
-        i = self.cursor
-        self.obs[i] = obs
-        self.actions[i] = action
-        self.rewards[i] = reward
-        self.next_obs[i] = next_obs
-        self.dones[i] = done
-        self.cursor = (i + 1) % self.capacity
-        self.size = min(self.size + 1, self.capacity)
-        return i
+    def add(self, rows: np.ndarray, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, next_obs: np.ndarray,
+            dones: np.ndarray) -> None:
+        """Store one transition for each member of `rows`, member m's being ``obs[m]``, ``actions[m]``... (arrays
+        over all K members; `dones` = terminated, so no bootstrap)."""
+        for m in rows.tolist():  # scalar stores: cheaper than fancy indexing at the K of one learner
+            slot = int(self.cursor[m])
+            self.obs[m, slot], self.actions[m, slot], self.rewards[m, slot] = obs[m], actions[m], rewards[m]
+            self.next_obs[m, slot], self.dones[m, slot] = next_obs[m], dones[m]
+            if self.prioritized[m]:
+                self.scaled[m, slot] = self._max_scaled[m]
+            self.cursor[m] = (slot + 1) % self.capacity[m]
+            self.size[m] = min(self.size[m] + 1, self.capacity[m])
 
-    def _gather(self, idx: np.ndarray, weights: np.ndarray, out: Batch | None) -> Batch:
-        """The transitions at `idx`, into `out`'s arrays when given (the batched learner hands each member its slice
-        of one [K, B, ...] batch, so nothing is allocated or stacked per update)."""
-        if out is None:
-            return Batch(self.obs[idx], self.actions[idx], self.rewards[idx], self.next_obs[idx], self.dones[idx],
-                         weights, idx)
-        for name in ("obs", "actions", "rewards", "next_obs", "dones"):
-            np.take(getattr(self, name), idx, axis=0, out=getattr(out, name))
-        out.weights[...] = weights
-        out.indices = idx
-        return out
-
-    def sample(self, batch_size: int, rng: np.random.Generator, out: Batch | None = None) -> Batch:
-        idx = rng.integers(self.size, size=batch_size)
-        return self._gather(idx, np.ones(batch_size, dtype=DTYPE), out)
-
-    def update_priorities(self, indices: np.ndarray, td_errors: np.ndarray) -> None:
-        """Uniform replay ignores TD errors; the method exists so the learner needs no branch."""
-
-    def state(self) -> dict:
-        return {k: getattr(self, k).copy() for k in ("obs", "next_obs", "actions", "rewards", "dones")} | {
-            "size": self.size, "cursor": self.cursor}
-
-    def load_state(self, state: dict) -> None:
-        for key, value in state.items():
-            if isinstance(value, np.ndarray):
-                getattr(self, key)[...] = value
+    def sample(self, rows: np.ndarray, batch_size: int, rngs: Sequence[np.random.Generator],
+               out: dict[str, np.ndarray]) -> np.ndarray:
+        """One mini-batch per member of `rows`, drawn with that member's own generator ``rngs[j]``, written into
+        ``out[field][rows]`` (`FIELDS` and ``"weights"``, member-major ``[K, B, ...]`` arrays); returns the slots
+        drawn, ``[len(rows), B]`` (for `update_priorities`)."""
+        members = rows.tolist()
+        every = members == self._every
+        idx = np.empty((len(members), batch_size), dtype=np.int64)
+        weights = out["weights"] if every else np.ones((len(members), batch_size), dtype=DTYPE)
+        prioritized = [j for j, m in enumerate(members) if self.prioritized[m]]
+        if prioritized:
+            longest = max(int(self.size[members[j]]) for j in prioritized)
+            scaled = self.scaled[:, :longest] if every else self.scaled[[members[j] for j in prioritized], :longest]
+            cumulative = np.cumsum(scaled, axis=1)
+        row = 0
+        for j, m in enumerate(members):
+            n, rng = int(self.size[m]), rngs[j]
+            if not self.prioritized[m]:
+                idx[j] = rng.integers(n, size=batch_size)
+                weights[j] = 1.0
+                continue
+            own = cumulative[j if every else row, :n]
+            row += 1
+            total = own[n - 1]
+            drawn = np.searchsorted(own, rng.random(batch_size) * total, side="right")
+            np.minimum(drawn, n - 1, out=drawn)  # guards the float edge u * total == total
+            # The member's exponent as a Python float, as a buffer alone takes it: NumPy takes exact shortcuts for
+            # some scalar exponents (-1: reciprocal, 0.5: sqrt, 2: square) that an array of exponents would not.
+            w = (n * (self.scaled[m, drawn] / total)) ** -self.beta[m]
+            weights[j] = w / w.max()
+            idx[j] = drawn
+        flat = idx + (rows * self.obs.shape[1])[:, None]
+        for name, stored in self._flat.items():  # one gather per field for all members
+            if every:
+                np.take(stored, flat, axis=0, out=out[name])
             else:
-                setattr(self, key, int(value))
+                out[name][rows] = np.take(stored, flat, axis=0)
+        if not every:
+            out["weights"][rows] = weights
+        return idx
 
+    def update_priorities(self, rows: np.ndarray, idx: np.ndarray, td_errors: np.ndarray) -> None:
+        """After a replay: p = |delta| + eps for the slots `idx` ``[len(rows), B]`` of each row; uniform rows ignore
+        their TD errors (so the learner needs no branch)."""
+        for j, m in enumerate(rows.tolist()):
+            if not self.prioritized[m]:
+                continue
+            spec = self.specs[m]
+            priorities = np.abs(td_errors[j]).astype(np.float64) + spec.priority_eps
+            self.scaled[m, idx[j]] = priorities ** spec.alpha  # a Python float exponent: see `sample`
+            largest = float(priorities.max())
+            if largest > self.max_priority[m]:
+                self.max_priority[m] = largest
+                self._max_scaled[m] = largest ** spec.alpha
 
-class PrioritizedReplay(UniformReplay):
-    """Proportional PER: P(i) = p_i^alpha / sum_k p_k^alpha, w_i = (1 / (N P(i)))^beta (Eq. 5, N = stored count).
-
-    A new transition gets the largest priority seen so far, so it is replayed at least once soon; after a replay its
-    priority becomes |delta| + eps (eps keeps every transition sampleable).  Eq. 5 has no normalisation of w; we
-    follow Schaul et al. and divide by the batch maximum, which only rescales the step size (w <= 1) and keeps the
-    update bounded when a rare transition is drawn.
-    """
-
-    def __init__(self, capacity: int, obs_dim: int, alpha: float = 0.6, beta: float = 0.4,
-                 priority_eps: float = 1e-5) -> None:
-        super().__init__(capacity, obs_dim)
-        self.alpha = alpha
-        self.beta = beta
-        self.priority_eps = priority_eps
-        self.scaled = np.zeros(capacity, dtype=np.float64)  # p_i^alpha
-        self.max_priority = 1.0
-
-    def add(self, obs: np.ndarray, action: int, reward: float, next_obs: np.ndarray, done: bool) -> int:
-        i = super().add(obs, action, reward, next_obs, done)
-        self.scaled[i] = self.max_priority ** self.alpha
-        return i
-
-    def probabilities(self) -> np.ndarray:
-        """P(i) over the stored transitions."""
-        p = self.scaled[:self.size]
+    def probabilities(self, k: int) -> np.ndarray:
+        """P(i) over member k's stored transitions."""
+        p = self.scaled[k, :self.size[k]]
         return p / p.sum()
 
-    def sample(self, batch_size: int, rng: np.random.Generator, out: Batch | None = None) -> Batch:
-        cumulative = np.cumsum(self.scaled[:self.size])
-        total = cumulative[-1]
-        idx = np.searchsorted(cumulative, rng.random(batch_size) * total, side="right")
-        np.minimum(idx, self.size - 1, out=idx)  # guards the float edge u * total == total
-        probs = self.scaled[idx] / total
-        weights = (self.size * probs) ** -self.beta
-        weights /= weights.max()
-        return self._gather(idx, weights.astype(DTYPE), out)
+    def member_state(self, k: int) -> dict:
+        """Member k's buffer as a buffer alone saves it (its own capacity; priorities only when prioritized)."""
+        n = int(self.capacity[k])
+        state = {name: getattr(self, name)[k, :n].copy() for name in ("obs", "next_obs", "actions", "rewards",
+                                                                       "dones")}
+        state |= {"size": int(self.size[k]), "cursor": int(self.cursor[k])}
+        if self.prioritized[k]:
+            state |= {"scaled": self.scaled[k, :n].copy(), "max_priority": self.max_priority[k]}
+        return state
 
-    def update_priorities(self, indices: np.ndarray, td_errors: np.ndarray) -> None:
-        priorities = np.abs(td_errors).astype(np.float64) + self.priority_eps
-        self.scaled[indices] = priorities ** self.alpha
-        self.max_priority = max(self.max_priority, float(priorities.max()))
+    def load_member_state(self, k: int, state: dict) -> None:
+        n = int(self.capacity[k])
+        for name in ("obs", "next_obs", "actions", "rewards", "dones", "scaled"):
+            if name in state:
+                getattr(self, name)[k, :n] = state[name]
+        self.size[k], self.cursor[k] = int(state["size"]), int(state["cursor"])
+        if "max_priority" in state:
+            self.max_priority[k] = float(state["max_priority"])
+            self._max_scaled[k] = self.max_priority[k] ** self.specs[k].alpha
+
+
+class MemberBuffer:
+    """Member k's row of a `MemberReplay` seen as one buffer: its length, beta, largest priority, state, and a
+    single-transition `add` (what a member's own code and tests need)."""
+
+    def __init__(self, replay: MemberReplay, k: int) -> None:
+        self.replay, self.k = replay, k
+
+    def __len__(self) -> int:
+        return int(self.replay.size[self.k])
+
+    @property
+    def beta(self) -> float:
+        return self.replay.beta[self.k]
+
+    @beta.setter
+    def beta(self, value: float) -> None:
+        self.replay.beta[self.k] = float(value)
+
+    @property
+    def max_priority(self) -> float:
+        return self.replay.max_priority[self.k]
+
+    def add(self, obs: np.ndarray, action: int, reward: float, next_obs: np.ndarray, done: bool) -> None:
+        every_member = [np.broadcast_to(np.asarray(v), (len(self.replay), *np.shape(v)))  # row k is what k reads
+                        for v in (obs, action, reward, next_obs, done)]
+        self.replay.add(np.array([self.k]), *every_member)
 
     def state(self) -> dict:
-        return super().state() | {"scaled": self.scaled.copy(), "max_priority": self.max_priority}
+        return self.replay.member_state(self.k)
 
     def load_state(self, state: dict) -> None:
-        state = dict(state)
-        self.max_priority = float(state.pop("max_priority"))
-        super().load_state(state)
+        self.replay.load_member_state(self.k, state)
+
