@@ -43,6 +43,7 @@ from agv_mujoco.agents.dqn import DQNConfig
 from agv_mujoco.agents.policy import read_checkpoint, save_checkpoint
 from agv_mujoco.agents.presets import PRESET_MDP
 from agv_mujoco.atomic import atomic_write_json, atomic_write_text
+from agv_mujoco.batch_envs import SharedGridEnvs
 from agv_mujoco.env import AGVEnv, TaskMode
 from agv_mujoco.mdp import MDPConfig
 from agv_mujoco.observers import EpisodeSummary, RunObserver, observed_step
@@ -345,15 +346,16 @@ class _Run:
         self.episode = self.checkpoint = self.start_episode
 
     def begin_episode(self, learner: DQNLearner, k: int, observers: Sequence[RunObserver],
-                      slot: int | None = None) -> None:
+                      slot: int | None = None, shared: bool = False) -> None:
         """Start the next episode in one env slot, or in every slot (`slot` None: the run's first tick).  A
-        vector env has already reset an ended slot itself (SAME_STEP autoreset); a single env is reset here."""
-        if self.config.envs == 1:
+        vector env has already reset an ended slot itself (SAME_STEP autoreset); a single env is reset here, unless
+        the batch steps it as a sub-env of `SharedGridEnvs` (`shared`), which restarts it after the tick."""
+        if not shared and self.config.envs == 1:
             obs, _ = self.env.reset()
             self.obs = obs[None]
             for observer in observers:
                 observer.on_episode_start(self.episode, self.env)
-        elif slot is None:
+        elif not shared and slot is None:
             self.obs, _ = self.env.reset()
         n = self.config.envs
         if slot is None:  # per env slot: the episode in flight's return, losses, length, and epsilon / tau at its start
@@ -462,23 +464,32 @@ def _train_batch(runs: list[_Run], observers: Sequence[RunObserver], tensorboard
         run.open(tensorboard)
     t0 = time.perf_counter()
     batch = list(runs)
+    shared = _shared_envs(runs, observers)
+    slot_of = {id(run): k for k, run in enumerate(runs)}
     try:
         for k, run in enumerate(batch):
             if run.episode >= run.config.episodes:
                 run.finish(learner, k, t0)
             else:
-                run.begin_episode(learner, k, observers)
+                run.begin_episode(learner, k, observers, shared=shared is not None)
         learner, batch = _active_only(learner, batch)
         while batch:
-            obs = np.stack([run.obs for run in batch])
-            actions, q = learner.act(obs)
-            steps = [run.step(actions[k], q[k], observers) for k, run in enumerate(batch)]
-            losses = learner.observe(obs, actions, np.stack([s[1] for s in steps]), np.stack([s[0] for s in steps]),
-                                     np.stack([s[2] for s in steps]))
+            if shared is None:
+                obs = np.stack([run.obs for run in batch])
+                actions, q = learner.act(obs)
+                steps = [run.step(actions[k], q[k], observers) for k, run in enumerate(batch)]
+                next_obs, rewards, terminated = (np.stack([s[j] for s in steps]) for j in range(3))
+                finals = [s[3] for s in steps]
+            else:
+                slots = np.array([slot_of[id(run)] for run in batch])
+                obs = shared.obs[slots, None]
+                actions, q = learner.act(obs)
+                next_obs, rewards, terminated, finals = shared.step(slots, actions[:, 0])
+            losses = learner.observe(obs, actions, rewards, next_obs, terminated)
             finished = False
-            for k, (run, (_, rewards, _, finals)) in enumerate(zip(batch, steps, strict=True)):
+            for k, run in enumerate(batch):
                 for i in range(run.config.envs):
-                    run.returns[i] += float(rewards[i])
+                    run.returns[i] += float(rewards[k, i])
                     run.steps[i] += 1
                 if losses is not None:
                     if not math.isfinite(losses[k]):
@@ -488,7 +499,7 @@ def _train_batch(runs: list[_Run], observers: Sequence[RunObserver], tensorboard
                         continue
                     for slot_losses in run.losses:
                         slot_losses.append(float(losses[k]))
-                for i, info in finals.items():
+                for i, info in finals[k].items():
                     row = run.end_episode(learner, k, info, observers, t0, i)
                     if bar is not None:
                         bar.update(1)
@@ -497,12 +508,25 @@ def _train_batch(runs: list[_Run], observers: Sequence[RunObserver], tensorboard
                         run.finish(learner, k, t0)
                         finished = True
                         break
-                    run.begin_episode(learner, k, observers, i)
+                    run.begin_episode(learner, k, observers, i, shared=shared is not None)
+            if shared is not None:
+                shared.restart()
             if finished:
                 learner, batch = _active_only(learner, batch)
     finally:
         for run in runs:
             run.close()
+
+
+def _shared_envs(runs: Sequence[_Run], observers: Sequence[RunObserver]) -> SharedGridEnvs | None:
+    """The runs' envs as one `SharedGridEnvs` when they can be: several single-env grid runs of one map, task mode and
+    MDP, nobody observing their steps; else None (each run steps its own env)."""
+    first = runs[0]
+    if len(runs) < 2 or observers or any(
+            r.config.envs != 1 or r.config.world != "grid" or r.config.map != first.config.map
+            or r.config.task != first.config.task or r.mdp_config != first.mdp_config for r in runs):
+        return None
+    return SharedGridEnvs(first.config.map, first.mdp_config, first.config.task, [r.env.np_random for r in runs])
 
 
 def _active_only(learner: DQNLearner, batch: list[_Run]) -> tuple[DQNLearner, list[_Run]]:

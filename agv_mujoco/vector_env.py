@@ -156,6 +156,14 @@ class GridVectorEnv(VectorEnv):
             raise RuntimeError("GridVectorEnv.sub_env_rngs before the first reset")
         return list(self._rngs)
 
+    def draw_from(self, rngs: Sequence[np.random.Generator]) -> None:
+        """Draw sub-env i's episodes from ``rngs[i]`` from now on, the generator object itself (not a copy): a
+        batch of training runs shares each run's own env generator this way, so the run's checkpoint, which saves
+        that generator, stays right (`agv_mujoco.training`)."""
+        if len(rngs) != self.num_envs:
+            raise ValueError(f"draw_from needs num_envs={self.num_envs} generators, got {len(rngs)}")
+        self._rngs = list(rngs)
+
     def _seeds(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
         if seed is None:
             return [None] * self.num_envs

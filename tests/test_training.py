@@ -14,6 +14,7 @@ from cli_helpers import agv
 from agv_mujoco.agents import load_policy
 from agv_mujoco.agents.dqn import DQNLearner
 from agv_mujoco.agents.policy import read_checkpoint
+from agv_mujoco.batch_envs import SharedGridEnvs
 from agv_mujoco.env import AGVEnv
 from agv_mujoco.planning import shortest_path
 from agv_mujoco.training import METRIC_FIELDS, TrainConfig, TrainingDiverged, _RunFiles, read_metrics, train, train_many
@@ -96,12 +97,20 @@ def test_observers_see_every_step(small_map, tmp_path):
     assert counter.steps == result.env_steps
 
 
-def test_batched_seeds_write_exactly_the_files_of_single_runs(small_map, tmp_path):
+@pytest.mark.parametrize("shared", [True, False], ids=["one vector env", "an env per run"])
+def test_batched_seeds_write_exactly_the_files_of_single_runs(small_map, tmp_path, monkeypatch, shared):
     """K = 3 runs of two algorithms in one process against each run alone: a seed's learning does not depend on
-    which seeds share its process, to the bit (docs/algorithms.md)."""
-    configs = [TrainConfig(algo=algo, map=small_map, episodes=10, seed=seed, out=str(tmp_path / "batch" / name))
-               for algo, seed, name in (("bper", 0, "a"), ("bper", 1, "b"), ("per", 2, "c"))]
+    which seeds share its process, to the bit (docs/algorithms.md), whether the batch steps the runs' grid worlds
+    as one `SharedGridEnvs` (one map, task and MDP) or each run its own env (here one run's MDP differs)."""
+    shared_steps = []
+    step = SharedGridEnvs.step
+    monkeypatch.setattr(SharedGridEnvs, "step", lambda envs, *args: shared_steps.append(1) or step(envs, *args))
+    last_mdp = {} if shared else {"max_steps": 40}
+    configs = [TrainConfig(algo=algo, map=small_map, episodes=10, seed=seed, out=str(tmp_path / "batch" / name),
+                           mdp=mdp) for algo, seed, name, mdp in (("bper", 0, "a", {}), ("bper", 1, "b", {}),
+                                                                 ("per", 2, "c", last_mdp))]
     train_many(configs, progress=False, tensorboard=False)
+    assert bool(shared_steps) == shared
     for config in configs:
         alone = replace(config, out=str(tmp_path / "alone" / Path(config.out).name))
         train(alone, progress=False, tensorboard=False)
