@@ -1,13 +1,17 @@
 """Many seeds in one process: K B-PER DQN learners batched (`train_many`) against Stable-Baselines3's DQN and
 against the same K runs one after another, side by side in one run.
 
-Three measurements, each on `--map` (default paper-10) with the paper's settings (6 -> 128^3 -> 4, batch 32, one
+Four measurements, each on `--map` (default paper-10) with the paper's settings (6 -> 128^3 -> 4, batch 32, one
 update per env step after 256 warm-up transitions, target sync 100, one thread):
 1. K seeds (default 16) as one batched learner for `--episodes` episodes each: summed env steps / wall seconds;
 2. the same K seeds as K single runs (K = 1) one after another: summed env steps / summed wall seconds;
 3. SB3 DQN on the same env and network for `--sb3-steps` env steps: env steps / wall seconds.
-Prints the table and the ratios (batched vs SB3, batched vs sequential).  With `--determinism` the batched run is
-repeated and its files compared byte for byte (metrics.csv, config.json, policy.pt, state.pt of every seed).
+4. the ceiling of measurement 1: the same K-member learner's update (forward, backward, fused Adam, on one fixed
+   mini-batch per member) and its acting forward pass alone, timed over `--ceiling-ticks` ticks; K over their summed
+   time is the rate the batched learner would reach if env steps, replay, action draws and the loop cost nothing.
+Prints the table and the ratios (batched vs SB3, batched vs sequential, ceiling vs SB3).  With `--determinism` the
+batched run is repeated and its files compared byte for byte (metrics.csv, config.json, policy.pt, state.pt of
+every seed).
 
     python scripts/bench_sweep.py                      # K = 16, 30 episodes per seed
     python scripts/bench_sweep.py --seeds 16 --episodes 30 --determinism
@@ -27,9 +31,11 @@ import torch
 from bench_train import bench_sb3, require_sb3
 
 from agv_mujoco.agents import load_policy
+from agv_mujoco.agents.dqn import DQNLearner
 from agv_mujoco.agents.policy import read_checkpoint
+from agv_mujoco.agents.presets import preset
 from agv_mujoco.agents.runtime import configure_cpu
-from agv_mujoco.training import TrainConfig, clear_run, train, train_many
+from agv_mujoco.training import TrainConfig, clear_run, make_env, train, train_many
 
 COMPARED = ("metrics.csv", "config.json", "policy.pt")
 """The files a run must reproduce byte for byte.  timing.csv and TensorBoard hold wall-clock times, and so does
@@ -49,6 +55,29 @@ def sequential(configs: list[TrainConfig]) -> tuple[int, float]:
         steps += train(config, progress=False, tensorboard=False).env_steps
         wall += time.perf_counter() - start
     return steps, wall
+
+
+def arithmetic_ceiling(config: TrainConfig, k: int, ticks: int) -> float:
+    """Env steps per second of a K-member learner doing nothing but one update and one acting forward per tick (the
+    update on a fixed mini-batch: no sampling, no priority update), after warm-up updates so Adam's moments and
+    the weights are a trained learner's, not zeros."""
+    env = make_env(config)
+    obs_dim, n_actions = env.observation_space.shape[0], int(env.action_space.n)
+    learner = DQNLearner([preset(config.algo)] * k, obs_dim, n_actions, list(range(k)))
+    rng = np.random.default_rng(0)
+    for _ in range(learner.config.learning_starts + 1):
+        obs, nxt = rng.uniform(-1, 1, (2, k, 1, obs_dim)).astype(np.float32)
+        learner.observe(obs, rng.integers(n_actions, size=(k, 1)), rng.standard_normal((k, 1)), nxt,
+                        np.zeros((k, 1), bool))
+    batch, _ = learner.sample()
+    acting = rng.uniform(-1, 1, (k, 1, obs_dim)).astype(np.float32)
+    for _ in range(50):
+        learner.update(batch)
+    start = time.perf_counter()
+    for _ in range(ticks):
+        learner.update(batch)
+        learner.q_values(acting)
+    return k * ticks / (time.perf_counter() - start)
 
 
 def snapshot(configs: list[TrainConfig]) -> dict[str, object]:
@@ -86,6 +115,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=30, help="episodes per seed")
     parser.add_argument("--sb3-steps", type=int, default=6000, help="env steps of the SB3 run")
     parser.add_argument("--determinism", action="store_true", help="repeat the batched run and compare its files")
+    parser.add_argument("--ceiling-ticks", type=int, default=2000, help="ticks timed for measurement 4, the ceiling")
     args = parser.parse_args()
     require_sb3()
     configure_cpu()
@@ -96,6 +126,7 @@ def main() -> None:
         alone = [replace(c, out=f"{root}/sequential/seed-{c.seed}") for c in configs]
         seq_steps, seq_wall = sequential(alone)
         sb3_wall = bench_sb3(args.map, args.sb3_steps, 0)
+        ceiling = arithmetic_ceiling(configs[0], args.seeds, args.ceiling_ticks)
         not_alike = [c.seed for c, a in zip(configs, alone, strict=True) if not same_as_alone(c, a)]
         differing = None
         if args.determinism:  # the same command again, into the same folders
@@ -111,8 +142,11 @@ def main() -> None:
     print(f"{f'agv-mujoco {args.algo}, {args.seeds} runs of K = 1 in turn':<44}{seq_steps:>10}{seq_wall:>10.1f}"
           f"{seq_rate:>10.0f}")
     print(f"{'stable-baselines3 DQN, 1 process':<44}{args.sb3_steps:>10}{sb3_wall:>10.1f}{sb3_rate:>10.0f}")
+    print(f"{f'K = {args.seeds} update + acting forward only':<44}{'':>10}{'':>10}{ceiling:>10.0f}")
     print(f"batched vs SB3: {k_rate / sb3_rate:.1f}x (target >= 10x); batched vs sequential: {k_rate / seq_rate:.2f}x "
           f"({args.map}, {args.episodes} episodes per seed, load average {os.getloadavg()[0]:.1f})")
+    print(f"ceiling (update + acting forward only) vs SB3: {ceiling / sb3_rate:.1f}x; the batched run reaches "
+          f"{k_rate / ceiling:.0%} of it")
     print(f"batched seeds identical to their K = 1 runs (metrics.csv, final weights): "
           f"{f'no, seeds {not_alike}' if not_alike else 'yes'}")
     if differing is not None:
