@@ -87,7 +87,7 @@ def pogema_rate(python: str, layout, n: int, steps: int, seed: int) -> dict:
 
 def planner_table(steps: int) -> None:
     from agv_mujoco.fleet import make_planner, run_grid
-    from agv_mujoco.generators import warehouse_layout
+    from agv_mujoco.maps.generators import warehouse_layout
 
     layout = warehouse_layout(60, 60, seed=0)
     print(f"\nplanner time, 200 AGVs on warehouse:60x60 (generated, seed 0), {steps} steps")
@@ -117,7 +117,7 @@ def main() -> None:
     args = parser.parse_args()
     import numpy as np
 
-    from agv_mujoco.maps import resolve
+    from agv_mujoco.maps.specs import resolve
 
     layout = resolve(args.map).sample(np.random.default_rng(args.seed))
     print(f"random moves on {args.map} ({layout.rows}x{layout.cols}), {args.steps} steps, seed {args.seed}")

@@ -15,7 +15,7 @@ server), measured as follows:
 
 * physical evaluation: the shortest-path policy on the MuJoCo AGV, random tasks on paper-10 (the recorder samples
   the AGV at 10 Hz of simulated time and attaches the MJCF);
-* grid training: B-PER DQN (`agv_mujoco.training.train`) on paper-10, the recorder as a training observer;
+* grid training: B-PER DQN (`agv_mujoco.runs.training.train`) on paper-10, the recorder as a training observer;
 * live: the same runs with a Foxglove WebSocket server on a free loopback port that no client connects to;
 * write rate: grid steps fed straight to `McapRecorder.on_step` (4 messages each), messages per CPU second.
 
@@ -35,9 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
-from agv_mujoco.env import AGVEnv
-from agv_mujoco.observers import EpisodeSummary, RunObserver, StepEvent
-from agv_mujoco.planning import ACTION_DELTAS, shortest_path
+from agv_mujoco.envs.agv_env import AGVEnv
+from agv_mujoco.envs.observers import EpisodeSummary, RunObserver, StepEvent
+from agv_mujoco.maps.planning import ACTION_DELTAS, shortest_path
 from agv_mujoco.recording import McapRecorder, open_recorder
 from agv_mujoco.recording.inspection import tally
 from agv_mujoco.recording.live import Address
@@ -79,7 +79,7 @@ def shortest_path_episodes(observers: list[RunObserver], episodes: int) -> None:
 
 
 def grid_training(observers: list[RunObserver], episodes: int, out: Path) -> None:
-    from agv_mujoco.training import TrainConfig, train
+    from agv_mujoco.runs.training import TrainConfig, train
 
     train(TrainConfig(episodes=episodes, out=str(out), checkpoint_every=episodes), observers, progress=False,
           tensorboard=False)
@@ -141,7 +141,7 @@ def write_rate(log: Path, steps: int) -> tuple[int, float]:
 def scene_resend_cost(train_log: Path, repeats: int = 200) -> dict[str, float]:
     """What re-sending the world costs: its share of the training log, and the CPU time to build and encode one
     re-send (map + whole scene) of paper-30, the largest shipped map."""
-    from agv_mujoco.maps import resolve
+    from agv_mujoco.maps.specs import resolve
     from agv_mujoco.recording import topics
     from agv_mujoco.recording.reader import LogScan
     from agv_mujoco.recording.scene import WorldScene

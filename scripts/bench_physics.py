@@ -31,8 +31,8 @@ from pathlib import Path
 import numpy as np
 from revision_peer import run_in_revision
 
-from agv_mujoco.layout import Layout
-from agv_mujoco.maps import resolve
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.specs import resolve
 from agv_mujoco.worlds.mujoco import MujocoWorld, PhysicsConfig
 from agv_mujoco.worlds.mujoco.builder import build_spec
 
@@ -47,7 +47,7 @@ TARGET_SPEEDUP = 3.0
 PEER_WALK = """
 import json, sys, time
 import numpy as np
-from agv_mujoco.layout import Layout
+from agv_mujoco.maps.layout import Layout
 from agv_mujoco.worlds.mujoco import MujocoWorld
 text, cell_size, actions = json.loads(sys.stdin.read())
 layout = Layout.from_text(text, cell_size)

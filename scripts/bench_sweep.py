@@ -35,7 +35,7 @@ from agv_mujoco.agents.dqn import DQNLearner
 from agv_mujoco.agents.policy import read_checkpoint
 from agv_mujoco.agents.presets import preset
 from agv_mujoco.agents.runtime import configure_cpu
-from agv_mujoco.training import TrainConfig, clear_run, make_env, train, train_many
+from agv_mujoco.runs.training import TrainConfig, clear_run, make_env, train, train_many
 
 COMPARED = ("metrics.csv", "config.json", "policy.pt")
 """The files a run must reproduce byte for byte.  timing.csv and TensorBoard hold wall-clock times, and so does

@@ -2,7 +2,7 @@
 side by side.
 
 Both learners get the same network (6 -> 128 -> 128 -> 128 -> 4), batch 32, one gradient update per env step after
-256 warm-up transitions, target sync every 100, one thread.  Ours runs `agv_mujoco.training.train` for --episodes
+256 warm-up transitions, target sync every 100, one thread.  Ours runs `agv_mujoco.runs.training.train` for --episodes
 episodes (no TensorBoard, no progress bar); SB3 then runs `DQN.learn` for the same number of env steps.  Prints the
 env steps/s of both and the ratio.
 
@@ -25,7 +25,7 @@ import torch
 
 
 def bench_ours(map_spec: str, episodes: int, seed: int) -> tuple[int, float]:
-    from agv_mujoco.training import TrainConfig, train
+    from agv_mujoco.runs.training import TrainConfig, train
 
     with tempfile.TemporaryDirectory() as out:
         result = train(TrainConfig(algo="bper", map=map_spec, episodes=episodes, seed=seed, out=out),
@@ -43,7 +43,7 @@ def require_sb3() -> None:
 def bench_sb3(map_spec: str, steps: int, seed: int) -> float:
     from stable_baselines3 import DQN
 
-    from agv_mujoco.env import AGVEnv
+    from agv_mujoco.envs.agv_env import AGVEnv
 
     model = DQN("MlpPolicy", AGVEnv(map_spec), learning_rate=1e-3, buffer_size=2000, learning_starts=256,
                 batch_size=32, gamma=0.99, train_freq=1, gradient_steps=1, target_update_interval=100,

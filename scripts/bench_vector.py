@@ -18,9 +18,9 @@ import numpy as np
 from gymnasium.vector import SyncVectorEnv, VectorEnv
 
 from agv_mujoco.agents import load_policy
-from agv_mujoco.env import AGVEnv
-from agv_mujoco.evaluation import evaluate
-from agv_mujoco.vector_env import GridVectorEnv
+from agv_mujoco.envs.agv_env import AGVEnv
+from agv_mujoco.envs.vector_env import GridVectorEnv
+from agv_mujoco.runs.evaluation import evaluate
 
 POLICY = Path(__file__).resolve().parents[1] / "policies" / "bper-paper10-random.pt"
 SETTINGS = {"paper-10 fixed": ("paper-10", "fixed"), "random:30x30 random tasks": ("random:30x30", "random")}

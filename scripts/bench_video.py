@@ -24,15 +24,15 @@ from pathlib import Path
 
 from revision_peer import run_in_revision
 
-from agv_mujoco.maps import resolve
-from agv_mujoco.rendering import render_episode
+from agv_mujoco.maps.specs import resolve
+from agv_mujoco.runs.rendering import render_episode
 
 TARGET_FPS = 30.0
 
 # Runs with the peer revision's package first on sys.path and scripts/ after it: this script's `rate`, old renderer.
 PEER_RATE = """
 import json, sys
-from agv_mujoco.maps import resolve
+from agv_mujoco.maps.specs import resolve
 from bench_video import rate
 spec, camera, width, height, repeats = json.loads(sys.stdin.read())
 print(json.dumps(rate(resolve(spec).sample(None), camera, True, width, height, repeats)))

@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 
 from agv_mujoco.agents import load_policy
-from agv_mujoco.evaluation import evaluate
+from agv_mujoco.runs.evaluation import evaluate
 
 
 def rows(card: Path) -> list[tuple[list[str], float, float]]:

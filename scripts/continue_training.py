@@ -19,9 +19,9 @@ import shutil
 import sys
 from pathlib import Path
 
-from agv_mujoco.atomic import atomic_write_json
 from agv_mujoco.cli.common import CLIError, load_map
-from agv_mujoco.training import TrainConfig, holds_run, train
+from agv_mujoco.core.atomic import atomic_write_json
+from agv_mujoco.runs.training import TrainConfig, holds_run, train
 
 
 def continue_run(source: Path, out: Path, map_spec: str, task: str, episodes: int) -> Path:

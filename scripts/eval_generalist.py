@@ -25,8 +25,8 @@ from pathlib import Path
 
 from agv_mujoco.agents import load_policy
 from agv_mujoco.agents.presets import PRESET_MDP
-from agv_mujoco.generalisation import FAMILIES, SPLITS, contenders, evaluate_family, table
-from agv_mujoco.mdp import MDPConfig
+from agv_mujoco.envs.mdp import MDPConfig
+from agv_mujoco.experiments.heldout import FAMILIES, SPLITS, contenders, evaluate_family, table
 
 
 def main() -> int:

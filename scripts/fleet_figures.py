@@ -18,7 +18,7 @@ import numpy as np
 
 from agv_mujoco.agents import load_policy
 from agv_mujoco.fleet import LearnedPlanner, make_planner, run_grid
-from agv_mujoco.maps import load_named
+from agv_mujoco.maps.specs import load_named
 
 POLICIES = Path(__file__).resolve().parents[1] / "policies"
 LEARNED = ("bper-paper10-6d.pt", "bper-random10.pt")

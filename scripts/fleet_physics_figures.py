@@ -23,7 +23,7 @@ from pathlib import Path
 from agv_mujoco.cli.common import config_overrides
 from agv_mujoco.fleet import make_planner, run_grid
 from agv_mujoco.fleet.physical_run import execute_plan
-from agv_mujoco.maps import load_named
+from agv_mujoco.maps.specs import load_named
 from agv_mujoco.worlds.mujoco import PhysicsConfig
 
 LATE = {"pause_probability": 0.2, "max_pause": 3.0, "slow_agvs": 2, "slow_factor": 0.6}

@@ -26,7 +26,7 @@ from agv_mujoco.fleet.conflicts import N_FLEET_ACTIONS
 from agv_mujoco.fleet.observation import FLEET_OBS_DIM
 from agv_mujoco.fleet.planners.execution_rules import NO_RULES
 from agv_mujoco.fleet.training import fleet_learner_config, policy_of
-from agv_mujoco.maps import load_named
+from agv_mujoco.maps.specs import load_named
 
 
 def changed_by_rules(reports: list[dict]) -> str:

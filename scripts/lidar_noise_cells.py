@@ -16,8 +16,8 @@ import argparse
 
 import numpy as np
 
-from agv_mujoco.generators import random_layout
-from agv_mujoco.scan import WINDOW_OBSTACLE, HitReading, beam_angles, cast_on_grid, local_window, read_hits
+from agv_mujoco.maps.generators import random_layout
+from agv_mujoco.maps.scan import WINDOW_OBSTACLE, HitReading, beam_angles, cast_on_grid, local_window, read_hits
 
 BEAMS, RANGE, FOOTPRINT = 32, 8.0, 17
 ORIGIN = (0.0, 0.0)

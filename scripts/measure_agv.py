@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from agv_mujoco.layout import Layout
+from agv_mujoco.maps.layout import Layout
 from agv_mujoco.worlds.mujoco import MujocoWorld
 from agv_mujoco.worlds.mujoco import world as world_module
 

@@ -23,10 +23,10 @@ from typing import Any
 import numpy as np
 
 from agv_mujoco.agents import load_policy
-from agv_mujoco.mdp import GOAL_DIMS, OBS_DIM, MDPConfig, new_memory, scan_in_cells
-from agv_mujoco.scan import AMBIGUOUS_GAP, WINDOW_FREE, WINDOW_OBSTACLE, HitReading, Scan, local_window, read_hits
-from agv_mujoco.transfer import make_tasks, run_episode
-from agv_mujoco.transfer_trace import first_divergence
+from agv_mujoco.envs.mdp import GOAL_DIMS, OBS_DIM, MDPConfig, new_memory, scan_in_cells
+from agv_mujoco.maps.scan import AMBIGUOUS_GAP, WINDOW_FREE, WINDOW_OBSTACLE, HitReading, Scan, local_window, read_hits
+from agv_mujoco.runs.transfer import make_tasks, run_episode
+from agv_mujoco.runs.transfer_trace import first_divergence
 from agv_mujoco.worlds.mujoco.lidar import Lidar
 
 

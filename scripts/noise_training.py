@@ -8,7 +8,7 @@ the disturbed physical world, beside the baselines on the same tasks in that wor
     python scripts/noise_training.py --policy clean=runs/clean/policy.pt --policy noisy=runs/noisy/policy.pt \\
         --physics rangefinder_noise=0.5 [--map paper-10] [--tasks 100] [--seed 0] [--max-steps 100] [--json out.json]
 
-Policies go through `agv_mujoco.transfer.transfer` (success in both worlds and the identical-path fraction); the
+Policies go through `agv_mujoco.runs.transfer.transfer` (success in both worlds and the identical-path fraction); the
 baselines (random, untrained + loop memory, bug2, A* on the full map: the optimum) through the same episode runner
 on the same tasks (`transfer.make_tasks`), in the disturbed physical world and on the grid.  bug2 and the loop
 memory use the true cell, A* the whole map: information the observation lacks.
@@ -23,10 +23,10 @@ from typing import Any
 
 from agv_mujoco.agents import load_policy
 from agv_mujoco.agents.baselines import make_baseline, untrained_policy
-from agv_mujoco.atomic import atomic_write_text
 from agv_mujoco.cli.common import config_overrides
-from agv_mujoco.mdp import MDPConfig
-from agv_mujoco.transfer import Acting, make_tasks, run_episode, transfer
+from agv_mujoco.core.atomic import atomic_write_text
+from agv_mujoco.envs.mdp import MDPConfig
+from agv_mujoco.runs.transfer import Acting, make_tasks, run_episode, transfer
 from agv_mujoco.worlds.mujoco import PhysicsConfig
 
 BASELINES = ("random", "untrained", "bug2", "astar")

@@ -4,7 +4,7 @@ Default sweep: 5 algorithms x {paper-10, paper-30} x 5 seeds x 500 episodes, eac
 greedy and softmax acting, plus the generalisation runs (trained on random:10x10, evaluated on unseen random:10x10
 and warehouse:20x30 layouts).  Runs go to local processes (--workers, default the CPU count) or to a Ray cluster
 (--ray ADDRESS, needs the optional extra agv-mujoco[ray]).  Locally, runs of one map whose learners share a network
-shape train as one batched learner per process (up to --max-batch runs: `agv_mujoco.experiments.batches`).
+shape train as one batched learner per process (up to --max-batch runs: `agv_mujoco.experiments.sweeps.batches`).
 Why 20 by default: a member-step costs less the more members share a tick (`python scripts/bench_sweep.py --map
 paper-30 --seeds K --episodes 3`, load ~2.4: 2 876 summed env steps/s at K = 10, 3 792 at K = 20, i.e. 0.35 and
 0.26 ms per member-step), and one K = 20 paper-30 batch on one worker takes about as long as all the other batches
@@ -29,8 +29,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from agv_mujoco.experiment_report import write_report
-from agv_mujoco.experiments import ALGOS, PAPER_MAPS, is_done, plan, ray_address_problem, run_local, run_ray
+from agv_mujoco.experiments.report import write_report
+from agv_mujoco.experiments.sweeps import ALGOS, PAPER_MAPS, is_done, plan, ray_address_problem, run_local, run_ray
 
 QUICK = {"episodes": 5, "tasks": 3, "seeds": 1}
 """--quick budgets: enough to run every stage (train, both evaluations, every figure) in seconds."""

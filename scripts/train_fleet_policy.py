@@ -15,7 +15,7 @@ import json
 from pathlib import Path
 
 from agv_mujoco.fleet.training import save_fleet_policy, train_fleet_policy
-from agv_mujoco.maps import load_named
+from agv_mujoco.maps.specs import load_named
 
 
 def stages(text: str) -> list[tuple[int, int]]:

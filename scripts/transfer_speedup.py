@@ -2,7 +2,7 @@
 with the speed-up and a check that every configuration gives the same episode records.
 
 `mujoco.batch` is not in MuJoCo 4.0.1 and the wheel controller is per-world Python, so the batch is processes
-(`agv_mujoco.transfer.compare_tasks`).  Each row times the whole comparison (grid and physical episode per task);
+(`agv_mujoco.runs.transfer.compare_tasks`).  Each row times the whole comparison (grid and physical episode per task);
 the physical episodes are ~99 % of it.  On a machine shared with other jobs the cores may be busy, so the last
 row runs a pure-Python CPU burn one by one and on the same pool size: the speed-up the machine offers right now.
 
@@ -19,7 +19,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from agv_mujoco.agents import load_policy
-from agv_mujoco.transfer import make_tasks, transfer
+from agv_mujoco.runs.transfer import make_tasks, transfer
 
 
 def comparable(episodes: list[dict]) -> list[dict]:

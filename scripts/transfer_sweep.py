@@ -3,14 +3,14 @@ encoder noise with the shipped encoders + gyro, with encoders only and with floo
 latency, payload, floor friction (wheel slip), the wheel torque limit and the cell size, one at a time, the others
 nominal.  Prints a table and draws a PNG.
 
-Every level runs the same tasks (`agv_mujoco.transfer.make_tasks`), so the grid column is the same policy on the
+Every level runs the same tasks (`agv_mujoco.runs.transfer.make_tasks`), so the grid column is the same policy on the
 same tasks at every level and only the physical world changes.
 
     python scripts/transfer_sweep.py --policy policies/bper-paper10.pt [--map paper-10] [--tasks 40] [--seed 0]
         [--workers 2] [--max-steps 100] [--out docs/img/transfer_sweep.png] [--json sweep.json]
         [--only cell_size]
 
-The cell size is a map setting (``MAP@METRES``, agv_mujoco.maps), the others `PhysicsConfig` fields.
+The cell size is a map setting (``MAP@METRES``, agv_mujoco.maps.specs), the others `PhysicsConfig` fields.
 """
 
 from __future__ import annotations
@@ -23,9 +23,9 @@ from pathlib import Path
 from typing import Any
 
 from agv_mujoco.agents import load_policy
-from agv_mujoco.atomic import atomic_write_text
-from agv_mujoco.maps import with_cell_size
-from agv_mujoco.transfer import transfer
+from agv_mujoco.core.atomic import atomic_write_text
+from agv_mujoco.maps.specs import with_cell_size
+from agv_mujoco.runs.transfer import transfer
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agv_mujoco.env import AGVEnv
+from agv_mujoco.envs.agv_env import AGVEnv
 from agv_mujoco.recording import RecordingWrapper, open_recorder
 from agv_mujoco.worlds import GridWorld
 
@@ -40,7 +40,7 @@ class TelemetryGrid(GridWorld):
 def record_run(path: Path, episodes: int = 3, physical: bool = False, seed: int = 0, map: str = "paper-10",
                max_steps: int = 40) -> list[dict]:
     """Record `episodes` random-action episodes through the wrapper; returns what was sent, per step."""
-    from agv_mujoco.mdp import MDPConfig
+    from agv_mujoco.envs.mdp import MDPConfig
 
     env = AGVEnv(map, mdp_config=MDPConfig(max_steps=max_steps))
     if physical:

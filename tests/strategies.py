@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from hypothesis import strategies as st
 
-from agv_mujoco.generators import random_layout
+from agv_mujoco.maps.generators import random_layout
 
 
 @st.composite

@@ -11,7 +11,7 @@ from agv_mujoco.agents import DQNLearner, load_policy, preset
 from agv_mujoco.agents.export import export_onnx
 from agv_mujoco.agents.network import NetSpec, QNetwork
 from agv_mujoco.agents.policy import OLD_FORMAT, read_checkpoint, save_checkpoint
-from agv_mujoco.mdp import MDPConfig
+from agv_mujoco.envs.mdp import MDPConfig
 
 
 def saved_learner(tmp_path, config, seeds=(3, 4), member=1, **kwargs):

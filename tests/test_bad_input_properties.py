@@ -16,8 +16,8 @@ from hypothesis import strategies as st
 from agv_mujoco.agents import PRESETS
 from agv_mujoco.agents.dqn import DQNConfig
 from agv_mujoco.cli import main
-from agv_mujoco.layout import Layout, LayoutError
-from agv_mujoco.typed_config import ConfigError, build_config, parse_assignments
+from agv_mujoco.core.typed_config import ConfigError, build_config, parse_assignments
+from agv_mujoco.maps.layout import Layout, LayoutError
 
 FAST = settings(max_examples=60, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -104,7 +104,7 @@ def test_any_set_value_is_typed_or_refused_in_one_line(key, value):
 
 
 def _mdp_and_physics():
-    from agv_mujoco.mdp import MDPConfig
+    from agv_mujoco.envs.mdp import MDPConfig
     from agv_mujoco.worlds.mujoco import PhysicsConfig
 
     return st.sampled_from([("--mdp", MDPConfig), ("--physics", PhysicsConfig)])

@@ -22,9 +22,9 @@ from cli_helpers import run_cli as run
 
 from agv_mujoco.agents.policy import read_checkpoint
 from agv_mujoco.cli import build_parser, main
+from agv_mujoco.core.run_lock import LOCK_NAME
 from agv_mujoco.recording.inspection import tally
-from agv_mujoco.run_lock import LOCK_NAME
-from agv_mujoco.training import TrainConfig, read_metrics, train
+from agv_mujoco.runs.training import TrainConfig, read_metrics, train
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "policies" / "bper-paper10.pt"
@@ -301,7 +301,7 @@ def test_transfer_killed_at_a_random_point_leaves_no_report(tmp_path, capsys):
 
 
 def test_a_write_that_fails_halfway_leaves_the_old_file_and_no_temporary(tmp_path):
-    from agv_mujoco.atomic import FILE_MODE, atomic_write
+    from agv_mujoco.core.atomic import FILE_MODE, atomic_write
 
     target = tmp_path / "policy.pt"
     target.write_bytes(b"the good policy")

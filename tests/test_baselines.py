@@ -7,10 +7,10 @@ import pytest
 
 from agv_mujoco.agents.baselines import BASELINE_NAMES, BASELINE_USES, m_line, make_baseline, untrained_policy
 from agv_mujoco.cli import main
-from agv_mujoco.evaluation import evaluate
-from agv_mujoco.generators import maze_layout, random_layout, u_trap_layout
-from agv_mujoco.layout import Layout
-from agv_mujoco.mdp import MDPConfig
+from agv_mujoco.envs.mdp import MDPConfig
+from agv_mujoco.maps.generators import maze_layout, random_layout, u_trap_layout
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.runs.evaluation import evaluate
 
 LOCAL = MDPConfig(observation="local")
 

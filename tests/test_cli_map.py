@@ -8,7 +8,7 @@ import sys
 import pytest
 from cli_helpers import agv as run
 
-from agv_mujoco.layout import Layout
+from agv_mujoco.maps.layout import Layout
 
 
 def test_generate_show_check(tmp_path, capsys) -> None:

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from agv_mujoco.agents.policy import read_checkpoint
-from agv_mujoco.training import TrainConfig, read_metrics, train
+from agv_mujoco.runs.training import TrainConfig, read_metrics, train
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "continue_training.py"
 

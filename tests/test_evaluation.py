@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from agv_mujoco.cli import main
-from agv_mujoco.evaluation import BUMP_WINDOW, evaluate, report, stats
-from agv_mujoco.layout import Layout
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.runs.evaluation import BUMP_WINDOW, evaluate, report, stats
 
 
 class ScriptedPolicy:
@@ -84,7 +84,7 @@ def test_random_tasks_are_drawn_among_free_cells_and_reproducible():
 def test_eval_command_writes_the_documented_json(tmp_path, capsys):
     from agv_mujoco.agents import DQNLearner, preset
     from agv_mujoco.agents.policy import save_checkpoint
-    from agv_mujoco.mdp import MDPConfig
+    from agv_mujoco.envs.mdp import MDPConfig
 
     learner = DQNLearner(preset("bper"), 6, 4, seeds=0)
     save_checkpoint(tmp_path / "p.pt", learner.online.member_state_dict(0), learner.spec, learner.config,
@@ -142,8 +142,8 @@ def test_batched_evaluation_reports_what_one_by_one_does(policy_name, map_spec, 
     from pathlib import Path
 
     from agv_mujoco.agents import load_policy
-    from agv_mujoco.generators import random_layout, warehouse_layout
-    from agv_mujoco.maps import LayoutSource
+    from agv_mujoco.maps.generators import random_layout, warehouse_layout
+    from agv_mujoco.maps.specs import LayoutSource
 
     policy = load_policy(Path(__file__).resolve().parents[1] / "policies" / policy_name)
     if map_spec == "mixed sizes":

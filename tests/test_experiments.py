@@ -9,8 +9,17 @@ from pathlib import Path
 import pytest
 
 from agv_mujoco.agents.dqn import DQNLearner
-from agv_mujoco.experiments import MODES, RunSpec, _execute_packed, execute, execute_batch, is_done, plan, run_ray
-from agv_mujoco.training import TrainingDiverged
+from agv_mujoco.experiments.sweeps import (
+    MODES,
+    RunSpec,
+    _execute_packed,
+    execute,
+    execute_batch,
+    is_done,
+    plan,
+    run_ray,
+)
+from agv_mujoco.runs.training import TrainingDiverged
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 import reproduce_paper  # noqa: E402
@@ -94,7 +103,7 @@ def test_ray_missing_is_one_line(tmp_path, monkeypatch):
 
 
 def test_runs_sharing_a_network_shape_batch_together():
-    from agv_mujoco.experiments import batches
+    from agv_mujoco.experiments.sweeps import batches
 
     specs = plan(maps=("paper-10",), seeds=3, episodes=5, tasks=2, general=True)
     groups = batches(specs, max_members=5)

@@ -7,7 +7,7 @@ from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import parallel_api_test
 
 from agv_mujoco.fleet.env import FleetAgentEnv, FleetParallelEnv
-from agv_mujoco.generators import warehouse_layout
+from agv_mujoco.maps.generators import warehouse_layout
 
 
 def test_parallel_env_passes_pettingzoo_api_test():
@@ -31,7 +31,7 @@ def test_single_agent_view_passes_gymnasium_checker_and_ends_on_the_goal():
     env = FleetAgentEnv(warehouse_layout(12, 14, seed=0), agvs=4)
     check_env(env, skip_render_check=True)
     obs, info = env.reset(seed=0)
-    from agv_mujoco.planning import distance_field
+    from agv_mujoco.maps.planning import distance_field
 
     dist = distance_field(env.layout.obstacles, info["goal"])
     for _ in range(200):

@@ -8,7 +8,7 @@ import pytest
 from agv_mujoco.fleet import make_planner, run_grid
 from agv_mujoco.fleet.execution import VisitOrder
 from agv_mujoco.fleet.physical_run import execute_plan
-from agv_mujoco.generators import warehouse_layout
+from agv_mujoco.maps.generators import warehouse_layout
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +77,7 @@ def test_physical_fleet_with_late_agvs_has_no_contacts_and_keeps_the_order():
 
 def test_contacts_between_agvs_and_with_shelves_are_counted():
     from agv_mujoco.fleet.physics import MujocoFleet
-    from agv_mujoco.layout import Layout
+    from agv_mujoco.maps.layout import Layout
     from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 
     layout = Layout.from_text("S...#\n....G\n")
@@ -102,7 +102,7 @@ def test_contacts_between_agvs_and_with_shelves_are_counted():
 
 def test_straight_runs_drive_through_without_stopping_at_every_cell():
     from agv_mujoco.fleet.runner import FleetRun
-    from agv_mujoco.layout import Layout
+    from agv_mujoco.maps.layout import Layout
 
     layout = Layout.from_text("S.....\n.....G\n")
 
@@ -121,7 +121,7 @@ def test_agvs_start_on_the_floor_and_odometry_tracks_a_straight_drive():
     """Each AGV stands on its wheels at t = 0 (a spawn in the air spun the wheels at the first move and fooled the
     encoders by 3 %), so its wheel odometry follows a straight drive within a centimetre."""
     from agv_mujoco.fleet.physics import MujocoFleet
-    from agv_mujoco.layout import Layout
+    from agv_mujoco.maps.layout import Layout
     from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 
     layout = Layout.from_text("S....\n....G\n")

@@ -13,8 +13,8 @@ from agv_mujoco.fleet import FleetGrid, LearnedPlanner, make_planner, run_grid
 from agv_mujoco.fleet.conflicts import WAIT
 from agv_mujoco.fleet.observation import channel
 from agv_mujoco.fleet.planners.execution_rules import NO_RULES, ExecutionRules, ProgressClock
-from agv_mujoco.layout import Layout
-from agv_mujoco.maps import load_named
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.specs import load_named
 
 POLICIES = Path(__file__).resolve().parents[1] / "policies"
 UP, DOWN, LEFT, RIGHT = range(4)

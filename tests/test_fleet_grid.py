@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agv_mujoco import mdp
+from agv_mujoco.envs import mdp
 from agv_mujoco.fleet import FleetGrid, TaskStreams, resolve_moves
 from agv_mujoco.fleet.rewards import fleet_rewards
-from agv_mujoco.layout import Layout
-from agv_mujoco.maps import load_named
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.specs import load_named
 
 UP, DOWN, LEFT, RIGHT, WAIT = range(5)
 COLS = 5

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agv_mujoco.layout import Layout
+from agv_mujoco.maps.layout import Layout
 from agv_mujoco.worlds.mujoco import MujocoWorld, PhysicsConfig
 from agv_mujoco.worlds.mujoco.builder import cell_centre
 

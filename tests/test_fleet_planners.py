@@ -9,7 +9,7 @@ import pytest
 
 from agv_mujoco.agents import load_policy
 from agv_mujoco.fleet import LearnedPlanner, make_planner, run_grid
-from agv_mujoco.generators import warehouse_layout
+from agv_mujoco.maps.generators import warehouse_layout
 
 POLICIES = Path(__file__).resolve().parents[1] / "policies"
 
@@ -70,9 +70,9 @@ def test_unknown_planner_is_an_error():
 def test_learned_lidar_view_sees_other_agvs_and_equals_the_single_agv_env_alone(small_warehouse):
     from types import SimpleNamespace
 
-    from agv_mujoco.env import AGVEnv
+    from agv_mujoco.envs.agv_env import AGVEnv
+    from agv_mujoco.envs.mdp import MDPConfig
     from agv_mujoco.fleet import FleetGrid
-    from agv_mujoco.mdp import MDPConfig
 
     config = MDPConfig(observation="lidar")
     planner = LearnedPlanner(SimpleNamespace(mdp=config.to_dict(), meta={}))
@@ -114,10 +114,10 @@ def test_memory_policies_remember_per_agv_and_task(small_warehouse):
     scans and visits accumulate alike), and a new goal starts a new memory, as a new episode does."""
     from types import SimpleNamespace
 
-    from agv_mujoco.env import AGVEnv
+    from agv_mujoco.envs.agv_env import AGVEnv
+    from agv_mujoco.envs.mdp import MDPConfig
     from agv_mujoco.fleet import FleetGrid
-    from agv_mujoco.mdp import MDPConfig
-    from agv_mujoco.planning import shortest_path
+    from agv_mujoco.maps.planning import shortest_path
 
     config = MDPConfig(observation="memory")
     planner = LearnedPlanner(SimpleNamespace(mdp=config.to_dict(), meta={}))

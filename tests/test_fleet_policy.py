@@ -17,8 +17,8 @@ from agv_mujoco.fleet.observation import (
     precedence,
 )
 from agv_mujoco.fleet.training import FLEET_ACTIONS, save_fleet_policy, train_fleet_policy
-from agv_mujoco.layout import Layout
-from agv_mujoco.maps import load_named
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.specs import load_named
 
 UP, DOWN, LEFT, RIGHT = range(4)
 

@@ -12,8 +12,8 @@ import pytest
 from agv_mujoco.fleet import make_planner, run_grid
 from agv_mujoco.fleet.physical_run import execute_plan
 from agv_mujoco.fleet.physics import MujocoFleet, agv_prefix
-from agv_mujoco.generators import warehouse_layout
-from agv_mujoco.layout import Layout
+from agv_mujoco.maps.generators import warehouse_layout
+from agv_mujoco.maps.layout import Layout
 from agv_mujoco.worlds.mujoco.builder import RAY_GEOMGROUP
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.map_ranging import GATE, MapRanging, range_sites

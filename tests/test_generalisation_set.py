@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from agv_mujoco.generalisation import FAMILIES, held_out_layouts, table
-from agv_mujoco.maps import resolve
+from agv_mujoco.experiments.heldout import FAMILIES, held_out_layouts, table
+from agv_mujoco.maps.specs import resolve
 
 
 def test_held_out_layouts_are_fixed_and_span_the_sizes() -> None:

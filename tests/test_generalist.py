@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from agv_mujoco.agents import load_policy
 from agv_mujoco.agents.baselines import make_baseline
-from agv_mujoco.generalisation import evaluate_family
-from agv_mujoco.mdp import MDPConfig
-from agv_mujoco.training import TrainConfig, train
+from agv_mujoco.envs.mdp import MDPConfig
+from agv_mujoco.experiments.heldout import evaluate_family
+from agv_mujoco.runs.training import TrainConfig, train
 
 
 def test_short_generalist_training_beats_random_on_held_out_layouts(tmp_path):

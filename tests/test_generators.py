@@ -7,10 +7,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agv_mujoco.generators import maze_layout, random_layout, random_task, u_trap_layout, warehouse_layout
-from agv_mujoco.layout import LayoutError
-from agv_mujoco.maps import load_named, resolve
-from agv_mujoco.planning import reachable, shortest_length
+from agv_mujoco.maps.generators import maze_layout, random_layout, random_task, u_trap_layout, warehouse_layout
+from agv_mujoco.maps.layout import LayoutError
+from agv_mujoco.maps.planning import reachable, shortest_length
+from agv_mujoco.maps.specs import load_named, resolve
 
 
 @given(st.integers(2, 40), st.integers(2, 40), st.floats(0.0, 0.6), st.integers(0, 10_000))

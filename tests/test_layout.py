@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from strategies import layouts
 
-from agv_mujoco.layout import MAX_SIDE, Layout, LayoutError
+from agv_mujoco.maps.layout import MAX_SIDE, Layout, LayoutError
 
 
 @given(layouts())

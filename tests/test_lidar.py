@@ -8,11 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from agv_mujoco.env import AGVEnv
-from agv_mujoco.generators import random_layout, warehouse_layout
-from agv_mujoco.layout import Layout
-from agv_mujoco.mdp import GOAL_DIMS, OBS_DIM, MDPConfig, observation_dim
-from agv_mujoco.scan import (
+from agv_mujoco.envs.agv_env import AGVEnv
+from agv_mujoco.envs.mdp import GOAL_DIMS, OBS_DIM, MDPConfig, observation_dim
+from agv_mujoco.maps.generators import random_layout, warehouse_layout
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.scan import (
     AMBIGUOUS_GAP,
     WINDOW_FREE,
     WINDOW_GOAL,

@@ -11,10 +11,10 @@ from hypothesis import strategies as st
 from strategies import layouts
 
 import agv_mujoco  # noqa: F401  (registers the ids)
-from agv_mujoco.env import AGVEnv
-from agv_mujoco.layout import Layout, LayoutError
-from agv_mujoco.mdp import MDPConfig, default_max_steps, manhattan
-from agv_mujoco.planning import ACTION_DELTAS
+from agv_mujoco.envs.agv_env import AGVEnv
+from agv_mujoco.envs.mdp import MDPConfig, default_max_steps, manhattan
+from agv_mujoco.maps.layout import Layout, LayoutError
+from agv_mujoco.maps.planning import ACTION_DELTAS
 
 
 def expected_state(layout: Layout, cell, goal) -> list[float]:

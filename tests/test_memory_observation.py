@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agv_mujoco.env import AGVEnv
-from agv_mujoco.generators import random_layout, warehouse_layout
-from agv_mujoco.layout import Layout
-from agv_mujoco.mdp import GOAL_DIMS, OBS_DIM, MDPConfig, observation_dim
-from agv_mujoco.vector_env import GridVectorEnv
+from agv_mujoco.envs.agv_env import AGVEnv
+from agv_mujoco.envs.mdp import GOAL_DIMS, OBS_DIM, MDPConfig, observation_dim
+from agv_mujoco.envs.vector_env import GridVectorEnv
+from agv_mujoco.maps.generators import random_layout, warehouse_layout
+from agv_mujoco.maps.layout import Layout
 
 UP, DOWN, LEFT, RIGHT = range(4)
 X, F, U, G = -1.0, 0.5, 0.0, 1.0  # obstacle, free, unknown, goal
@@ -169,7 +169,7 @@ def test_the_memory_kind_is_validated():
         with pytest.raises(ValueError, match="memory_overview"):
             MDPConfig(observation=kind, memory_overview=side)
     with pytest.raises(ValueError, match="memory"):
-        from agv_mujoco.mdp import sensing_features
+        from agv_mujoco.envs.mdp import sensing_features
         from agv_mujoco.worlds.grid import grid_scan
 
         layout = _tiny()

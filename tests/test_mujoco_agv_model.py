@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from agv_mujoco.layout import Layout
+from agv_mujoco.maps.layout import Layout
 from agv_mujoco.worlds.mujoco import MujocoWorld, PhysicsConfig
 from agv_mujoco.worlds.mujoco.builder import agv_model_path
 
@@ -103,7 +103,7 @@ def test_odometry_noise_reproduces_from_the_reset_rng_and_drifts_the_estimate():
 
 def test_training_takes_physics_settings_for_the_physical_world_only(tmp_path, capsys):
     from agv_mujoco.cli import main
-    from agv_mujoco.training import TrainConfig, make_env
+    from agv_mujoco.runs.training import TrainConfig, make_env
 
     env = make_env(TrainConfig(world="mujoco", physics={"rangefinder_noise": 0.2}, out=str(tmp_path / "r")))
     assert env.world.config.rangefinder_noise == 0.2

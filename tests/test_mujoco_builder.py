@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from strategies import layouts
 
-from agv_mujoco.generators import random_layout
-from agv_mujoco.layout import Layout
+from agv_mujoco.maps.generators import random_layout
+from agv_mujoco.maps.layout import Layout
 from agv_mujoco.worlds.mujoco.builder import (
     agv_model_path,
     build_spec,

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agv_mujoco.generators import random_layout
-from agv_mujoco.layout import Layout
-from agv_mujoco.maps import resolve
+from agv_mujoco.maps.generators import random_layout
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.specs import resolve
 from agv_mujoco.worlds import GridWorld
 from agv_mujoco.worlds.mujoco import MujocoWorld, PhysicsConfig
 from agv_mujoco.worlds.mujoco.controller import profile_time

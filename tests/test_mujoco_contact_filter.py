@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 import agv_mujoco.worlds.mujoco.world as world_module
-from agv_mujoco.maps import load_named
+from agv_mujoco.maps.specs import load_named
 from agv_mujoco.worlds.mujoco import MujocoWorld
 from agv_mujoco.worlds.mujoco.builder import build_spec
 

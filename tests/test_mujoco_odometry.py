@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from agv_mujoco.layout import Layout
-from agv_mujoco.maps import load_named
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.specs import load_named
 from agv_mujoco.worlds.mujoco import MujocoWorld
 from agv_mujoco.worlds.mujoco.builder import VISUAL_GROUP, cell_at, cell_centre
 from agv_mujoco.worlds.mujoco.controller import wrap

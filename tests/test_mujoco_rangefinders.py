@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agv_mujoco.layout import Layout
+from agv_mujoco.maps.layout import Layout
 from agv_mujoco.worlds.mujoco import MujocoWorld
 from agv_mujoco.worlds.mujoco.builder import COLLIDER_GROUP, PHYSICAL_GROUP, RAY_GEOMGROUP
 from agv_mujoco.worlds.mujoco.rangefinders import MISS

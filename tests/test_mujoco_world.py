@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from agv_mujoco import GRID_ENV_ID, MUJOCO_ENV_ID
-from agv_mujoco.generators import random_layout
-from agv_mujoco.layout import Layout
-from agv_mujoco.planning import shortest_path
+from agv_mujoco.maps.generators import random_layout
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.planning import shortest_path
 from agv_mujoco.worlds import GridWorld, make_world
 from agv_mujoco.worlds.mujoco import MujocoWorld, PhysicsConfig
 

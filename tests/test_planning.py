@@ -5,7 +5,7 @@ from __future__ import annotations
 from hypothesis import given
 from strategies import layouts
 
-from agv_mujoco.planning import distance_field, optimal_action, shortest_length, shortest_path
+from agv_mujoco.maps.planning import distance_field, optimal_action, shortest_length, shortest_path
 
 
 @given(layouts())
@@ -19,7 +19,7 @@ def test_astar_path_matches_bfs_length(layout) -> None:
 
 @given(layouts())
 def test_following_optimal_actions_reaches_the_goal_in_the_optimal_number_of_moves(layout) -> None:
-    from agv_mujoco.planning import ACTION_DELTAS
+    from agv_mujoco.maps.planning import ACTION_DELTAS
 
     field = distance_field(layout.obstacles, layout.goal)
     cell, moves = layout.start, 0

@@ -26,7 +26,7 @@ import numpy as np
 import pytest
 
 from agv_mujoco.agents import load_policy
-from agv_mujoco.experiments import RunSpec, execute, plan, run_ray
+from agv_mujoco.experiments.sweeps import RunSpec, execute, plan, run_ray
 
 pytest.importorskip("ray")  # in the `test` extra; skipped only where someone installed the package without it
 

@@ -32,8 +32,8 @@ def _transforms(path):
 
 def test_rays_end_on_what_the_rangefinders_hit(tmp_path):
     pytest.importorskip("agv_mujoco.worlds.mujoco")
-    from agv_mujoco.env import AGVEnv
-    from agv_mujoco.mdp import MDPConfig
+    from agv_mujoco.envs.agv_env import AGVEnv
+    from agv_mujoco.envs.mdp import MDPConfig
     from agv_mujoco.recording import RecordingWrapper
 
     env = RecordingWrapper(AGVEnv("paper-10", world="mujoco", mdp_config=MDPConfig(max_steps=4)), tmp_path / "m.mcap")
@@ -68,8 +68,8 @@ def test_rays_end_on_what_the_rangefinders_hit(tmp_path):
 
 
 def test_a_lidar_scan_is_a_laser_scan_in_its_own_frame(tmp_path):
-    from agv_mujoco.env import AGVEnv
-    from agv_mujoco.mdp import MDPConfig
+    from agv_mujoco.envs.agv_env import AGVEnv
+    from agv_mujoco.envs.mdp import MDPConfig
     from agv_mujoco.recording import RecordingWrapper
 
     env = RecordingWrapper(AGVEnv("paper-10", mdp_config=MDPConfig(observation="lidar", max_steps=3)),

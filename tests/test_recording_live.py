@@ -10,8 +10,8 @@ import time
 import jsonschema
 import pytest
 
-from agv_mujoco.env import AGVEnv
-from agv_mujoco.mdp import MDPConfig
+from agv_mujoco.envs.agv_env import AGVEnv
+from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.recording import RecordingWrapper, open_recorder, topics
 from agv_mujoco.recording.inspection import check
 from agv_mujoco.recording.live import Address, parse_address

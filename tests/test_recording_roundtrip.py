@@ -10,8 +10,8 @@ import pytest
 from mcap.reader import make_reader
 from recording_helpers import START_NS, record_run
 
-from agv_mujoco.maps import resolve
-from agv_mujoco.planning import shortest_length
+from agv_mujoco.maps.planning import shortest_length
+from agv_mujoco.maps.specs import resolve
 from agv_mujoco.recording import read_messages, scene, topics
 from agv_mujoco.recording.reader import protobuf_decoder
 from agv_mujoco.recording.scene import MAP_RGBA, cell_centre
@@ -72,8 +72,8 @@ def test_step_records_carry_what_the_loop_sent(grid_log):
 
 
 def test_the_step_schema_follows_the_observation(tmp_path):
-    from agv_mujoco.env import AGVEnv
-    from agv_mujoco.mdp import MDPConfig
+    from agv_mujoco.envs.agv_env import AGVEnv
+    from agv_mujoco.envs.mdp import MDPConfig
     from agv_mujoco.recording import RecordingWrapper
     from agv_mujoco.recording.inspection import check, csv_columns, export_csv, state_dim
 

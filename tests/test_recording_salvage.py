@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from agv_mujoco.env import AGVEnv
-from agv_mujoco.mdp import MDPConfig
+from agv_mujoco.envs.agv_env import AGVEnv
+from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.recording import RecordingWrapper
 from agv_mujoco.recording.inspection import check, tally
 from agv_mujoco.recording.salvage import salvage

@@ -20,8 +20,8 @@ FINISHED = 3
 
 CHILD = textwrap.dedent(f"""
     import sys, time
-    from agv_mujoco.env import AGVEnv
-    from agv_mujoco.mdp import MDPConfig
+    from agv_mujoco.envs.agv_env import AGVEnv
+    from agv_mujoco.envs.mdp import MDPConfig
     from agv_mujoco.recording import RecordingWrapper
 
     env = RecordingWrapper(AGVEnv("paper-10", mdp_config=MDPConfig(max_steps=30)), sys.argv[1])

@@ -7,15 +7,15 @@ import numpy as np
 import pytest
 
 from agv_mujoco.cli import main
-from agv_mujoco.layout import Layout
-from agv_mujoco.rendering import END_HOLD_S, Trail, render_episode
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.runs.rendering import END_HOLD_S, Trail, render_episode
 
 TINY = Layout.from_text("S#\n.G\n", name="tiny")
 """Two moves of the optimal planner (down, right): a video of a few simulated seconds."""
 
 
 def test_env_rgb_array_frame_is_not_blank():
-    from agv_mujoco.env import AGVEnv
+    from agv_mujoco.envs.agv_env import AGVEnv
 
     env = AGVEnv(TINY, world="mujoco", render_mode="rgb_array")
     env.reset(seed=0)
@@ -85,7 +85,7 @@ def test_a_policy_that_only_bumps_is_capped_and_its_video_has_no_motion(tmp_path
 
 
 def test_marks_and_overlay_change_the_frame_where_they_are_drawn():
-    from agv_mujoco.rendering import Overlay
+    from agv_mujoco.runs.rendering import Overlay
     from agv_mujoco.worlds.mujoco import MujocoWorld
     from agv_mujoco.worlds.mujoco.frames import FrameRenderer, Marks
 
@@ -108,7 +108,7 @@ def test_marks_and_overlay_change_the_frame_where_they_are_drawn():
 
 
 def test_the_overlay_panel_follows_its_text_and_covers_only_its_corner():
-    from agv_mujoco.rendering import Overlay
+    from agv_mujoco.runs.rendering import Overlay
 
     overlay = Overlay()
     overlay.step, overlay.action, overlay.sensed, overlay.reward = 3, 1, (-1, 0, -1, 1), -0.1
@@ -149,7 +149,7 @@ def test_the_world_imports_nothing_above_it():
     import sys
 
     code = ("import sys, agv_mujoco.worlds.mujoco.world; "
-            "print(sorted(m for m in sys.modules if m in ('agv_mujoco.rendering', 'agv_mujoco.env')))")
+            "print(sorted(m for m in sys.modules if m in ('agv_mujoco.runs.rendering', 'agv_mujoco.envs.agv_env')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
 

@@ -14,10 +14,18 @@ from cli_helpers import agv
 from agv_mujoco.agents import load_policy
 from agv_mujoco.agents.dqn import DQNLearner
 from agv_mujoco.agents.policy import read_checkpoint
-from agv_mujoco.batch_envs import SharedGridEnvs
-from agv_mujoco.env import AGVEnv
-from agv_mujoco.planning import shortest_path
-from agv_mujoco.training import METRIC_FIELDS, TrainConfig, TrainingDiverged, _RunFiles, read_metrics, train, train_many
+from agv_mujoco.envs.agv_env import AGVEnv
+from agv_mujoco.maps.planning import shortest_path
+from agv_mujoco.runs.batch_envs import SharedGridEnvs
+from agv_mujoco.runs.training import (
+    METRIC_FIELDS,
+    TrainConfig,
+    TrainingDiverged,
+    _RunFiles,
+    read_metrics,
+    train,
+    train_many,
+)
 
 SMALL_MAP = "S..#..\n.#....\n...#.#\n.#....\n...##.\n.#...G\n"
 

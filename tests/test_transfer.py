@@ -10,7 +10,7 @@ import pytest
 from agv_mujoco.agents import load_policy
 from agv_mujoco.cli import main
 from agv_mujoco.recording.inspection import tally
-from agv_mujoco.transfer import compare_task, compare_tasks, make_tasks, run_episode, transfer
+from agv_mujoco.runs.transfer import compare_task, compare_tasks, make_tasks, run_episode, transfer
 from agv_mujoco.worlds.mujoco import MujocoWorld
 
 SHIPPED = Path(__file__).parents[1] / "policies" / "bper-paper10.pt"

@@ -4,7 +4,7 @@ applied where they claim to be, and reproducible."""
 import numpy as np
 import pytest
 
-from agv_mujoco.maps import load_named
+from agv_mujoco.maps.specs import load_named
 from agv_mujoco.worlds.mujoco import MujocoWorld, PhysicsConfig
 from agv_mujoco.worlds.mujoco.disturbances import RangeNoise
 

@@ -1,6 +1,6 @@
 """first_divergence and Trace figures on hand-made traces: which step, which cause, what a physical event explains."""
 
-from agv_mujoco.transfer_trace import StepRecord, Trace, first_divergence
+from agv_mujoco.runs.transfer_trace import StepRecord, Trace, first_divergence
 
 
 def obs(*sensed: int) -> tuple[float, ...]:

@@ -14,11 +14,11 @@ from hypothesis import strategies as st
 from strategies import layouts
 
 import agv_mujoco  # noqa: F401  (registers the ids)
-from agv_mujoco.env import AGVEnv
-from agv_mujoco.layout import Layout
-from agv_mujoco.maps import LayoutSource
-from agv_mujoco.mdp import MDPConfig
-from agv_mujoco.vector_env import GridVectorEnv
+from agv_mujoco.envs.agv_env import AGVEnv
+from agv_mujoco.envs.mdp import MDPConfig
+from agv_mujoco.envs.vector_env import GridVectorEnv
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.specs import LayoutSource
 
 INFO_KEYS = ("step", "optimal_length", "collisions", "success", "blocked")
 

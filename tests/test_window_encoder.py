@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from agv_mujoco.agents.network import NetSpec, QNetwork, window_layout
-from agv_mujoco.mdp import MDPConfig, observation_dim
+from agv_mujoco.envs.mdp import MDPConfig, observation_dim
 
 
 @pytest.mark.parametrize("kind, channels", [("local", 1), ("memory", 2)])

@@ -25,12 +25,12 @@ import numpy as np
 from agv_mujoco.agents.dqn import DQNConfig
 from agv_mujoco.agents.network import QNetwork
 from agv_mujoco.agents.policy import Policy
-from agv_mujoco.mdp import GOAL_DIMS, N_ACTIONS, OBS_DIM, MDPConfig, observation_dim
-from agv_mujoco.planning import ACTION_DELTAS, UNREACHABLE, distance_field
-from agv_mujoco.scan import WINDOW_OBSTACLE
+from agv_mujoco.envs.mdp import GOAL_DIMS, N_ACTIONS, OBS_DIM, MDPConfig, observation_dim
+from agv_mujoco.maps.planning import ACTION_DELTAS, UNREACHABLE, distance_field
+from agv_mujoco.maps.scan import WINDOW_OBSTACLE
 
 if TYPE_CHECKING:
-    from agv_mujoco.env import AGVEnv
+    from agv_mujoco.envs.agv_env import AGVEnv
 
 Cell = tuple[int, int]
 

@@ -26,7 +26,7 @@ from agv_mujoco.agents.exploration import AdaptiveTemperature, EpsilonSchedule, 
 from agv_mujoco.agents.network import LANES, NetSpec, QNetwork
 from agv_mujoco.agents.replay import MemberBuffer, MemberReplay, ReplaySpec
 from agv_mujoco.agents.runtime import configure_cpu, flush_denormals
-from agv_mujoco.typed_config import (
+from agv_mujoco.core.typed_config import (
     LayerSizes,
     NonNegativeFloat,
     NonNegativeInt,
@@ -92,7 +92,7 @@ class DQNConfig:
     bootstrap max (an untrained masked action's Q would otherwise poison the target, DESIGN.md)."""
 
     def __post_init__(self) -> None:
-        """Rules across fields (each field's own range is in its annotation, `agv_mujoco.typed_config`)."""
+        """Rules across fields (each field's own range is in its annotation, `agv_mujoco.core.typed_config`)."""
         if self.batch_size > self.buffer_size:
             raise ValueError(f"batch_size {self.batch_size} exceeds buffer_size {self.buffer_size}")
         if self.learning_starts >= self.buffer_size:

@@ -17,7 +17,7 @@ import torch
 
 from agv_mujoco.agents.network import SingleMember
 from agv_mujoco.agents.policy import Policy
-from agv_mujoco.atomic import atomic_write
+from agv_mujoco.core.atomic import atomic_write
 
 OPSET = 18
 

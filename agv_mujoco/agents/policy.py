@@ -27,7 +27,7 @@ import torch
 from agv_mujoco.agents.dqn import DQNConfig, allowed_actions
 from agv_mujoco.agents.exploration import masked, select_actions
 from agv_mujoco.agents.network import NetSpec, QNetwork
-from agv_mujoco.atomic import atomic_write
+from agv_mujoco.core.atomic import atomic_write
 
 FORMAT = "agv-mujoco/dqn-policy/2"
 OLD_FORMAT = "agv-mujoco/dqn-policy/1"

@@ -33,7 +33,7 @@ PRESET_MDP: dict[str, dict] = {
                    "not_goal_reward": 0.0, "collision_reward": -1.0, "step_reward": -0.1, "max_steps": 150},
 }
 """MDP settings a preset trains under (a run's own `mdp` overrides them): the generalist sees the window of its own
-memory (the map its LiDAR has drawn this episode and the cells it has stood on, `agv_mujoco.memory`), is rewarded
+memory (the map its LiDAR has drawn this episode and the cells it has stood on, `agv_mujoco.envs.memory`), is rewarded
 in shortest-path distance and pays for re-entering cells it has stood on (`revisit_reward`, which its visit
 channel shows: without it the network ignores the channel and still loops).  The charge is -25 x (1 - 0.8^n):
 - at least 5 on the first re-entry (n = 1), as -10 x (1 - 0.5^n) was: the geodesic r1 differs by at most 2 between

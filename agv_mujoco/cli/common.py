@@ -4,7 +4,7 @@ The one error path: a user error is a `CLIError` (or a `ValueError`/`OSError` fr
 `user_errors`), printed by `agv_mujoco.cli.main` as one line on stderr, exit status 2, no traceback.  Commands call
 `check_paths` first, so a missing input, an output that cannot be written, or an output that would overwrite an
 input is refused before anything runs; `config_overrides` checks ``--set/--mdp/--physics`` values against the
-config dataclass's declared field types and ranges (`agv_mujoco.typed_config`).
+config dataclass's declared field types and ranges (`agv_mujoco.core.typed_config`).
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ from functools import wraps
 from pathlib import Path
 from typing import Any, NoReturn, TypeVar
 
-from agv_mujoco.layout import LayoutError
-from agv_mujoco.maps import split_cell_size, with_cell_size
-from agv_mujoco.typed_config import build_config, parse_assignments
+from agv_mujoco.core.typed_config import build_config, parse_assignments
+from agv_mujoco.maps.layout import LayoutError
+from agv_mujoco.maps.specs import split_cell_size, with_cell_size
 
 Config = TypeVar("Config")
 
@@ -152,8 +152,8 @@ def check_paths(inputs: Mapping[str, Path | None] = {}, outputs: Mapping[str, Pa
 
 
 def load_map(spec: str, flag: str = "--map") -> Any:
-    """`agv_mujoco.maps.resolve(spec)`, with a bad map refused as a line that names the flag and the map."""
-    from agv_mujoco.maps import resolve
+    """`agv_mujoco.maps.specs.resolve(spec)`, with a bad map refused as a line that names the flag and the map."""
+    from agv_mujoco.maps.specs import resolve
 
     try:
         return resolve(spec)
@@ -178,7 +178,7 @@ def error_text(exc: BaseException) -> str:
 
 def require_rendering() -> None:
     """Refuse, before any work, a command that writes video on a machine where MuJoCo cannot render offscreen."""
-    from agv_mujoco.rendering import OffscreenUnavailable, check_offscreen_rendering
+    from agv_mujoco.runs.rendering import OffscreenUnavailable, check_offscreen_rendering
 
     try:
         check_offscreen_rendering()
@@ -194,7 +194,7 @@ def map_file(spec: str) -> Path | None:
 
 
 def add_cell_size_argument(parser: argparse.ArgumentParser) -> None:
-    """``--cell-size`` for every command that builds a physical world (agv_mujoco.maps: it becomes ``MAP@METRES``)."""
+    """``--cell-size`` for every command that builds a physical world (`agv_mujoco.maps.specs`: ``MAP@METRES``)."""
     parser.add_argument("--cell-size", type=positive_float, metavar="METRES",
                         help="side of one grid cell in metres; the MuJoCo warehouse, the AGV's moves, timeouts and "
                              "sensing thresholds scale with it; the AGV needs at least 0.68 m to turn in a cell and "

@@ -27,8 +27,8 @@ from agv_mujoco.cli.common import (
     sized_map,
     user_errors,
 )
-from agv_mujoco.drawing import ascii_map
-from agv_mujoco.planning import shortest_path
+from agv_mujoco.maps.drawing import ascii_map
+from agv_mujoco.maps.planning import shortest_path
 
 DEMO_LEARNER = {"eps_decay_unit": "step"}
 DEMO_MDP = {"observation_extension": "offset"}
@@ -59,9 +59,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 @user_errors
 def demo(args: argparse.Namespace) -> int:
     from agv_mujoco.agents import load_policy
-    from agv_mujoco.evaluation import evaluate, summary_lines
     from agv_mujoco.recording import open_recorder
-    from agv_mujoco.training import TrainConfig, clear_run, holds_run, train
+    from agv_mujoco.runs.evaluation import evaluate, summary_lines
+    from agv_mujoco.runs.training import TrainConfig, clear_run, holds_run, train
 
     args.map = sized_map(args)
     check_output_dir(args.out, "--out")
@@ -96,7 +96,7 @@ def demo(args: argparse.Namespace) -> int:
         reports[mode] = evaluate(policy, args.map, tasks=args.tasks, seed=args.seed, mode=mode)
         print("\n".join(summary_lines(reports[mode])))
 
-    from agv_mujoco.rendering import render_episode  # imports MuJoCo (headless EGL unless MUJOCO_GL is set)
+    from agv_mujoco.runs.rendering import render_episode  # imports MuJoCo (headless EGL unless MUJOCO_GL is set)
 
     mode = max(("greedy", "softmax"), key=lambda m: reports[m]["success_rate"])  # greedy wins ties
     video_path, log_path = args.out / "demo.mp4", args.out / "demo.mcap"

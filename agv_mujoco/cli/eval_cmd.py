@@ -57,9 +57,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 @user_errors
 def run(args: argparse.Namespace) -> int:
-    from agv_mujoco.atomic import atomic_write_json
-    from agv_mujoco.evaluation import evaluate, summary_lines
-    from agv_mujoco.observers import EpisodeProgress
+    from agv_mujoco.core.atomic import atomic_write_json
+    from agv_mujoco.envs.observers import EpisodeProgress
+    from agv_mujoco.runs.evaluation import evaluate, summary_lines
 
     args.map = sized_map(args, physical=args.world == "mujoco")
     policy_file = None if args.policy.startswith(BASELINE_PREFIX) else Path(args.policy)
@@ -87,7 +87,7 @@ def _policy(name: str, loop_memory: bool):
     """A policy file, or a baseline (`agv_mujoco.agents.baselines`) with the observation the generalist uses."""
     from agv_mujoco.agents.baselines import BASELINE_NAMES, make_baseline, untrained_policy
     from agv_mujoco.agents.presets import PRESET_MDP
-    from agv_mujoco.mdp import MDPConfig
+    from agv_mujoco.envs.mdp import MDPConfig
 
     if not name.startswith(BASELINE_PREFIX):
         return load_policy_file(Path(name)), loop_memory

@@ -98,7 +98,7 @@ def summary_lines(report: dict) -> list[str]:
 
 @user_errors
 def run(args: argparse.Namespace) -> int:
-    from agv_mujoco.atomic import atomic_write_json
+    from agv_mujoco.core.atomic import atomic_write_json
     from agv_mujoco.fleet import LearnedPlanner, make_planner, run_grid
     from agv_mujoco.fleet.planners.execution_rules import NO_RULES
 

@@ -10,7 +10,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from agv_mujoco.cli.common import CLIError, check_paths, examples, non_negative_int, user_errors
-from agv_mujoco.layout import ACTION_NAMES
+from agv_mujoco.maps.layout import ACTION_NAMES
 from agv_mujoco.recording.inspection import (
     EVERYTHING,
     Selection,
@@ -91,7 +91,7 @@ def inspect(args: argparse.Namespace) -> int:
                                                      "--plot": args.plot, "--layout": args.layout})
     selection = _selection(args)
     if args.layout is not None:
-        from agv_mujoco.atomic import atomic_write_text
+        from agv_mujoco.core.atomic import atomic_write_text
         from agv_mujoco.recording.foxglove_layout import layout_for, layout_json
 
         namespaces, camera = log_namespaces(args.file)

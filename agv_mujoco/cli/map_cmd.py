@@ -20,11 +20,11 @@ from agv_mujoco.cli.common import (
     unit_float,
     user_errors,
 )
-from agv_mujoco.drawing import ascii_map, save_png, top_down
-from agv_mujoco.generators import maze_layout, random_layout, u_trap_layout, warehouse_layout
-from agv_mujoco.layout import Layout, LayoutError
-from agv_mujoco.maps import parse_size
-from agv_mujoco.planning import shortest_path
+from agv_mujoco.maps.drawing import ascii_map, save_png, top_down
+from agv_mujoco.maps.generators import maze_layout, random_layout, u_trap_layout, warehouse_layout
+from agv_mujoco.maps.layout import Layout, LayoutError
+from agv_mujoco.maps.planning import shortest_path
+from agv_mujoco.maps.specs import parse_size
 
 
 def register(sub: argparse._SubParsersAction) -> None:

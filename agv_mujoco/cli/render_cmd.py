@@ -90,7 +90,7 @@ def render(args: argparse.Namespace) -> int:
     layout = load_map(args.map).sample(np.random.default_rng(args.seed))
     policy = "optimal" if policy_file is None else load_policy_file(policy_file)
     require_rendering()
-    from agv_mujoco.rendering import render_episode  # imports MuJoCo (headless EGL unless MUJOCO_GL is set)
+    from agv_mujoco.runs.rendering import render_episode  # imports MuJoCo (headless EGL unless MUJOCO_GL is set)
 
     with recording(args, config={"policy": str(args.policy), "map": args.map}, seeds={"render": args.seed}) as obs:
         video = render_episode(policy, layout, args.out, args.camera, args.fps, obs, mode=args.mode, seed=args.seed,

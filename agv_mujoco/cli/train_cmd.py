@@ -1,4 +1,4 @@
-"""`agv train`: Algorithm 1 on a map spec, writing a run directory (see `agv_mujoco.training`)."""
+"""`agv train`: Algorithm 1 on a map spec, writing a run directory (see `agv_mujoco.runs.training`)."""
 
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ from agv_mujoco.cli.common import (
     user_errors,
 )
 from agv_mujoco.recording.cli_support import add_record_argument, record_observers
-from agv_mujoco.training import TrainConfig, TrainResult
+from agv_mujoco.runs.training import TrainConfig, TrainResult
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -91,9 +91,9 @@ def seed_list(text: str) -> list[int]:
 @user_errors
 def run(args: argparse.Namespace) -> int:
     from agv_mujoco.agents.dqn import DQNConfig
-    from agv_mujoco.mdp import MDPConfig
-    from agv_mujoco.run_lock import run_lock
-    from agv_mujoco.training import clear_run, holds_run, train
+    from agv_mujoco.core.run_lock import run_lock
+    from agv_mujoco.envs.mdp import MDPConfig
+    from agv_mujoco.runs.training import clear_run, holds_run, train
 
     args.map = sized_map(args, physical=args.world == "mujoco")
     check_output_dir(args.out, "--out")
@@ -158,8 +158,8 @@ def _train_seeds(args: argparse.Namespace, config: TrainConfig, outs: list[Path]
     """--seeds: one batched learner, one run folder per seed (``OUT/seed-S``), each locked while it trains."""
     from dataclasses import replace
 
-    from agv_mujoco.run_lock import run_lock
-    from agv_mujoco.training import TrainingDiverged, clear_run, train_many
+    from agv_mujoco.core.run_lock import run_lock
+    from agv_mujoco.runs.training import TrainingDiverged, clear_run, train_many
 
     configs = [replace(config, seed=s, out=str(out)) for s, out in zip(args.seeds, outs, strict=True)]
     with ExitStack() as locks:

@@ -60,8 +60,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 @user_errors
 def run(args: argparse.Namespace) -> int:
-    from agv_mujoco.atomic import atomic_write_json
-    from agv_mujoco.transfer import divergence_lines, summary_lines, transfer
+    from agv_mujoco.core.atomic import atomic_write_json
+    from agv_mujoco.runs.transfer import divergence_lines, summary_lines, transfer
     from agv_mujoco.worlds.mujoco import PhysicsConfig
 
     args.map = sized_map(args)

@@ -29,7 +29,7 @@ WAIT = 4
 """The fleet's fifth action: stay in place. The single-AGV MDP has four moves; a fleet also needs to wait."""
 N_FLEET_ACTIONS = 5
 DELTAS = np.array([(-1, 0), (1, 0), (0, -1), (0, 1), (0, 0)], dtype=np.int64)
-"""Row/column change of each fleet action, in the action order of `agv_mujoco.planning.ACTION_DELTAS` plus wait."""
+"""Row/column change of each fleet action, in the action order of `agv_mujoco.maps.planning.ACTION_DELTAS` plus wait."""
 
 
 @dataclass(frozen=True)

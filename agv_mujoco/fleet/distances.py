@@ -1,7 +1,7 @@
 """Distances to goals, computed once per goal cell and shared by the metrics and every planner of a run.
 
 A lifelong run sends AGVs to the same shelf faces and docks again and again, so a breadth-first field per goal
-(`agv_mujoco.planning.distance_field`) is computed on first use and kept: on a 60x60 warehouse every field costs
+(`agv_mujoco.maps.planning.distance_field`) is computed on first use and kept: on a 60x60 warehouse every field costs
 about a millisecond once, and a lookup afterwards is a list index.
 """
 
@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from agv_mujoco.layout import Layout
-from agv_mujoco.planning import distance_field
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.planning import distance_field
 
 
 class DistanceTable:

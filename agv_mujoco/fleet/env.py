@@ -20,13 +20,13 @@ import gymnasium as gym
 import numpy as np
 from pettingzoo import ParallelEnv
 
-from agv_mujoco import mdp
+from agv_mujoco.envs import mdp
 from agv_mujoco.fleet.conflicts import N_FLEET_ACTIONS
 from agv_mujoco.fleet.grid import FleetGrid
 from agv_mujoco.fleet.planners import make_planner
 from agv_mujoco.fleet.tasks import TaskKind
-from agv_mujoco.layout import Layout
-from agv_mujoco.maps import resolve
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.specs import resolve
 
 
 def _layout(map: str | Layout) -> Layout:

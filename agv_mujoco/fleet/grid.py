@@ -12,13 +12,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agv_mujoco import mdp
+from agv_mujoco.envs import mdp
 from agv_mujoco.fleet.conflicts import Resolution, resolve_moves
 from agv_mujoco.fleet.distances import DistanceTable
 from agv_mujoco.fleet.metrics import FleetMetrics
 from agv_mujoco.fleet.rewards import fleet_rewards
 from agv_mujoco.fleet.tasks import TaskKind, TaskStreams
-from agv_mujoco.layout import Layout
+from agv_mujoco.maps.layout import Layout
 
 DEFAULT_STEP_SECONDS = 1.43
 """Nominal duration of one grid step: one 1 m cell move of the physical AGV on its braking profile (1.2 m/s top

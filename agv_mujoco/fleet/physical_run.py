@@ -32,7 +32,7 @@ from agv_mujoco.fleet.execution import VisitOrder
 from agv_mujoco.fleet.grid import DEFAULT_STEP_SECONDS
 from agv_mujoco.fleet.physics import MujocoFleet
 from agv_mujoco.fleet.runner import FleetRun
-from agv_mujoco.layout import Layout
+from agv_mujoco.maps.layout import Layout
 from agv_mujoco.worlds.mujoco.builder import cell_centre
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.controller import profile_time

@@ -33,7 +33,7 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
-from agv_mujoco.layout import Cell, Layout
+from agv_mujoco.maps.layout import Cell, Layout
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.controller import PhaseResult, Primitive, WheelController, wrap
 from agv_mujoco.worlds.mujoco.disturbances import RangeNoise

@@ -1,4 +1,4 @@
-"""Eq. 3 for a whole fleet at once: `agv_mujoco.mdp.reward`, which runs on arrays, over every AGV's move.
+"""Eq. 3 for a whole fleet at once: `agv_mujoco.envs.mdp.reward`, which runs on arrays, over every AGV's move.
 
 The fleet keeps the single-AGV MDP: each AGV's reward is exactly what `mdp.reward` gives for its own move (the test
 suite checks the two agree term by term), computed in one vectorised call for hundreds of AGVs.
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from agv_mujoco import mdp
+from agv_mujoco.envs import mdp
 
 
 def fleet_rewards(previous: np.ndarray, current: np.ndarray, goals: np.ndarray, blocked: np.ndarray,

@@ -15,7 +15,7 @@ import numpy as np
 from agv_mujoco.fleet.grid import DEFAULT_STEP_SECONDS, FleetGrid
 from agv_mujoco.fleet.planners import Planner
 from agv_mujoco.fleet.tasks import TaskKind
-from agv_mujoco.layout import Layout
+from agv_mujoco.maps.layout import Layout
 
 
 @dataclass

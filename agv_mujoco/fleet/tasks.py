@@ -20,8 +20,8 @@ from typing import Literal
 
 import numpy as np
 
-from agv_mujoco.layout import Layout
-from agv_mujoco.planning import UNREACHABLE, distance_field
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.planning import UNREACHABLE, distance_field
 
 TaskKind = Literal["shelves", "uniform"]
 TASK_KINDS = ("shelves", "uniform")

@@ -42,7 +42,7 @@ from agv_mujoco.fleet.planners.execution_rules import NO_RULES
 from agv_mujoco.fleet.planners.learned import LearnedPlanner
 from agv_mujoco.fleet.runner import run_grid
 from agv_mujoco.fleet.tasks import TaskKind
-from agv_mujoco.layout import Layout
+from agv_mujoco.maps.layout import Layout
 
 FLEET_ACTIONS = (*ACTIONS, "wait")
 VALIDATION_SEEDS = (1000, 1001, 1002)

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from agv_mujoco.fleet.physics import MujocoFleet, agv_colour
-from agv_mujoco.layout import Layout
+from agv_mujoco.maps.layout import Layout
 from agv_mujoco.worlds.mujoco.builder import mjcf_text
 
 MCAP_HZ = 10.0
@@ -157,7 +157,7 @@ class FleetVideo:
         self._fleet: MujocoFleet | None = None
 
     def attach(self, fleet: MujocoFleet) -> None:
-        from agv_mujoco.rendering import VideoWriter
+        from agv_mujoco.runs.rendering import VideoWriter
         from agv_mujoco.worlds.mujoco.frames import FrameRenderer
 
         self._fleet = fleet

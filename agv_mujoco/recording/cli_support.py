@@ -15,7 +15,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from agv_mujoco.observers import RunObserver
+from agv_mujoco.envs.observers import RunObserver
 from agv_mujoco.recording import open_recorder
 from agv_mujoco.recording.live import DEFAULT_HOST, DEFAULT_PORT, Address, parse_address
 

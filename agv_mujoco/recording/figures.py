@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from agv_mujoco.atomic import atomic_write
+from agv_mujoco.core.atomic import atomic_write
 from agv_mujoco.recording import topics
 from agv_mujoco.recording.inspection import (
     EPISODE_KEYS,

@@ -19,7 +19,7 @@ from mcap.exceptions import McapError
 from mcap.reader import make_reader
 from mcap.records import Attachment, McapRecord, Message, Metadata
 
-from agv_mujoco.atomic import atomic_write
+from agv_mujoco.core.atomic import atomic_write
 from agv_mujoco.recording import topics
 from agv_mujoco.recording.reader import TRUNCATED, LogScan
 from agv_mujoco.recording.validation import MessageValidator, official_class

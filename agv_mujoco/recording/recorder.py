@@ -49,8 +49,8 @@ from foxglove.messages import (
     SceneUpdate,
 )
 
-from agv_mujoco.layout import Layout
-from agv_mujoco.observers import EpisodeSummary, StepEvent
+from agv_mujoco.envs.observers import EpisodeSummary, StepEvent
+from agv_mujoco.maps.layout import Layout
 from agv_mujoco.recording import scene, sensors, topics
 from agv_mujoco.recording.camera import CameraView, calibration
 from agv_mujoco.recording.clock import LogClock
@@ -58,7 +58,7 @@ from agv_mujoco.recording.live import Address, LiveServer
 from agv_mujoco.recording.telemetry import MotionSample, Telemetry, motion_source, sample_of, telemetry_source
 
 if TYPE_CHECKING:
-    from agv_mujoco.env import AGVEnv
+    from agv_mujoco.envs.agv_env import AGVEnv
 
 GRID_STEP_S = 0.25
 """Log time of one grid step: the env's render rate (4 steps/s), so a grid run replays at the speed of its video."""

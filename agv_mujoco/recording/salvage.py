@@ -13,7 +13,7 @@ from pathlib import Path
 from mcap.records import Attachment, Channel, Header, Message, Metadata, Schema
 from mcap.writer import CompressionType, Writer
 
-from agv_mujoco.atomic import atomic_write
+from agv_mujoco.core.atomic import atomic_write
 from agv_mujoco.recording.inspection import Tally
 from agv_mujoco.recording.reader import LogScan
 

@@ -34,8 +34,8 @@ from foxglove.messages import (
     Vector3,
 )
 
-from agv_mujoco.layout import Cell, Layout
-from agv_mujoco.planning import shortest_path
+from agv_mujoco.maps.layout import Cell, Layout
+from agv_mujoco.maps.planning import shortest_path
 from agv_mujoco.recording.topics import WORLD_FRAME, AgvNamespace
 
 ACTION_YAWS = (math.pi / 2, -math.pi / 2, math.pi, 0.0)

@@ -5,7 +5,7 @@ lands that much short of the shelf it hit.  Each rangefinder therefore gets its 
 x along its ray) as a static transform from the AGV frame, read from the compiled model, and its reading is drawn as
 a ray from that frame's origin to the hit point, computed in the AGV frame.
 
-A LiDAR (`world.last_scan`, an `agv_mujoco.scan.Scan`-like object: origin, world angles, ranges, max_range, heading)
+A LiDAR (`world.last_scan`, a `maps.scan.Scan`-like object: origin, world angles, ranges, max_range, heading)
 is published as a `foxglove.LaserScan` in its own frame `agv/lidar`, whose offset from the AGV is taken from the
 first scan of the episode.  Worlds without these (the grid has no rangefinders) simply publish nothing here.
 """

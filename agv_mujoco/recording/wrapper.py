@@ -12,7 +12,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from agv_mujoco.observers import EpisodeSummary, observed_step
+from agv_mujoco.envs.observers import EpisodeSummary, observed_step
 from agv_mujoco.recording.metadata import open_recorder
 from agv_mujoco.recording.recorder import McapRecorder
 

@@ -1,6 +1,6 @@
 """What a world is: something that answers "where am I, what do I sense, what happened when I tried to move".
 
-The MDP (`agv_mujoco.mdp`) turns those answers into states and rewards, so every world that honours this interface
+The MDP (`agv_mujoco.envs.mdp`) turns those answers into states and rewards, so every world that honours this interface
 gives the learner the same MDP.  The rule for a blocked move is part of the contract: a move towards a neighbour
 that the world *senses* as an obstacle (or outside the map) is not executed and the AGV stays where it is.
 """
@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from agv_mujoco.layout import Cell, Layout
-from agv_mujoco.scan import Scan
+from agv_mujoco.maps.layout import Cell, Layout
+from agv_mujoco.maps.scan import Scan
 
 Sensed = tuple[int, int, int, int]
 
@@ -51,7 +51,7 @@ class World(ABC):
         """Try one action (0 up, 1 down, 2 left, 3 right) and report what happened."""
 
     def scan(self, beams: int, max_range: float) -> Scan:
-        """A planar LiDAR sweep of `beams` world-aligned beams (`agv_mujoco.scan.beam_angles`) out to `max_range`
+        """A planar LiDAR sweep of `beams` world-aligned beams (`agv_mujoco.maps.scan.beam_angles`) out to `max_range`
         metres, hitting only physical geometry; the last one stays in `last_scan` for recorders."""
         raise NotImplementedError(f"the {self.name} world has no LiDAR")
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from agv_mujoco.layout import Cell, Layout
-from agv_mujoco.planning import ACTION_DELTAS
-from agv_mujoco.scan import Scan, beam_angles, cast_on_grid
+from agv_mujoco.maps.layout import Cell, Layout
+from agv_mujoco.maps.planning import ACTION_DELTAS
+from agv_mujoco.maps.scan import Scan, beam_angles, cast_on_grid
 from agv_mujoco.worlds.base import MoveResult, Sensed, World
 
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from agv_mujoco.layout import OBSTACLE, Cell, Layout
-from agv_mujoco.planning import ACTION_DELTAS
+from agv_mujoco.maps.layout import OBSTACLE, Cell, Layout
+from agv_mujoco.maps.planning import ACTION_DELTAS
 
 _DR = np.array([d[0] for d in ACTION_DELTAS])
 _DC = np.array([d[1] for d in ACTION_DELTAS])

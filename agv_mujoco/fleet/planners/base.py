@@ -11,7 +11,7 @@ from abc import ABC, abstractmethod
 import numpy as np
 
 from agv_mujoco.fleet.grid import FleetGrid
-from agv_mujoco.layout import Layout
+from agv_mujoco.maps.layout import Layout
 
 
 class Planner(ABC):

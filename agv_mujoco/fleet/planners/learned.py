@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from agv_mujoco import mdp
+from agv_mujoco.envs import mdp
+from agv_mujoco.envs.memory import EpisodeMemory
 from agv_mujoco.fleet.conflicts import WAIT
 from agv_mujoco.fleet.grid import FleetGrid
 from agv_mujoco.fleet.observation import OBSERVATION_KIND, fleet_heuristic_observations, neighbour_table
@@ -30,8 +31,7 @@ from agv_mujoco.fleet.planners.execution_rules import (
     right_of_way_mask,
     unjam,
 )
-from agv_mujoco.memory import EpisodeMemory
-from agv_mujoco.scan import Scan, beam_angles, cast_on_grid
+from agv_mujoco.maps.scan import Scan, beam_angles, cast_on_grid
 
 
 def fleet_observations(fleet: FleetGrid, config: mdp.MDPConfig,

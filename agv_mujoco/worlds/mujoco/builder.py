@@ -21,8 +21,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from agv_mujoco.atomic import atomic_write_text
-from agv_mujoco.layout import Cell, Layout
+from agv_mujoco.core.atomic import atomic_write_text
+from agv_mujoco.maps.layout import Cell, Layout
 from agv_mujoco.worlds.mujoco.sensing import BODY_ORDER
 from agv_mujoco.worlds.mujoco.shelves import SHELF_HEIGHT, merge_cells, tiled_racks
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
-from agv_mujoco.typed_config import NonNegativeFloat, PositiveFloat, check_fields
+from agv_mujoco.core.typed_config import NonNegativeFloat, PositiveFloat, check_fields
 
 
 @dataclass(frozen=True)

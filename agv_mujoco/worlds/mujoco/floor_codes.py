@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 import trimesh
 
-from agv_mujoco.layout import Layout
+from agv_mujoco.maps.layout import Layout
 from agv_mujoco.worlds.mujoco.builder import VISUAL_GROUP, cell_at, cell_centre
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 

@@ -2,7 +2,7 @@
 
 `FrameRenderer` renders a model's cameras offscreen with shadows and reflections off (on a CPU renderer they cost
 ~10x) and adds `Marks` to the scene as extra geoms: the driven trail, the planned path, a start disc, a heading arrow
-over the AGV and the rangefinder rays to what they hit.  It lives with the world (not in agv_mujoco.rendering, which
+over the AGV and the rangefinder rays to what they hit.  It lives with the world (not in runs.rendering, which
 drives the env) so that `MujocoWorld.render` needs nothing above the world: no import cycle.
 
 It drives MuJoCo's renderer itself (`mjv_updateScene`, `mjr_render`, `mjr_readPixels`) rather than through

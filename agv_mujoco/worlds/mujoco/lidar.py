@@ -5,7 +5,7 @@ tops, and the AGV's own body is excluded, so the beams see shelves, walls and ot
 Only the builder's physical geom groups (`RAY_GEOMGROUP`: walls, floor and the shelf colliders) are tested, never
 the rack meshes, which are visual (DESIGN.md: rays through meshes cost 4x and change nothing).
 
-The beams are cast in world-aligned directions (`agv_mujoco.scan.beam_angles`) from the site's real position: the
+The beams are cast in world-aligned directions (`agv_mujoco.maps.scan.beam_angles`) from the site's real position: the
 scan a robot resamples into the map frame with its heading, so it matches the grid world's beams one for one and
 only the AGV's real offset from its cell centre (a few cm) remains.  `rangefinder_noise` perturbs every hit too.
 """
@@ -15,7 +15,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from agv_mujoco.scan import Scan, beam_angles
+from agv_mujoco.maps.scan import Scan, beam_angles
 from agv_mujoco.worlds.mujoco.builder import RAY_GEOMGROUP
 from agv_mujoco.worlds.mujoco.disturbances import RangeNoise
 

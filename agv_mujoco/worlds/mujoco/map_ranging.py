@@ -67,7 +67,7 @@ from typing import Protocol
 
 import mujoco
 
-from agv_mujoco.layout import Layout
+from agv_mujoco.maps.layout import Layout
 from agv_mujoco.worlds.mujoco.sensing import BODY_ORDER
 
 AXIS_TOLERANCE_DEG = 5.0

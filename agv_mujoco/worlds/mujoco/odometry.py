@@ -35,7 +35,7 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
-from agv_mujoco.layout import Layout
+from agv_mujoco.maps.layout import Layout
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.floor_codes import FloorCodeReader
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import math
 
-from agv_mujoco.layout import FREE, GOAL, OBSTACLE, Cell
-from agv_mujoco.planning import ACTION_DELTAS
+from agv_mujoco.maps.layout import FREE, GOAL, OBSTACLE, Cell
+from agv_mujoco.maps.planning import ACTION_DELTAS
 from agv_mujoco.worlds.base import Sensed
 
 BODY_ORDER = ("front", "left", "back", "right")

@@ -15,9 +15,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from agv_mujoco.layout import Cell, Layout
-from agv_mujoco.planning import ACTION_DELTAS
-from agv_mujoco.scan import Scan
+from agv_mujoco.maps.layout import Cell, Layout
+from agv_mujoco.maps.planning import ACTION_DELTAS
+from agv_mujoco.maps.scan import Scan
 from agv_mujoco.worlds.base import MoveResult, Sensed, World
 from agv_mujoco.worlds.mujoco.builder import (
     build_spec,

@@ -23,11 +23,11 @@ import numpy as np
 
 from agv_mujoco.agents.baselines import BASELINE_USES, make_baseline, untrained_policy
 from agv_mujoco.agents.policy import Policy
-from agv_mujoco.evaluation import evaluate
-from agv_mujoco.generators import maze_layout, random_layout, u_trap_layout, warehouse_layout
-from agv_mujoco.layout import Layout
-from agv_mujoco.maps import LayoutSource
-from agv_mujoco.mdp import MDPConfig
+from agv_mujoco.envs.mdp import MDPConfig
+from agv_mujoco.maps.generators import maze_layout, random_layout, u_trap_layout, warehouse_layout
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.specs import LayoutSource
+from agv_mujoco.runs.evaluation import evaluate
 
 HELD_OUT_KEY = 20_261_115
 """First entropy word of every held-out layout's seed sequence (never a training seed's)."""

@@ -29,12 +29,12 @@ import numpy as np
 from PIL import Image, ImageDraw
 from tqdm import tqdm
 
-from agv_mujoco.env import AGVEnv, TaskMode
-from agv_mujoco.evaluation import LoopMemory
-from agv_mujoco.layout import ACTION_NAMES, Layout
-from agv_mujoco.mdp import MDPConfig
-from agv_mujoco.observers import EpisodeSummary, RunObserver, observed_step
-from agv_mujoco.planning import distance_field, optimal_action, shortest_path
+from agv_mujoco.envs.agv_env import AGVEnv, TaskMode
+from agv_mujoco.runs.evaluation import LoopMemory
+from agv_mujoco.maps.layout import ACTION_NAMES, Layout
+from agv_mujoco.envs.mdp import MDPConfig
+from agv_mujoco.envs.observers import EpisodeSummary, RunObserver, observed_step
+from agv_mujoco.maps.planning import distance_field, optimal_action, shortest_path
 from agv_mujoco.worlds.mujoco.frames import FrameRenderer, Marks
 
 CAMERAS = ("chase", "top", "split")

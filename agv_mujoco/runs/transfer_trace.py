@@ -22,11 +22,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from agv_mujoco.layout import Cell
-from agv_mujoco.observers import EpisodeSummary, StepEvent
+from agv_mujoco.maps.layout import Cell
+from agv_mujoco.envs.observers import EpisodeSummary, StepEvent
 
 if TYPE_CHECKING:
-    from agv_mujoco.env import AGVEnv
+    from agv_mujoco.envs.agv_env import AGVEnv
 
 CAUSES = ("sensing", "timeout", "contact", "motion", "policy")
 

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from agv_mujoco.layout import Cell, Layout, LayoutError
-from agv_mujoco.planning import UNREACHABLE, distance_field, reachable
+from agv_mujoco.maps.layout import Cell, Layout, LayoutError
+from agv_mujoco.maps.planning import UNREACHABLE, distance_field, reachable
 
 SeedLike = int | np.random.Generator | None
 

@@ -1,6 +1,6 @@
 """The grid worlds of a batch of training runs stepped as one `GridVectorEnv`, sub-env k being run k's env.
 
-Why: a batched learner (`agv_mujoco.training.train_many`) ticks all its runs at once, and K `AGVEnv.step` calls plus
+Why: a batched learner (`agv_mujoco.runs.training.train_many`) ticks all its runs at once, and K `AGVEnv.step` calls plus
 their Python around them were ~0.35-0.6 ms of a K = 16 tick on the paper's map; one vectorised step of 16 grid
 worlds costs ~0.14 ms (docs/results.md, "Many seeds in one process").
 
@@ -24,9 +24,9 @@ from typing import Any
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-from agv_mujoco.env import TaskMode
-from agv_mujoco.mdp import MDPConfig
-from agv_mujoco.vector_env import GridVectorEnv
+from agv_mujoco.envs.agv_env import TaskMode
+from agv_mujoco.envs.mdp import MDPConfig
+from agv_mujoco.envs.vector_env import GridVectorEnv
 
 FINAL_INFO = ("success", "optimal_length", "collisions")
 """What a run's episode row needs of an ended episode's last info."""

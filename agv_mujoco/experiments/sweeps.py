@@ -1,9 +1,9 @@
 """The paper's experiments over seeds (issue 7): which runs a sweep holds, running one, and dispatching many.
 
-A sweep is a list of `RunSpec`s, each one training run followed by its evaluations (`agv_mujoco.evaluation.evaluate`).
+A sweep is a list of `RunSpec`s, each one training run followed by its evaluations (`runs.evaluation.evaluate`).
 Every run lives in its own directory under the sweep root, and a re-run skips what is on disk already.  Locally,
 runs of one map whose learners share a network shape and update schedule (every preset but `dueling`, over all
-seeds) train as one batched learner in one process (`batches`, `agv_mujoco.training.train_many`), which costs far
+seeds) train as one batched learner in one process (`batches`, `agv_mujoco.runs.training.train_many`), which costs far
 less than one process per run; a Ray task carries one run's chunk, so the runs spread over a cluster:
 
     ROOT/<map>/<algo>/seed<N>/{config.json, metrics.csv, timing.csv, policy.pt, eval-<map>-<mode>.json}
@@ -31,9 +31,9 @@ from typing import Any
 
 from agv_mujoco.agents import PRESETS, load_policy
 from agv_mujoco.agents.dqn import BATCH_FIELDS
-from agv_mujoco.atomic import atomic_write, atomic_write_json
-from agv_mujoco.evaluation import evaluate
-from agv_mujoco.training import TrainConfig, TrainingDiverged, read_metrics, train_many
+from agv_mujoco.core.atomic import atomic_write, atomic_write_json
+from agv_mujoco.runs.evaluation import evaluate
+from agv_mujoco.runs.training import TrainConfig, TrainingDiverged, read_metrics, train_many
 
 ALGOS: tuple[str, ...] = ("bper", "dqn", "ddqn", "dueling", "per")
 PAPER_MAPS: tuple[str, ...] = ("paper-10", "paper-30")

@@ -11,7 +11,7 @@ A run directory holds:
 
 Nothing is lost to a crash: metrics.csv and timing.csv are flushed after every episode (so after a SIGKILL they
 agree with the MCAP log to within the episode in flight), config.json, state.pt and policy.pt are replaced
-atomically (`agv_mujoco.atomic`), a resumed run tells TensorBoard to drop the events after its checkpoint
+atomically (`agv_mujoco.core.atomic`), a resumed run tells TensorBoard to drop the events after its checkpoint
 (``purge_step``) so each episode appears once, a NaN or infinite loss stops the run before it can overwrite the last
 good checkpoint (`TrainingDiverged`; in a batch only that run stops, the others train on), and ``.agv.lock`` keeps
 a second process out of the folder (`run_lock`).
@@ -42,13 +42,13 @@ from agv_mujoco.agents import DQNLearner, preset
 from agv_mujoco.agents.dqn import DQNConfig
 from agv_mujoco.agents.policy import read_checkpoint, save_checkpoint
 from agv_mujoco.agents.presets import PRESET_MDP
-from agv_mujoco.atomic import atomic_write_json, atomic_write_text
-from agv_mujoco.batch_envs import SharedGridEnvs
-from agv_mujoco.env import AGVEnv, TaskMode
-from agv_mujoco.mdp import MDPConfig
-from agv_mujoco.observers import EpisodeSummary, RunObserver, observed_step
-from agv_mujoco.run_lock import run_lock
-from agv_mujoco.vector_env import GridVectorEnv
+from agv_mujoco.core.atomic import atomic_write_json, atomic_write_text
+from agv_mujoco.runs.batch_envs import SharedGridEnvs
+from agv_mujoco.envs.agv_env import AGVEnv, TaskMode
+from agv_mujoco.envs.mdp import MDPConfig
+from agv_mujoco.envs.observers import EpisodeSummary, RunObserver, observed_step
+from agv_mujoco.core.run_lock import run_lock
+from agv_mujoco.envs.vector_env import GridVectorEnv
 
 METRIC_FIELDS = ("episode", "return", "steps", "success", "completion_rate", "epsilon", "tau", "mean_loss",
                  "updates")

@@ -27,7 +27,7 @@ import math
 
 import numpy as np
 
-from agv_mujoco.scan import WINDOW_FREE, WINDOW_GOAL, WINDOW_OBSTACLE, WINDOW_UNKNOWN, HitReading, local_window
+from agv_mujoco.maps.scan import WINDOW_FREE, WINDOW_GOAL, WINDOW_OBSTACLE, WINDOW_UNKNOWN, HitReading, local_window
 
 MEMORY_CHANNELS = 2
 """The memory window's channels: the remembered map, then the visits."""

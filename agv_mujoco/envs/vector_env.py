@@ -1,7 +1,7 @@
 """`GridVectorEnv`: N grid-world AGV envs as one gymnasium `VectorEnv`, stepped as NumPy arrays in one call.
 
 It is `AGVEnv` on the grid world N times over, not an approximation of it: the episode draws (`env.episode_layout`),
-the MDP (`agv_mujoco.mdp`, whose functions run on arrays as well as on numbers) and the moves (`VectorGridWorld`) are
+the MDP (`envs.mdp`, whose functions run on arrays as well as on numbers) and the moves (`VectorGridWorld`) are
 the ones `AGVEnv` uses, and `tests/test_vector_env.py` replays action sequences through both and compares every
 observation, reward, flag and info field.  Sub-env i reset with seed s behaves exactly like `AGVEnv` reset with seed
 s + i (gymnasium's convention for vector seeds).
@@ -37,12 +37,12 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from agv_mujoco import mdp
-from agv_mujoco.env import TASK_MODES, TaskMode, episode_layout
-from agv_mujoco.layout import Layout
-from agv_mujoco.maps import LayoutSource, resolve
-from agv_mujoco.memory import EpisodeMemory
-from agv_mujoco.planning import UNREACHABLE, distance_field
+from agv_mujoco.envs import mdp
+from agv_mujoco.envs.agv_env import TASK_MODES, TaskMode, episode_layout
+from agv_mujoco.envs.memory import EpisodeMemory
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.planning import UNREACHABLE, distance_field
+from agv_mujoco.maps.specs import LayoutSource, resolve
 from agv_mujoco.worlds.grid import grid_scan
 from agv_mujoco.worlds.vector_grid import VectorGridWorld
 
@@ -159,7 +159,7 @@ class GridVectorEnv(VectorEnv):
     def draw_from(self, rngs: Sequence[np.random.Generator]) -> None:
         """Draw sub-env i's episodes from ``rngs[i]`` from now on, the generator object itself (not a copy): a
         batch of training runs shares each run's own env generator this way, so the run's checkpoint, which saves
-        that generator, stays right (`agv_mujoco.training`)."""
+        that generator, stays right (`agv_mujoco.runs.training`)."""
         if len(rngs) != self.num_envs:
             raise ValueError(f"draw_from needs num_envs={self.num_envs} generators, got {len(rngs)}")
         self._rngs = list(rngs)

@@ -1,6 +1,6 @@
 """`AGVEnv`: the paper's MDP as a gymnasium environment over either world.
 
-The env owns the episode (layout choice, task, step count, path, collisions) and asks `agv_mujoco.mdp` for states and
+The env owns the episode (layout choice, task, step count, path, collisions) and asks `envs.mdp` for states and
 rewards; the world only moves the AGV.  That split is what makes a grid-trained policy see the same MDP on the
 physical AGV.  Registered as ``agv_mujoco/GridAGV-v0`` (grid) and ``agv_mujoco/MujocoAGV-v0`` (physics).
 """
@@ -12,12 +12,12 @@ from typing import Any, Literal
 import gymnasium as gym
 import numpy as np
 
-from agv_mujoco import mdp
-from agv_mujoco.drawing import ascii_map, top_down
-from agv_mujoco.generators import random_task
-from agv_mujoco.layout import Cell, Layout
-from agv_mujoco.maps import LayoutSource, resolve
-from agv_mujoco.planning import UNREACHABLE, distance_field
+from agv_mujoco.envs import mdp
+from agv_mujoco.maps.drawing import ascii_map, top_down
+from agv_mujoco.maps.generators import random_task
+from agv_mujoco.maps.layout import Cell, Layout
+from agv_mujoco.maps.planning import UNREACHABLE, distance_field
+from agv_mujoco.maps.specs import LayoutSource, resolve
 from agv_mujoco.worlds import World, make_world
 
 TaskMode = Literal["fixed", "random"]
@@ -36,7 +36,7 @@ class AGVEnv(gym.Env):
     """Observation Box(6,) float32 (Eq. 2), Discrete(4) actions (up, down, left, right), reward Eq. 3.
 
     Args:
-        map: a map spec (`agv_mujoco.maps`), a Layout or a LayoutSource; a generator spec or folder draws a new
+        map: a map spec (`agv_mujoco.maps.specs`), a Layout or a LayoutSource; a generator spec or folder draws a new
             layout each episode.
         world: "grid" or "mujoco".
         mdp_config: reward and episode settings (`MDPConfig`).

@@ -13,10 +13,10 @@ from typing import TYPE_CHECKING, Any, Protocol
 import gymnasium as gym
 import numpy as np
 
-from agv_mujoco.mdp import RewardTerms
+from agv_mujoco.envs.mdp import RewardTerms
 
 if TYPE_CHECKING:
-    from agv_mujoco.env import AGVEnv
+    from agv_mujoco.envs.agv_env import AGVEnv
 
 
 @dataclass

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from agv_mujoco.atomic import atomic_write_text
-from agv_mujoco.planning import Cell, reachable
+from agv_mujoco.core.atomic import atomic_write_text
+from agv_mujoco.maps.planning import Cell, reachable
 
 OBSTACLE = -1
 FREE = 0

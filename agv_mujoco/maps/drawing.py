@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from agv_mujoco.atomic import atomic_write
-from agv_mujoco.layout import Cell, Layout
+from agv_mujoco.core.atomic import atomic_write
+from agv_mujoco.maps.layout import Cell, Layout
 
 FREE_RGB = (245, 245, 240)
 OBSTACLE_RGB = (40, 44, 52)

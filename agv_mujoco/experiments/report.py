@@ -1,4 +1,4 @@
-"""Figures and tables of a sweep (`agv_mujoco.experiments`): Figures 6-10 and Tables 2-4 of the paper over seeds,
+"""Figures and tables of a sweep (`agv_mujoco.experiments.sweeps`): Figures 6-10 and Tables 2-4 of the paper over seeds,
 with the paper's single-run numbers beside our mean +- std, and the generalisation table and figure.
 
 Everything is read back from the run directories, so a report can be redrawn at any time from what is on disk.
@@ -19,8 +19,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from agv_mujoco.experiments import GENERAL_EVAL_MAPS, GENERAL_TRAIN_MAP, MODES, RunSpec, is_done, slug  # noqa: E402
-from agv_mujoco.training import read_metrics  # noqa: E402
+from agv_mujoco.experiments.sweeps import GENERAL_EVAL_MAPS, GENERAL_TRAIN_MAP, MODES, RunSpec, is_done, slug  # noqa: E402
+from agv_mujoco.runs.training import read_metrics  # noqa: E402
 
 NAMES = {"bper": "B-PER DQN", "dqn": "DQN", "ddqn": "DDQN", "dueling": "Dueling DQN", "per": "PER DQN"}
 COLORS = {"bper": "tab:blue", "dqn": "tab:orange", "ddqn": "tab:green", "dueling": "tab:red", "per": "tab:purple"}

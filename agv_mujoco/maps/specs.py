@@ -27,8 +27,15 @@ from pathlib import Path
 
 import numpy as np
 
-from agv_mujoco.generators import TRAP_SHARES, maze_layout, mixed_layout, random_layout, u_trap_layout, warehouse_layout
-from agv_mujoco.layout import Layout, LayoutError
+from agv_mujoco.maps.generators import (
+    TRAP_SHARES,
+    maze_layout,
+    mixed_layout,
+    random_layout,
+    u_trap_layout,
+    warehouse_layout,
+)
+from agv_mujoco.maps.layout import Layout, LayoutError
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -41,7 +48,7 @@ def parse_size(text: str) -> tuple[int, int]:
 
 def shipped_maps() -> dict[str, Path]:
     """Name -> file of every map shipped inside the package."""
-    folder = resources.files("agv_mujoco") / "maps"
+    folder = resources.files("agv_mujoco.maps") / "data"
     return {Path(str(f)).stem: Path(str(f)) for f in folder.iterdir() if str(f).endswith(".txt")}
 
 

@@ -15,10 +15,10 @@ from typing import Any, Literal
 
 import numpy as np
 
-from agv_mujoco.layout import Cell, Layout
-from agv_mujoco.memory import DEFAULT_VISIT_DECAY, MEMORY_CHANNELS, OVERVIEW_CHANNELS, EpisodeMemory
-from agv_mujoco.scan import Scan, local_window, read_hits
-from agv_mujoco.typed_config import PositiveFloat, PositiveInt
+from agv_mujoco.core.typed_config import PositiveFloat, PositiveInt
+from agv_mujoco.envs.memory import DEFAULT_VISIT_DECAY, MEMORY_CHANNELS, OVERVIEW_CHANNELS, EpisodeMemory
+from agv_mujoco.maps.layout import Cell, Layout
+from agv_mujoco.maps.scan import Scan, local_window, read_hits
 
 OBS_DIM = 6
 N_ACTIONS = 4
@@ -62,8 +62,8 @@ class MDPConfig:
     observation: ObservationKind = "paper"
     """What the learner sees. "paper": Eq. 2 (the default; the reproduction). "lidar": Eq. 2, the goal features and
     the LiDAR ranges / range.  "local": Eq. 2, the goal features and a `local_size` x `local_size` occupancy window
-    built from the scan (`agv_mujoco.scan.local_window`; world-aligned, row 0 north).  "memory": Eq. 2, the goal
-    features and the same window of the AGV's own memory of the episode (`agv_mujoco.memory`): the map its scans
+    built from the scan (`agv_mujoco.maps.scan.local_window`; world-aligned, row 0 north).  "memory": Eq. 2, the goal
+    features and the same window of the AGV's own memory of the episode (`agv_mujoco.envs.memory`): the map its scans
     have drawn so far, then how often it has stood on each cell (2 x k x k).  Every kind starts with Eq. 2,
     so masking blocked moves (obs[2:6]) works on all of them; docs/generalisation.md gives the layout."""
     distance: Literal["manhattan", "geodesic"] = "manhattan"
