@@ -1,4 +1,4 @@
-"""The package's layers hold: import-linter's contract in pyproject.toml, and a package root with almost nothing in it."""
+"""The layers hold: the import-linter contract in pyproject.toml, and a package root with nothing but its face."""
 
 from __future__ import annotations
 

@@ -213,6 +213,7 @@ def digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+@pytest.mark.slow
 def test_train_killed_at_a_random_point_loses_nothing_and_resumes_exactly(tmp_path, capsys):
     rng = random.Random(os.getpid())
     episodes, out, log = 30, tmp_path / "run", tmp_path / "train.mcap"

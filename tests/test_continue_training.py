@@ -29,6 +29,7 @@ def run_script(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, str(SCRIPT), *args], capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.slow
 def test_a_continued_run_switches_map_and_keeps_counting(source, tmp_path):
     out = tmp_path / "stage2"
     before = {p.name: p.read_bytes() for p in source.iterdir() if p.is_file()}
@@ -43,6 +44,7 @@ def test_a_continued_run_switches_map_and_keeps_counting(source, tmp_path):
     assert {p.name: p.read_bytes() for p in source.iterdir() if p.is_file()} == before
 
 
+@pytest.mark.slow
 def test_bad_arguments_are_refused_with_one_line(source, tmp_path):
     cases = {("--map", "nowhere:3", "--episodes", "4"): "--map",
              ("--map", "mix:10-12", "--episodes", "3"): "--episodes",

@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import imageio.v3 as iio
+import pytest
 
 from agv_mujoco.cli import main
 from agv_mujoco.recording import read_messages
 
+pytestmark = pytest.mark.mujoco
 
+
+@pytest.mark.slow
 def test_demo_trains_films_and_logs(tmp_path, capsys) -> None:
     assert main(["demo", "--episodes", "60", "--tasks", "5", "--out", str(tmp_path), "--no-progress"]) == 0
     out = capsys.readouterr().out

@@ -25,6 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 import reproduce_paper  # noqa: E402
 
 
+@pytest.mark.slow
 def test_quick_sweep_end_to_end_then_skips_finished_runs(tmp_path, capsys):
     argv = ["--quick", "--algos", "bper", "dqn", "--maps", "paper-10", "--workers", "2",
             "--out", str(tmp_path / "runs"), "--docs", str(tmp_path / "docs")]

@@ -10,6 +10,8 @@ from agv_mujoco.fleet.execution import VisitOrder
 from agv_mujoco.fleet.physical_run import execute_plan
 from agv_mujoco.maps.generators import warehouse_layout
 
+pytestmark = pytest.mark.mujoco
+
 
 @pytest.fixture(scope="module")
 def plan():

@@ -10,6 +10,8 @@ from agv_mujoco.maps.layout import Layout
 from agv_mujoco.worlds.mujoco import MujocoWorld, PhysicsConfig
 from agv_mujoco.worlds.mujoco.builder import cell_centre
 
+pytestmark = pytest.mark.mujoco
+
 LAYOUT = Layout.from_text("S.....\n......\n.....G\n")
 
 

@@ -93,6 +93,7 @@ def test_learned_lidar_view_sees_other_agvs_and_equals_the_single_agv_env_alone(
     assert crowded[6 + 3:].sum() < alone[6 + 3:].sum()
 
 
+@pytest.mark.slow
 def test_parameter_shared_training_writes_a_policy_the_fleet_runs(tmp_path, small_warehouse):
     import subprocess
     import sys

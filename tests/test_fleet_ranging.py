@@ -19,6 +19,8 @@ from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.map_ranging import GATE, MapRanging, range_sites
 from agv_mujoco.worlds.mujoco.rangefinders import Rangefinders
 
+pytestmark = pytest.mark.mujoco
+
 # An aisle (row 2) between two shelf rows: AGV 0 at (2, 2) has a shelf face 0.32 m to each side and the walls at
 # the map's ends 4.25 m ahead and 2.25 m behind its front and back sensors.
 AISLE = "S......\n.#####.\n.......\n.#####.\n......G\n"

@@ -25,6 +25,8 @@ from agv_mujoco.maps.scan import (
 )
 from agv_mujoco.worlds import GridWorld
 
+pytestmark = pytest.mark.mujoco
+
 SIN, COS = math.sin(math.pi / 8), math.cos(math.pi / 8)
 
 RANGE_TOLERANCE_M = 0.1

@@ -15,6 +15,8 @@ from agv_mujoco.worlds.mujoco.builder import agv_model_path
 # isort: split
 import mujoco  # after agv_mujoco.worlds.mujoco, which picks the headless GL backend
 
+pytestmark = pytest.mark.mujoco
+
 OPEN = Layout.from_text("....\n.S..\n...G\n")
 
 

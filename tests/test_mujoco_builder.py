@@ -22,6 +22,8 @@ from agv_mujoco.worlds.mujoco.shelves import merge_cells, tiled_racks
 # isort: split
 import mujoco  # after agv_mujoco.worlds.mujoco, which picks the headless GL backend
 
+pytestmark = pytest.mark.mujoco
+
 
 @given(st.lists(st.lists(st.booleans(), min_size=1, max_size=9), min_size=1, max_size=9).filter(
     lambda rows: len({len(r) for r in rows}) == 1))

@@ -13,6 +13,8 @@ from agv_mujoco.worlds import GridWorld
 from agv_mujoco.worlds.mujoco import MujocoWorld, PhysicsConfig
 from agv_mujoco.worlds.mujoco.controller import profile_time
 
+pytestmark = pytest.mark.mujoco
+
 CELL_SIZES = (0.75, 1.0, 2.0, 3.5, 5.0)
 
 

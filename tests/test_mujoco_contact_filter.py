@@ -4,11 +4,14 @@ and in the same world with every collidable pair tested (the old model) is the s
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import agv_mujoco.worlds.mujoco.world as world_module
 from agv_mujoco.maps.specs import load_named
 from agv_mujoco.worlds.mujoco import MujocoWorld
 from agv_mujoco.worlds.mujoco.builder import build_spec
+
+pytestmark = pytest.mark.mujoco
 
 PAPER = load_named("paper-10")
 

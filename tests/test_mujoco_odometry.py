@@ -17,6 +17,8 @@ from agv_mujoco.worlds.mujoco.controller import wrap
 # isort: split
 import mujoco  # after agv_mujoco.worlds.mujoco, which picks the headless GL backend
 
+pytestmark = pytest.mark.mujoco
+
 PAPER = load_named("paper-10")
 
 

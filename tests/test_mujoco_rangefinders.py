@@ -13,6 +13,8 @@ from agv_mujoco.worlds.mujoco.rangefinders import MISS
 # isort: split
 import mujoco  # after agv_mujoco.worlds.mujoco, which picks the headless GL backend
 
+pytestmark = pytest.mark.mujoco
+
 CORRIDOR = Layout.from_text("S...#\n....G\n")
 
 

@@ -18,6 +18,8 @@ from agv_mujoco.worlds.mujoco import MujocoWorld, PhysicsConfig
 # isort: split
 import mujoco  # after agv_mujoco.worlds.mujoco, which picks the headless GL backend
 
+pytestmark = pytest.mark.mujoco
+
 TOLERANCE_M = PhysicsConfig().position_tolerance
 TOLERANCE_DEG = PhysicsConfig().heading_tolerance_deg
 

@@ -33,6 +33,8 @@ pytest.importorskip("ray")  # in the `test` extra; skipped only where someone in
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
 import reproduce_paper  # noqa: E402
 
+pytestmark = [pytest.mark.ray, pytest.mark.slow]
+
 START_TIMEOUT_S = 90
 
 

@@ -100,6 +100,7 @@ def test_record_flag_gives_a_recorder_with_the_run_metadata(tmp_path):
     assert metadata["run"]["command"] == "agv train" and metadata["seeds"] == {"seed": "3"}
 
 
+@pytest.mark.slow
 def test_train_and_eval_record_their_runs(tmp_path, capsys):
     # Real processes: training switches the FPU to flush-to-zero (TensorBoard's stack), which hypothesis refuses.
     train_log, eval_log = tmp_path / "train.mcap", tmp_path / "eval.mcap"

@@ -15,6 +15,8 @@ from agv_mujoco.recording import LogScan, read_messages, topics
 from agv_mujoco.recording.inspection import check
 from agv_mujoco.recording.validation import official_class
 
+pytestmark = pytest.mark.mujoco
+
 POLICY = "policies/bper-paper10.pt"
 
 COMMANDS = {

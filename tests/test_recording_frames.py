@@ -11,6 +11,8 @@ import pytest
 from agv_mujoco.recording import read_messages, topics
 from agv_mujoco.recording.sensors import RANGEFINDER_SITES
 
+pytestmark = pytest.mark.mujoco
+
 
 def _to_world(transform, point):
     q, t = transform.rotation, transform.translation

@@ -10,6 +10,8 @@ from agv_mujoco.cli import main
 from agv_mujoco.maps.layout import Layout
 from agv_mujoco.runs.rendering import END_HOLD_S, Trail, render_episode
 
+pytestmark = pytest.mark.mujoco
+
 TINY = Layout.from_text("S#\n.G\n", name="tiny")
 """Two moves of the optimal planner (down, right): a video of a few simulated seconds."""
 

@@ -37,6 +37,7 @@ def small_map(tmp_path):
     return str(path)
 
 
+@pytest.mark.slow
 def test_bper_learns_a_small_map_in_under_a_minute(small_map, tmp_path):
     # CPU time, not wall time: the machines are shared, and a busy neighbour should not fail this test
     start = time.process_time()
@@ -47,6 +48,7 @@ def test_bper_learns_a_small_map_in_under_a_minute(small_map, tmp_path):
     assert sum(row["success"] for row in result.metrics[-50:]) >= 45
 
 
+@pytest.mark.slow
 def test_run_directory_and_determinism(small_map, tmp_path):
     runs = []
     for name in ("a", "b"):
@@ -105,6 +107,7 @@ def test_observers_see_every_step(small_map, tmp_path):
     assert counter.steps == result.env_steps
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shared", [True, False], ids=["one vector env", "an env per run"])
 def test_batched_seeds_write_exactly_the_files_of_single_runs(small_map, tmp_path, monkeypatch, shared):
     """K = 3 runs of two algorithms in one process against each run alone: a seed's learning does not depend on
@@ -130,6 +133,7 @@ def test_batched_seeds_write_exactly_the_files_of_single_runs(small_map, tmp_pat
             assert torch.equal(tensor, b.module.state_dict()[key])
 
 
+@pytest.mark.slow
 def test_batched_seeds_resume_exactly(small_map, tmp_path):
     """Interrupted after 6 episodes (checkpoints every 3) and resumed to 10: the seeds' checkpoints sit at different
     update counts, so they continue in separate batches, and end as the uninterrupted batch did."""
@@ -145,6 +149,7 @@ def test_batched_seeds_resume_exactly(small_map, tmp_path):
             tmp_path / "whole" / f"s{s}" / "metrics.csv").read_bytes()
 
 
+@pytest.mark.slow
 def test_a_diverged_seed_leaves_the_batch_and_the_others_train_on(small_map, tmp_path, monkeypatch):
     """Seed 1's loss turns NaN at its 120th update (injected after the real update, as a diverging network would
     report it): seed 1 stops with its last good checkpoint and no policy, and seeds 0 and 2 finish with exactly the
@@ -203,6 +208,7 @@ def _goal_observation(map_path: str) -> np.ndarray:
     return obs
 
 
+@pytest.mark.slow
 def test_several_envs_feed_one_learner(small_map, tmp_path):
     """--envs 4: one learner ticks four grid envs at once; each finished episode is a metrics row, terminal
     transitions keep the goal state (not the next episode's start, which the vector env has already reset to), one

@@ -13,6 +13,8 @@ from agv_mujoco.recording.inspection import tally
 from agv_mujoco.runs.transfer import compare_task, compare_tasks, make_tasks, run_episode, transfer
 from agv_mujoco.worlds.mujoco import MujocoWorld
 
+pytestmark = pytest.mark.mujoco
+
 SHIPPED = Path(__file__).parents[1] / "policies" / "bper-paper10.pt"
 CAP = 60
 """Episode cap for these tests: a greedy episode that loops would otherwise drive the full 300 moves (~6 s)."""

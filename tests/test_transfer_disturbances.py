@@ -8,6 +8,8 @@ from agv_mujoco.maps.specs import load_named
 from agv_mujoco.worlds.mujoco import MujocoWorld, PhysicsConfig
 from agv_mujoco.worlds.mujoco.disturbances import RangeNoise
 
+pytestmark = pytest.mark.mujoco
+
 PAPER10 = load_named("paper-10")
 
 
