@@ -1,6 +1,6 @@
 """The grid worlds of a batch of training runs stepped as one `GridVectorEnv`, sub-env k being run k's env.
 
-Why: a batched learner (`agv_mujoco.runs.training.train_many`) ticks all its runs at once, and K `AGVEnv.step` calls plus
+Why: a batched learner (`runs.training.train_many`) ticks all its runs at once, and K `AGVEnv.step` calls plus
 their Python around them were ~0.35-0.6 ms of a K = 16 tick on the paper's map; one vectorised step of 16 grid
 worlds costs ~0.14 ms (docs/results.md, "Many seeds in one process").
 

@@ -30,11 +30,11 @@ from PIL import Image, ImageDraw
 from tqdm import tqdm
 
 from agv_mujoco.envs.agv_env import AGVEnv, TaskMode
-from agv_mujoco.runs.evaluation import LoopMemory
-from agv_mujoco.maps.layout import ACTION_NAMES, Layout
 from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.envs.observers import EpisodeSummary, RunObserver, observed_step
+from agv_mujoco.maps.layout import ACTION_NAMES, Layout
 from agv_mujoco.maps.planning import distance_field, optimal_action, shortest_path
+from agv_mujoco.runs.evaluation import LoopMemory
 from agv_mujoco.worlds.mujoco.frames import FrameRenderer, Marks
 
 CAMERAS = ("chase", "top", "split")

@@ -43,12 +43,12 @@ from agv_mujoco.agents.dqn import DQNConfig
 from agv_mujoco.agents.policy import read_checkpoint, save_checkpoint
 from agv_mujoco.agents.presets import PRESET_MDP
 from agv_mujoco.core.atomic import atomic_write_json, atomic_write_text
-from agv_mujoco.runs.batch_envs import SharedGridEnvs
+from agv_mujoco.core.run_lock import run_lock
 from agv_mujoco.envs.agv_env import AGVEnv, TaskMode
 from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.envs.observers import EpisodeSummary, RunObserver, observed_step
-from agv_mujoco.core.run_lock import run_lock
 from agv_mujoco.envs.vector_env import GridVectorEnv
+from agv_mujoco.runs.batch_envs import SharedGridEnvs
 
 METRIC_FIELDS = ("episode", "return", "steps", "success", "completion_rate", "epsilon", "tau", "mean_loss",
                  "updates")

@@ -34,12 +34,12 @@ import numpy as np
 
 from agv_mujoco.agents.policy import ActMode, Policy
 from agv_mujoco.envs.agv_env import TaskMode
-from agv_mujoco.runs.evaluation import evaluate
+from agv_mujoco.envs.observers import EpisodeSummary, RunObserver, StepEvent
 from agv_mujoco.maps.generators import random_task
 from agv_mujoco.maps.layout import Layout
-from agv_mujoco.maps.specs import resolve
-from agv_mujoco.envs.observers import EpisodeSummary, RunObserver, StepEvent
 from agv_mujoco.maps.planning import shortest_length
+from agv_mujoco.maps.specs import resolve
+from agv_mujoco.runs.evaluation import evaluate
 from agv_mujoco.runs.transfer_trace import CAUSES, Trace, TraceObserver, first_divergence
 
 if TYPE_CHECKING:

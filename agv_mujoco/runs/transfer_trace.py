@@ -22,8 +22,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from agv_mujoco.maps.layout import Cell
 from agv_mujoco.envs.observers import EpisodeSummary, StepEvent
+from agv_mujoco.maps.layout import Cell
 
 if TYPE_CHECKING:
     from agv_mujoco.envs.agv_env import AGVEnv

@@ -1,0 +1,1 @@
+"""What a user runs on one policy: training, evaluation, sim-to-grid transfer and rendering to video."""
