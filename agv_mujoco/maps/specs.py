@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from agv_mujoco.maps.formats import map_suffixes, read_map
 from agv_mujoco.maps.generators import (
     TRAP_SHARES,
     maze_layout,
@@ -195,13 +196,23 @@ def _resolve(spec: str) -> LayoutSource:
         return LayoutSource(spec, layouts=(load_named(spec),))
     path = Path(spec)
     if path.is_dir():
-        files = sorted(path.glob("*.txt"))
+        files = sorted(f for f in path.iterdir() if f.suffix.lower() in map_suffixes())
         if not files:
-            raise LayoutError(f"directory {path} holds no *.txt map files")
-        return LayoutSource(spec, layouts=tuple(Layout.load(f) for f in files))
+            raise LayoutError(f"directory {path} holds no map files ({', '.join('*' + s for s in map_suffixes())})")
+        return LayoutSource(spec, layouts=tuple(_read_in_folder(f) for f in files))
     if path.exists():
-        return LayoutSource(spec, layouts=(Layout.load(path),))
+        return LayoutSource(spec, layouts=(read_map(path),))
     raise LayoutError(
         f"{spec!r} is not a shipped map ({', '.join(sorted(shipped_maps()))}), a file, a directory "
         "or a generator spec like random:10x10"
     )
+
+
+def _read_in_folder(path: Path) -> Layout:
+    """A map of a folder, its file named in the error when it is refused (the folder alone does not say which)."""
+    try:
+        return read_map(path)
+    except LayoutError as exc:
+        if str(path) in str(exc):
+            raise
+        raise LayoutError(f"{path}: {exc}") from None

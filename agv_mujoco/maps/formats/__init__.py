@@ -1,0 +1,75 @@
+"""Map file formats: which reader and writer a map file's suffix (or an explicit format name) selects.
+
+The project's own text format (``.txt``) is one entry; other formats (the field's benchmark maps, ROS 2 map
+servers' files) register themselves here with `register_format`, so a map spec, a map folder and ``agv map``
+accept every registered format without knowing them.  A format that holds no start and goal of its own gives its
+layouts a documented default pair; the tasks then come from ``--task random`` or a task file.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from agv_mujoco.maps.layout import Layout, LayoutError
+
+
+@dataclass(frozen=True)
+class MapFormat:
+    """One file format: its name (``--format NAME``), the suffixes it owns, and how to read and write it."""
+
+    name: str
+    suffixes: tuple[str, ...]
+    read: Callable[[Path, float | None], Layout]
+    """(path, cell size or None) -> Layout; raises LayoutError naming the file and, where it can, line and column."""
+    write: Callable[[Layout, Path], None]
+    """Write `layout` to `path` atomically (a temporary name, then a rename)."""
+
+
+FORMATS: dict[str, MapFormat] = {}
+"""Format name -> MapFormat, in registration order."""
+
+
+def register_format(fmt: MapFormat) -> MapFormat:
+    """Add `fmt`; a second format claiming a name or a suffix already taken is a programming error."""
+    taken = {s for f in FORMATS.values() for s in f.suffixes}
+    if fmt.name in FORMATS or taken & set(fmt.suffixes):
+        raise ValueError(f"map format {fmt.name!r} or one of its suffixes {fmt.suffixes} is already registered")
+    FORMATS[fmt.name] = fmt
+    return fmt
+
+
+def map_suffixes() -> tuple[str, ...]:
+    """Every suffix a map file may have (what a map folder is searched for)."""
+    return tuple(s for f in FORMATS.values() for s in f.suffixes)
+
+
+def format_of(path: str | Path, name: str | None = None) -> MapFormat:
+    """The format called `name`, or else the one that owns `path`'s suffix; a LayoutError naming both otherwise."""
+    if name is not None:
+        if name not in FORMATS:
+            raise LayoutError(f"unknown map format {name!r}; formats: {', '.join(FORMATS)}")
+        return FORMATS[name]
+    suffix = Path(path).suffix.lower()
+    for fmt in FORMATS.values():
+        if suffix in fmt.suffixes:
+            return fmt
+    raise LayoutError(f"{path}: no map format reads {suffix or 'files without a suffix'!r} files "
+                      f"(suffixes: {', '.join(map_suffixes())})")
+
+
+def read_map(path: str | Path, cell_size: float | None = None, format_name: str | None = None) -> Layout:
+    """The layout in `path`, read by its format (chosen by `format_name` or the suffix)."""
+    path = Path(path)
+    return format_of(path, format_name).read(path, cell_size)
+
+
+def write_map(layout: Layout, path: str | Path, format_name: str | None = None) -> None:
+    """Write `layout` to `path` in `format_name` (or the format its suffix selects)."""
+    path = Path(path)
+    format_of(path, format_name).write(layout, path)
+
+
+register_format(MapFormat("text", (".txt",), read=lambda path, cell_size: Layout.load(path, cell_size),
+                          write=lambda layout, path: layout.save(path)))
