@@ -5,7 +5,7 @@ greedy and softmax acting, plus the generalisation runs (trained on random:10x10
 and warehouse:20x30 layouts).  Runs go to local processes (--workers, default the CPU count) or to a Ray cluster
 (--ray ADDRESS, needs the optional extra agv-mujoco[ray]).  Locally, runs of one map whose learners share a network
 shape train as one batched learner per process (up to --max-batch runs: `agv_mujoco.experiments.sweeps.batches`).
-Why 20 by default: a member-step costs less the more members share a tick (`python scripts/bench_sweep.py --map
+Why 20 by default: a member-step costs less the more members share a tick (`python scripts/bench/bench_sweep.py --map
 paper-30 --seeds K --episodes 3`, load ~2.4: 2 876 summed env steps/s at K = 10, 3 792 at K = 20, i.e. 0.35 and
 0.26 ms per member-step), and one K = 20 paper-30 batch on one worker takes about as long as all the other batches
 on the other (docs/results/README.md).  A member's results do not depend on its batch-mates, so this moves time,

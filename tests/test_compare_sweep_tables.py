@@ -1,4 +1,4 @@
-"""scripts/compare_sweep_tables.py: the figures of two sweeps set against their seed noise."""
+"""scripts/figures/compare_sweep_tables.py: the figures of two sweeps set against their seed noise."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts" / "figures"))
 import compare_sweep_tables  # noqa: E402
 
 TABLE = """## Table 4: completion rate, paper-10

@@ -422,7 +422,7 @@ def _adam(network: QNetwork, lr: float) -> torch.optim.Adam:
     two parameter groups of one optimizer.  The same update rule and a member's result never depends on K.  Why one
     optimizer and the fused kernel everywhere it can: at K = 1 Adam's Python overhead is most of its cost (one step
     of the paper's network, measured: fused for all 86 us, fused + a foreach optimizer for one 4-element bias 571 us;
-    `python scripts/bench_train.py` shows the whole effect)."""
+    `python scripts/bench/bench_train.py` shows the whole effect)."""
     aligned, rest = [], []
     for p in network.parameters():
         (aligned if p[0].numel() % FUSED_ALIGNMENT == 0 else rest).append(p)

@@ -8,7 +8,7 @@ Denormals: Adam's moments of weights whose gradients vanish (dead ReLUs, a goal 
 the float32 denormal range, and every CPU operation on a denormal costs ~100 cycles.  For one learner that is a few
 per cent, but K members batched in one tensor all pay for the worst one: one fused Adam step of K = 16 paper
 networks measured 0.52 ms with normal gradients and 9.8 ms with denormal ones, 0.52 ms again under flush-to-zero
-(``python scripts/bench_sweep.py`` shows the whole effect).  So the learner's own tensor work runs inside
+(``python scripts/bench/bench_sweep.py`` shows the whole effect).  So the learner's own tensor work runs inside
 `flush_denormals`: flush-to-zero (what TensorFlow does by default on CPU) switched on for those calls only and off
 again after, because the mode is per thread and process-wide in effect (it would change every later float
 computation of the caller, and hypothesis, for one, refuses to run under it).  A member's results still do not

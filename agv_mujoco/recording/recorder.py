@@ -69,7 +69,7 @@ MAX_PENDING = 20_000
 MOTION_HZ = 10.0
 """Pose and wheel samples per simulated second while the physical AGV moves (one move is ~1.3 s): a dozen samples
 per move plays back smoothly in Foxglove; 20 Hz doubled the recorder's share of a physical evaluation
-(scripts/bench_mcap.py).  Rays are drawn at cell arrivals only (`telemetry.motion_source`)."""
+(scripts/bench/bench_mcap.py).  Rays are drawn at cell arrivals only (`telemetry.motion_source`)."""
 
 SCENE_EVERY_S = 10.0
 """Log seconds between re-sends of the scene and map within an episode (besides one at every episode start), so

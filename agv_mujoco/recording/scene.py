@@ -204,7 +204,7 @@ class PoseMessages:
     set field by field on two reused messages of the official `foxglove-schemas-protobuf` classes and serialised,
     instead of building six foxglove-sdk objects per sample: the same bytes (tests/test_recording_roundtrip.py),
     for 2.8 instead of 4.1 µs per pair, and the bytes-only channel log costs 0.44 instead of 0.99 µs per message
-    (scripts/bench_mcap.py measures the whole recorder)."""
+    (scripts/bench/bench_mcap.py measures the whole recorder)."""
 
     def __init__(self, agv: AgvNamespace) -> None:
         from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform as TransformProto

@@ -5,7 +5,7 @@
   then right) and sim_time (s).  At a cell arrival the world has just read its rangefinders for the observation
   (cached), so the rays are drawn where the AGV senses for its next decision.
 * Between cell arrivals, at the motion rate, `MujocoWorld.motion_sample()`: the flat tuple `MotionSample`, without
-  rays (casting them mid-move at 10 Hz cost a physical evaluation +37 %, scripts/bench_mcap.py) and without the
+  rays (casting them mid-move at 10 Hz cost a physical evaluation +37 %, scripts/bench/bench_mcap.py) and without the
   dict, which these ~1,240 samples per 8 physical episodes never need.
 
 Both are kept as they are until the episode's messages are written: converting them at capture time would cost the

@@ -218,7 +218,7 @@ def mjcf_text(spec: mujoco.MjSpec) -> str:
     Written with `MjSpec.to_file` and read back: the same text as `MjSpec.to_xml()` (checked on paper-10 and
     paper-30, with floor codes and disturbances), in 2.7 ms instead of 7.3 ms on paper-10, where it was the largest
     single cost of recording a physical evaluation (`to_xml` does more work than writing the file;
-    scripts/bench_mcap.py)."""
+    scripts/bench/bench_mcap.py)."""
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "world.xml"
         spec.to_file(str(path))

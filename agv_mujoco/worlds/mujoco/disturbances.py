@@ -1,4 +1,4 @@
-"""Disturbances beyond the paper, for robustness experiments (`agv transfer`, scripts/transfer_sweep.py).
+"""Disturbances beyond the paper, for robustness experiments (`agv transfer`, scripts/figures/transfer_sweep.py).
 
 Each is a `PhysicsConfig` field that is off by default, so the nominal world is untouched:
 

@@ -199,7 +199,7 @@ class MujocoWorld(World):
 
     def drive_to_neighbour(self, action: int) -> PhaseResult:
         """The motion of a move without its sensing: turn to the travel axis if needed, drive to the neighbour
-        cell's centre. `move` calls it once the way is clear; scripts/bench_physics.py times it bare."""
+        cell's centre. `move` calls it once the way is clear; scripts/bench/bench_physics.py times it bare."""
         ctl = self.controller
         here = self.cell
         _, _, yaw = ctl.believed_pose()
@@ -240,7 +240,7 @@ class MujocoWorld(World):
         """The AGV mid-move, as one flat tuple for recorders that sample it at 10 Hz from the tick hooks: (sim time
         (s), x, y, yaw (m, rad), left and right wheel speed commands, left and right wheel encoders (rad/s)).  A tuple
         rather than `telemetry`'s dict: 1,240 samples per 8 physical episodes, and neither the dict nor its lists
-        are needed to write them (scripts/bench_mcap.py)."""
+        are needed to write them (scripts/bench/bench_mcap.py)."""
         x, y, yaw = self.controller.pose()
         ctrl, sensors = self._ctrl, self._sensordata
         left, right = self._encoder_adr

@@ -3,8 +3,8 @@ an older version of itself in one run, so that a speed-up is measured on the sam
 than recalled.
 
 The revision's `agv_mujoco` is exported with `git archive` to a temporary folder that goes first on a fresh
-interpreter's PYTHONPATH (before the installed package), and `scripts/` goes after it, so the peer's code may reuse
-a benchmark's own measuring function with the old package underneath (only API both revisions have).
+interpreter's PYTHONPATH (before the installed package), and `scripts/bench/` goes after it, so the peer's code may
+reuse a benchmark's own measuring function with the old package underneath (only API both revisions have).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import tarfile
 import tempfile
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 
 
 def run_in_revision(ref: str, code: str, stdin: str = "") -> str | None:
@@ -31,7 +31,7 @@ def run_in_revision(ref: str, code: str, stdin: str = "") -> str | None:
             return None
         with tarfile.open(archive) as tar:
             tar.extractall(tmp, filter="data")
-        env = {**os.environ, "PYTHONPATH": os.pathsep.join([tmp, str(REPO / "scripts")])}
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join([tmp, str(Path(__file__).resolve().parent)])}
         out = subprocess.run([sys.executable, "-c", code], input=stdin, capture_output=True, text=True, env=env,
                              cwd=tmp)
         if out.returncode != 0:

@@ -6,7 +6,7 @@ with the speed-up and a check that every configuration gives the same episode re
 the physical episodes are ~99 % of it.  On a machine shared with other jobs the cores may be busy, so the last
 row runs a pure-Python CPU burn one by one and on the same pool size: the speed-up the machine offers right now.
 
-    python scripts/transfer_speedup.py --policy policies/bper-paper10.pt [--map paper-10] [--tasks 200] [--seed 0]
+    python scripts/bench/transfer_speedup.py --policy policies/bper-paper10.pt [--map paper-10] [--tasks 200] [--seed 0]
         [--workers 1 2] [--max-steps 300]
 """
 

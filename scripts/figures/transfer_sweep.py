@@ -6,7 +6,7 @@ nominal.  Prints a table and draws a PNG.
 Every level runs the same tasks (`agv_mujoco.runs.transfer.make_tasks`), so the grid column is the same policy on the
 same tasks at every level and only the physical world changes.
 
-    python scripts/transfer_sweep.py --policy policies/bper-paper10.pt [--map paper-10] [--tasks 40] [--seed 0]
+    python scripts/figures/transfer_sweep.py --policy policies/bper-paper10.pt [--map paper-10] [--tasks 40] [--seed 0]
         [--workers 2] [--max-steps 100] [--out docs/img/transfer_sweep.png] [--json sweep.json]
         [--only cell_size]
 

@@ -6,7 +6,7 @@ Both learners get the same network (6 -> 128 -> 128 -> 128 -> 4), batch 32, one 
 episodes (no TensorBoard, no progress bar); SB3 then runs `DQN.learn` for the same number of env steps.  Prints the
 env steps/s of both and the ratio.
 
-    python scripts/bench_train.py --episodes 60 --repeats 2
+    python scripts/bench/bench_train.py --episodes 60 --repeats 2
 
 With --repeats R the two are run R times, alternating, so that a busy neighbour slows both alike; the table shows
 each pair and the ratio of the summed rates.

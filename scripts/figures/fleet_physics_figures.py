@@ -1,6 +1,6 @@
 """The physical-fleet figures of docs/fleet.md: grid plans executed by MuJoCo AGVs through the visit-order layer.
 
-    python scripts/fleet_physics_figures.py [--agvs 8] [--steps 200] [--seeds 0,1,2] [--json out.json]
+    python scripts/figures/fleet_physics_figures.py [--agvs 8] [--steps 200] [--seeds 0,1,2] [--json out.json]
         [--physics actuator_latency=0.06 --physics odometry=true ...]
 
 For each classical planner and seed: plan `--steps` grid steps for `--agvs` AGVs on warehouse-20x30, then execute

@@ -3,7 +3,7 @@ contact dimension, compliant against rigid casters.  For every variant: the yaw 
 against the rate its wheel speeds imply (1.00 = no scrub), the share of the weight on the drive wheels at rest, the
 tyre contacts and the bare step rate.
 
-    python scripts/measure_agv.py
+    python scripts/figures/measure_agv.py
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Fleet speed: the vectorised grid fleet against POGEMA on the same map, agent count and random moves.
 
-    python scripts/bench_fleet.py [--agvs 64,256] [--steps 1000] [--pogema-python .venv-pogema/bin/python]
+    python scripts/bench/bench_fleet.py [--agvs 64,256] [--steps 1000] [--pogema-python .venv-pogema/bin/python]
 
 Both sides start from the same cells with the same first goals, take uniformly random actions (wait or one of four
 moves) and compute every agent's observation each step (ours: Eq. 2 with the neighbour values; POGEMA's: its
@@ -25,7 +25,7 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 GOALS_PER_AGENT = 32
 """More goals per agent than random moves finish in a run of this script."""
 

@@ -13,8 +13,8 @@ Prints the table and the ratios (batched vs SB3, batched vs sequential, ceiling 
 batched run is repeated and its files compared byte for byte (metrics.csv, config.json, policy.pt, state.pt of
 every seed).
 
-    python scripts/bench_sweep.py                      # K = 16, 30 episodes per seed
-    python scripts/bench_sweep.py --seeds 16 --episodes 30 --determinism
+    python scripts/bench/bench_sweep.py                      # K = 16, 30 episodes per seed
+    python scripts/bench/bench_sweep.py --seeds 16 --episodes 30 --determinism
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 Both go through `gymnasium.make` (so both pay the same wrapper stack) and take uniformly random actions, resetting
 at episode ends; the best of `--repeats` timings is reported to damp noise from other processes.
 
-    python scripts/bench_grid.py [--steps 100000] [--repeats 3]
+    python scripts/bench/bench_grid.py [--steps 100000] [--repeats 3]
 """
 
 from __future__ import annotations

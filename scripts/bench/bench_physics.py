@@ -1,8 +1,8 @@
 """Moves/s of the MuJoCo world against its true bound and against an older version of itself, in one run.
 
-    python scripts/bench_physics.py                                  # paper-30 and a 50x50 warehouse
-    python scripts/bench_physics.py --map paper-10 --moves 500 --peer-ref none
-    python scripts/bench_physics.py --peer-ref 57ddd78               # the peer: main before issue 14
+    python scripts/bench/bench_physics.py                                  # paper-30 and a 50x50 warehouse
+    python scripts/bench/bench_physics.py --map paper-10 --moves 500 --peer-ref none
+    python scripts/bench/bench_physics.py --peer-ref 57ddd78               # the peer: main before issue 14
 
 For each map, a random walk of `--moves` actions (seed `--seed`) runs in the world; its moves/s count the moves that
 drove (a blocked move runs no physics) and time the whole `MujocoWorld.move`, sensing included.

@@ -1,6 +1,6 @@
 """The grid figures of docs/fleet.md: every planner on warehouse-20x30 at 8, 16 and 32 AGVs, 1000 steps, seeds 0-4.
 
-    python scripts/fleet_figures.py [--steps 1000] [--seeds 5] [--json out.json]
+    python scripts/figures/fleet_figures.py [--steps 1000] [--seeds 5] [--json out.json]
 
 Prints one markdown table row per planner and fleet size: throughput (tasks per 100 steps and per simulated hour),
 collisions (vertex + swap + rotation, summed over seeds), deadlocks (AGV spells without progress for the window),
@@ -20,7 +20,7 @@ from agv_mujoco.agents import load_policy
 from agv_mujoco.fleet import LearnedPlanner, make_planner, run_grid
 from agv_mujoco.maps.specs import load_named
 
-POLICIES = Path(__file__).resolve().parents[1] / "policies"
+POLICIES = Path(__file__).resolve().parents[2] / "policies"
 LEARNED = ("bper-paper10-6d.pt", "bper-random10.pt")
 
 

@@ -5,7 +5,7 @@ evaluation (`evaluate(envs=64)`) against one episode at a time (`envs=1`) on a s
 Both vector envs autoreset (NEXT_STEP, gymnasium's default) and take uniformly random actions drawn up front; the
 best of `--repeats` timings is reported to damp noise from other processes on the machine.
 
-    python scripts/bench_vector.py [--steps 2000] [--repeats 3] [--envs 1 16 64 256]
+    python scripts/bench/bench_vector.py [--steps 2000] [--repeats 3] [--envs 1 16 64 256]
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from agv_mujoco.envs.agv_env import AGVEnv
 from agv_mujoco.envs.vector_env import GridVectorEnv
 from agv_mujoco.runs.evaluation import evaluate
 
-POLICY = Path(__file__).resolve().parents[1] / "policies" / "bper-paper10-random.pt"
+POLICY = Path(__file__).resolve().parents[2] / "policies" / "bper-paper10-random.pt"
 SETTINGS = {"paper-10 fixed": ("paper-10", "fixed"), "random:30x30 random tasks": ("random:30x30", "random")}
 
 

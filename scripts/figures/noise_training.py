@@ -5,7 +5,7 @@ the disturbed physical world, beside the baselines on the same tasks in that wor
     agv train --world mujoco --map paper-10 --task random --episodes 150 --seed 0 --set eps_decay_unit=step \\
         --mdp observation_extension=position --mdp max_steps=100 --out runs/clean
     agv train ... --physics rangefinder_noise=0.5 --out runs/noisy
-    python scripts/noise_training.py --policy clean=runs/clean/policy.pt --policy noisy=runs/noisy/policy.pt \\
+    python scripts/figures/noise_training.py --policy clean=runs/clean/policy.pt --policy noisy=runs/noisy/policy.pt \\
         --physics rangefinder_noise=0.5 [--map paper-10] [--tasks 100] [--seed 0] [--max-steps 100] [--json out.json]
 
 Policies go through `agv_mujoco.runs.transfer.transfer` (success in both worlds and the identical-path fraction); the

@@ -3,8 +3,8 @@
 Each card names its base `agv eval` command and one row per set of flags; this runs each row through the same
 library call `agv eval` makes and prints the card's success rate and mean path length beside the new ones.
 
-    python scripts/check_policy_cards.py            # all cards
-    python scripts/check_policy_cards.py policies/bper-paper10.md
+    python scripts/figures/check_policy_cards.py            # all cards
+    python scripts/figures/check_policy_cards.py policies/bper-paper10.md
 """
 
 from __future__ import annotations

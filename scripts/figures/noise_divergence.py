@@ -4,7 +4,7 @@ differing map cell, the scans and beams whose evidence about it differs between 
 the physical LiDAR's true and noisy range, the face crossings of the beam near the hit, and what each reading made
 of the cell (docs/generalisation.md, "Hits on cell faces").
 
-    python scripts/noise_divergence.py [--policy policies/agv-generalist.pt] [--map mix:10-20] [--tasks 100]
+    python scripts/figures/noise_divergence.py [--policy policies/agv-generalist.pt] [--map mix:10-20] [--tasks 100]
         [--seed 11] [--noise 0.05]
 
 The tasks, seeds and worlds are those of `agv transfer --task random` with `--physics rangefinder_noise=NOISE`.

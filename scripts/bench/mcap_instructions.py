@@ -1,4 +1,5 @@
-"""Instructions the MCAP recorder adds to the physical evaluation of `scripts/bench_mcap.py`, counted by callgrind.
+"""Instructions the MCAP recorder adds to the physical evaluation of `scripts/bench/bench_mcap.py`, counted by
+callgrind.
 
 CPU time on a shared machine cannot resolve a change of a few milliseconds in a 0.35 CPU-s run; instruction counts
 are deterministic (repeats agree to ~0.02 %).  This runs itself under `valgrind --tool=callgrind` with
@@ -8,7 +9,7 @@ run's instructions.  Printed: each run's instructions and what recording adds ov
 the recorder's own work, not the issue's figure: the recorder's Python runs at a lower IPC than MuJoCo's stepping,
 so its share of CPU time is about twice its share of instructions (docs/recording.md, *Cost*).
 
-    python scripts/mcap_instructions.py [--episodes 8] [--order off record]      (~5 min: valgrind is ~50x slower)
+    python scripts/bench/mcap_instructions.py [--episodes 8] [--order off record]      (~5 min: valgrind is ~50x slower)
 """
 
 from __future__ import annotations

@@ -8,9 +8,9 @@ sweep a few |z| > 2 come by chance (about 1 in 20 under the null); |z| > 3 is wh
 noise".  Cells whose both stds are 0 (e.g. a greedy policy that never reaches the goal: 300.00 ± 0.00) compare
 exactly.  Prints one line per cell and a summary.
 
-    python scripts/compare_sweep_tables.py OLD_tables.md NEW_tables.md --seeds 5
-    git show 23b9d59:docs/results/tables.md > /tmp/old.md && python scripts/compare_sweep_tables.py /tmp/old.md \
-        docs/results/tables.md
+    python scripts/figures/compare_sweep_tables.py OLD_tables.md NEW_tables.md --seeds 5
+    git show 23b9d59:docs/results/tables.md > /tmp/old.md
+    python scripts/figures/compare_sweep_tables.py /tmp/old.md docs/results/tables.md
 """
 
 from __future__ import annotations

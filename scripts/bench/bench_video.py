@@ -1,14 +1,14 @@
 """End-to-end video frame rate of `agv render` (physics + frames + marks + overlay + H.264), overlay on against the
 same video without it (the peer), in one run.
 
-    python scripts/bench_video.py                       # paper-10, optimal planner, 320x240, chase / top / split
-    python scripts/bench_video.py --map paper-30 --size 640x480
-    python scripts/bench_video.py --peer-ref 1affa30    # also the overlay video in main before the render speed-up
+    python scripts/bench/bench_video.py                     # paper-10, optimal planner, 320x240, chase / top / split
+    python scripts/bench/bench_video.py --map paper-30 --size 640x480
+    python scripts/bench/bench_video.py --peer-ref 1affa30  # also the overlay video in main before the render speed-up
 
 Frames per CPU second of the whole `render_episode` call, this process plus its ffmpeg encoder child (`os.times`),
 so that other users of a shared machine do not count; frames per wall second beside it.  Best of `--repeats`.
-With `--peer-ref`, the same overlay video is timed in that git revision (scripts/revision_peer.py), in a subprocess
-of the same run: the speed-up over the old code is measured, not recalled.
+With `--peer-ref`, the same overlay video is timed in that git revision (scripts/bench/revision_peer.py), in a
+subprocess of the same run: the speed-up over the old code is measured, not recalled.
 Target: >= 30 frames/s at 320x240 with the overlay on.
 """
 
@@ -29,7 +29,8 @@ from agv_mujoco.runs.rendering import render_episode
 
 TARGET_FPS = 30.0
 
-# Runs with the peer revision's package first on sys.path and scripts/ after it: this script's `rate`, old renderer.
+# Runs with the peer revision's package first on sys.path and scripts/bench/ after it: this script's `rate`, the old
+# renderer.
 PEER_RATE = """
 import json, sys
 from agv_mujoco.maps.specs import resolve

@@ -1,7 +1,7 @@
 """How often range noise changes what a LiDAR scan tells about the cells, with and without `scan.read_hits`
 (docs/generalisation.md, "Hits on cell faces"), and what the reading costs in obstacle cells left unmarked.
 
-    python scripts/lidar_noise_cells.py [--noise 0.05] [--maps 30]
+    python scripts/figures/lidar_noise_cells.py [--noise 0.05] [--maps 30]
 
 Scans from 40 free cells of each of `--maps` random 20x20 maps at 25 % (32 beams, range 8 cells, 1 m cells),
 Gaussian noise of `--noise` cells on every hit, as the physical world's `rangefinder_noise` adds it (a hit pushed

@@ -1,6 +1,7 @@
 """The learned fleet policy beside its baselines (docs/fleet.md): warehouse-20x30, 8 AGVs, 1000 steps, seeds 0-4.
 
-    python scripts/fleet_policy_figures.py [--policy policies/fleet-heuristic-8.pt ...] [--agvs 8] [--steps 1000]
+    python scripts/figures/fleet_policy_figures.py [--policy policies/fleet-heuristic-8.pt ...] [--agvs 8]
+        [--steps 1000]
 
 Rows: prioritised planning and PIBT (classical, centralised), ``inheritance`` (the execution rules alone: the same
 observation and decentralised acting, no network), random moves, an untrained network with the same

@@ -19,7 +19,8 @@ server), measured as follows:
 * live: the same runs with a Foxglove WebSocket server on a free loopback port that no client connects to;
 * write rate: grid steps fed straight to `McapRecorder.on_step` (4 messages each), messages per CPU second.
 
-    python scripts/bench_mcap.py [--physical-episodes 8] [--train-episodes 15] [--repeats 9] [--physical-repeats 25]
+    python scripts/bench/bench_mcap.py [--physical-episodes 8] [--train-episodes 15] [--repeats 9]
+        [--physical-repeats 25]
 """
 
 from __future__ import annotations
