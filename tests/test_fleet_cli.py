@@ -83,3 +83,19 @@ def test_fleet_in_mujoco_records_every_agv(tmp_path):
 def test_record_and_video_need_the_physical_world(tmp_path, capsys):
     assert main(["fleet", "--steps", "5", "--video", str(tmp_path / "v.mp4")]) == 2
     assert "--video needs --world mujoco" in capsys.readouterr().err
+
+
+def test_planner_choices_come_from_the_registry_in_either_spelling(tmp_path, capsys, monkeypatch):
+    from agv_mujoco.fleet import planners
+
+    monkeypatch.setitem(planners.PLANNERS, "pibt-copy", None)  # removed again after the test
+    planners.register_planner("pibt-copy", planners.PIBTPlanner)
+    for name, reported in (("prioritized", "prioritised"), ("pibt-copy", "pibt")):
+        out = tmp_path / f"{name}.json"
+        assert main(["fleet", "--map", "warehouse:12x14", "--agvs", "4", "--planner", name, "--steps", "20",
+                     "--json", str(out)]) == 0
+        assert json.loads(out.read_text())["planner"] == reported
+    with pytest.raises(SystemExit):
+        main(["fleet", "--help"])
+    shown = " ".join(capsys.readouterr().out.split())
+    assert "{prioritised,pibt,inheritance,random,pibt-copy}" in shown and "prioritized for prioritised" in shown

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from agv_mujoco.agents import load_policy
-from agv_mujoco.fleet import LearnedPlanner, make_planner, run_grid
+from agv_mujoco.fleet import LearnedPlanner, Planner, make_planner, planners, run_grid
 from agv_mujoco.maps.generators import warehouse_layout
 
 POLICIES = Path(__file__).resolve().parents[1] / "policies"
@@ -144,3 +144,27 @@ def test_memory_policies_remember_per_agv_and_task(small_warehouse):
     fresh = planner.observations(fleet)[0]
     assert not np.array_equal(fresh, remembered)
     assert np.array_equal(fresh, single)
+
+
+class _StayPut(Planner):
+    """A planner a user adds: every AGV waits."""
+
+    name = "stay"
+
+    def plan(self, fleet):
+        return np.full(fleet.n, 4, dtype=np.int64)
+
+
+def test_a_registered_planner_is_made_by_name(small_warehouse, monkeypatch):
+    monkeypatch.setattr(planners, "PLANNERS", planners.PLANNERS.copy())  # register_planner writes this global
+    planners.register_planner("stay", _StayPut)
+    run = run_grid(small_warehouse, 4, make_planner("stay"), steps=20, seed=0)
+    assert run.report["planner"] == "stay" and run.report["tasks_completed"] == 0
+    with pytest.raises(ValueError, match="letters, digits"):
+        planners.register_planner("two words", _StayPut)
+
+
+def test_planner_names_take_either_spelling():
+    assert type(make_planner("prioritized")) is type(make_planner("prioritised"))
+    with pytest.raises(ValueError, match="unknown planner 'astar'; choose one of prioritised, pibt"):
+        make_planner("astar")

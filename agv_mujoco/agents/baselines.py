@@ -25,7 +25,8 @@ import numpy as np
 from agv_mujoco.agents.dqn import DQNConfig
 from agv_mujoco.agents.network import QNetwork
 from agv_mujoco.agents.policy import Policy
-from agv_mujoco.envs.mdp import GOAL_DIMS, N_ACTIONS, OBS_DIM, MDPConfig, observation_dim
+from agv_mujoco.envs.mdp import GOAL_DIMS, OBS_DIM, MDPConfig, observation_dim
+from agv_mujoco.maps.layout import N_ACTIONS
 from agv_mujoco.maps.planning import ACTION_DELTAS, UNREACHABLE, distance_field
 from agv_mujoco.maps.scan import WINDOW_OBSTACLE
 

@@ -10,8 +10,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-N_ACTIONS = 4
-
 
 @dataclass
 class EpsilonSchedule:

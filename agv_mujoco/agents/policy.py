@@ -28,10 +28,11 @@ from agv_mujoco.agents.dqn import DQNConfig, allowed_actions
 from agv_mujoco.agents.exploration import masked, select_actions
 from agv_mujoco.agents.network import NetSpec, QNetwork
 from agv_mujoco.core.atomic import atomic_write
+from agv_mujoco.maps.layout import ACTION_NAMES
 
 FORMAT = "agv-mujoco/dqn-policy/2"
 OLD_FORMAT = "agv-mujoco/dqn-policy/1"
-ACTIONS = ("up", "down", "left", "right")
+ACTIONS = ACTION_NAMES
 ActMode = Literal["greedy", "softmax"]
 
 

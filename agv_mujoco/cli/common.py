@@ -18,6 +18,7 @@ from functools import wraps
 from pathlib import Path
 from typing import Any, NoReturn, TypeVar
 
+from agv_mujoco.core.spelling import aliases, canonical_choice
 from agv_mujoco.core.typed_config import build_config, parse_assignments
 from agv_mujoco.maps.layout import LayoutError
 from agv_mujoco.maps.specs import split_cell_size, with_cell_size
@@ -99,6 +100,20 @@ def non_negative_int(text: str) -> int:
     if value < 0:
         raise argparse.ArgumentTypeError(f"must be 0 or more, got {text}")
     return value
+
+
+def choice_argument(choices: Iterable[str], help: str) -> dict[str, Any]:
+    """`add_argument` keywords for a choice among `choices` that also takes each one's other English spelling
+    (``--planner prioritized`` is ``prioritised``, `agv_mujoco.core.spelling`), stored as the canonical name and
+    listed in the help beside the choices."""
+    choices = tuple(choices)
+
+    def canonical(text: str) -> str:
+        return canonical_choice(text, choices) or text  # an unknown name is left for argparse's choices to refuse
+
+    others = aliases(choices)
+    spelled = "; accepts " + ", ".join(f"{alias} for {name}" for alias, name in others.items()) if others else ""
+    return {"type": canonical, "choices": choices, "help": help + spelled}
 
 
 def add_seed_argument(parser: argparse.ArgumentParser, what: str) -> None:

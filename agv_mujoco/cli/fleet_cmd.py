@@ -9,6 +9,7 @@ from agv_mujoco.cli.common import (
     CLIError,
     add_seed_argument,
     check_paths,
+    choice_argument,
     config_overrides,
     examples,
     load_map,
@@ -38,7 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--map", default="warehouse-20x30", help="map spec (a generator spec draws one layout)")
     parser.add_argument("--agvs", type=positive_int, default=8, help="number of AGVs")
     how = parser.add_mutually_exclusive_group()
-    how.add_argument("--planner", choices=tuple(PLANNERS), help="a classical planner (default: prioritised)")
+    how.add_argument("--planner", **choice_argument(PLANNERS, "a registered planner (default: prioritised)"))
     how.add_argument("--policy", type=Path, help="a policy.pt run on every AGV (decentralised): a fleet policy "
                      "(policies/fleet-heuristic-8.pt, it uses the map) or a single-AGV one")
     parser.add_argument("--network-only", action="store_true",

@@ -15,7 +15,7 @@ import numpy as np
 from agv_mujoco.envs import mdp
 from agv_mujoco.maps.drawing import ascii_map, top_down
 from agv_mujoco.maps.generators import random_task
-from agv_mujoco.maps.layout import Cell, Layout
+from agv_mujoco.maps.layout import N_ACTIONS, Cell, Layout
 from agv_mujoco.maps.planning import UNREACHABLE, distance_field
 from agv_mujoco.maps.specs import LayoutSource, resolve
 from agv_mujoco.worlds import World, make_world
@@ -73,7 +73,7 @@ class AGVEnv(gym.Env):
         self.render_mode = render_mode
         self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(mdp.observation_dim(self.config),),
                                                 dtype=np.float32)
-        self.action_space = gym.spaces.Discrete(mdp.N_ACTIONS)
+        self.action_space = gym.spaces.Discrete(N_ACTIONS)
         self.layout: Layout = self.source.sample(np.random.default_rng(0))
         self.max_steps = mdp.episode_cap(self.layout, self.config)
         self._cell: Cell = self.layout.start
@@ -110,7 +110,7 @@ class AGVEnv(gym.Env):
 
     def step(self, action):
         action = int(action)
-        if not 0 <= action < mdp.N_ACTIONS:
+        if not 0 <= action < N_ACTIONS:
             raise ValueError(f"action must be 0..3 (up, down, left, right), got {action}")
         previous = self._cell
         result = self.world.move(action)

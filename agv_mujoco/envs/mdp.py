@@ -21,7 +21,6 @@ from agv_mujoco.maps.layout import Cell, Layout
 from agv_mujoco.maps.scan import Scan, local_window, read_hits
 
 OBS_DIM = 6
-N_ACTIONS = 4
 GOAL_DIMS = 3
 """Goal features of the sensing kinds: the unit vector towards the goal (x, y) and d / (d + GOAL_SCALE), d in cells."""
 GOAL_SCALE = 10.0

@@ -40,7 +40,7 @@ from gymnasium.vector.utils import batch_space
 from agv_mujoco.envs import mdp
 from agv_mujoco.envs.agv_env import TASK_MODES, TaskMode, episode_layout
 from agv_mujoco.envs.memory import EpisodeMemory
-from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.layout import N_ACTIONS, Layout
 from agv_mujoco.maps.planning import UNREACHABLE, distance_field
 from agv_mujoco.maps.specs import LayoutSource, resolve
 from agv_mujoco.worlds.grid import grid_scan
@@ -107,7 +107,7 @@ class GridVectorEnv(VectorEnv):
         self.single_observation_space = gym.spaces.Box(
             -1.0, 1.0, shape=(mdp.observation_dim(self.config),), dtype=np.float32
         )
-        self.single_action_space = gym.spaces.Discrete(mdp.N_ACTIONS)
+        self.single_action_space = gym.spaces.Discrete(N_ACTIONS)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
 
@@ -193,7 +193,7 @@ class GridVectorEnv(VectorEnv):
         actions = np.asarray(actions)
         if actions.shape != (self.num_envs,) or not np.issubdtype(actions.dtype, np.integer):
             raise ValueError(f"actions must be {self.num_envs} integers, got shape {actions.shape} {actions.dtype}")
-        if ((actions < 0) | (actions >= mdp.N_ACTIONS)).any():
+        if ((actions < 0) | (actions >= N_ACTIONS)).any():
             raise ValueError(f"actions must be 0..3 (up, down, left, right), got {actions}")
         restarting = self._ended if self.autoreset_mode == AutoresetMode.NEXT_STEP else None
         if restarting is not None and restarting.any():

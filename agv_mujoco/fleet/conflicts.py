@@ -25,9 +25,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-WAIT = 4
+from agv_mujoco.maps.layout import N_ACTIONS
+
+WAIT = N_ACTIONS
 """The fleet's fifth action: stay in place. The single-AGV MDP has four moves; a fleet also needs to wait."""
-N_FLEET_ACTIONS = 5
+N_FLEET_ACTIONS = N_ACTIONS + 1
 DELTAS = np.array([(-1, 0), (1, 0), (0, -1), (0, 1), (0, 0)], dtype=np.int64)
 """Row/column change of each fleet action, in the action order of `agv_mujoco.maps.planning.ACTION_DELTAS` plus wait."""
 

@@ -32,6 +32,8 @@ MAX_SIDE = 200
 need episode caps and physics worlds far beyond what this project is sized for."""
 
 ACTION_NAMES = ("up", "down", "left", "right")
+"""The four moves of the MDP in action order (0..3), the order of `agv_mujoco.maps.planning.ACTION_DELTAS`."""
+N_ACTIONS = len(ACTION_NAMES)
 CELL_SIZE_HEADER = "cell_size:"
 """The optional first line of a map file: ``cell_size: <metres>``."""
 DEFAULT_CELL_SIZE = 1.0

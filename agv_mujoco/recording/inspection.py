@@ -20,6 +20,7 @@ from mcap.reader import make_reader
 from mcap.records import Attachment, McapRecord, Message, Metadata
 
 from agv_mujoco.core.atomic import atomic_write
+from agv_mujoco.maps.layout import ACTION_NAMES
 from agv_mujoco.recording import topics
 from agv_mujoco.recording.reader import TRUNCATED, LogScan
 from agv_mujoco.recording.validation import MessageValidator, official_class
@@ -213,9 +214,6 @@ def episode_steps(path: str | Path, episode: int) -> Iterator[dict[str, Any]]:
     return (step for _, step in step_records(path) if step["episode"] == episode)
 
 
-SIDES = ("up", "down", "left", "right")
-
-
 def state_dim(path: str | Path) -> int | None:
     """The observation size the log's step schema declares (None: no step record, or a schema without a size)."""
     scan = LogScan(Path(path))
@@ -232,7 +230,7 @@ def csv_columns(dim: int) -> list[str]:
     return (["log_time_ns", "episode", "step"] + [f"state_{i}" for i in range(dim)] + ["action"]
             + [f"q_{i}" for i in range(4)] + ["reward", "r1", "r2", "r3", "r4", "rho", "epsilon", "tau",
                                               "terminated", "truncated", "done", "row", "col", "blocked"]
-            + [f"neighbour_{side}" for side in SIDES])
+            + [f"neighbour_{side}" for side in ACTION_NAMES])
 
 
 def _csv_row(log_time: int, step: dict[str, Any], dim: int) -> list[Any]:
@@ -244,7 +242,7 @@ def _csv_row(log_time: int, step: dict[str, Any], dim: int) -> list[Any]:
     return ([log_time, step["episode"], step["step"], *step["state"], step["action"], *q, step["reward"],
              terms["r1"], terms["r2"], terms["r3"], terms["r4"], terms["rho"], step["epsilon"], step["tau"],
              step["terminated"], step["truncated"], step["done"], *step["cell"], step["blocked"],
-             *(step["neighbours"][side] for side in SIDES)])
+             *(step["neighbours"][side] for side in ACTION_NAMES)])
 
 
 def export_csv(path: str | Path, out: str | Path, selection: Selection = EVERYTHING) -> int:

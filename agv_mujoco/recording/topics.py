@@ -15,6 +15,8 @@ from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
+from agv_mujoco.maps.layout import ACTION_NAMES
+
 MAP = "/map"
 SCENE = "/scene"
 STEP = "/rl/step"
@@ -111,7 +113,6 @@ WHEELS_SCHEMA = "agv_mujoco.Wheels"
 _NUMBER = {"type": "number"}
 _OPTIONAL_NUMBER = {"type": ["number", "null"]}
 _CELL = {"type": "array", "items": {"type": "integer"}, "minItems": 2, "maxItems": 2}
-_SIDES = ("up", "down", "left", "right")
 _TERMS = ("r1", "r2", "r3", "r4", "rho")
 
 
@@ -147,7 +148,7 @@ def step_schema(state_dim: int, observation: str = "paper") -> dict[str, Any]:
         "done": {"type": "boolean"},
         "cell": _CELL,
         "blocked": {"type": "boolean"},
-        "neighbours": {**_record({name: _NUMBER for name in _SIDES}),
+        "neighbours": {**_record({name: _NUMBER for name in ACTION_NAMES}),
                        "description": "sensed values after the move: -1 obstacle, 0 free, 1 goal"},
     })
 

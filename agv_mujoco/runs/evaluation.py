@@ -25,10 +25,10 @@ from agv_mujoco.agents.baselines import Baseline
 from agv_mujoco.agents.policy import ActMode, Policy
 from agv_mujoco.agents.runtime import configure_cpu
 from agv_mujoco.envs.agv_env import AGVEnv, TaskMode, episode_layout
-from agv_mujoco.envs.mdp import N_ACTIONS, MDPConfig, episode_cap
+from agv_mujoco.envs.mdp import MDPConfig, episode_cap
 from agv_mujoco.envs.observers import EpisodeSummary, RunObserver, observed_step
 from agv_mujoco.envs.vector_env import GridVectorEnv
-from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.layout import N_ACTIONS, Layout
 from agv_mujoco.maps.specs import LayoutSource, resolve
 
 BUMP_WINDOW = 20

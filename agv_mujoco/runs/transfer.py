@@ -36,7 +36,7 @@ from agv_mujoco.agents.policy import ActMode, Policy
 from agv_mujoco.envs.agv_env import TaskMode
 from agv_mujoco.envs.observers import EpisodeSummary, RunObserver, StepEvent
 from agv_mujoco.maps.generators import random_task
-from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.layout import ACTION_NAMES, Layout
 from agv_mujoco.maps.planning import shortest_length
 from agv_mujoco.maps.specs import resolve
 from agv_mujoco.runs.evaluation import evaluate
@@ -256,7 +256,6 @@ def summary_lines(report: dict[str, Any]) -> list[str]:
     ]
 
 
-ACTION_NAMES = ("up", "down", "left", "right")
 
 
 def divergence_lines(report: dict[str, Any], limit: int = 10) -> list[str]:

@@ -1,9 +1,17 @@
 """Fleet planners by name: ``prioritised`` (space-time reservations), ``pibt``, ``inheritance`` (a decentralised
 rule on the fleet observation, the learned fleet policy's baseline), ``random``, and ``learned`` (a policy file on
-every AGV, chosen with `--policy`)."""
+every AGV, chosen with `--policy`).
+
+The registry is open: `register_planner` makes a planner class (or any factory returning a `Planner`) selectable by
+name everywhere a planner is named, ``agv fleet --planner NAME`` included, as `register_encoder` does for the
+learner's observation encoders.  A name is matched in either English spelling (``prioritized`` is ``prioritised``,
+`agv_mujoco.core.spelling`)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
+from agv_mujoco.core.spelling import canonical_choice
 from agv_mujoco.fleet.planners.base import Planner
 from agv_mujoco.fleet.planners.inheritance import InheritancePlanner
 from agv_mujoco.fleet.planners.learned import LearnedPlanner
@@ -11,16 +19,36 @@ from agv_mujoco.fleet.planners.pibt import PIBTPlanner
 from agv_mujoco.fleet.planners.prioritised import PrioritisedPlanner
 from agv_mujoco.fleet.planners.random_moves import RandomPlanner
 
-PLANNERS: dict[str, type[Planner]] = {"prioritised": PrioritisedPlanner, "pibt": PIBTPlanner,
-                                      "inheritance": InheritancePlanner, "random": RandomPlanner}
-"""Planners that need no file; the learned one is built from a policy with `LearnedPlanner(load_policy(path))`."""
+PlannerFactory = Callable[[], Planner]
+PLANNERS: dict[str, PlannerFactory] = {}
+"""Planners that need no file, by name, in the order registered; the learned one is built from a policy with
+`LearnedPlanner(load_policy(path))`."""
+
+
+def register_planner(name: str, factory: PlannerFactory) -> None:
+    """Make ``factory()`` selectable as the planner `name` (`make_planner`, ``agv fleet --planner``); registering a
+    name again replaces its factory."""
+    if not name or not name.replace("-", "").replace("_", "").isalnum():
+        raise ValueError(f"a planner name is letters, digits, '-' and '_', got {name!r}")
+    PLANNERS[name] = factory
+
+
+def planner_name(name: str) -> str:
+    """The registered name `name` spells (itself or its other English spelling), or ValueError listing them."""
+    found = canonical_choice(name, PLANNERS)
+    if found is None:
+        raise ValueError(f"unknown planner {name!r}; choose one of {', '.join(PLANNERS)} (or --policy FILE)")
+    return found
 
 
 def make_planner(name: str) -> Planner:
-    if name not in PLANNERS:
-        raise ValueError(f"unknown planner {name!r}; choose one of {', '.join(PLANNERS)} (or --policy FILE)")
-    return PLANNERS[name]()
+    """A fresh planner of the registered `name`."""
+    return PLANNERS[planner_name(name)]()
 
 
-__all__ = ["PLANNERS", "InheritancePlanner", "LearnedPlanner", "PIBTPlanner", "Planner", "PrioritisedPlanner",
-           "RandomPlanner", "make_planner"]
+for _name, _factory in (("prioritised", PrioritisedPlanner), ("pibt", PIBTPlanner),
+                        ("inheritance", InheritancePlanner), ("random", RandomPlanner)):
+    register_planner(_name, _factory)
+
+__all__ = ["PLANNERS", "InheritancePlanner", "LearnedPlanner", "PIBTPlanner", "Planner", "PlannerFactory",
+           "PrioritisedPlanner", "RandomPlanner", "make_planner", "planner_name", "register_planner"]
