@@ -1,4 +1,4 @@
-"""The generalisation table: a learned policy beside every baseline on the held-out set (docs/generalisation.md).
+"""The generalisation table: a learned policy beside every baseline on the held-out set (docs/results/generalist.md).
 
 For each family (warehouse 10x10-50x50, random 20 % 10x10-30x30, U-traps, mazes) it prints the success rate and the
 mean path length over the shortest one of: the learned policy greedy, the same with loop memory (which uses the

@@ -8,7 +8,7 @@ shape train as one batched learner per process (up to --max-batch runs: `agv_muj
 Why 20 by default: a member-step costs less the more members share a tick (`python scripts/bench/bench_sweep.py --map
 paper-30 --seeds K --episodes 3`, load ~2.4: 2 876 summed env steps/s at K = 10, 3 792 at K = 20, i.e. 0.35 and
 0.26 ms per member-step), and one K = 20 paper-30 batch on one worker takes about as long as all the other batches
-on the other (docs/results/README.md).  A member's results do not depend on its batch-mates, so this moves time,
+on the other (docs/results/paper-sweep.md).  A member's results do not depend on its batch-mates, so this moves time,
 not figures.
 Finished runs are skipped on a re-run; interrupted ones resume from their last checkpoint.  Figures and
 tables/markdown go to --docs.

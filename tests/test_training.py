@@ -111,8 +111,8 @@ def test_observers_see_every_step(small_map, tmp_path):
 @pytest.mark.parametrize("shared", [True, False], ids=["one vector env", "an env per run"])
 def test_batched_seeds_write_exactly_the_files_of_single_runs(small_map, tmp_path, monkeypatch, shared):
     """K = 3 runs of two algorithms in one process against each run alone: a seed's learning does not depend on
-    which seeds share its process, to the bit (docs/algorithms.md), whether the batch steps the runs' grid worlds
-    as one `SharedGridEnvs` (one map, task and MDP) or each run its own env (here one run's MDP differs)."""
+    which seeds share its process, to the bit (docs/explanation/learner.md), whether the batch steps the runs' grid
+    worlds as one `SharedGridEnvs` (one map, task and MDP) or each run its own env (here one run's MDP differs)."""
     shared_steps = []
     step = SharedGridEnvs.step
     monkeypatch.setattr(SharedGridEnvs, "step", lambda envs, *args: shared_steps.append(1) or step(envs, *args))
@@ -234,7 +234,7 @@ def test_several_envs_feed_one_learner(small_map, tmp_path):
 
 def test_several_envs_resume(small_map, tmp_path):
     """A run on several envs resumes from its checkpoint to the new total; the episodes in flight at the
-    checkpoint start again (docs/algorithms.md), so the rows continue without a gap or a repeat."""
+    checkpoint start again (docs/explanation/learner.md), so the rows continue without a gap or a repeat."""
     config = TrainConfig(algo="dqn", map=small_map, episodes=8, seed=2, envs=3, out=str(tmp_path / "v"),
                          checkpoint_every=4)
     train(config, progress=False, tensorboard=False)

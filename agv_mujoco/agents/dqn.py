@@ -38,7 +38,7 @@ from agv_mujoco.core.typed_config import (
 
 @dataclass(frozen=True)
 class DQNConfig:
-    """Learner settings; defaults are Table 1 and the issue's reading of Eqs. 5, 8-10 (see docs/algorithms.md)."""
+    """Learner settings; defaults are Table 1 and the reading of Eqs. 5, 8-10 in docs/explanation/learner.md)."""
 
     algo: str = "dqn"
     gamma: UnitFloat = 0.99
@@ -89,7 +89,7 @@ class DQNConfig:
     tau_max: PositiveFloat = 1.0
     mask_blocked: bool = False
     """Beyond the paper: never choose a move the state shows as blocked (E_i = -1), when acting and in the
-    bootstrap max (an untrained masked action's Q would otherwise poison the target, DESIGN.md)."""
+    bootstrap max (an untrained masked action's Q would otherwise poison the target, measured)."""
 
     def __post_init__(self) -> None:
         """Rules across fields (each field's own range is in its annotation, `agv_mujoco.core.typed_config`)."""

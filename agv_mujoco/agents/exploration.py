@@ -1,5 +1,6 @@
 """Exploration: the epsilon schedule (Eq. 9), the adaptive Boltzmann temperature (Eq. 10), and action selection
-by epsilon-greedy or the paper's hybrid (Eq. 8).  `docs/algorithms.md` explains how the garbled equations are read.
+by epsilon-greedy or the paper's hybrid (Eq. 8).  `docs/explanation/learner.md` explains how the garbled equations
+are read.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 Why K members in one module: the paper's experiments train many seeds of the same small network, and at batch 32
 with 128 units a single update is framework overhead, not arithmetic.  Stacking the seeds' parameters along a
-leading axis turns K updates into one batched matmul chain and one fused Adam step (DESIGN.md: ~0.2 ms per learner
+leading axis turns K updates into one batched matmul chain and one fused Adam step (measured: ~0.2 ms per learner
 at K = 8 against ~0.8 ms for one eager update).  K = 1 is the single-run case and the shape a saved policy has.
 
 Every parameter of every submodule has the member axis first (``[K, ...]``) and members never mix: member k's output
@@ -12,8 +12,8 @@ seeds sharing its process.
 
 Layout: ``encoder -> trunk (ReLU MLP) -> head``.  The encoder turns an observation batch ``[K, B, *obs_shape]`` into
 features ``[K, B, F]``; it is chosen by name (`NetSpec.encoder`) from `ENCODERS`, so a conv or recurrent encoder is
-one registered class (see "The encoder slot" in docs/algorithms.md for its contract).  Dueling (Wang et al. 2016)
-is a head with 1 + n_actions units (V, A_0..A_3) aggregated as Q = V + A - mean(A).
+one registered class (see "The encoder slot" in docs/explanation/learner.md for its contract).  Dueling (Wang et al.
+2016) is a head with 1 + n_actions units (V, A_0..A_3) aggregated as Q = V + A - mean(A).
 """
 
 from __future__ import annotations

@@ -23,8 +23,8 @@ PRESETS["generalist"] = DQNConfig(
     batch_size=64, buffer_size=50_000, target_sync=250, learning_starts=1000, eps_decay=0.99, eps_min=0.3,
     eps_floor_episodes=50, eps_final=0.1,
 )
-"""Beyond the paper (issue 11, docs/generalisation.md): one policy for unseen layouts.  A short horizon (gamma 0.7)
-with the geodesic reward makes Q rank "which neighbour lies on a shortest path", which the local window shows;
+"""Beyond the paper (docs/explanation/generalist.md): one policy for unseen layouts.  A short horizon (gamma 0.7) with
+ the geodesic reward makes Q rank "which neighbour lies on a shortest path", which the local window shows;
 at gamma 0.99 the values (~25) swamp the action gaps (~0.5) and the greedy policy oscillates."""
 
 PRESET_MDP: dict[str, dict] = {
@@ -46,7 +46,7 @@ channel shows: without it the network ignores the channel and still loops).  The
   kept it forever (every maze failure of the -10 policy).  A charge that keeps growing makes the cycle's cells
   dearer than their less-visited neighbours, which is what node counting needs to leave every dead end.
 Its episodes stop at 150 steps so failed ones do not flood the replay buffer (evaluation uses the default cap).
-docs/generalisation.md has the runs that chose this (m3: -1; r1-r4: -3 to -20; x1-x5: more mazes; v1-v4: the decay)."""
+docs/explanation/generalist.md says why each setting was chosen."""
 
 
 def preset(name: str, **overrides) -> DQNConfig:

@@ -6,7 +6,7 @@ mini-batches on every tick.  As rows of one ``[K, capacity, ...]`` array the mem
 `cumsum` and their mini-batches one gather per field (at K = 16: one call where K buffer objects made 16 and 80);
 the stores, each member's draws from its own RNG, the search in its own cumulative priorities and its powers stay
 per member, because at the K of a single learner scalar stores and small calls cost less than fancy indexing
-(docs/results.md, "Many seeds in one process", has what it saved at K = 16 and that K = 1 lost nothing).
+(docs/results/speed.md, "Many seeds in one process", has what it saved at K = 16 and that K = 1 lost nothing).
 
 Each row is still exactly one member's buffer: members never mix, a row's values are what that member's buffer
 alone would hold, and every elementwise operation runs on one row at a time with that member's own alpha, beta
@@ -16,7 +16,7 @@ member alone, bit for bit).
 
 The prioritized rows keep p_i^alpha in a flat array and sample with `cumsum` + `searchsorted`: for the paper's 2000
 entries that is a few microseconds, faster than a Python sum tree, which only pays off from ~10^4 entries
-(DESIGN.md, measured).  A new transition gets the largest priority seen so far, so it is replayed at least once
+(measured).  A new transition gets the largest priority seen so far, so it is replayed at least once
 soon; after a replay its priority becomes |delta| + eps (eps keeps every transition sampleable).  Eq. 5 has no
 normalisation of w; we follow Schaul et al. and divide by the batch maximum, which only rescales the step size
 (w <= 1) and keeps the update bounded when a rare transition is drawn.

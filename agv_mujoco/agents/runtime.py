@@ -1,6 +1,6 @@
 """CPU settings the learner needs to be fast; every loop that trains or acts calls `configure_cpu` first.
 
-Measured on this project's 2-core machines (DESIGN.md, "Learning facts"): matmuls on 32x128 blocks are too small to
+Measured on this project's 2-core machines (docs/results/speed.md): matmuls on 32x128 blocks are too small to
 split, and with the cores shared a second thread only adds contention (NumPy/OpenBLAS fell from ~2200 to ~190 env
 steps/s threaded; torch's own pool behaves alike).  One thread is what the paper's setting wants anyway.
 

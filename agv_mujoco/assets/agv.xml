@@ -5,11 +5,11 @@
   Frame: the `agv` body origin is the midpoint of the wheel axle; body +x is the front, +y the left.
   The warehouse builder (agv_mujoco/worlds/mujoco/builder.py) loads this file as the base of every world, grows the
   floor to the map, adds the shelf colliders and walls to the world body and places the AGV at the start cell.
-  Every figure below is listed, with the reason for it, in docs/physics.md.
+  Every figure below is listed, with the reason for it, in docs/explanation/physics.md.
 -->
 <mujoco model="agv">
   <compiler angle="degree" autolimits="true"/>
-  <!-- implicitfast keeps the stiff velocity servos stable at 5 ms (10 ms is not: docs/physics.md); elliptic cones
+  <!-- implicitfast keeps the stiff velocity servos stable at 5 ms (10 ms is not: docs/explanation/physics.md); elliptic cones
        with impratio 10 stop the wheels creeping sideways under the steering torque. -->
   <option timestep="0.005" integrator="implicitfast" cone="elliptic" impratio="10"/>
 
@@ -23,7 +23,7 @@
       <!-- Rubber on concrete: sliding friction 1.0 and torsional 0.01 (the contact patch's spin resistance, m),
            which condim 4 makes MuJoCo apply (condim 3 ignores it). Rolling friction (condim 6) is left out: it cost
            a quarter of the world's speed for a rolling resistance the wheel servos overcome anyway
-           (docs/physics.md). The tyre is an ellipsoid (radius 0.075 m, half width 0.02 m), so it touches the
+           (docs/explanation/physics.md). The tyre is an ellipsoid (radius 0.075 m, half width 0.02 m), so it touches the
            floor at one point under its centre line: a cylinder touches at its two rim edges, which scrub against
            each other when the AGV turns (it turned up to 14 % slower than its wheels). -->
       <geom type="ellipsoid" size="0.075 0.075 0.02" condim="4" friction="1.0 0.01 0.001" mass="1.5"
@@ -37,7 +37,7 @@
            0.02), a sprung caster mount, so they steady the chassis and leave most of the weight on the drive
            wheels, where the grip is; a rigid four-point support put it on the casters (42 % on the wheels). A
            spring-loaded slide joint per caster did the same at 30 % more cost per step (two more degrees of
-           freedom; docs/physics.md). -->
+           freedom; docs/explanation/physics.md). -->
       <geom type="sphere" size="0.03" condim="1" priority="1" solref="0.04 1" mass="0.2" rgba="0.6 0.6 0.6 1"/>
     </default>
     <default class="drive">

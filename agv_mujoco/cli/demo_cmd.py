@@ -1,8 +1,8 @@
 """`agv demo`: the whole product in one short run, on defaults.
 
 It shows a map and its optimal path, trains B-PER DQN briefly on the fast grid (with the goal-offset state extension
-and per-step epsilon decay, the settings that reach the paper's completion rates in docs/results.md; the paper's
-plain 6-D state aliases and a greedy policy loops on it), evaluates the policy greedily and
+and per-step epsilon decay, the settings that reach the paper's completion rates in docs/results/paper-maps.md; the
+paper's plain 6-D state aliases and a greedy policy loops on it), evaluates the policy greedily and
 stochastically with the paper's metrics, then lets the physical MuJoCo AGV drive it and writes the video and an MCAP
 log of that drive.  Each step calls the same library functions as the dedicated commands (`agv map show`,
 `agv train`, `agv eval`, `agv render --record`), which are printed so a user can go on from there.

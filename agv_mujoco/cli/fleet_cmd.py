@@ -30,8 +30,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "fleet", help="a fleet of AGVs with lifelong tasks: throughput, conflicts, deadlocks",
         description="Run N AGVs on one map, each with its own lifelong task stream, planned by a classical planner "
                     "or by a policy on every AGV, and report throughput, collisions, deadlocks, task "
-                    "times against the shortest path and planner time (docs/fleet.md). With --world mujoco the "
-                    "grid plan is executed by physical AGVs through the visit-order layer.",
+                    "times against the shortest path and planner time (docs/explanation/fleet.md). With --world "
+                    "mujoco the grid plan is executed by physical AGVs through the visit-order layer.",
         epilog=examples("agv fleet --map warehouse-20x30 --agvs 16 --planner pibt --steps 1000 --json fleet.json",
                         "agv fleet --agvs 8 --policy policies/fleet-heuristic-8.pt --steps 1000",
                         "agv fleet --agvs 8 --steps 200 --world mujoco --physics actuator_latency=0.06 "
@@ -44,7 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                      "(policies/fleet-heuristic-8.pt, it uses the map) or a single-AGV one")
     parser.add_argument("--network-only", action="store_true",
                         help="a fleet policy's AGVs act on the network's greedy choice alone, without the right-of-way "
-                             "and unjam rules (docs/fleet.md)")
+                             "and unjam rules (docs/explanation/fleet.md)")
     parser.add_argument("--steps", type=positive_int, default=1000,
                         help="plan steps (every AGV moves one cell or waits once per step)")
     parser.add_argument("--world", choices=WORLDS, default="grid",

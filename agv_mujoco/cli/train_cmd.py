@@ -36,7 +36,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog=examples("agv train --map paper-10 --episodes 500 --out runs/p10",
                         "agv train --out runs/p10 --episodes 800 --resume --record runs/p10/log.mcap",
                         "agv train --map random:10x10 --task random --seeds 0-9 --envs 8 --out runs/r10"))
-    parser.add_argument("--algo", choices=tuple(PRESETS), default="bper", help="learner preset (docs/algorithms.md)")
+    parser.add_argument("--algo", choices=tuple(PRESETS), default="bper",
+                        help="learner preset (docs/explanation/learner.md)")
     parser.add_argument("--map", default="paper-10",
                         help="shipped name, map file, folder of maps, or generator spec such as random:10x10")
     parser.add_argument("--episodes", type=positive_int, default=500,
@@ -47,7 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                              "(instead of --seed); each writes OUT/seed-S/ exactly as a single run would")
     parser.add_argument("--envs", type=positive_int, default=1, metavar="N",
                         help="feed each learner from N envs stepped together (a vector env); a tick stores N "
-                             "transitions and makes one update (docs/algorithms.md, \"Several envs per learner\")")
+                             "transitions and makes one update (docs/explanation/learner.md)")
     parser.add_argument("--task", choices=("fixed", "random"), default="fixed",
                         help="fixed: each map's own start and goal (the paper); random: drawn among free cells")
     parser.add_argument("--world", choices=("grid", "mujoco"), default="grid",

@@ -30,7 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "transfer", help="run a policy in the grid and the MuJoCo world on the same tasks and compare them: "
                          "success, paths, where and why they diverge",
         description="Run one policy on the same tasks in the grid world and on the physical MuJoCo AGV and "
-                    "compare them episode by episode (docs/transfer.md).",
+                    "compare them episode by episode (docs/explanation/transfer.md).",
         epilog=examples("agv transfer --policy policies/bper-paper10.pt --map paper-10 --tasks 50",
                         "agv transfer --policy runs/p10/policy.pt --physics rangefinder_noise=0.2 --workers 2",
                         "agv transfer --policy runs/p10/policy.pt --tasks 5 --record transfer.mcap --json t.json"))

@@ -2,9 +2,11 @@
 
 Both worlds only report what happened (the AGV's cell, the four sensed neighbour values, whether the last move was
 blocked); everything the learner sees is computed here, so a policy trained on the grid sees the same MDP on the
-physical AGV.  Each ambiguity of the paper is a field of `MDPConfig`; `docs/mdp.md` gives the reading and the reason.
+physical AGV.  Each ambiguity of the paper is a field of `MDPConfig`;
+`docs/explanation/mdp.md` gives the reading and the reason.
 
-Coordinates for Eq. 2 are the world frame of DESIGN.md: x grows with the column, y grows upwards (against the row).
+Coordinates for Eq. 2 are the world frame (docs/explanation/architecture.md): x grows with the column, y grows
+upwards (against the row).
 """
 
 from __future__ import annotations
@@ -64,7 +66,7 @@ class MDPConfig:
     built from the scan (`agv_mujoco.maps.scan.local_window`; world-aligned, row 0 north).  "memory": Eq. 2, the goal
     features and the same window of the AGV's own memory of the episode (`agv_mujoco.envs.memory`): the map its scans
     have drawn so far, then how often it has stood on each cell (2 x k x k).  Every kind starts with Eq. 2,
-    so masking blocked moves (obs[2:6]) works on all of them; docs/generalisation.md gives the layout."""
+    so masking blocked moves (obs[2:6]) works on all of them; docs/explanation/generalist.md gives the layout."""
     distance: Literal["manhattan", "geodesic"] = "manhattan"
     """What r1 rewards getting closer in: the Manhattan distance (the paper) or the shortest-path distance on the map
     (the reward of navigation benchmarks such as Habitat's PointNav), which does not pay for walking into a dead end
@@ -78,7 +80,7 @@ class MDPConfig:
     charges that much: 0.5 once, 0.75 twice, 0.97 after five visits at the default 0.5, always below 1 so the
     observation stays in [-1, 1].  A decay nearer 1 keeps telling counts apart for longer (0.9: 0.1, 0.19, ...,
     0.65 after ten visits), so a charge that keeps growing with every revisit can break a cycle that a saturated
-    one cannot (docs/generalisation.md, "Why the visit decay 0.8")."""
+    one cannot (docs/explanation/generalist.md, "Why the visit decay 0.8")."""
     lidar_beams: PositiveInt = 32
     """LiDAR beams over 360 degrees (sensing kinds only)."""
     lidar_range: PositiveFloat = 8.0

@@ -1,8 +1,8 @@
 """The held-out evaluation set of the generalist and the table that puts a learned policy beside every baseline.
 
-The set (docs/generalisation.md) has four families, each a fixed list of layouts drawn from seeds that training never
-uses: every held-out layout comes from ``numpy.random.default_rng([HELD_OUT_KEY, family, size, i])``, a seed sequence
-whose entropy differs from any ``default_rng(seed)`` a training run (or the `mix:` source, which draws from the
+The set (docs/explanation/generalist.md) has four families, each a fixed list of layouts drawn from seeds that training
+never uses: every held-out layout comes from ``numpy.random.default_rng([HELD_OUT_KEY, family, size, i])``, a seed
+sequence whose entropy differs from any ``default_rng(seed)`` a training run (or the `mix:` source, which draws from the
 env's own stream) can produce.  Tasks are drawn by the evaluation env from its seed, so every policy in one table
 faces the same layouts, starts and goals.
 

@@ -1,4 +1,4 @@
-"""The paper's experiments over seeds (issue 7): which runs a sweep holds, running one, and dispatching many.
+"""The paper's experiments over seeds: which runs a sweep holds, running one, and dispatching many.
 
 A sweep is a list of `RunSpec`s, each one training run followed by its evaluations (`runs.evaluation.evaluate`).
 Every run lives in its own directory under the sweep root, and a re-run skips what is on disk already.  Locally,
@@ -251,7 +251,7 @@ def run_ray(specs: Iterable[RunSpec], root: Path, address: str,
     previous one brought back to `root` (its state.pt), so a worker that dies mid-run loses only its chunk: Ray
     re-runs that task (`RAY_TASK_RETRIES`) from the last files, and training resumes bit for bit, giving the same
     files as an uninterrupted run.  A driver stopped mid-sweep resumes the same way on its next call.  Ray is the
-    optional extra ``agv-mujoco[ray]``; see docs/experiments.md for clusters.
+    optional extra ``agv-mujoco[ray]``; see docs/how-to/sweeps.md for clusters.
     """
     try:
         import ray
@@ -265,7 +265,7 @@ def run_ray(specs: Iterable[RunSpec], root: Path, address: str,
     try:
         ray.init(address=address, log_to_driver=False)
     except ConnectionError as exc:  # Ray's AuthenticationError among them: a missing or wrong token
-        raise SystemExit(f"--ray {address}: {str(exc).splitlines()[0]} (see docs/experiments.md)") from None
+        raise SystemExit(f"--ray {address}: {str(exc).splitlines()[0]} (see docs/how-to/sweeps.md)") from None
     try:
         remote = ray.remote(num_cpus=1, max_retries=RAY_TASK_RETRIES)(_execute_packed)
         pending: dict[Any, tuple[RunSpec, int]] = {}

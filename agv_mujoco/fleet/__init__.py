@@ -4,7 +4,7 @@
     run = run_grid(layout, 16, make_planner("pibt"), steps=1000, seed=0)
     run.report["throughput_per_100_steps"]
 
-docs/fleet.md describes the rules and the figures.
+docs/explanation/fleet.md describes the rules and the figures.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """What a fleet run is judged by: throughput, conflicts, deadlocks, task times against the shortest path.
 
-Definitions (docs/fleet.md repeats them beside the figures):
+Definitions (docs/explanation/fleet.md repeats them beside the figures):
 
 - **throughput**: tasks completed (an AGV reaching its current goal) per 100 steps, and per simulated hour with one
   step lasting `step_seconds` (the nominal time of one cell move of the physical AGV).
@@ -77,7 +77,7 @@ class FleetMetrics:
         return self.vertex + self.swap + self.rotation
 
     def report(self, step_seconds: float) -> dict:
-        """The figures of docs/fleet.md as a JSON-ready dict."""
+        """The figures of docs/explanation/fleet.md as a JSON-ready dict."""
         steps = max(self.steps, 1)
         taken = np.asarray(self.task_steps, dtype=float)
         optimal = np.asarray(self.task_optimal, dtype=float)

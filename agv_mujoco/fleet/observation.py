@@ -1,7 +1,7 @@
 """The fleet policy's observation: the Eq. 2 state plus heuristic and neighbour channels, for every AGV at once.
 
 A reactive policy on Eq. 2 alone has to learn the map's distance field for every goal from reward, which it does not
-(docs/fleet.md).  The field's learned fleet planners (PRIMAL, DHC, DCC) give each agent *heuristic channels*
+(docs/explanation/fleet.md).  The field's learned fleet planners (PRIMAL, DHC, DCC) give each agent *heuristic channels*
 instead: for each move, whether it brings the agent closer to its own goal along the shortest-path distance field
 over the static map.  **That uses the map** (a breadth-first field from the goal, `FleetGrid.distances`), so every
 figure of a policy on this observation names it, as the project names --loop-memory.

@@ -13,7 +13,7 @@ import numpy as np
 
 Cell = tuple[int, int]
 
-# Action -> (row delta, col delta): 0 up, 1 down, 2 left, 3 right (DESIGN.md conventions, paper Fig. 2).
+# Action -> (row delta, col delta): 0 up, 1 down, 2 left, 3 right (paper Fig. 2).
 ACTION_DELTAS: tuple[Cell, ...] = ((-1, 0), (1, 0), (0, -1), (0, 1))
 
 UNREACHABLE = -1

@@ -7,8 +7,8 @@ live server are that context's sinks.
 
 A step only captures what it must (its log time, the event, the physical pose at that moment); the messages are
 built and written in one burst when the episode ends.  Written step by step between the learner's updates, the
-same work cost ~90 µs a step in training (cold caches), ~3x what the burst costs (docs/recording.md).  While a live
-client watches, messages go out as they happen instead; while nobody watches a live-only run, nothing is built.
+same work cost ~90 µs a step in training (cold caches), ~3x what the burst costs (docs/reference/recording.md).  While a
+live client watches, messages go out as they happen instead; while nobody watches a live-only run, nothing is built.
 
 What makes a log readable from any point: every `/scene` holds the whole world and is re-sent at each episode start
 and every `SCENE_EVERY_S` of log time, with the map and the sensors' static frames, so a seek anywhere finds the

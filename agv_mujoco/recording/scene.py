@@ -1,5 +1,5 @@
 """The map, the scene (shelves, pads, shortest path, AGV boxes), paths and poses as Foxglove messages, in the world
-frame of DESIGN.md.
+frame of docs/explanation/architecture.md.
 
 x grows with the column, y grows upwards (against the row); cell centres sit at ((col + 1/2) s, (rows - row - 1/2) s).
 A `foxglove.Grid` stores its rows from the origin upwards, so the map's rows are written bottom row first.
@@ -53,11 +53,11 @@ grid's in a transfer log, so the two overlaid episodes are told apart."""
 MAP_RGBA = {-1: (60, 60, 66, 255), 0: (225, 225, 225, 255), 1: (40, 200, 70, 255)}
 """Colour of each map value (obstacle dark grey, free light grey, goal green), carried in the grid's own
 red/green/blue/alpha fields: the 3D panel's "RGBA (separate fields)" colour mode shows them exactly, whatever the
-value range (the shipped layout selects it; docs/recording.md says how to by hand)."""
+value range (the shipped layout selects it; docs/reference/recording.md says how to by hand)."""
 
 
 def cell_centre(cell: Cell, layout: Layout) -> tuple[float, float]:
-    """The centre of a cell in metres (the convention in this module's docstring and DESIGN.md)."""
+    """The centre of a cell in metres (the convention in this module's docstring)."""
     s = layout.cell_size
     return (cell[1] + 0.5) * s, (layout.rows - cell[0] - 0.5) * s
 

@@ -2,7 +2,7 @@
 
 Why: a batched learner (`runs.training.train_many`) ticks all its runs at once, and K `AGVEnv.step` calls plus
 their Python around them were ~0.35-0.6 ms of a K = 16 tick on the paper's map; one vectorised step of 16 grid
-worlds costs ~0.14 ms (docs/results.md, "Many seeds in one process").
+worlds costs ~0.14 ms (docs/results/speed.md, "Many seeds in one process").
 
 What keeps every run's files those of its own `AGVEnv` (the batched == alone guarantee, tests/test_training.py):
 - `GridVectorEnv` is `AGVEnv` N times over, observation for observation and reward for reward

@@ -6,7 +6,7 @@ A failed episode counts at the cap in the path-length statistics, as the paper's
 - "bumped": the AGV spent the last `BUMP_WINDOW` steps pushing against an obstacle without moving;
 - "looped": it kept moving but never arrived (a cycle through aliased states, or aimless wandering).
 
-Report format (also `docs/algorithms.md`)::
+Report format (also `docs/explanation/learner.md`)::
 
     {"tasks", "success_rate", "completion_rate", "path_length": {median, mean, max, min, std},
      "optimal_ratio": {...}, "failures": {"looped", "bumped"}, "episodes": [{"map", "start", "goal", "success",

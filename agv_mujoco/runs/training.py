@@ -18,7 +18,8 @@ a second process out of the folder (`run_lock`).
 
 `train_many` trains several runs (seeds, and algorithms sharing a network shape) as one batched learner
 (`agv_mujoco.agents.DQNLearner`): every run steps its own env in lockstep with the others and writes exactly the
-files a single `train` writes.  A run's files do not depend on which runs share its process (docs/algorithms.md).
+files a single `train` writes.  A run's files do not depend on which runs share its process
+(docs/explanation/learner.md).
 """
 
 from __future__ import annotations
@@ -106,7 +107,7 @@ class TrainConfig:
     envs: int = 1
     """Envs feeding the run's learner (``agv train --envs N``): each learner tick steps all N (a `GridVectorEnv` on
     the grid, a `SyncVectorEnv` of physical worlds) and stores N transitions; `train_freq` counts ticks.  See
-    "Several envs per learner" in docs/algorithms.md for what changes with N > 1."""
+    "Several envs per learner" in docs/explanation/learner.md for what changes with N > 1."""
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

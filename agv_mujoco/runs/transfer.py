@@ -10,7 +10,7 @@ the same numbers.  Any difference between the two episodes is therefore the phys
 Physical episodes are the slow part (~20 ms of wall time per move on one core), so `transfer` spreads tasks over
 worker processes; `mujoco.batch` is not in MuJoCo 4.0.1, and the wheel controller is per-world Python anyway.
 
-Report format (``agv transfer --json``; also docs/transfer.md)::
+Report format (``agv transfer --json``; also docs/explanation/transfer.md)::
 
     {"settings": {...}, "summary": {"tasks", "success_grid", "success_mujoco", "success_difference",
      "identical_paths", "divergent", "causes": {...}, "contacts", "episodes_with_contacts", "timeouts",

@@ -2,9 +2,9 @@
 
 `TraceObserver` is a `RunObserver`, so the traces come from the evaluation loop itself (`evaluation.evaluate`), not
 from a copy of it.  `first_divergence` compares two traces of one task.  Because both worlds feed the same MDP
-(DESIGN.md, "One MDP, two worlds") and the policy is deterministic given its observations and rng, the two episodes
-can only part where the physical world reports something the grid does not: a different sensed neighbour, or a
-move that ended elsewhere.  The cause blamed is the physical event that explains it:
+(docs/explanation/architecture.md, "One MDP, two worlds") and the policy is deterministic given its observations and
+rng, the two episodes can only part where the physical world reports something the grid does not: a different sensed
+neighbour, or a move that ended elsewhere.  The cause blamed is the physical event that explains it:
 
 - "timeout" / "contact": the last controller timeout or shelf contact before the divergent step, or on it when the
   observation still agreed there (the move itself went wrong); a disturbed AGV is the reason its later sensing or

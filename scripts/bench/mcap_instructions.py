@@ -7,7 +7,7 @@ are deterministic (repeats agree to ~0.02 %).  This runs itself under `valgrind 
 each variant of the order given runs once and is closed by an `os.getppid()` call, so each callgrind dump holds one
 run's instructions.  Printed: each run's instructions and what recording adds over `off`.  It is an instrument for
 the recorder's own work, not the issue's figure: the recorder's Python runs at a lower IPC than MuJoCo's stepping,
-so its share of CPU time is about twice its share of instructions (docs/recording.md, *Cost*).
+so its share of CPU time is about twice its share of instructions (docs/reference/recording.md, *Cost*).
 
     python scripts/bench/mcap_instructions.py [--episodes 8] [--order off record]      (~5 min: valgrind is ~50x slower)
 """

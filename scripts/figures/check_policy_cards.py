@@ -23,7 +23,7 @@ def rows(card: Path) -> list[tuple[list[str], float, float]]:
     """(eval argv, card success, card mean path length) per table row of the card."""
     text = card.read_text()
     found = re.search(r"`agv eval ([^`]+)`", text)
-    if found is None:  # a fleet policy's card: its figures come from `agv fleet` (docs/fleet.md), not `agv eval`
+    if found is None:  # a fleet policy's card: its figures come from `agv fleet` (docs/results/fleet.md), not eval
         return []
     base = found.group(1)
     out = []

@@ -1,4 +1,4 @@
-"""The grid figures of docs/fleet.md: every planner on warehouse-20x30 at 8, 16 and 32 AGVs, 1000 steps, seeds 0-4.
+"""The grid figures of the fleet results: every planner on warehouse-20x30 at 8, 16 and 32 AGVs, 1000 steps, seeds 0-4.
 
     python scripts/figures/fleet_figures.py [--steps 1000] [--seeds 5] [--json out.json]
 

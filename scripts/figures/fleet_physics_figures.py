@@ -1,4 +1,4 @@
-"""The physical-fleet figures of docs/fleet.md: grid plans executed by MuJoCo AGVs through the visit-order layer.
+"""The physical-fleet figures (docs/results/fleet.md): grid plans executed by MuJoCo AGVs through the visit-order layer.
 
     python scripts/figures/fleet_physics_figures.py [--agvs 8] [--steps 200] [--seeds 0,1,2] [--json out.json]
         [--physics actuator_latency=0.06 --physics odometry=true ...]

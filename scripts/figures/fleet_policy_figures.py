@@ -1,4 +1,4 @@
-"""The learned fleet policy beside its baselines (docs/fleet.md): warehouse-20x30, 8 AGVs, 1000 steps, seeds 0-4.
+"""The learned fleet policy beside its baselines (fleet results): warehouse-20x30, 8 AGVs, 1000 steps, seeds 0-4.
 
     python scripts/figures/fleet_policy_figures.py [--policy policies/fleet-heuristic-8.pt ...] [--agvs 8]
         [--steps 1000]

@@ -1,5 +1,5 @@
 """How often range noise changes what a LiDAR scan tells about the cells, with and without `scan.read_hits`
-(docs/generalisation.md, "Hits on cell faces"), and what the reading costs in obstacle cells left unmarked.
+(docs/explanation/generalist.md, "Hits on cell faces"), and what the reading costs in obstacle cells left unmarked.
 
     python scripts/figures/lidar_noise_cells.py [--noise 0.05] [--maps 30]
 

@@ -2,7 +2,7 @@
 first step where the observations differ, which values differ (Eq. 2, goal, memory map, visits) and, for each
 differing map cell, the scans and beams whose evidence about it differs between the worlds: the grid's exact range,
 the physical LiDAR's true and noisy range, the face crossings of the beam near the hit, and what each reading made
-of the cell (docs/generalisation.md, "Hits on cell faces").
+of the cell (docs/explanation/generalist.md, "Hits on cell faces").
 
     python scripts/figures/noise_divergence.py [--policy policies/agv-generalist.pt] [--map mix:10-20] [--tasks 100]
         [--seed 11] [--noise 0.05]

@@ -1,11 +1,11 @@
 """Two rules a fleet policy's AGVs follow around the network's greedy choice: the right of way, and unjamming.
 
-A greedy reactive policy fails a warehouse in two ways (docs/fleet.md): it now and then steps into a free cell that
-an AGV of precedence enters in the same step (a vertex conflict the resolution must refuse; a fleet policy never
-moves into an AGV's cell, that move reads as blocked and is masked), and the fleet can settle into a jam, everybody
-waiting for somebody (a head-on meeting in a one-cell gap between shelves that nobody backs out of) or stepping back
-and forth in an aisle without getting anywhere.  Both rules are decided by each AGV from its own fleet observation
-and its own count of steps without progress, so acting stays as decentralised as the policy itself:
+A greedy reactive policy fails a warehouse in two ways (docs/explanation/fleet.md): it now and then steps into a free
+cell that an AGV of precedence enters in the same step (a vertex conflict the resolution must refuse; a fleet policy
+never moves into an AGV's cell, that move reads as blocked and is masked), and the fleet can settle into a jam,
+everybody waiting for somebody (a head-on meeting in a one-cell gap between shelves that nobody backs out of) or
+stepping back and forth in an aisle without getting anywhere.  Both rules are decided by each AGV from its own fleet
+observation and its own count of steps without progress, so acting stays as decentralised as the policy itself:
 
 - **right of way**: a move into a cell next to another AGV of precedence (the observation's ``rival_first``
   channel) is masked before the greedy choice, as a blocked move is.  It is the rule the policy was trained to keep

@@ -26,7 +26,7 @@ from agv_mujoco.fleet.planners.base import Planner, action_between, move_table
 
 DEFAULT_WINDOW = 24
 """Steps each AGV plans ahead. 16 left one AGV stuck for a deadlock window on one of five seeds at 32 AGVs on
-warehouse-20x30; 24 none (docs/fleet.md), at about twice the planning time."""
+warehouse-20x30; 24 none (docs/explanation/fleet.md), at about twice the planning time."""
 MAX_EXPANSIONS = 4000
 """Search nodes per AGV per step; past this the AGV counts as boxed in (it never came close on the maps here)."""
 NOT_BOXED = np.iinfo(np.int64).max

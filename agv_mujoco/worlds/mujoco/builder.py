@@ -7,8 +7,8 @@ lights and a top camera fitted to the map.  The world body holds the obstacles a
 body of its own): the contact sensor ``touch`` counts exactly the AGV's contacts with them, and MuJoCo's broadphase
 sorts world geoms one by one, so the AGV is tested only against the shelves near it (a static body with all of them
 was one map-sized box that always overlapped the AGV: 61k against 76k steps/s on a 50x50 warehouse,
-docs/physics.md); a static body none of whose geoms can collide, like ``scenery``, it skips altogether.  Building
-and compiling a 30x30 map takes tens of milliseconds, so a new map per episode is cheap.
+docs/explanation/physics.md); a static body none of whose geoms can collide, like ``scenery``, it skips altogether.
+Building and compiling a 30x30 map takes tens of milliseconds, so a new map per episode is cheap.
 """
 
 from __future__ import annotations
@@ -71,7 +71,7 @@ def agv_model_path() -> Path:
 
 
 def cell_centre(layout: Layout, cell: Cell) -> tuple[float, float]:
-    """World (x, y) of a cell's centre: x grows with the column, y upward against the row (DESIGN.md)."""
+    """World (x, y) of a cell's centre: x grows with the column, y upward against the row."""
     return layout.centre(cell)
 
 
@@ -133,7 +133,7 @@ def build_spec(layout: Layout, timestep: float | None = None) -> mujoco.MjSpec:
     spec.material("floor").texrepeat = [0.5 / layout.cell_size, 0.5 / layout.cell_size]
 
     # Pictures go on a static body of their own: MuJoCo's broadphase tests every world-body geom on its own, even one
-    # that collides with nothing, but skips a body none of whose geoms can collide (docs/physics.md, Speed).
+    # that collides with nothing, but skips a body none of whose geoms can collide (docs/explanation/physics.md, Speed).
     scenery = spec.worldbody.add_body(name="scenery")
     _add_shelves(spec, spec.worldbody, scenery, layout)
     _add_walls(spec.worldbody, width, height)

@@ -10,11 +10,11 @@ from agv_mujoco.core.typed_config import NonNegativeFloat, PositiveFloat, check_
 
 @dataclass(frozen=True)
 class PhysicsConfig:
-    """Settings of `MujocoWorld`; the defaults are the ones measured in docs/physics.md."""
+    """Settings of `MujocoWorld`; the defaults are the ones measured in docs/explanation/physics.md."""
 
     timestep: PositiveFloat = 0.005
     """Physics step (s). Under `implicitfast` 5 ms keeps the wheel servos and tyre contacts stable with the same
-    outcome as 2 ms (0 timeouts, end errors under 1 cm) at 2.5x fewer steps; 10 ms times out (docs/physics.md)."""
+    outcome as 2 ms (0 timeouts, end errors under 1 cm) at 2.5x fewer steps; 10 ms times out (physics docs)."""
     control_hz: PositiveFloat = 50.0
     """Wheel controller rate; the physics runs timestep-sized steps in C between two ticks."""
     max_speed: PositiveFloat = 1.2

@@ -14,12 +14,12 @@ With `actuator_latency` the controller knows the commands still on their way to 
 queue), so it predicts the pose they will bring the AGV to, integrating them from the current estimate, and steers
 and brakes on that predicted pose (``latency_compensation``, on by default: a Smith predictor; the queued
 commands are the delay line's model). Braking on the current pose instead starts every stop `actuator_latency`
-late: the AGV overshoots and settles back, and each move takes longer (docs/fleet.md). The end of a primitive is
-still judged on the current pose. Without latency the queue is empty and nothing changes.
+late: the AGV overshoots and settles back, and each move takes longer (docs/explanation/fleet.md). The end of a
+primitive is still judged on the current pose. Without latency the queue is empty and nothing changes.
 
 The physics runs with sensors disabled except on the last step of each control period, so every sensor value read
 at a tick (the contact sensor, the wheel encoders) is fresh; the rangefinders are not MuJoCo sensors but rays cast
-when the world reads them (rangefinders.py), so stepping never pays for them (docs/physics.md, Speed).
+when the world reads them (rangefinders.py), so stepping never pays for them (docs/explanation/physics.md, Speed).
 """
 
 from __future__ import annotations

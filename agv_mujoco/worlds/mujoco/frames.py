@@ -6,8 +6,8 @@ over the AGV and the rangefinder rays to what they hit.  It lives with the world
 drives the env) so that `MujocoWorld.render` needs nothing above the world: no import cycle.
 
 It drives MuJoCo's renderer itself (`mjv_updateScene`, `mjr_render`, `mjr_readPixels`) rather than through
-`mujoco.Renderer`, for what a software (llvmpipe) renderer pays for (measured in docs/physics.md, "Rendering and
-video"): its offscreen buffer is the frame's size, not the model's 1920x1080 (MuJoCo clears and resolves the
+`mujoco.Renderer`, for what a software (llvmpipe) renderer pays for (measured in docs/explanation/physics.md, "Rendering
+and video"): its offscreen buffer is the frame's size, not the model's 1920x1080 (MuJoCo clears and resolves the
 multisampled buffer it renders into), and several cameras render side by side into viewports of one buffer, read
 back once.  Path segments are flat boxes, 12 triangles, where a capsule is ~900 (28 slices x 16 stacks): at video
 sizes the triangles, not the pixels, are what a CPU rasteriser spends its time on.

@@ -3,7 +3,7 @@
 The site sits on the chassis axis (above the axle midpoint, so it turns in place with the AGV) and above the wheel
 tops, and the AGV's own body is excluded, so the beams see shelves, walls and other AGVs, never the AGV itself.
 Only the builder's physical geom groups (`RAY_GEOMGROUP`: walls, floor and the shelf colliders) are tested, never
-the rack meshes, which are visual (DESIGN.md: rays through meshes cost 4x and change nothing).
+the rack meshes, which are visual (measured: rays through meshes cost 4x and change nothing).
 
 The beams are cast in world-aligned directions (`agv_mujoco.maps.scan.beam_angles`) from the site's real position: the
 scan a robot resamples into the map frame with its heading, so it matches the grid world's beams one for one and

@@ -41,8 +41,8 @@ least `MIN_BASELINE` metres long their sum over its length is the heading error,
 **Gyro scale.** The gyro's residual scale-factor error (0.2 % std, `PhysicsConfig.gyro_scale_error`; up to 0.4 %
 drawn on some AGVs of the figures) adds 0.4-0.7 degrees per quarter turn on such an AGV, 1-3 degrees over a fleet
 run's hundreds of turns, i.e. 2-5 cm of lateral drift per metre: more than the gate after a few cells without a
-lateral face (measured, docs/fleet.md). So the ranging also calibrates the scale, as an AGV's localisation filter
-does: the heading error a correction finds, over the signed turning since the previous heading correction (at
+lateral face (measured, docs/explanation/fleet.md). So the ranging also calibrates the scale, as an AGV's localisation
+filter does: the heading error a correction finds, over the signed turning since the previous heading correction (at
 least `MIN_CALIBRATION_TURN_DEG`), is the scale-factor error, and the estimate's `yaw_scale` takes `SCALE_GAIN` of
 it (within `MAX_SCALE_CORRECTION`). The gyro and its noise are unchanged; the estimator learns its scale.
 
@@ -56,8 +56,8 @@ scalar Kalman filter would: the position by its drift since the last correction 
 Where it runs: in the fleet (`fleet/physics.py`) whenever an AGV's primitive ends, i.e. at rest in a cell, on by
 default there (``PhysicsConfig.map_ranging`` None means "the world's default"): the fleet's execution layer plans
 on the map, and this is what a mapped-warehouse AGV does. In the single-AGV world (`MujocoWorld`) after each move,
-off by default: its figures (docs/transfer.md) are measured without it, and the single-AGV policy does not know
-the map; docs/fleet.md has the comparison with it on.
+off by default: its figures (docs/explanation/transfer.md) are measured without it, and the single-AGV policy does not
+know the map; docs/explanation/fleet.md has the comparison with it on.
 """
 
 from __future__ import annotations

@@ -12,7 +12,7 @@ AGV away from where it believes it is, as on the real vehicle. The estimate is w
   error. Encoder heading (``dyaw = r (dr - dl) / track``) is the fallback when the gyro is off: it is poor for an
   AGV that turns in place, because the tyres slip under the combined torsional and braking load in a way the
   encoders do not see (a quarter turn that starts while the AGV still rolls at a few cm/s turns 3-5 degrees more
-  than the encoders say; docs/physics.md), which is why real AGVs carry a gyro.
+  than the encoders say; docs/explanation/physics.md), which is why real AGVs carry a gyro.
 - **floor codes** (`floor_codes.FloorCodeReader`, ``floor_codes``, off by default): a downward camera reads the
   2-D code at a cell centre when it passes within range and replaces the estimate with the measured pose, as
   Kiva-style AGVs do.

@@ -1,7 +1,7 @@
 """The AGV's four rangefinders as real ray casts against the physical geometry, computed only when read.
 
 MuJoCo's own rangefinder sensor tests every geom, the visual rack meshes included, and runs at every physics step
-whose sensors are on. On a 50x50 warehouse that made sensing 4x the cost of stepping (DESIGN.md). Here each ray is
+whose sensors are on. On a 50x50 warehouse that made sensing 4x the cost of stepping (measured). Here each ray is
 one `mujoco.mj_ray` from its site (``range_front`` ... in ``agv.xml``) along the site's +z, masked to the geom groups
 that hold physical geometry (`builder.RAY_GEOMGROUP`: shelf colliders, walls, floor, AGVs), excluding the AGV's own
 body, and cut at the sensor's range limit: what a time-of-flight sensor on the deck would measure. It runs when the

@@ -1,7 +1,7 @@
 """Shelf geometry without MuJoCo: the collider rectangles a layout's obstacle cells merge into, and the shelf meshes.
 
 Colliders are few large boxes (each adjacent run of shelf cells merged) because MuJoCo's collision cost grows with
-the number of geoms near the AGV, and box-box tests are far cheaper than mesh tests (~25 % of a step, DESIGN.md).
+the number of geoms near the AGV, and box-box tests are far cheaper than mesh tests (~25 % of a step, measured).
 The meshes are what a camera sees; they never collide.  All racks of a map are one mesh per part (three geoms in
 all) because every geom costs work at every physics step, collider or not (kinematics, and the rangefinder rays
 test every geom): a geom per rack part and cell, 540 on paper-30, stepped it at ~20k steps/s against ~30k for three.

@@ -217,7 +217,7 @@ class MujocoWorld(World):
         return PhaseResult(turn.steps + drive.steps, turn.timeout or drive.timeout)
 
     def _details(self, cell: Cell, start_time: float, touches_before: int, phases: PhaseResult) -> dict[str, Any]:
-        """The physical figures of one move, for the env's `info` (documented in docs/physics.md)."""
+        """The physical figures of one move, for the env's `info` (documented in docs/explanation/physics.md)."""
         x, y, yaw = self.controller.pose()
         cx, cy = cell_centre(self.layout, cell)
         details = {
