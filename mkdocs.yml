@@ -1,0 +1,89 @@
+site_name: agv-mujoco
+site_description: Warehouse grid maps as MuJoCo worlds with a differential-drive AGV; path planning with B-PER DQN
+repo_name: agv-mujoco
+docs_dir: docs
+# The hook that writes `agv --help` into the CLI reference is build code, not a page.
+exclude_docs: |
+  hooks/
+hooks:
+  - docs/hooks/cli_help.py
+
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - navigation.indexes
+    - navigation.top
+    - content.code.copy
+    - search.suggest
+
+# Every broken link, missing anchor or unlisted file is a warning, and `mkdocs build --strict` (tests/test_docs.py)
+# turns warnings into a failed build.
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
+
+markdown_extensions:
+  - admonition
+  - attr_list
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.details
+  - pymdownx.superfences
+  - pymdownx.highlight
+  - pymdownx.inlinehilite
+
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          options:
+            docstring_style: null
+            show_source: false
+            show_root_heading: true
+            show_root_full_path: true
+            members_order: source
+            filters: ["!^_"]
+            heading_level: 2
+
+nav:
+  - Home: index.md
+  - Tutorials:
+      - tutorials/index.md
+  - How-to guides:
+      - how-to/index.md
+      - Run a sweep locally or on Ray: how-to/sweeps.md
+  - Reference:
+      - reference/index.md
+      - Command line: reference/cli.md
+      - Recording topics: reference/recording.md
+      - Errors and what is never lost: reference/errors.md
+      - API:
+          - agv_mujoco.core: reference/api/core.md
+          - agv_mujoco.maps: reference/api/maps.md
+          - agv_mujoco.worlds: reference/api/worlds.md
+          - agv_mujoco.envs: reference/api/envs.md
+          - agv_mujoco.agents: reference/api/agents.md
+          - agv_mujoco.recording: reference/api/recording.md
+          - agv_mujoco.runs: reference/api/runs.md
+          - agv_mujoco.experiments: reference/api/experiments.md
+          - agv_mujoco.fleet: reference/api/fleet.md
+  - Explanation:
+      - explanation/index.md
+      - Architecture: explanation/architecture.md
+      - The MDP: explanation/mdp.md
+      - The learner: explanation/learner.md
+      - The physics: explanation/physics.md
+      - The generalist: explanation/generalist.md
+      - Sim-to-grid transfer: explanation/transfer.md
+      - A fleet: explanation/fleet.md
+  - Results:
+      - results/index.md
+      - The paper's maps: results/paper-maps.md
+      - The paper's sweep: results/paper-sweep.md
+      - Sweep tables: results/tables.md
+      - Speed: results/speed.md

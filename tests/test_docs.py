@@ -1,0 +1,97 @@
+"""The user docs: the site builds with no warning, and README and docs hold no lab notebook.
+
+Docs are for users (what the project does, how to use it, current figures with their commands). How a result was
+reached (dates, runs tried, who worked when) belongs in commit messages and CHANGELOG.md, and the docs never point
+to a file outside the repository. `history_findings` is the grep CI runs for that; the API reference is checked too,
+since it is built from the docstrings.
+"""
+
+from __future__ import annotations
+
+import html
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# What a user doc must not contain, each with the reason a reader gets when it is found.
+FORBIDDEN = {
+    "a date (history belongs in CHANGELOG.md)": re.compile(r"\b20\d\d-[01]\d-[0-3]\d\b"),
+    "a clock time of a measurement": re.compile(r"\b[0-2]\d:[0-5]\d(?::[0-5]\d)? UTC\b"),
+    "a work session": re.compile(r"\bsessions?\b", re.IGNORECASE),
+    "an issue number of the tracker": re.compile(r"\bissues? \d+\b", re.IGNORECASE),
+    "a run-ledger name": re.compile(
+        r"(?<![\w./-])(?:[pmxvrkoc][1-9](?:t\d*|s\d+t?)|p[2-5]|m[1-6]|x[1-5]|v[1-4]|k[1-3]|o[1-3]|c[12]|w1)"
+        r"(?:\s*[–-]\s*[pmxvrkoc][1-9])?(?![\w.-]*\w)"),
+    "a commit hash": re.compile(r"\b(?=[0-9a-f]*[0-9])(?=[0-9a-f]*[a-f])[0-9a-f]{7,40}\b"),
+    "a file outside the repository": re.compile(
+        r"DESIGN\.md|\.\./shared\b|(?<![\w.~])/(?:work|home|root|opt|mnt|srv|Users|shared)/"),
+}
+
+
+def history_findings(text: str) -> list[tuple[int, str, str]]:
+    """(line number, what was found, the matched text) for every forbidden thing in `text`."""
+    found = []
+    for number, line in enumerate(text.splitlines(), 1):
+        for reason, pattern in FORBIDDEN.items():
+            found.extend((number, reason, match.group(0)) for match in pattern.finditer(line))
+    return found
+
+
+@pytest.mark.parametrize("planted", [
+    "A fresh clone on 2026-12-23 printed 0.967.",
+    "Measured at 08:33 UTC on a quiet machine.",
+    "In the eighth session the ratio was 6.7x.",
+    "The sweep of issue 10 took 52 minutes.",
+    "Runs m1-m6 did not stop the loops; v1t was shipped.",
+    "x1-x5 raised the maze success.",
+    "the tree of 1affa30 rendered 44 frames/s",
+    "See DESIGN.md for the conventions.",
+    "Read /work/shared/paper/b-per-dqn.txt first.",
+])
+def test_the_check_finds_a_planted_line(planted: str) -> None:
+    assert history_findings(planted)
+
+
+@pytest.mark.parametrize("clean", [
+    "agv train --algo bper --map paper-10 --episodes 500 --seed 0 --out runs/p10",
+    "protobuf descriptors, foxglove.sdk.v1, ~/.ray/auth_token, Eq. 13, 0.995 ± 0.008, 1.5× the optimum",
+    "layouts drawn from numpy.random.default_rng([20261115, family, size, i])",
+])
+def test_the_check_passes_ordinary_text(clean: str) -> None:
+    assert not history_findings(clean)
+
+
+@pytest.fixture(scope="module")
+def built_site(tmp_path_factory: pytest.TempPathFactory) -> tuple[subprocess.CompletedProcess, Path]:
+    site = tmp_path_factory.mktemp("site")
+    env = {**os.environ, "NO_MKDOCS_2_WARNING": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    done = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(site)],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    return done, site
+
+
+@pytest.mark.slow
+def test_the_site_builds_strict_with_no_warning(built_site) -> None:
+    done, site = built_site
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "WARNING" not in done.stderr, done.stderr
+    assert (site / "index.html").is_file() and (site / "reference" / "cli" / "index.html").is_file()
+
+
+@pytest.mark.slow
+def test_the_api_reference_holds_no_history_either(built_site) -> None:
+    """The API pages are the docstrings, rendered: they face users like any other page."""
+    done, site = built_site
+    assert done.returncode == 0, done.stderr
+    problems = []
+    for page in sorted((site / "reference" / "api").rglob("*.html")):
+        markup = re.sub(r"(?s)<(script|style)\b.*?</\1>", " ", page.read_text())
+        text = html.unescape(re.sub(r"<[^>]+>", " ", markup))
+        problems += [f"{page.relative_to(site)}: {reason}: {found!r}" for _, reason, found in history_findings(text)]
+    assert not problems, "\n".join(problems)
