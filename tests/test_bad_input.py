@@ -98,7 +98,7 @@ CASES = {
     "map mjcf: --out over the map": (["map", "mjcf", "WS/map.txt", "--out", "WS/map.txt"], "--out"),
     "map mjcf: --out under a file": (["map", "mjcf", "paper-10", "--out", "WS/afile/w.xml"], "is a file"),
     "map generate: size": (["map", "generate", "--size", "3"], "ROWSxCOLS"),
-    "map generate: huge size": (["map", "generate", "--size", "500x5"], "outside the supported"),
+    "map generate: huge size": (["map", "generate", "--size", "2000x5"], "outside the supported"),
     "map generate: density word": (["map", "generate", "--density", "high"], "--density: invalid number"),
     "map generate: density > 1": (["map", "generate", "--density", "1.5"], "--density: must be between 0 and 1"),
     "map generate: aisle 0": (["map", "generate", "--kind", "warehouse", "--aisle", "0"], "--aisle: must be at"),

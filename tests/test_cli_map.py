@@ -32,7 +32,7 @@ def test_generate_show_check(tmp_path, capsys) -> None:
         (["map", "check", "MISSING"], "no such map file"),
         (["map", "show", "nowhere-map"], "not a shipped map"),
         (["map", "generate", "--size", "3"], "ROWSxCOLS"),
-        (["map", "generate", "--size", "500x5"], "outside the supported"),
+        (["map", "generate", "--size", "2000x5"], "outside the supported"),
         (["map", "generate", "--density", "high"], "invalid number"),
         (["map", "generate", "--density", "0.95"], "density"),
         (["map", "generate", "--kind", "hexagons"], "invalid choice"),
@@ -59,3 +59,21 @@ def test_console_script_runs() -> None:
     done = subprocess.run([sys.executable, "-m", "agv_mujoco", "map", "show", "paper-10"], capture_output=True,
                           text=True, check=False)
     assert done.returncode == 0 and "optimal length 18" in done.stdout
+
+
+def test_import_and_export_convert_between_formats_without_touching_the_input(tmp_path, capsys) -> None:
+    code, text, _ = run(capsys, "map", "export", "warehouse-10-20-10-2-1", "--out", str(tmp_path / "w.map"))
+    assert code == 0 and "5699 free cells" in text
+    assert (tmp_path / "w.map").read_text().startswith("type octile\nheight 63\nwidth 161\nmap\n")
+    code, text, _ = run(capsys, "map", "import", str(tmp_path / "w.map"), "--out", str(tmp_path / "w.txt"))
+    assert code == 0 and Layout.load(tmp_path / "w.txt").shape == (63, 161)
+    code, _, _ = run(capsys, "map", "export", "wfi_warehouse", "--format", "pogema", "--out", str(tmp_path / "f.x"))
+    assert code == 0 and (tmp_path / "f.x").read_text().count("\n") == 33
+    before = (tmp_path / "w.map").read_bytes()
+    for argv, needle in ((["import", str(tmp_path / "w.map"), "--out", str(tmp_path / "w.map")], "also the FILE"),
+                         (["export", "paper-10", "--out", str(tmp_path / "p.png")], "no map format reads"),
+                         (["import", str(tmp_path / "w.txt"), "--format", "movingai", "--out",
+                           str(tmp_path / "z.txt")], "type octile")):
+        code, _, err = run(capsys, "map", *argv)
+        assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+    assert (tmp_path / "w.map").read_bytes() == before

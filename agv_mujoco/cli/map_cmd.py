@@ -60,11 +60,36 @@ def register(sub: argparse._SubParsersAction) -> None:
     show.add_argument("--png", type=Path, metavar="FILE.png", help="also write a top-down picture")
     show.set_defaults(func=show_map)
 
-    check = maps.add_parser("check", help="exit 0 when the map is valid, 2 with the problem otherwise",
+    check = maps.add_parser("check", help="exit 0 when the map file (any format: .txt, .map, .pogema) is valid, 2 "
+                            "with the problem otherwise",
                             epilog=examples("agv map check my-map.txt",
                                             "for f in maps/*.txt; do agv map check $f; done"))
     check.add_argument("map", help="map file")
     check.set_defaults(func=check_map)
+
+    from agv_mujoco.maps.formats import FORMATS
+
+    formats = tuple(FORMATS)
+    imp = maps.add_parser("import", help="read a map file of another format (MovingAI .map, POGEMA string, ...) "
+                          "into this project's text format",
+                          epilog=examples("agv map import warehouse-10-20-10-2-1.map --out wh.txt",
+                                          "agv map import wfi.txt --format pogema --out wfi-map.txt"))
+    imp.add_argument("source", type=Path, metavar="FILE", help="map file to read")
+    imp.add_argument("--format", choices=formats, help="the source's format (default: chosen by its suffix)")
+    imp.add_argument("--out", type=Path, required=True, metavar="FILE",
+                     help="map file to write, in the format its suffix selects (.txt: this project's)")
+    imp.set_defaults(func=import_map)
+
+    exp = maps.add_parser("export", help="write any map (a shipped or benchmark name, a file, a generator spec) in "
+                          "another format",
+                          epilog=examples("agv map export warehouse-20x30 --format movingai --out wh.map",
+                                          "agv map export wfi_warehouse --format pogema --out wfi.pogema",
+                                          "agv map export warehouse-20-40-10-2-2 --out big.map"))
+    exp.add_argument("map", help="map spec: shipped or benchmark map name, map file, or generator spec (--seed)")
+    exp.add_argument("--format", choices=formats, help="format to write (default: chosen by --out's suffix)")
+    exp.add_argument("--out", type=Path, required=True, metavar="FILE", help="map file to write")
+    add_seed_argument(exp, "the layout a generator spec draws")
+    exp.set_defaults(func=export_map)
 
     mjcf = maps.add_parser("mjcf", help="export the map as a standalone MuJoCo world (MJCF and its mesh files)",
                            epilog=examples("agv map mjcf paper-10 --out world/paper10.xml",
@@ -117,8 +142,10 @@ def show_map(args: argparse.Namespace) -> int:
 
 
 def _loaded(path: str) -> Layout:
+    from agv_mujoco.maps.formats import read_map
+
     try:
-        return Layout.load(path)
+        return read_map(path)
     except (LayoutError, OSError) as exc:
         raise CLIError(f"MAP {path}: {error_text(exc)}") from None
 
@@ -127,6 +154,45 @@ def _loaded(path: str) -> Layout:
 def check_map(args: argparse.Namespace) -> int:
     layout = _loaded(args.map)
     print(f"{args.map}: valid {layout.rows}x{layout.cols} map")
+    return 0
+
+
+def _writer_format(out: Path, name: str | None) -> str:
+    from agv_mujoco.maps.formats import format_of
+
+    try:
+        return format_of(out, name).name
+    except LayoutError as exc:
+        raise CLIError(f"--out {out}: {error_text(exc)} (or name one with --format)") from None
+
+
+@user_errors
+def import_map(args: argparse.Namespace) -> int:
+    from agv_mujoco.maps.formats import read_map, write_map
+
+    check_paths(inputs={"FILE": args.source}, outputs={"--out": args.out})
+    target = _writer_format(args.out, None)
+    try:
+        layout = read_map(args.source, format_name=args.format)
+    except LayoutError as exc:
+        raise CLIError(f"FILE {args.source}: {error_text(exc)}") from None
+    write_map(layout, args.out, target)
+    print(f"wrote {args.out} ({target}): {layout.rows}x{layout.cols}, {int((~layout.obstacles).sum())} free cells, "
+          f"start {layout.start}, goal {layout.goal}")
+    return 0
+
+
+@user_errors
+def export_map(args: argparse.Namespace) -> int:
+    from agv_mujoco.maps.formats import write_map
+
+    check_paths(inputs={"MAP": map_file(args.map)}, outputs={"--out": args.out})
+    target = _writer_format(args.out, args.format)
+    import numpy as np
+
+    layout = load_map(args.map, "MAP").sample(np.random.default_rng(args.seed))
+    write_map(layout, args.out, target)
+    print(f"wrote {args.out} ({target}): {layout.rows}x{layout.cols}, {int((~layout.obstacles).sum())} free cells")
     return 0
 
 

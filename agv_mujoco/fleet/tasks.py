@@ -21,7 +21,7 @@ from typing import Literal
 import numpy as np
 
 from agv_mujoco.maps.layout import Layout
-from agv_mujoco.maps.planning import UNREACHABLE, distance_field
+from agv_mujoco.maps.planning import largest_free_region
 
 TaskKind = Literal["shelves", "uniform"]
 TASK_KINDS = ("shelves", "uniform")
@@ -29,15 +29,7 @@ TASK_KINDS = ("shelves", "uniform")
 
 def connected_free_cells(layout: Layout) -> np.ndarray:
     """Flat indices of the largest 4-connected region of free cells."""
-    unassigned = ~layout.obstacles.copy()
-    best = np.zeros(0, dtype=np.int64)
-    while unassigned.any() and unassigned.sum() > len(best):
-        seed_cell = tuple(int(v) for v in np.argwhere(unassigned)[0])
-        region = distance_field(layout.obstacles, seed_cell) != UNREACHABLE
-        unassigned &= ~region
-        if region.sum() > len(best):
-            best = np.flatnonzero(region)
-    return best
+    return largest_free_region(layout.obstacles)
 
 
 def shelf_faces_and_docks(layout: Layout, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -27,9 +27,10 @@ FREE = 0
 GOAL = 1
 
 MIN_SIDE = 2
-MAX_SIDE = 200
-"""Map sides outside [MIN_SIDE, MAX_SIDE] cells are rejected: smaller maps have no room for a task, larger ones would
-need episode caps and physics worlds far beyond what this project is sized for."""
+MAX_SIDE = 1024
+"""Map sides outside [MIN_SIDE, MAX_SIDE] cells are rejected: smaller maps have no room for a task.  The field's
+benchmark maps reach 340 columns (MovingAI's ``warehouse-20-40-10-2-2``) and the League of Robot Runners' up to 500;
+1024 holds them all.  Grid fleets run on maps that large; a MuJoCo world of one is possible but slow to build."""
 
 ACTION_NAMES = ("up", "down", "left", "right")
 """The four moves of the MDP in action order (0..3), the order of `agv_mujoco.maps.planning.ACTION_DELTAS`."""
@@ -210,18 +211,21 @@ class Layout:
     @classmethod
     def load(cls, path: str | Path, cell_size: float | None = None) -> Layout:
         path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise LayoutError(f"no such map file: {path}") from None
-        except IsADirectoryError:
-            raise LayoutError(f"{path} is a directory, not a map file") from None
-        except UnicodeDecodeError:
-            raise LayoutError(f"{path} is not a text map file") from None
-        except OSError as exc:
-            raise LayoutError(f"cannot read {path}: {exc.strerror}") from None
-        return cls.from_text(text, cell_size, name=path.stem)
+        return cls.from_text(read_map_text(path), cell_size, name=path.stem)
 
+
+def read_map_text(path: Path) -> str:
+    """The text of a map file; a LayoutError that names the file when it is missing, a folder or not text."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise LayoutError(f"no such map file: {path}") from None
+    except IsADirectoryError:
+        raise LayoutError(f"{path} is a directory, not a map file") from None
+    except UnicodeDecodeError:
+        raise LayoutError(f"{path} is not a text map file") from None
+    except OSError as exc:
+        raise LayoutError(f"cannot read {path}: {exc.strerror}") from None
 
 
 def _header_cell_size(line: str) -> float:

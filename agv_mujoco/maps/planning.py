@@ -63,6 +63,19 @@ def distance_field(obstacles: np.ndarray, source: Cell) -> np.ndarray:
     return dist
 
 
+def largest_free_region(obstacles: np.ndarray) -> np.ndarray:
+    """Flat indices (row-major, ascending) of the largest 4-connected region of free cells; empty if none."""
+    unassigned = ~np.asarray(obstacles, dtype=bool)
+    best = np.zeros(0, dtype=np.int64)
+    while unassigned.any() and unassigned.sum() > len(best):
+        seed_cell = tuple(int(v) for v in np.argwhere(unassigned)[0])
+        region = distance_field(obstacles, seed_cell) != UNREACHABLE
+        unassigned &= ~region
+        if region.sum() > len(best):
+            best = np.flatnonzero(region)
+    return best
+
+
 def reachable(obstacles: np.ndarray, start: Cell, goal: Cell) -> bool:
     return bool(distance_field(obstacles, start)[goal] != UNREACHABLE)
 

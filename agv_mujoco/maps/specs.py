@@ -3,7 +3,10 @@
 A *map spec* is the one string every command and the env accept for "which map(s)":
 
 - a shipped name: ``paper-10``, ``paper-30``, ``warehouse-20x30`` (see `shipped_maps()`);
-- a map file (``m.txt``) or a directory of ``*.txt`` map files (one drawn per episode);
+- a public benchmark map rebuilt by its generator: MovingAI's ``warehouse-10-20-10-2-1`` (any
+  ``warehouse-B-R-L-D-C``) and POGEMA's ``wfi_warehouse`` (`agv_mujoco.maps.benchmark_maps`);
+- a map file in any registered format (``m.txt``, MovingAI's ``m.map``, a POGEMA string ``m.pogema``;
+  `agv_mujoco.maps.formats`) or a directory of map files (one drawn per episode);
 - a generator spec, a new layout per episode (the paper's "random obstacle configuration"):
   ``random:10x10``, ``random:30x30:0.25`` (density), ``warehouse:20x30`` or ``warehouse:20x30:2x5:1:2``
   (block rows x cols, aisle width, dock rows), ``utrap:20x20`` (a U-shaped trap around the start),
@@ -27,6 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
+from agv_mujoco.maps.benchmark_maps import benchmark_layout
 from agv_mujoco.maps.formats import map_suffixes, read_map
 from agv_mujoco.maps.generators import (
     TRAP_SHARES,
@@ -195,6 +199,9 @@ def _resolve(spec: str) -> LayoutSource:
     if spec in shipped_maps():
         return LayoutSource(spec, layouts=(load_named(spec),))
     path = Path(spec)
+    benchmark = None if path.exists() else benchmark_layout(spec)
+    if benchmark is not None:
+        return LayoutSource(spec, layouts=(benchmark,))
     if path.is_dir():
         files = sorted(f for f in path.iterdir() if f.suffix.lower() in map_suffixes())
         if not files:
@@ -203,8 +210,8 @@ def _resolve(spec: str) -> LayoutSource:
     if path.exists():
         return LayoutSource(spec, layouts=(read_map(path),))
     raise LayoutError(
-        f"{spec!r} is not a shipped map ({', '.join(sorted(shipped_maps()))}), a file, a directory "
-        "or a generator spec like random:10x10"
+        f"{spec!r} is not a shipped map ({', '.join(sorted(shipped_maps()))}), a benchmark map "
+        "(warehouse-10-20-10-2-1, wfi_warehouse), a file, a directory or a generator spec like random:10x10"
     )
 
 

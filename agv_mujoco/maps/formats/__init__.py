@@ -3,7 +3,12 @@
 The project's own text format (``.txt``) is one entry; other formats (the field's benchmark maps, ROS 2 map
 servers' files) register themselves here with `register_format`, so a map spec, a map folder and ``agv map``
 accept every registered format without knowing them.  A format that holds no start and goal of its own gives its
-layouts a documented default pair; the tasks then come from ``--task random`` or a task file.
+layouts the default pair of `default_task`; the tasks then come from ``--task random``, a fleet's task generator or a
+task file.
+
+Formats: ``text`` (``.txt``, this project's), ``movingai`` (``.map``, `agv_mujoco.maps.formats.movingai`, which also
+reads and writes ``.scen`` task files) and ``pogema`` (``.pogema``, a POGEMA map string in a file,
+`agv_mujoco.maps.formats.pogema`).
 """
 
 from __future__ import annotations
@@ -12,7 +17,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from agv_mujoco.maps.layout import Layout, LayoutError
+import numpy as np
+
+from agv_mujoco.maps.layout import Cell, Layout, LayoutError
+from agv_mujoco.maps.planning import largest_free_region
 
 
 @dataclass(frozen=True)
@@ -71,5 +79,20 @@ def write_map(layout: Layout, path: str | Path, format_name: str | None = None) 
     format_of(path, format_name).write(layout, path)
 
 
+def default_task(obstacles: np.ndarray) -> tuple[Cell, Cell]:
+    """The start and goal a map without its own gets: the first and the last free cell in reading order (row by
+    row, left to right) of the largest connected free region, so the pair is reachable and the same for every
+    reader; a LayoutError when that region has fewer than two cells."""
+    region = largest_free_region(obstacles)
+    if len(region) < 2:
+        raise LayoutError("the map has no two connected free cells for a start and a goal")
+    cols = np.asarray(obstacles).shape[1]
+    first, last = divmod(int(region[0]), cols), divmod(int(region[-1]), cols)
+    return first, last
+
+
 register_format(MapFormat("text", (".txt",), read=lambda path, cell_size: Layout.load(path, cell_size),
                           write=lambda layout, path: layout.save(path)))
+
+# The field's formats register themselves on import (after everything above exists, since they use it).
+from agv_mujoco.maps.formats import movingai, pogema  # noqa: E402, F401
