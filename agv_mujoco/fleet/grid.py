@@ -17,7 +17,7 @@ from agv_mujoco.fleet.conflicts import Resolution, resolve_moves
 from agv_mujoco.fleet.distances import DistanceTable
 from agv_mujoco.fleet.metrics import FleetMetrics
 from agv_mujoco.fleet.rewards import fleet_rewards
-from agv_mujoco.fleet.tasks import TaskKind, TaskStreams
+from agv_mujoco.fleet.tasks import GoalSequences, TaskKind, TaskStreams, check_given_tasks
 from agv_mujoco.maps.layout import Layout
 
 DEFAULT_STEP_SECONDS = 1.43
@@ -40,14 +40,15 @@ class FleetGrid:
     Args:
         layout: the map (its own start and goal are ignored; the task streams place the AGVs).
         n: number of AGVs.
-        tasks: "shelves" or "uniform" (`agv_mujoco.fleet.tasks`).
-        seed: seeds the starts and every AGV's goals.
+        tasks: "shelves" or "uniform" (`agv_mujoco.fleet.tasks`), or the given tasks of a benchmark or a task file
+            (`GoalSequences`, which place the AGVs and give their goals; `n` must match).
+        seed: seeds the starts and every AGV's goals (not used by given tasks).
         allow_rotations: let closed rotations through (off: a physical fleet cannot execute them).
         deadlock_window: steps without progress that count as a deadlock (default rows + cols).
         mdp_config: the per-AGV MDP's reward settings.
     """
 
-    def __init__(self, layout: Layout, n: int, tasks: TaskKind = "shelves", seed: int = 0,
+    def __init__(self, layout: Layout, n: int, tasks: TaskKind | GoalSequences = "shelves", seed: int = 0,
                  allow_rotations: bool = False, deadlock_window: int | None = None,
                  mdp_config: mdp.MDPConfig | None = None) -> None:
         self.layout = layout
@@ -55,7 +56,13 @@ class FleetGrid:
         self.free = (~layout.obstacles).ravel()
         self.allow_rotations = allow_rotations
         self.config = mdp_config or mdp.MDPConfig()
-        self.streams = TaskStreams(layout, n, tasks, seed)
+        if isinstance(tasks, GoalSequences):
+            if tasks.n != n:
+                raise ValueError(f"the given tasks are for {tasks.n} AGVs, not {n}")
+            check_given_tasks(layout, tasks)
+            self.streams: TaskStreams | GoalSequences = tasks
+        else:
+            self.streams = TaskStreams(layout, n, tasks, seed)
         self.n = n
         self.distances = DistanceTable(layout)
         self.window = deadlock_window if deadlock_window is not None else self.rows + self.cols

@@ -14,7 +14,7 @@ import numpy as np
 
 from agv_mujoco.fleet.grid import DEFAULT_STEP_SECONDS, FleetGrid
 from agv_mujoco.fleet.planners import Planner
-from agv_mujoco.fleet.tasks import TaskKind
+from agv_mujoco.fleet.tasks import GoalSequences, TaskKind
 from agv_mujoco.maps.layout import Layout
 
 
@@ -29,13 +29,15 @@ class FleetRun:
     fleet: FleetGrid | None = field(default=None, repr=False)
 
 
-def run_grid(layout: Layout, n: int, planner: Planner, steps: int, seed: int = 0, tasks: TaskKind = "shelves",
-             keep_log: bool = False, step_seconds: float = DEFAULT_STEP_SECONDS,
-             deadlock_window: int | None = None) -> FleetRun:
-    """Run `planner` on a fresh fleet of `n` AGVs for `steps` steps."""
+def run_grid(layout: Layout, n: int, planner: Planner, steps: int, seed: int = 0,
+             tasks: TaskKind | GoalSequences = "shelves", keep_log: bool = False,
+             step_seconds: float = DEFAULT_STEP_SECONDS, deadlock_window: int | None = None,
+             allow_rotations: bool = False) -> FleetRun:
+    """Run `planner` on a fresh fleet of `n` AGVs for `steps` steps (`allow_rotations`: POGEMA's rule, closed
+    rotations executed; planners read it from the fleet and may then plan them)."""
     if steps < 1:
         raise ValueError(f"a run needs at least one step, got {steps}")
-    fleet = FleetGrid(layout, n, tasks, seed, deadlock_window=deadlock_window)
+    fleet = FleetGrid(layout, n, tasks, seed, allow_rotations=allow_rotations, deadlock_window=deadlock_window)
     planner.reset(fleet, seed)
     cells = [fleet.cells.copy()] if keep_log else None
     goals = [] if keep_log else None

@@ -85,3 +85,51 @@ class TaskStreams:
         """AGV `agv` reached its goal: draw its next one and return it."""
         self.goals[agv] = self._draw(agv, int(self.goals[agv]))
         return int(self.goals[agv])
+
+
+class GoalSequences:
+    """Tasks given, not drawn: where each AGV starts and the list of goals it is sent to in turn, as a benchmark
+    hands them out (POGEMA's seeded goal generator, the League of Robot Runners' task list) or a task file holds
+    them (`agv_mujoco.fleet.task_files`).  Cells are flat indices.  A list that runs out starts again from its first
+    goal (POGEMA does the same with given sequences, the League cycles through its task list); the benchmark suites
+    give every AGV more goals than it can reach in the run.  Unlike the drawn streams, a goal may be the cell the
+    AGV stands on (both benchmarks allow it): the AGV then arrives by waiting one step.
+
+    The same attributes as `TaskStreams` (``starts``, ``goals``, ``legs``, ``advance``, ``kind``), so a fleet runs
+    either.
+    """
+
+    kind = "given"
+
+    def __init__(self, starts: np.ndarray, sequences: list[list[int]], source: str = "given") -> None:
+        starts = np.asarray(starts, dtype=np.int64)
+        if len(starts) != len(sequences) or len(starts) < 1:
+            raise ValueError(f"{len(starts)} starts for {len(sequences)} goal lists: one list per AGV")
+        if len(set(starts.tolist())) != len(starts):
+            raise ValueError("two AGVs share a start cell")
+        if any(len(goals) == 0 for goals in sequences):
+            raise ValueError("every AGV needs at least one goal")
+        self.n = len(starts)
+        self.starts = starts
+        self.sequences = [list(map(int, goals)) for goals in sequences]
+        self.source = source
+        self.legs = np.ones(self.n, dtype=np.int64)
+        self.goals = np.array([goals[0] for goals in self.sequences], dtype=np.int64)
+
+    def advance(self, agv: int) -> int:
+        goals = self.sequences[agv]
+        self.goals[agv] = goals[int(self.legs[agv]) % len(goals)]
+        self.legs[agv] += 1
+        return int(self.goals[agv])
+
+
+def check_given_tasks(layout: Layout, tasks: GoalSequences) -> None:
+    """Refuse tasks that do not fit `layout`: a start or goal off the map, on an obstacle or cut off from the starts'
+    region (ValueError naming the AGV and the cell)."""
+    size = layout.rows * layout.cols
+    region = set(connected_free_cells(layout).tolist())
+    for agv, (start, goals) in enumerate(zip(tasks.starts.tolist(), tasks.sequences, strict=True)):
+        for label, cell in (("start", start), *(("goal", g) for g in goals)):
+            if not 0 <= cell < size or cell not in region:
+                where = divmod(cell, layout.cols) if 0 <= cell < size else cell
+                raise ValueError(f"AGV {agv}'s {label} {where} is not a free cell of the map's connected region")
