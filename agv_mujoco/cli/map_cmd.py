@@ -73,22 +73,26 @@ def register(sub: argparse._SubParsersAction) -> None:
     imp = maps.add_parser("import", help="read a map file of another format (MovingAI .map, POGEMA string, ...) "
                           "into this project's text format",
                           epilog=examples("agv map import warehouse-10-20-10-2-1.map --out wh.txt",
-                                          "agv map import wfi.txt --format pogema --out wfi-map.txt"))
+                                          "agv map import wfi.txt --format pogema --out wfi-map.txt",
+                                          "agv map import slam/map.yaml --cell-size 1.0 --out site.txt"))
     imp.add_argument("source", type=Path, metavar="FILE", help="map file to read")
     imp.add_argument("--format", choices=formats, help="the source's format (default: chosen by its suffix)")
     imp.add_argument("--out", type=Path, required=True, metavar="FILE",
                      help="map file to write, in the format its suffix selects (.txt: this project's)")
+    add_cell_size_argument(imp)
     imp.set_defaults(func=import_map)
 
     exp = maps.add_parser("export", help="write any map (a shipped or benchmark name, a file, a generator spec) in "
                           "another format",
                           epilog=examples("agv map export warehouse-20x30 --format movingai --out wh.map",
                                           "agv map export wfi_warehouse --format pogema --out wfi.pogema",
-                                          "agv map export warehouse-20-40-10-2-2 --out big.map"))
+                                          "agv map export warehouse-20x30 --format nav2 --out wh.yaml"))
     exp.add_argument("map", help="map spec: shipped or benchmark map name, map file, or generator spec (--seed)")
     exp.add_argument("--format", choices=formats, help="format to write (default: chosen by --out's suffix)")
-    exp.add_argument("--out", type=Path, required=True, metavar="FILE", help="map file to write")
+    exp.add_argument("--out", type=Path, required=True, metavar="FILE",
+                     help="map file to write (nav2: the .yaml, its image beside it with the same name and .pgm)")
     add_seed_argument(exp, "the layout a generator spec draws")
+    add_cell_size_argument(exp)
     exp.set_defaults(func=export_map)
 
     mjcf = maps.add_parser("mjcf", help="export the map as a standalone MuJoCo world (MJCF and its mesh files)",
@@ -166,14 +170,22 @@ def _writer_format(out: Path, name: str | None) -> str:
         raise CLIError(f"--out {out}: {error_text(exc)} (or name one with --format)") from None
 
 
+def _outputs(out: Path, name: str | None) -> dict[str, Path]:
+    """The files a map write creates, by flag: a Nav2 map also writes its image beside the YAML."""
+    files = {"--out": out}
+    if _writer_format(out, name) == "nav2":
+        files["--out's image"] = out.with_suffix(".pgm")
+    return files
+
+
 @user_errors
 def import_map(args: argparse.Namespace) -> int:
     from agv_mujoco.maps.formats import read_map, write_map
 
-    check_paths(inputs={"FILE": args.source}, outputs={"--out": args.out})
+    check_paths(inputs={"FILE": args.source}, outputs=_outputs(args.out, None))
     target = _writer_format(args.out, None)
     try:
-        layout = read_map(args.source, format_name=args.format)
+        layout = read_map(args.source, args.cell_size, args.format)
     except LayoutError as exc:
         raise CLIError(f"FILE {args.source}: {error_text(exc)}") from None
     write_map(layout, args.out, target)
@@ -186,7 +198,8 @@ def import_map(args: argparse.Namespace) -> int:
 def export_map(args: argparse.Namespace) -> int:
     from agv_mujoco.maps.formats import write_map
 
-    check_paths(inputs={"MAP": map_file(args.map)}, outputs={"--out": args.out})
+    args.map = sized_map(args, physical=False)
+    check_paths(inputs={"MAP": map_file(args.map)}, outputs=_outputs(args.out, args.format))
     target = _writer_format(args.out, args.format)
     import numpy as np
 

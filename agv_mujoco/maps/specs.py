@@ -5,8 +5,8 @@ A *map spec* is the one string every command and the env accept for "which map(s
 - a shipped name: ``paper-10``, ``paper-30``, ``warehouse-20x30`` (see `shipped_maps()`);
 - a public benchmark map rebuilt by its generator: MovingAI's ``warehouse-10-20-10-2-1`` (any
   ``warehouse-B-R-L-D-C``) and POGEMA's ``wfi_warehouse`` (`agv_mujoco.maps.benchmark_maps`);
-- a map file in any registered format (``m.txt``, MovingAI's ``m.map``, a POGEMA string ``m.pogema``;
-  `agv_mujoco.maps.formats`) or a directory of map files (one drawn per episode);
+- a map file in any registered format (``m.txt``, MovingAI's ``m.map``, a POGEMA string ``m.pogema``, a Nav2
+  ``map.yaml``; `agv_mujoco.maps.formats`) or a directory of map files (one drawn per episode);
 - a generator spec, a new layout per episode (the paper's "random obstacle configuration"):
   ``random:10x10``, ``random:30x30:0.25`` (density), ``warehouse:20x30`` or ``warehouse:20x30:2x5:1:2``
   (block rows x cols, aisle width, dock rows), ``utrap:20x20`` (a U-shaped trap around the start),
@@ -17,7 +17,8 @@ A *map spec* is the one string every command and the env accept for "which map(s
 
 Any of them may end in ``@METRES`` for the side of a cell in metres (``paper-10@1.5``, ``warehouse:20x30@2``): what
 ``--cell-size`` adds, so the cell size travels with the spec into run configs and reports and a run reproduces. It
-overrides a map file's ``cell_size:`` header; without either a cell is 1 m.
+overrides a map file's ``cell_size:`` header; without either a cell is 1 m (a Nav2 map's cell is its resolution, and
+a larger ``@METRES`` merges its pixels into cells: `agv_mujoco.maps.formats.nav2`).
 
 A `LayoutSource` turns a spec into layouts: `sample(rng)` gives the next episode's layout.
 """
@@ -187,13 +188,15 @@ def resolve(spec: str | Layout | LayoutSource) -> LayoutSource:
     base, cell_size = split_cell_size(spec)
     if cell_size is None:
         return _resolve(spec)
-    source = _resolve(base)
+    source = _resolve(base, cell_size)
     if source.fixed:
         return LayoutSource(spec, layouts=tuple(layout.with_cell_size(cell_size) for layout in source.layouts))
     return LayoutSource(spec, generator=source.generator, args=source.args, cell_size=cell_size)
 
 
-def _resolve(spec: str) -> LayoutSource:
+def _resolve(spec: str, cell_size: float | None = None) -> LayoutSource:
+    """`cell_size` goes to the map files' readers: a format whose pixels are finer than a cell (Nav2) merges them
+    into cells of that size rather than relabelling them."""
     if spec.split(":")[0] in GENERATORS and ":" in spec:
         return _generator_source(spec)
     if spec in shipped_maps():
@@ -206,19 +209,19 @@ def _resolve(spec: str) -> LayoutSource:
         files = sorted(f for f in path.iterdir() if f.suffix.lower() in map_suffixes())
         if not files:
             raise LayoutError(f"directory {path} holds no map files ({', '.join('*' + s for s in map_suffixes())})")
-        return LayoutSource(spec, layouts=tuple(_read_in_folder(f) for f in files))
+        return LayoutSource(spec, layouts=tuple(_read_in_folder(f, cell_size) for f in files))
     if path.exists():
-        return LayoutSource(spec, layouts=(read_map(path),))
+        return LayoutSource(spec, layouts=(read_map(path, cell_size),))
     raise LayoutError(
         f"{spec!r} is not a shipped map ({', '.join(sorted(shipped_maps()))}), a benchmark map "
         "(warehouse-10-20-10-2-1, wfi_warehouse), a file, a directory or a generator spec like random:10x10"
     )
 
 
-def _read_in_folder(path: Path) -> Layout:
+def _read_in_folder(path: Path, cell_size: float | None) -> Layout:
     """A map of a folder, its file named in the error when it is refused (the folder alone does not say which)."""
     try:
-        return read_map(path)
+        return read_map(path, cell_size)
     except LayoutError as exc:
         if str(path) in str(exc):
             raise

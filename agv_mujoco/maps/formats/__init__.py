@@ -7,8 +7,9 @@ layouts the default pair of `default_task`; the tasks then come from ``--task ra
 task file.
 
 Formats: ``text`` (``.txt``, this project's), ``movingai`` (``.map``, `agv_mujoco.maps.formats.movingai`, which also
-reads and writes ``.scen`` task files) and ``pogema`` (``.pogema``, a POGEMA map string in a file,
-`agv_mujoco.maps.formats.pogema`).
+reads and writes ``.scen`` task files), ``pogema`` (``.pogema``, a POGEMA map string in a file,
+`agv_mujoco.maps.formats.pogema`) and ``nav2`` (``.yaml``, a Nav2 / ROS map server's ``map.yaml`` and its image,
+`agv_mujoco.maps.formats.nav2`).
 """
 
 from __future__ import annotations
@@ -95,4 +96,4 @@ register_format(MapFormat("text", (".txt",), read=lambda path, cell_size: Layout
                           write=lambda layout, path: layout.save(path)))
 
 # The field's formats register themselves on import (after everything above exists, since they use it).
-from agv_mujoco.maps.formats import movingai, pogema  # noqa: E402, F401
+from agv_mujoco.maps.formats import movingai, nav2, pogema  # noqa: E402, F401
