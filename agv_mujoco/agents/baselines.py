@@ -9,6 +9,8 @@
 - ``mapping``: A* on the cells the LiDAR has shown so far, unknown cells taken as free, replanned every step (what
   D* Lite computes incrementally); uses the observation's local window, the TRUE CELL and the map's bounds.
 - ``astar``: the shortest path on the FULL MAP: the optimum, which no sensor gives.
+- ``stop_wait``, ``replan``, ``reservations``: planners among moving obstacles (`agents.dynamic_baselines`), which
+  may wait a step.
 
 A baseline is told about each episode by `start_episode(env)`; what it reads from the env beyond the observation
 is listed in `uses`, so a table can name it (the project's rule: a heuristic that uses information the observation
@@ -41,6 +43,9 @@ BASELINE_USES = {
     "bug2": "the true cell (localisation)",
     "mapping": "the true cell (localisation) and the map's bounds",
     "astar": "the full map",
+    "stop_wait": "the true cell (localisation), the LiDAR scan and the map's bounds",
+    "replan": "the true cell (localisation), the LiDAR scan and the map's bounds",
+    "reservations": "the true cell (localisation), the LiDAR scan and the map's bounds",
 }
 """What each baseline knows beyond the observation, for every table that shows it."""
 
@@ -213,14 +218,17 @@ def m_line(start: Cell, goal: Cell) -> list[Cell]:
 BASELINES: dict[str, type[Baseline]] = {
     cls.name: cls for cls in (RandomBaseline, Bug2Baseline, MappingBaseline, AStarBaseline)
 }
-BASELINE_NAMES = ("random", "untrained", "bug2", "mapping", "astar")
+BASELINE_NAMES = ("random", "untrained", "bug2", "mapping", "astar", "stop_wait", "replan", "reservations")
 
 
 def make_baseline(name: str, mdp: MDPConfig | None = None) -> Baseline:
     """A baseline by name (not ``untrained``, which is a `Policy`: see `untrained_policy`)."""
-    if name not in BASELINES:
+    from agv_mujoco.agents.dynamic_baselines import DYNAMIC_BASELINES
+
+    known = BASELINES | DYNAMIC_BASELINES
+    if name not in known:
         raise ValueError(f"unknown baseline {name!r}; choose one of {', '.join(BASELINE_NAMES)}")
-    return BASELINES[name](mdp)
+    return known[name](mdp)
 
 
 def untrained_policy(mdp: MDPConfig, config: DQNConfig | None = None, seed: int = 0) -> Policy:

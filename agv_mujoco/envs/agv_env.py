@@ -13,12 +13,14 @@ import gymnasium as gym
 import numpy as np
 
 from agv_mujoco.envs import mdp
+from agv_mujoco.envs.memory import EpisodeMemory
 from agv_mujoco.maps.drawing import ascii_map, top_down
 from agv_mujoco.maps.generators import random_task
 from agv_mujoco.maps.layout import N_ACTIONS, Cell, Layout
 from agv_mujoco.maps.planning import UNREACHABLE, distance_field
 from agv_mujoco.maps.specs import LayoutSource, resolve
-from agv_mujoco.worlds import World, make_world
+from agv_mujoco.worlds import WAIT, World, make_world
+from agv_mujoco.worlds.dynamic.events import StepEvents
 
 TaskMode = Literal["fixed", "random"]
 TASK_MODES: tuple[str, ...] = ("fixed", "random")
@@ -48,6 +50,11 @@ class AGVEnv(gym.Env):
     episode's draw.  `info` carries the cell, the optimal length from the episode's start, the collisions so far and
     the path so far (a live list for the episode; copy it to keep a snapshot), plus the reward terms and, on the
     physical world, its own figures.
+
+    A map spec with moving obstacles (``+dynamic:...``, `agv_mujoco.maps.dynamic`) puts people and forklifts in both
+    worlds: the env then also takes action 4 (`WAIT`, stand still a step), adds Eq. 3's obstacle term r5
+    (`mdp.with_obstacle_penalty`), and its info carries ``dynamic`` (the episode's contacts, near misses, closest
+    approach and distance driven so far, `worlds.dynamic.events`).
     """
 
     metadata = {"render_modes": ["ansi", "rgb_array"], "render_fps": 4}
@@ -67,7 +74,8 @@ class AGVEnv(gym.Env):
             raise ValueError(f"task must be 'fixed' or 'random', got {task!r}")
         self.source = resolve(map)
         self.world_name = world
-        self.world: World = make_world(world, **(world_options or {}))
+        self.dynamic = self.source.dynamic
+        self.world: World = make_world(world, dynamic=self.dynamic, **(world_options or {}))
         self.config = mdp_config or mdp.MDPConfig()
         self.task = task
         self.render_mode = render_mode
@@ -82,7 +90,12 @@ class AGVEnv(gym.Env):
         self._optimal: int | None = None
         self._goal_distances: np.ndarray | None = None
         self._path: list[Cell] = []
-        self._memory = mdp.new_memory(self.layout.shape, self.config)
+        self._memory = self._new_memory()
+        self._events: StepEvents | None = None
+
+    def _new_memory(self) -> EpisodeMemory | None:
+        decay = self.dynamic.memory_decay if self.dynamic is not None else 1.0
+        return mdp.new_memory(self.layout.shape, self.config, decay)
 
     # -- episode ---------------------------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -105,13 +118,15 @@ class AGVEnv(gym.Env):
         self._steps = 0
         self._collisions = 0
         self._path = [self._cell]
-        self._memory = mdp.new_memory(layout.shape, self.config)
+        self._memory = self._new_memory()
+        self._events = StepEvents() if self.dynamic is not None else None
         return self._observe(), self._info()
 
     def step(self, action):
         action = int(action)
-        if not 0 <= action < N_ACTIONS:
-            raise ValueError(f"action must be 0..3 (up, down, left, right), got {action}")
+        if not (0 <= action < N_ACTIONS or (action == WAIT and self.dynamic is not None)):
+            waits = ", 4 wait" if self.dynamic is not None else ""
+            raise ValueError(f"action must be 0..3 (up, down, left, right{waits}), got {action}")
         previous = self._cell
         result = self.world.move(action)
         self._cell = result.cell
@@ -123,12 +138,19 @@ class AGVEnv(gym.Env):
         visited = self._memory.visit_value(result.cell) if self._memory is not None else 0.0
         terms = mdp.reward(previous, result.cell, self.layout.goal, result.blocked, self._steps, self.layout.shape,
                            self.config, self._goal_distances, visited)
+        details = result.details
+        if self._events is not None:
+            details = dict(details)
+            events = details.pop("dynamic")
+            self._events.add(events)
+            terms = mdp.with_obstacle_penalty(terms, events.agv_contacts, events.near_misses,
+                                              self.dynamic.contact_reward, self.dynamic.near_miss_reward, self.config)
         terminated = mdp.terminated(result.cell, self.layout.goal, result.blocked, self.config)
         truncated = mdp.truncated(self._steps, self.max_steps, terminated)
         info = self._info()
         info["blocked"] = result.blocked
         info["reward_terms"] = terms
-        info.update(result.details)
+        info.update(details)
         return self._observe(), terms.total, terminated, truncated, info
 
     def _observe(self) -> np.ndarray:
@@ -150,7 +172,7 @@ class AGVEnv(gym.Env):
             "collisions": self._collisions,
             "path": self._path,
             "success": self._cell == self.layout.goal,
-        }
+        } | ({} if self._events is None else {"dynamic": self._events.to_dict()})
 
     # -- views -----------------------------------------------------------------------------------------------------
     def render(self):

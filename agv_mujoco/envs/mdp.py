@@ -149,6 +149,24 @@ class RewardTerms:
         return asdict(self)
 
 
+@dataclass(frozen=True)
+class ObstacleRewardTerms(RewardTerms):
+    """`RewardTerms` with moving obstacles on: r5, the fifth term of the sum in Eq. 3 (docs/explanation/dynamic.md),
+    `DynamicConfig.contact_reward` per contact the AGV began by moving into an obstacle plus
+    `DynamicConfig.near_miss_reward` per near-miss zone it entered. Only a world with moving obstacles has it, so the
+    paper's reward, and every figure measured without them, is what it was."""
+
+    r5: float = 0.0
+
+
+def with_obstacle_penalty(terms: RewardTerms, agv_contacts: int, near_misses: int, contact_reward: float,
+                          near_miss_reward: float, config: MDPConfig) -> ObstacleRewardTerms:
+    """`terms` (one env's) with r5 added to the sum before rho scales it: R = rho (r1 + r2 + r3 + r4 + r5)."""
+    r5 = contact_reward * agv_contacts + near_miss_reward * near_misses
+    scaled = {"divide": r5 / terms.rho, "multiply": r5 * terms.rho, "none": r5}[config.rho]
+    return ObstacleRewardTerms(**{**asdict(terms), "total": terms.total + scaled}, r5=r5)
+
+
 def default_max_steps(rows: int, cols: int) -> int:
     """Episode cap: 300 on 10x10 and 1200 on 30x30 (Tables 1 and 3), linear in the area between and beyond.
 
@@ -249,10 +267,11 @@ def sensing_dim(config: MDPConfig) -> int:
             * config.local_size ** 2}[config.observation]
 
 
-def new_memory(shape: tuple[int, int], config: MDPConfig) -> EpisodeMemory | None:
-    """A fresh memory for an episode on a map of `shape` when `config` observes one (the "memory" kind), else None."""
+def new_memory(shape: tuple[int, int], config: MDPConfig, evidence_decay: float = 1.0) -> EpisodeMemory | None:
+    """A fresh memory for an episode on a map of `shape` when `config` observes one (the "memory" kind), else None;
+    `evidence_decay` < 1 (moving obstacles: `DynamicConfig.memory_decay`) lets its cells be free again."""
     return (EpisodeMemory(shape, config.local_size, config.lidar_range, config.memory_overview,
-                          config.visit_decay)
+                          config.visit_decay, evidence_decay)
             if config.remembers else None)
 
 

@@ -17,6 +17,12 @@ What it is built from, and nothing else:
   planner use, the one a warehouse AGV has;
 - the goal cell, which the AGV is sent to.
 
+With moving obstacles (`DynamicConfig.memory_decay` < 1) the evidence decays: before a scan is added, the hits
+and free passes of every cell it reads (a beam ended in it or passed through it) are multiplied by the decay, so
+the latest readings decide (at 0.5 a cell a person walked out of reads free again at the next scan that sees it),
+while a cell out of view keeps what was last seen there. Without moving obstacles the counts are plain integers,
+as before.
+
 It never reads the map: cells off the map are learnt as obstacles the way every wall is, from the beams that end
 in them.  Arrays are sized from the map's shape plus the scan's reach only so that no index check is needed.
 """
@@ -54,15 +60,18 @@ class EpisodeMemory:
     """
 
     def __init__(self, shape: tuple[int, int], size: int, max_range: float, overview: int = 0,
-                 visit_decay: float = DEFAULT_VISIT_DECAY) -> None:
+                 visit_decay: float = DEFAULT_VISIT_DECAY, evidence_decay: float = 1.0) -> None:
         self.size = size
+        self.evidence_decay = evidence_decay
+        """Factor on every cell's hits and free passes before a scan is added (1: plain counts; module doc)."""
         self.visit_decay = visit_decay
         """A cell stood on n times reads 1 - visit_decay ** n in the visit channel (`MDPConfig.visit_decay`)."""
         self.overview = overview
         self.margin = max(size * max(overview, 1) // 2, scan_reach(max_range))
         rows, cols = shape[0] + 2 * self.margin, shape[1] + 2 * self.margin
-        self.hits = np.zeros((rows, cols), dtype=np.int32)
-        self.frees = np.zeros((rows, cols), dtype=np.int32)
+        evidence = np.int32 if evidence_decay == 1.0 else np.float64
+        self.hits = np.zeros((rows, cols), dtype=evidence)
+        self.frees = np.zeros((rows, cols), dtype=evidence)
         self.visits = np.zeros((rows, cols), dtype=np.int32)
         self._last_step: int | None = None
 
@@ -77,6 +86,10 @@ class EpisodeMemory:
         footprint = local_window(origin, reading, angles, 2 * reach + 1, None)
         r0, c0 = cell[0] + self.margin - reach, cell[1] + self.margin - reach
         region = (slice(r0, r0 + 2 * reach + 1), slice(c0, c0 + 2 * reach + 1))
+        if self.evidence_decay != 1.0:  # each new reading of a cell first discounts its older ones
+            seen = np.where(footprint != WINDOW_UNKNOWN, self.evidence_decay, 1.0)
+            self.hits[region] *= seen
+            self.frees[region] *= seen
         self.hits[region] += footprint == WINDOW_OBSTACLE
         self.frees[region] += footprint == WINDOW_FREE
         self.visits[cell[0] + self.margin, cell[1] + self.margin] += 1

@@ -101,6 +101,9 @@ class GridVectorEnv(VectorEnv):
         self.autoreset_mode = AutoresetMode(autoreset_mode)
         self.metadata = {**type(self).metadata, "autoreset_mode": self.autoreset_mode}
         self.source = resolve(map)
+        if self.source.dynamic is not None:
+            raise ValueError(f"GridVectorEnv has no moving obstacles ({self.source.spec}); use AGVEnv, or "
+                             "gymnasium.vector.SyncVectorEnv over AGVEnvs")
         self.config = mdp_config or mdp.MDPConfig()
         self.task = task
         self.render_mode = None

@@ -15,6 +15,9 @@ A *map spec* is the one string every command and the env accept for "which map(s
   ``mix:10-30:traps``, the same with U-traps and mazes added, a fifth each (train it with ``--task fixed``: its
   layouts carry their own tasks), and ``mix:10-30:traps:maze=0.4`` (or ``utrap=``) with other shares.
 
+Any of them may end in ``+dynamic:people=4,forklifts=1,...`` for people and forklifts in the aisles
+(`agv_mujoco.maps.dynamic`; ``+dynamic`` alone takes the defaults), after any ``@METRES``.
+
 Any of them may end in ``@METRES`` for the side of a cell in metres (``paper-10@1.5``, ``warehouse:20x30@2``): what
 ``--cell-size`` adds, so the cell size travels with the spec into run configs and reports and a run reproduces. It
 overrides a map file's ``cell_size:`` header; without either a cell is 1 m (a Nav2 map's cell is its resolution, and
@@ -25,6 +28,7 @@ A `LayoutSource` turns a spec into layouts: `sample(rng)` gives the next episode
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -32,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from agv_mujoco.maps.benchmark_maps import benchmark_layout
+from agv_mujoco.maps.dynamic import DynamicConfig, split_dynamic, with_dynamic
 from agv_mujoco.maps.formats import map_suffixes, read_map
 from agv_mujoco.maps.generators import (
     TRAP_SHARES,
@@ -75,6 +80,8 @@ class LayoutSource:
     args: tuple = ()
     cell_size: float | None = None
     """Metres per cell for the generated layouts (None: the generator's 1 m); fixed layouts carry their own."""
+    dynamic: DynamicConfig | None = None
+    """The people and forklifts in its aisles (the spec's ``+dynamic`` suffix); None: nothing moves."""
 
     @property
     def fixed(self) -> bool:
@@ -160,7 +167,10 @@ def _trap_shares(spec: str, fields: list[str]) -> tuple[float, float]:
 
 def with_cell_size(spec: str, cell_size: float | None) -> str:
     """`spec` with its cells `cell_size` metres wide (``SPEC@METRES``); `spec` itself when `cell_size` is None."""
-    return spec if cell_size is None else f"{split_cell_size(spec)[0]}@{cell_size:g}"
+    if cell_size is None:
+        return spec
+    static, dynamic = split_dynamic(spec)
+    return with_dynamic(f"{split_cell_size(static)[0]}@{cell_size:g}", dynamic)
 
 
 def split_cell_size(spec: str) -> tuple[str, float | None]:
@@ -185,6 +195,12 @@ def resolve(spec: str | Layout | LayoutSource) -> LayoutSource:
         return spec
     if isinstance(spec, Layout):
         return LayoutSource(spec.name or "layout", layouts=(spec,))
+    try:
+        static, dynamic = split_dynamic(spec)
+    except ValueError as exc:
+        raise LayoutError(str(exc)) from None
+    if dynamic is not None:
+        return dataclasses.replace(resolve(static), spec=spec, dynamic=dynamic)
     base, cell_size = split_cell_size(spec)
     if cell_size is None:
         return _resolve(spec)

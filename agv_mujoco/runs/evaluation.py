@@ -11,6 +11,11 @@ Report format (also `docs/explanation/learner.md`)::
     {"tasks", "success_rate", "completion_rate", "path_length": {median, mean, max, min, std},
      "optimal_ratio": {...}, "failures": {"looped", "bumped"}, "episodes": [{"map", "start", "goal", "success",
      "steps", "optimal", "path", "collisions", "failure"}], ...settings}
+
+With moving obstacles (a ``+dynamic`` map spec) each episode also records its ``dynamic`` events and the report a
+``dynamic`` block (`dynamic_summary`): success, the collision rate (episodes with a contact the AGV was at fault
+for), the episodes where an obstacle ran into the standing AGV, near misses per 100 m driven, time to goal over the
+obstacle-free shortest path (steps, each one move's duration, waits included) and timeouts.
 """
 
 from __future__ import annotations
@@ -115,7 +120,8 @@ def evaluate(policy: Policy | Baseline, map_spec: str | Layout, tasks: int = 500
     tau_used = (policy.tau if tau is None else tau) if mode == "softmax" else None
     settings = {"map": str(map_spec), "world": world, "task": task, "mode": mode, "tau": tau_used,
                 "loop_memory": loop_memory, "seed": seed}
-    batched = world == "grid" and not observers and not isinstance(policy, Baseline)
+    batched = (world == "grid" and not observers and not isinstance(policy, Baseline)
+               and resolve(map_spec).dynamic is None)  # moving obstacles run in AGVEnv
     if batched and envs > 1:
         episodes, cap = _evaluate_batched(policy, resolve(map_spec), tasks, seed, mode, tau_used, task, config,
                                           loop_memory, envs)
@@ -132,10 +138,14 @@ def episode_stream(seed: int, episode: int) -> np.random.Generator:
 
 
 def _episode_record(layout: Layout, map_name: str, success: bool, steps: int, optimal: int | None,
-                    path: list[list[int]], collisions: int, blocked_tail: int) -> dict[str, Any]:
-    return {"map": layout.name or map_name, "start": list(layout.start), "goal": list(layout.goal),
-            "success": success, "steps": steps, "optimal": optimal, "path": path, "collisions": collisions,
-            "failure": classify_failure(success, blocked_tail)}
+                    path: list[list[int]], collisions: int, blocked_tail: int,
+                    dynamic: dict[str, Any] | None = None) -> dict[str, Any]:
+    record = {"map": layout.name or map_name, "start": list(layout.start), "goal": list(layout.goal),
+              "success": success, "steps": steps, "optimal": optimal, "path": path, "collisions": collisions,
+              "failure": classify_failure(success, blocked_tail)}
+    if dynamic is not None:
+        record["dynamic"] = dynamic
+    return record
 
 
 def _evaluate_one_by_one(policy: Policy | Baseline, map_spec: str | Layout, tasks: int, seed: int, mode: ActMode,
@@ -176,7 +186,7 @@ def _evaluate_one_by_one(policy: Policy | Baseline, map_spec: str | Layout, task
                 obs = next_obs
             record = _episode_record(env.layout, env.source.spec, bool(info["success"]), steps,
                                      info["optimal_length"], [list(c) for c in info["path"]], info["collisions"],
-                                     blocked_tail)
+                                     blocked_tail, info.get("dynamic"))
             for observer in observers:
                 observer.on_episode_end(EpisodeSummary(episode, episode_return, steps, record["success"],
                                                        info["optimal_length"], info["collisions"],
@@ -249,6 +259,7 @@ def report(episodes: list[dict[str, Any]], settings: dict[str, Any]) -> dict[str
     """The summary of a list of episode records; `steps` of a failure is the cap (the episode ran until it)."""
     successes = [e for e in episodes if e["success"]]
     rate = len(successes) / len(episodes) if episodes else 0.0
+    extra = {"dynamic": dynamic_summary(episodes)} if episodes and "dynamic" in episodes[0] else {}
     return {
         **settings,
         "tasks": len(episodes),
@@ -258,7 +269,29 @@ def report(episodes: list[dict[str, Any]], settings: dict[str, Any]) -> dict[str
         "optimal_ratio": stats([e["steps"] / e["optimal"] for e in successes if e["optimal"]]),
         "failures": {"looped": sum(e["failure"] == "looped" for e in episodes),
                      "bumped": sum(e["failure"] == "bumped" for e in episodes)},
+        **extra,
         "episodes": episodes,
+    }
+
+
+def dynamic_summary(episodes: list[dict[str, Any]]) -> dict[str, Any]:
+    """The moving-obstacle metrics of episodes that recorded ``dynamic`` events (module doc)."""
+    n = len(episodes)
+    driven = sum(e["dynamic"]["driven"] for e in episodes)
+    near = sum(e["dynamic"]["near_misses"] for e in episodes)
+    closest = [e["dynamic"]["min_distance"] for e in episodes if e["dynamic"]["min_distance"] is not None]
+    return {
+        "success_rate": sum(e["success"] for e in episodes) / n,
+        "collision_rate": sum(e["dynamic"]["agv_contacts"] > 0 for e in episodes) / n,
+        "agv_contacts": sum(e["dynamic"]["agv_contacts"] for e in episodes),
+        "hit_while_standing_rate": sum(e["dynamic"]["obstacle_contacts"] > 0 for e in episodes) / n,
+        "obstacle_contacts": sum(e["dynamic"]["obstacle_contacts"] for e in episodes),
+        "near_misses": near,
+        "near_misses_per_100m": 100.0 * near / driven if driven else None,
+        "driven_m": driven,
+        "time_ratio": stats([e["steps"] / e["optimal"] for e in episodes if e["success"] and e["optimal"]]),
+        "timeouts": sum(not e["success"] for e in episodes),
+        "closest_m": stats(closest),
     }
 
 
@@ -280,4 +313,14 @@ def summary_lines(result: dict[str, Any]) -> list[str]:
         row("path/optimal", ratio),
         f"failures      looped {result['failures']['looped']}  bumped {result['failures']['bumped']} "
         f"(failures count as {result['cap']} steps above)",
-    ]
+    ] + (dynamic_lines(result["dynamic"]) if "dynamic" in result else [])
+
+
+def dynamic_lines(d: dict[str, Any]) -> list[str]:
+    """The moving-obstacle block of a report, for the terminal."""
+    near = "-" if d["near_misses_per_100m"] is None else f"{d['near_misses_per_100m']:.2f}"
+    time = d["time_ratio"]["mean"]
+    return [f"moving obstacles: collision rate {d['collision_rate']:.3f} (AGV at fault, {d['agv_contacts']} "
+            f"contacts), hit while standing {d['hit_while_standing_rate']:.3f}, near misses {near} per 100 m, "
+            f"time {'-' if time is None else f'{time:.2f}'}x the obstacle-free shortest path, timeouts "
+            f"{d['timeouts']}"]

@@ -49,6 +49,7 @@ from agv_mujoco.envs.agv_env import AGVEnv, TaskMode
 from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.envs.observers import EpisodeSummary, RunObserver, observed_step
 from agv_mujoco.envs.vector_env import GridVectorEnv
+from agv_mujoco.maps.dynamic import split_dynamic
 from agv_mujoco.runs.batch_envs import SharedGridEnvs
 
 METRIC_FIELDS = ("episode", "return", "steps", "success", "completion_rate", "epsilon", "tau", "mean_loss",
@@ -210,7 +211,7 @@ def make_env(config: TrainConfig, world_options: dict | None = None) -> AGVEnv:
 def make_vector_env(config: TrainConfig) -> gym.vector.VectorEnv:
     """`config.envs` training envs as one vector env that resets an ended sub-env in the same step (its last
     observation stays in ``info["final_obs"]``, which the replay buffer needs); sub-env i is seeded seed + i."""
-    if config.world == "grid":
+    if config.world == "grid" and split_dynamic(config.map)[1] is None:  # moving obstacles live in AGVEnv only
         return GridVectorEnv(config.envs, config.map, training_mdp(config), config.task, AutoresetMode.SAME_STEP)
     return gym.vector.SyncVectorEnv([partial(make_env, config)] * config.envs, autoreset_mode=AutoresetMode.SAME_STEP)
 
@@ -525,7 +526,8 @@ def _shared_envs(runs: Sequence[_Run], observers: Sequence[RunObserver]) -> Shar
     first = runs[0]
     if len(runs) < 2 or observers or any(
             r.config.envs != 1 or r.config.world != "grid" or r.config.map != first.config.map
-            or r.config.task != first.config.task or r.mdp_config != first.mdp_config for r in runs):
+            or r.config.task != first.config.task or r.mdp_config != first.mdp_config for r in runs) or split_dynamic(
+            first.config.map)[1] is not None:
         return None
     return SharedGridEnvs(first.config.map, first.mdp_config, first.config.task, [r.env.np_random for r in runs])
 

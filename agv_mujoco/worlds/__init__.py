@@ -4,23 +4,33 @@ from __future__ import annotations
 
 from typing import Any
 
-from agv_mujoco.worlds.base import MoveResult, Sensed, World
+from agv_mujoco.maps.dynamic import DynamicConfig
+from agv_mujoco.worlds.base import WAIT, MoveResult, Sensed, World
 from agv_mujoco.worlds.grid import GridWorld
 
 WORLD_NAMES = ("grid", "mujoco")
 
 
-def make_world(name: str, **options: Any) -> World:
-    """A world by name; the MuJoCo world is imported only when asked for, so the grid needs no physics stack."""
+def make_world(name: str, dynamic: DynamicConfig | None = None, **options: Any) -> World:
+    """A world by name, with the moving obstacles of `dynamic` when given; the MuJoCo world is imported only when
+    asked for, so the grid needs no physics stack."""
     if name == "grid":
         if options:
             raise ValueError(f"the grid world takes no options, got {sorted(options)}")
+        if dynamic is not None:
+            from agv_mujoco.worlds.dynamic.grid import DynamicGridWorld
+
+            return DynamicGridWorld(dynamic)
         return GridWorld()
     if name == "mujoco":
+        if dynamic is not None:
+            from agv_mujoco.worlds.mujoco.movers import DynamicMujocoWorld
+
+            return DynamicMujocoWorld(dynamic, **options)
         from agv_mujoco.worlds.mujoco import MujocoWorld
 
         return MujocoWorld(**options)
     raise ValueError(f"unknown world {name!r}; choose one of {', '.join(WORLD_NAMES)}")
 
 
-__all__ = ["WORLD_NAMES", "GridWorld", "MoveResult", "Sensed", "World", "make_world"]
+__all__ = ["WAIT", "WORLD_NAMES", "GridWorld", "MoveResult", "Sensed", "World", "make_world"]

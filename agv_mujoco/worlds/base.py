@@ -18,6 +18,10 @@ from agv_mujoco.maps.scan import Scan
 
 Sensed = tuple[int, int, int, int]
 
+WAIT = 4
+"""A fifth action, stand still for one step: only worlds with moving obstacles take it (`agv_mujoco.worlds.dynamic`),
+where standing aside for a person is a move of its own; the paper's four actions are 0-3."""
+
 
 @dataclass(frozen=True)
 class MoveResult:

@@ -87,6 +87,7 @@ class MujocoWorld(World):
         apply_to_spec(self.spec, self.config)
         if self.config.odometry and self.config.floor_codes:
             add_to_spec(self.spec, layout)
+        self._extend_spec(self.spec, layout)
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         self.controller = WheelController(self.model, self.data, self.config)
@@ -102,6 +103,10 @@ class MujocoWorld(World):
         self._encoder_adr = [int(self.model.sensor(f"wheel_{side}_vel").adr[0]) for side in ("left", "right")]
         # MjData's arrays are views valid for its lifetime; `data.ctrl` builds a new one per access (motion_sample).
         self._ctrl, self._sensordata = self.data.ctrl, self.data.sensordata
+
+    def _extend_spec(self, spec: mujoco.MjSpec, layout: Layout) -> None:
+        """Add to the warehouse before it compiles: nothing here; the world with moving obstacles adds their bodies
+        (movers.py)."""
 
     def reset(self, layout: Layout, start: Cell, rng: np.random.Generator) -> None:
         if not self._same_map(layout):
