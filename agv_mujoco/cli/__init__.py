@@ -1,7 +1,10 @@
 """The `agv` command: it parses arguments and calls the library, nothing else.
 
 Each subcommand lives in its own module with a `register(subparsers)` function; `COMMAND_MODULES` lists them.
-Every user error (bad file, bad flag, bad value) ends as one line on stderr and exit status 2, never a traceback.
+Every user error (bad file, bad flag, bad value) and every disk that fails under a file being written ends as one
+line on stderr and exit status 2, never a traceback.  SIGINT and SIGTERM stop any command the same way
+(`agv_mujoco.core.signals`): the command closes or checkpoints what it has on the way out, one line says so, and
+the exit status is 130 or 143.
 """
 
 from __future__ import annotations
@@ -9,11 +12,15 @@ from __future__ import annotations
 import argparse
 import contextlib
 import importlib
+import os
 import sys
+import threading
 import warnings
 from collections.abc import Iterator, Sequence
 
-from agv_mujoco.cli.common import CLIError, OneLineParser, examples
+from agv_mujoco.cli.common import CLIError, OneLineParser, examples, given_options
+from agv_mujoco.core import signals
+from agv_mujoco.core.atomic import WriteError
 
 COMMAND_MODULES = (
     "agv_mujoco.cli.demo_cmd",
@@ -43,6 +50,23 @@ def quiet_libraries() -> Iterator[None]:
         yield
 
 
+@contextlib.contextmanager
+def quiet_threads() -> Iterator[None]:
+    """A library's writer thread that hits a failing disk (TensorBoard's) prints no traceback: the library raises
+    the same error in the command's own thread at its next write, where it becomes the one-line `WriteError`."""
+    previous = threading.excepthook
+
+    def hook(args: threading.ExceptHookArgs) -> None:
+        if not isinstance(args.exc_value, OSError):
+            previous(args)
+
+    threading.excepthook = hook
+    try:
+        yield
+    finally:
+        threading.excepthook = previous
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog="agv", description="Warehouse AGV path planning with B-PER DQN in MuJoCo.",
                            epilog=examples("agv demo", "agv train --map paper-10 --episodes 500 --out runs/p10",
@@ -58,15 +82,30 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    with signals.interruptible():  # from the start: a Ctrl-C while the parser loads is one line too
+        try:
+            parser = build_parser()
+            argv = list(sys.argv[1:] if argv is None else argv)
+            args = parser.parse_args(argv)
+            args._given = given_options(parser, argv)  # noqa: SLF001 - which options the user typed
+        except signals.Interrupted as exc:
+            print(f"agv: {exc.message()}", file=sys.stderr)
+            return exc.exit_code
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
+    """The subcommand, with every way it can stop turned into an exit status and at most one line on stderr."""
     try:
-        with quiet_libraries():
+        with quiet_libraries(), quiet_threads():
             return int(args.func(args) or 0)
-    except CLIError as exc:
+    except (CLIError, WriteError) as exc:
         message = " ".join(str(exc).split())  # one line, whatever the library put in it
         print(f"agv {args.command}: {message}", file=sys.stderr)
-        return exc.code
+        return exc.code if isinstance(exc, CLIError) else 2
+    except signals.Interrupted as exc:
+        print(f"agv {args.command}: {exc.message()}", file=sys.stderr)
+        return exc.exit_code
     except RuntimeError as exc:
         if "MUJOCO_GL" not in str(exc):  # MuJoCo refuses to import with a MUJOCO_GL it does not know
             raise
@@ -76,4 +115,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"agv {args.command}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # `agv ... | head` closed the pipe: not an error worth a traceback
+        with contextlib.suppress(OSError):  # nor is the flush at exit into the same closed pipe
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0

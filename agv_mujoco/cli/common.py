@@ -13,15 +13,17 @@ import argparse
 import os
 import sys
 import tempfile
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from functools import wraps
 from pathlib import Path
 from typing import Any, NoReturn, TypeVar
 
+from agv_mujoco.core.atomic import WriteError
 from agv_mujoco.core.spelling import aliases, canonical_choice
 from agv_mujoco.core.typed_config import build_config, parse_assignments
 from agv_mujoco.maps.layout import LayoutError
 from agv_mujoco.maps.specs import split_cell_size, with_cell_size
+from agv_mujoco.worlds.base import MIN_CELL_SIZE
 
 Config = TypeVar("Config")
 
@@ -95,7 +97,7 @@ def positive_int(text: str) -> int:
 
 
 def non_negative_int(text: str) -> int:
-    """argparse type for a seed or a count that may be 0."""
+    """argparse type for a count that may be 0."""
     value = _number(text, int)
     if value < 0:
         raise argparse.ArgumentTypeError(f"must be 0 or more, got {text}")
@@ -116,8 +118,20 @@ def choice_argument(choices: Iterable[str], help: str) -> dict[str, Any]:
     return {"type": canonical, "choices": choices, "help": help + spelled}
 
 
+MAX_SEED = 2**32 - 1
+"""The largest seed: every generator a seed reaches (NumPy's, torch's, Python's) takes it whole."""
+
+
+def seed_value(text: str) -> int:
+    """argparse type for a seed: 0 to `MAX_SEED`."""
+    value = non_negative_int(text)
+    if value > MAX_SEED:
+        raise argparse.ArgumentTypeError(f"must be at most {MAX_SEED}, got {text}")
+    return value
+
+
 def add_seed_argument(parser: argparse.ArgumentParser, what: str) -> None:
-    parser.add_argument("--seed", type=non_negative_int, default=0, help=f"random seed for {what}")
+    parser.add_argument("--seed", type=seed_value, default=0, help=f"random seed for {what}")
 
 
 def add_progress_argument(parser: argparse.ArgumentParser) -> None:
@@ -149,9 +163,12 @@ def config_overrides(cls: type[Config], items: Iterable[str], flag: str, base: C
     return {name: getattr(config, name) for name in values}
 
 
-def check_paths(inputs: Mapping[str, Path | None] = {}, outputs: Mapping[str, Path | None] = {}) -> None:  # noqa: B006
-    """Refuse, before any work, a missing or unreadable input, an output that cannot be written, and an output that
-    is one of the inputs or another output.  Keys are the flags (``{"--policy": path}``); None values are skipped."""
+def check_paths(inputs: Mapping[str, Path | None] = {}, outputs: Mapping[str, Path | None] = {},  # noqa: B006
+                folders: Mapping[str, tuple[Path | None, Iterable[str]]] = {}) -> None:  # noqa: B006
+    """Refuse, before any work, a missing or unreadable input, an output that cannot be written, an output that is
+    one of the inputs or another output, and an input or output that is one of the files an output folder owns
+    (`folders`: ``{"--out": (run folder, the names the run writes in it)}``, e.g. ``--record r/policy.pt`` for the
+    run folder r).  Keys are the flags (``{"--policy": path}``); None values are skipped."""
     given_inputs = {flag: path for flag, path in inputs.items() if path is not None}
     given_outputs = {flag: path for flag, path in outputs.items() if path is not None}
     for flag, path in given_inputs.items():
@@ -164,16 +181,66 @@ def check_paths(inputs: Mapping[str, Path | None] = {}, outputs: Mapping[str, Pa
             kind = "input" if other in given_inputs else "output"
             raise CLIError(f"{flag} {path} is also the {other} {kind}; writing it would destroy that file")
         seen[os.path.realpath(path)] = flag
+    for folder_flag, (folder, owned) in folders.items():
+        if folder is None:
+            continue
+        root = Path(os.path.realpath(folder))
+        for flag, path in (*given_inputs.items(), *given_outputs.items()):
+            real = Path(os.path.realpath(path))
+            for name in owned:
+                if real == root / name or root / name in real.parents:
+                    raise CLIError(f"{flag} {path} is the {name} of {folder_flag} {folder}, which the run writes "
+                                   "itself; give another path")
 
 
-def load_map(spec: str, flag: str = "--map") -> Any:
-    """`agv_mujoco.maps.specs.resolve(spec)`, with a bad map refused as a line that names the flag and the map."""
+def given_options(parser: argparse.ArgumentParser, argv: Sequence[str]) -> set[str]:
+    """The `dest` of every option typed in `argv` (its flag in full, abbreviated as argparse allows, or with
+    ``=VALUE``), looked up in the subcommand `argv` names, so a command can tell a value the user chose from a
+    default: ``agv train --resume`` refuses a setting that differs from the run's (`check_same_run`)."""
+    options: dict[str, str] = {}
+    tokens = list(argv)
+    while True:
+        options |= {flag: action.dest for action in parser._actions for flag in action.option_strings}
+        subparsers = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+        words = [t for t in tokens if not t.startswith("-")]
+        if not subparsers or not words or words[0] not in subparsers[0].choices:
+            break
+        parser = subparsers[0].choices[words[0]]
+        tokens = tokens[tokens.index(words[0]) + 1:]
+    given = set()
+    for token in argv:
+        if token == "--":
+            break
+        name = token.split("=", 1)[0]
+        if not name.startswith("--"):
+            continue
+        matches = [flag for flag in options if flag == name] or [flag for flag in options if flag.startswith(name)]
+        if len(matches) == 1:
+            given.add(options[matches[0]])
+    return given
+
+
+def load_map(spec: str, flag: str = "--map", physical: bool = False) -> Any:
+    """`agv_mujoco.maps.specs.resolve(spec)`, with a bad map refused as a line that names the flag and the map; with
+    `physical` (the command builds the MuJoCo world) every cell size the spec gives is checked against the AGV and
+    its rangefinders here, before any file is written, rather than when the first world is built."""
     from agv_mujoco.maps.specs import resolve
 
     try:
-        return resolve(spec)
+        source = resolve(spec)
     except (LayoutError, ValueError, OSError) as exc:
         raise CLIError(f"{flag} {spec}: {error_text(exc)}") from None
+    if physical:
+        from agv_mujoco.worlds.mujoco import PhysicsConfig
+        from agv_mujoco.worlds.mujoco.builder import check_cell_size
+
+        sizes = {layout.cell_size for layout in source.layouts} if source.fixed else {source.cell_size or 1.0}
+        for size in sorted(sizes):
+            try:
+                check_cell_size(size, PhysicsConfig().rangefinder_range)
+            except ValueError as exc:
+                raise CLIError(f"{flag} {spec}: {exc}") from None
+    return source
 
 
 def load_policy_file(path: Path, flag: str = "--policy") -> Any:
@@ -212,7 +279,8 @@ def add_cell_size_argument(parser: argparse.ArgumentParser) -> None:
     """``--cell-size`` for every command that builds a physical world (`agv_mujoco.maps.specs`: ``MAP@METRES``)."""
     parser.add_argument("--cell-size", type=positive_float, metavar="METRES",
                         help="side of one grid cell in metres; the MuJoCo warehouse, the AGV's moves, timeouts and "
-                             "sensing thresholds scale with it; the AGV needs at least 0.68 m to turn in a cell and "
+                             f"sensing thresholds scale with it; the AGV needs at least {MIN_CELL_SIZE:.2f} m to turn "
+                             "in a cell and "
                              "the 8 m rangefinders allow up to 8.18 m (default: the map file's 'cell_size:' header, "
                              "else 1 m)")
 
@@ -283,6 +351,8 @@ def user_errors(func: Callable[[argparse.Namespace], Any]) -> Callable[[argparse
     def run(args: argparse.Namespace) -> Any:
         try:
             return func(args)
+        except (WriteError, BrokenPipeError):
+            raise  # already one line naming the file / a reader that left (`agv_mujoco.cli.main` handles both)
         except (LayoutError, ValueError) as exc:
             raise CLIError(str(exc)) from None
         except FileNotFoundError as exc:

@@ -68,7 +68,7 @@ def demo(args: argparse.Namespace) -> int:
     if holds_run(args.out / "train") and not args.force:
         raise CLIError(f"--out {args.out} already holds a demo run; --force replaces it")
     require_rendering()  # the demo ends with a video: refuse now, not after training
-    source = load_map(args.map)
+    source = load_map(args.map, physical=True)  # the demo ends on the physical AGV
     if not source.fixed or len(source.layouts) != 1:
         raise ValueError(f"--map {args.map!r} must be a single map for the demo")
     layout = source.layouts[0]
@@ -103,7 +103,7 @@ def demo(args: argparse.Namespace) -> int:
     print(f"\n== 4. the physical AGV drives the policy ({mode}), filmed and logged   "
           f"[agv render --policy {result.policy_path} --map {args.map} --mode {mode} --record {log_path}]")
     recorder = open_recorder(log_path, command="agv demo", arguments={k: str(v) for k, v in vars(args).items()
-                                                                       if k != "func"},
+                                                                       if k != "func" and not k.startswith("_")},
                              config={"map": args.map, "mode": mode, "policy": str(result.policy_path)},
                              seeds={"train": args.seed, "render": args.seed})
     try:

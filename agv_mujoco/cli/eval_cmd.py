@@ -68,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     if args.loop_memory and args.mode != "greedy":
         raise CLIError("--loop-memory is an option of greedy acting; drop it or use --mode greedy")
     policy, loop_memory = _policy(args.policy, args.loop_memory)
-    load_map(args.map)  # a bad map is refused before the log is opened
+    load_map(args.map, physical=args.world == "mujoco")  # a bad map is refused before the log is opened
     observers = record_observers(args, config={"policy": str(args.policy), "mdp": policy.mdp},
                                  seeds={"eval": args.seed})
     if show_progress(args):

@@ -119,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
         require_rendering()  # before the plan and the physical run, not at the first frame
     import numpy as np
 
-    layout = load_map(args.map).sample(np.random.default_rng(args.seed))
+    layout = load_map(args.map, physical=args.world == "mujoco").sample(np.random.default_rng(args.seed))
     rules = NO_RULES if args.network_only else None
     planner = LearnedPlanner(load_policy_file(args.policy), rules) if args.policy is not None else make_planner(
         args.planner or "prioritised")

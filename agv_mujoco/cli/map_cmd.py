@@ -104,8 +104,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     mjcf.set_defaults(func=export_world)
 
 
-def _single(spec: str) -> Layout:
-    source = load_map(spec, "MAP")
+def _single(spec: str, physical: bool = False) -> Layout:
+    source = load_map(spec, "MAP", physical)
     if not source.fixed or len(source.layouts) != 1:
         raise CLIError(f"{spec!r} is not a single map")
     return source.layouts[0]
@@ -215,6 +215,6 @@ def export_world(args: argparse.Namespace) -> int:
     check_paths(inputs={"MAP": map_file(args.map)}, outputs={"--out": args.out})
     from agv_mujoco.worlds.mujoco.builder import export_mjcf  # MuJoCo is imported only for this subcommand
 
-    written = export_mjcf(_single(args.map), args.out)
+    written = export_mjcf(_single(args.map, physical=True), args.out)
     print(f"wrote {written[0]}" + (f" and {len(written) - 1} mesh files in {written[1].parent}" if written[1:] else ""))
     return 0

@@ -87,7 +87,7 @@ def render(args: argparse.Namespace) -> int:
         raise CLIError("--loop-memory is an option of a trained policy acting greedily; drop it or use --mode greedy")
     if args.out.suffix.lower() != ".mp4":
         raise CLIError(f"--out {args.out}: the video is an H.264 mp4, give a name ending in .mp4")
-    layout = load_map(args.map).sample(np.random.default_rng(args.seed))
+    layout = load_map(args.map, physical=True).sample(np.random.default_rng(args.seed))
     policy = "optimal" if policy_file is None else load_policy_file(policy_file)
     require_rendering()
     from agv_mujoco.runs.rendering import render_episode  # imports MuJoCo (headless EGL unless MUJOCO_GL is set)

@@ -9,6 +9,7 @@ from pathlib import Path
 from agv_mujoco.agents import PRESETS
 from agv_mujoco.agents.presets import PRESET_MDP
 from agv_mujoco.cli.common import (
+    MAX_SEED,
     CLIError,
     add_cell_size_argument,
     add_progress_argument,
@@ -24,8 +25,13 @@ from agv_mujoco.cli.common import (
     sized_map,
     user_errors,
 )
+from agv_mujoco.core.run_lock import LOCK_NAME
 from agv_mujoco.recording.cli_support import add_record_argument, record_observers
-from agv_mujoco.runs.training import TrainConfig, TrainResult
+from agv_mujoco.runs.training import RUN_FILES, TrainConfig, TrainResult
+
+MAX_SEEDS = 1000
+"""Most seeds one ``--seeds`` trains: each is a member of one batched learner with its own replay buffer and a run
+folder, and a thousand runs of one process already take hours."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -76,17 +82,28 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def seed_list(text: str) -> list[int]:
-    """argparse type: comma-separated seeds and inclusive ranges ("0-9", "0,3,7", "0-4,10"), no repeats."""
+    """argparse type: comma-separated seeds and inclusive ranges ("0-9", "0,3,7", "0-4,10"), no repeats, at most
+    `MAX_SEEDS` of them (each a run folder and a member of one batched learner), each a valid `--seed`."""
     seeds: list[int] = []
     try:
         for part in text.split(","):
             first, sep, last = part.strip().partition("-")
-            seeds.extend(range(int(first), int(last) + 1) if sep else [int(first)])
+            low, high = (int(first), int(last)) if sep else (int(first), int(first))
+            if high - low + 1 > MAX_SEEDS - len(seeds):  # checked before the range is made: 0-10**12 is one line
+                raise argparse.ArgumentTypeError(f"at most {MAX_SEEDS} seeds in one process, got {text!r}; split "
+                                                 "the seeds over several runs")
+            seeds.extend(range(low, high + 1))
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected seeds such as 0-9 or 0,3,7, got {text!r}") from None
     if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
         raise argparse.ArgumentTypeError(f"expected distinct non-negative seeds such as 0-9, got {text!r}")
+    if max(seeds) > MAX_SEED:
+        raise argparse.ArgumentTypeError(f"seeds must be at most {MAX_SEED}, got {max(seeds)}")
     return seeds
+
+
+RUN_FOLDER_FILES = (*RUN_FILES, LOCK_NAME)
+"""What a run folder holds that the run writes itself: no other input or output may be one of them."""
 
 
 @user_errors
@@ -106,11 +123,8 @@ def run(args: argparse.Namespace) -> int:
     if args.envs > 1 and args.record is not None:
         raise CLIError("--record logs a run on one env; drop --envs or --record")
     outs = [args.out / f"seed-{s}" for s in args.seeds] if args.seeds is not None else [args.out]
-    for out in outs:
-        if args.resume and not (out / "state.pt").is_file():
-            raise CLIError(f"--resume: nothing to resume, {out / 'state.pt'} does not exist")
-        if not args.resume and not args.force and holds_run(out):
-            raise CLIError(f"--out {out} already holds a run; --resume continues it, --force replaces it")
+    check_paths(inputs={"--map": map_file(args.map)}, outputs={"--record": args.record},
+                folders={"--out": (args.out, RUN_FOLDER_FILES)})
     learner = config_overrides(DQNConfig, args.set, "--set", base=PRESETS[args.algo])
     mdp = config_overrides(MDPConfig, args.mdp, "--mdp", base=MDPConfig(**PRESET_MDP.get(args.algo, {})))
     physics = {}
@@ -120,19 +134,23 @@ def run(args: argparse.Namespace) -> int:
         from agv_mujoco.worlds.mujoco import PhysicsConfig  # imports MuJoCo, which a grid run does not need
 
         physics = config_overrides(PhysicsConfig, args.physics, "--physics")
-    load_map(args.map)  # a bad map is refused before any file is written
-    record = args.record
-    if args.resume and record is not None and record.exists():
-        record = _beside(record)  # the killed run's log is kept; the resumed part goes in a new file beside it
-    check_paths(inputs={"--map": map_file(args.map)}, outputs={"--record": record})
+    load_map(args.map, physical=args.world == "mujoco")  # a bad map is refused before any file is written
     config = TrainConfig(algo=args.algo, map=args.map, episodes=args.episodes, seed=args.seed, task=args.task,
                          world=args.world, out=str(args.out), learner=learner, mdp=mdp, physics=physics,
                          checkpoint_every=args.checkpoint_every, envs=args.envs)
+    for out in outs:
+        if args.resume:
+            check_same_run(args, config, out)
+        elif not args.force and holds_run(out):
+            raise CLIError(f"--out {out} already holds a run; --resume continues it, --force replaces it")
+    record = args.record
+    if args.resume and record is not None and record.exists():
+        record = _beside(record)  # the killed run's log is kept; the resumed part goes in a new file beside it
     if args.seeds is not None:
         return _train_seeds(args, config, outs)
     with run_lock(args.out):
-        if args.force:
-            clear_run(args.out)
+        if not args.resume:
+            clear_run(args.out)  # --force, or what a run stopped before its first checkpoint left
         if record != args.record:
             print(f"--record {args.record} exists: the resumed run is logged to {record}")
         args.record = record
@@ -140,6 +158,57 @@ def run(args: argparse.Namespace) -> int:
         result = train(config, observers=observers, resume=args.resume, progress=show_progress(args))
     _report(result)
     return 0
+
+
+RESUME_SETTINGS = {"algo": "--algo", "map": "--map", "seed": "--seed", "task": "--task", "world": "--world",
+                   "envs": "--envs", "checkpoint_every": "--checkpoint-every"}
+"""TrainConfig fields a resumed run keeps as it was trained, with their flags (``--cell-size`` is part of the map)."""
+
+
+def check_same_run(args: argparse.Namespace, config: TrainConfig, out: Path) -> None:
+    """Refuse ``--resume`` of a folder that cannot be continued (its files are checked before any is touched), and
+    a setting typed on the command line that differs from the one the run was trained with: the resumed run keeps
+    its own, so the flag would be silently ignored.  Says on stdout what it continues."""
+    from agv_mujoco.runs.training import check_resumable, training_mdp
+
+    try:
+        saved, state = check_resumable(out)
+    except ValueError as exc:
+        raise CLIError(f"--resume: {exc}") from None
+    given = getattr(args, "_given", set())
+    typed = {field: flag for field, flag in RESUME_SETTINGS.items()
+             if field in given or (field == "map" and "cell_size" in given)}
+    for field, flag in typed.items():
+        new, old = getattr(config, field), getattr(saved, field)
+        if field == "map" and map_file(new) is not None and map_file(old) is not None:
+            new, old = map_file(new).resolve(), map_file(old).resolve()
+        if new != old:
+            _refuse_change(out, flag, getattr(config, field), getattr(saved, field))
+    from agv_mujoco.agents import preset
+
+    trained = {"--set": preset(saved.algo, **saved.learner).to_dict(), "--mdp": training_mdp(saved).to_dict(),
+               "--physics": saved.physics}
+    for flag, values in (("--set", config.learner), ("--mdp", config.mdp), ("--physics", config.physics)):
+        for key, value in values.items():
+            if flag == "--physics" and key not in trained[flag]:
+                from agv_mujoco.worlds.mujoco import PhysicsConfig
+
+                trained[flag] = {**PhysicsConfig().__dict__, **trained[flag]}
+            old = trained[flag].get(key)
+            if _comparable(value) != _comparable(old):
+                _refuse_change(out, f"{flag} {key}=", value, old, joined=True)
+    print(f"resuming {out} at episode {state['episode']} of {config.episodes} ({saved.algo} on {saved.map}, as "
+          "trained)")
+
+
+def _comparable(value: object) -> object:
+    return list(value) if isinstance(value, tuple) else value
+
+
+def _refuse_change(out: Path, flag: str, new: object, old: object, joined: bool = False) -> None:
+    shown = (lambda v: f"{flag}{v}") if joined else (lambda v: f"{flag} {v}")
+    raise CLIError(f"--resume continues {out} as it was trained: {shown(new)} differs from its {shown(old)}; drop "
+                   f"{flag.rstrip('= ').split()[0]} or start a new run (--force replaces this one)")
 
 
 def _beside(path: Path) -> Path:
@@ -166,7 +235,7 @@ def _train_seeds(args: argparse.Namespace, config: TrainConfig, outs: list[Path]
     with ExitStack() as locks:
         for out in outs:
             locks.enter_context(run_lock(out))
-            if args.force:
+            if not args.resume:
                 clear_run(out)
         try:
             results = train_many(configs, resume=args.resume, progress=show_progress(args))

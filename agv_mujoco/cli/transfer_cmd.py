@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
         raise CLIError("--loop-memory is an option of greedy acting; drop it or use --mode greedy")
     physics = config_overrides(PhysicsConfig, args.physics, "--physics")
     policy = load_policy_file(args.policy)
-    load_map(args.map)  # a bad map is refused before the log is opened
+    load_map(args.map, physical=True)  # a bad map is refused before the log is opened
     observers = record_observers(args, config={"policy": str(args.policy), "mdp": policy.mdp, "physics": physics},
                                  seeds={"transfer": args.seed}, world_namespaces=True)
     report = transfer(policy, args.map, tasks=args.tasks, seed=args.seed, mode=args.mode, task=args.task,

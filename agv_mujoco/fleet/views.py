@@ -1,12 +1,16 @@
 """What a user opens after a physical fleet run: an MCAP log with every AGV, and a video where each is told apart.
 
-- **MCAP** (Foxglove's own schemas, written with foxglove-sdk like `agv_mujoco.recording`, under a hidden partial name
-  renamed when the run ends well): ``/map`` (the value grid), ``/scene`` (shelves, and per AGV a box in its colour
-  with its id as text, locked to its frame, plus a goal pad), ``/tf`` (world -> ``agv{i}`` for every AGV), sampled
-  `MCAP_HZ` times per simulated second; the scene is re-sent every `SCENE_PERIOD_S` so a seek rebuilds it, the MJCF
-  travels as an attachment and the report as metadata.
+- **MCAP** (Foxglove's own schemas, written with foxglove-sdk through `agv_mujoco.recording.mcap_file.McapFile`
+  as a single AGV's log is): ``/map`` (the value grid), ``/scene`` (shelves, and per AGV a box in its colour with its
+  id as text, locked to its frame, plus a goal pad), ``/tf`` (world -> ``agv{i}`` for every AGV), sampled `MCAP_HZ`
+  times per simulated second; the scene is re-sent every `SCENE_PERIOD_S` so a seek rebuilds it, the MJCF travels
+  as an attachment and the report as metadata.  The file is written under its own name from the start and its chunk
+  closed (`flush_due`) at least every `FLUSH_EVERY_S` of simulated time, and sooner early in a run, so a SIGKILL
+  loses at most that much: `agv inspect --salvage` recovers the rest.  SIGINT, SIGTERM and errors close the file
+  whole, without the report.
 - **Video**: the top camera (`worlds.mujoco.frames.FrameRenderer`, shadows off), each AGV in its own colour with its
-  id drawn beside it, one frame every `VIDEO_PERIOD_S` simulated seconds at `VIDEO_FPS` (a 10x time-lapse).
+  id drawn beside it, one frame every `VIDEO_PERIOD_S` simulated seconds at `VIDEO_FPS` (a 10x time-lapse); it is
+  given its name when the run ends well or is interrupted (SIGINT, SIGTERM: the frames so far), never when it fails.
 """
 
 from __future__ import annotations
@@ -14,19 +18,24 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import os
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 
+from agv_mujoco.core.signals import Interrupted
 from agv_mujoco.fleet.physics import MujocoFleet, agv_colour
 from agv_mujoco.maps.layout import Layout
 from agv_mujoco.worlds.mujoco.builder import mjcf_text
 
 MCAP_HZ = 10.0
 SCENE_PERIOD_S = 5.0
+FLUSH_EVERY_S = 1.0
+"""Most simulated seconds between two flushes of the fleet log (each closes a chunk and hands it to the OS)."""
+FLUSH_SHARE = 0.02
+"""Early in a run the log is flushed once this share of the simulated time so far has passed (but at most every
+sample), so a run killed at any moment keeps at least 98 % of its simulated time once its first sample is out."""
 VIDEO_PERIOD_S = 0.5
 VIDEO_FPS = 20
 VIDEO_SIZE = (640, 480)
@@ -45,26 +54,26 @@ class FleetRecording:
         from foxglove.channels import FrameTransformChannel, GridChannel, SceneUpdateChannel
         from foxglove.mcap import MCAPCompression, MCAPWriteOptions
 
+        from agv_mujoco.recording.mcap_file import McapFile
+
         self.path, self.layout = path, layout
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self._partial = path.with_name(f".{path.name}.partial{path.suffix}")  # renamed to `path` by a good close
         self._context = foxglove.Context()
-        self._writer = foxglove.open_mcap(self._partial, allow_overwrite=True, context=self._context,
-                                          writer_options=MCAPWriteOptions(compression=MCAPCompression.Zstd,
-                                                                          compression_threads=0))
+        self._file = McapFile(path, self._context, MCAPWriteOptions(compression=MCAPCompression.Zstd,
+                                                                    compression_threads=0))
         self._map = GridChannel("/map", context=self._context)
         self._scene = SceneUpdateChannel("/scene", context=self._context)
         self._tf = FrameTransformChannel("/tf", context=self._context)
         self._start_ns = time.time_ns()
         self._next_sample = 0.0
         self._next_scene = 0.0
+        self._next_flush = 0.0
         self._fleet: MujocoFleet | None = None
 
     def attach(self, fleet: MujocoFleet) -> None:
         self._fleet = fleet
         ns = self._start_ns
-        self._writer.attach(log_time=ns, create_time=ns, name="fleet.xml", media_type="application/xml",
-                            data=mjcf_text(fleet.spec).encode())
+        self._file.attach(log_time=ns, create_time=ns, name="fleet.xml", media_type="application/xml",
+                          data=mjcf_text(fleet.spec).encode())
         fleet.tick_hooks.append(self._on_tick)
         self._on_tick()
 
@@ -79,12 +88,16 @@ class FleetRecording:
             return
         self._next_sample = fleet.time + 1.0 / MCAP_HZ
         ns = self._ns()
-        if fleet.time + 1e-9 >= self._next_scene:
-            self._next_scene = fleet.time + SCENE_PERIOD_S
-            self._map.log(map_grid(self.layout, ns), log_time=ns)
-            self._scene.log(self._scene_update(ns), log_time=ns)
-        for transform in self._transforms(ns):
-            self._tf.log(transform, log_time=ns)
+        with self._file.errors():
+            if fleet.time + 1e-9 >= self._next_scene:
+                self._next_scene = fleet.time + SCENE_PERIOD_S
+                self._map.log(map_grid(self.layout, ns), log_time=ns)
+                self._scene.log(self._scene_update(ns), log_time=ns)
+            for transform in self._transforms(ns):
+                self._tf.log(transform, log_time=ns)
+        if fleet.time + 1e-9 >= self._next_flush:
+            self._next_flush = fleet.time + flush_period(fleet.time)
+            self._file.flush()
 
     def _transforms(self, ns: int) -> list:
         from foxglove.messages import FrameTransform, Quaternion, Vector3
@@ -137,15 +150,13 @@ class FleetRecording:
                     cube(*cell_centre(goal, layout), 0.01, (0.6 * s, 0.6 * s, 0.02), Color(r=r, g=g, b=b, a=0.5))]))
         return SceneUpdate(entities=entities)
 
-    def close(self, report: dict | None = None, keep: bool = True) -> None:
-        """Finish the file (with `report` as metadata) and give it its name, or (`keep` False) delete it."""
-        if report is not None:
-            self._writer.write_metadata("fleet_report", {k: json.dumps(v) for k, v in report.items()})
-        self._writer.close()
-        if keep:
-            os.replace(self._partial, self.path)
-        else:
-            self._partial.unlink(missing_ok=True)
+    def close(self, report: dict | None = None) -> None:
+        """Finish the file, with `report` as metadata when the run ended well."""
+        try:
+            if report is not None and not self._file.failed:
+                self._file.write_metadata("fleet_report", {k: json.dumps(v) for k, v in report.items()})
+        finally:
+            self._file.close()
 
 
 class FleetVideo:
@@ -197,8 +208,10 @@ class FleetVideo:
         return np.asarray(image)
 
     def close(self, keep: bool = True) -> None:
-        self._writer.close(keep)
-        self._renderer.close()
+        try:
+            self._writer.close(keep)
+        finally:
+            self._renderer.close()
 
 
 @contextlib.contextmanager
@@ -219,13 +232,22 @@ def fleet_views(layout: Layout, record: Path | None, video: Path | None,
             if view not in views:
                 views.append(view)
 
-    ok = False
+    ok = interrupted = False
     try:
         yield attach
         ok = True
+    except Interrupted:
+        interrupted = True
+        raise
     finally:
-        for view in views:
-            if isinstance(view, FleetRecording):
-                view.close(report if ok else None, keep=ok)
-            else:
-                view.close(keep=ok)
+        with contextlib.ExitStack() as closing:  # every view is closed, even when one fails to
+            for view in views:
+                if isinstance(view, FleetRecording):
+                    closing.callback(view.close, report if ok else None)
+                else:
+                    closing.callback(view.close, keep=ok or interrupted)
+
+
+def flush_period(sim_time: float) -> float:
+    """Simulated seconds until the next flush of the fleet log at `sim_time` (`FLUSH_SHARE`, `FLUSH_EVERY_S`)."""
+    return min(FLUSH_EVERY_S, max(1.0 / MCAP_HZ, FLUSH_SHARE * sim_time))

@@ -47,7 +47,8 @@ def record_observers(args: argparse.Namespace, *, config: Any = None, seeds: dic
         if path.is_dir():
             raise ValueError(f"--record {path} is a directory; give a file name such as {path / 'run.mcap'}")
         path.parent.mkdir(parents=True, exist_ok=True)
-    arguments = {k: str(v) if isinstance(v, Address) else v for k, v in vars(args).items() if k != "func"}
+    arguments = {k: str(v) if isinstance(v, Address) else v for k, v in vars(args).items()
+                 if k != "func" and not k.startswith("_")}
     recorder = open_recorder(path, command=f"agv {args.command}", arguments=arguments, config=config, seeds=seeds,
                              live=live, **options)
     if recorder.live is not None:

@@ -19,19 +19,20 @@ What makes the file survive a crash:
 * the writer is flushed at every episode end, which closes the chunk in progress and hands it to the OS, so a
   SIGKILL loses at most the episode in flight (which is also all that is held in memory), and
   `agv inspect --salvage` recovers every episode before it;
-* SIGTERM is turned into `SystemExit` (while any recorder is open, if nobody else handles it) and SIGINT is
-  Python's `KeyboardInterrupt`; both unwind the loop, and an `atexit` hook closes whatever recorder is still open,
-  so the file gets its summary section and index.
+* SIGINT and SIGTERM unwind the loop as `agv_mujoco.core.signals.Interrupted` while any recorder is open (the
+  one signal path of every command), the loop's own cleanup closes the recorder, and an `atexit` hook closes
+  whatever recorder is still open, so the file gets its summary section and index;
+* a disk that fills or fails is one `WriteError` naming the log (`mcap_file.McapFile`), never the SDK's own error.
 """
 
 from __future__ import annotations
 
 import atexit
+import contextlib
+import functools
 import io
 import json
 import math
-import signal
-import threading
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -49,12 +50,14 @@ from foxglove.messages import (
     SceneUpdate,
 )
 
+from agv_mujoco.core import signals
 from agv_mujoco.envs.observers import EpisodeSummary, StepEvent
 from agv_mujoco.maps.layout import Layout
 from agv_mujoco.recording import scene, sensors, topics
 from agv_mujoco.recording.camera import CameraView, calibration
 from agv_mujoco.recording.clock import LogClock
 from agv_mujoco.recording.live import Address, LiveServer
+from agv_mujoco.recording.mcap_file import McapFile
 from agv_mujoco.recording.telemetry import MotionSample, Telemetry, motion_source, sample_of, telemetry_source
 
 if TYPE_CHECKING:
@@ -160,6 +163,23 @@ class _AgvTrack:
         """The bytes-only `log` of the wheels' JSON channel, set once the channel is opened (physical worlds)."""
 
 
+def _writes(method: Callable[..., None]) -> Callable[..., None]:
+    """A recorder method that may write to the file (a message can close a chunk): a failing disk is raised as the
+    `WriteError` naming the log."""
+
+    @functools.wraps(method)
+    def guarded(self: McapRecorder, *args: Any, **kwargs: Any) -> None:
+        try:
+            return method(self, *args, **kwargs)
+        except Exception as exc:
+            error = None if self._file is None else self._file.failure(exc)
+            if error is None or error is exc:
+                raise
+            raise error from None
+
+    return guarded
+
+
 class McapRecorder:
     """Publish a run (episodes of steps) as Foxglove channels, JSON RL records, metadata and attachments.
 
@@ -192,8 +212,7 @@ class McapRecorder:
             raise ValueError("a recorder needs a file, a live address or both")
         self.path = None if path is None else Path(path)
         self._context = foxglove.Context()
-        self._writer = None if path is None else foxglove.open_mcap(
-            self.path, allow_overwrite=overwrite, context=self._context, writer_options=_WRITE_OPTIONS)
+        self._file = None if path is None else McapFile(self.path, self._context, _WRITE_OPTIONS, overwrite)
         self.live = None if live is None else LiveServer(live, self._context)
         self._channels: dict[str, Any] = {}
         self._clock = LogClock(start_time_ns)
@@ -219,17 +238,26 @@ class McapRecorder:
         self._camera: CameraView | None = None
         self._pending: list[tuple[Callable[..., None], int, tuple[Any, ...]]] = []
         self._closed = False
-        for name, values in (metadata or {}).items():
-            self.write_metadata(name, values)
+        try:
+            for name, values in (metadata or {}).items():
+                self.write_metadata(name, values)
+        except BaseException:
+            if self._file is not None:
+                self._file.close()
+            if self.live is not None:
+                self.live.stop()
+            raise
         _register(self)
 
     # -- RunObserver -----------------------------------------------------------------------------------------------
+    @_writes
     def on_episode_start(self, episode: int, env: AGVEnv) -> None:
         """Called after `env.reset()`: the env holds the new episode's layout and the AGV at its start."""
         self._env = getattr(env, "unwrapped", env)
         self._episode = episode
         self._open_episode()
 
+    @_writes
     def on_step(self, event: StepEvent) -> None:
         if self._env is None:
             raise RuntimeError("on_step before on_episode_start: the recorder needs the env to place the AGV")
@@ -242,6 +270,7 @@ class McapRecorder:
             telemetry, ns = None, self._clock.at(event.step * self._grid_step_s)
         self._capture(self._write_step, ns, (event, telemetry, getattr(self._env.world, "last_scan", None)))
 
+    @_writes
     def on_episode_end(self, summary: EpisodeSummary) -> None:
         self._detach_motion()
         self._drain()
@@ -264,21 +293,28 @@ class McapRecorder:
         exit if forgotten."""
         if self._closed:
             return
-        self._detach_motion()
-        self._drain()
-        self._closed = True
-        if self._writer is not None:
-            self._writer.close()
-        if self.live is not None:
-            self.live.stop()
-        _unregister(self)
+        with signals.deferred():
+            self._closed = True
+            try:
+                self._detach_motion()
+                if self._file is None or not self._file.failed:
+                    self._drain()
+            finally:
+                self._pending = []
+                if self._file is not None:
+                    self._file.close()
+                if self.live is not None:
+                    self.live.stop()
+                _unregister(self)
 
     # -- extras for loops that have more to say ----------------------------------------------------------------------
+    @_writes
     def write_metadata(self, name: str, values: Mapping[str, Any]) -> None:
-        if self._writer is not None:
-            self._writer.write_metadata(name, {str(k): v if isinstance(v, str) else json.dumps(v, default=_jsonable)
+        if self._file is not None:
+            self._file.write_metadata(name, {str(k): v if isinstance(v, str) else json.dumps(v, default=_jsonable)
                                                for k, v in values.items()})
 
+    @_writes
     def on_frame(self, rgb: np.ndarray, quality: int = 85) -> None:
         """A camera frame (H x W x 3 uint8) of the world's camera, JPEG-compressed (0.8 ms at 320x240), for renderers
         to pass on, with the camera's pose and calibration.
@@ -302,8 +338,8 @@ class McapRecorder:
 
     def flush(self) -> None:
         """Close the chunk in progress and hand it to the OS: what is written so far survives a SIGKILL."""
-        if not self._closed and self._writer is not None:
-            self._writer.flush()
+        if not self._closed and self._file is not None:
+            self._file.flush()
 
     def __enter__(self) -> McapRecorder:
         return self
@@ -314,7 +350,7 @@ class McapRecorder:
     # -- internals ---------------------------------------------------------------------------------------------------
     def _publishing(self) -> bool:
         """Whether messages are wanted at all: always with a file, only while a client watches a live-only run."""
-        return self._writer is not None or self.live.watched
+        return self._file is not None or self.live.watched
 
     def _channel(self, topic: str) -> Any:
         """A Foxglove topic's channel, opened on first use with the schema its topic carries (`topics`)."""
@@ -437,12 +473,12 @@ class McapRecorder:
         paper-30; `MujocoWorld.mjcf_xml`), and a new task on the same map compiles a model that differs only in
         where the AGV starts, which the log's poses say."""
         mjcf = getattr(self._env.world, "mjcf_xml", None)
-        if self._writer is None or not callable(mjcf) or not new_map:
+        if self._file is None or not callable(mjcf) or not new_map:
             return
         xml = mjcf()
         if hash(xml) != self._mjcf_hash:
             self._mjcf_hash = hash(xml)
-            self._writer.attach(log_time=ns, create_time=ns, name=f"episode-{self._episode}.xml",
+            self._file.attach(log_time=ns, create_time=ns, name=f"episode-{self._episode}.xml",
                                 media_type=topics.MJCF_MEDIA_TYPE, data=xml.encode())
 
     def _write_world(self, ns: int) -> None:
@@ -573,32 +609,22 @@ class McapRecorder:
 # -- process-wide safety net -----------------------------------------------------------------------------------------
 _OPEN: set[McapRecorder] = set()
 """Open recorders, held strongly: one its owner forgot still gets its last episode written and closed at exit."""
-_previous_sigterm: Any = None
-
-
-def _exit_on_sigterm(signum: int, frame: object) -> None:
-    raise SystemExit(128 + signum)
 
 
 def _register(recorder: McapRecorder) -> None:
-    global _previous_sigterm
-    if not _OPEN and threading.current_thread() is threading.main_thread() \
-            and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
-        _previous_sigterm = signal.signal(signal.SIGTERM, _exit_on_sigterm)
+    signals.install()  # SIGINT and SIGTERM unwind the loop that records, whoever runs it
     _OPEN.add(recorder)
 
 
 def _unregister(recorder: McapRecorder) -> None:
-    global _previous_sigterm
-    _OPEN.discard(recorder)
-    if not _OPEN and _previous_sigterm is not None and threading.current_thread() is threading.main_thread():
-        if signal.getsignal(signal.SIGTERM) is _exit_on_sigterm:
-            signal.signal(signal.SIGTERM, _previous_sigterm)
-        _previous_sigterm = None
+    if recorder in _OPEN:
+        _OPEN.discard(recorder)
+        signals.uninstall()
 
 
 @atexit.register
 def _close_all() -> None:
     # Registered after foxglove's own shutdown hook (imported above), so it runs first: atexit is last-in first-out.
     for recorder in list(_OPEN):
-        recorder.close()
+        with contextlib.suppress(Exception):  # the error that stopped the run has been raised already
+            recorder.close()

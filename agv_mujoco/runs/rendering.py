@@ -29,6 +29,8 @@ import numpy as np
 from PIL import Image, ImageDraw
 from tqdm import tqdm
 
+from agv_mujoco.core import signals
+from agv_mujoco.core.atomic import write_errors
 from agv_mujoco.envs.agv_env import AGVEnv, TaskMode
 from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.envs.observers import EpisodeSummary, RunObserver, observed_step
@@ -91,27 +93,34 @@ class VideoWriter:
     """An H.264 mp4 (yuv420p, so every player decodes it) written frame by frame through imageio-ffmpeg.
 
     Frames go to a hidden ``.NAME.partial.mp4`` beside `path`, renamed to `path` by ``close(keep=True)``: a failed
-    or killed render never leaves a half-written video under the name the user asked for."""
+    or killed render never leaves a half-written video under the name the user asked for.  ffmpeg writes the file
+    itself and says nothing (its own messages would reach the user's terminal); a disk that fills or fails under it
+    is one `WriteError` naming the video (`agv_mujoco.core.atomic`)."""
 
     def __init__(self, path: str | Path, fps: float) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         self._partial = self.path.with_name(f".{self.path.name}.partial{self.path.suffix}")
-        self._writer = imageio.get_writer(str(self._partial), fps=fps, codec="libx264", pixelformat="yuv420p",
-                                          macro_block_size=8, ffmpeg_log_level="error")
+        with write_errors(self.path):
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._writer = imageio.get_writer(str(self._partial), fps=fps, codec="libx264", pixelformat="yuv420p",
+                                              macro_block_size=8, ffmpeg_log_level="quiet")
         self.frames = 0
 
     def write(self, frame: np.ndarray) -> None:
-        self._writer.append_data(frame)
+        with write_errors(self.path):
+            self._writer.append_data(frame)
         self.frames += 1
 
     def close(self, keep: bool = True) -> None:
         """Finish the file and give it its name, or (`keep` False) delete it."""
-        self._writer.close()
-        if keep:
-            os.replace(self._partial, self.path)
-        else:
-            self._partial.unlink(missing_ok=True)
+        with signals.deferred():
+            try:
+                with write_errors(self.path):
+                    self._writer.close()
+                if keep:
+                    os.replace(self._partial, self.path)
+            finally:  # renamed, deleted, or not finished (then not whole): no partial stays behind
+                self._partial.unlink(missing_ok=True)
 
 
 class ActingPolicy(Protocol):
@@ -267,8 +276,10 @@ class Filming:
             self.writer.write(last)
 
     def close(self, keep: bool = True) -> None:
-        self.writer.close(keep)
-        self.renderer.close()
+        try:
+            self.writer.close(keep)
+        finally:
+            self.renderer.close()
 
 
 @dataclass
@@ -352,6 +363,7 @@ def render_episode(
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
     total, successes, filming, completed = _Tally(), 0, None, False
+    interrupted = False
     try:
         for episode in range(episodes):
             obs, info = env.reset(seed=seed if episode == 0 else None)
@@ -383,10 +395,13 @@ def render_episode(
             total.contacts += int(info["contacts_total"])
             total.sim_time += float(info["sim_time"])
         completed = True
+    except signals.Interrupted:
+        interrupted = True  # the frames so far become the video: a user who stops a render keeps what it filmed
+        raise
     finally:
         if filming is not None:
             env.world.controller.tick_hooks.remove(filming)
-            filming.close(keep=completed)
+            filming.close(keep=completed or interrupted)
         env.close()
     return EpisodeVideo(filming.writer.path, filming.writer.frames, fps, total.steps, successes == episodes,
                         episodes, successes, len(info["path"]) - 1, info["optimal_length"], total.blocked,

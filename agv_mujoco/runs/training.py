@@ -14,7 +14,11 @@ agree with the MCAP log to within the episode in flight), config.json, state.pt 
 atomically (`agv_mujoco.core.atomic`), a resumed run tells TensorBoard to drop the events after its checkpoint
 (``purge_step``) so each episode appears once, a NaN or infinite loss stops the run before it can overwrite the last
 good checkpoint (`TrainingDiverged`; in a batch only that run stops, the others train on), and ``.agv.lock`` keeps
-a second process out of the folder (`run_lock`).
+a second process out of the folder (`run_lock`).  A new run writes state.pt before its first episode, so a run
+killed at any moment can be resumed.  SIGINT and SIGTERM (`agv_mujoco.core.signals`) are held back until the
+episode in flight ends; the run then writes state.pt there and stops (`Interrupted`), so ``--resume`` continues
+exactly as if it had never stopped (a second signal stops at once, back to the last checkpoint).  A disk that fails
+under any of these files is one `WriteError` naming it, and the last good checkpoint is kept.
 
 `train_many` trains several runs (seeds, and algorithms sharing a network shape) as one batched learner
 (`agv_mujoco.agents.DQNLearner`): every run steps its own env in lockstep with the others and writes exactly the
@@ -24,6 +28,7 @@ files a single `train` writes.  A run's files do not depend on which runs share 
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
@@ -43,7 +48,8 @@ from agv_mujoco.agents import DQNLearner, preset
 from agv_mujoco.agents.dqn import DQNConfig
 from agv_mujoco.agents.policy import read_checkpoint, save_checkpoint
 from agv_mujoco.agents.presets import PRESET_MDP
-from agv_mujoco.core.atomic import atomic_write_json, atomic_write_text
+from agv_mujoco.core import signals
+from agv_mujoco.core.atomic import atomic_write_json, atomic_write_text, write_errors
 from agv_mujoco.core.run_lock import run_lock
 from agv_mujoco.envs.agv_env import AGVEnv, TaskMode
 from agv_mujoco.envs.mdp import MDPConfig
@@ -71,8 +77,56 @@ class TrainingDiverged(ValueError):
 
 
 def holds_run(out: str | Path) -> bool:
-    """Whether `out` already holds (part of) a run, which a new run would overwrite."""
-    return any((Path(out) / name).exists() for name in RUN_FILES)
+    """Whether `out` holds a run a new one would overwrite: a checkpoint, a policy or an episode's row.  What a run
+    stopped before its first checkpoint leaves (config.json, the CSV headers) is not one: a new run replaces it."""
+    out = Path(out)
+    if (out / "state.pt").exists() or (out / "policy.pt").exists():
+        return True
+    try:
+        with (out / "metrics.csv").open("rb") as fh:
+            return len(fh.readlines(4096)) > 1
+    except OSError:
+        return False
+
+
+def check_resumable(out: str | Path) -> tuple[TrainConfig, dict[str, Any]]:
+    """The configuration the run in `out` was trained with and its saved training state (``state["episode"]`` is
+    where it continues), after checking every
+    file a resume reads or continues (config.json, state.pt, the rows of metrics.csv up to the checkpoint) and
+    before any of them is touched: a `ValueError` naming the file and what is wrong with it."""
+    out = Path(out)
+    state_path = out / "state.pt"
+    if not state_path.is_file():
+        raise ValueError(f"nothing to resume, {state_path} does not exist")
+    config = _saved_config(out)
+    saved = read_checkpoint(state_path).get("learner_state")
+    if saved is None:
+        raise ValueError(f"{state_path} is a policy, not a training state: it cannot be resumed")
+    _check_metrics(out / "metrics.csv", int(saved["episode"]))
+    return config, saved
+
+
+def _check_metrics(path: Path, episodes: int) -> None:
+    """metrics.csv holds a header and rows 0 .. `episodes` - 1 that parse (rows after them are dropped by a resume,
+    so a row cut short by a kill or a full disk there is fine)."""
+    try:
+        lines = path.read_text().splitlines()
+    except FileNotFoundError:
+        raise ValueError(f"{path} is missing: the run cannot be resumed") from None
+    except UnicodeDecodeError:
+        raise ValueError(f"{path} is not a metrics file written by agv train (not text)") from None
+    if not lines or lines[0] != ",".join(METRIC_FIELDS):
+        raise ValueError(f"{path}: line 1 is not the metrics header ({','.join(METRIC_FIELDS)})")
+    if len(lines) - 1 < episodes:
+        raise ValueError(f"{path} has {len(lines) - 1} episode rows but the checkpoint state.pt holds {episodes}: "
+                         "the file was cut")
+    for number, line in enumerate(lines[1:episodes + 1], start=2):
+        try:
+            row = _parse_row(dict(zip(METRIC_FIELDS, line.split(","), strict=True)))
+        except ValueError:
+            raise ValueError(f"{path}: line {number} is damaged ({line[:40]!r})") from None
+        if row["episode"] != number - 2:
+            raise ValueError(f"{path}: line {number} is episode {row['episode']}, expected {number - 2}")
 
 
 def clear_run(out: str | Path) -> None:
@@ -145,44 +199,66 @@ class _RunFiles:
                                                                                       "steps_per_s"))):
             rows = path.read_text().splitlines()[1:keep_episodes + 1] if keep_episodes and path.exists() else []
             atomic_write_text(path, "\n".join([",".join(header), *rows]) + "\n")
-        self.metrics = self.metrics_path.open("a", newline="")
-        self.timing = self.timing_path.open("a", newline="")
+        with write_errors(self.metrics_path):
+            self.metrics = self.metrics_path.open("a", newline="")
+        with write_errors(self.timing_path):
+            self.timing = self.timing_path.open("a", newline="")
         self.tb = None
+        self.tb_path = out / "tb"
         if tensorboard:
             from torch.utils.tensorboard import SummaryWriter  # imported here: it costs ~1 s and tests skip it
 
-            self.tb = SummaryWriter(str(out / "tb"), purge_step=keep_episodes or None)
+            with write_errors(self.tb_path):
+                self.tb = SummaryWriter(str(self.tb_path), purge_step=keep_episodes or None)
 
     def write(self, row: dict[str, Any], wall_s: float, steps_per_s: float) -> None:
-        self.metrics.write(",".join(_fmt(row[k]) for k in METRIC_FIELDS) + "\n")
-        self.timing.write(f"{row['episode']},{wall_s:.3f},{steps_per_s:.1f}\n")
+        with write_errors(self.metrics_path):
+            self.metrics.write(",".join(_fmt(row[k]) for k in METRIC_FIELDS) + "\n")
+            self.metrics.flush()  # per episode: after a kill the CSV agrees with the MCAP log (flushed per episode)
+        with write_errors(self.timing_path):
+            self.timing.write(f"{row['episode']},{wall_s:.3f},{steps_per_s:.1f}\n")
+            self.timing.flush()
         if self.tb is not None:
-            for key in ("return", "steps", "success", "completion_rate", "epsilon", "tau", "mean_loss"):
-                if not math.isnan(row[key]):  # tau of an epsilon-greedy run, loss before learning starts
-                    self.tb.add_scalar(f"train/{key}", row[key], row["episode"])
-            self.tb.add_scalar("train/steps_per_s", steps_per_s, row["episode"])
-        self.metrics.flush()  # per episode: after a kill the CSV agrees with the MCAP log (flushed per episode too)
-        self.timing.flush()
+            with write_errors(self.tb_path):
+                for key in ("return", "steps", "success", "completion_rate", "epsilon", "tau", "mean_loss"):
+                    if not math.isnan(row[key]):  # tau of an epsilon-greedy run, loss before learning starts
+                        self.tb.add_scalar(f"train/{key}", row[key], row["episode"])
+                self.tb.add_scalar("train/steps_per_s", steps_per_s, row["episode"])
 
     def flush(self) -> None:
-        self.metrics.flush()
-        self.timing.flush()
+        for path, fh in ((self.metrics_path, self.metrics), (self.timing_path, self.timing)):
+            with write_errors(path):
+                fh.flush()
         if self.tb is not None:
-            self.tb.flush()
+            with write_errors(self.tb_path):
+                self.tb.flush()
 
     def close(self) -> None:
-        self.metrics.close()
-        self.timing.close()
-        if self.tb is not None:
-            self.tb.close()
+        """Close every file, each even when another fails (a full disk fails them all: the first error is raised)."""
+        with contextlib.ExitStack() as closing:
+            for path, fh in ((self.metrics_path, self.metrics), (self.timing_path, self.timing)):
+                closing.callback(_close_file, path, fh)
+            if self.tb is not None:
+                closing.callback(_close_file, self.tb_path, self.tb)
+
+
+def _close_file(path: Path, fh: Any) -> None:
+    with write_errors(path):
+        fh.close()
 
 
 def read_metrics(path: str | Path) -> list[dict[str, Any]]:
     """metrics.csv back as typed rows."""
     with Path(path).open(newline="") as fh:
         rows = list(csv.DictReader(fh))
-    ints = {"episode", "steps", "success", "updates"}
-    return [{k: (int(v) if k in ints else float(v)) for k, v in row.items()} for row in rows]
+    return [_parse_row(row) for row in rows]
+
+
+_INT_FIELDS = frozenset({"episode", "steps", "success", "updates"})
+
+
+def _parse_row(row: dict[str, str]) -> dict[str, Any]:
+    return {k: (int(v) if k in _INT_FIELDS else float(v)) for k, v in row.items()}
 
 
 def _saved_config(out: Path) -> TrainConfig:
@@ -256,7 +332,7 @@ def train_many(configs: Sequence[TrainConfig], observers: Sequence[RunObserver] 
         if outs.count(out) > 1:
             raise ValueError(f"two runs write to one directory: {out}")
     resumes = [resume] * len(configs) if isinstance(resume, bool) else list(resume)
-    with ExitStack() as locks:
+    with signals.interruptible(), ExitStack() as locks:
         for config in configs:
             locks.enter_context(run_lock(config.out))
         return _train_locked(configs, resumes, observers, progress, tensorboard)
@@ -277,8 +353,12 @@ def _train_locked(configs: Sequence[TrainConfig], resumes: Sequence[bool], obser
                    dynamic_ncols=True, desc=f"train {', '.join(sorted(what))}" + (f" x{len(runs)}" if len(runs) > 1
                                                                                    else ""))
     try:
-        for group in groups.values():
-            _train_batch(group, observers, tensorboard, bar)
+        with signals.deferred():  # a signal stops each run at the end of its episode in flight, checkpointed
+            for group in groups.values():
+                _train_batch(group, observers, tensorboard, bar)
+                if signals.pending() is not None:
+                    break
+            _stop_if_interrupted(runs)
     finally:
         if bar is not None:
             bar.close()
@@ -294,6 +374,29 @@ def _train_locked(configs: Sequence[TrainConfig], resumes: Sequence[bool], obser
     return [r.result for r in runs]
 
 
+def _stop_if_interrupted(runs: Sequence[_Run]) -> None:
+    """Raise the signal that arrived during training as `Interrupted`, saying where each unfinished run stopped; a
+    signal that came as the last runs finished changes nothing (their work is done)."""
+    unfinished = [r for r in runs if r.result is None and r.failure is None]
+    if signals.pending() is None:
+        return
+    if not unfinished:
+        with contextlib.suppress(signals.Interrupted):
+            signals.raise_pending()
+        return
+    try:
+        signals.raise_pending()
+    except signals.Interrupted as exc:
+        if len(unfinished) == 1:
+            run = unfinished[0]
+            exc.kept = (f"{run.state_path} holds episode {run.checkpoint} of {run.config.episodes}: --resume "
+                        "continues from there")
+        else:
+            exc.kept = (f"state.pt of {len(unfinished)} runs holds each one's last finished episode: --resume "
+                        "continues them")
+        raise
+
+
 class _Run:
     """One run of a batch: its config, env, files, counters, and the episode in flight."""
 
@@ -301,19 +404,17 @@ class _Run:
         out = Path(config.out)
         if config.envs < 1:
             raise ValueError(f"envs must be a positive integer, got {config.envs!r}")
+        self.saved: dict | None = None
         if resume:
-            config = replace(_saved_config(out), episodes=config.episodes, out=config.out)
+            saved_config, self.saved = check_resumable(out)  # every file it continues, before any is touched
+            config = replace(saved_config, episodes=config.episodes, out=config.out)
         self.config, self.out = config, out
         self.learner_config: DQNConfig = preset(config.algo, **config.learner)
         self.env = make_env(config) if config.envs == 1 else make_vector_env(config)
         self.mdp_config = training_mdp(config)
         self.state_path = out / "state.pt"
         self.start_episode, self.successes, self.env_steps, self.wall_offset = 0, 0, 0, 0.0
-        self.saved: dict | None = None
         if resume:
-            self.saved = read_checkpoint(self.state_path).get("learner_state")
-            if self.saved is None:
-                raise ValueError(f"{self.state_path} is a policy, not a training state: it cannot be resumed")
             if config.episodes < int(self.saved["episode"]):
                 raise ValueError(f"--episodes {config.episodes} is fewer than the {self.saved['episode']} episodes "
                                  f"{self.state_path} has trained already")
@@ -428,6 +529,12 @@ class _Run:
         self.files.flush()
         self.checkpoint = self.episode
 
+    def stop(self, learner: DQNLearner, k: int, t0: float) -> None:
+        """A signal arrived: checkpoint the episodes done (unless state.pt holds them already) and leave the batch."""
+        if self.checkpoint != self.episode:
+            self.save_state(learner, k, t0)
+        learner.members[k].active = False
+
     def diverged(self, loss: float, learner: DQNLearner, k: int) -> TrainingDiverged:
         kept = (f"the last good checkpoint {self.state_path} (episode {self.checkpoint}) is kept" if self.checkpoint
                 else "no checkpoint had been written yet")
@@ -460,11 +567,13 @@ def _train_batch(runs: list[_Run], observers: Sequence[RunObserver], tensorboard
                                (env.single_observation_space, env.single_action_space))
     learner = DQNLearner([r.learner_config for r in runs], obs_space.shape[0], int(action_space.n),
                          [r.config.seed for r in runs])
+    t0 = time.perf_counter()
     for k, run in enumerate(runs):
         if run.saved is not None:
             learner.load_member_state(k, run.saved["learner"])
         run.open(tensorboard)
-    t0 = time.perf_counter()
+        if run.saved is None:
+            run.save_state(learner, k, t0)  # episode 0: a run stopped in its first episode can be resumed
     batch = list(runs)
     shared = _shared_envs(runs, observers)
     slot_of = {id(run): k for k, run in enumerate(runs)}
@@ -472,6 +581,8 @@ def _train_batch(runs: list[_Run], observers: Sequence[RunObserver], tensorboard
         for k, run in enumerate(batch):
             if run.episode >= run.config.episodes:
                 run.finish(learner, k, t0)
+            elif signals.pending() is not None:
+                run.stop(learner, k, t0)
             else:
                 run.begin_episode(learner, k, observers, shared=shared is not None)
         learner, batch = _active_only(learner, batch)
@@ -508,6 +619,10 @@ def _train_batch(runs: list[_Run], observers: Sequence[RunObserver], tensorboard
                         bar.set_postfix(SR=f"{row['completion_rate']:.3f}")
                     if run.episode >= run.config.episodes:
                         run.finish(learner, k, t0)
+                        finished = True
+                        break
+                    if signals.pending() is not None:
+                        run.stop(learner, k, t0)
                         finished = True
                         break
                     run.begin_episode(learner, k, observers, i, shared=shared is not None)

@@ -22,6 +22,11 @@ WAIT = 4
 """A fifth action, stand still for one step: only worlds with moving obstacles take it (`agv_mujoco.worlds.dynamic`),
 where standing aside for a person is a move of its own; the paper's four actions are 0-3."""
 
+MIN_CELL_SIZE = 0.68
+"""Metres: the smallest cell the physical AGV turns in place in, 2 x (its 0.308 m turning radius + 0.03 m to the
+shelves), rounded up to the centimetre.  The MuJoCo world refuses smaller cells (`worlds.mujoco.builder`, where a
+test derives it from agv.xml) and every command's help and error says this number."""
+
 
 @dataclass(frozen=True)
 class MoveResult:

@@ -21,8 +21,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from agv_mujoco.core.atomic import atomic_write_text
+from agv_mujoco.core.atomic import atomic_write, atomic_write_text
 from agv_mujoco.maps.layout import Cell, Layout
+from agv_mujoco.worlds.base import MIN_CELL_SIZE
 from agv_mujoco.worlds.mujoco.sensing import BODY_ORDER
 from agv_mujoco.worlds.mujoco.shelves import SHELF_HEIGHT, merge_cells, tiled_racks
 
@@ -82,14 +83,33 @@ def cell_at(layout: Layout, x: float, y: float) -> Cell:
 
 
 def agv_radius(spec: mujoco.MjSpec) -> float:
-    """Radius of the circle the AGV sweeps turning in place: the farthest corner of its chassis or wheels."""
-    chassis = spec.geom("chassis").size
-    wheel = spec.geom("wheel_left")
-    wheel_y = abs(spec.body("wheel_left").pos[1]) + wheel.size[1]
-    return math.hypot(chassis[0], max(chassis[1], wheel_y))
+    """Radius of the circle the AGV sweeps turning in place: the farthest point, in the floor plane, of any of its
+    colliding geoms (chassis, wheels, casters) from its centre.  Each geom's bounding box is turned into the AGV's
+    frame by the geom's own orientation: a wheel is an ellipsoid whose 0.02 m half width lies along its z axis,
+    which its body turns sideways, so it reaches 0.17 m out, inside the chassis's 0.18 m."""
+    model = spec.compile()
+    data = mujoco.MjData(model)
+    mujoco.mj_kinematics(model, data)
+    root = model.body("agv").id
+    centre = data.xpos[root]
+    radius = 0.0
+    for geom in range(model.ngeom):
+        body = model.geom_bodyid[geom]
+        while body not in (0, root):
+            body = model.body_parentid[body]
+        if body != root or not (model.geom_contype[geom] or model.geom_conaffinity[geom]):
+            continue
+        rotation = data.geom_xmat[geom].reshape(3, 3)
+        box_centre, half = model.geom_aabb[geom][:3], model.geom_aabb[geom][3:]
+        x, y = data.geom_xpos[geom][:2] + (rotation @ box_centre)[:2] - centre[:2]
+        extent = np.abs(rotation) @ half
+        radius = max(radius, math.hypot(abs(x) + extent[0], abs(y) + extent[1]))
+    return radius
 
 
 def min_cell_size(spec: mujoco.MjSpec) -> float:
+    """The smallest cell the AGV of `spec` turns in place in with `AGV_CLEARANCE` to the shelves around it (the
+    shipped AGV's, rounded up to the centimetre, is `MIN_CELL_SIZE`)."""
     return 2 * (agv_radius(spec) + AGV_CLEARANCE)
 
 
@@ -104,9 +124,9 @@ def check_cell_size(cell_size: float, rangefinder_range: float | None = None,
     so large that a shelf in the next cell could not be told from one beyond it (sensing.py's threshold, the cell
     size less the sensor offset, must lie within range)."""
     spec = spec or mujoco.MjSpec.from_file(str(agv_model_path()))
-    if cell_size < min_cell_size(spec):
+    if cell_size < MIN_CELL_SIZE:
         raise ValueError(f"cell size {cell_size:g} m is too small for the AGV to turn in place; "
-                         f"the MuJoCo world needs at least {min_cell_size(spec):.2f} m")
+                         f"the MuJoCo world needs at least {MIN_CELL_SIZE:.2f} m")
     if rangefinder_range is not None:
         largest = rangefinder_range + min(rangefinder_offsets(spec))
         if cell_size >= largest:
@@ -190,6 +210,9 @@ def export_mjcf(layout: Layout, out_path: str | Path) -> list[Path]:
     meshes as STL files in a folder beside it (``<stem>_meshes/``). Returns every file written, the XML first."""
     import trimesh
 
+    from agv_mujoco.worlds.mujoco.config import PhysicsConfig
+
+    check_cell_size(layout.cell_size, PhysicsConfig().rangefinder_range)  # the bounds MujocoWorld will check
     out_path = Path(out_path)
     mesh_dir = out_path.parent / f"{out_path.stem}_meshes"
     spec = build_spec(layout)
@@ -197,17 +220,17 @@ def export_mjcf(layout: Layout, out_path: str | Path) -> list[Path]:
     for mesh in spec.meshes:
         if not mesh.uservert:
             continue
-        mesh_dir.mkdir(parents=True, exist_ok=True)
         file = mesh_dir / f"{mesh.name}.stl"
-        trimesh.Trimesh(vertices=list(zip(*[iter(mesh.uservert)] * 3, strict=True)),
-                        faces=list(zip(*[iter(mesh.userface)] * 3, strict=True)), process=False).export(file)
+        stl = trimesh.Trimesh(vertices=list(zip(*[iter(mesh.uservert)] * 3, strict=True)),
+                              faces=list(zip(*[iter(mesh.userface)] * 3, strict=True)), process=False)
+        with atomic_write(file, "wb") as fh:
+            fh.write(stl.export(file_type="stl"))
         mesh.file = f"{mesh_dir.name}/{file.name}"
         mesh.uservert, mesh.userface = [], []
         written.append(file)
     spec.meshdir = ""
     spec.modelfiledir = str(out_path.parent)  # resolve the mesh files as the written XML will
     spec.compile()
-    out_path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out_path, spec.to_xml())
     return written
 

@@ -1,0 +1,124 @@
+"""One way SIGINT and SIGTERM stop a long command: as an exception that unwinds it, so every file it has open is
+closed on the way out, and the process exits 130 or 143 (128 + the signal's number, as a shell reports it).
+
+``with interruptible():`` turns both signals into `Interrupted` (a `KeyboardInterrupt`, so code that already
+cleans up after Ctrl-C does so for SIGTERM too) for as long as it lasts; the `agv` command holds it around every
+subcommand, and a recorder (`agv_mujoco.recording.McapRecorder`) holds it while its file is open, so a plain script
+that records gets the same.  A signal whose disposition is SIG_IGN stays ignored (``nohup``, a shell's background
+job).
+
+``with deferred():`` holds the signal back instead: it is remembered (`pending`), the work reaches a point where it
+can stop without losing anything (training: the end of the episode in flight, so the checkpoint it writes continues
+bit for bit), and the signal is raised when the block ends, or earlier by `raise_pending`.  A second signal while
+one is pending raises at once, so a user who presses Ctrl-C twice is never kept waiting.  Closing a file holds
+signals back the same way, so a file is never left half closed by an impatient signal.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import signal
+import threading
+from collections.abc import Iterator
+from typing import Any
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM arrived; `exit_code` is what the process should exit with (130, 143)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+        self.kept: str | None = None
+        """What the stopped work kept, for the one line that reports the stop ("state.pt at episode 12...")."""
+
+    def message(self) -> str:
+        return f"interrupted by {self.name}" + (f"; {self.kept}" if self.kept else "")
+
+    @property
+    def exit_code(self) -> int:
+        return 128 + self.signum
+
+    @property
+    def name(self) -> str:
+        return signal.Signals(self.signum).name
+
+
+class _State:
+    installed = 0
+    previous: dict[int, Any] = {}  # noqa: RUF012 - one process-wide record
+    deferring = 0
+    pending: int | None = None
+
+
+def _handle(signum: int, frame: object) -> None:
+    if _State.deferring and _State.pending is None:
+        _State.pending = signum
+        return
+    _State.pending = None
+    raise Interrupted(signum)
+
+
+def _main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
+def install() -> None:
+    """Start turning SIGINT and SIGTERM into `Interrupted` (counted: each `install` needs one `uninstall`)."""
+    if not _main_thread():
+        return
+    if _State.installed == 0:
+        _State.previous = {}
+        for signum in SIGNALS:
+            current = signal.getsignal(signum)
+            if current is signal.SIG_IGN or current is None:
+                continue  # ignored on purpose by whoever started us, or set from C: leave it alone
+            _State.previous[signum] = signal.signal(signum, _handle)
+    _State.installed += 1
+
+
+def uninstall() -> None:
+    if not _main_thread() or _State.installed == 0:
+        return
+    _State.installed -= 1
+    if _State.installed == 0:
+        for signum, previous in _State.previous.items():
+            if signal.getsignal(signum) is _handle:
+                signal.signal(signum, previous)
+        _State.previous = {}
+
+
+@contextlib.contextmanager
+def interruptible() -> Iterator[None]:
+    """SIGINT and SIGTERM raise `Interrupted` inside the block."""
+    install()
+    try:
+        yield
+    finally:
+        uninstall()
+
+
+@contextlib.contextmanager
+def deferred() -> Iterator[None]:
+    """Hold a signal back until the block ends (or `raise_pending`); a second one raises at once."""
+    _State.deferring += 1
+    try:
+        yield
+    finally:
+        _State.deferring -= 1
+    if not _State.deferring:
+        raise_pending()
+
+
+def pending() -> int | None:
+    """The signal held back by `deferred`, if one arrived."""
+    return _State.pending
+
+
+def raise_pending() -> None:
+    """Raise the held-back signal now, if there is one."""
+    signum, _State.pending = _State.pending, None
+    if signum is not None:
+        raise Interrupted(signum)

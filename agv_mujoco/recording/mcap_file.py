@@ -1,0 +1,90 @@
+"""`McapFile`: an MCAP log written by the Foxglove SDK through the project's one write path
+(`agv_mujoco.core.atomic`), shared by every recorder (a single AGV's `McapRecorder`, the fleet's recording).
+
+The SDK writes through a `GuardedFile`, so a disk that fills or fails mid-run is one `WriteError` naming the log
+(the SDK itself only says "I/O error from writing"), raised by whichever call wrote (a message that closed a chunk,
+a flush, the close).  `close` finishes the file (summary section and index) with signals held back, so SIGINT or
+SIGTERM never leave it half closed, and after a failed write it only releases the file: the write that failed has
+said what went wrong, and the SDK refuses to write anything after it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import os
+from collections.abc import Iterator, Mapping
+from pathlib import Path
+from typing import Any
+
+import foxglove
+from foxglove.mcap import MCAPWriteOptions
+
+from agv_mujoco.core import signals
+from agv_mujoco.core.atomic import WriteError, as_write_error, open_guarded
+
+
+class McapFile:
+    """An open MCAP file for `context`'s channels; `path` is replaced unless `overwrite` is False."""
+
+    def __init__(self, path: str | Path, context: foxglove.Context, options: MCAPWriteOptions,
+                 overwrite: bool = True) -> None:
+        self.path = Path(path)
+        if not overwrite and self.path.exists():
+            raise FileExistsError(errno.EEXIST, os.strerror(errno.EEXIST), str(self.path))
+        self._file = open_guarded(self.path)
+        self.failed = False
+        self.closed = False
+        with self.errors():
+            self.writer = foxglove.open_mcap(self._file, context=context, writer_options=options)
+
+    def failure(self, exc: BaseException) -> WriteError | None:
+        """`exc`, raised by a call that wrote to the file, as the `WriteError` naming the log when the disk caused
+        it (the file is then failed: nothing more is written to it), else None."""
+        error = as_write_error(self.path, exc, self._file)
+        if error is not None:
+            self.failed = True
+        return error
+
+    @contextlib.contextmanager
+    def errors(self) -> Iterator[None]:
+        """Around any call that may write to the file: a disk failure becomes a `WriteError` naming the log."""
+        try:
+            yield
+        except Exception as exc:
+            error = self.failure(exc)
+            if error is None or error is exc:
+                raise
+            raise error from None
+
+    def flush(self) -> None:
+        """Close the chunk in progress and hand it to the OS: what is written so far survives a SIGKILL."""
+        if not self.closed and not self.failed:
+            with self.errors():
+                self.writer.flush()
+
+    def attach(self, **attachment: Any) -> None:
+        with self.errors():
+            self.writer.attach(**attachment)
+
+    def write_metadata(self, name: str, values: Mapping[str, str]) -> None:
+        with self.errors():
+            self.writer.write_metadata(name, dict(values))
+
+    def close(self) -> None:
+        """Finish the file; safe to call twice."""
+        if self.closed:
+            return
+        self.closed = True
+        with signals.deferred():
+            try:
+                if self.failed:
+                    with contextlib.suppress(Exception):
+                        self.writer.close()
+                else:
+                    with self.errors():
+                        self.writer.close()
+                        self._file.close()
+            finally:
+                with contextlib.suppress(OSError):
+                    self._file.close()

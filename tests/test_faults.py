@@ -1,0 +1,173 @@
+"""The fault-injection suite, part one, in-process and fast: the one signal path (`agv_mujoco.core.signals`) and the
+one write path (`agv_mujoco.core.atomic`), each made to fail on purpose.
+
+Disk faults come from an `OSError`-raising shim (a file object whose writes fail with the errno a real disk gives)
+and from ``/dev/full``, the kernel's always-full device, which any user can write to: a log recorded through a link
+to it fails exactly as on a full disk.  `tests/test_faults_commands.py` runs whole commands under real signals and a
+small real file system.
+"""
+
+from __future__ import annotations
+
+import errno
+import io
+import os
+import signal
+from pathlib import Path
+
+import pytest
+from cli_helpers import one_line
+from cli_helpers import run_cli as run
+
+from agv_mujoco.core import signals
+from agv_mujoco.core.atomic import GuardedFile, WriteError, atomic_write, write_errors
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = ROOT / "policies" / "bper-paper10.pt"
+
+
+# ---- signals
+
+
+@pytest.fixture
+def handlers():
+    signals.install()
+    try:
+        yield
+    finally:
+        signals.uninstall()
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_sigint_and_sigterm_unwind_as_interrupted_with_the_shells_exit_status(sig, code, handlers):
+    with pytest.raises(signals.Interrupted) as caught:
+        os.kill(os.getpid(), sig)
+        signal.sigtimedwait([], 0.1)  # let the handler run
+    assert caught.value.exit_code == code and isinstance(caught.value, KeyboardInterrupt)
+
+
+def test_a_deferred_signal_waits_for_the_end_of_the_block_and_a_second_one_does_not(handlers):
+    done = []
+    with pytest.raises(signals.Interrupted):
+        with signals.deferred():
+            os.kill(os.getpid(), signal.SIGTERM)
+            assert signals.pending() == signal.SIGTERM
+            done.append("the work in flight finished")
+    assert done and signals.pending() is None
+    with pytest.raises(signals.Interrupted), signals.deferred():
+        os.kill(os.getpid(), signal.SIGINT)
+        os.kill(os.getpid(), signal.SIGINT)  # impatient: raised at once
+        pytest.fail("the second signal did not interrupt")
+    assert signals.pending() is None
+
+
+def test_handlers_are_restored_and_an_ignored_signal_stays_ignored():
+    before = signal.getsignal(signal.SIGTERM)
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with signals.interruptible():
+            assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+            assert signal.getsignal(signal.SIGTERM) is not before
+        assert signal.getsignal(signal.SIGTERM) is before
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+# ---- the write path
+
+
+class FailingFile(io.RawIOBase):
+    """A shim for a disk that fails: every write raises `OSError(code)` once `budget` bytes are written."""
+
+    def __init__(self, code: int, budget: int = 0) -> None:
+        self.code, self.budget, self.position = code, budget, 0
+
+    def writable(self) -> bool:
+        return True
+
+    def seekable(self) -> bool:
+        return True
+
+    def seek(self, offset: int, whence: int = os.SEEK_SET) -> int:
+        self.position = offset if whence == os.SEEK_SET else self.position + offset
+        return self.position
+
+    def tell(self) -> int:
+        return self.position
+
+    def write(self, data) -> int:
+        if len(data) > self.budget:
+            raise OSError(self.code, os.strerror(self.code))
+        self.budget -= len(data)
+        self.position += len(data)
+        return len(data)
+
+
+@pytest.mark.parametrize("code", [errno.ENOSPC, errno.EIO, errno.EROFS])
+def test_torch_save_on_a_failing_disk_is_one_write_error_naming_the_file(code):
+    """torch replaces the OSError by its own RuntimeError ("unexpected pos"); the guarded file keeps it."""
+    import torch
+
+    guard = GuardedFile(FailingFile(code, budget=100))
+    with pytest.raises(WriteError) as caught, write_errors("runs/p10/state.pt", guard):
+        torch.save({"w": torch.zeros(10_000)}, guard)
+    assert str(caught.value) == f"cannot write runs/p10/state.pt: {os.strerror(code)}"
+
+
+def test_an_atomic_write_that_fails_to_reach_the_disk_keeps_the_old_file(tmp_path, monkeypatch):
+    target = tmp_path / "policy.pt"
+    target.write_bytes(b"the good policy")
+
+    def no_space(fd: int) -> None:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(os, "fsync", no_space)
+    with pytest.raises(WriteError, match=f"cannot write {target}: No space left on device"), \
+            atomic_write(target, "wb") as fh:
+        fh.write(b"a new one")
+    assert target.read_bytes() == b"the good policy" and sorted(p.name for p in tmp_path.iterdir()) == ["policy.pt"]
+
+
+def test_an_error_that_is_not_the_disks_goes_on_as_it_was(tmp_path):
+    with pytest.raises(ZeroDivisionError), write_errors(tmp_path / "x"):
+        1 / 0  # noqa: B018
+
+
+@pytest.fixture
+def full_disk_link(tmp_path) -> Path:
+    """A file name that behaves as a file on a full disk: a link to /dev/full."""
+    if not os.access("/dev/full", os.W_OK):
+        pytest.skip("/dev/full is not available")
+    link = tmp_path / "full.mcap"
+    link.symlink_to("/dev/full")
+    return link
+
+
+def test_a_log_on_a_full_disk_is_one_line_naming_it(full_disk_link, tmp_path, capsys):
+    report = tmp_path / "eval.json"
+    code, _, err = run(capsys, ["eval", "--policy", str(SHIPPED), "--tasks", "3", "--record", str(full_disk_link),
+                                "--json", str(report), "--no-progress"])
+    assert code == 2 and one_line(err) == f"agv eval: cannot write {full_disk_link}: No space left on device"
+    assert not report.exists()
+
+
+def test_the_recorder_library_raises_the_write_error_too(full_disk_link):
+    from agv_mujoco.envs.agv_env import AGVEnv
+    from agv_mujoco.recording import RecordingWrapper
+
+    with pytest.raises(WriteError, match=f"cannot write {full_disk_link}: No space left on device"):
+        RecordingWrapper(AGVEnv("paper-10"), full_disk_link)  # its metadata is the first write
+
+
+@pytest.mark.parametrize("code", [errno.ENOSPC, errno.EIO])
+def test_a_log_whose_disk_fails_mid_run_is_one_line_and_the_report_is_not_written(code, tmp_path, capsys,
+                                                                                  monkeypatch):
+    """The disk fails after the first 20 kB of the log, inside the SDK's write of a chunk."""
+    from agv_mujoco.recording import mcap_file
+
+    monkeypatch.setattr(mcap_file, "open_guarded", lambda path: GuardedFile(FailingFile(code, budget=20_000)))
+    log, report = tmp_path / "e.mcap", tmp_path / "e.json"
+    code_, _, err = run(capsys, ["eval", "--policy", str(SHIPPED), "--tasks", "50", "--task", "random", "--record",
+                                 str(log), "--json", str(report), "--no-progress"])
+    assert code_ == 2 and one_line(err) == f"agv eval: cannot write {log}: {os.strerror(code)}"
+    assert not report.exists()
