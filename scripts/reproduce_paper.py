@@ -29,8 +29,9 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from agv_mujoco.core.ray_address import ray_address_problem
 from agv_mujoco.experiments.report import write_report
-from agv_mujoco.experiments.sweeps import ALGOS, PAPER_MAPS, is_done, plan, ray_address_problem, run_local, run_ray
+from agv_mujoco.experiments.sweeps import ALGOS, PAPER_MAPS, is_done, plan, run_local, run_ray
 
 QUICK = {"episodes": 5, "tasks": 3, "seeds": 1}
 """--quick budgets: enough to run every stage (train, both evaluations, every figure) in seconds."""

@@ -31,6 +31,7 @@ COMMAND_MODULES = (
     "agv_mujoco.cli.eval_cmd",
     "agv_mujoco.cli.transfer_cmd",
     "agv_mujoco.cli.fleet_cmd",
+    "agv_mujoco.cli.bench_cmd",
     "agv_mujoco.cli.export_cmd",
 )
 

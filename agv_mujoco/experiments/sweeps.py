@@ -19,7 +19,6 @@ Two groups of runs:
 from __future__ import annotations
 
 import json
-import socket
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -216,25 +215,6 @@ RAY_CHUNK_EPISODES = 50
 """Training episodes per Ray task: a run travels as a chain of tasks, so a lost worker costs at most this much."""
 RAY_TASK_RETRIES = 3
 """How often Ray re-runs a task whose worker died (killed, out of memory, node lost) before the sweep fails."""
-
-
-RAY_CONNECT_TIMEOUT_S = 3.0
-
-
-def ray_address_problem(address: str) -> str | None:
-    """Why `address` cannot be a Ray cluster's (None when it may be): "auto" (a cluster this machine belongs to) or
-    [ray://]HOST:PORT with something listening there.  Checked before any work, because `ray.init` retries a dead
-    address for minutes."""
-    if address == "auto":
-        return None
-    host, sep, port = address.removeprefix("ray://").rpartition(":")
-    if not sep or not host or not port.isdigit():
-        return "expected HOST:PORT, ray://HOST:PORT or auto"
-    try:
-        socket.create_connection((host, int(port)), timeout=RAY_CONNECT_TIMEOUT_S).close()
-    except OSError as exc:
-        return f"no Ray cluster answers there ({exc.strerror or exc})"
-    return None
 
 
 def _episodes_on_disk(run_dir: Path) -> int:

@@ -1,6 +1,7 @@
-"""Fleet planners by name: ``prioritised`` (space-time reservations), ``pibt``, ``inheritance`` (a decentralised
-rule on the fleet observation, the learned fleet policy's baseline), ``random``, and ``learned`` (a policy file on
-every AGV, chosen with `--policy`).
+"""Fleet planners by name: ``prioritised`` (space-time reservations), ``pibt``, ``windowed-lns`` (a PIBT-rolled
+window repaired by large-neighbourhood search, the League of Robot Runners 2023 winner's scheme), ``inheritance``
+(a decentralised rule on the fleet observation, the learned fleet policy's baseline), ``random``, and ``learned``
+(a policy file on every AGV, chosen with `--policy`).
 
 The registry is open: `register_planner` makes a planner class (or any factory returning a `Planner`) selectable by
 name everywhere a planner is named, ``agv fleet --planner NAME`` included, as `register_encoder` does for the
@@ -18,6 +19,7 @@ from agv_mujoco.fleet.planners.learned import LearnedPlanner
 from agv_mujoco.fleet.planners.pibt import PIBTPlanner
 from agv_mujoco.fleet.planners.prioritised import PrioritisedPlanner
 from agv_mujoco.fleet.planners.random_moves import RandomPlanner
+from agv_mujoco.fleet.planners.windowed import WindowedLNSPlanner
 
 PlannerFactory = Callable[[], Planner]
 PLANNERS: dict[str, PlannerFactory] = {}
@@ -47,8 +49,10 @@ def make_planner(name: str) -> Planner:
 
 
 for _name, _factory in (("prioritised", PrioritisedPlanner), ("pibt", PIBTPlanner),
-                        ("inheritance", InheritancePlanner), ("random", RandomPlanner)):
+                        ("inheritance", InheritancePlanner), ("random", RandomPlanner),
+                        ("windowed-lns", WindowedLNSPlanner)):
     register_planner(_name, _factory)
 
 __all__ = ["PLANNERS", "InheritancePlanner", "LearnedPlanner", "PIBTPlanner", "Planner", "PlannerFactory",
-           "PrioritisedPlanner", "RandomPlanner", "make_planner", "planner_name", "register_planner"]
+           "PrioritisedPlanner", "RandomPlanner", "WindowedLNSPlanner", "make_planner", "planner_name",
+           "register_planner"]
