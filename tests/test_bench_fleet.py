@@ -58,3 +58,18 @@ def test_windowed_lns_is_conflict_free_under_both_rules_on_lorr_tasks(rotations)
 def test_bad_input_is_one_line_and_exit_2(capsys, argv, needle) -> None:
     code, _, err = run(capsys, "bench", "fleet", *argv)
     assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_agv_fleet_runs_a_benchmarks_task_file_as_the_suite_does(tmp_path, capsys) -> None:
+    code, _, _ = run(capsys, "bench", "fleet", "--suite", "pogema-warehouse", "--agents", "12", "--seeds", "1",
+                     "--steps", "30", "--write-tasks", str(tmp_path))
+    assert code == 0
+    [task_file] = tmp_path.iterdir()
+    code, _, _ = run(capsys, "fleet", "--map", "wfi_warehouse", "--task-file", str(task_file), "--planner", "pibt",
+                     "--steps", "30", "--rotations", "--json", str(tmp_path / "r.json"))
+    suite_row = run_jobs(jobs(SUITES["pogema-warehouse"], ["pibt"], [12], [0], steps=30))[0]
+    import json
+
+    assert code == 0 and json.loads((tmp_path / "r.json").read_text())["tasks_completed"] == suite_row["goals"]
+    code, _, err = run(capsys, "fleet", "--map", "paper-10", "--task-file", str(task_file))
+    assert code == 2 and "made for a [33, 46] map" in err

@@ -56,6 +56,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                              "(map_ranging=false turns it off); repeatable")
     parser.add_argument("--tasks", choices=TASK_KINDS, default="shelves",
                         help="shelves: shelf face -> dock -> shelf face ...; uniform: any free cell")
+    parser.add_argument("--task-file", type=Path, metavar="FILE.json",
+                        help="the starts and goal lists of a benchmark (agv bench fleet --write-tasks) instead of "
+                             "--tasks; --agvs is then the file's count")
+    parser.add_argument("--rotations", action="store_true",
+                        help="execute closed rotations of AGVs (POGEMA's rule; a physical fleet cannot)")
     add_seed_argument(parser, "the starts, every task stream and the planners' tie-breaks")
     parser.add_argument("--json", type=Path, metavar="FILE.json", help="write the report here (atomically)")
     parser.add_argument("--record", type=Path, metavar="FILE.mcap",
@@ -103,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
     from agv_mujoco.fleet import LearnedPlanner, make_planner, run_grid
     from agv_mujoco.fleet.planners.execution_rules import NO_RULES
 
-    check_paths(inputs={"--policy": args.policy, "--map": map_file(args.map)},
+    check_paths(inputs={"--policy": args.policy, "--map": map_file(args.map), "--task-file": args.task_file},
                 outputs={"--json": args.json, "--record": args.record, "--video": args.video})
     for flag, value in (("--record", args.record), ("--video", args.video)):
         if value is not None and args.world != "mujoco":
@@ -120,11 +125,27 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     layout = load_map(args.map, physical=args.world == "mujoco").sample(np.random.default_rng(args.seed))
+    tasks = args.tasks
+    if args.task_file is not None:
+        from agv_mujoco.fleet.task_files import TaskFileError, read_task_file
+
+        try:
+            tasks = read_task_file(args.task_file, layout.shape)
+        except TaskFileError as exc:
+            raise CLIError(f"--task-file {exc}") from None
+        args.agvs = tasks.n
+    if args.rotations and args.world == "mujoco":
+        raise CLIError("--rotations cannot run on --world mujoco: physical AGVs cannot execute a closed rotation")
     rules = NO_RULES if args.network_only else None
     planner = LearnedPlanner(load_policy_file(args.policy), rules) if args.policy is not None else make_planner(
         args.planner or "prioritised")
-    run_ = run_grid(layout, args.agvs, planner, args.steps, seed=args.seed, tasks=args.tasks,
-                    keep_log=args.world == "mujoco")
+    try:
+        run_ = run_grid(layout, args.agvs, planner, args.steps, seed=args.seed, tasks=tasks,
+                        keep_log=args.world == "mujoco", allow_rotations=args.rotations)
+    except ValueError as exc:
+        if args.task_file is None:
+            raise
+        raise CLIError(f"--task-file {args.task_file}: {exc}") from None
     report = run_.report
     if args.policy is not None:
         report["policy"] = str(args.policy)
