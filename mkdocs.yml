@@ -57,11 +57,13 @@ nav:
   - How-to guides:
       - how-to/index.md
       - Run a sweep locally or on Ray: how-to/sweeps.md
+      - Run the fleet on the field's benchmarks: how-to/benchmarks.md
   - Reference:
       - reference/index.md
       - Command line: reference/cli.md
       - Recording topics: reference/recording.md
       - Errors and what is never lost: reference/errors.md
+      - Map formats: reference/map-formats.md
       - API:
           - agv_mujoco.core: reference/api/core.md
           - agv_mujoco.maps: reference/api/maps.md
@@ -87,3 +89,4 @@ nav:
       - The paper's sweep: results/paper-sweep.md
       - Sweep tables: results/tables.md
       - Speed: results/speed.md
+      - The fleet on public benchmarks: results/fleet-benchmarks.md

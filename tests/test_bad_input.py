@@ -230,6 +230,12 @@ CASES = {
     "demo --out is a file": (["demo", "--out", "WS/afile"], "is a file, not a folder"),
     # ---- fleet
     "fleet --agvs 0": (["fleet", "--agvs", "0"], "--agvs: must be at least 1"),
+    "fleet: task file of another map": (["fleet", "--map", "WS/map.txt", "--task-file", "WS/bad.txt"],
+                                        "not JSON"),
+    # ---- benchmarks
+    "bench fleet: unknown suite": (["bench", "fleet", "--suite", "nope"], "invalid choice"),
+    "bench fleet: too many agents": (["bench", "fleet", "--suite", "pogema-warehouse", "--agents", "193",
+                                      "--no-replay"], "at most 192"),
     "fleet: more AGVs than cells": (["fleet", "--map", "WS/map.txt", "--agvs", "20", "--json", "WS/f.json"],
                                     "do not fit"),
     "fleet: bad map": (["fleet", "--map", "WS/bad.txt", "--json", "WS/f.json"], "unknown character"),

@@ -15,7 +15,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     from agv_mujoco.fleet.benchmarks.suites import RULES, SUITES
 
     parser = sub.add_parser("bench", help="benchmarks against the field's public tables",
-                            description="Benchmarks against the field's public tables.")
+                            description="Benchmarks against the field's public tables.",
+                            epilog=examples("agv bench fleet --suite pogema-warehouse --seeds 10 --out runs/pogema",
+                                            "agv bench fleet --suite movingai-warehouse --out runs/movingai"))
     benches = parser.add_subparsers(dest="bench_command", metavar="SUBCOMMAND", parser_class=type(parser))
     benches.required = True
     fleet = benches.add_parser(
@@ -25,14 +27,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "replayed in POGEMA itself) or movingai-warehouse (MovingAI's warehouses with the League of "
                     "Robot Runners' round-robin tasks). Writes runs.csv, timing.csv, report.md (published figures "
                     "and their sources beside ours, the rules that still differ) and throughput.png.",
-        epilog=examples("agv bench fleet --suite pogema-warehouse --seeds 10 --out runs/pogema",
-                        "agv bench fleet --suite pogema-warehouse --planner pibt,windowed-lns --agents 32,192 "
-                        "--seeds 4 --rules agv --out runs/pogema-agv",
-                        "agv bench fleet --suite movingai-warehouse --agents 100,200 --steps 200 --seeds 2 "
-                        "--out runs/movingai",
+        epilog=examples("agv bench fleet --suite pogema-warehouse --planner pibt,windowed-lns --seeds 4 --out runs/p",
                         "agv bench fleet --suite pogema-warehouse --seeds 128 --ray 127.0.0.1:6379 --out runs/p",
                         "agv bench fleet --suite pogema-warehouse --agents 64 --seeds 1 --write-tasks tasks/"))
-    fleet.add_argument("--suite", choices=tuple(SUITES), required=True)
+    fleet.add_argument("--suite", choices=tuple(SUITES), required=True,
+                       help="pogema-warehouse (POGEMA's lifelong warehouse) or movingai-warehouse (MovingAI's "
+                            "warehouses, League of Robot Runners tasks)")
     fleet.add_argument("--planner", default="windowed-lns",
                        help="comma-separated planner names (agv fleet --help lists them)")
     fleet.add_argument("--agents", help="comma-separated agent counts (default: the suite's)")
