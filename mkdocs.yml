@@ -58,6 +58,7 @@ nav:
       - how-to/index.md
       - Run a sweep locally or on Ray: how-to/sweeps.md
       - Run the fleet on the field's benchmarks: how-to/benchmarks.md
+      - Use the project with ROS 2 and Nav2: how-to/ros2.md
   - Reference:
       - reference/index.md
       - Command line: reference/cli.md

@@ -38,14 +38,15 @@ class TelemetryGrid(GridWorld):
 
 
 def record_run(path: Path, episodes: int = 3, physical: bool = False, seed: int = 0, map: str = "paper-10",
-               max_steps: int = 40) -> list[dict]:
+               max_steps: int = 40, profile: str = "foxglove") -> list[dict]:
     """Record `episodes` random-action episodes through the wrapper; returns what was sent, per step."""
     from agv_mujoco.envs.mdp import MDPConfig
 
     env = AGVEnv(map, mdp_config=MDPConfig(max_steps=max_steps))
     if physical:
         env.world = TelemetryGrid()
-    recorder = open_recorder(path, command="test", config=MDPConfig(), seeds={"run": seed}, start_time_ns=START_NS)
+    recorder = open_recorder(path, command="test", config=MDPConfig(), seeds={"run": seed}, start_time_ns=START_NS,
+                             profile=profile)
     wrapped = RecordingWrapper(env, recorder)
     rng = np.random.default_rng(seed)
     sent = []

@@ -48,11 +48,10 @@ def test_sigint_and_sigterm_unwind_as_interrupted_with_the_shells_exit_status(si
 
 def test_a_deferred_signal_waits_for_the_end_of_the_block_and_a_second_one_does_not(handlers):
     done = []
-    with pytest.raises(signals.Interrupted):
-        with signals.deferred():
-            os.kill(os.getpid(), signal.SIGTERM)
-            assert signals.pending() == signal.SIGTERM
-            done.append("the work in flight finished")
+    with pytest.raises(signals.Interrupted), signals.deferred():
+        os.kill(os.getpid(), signal.SIGTERM)
+        assert signals.pending() == signal.SIGTERM
+        done.append("the work in flight finished")
     assert done and signals.pending() is None
     with pytest.raises(signals.Interrupted), signals.deferred():
         os.kill(os.getpid(), signal.SIGINT)

@@ -29,6 +29,7 @@ from agv_mujoco.cli.common import (
 )
 from agv_mujoco.maps.drawing import ascii_map
 from agv_mujoco.maps.planning import shortest_path
+from agv_mujoco.recording.cli_support import add_profile_argument
 
 DEMO_LEARNER = {"eps_decay_unit": "step"}
 DEMO_MDP = {"observation_extension": "offset"}
@@ -51,6 +52,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="output folder: train/ (the run), demo.mp4, demo.mcap")
     parser.add_argument("--camera", choices=("chase", "top"), default="chase", help="chase camera or top view")
     parser.add_argument("--force", action="store_true", help="replace the demo run already in --out")
+    add_profile_argument(parser)
     add_cell_size_argument(parser)
     add_progress_argument(parser)
     parser.set_defaults(func=demo)
@@ -101,11 +103,12 @@ def demo(args: argparse.Namespace) -> int:
     mode = max(("greedy", "softmax"), key=lambda m: reports[m]["success_rate"])  # greedy wins ties
     video_path, log_path = args.out / "demo.mp4", args.out / "demo.mcap"
     print(f"\n== 4. the physical AGV drives the policy ({mode}), filmed and logged   "
-          f"[agv render --policy {result.policy_path} --map {args.map} --mode {mode} --record {log_path}]")
+          f"[agv render --policy {result.policy_path} --map {args.map} --mode {mode} --record {log_path}"
+          f"{' --profile ros2' if args.profile == 'ros2' else ''}]")
     recorder = open_recorder(log_path, command="agv demo", arguments={k: str(v) for k, v in vars(args).items()
                                                                        if k != "func" and not k.startswith("_")},
                              config={"map": args.map, "mode": mode, "policy": str(result.policy_path)},
-                             seeds={"train": args.seed, "render": args.seed})
+                             seeds={"train": args.seed, "render": args.seed}, profile=args.profile)
     try:
         video = render_episode(policy, layout, video_path, args.camera, 30.0, [recorder], mode=mode, seed=args.seed,
                                width=320, height=240, max_steps=VIDEO_MOVES_PER_OPTIMAL * optimal,

@@ -21,7 +21,7 @@ from agv_mujoco.cli.common import (
     sized_map,
     user_errors,
 )
-from agv_mujoco.recording.cli_support import add_record_argument, record_observers
+from agv_mujoco.recording.cli_support import add_record_argument, check_profile, record_observers
 
 BASELINE_PREFIX = "baseline:"
 
@@ -65,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
     policy_file = None if args.policy.startswith(BASELINE_PREFIX) else Path(args.policy)
     check_paths(inputs={"--policy": policy_file, "--map": map_file(args.map)},
                 outputs={"--json": args.json, "--record": args.record})
+    check_profile(args)
     if args.loop_memory and args.mode != "greedy":
         raise CLIError("--loop-memory is an option of greedy acting; drop it or use --mode greedy")
     policy, loop_memory = _policy(args.policy, args.loop_memory)

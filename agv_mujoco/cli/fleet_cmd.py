@@ -19,6 +19,7 @@ from agv_mujoco.cli.common import (
     require_rendering,
     user_errors,
 )
+from agv_mujoco.recording.cli_support import add_profile_argument, check_profile
 
 WORLDS = ("grid", "mujoco")
 
@@ -34,8 +35,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "mujoco the grid plan is executed by physical AGVs through the visit-order layer.",
         epilog=examples("agv fleet --map warehouse-20x30 --agvs 16 --planner pibt --steps 1000 --json fleet.json",
                         "agv fleet --agvs 8 --policy policies/fleet-heuristic-8.pt --steps 1000",
-                        "agv fleet --agvs 8 --steps 200 --world mujoco --physics actuator_latency=0.06 "
-                        "--physics odometry=true --video fleet.mp4"))
+                        "agv fleet --agvs 8 --steps 200 --world mujoco --physics odometry=true --record fleet.mcap "
+                        "--profile ros2"))
     parser.add_argument("--map", default="warehouse-20x30", help="map spec (a generator spec draws one layout)")
     parser.add_argument("--agvs", type=positive_int, default=8, help="number of AGVs")
     how = parser.add_mutually_exclusive_group()
@@ -65,6 +66,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--json", type=Path, metavar="FILE.json", help="write the report here (atomically)")
     parser.add_argument("--record", type=Path, metavar="FILE.mcap",
                         help="--world mujoco: log every AGV's pose, goal and the scene as MCAP for Foxglove")
+    add_profile_argument(parser)
     parser.add_argument("--video", type=Path, metavar="FILE.mp4",
                         help="--world mujoco: a top-down video, each AGV in its own colour with its id")
     parser.set_defaults(func=run)
@@ -110,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
 
     check_paths(inputs={"--policy": args.policy, "--map": map_file(args.map), "--task-file": args.task_file},
                 outputs={"--json": args.json, "--record": args.record, "--video": args.video})
+    check_profile(args)
     for flag, value in (("--record", args.record), ("--video", args.video)):
         if value is not None and args.world != "mujoco":
             raise CLIError(f"{flag} needs --world mujoco (the grid fleet has no physical scene to show)")
@@ -153,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
         from agv_mujoco.fleet.physical_run import execute_plan
         from agv_mujoco.fleet.views import fleet_views
 
-        with fleet_views(layout, args.record, args.video, report) as attach:
+        with fleet_views(layout, args.record, args.video, report, args.profile) as attach:
             report["mujoco"] = execute_plan(layout, run_, physics, seed=args.seed, on_fleet=attach)
         report["world"] = "mujoco"
     print("\n".join(summary_lines(report)))

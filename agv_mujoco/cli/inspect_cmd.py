@@ -19,7 +19,9 @@ from agv_mujoco.recording.inspection import (
     echo,
     episode_steps,
     export_csv,
+    is_ros2,
     log_namespaces,
+    ros2_namespaces,
     tally,
 )
 from agv_mujoco.recording.reader import TRUNCATED
@@ -92,11 +94,17 @@ def inspect(args: argparse.Namespace) -> int:
     selection = _selection(args)
     if args.layout is not None:
         from agv_mujoco.core.atomic import atomic_write_text
-        from agv_mujoco.recording.foxglove_layout import layout_for, layout_json
+        from agv_mujoco.recording.foxglove_layout import layout_for, layout_json, ros2_layout_for
 
-        namespaces, camera = log_namespaces(args.file)
-        atomic_write_text(args.layout, layout_json(layout_for(namespaces, camera=camera)))
-        names = ", ".join(agv.prefix or "/" for agv in namespaces)
+        if is_ros2(args.file):
+            spaces, camera = ros2_namespaces(args.file)
+            layout = ros2_layout_for(spaces, camera=camera)
+            names = ", ".join(f"/{space}" for space in spaces)
+        else:
+            namespaces, camera = log_namespaces(args.file)
+            layout = layout_for(namespaces, camera=camera)
+            names = ", ".join(agv.prefix or "/" for agv in namespaces)
+        atomic_write_text(args.layout, layout_json(layout))
         print(f"wrote {args.layout}: Foxglove layout for {names}{' with the camera' if camera else ''}")
         return 0
     if args.plot is not None:
@@ -148,7 +156,8 @@ def _summary(path: Path, result: Tally) -> None:
     state = "complete" if scan.complete else (
         f"{'TRUNCATED' if scan.error == TRUNCATED else 'UNREADABLE'}, readable up to byte {scan.good_bytes:,} "
         f"({scan.error}); --salvage OUT recovers it")
-    print(f"{path}: {scan.size:,} bytes, {state}")
+    profile = f", profile {scan.header.profile}" if scan.header is not None and scan.header.profile else ""
+    print(f"{path}: {scan.size:,} bytes, {state}{profile}")
     for chunk in scan.damaged:
         print(f"DAMAGED {chunk}: skipped")
     for reason, count in sorted(result.bad_records.items()):
@@ -162,9 +171,10 @@ def _summary(path: Path, result: Tally) -> None:
     print(f"metadata: {', '.join(result.metadata) or '-'}; attachments: {', '.join(result.attachments) or '-'}")
     stats = result.channel_stats()
     width = max([len(s.topic) for s in stats] + [5])
-    print(f"{'topic':<{width}}  {'schema':<24}  {'encoding':<8}  {'messages':>8}")
+    schema_width = max([len(s.schema) for s in stats] + [24])
+    print(f"{'topic':<{width}}  {'schema':<{schema_width}}  {'encoding':<8}  {'messages':>8}")
     for s in stats:
-        print(f"{s.topic:<{width}}  {s.schema:<24}  {s.encoding:<8}  {s.messages:>8}")
+        print(f"{s.topic:<{width}}  {s.schema:<{schema_width}}  {s.encoding:<8}  {s.messages:>8}")
     episodes = result.episodes
     wins = sum(e["success"] for e in episodes)
     share = f" ({100 * wins / len(episodes):.1f} %)" if episodes else ""

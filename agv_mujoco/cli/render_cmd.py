@@ -24,7 +24,7 @@ from agv_mujoco.cli.common import (
     sized_map,
     user_errors,
 )
-from agv_mujoco.recording.cli_support import add_record_argument, recording
+from agv_mujoco.recording.cli_support import add_record_argument, check_profile, recording
 
 MAX_FRAME = (1920, 1080)
 """The offscreen framebuffer of the warehouse model (width, height in pixels)."""
@@ -83,6 +83,7 @@ def render(args: argparse.Namespace) -> int:
     policy_file = None if args.policy == "optimal" else Path(args.policy)
     check_paths(inputs={"--policy": policy_file, "--map": map_file(args.map)},
                 outputs={"--out": args.out, "--record": args.record})
+    check_profile(args)
     if args.loop_memory and (args.policy == "optimal" or args.mode != "greedy"):
         raise CLIError("--loop-memory is an option of a trained policy acting greedily; drop it or use --mode greedy")
     if args.out.suffix.lower() != ".mp4":

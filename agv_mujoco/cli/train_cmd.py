@@ -26,7 +26,7 @@ from agv_mujoco.cli.common import (
     user_errors,
 )
 from agv_mujoco.core.run_lock import LOCK_NAME
-from agv_mujoco.recording.cli_support import add_record_argument, record_observers
+from agv_mujoco.recording.cli_support import add_record_argument, check_profile, record_observers
 from agv_mujoco.runs.training import RUN_FILES, TrainConfig, TrainResult
 
 MAX_SEEDS = 1000
@@ -125,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
     outs = [args.out / f"seed-{s}" for s in args.seeds] if args.seeds is not None else [args.out]
     check_paths(inputs={"--map": map_file(args.map)}, outputs={"--record": args.record},
                 folders={"--out": (args.out, RUN_FOLDER_FILES)})
+    check_profile(args)
     learner = config_overrides(DQNConfig, args.set, "--set", base=PRESETS[args.algo])
     mdp = config_overrides(MDPConfig, args.mdp, "--mdp", base=MDPConfig(**PRESET_MDP.get(args.algo, {})))
     physics = {}

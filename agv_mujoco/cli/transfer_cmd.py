@@ -22,7 +22,7 @@ from agv_mujoco.cli.common import (
     sized_map,
     user_errors,
 )
-from agv_mujoco.recording.cli_support import add_record_argument, record_observers
+from agv_mujoco.recording.cli_support import add_record_argument, check_profile, record_observers
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -67,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
     args.map = sized_map(args)
     check_paths(inputs={"--policy": args.policy, "--map": map_file(args.map)},
                 outputs={"--json": args.json, "--record": args.record})
+    check_profile(args)
     if (args.record is not None or args.live is not None) and args.workers != 1:
         raise CLIError("--record and --live watch the episodes as they run: each needs --workers 1")
     if args.loop_memory and args.mode != "greedy":

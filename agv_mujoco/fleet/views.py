@@ -7,7 +7,8 @@
   as an attachment and the report as metadata.  The file is written under its own name from the start and its chunk
   closed (`flush_due`) at least every `FLUSH_EVERY_S` of simulated time, and sooner early in a run, so a SIGKILL
   loses at most that much: `agv inspect --salvage` recovers the rest.  SIGINT, SIGTERM and errors close the file
-  whole, without the report.
+  whole, without the report.  With ``--profile ros2`` the same run is a ROS 2 bag instead (`FleetRos2Recording`:
+  per-AGV namespaces ``/agv3/odom``, REP-105 frames ``agv3/odom`` -> ``agv3/base_link``), written the same way.
 - **Video**: the top camera (`worlds.mujoco.frames.FrameRenderer`, shadows off), each AGV in its own colour with its
   id drawn beside it, one frame every `VIDEO_PERIOD_S` simulated seconds at `VIDEO_FPS` (a 10x time-lapse); it is
   given its name when the run ends well or is interrupted (SIGINT, SIGTERM: the frames so far), never when it fails.
@@ -46,7 +47,37 @@ def agv_frame(agv: int) -> str:
     return f"agv{agv}"
 
 
-class FleetRecording:
+class _TickSchedule:
+    """When a fleet log samples (`MCAP_HZ`), re-sends its world (`SCENE_PERIOD_S`) and flushes (`flush_period`), on
+    the fleet's simulated time, from the log's start on the wall clock."""
+
+    def __init__(self) -> None:
+        self._start_ns = time.time_ns()
+        self._next_sample = 0.0
+        self._next_scene = 0.0
+        self._next_flush = 0.0
+        self._fleet: MujocoFleet | None = None
+
+    def _due(self) -> tuple[int, bool] | None:
+        """(log time, whether the world is due) when a sample is due at this tick, else None."""
+        fleet = self._fleet
+        if fleet.time + 1e-9 < self._next_sample:
+            return None
+        self._next_sample = fleet.time + 1.0 / MCAP_HZ
+        scene = fleet.time + 1e-9 >= self._next_scene
+        if scene:
+            self._next_scene = fleet.time + SCENE_PERIOD_S
+        return self._start_ns + round(fleet.time * 1e9), scene
+
+    def _flush_due(self) -> bool:
+        fleet = self._fleet
+        if fleet.time + 1e-9 < self._next_flush:
+            return False
+        self._next_flush = fleet.time + flush_period(fleet.time)
+        return True
+
+
+class FleetRecording(_TickSchedule):
     """Logs a `MujocoFleet` to MCAP from its tick hook."""
 
     def __init__(self, path: Path, layout: Layout) -> None:
@@ -63,11 +94,7 @@ class FleetRecording:
         self._map = GridChannel("/map", context=self._context)
         self._scene = SceneUpdateChannel("/scene", context=self._context)
         self._tf = FrameTransformChannel("/tf", context=self._context)
-        self._start_ns = time.time_ns()
-        self._next_sample = 0.0
-        self._next_scene = 0.0
-        self._next_flush = 0.0
-        self._fleet: MujocoFleet | None = None
+        super().__init__()
 
     def attach(self, fleet: MujocoFleet) -> None:
         self._fleet = fleet
@@ -77,26 +104,20 @@ class FleetRecording:
         fleet.tick_hooks.append(self._on_tick)
         self._on_tick()
 
-    def _ns(self) -> int:
-        return self._start_ns + round(self._fleet.time * 1e9)
-
     def _on_tick(self) -> None:
         from agv_mujoco.recording.scene import map_grid
 
-        fleet = self._fleet
-        if fleet.time + 1e-9 < self._next_sample:
+        due = self._due()
+        if due is None:
             return
-        self._next_sample = fleet.time + 1.0 / MCAP_HZ
-        ns = self._ns()
+        ns, scene = due
         with self._file.errors():
-            if fleet.time + 1e-9 >= self._next_scene:
-                self._next_scene = fleet.time + SCENE_PERIOD_S
+            if scene:
                 self._map.log(map_grid(self.layout, ns), log_time=ns)
                 self._scene.log(self._scene_update(ns), log_time=ns)
             for transform in self._transforms(ns):
                 self._tf.log(transform, log_time=ns)
-        if fleet.time + 1e-9 >= self._next_flush:
-            self._next_flush = fleet.time + flush_period(fleet.time)
+        if self._flush_due():
             self._file.flush()
 
     def _transforms(self, ns: int) -> list:
@@ -159,6 +180,100 @@ class FleetRecording:
             self._file.close()
 
 
+class FleetRos2Recording(_TickSchedule):
+    """Logs a `MujocoFleet` in the ROS 2 profile from its tick hook: per AGV ``/agv{i}/odom`` (the pose it acts on,
+    in ``agv{i}/odom``), ``/agv{i}/ground_truth`` and ``/agv{i}/cmd_vel`` (its wheel commands as a body twist), the
+    ``agv{i}/odom`` -> ``agv{i}/base_link`` transforms on ``/tf``, and ``/map``, ``/markers`` (shelves, every AGV's
+    box and goal pad), ``/tf_static`` (``map`` -> each ``agv{i}/odom``) and ``/clock``; docs/how-to/ros2.md.  Written,
+    flushed and closed as `FleetRecording` is (through the same `McapFile`), the report as metadata, the MJCF as an
+    attachment."""
+
+    def __init__(self, path: Path, layout: Layout) -> None:
+        from agv_mujoco.recording.ros2_log import Ros2Log
+        from agv_mujoco.recording.ros2_messages import Messages
+
+        self.path, self.layout = path, layout
+        self.log = Ros2Log(path)
+        self.m = Messages()
+        super().__init__()
+
+    def attach(self, fleet: MujocoFleet) -> None:
+        from agv_mujoco.recording import ros2_log as log
+        from agv_mujoco.recording import ros2_messages as r2
+
+        self._fleet = fleet
+        self.names = [r2.Ros2Names(agv_frame(i)) for i in range(fleet.n)]
+        for name, msgtype, qos in ((r2.MAP, r2.OCCUPANCY_GRID, log.LATCHED), (r2.TF_STATIC, r2.TF_MESSAGE, log.LATCHED),
+                                   (r2.TF, r2.TF_MESSAGE, log.TF), (r2.CLOCK, r2.CLOCK_MSG, log.CLOCK),
+                                   (r2.MARKERS, r2.MARKER_ARRAY, log.LATCHED)):
+            self.log.topic(name, msgtype, qos)
+        for names in self.names:
+            for topic, msgtype in ((names.odom, r2.ODOMETRY), (names.ground_truth, r2.ODOMETRY),
+                                   (names.cmd_vel, r2.TWIST)):
+                self.log.topic(topic, msgtype, log.RELIABLE)
+        ns = self._start_ns
+        self.log.attach(ns, "fleet.xml", "application/xml", mjcf_text(fleet.spec).encode())
+        fleet.tick_hooks.append(self._on_tick)
+        self._on_tick()
+
+    def _on_tick(self) -> None:
+        due = self._due()
+        if due is None:
+            return
+        with self.log.errors():
+            self._write_sample(*due)
+        if self._flush_due():
+            self.log.flush()
+
+    def _write_sample(self, ns: int, scene: bool) -> None:
+        from agv_mujoco.recording import ros2_messages as r2
+        from agv_mujoco.recording.ros2_sink import body_twist
+
+        fleet, m, log = self._fleet, self.m, self.log
+        if scene:
+            self._write_world(ns)
+        transforms = []
+        for agv, names in enumerate(self.names):
+            believed, truth = fleet.pose(agv), fleet.true_pose(agv)
+            x, y, yaw = believed
+            transforms.append(m.transform(ns, names.odom_frame, names.base_frame, x, y, 0.0, m.yaw(yaw)))
+            log.write(names.odom, ns, m.odometry(ns, names.odom_frame, names.base_frame, believed, None))
+            log.write(names.ground_truth, ns, m.odometry(ns, r2.MAP_FRAME, names.base_frame, truth, None))
+            controller = fleet.controllers[agv]
+            wheels = (controller.wheel_radius, controller.track)
+            log.write(names.cmd_vel, ns, m.twist(*body_twist(*controller.wheel_commands(), wheels)))
+        log.write(r2.TF, ns, m.tf(transforms))
+        log.write(r2.CLOCK, ns, m.clock(ns))
+
+    def _write_world(self, ns: int) -> None:
+        """The map, the markers (shelves, AGVs, each AGV's goal pad), map -> odom per AGV."""
+        from agv_mujoco.recording import ros2_messages as r2
+        from agv_mujoco.recording.ros2_sink import world_markers
+
+        fleet, m, log, layout = self._fleet, self.m, self.log, self.layout
+        s = layout.cell_size
+        log.write(r2.MAP, ns, m.occupancy_grid(layout, ns))
+        colours = [(*agv_colour(i), 1.0) for i in range(fleet.n)]
+        markers = world_markers(m, layout, ns, list(zip(self.names, colours, strict=True)), pads=False)
+        cube = m.t["visualization_msgs/msg/Marker"].CUBE
+        for agv in range(fleet.n):
+            goal = fleet.goal_cell(agv)
+            if goal is not None:
+                markers.append(m.marker(ns, r2.MAP_FRAME, "goals", agv, cube, m.pose(*layout.centre(goal), 0.0, 0.01),
+                                        (0.6 * s, 0.6 * s, 0.02), (*agv_colour(agv), 0.5)))
+        log.write(r2.MARKERS, ns, m.marker_array(markers))
+        log.write(r2.TF_STATIC, ns, m.tf([m.transform(ns, r2.MAP_FRAME, names.odom_frame, 0.0, 0.0, 0.0, m.yaw(0.0))
+                                          for names in self.names]))
+
+    def close(self, report: dict | None = None) -> None:
+        """Finish the file, with `report` as metadata when the run ended well."""
+        try:
+            if report is not None and not self.log.failed:
+                self.log.metadata("fleet_report", {k: json.dumps(v) for k, v in report.items()})
+        finally:
+            self.log.close()
+
+
 class FleetVideo:
     """A top-down time-lapse of a `MujocoFleet`, every AGV labelled with its id in its own colour."""
 
@@ -216,15 +331,17 @@ class FleetVideo:
 
 @contextlib.contextmanager
 def fleet_views(layout: Layout, record: Path | None, video: Path | None,
-                report: dict) -> Iterator[Callable[[MujocoFleet], None]]:
-    """Yield the `on_fleet` hook for `execute_plan` that attaches the asked-for recording and video; on the way out
-    the MCAP gets `report` as metadata, and a failed run leaves no video under the asked-for name."""
+                report: dict, profile: str = "foxglove") -> Iterator[Callable[[MujocoFleet], None]]:
+    """Yield the `on_fleet` hook for `execute_plan` that attaches the asked-for recording (in `profile`: foxglove or
+    ros2) and video; on the way out the MCAP gets `report` as metadata, and a failed run leaves no video under the
+    asked-for name."""
+    recordings = (FleetRecording, FleetRos2Recording)
     wanted: list = []
     if record is not None:
-        wanted.append(FleetRecording(record, layout))
+        wanted.append(FleetRos2Recording(record, layout) if profile == "ros2" else FleetRecording(record, layout))
     if video is not None:
         wanted.append(FleetVideo(video))
-    views: list = [v for v in wanted if isinstance(v, FleetRecording)]  # the ones with a file open
+    views: list = [v for v in wanted if isinstance(v, recordings)]  # the ones with a file open
 
     def attach(fleet: MujocoFleet) -> None:
         for view in wanted:
@@ -242,7 +359,7 @@ def fleet_views(layout: Layout, record: Path | None, video: Path | None,
     finally:
         with contextlib.ExitStack() as closing:  # every view is closed, even when one fails to
             for view in views:
-                if isinstance(view, FleetRecording):
+                if isinstance(view, recordings):
                     closing.callback(view.close, report if ok else None)
                 else:
                     closing.callback(view.close, keep=ok or interrupted)

@@ -1,36 +1,45 @@
-"""The rendered camera as Foxglove sees a real one: a `camera` frame placed where the MuJoCo camera is, and a
-`foxglove.CameraCalibration` from its field of view, so the 3D panel draws the frustum and the Image panel can
-project the scene into the picture.
+"""The rendered camera as a real one is described: its pose in the optical convention and a pinhole calibration,
+so the 3D panel draws the frustum and the image panel can project the scene into the picture (both profiles).
 
-MuJoCo's camera looks along its -z axis with y up; Foxglove follows the optical convention (z forward, x right,
-y down), a half turn about x.  MuJoCo cameras are ideal pinholes: square pixels, the principal point at the image
-centre, no distortion, fy = (h / 2) / tan(fovy / 2).
+MuJoCo's camera looks along its -z axis with y up; Foxglove and ROS (REP-103's optical frames) use z forward,
+x right, y down: a half turn about x.  MuJoCo cameras are ideal pinholes: square pixels, the principal point at the
+image centre, no distortion, fy = (h / 2) / tan(fovy / 2).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from foxglove.messages import CameraCalibration, FrameTransform, Quaternion
-
-from agv_mujoco.recording.scene import stamp, transform
-from agv_mujoco.recording.topics import CAMERA_FRAME, WORLD_FRAME
 
 _TO_OPTICAL = np.diag([1.0, -1.0, -1.0])
 
 
-def calibration(fovy_deg: float, width: int, height: int, ns: int) -> CameraCalibration:
+def intrinsics(fovy_deg: float, width: int, height: int) -> tuple[list[float], list[float]]:
+    """The 3x3 K and 3x4 P matrices (row major) of an ideal pinhole with this vertical field of view."""
     f = (height / 2) / math.tan(math.radians(fovy_deg) / 2)
     cx, cy = width / 2, height / 2
-    return CameraCalibration(timestamp=stamp(ns), frame_id=CAMERA_FRAME, width=width, height=height,
-                             distortion_model="plumb_bob", D=[0.0] * 5, K=[f, 0, cx, 0, f, cy, 0, 0, 1],
-                             R=[1, 0, 0, 0, 1, 0, 0, 0, 1], P=[f, 0, cx, 0, 0, f, cy, 0, 0, 0, 1, 0])
+    return [f, 0, cx, 0, f, cy, 0, 0, 1], [f, 0, cx, 0, 0, f, cy, 0, 0, 0, 1, 0]
+
+
+@dataclass(frozen=True)
+class CameraPose:
+    """Where the camera is (world frame, optical axes) and its vertical field of view."""
+
+    x: float
+    y: float
+    z: float
+    qx: float
+    qy: float
+    qz: float
+    qw: float
+    fovy: float
 
 
 class CameraView:
-    """One MuJoCo camera of a world: its calibration for a frame size and its pose at the current state."""
+    """One MuJoCo camera of a world: its pose at the current state."""
 
     def __init__(self, world: Any, camera: str) -> None:
         import mujoco  # here, not at import: the world package picks MuJoCo's GL backend before mujoco loads
@@ -42,11 +51,11 @@ class CameraView:
             raise ValueError(f"the world has no camera named {camera!r}")
         self.fovy = float(world.model.cam_fovy[self._id])
 
-    def transform(self, ns: int) -> FrameTransform:
+    def pose(self) -> CameraPose:
         """world -> camera (optical axes) at the data's current state."""
         x, y, z = (float(v) for v in self._data.cam_xpos[self._id])
         rotation = self._data.cam_xmat[self._id].reshape(3, 3) @ _TO_OPTICAL
         quat = np.zeros(4)
         self._mju_mat2quat(quat, rotation.ravel())
         w, qx, qy, qz = (float(v) for v in quat)
-        return transform(WORLD_FRAME, CAMERA_FRAME, x, y, z, Quaternion(x=qx, y=qy, z=qz, w=w), ns)
+        return CameraPose(x, y, z, qx, qy, qz, w, self.fovy)

@@ -32,11 +32,11 @@ def episode_table(path: str | Path, selection: Selection = EVERYTHING) -> list[d
     rows, last_step = [], {}
     for channel, message, _ in selected_messages(LogScan(Path(path)), selection):
         if channel.topic == topics.STEP:
-            step = decode_record(message.data, STEP_KEYS)
+            step = decode_record(message.data, STEP_KEYS, channel.message_encoding)
             if step is not None:
                 last_step[step["episode"]] = step
         elif channel.topic == topics.EPISODE:
-            summary = decode_record(message.data, EPISODE_KEYS)
+            summary = decode_record(message.data, EPISODE_KEYS, channel.message_encoding)
             if summary is None:
                 continue
             extra, step = summary.get("extra") or {}, last_step.get(summary["episode"], {})

@@ -4,7 +4,10 @@ driven paths, camera frustum) beside the camera image and plots of reward, retur
 Built with foxglove-sdk's `foxglove.layouts`, the official types of Foxglove's layout JSON, so the format is
 Foxglove's own rather than a guess.  `layout_for(namespaces, ...)` fits the topics of one log (a transfer log has
 two AGV namespaces); `SHIPPED` is the layout for a single-world log, shipped as `foxglove-layout.json` beside this
-module (`agv inspect FILE --layout OUT.json` writes the one that fits FILE).
+module (`agv inspect FILE --layout OUT.json` writes the one that fits FILE).  `ros2_layout_for` is the same view of
+a ROS 2 profile log: Foxglove reads ROS 2 messages natively, so the 3D panel shows the OccupancyGrid, the markers, scans
+and plans in the ``map`` frame; the plots follow the commanded and measured speed, and a raw-messages panel the
+JSON step records (a plot cannot look inside a std_msgs/String).
 """
 
 from __future__ import annotations
@@ -16,6 +19,8 @@ from pathlib import Path
 import foxglove.layouts as fl
 
 from agv_mujoco.recording import topics
+from agv_mujoco.recording.ros2_messages import CAMERA_IMAGE, CAMERA_INFO, MAP, MAP_FRAME, MARKERS, Ros2Names
+from agv_mujoco.recording.topics import OBSTACLES
 
 SHIPPED = Path(__file__).with_name("foxglove-layout.json")
 
@@ -27,6 +32,7 @@ def _three_d(namespaces: Sequence[topics.AgvNamespace], camera: bool) -> fl.Thre
     settings: dict[str, fl.BaseRendererTopicSettings] = {
         topics.MAP: MAP_SETTINGS,
         topics.SCENE: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
+        topics.OBSTACLES: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
     }
     for agv in namespaces:
         settings[agv.path] = fl.BaseRendererSceneUpdateTopicSettings(visible=True)
@@ -64,6 +70,50 @@ def layout_for(namespaces: Sequence[topics.AgvNamespace] = (topics.ROOT,), camer
     ]
     return fl.Layout(content=fl.SplitContainer(direction="row", items=[
         fl.SplitItem(proportion=2, content=_three_d(namespaces, camera)),
+        fl.SplitItem(proportion=1, content=fl.SplitContainer(direction="column", items=side)),
+    ]))
+
+
+def _ros2_three_d(namespaces: Sequence[str], camera: bool) -> fl.ThreeDeePanel:
+    settings: dict[str, fl.BaseRendererTopicSettings] = {
+        MAP: fl.BaseRendererRosOccupancyGridTopicSettings(visible=True, color_mode="map", frame_locked=False),
+        MARKERS: fl.BaseRendererRosMarkerTopicSettings(visible=True),
+        OBSTACLES: fl.BaseRendererRosMarkerTopicSettings(visible=True),
+    }
+    for namespace in namespaces:
+        names = Ros2Names(namespace)
+        settings[names.scan] = fl.BaseRendererLaserScanTopicSettings(visible=True, point_size=4, color_mode="flat",
+                                                                     flat_color="#ff3030")
+        settings[names.plan] = fl.BaseRendererPosesTopicSettings(visible=True, type="line", line_width=0.06)
+        for side in ("front", "left", "back", "right"):
+            settings[names.range(side)] = fl.BaseRendererLaserScanTopicSettings(
+                visible=True, point_size=6, color_mode="flat", flat_color="#ff3030")
+    if camera:
+        settings[CAMERA_IMAGE] = fl.BaseRendererImageTopicSettings(visible=True, camera_info_topic=CAMERA_INFO)
+    return fl.ThreeDeePanel(title="warehouse", config=fl.ThreeDeeConfig(
+        fixed_frame=MAP_FRAME, follow_tf=MAP_FRAME, follow_mode="follow-none",
+        camera_state=fl.ThreeDeeCameraState(perspective=True, distance=18.0, phi=50.0, theta_offset=-90.0,
+                                            target_offset=(5.0, 5.0, 0.0)),
+        topics=settings,
+        scene=fl.BaseRendererSceneSettings(transforms=fl.BaseRendererTransforms(show_label=False, axis_size=0.25)),
+    ))
+
+
+def ros2_layout_for(namespaces: Sequence[str] = ("",), camera: bool = True) -> fl.Layout:
+    """The layout for a ROS 2 profile log whose AGVs use `namespaces` ("" for a single AGV)."""
+    first = Ros2Names(namespaces[0])
+    side: list[fl.SplitItem] = []
+    if camera:
+        side.append(fl.SplitItem(proportion=1.2, content=fl.ImagePanel(title="camera", config=fl.ImageConfig(
+            image_mode=fl.ImageModeConfig(image_topic=CAMERA_IMAGE, calibration_topic=CAMERA_INFO)))))
+    side += [
+        fl.SplitItem(content=_plot("speed", (f"{first.cmd_vel}.linear.x", "commanded (m/s)"),
+                                   (f"{first.odom}.twist.twist.linear.x", "measured (m/s)"))),
+        fl.SplitItem(content=fl.RawMessagesPanel(title="RL step", config=fl.RawMessagesConfig(
+            topic_path=f"{topics.STEP}.data"))),
+    ]
+    return fl.Layout(content=fl.SplitContainer(direction="row", items=[
+        fl.SplitItem(proportion=2, content=_ros2_three_d(namespaces, camera)),
         fl.SplitItem(proportion=1, content=fl.SplitContainer(direction="column", items=side)),
     ]))
 

@@ -30,14 +30,43 @@ STEP_KEYS = ("episode", "step", "state", "action", "q_values", "reward", "terms"
              "truncated", "done", "cell", "blocked", "neighbours")
 
 
-def decode_record(data: bytes, keys: tuple[str, ...]) -> dict[str, Any] | None:
+def decode_record(data: bytes, keys: tuple[str, ...], encoding: str = "json") -> dict[str, Any] | None:
     """A JSON record with every key the tools read, or None: a damaged byte in an uncompressed chunk can leave
-    valid JSON with a mangled key, and inspection must report that, not fail on it."""
+    valid JSON with a mangled key, and inspection must report that, not fail on it.  A ROS 2 log (`encoding`
+    "cdr") carries the same JSON in a std_msgs/String."""
     try:
+        if encoding == "cdr":
+            data = ros2_string(data)
         record = json.loads(data)
     except (ValueError, UnicodeDecodeError):
         return None
     return record if isinstance(record, dict) and all(k in record for k in keys) else None
+
+
+def ros2_string(data: bytes) -> str:
+    """The text of a CDR-serialised std_msgs/String (rosbags' deserialiser); ValueError when it is not one."""
+    from agv_mujoco.recording.ros2_log import typestore
+
+    try:
+        return typestore().deserialize_cdr(data, "std_msgs/msg/String").data
+    except Exception as exc:  # rosbags raises struct, index and unicode errors for bytes that are not a String
+        raise ValueError(f"not a std_msgs/String: {exc}") from None
+
+
+def ros2_dict(message: Any) -> Any:
+    """A rosbags message as plain data (fields by name, arrays as lists), for JSON lines."""
+    import dataclasses
+
+    import numpy as np
+
+    if dataclasses.is_dataclass(message):
+        return {f.name: ros2_dict(getattr(message, f.name)) for f in dataclasses.fields(message)
+                if not f.name.startswith("__")}
+    if isinstance(message, np.ndarray):
+        return message.tolist()
+    if isinstance(message, list):
+        return [ros2_dict(item) for item in message]
+    return message
 
 
 @dataclass
@@ -110,7 +139,7 @@ class Tally:
             keys = {topics.EPISODE: EPISODE_KEYS, topics.STEP: STEP_KEYS}.get(channel.topic)
             if keys is None:
                 return
-            decoded = decode_record(record.data, keys)
+            decoded = decode_record(record.data, keys, channel.message_encoding)
             if decoded is None:
                 self.bad_records[f"malformed {channel.topic} record"] += 1
             elif channel.topic == topics.EPISODE:
@@ -172,20 +201,24 @@ def step_records(path: str | Path, selection: Selection = EVERYTHING) -> Iterato
     """(log time ns, step record) for every well-formed step record `selection` wants, in file order."""
     for channel, message, _ in selected_messages(LogScan(Path(path)), selection):
         if channel.topic == topics.STEP:
-            step = decode_record(message.data, STEP_KEYS)
+            step = decode_record(message.data, STEP_KEYS, channel.message_encoding)
             if step is not None:
                 yield message.log_time, step
 
 
 def echo(path: str | Path, selection: Selection = EVERYTHING) -> Iterator[str]:
     """The selected messages as JSON lines: topic, log time (ns and seconds from the log's first message) and the
-    message, decoded with the official Foxglove classes (protobuf) or as recorded (JSON)."""
+    message, decoded with the official Foxglove classes (protobuf), by rosbags (ROS 2) or as recorded (JSON; the ROS 2
+    profile's RL records are that JSON in a std_msgs/String, echoed as the record)."""
     from google.protobuf.json_format import MessageToDict
 
     decoders = {}
-    for channel, message, seconds in selected_messages(LogScan(Path(path)), selection):
+    scan = LogScan(Path(path))
+    for channel, message, seconds in selected_messages(scan, selection):
         decode = decoders.get(channel.id)
-        if decode is None:
+        if decode is None and channel.message_encoding == "cdr":
+            decode = decoders[channel.id] = _ros2_decoder(channel.topic, scan.schemas[channel.schema_id].name)
+        elif decode is None:
             cls = official_class(channel.topic and topics.foxglove_schema(channel.topic) or "")
             decode = decoders[channel.id] = json.loads if cls is None else (
                 lambda data, cls=cls: MessageToDict(cls.FromString(data), preserving_proto_field_name=True))
@@ -195,6 +228,36 @@ def echo(path: str | Path, selection: Selection = EVERYTHING) -> Iterator[str]:
             body = {"undecodable": f"{type(exc).__name__}: {exc}"}
         yield json.dumps({"topic": channel.topic, "log_time_ns": message.log_time,
                           "t_s": round(seconds, 6), "message": body})
+
+
+def _ros2_decoder(topic: str, msgtype: str) -> Any:
+    if topic in (topics.STEP, topics.EPISODE):
+        return lambda data: json.loads(ros2_string(data))
+    from agv_mujoco.recording.ros2_log import typestore
+
+    store = typestore()
+    return lambda data: ros2_dict(store.deserialize_cdr(data, msgtype))
+
+
+def is_ros2(path: str | Path) -> bool:
+    """Whether the log was written in the ROS 2 profile (its header says ``ros2``)."""
+    scan = LogScan(Path(path))
+    next(scan.records(), None)
+    return scan.header is not None and scan.header.profile == "ros2"
+
+
+def ros2_namespaces(path: str | Path) -> tuple[list[str], bool]:
+    """The AGV namespaces of a ROS 2 log ("" for a single AGV; from its ``.../odom`` topics) and whether it has
+    camera frames."""
+    found, camera = [], False
+    for stat in tally(path).channel_stats():
+        parts = stat.topic.strip("/").split("/")
+        camera |= stat.topic.startswith("/camera/")
+        if parts[-1] == "odom" and len(parts) in (1, 2):
+            namespace = parts[0] if len(parts) == 2 else ""
+            if namespace not in found:
+                found.append(namespace)
+    return found or [""], camera
 
 
 def log_namespaces(path: str | Path) -> tuple[list[topics.AgvNamespace], bool]:

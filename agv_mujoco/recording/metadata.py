@@ -14,7 +14,7 @@ from typing import Any
 
 from agv_mujoco.recording.recorder import McapRecorder
 
-VERSIONED = ("agv-mujoco", "mujoco", "gymnasium", "numpy", "torch", "foxglove-sdk", "mcap")
+VERSIONED = ("agv-mujoco", "mujoco", "gymnasium", "numpy", "torch", "foxglove-sdk", "mcap", "rosbags")
 
 
 @functools.cache
@@ -53,7 +53,7 @@ def open_recorder(
     and its parsed arguments), "config", "seeds" and "versions".
 
     `config` is a dataclass or a mapping (each top-level field becomes one key, values as JSON); `options` go to
-    `McapRecorder` (e.g. `grid_step_s`, `start_time_ns`, `live`, `world_namespaces`).
+    `McapRecorder` (e.g. `grid_step_s`, `start_time_ns`, `live`, `world_namespaces`, `profile`).
     """
     run: dict[str, Any] = {"command": command if command is not None else " ".join(sys.argv)}
     if arguments:

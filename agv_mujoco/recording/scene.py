@@ -18,6 +18,7 @@ import numpy as np
 from foxglove.messages import (
     Color,
     CubePrimitive,
+    CylinderPrimitive,
     FrameTransform,
     Grid,
     LinePrimitive,
@@ -37,6 +38,7 @@ from foxglove.messages import (
 from agv_mujoco.maps.layout import Cell, Layout
 from agv_mujoco.maps.planning import shortest_path
 from agv_mujoco.recording.topics import WORLD_FRAME, AgvNamespace
+from agv_mujoco.worlds.dynamic.geometry import PERSON
 
 ACTION_YAWS = (math.pi / 2, -math.pi / 2, math.pi, 0.0)
 """Heading after each action (up, down, left, right): on the grid the AGV faces where it last tried to go."""
@@ -49,6 +51,11 @@ AGV_COLORS = {"": Color(r=0.95, g=0.6, b=0.1, a=1.0), "mujoco": Color(r=0.95, g=
               "grid": Color(r=0.6, g=0.3, b=0.9, a=0.7)}
 """AGV box and driven-path colour per world: orange for the physical AGV (and a single-world log), violet for the
 grid's in a transfer log, so the two overlaid episodes are told apart."""
+
+OBSTACLE_RGBA = ((0.2, 0.6, 1.0, 0.9), (1.0, 0.8, 0.0, 0.9))
+"""Colour of each kind of moving obstacle (`worlds.dynamic.geometry`: person blue, forklift yellow)."""
+OBSTACLE_HEIGHTS = (1.7, 2.0)
+"""How tall each kind of moving obstacle is drawn (m): a person, a forklift's mast."""
 
 MAP_RGBA = {-1: (60, 60, 66, 255), 0: (225, 225, 225, 255), 1: (40, 200, 70, 255)}
 """Colour of each map value (obstacle dark grey, free light grey, goal green), carried in the grid's own
@@ -224,3 +231,18 @@ class PoseMessages:
         t_rotation.z = p_rotation.z = math.sin(yaw / 2)
         t_rotation.w = p_rotation.w = math.cos(yaw / 2)
         return self._transform.SerializeToString(), self._pose.SerializeToString()
+
+
+def obstacles_update(kinds: Sequence[int], half: np.ndarray, xy: np.ndarray, yaw: np.ndarray, ns: int) -> SceneUpdate:
+    """The moving obstacles as one entity in the world frame: a cylinder per person, a box per forklift."""
+    cylinders, cubes = [], []
+    for kind, (hx, hy), (x, y), heading in zip(kinds, half, xy, yaw, strict=True):
+        height, (r, g, b, a) = OBSTACLE_HEIGHTS[int(kind)], OBSTACLE_RGBA[int(kind)]
+        shape = {"pose": _pose(float(x), float(y), height / 2, float(heading)),
+                 "size": Vector3(x=2 * float(hx), y=2 * float(hy), z=height), "color": Color(r=r, g=g, b=b, a=a)}
+        if int(kind) == PERSON:
+            cylinders.append(CylinderPrimitive(bottom_scale=1.0, top_scale=1.0, **shape))
+        else:
+            cubes.append(CubePrimitive(**shape))
+    return SceneUpdate(entities=[SceneEntity(timestamp=stamp(ns), frame_id=WORLD_FRAME, id="obstacles",
+                                             cylinders=cylinders, cubes=cubes)])

@@ -7,6 +7,9 @@
 * Between cell arrivals, at the motion rate, `MujocoWorld.motion_sample()`: the flat tuple `MotionSample`, without
   rays (casting them mid-move at 10 Hz cost a physical evaluation +37 %, scripts/bench/bench_mcap.py) and without the
   dict, which these ~1,240 samples per 8 physical episodes never need.
+* Where the AGV's odometry is on, its own pose estimate beside each pose (`estimate_source`), for the profiles
+  that record it (ROS 2's ``odom`` frame); where the aisles hold people and forklifts, their poses
+  (`obstacle_source`), likewise.
 
 Both are kept as they are until the episode's messages are written: converting them at capture time would cost the
 loop more than converting them in the burst at the episode end.  Only worlds with a `telemetry()` method have
@@ -40,3 +43,17 @@ def sample_of(telemetry: Telemetry) -> MotionSample:
     t = telemetry
     (left, right), (left_speed, right_speed) = t["wheel_commands"], t["wheel_velocities"]
     return t["sim_time"], t["x"], t["y"], t["yaw"], left, right, left_speed, right_speed
+
+
+def estimate_source(world: Any) -> Callable[[], tuple[float, float, float]] | None:
+    """The AGV's own pose estimate (x, y, yaw) where its odometry is on (`WheelController.estimate`), else None:
+    the pose it acts on is then the true one, which the telemetry already holds."""
+    estimate = getattr(getattr(world, "controller", None), "estimate", None)
+    return None if estimate is None else estimate.pose
+
+
+def obstacle_source(world: Any) -> Callable[[], tuple[Any, Any]] | None:
+    """Where a world has moving obstacles (people, forklifts: `agv_mujoco.worlds.dynamic`), their ((B, 2) positions,
+    (B,) yaws) now; None for a world without them."""
+    poses = getattr(world, "poses", None)
+    return poses if getattr(world, "traffic", None) is not None and callable(poses) else None

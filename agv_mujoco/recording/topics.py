@@ -24,6 +24,8 @@ EPISODE = "/rl/episode"
 CAMERA = "/camera"
 CAMERA_CALIBRATION = "/camera/calibration"
 CAMERA_TF = "/camera/tf"
+OBSTACLES = "/obstacles"
+"""The moving obstacles (people, forklifts) of a world that has them, with every pose."""
 
 WORLD_FRAME = "world"
 CAMERA_FRAME = "camera"
@@ -90,6 +92,7 @@ FOXGLOVE_SCHEMA_BY_SUFFIX = (
     ("/camera", "foxglove.CompressedImage"),
     ("/map", "foxglove.Grid"),
     ("/scene", "foxglove.SceneUpdate"),
+    ("/obstacles", "foxglove.SceneUpdate"),
     ("/tf", "foxglove.FrameTransform"),
     ("/pose", "foxglove.PoseInFrame"),
     ("/rangefinders", "foxglove.SceneUpdate"),

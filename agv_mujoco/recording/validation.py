@@ -6,6 +6,9 @@
   JPEG bytes behind a "jpeg" image, a 3x3 K and 3x4 P, every frame it names reachable from `world` through the
   log's transforms).
 * JSON channels: the embedded JSON schema must itself be valid, and each message must validate against it.
+* ROS 2 channels (CDR): the embedded ``ros2msg`` definition must be ROS 2's own for that type, the channel must
+  offer QoS profiles that parse as rosbag2 writes them, and each message must deserialise with rosbags; every frame
+  named must be reachable from ``map`` through ``/tf`` and ``/tf_static``.
 
 Problems are counted per topic and reason, with the first example, so a log with a systematic fault says so once.
 """
@@ -26,6 +29,32 @@ from google.protobuf.unknown_fields import UnknownFieldSet
 from mcap.records import Channel, Message, Schema
 
 from agv_mujoco.recording.topics import WORLD_FRAME, foxglove_schema
+
+ROOT_FRAMES = (WORLD_FRAME, "map")
+"""Where every frame must be reachable from: the Foxglove profile's world frame, the ROS 2 profile's map."""
+
+QOS_KEYS = ("history", "depth", "reliability", "durability", "deadline", "lifespan", "liveliness",
+            "liveliness_lease_duration", "avoid_ros_namespace_conventions")
+"""What rosbag2 writes for each offered QoS profile."""
+
+
+def qos_problem(text: str | None) -> str | None:
+    """Why a channel's ``offered_qos_profiles`` metadata is not what a ROS 2 player reads, or None."""
+    import yaml
+
+    if not text:
+        return "no offered_qos_profiles metadata"
+    try:
+        profiles = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        return f"offered_qos_profiles is not YAML: {exc}"
+    if not isinstance(profiles, list) or not profiles:
+        return "offered_qos_profiles is not a list of QoS profiles"
+    for profile in profiles:
+        missing = [k for k in QOS_KEYS if not isinstance(profile, dict) or k not in profile]
+        if missing:
+            return f"offered_qos_profiles lacks {', '.join(missing)}"
+    return None
 
 
 def official_class(schema_name: str) -> type | None:
@@ -147,6 +176,8 @@ class MessageValidator:
         if schema is None:
             self._fault(channel.topic, "channel without a schema")
             return None
+        if channel.message_encoding == "cdr":
+            return self._cdr_decoder(channel, schema)
         expected = foxglove_schema(channel.topic)
         if channel.message_encoding == "protobuf":
             return self._protobuf_decoder(channel, schema, expected)
@@ -189,6 +220,43 @@ class MessageValidator:
 
         return decode
 
+    def _cdr_decoder(self, channel: Channel, schema: Schema):
+        """A ROS 2 channel: a ros2msg schema equal to the bundled ROS 2 definition, offered QoS that parses as
+        rosbag2's YAML, and every message deserialised by rosbags (its frames and transforms noted)."""
+        from agv_mujoco.recording.ros2_log import message_definition, typestore
+
+        store, topic = typestore(), channel.topic
+        if schema.encoding != "ros2msg":
+            self._fault(topic, f"ROS 2 channel with a {schema.encoding!r} schema")
+            return None
+        try:
+            bundled = message_definition(schema.name)
+        except Exception:  # rosbags raises its own TypesysError for a type it does not know
+            self._fault(topic, f"{schema.name!r} is not a ROS 2 message type")
+            return None
+        if bundled != schema.data:
+            self._fault(topic, f"embedded {schema.name} definition differs from ROS 2's")
+        qos_fault = qos_problem(channel.metadata.get("offered_qos_profiles"))
+        if qos_fault is not None:
+            self._fault(topic, qos_fault)
+        name = schema.name
+
+        def decode(data: bytes) -> str | None:
+            try:
+                message = store.deserialize_cdr(data, name)
+            except Exception as exc:  # rosbags' deserialisers raise struct, index and value errors alike
+                return f"does not deserialise as {name}: {type(exc).__name__}: {exc}"
+            frame = getattr(getattr(message, "header", None), "frame_id", "")
+            if frame:
+                self._frames_named.setdefault(frame, topic)
+            for stamped in getattr(message, "transforms", []):
+                self._edges.add((stamped.header.frame_id, stamped.child_frame_id))
+                if not _unit(stamped.transform.rotation):
+                    return "transform rotation is not a unit quaternion"
+            return None
+
+        return decode
+
     def _json_decoder(self, channel: Channel, schema: Schema):
         if schema.encoding != "jsonschema":
             self._fault(channel.topic, f"JSON channel with a {schema.encoding!r} schema")
@@ -220,7 +288,7 @@ class MessageValidator:
         for (topic, _), count in sorted(self._faults.items()):
             example = self._examples[(topic, _)]
             out.append(f"{topic}: {count} message(s): {example}" if count > 1 else f"{topic}: {example}")
-        reachable, frontier = {WORLD_FRAME}, [WORLD_FRAME]
+        reachable, frontier = set(ROOT_FRAMES), list(ROOT_FRAMES)
         children: dict[str, list[str]] = {}
         for parent, child in self._edges:
             children.setdefault(parent, []).append(child)
@@ -231,5 +299,5 @@ class MessageValidator:
                     frontier.append(child)
         for frame, topic in sorted(self._frames_named.items()):
             if frame not in reachable:
-                out.append(f"{topic}: frame {frame!r} has no transform from {WORLD_FRAME!r}")
+                out.append(f"{topic}: frame {frame!r} has no transform from {' or '.join(map(repr, ROOT_FRAMES))}")
         return out

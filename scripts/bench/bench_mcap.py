@@ -1,5 +1,6 @@
 """Cost of MCAP recording and of the live view, in one run: a physical evaluation and a grid training, each without
-an observer, recorded to MCAP, streamed live with no client connected, and both; and the recorder's own write rate.
+an observer, recorded to MCAP (the Foxglove profile, and the ROS 2 profile), streamed live with no client connected,
+and both; and the recorder's own write rate.
 
 Every figure is a ratio against its peer in the same run (the same work without the recorder, or without the live
 server), measured as follows:
@@ -17,10 +18,11 @@ server), measured as follows:
   the AGV at 10 Hz of simulated time and attaches the MJCF);
 * grid training: B-PER DQN (`agv_mujoco.runs.training.train`) on paper-10, the recorder as a training observer;
 * live: the same runs with a Foxglove WebSocket server on a free loopback port that no client connects to;
+* ros2: the same runs recorded in the ROS 2 profile (``--profile ros2``), against the same run without a recorder;
 * write rate: grid steps fed straight to `McapRecorder.on_step` (4 messages each), messages per CPU second.
 
     python scripts/bench/bench_mcap.py [--physical-episodes 8] [--train-episodes 15] [--repeats 9]
-        [--physical-repeats 25]
+        [--physical-repeats 25] [--physical-only]
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ LIVE_LIMIT = 0.05
 """Live streaming with nobody connected, against the same run without it (live alone vs off, record+live vs record)."""
 MIN_RATE = 50_000
 
-VARIANTS = ("off", "record", "live", "record+live")
+VARIANTS = ("off", "record", "live", "record+live", "ros2")
 
 
 def shortest_path_episodes(observers: list[RunObserver], episodes: int) -> None:
@@ -89,11 +91,13 @@ def grid_training(observers: list[RunObserver], episodes: int, out: Path) -> Non
 def observers_for(variant: str, log: Path) -> list[RunObserver]:
     if variant == "off":
         return []
+    if variant == "ros2":
+        return [open_recorder(log.with_name(f"{log.stem}-ros2.mcap"), command="bench_mcap", profile="ros2")]
     live = Address("127.0.0.1", 0) if "live" in variant else None  # port 0: any free port, nobody connects
     return [open_recorder(log if "record" in variant else None, command="bench_mcap", live=live)]
 
 
-PEERS = {"record": "off", "live": "off", "record+live": "record"}
+PEERS = {"record": "off", "live": "off", "record+live": "record", "ros2": "off"}
 """What each variant is compared with: the same run without what the variant adds."""
 
 
@@ -171,6 +175,8 @@ def main() -> None:
                         help="rounds of the four physical variants (at least 2): a physical run is ~20x shorter than "
                              "a training run and its figure is the closest to its limit, so it gets more rounds")
     parser.add_argument("--steps", type=int, default=20_000, help="grid steps for the write rate")
+    parser.add_argument("--physical-only", action="store_true",
+                        help="only the physical evaluation (the ROS 2 profile's figure), not the training rounds")
     args = parser.parse_args()
     for name in ("repeats", "physical_repeats"):
         if getattr(args, name) < 2:
@@ -182,38 +188,42 @@ def main() -> None:
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
-        timings = {
-            "physical evaluation": round_times(lambda obs: shortest_path_episodes(obs, args.physical_episodes),
-                                               folder / "physical.mcap", args.physical_repeats),
-            "grid training": round_times(lambda obs: grid_training(obs, args.train_episodes, folder / "run"),
-                                         folder / "train.mcap", args.repeats),
-        }
-        sizes = {name: (folder / f).stat().st_size for name, f in (("physical evaluation", "physical.mcap"),
-                                                                     ("grid training", "train.mcap"))}
-        messages = {name: tally(folder / f).messages for name, f in (("physical evaluation", "physical.mcap"),
-                                                                      ("grid training", "train.mcap"))}
+        timings = {"physical evaluation": round_times(
+            lambda obs: shortest_path_episodes(obs, args.physical_episodes), folder / "physical.mcap",
+            args.physical_repeats)}
+        if not args.physical_only:
+            timings["grid training"] = round_times(lambda obs: grid_training(obs, args.train_episodes, folder / "run"),
+                                                   folder / "train.mcap", args.repeats)
+        files = {"physical evaluation": "physical", "grid training": "train"}
+        sizes = {name: (folder / f"{files[name]}.mcap").stat().st_size for name in timings}
+        messages = {name: tally(folder / f"{files[name]}.mcap").messages for name in timings}
+        ros2_messages = {name: tally(folder / f"{files[name]}-ros2.mcap").messages for name in timings}
         written, elapsed = write_rate(folder / "rate.mcap", args.steps)
-        resend = scene_resend_cost(folder / "train.mcap")
+        resend = None if args.physical_only else scene_resend_cost(folder / "train.mcap")
     print(f"median CPU seconds of {args.physical_repeats} physical and {args.repeats} training rounds; overheads: "
           "median [quartiles] of the per-round ratios\n")
     print(f"{'run':20} {'off':>6} {'record':>6} {'live':>6} {'rec+live':>8}  {'record vs off':>20} {'limit':>5}  "
-          f"{'live vs off':>20} {'rec+live vs record':>20} {'limit':>5}  {'messages':>8} {'MB':>5}")
+          f"{'live vs off':>20} {'rec+live vs record':>20} {'limit':>5}  {'messages':>8} {'MB':>5}  "
+          f"{'ros2':>6} {'ros2 vs off':>20} {'limit':>5} {'messages':>8}")
     ok = True
     for name, t in timings.items():
         figures = {variant: overhead(t, variant) for variant in PEERS}
         ok &= figures["record"][0] <= LIMITS[name] and max(figures["live"][0], figures["record+live"][0]) <= LIVE_LIMIT
+        ok &= figures["ros2"][0] <= LIMITS[name]
         cells = {v: f"{100 * m:5.1f}% [{100 * lo:5.1f},{100 * hi:5.1f}]" for v, (m, lo, hi) in figures.items()}
-        off, record, live, both = (statistics.median(t[v]) for v in VARIANTS)
+        off, record, live, both, ros2 = (statistics.median(t[v]) for v in VARIANTS)
         print(f"{name:20} {off:6.3f} {record:6.3f} {live:6.3f} {both:8.3f}  {cells['record']:>20} "
               f"{100 * LIMITS[name]:4.0f}%  {cells['live']:>20} {cells['record+live']:>20} {100 * LIVE_LIMIT:4.0f}%  "
-              f"{messages[name]:8d} {sizes[name] / 1e6:5.2f}")
+              f"{messages[name]:8d} {sizes[name] / 1e6:5.2f}  {ros2:6.3f} {cells['ros2']:>20} "
+              f"{100 * LIMITS[name]:4.0f}% {ros2_messages[name]:8d}")
     rate = written / elapsed
     ok &= rate >= MIN_RATE
     print(f"\nrecorder write rate: {written} messages in {elapsed:.3f} s = {rate:,.0f} messages/s "
           f"(target >= {MIN_RATE:,})")
-    print(f"scene re-sends (map + whole scene, per episode and every 10 s): {resend['messages']} messages, "
-          f"{100 * resend['share']:.1f} % of the training log's message bytes; one paper-30 re-send "
-          f"{resend['us']:.0f} µs to build and encode")
+    if resend is not None:
+        print(f"scene re-sends (map + whole scene, per episode and every 10 s): {resend['messages']} messages, "
+              f"{100 * resend['share']:.1f} % of the training log's message bytes; one paper-30 re-send "
+              f"{resend['us']:.0f} µs to build and encode")
     print("all targets met" if ok else "TARGET MISSED")
 
 

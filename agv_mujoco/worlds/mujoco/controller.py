@@ -137,6 +137,10 @@ class WheelController:
         vx, vy, _, _, _, wz = self._qvel[self._qvel_adr:self._qvel_adr + 6].tolist()
         return math.hypot(vx, vy), wz
 
+    def wheel_commands(self) -> tuple[float, float]:
+        """The wheel speed commands (rad/s, left then right) the actuators hold now (for recorders)."""
+        return float(self._ctrl[self._ctrl_left]), float(self._ctrl[self._ctrl_right])
+
     # -- actuation ----------------------------------------------------------------------------------------------
     def command(self, v: float, w: float) -> None:
         """Set the wheel speeds for travel speed v (m/s, body +x) and yaw rate w (rad/s), without stepping."""

@@ -1,0 +1,261 @@
+"""ROS 2 messages of a run: names (topics and REP-105 frames per AGV) and builders, as rosbags typestore objects.
+
+Frames follow REP-105: one ``map`` frame for the whole log (the world frame: x with the column, y against the row,
+the map's lower-left corner at the origin), and per AGV ``odom`` -> ``base_link``.  An AGV's ``odom`` frame is
+where its odometry starts each episode: at its true start pose in the map, so ``map`` -> ``odom`` is the identity
+(static), and ``odom`` -> ``base_link`` carries the pose the AGV believes (its odometry estimate when odometry is
+on, the true pose otherwise).  Corrections from floor codes or map ranging correct that estimate itself, so they
+show in ``odom`` -> ``base_link``.  The true pose is also on ``ground_truth`` (``map`` -> ``base_link``, not in
+the tf tree, so it never fights the estimate).  Sensor frames hang off ``base_link``.
+
+A single-AGV log uses the root namespace (``/scan``, frames ``odom``, ``base_link``); a transfer log puts each
+world under its own (``/grid/scan``, ``grid/base_link``); a fleet numbers its AGVs (``/agv3/scan``,
+``agv3/base_link``).  ``/map``, ``/tf``, ``/tf_static``, ``/clock``, ``/markers`` and the RL records are shared.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Any
+
+import numpy as np
+
+from agv_mujoco.maps.formats.nav2 import occupancy_values
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.recording.ros2_log import typestore
+
+MAP_FRAME = "map"
+MAP, TF, TF_STATIC, CLOCK, MARKERS = "/map", "/tf", "/tf_static", "/clock", "/markers"
+STEP, EPISODE = "/rl/step", "/rl/episode"
+CAMERA_IMAGE, CAMERA_INFO, CAMERA_FRAME = "/camera/image/compressed", "/camera/camera_info", "camera_optical"
+
+OCCUPANCY_GRID = "nav_msgs/msg/OccupancyGrid"
+TF_MESSAGE = "tf2_msgs/msg/TFMessage"
+LASER_SCAN = "sensor_msgs/msg/LaserScan"
+ODOMETRY = "nav_msgs/msg/Odometry"
+PATH = "nav_msgs/msg/Path"
+TWIST = "geometry_msgs/msg/Twist"
+CLOCK_MSG = "rosgraph_msgs/msg/Clock"
+MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
+STRING = "std_msgs/msg/String"
+COMPRESSED_IMAGE = "sensor_msgs/msg/CompressedImage"
+CAMERA_INFO_MSG = "sensor_msgs/msg/CameraInfo"
+
+UNKNOWN_COVARIANCE = np.zeros(36)
+UNKNOWN_COVARIANCE[0] = -1.0
+"""REP-145's "this part of the message is not measured": a covariance whose first element is -1."""
+ZERO_COVARIANCE = np.zeros(36)
+
+
+@dataclass(frozen=True)
+class Ros2Names:
+    """Topic and frame names of one AGV (module doc); `namespace` "" for a single AGV, "grid"/"mujoco" in a
+    transfer log, "agv3" in a fleet."""
+
+    namespace: str = ""
+
+    def _frame(self, name: str) -> str:
+        return f"{self.namespace}/{name}" if self.namespace else name
+
+    def topic(self, name: str) -> str:
+        return f"/{self.namespace}/{name}" if self.namespace else f"/{name}"
+
+    @cached_property
+    def odom_frame(self) -> str:
+        return self._frame("odom")
+
+    @cached_property
+    def base_frame(self) -> str:
+        return self._frame("base_link")
+
+    def sensor_frame(self, sensor: str) -> str:
+        return self._frame(sensor)
+
+    @cached_property
+    def scan(self) -> str:
+        return self.topic("scan")
+
+    @cached_property
+    def odom(self) -> str:
+        return self.topic("odom")
+
+    @cached_property
+    def ground_truth(self) -> str:
+        return self.topic("ground_truth")
+
+    @cached_property
+    def cmd_vel(self) -> str:
+        return self.topic("cmd_vel")
+
+    @cached_property
+    def plan(self) -> str:
+        return self.topic("plan")
+
+    def range(self, sensor: str) -> str:
+        """One rangefinder's readings (``/range/front``, ...)."""
+        return self.topic(f"range/{sensor}")
+
+
+class Messages:
+    """Builders of the messages the profile writes, on one typestore's classes."""
+
+    def __init__(self) -> None:
+        types = typestore().types
+        self.t = types
+        self._time = types["builtin_interfaces/msg/Time"]
+        self._header = types["std_msgs/msg/Header"]
+        self._vector, self._point = types["geometry_msgs/msg/Vector3"], types["geometry_msgs/msg/Point"]
+        self._quaternion, self._pose = types["geometry_msgs/msg/Quaternion"], types["geometry_msgs/msg/Pose"]
+        self._twist = types["geometry_msgs/msg/Twist"]
+        self._transform = types["geometry_msgs/msg/Transform"]
+        self._stamped = types["geometry_msgs/msg/TransformStamped"]
+        self._tf = types[TF_MESSAGE]
+        self._odometry = types[ODOMETRY]
+        self._pose_cov = types["geometry_msgs/msg/PoseWithCovariance"]
+        self._twist_cov = types["geometry_msgs/msg/TwistWithCovariance"]
+        self._marker, self._markers = types["visualization_msgs/msg/Marker"], types[MARKER_ARRAY]
+        self._colour = types["std_msgs/msg/ColorRGBA"]
+        self._duration = types["builtin_interfaces/msg/Duration"]
+
+    # -- basics ------------------------------------------------------------------------------------------------------
+    def header(self, ns: int, frame: str) -> Any:
+        sec, nanosec = divmod(ns, 1_000_000_000)
+        return self._header(stamp=self._time(sec=sec, nanosec=nanosec), frame_id=frame)
+
+    def yaw(self, yaw: float) -> Any:
+        return self._quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
+
+    def pose(self, x: float, y: float, yaw: float, z: float = 0.0) -> Any:
+        return self._pose(position=self._point(x=x, y=y, z=z), orientation=self.yaw(yaw))
+
+    def transform(self, ns: int, parent: str, child: str, x: float, y: float, z: float, rotation: Any) -> Any:
+        return self._stamped(header=self.header(ns, parent), child_frame_id=child, transform=self._transform(
+            translation=self._vector(x=x, y=y, z=z), rotation=rotation))
+
+    def tf(self, transforms: Sequence[Any]) -> Any:
+        return self._tf(transforms=list(transforms))
+
+    def twist(self, v: float, w: float) -> Any:
+        return self._twist(linear=self._vector(x=v, y=0.0, z=0.0), angular=self._vector(x=0.0, y=0.0, z=w))
+
+    def odometry(self, ns: int, frame: str, child: str, pose: tuple[float, float, float],
+                 twist: tuple[float, float] | None) -> Any:
+        """`pose` in `frame`, the body `twist` (v, w) in `child` (None: not measured, REP-145's -1 covariance)."""
+        v, w = (0.0, 0.0) if twist is None else twist
+        return self._odometry(
+            header=self.header(ns, frame), child_frame_id=child,
+            pose=self._pose_cov(pose=self.pose(*pose), covariance=ZERO_COVARIANCE),
+            twist=self._twist_cov(twist=self.twist(v, w),
+                                  covariance=UNKNOWN_COVARIANCE if twist is None else ZERO_COVARIANCE))
+
+    def clock(self, ns: int) -> Any:
+        sec, nanosec = divmod(ns, 1_000_000_000)
+        return self.t[CLOCK_MSG](clock=self._time(sec=sec, nanosec=nanosec))
+
+    def string(self, text: str) -> Any:
+        return self.t[STRING](data=text)
+
+    # -- the world ---------------------------------------------------------------------------------------------------
+    def occupancy_grid(self, layout: Layout, ns: int) -> Any:
+        """The map as Nav2 serves it: 100 obstacle, 0 free (the Nav2 export's conversion), bottom row first."""
+        t = self.t
+        data = np.flipud(occupancy_values(layout.obstacles)).ravel()
+        info = t["nav_msgs/msg/MapMetaData"](
+            map_load_time=self.header(ns, "").stamp, resolution=float(layout.cell_size), width=layout.cols,
+            height=layout.rows, origin=self.pose(0.0, 0.0, 0.0))
+        return t[OCCUPANCY_GRID](header=self.header(ns, MAP_FRAME), info=info, data=data)
+
+    def path(self, ns: int, points: Iterable[tuple[float, float]]) -> Any:
+        stamped = self.t["geometry_msgs/msg/PoseStamped"]
+        return self.t[PATH](header=self.header(ns, MAP_FRAME), poses=[
+            stamped(header=self.header(ns, MAP_FRAME), pose=self.pose(x, y, 0.0)) for x, y in points])
+
+    def colour(self, rgba: tuple[float, float, float, float]) -> Any:
+        r, g, b, a = rgba
+        return self._colour(r=r, g=g, b=b, a=a)
+
+    def marker(self, ns: int, frame: str, namespace: str, marker_id: int, kind: int, pose: Any,
+               scale: tuple[float, float, float], rgba: tuple[float, float, float, float],
+               points: Sequence[tuple[float, float, float]] = (), frame_locked: bool = False, text: str = "") -> Any:
+        """One visualization_msgs/Marker (ADD, no lifetime: it stays until replaced)."""
+        m = self._marker
+        return m(header=self.header(ns, frame), ns=namespace, id=marker_id, type=kind, action=m.ADD, pose=pose,
+                 scale=self._vector(x=scale[0], y=scale[1], z=scale[2]), color=self.colour(rgba),
+                 lifetime=self._duration(sec=0, nanosec=0), frame_locked=frame_locked,
+                 points=[self._point(x=x, y=y, z=z) for x, y, z in points], colors=[], texture_resource="",
+                 texture=self.t["sensor_msgs/msg/CompressedImage"](header=self.header(0, ""), format="",
+                                                                   data=np.zeros(0, dtype=np.uint8)),
+                 uv_coordinates=[], text=text, mesh_resource="",
+                 mesh_file=self.t["visualization_msgs/msg/MeshFile"](filename="", data=np.zeros(0, dtype=np.uint8)),
+                 mesh_use_embedded_materials=False)
+
+    def marker_array(self, markers: Sequence[Any]) -> Any:
+        return self._markers(markers=list(markers))
+
+    def laser_scan(self, ns: int, frame: str, start: float, increment: float, ranges: Sequence[float],
+                   range_max: float, range_min: float = 0.0) -> Any:
+        values = np.asarray(ranges, dtype=np.float32)
+        return self.t[LASER_SCAN](
+            header=self.header(ns, frame), angle_min=float(start),
+            angle_max=float(start + increment * (len(values) - 1)), angle_increment=float(increment),
+            time_increment=0.0, scan_time=0.0, range_min=float(range_min), range_max=float(range_max),
+            ranges=values, intensities=np.zeros(0, dtype=np.float32))
+
+    # -- camera ------------------------------------------------------------------------------------------------------
+    def compressed_image(self, ns: int, jpeg: bytes) -> Any:
+        return self.t[COMPRESSED_IMAGE](header=self.header(ns, CAMERA_FRAME), format="jpeg",
+                                        data=np.frombuffer(jpeg, dtype=np.uint8))
+
+    def camera_info(self, ns: int, width: int, height: int, k: Sequence[float], p: Sequence[float]) -> Any:
+        t = self.t
+        return t[CAMERA_INFO_MSG](
+            header=self.header(ns, CAMERA_FRAME), height=height, width=width, distortion_model="plumb_bob",
+            d=np.zeros(5), k=np.asarray(k, dtype=float), r=np.eye(3).ravel(), p=np.asarray(p, dtype=float),
+            binning_x=0, binning_y=0,
+            roi=t["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False))
+
+
+
+class PoseMessages:
+    """The messages written at every pose sample of one AGV (``odom`` -> ``base_link`` on /tf, its odometry, its
+    ground truth, the clock, its wheel command), built once and updated field by field: building them anew cost
+    about a third of writing them (rosbags' serialisation is the rest).  `set` returns them in that order."""
+
+    def __init__(self, m: Messages, names: Ros2Names) -> None:
+        self.tf = m.tf([m.transform(0, names.odom_frame, names.base_frame, 0.0, 0.0, 0.0, m.yaw(0.0))])
+        self.odom = m.odometry(0, names.odom_frame, names.base_frame, (0.0, 0.0, 0.0), (0.0, 0.0))
+        self.truth = m.odometry(0, MAP_FRAME, names.base_frame, (0.0, 0.0, 0.0), None)
+        self.clock = m.clock(0)
+        self.cmd_vel = m.twist(0.0, 0.0)
+        transform = self.tf.transforms[0]
+        self._stamps = (transform.header.stamp, self.odom.header.stamp, self.truth.header.stamp, self.clock.clock)
+        self._believed = (transform.transform.translation, transform.transform.rotation,
+                          self.odom.pose.pose.position, self.odom.pose.pose.orientation)
+
+    def set(self, ns: int, believed: tuple[float, float, float], truth: tuple[float, float, float],
+            twist: tuple[float, float] | None) -> tuple[Any, Any, Any, Any]:
+        sec, nanosec = divmod(ns, 1_000_000_000)
+        for stamp in self._stamps:
+            stamp.sec, stamp.nanosec = sec, nanosec
+        x, y, yaw = believed
+        z, w = math.sin(yaw / 2), math.cos(yaw / 2)
+        translation, rotation, position, orientation = self._believed
+        translation.x = position.x = x
+        translation.y = position.y = y
+        rotation.z = orientation.z = z
+        rotation.w = orientation.w = w
+        odom_twist = self.odom.twist
+        odom_twist.covariance = UNKNOWN_COVARIANCE if twist is None else ZERO_COVARIANCE
+        odom_twist.twist.linear.x, odom_twist.twist.angular.z = (0.0, 0.0) if twist is None else twist
+        tx, ty, tyaw = truth
+        pose = self.truth.pose.pose
+        pose.position.x, pose.position.y = tx, ty
+        pose.orientation.z, pose.orientation.w = math.sin(tyaw / 2), math.cos(tyaw / 2)
+        return self.tf, self.odom, self.truth, self.clock
+
+    def command(self, v: float, w: float) -> Any:
+        self.cmd_vel.linear.x, self.cmd_vel.angular.z = v, w
+        return self.cmd_vel

@@ -1,0 +1,288 @@
+"""`Ros2Sink`: the ``--profile ros2`` recording profile, a run as the topics a Nav2 user expects (docs/how-to/ros2.md).
+
+Per log: ``/map`` (nav_msgs/OccupancyGrid, transient-local), ``/tf_static`` (every static transform so far, as tf2's
+static broadcaster sends them, transient-local), ``/tf``, ``/clock`` (the log time, for ``use_sim_time``),
+``/markers`` (visualization_msgs/MarkerArray: shelves, start and goal pads, one box per AGV locked to its
+``base_link``; transient-local), and the RL records as JSON in std_msgs/String on ``/rl/step`` and ``/rl/episode``
+(the Foxglove profile's records, the same keys).  Per AGV (`ros2_messages.Ros2Names`): ``odom`` (nav_msgs/Odometry:
+the pose the AGV believes in ``odom`` and the wheel encoders' body twist), ``ground_truth`` (the true pose in
+``map``), ``cmd_vel`` (geometry_msgs/Twist: the wheel commands as a body twist), ``plan`` (nav_msgs/Path: a shortest
+path from start to goal), ``scan`` (the LiDAR, when the observation has one) and ``range/front|left|back|right``
+(each rangefinder as a one-beam LaserScan from its own frame).  The camera, when a renderer passes frames:
+``/camera/image/compressed`` and ``/camera/camera_info`` in frame ``camera_optical``.
+
+As in the Foxglove profile the map, the markers and the static transforms are re-sent at every episode start and
+every `SCENE_EVERY_S` of log time, so a player that seeks finds them.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.recording import scene, topics
+from agv_mujoco.recording.camera import CameraPose, intrinsics
+from agv_mujoco.recording.ros2_log import CLOCK, LATCHED, RELIABLE, SENSOR, TF, Ros2Log
+from agv_mujoco.recording.ros2_messages import (
+    CAMERA_FRAME,
+    CAMERA_IMAGE,
+    CAMERA_INFO,
+    CAMERA_INFO_MSG,
+    CLOCK_MSG,
+    COMPRESSED_IMAGE,
+    EPISODE,
+    LASER_SCAN,
+    MAP,
+    MAP_FRAME,
+    MARKER_ARRAY,
+    MARKERS,
+    OCCUPANCY_GRID,
+    ODOMETRY,
+    PATH,
+    STEP,
+    STRING,
+    TF_MESSAGE,
+    TF_STATIC,
+    TWIST,
+    Messages,
+    PoseMessages,
+    Ros2Names,
+)
+from agv_mujoco.recording.ros2_messages import CLOCK as CLOCK_TOPIC
+from agv_mujoco.recording.ros2_messages import TF as TF_TOPIC
+from agv_mujoco.recording.sensors import SensorMount
+from agv_mujoco.recording.sink import SCENE_EVERY_S, EpisodeStart, Pose2D, Sink, dumps, metadata_values
+from agv_mujoco.recording.telemetry import MotionSample, sample_of
+from agv_mujoco.worlds.dynamic.geometry import KIND_NAMES, PERSON
+
+_SCENE_EVERY_NS = round(SCENE_EVERY_S * 1e9)
+
+OBSTACLES = topics.OBSTACLES
+"""visualization_msgs/MarkerArray of the moving obstacles (people, forklifts), with every pose sample."""
+
+SHELF_RGBA, GOAL_RGBA, START_RGBA = (0.55, 0.4, 0.25, 1.0), (0.1, 0.8, 0.2, 0.6), (0.2, 0.4, 0.9, 0.6)
+AGV_RGBA = {"": (0.95, 0.6, 0.1, 1.0), "mujoco": (0.95, 0.6, 0.1, 1.0), "grid": (0.6, 0.3, 0.9, 0.7)}
+"""The Foxglove profile's colours (`scene`), so both profiles look alike."""
+
+
+def world_markers(m: Messages, layout: Layout, ns: int, agvs: Sequence[tuple[Ros2Names, tuple]],
+                  pads: bool = True) -> list[Any]:
+    """Shelves (one CUBE_LIST one cell high), the task's start and goal pads (`pads`), and a box per AGV locked to
+    its base_link.  Moving obstacles (people, forklifts) belong here too, each namespace its own, so a player that
+    shows this topic shows the whole world."""
+    s = layout.cell_size
+    kinds = m.t["visualization_msgs/msg/Marker"]
+    shelves = [(*layout.centre((int(r), int(c))), s / 2) for r, c in zip(*layout.obstacles.nonzero(), strict=True)]
+    out = [m.marker(ns, MAP_FRAME, "shelves", 0, kinds.CUBE_LIST, m.pose(0.0, 0.0, 0.0), (s, s, s), SHELF_RGBA,
+                    shelves)]
+    if pads:
+        out += [m.marker(ns, MAP_FRAME, name, 0, kinds.CUBE, m.pose(*layout.centre(cell), 0.0, 0.01 * s),
+                         (0.8 * s, 0.8 * s, 0.02 * s), rgba)
+                for name, cell, rgba in (("goal", layout.goal, GOAL_RGBA), ("start", layout.start, START_RGBA))]
+    for i, (names, rgba) in enumerate(agvs):
+        out.append(m.marker(ns, names.base_frame, "agv", i, kinds.CUBE, m.pose(0.0, 0.0, 0.0, 0.15 * s),
+                            (0.6 * s, 0.45 * s, 0.3 * s), rgba, frame_locked=True))
+    return out
+
+
+def body_twist(left: float, right: float, wheels: tuple[float, float]) -> tuple[float, float]:
+    """Wheel speeds (rad/s) of a differential drive as its body twist (v m/s, w rad/s)."""
+    radius, track = wheels
+    return radius * (left + right) / 2, radius * (right - left) / track
+
+
+class _Agv:
+    """What the sink keeps per AGV: its names, sensors and wheel geometry."""
+
+    def __init__(self, names: Ros2Names, rgba: tuple, m: Messages) -> None:
+        self.names, self.rgba = names, rgba
+        self.poses = PoseMessages(m, names)
+        self.rangefinders: Sequence[SensorMount] = []
+        self.wheels: tuple[float, float] | None = None
+        self.range_max = math.inf
+
+
+class Ros2Sink(Sink):
+    """ROS 2 topics of a run (module doc), written to `path` by a `Ros2Log`."""
+
+    wants_estimate = True
+
+    def __init__(self, path: Path, overwrite: bool = True) -> None:
+        self.log = Ros2Log(path, overwrite)
+        self.m = Messages()
+        self._layout: Layout | None = None
+        self._agvs: dict[topics.AgvNamespace, _Agv] = {}
+        self._agv: _Agv | None = None
+        self._static: dict[str, Any] = {}
+        """child frame -> static transform: /tf_static always carries all of them (a latched topic keeps one)."""
+        self._world_due = 0
+        self._obstacle_shapes: tuple[Any, Any] | None = None
+        for name, msgtype, qos in ((MAP, OCCUPANCY_GRID, LATCHED), (TF_STATIC, TF_MESSAGE, LATCHED),
+                                   (TF_TOPIC, TF_MESSAGE, TF), (CLOCK_TOPIC, CLOCK_MSG, CLOCK),
+                                   (MARKERS, MARKER_ARRAY, LATCHED)):
+            self.log.topic(name, msgtype, qos)
+
+    @property
+    def failed(self) -> bool:
+        return self.log.failed
+
+    def failure(self, exc: BaseException) -> Exception | None:
+        return self.log.failure(exc)
+
+    def write_metadata(self, name: str, values: Mapping[str, Any]) -> None:
+        self.log.metadata(name, metadata_values(values))
+
+    def attach(self, ns: int, name: str, media_type: str, data: bytes) -> None:
+        self.log.attach(ns, name, media_type, data)
+
+    def open_rl_channels(self, state_dim: int, observation: str) -> None:
+        for name in (STEP, EPISODE):
+            self.log.topic(name, STRING, RELIABLE)
+        self.write_metadata("rl_schemas", {STEP: topics.step_schema(state_dim, observation),
+                                           EPISODE: topics.EPISODE_JSON_SCHEMA})
+
+    def begin_episode(self, ns: int, start: EpisodeStart) -> None:
+        self._layout = start.layout
+        agv = self._agvs.get(start.agv)
+        if agv is None:
+            names = Ros2Names(start.agv.world)
+            agv = self._agvs[start.agv] = _Agv(names, AGV_RGBA.get(start.agv.world, AGV_RGBA[""]), self.m)
+            for topic, msgtype, qos in ((names.odom, ODOMETRY, RELIABLE), (names.ground_truth, ODOMETRY, RELIABLE),
+                                        (names.plan, PATH, RELIABLE)):
+                self.log.topic(topic, msgtype, qos)
+        self._agv = agv
+        agv.rangefinders, agv.wheels = start.rangefinders, start.wheels
+        agv.range_max = start.rangefinder_range or math.inf
+        names = agv.names
+        self._static[names.odom_frame] = self.m.transform(ns, MAP_FRAME, names.odom_frame, 0.0, 0.0, 0.0,
+                                                          self.m.yaw(0.0))
+        for mount in start.rangefinders:
+            self._mount(ns, mount)
+            self.log.topic(names.range(mount.name.removeprefix("range_")), LASER_SCAN, SENSOR)
+        if start.wheels is not None:
+            self.log.topic(names.cmd_vel, TWIST, RELIABLE)
+        self._obstacle_shapes = start.obstacles
+        if start.obstacles is not None:
+            self.log.topic(OBSTACLES, MARKER_ARRAY, RELIABLE)
+        self._write_world(ns)
+        self.log.write(names.plan, ns, self.m.path(ns, scene.shortest_path_points(start.layout)))
+        if start.telemetry is None:
+            self.pose(ns, *start.pose)
+        else:
+            self.motion(ns, sample_of(start.telemetry), start.estimate)
+            if "rangefinders" in start.telemetry:
+                self.rays(ns, start.telemetry["rangefinders"])
+
+    def pose(self, ns: int, x: float, y: float, yaw: float) -> None:
+        self._pose(ns, (x, y, yaw), (x, y, yaw), None)
+
+    def motion(self, ns: int, sample: MotionSample, estimate: Pose2D | None) -> None:
+        _, x, y, yaw, left, right, left_speed, right_speed = sample
+        agv = self._agv
+        truth = (x, y, yaw)
+        wheels = agv.wheels
+        measured = None if wheels is None else body_twist(left_speed, right_speed, wheels)
+        self._pose(ns, truth, truth if estimate is None else estimate, measured)
+        if wheels is not None:
+            self.log.write(agv.names.cmd_vel, ns, agv.poses.command(*body_twist(left, right, wheels)))
+
+    def rays(self, ns: int, ranges: Sequence[float]) -> None:
+        agv = self._agv
+        if not agv.rangefinders:  # a world with readings but no model to place them (tests' stand-ins)
+            return
+        for mount, distance in zip(agv.rangefinders, ranges, strict=True):
+            reading = math.inf if distance < 0 else float(distance)  # REP-117: +inf is "nothing within range"
+            self.log.write(agv.names.range(mount.name.removeprefix("range_")), ns, self.m.laser_scan(
+                ns, agv.names.sensor_frame(mount.name), 0.0, 0.0, [reading], agv.range_max))
+
+    def lidar_mount(self, ns: int, mount: SensorMount) -> None:
+        self._mount(ns, mount)
+        self.log.topic(self._agv.names.scan, LASER_SCAN, SENSOR)
+        self._write_static(ns)
+
+    def scan(self, ns: int, scan: Any, yaw: float) -> None:
+        """Bearings are the world angles less the AGV's published yaw, evenly spaced; a beam that reached the
+        range without a hit is +inf (REP-117)."""
+        names = self._agv.names
+        angles = np.asarray(scan.angles, dtype=float)
+        ranges = np.asarray(scan.ranges, dtype=float)
+        increment = float((angles[-1] - angles[0]) / (len(angles) - 1)) if len(angles) > 1 else 0.0
+        shown = np.where(ranges >= scan.max_range, math.inf, ranges)
+        self.log.write(names.scan, ns, self.m.laser_scan(ns, names.sensor_frame(topics.LIDAR),
+                                                         float(angles[0] - yaw), increment, shown, scan.max_range))
+
+    def obstacles(self, ns: int, xy: Any, yaw: Any) -> None:
+        """People as cylinders, forklifts as boxes, in `map`, one marker each (namespaces person, forklift)."""
+        if self._obstacle_shapes is None:
+            return
+        m, (kinds, half) = self.m, self._obstacle_shapes
+        marker = m.t["visualization_msgs/msg/Marker"]
+        markers = []
+        for i, (kind, (hx, hy), (x, y), heading) in enumerate(zip(kinds, half, xy, yaw, strict=True)):
+            person = int(kind) == PERSON
+            height = scene.OBSTACLE_HEIGHTS[int(kind)]
+            markers.append(m.marker(ns, MAP_FRAME, KIND_NAMES[int(kind)], i,
+                                    marker.CYLINDER if person else marker.CUBE,
+                                    m.pose(float(x), float(y), float(heading), height / 2),
+                                    (2 * float(hx), 2 * float(hy), height), scene.OBSTACLE_RGBA[int(kind)]))
+        self.log.write(OBSTACLES, ns, m.marker_array(markers))
+
+    def step(self, ns: int, record: Mapping[str, Any]) -> None:
+        self.log.write(STEP, ns, self.m.string(dumps(record).decode()))
+
+    def end_episode(self, ns: int, record: Mapping[str, Any]) -> None:
+        self.log.write(EPISODE, ns, self.m.string(dumps(record).decode()))
+
+    def frame(self, ns: int, jpeg: bytes, width: int, height: int, camera: CameraPose | None) -> None:
+        if not self.log.has(CAMERA_IMAGE):
+            self.log.topic(CAMERA_IMAGE, COMPRESSED_IMAGE, SENSOR)
+            self.log.topic(CAMERA_INFO, CAMERA_INFO_MSG, SENSOR)
+        if camera is not None:
+            rotation = self.m.t["geometry_msgs/msg/Quaternion"](x=camera.qx, y=camera.qy, z=camera.qz, w=camera.qw)
+            self.log.write(TF_TOPIC, ns, self.m.tf([self.m.transform(ns, MAP_FRAME, CAMERA_FRAME, camera.x,
+                                                                      camera.y, camera.z, rotation)]))
+            k, p = intrinsics(camera.fovy, width, height)
+            self.log.write(CAMERA_INFO, ns, self.m.camera_info(ns, width, height, k, p))
+        self.log.write(CAMERA_IMAGE, ns, self.m.compressed_image(ns, jpeg))
+
+    def flush(self) -> None:
+        self.log.flush()
+
+    def close(self) -> None:
+        self.log.close()
+
+    # -- internals ---------------------------------------------------------------------------------------------------
+    def _mount(self, ns: int, mount: SensorMount) -> None:
+        names = self._agv.names
+        frame = names.sensor_frame(mount.name)
+        self._static[frame] = self.m.transform(ns, names.base_frame, frame, mount.x, mount.y, mount.z,
+                                               self.m.yaw(mount.bearing))
+
+    def _pose(self, ns: int, truth: Pose2D, believed: Pose2D, twist: tuple[float, float] | None) -> None:
+        """odom -> base_link (what the AGV believes), its odometry, the ground truth, the clock; the world when
+        due."""
+        agv, write = self._agv, self.log.write
+        names = agv.names
+        tf, odom, ground_truth, clock = agv.poses.set(ns, believed, truth, twist)
+        write(TF_TOPIC, ns, tf)
+        write(names.odom, ns, odom)
+        write(names.ground_truth, ns, ground_truth)
+        write(CLOCK_TOPIC, ns, clock)
+        if ns >= self._world_due:
+            self._write_world(ns)
+
+    def _write_static(self, ns: int) -> None:
+        self.log.write(TF_STATIC, ns, self.m.tf(list(self._static.values())))
+
+    def _write_world(self, ns: int) -> None:
+        """The map, the markers and every static transform."""
+        self._world_due = ns + _SCENE_EVERY_NS
+        self.log.write(MAP, ns, self.m.occupancy_grid(self._layout, ns))
+        agvs = [(agv.names, agv.rgba) for agv in self._agvs.values()]
+        self.log.write(MARKERS, ns, self.m.marker_array(world_markers(self.m, self._layout, ns, agvs)))
+        self._write_static(ns)
