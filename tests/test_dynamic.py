@@ -103,7 +103,7 @@ def test_obstacle_term_joins_the_sum_before_rho():
     assert penalised.total == pytest.approx(terms.total - 7.0 / 20)
 
 
-def test_grid_senses_people_only_through_neighbours_and_lidar():
+def test_grid_senses_a_standing_person_through_neighbours_and_lidar():
     env = AGVEnv("warehouse-20x30+dynamic:people=1,forklifts=0,dwell=1000", task="random",
                  mdp_config=MDPConfig(observation="memory"))
     env.reset(seed=0)
@@ -118,8 +118,7 @@ def test_grid_senses_people_only_through_neighbours_and_lidar():
     clear.reset(env.layout, free, np.random.default_rng(0))
     assert clear.sense()[action] == 0
     beam = {0: 8, 1: 24, 2: 16, 3: 0}[action]  # the 32-beam LiDAR's beam nearest to that direction
-    assert world.scan(32, 8.0).ranges[beam] == pytest.approx(0.5 / abs(np.cos((beam + 0.5) * np.pi / 16 -
-                                                                               np.pi / 2 * (action == 0))), abs=0.6)
+    assert world.scan(32, 8.0).ranges[beam] == pytest.approx(0.77, abs=0.01)  # the person's outline, 5.6 deg off
     assert world.scan(32, 8.0).ranges[beam] < clear.scan(32, 8.0).ranges[beam]
     result = world.move(action)
     assert result.blocked and result.cell == free
@@ -201,3 +200,22 @@ def test_stop_and_wait_halts_beside_a_moving_person():
     assert baseline.act(obs) == WAIT and baseline.floor.moving.sum() >= 1
     baseline.floor.seen_free[person] = False  # never seen free: a shelf to it, so it plans a move
     assert baseline.act(obs) != WAIT
+
+
+@pytest.mark.slow
+def test_the_option_set_is_recorded_in_config_json_and_restored_on_resume(tmp_path, capsys):
+    import json
+
+    from agv_mujoco.agents import load_policy
+    from tests.cli_helpers import agv
+
+    out = tmp_path / "run"
+    code, _, err = agv(capsys, "train", "--map", "paper-10", "--dynamic", "people=2,forklifts=0", "--episodes", "2",
+                       "--mdp", "max_steps=15", "--out", str(out), "--no-progress")
+    assert code == 0, err
+    assert json.loads((out / "config.json").read_text())["train"]["map"] == "paper-10+dynamic:people=2,forklifts=0"
+    code, _, err = agv(capsys, "train", "--out", str(out), "--episodes", "3", "--resume", "--no-progress")
+    assert code == 0, err
+    assert json.loads((out / "config.json").read_text())["train"]["map"] == "paper-10+dynamic:people=2,forklifts=0"
+    assert len((out / "metrics.csv").read_text().splitlines()) == 4
+    assert load_policy(out / "policy.pt").actions[-1] == "wait"  # the resumed env still had the people (and WAIT)

@@ -28,7 +28,7 @@ from agv_mujoco.agents.dqn import DQNConfig
 from agv_mujoco.agents.network import QNetwork
 from agv_mujoco.agents.policy import Policy
 from agv_mujoco.envs.mdp import GOAL_DIMS, OBS_DIM, MDPConfig, observation_dim
-from agv_mujoco.maps.layout import N_ACTIONS
+from agv_mujoco.maps.layout import ACTION_NAMES, N_ACTIONS
 from agv_mujoco.maps.planning import ACTION_DELTAS, UNREACHABLE, distance_field
 from agv_mujoco.maps.scan import WINDOW_OBSTACLE
 
@@ -231,12 +231,15 @@ def make_baseline(name: str, mdp: MDPConfig | None = None) -> Baseline:
     return known[name](mdp)
 
 
-def untrained_policy(mdp: MDPConfig, config: DQNConfig | None = None, seed: int = 0) -> Policy:
+def untrained_policy(mdp: MDPConfig, config: DQNConfig | None = None, seed: int = 0,
+                     actions: int = N_ACTIONS) -> Policy:
     """The `untrained` baseline: the learner's network with fresh weights, acting by the learner's rules; evaluate
-    it with ``loop_memory=True`` (the baseline is defined with it)."""
+    it with ``loop_memory=True`` (the baseline is defined with it). `actions` 5 adds the wait of a world with moving
+    obstacles, as a policy trained there has."""
     config = config or DQNConfig(mask_blocked=True)
-    network = QNetwork(config.net_spec(observation_dim(mdp), N_ACTIONS), members=1, seeds=[seed]).eval()
-    return Policy(network, config, mdp.to_dict(), config.tau_start, {"baseline": "untrained", "seed": seed})
+    network = QNetwork(config.net_spec(observation_dim(mdp), actions), members=1, seeds=[seed]).eval()
+    names = ACTION_NAMES if actions == N_ACTIONS else (*ACTION_NAMES, "wait")
+    return Policy(network, config, mdp.to_dict(), config.tau_start, {"baseline": "untrained", "seed": seed}, names)
 
 
 def describe(name: str) -> dict[str, Any]:

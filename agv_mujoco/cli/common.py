@@ -21,6 +21,7 @@ from typing import Any, NoReturn, TypeVar
 from agv_mujoco.core.atomic import WriteError
 from agv_mujoco.core.spelling import aliases, canonical_choice
 from agv_mujoco.core.typed_config import build_config, parse_assignments
+from agv_mujoco.maps.dynamic import split_dynamic
 from agv_mujoco.maps.layout import LayoutError
 from agv_mujoco.maps.specs import split_cell_size, with_cell_size
 from agv_mujoco.worlds.base import MIN_CELL_SIZE
@@ -271,7 +272,7 @@ def require_rendering() -> None:
 def map_file(spec: str) -> Path | None:
     """The file a map spec names, when it names one (not a shipped name or a generator), so outputs can be checked
     against it."""
-    path = Path(split_cell_size(spec)[0])
+    path = Path(split_cell_size(split_dynamic(spec)[0])[0])
     return path if path.is_file() else None
 
 
@@ -285,6 +286,30 @@ def add_cell_size_argument(parser: argparse.ArgumentParser) -> None:
                              "else 1 m)")
 
 
+def add_dynamic_argument(parser: argparse.ArgumentParser) -> None:
+    """``--dynamic`` for every command that runs an AGV on a map: people and forklifts in the aisles
+    (`agv_mujoco.maps.dynamic`), carried as the map spec's ``+dynamic:...`` suffix into configs and reports."""
+    parser.add_argument("--dynamic", metavar="KEY=VALUE,...", nargs="?", const="",
+                        help="people and forklifts in the aisles, e.g. people=4,forklifts=1,speed=1.2,reactive=false "
+                             "(alone: those defaults); options: people, forklifts, speed, forklift_speed (<= 2 m/s), "
+                             "reactive, dwell, near_miss, contact_reward, near_miss_reward, memory_decay, horizon, "
+                             "step_seconds (docs: Explanation, moving obstacles)")
+
+
+def dynamic_map(spec: str, options: str | None, flag: str = "--dynamic") -> str:
+    """`spec` with the moving obstacles of ``--dynamic`` `options` as its suffix (`spec` itself for None), the
+    options checked before any work."""
+    if options is None:
+        return spec
+    from agv_mujoco.core.typed_config import ConfigError
+    from agv_mujoco.maps.dynamic import parse_dynamic, with_dynamic
+
+    try:
+        return with_dynamic(spec, parse_dynamic(options, flag))
+    except ConfigError as exc:
+        raise CLIError(str(exc)) from None
+
+
 def sized_map(args: argparse.Namespace, physical: bool = True) -> str:
     """``args.map`` with ``--cell-size`` applied, the size checked against the AGV and its rangefinders before any
     work when the command builds a physical world."""
@@ -296,7 +321,7 @@ def sized_map(args: argparse.Namespace, physical: bool = True) -> str:
             check_cell_size(args.cell_size, PhysicsConfig().rangefinder_range)
         except ValueError as exc:
             raise CLIError(f"--cell-size: {exc}") from None
-    return with_cell_size(args.map, args.cell_size)
+    return dynamic_map(with_cell_size(args.map, args.cell_size), getattr(args, "dynamic", None))
 
 
 def check_input_file(path: Path, flag: str) -> None:

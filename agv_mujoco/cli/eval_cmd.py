@@ -9,6 +9,7 @@ from agv_mujoco.cli.common import (
     CLIError,
     add_acting_arguments,
     add_cell_size_argument,
+    add_dynamic_argument,
     add_progress_argument,
     add_seed_argument,
     check_paths,
@@ -50,6 +51,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--json", type=Path, metavar="FILE.json",
                         help="write the full report (with every episode) here")
     add_cell_size_argument(parser)
+    add_dynamic_argument(parser)
     add_progress_argument(parser)
     add_record_argument(parser)
     parser.set_defaults(func=run)

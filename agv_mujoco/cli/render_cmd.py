@@ -10,6 +10,7 @@ import numpy as np
 from agv_mujoco.cli.common import (
     CLIError,
     add_cell_size_argument,
+    add_dynamic_argument,
     add_progress_argument,
     add_seed_argument,
     check_paths,
@@ -61,6 +62,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--max-steps", type=positive_int,
                         help="cap on moves (default: the MDP's cap for the map size)")
     add_cell_size_argument(parser)
+    add_dynamic_argument(parser)
     add_progress_argument(parser)
     add_record_argument(parser)
     parser.set_defaults(func=render)

@@ -12,6 +12,7 @@ from agv_mujoco.cli.common import (
     MAX_SEED,
     CLIError,
     add_cell_size_argument,
+    add_dynamic_argument,
     add_progress_argument,
     add_seed_argument,
     check_output_dir,
@@ -76,6 +77,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--checkpoint-every", type=positive_int, default=TrainConfig.checkpoint_every,
                         metavar="EPISODES", help="write state.pt every this many episodes (and at the end)")
     add_cell_size_argument(parser)
+    add_dynamic_argument(parser)
     add_progress_argument(parser)
     add_record_argument(parser)
     parser.set_defaults(func=run)

@@ -81,7 +81,7 @@ class AGVEnv(gym.Env):
         self.render_mode = render_mode
         self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(mdp.observation_dim(self.config),),
                                                 dtype=np.float32)
-        self.action_space = gym.spaces.Discrete(N_ACTIONS)
+        self.action_space = gym.spaces.Discrete(N_ACTIONS + (self.dynamic is not None))  # WAIT with obstacles
         self.layout: Layout = self.source.sample(np.random.default_rng(0))
         self.max_steps = mdp.episode_cap(self.layout, self.config)
         self._cell: Cell = self.layout.start

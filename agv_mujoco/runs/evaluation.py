@@ -52,8 +52,8 @@ class LoopMemory:
     serves N episodes side by side (the batched evaluation); `forget` clears one of them for its next episode.
     """
 
-    def __init__(self, episodes: int, shape: tuple[int, int]) -> None:
-        self.counts = np.zeros((episodes, *shape, N_ACTIONS), dtype=np.int64)
+    def __init__(self, episodes: int, shape: tuple[int, int], actions: int = N_ACTIONS) -> None:
+        self.counts = np.zeros((episodes, *shape, actions), dtype=np.int64)
         self._rows = np.arange(episodes)
 
     def forget(self, index: int) -> None:
@@ -168,7 +168,7 @@ def _evaluate_one_by_one(policy: Policy | Baseline, map_spec: str | Layout, task
             for observer in observers:
                 observer.on_episode_start(episode, env)
             steps, blocked_tail, episode_return, done = 0, 0, 0.0, False
-            memory = LoopMemory(1, env.layout.shape) if loop_memory else None
+            memory = LoopMemory(1, env.layout.shape, env.action_space.n) if loop_memory else None
             while not done:
                 q = policy.q_values(obs) if (observers or memory) and not isinstance(policy, Baseline) else None
                 if memory is not None:

@@ -46,7 +46,7 @@ from gymnasium.vector import AutoresetMode
 
 from agv_mujoco.agents import DQNLearner, preset
 from agv_mujoco.agents.dqn import DQNConfig
-from agv_mujoco.agents.policy import read_checkpoint, save_checkpoint
+from agv_mujoco.agents.policy import ACTIONS, read_checkpoint, save_checkpoint
 from agv_mujoco.agents.presets import PRESET_MDP
 from agv_mujoco.core import signals
 from agv_mujoco.core.atomic import atomic_write_json, atomic_write_text, write_errors
@@ -525,7 +525,7 @@ class _Run:
                  "wall_s": self.wall(t0)}
         save_checkpoint(self.state_path, learner.online.member_state_dict(k), learner.spec, self.learner_config,
                         self.mdp_config.to_dict(), learner.members[k].temperature.value,
-                        {"train": self.config.to_dict()}, learner_state=state)
+                        {"train": self.config.to_dict()}, learner_state=state, actions=_names(learner))
         self.files.flush()
         self.checkpoint = self.episode
 
@@ -550,7 +550,7 @@ class _Run:
         save_checkpoint(policy_path, learner.online.member_state_dict(k), learner.spec, self.learner_config,
                         self.mdp_config.to_dict(), learner.members[k].temperature.value,
                         {"train": self.config.to_dict(), "episodes": len(self.metrics), "env_steps": self.env_steps,
-                         "completion_rate": rate})
+                         "completion_rate": rate}, actions=_names(learner))
         self.result = TrainResult(self.out, self.metrics, policy_path, self.env_steps, self.wall(t0))
 
     def close(self) -> None:
@@ -633,6 +633,11 @@ def _train_batch(runs: list[_Run], observers: Sequence[RunObserver], tensorboard
     finally:
         for run in runs:
             run.close()
+
+
+def _names(learner: DQNLearner) -> tuple[str, ...]:
+    """The network's action names: the four moves, and "wait" where moving obstacles give the env a fifth."""
+    return ACTIONS if learner.spec.n_actions == len(ACTIONS) else (*ACTIONS, "wait")
 
 
 def _shared_envs(runs: Sequence[_Run], observers: Sequence[RunObserver]) -> SharedGridEnvs | None:

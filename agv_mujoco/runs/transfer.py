@@ -35,11 +35,12 @@ import numpy as np
 from agv_mujoco.agents.policy import ActMode, Policy
 from agv_mujoco.envs.agv_env import TaskMode
 from agv_mujoco.envs.observers import EpisodeSummary, RunObserver, StepEvent
+from agv_mujoco.maps.dynamic import DynamicConfig
 from agv_mujoco.maps.generators import random_task
 from agv_mujoco.maps.layout import ACTION_NAMES, Layout
 from agv_mujoco.maps.planning import shortest_length
-from agv_mujoco.maps.specs import resolve
-from agv_mujoco.runs.evaluation import evaluate
+from agv_mujoco.maps.specs import LayoutSource, resolve
+from agv_mujoco.runs.evaluation import dynamic_lines, dynamic_summary, evaluate
 from agv_mujoco.runs.transfer_trace import CAUSES, Trace, TraceObserver, first_divergence
 
 if TYPE_CHECKING:
@@ -63,6 +64,8 @@ class Task:
     index: int
     layout: Layout
     seed: int
+    dynamic: DynamicConfig | None = None
+    """The moving obstacles of the map spec (both worlds draw the same ones from the task's seed)."""
 
 
 def make_tasks(map_spec: str, count: int, seed: int, task: TaskMode = "random") -> list[Task]:
@@ -75,7 +78,7 @@ def make_tasks(map_spec: str, count: int, seed: int, task: TaskMode = "random") 
         layout = source.sample(rng)
         if task == "random":
             layout = random_task(layout, rng)
-        tasks.append(Task(index, layout, int(rng.integers(2 ** 31))))
+        tasks.append(Task(index, layout, int(rng.integers(2 ** 31)), source.dynamic))
     return tasks
 
 
@@ -106,7 +109,8 @@ def run_episode(policy: Policy, task: Task, world: str, acting: Acting = Acting(
                 episode: int = 0) -> Trace:
     """One episode of `task` in `world` through the evaluation loop, as a trace."""
     tracer = TraceObserver()
-    evaluate(policy, task.layout, tasks=1, seed=task.seed, mode=acting.mode, world=world, task="fixed",
+    source = LayoutSource(task.layout.name or "layout", layouts=(task.layout,), dynamic=task.dynamic)
+    evaluate(policy, source, tasks=1, seed=task.seed, mode=acting.mode, world=world, task="fixed",
              observers=[tracer, *(_Renumbered(o, episode, world, task.index) for o in observers)],
              world_options=physics if world == "mujoco" else None, tau=acting.tau, loop_memory=acting.loop_memory)
     return tracer.trace
@@ -229,7 +233,8 @@ def summarize(episodes: list[dict[str, Any]], wall_s: float, workers: int) -> di
         "wall_time_per_move_s": _weighted_mean(episodes, "wall_time_per_move_s"),
         "wall_s": wall_s,
         "workers": workers,
-    }
+    } | ({"dynamic": {world: dynamic_summary([{**e[world], "optimal": e["optimal_length"]} for e in episodes])
+                      for world in ("grid", "mujoco")}} if episodes and "dynamic" in episodes[0]["grid"] else {})
 
 
 def summary_lines(report: dict[str, Any]) -> list[str]:
@@ -253,7 +258,7 @@ def summary_lines(report: dict[str, Any]) -> list[str]:
         f"heading mean {num(s['heading_error_mean_deg'], '.2f')} max {num(s['heading_error_max_deg'], '.2f')} deg",
         f"time per move sim {num(s['sim_time_per_move_s'], '.3f')} s  wall {num(s['wall_time_per_move_s'], '.4f')} s"
         f"  ({s['wall_s']:.1f} s wall in all, {s['workers']} worker{'s' if s['workers'] > 1 else ''})",
-    ]
+    ] + [f"{world:<6} {line}" for world, d in s.get("dynamic", {}).items() for line in dynamic_lines(d)]
 
 
 

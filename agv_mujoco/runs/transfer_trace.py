@@ -54,6 +54,8 @@ class Trace:
     start: Cell
     steps: list[StepRecord] = field(default_factory=list)
     success: bool = False
+    dynamic: dict[str, Any] | None = None
+    """With moving obstacles: the episode's contacts, near misses, closest approach and distance driven."""
 
     @property
     def path(self) -> list[Cell]:
@@ -65,6 +67,8 @@ class Trace:
         that were executed (a blocked move does not drive, so it would dilute every mean with zeros)."""
         out: dict[str, Any] = {"success": self.success, "steps": len(self.steps),
                                "blocked": sum(s.blocked for s in self.steps)}
+        if self.dynamic is not None:
+            out["dynamic"] = self.dynamic
         if self.world != "mujoco":
             return out
         moved = [s for s in self.steps if not s.blocked]
@@ -116,6 +120,7 @@ class TraceObserver:
         physics = {k: info[k] for k in ("move_time", "pose_error", "contacts", "timeout")
                    if k in info}
         cell = tuple(info["cell"])
+        self.trace.dynamic = info.get("dynamic")
         self.trace.steps.append(StepRecord(self._cell, tuple(float(v) for v in event.obs), int(event.action), cell,
                                            bool(info["blocked"]), now - self._clock, physics, self._ranges))
         self._cell = cell

@@ -84,3 +84,34 @@ def _box_overlaps_squares(x: float, y: float, yaw: float, hl: float, hw: float, 
     ok &= np.abs(c * dx + s * dy) < hl + sq
     ok &= np.abs(-s * dx + c * dy) < hw + sq
     return ok
+
+
+def ray_hits(origin: tuple[float, float], angles: np.ndarray, kinds: np.ndarray, xy: np.ndarray, yaw: np.ndarray,
+             half: np.ndarray, start: float = 0.0) -> np.ndarray:
+    """(beams,) distance (m) along each ray from `origin` at which it first meets a body's outline at or beyond
+    `start` (a sensor mounted that far out), inf where it meets none: what the physical world's rays report of the
+    same colliders (a person's cylinder, a forklift's box)."""
+    out = np.full(len(angles), np.inf)
+    if len(kinds) == 0:
+        return out
+    dx, dy = np.cos(angles)[:, None], np.sin(angles)[:, None]
+    ox, oy = origin[0] - xy[None, :, 0], origin[1] - xy[None, :, 1]
+    # Disks: |o + t d|^2 = r^2.
+    r = half[None, :, 0]
+    b = ox * dx + oy * dy
+    disc = b * b - (ox * ox + oy * oy - r * r)
+    root = np.sqrt(np.maximum(disc, 0.0))
+    near = -b - root
+    t_disk = np.where((disc >= 0) & (near >= start), near, np.inf)
+    # Rectangles: slabs in each body's frame.
+    c, s = np.cos(yaw)[None, :], np.sin(yaw)[None, :]
+    lo = np.stack([c * ox + s * oy, -s * ox + c * oy])  # origin in body frame, (2, beams, B)
+    ld = np.stack([c * dx + s * dy, -s * dx + c * dy])
+    ld = np.where(np.abs(ld) < 1e-12, 1e-12, ld)
+    ext = np.stack([half[None, :, 0], half[None, :, 1]])
+    t1, t2 = (-ext - lo) / ld, (ext - lo) / ld
+    enter = np.minimum(t1, t2).max(axis=0)
+    leave = np.maximum(t1, t2).min(axis=0)
+    t_box = np.where((enter <= leave) & (enter >= start), enter, np.inf)
+    t = np.where(kinds[None, :] == PERSON, t_disk, t_box)
+    return t.min(axis=1)

@@ -1,9 +1,13 @@
 """`DynamicGridWorld`: the grid world with people and forklifts, who occupy the cells their bodies overlap.
 
-The obstacles move on the AGV's clock: each `move` (or `WAIT`) is one step of `Traffic.step_seconds`. The AGV
-senses an occupied neighbour as an obstacle (-1) and its LiDAR stops at occupied cells as at shelves; a move into
-a neighbour sensed occupied is refused, as a move into a shelf is. Contacts and near misses are checked at the
-crowd's substeps with the AGV gliding from cell centre to cell centre through the step (`events`).
+The obstacles move on the AGV's clock: each `move` (or `WAIT`) is one step of `Traffic.step_seconds`. `occupied`
+holds the cells their outlines overlap (what the fleet plans around and the drawings show). The AGV senses them
+as the physical AGV's sensors do, by rays against their outlines (`geometry.ray_hits`), so that both worlds give
+the same observations: a neighbour reads -1 when the ray from the cell centre along that axis meets a body
+between the rangefinder (`SENSOR_OFFSET` out) and the next cell's far side (the physical rangefinders' threshold),
+and the LiDAR's beams stop at the first outline or shelf. A move towards a neighbour sensed as an obstacle is
+refused, as a move into a shelf is. Contacts and near misses are checked at the crowd's substeps with the AGV
+gliding from cell centre to cell centre through the step (`events`).
 """
 
 from __future__ import annotations
@@ -16,9 +20,15 @@ from agv_mujoco.maps.planning import ACTION_DELTAS
 from agv_mujoco.maps.scan import Scan, beam_angles, cast_on_grid
 from agv_mujoco.worlds.base import WAIT, MoveResult, Sensed
 from agv_mujoco.worlds.dynamic.events import ContactLedger, StepEvents
-from agv_mujoco.worlds.dynamic.geometry import covered_cells, distances
+from agv_mujoco.worlds.dynamic.geometry import covered_cells, distances, ray_hits
 from agv_mujoco.worlds.dynamic.traffic import SUBSTEPS, Traffic
 from agv_mujoco.worlds.grid import GridWorld
+
+SENSOR_OFFSET = 0.18
+"""How far from the chassis centre the physical AGV's nearest rangefinders sit (agv.xml: 0.25 m front and back,
+0.18 m left and right); a body closer than that is inside the AGV's outline, in contact."""
+AXIS_ANGLES = np.array([np.pi / 2, -np.pi / 2, np.pi, 0.0])
+"""World direction of each action (up, down, left, right)."""
 
 
 class DynamicGridWorld(GridWorld):
@@ -48,19 +58,23 @@ class DynamicGridWorld(GridWorld):
 
     def sense(self) -> Sensed:
         values = list(super().sense())
-        r, c = self._cell
-        rows, cols = self._layout.shape
-        for action, (dr, dc) in enumerate(ACTION_DELTAS):
-            rr, cc = r + dr, c + dc
-            if 0 <= rr < rows and 0 <= cc < cols and self.occupied[rr, cc]:
+        xy, yaw = self.poses()
+        hits = ray_hits(self._layout.centre(self._cell), AXIS_ANGLES, self.traffic.kinds, xy, yaw,
+                        self.traffic.half, SENSOR_OFFSET)
+        for action, distance in enumerate(hits):
+            if distance < self._layout.cell_size:
                 values[action] = -1
         return values[0], values[1], values[2], values[3]
 
     def scan(self, beams: int, max_range: float) -> Scan:
         layout = self._layout
         s = layout.cell_size
-        ranges = cast_on_grid(layout.obstacles | self.occupied, self._cell, beams, max_range / s) * s
-        self.last_scan = Scan(layout.centre(self._cell), beam_angles(beams), ranges, max_range)
+        angles = beam_angles(beams)
+        centre = layout.centre(self._cell)
+        ranges = cast_on_grid(layout.obstacles, self._cell, beams, max_range / s) * s
+        xy, yaw = self.poses()
+        ranges = np.minimum(ranges, ray_hits(centre, angles, self.traffic.kinds, xy, yaw, self.traffic.half))
+        self.last_scan = Scan(centre, angles, ranges, max_range)
         return self.last_scan
 
     def move(self, action: int) -> MoveResult:
