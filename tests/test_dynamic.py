@@ -206,8 +206,9 @@ def test_stop_and_wait_halts_beside_a_moving_person():
 def test_the_option_set_is_recorded_in_config_json_and_restored_on_resume(tmp_path, capsys):
     import json
 
+    from cli_helpers import agv
+
     from agv_mujoco.agents import load_policy
-    from tests.cli_helpers import agv
 
     out = tmp_path / "run"
     code, _, err = agv(capsys, "train", "--map", "paper-10", "--dynamic", "people=2,forklifts=0", "--episodes", "2",
