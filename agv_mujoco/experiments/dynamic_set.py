@@ -1,0 +1,61 @@
+"""The evaluation set among people and forklifts: unseen warehouse layouts 20x30 to 50x50 with moving obstacles, and
+every contender that faces them on the same episodes.
+
+Layouts come from ``numpy.random.default_rng([DYNAMIC_KEY, rows, cols, i])``, seeds no training run draws (as the
+held-out set's, `heldout`), with racks 7-10 cells long (the training mix builds 2-6). Tasks and the obstacles'
+seeds are drawn by the evaluation env from its seed, so every contender meets the same starts, goals and people.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from agv_mujoco.agents.baselines import make_baseline, untrained_policy
+from agv_mujoco.agents.policy import Policy
+from agv_mujoco.envs.mdp import MDPConfig
+from agv_mujoco.experiments.heldout import HELD_OUT_KEY
+from agv_mujoco.maps.dynamic import DynamicConfig
+from agv_mujoco.maps.generators import warehouse_layout
+from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.specs import LayoutSource
+from agv_mujoco.runs.evaluation import evaluate
+
+DYNAMIC_KEY = HELD_OUT_KEY + 29
+"""First entropy word of every layout's seed sequence here (neither a training seed nor a held-out one)."""
+SIZES = ((20, 30), (30, 30), (40, 40), (50, 50))
+BASELINE_ROWS = ("stop_wait", "replan", "reservations", "mapping", "random", "untrained", "astar")
+"""The baselines beside the learned planners: the three planners for moving obstacles, the static mapping planner,
+a uniform random policy, an untrained network with loop memory, and A* on the full map ignoring the obstacles
+(the obstacle-free optimum every time ratio is measured against)."""
+
+
+def dynamic_layouts(rows: int, cols: int, count: int) -> list[Layout]:
+    """`count` warehouse layouts of `rows` x `cols`, always the same ones."""
+    out = []
+    for i in range(count):
+        rng = np.random.default_rng([DYNAMIC_KEY, rows, cols, i])
+        block = (int(rng.integers(1, 4)), int(rng.integers(7, 11)))
+        out.append(warehouse_layout(rows, cols, block, int(rng.integers(1, 3)), int(rng.integers(0, 3)), seed=rng))
+    return out
+
+
+def source(rows: int, cols: int, count: int, dynamic: DynamicConfig) -> LayoutSource:
+    return LayoutSource(f"dynamic-set {rows}x{cols}", layouts=tuple(dynamic_layouts(rows, cols, count)),
+                        dynamic=dynamic)
+
+
+def contender(name: str, mdp: MDPConfig, actions: int) -> tuple[Any, bool]:
+    """(actor, loop memory) of a baseline row; the untrained network has `actions` outputs, as the learned one."""
+    if name == "untrained":
+        return untrained_policy(mdp, actions=actions), True
+    return make_baseline(name, mdp), False
+
+
+def run(actor: Policy | Any, rows: int, cols: int, count: int, dynamic: DynamicConfig, tasks: int, seed: int,
+        loop_memory: bool = False, world: str = "grid", world_options: dict[str, Any] | None = None
+        ) -> dict[str, Any]:
+    """One contender on one size of the set: the evaluation report (with its ``dynamic`` block)."""
+    return evaluate(actor, source(rows, cols, count, dynamic), tasks=tasks, seed=seed, task="random",
+                    loop_memory=loop_memory, world=world, world_options=world_options)

@@ -1,0 +1,107 @@
+"""Planners among people and forklifts: every contender on the same unseen warehouses 20x30-50x50 with the same
+moving obstacles (agv_mujoco.experiments.dynamic_set), one row each with success, collision rate (episodes with a
+contact the AGV was at fault for), episodes where an obstacle ran into the standing AGV, near misses per 100 m,
+time over the obstacle-free shortest path and timeouts.
+
+    python scripts/eval_dynamic.py [--policy runs/dyn/policy.pt] [--generalist policies/agv-generalist.pt]
+        [--dynamic people=4,forklifts=1] [--tasks 200] [--slow-tasks 25] [--per-size 5] [--only NAME,...]
+        [--json out.json]
+
+--policy is the planner trained with moving obstacles, --generalist the one trained without (evaluated untouched).
+The random policy and the untrained network run to the episode cap on most tasks: they get --slow-tasks tasks per
+size (the first ones of the same task stream).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from agv_mujoco.agents import load_policy
+from agv_mujoco.agents.presets import PRESET_MDP
+from agv_mujoco.core.atomic import atomic_write_text
+from agv_mujoco.core.typed_config import ConfigError
+from agv_mujoco.envs.mdp import MDPConfig
+from agv_mujoco.experiments.dynamic_set import BASELINE_ROWS, SIZES, contender, run
+from agv_mujoco.maps.dynamic import parse_dynamic
+
+SLOW = ("random", "untrained")
+COLUMNS = ("success", "collisions", "hit standing", "near/100 m", "time", "timeouts")
+
+
+def row(report: dict) -> list[str]:
+    d = report["dynamic"]
+    near = "-" if d["near_misses_per_100m"] is None else f"{d['near_misses_per_100m']:.2f}"
+    time_ratio = d["time_ratio"]["mean"]
+    return [f"{d['success_rate']:.3f}", f"{d['collision_rate']:.3f}", f"{d['hit_while_standing_rate']:.3f}", near,
+            "-" if time_ratio is None else f"{time_ratio:.2f}", str(d["timeouts"])]
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--policy", type=Path, help="the planner trained with moving obstacles")
+    parser.add_argument("--generalist", type=Path, default=Path("policies/agv-generalist.pt"),
+                        help="the planner trained without them, evaluated untouched")
+    parser.add_argument("--dynamic", default="people=4,forklifts=1", help="the moving obstacles (as agv --dynamic)")
+    parser.add_argument("--tasks", type=int, default=200, help="random tasks per size and contender")
+    parser.add_argument("--slow-tasks", type=int, default=25, help="tasks per size for random and untrained")
+    parser.add_argument("--per-size", type=int, default=5, help="layouts per size")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--only", default="", help="comma-separated rows to run (default: all)")
+    parser.add_argument("--json", type=Path, help="write every report's summary here")
+    args = parser.parse_args()
+    try:
+        dynamic = parse_dynamic(args.dynamic)
+    except ConfigError as exc:
+        print(f"eval_dynamic: {exc}", file=sys.stderr)
+        return 2
+    for flag, path in (("--policy", args.policy), ("--generalist", args.generalist)):
+        if path is not None and not path.is_file():
+            print(f"eval_dynamic: {flag}: no such file {path}", file=sys.stderr)
+            return 2
+    mdp = MDPConfig(observation=PRESET_MDP["generalist"]["observation"])
+    learned = {}
+    if args.policy is not None:
+        learned["learned (trained with obstacles)"] = load_policy(args.policy)
+    if args.generalist is not None:
+        learned["generalist (untouched)"] = load_policy(args.generalist)
+    for policy in learned.values():
+        policy.mdp = {**policy.mdp, "max_steps": None}  # every row runs to the same episode cap
+    actions = learned.get("learned (trained with obstacles)")
+    actions = actions.module.spec.n_actions if actions is not None else 5
+    rows = [(label, policy, False) for label, policy in learned.items()]
+    rows += [(name, *contender(name, mdp, actions)) for name in BASELINE_ROWS]
+    only = {name for name in args.only.split(",") if name}
+    if only:
+        rows = [r for r in rows if r[0] in only or r[0].split(" ")[0] in only]
+    results: dict[str, dict[str, dict]] = {}
+    start = time.perf_counter()
+    for rows_, cols in SIZES:
+        size = f"{rows_}x{cols}"
+        for label, actor, memory in rows:
+            tasks = args.slow_tasks if label in SLOW else args.tasks
+            report = run(actor, rows_, cols, args.per_size, dynamic, tasks, args.seed, memory)
+            report.pop("episodes")
+            results.setdefault(label, {})[size] = report
+            print(f"{size} {label}: {' / '.join(row(report))} ({time.perf_counter() - start:.0f} s)", file=sys.stderr,
+                  flush=True)
+    width = max(len(label) for label in results) + 2
+    print(f"{'size':<7}{'planner':<{width}}" + "".join(f"{c:>14}" for c in COLUMNS))
+    for rows_, cols in SIZES:
+        size = f"{rows_}x{cols}"
+        for label in results:
+            print(f"{size:<7}{label:<{width}}" + "".join(f"{c:>14}" for c in row(results[label][size])))
+    print(f"{args.dynamic}, non-reactive={not dynamic.reactive}; collisions: share of episodes with a contact the "
+          "AGV was at fault for; hit standing: share with an obstacle running into the standing AGV; time: steps "
+          "(waits included) over the obstacle-free shortest path, successful episodes")
+    if args.json is not None:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(args.json, json.dumps(results, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
