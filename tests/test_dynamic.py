@@ -220,3 +220,23 @@ def test_the_option_set_is_recorded_in_config_json_and_restored_on_resume(tmp_pa
     assert json.loads((out / "config.json").read_text())["train"]["map"] == "paper-10+dynamic:people=2,forklifts=0"
     assert len((out / "metrics.csv").read_text().splitlines()) == 4
     assert load_policy(out / "policy.pt").actions[-1] == "wait"  # the resumed env still had the people (and WAIT)
+
+
+@pytest.mark.parametrize("planner", ["prioritised", "pibt"])
+def test_fleet_plans_around_sensed_people_without_agv_collisions(planner):
+    from agv_mujoco.fleet import make_planner, run_grid
+
+    layout = resolve("warehouse-20x30").sample(np.random.default_rng(0))
+    config = DynamicConfig(people=8, forklifts=0)
+    run = run_grid(layout, 8, make_planner(planner), 150, seed=0, dynamic=config)
+    report, fleet = run.report, run.fleet
+    assert report["collisions"]["total"] == 0 and report["tasks_completed"] > 0
+    assert report["dynamic"]["people"] == 8 and report["dynamic"]["driven_m"] > 0
+    # No AGV is sent into a sensed person's cell (it may stay in its own).
+    blocked = set(fleet.obstacles.blocked_horizon(fleet.cells))
+    again = make_planner(planner)
+    again.reset(fleet, 0)
+    step = {0: -fleet.cols, 1: fleet.cols, 2: -1, 3: 1, 4: 0}
+    targets = [cell + step[action] for cell, action in zip(fleet.cells.tolist(), again.plan(fleet).tolist(),
+                                                             strict=True) if action != 4]
+    assert blocked and not blocked & set(targets)

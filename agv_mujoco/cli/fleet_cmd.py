@@ -7,10 +7,12 @@ from pathlib import Path
 
 from agv_mujoco.cli.common import (
     CLIError,
+    add_dynamic_argument,
     add_seed_argument,
     check_paths,
     choice_argument,
     config_overrides,
+    dynamic_map,
     examples,
     load_map,
     load_policy_file,
@@ -62,6 +64,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                              "--tasks; --agvs is then the file's count")
     parser.add_argument("--rotations", action="store_true",
                         help="execute closed rotations of AGVs (POGEMA's rule; a physical fleet cannot)")
+    add_dynamic_argument(parser)
     add_seed_argument(parser, "the starts, every task stream and the planners' tie-breaks")
     parser.add_argument("--json", type=Path, metavar="FILE.json", help="write the report here (atomically)")
     parser.add_argument("--record", type=Path, metavar="FILE.mcap",
@@ -93,6 +96,13 @@ def summary_lines(report: dict) -> list[str]:
         lines.append(f"execution rules (right of way {'on' if rules['right_of_way'] else 'off'}, unjam after "
                      f"{rules['patience']} steps without progress): changed {changed['right_of_way']} + "
                      f"{changed['unjam']} of {changed['agv_steps']} AGV actions")
+    dynamic = report.get("dynamic")
+    if dynamic is not None:
+        near = dynamic["near_misses_per_100m"]
+        lines.append(f"moving obstacles ({dynamic['people']} people, {dynamic['forklifts']} forklifts, sensed cells "
+                     f"blocked {dynamic['horizon']} steps): contacts AGV at fault {dynamic['agv_contacts']}, obstacle "
+                     f"into a standing AGV {dynamic['obstacle_contacts']}, near misses "
+                     f"{'-' if near is None else f'{near:.2f}'} per 100 m")
     physical = report.get("mujoco")
     if physical is not None:
         lines.append(
@@ -127,7 +137,11 @@ def run(args: argparse.Namespace) -> int:
         require_rendering()  # before the plan and the physical run, not at the first frame
     import numpy as np
 
-    layout = load_map(args.map, physical=args.world == "mujoco").sample(np.random.default_rng(args.seed))
+    args.map = dynamic_map(args.map, args.dynamic)
+    source = load_map(args.map, physical=args.world == "mujoco")
+    if source.dynamic is not None and source.dynamic.reactive:
+        raise CLIError("--dynamic reactive=true: the fleet's people and forklifts do not react to the AGVs")
+    layout = source.sample(np.random.default_rng(args.seed))
     tasks = args.tasks
     if args.task_file is not None:
         from agv_mujoco.fleet.task_files import TaskFileError, read_task_file
@@ -144,7 +158,7 @@ def run(args: argparse.Namespace) -> int:
         args.planner or "prioritised")
     try:
         run_ = run_grid(layout, args.agvs, planner, args.steps, seed=args.seed, tasks=tasks,
-                        keep_log=args.world == "mujoco", allow_rotations=args.rotations)
+                        keep_log=args.world == "mujoco", allow_rotations=args.rotations, dynamic=source.dynamic)
     except ValueError as exc:
         if args.task_file is None:
             raise
@@ -157,7 +171,8 @@ def run(args: argparse.Namespace) -> int:
         from agv_mujoco.fleet.views import fleet_views
 
         with fleet_views(layout, args.record, args.video, report, args.profile) as attach:
-            report["mujoco"] = execute_plan(layout, run_, physics, seed=args.seed, on_fleet=attach)
+            report["mujoco"] = execute_plan(layout, run_, physics, seed=args.seed, on_fleet=attach,
+                                           dynamic=source.dynamic)
         report["world"] = "mujoco"
     print("\n".join(summary_lines(report)))
     if args.json is not None:

@@ -16,8 +16,10 @@ from agv_mujoco.envs import mdp
 from agv_mujoco.fleet.conflicts import Resolution, resolve_moves
 from agv_mujoco.fleet.distances import DistanceTable
 from agv_mujoco.fleet.metrics import FleetMetrics
+from agv_mujoco.fleet.obstacles import FleetTraffic
 from agv_mujoco.fleet.rewards import fleet_rewards
 from agv_mujoco.fleet.tasks import GoalSequences, TaskKind, TaskStreams, check_given_tasks
+from agv_mujoco.maps.dynamic import DynamicConfig
 from agv_mujoco.maps.layout import Layout
 
 DEFAULT_STEP_SECONDS = 1.43
@@ -46,11 +48,13 @@ class FleetGrid:
         allow_rotations: let closed rotations through (off: a physical fleet cannot execute them).
         deadlock_window: steps without progress that count as a deadlock (default rows + cols).
         mdp_config: the per-AGV MDP's reward settings.
+        dynamic: people and forklifts in the aisles (`fleet.obstacles`): the cells they cover are not free, the
+            AGVs sense them as obstacles, and the report counts their contacts and near misses.
     """
 
     def __init__(self, layout: Layout, n: int, tasks: TaskKind | GoalSequences = "shelves", seed: int = 0,
                  allow_rotations: bool = False, deadlock_window: int | None = None,
-                 mdp_config: mdp.MDPConfig | None = None) -> None:
+                 mdp_config: mdp.MDPConfig | None = None, dynamic: DynamicConfig | None = None) -> None:
         self.layout = layout
         self.rows, self.cols = layout.shape
         self.free = (~layout.obstacles).ravel()
@@ -69,6 +73,7 @@ class FleetGrid:
         if self.window < 1:
             raise ValueError(f"the deadlock window must be at least 1 step, got {self.window}")
         self.cells = self.streams.starts.copy()
+        self.obstacles = FleetTraffic(layout, dynamic, seed, self.cells) if dynamic is not None else None
         # Row i: the distance field of AGV i's current goal, so every AGV's distance is one fancy index per step.
         self._goal_fields = np.stack([self.distances.field(int(g)) for g in self.goals])
         self._ids = np.arange(n)
@@ -121,6 +126,8 @@ class FleetGrid:
         """(N, 4) neighbour values in action order (up, down, left, right): -1 shelf, wall or another AGV, 1 the
         AGV's own goal, 0 free."""
         open_cells = self._padded_free.copy()
+        if self.obstacles is not None:
+            open_cells[self._pad_index[self.obstacles.occupied]] = False
         here = self._pad_index[self.cells]
         open_cells[here] = False
         around = here[:, None] + self._neighbour_offsets
@@ -147,8 +154,14 @@ class FleetGrid:
         if ((actions < 0) | (actions > 4)).any():
             raise ValueError("fleet actions are 0..4 (up, down, left, right, wait)")
         previous = self.cells
-        resolution = resolve_moves(previous, actions, self.free, self.cols, self.allow_rotations)
+        free = self.free
+        if self.obstacles is not None:  # a cell an obstacle covers is not free, unless an AGV stands in it
+            free = free & ~self.obstacles.occupied
+            free[previous] = self.free[previous]
+        resolution = resolve_moves(previous, actions, free, self.cols, self.allow_rotations)
         self.cells = resolution.cells
+        if self.obstacles is not None:
+            self.obstacles.step(previous, self.cells)
         goals = self.goals.copy()
         arrived = self.cells == goals
         blocked = resolution.bumped | resolution.conflicts
@@ -163,4 +176,7 @@ class FleetGrid:
         return FleetStep(resolution, arrived, rewards)
 
     def report(self, step_seconds: float = DEFAULT_STEP_SECONDS) -> dict:
-        return self.metrics.report(step_seconds)
+        report = self.metrics.report(step_seconds)
+        if self.obstacles is not None:
+            report["dynamic"] = self.obstacles.report()
+        return report

@@ -32,6 +32,7 @@ from agv_mujoco.fleet.execution import VisitOrder
 from agv_mujoco.fleet.grid import DEFAULT_STEP_SECONDS
 from agv_mujoco.fleet.physics import MujocoFleet
 from agv_mujoco.fleet.runner import FleetRun
+from agv_mujoco.maps.dynamic import DynamicConfig
 from agv_mujoco.maps.layout import Layout
 from agv_mujoco.worlds.mujoco.builder import cell_centre
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
@@ -231,11 +232,13 @@ class PlanExecution:
 def execute_plan(layout: Layout, run: FleetRun, config: PhysicsConfig | None = None, pause_probability: float = 0.0,
                  max_pause: float = 0.0, slow_agvs: int = 0, slow_factor: float = 1.0, seed: int = 0,
                  max_sim_seconds: float | None = None, pre_turn: bool = True,
-                 on_fleet: Callable[[MujocoFleet], None] | None = None) -> dict:
+                 on_fleet: Callable[[MujocoFleet], None] | None = None,
+                 dynamic: DynamicConfig | None = None) -> dict:
     """Run the plan of `run` (made with ``keep_log=True``) on physical AGVs; see the module doc for the options.
     `config` applies to every AGV (its latency, odometry and floor-code settings included).
 
     `on_fleet` is called with the fleet before the first tick (a recorder or a video attaches its tick hook there).
+    `dynamic` puts people and forklifts among the AGVs (`MujocoFleet`); their contacts are ``agv_mover_contacts``.
     """
     if run.cells is None:
         raise ValueError("the grid run kept no log: run it with keep_log=True")
@@ -248,7 +251,7 @@ def execute_plan(layout: Layout, run: FleetRun, config: PhysicsConfig | None = N
     slow = dataclasses.replace(config, max_speed=config.max_speed * slow_factor,
                                max_turn_rate_deg=config.max_turn_rate_deg * slow_factor)
     fleet = MujocoFleet(layout, [divmod(int(c), layout.cols) for c in run.cells[0]],
-                        [slow if i < slow_agvs else config for i in range(n)], seed=seed)
+                        [slow if i < slow_agvs else config for i in range(n)], seed=seed, dynamic=dynamic)
     execution = PlanExecution(layout, run, fleet, np.random.default_rng(seed), pause_probability, max_pause, pre_turn)
     if on_fleet is not None:
         on_fleet(fleet)
@@ -283,6 +286,7 @@ def execute_plan(layout: Layout, run: FleetRun, config: PhysicsConfig | None = N
         "seconds_per_move": execution.ticks["moving"] * dt / max(sum(order.progress), 1),
         "agv_agv_contacts": fleet.agv_contacts,
         "agv_shelf_contacts": fleet.shelf_contacts,
+        **({"agv_mover_contacts": fleet.mover_contacts} if dynamic is not None else {}),
         "visit_order_kept": all(seen == order.order[c][:len(seen)] for c, seen in execution.entries.items()),
         "retries": execution.retries,
         "pauses": execution.pauses,

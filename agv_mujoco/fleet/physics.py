@@ -33,12 +33,17 @@ from collections.abc import Sequence
 import mujoco
 import numpy as np
 
+from agv_mujoco.maps.dynamic import DynamicConfig
 from agv_mujoco.maps.layout import Cell, Layout
+from agv_mujoco.worlds.dynamic.events import ContactLedger, StepEvents
+from agv_mujoco.worlds.dynamic.geometry import distances
+from agv_mujoco.worlds.dynamic.traffic import Traffic
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 from agv_mujoco.worlds.mujoco.controller import PhaseResult, Primitive, WheelController, wrap
 from agv_mujoco.worlds.mujoco.disturbances import RangeNoise
 from agv_mujoco.worlds.mujoco.floor_codes import add_to_spec as add_floor_codes
 from agv_mujoco.worlds.mujoco.map_ranging import MapRanging, range_sites
+from agv_mujoco.worlds.mujoco.movers import Movers, add_movers
 from agv_mujoco.worlds.mujoco.odometry import commissioned_track, dead_reckoning
 from agv_mujoco.worlds.mujoco.rangefinders import Rangefinders
 
@@ -100,10 +105,14 @@ class MujocoFleet:
         starts: one start cell per AGV.
         configs: one `PhysicsConfig` for all AGVs, or one per AGV (e.g. a slower AGV: a lower `max_speed`).
         seed: seeds the AGVs' odometry sensors' noise (streams per AGV), used only where odometry is on.
+        dynamic: people and forklifts among them (`worlds.mujoco.movers` bodies moved from a `Traffic` drawn from
+            `seed`, their time the simulated time over one move's duration). In the fleet they push no AGV (the
+            execution layer keeps every AGV on its cells): the rays see them, and `mover_contacts` counts their
+            outlines touching an AGV's (`worlds.dynamic.events`, the grid's rule).
     """
 
     def __init__(self, layout: Layout, starts: Sequence[Cell], configs: PhysicsConfig | Sequence[PhysicsConfig],
-                 seed: int = 0):
+                 seed: int = 0, dynamic: DynamicConfig | None = None):
         self.layout = layout
         self.n = len(starts)
         self.configs = [configs] * self.n if isinstance(configs, PhysicsConfig) else list(configs)
@@ -116,6 +125,8 @@ class MujocoFleet:
         if len(sensing) != 1:
             raise ValueError("every AGV of a fleet needs the same odometry and floor-code settings")
         self.spec = build_fleet_spec(layout, starts, self.configs[0])
+        if dynamic is not None:
+            add_movers(self.spec, layout, dynamic, [])
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         mujoco.mj_forward(self.model, self.data)
@@ -141,6 +152,16 @@ class MujocoFleet:
         """(sim time, AGV id, other AGV id or SHELVES) of every contact begun."""
         self.tick_hooks: list = []
         """Called after every control tick (the video renderer samples frames here)."""
+        self.traffic: Traffic | None = None
+        self.mover_contacts = 0
+        """AGV-person and AGV-forklift contacts begun so far."""
+        if dynamic is not None:
+            self.traffic = Traffic(layout, dynamic, int(np.random.default_rng([seed, 29]).integers(2 ** 63)),
+                                   starts[0])
+            self.movers = Movers(self.model, self.data, dynamic, agv_prefix(0) + "agv")
+            self._ledger = ContactLedger(self.n * self.traffic.bodies, dynamic.near_miss)
+            self.mover_events = StepEvents()
+            self._move_obstacles()
 
     def _attach_odometry(self, seed: int) -> None:
         """Give every AGV whose config asks for it its own dead-reckoning estimate, started at its true start pose;
@@ -334,9 +355,23 @@ class MujocoFleet:
             for agv in finished:
                 self._relocalise(agv)
         self._count_contacts()
+        if self.traffic is not None:
+            self._move_obstacles()
         for hook in self.tick_hooks:
             hook()
         return finished
+
+    def _move_obstacles(self) -> None:
+        """The people and forklifts where the traffic has them now, and their contacts with the AGVs."""
+        traffic = self.traffic
+        xy, yaw = traffic.poses(self.time / traffic.step_seconds)
+        self.movers.place(xy, yaw)
+        agvs = np.array([self.true_pose(i)[:2] for i in range(self.n)])
+        gap = distances(agvs, traffic.kinds, xy, yaw, traffic.half).ravel()
+        moving = np.repeat([p is not None for p in self._primitives], traffic.bodies)
+        before = self.mover_events.agv_contacts + self.mover_events.obstacle_contacts
+        self._ledger.observe(self.mover_events, gap, gap <= 0, moving)
+        self.mover_contacts += self.mover_events.agv_contacts + self.mover_events.obstacle_contacts - before
 
     def _count_contacts(self) -> None:
         d = self.data

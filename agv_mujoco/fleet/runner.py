@@ -15,6 +15,7 @@ import numpy as np
 from agv_mujoco.fleet.grid import DEFAULT_STEP_SECONDS, FleetGrid
 from agv_mujoco.fleet.planners import Planner
 from agv_mujoco.fleet.tasks import GoalSequences, TaskKind
+from agv_mujoco.maps.dynamic import DynamicConfig
 from agv_mujoco.maps.layout import Layout
 
 
@@ -32,12 +33,14 @@ class FleetRun:
 def run_grid(layout: Layout, n: int, planner: Planner, steps: int, seed: int = 0,
              tasks: TaskKind | GoalSequences = "shelves", keep_log: bool = False,
              step_seconds: float = DEFAULT_STEP_SECONDS, deadlock_window: int | None = None,
-             allow_rotations: bool = False) -> FleetRun:
+             allow_rotations: bool = False, dynamic: DynamicConfig | None = None) -> FleetRun:
     """Run `planner` on a fresh fleet of `n` AGVs for `steps` steps (`allow_rotations`: POGEMA's rule, closed
-    rotations executed; planners read it from the fleet and may then plan them)."""
+    rotations executed; planners read it from the fleet and may then plan them), among the people and forklifts of
+    `dynamic` (`fleet.obstacles`)."""
     if steps < 1:
         raise ValueError(f"a run needs at least one step, got {steps}")
-    fleet = FleetGrid(layout, n, tasks, seed, allow_rotations=allow_rotations, deadlock_window=deadlock_window)
+    fleet = FleetGrid(layout, n, tasks, seed, allow_rotations=allow_rotations, deadlock_window=deadlock_window,
+                      dynamic=dynamic)
     planner.reset(fleet, seed)
     cells = [fleet.cells.copy()] if keep_log else None
     goals = [] if keep_log else None

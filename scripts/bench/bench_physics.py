@@ -15,6 +15,11 @@ shelves, sensing and everything but driving the AGV were free; the world's share
 The **peer** is the same walk in a git revision of this project (`--peer-ref`, default `57ddd78`: main before issue
 14), exported to a temporary folder and run in a subprocess on the same core: the speed-up is measured, not recalled.
 
+With ``--dynamic-fleet people=8,forklifts=2`` a second table times a physical fleet (``--fleet-agvs`` AGVs executing
+a PIBT plan of ``--fleet-steps`` steps on warehouse-20x30) with those people and forklifts against the same fleet and
+plan without them, the two runs interleaved (A, B, A, B ...): simulated seconds per CPU second (the real-time
+factor) of each, and their ratio.
+
 Pinned to one core by default; every rate is per CPU second of the process that did the work, so other users of a
 shared machine do not skew one figure against another.
 """
@@ -31,6 +36,7 @@ from pathlib import Path
 import numpy as np
 from revision_peer import run_in_revision
 
+from agv_mujoco.maps.dynamic import DynamicConfig, parse_dynamic
 from agv_mujoco.maps.layout import Layout
 from agv_mujoco.maps.specs import resolve
 from agv_mujoco.worlds.mujoco import MujocoWorld, PhysicsConfig
@@ -128,6 +134,31 @@ def bench_map(spec: str, moves: int, seed: int, config: PhysicsConfig, peer: str
     return row
 
 
+TARGET_REAL_TIME = 10.0
+
+
+def bench_fleet(dynamic: DynamicConfig, agvs: int, steps: int, seed: int, config: PhysicsConfig,
+                repeats: int) -> dict:
+    """Real-time factor of a physical fleet executing one grid plan, with and without `dynamic`, interleaved."""
+    from agv_mujoco.fleet import make_planner, run_grid
+    from agv_mujoco.fleet.physical_run import execute_plan
+
+    layout = resolve("warehouse-20x30").sample(np.random.default_rng(seed))
+    plan = run_grid(layout, agvs, make_planner("pibt"), steps, seed=seed, keep_log=True)
+    best: dict[str, float] = {"without": 0.0, "with": 0.0}
+    reports: dict[str, dict] = {}
+    for _ in range(repeats):
+        for label, obstacles in (("without", None), ("with", dynamic)):
+            t = time.process_time()
+            report = execute_plan(layout, plan, config, seed=seed, dynamic=obstacles)
+            cpu = time.process_time() - t
+            best[label] = max(best[label], report["sim_seconds"] / cpu)
+            reports[label] = report
+    return {"agvs": agvs, "steps": steps, "dynamic": dynamic.to_text(), "without": best["without"],
+            "with": best["with"], "ratio": best["with"] / best["without"],
+            "sim_seconds": reports["with"]["sim_seconds"], "mover_contacts": reports["with"]["agv_mover_contacts"]}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--map", action="append", help="map spec, repeatable (default: paper-30 and warehouse:50x50)")
@@ -141,6 +172,10 @@ def main(argv: list[str] | None = None) -> int:
                         help="a PhysicsConfig setting for this world (not the peer's), e.g. timestep=0.004")
     parser.add_argument("--all-cores", action="store_true", help="do not pin the process to one core")
     parser.add_argument("--json", type=Path, help="also write the rows here")
+    parser.add_argument("--dynamic-fleet", metavar="KEY=VALUE,...",
+                        help="also time a physical fleet among these people and forklifts (e.g. people=8,forklifts=2)")
+    parser.add_argument("--fleet-agvs", type=int, default=16, help="AGVs of the --dynamic-fleet row")
+    parser.add_argument("--fleet-steps", type=int, default=60, help="plan steps of the --dynamic-fleet row")
     args = parser.parse_args(argv)
     if not args.all_cores and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # the peer subprocess inherits the pinning
@@ -166,6 +201,18 @@ def main(argv: list[str] | None = None) -> int:
         ok &= r["share"] >= TARGET_BOUND_SHARE and (r["speedup"] is None or r["speedup"] >= TARGET_SPEEDUP)
     print(f"targets (world >= {TARGET_BOUND_SHARE} x bound, >= {TARGET_SPEEDUP:g}x the peer):",
           "met" if ok else "NOT met")
+    if args.dynamic_fleet is not None:
+        fleet = bench_fleet(parse_dynamic(args.dynamic_fleet), args.fleet_agvs, args.fleet_steps, args.seed, config,
+                            args.repeats)
+        print(f"\n| fleet on warehouse-20x30 | without obstacles (sim s / CPU s) | with {fleet['dynamic']} | with / "
+              "without | AGV-obstacle contacts |")
+        print("| --- " * 5 + "|")
+        print(f"| {fleet['agvs']} AGVs, {fleet['steps']}-step PIBT plan, {fleet['sim_seconds']:.0f} s simulated | "
+              f"{fleet['without']:.1f} | {fleet['with']:.1f} | {fleet['ratio']:.2f} | {fleet['mover_contacts']} |")
+        met = fleet["with"] >= TARGET_REAL_TIME
+        print(f"target (>= {TARGET_REAL_TIME:g}x real time with them):", "met" if met else "NOT met")
+        ok &= met
+        rows.append({"fleet": fleet})
     if args.json is not None:
         args.json.write_text(json.dumps(rows, indent=1) + "\n", encoding="utf-8")
     return 0 if ok else 1

@@ -33,8 +33,10 @@ class PIBTStep:
         self.allow_rotations = allow_rotations
 
     def __call__(self, cells: list[int], rows: list[list[int]], priority: list[float],
-                 noise: list[float]) -> list[int]:
-        """`noise`: 5 random numbers in [0, 1) per AGV, the tie-breaks among equally close candidates."""
+                 noise: list[float], blocked: set[int] | frozenset[int] = frozenset()) -> list[int]:
+        """`noise`: 5 random numbers in [0, 1) per AGV, the tie-breaks among equally close candidates; `blocked`:
+        cells no AGV may take (sensed people and forklifts, `fleet.obstacles`), though one may keep its own."""
+        self._blocked = blocked
         n = len(cells)
         self._cells, self._rows, self._noise = cells, rows, noise
         self._occupant = {cell: i for i, cell in enumerate(cells)}
@@ -58,7 +60,7 @@ class PIBTStep:
         strict = not self.allow_rotations
         deciding[agv] = True
         for _, v in candidates:
-            if v in reserved or v == parent_cell:
+            if v in reserved or v == parent_cell or (v in self._blocked and v != here):
                 continue
             other = occupant.get(v, -1)
             if strict and other >= 0 and other != agv and deciding[other]:
@@ -97,6 +99,7 @@ class PIBTPlanner(Planner):
                 self._priority[i] += 1.0
         self._last_goals = goals
         rows = [fleet.distances.row(g) for g in goals]
-        nxt = self._step(cells, rows, self._priority, self._rng.random(5 * n).tolist())
+        blocked = set(fleet.obstacles.blocked_horizon(fleet.cells)) if fleet.obstacles is not None else frozenset()
+        nxt = self._step(cells, rows, self._priority, self._rng.random(5 * n).tolist(), blocked)
         cols = fleet.cols
         return np.array([action_between(cells[i], nxt[i], cols) for i in range(n)], dtype=np.int64)

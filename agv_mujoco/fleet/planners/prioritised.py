@@ -47,6 +47,7 @@ class PrioritisedPlanner(Planner):
         self._task_began = np.zeros(fleet.n, dtype=np.int64)
         self._boxed_since = np.full(fleet.n, NOT_BOXED, dtype=np.int64)
         self._last_goals = fleet.goals.copy()
+        self._horizon = 0
 
     def plan(self, fleet: FleetGrid) -> np.ndarray:
         changed = fleet.goals != self._last_goals
@@ -60,6 +61,10 @@ class PrioritisedPlanner(Planner):
         size = fleet.rows * cols
         vertices: set[int] = set()  # t * size + cell
         edges: set[int] = set()  # (t * size + from) * size + to, for the move from -> to arriving at t
+        self._blocked: set[int] = set()  # sensed people and forklifts: blocked for the horizon (fleet.obstacles)
+        if fleet.obstacles is not None:
+            self._blocked = set(fleet.obstacles.blocked_horizon(fleet.cells))
+            self._horizon = fleet.obstacles.config.horizon
         waiting = set(cells)  # cells of AGVs that have not planned yet: closed at time 1
         actions = np.full(fleet.n, 4, dtype=np.int64)
         for agv in order.tolist():
@@ -100,8 +105,8 @@ class PrioritisedPlanner(Planner):
             nt = t + 1
             for nxt in (cell, *moves[cell]):
                 nkey = nt * size + nxt
-                if nkey in vertices:
-                    continue
+                if nkey in vertices or (nxt in self._blocked and nxt != start and nt <= self._horizon):
+                    continue  # reserved by an AGV before, or a sensed obstacle (its own cell an AGV may keep)
                 if nt == 1 and nxt != start and nxt in closed_now:
                     continue
                 if nxt != cell and (nt * size + nxt) * size + cell in edges:

@@ -52,13 +52,14 @@ class ContactLedger:
         self.touching = np.zeros(bodies, dtype=bool)
         self.near = np.zeros(bodies, dtype=bool)
 
-    def observe(self, events: StepEvents, distance: np.ndarray, touching: np.ndarray, agv_moving: bool) -> None:
-        """One check: `distance` (B,) outline distances, `touching` (B,) contacts now, into `events`."""
-        began = int(np.count_nonzero(touching & ~self.touching))
-        if agv_moving:
-            events.agv_contacts += began
-        else:
-            events.obstacle_contacts += began
+    def observe(self, events: StepEvents, distance: np.ndarray, touching: np.ndarray,
+                agv_moving: bool | np.ndarray) -> None:
+        """One check: `distance` (B,) outline distances, `touching` (B,) contacts now, into `events`; `agv_moving`
+        for all of them or per entry (a fleet's AGV-body pairs)."""
+        began = touching & ~self.touching
+        at_fault = int(np.count_nonzero(began & agv_moving))
+        events.agv_contacts += at_fault
+        events.obstacle_contacts += int(np.count_nonzero(began)) - at_fault
         self.touching = touching
         near = distance < self.near_miss
         events.near_misses += int(np.count_nonzero(near & ~self.near))

@@ -35,10 +35,12 @@ def half_extents(kinds: np.ndarray, cell_size: float) -> np.ndarray:
     return out
 
 
-def distances(point: tuple[float, float], kinds: np.ndarray, xy: np.ndarray, yaw: np.ndarray,
+def distances(point: tuple[float, float] | np.ndarray, kinds: np.ndarray, xy: np.ndarray, yaw: np.ndarray,
               half: np.ndarray, radius: float = AGV_RADIUS) -> np.ndarray:
-    """(B,) distance (m) from a disk of `radius` at `point` to each body's outline; <= 0 where they overlap."""
-    dx, dy = point[0] - xy[:, 0], point[1] - xy[:, 1]
+    """(B,) distance (m) from a disk of `radius` at `point` to each body's outline, <= 0 where they overlap; for N
+    points (N, 2), (N, B)."""
+    point = np.asarray(point, dtype=float)
+    dx, dy = point[..., 0, None] - xy[:, 0], point[..., 1, None] - xy[:, 1]
     c, s = np.cos(yaw), np.sin(yaw)
     along, across = np.abs(c * dx + s * dy), np.abs(-s * dx + c * dy)
     box = np.hypot(np.maximum(along - half[:, 0], 0.0), np.maximum(across - half[:, 1], 0.0))

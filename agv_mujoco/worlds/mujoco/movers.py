@@ -47,23 +47,24 @@ def mover_names(config: DynamicConfig) -> list[str]:
 
 def add_movers(spec: mujoco.MjSpec, layout: Layout, config: DynamicConfig, chassis: list[str]) -> None:
     """The people's and forklifts' mocap bodies (parked), and `MOVER_CONTACT` in the affinity of the `chassis`
-    geoms that must touch them."""
+    geoms that must touch them (none: the bodies are seen by rays and drawn, but push nothing)."""
     for name, rgba in COLOURS.items():
         spec.add_material(name=f"mover_{name}", rgba=rgba)
     kinds = np.array([PERSON] * config.people + [FORKLIFT] * config.forklifts)
+    bit = MOVER_CONTACT if chassis else 0
     half = half_extents(kinds, layout.cell_size)
     for name, kind, (hl, hw) in zip(mover_names(config), kinds, half, strict=True):
         body = spec.worldbody.add_body(name=name, mocap=True, pos=[*PARKED, 0.0])
         if kind == PERSON:
             body.add_geom(name=f"{name}_body", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[hl, PERSON_HEIGHT / 2, 0],
-                          pos=[0, 0, PERSON_HEIGHT / 2], material="mover_person", contype=MOVER_CONTACT,
+                          pos=[0, 0, PERSON_HEIGHT / 2], material="mover_person", contype=bit,
                           conaffinity=0, group=PHYSICAL_GROUP)
             body.add_geom(name=f"{name}_head", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.12, 0, 0],
                           pos=[0, 0, PERSON_HEIGHT + 0.1], material="mover_head", contype=0, conaffinity=0,
                           group=VISUAL_GROUP)
         else:
             body.add_geom(name=f"{name}_body", type=mujoco.mjtGeom.mjGEOM_BOX, size=[hl, hw, FORKLIFT_HEIGHT / 2],
-                          pos=[0, 0, FORKLIFT_HEIGHT / 2 + 0.02], material="mover_forklift", contype=MOVER_CONTACT,
+                          pos=[0, 0, FORKLIFT_HEIGHT / 2 + 0.02], material="mover_forklift", contype=bit,
                           conaffinity=0, group=PHYSICAL_GROUP)
             body.add_geom(name=f"{name}_mast", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.05, hw, 0.6],
                           pos=[hl * 0.4, 0, FORKLIFT_HEIGHT + 0.6], material="mover_mast", contype=0, conaffinity=0,
