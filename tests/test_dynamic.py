@@ -240,3 +240,14 @@ def test_fleet_plans_around_sensed_people_without_agv_collisions(planner):
     targets = [cell + step[action] for cell, action in zip(fleet.cells.tolist(), again.plan(fleet).tolist(),
                                                              strict=True) if action != 4]
     assert blocked and not blocked & set(targets)
+
+
+def test_waiting_is_no_revisit_and_costs_less_than_a_contact():
+    from agv_mujoco.agents.presets import PRESET_MDP
+
+    env = AGVEnv("warehouse-20x30+dynamic:people=1,forklifts=0", task="random",
+                 mdp_config=MDPConfig(**PRESET_MDP["generalist"]))
+    env.reset(seed=0)
+    _, reward, _, _, info = env.step(WAIT)
+    assert info["reward_terms"].revisit == 0.0 and info["waited"]
+    assert reward > DynamicConfig().contact_reward / 5

@@ -135,7 +135,8 @@ class AGVEnv(gym.Env):
             self._collisions += 1
         else:
             self._path.append(result.cell)
-        visited = self._memory.visit_value(result.cell) if self._memory is not None else 0.0
+        waited = action == WAIT  # a wait enters no cell: no revisit charge for standing aside
+        visited = self._memory.visit_value(result.cell) if self._memory is not None and not waited else 0.0
         terms = mdp.reward(previous, result.cell, self.layout.goal, result.blocked, self._steps, self.layout.shape,
                            self.config, self._goal_distances, visited)
         details = result.details

@@ -48,9 +48,11 @@ class DynamicConfig:
     """Seconds a pedestrian stands at a pick location before walking to the next one."""
     near_miss: PositiveFloat = 0.5
     """A near miss: the AGV's and an obstacle's outlines closer than this (m)."""
-    contact_reward: float = -5.0
-    """Eq. 3's extra term r5: added (before rho) when the AGV starts a contact it is at fault for (it was moving)."""
-    near_miss_reward: float = -1.0
+    contact_reward: float = -20.0
+    """Eq. 3's extra term r5: added (before rho) when the AGV starts a contact it is at fault for (it was moving).
+    Twice the generalist's goal reward and four times the paper's obstacle penalty: a contact must cost more than
+    the waits that avoid it (a wait costs the r1 of not getting closer and r4), or a learner drives on."""
+    near_miss_reward: float = -2.0
     """... and this when it enters an obstacle's near-miss zone (the closest distance falls under `near_miss`)."""
     memory_decay: PositiveFloat = 0.5
     """The memory observation's evidence decay per step (`envs.memory`): past hits and free passes of a cell are
