@@ -18,6 +18,7 @@ import pytest
 from cli_helpers import run_cli as run
 
 from agv_mujoco.cli import main
+from agv_mujoco.runs.training import TrainConfig, train
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "policies" / "bper-paper10.pt"
@@ -54,7 +55,30 @@ def workspace(tmp_path_factory) -> Path:
         shutil.copy(SHIPPED, ws / name / "state.pt")
     (ws / "olddemo" / "train").mkdir(parents=True)
     (ws / "olddemo" / "train" / "metrics.csv").write_text("episode\n0\n")
+    (ws / "small.txt").write_text("cell_size: 0.5\nS...\n.#..\n...G\n")
+    shutil.copy(ROOT / "policies" / "fleet-heuristic-8.pt", ws / "fleet.pt")
+    train(TrainConfig(episodes=3, checkpoint_every=2, mdp={"max_steps": 30}, out=str(ws / "goodrun")),
+          progress=False, tensorboard=False)  # a run a resume can continue: state.pt at episode 3
+    for name, damage in DAMAGED_RUNS.items():
+        shutil.copytree(ws / "goodrun", ws / name)
+        damage(ws / name)
     return ws
+
+
+def _edit(path: Path, change) -> None:
+    path.write_text(change(path.read_text()))
+
+
+DAMAGED_RUNS = {
+    "badrow": lambda run: _edit(run / "metrics.csv", lambda t: t.replace("\n1,", "\n1,x", 1)),
+    "cutrows": lambda run: _edit(run / "metrics.csv", lambda t: "\n".join(t.splitlines()[:2]) + "\n"),
+    "noheader": lambda run: _edit(run / "metrics.csv", lambda t: t.split("\n", 1)[1]),
+    "nometrics": lambda run: (run / "metrics.csv").unlink(),
+    "badconfig": lambda run: (run / "config.json").write_text("{not json"),
+    "badstate": lambda run: (run / "state.pt").write_bytes(b"half a checkpoint"),
+    "binarymetrics": lambda run: (run / "metrics.csv").write_bytes(b"\xff\xfe\x00garbage"),
+}
+"""Run folders a resume must refuse before touching any of their files, each a copy of a good run damaged once."""
 
 
 @pytest.fixture(scope="module")
@@ -261,6 +285,93 @@ CASES = {
     "train --envs 0": (["train", "--envs", "0", "--out", "WS/run"], "--envs"),
     "train --envs with --record": (["train", "--envs", "2", "--record", "WS/r.mcap", "--out", "WS/run"],
                                    "--record logs a run on one env"),
+    # ---- outputs that are a run folder's own files
+    "train --record is the run's policy.pt": (["train", "--out", "WS/run", "--record", "WS/run/policy.pt"],
+                                              "is the policy.pt of --out"),
+    "train --resume --record is the run's state.pt": (["train", "--out", "WS/goodrun", "--resume", "--record",
+                                                       "WS/goodrun/state.pt"], "is the state.pt of --out"),
+    "train --record is the run's metrics.csv": (["train", "--out", "WS/run", "--record", "WS/run/metrics.csv"],
+                                                "is the metrics.csv of --out"),
+    "train --record inside the run's tb/": (["train", "--out", "WS/run", "--record", "WS/run/tb/x.mcap"],
+                                            "is the tb of --out"),
+    "train --record is the run's lock": (["train", "--out", "WS/run", "--record", "WS/run/.agv.lock"], ".agv.lock"),
+    "train --map is the run's config.json": (["train", "--out", "WS/goodrun", "--force", "--map",
+                                              "WS/goodrun/config.json"], "is the config.json of --out"),
+    # ---- resuming a run: the whole folder checked first, settings that differ refused
+    "train --resume: a damaged metrics row": (["train", "--out", "WS/badrow", "--resume"], "line 3 is damaged"),
+    "train --resume: metrics.csv cut short": (["train", "--out", "WS/cutrows", "--resume"], "the file was cut"),
+    "train --resume: metrics.csv without header": (["train", "--out", "WS/noheader", "--resume"],
+                                                   "line 1 is not the metrics header"),
+    "train --resume: metrics.csv missing": (["train", "--out", "WS/nometrics", "--resume"], "metrics.csv is missing"),
+    "train --resume: metrics.csv not text": (["train", "--out", "WS/binarymetrics", "--resume"], "not text"),
+    "train --resume: config.json not JSON": (["train", "--out", "WS/badconfig", "--resume"],
+                                             "not a run configuration"),
+    "train --resume: state.pt damaged": (["train", "--out", "WS/badstate", "--resume"], "not a policy checkpoint"),
+    "train --resume --algo differs": (["train", "--out", "WS/goodrun", "--resume", "--algo", "dqn"],
+                                      "--algo dqn differs from its --algo bper"),
+    "train --resume --map differs": (["train", "--out", "WS/goodrun", "--resume", "--map", "paper-30"],
+                                     "--map paper-30 differs from its --map paper-10"),
+    "train --resume --cell-size differs": (["train", "--out", "WS/goodrun", "--resume", "--cell-size", "2"],
+                                           "--map paper-10@2 differs"),
+    "train --resume --seed differs": (["train", "--out", "WS/goodrun", "--resume", "--seed", "7"],
+                                      "--seed 7 differs from its --seed 0"),
+    "train --resume --task differs": (["train", "--out", "WS/goodrun", "--resume", "--task", "random"],
+                                      "--task random differs"),
+    "train --resume --envs differs": (["train", "--out", "WS/goodrun", "--resume", "--envs", "2"],
+                                      "--envs 2 differs"),
+    "train --resume --checkpoint-every differs": (["train", "--out", "WS/goodrun", "--resume", "--checkpoint-every",
+                                                   "9"], "--checkpoint-every 9 differs"),
+    "train --resume --set differs": (["train", "--out", "WS/goodrun", "--resume", "--set", "lr=0.5"],
+                                     "--set lr=0.5 differs from its --set lr=0.001"),
+    "train --resume --mdp differs": (["train", "--out", "WS/goodrun", "--resume", "--mdp", "max_steps=12"],
+                                     "--mdp max_steps=12 differs from its --mdp max_steps=30"),
+    "train --resume abbreviated --alg differs": (["train", "--out", "WS/goodrun", "--resume", "--alg=ddqn"],
+                                                 "--algo ddqn differs"),
+    "train --resume fewer episodes": (["train", "--out", "WS/goodrun", "--resume", "--episodes", "2"],
+                                      "fewer than the 3 episodes"),
+    # ---- bounds
+    "train --seeds 0-100000": (["train", "--seeds", "0-100000", "--out", "WS/run"], "at most 1000 seeds"),
+    "train --seeds with a huge range": (["train", "--seeds", "0-999999999999999", "--out", "WS/run"],
+                                        "at most 1000 seeds"),
+    "train --seeds beyond 2^32": (["train", "--seeds", "4294967296", "--out", "WS/run"], "at most 4294967295"),
+    "train --seed beyond 2^32": (["train", "--seed", "99999999999999999999", "--out", "WS/run"],
+                                 "--seed: must be at most 4294967295"),
+    "eval --seed beyond 2^32": (["eval", "--policy", "WS/policy.pt", "--seed", "4294967296"], "must be at most"),
+    "fleet --seed beyond 2^32": (["fleet", "--seed", "4294967296"], "must be at most"),
+    # ---- a fleet policy on a single AGV
+    "eval: a fleet policy on the grid": (["eval", "--policy", "WS/fleet.pt", "--record", "WS/e.mcap"],
+                                         "takes 31-D observations and an AGV on paper-10 gives 6-D; a fleet policy"),
+    "transfer: a fleet policy": (["transfer", "--policy", "WS/fleet.pt", "--record", "WS/t.mcap"], "a fleet policy"),
+    "render: a fleet policy": (["render", "--policy", "WS/fleet.pt", "--out", "WS/v.mp4"], "a fleet policy"),
+    # ---- maps the generator or the physical world cannot make
+    "map show: warehouse blocks larger than the map": (["map", "show", "warehouse:5x5:9x9:1:2"],
+                                                       "needs a map of at least 15x11, got 5x5"),
+    "train: warehouse blocks larger than the map": (["train", "--map", "warehouse:5x5:9x9:1:2", "--out", "WS/run"],
+                                                    "needs a map of at least"),
+    "map generate: warehouse blocks larger than the map": (["map", "generate", "--kind", "warehouse", "--size",
+                                                            "5x5", "--block", "9x9", "--out", "WS/m.txt"],
+                                                           "needs a map of at least"),
+    "map mjcf: cells beyond the rangefinders": (["map", "mjcf", "paper-10@100", "--out", "WS/w.xml"],
+                                                "cells must be under 8.18 m"),
+    "map mjcf: cells too small": (["map", "mjcf", "paper-10@0.5", "--out", "WS/w.xml"], "at least 0.68 m"),
+    "map mjcf: a map file's small cells": (["map", "mjcf", "WS/small.txt", "--out", "WS/w.xml"], "at least 0.68 m"),
+    "--cell-size below the AGV": (["eval", "--policy", "WS/policy.pt", "--world", "mujoco", "--cell-size", "0.6"],
+                                  "the MuJoCo world needs at least 0.68 m"),
+    "train --world mujoco: small cells, no run folder": (["train", "--world", "mujoco", "--map", "paper-10@0.5",
+                                                          "--out", "WS/run", "--record", "WS/r.mcap"],
+                                                         "at least 0.68 m"),
+    "eval --world mujoco: small cells in the file, no log": (["eval", "--policy", "WS/policy.pt", "--world",
+                                                              "mujoco", "--map", "WS/small.txt", "--record",
+                                                              "WS/e.mcap"], "small.txt: cell size 0.5 m is too small"),
+    "render: small cells, no video": (["render", "--policy", "optimal", "--map", "paper-10@0.5", "--out",
+                                       "WS/v.mp4", "--record", "WS/v.mcap"], "at least 0.68 m"),
+    "transfer: small cells, no log": (["transfer", "--policy", "WS/policy.pt", "--map", "WS/small.txt", "--record",
+                                       "WS/t.mcap"], "at least 0.68 m"),
+    "fleet --world mujoco: small cells, no log": (["fleet", "--world", "mujoco", "--map", "paper-10@0.5", "--agvs",
+                                                   "2", "--record", "WS/f.mcap"], "at least 0.68 m"),
+    "demo: small cells, no run": (["demo", "--map", "paper-10@0.5", "--out", "WS/demo"], "at least 0.68 m"),
+    "train --world mujoco: cells beyond the rangefinders": (["train", "--world", "mujoco", "--map", "paper-10@9",
+                                                             "--out", "WS/run"], "cells must be under 8.18 m"),
 }
 
 
@@ -282,4 +393,4 @@ def test_the_suite_covers_every_command():
 
     commands = set(build_parser()._subparsers._group_actions[0].choices)
     assert commands <= {argv[0] for argv, _ in CASES.values()}
-    assert len(CASES) >= 60
+    assert len(CASES) >= 180

@@ -98,7 +98,9 @@ def test_packed_execution_returns_every_file(tmp_path):
 
 def test_ray_missing_is_one_line(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # what `import ray` meets where the extra is not installed
-    with pytest.raises(SystemExit, match=r"pip install 'agv-mujoco\[ray\]'") as exc:
+    from agv_mujoco.experiments.sweeps import RayUnavailable
+
+    with pytest.raises(RayUnavailable, match=r"pip install 'agv-mujoco\[ray\]'") as exc:
         run_ray([], tmp_path, "auto")
     assert "\n" not in str(exc.value)
 

@@ -170,3 +170,13 @@ def test_a_log_whose_disk_fails_mid_run_is_one_line_and_the_report_is_not_writte
                                  str(log), "--json", str(report), "--no-progress"])
     assert code_ == 2 and one_line(err) == f"agv eval: cannot write {log}: {os.strerror(code)}"
     assert not report.exists()
+
+
+@pytest.mark.ray
+def test_ray_at_an_address_nobody_serves_is_one_line(tmp_path, capfd):
+    """Ray's own "Connecting to existing Ray cluster" line is kept from the terminal; the error is one line."""
+    from agv_mujoco.experiments.sweeps import RayUnavailable, RunSpec, run_ray
+
+    with pytest.raises(RayUnavailable, match=r"^--ray 127\.0\.0\.1:1: ") as caught:
+        run_ray([RunSpec("bper", "paper-10", 1, 2, ("paper-10",), 2)], tmp_path / "ray", "127.0.0.1:1")
+    assert "\n" not in str(caught.value) and capfd.readouterr().err == ""

@@ -79,11 +79,27 @@ def test_the_layout_fits_the_log_and_the_shipped_one_is_current(log, tmp_path, c
     panel = three_d["content"]
     assert (layout["version"], panel["panelType"], panel["config"]["fixedFrame"]) == (1, "ThreeDee", "world")
     assert panel["config"]["topics"][topics.MAP]["colorMode"] == "rgba-fields"
-    assert {topics.SCENE, topics.ROOT.path, topics.ROOT.rays} <= set(panel["config"]["topics"])
+    assert {topics.SCENE, topics.ROOT.path} <= set(panel["config"]["topics"])
+    assert topics.ROOT.rays not in panel["config"]["topics"]  # a grid log has no rangefinder rays to show
     plotted = {p["value"] for item in side["content"]["items"] if item["content"]["panelType"] == "Plot"
                for p in item["content"]["config"]["paths"]}
     assert plotted == {"/rl/step.reward", "/rl/episode.return", "/rl/step.epsilon", "/rl/step.tau"}
     assert all(item["content"]["panelType"] != "Image" for item in side["content"]["items"])  # no camera here
+
+
+def test_the_layout_names_only_topics_the_log_has(tmp_path, capsys):
+    """A grid evaluation log has no rays, no LiDAR scan and no camera: its layout does not name them."""
+    from agv_mujoco.recording.inspection import tally
+
+    log, out = tmp_path / "grid.mcap", tmp_path / "layout.json"
+    assert run(capsys, "eval", "--policy", "policies/bper-paper10.pt", "--tasks", "1", "--record", str(log),
+               "--no-progress")[0] == 0
+    assert run(capsys, "inspect", str(log), "--layout", str(out))[0] == 0
+    text = out.read_text()
+    named = {topic for topic in (topics.ROOT.rays, topics.ROOT.lidar, topics.CAMERA, topics.ROOT.path, topics.MAP)
+             if f'"{topic}' in text}
+    present = {stat.topic for stat in tally(log).channel_stats()}
+    assert named == {topics.ROOT.path, topics.MAP} and named <= present
 
 
 def test_a_transfer_layout_shows_both_worlds():

@@ -56,7 +56,13 @@ class Policy:
         return self.module.spec.to_dict() | {"actions": list(self.actions)}
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
-        """Q for one observation ``(obs_dim,)`` or a batch ``(n, obs_dim)``."""
+        """Q for one observation ``(obs_dim,)`` or a batch ``(n, obs_dim)``; a `ValueError` for observations of
+        another size (an env built without the policy's MDP settings, or a fleet policy on a single AGV)."""
+        obs_dim = self.module.spec.obs_dim
+        if np.shape(obs)[-1] != obs_dim:
+            hint = ("it is a fleet policy: agv fleet --policy runs it" if "fleet_observation" in self.meta else
+                    "build the env with the policy's MDP settings (`policy.mdp`)")
+            raise ValueError(f"this policy takes {obs_dim}-D observations, got {np.shape(obs)[-1]}-D; {hint}")
         x = torch.from_numpy(np.asarray(obs, dtype=np.float32))
         with torch.no_grad():
             return self.module(x.reshape(1, -1, x.shape[-1])).numpy().reshape(*x.shape[:-1], -1)
@@ -69,10 +75,6 @@ class Policy:
             tau: float | None = None) -> int:
         """'greedy': argmax Q; 'softmax': a draw from softmax(Q / tau), tau defaulting to `self.tau`.  Blocked moves
         are excluded when the policy was trained with `mask_blocked`, so it acts as it learned."""
-        obs_dim = self.module.spec.obs_dim
-        if obs.shape[-1] != obs_dim:
-            raise ValueError(f"this policy takes {obs_dim}-D observations, got {obs.shape[-1]}-D; "
-                             "build the env with the policy's MDP settings (`policy.mdp`)")
         allowed = self.allowed(obs)
         return int(self.choose(self.q_values(obs)[None], None if allowed is None else allowed[None], mode,
                                None if rng is None else [rng], tau)[0])

@@ -254,6 +254,23 @@ def load_policy_file(path: Path, flag: str = "--policy") -> Any:
         raise CLIError(f"{flag} {path}: {error_text(exc)}") from None
 
 
+def check_policy_fits(policy: Any, spec: str, path: Path, flag: str = "--policy") -> None:
+    """Refuse, before any file is opened, a policy whose network does not take the observation an AGV gets on
+    `spec` under the policy's own MDP settings: a fleet policy (its observation is the fleet's) on a single AGV."""
+    from agv_mujoco.envs.agv_env import AGVEnv
+    from agv_mujoco.envs.mdp import MDPConfig
+
+    wanted = policy.module.spec.obs_dim
+    try:
+        given = AGVEnv(spec, mdp_config=MDPConfig(**policy.mdp)).observation_space.shape[0]
+    except (TypeError, ValueError) as exc:
+        raise CLIError(f"{flag} {path}: its MDP settings do not build an env ({exc})") from None
+    if given != wanted:
+        kind = ("a fleet policy (it takes the fleet's observation): agv fleet --policy runs it"
+                if "fleet_observation" in policy.meta else "its network does not take this MDP's observation")
+        raise CLIError(f"{flag} {path} takes {wanted}-D observations and an AGV on {spec} gives {given}-D; {kind}")
+
+
 def error_text(exc: BaseException) -> str:
     """An exception as the tail of a one-line message (an OSError by its strerror, without the errno)."""
     return exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)

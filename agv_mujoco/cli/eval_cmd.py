@@ -13,6 +13,7 @@ from agv_mujoco.cli.common import (
     add_progress_argument,
     add_seed_argument,
     check_paths,
+    check_policy_fits,
     examples,
     load_map,
     load_policy_file,
@@ -72,6 +73,8 @@ def run(args: argparse.Namespace) -> int:
         raise CLIError("--loop-memory is an option of greedy acting; drop it or use --mode greedy")
     policy, loop_memory = _policy(args.policy, args.loop_memory)
     load_map(args.map, physical=args.world == "mujoco")  # a bad map is refused before the log is opened
+    if policy_file is not None:
+        check_policy_fits(policy, args.map, policy_file)
     observers = record_observers(args, config={"policy": str(args.policy), "mdp": policy.mdp},
                                  seeds={"eval": args.seed})
     if show_progress(args):

@@ -102,7 +102,8 @@ def inspect(args: argparse.Namespace) -> int:
             names = ", ".join(f"/{space}" for space in spaces)
         else:
             namespaces, camera = log_namespaces(args.file)
-            layout = layout_for(namespaces, camera=camera)
+            present = {stat.topic for stat in tally(args.file).channel_stats()}
+            layout = layout_for(namespaces, camera=camera, present=present)
             names = ", ".join(agv.prefix or "/" for agv in namespaces)
         atomic_write_text(args.layout, layout_json(layout))
         print(f"wrote {args.layout}: Foxglove layout for {names}{' with the camera' if camera else ''}")

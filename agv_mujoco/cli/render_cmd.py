@@ -14,6 +14,7 @@ from agv_mujoco.cli.common import (
     add_progress_argument,
     add_seed_argument,
     check_paths,
+    check_policy_fits,
     examples,
     load_map,
     load_policy_file,
@@ -92,6 +93,8 @@ def render(args: argparse.Namespace) -> int:
         raise CLIError(f"--out {args.out}: the video is an H.264 mp4, give a name ending in .mp4")
     layout = load_map(args.map, physical=True).sample(np.random.default_rng(args.seed))
     policy = "optimal" if policy_file is None else load_policy_file(policy_file)
+    if policy_file is not None:
+        check_policy_fits(policy, args.map, policy_file)
     require_rendering()
     from agv_mujoco.runs.rendering import render_episode  # imports MuJoCo (headless EGL unless MUJOCO_GL is set)
 

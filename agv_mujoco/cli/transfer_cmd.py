@@ -13,6 +13,7 @@ from agv_mujoco.cli.common import (
     add_progress_argument,
     add_seed_argument,
     check_paths,
+    check_policy_fits,
     config_overrides,
     examples,
     load_map,
@@ -77,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
     physics = config_overrides(PhysicsConfig, args.physics, "--physics")
     policy = load_policy_file(args.policy)
     load_map(args.map, physical=True)  # a bad map is refused before the log is opened
+    check_policy_fits(policy, args.map, args.policy)
     observers = record_observers(args, config={"policy": str(args.policy), "mdp": policy.mdp, "physics": physics},
                                  seeds={"transfer": args.seed}, world_namespaces=True)
     report = transfer(policy, args.map, tasks=args.tasks, seed=args.seed, mode=args.mode, task=args.task,

@@ -19,6 +19,7 @@ Two groups of runs:
 from __future__ import annotations
 
 import json
+import logging
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -222,6 +223,10 @@ def _episodes_on_disk(run_dir: Path) -> int:
     return len(read_metrics(path)) if path.exists() else 0
 
 
+class RayUnavailable(ValueError):
+    """``--ray`` cannot be used: Ray is not installed, or no cluster answers at the address (one line)."""
+
+
 def run_ray(specs: Iterable[RunSpec], root: Path, address: str,
             report: Callable[[dict[str, Any]], None] = print, chunk_episodes: int = RAY_CHUNK_EPISODES) -> None:
     """Run specs as Ray tasks (one CPU each) on the cluster at `address` ("auto", "HOST:PORT", "ray://HOST:PORT").
@@ -236,16 +241,16 @@ def run_ray(specs: Iterable[RunSpec], root: Path, address: str,
     try:
         import ray
     except ImportError:
-        raise SystemExit("--ray needs Ray, which is not installed: pip install 'agv-mujoco[ray]'") from None
+        raise RayUnavailable("--ray needs Ray, which is not installed: pip install 'agv-mujoco[ray]'") from None
     if chunk_episodes < 1:
         raise ValueError(f"chunk_episodes must be at least 1, got {chunk_episodes}")
     specs = sorted(specs, key=_cost, reverse=True)
     if not specs:
         return  # nothing left to run: no need to join the cluster
-    try:
-        ray.init(address=address, log_to_driver=False)
+    try:  # at WARNING: Ray's "Connecting to existing Ray cluster" line would be a second line before the error
+        ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)
     except ConnectionError as exc:  # Ray's AuthenticationError among them: a missing or wrong token
-        raise SystemExit(f"--ray {address}: {str(exc).splitlines()[0]} (see docs/how-to/sweeps.md)") from None
+        raise RayUnavailable(f"--ray {address}: {str(exc).splitlines()[0]} (see docs/how-to/sweeps.md)") from None
     try:
         remote = ray.remote(num_cpus=1, max_retries=RAY_TASK_RETRIES)(_execute_packed)
         pending: dict[Any, tuple[RunSpec, int]] = {}

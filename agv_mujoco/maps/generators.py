@@ -110,6 +110,10 @@ def warehouse_layout(
     # is centred so leftover cells become wider outer aisles on both sides.
     n_r = (bottom - top - aisle) // (block[0] + aisle)
     n_c = (cols - aisle) // (block[1] + aisle)
+    if n_r < 1 or n_c < 1:  # not one block with its aisles fits: the "warehouse" would have no shelves
+        need_rows, need_cols = 2 * dock_rows + block[0] + 2 * aisle, block[1] + 2 * aisle
+        raise LayoutError(f"a {block[0]}x{block[1]} shelf block with {aisle}-cell aisles and {dock_rows} dock rows "
+                          f"needs a map of at least {need_rows}x{need_cols}, got {rows}x{cols}")
     r0 = top + aisle + (bottom - top - aisle - n_r * (block[0] + aisle)) // 2
     c0 = aisle + (cols - aisle - n_c * (block[1] + aisle)) // 2
     for i in range(n_r):

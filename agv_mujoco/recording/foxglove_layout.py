@@ -13,7 +13,7 @@ JSON step records (a plot cannot look inside a std_msgs/String).
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from pathlib import Path
 
 import foxglove.layouts as fl
@@ -28,7 +28,8 @@ MAP_SETTINGS = fl.BaseRendererGridTopicSettings(visible=True, color_mode="rgba-f
 """The map's cells carry their own colour (`scene.MAP_RGBA`); "rgba-fields" shows it exactly."""
 
 
-def _three_d(namespaces: Sequence[topics.AgvNamespace], camera: bool) -> fl.ThreeDeePanel:
+def _three_d(namespaces: Sequence[topics.AgvNamespace], camera: bool,
+             present: Collection[str] | None) -> fl.ThreeDeePanel:
     settings: dict[str, fl.BaseRendererTopicSettings] = {
         topics.MAP: MAP_SETTINGS,
         topics.SCENE: fl.BaseRendererSceneUpdateTopicSettings(visible=True),
@@ -42,6 +43,8 @@ def _three_d(namespaces: Sequence[topics.AgvNamespace], camera: bool) -> fl.Thre
     if camera:
         settings[topics.CAMERA] = fl.BaseRendererImageTopicSettings(visible=True,
                                                                     camera_info_topic=topics.CAMERA_CALIBRATION)
+    if present is not None:
+        settings = {topic: value for topic, value in settings.items() if topic in present}
     return fl.ThreeDeePanel(title="warehouse", config=fl.ThreeDeeConfig(
         fixed_frame=topics.WORLD_FRAME, follow_tf=topics.WORLD_FRAME, follow_mode="follow-none",
         camera_state=fl.ThreeDeeCameraState(perspective=True, distance=18.0, phi=50.0, theta_offset=-90.0,
@@ -56,22 +59,24 @@ def _plot(title: str, *series: tuple[str, str]) -> fl.PlotPanel:
         paths=[fl.PlotSeries(value=value, label=label, enabled=True) for value, label in series], show_legend=True))
 
 
-def layout_for(namespaces: Sequence[topics.AgvNamespace] = (topics.ROOT,), camera: bool = True) -> fl.Layout:
-    """The layout for a log whose AGVs live under `namespaces`, with the camera panel when it has `/camera`."""
+def layout_for(namespaces: Sequence[topics.AgvNamespace] = (topics.ROOT,), camera: bool = True,
+               present: Collection[str] | None = None) -> fl.Layout:
+    """The layout for a log whose AGVs live under `namespaces`, with the camera panel when it has `/camera`;
+    given the topics `present` in the log, it names no other (a policy without LiDAR has no `/agv/lidar`, a fleet
+    log no `/rl/...` records to plot)."""
     side: list[fl.SplitItem] = []
     if camera:
         side.append(fl.SplitItem(proportion=1.2, content=fl.ImagePanel(title="camera", config=fl.ImageConfig(
             image_mode=fl.ImageModeConfig(image_topic=topics.CAMERA, calibration_topic=topics.CAMERA_CALIBRATION)))))
-    side += [
-        fl.SplitItem(content=_plot("reward", (f"{topics.STEP}.reward", "reward per step"))),
-        fl.SplitItem(content=_plot("return", (f"{topics.EPISODE}.return", "episode return"))),
-        fl.SplitItem(content=_plot("exploration", (f"{topics.STEP}.epsilon", "epsilon"),
-                                   (f"{topics.STEP}.tau", "tau"))),
-    ]
+    plots = [(topics.STEP, _plot("reward", (f"{topics.STEP}.reward", "reward per step"))),
+             (topics.EPISODE, _plot("return", (f"{topics.EPISODE}.return", "episode return"))),
+             (topics.STEP, _plot("exploration", (f"{topics.STEP}.epsilon", "epsilon"), (f"{topics.STEP}.tau", "tau")))]
+    side += [fl.SplitItem(content=plot) for topic, plot in plots if present is None or topic in present]
+    scene = fl.SplitItem(proportion=2, content=_three_d(namespaces, camera, present))
+    if not side:
+        return fl.Layout(content=scene.content)
     return fl.Layout(content=fl.SplitContainer(direction="row", items=[
-        fl.SplitItem(proportion=2, content=_three_d(namespaces, camera)),
-        fl.SplitItem(proportion=1, content=fl.SplitContainer(direction="column", items=side)),
-    ]))
+        scene, fl.SplitItem(proportion=1, content=fl.SplitContainer(direction="column", items=side))]))
 
 
 def _ros2_three_d(namespaces: Sequence[str], camera: bool) -> fl.ThreeDeePanel:
