@@ -16,7 +16,8 @@ import os
 import sys
 import threading
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
 
 from agv_mujoco.cli.common import CLIError, OneLineParser, examples, given_options
 from agv_mujoco.core import signals
@@ -92,28 +93,37 @@ def main(argv: Sequence[str] | None = None) -> int:
         except signals.Interrupted as exc:
             print(f"agv: {exc.message()}", file=sys.stderr)
             return exc.exit_code
-        return _run(args)
+        return _run(lambda: args.func(args), f"agv {args.command}")
 
 
-def _run(args: argparse.Namespace) -> int:
-    """The subcommand, with every way it can stop turned into an exit status and at most one line on stderr."""
+def run_script(main: Callable[[], int | None]) -> int:
+    """A script of scripts/ run as the `agv` commands are: ``raise SystemExit(run_script(main))``, with `main`
+    parsing its arguments with a `OneLineParser` (bad arguments: one line, exit 2) and the CLI's argument types
+    and checks (`agv_mujoco.cli.common`); its errors, a full disk and SIGINT/SIGTERM then end as they do for a
+    command: one line on stderr, exit 2, 130 or 143."""
+    with signals.interruptible():
+        return _run(main, Path(sys.argv[0]).name)
+
+
+def _run(work: Callable[[], int | None], name: str) -> int:
+    """`work` with every way it can stop turned into an exit status and at most one line on stderr."""
     try:
         with quiet_libraries(), quiet_threads():
-            return int(args.func(args) or 0)
+            return int(work() or 0)
     except (CLIError, WriteError) as exc:
         message = " ".join(str(exc).split())  # one line, whatever the library put in it
-        print(f"agv {args.command}: {message}", file=sys.stderr)
+        print(f"{name}: {message}", file=sys.stderr)
         return exc.code if isinstance(exc, CLIError) else 2
     except signals.Interrupted as exc:
-        print(f"agv {args.command}: {exc.message()}", file=sys.stderr)
+        print(f"{name}: {exc.message()}", file=sys.stderr)
         return exc.exit_code
     except RuntimeError as exc:
         if "MUJOCO_GL" not in str(exc):  # MuJoCo refuses to import with a MUJOCO_GL it does not know
             raise
-        print(f"agv {args.command}: {exc} (headless machines use MUJOCO_GL=egl)", file=sys.stderr)
+        print(f"{name}: {exc} (headless machines use MUJOCO_GL=egl)", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"agv {args.command}: interrupted", file=sys.stderr)
+        print(f"{name}: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # `agv ... | head` closed the pipe: not an error worth a traceback
         with contextlib.suppress(OSError):  # nor is the flush at exit into the same closed pipe

@@ -21,7 +21,7 @@ from agv_mujoco.cli.common import (
     user_errors,
 )
 from agv_mujoco.maps.drawing import ascii_map, save_png, top_down
-from agv_mujoco.maps.generators import maze_layout, random_layout, u_trap_layout, warehouse_layout
+from agv_mujoco.maps.generators import check_warehouse, maze_layout, random_layout, u_trap_layout, warehouse_layout
 from agv_mujoco.maps.layout import Layout, LayoutError
 from agv_mujoco.maps.planning import shortest_path
 from agv_mujoco.maps.specs import parse_size
@@ -123,6 +123,7 @@ def generate(args: argparse.Namespace) -> int:
         layout = maze_layout(rows, cols, args.loops, seed=args.seed)
     else:
         layout = warehouse_layout(rows, cols, parse_size(args.block), args.aisle, args.docks, seed=args.seed)
+        check_warehouse(rows, cols, parse_size(args.block), args.aisle, args.docks)
     if args.out is None:
         print(layout.to_text(), end="")
     else:

@@ -12,6 +12,8 @@ import os
 from collections.abc import Iterator
 from pathlib import Path
 
+from agv_mujoco.core.atomic import write_errors
+
 LOCK_NAME = ".agv.lock"
 
 
@@ -41,7 +43,8 @@ def run_lock(folder: str | Path) -> Iterator[None]:
     """Hold ``folder/.agv.lock`` for the duration; raise `RunLocked` if another live process holds it."""
     folder = Path(folder)
     lock = folder / LOCK_NAME
-    folder.mkdir(parents=True, exist_ok=True)
+    with write_errors(lock):
+        folder.mkdir(parents=True, exist_ok=True)
     if _owner(lock) == os.getpid():
         yield  # taken already by this process (the CLI, before it opened its recorder)
         return
@@ -57,8 +60,12 @@ def run_lock(folder: str | Path) -> Iterator[None]:
             lock.unlink(missing_ok=True)  # stale: its process died without cleaning up
     else:
         raise RunLocked(f"{folder}: could not take the lock {lock}")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(f"{os.getpid()}\n")
+    try:
+        with write_errors(lock), os.fdopen(fd, "w") as fh:
+            fh.write(f"{os.getpid()}\n")
+    except BaseException:
+        lock.unlink(missing_ok=True)
+        raise
     try:
         yield
     finally:

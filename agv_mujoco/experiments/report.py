@@ -19,6 +19,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from agv_mujoco.core.atomic import atomic_write, atomic_write_text  # noqa: E402
 from agv_mujoco.experiments.sweeps import GENERAL_EVAL_MAPS, GENERAL_TRAIN_MAP, MODES, RunSpec, is_done, slug  # noqa: E402
 from agv_mujoco.runs.training import read_metrics  # noqa: E402
 
@@ -164,8 +165,11 @@ def _value(result: dict[str, Any], key: str) -> float | None:
 
 def _save(fig: plt.Figure, path: Path) -> None:
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    try:
+        with atomic_write(path, "wb") as fh:
+            fig.savefig(fh, format="png", dpi=110)
+    finally:
+        plt.close(fig)
 
 
 # -- tables -------------------------------------------------------------------------------------------------------
@@ -258,5 +262,5 @@ def write_report(specs: Sequence[RunSpec], root: Path, docs: Path, command: str)
                "success = success rate; ratio = mean path length / shortest path over the successful tasks.\n",
                *table_generalisation(specs, root)]
     written.append(docs / "tables.md")
-    written[-1].write_text("\n".join(md) + "\n")
+    atomic_write_text(written[-1], "\n".join(md) + "\n")
     return written

@@ -80,6 +80,15 @@ def _monotone_corridor(start: Cell, goal: Cell, rng: np.random.Generator) -> lis
     return cells
 
 
+def check_warehouse(rows: int, cols: int, block: tuple[int, int], aisle: int, dock_rows: int) -> None:
+    """Refuse (`LayoutError`) warehouse arguments for which not one shelf block with its aisles fits the map: the
+    "warehouse" would be an empty floor."""
+    if rows - 2 * dock_rows < block[0] + 2 * aisle or cols < block[1] + 2 * aisle:
+        raise LayoutError(f"a {block[0]}x{block[1]} shelf block with {aisle}-cell aisles and {dock_rows} dock rows "
+                          f"needs a map of at least {2 * dock_rows + block[0] + 2 * aisle}x{block[1] + 2 * aisle}, got "
+                          f"{rows}x{cols}")
+
+
 def warehouse_layout(
     rows: int,
     cols: int,
@@ -95,7 +104,9 @@ def warehouse_layout(
     at the top and bottom for loading docks, the way pick-and-place warehouses are laid out.
 
     Start and goal default to random free cells in the top and bottom docks (the seed picks them); with no dock rows
-    they default to the corners.
+    they default to the corners.  On a map too small for one block with its aisles the layout has no shelves: the
+    training mix and the held-out set draw a few such layouts at their smallest sizes and keep them, so that their
+    layouts stay the published ones; a warehouse a user names is checked first (`check_warehouse`).
     """
     if block[0] < 1 or block[1] < 1:
         raise LayoutError(f"shelf blocks must be at least 1x1, got {block[0]}x{block[1]}")
@@ -110,10 +121,6 @@ def warehouse_layout(
     # is centred so leftover cells become wider outer aisles on both sides.
     n_r = (bottom - top - aisle) // (block[0] + aisle)
     n_c = (cols - aisle) // (block[1] + aisle)
-    if n_r < 1 or n_c < 1:  # not one block with its aisles fits: the "warehouse" would have no shelves
-        need_rows, need_cols = 2 * dock_rows + block[0] + 2 * aisle, block[1] + 2 * aisle
-        raise LayoutError(f"a {block[0]}x{block[1]} shelf block with {aisle}-cell aisles and {dock_rows} dock rows "
-                          f"needs a map of at least {need_rows}x{need_cols}, got {rows}x{cols}")
     r0 = top + aisle + (bottom - top - aisle - n_r * (block[0] + aisle)) // 2
     c0 = aisle + (cols - aisle - n_c * (block[1] + aisle)) // 2
     for i in range(n_r):

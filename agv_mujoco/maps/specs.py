@@ -40,6 +40,7 @@ from agv_mujoco.maps.dynamic import DynamicConfig, split_dynamic, with_dynamic
 from agv_mujoco.maps.formats import map_suffixes, read_map
 from agv_mujoco.maps.generators import (
     TRAP_SHARES,
+    check_warehouse,
     maze_layout,
     mixed_layout,
     random_layout,
@@ -136,6 +137,7 @@ def _generator_source(spec: str) -> LayoutSource:
     except ValueError:
         raise LayoutError(f"cannot read generator spec {spec!r}: see `agv map generate --help`") from None
     warehouse_layout(rows, cols, block, aisle, docks, seed=0)
+    check_warehouse(rows, cols, block, aisle, docks)
     return LayoutSource(spec, generator="warehouse", args=(rows, cols, block, aisle, docks))
 
 

@@ -171,6 +171,8 @@ class McapRecorder:
                 self.write_metadata(name, values)
         except BaseException:
             self._sink.close()
+            if self.path is not None:  # a log that could not even take its metadata holds nothing: not kept
+                self.path.unlink(missing_ok=True)
             raise
         _register(self)
 
