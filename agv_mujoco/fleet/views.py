@@ -22,6 +22,7 @@ import math
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -47,16 +48,43 @@ def agv_frame(agv: int) -> str:
     return f"agv{agv}"
 
 
-class _TickSchedule:
-    """When a fleet log samples (`MCAP_HZ`), re-sends its world (`SCENE_PERIOD_S`) and flushes (`flush_period`), on
-    the fleet's simulated time, from the log's start on the wall clock."""
+class _FleetLog:
+    """What both profiles' fleet logs share: the fleet's MJCF as an attachment, a sample from the tick hook at
+    `MCAP_HZ` of simulated time (from the log's start on the wall clock), the world re-sent every
+    `SCENE_PERIOD_S`, writes inside the file's error guard, a flush every `flush_period`.  A profile says what a
+    sample writes (`_write_sample`) through its `McapFile` (`_file`)."""
 
-    def __init__(self) -> None:
+    def __init__(self, file: Any) -> None:
+        self._file = file
         self._start_ns = time.time_ns()
         self._next_sample = 0.0
         self._next_scene = 0.0
         self._next_flush = 0.0
         self._fleet: MujocoFleet | None = None
+
+    def attach(self, fleet: MujocoFleet) -> None:
+        self._fleet = fleet
+        self._open(fleet)
+        ns = self._start_ns
+        self._file.attach(log_time=ns, create_time=ns, name="fleet.xml", media_type="application/xml",
+                          data=mjcf_text(fleet.spec).encode())
+        fleet.tick_hooks.append(self._on_tick)
+        self._on_tick()
+
+    def _open(self, fleet: MujocoFleet) -> None:
+        """Open what the profile writes to, once the fleet is known."""
+
+    def _on_tick(self) -> None:
+        due = self._due()
+        if due is None:
+            return
+        with self._file.errors():
+            self._write_sample(*due)
+        if self._flush_due():
+            self._file.flush()
+
+    def _write_sample(self, ns: int, scene: bool) -> None:
+        raise NotImplementedError
 
     def _due(self) -> tuple[int, bool] | None:
         """(log time, whether the world is due) when a sample is due at this tick, else None."""
@@ -77,7 +105,7 @@ class _TickSchedule:
         return True
 
 
-class FleetRecording(_TickSchedule):
+class FleetRecording(_FleetLog):
     """Logs a `MujocoFleet` to MCAP from its tick hook."""
 
     def __init__(self, path: Path, layout: Layout) -> None:
@@ -89,36 +117,20 @@ class FleetRecording(_TickSchedule):
 
         self.path, self.layout = path, layout
         self._context = foxglove.Context()
-        self._file = McapFile(path, self._context, MCAPWriteOptions(compression=MCAPCompression.Zstd,
-                                                                    compression_threads=0))
+        super().__init__(McapFile(path, self._context, MCAPWriteOptions(compression=MCAPCompression.Zstd,
+                                                                        compression_threads=0)))
         self._map = GridChannel("/map", context=self._context)
         self._scene = SceneUpdateChannel("/scene", context=self._context)
         self._tf = FrameTransformChannel("/tf", context=self._context)
-        super().__init__()
 
-    def attach(self, fleet: MujocoFleet) -> None:
-        self._fleet = fleet
-        ns = self._start_ns
-        self._file.attach(log_time=ns, create_time=ns, name="fleet.xml", media_type="application/xml",
-                          data=mjcf_text(fleet.spec).encode())
-        fleet.tick_hooks.append(self._on_tick)
-        self._on_tick()
-
-    def _on_tick(self) -> None:
+    def _write_sample(self, ns: int, scene: bool) -> None:
         from agv_mujoco.recording.scene import map_grid
 
-        due = self._due()
-        if due is None:
-            return
-        ns, scene = due
-        with self._file.errors():
-            if scene:
-                self._map.log(map_grid(self.layout, ns), log_time=ns)
-                self._scene.log(self._scene_update(ns), log_time=ns)
-            for transform in self._transforms(ns):
-                self._tf.log(transform, log_time=ns)
-        if self._flush_due():
-            self._file.flush()
+        if scene:
+            self._map.log(map_grid(self.layout, ns), log_time=ns)
+            self._scene.log(self._scene_update(ns), log_time=ns)
+        for transform in self._transforms(ns):
+            self._tf.log(transform, log_time=ns)
 
     def _transforms(self, ns: int) -> list:
         from foxglove.messages import FrameTransform, Quaternion, Vector3
@@ -180,7 +192,7 @@ class FleetRecording(_TickSchedule):
             self._file.close()
 
 
-class FleetRos2Recording(_TickSchedule):
+class FleetRos2Recording(_FleetLog):
     """Logs a `MujocoFleet` in the ROS 2 profile from its tick hook: per AGV ``/agv{i}/odom`` (the pose it acts on,
     in ``agv{i}/odom``), ``/agv{i}/ground_truth`` and ``/agv{i}/cmd_vel`` (its wheel commands as a body twist), the
     ``agv{i}/odom`` -> ``agv{i}/base_link`` transforms on ``/tf``, and ``/map``, ``/markers`` (shelves, every AGV's
@@ -195,13 +207,12 @@ class FleetRos2Recording(_TickSchedule):
         self.path, self.layout = path, layout
         self.log = Ros2Log(path)
         self.m = Messages()
-        super().__init__()
+        super().__init__(self.log.file)
 
-    def attach(self, fleet: MujocoFleet) -> None:
+    def _open(self, fleet: MujocoFleet) -> None:
         from agv_mujoco.recording import ros2_log as log
         from agv_mujoco.recording import ros2_messages as r2
 
-        self._fleet = fleet
         self.names = [r2.Ros2Names(agv_frame(i)) for i in range(fleet.n)]
         for name, msgtype, qos in ((r2.MAP, r2.OCCUPANCY_GRID, log.LATCHED), (r2.TF_STATIC, r2.TF_MESSAGE, log.LATCHED),
                                    (r2.TF, r2.TF_MESSAGE, log.TF), (r2.CLOCK, r2.CLOCK_MSG, log.CLOCK),
@@ -211,19 +222,6 @@ class FleetRos2Recording(_TickSchedule):
             for topic, msgtype in ((names.odom, r2.ODOMETRY), (names.ground_truth, r2.ODOMETRY),
                                    (names.cmd_vel, r2.TWIST)):
                 self.log.topic(topic, msgtype, log.RELIABLE)
-        ns = self._start_ns
-        self.log.attach(ns, "fleet.xml", "application/xml", mjcf_text(fleet.spec).encode())
-        fleet.tick_hooks.append(self._on_tick)
-        self._on_tick()
-
-    def _on_tick(self) -> None:
-        due = self._due()
-        if due is None:
-            return
-        with self.log.errors():
-            self._write_sample(*due)
-        if self._flush_due():
-            self.log.flush()
 
     def _write_sample(self, ns: int, scene: bool) -> None:
         from agv_mujoco.recording import ros2_messages as r2
