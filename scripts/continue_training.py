@@ -19,7 +19,8 @@ import shutil
 import sys
 from pathlib import Path
 
-from agv_mujoco.cli.common import CLIError, load_map
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import CLIError, OneLineParser, load_map, positive_int
 from agv_mujoco.core.atomic import atomic_write_json
 from agv_mujoco.runs.training import TrainConfig, holds_run, train
 
@@ -53,12 +54,12 @@ def problem(args: argparse.Namespace) -> str | None:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--from", dest="source", type=Path, required=True, help="the run folder to continue")
     parser.add_argument("--out", type=Path, required=True, help="the new run folder")
     parser.add_argument("--map", required=True, help="the map source of the new stage (e.g. mix:10-30:traps)")
     parser.add_argument("--task", choices=("fixed", "random"), required=True, help="task mode of the new stage")
-    parser.add_argument("--episodes", type=int, required=True, help="episodes in total, both stages together")
+    parser.add_argument("--episodes", type=positive_int, required=True, help="episodes in total, both stages together")
     args = parser.parse_args()
     if (why := problem(args)) is not None:
         print(f"continue_training: {why}", file=sys.stderr)
@@ -68,4 +69,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(run_script(main))

@@ -10,34 +10,34 @@ policies in policies/ were converted that way, their old bytes stay in git histo
 
 from __future__ import annotations
 
-import argparse
-import os
 from pathlib import Path
 
 from agv_mujoco.agents import load_policy
 from agv_mujoco.agents.policy import save_checkpoint
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import CLIError, OneLineParser, check_paths
 
 
 def convert(src: Path, out_dir: Path) -> Path:
     policy = load_policy(src)
     dst = out_dir / src.name
-    tmp = dst.with_name(f".{dst.name}.tmp")
-    save_checkpoint(tmp, policy.module.state_dict(), policy.module.spec, policy.config, policy.mdp, policy.tau,
-                    policy.meta)
-    os.replace(tmp, dst)
+    save_checkpoint(dst, policy.module.state_dict(), policy.module.spec, policy.config, policy.mdp, policy.tau,
+                    policy.meta)  # atomic: replacing the source in place is safe, it is already in memory
     return dst
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("policies", nargs="+", type=Path)
+    parser = OneLineParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("policies", nargs="+", type=Path, help="policy files to convert")
     parser.add_argument("--out", type=Path, required=True, help="folder for the converted files")
     args = parser.parse_args()
     if not args.out.is_dir():
-        parser.error(f"--out {args.out} is not a folder")
+        raise CLIError(f"--out {args.out} is not a folder")
+    for src in args.policies:
+        check_paths(inputs={"POLICY": src})
     for src in args.policies:
         print(f"{src} -> {convert(src, args.out)}")
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_script(main))

@@ -14,16 +14,15 @@ size (the first ones of the same task stream).
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
 from pathlib import Path
 
-from agv_mujoco.agents import load_policy
 from agv_mujoco.agents.presets import PRESET_MDP
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, check_paths, load_policy_file, positive_int, seed_value
 from agv_mujoco.core.atomic import atomic_write_text
-from agv_mujoco.core.typed_config import ConfigError
 from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.experiments.dynamic_set import BASELINE_ROWS, SIZES, contender, run
 from agv_mujoco.maps.dynamic import parse_dynamic
@@ -41,23 +40,20 @@ def row(report: dict) -> list[str]:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policy", type=Path, help="the planner trained with moving obstacles")
     parser.add_argument("--generalist", type=Path, default=Path("policies/agv-generalist.pt"),
                         help="the planner trained without them, evaluated untouched")
     parser.add_argument("--dynamic", default="people=4,forklifts=1", help="the moving obstacles (as agv --dynamic)")
-    parser.add_argument("--tasks", type=int, default=200, help="random tasks per size and contender")
-    parser.add_argument("--slow-tasks", type=int, default=25, help="tasks per size for random and untrained")
-    parser.add_argument("--per-size", type=int, default=5, help="layouts per size")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--tasks", type=positive_int, default=200, help="random tasks per size and contender")
+    parser.add_argument("--slow-tasks", type=positive_int, default=25, help="tasks per size for random and untrained")
+    parser.add_argument("--per-size", type=positive_int, default=5, help="layouts per size")
+    parser.add_argument("--seed", type=seed_value, default=0)
     parser.add_argument("--only", default="", help="comma-separated rows to run (default: all)")
     parser.add_argument("--json", type=Path, help="write every report's summary here")
     args = parser.parse_args()
-    try:
-        dynamic = parse_dynamic(args.dynamic)
-    except ConfigError as exc:
-        print(f"eval_dynamic: {exc}", file=sys.stderr)
-        return 2
+    check_paths(inputs={"--policy": args.policy, "--generalist": args.generalist}, outputs={"--json": args.json})
+    dynamic = parse_dynamic(args.dynamic)  # a ConfigError (a ValueError) is one line
     for flag, path in (("--policy", args.policy), ("--generalist", args.generalist)):
         if path is not None and not path.is_file():
             print(f"eval_dynamic: {flag}: no such file {path}", file=sys.stderr)
@@ -65,9 +61,9 @@ def main() -> int:
     mdp = MDPConfig(observation=PRESET_MDP["generalist"]["observation"])
     learned = {}
     if args.policy is not None:
-        learned["learned (trained with obstacles)"] = load_policy(args.policy)
+        learned["learned (trained with obstacles)"] = load_policy_file(args.policy)
     if args.generalist is not None:
-        learned["generalist (untouched)"] = load_policy(args.generalist)
+        learned["generalist (untouched)"] = load_policy_file(args.generalist, "--generalist")
     for policy in learned.values():
         policy.mdp = {**policy.mdp, "max_steps": None}  # every row runs to the same episode cap
     actions = learned.get("learned (trained with obstacles)")
@@ -98,10 +94,9 @@ def main() -> int:
           "AGV was at fault for; hit standing: share with an obstacle running into the standing AGV; time: steps "
           "(waits included) over the obstacle-free shortest path, successful episodes")
     if args.json is not None:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(args.json, json.dumps(results, indent=1) + "\n")
     return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(run_script(main))

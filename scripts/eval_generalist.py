@@ -17,7 +17,6 @@ depend on the policy: they are the same for every policy of one observation kind
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -25,17 +24,20 @@ from pathlib import Path
 
 from agv_mujoco.agents import load_policy
 from agv_mujoco.agents.presets import PRESET_MDP
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, positive_int, seed_value
 from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.experiments.heldout import FAMILIES, SPLITS, contenders, evaluate_family, table
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policy", type=Path, help="the learned policy (policies/agv-generalist.pt)")
-    parser.add_argument("--tasks", type=int, default=200, help="episodes per family and contender (default 200)")
-    parser.add_argument("--per-size", type=int, default=10, help="held-out layouts per map size (default 10)")
+    parser.add_argument("--tasks", type=positive_int, default=200,
+                        help="episodes per family and contender (default 200)")
+    parser.add_argument("--per-size", type=positive_int, default=10, help="held-out layouts per map size (default 10)")
     parser.add_argument("--families", default=",".join(FAMILIES), help="comma-separated subset of the families")
-    parser.add_argument("--seed", type=int, default=0, help="the evaluation env's seed (draws the tasks)")
+    parser.add_argument("--seed", type=seed_value, default=0, help="the evaluation env's seed (draws the tasks)")
     parser.add_argument("--split", choices=tuple(SPLITS), default="held-out", help="which layouts (default held-out)")
     parser.add_argument("--learned-only", action="store_true", help="only the learned policy's columns (with --policy)")
     parser.add_argument("--json", type=Path, help="write every family's summary here")
@@ -74,4 +76,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(run_script(main))

@@ -29,6 +29,8 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, positive_int
 from agv_mujoco.core.ray_address import ray_address_problem
 from agv_mujoco.experiments.report import write_report
 from agv_mujoco.experiments.sweeps import ALGOS, PAPER_MAPS, is_done, plan, run_local, run_ray
@@ -38,18 +40,18 @@ QUICK = {"episodes": 5, "tasks": 3, "seeds": 1}
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--algos", nargs="+", default=list(ALGOS), choices=ALGOS)
     parser.add_argument("--maps", nargs="+", default=list(PAPER_MAPS), help="fixed maps of the paper group")
-    parser.add_argument("--seeds", type=int, help="seeds per algorithm and map (default 5)")
-    parser.add_argument("--episodes", type=int, help="training episodes per run (default 500)")
-    parser.add_argument("--tasks", type=int, help="evaluation tasks per run and mode (default 500)")
+    parser.add_argument("--seeds", type=positive_int, help="seeds per algorithm and map (default 5)")
+    parser.add_argument("--episodes", type=positive_int, help="training episodes per run (default 500)")
+    parser.add_argument("--tasks", type=positive_int, help="evaluation tasks per run and mode (default 500)")
     parser.add_argument("--seeds-for", nargs="+", default=[], metavar="MAP=N",
                         help="another seed count for some training maps, e.g. paper-30=2 random:10x10=3")
     parser.add_argument("--no-general", action="store_true", help="skip the generalisation runs (random layouts)")
     parser.add_argument("--quick", action="store_true", help=f"tiny budgets {QUICK} unless given explicitly")
-    parser.add_argument("--workers", type=int, default=os.cpu_count() or 1, help="local processes")
-    parser.add_argument("--max-batch", type=int, default=20, metavar="K",
+    parser.add_argument("--workers", type=positive_int, default=os.cpu_count() or 1, help="local processes")
+    parser.add_argument("--max-batch", type=positive_int, default=20, metavar="K",
                         help="at most K runs (seeds, and algorithms sharing a network shape) train as one batched "
                              "learner in one local process (default 20: a map's four non-dueling presets x 5 seeds)")
     parser.add_argument("--ray", metavar="ADDRESS", help="run on the Ray cluster at ADDRESS instead")
@@ -102,4 +104,4 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_script(main))

@@ -14,6 +14,8 @@ import argparse
 import json
 from pathlib import Path
 
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, positive_int, seed_value
 from agv_mujoco.fleet.training import save_fleet_policy, train_fleet_policy
 from agv_mujoco.maps.specs import load_named
 
@@ -30,12 +32,12 @@ def stages(text: str) -> list[tuple[int, int]]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--map", default="warehouse-20x30")
     parser.add_argument("--stages", type=stages, default=stages("4:2000,8:12000"),
                         help="curriculum: AGVS:FLEET_STEPS,... trained in order")
-    parser.add_argument("--segment", type=int, default=100, help="fleet steps per exploration-schedule update")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--segment", type=positive_int, default=100, help="fleet steps per exploration-schedule update")
+    parser.add_argument("--seed", type=seed_value, default=0)
     parser.add_argument("--out", type=Path, default=Path("policies/fleet-heuristic-8.pt"))
     parser.add_argument("--history", type=Path, help="write the per-segment training curve here (JSON)")
     args = parser.parse_args()
@@ -52,4 +54,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_script(main))

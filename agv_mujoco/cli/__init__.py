@@ -19,7 +19,7 @@ import warnings
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
-from agv_mujoco.cli.common import CLIError, OneLineParser, examples, given_options
+from agv_mujoco.cli.common import CLIError, OneLineParser, as_user_errors, examples, given_options
 from agv_mujoco.core import signals
 from agv_mujoco.core.atomic import WriteError
 
@@ -101,8 +101,12 @@ def run_script(main: Callable[[], int | None]) -> int:
     parsing its arguments with a `OneLineParser` (bad arguments: one line, exit 2) and the CLI's argument types
     and checks (`agv_mujoco.cli.common`); its errors, a full disk and SIGINT/SIGTERM then end as they do for a
     command: one line on stderr, exit 2, 130 or 143."""
+    def work() -> int | None:
+        with as_user_errors():
+            return main()
+
     with signals.interruptible():
-        return _run(main, Path(sys.argv[0]).name)
+        return _run(work, Path(sys.argv[0]).name)
 
 
 def _run(work: Callable[[], int | None], name: str) -> int:

@@ -10,10 +10,11 @@ config dataclass's declared field types and ranges (`agv_mujoco.core.typed_confi
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import tempfile
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from functools import wraps
 from pathlib import Path
 from typing import Any, NoReturn, TypeVar
@@ -79,6 +80,26 @@ def positive_float(text: str) -> float:
     if not 0 < value < float("inf"):
         raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
     return value
+
+
+def non_negative_float(text: str) -> float:
+    """argparse type for a finite number that may be 0 (a noise level, a delay)."""
+    value = _number(text, float)
+    if not 0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"must be 0 or more, got {text}")
+    return value
+
+
+def positive_ints(text: str) -> list[int]:
+    """argparse type for a comma-separated list of counts of at least 1 ("8,16,32")."""
+    try:
+        values = [int(part) for part in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected whole numbers separated by commas, such as 8,16,32, got "
+                                         f"{text!r}") from None
+    if min(values) < 1:
+        raise argparse.ArgumentTypeError(f"each must be at least 1, got {text}")
+    return values
 
 
 def unit_float(text: str) -> float:
@@ -391,19 +412,27 @@ def user_errors(func: Callable[[argparse.Namespace], Any]) -> Callable[[argparse
 
     @wraps(func)
     def run(args: argparse.Namespace) -> Any:
-        try:
+        with as_user_errors():
             return func(args)
-        except (WriteError, BrokenPipeError):
-            raise  # already one line naming the file / a reader that left (`agv_mujoco.cli.main` handles both)
-        except (LayoutError, ValueError) as exc:
-            raise CLIError(str(exc)) from None
-        except FileNotFoundError as exc:
-            raise CLIError(f"no such file: {exc.filename}") from None
-        except IsADirectoryError as exc:
-            raise CLIError(f"{exc.filename} is a directory") from None
-        except PermissionError as exc:
-            raise CLIError(f"permission denied: {exc.filename}") from None
-        except OSError as exc:
-            raise CLIError(f"{exc.filename}: {error_text(exc)}" if exc.filename else error_text(exc)) from None
 
     return run
+
+
+@contextlib.contextmanager
+def as_user_errors() -> Iterator[None]:
+    """Inside the block, bad maps, missing files and bad values become a `CLIError` (`user_errors`, and
+    `agv_mujoco.cli.run_script` for the scripts)."""
+    try:
+        yield
+    except (WriteError, BrokenPipeError):
+        raise  # already one line naming the file / a reader that left (`agv_mujoco.cli.main` handles both)
+    except (LayoutError, ValueError) as exc:
+        raise CLIError(str(exc)) from None
+    except FileNotFoundError as exc:
+        raise CLIError(f"no such file: {exc.filename}") from None
+    except IsADirectoryError as exc:
+        raise CLIError(f"{exc.filename} is a directory") from None
+    except PermissionError as exc:
+        raise CLIError(f"permission denied: {exc.filename}") from None
+    except OSError as exc:
+        raise CLIError(f"{exc.filename}: {error_text(exc)}" if exc.filename else error_text(exc)) from None

@@ -18,12 +18,14 @@ warehouse (the target is PIBT <= 10 ms per step), prioritised planning being the
 
 from __future__ import annotations
 
-import argparse
 import json
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, load_map, non_negative_int, positive_int, positive_ints, seed_value
 
 ROOT = Path(__file__).resolve().parents[2]
 GOALS_PER_AGENT = 32
@@ -107,23 +109,23 @@ def main() -> None:
     if "--pogema-worker" in sys.argv:
         print(json.dumps(pogema_worker(json.loads(sys.stdin.read()))))
         return
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--map", default="warehouse:60x60", help="map spec, one layout drawn with the seed")
-    parser.add_argument("--agvs", default="64,256")
-    parser.add_argument("--steps", type=int, default=1000)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--agvs", type=positive_ints, default="64,256", help="fleet sizes, comma-separated")
+    parser.add_argument("--steps", type=positive_int, default=1000)
+    parser.add_argument("--seed", type=seed_value, default=0)
     parser.add_argument("--pogema-python", default=str(ROOT / ".venv-pogema" / "bin" / "python"))
-    parser.add_argument("--planner-steps", type=int, default=100, help="steps of the planner table (0: skip it)")
+    parser.add_argument("--planner-steps", type=non_negative_int, default=100,
+                        help="steps of the planner table (0: skip it)")
     args = parser.parse_args()
     import numpy as np
 
-    from agv_mujoco.maps.specs import resolve
 
-    layout = resolve(args.map).sample(np.random.default_rng(args.seed))
+    layout = load_map(args.map).sample(np.random.default_rng(args.seed))
     print(f"random moves on {args.map} ({layout.rows}x{layout.cols}), {args.steps} steps, seed {args.seed}")
     print("| AGVs | ours (steps/s) | POGEMA (steps/s) | ours / POGEMA |")
     print("| --- | --- | --- | --- |")
-    for n in (int(v) for v in args.agvs.split(",")):
+    for n in args.agvs:
         mine = ours(layout, n, args.steps, args.seed)
         theirs = pogema_rate(args.pogema_python, layout, n, args.steps, args.seed)
         print(f"| {n} | {mine:.0f} | {theirs['steps_per_s']:.0f} (pogema {theirs['version']}) | "
@@ -133,4 +135,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_script(main))

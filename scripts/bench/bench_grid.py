@@ -8,13 +8,14 @@ at episode ends; the best of `--repeats` timings is reported to damp noise from 
 
 from __future__ import annotations
 
-import argparse
 import time
 
 import gymnasium as gym
 import numpy as np
 
 import agv_mujoco  # noqa: F401  (registers the ids)
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, positive_int
 
 
 def steps_per_second(env: gym.Env, steps: int, seed: int = 0) -> float:
@@ -29,9 +30,9 @@ def steps_per_second(env: gym.Env, steps: int, seed: int = 0) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=100_000)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser = OneLineParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=positive_int, default=100_000)
+    parser.add_argument("--repeats", type=positive_int, default=3)
     args = parser.parse_args()
     contenders = {
         "AGVEnv grid paper-10": lambda: gym.make("agv_mujoco/GridAGV-v0", map="paper-10"),
@@ -49,4 +50,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_script(main))

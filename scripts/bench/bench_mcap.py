@@ -27,10 +27,8 @@ server), measured as follows:
 
 from __future__ import annotations
 
-import argparse
 import gc
 import statistics
-import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -38,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import CLIError, OneLineParser, positive_int
 from agv_mujoco.envs.agv_env import AGVEnv
 from agv_mujoco.envs.observers import EpisodeSummary, RunObserver, StepEvent
 from agv_mujoco.maps.planning import ACTION_DELTAS, shortest_path
@@ -167,22 +167,22 @@ def scene_resend_cost(train_log: Path, repeats: int = 200) -> dict[str, float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--physical-episodes", type=int, default=8)
-    parser.add_argument("--train-episodes", type=int, default=15)
-    parser.add_argument("--repeats", type=int, default=9, help="rounds of the four training variants (at least 2)")
-    parser.add_argument("--physical-repeats", type=int, default=25,
+    parser = OneLineParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--physical-episodes", type=positive_int, default=8)
+    parser.add_argument("--train-episodes", type=positive_int, default=15)
+    parser.add_argument("--repeats", type=positive_int, default=9,
+                        help="rounds of the four training variants (at least 2)")
+    parser.add_argument("--physical-repeats", type=positive_int, default=25,
                         help="rounds of the four physical variants (at least 2): a physical run is ~20x shorter than "
                              "a training run and its figure is the closest to its limit, so it gets more rounds")
-    parser.add_argument("--steps", type=int, default=20_000, help="grid steps for the write rate")
+    parser.add_argument("--steps", type=positive_int, default=20_000, help="grid steps for the write rate")
     parser.add_argument("--physical-only", action="store_true",
                         help="only the physical evaluation (the ROS 2 profile's figure), not the training rounds")
     args = parser.parse_args()
     for name in ("repeats", "physical_repeats"):
         if getattr(args, name) < 2:
-            print(f"--{name.replace('_', '-')}: at least 2 rounds give a median and quartiles, got "
-                  f"{getattr(args, name)}", file=sys.stderr)
-            raise SystemExit(2)
+            raise CLIError(f"--{name.replace('_', '-')}: at least 2 rounds give a median and quartiles, got "
+                           f"{getattr(args, name)}")
     import torch
 
     torch.set_num_threads(1)
@@ -228,4 +228,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_script(main))

@@ -26,16 +26,17 @@ shared machine do not skew one figure against another.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 from revision_peer import run_in_revision
 
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, check_paths, positive_int, seed_value
+from agv_mujoco.core.atomic import atomic_write_text
 from agv_mujoco.maps.dynamic import DynamicConfig, parse_dynamic
 from agv_mujoco.maps.layout import Layout
 from agv_mujoco.maps.specs import resolve
@@ -160,11 +161,12 @@ def bench_fleet(dynamic: DynamicConfig, agvs: int, steps: int, seed: int, config
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n")[0])
     parser.add_argument("--map", action="append", help="map spec, repeatable (default: paper-30 and warehouse:50x50)")
-    parser.add_argument("--moves", type=int, default=300, help="random actions per map (default %(default)s)")
-    parser.add_argument("--seed", type=int, default=0, help="draws the map (for a generator) and the walk")
-    parser.add_argument("--repeats", type=int, default=3, help="runs of each rate; the best counts (default 3)")
+    parser.add_argument("--moves", type=positive_int, default=300, help="random actions per map (default %(default)s)")
+    parser.add_argument("--seed", type=seed_value, default=0, help="draws the map (for a generator) and the walk")
+    parser.add_argument("--repeats", type=positive_int, default=3,
+                        help="runs of each rate; the best counts (default 3)")
     parser.add_argument("--peer-ref", default=DEFAULT_PEER,
                         help="git revision timed on the same walk as the peer (default %(default)s, main before "
                              "issue 14); 'none' skips it")
@@ -174,9 +176,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", type=Path, help="also write the rows here")
     parser.add_argument("--dynamic-fleet", metavar="KEY=VALUE,...",
                         help="also time a physical fleet among these people and forklifts (e.g. people=8,forklifts=2)")
-    parser.add_argument("--fleet-agvs", type=int, default=16, help="AGVs of the --dynamic-fleet row")
-    parser.add_argument("--fleet-steps", type=int, default=60, help="plan steps of the --dynamic-fleet row")
+    parser.add_argument("--fleet-agvs", type=positive_int, default=16, help="AGVs of the --dynamic-fleet row")
+    parser.add_argument("--fleet-steps", type=positive_int, default=60, help="plan steps of the --dynamic-fleet row")
     args = parser.parse_args(argv)
+    check_paths(outputs={"--json": args.json})
     if not args.all_cores and hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # the peer subprocess inherits the pinning
     config = PhysicsConfig(**{k: float(v) for k, v in (item.split("=", 1) for item in args.physics)})
@@ -214,9 +217,9 @@ def main(argv: list[str] | None = None) -> int:
         ok &= met
         rows.append({"fleet": fleet})
     if args.json is not None:
-        args.json.write_text(json.dumps(rows, indent=1) + "\n", encoding="utf-8")
+        atomic_write_text(args.json, json.dumps(rows, indent=1) + "\n")
     return 0 if ok else 1
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(run_script(main))

@@ -19,7 +19,6 @@ every seed).
 
 from __future__ import annotations
 
-import argparse
 import os
 import tempfile
 import time
@@ -35,6 +34,8 @@ from agv_mujoco.agents.dqn import DQNLearner
 from agv_mujoco.agents.policy import read_checkpoint
 from agv_mujoco.agents.presets import preset
 from agv_mujoco.agents.runtime import configure_cpu
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, positive_int
 from agv_mujoco.runs.training import TrainConfig, clear_run, make_env, train, train_many
 
 COMPARED = ("metrics.csv", "config.json", "policy.pt")
@@ -108,14 +109,15 @@ def same_as_alone(batch: TrainConfig, alone: TrainConfig) -> bool:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--map", default="paper-10")
     parser.add_argument("--algo", default="bper")
-    parser.add_argument("--seeds", type=int, default=16, help="K, the number of seeds batched")
-    parser.add_argument("--episodes", type=int, default=30, help="episodes per seed")
-    parser.add_argument("--sb3-steps", type=int, default=6000, help="env steps of the SB3 run")
+    parser.add_argument("--seeds", type=positive_int, default=16, help="K, the number of seeds batched")
+    parser.add_argument("--episodes", type=positive_int, default=30, help="episodes per seed")
+    parser.add_argument("--sb3-steps", type=positive_int, default=6000, help="env steps of the SB3 run")
     parser.add_argument("--determinism", action="store_true", help="repeat the batched run and compare its files")
-    parser.add_argument("--ceiling-ticks", type=int, default=2000, help="ticks timed for measurement 4, the ceiling")
+    parser.add_argument("--ceiling-ticks", type=positive_int, default=2000,
+                        help="ticks timed for measurement 4, the ceiling")
     args = parser.parse_args()
     require_sb3()
     configure_cpu()
@@ -155,4 +157,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_script(main))

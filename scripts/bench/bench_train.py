@@ -14,7 +14,6 @@ each pair and the ratio of the summed rates.
 
 from __future__ import annotations
 
-import argparse
 import importlib.util
 import os
 import sys
@@ -22,6 +21,9 @@ import tempfile
 import time
 
 import torch
+
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, positive_int, seed_value
 
 
 def bench_ours(map_spec: str, episodes: int, seed: int) -> tuple[int, float]:
@@ -54,11 +56,11 @@ def bench_sb3(map_spec: str, steps: int, seed: int) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--map", default="paper-10")
-    parser.add_argument("--episodes", type=int, default=60)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--repeats", type=int, default=1)
+    parser.add_argument("--episodes", type=positive_int, default=60)
+    parser.add_argument("--seed", type=seed_value, default=0)
+    parser.add_argument("--repeats", type=positive_int, default=1)
     args = parser.parse_args()
     require_sb3()
     torch.set_num_threads(1)
@@ -78,4 +80,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_script(main))

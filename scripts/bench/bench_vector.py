@@ -10,7 +10,6 @@ best of `--repeats` timings is reported to damp noise from other processes on th
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 
@@ -18,6 +17,8 @@ import numpy as np
 from gymnasium.vector import SyncVectorEnv, VectorEnv
 
 from agv_mujoco.agents import load_policy
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, positive_int
 from agv_mujoco.envs.agv_env import AGVEnv
 from agv_mujoco.envs.vector_env import GridVectorEnv
 from agv_mujoco.runs.evaluation import evaluate
@@ -41,11 +42,12 @@ def best_of(repeats: int, measure) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=2000, help="vector steps per timing")
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--envs", type=int, nargs="+", default=[1, 16, 64, 256])
-    parser.add_argument("--tasks", type=int, default=500, help="evaluation tasks for the batched-evaluation rows")
+    parser = OneLineParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=positive_int, default=2000, help="vector steps per timing")
+    parser.add_argument("--repeats", type=positive_int, default=3)
+    parser.add_argument("--envs", type=positive_int, nargs="+", default=[1, 16, 64, 256])
+    parser.add_argument("--tasks", type=positive_int, default=500,
+                        help="evaluation tasks for the batched-evaluation rows")
     args = parser.parse_args()
 
     print(f"{'map / tasks':28} {'N':>4} {'GridVectorEnv':>14} {'SyncVectorEnv':>14} {'ratio':>7}   (env steps/s)")
@@ -72,4 +74,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_script(main))

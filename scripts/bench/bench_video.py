@@ -14,17 +14,16 @@ Target: >= 30 frames/s at 320x240 with the overlay on.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 from revision_peer import run_in_revision
 
-from agv_mujoco.maps.specs import resolve
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, load_map, positive_int
 from agv_mujoco.runs.rendering import render_episode
 
 TARGET_FPS = 30.0
@@ -57,10 +56,10 @@ def rate(layout, camera: str, overlay: bool, width: int, height: int, repeats: i
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n")[0])
     parser.add_argument("--map", default="paper-10")
     parser.add_argument("--size", default="320x240")
-    parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--repeats", type=positive_int, default=2)
     parser.add_argument("--camera", action="append", choices=("chase", "top", "split"),
                         help="camera, repeatable (default: all three)")
     parser.add_argument("--peer-ref", default="none",
@@ -69,7 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     peer = None if args.peer_ref == "none" else args.peer_ref
     width, height = (int(v) for v in args.size.split("x"))
-    layout = resolve(args.map).sample(None)
+    layout = load_map(args.map).sample(None)
     print(f"bench_video ({args.map}, optimal planner, {args.size}, 30 fps of simulated time, frames per CPU "
           f"second (per wall second), best of {args.repeats})")
     revision_columns = f" overlay in {peer} (frames/s) | speed-up |" if peer else ""
@@ -92,4 +91,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(run_script(main))

@@ -23,6 +23,9 @@ import sys
 import tempfile
 from pathlib import Path
 
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import CLIError, OneLineParser, positive_int
+
 SCRIPTS = Path(__file__).resolve().parent
 VARIANTS = ("off", "record", "live", "record+live")
 
@@ -49,22 +52,19 @@ def instructions(dump: Path) -> int:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=8, help="physical episodes per run (the bench's default)")
+    parser = OneLineParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=positive_int, default=8,
+                        help="physical episodes per run (the bench's default)")
     parser.add_argument("--order", nargs="+", choices=VARIANTS, default=["off", "record"],
                         help="the runs to count, in this order (each variant is warmed up once first)")
     parser.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
-    if args.episodes < 1:
-        print(f"--episodes: at least 1, got {args.episodes}", file=sys.stderr)
-        raise SystemExit(2)
     if args.child:
         child(args.order, args.episodes)
         return
     valgrind = shutil.which("valgrind")
     if valgrind is None:
-        print("valgrind: not found on PATH (this script counts instructions with callgrind)", file=sys.stderr)
-        raise SystemExit(2)
+        raise CLIError("valgrind: not found on PATH (this script counts instructions with callgrind)")
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / "callgrind.out"
         subprocess.run([valgrind, "--tool=callgrind", "--dump-before=getppid", f"--callgrind-out-file={out}",
@@ -81,4 +81,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_script(main))

@@ -12,13 +12,13 @@ row runs a pure-Python CPU burn one by one and on the same pool size: the speed-
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from agv_mujoco.agents import load_policy
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, check_paths, load_policy_file, positive_int, seed_value
 from agv_mujoco.runs.transfer import make_tasks, transfer
 
 
@@ -47,15 +47,16 @@ def control_speedup(workers: int, jobs: int = 8, n: int = 2_000_000) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policy", type=Path, default=Path("policies/bper-paper10.pt"))
     parser.add_argument("--map", default="paper-10")
-    parser.add_argument("--tasks", type=int, default=200)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
-    parser.add_argument("--max-steps", type=int, help="episode cap (default: the policy's MDP cap)")
+    parser.add_argument("--tasks", type=positive_int, default=200)
+    parser.add_argument("--seed", type=seed_value, default=0)
+    parser.add_argument("--workers", type=positive_int, nargs="+", default=[1, 2])
+    parser.add_argument("--max-steps", type=positive_int, help="episode cap (default: the policy's MDP cap)")
     args = parser.parse_args()
-    policy = load_policy(args.policy)
+    check_paths(inputs={"--policy": args.policy})
+    policy = load_policy_file(args.policy)
     make_tasks(args.map, 1, args.seed)  # fail on a bad map before any timing
     print(f"{args.tasks} tasks on {args.map} with {args.policy}, greedy; {os.cpu_count()} CPUs visible")
     print("| workers | wall (s) | physical episodes/s | physical moves | speed-up | same records |")
@@ -75,4 +76,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_script(main))

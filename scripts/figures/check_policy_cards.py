@@ -9,13 +9,14 @@ library call `agv eval` makes and prints the card's success rate and mean path l
 
 from __future__ import annotations
 
-import argparse
 import re
 import shlex
 import sys
 from pathlib import Path
 
 from agv_mujoco.agents import load_policy
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, check_paths
 from agv_mujoco.runs.evaluation import evaluate
 
 
@@ -57,9 +58,10 @@ def run_row(argv: list[str]) -> tuple[float, float]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("cards", nargs="*", type=Path, default=sorted(Path("policies").glob("*.md")))
     args = parser.parse_args()
+    check_paths(inputs={f"CARD {i}": card for i, card in enumerate(args.cards)})
     mismatches = 0
     print(f"{'card':<26}{'flags':<58}{'success card/now':>18}{'mean path card/now':>22}")
     for card in args.cards:
@@ -75,4 +77,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_script(main))

@@ -15,11 +15,13 @@ exactly.  Prints one line per cell and a summary.
 
 from __future__ import annotations
 
-import argparse
 import math
 import re
 import sys
 from pathlib import Path
+
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import CLIError, OneLineParser, check_paths, positive_int
 
 CELL = re.compile(r"^(-?\d+(?:\.\d+)?) ± (\d+(?:\.\d+)?)")
 OUTSIDE = 3.0
@@ -55,18 +57,14 @@ def welch_z(old: tuple[float, float], new: tuple[float, float], n_old: int, n_ne
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("old", type=Path, help="the first sweep's tables.md")
     parser.add_argument("new", type=Path, help="the second sweep's tables.md")
-    parser.add_argument("--seeds", type=int, default=5, help="seeds per figure in both sweeps (default 5)")
+    parser.add_argument("--seeds", type=positive_int, default=5, help="seeds per figure in both sweeps (default 5)")
     args = parser.parse_args()
-    for path in (args.old, args.new):
-        if not path.is_file():
-            print(f"compare_sweep_tables: {path}: no such file", file=sys.stderr)
-            return 2
+    check_paths(inputs={"OLD": args.old, "NEW": args.new})
     if args.seeds < 2:
-        print("compare_sweep_tables: --seeds must be at least 2 (a sample std needs two seeds)", file=sys.stderr)
-        return 2
+        raise CLIError("--seeds must be at least 2 (a sample std needs two seeds)")
     old, new = cells(args.old.read_text()), cells(args.new.read_text())
     shared = [key for key in old if key in new]
     if not shared:
@@ -90,4 +88,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(run_script(main))

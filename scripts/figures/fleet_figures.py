@@ -10,13 +10,15 @@ The learned rows run shipped single-AGV policies on every AGV (decentralised, th
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
 import numpy as np
 
 from agv_mujoco.agents import load_policy
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, check_paths, positive_int, positive_ints
+from agv_mujoco.core.atomic import atomic_write_text
 from agv_mujoco.fleet import LearnedPlanner, make_planner, run_grid
 from agv_mujoco.maps.specs import load_named
 
@@ -33,20 +35,21 @@ def planners():
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--map", default="warehouse-20x30")
-    parser.add_argument("--agvs", default="8,16,32")
-    parser.add_argument("--steps", type=int, default=1000)
-    parser.add_argument("--seeds", type=int, default=5)
+    parser.add_argument("--agvs", type=positive_ints, default="8,16,32", help="fleet sizes, comma-separated")
+    parser.add_argument("--steps", type=positive_int, default=1000)
+    parser.add_argument("--seeds", type=positive_int, default=5)
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
+    check_paths(outputs={"--json": args.json})
     layout = load_named(args.map)
     rows = []
     print("| planner | AGVs | tasks / 100 steps | tasks / h | collisions | deadlocks | task time / shortest "
           "| planner ms / step |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- |")
     for label, build in planners():
-        for n in (int(v) for v in args.agvs.split(",")):
+        for n in args.agvs:
             reports = [run_grid(layout, n, build(), args.steps, seed=s).report for s in range(args.seeds)]
             rows.append({"planner": label, "agvs": n, "runs": reports})
 
@@ -61,8 +64,8 @@ def main() -> None:
                   f"{sum(r['collisions']['total'] for r in reports)} | {sum(r['deadlocks'] for r in reports)} | "
                   f"{ratio} | {stat('planner_ms_per_step')} |", flush=True)
     if args.json is not None:
-        args.json.write_text(json.dumps(rows) + "\n")
+        atomic_write_text(args.json, json.dumps(rows) + "\n")
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_script(main))

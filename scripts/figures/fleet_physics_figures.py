@@ -15,12 +15,13 @@ corrected, readings rejected) they took.
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 from pathlib import Path
 
-from agv_mujoco.cli.common import config_overrides
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, check_paths, config_overrides, positive_int
+from agv_mujoco.core.atomic import atomic_write_text
 from agv_mujoco.fleet import make_planner, run_grid
 from agv_mujoco.fleet.physical_run import execute_plan
 from agv_mujoco.maps.specs import load_named
@@ -30,10 +31,10 @@ LATE = {"pause_probability": 0.2, "max_pause": 3.0, "slow_agvs": 2, "slow_factor
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--map", default="warehouse-20x30")
-    parser.add_argument("--agvs", type=int, default=8)
-    parser.add_argument("--steps", type=int, default=200)
+    parser.add_argument("--agvs", type=positive_int, default=8)
+    parser.add_argument("--steps", type=positive_int, default=200)
     parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--planners", default="prioritised,pibt")
     parser.add_argument("--late", default="no,yes", help="which runs: no (nominal), yes (AGVs made late), or both")
@@ -42,6 +43,7 @@ def main() -> None:
                              "floor_codes=true")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
+    check_paths(outputs={"--json": args.json})
     layout = load_named(args.map)
     physics = PhysicsConfig(**config_overrides(PhysicsConfig, args.physics, "--physics"))
     print(f"physics: actuator_latency {physics.actuator_latency} s, odometry {physics.odometry}"
@@ -71,7 +73,7 @@ def main() -> None:
                       f"{report['floor_code_fixes']} | {_ranging(report)} | {wall:.0f} |",
                       flush=True)
     if args.json is not None:
-        args.json.write_text(json.dumps(rows) + "\n")
+        atomic_write_text(args.json, json.dumps(rows) + "\n")
 
 
 def _ranging(report: dict) -> str:
@@ -85,4 +87,4 @@ def _drift(report: dict) -> str:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_script(main))

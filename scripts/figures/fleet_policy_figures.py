@@ -15,13 +15,15 @@ task time column's denominator is the optimum, the single-AGV shortest path.  ``
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
 import numpy as np
 
 from agv_mujoco.agents import DQNLearner, load_policy
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, check_paths, positive_int, seed_value
+from agv_mujoco.core.atomic import atomic_write_text
 from agv_mujoco.fleet import LearnedPlanner, make_planner, run_grid
 from agv_mujoco.fleet.conflicts import N_FLEET_ACTIONS
 from agv_mujoco.fleet.observation import FLEET_OBS_DIM
@@ -40,15 +42,18 @@ def changed_by_rules(reports: list[dict]) -> str:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--map", default="warehouse-20x30")
-    parser.add_argument("--agvs", type=int, default=8)
-    parser.add_argument("--steps", type=int, default=1000)
-    parser.add_argument("--seeds", type=int, default=5)
-    parser.add_argument("--first-seed", type=int, default=0)
+    parser.add_argument("--agvs", type=positive_int, default=8)
+    parser.add_argument("--steps", type=positive_int, default=1000)
+    parser.add_argument("--seeds", type=positive_int, default=5)
+    parser.add_argument("--first-seed", type=seed_value, default=0)
     parser.add_argument("--policy", type=Path, action="append", default=[], help="a fleet policy file (repeatable)")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
+    check_paths(outputs={"--json": args.json})
+    for policy in args.policy:
+        check_paths(inputs={"--policy": policy})
     layout = load_named(args.map)
     untrained = policy_of(DQNLearner(fleet_learner_config(), FLEET_OBS_DIM, N_FLEET_ACTIONS, 0))
     rows = [("prioritised", lambda: make_planner("prioritised")), ("pibt", lambda: make_planner("pibt")),
@@ -80,8 +85,8 @@ def main() -> None:
               f"{changed_by_rules(reports)} | {', '.join(f'{t:.1f}' for t in throughput)} |", flush=True)
         out.append({"planner": label, "runs": reports})
     if args.json is not None:
-        args.json.write_text(json.dumps(out) + "\n")
+        atomic_write_text(args.json, json.dumps(out) + "\n")
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_script(main))

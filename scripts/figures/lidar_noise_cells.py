@@ -12,10 +12,10 @@ same construction on the exact ranges.
 
 from __future__ import annotations
 
-import argparse
-
 import numpy as np
 
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, non_negative_float, positive_int
 from agv_mujoco.maps.generators import random_layout
 from agv_mujoco.maps.scan import WINDOW_OBSTACLE, HitReading, beam_angles, cast_on_grid, local_window, read_hits
 
@@ -29,9 +29,10 @@ def as_measured(ranges: np.ndarray) -> HitReading:
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--noise", type=float, default=0.05, help="range noise, standard deviation in cells")
-    parser.add_argument("--maps", type=int, default=30, help="random maps to scan")
+    parser = OneLineParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--noise", type=non_negative_float, default=0.05,
+                        help="range noise, standard deviation in cells")
+    parser.add_argument("--maps", type=positive_int, default=30, help="random maps to scan")
     args = parser.parse_args()
     if args.noise < 0 or args.maps < 1:
         parser.error("--noise must be >= 0 and --maps >= 1")
@@ -69,4 +70,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(run_script(main))

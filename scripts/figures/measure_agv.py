@@ -8,11 +8,12 @@ tyre contacts and the bare step rate.
 
 from __future__ import annotations
 
-import sys
 import time
 
 import numpy as np
 
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser
 from agv_mujoco.maps.layout import Layout
 from agv_mujoco.worlds.mujoco import MujocoWorld
 from agv_mujoco.worlds.mujoco import world as world_module
@@ -86,6 +87,7 @@ def measure(options: dict) -> dict:
 
 
 def main() -> int:
+    OneLineParser(prog="measure_agv.py", description=__doc__.split("\n\n")[0]).parse_args()
     print("| AGV variant | turn in place: yaw rate / wheel-implied at 1 and 3 rad/s | weight on drive wheels | "
           "tyre contacts | mj_step, turning (steps/s) |")
     print("| --- | --- | --- | --- | --- |")
@@ -97,4 +99,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    raise SystemExit(run_script(main))

@@ -13,7 +13,6 @@ Only the window observation kinds ("local", "memory") are analysed.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections import Counter
 from dataclasses import dataclass
@@ -22,7 +21,15 @@ from typing import Any
 
 import numpy as np
 
-from agv_mujoco.agents import load_policy
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import (
+    OneLineParser,
+    check_paths,
+    load_policy_file,
+    non_negative_float,
+    positive_int,
+    seed_value,
+)
 from agv_mujoco.envs.mdp import GOAL_DIMS, OBS_DIM, MDPConfig, new_memory, scan_in_cells
 from agv_mujoco.maps.scan import AMBIGUOUS_GAP, WINDOW_FREE, WINDOW_OBSTACLE, HitReading, Scan, local_window, read_hits
 from agv_mujoco.runs.transfer import make_tasks, run_episode
@@ -164,19 +171,20 @@ def explain(
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policy", type=Path, default=Path("policies/agv-generalist.pt"))
     parser.add_argument("--map", default="mix:10-20")
-    parser.add_argument("--tasks", type=int, default=100)
-    parser.add_argument("--seed", type=int, default=11)
-    parser.add_argument("--noise", type=float, default=0.05, help="rangefinder_noise, metres")
+    parser.add_argument("--tasks", type=positive_int, default=100)
+    parser.add_argument("--seed", type=seed_value, default=11)
+    parser.add_argument("--noise", type=non_negative_float, default=0.05, help="rangefinder_noise, metres")
     args = parser.parse_args()
     if args.tasks < 1 or args.noise < 0:
         parser.error("--tasks must be >= 1 and --noise >= 0")
     if not args.policy.is_file():
         print(f"noise_divergence.py: --policy {args.policy}: no such file", file=sys.stderr)
         return 2
-    policy = load_policy(args.policy)
+    check_paths(inputs={"--policy": args.policy})
+    policy = load_policy_file(args.policy)
     config = MDPConfig(**policy.mdp)
     if config.observation not in ("local", "memory"):
         print(f"noise_divergence.py: --policy observes {config.observation!r}, not a window kind", file=sys.stderr)
@@ -210,4 +218,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(run_script(main))

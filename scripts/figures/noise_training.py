@@ -16,14 +16,14 @@ memory use the true cell, A* the whole map: information the observation lacks.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 from typing import Any
 
 from agv_mujoco.agents import load_policy
 from agv_mujoco.agents.baselines import make_baseline, untrained_policy
-from agv_mujoco.cli.common import config_overrides
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, check_paths, config_overrides, positive_int, seed_value
 from agv_mujoco.core.atomic import atomic_write_text
 from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.runs.transfer import Acting, make_tasks, run_episode, transfer
@@ -46,17 +46,18 @@ def baseline_success(name: str, tasks, physics: dict[str, Any], max_steps: int) 
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policy", action="append", required=True, metavar="NAME=FILE",
                         help="a trained policy to compare (repeatable)")
     parser.add_argument("--physics", action="append", default=[], metavar="KEY=VALUE",
                         help="the disturbance of the physical world the policies are run in")
     parser.add_argument("--map", default="paper-10")
-    parser.add_argument("--tasks", type=int, default=100)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--max-steps", type=int, default=100)
+    parser.add_argument("--tasks", type=positive_int, default=100)
+    parser.add_argument("--seed", type=seed_value, default=0)
+    parser.add_argument("--max-steps", type=positive_int, default=100)
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
+    check_paths(outputs={"--json": args.json})
     physics = config_overrides(PhysicsConfig, args.physics, "--physics")
     tasks = make_tasks(args.map, args.tasks, args.seed)
     rows = []
@@ -81,4 +82,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_script(main))

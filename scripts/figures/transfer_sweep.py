@@ -15,7 +15,6 @@ The cell size is a map setting (``MAP@METRES``, agv_mujoco.maps.specs), the othe
 
 from __future__ import annotations
 
-import argparse
 import json
 from dataclasses import dataclass
 from dataclasses import field as dataclass_field
@@ -23,6 +22,8 @@ from pathlib import Path
 from typing import Any
 
 from agv_mujoco.agents import load_policy
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, check_paths, positive_int, seed_value
 from agv_mujoco.core.atomic import atomic_write_text
 from agv_mujoco.maps.specs import with_cell_size
 from agv_mujoco.runs.transfer import transfer
@@ -129,19 +130,20 @@ def draw(rows: list[dict[str, Any]], out: Path, title: str) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policy", type=Path, default=Path("policies/bper-paper10.pt"))
     parser.add_argument("--map", default="paper-10")
-    parser.add_argument("--tasks", type=int, default=40)
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--max-steps", type=int, default=100,
+    parser.add_argument("--tasks", type=positive_int, default=40)
+    parser.add_argument("--seed", type=seed_value, default=0)
+    parser.add_argument("--workers", type=positive_int, default=2)
+    parser.add_argument("--max-steps", type=positive_int, default=100,
                         help="episode cap: a disturbed AGV that loops would otherwise drive the MDP's full cap")
     parser.add_argument("--out", type=Path, default=Path("docs/img/transfer_sweep.png"))
     parser.add_argument("--json", type=Path, help="also write the rows here")
     parser.add_argument("--only", action="append", default=[], choices=sorted(SWEEPS),
                         help="sweep only this setting (repeatable; default: all)")
     args = parser.parse_args()
+    check_paths(inputs={"--policy": args.policy}, outputs={"--out": args.out, "--json": args.json})
     print("| disturbance | level | success grid | success MuJoCo | identical paths | contacts | timeouts "
           "| pose error mean (m) | divergence causes | wall (s) |")
     print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
@@ -158,4 +160,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_script(main))
