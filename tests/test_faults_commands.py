@@ -9,7 +9,7 @@ every command keeps (docs/reference/errors.md):
 - a log cut by SIGKILL salvages to within one episode (the fleet: within a few simulated seconds);
 - a training run stopped by a signal has checkpointed its episodes, and ``--resume`` continues it exactly.
 
-The longer version, with many trials and a full disk, is ``python scripts/faults.py``.
+The longer version, with many trials and a full disk, is ``python scripts/bench/faults.py``.
 """
 
 from __future__ import annotations
