@@ -374,9 +374,9 @@ def render_episode(
             elif filming.renderer_model is not world.model:
                 raise ValueError("a video of several episodes needs one map: use a fixed map with --task random")
             filming.new_episode()
-            filming()  # the first frame, at rest on the start cell
-            for observer in observers:
+            for observer in observers:  # before the first frame: a recorder places it in this episode, with its pose
                 observer.on_episode_start(episode, env)
+            filming()  # the first frame, at rest on the start cell
             actor = make_actor(policy, env.layout, mode, rng, loop_memory)
             tally, info = _drive(env, actor, obs, info, observers, progress, filming.overlay)
             successes += bool(info["success"])
