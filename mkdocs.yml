@@ -2,11 +2,11 @@ site_name: agv-mujoco
 site_description: Warehouse grid maps as MuJoCo worlds with a differential-drive AGV; path planning with B-PER DQN
 repo_name: agv-mujoco
 docs_dir: docs
-# The hook that writes `agv --help` into the CLI reference is build code, not a page.
+# The hook that generates the CLI and config reference from the code is build code, not a page.
 exclude_docs: |
   hooks/
 hooks:
-  - docs/hooks/cli_help.py
+  - docs/hooks/generated_reference.py
 
 theme:
   name: material
@@ -54,6 +54,11 @@ nav:
   - Home: index.md
   - Tutorials:
       - tutorials/index.md
+      - Your first planner: tutorials/first-planner.md
+      - Your own warehouse: tutorials/own-warehouse.md
+      - A fleet: tutorials/fleet.md
+      - Reading a run in Foxglove: tutorials/foxglove.md
+      - Sim-to-grid transfer: tutorials/sim-to-grid.md
   - How-to guides:
       - how-to/index.md
       - Run a sweep locally or on Ray: how-to/sweeps.md
@@ -62,6 +67,8 @@ nav:
   - Reference:
       - reference/index.md
       - Command line: reference/cli.md
+      - Maps and formats: reference/maps.md
+      - Config fields: reference/config.md
       - Recording topics: reference/recording.md
       - Errors and what is never lost: reference/errors.md
       - Map formats: reference/map-formats.md
@@ -79,6 +86,7 @@ nav:
       - explanation/index.md
       - Architecture: explanation/architecture.md
       - The MDP: explanation/mdp.md
+      - The paper's ambiguities: explanation/paper-ambiguities.md
       - The learner: explanation/learner.md
       - The physics: explanation/physics.md
       - The generalist: explanation/generalist.md
@@ -89,5 +97,8 @@ nav:
       - The paper's maps: results/paper-maps.md
       - The paper's sweep: results/paper-sweep.md
       - Sweep tables: results/tables.md
+      - The generalist: results/generalist.md
+      - Sim-to-grid transfer: results/transfer.md
+      - A fleet: results/fleet.md
       - Speed: results/speed.md
       - The fleet on public benchmarks: results/fleet-benchmarks.md
