@@ -43,6 +43,16 @@ def history_findings(text: str) -> list[tuple[int, str, str]]:
     return found
 
 
+def user_doc_files() -> list[Path]:
+    return [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+
+
+def test_readme_and_docs_hold_no_history_or_outside_references() -> None:
+    problems = [f"{path.relative_to(ROOT)}:{line}: {reason}: {text!r}"
+                for path in user_doc_files() for line, reason, text in history_findings(path.read_text())]
+    assert not problems, "\n".join(problems)
+
+
 @pytest.mark.parametrize("planted", [
     "A fresh clone on 2026-12-23 printed 0.967.",
     "Measured at 08:33 UTC on a quiet machine.",
