@@ -61,17 +61,19 @@ nav:
       - Sim-to-grid transfer: tutorials/sim-to-grid.md
   - How-to guides:
       - how-to/index.md
+      - Train many seeds or many envs: how-to/seeds.md
       - Run a sweep locally or on Ray: how-to/sweeps.md
+      - Export a policy to ONNX: how-to/onnx.md
       - Run the fleet on the field's benchmarks: how-to/benchmarks.md
       - Use the project with ROS 2 and Nav2: how-to/ros2.md
   - Reference:
       - reference/index.md
       - Command line: reference/cli.md
-      - Maps and formats: reference/maps.md
+      - Maps and specs: reference/maps.md
+      - Map formats: reference/map-formats.md
       - Config fields: reference/config.md
       - Recording topics: reference/recording.md
       - Errors and what is never lost: reference/errors.md
-      - Map formats: reference/map-formats.md
       - API:
           - agv_mujoco.core: reference/api/core.md
           - agv_mujoco.maps: reference/api/maps.md
@@ -100,5 +102,5 @@ nav:
       - The generalist: results/generalist.md
       - Sim-to-grid transfer: results/transfer.md
       - A fleet: results/fleet.md
-      - Speed: results/speed.md
       - The fleet on public benchmarks: results/fleet-benchmarks.md
+      - Speed: results/speed.md

@@ -32,14 +32,19 @@ FORBIDDEN = {
     "a file outside the repository": re.compile(
         r"DESIGN\.md|\.\./shared\b|(?<![\w.~])/(?:work|home|root|opt|mnt|srv|Users|shared)/"),
 }
+PROSE_ONLY = {"a work session", "an issue number of the tracker"}
+"""Words that code may use for other things (an onnxruntime session): checked outside code blocks and spans."""
+CODE = re.compile(r"```.*?```|`[^`\n]*`", re.DOTALL)
 
 
 def history_findings(text: str) -> list[tuple[int, str, str]]:
     """(line number, what was found, the matched text) for every forbidden thing in `text`."""
+    prose = CODE.sub(lambda code: re.sub(r"[^\n]", " ", code.group(0)), text)  # same lines, code blanked
     found = []
-    for number, line in enumerate(text.splitlines(), 1):
+    for number, (line, prose_line) in enumerate(zip(text.splitlines(), prose.splitlines(), strict=True), 1):
         for reason, pattern in FORBIDDEN.items():
-            found.extend((number, reason, match.group(0)) for match in pattern.finditer(line))
+            where = prose_line if reason in PROSE_ONLY else line
+            found.extend((number, reason, match.group(0)) for match in pattern.finditer(where))
     return found
 
 
@@ -69,6 +74,7 @@ def test_the_check_finds_a_planted_line(planted: str) -> None:
 
 
 @pytest.mark.parametrize("clean", [
+    "```python\nsession = ort.InferenceSession(path)\n```",
     "agv train --algo bper --map paper-10 --episodes 500 --seed 0 --out runs/p10",
     "protobuf descriptors, foxglove.sdk.v1, ~/.ray/auth_token, Eq. 13, 0.995 ± 0.008, 1.5× the optimum",
     "layouts drawn from numpy.random.default_rng([20261115, family, size, i])",
