@@ -64,6 +64,8 @@ nav:
       - Train many seeds or many envs: how-to/seeds.md
       - Run a sweep locally or on Ray: how-to/sweeps.md
       - Export a policy to ONNX: how-to/onnx.md
+      - Film the physical AGV: how-to/video.md
+      - Train on the physical AGV: how-to/physical-training.md
       - Run the fleet on the field's benchmarks: how-to/benchmarks.md
       - Use the project with ROS 2 and Nav2: how-to/ros2.md
   - Reference:
