@@ -10,12 +10,14 @@ from agv_mujoco.agents import PRESETS, DQNLearner, preset
 S1, S2 = [1, 0, 0, 0, 0, 0], [0, 2, 0, 0, 0, 0]
 
 
-def tiny_batch(k: int = 1, next_obs=None) -> dict[str, torch.Tensor]:
+def tiny_batch(k: int = 1, next_obs=None, next_masks=None) -> dict[str, torch.Tensor]:
     """Two transitions: (s1, a=0, r=1, not done) with weight 1 and (s2, a=2, r=-1, done) with weight 0.5."""
     one = {"obs": torch.tensor([S1, S2], dtype=torch.float32), "actions": torch.tensor([0, 2]),
            "rewards": torch.tensor([1.0, -1.0]), "dones": torch.tensor([0.0, 1.0]),
            "weights": torch.tensor([1.0, 0.5]),
            "next_obs": torch.zeros(2, 6) if next_obs is None else torch.tensor(next_obs, dtype=torch.float32)}
+    if next_masks is not None:
+        one["next_masks"] = torch.tensor(next_masks)
     return {key: value.expand(k, *value.shape).clone() for key, value in one.items()}
 
 
@@ -68,10 +70,30 @@ def test_gradient_clipping_is_per_member():
 
 
 def test_masking_removes_blocked_actions_from_the_bootstrap():
+    """The next state's mask comes from the env (stored with the transition), not from the observation: here the
+    observation shows nothing blocked and the mask blocks action 1 (down, Q_target 5)."""
     learner = linear_learner(mask_blocked=True)
-    blocked_down = [[0, 0, 0, -1, 0, 0]] * 2  # action 1 (down, Q_target 5) is blocked in s'
-    torch.testing.assert_close(learner.targets(tiny_batch(next_obs=blocked_down))[0], torch.tensor([1 + 0.99 * 2.0,
-                                                                                                   -1.0]))
+    down_blocked = [[True, False, True, True]] * 2
+    torch.testing.assert_close(learner.targets(tiny_batch(next_masks=down_blocked))[0],
+                               torch.tensor([1 + 0.99 * 2.0, -1.0]))
+    unmasked = linear_learner()
+    torch.testing.assert_close(unmasked.targets(tiny_batch(next_masks=down_blocked))[0],
+                               torch.tensor([1 + 0.99 * 5.0, -1.0]))
+
+
+def test_masked_members_act_and_store_by_the_envs_masks():
+    learner = DQNLearner([preset("dqn", mask_blocked=True, eps_start=1.0), preset("dqn")], 6, 4, seeds=[0, 1])
+    obs = np.zeros((2, 1, 6), np.float32)  # an observation that shows no blocked move
+    only_right = np.array([[[False, False, False, True]]] * 2)
+    taken = {tuple(learner.act(obs, only_right)[0][:, 0]) for _ in range(50)}  # epsilon 1: uniform over allowed
+    assert {a for a, _ in taken} == {3} and len({b for _, b in taken}) > 1  # member 1 does not mask
+    with pytest.raises(ValueError, match="info\\['action_mask'\\]"):
+        learner.act(obs)
+    with pytest.raises(ValueError, match="info\\['action_mask'\\]"):
+        learner.observe(obs, np.zeros((2, 1), np.int64), np.ones((2, 1)), obs, np.zeros((2, 1), bool))
+    learner.observe(obs, np.zeros((2, 1), np.int64), np.ones((2, 1)), obs, np.zeros((2, 1), bool), only_right)
+    assert learner.replay.next_masks[0, 0].tolist() == [False, False, False, True]
+    assert "next_masks" in learner.member_state(0)["buffer"] and "next_masks" not in learner.member_state(1)["buffer"]
 
 
 def test_updates_move_q_towards_the_target():
@@ -132,20 +154,24 @@ def test_target_network_syncs_every_100_updates():
 
 
 def test_batched_members_learn_exactly_as_alone():
-    """Three seeds of two algorithms in one batch against each seed alone, on the same transitions."""
-    configs = [preset("per"), preset("bper"), preset("ddqn", replay="prioritized")]
-    batch = DQNLearner(configs, 6, 4, seeds=[3, 4, 5])
-    alone = [DQNLearner(c, 6, 4, seeds=s) for c, s in zip(configs, [3, 4, 5], strict=True)]
+    """Four seeds of three algorithms, one masking blocked moves, in one batch against each seed alone, on the same
+    transitions."""
+    configs = [preset("per"), preset("bper"), preset("ddqn", replay="prioritized"), preset("bper", mask_blocked=True)]
+    batch = DQNLearner(configs, 6, 4, seeds=[3, 4, 5, 6])
+    alone = [DQNLearner(c, 6, 4, seeds=s) for c, s in zip(configs, [3, 4, 5, 6], strict=True)]
     rng = np.random.default_rng(1)
     for _ in range(300):
-        obs, nxt = rng.uniform(-1, 1, (2, 3, 1, 6)).astype(np.float32)
-        actions, _ = batch.act(obs)
-        rewards, terminated = rng.standard_normal((3, 1)), rng.random((3, 1)) < 0.1
-        batch.observe(obs, actions, rewards, nxt, terminated)
+        obs, nxt = rng.uniform(-1, 1, (2, 4, 1, 6)).astype(np.float32)
+        masks, next_masks = rng.random((2, 4, 1, 4)) < 0.7
+        masks[..., 0] = next_masks[..., 0] = True  # at least one move open
+        actions, _ = batch.act(obs, masks)
+        rewards, terminated = rng.standard_normal((4, 1)), rng.random((4, 1)) < 0.1
+        batch.observe(obs, actions, rewards, nxt, terminated, next_masks)
         for k, learner in enumerate(alone):
-            a, _ = learner.act(obs[k:k + 1])
+            own = (masks[k:k + 1], next_masks[k:k + 1]) if learner.needs_masks else (None, None)
+            a, _ = learner.act(obs[k:k + 1], own[0])
             assert a[0, 0] == actions[k, 0]
-            learner.observe(obs[k:k + 1], a, rewards[k:k + 1], nxt[k:k + 1], terminated[k:k + 1])
+            learner.observe(obs[k:k + 1], a, rewards[k:k + 1], nxt[k:k + 1], terminated[k:k + 1], own[1])
     for k, learner in enumerate(alone):
         assert learner.members[0].updates == batch.members[k].updates > 0
         for name, tensor in learner.online.state_dict().items():

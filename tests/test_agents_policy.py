@@ -94,12 +94,17 @@ def test_policy_acts_greedy_and_softmax_and_respects_masking(tmp_path):
     config = preset("dqn", mask_blocked=True)
     _, path = saved_learner(tmp_path, config)
     policy = load_policy(path)
-    obs = np.array([1, -1, -1, 0, -1, 0], np.float32)  # only down and right are free
+    obs = np.array([1, -1, 0, 0, 0, 0], np.float32)
+    mask = np.array([False, True, False, True])  # the env senses only down and right free
     rng = np.random.default_rng(0)
-    assert policy.act(obs, "greedy", rng) in (1, 3)
-    assert {policy.act(obs, "softmax", rng, tau=100.0) for _ in range(200)} == {1, 3}
+    assert policy.act(obs, "greedy", rng, action_mask=mask) in (1, 3)
+    assert {policy.act(obs, "softmax", rng, tau=100.0, action_mask=mask) for _ in range(200)} == {1, 3}
     with pytest.raises(ValueError, match="6-D observations"):
-        policy.act(np.zeros(10, np.float32), "greedy", rng)
+        policy.act(np.zeros(10, np.float32), "greedy", rng, action_mask=mask)
+    with pytest.raises(ValueError, match="trained with mask_blocked: pass the env's action mask"):
+        policy.act(obs, "greedy", rng)
+    unmasked = load_policy(saved_learner(tmp_path, preset("dqn"))[1])
+    assert {unmasked.act(obs, "softmax", rng, tau=100.0, action_mask=mask) for _ in range(200)} == {0, 1, 2, 3}
 
 
 def test_not_a_policy_is_one_clear_error(tmp_path):

@@ -114,6 +114,9 @@ def test_grid_senses_a_standing_person_through_neighbours_and_lidar():
     action = [(-1, 0), (1, 0), (0, -1), (0, 1)].index((person[0] - free[0], person[1] - free[1]))
     world._cell = free
     assert world.sense()[action] == -1
+    env._observe()
+    mask = env.action_masks()  # the person blocks that move; WAIT, the fifth action, is always allowed
+    assert mask.shape == (env.action_space.n,) == (5,) and mask[action] == 0 and mask[WAIT] == 1
     clear = GridWorld()
     clear.reset(env.layout, free, np.random.default_rng(0))
     assert clear.sense()[action] == 0
@@ -197,9 +200,9 @@ def test_stop_and_wait_halts_beside_a_moving_person():
     world._cell = next((person[0] + dr, person[1] + dc) for dr, dc in ((0, -1), (0, 1), (1, 0), (-1, 0))
                        if env.layout.is_free((person[0] + dr, person[1] + dc)))
     obs = env._observe()
-    assert baseline.act(obs) == WAIT and baseline.floor.moving.sum() >= 1
+    assert baseline.act(obs, action_mask=env.action_masks()) == WAIT and baseline.floor.moving.sum() >= 1
     baseline.floor.seen_free[person] = False  # never seen free: a shelf to it, so it plans a move
-    assert baseline.act(obs) != WAIT
+    assert baseline.act(obs, action_mask=env.action_masks()) != WAIT
 
 
 @pytest.mark.slow

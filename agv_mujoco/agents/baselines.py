@@ -5,7 +5,8 @@
   is a `Policy` with fresh weights, evaluated with ``loop_memory=True`` (`untrained_policy`).
 - ``bug2``: Bug2 (Lumelsky and Stepanov 1987) on the grid: follow the start-goal line (the m-line); on a blocked
   move follow the obstacle with the left hand on it until the m-line is met again closer to the goal.  Memoryless
-  apart from the hit point; uses the observation's four neighbour values and the TRUE CELL (localisation).
+  apart from the hit point; uses the blocked moves the AGV senses (the env's action mask, what the observation's
+  four neighbour values show) and the TRUE CELL (localisation).
 - ``mapping``: A* on the cells the LiDAR has shown so far, unknown cells taken as free, replanned every step (what
   D* Lite computes incrementally); uses the observation's local window, the TRUE CELL and the map's bounds.
 - ``astar``: the shortest path on the FULL MAP: the optimum, which no sensor gives.
@@ -54,9 +55,11 @@ LEFT_OF = {0: 2, 2: 1, 1: 3, 3: 0}
 RIGHT_OF = {v: k for k, v in LEFT_OF.items()}
 
 
-def _blocked(obs: np.ndarray) -> np.ndarray:
-    """The four neighbour values of Eq. 2 (every observation kind starts with them): True where a move is refused."""
-    return obs[2:6] == -1
+def _blocked(action_mask: np.ndarray | None) -> np.ndarray:
+    """True where a move is refused: the complement of the env's action mask (``info["action_mask"]``)."""
+    if action_mask is None:
+        raise ValueError("this baseline steers round what the AGV senses: pass the env's info['action_mask']")
+    return ~np.asarray(action_mask, dtype=bool)
 
 
 def _step(cell: Cell, action: int) -> Cell:
@@ -69,8 +72,8 @@ def _action_to(cell: Cell, nxt: Cell) -> int:
 
 
 class Baseline(ABC):
-    """A planner that acts like a `Policy`: `act(obs, mode, rng, tau)`; `mode` and `tau` are ignored (every
-    baseline here is deterministic except `random`)."""
+    """A planner that acts like a `Policy`: `act(obs, mode, rng, tau, action_mask)`; `mode` and `tau` are ignored
+    (every baseline here is deterministic except `random`), `action_mask` is the env's ``info["action_mask"]``."""
 
     name = "baseline"
     tau: float | None = None
@@ -92,16 +95,15 @@ class Baseline(ABC):
         return self.env.world.cell
 
     @abstractmethod
-    def act(
-        self, obs: np.ndarray, mode: str = "greedy", rng: np.random.Generator | None = None, tau: float | None = None
-    ) -> int:
-        """The next action for `obs`."""
+    def act(self, obs: np.ndarray, mode: str = "greedy", rng: np.random.Generator | None = None,
+            tau: float | None = None, action_mask: np.ndarray | None = None) -> int:
+        """The next action for `obs` (and the moves `action_mask` allows)."""
 
 
 class RandomBaseline(Baseline):
     name = "random"
 
-    def act(self, obs, mode="greedy", rng=None, tau=None) -> int:
+    def act(self, obs, mode="greedy", rng=None, tau=None, action_mask=None) -> int:
         return int(rng.integers(4))
 
 
@@ -114,8 +116,8 @@ class AStarBaseline(Baseline):
         super().start_episode(env)
         self._dist = distance_field(env.layout.obstacles, env.layout.goal)
 
-    def act(self, obs, mode="greedy", rng=None, tau=None) -> int:
-        return _downhill(self._dist, self.cell, _blocked(obs))
+    def act(self, obs, mode="greedy", rng=None, tau=None, action_mask=None) -> int:
+        return _downhill(self._dist, self.cell, _blocked(action_mask))
 
 
 def _downhill(dist: np.ndarray, cell: Cell, blocked: np.ndarray) -> int:
@@ -149,14 +151,14 @@ class MappingBaseline(Baseline):
         super().start_episode(env)
         self.known = np.zeros(env.layout.shape, dtype=bool)
 
-    def act(self, obs, mode="greedy", rng=None, tau=None) -> int:
+    def act(self, obs, mode="greedy", rng=None, tau=None, action_mask=None) -> int:
         cell, k = self.cell, self._size
         window = obs[OBS_DIM + GOAL_DIMS : OBS_DIM + GOAL_DIMS + k * k].reshape(k, k)
         rows, cols = np.nonzero(window == WINDOW_OBSTACLE)
         rows, cols = rows + cell[0] - k // 2, cols + cell[1] - k // 2
         inside = (rows >= 0) & (rows < self.known.shape[0]) & (cols >= 0) & (cols < self.known.shape[1])
         self.known[rows[inside], cols[inside]] = True
-        return _downhill(distance_field(self.known, self.env.layout.goal), cell, _blocked(obs))
+        return _downhill(distance_field(self.known, self.env.layout.goal), cell, _blocked(action_mask))
 
 
 class Bug2Baseline(Baseline):
@@ -174,8 +176,8 @@ class Bug2Baseline(Baseline):
         self.heading = 0
         self.hit_index = -1
 
-    def act(self, obs, mode="greedy", rng=None, tau=None) -> int:
-        blocked, cell = _blocked(obs), self.cell
+    def act(self, obs, mode="greedy", rng=None, tau=None, action_mask=None) -> int:
+        blocked, cell = _blocked(action_mask), self.cell
         i = self.index.get(cell)
         if i is not None and i + 1 < len(self.line) and (not self.following or i > self.hit_index):
             along = _action_to(cell, self.line[i + 1])

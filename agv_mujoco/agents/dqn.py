@@ -88,8 +88,9 @@ class DQNConfig:
     tau_min: PositiveFloat = 0.1
     tau_max: PositiveFloat = 1.0
     mask_blocked: bool = False
-    """Beyond the paper: never choose a move the state shows as blocked (E_i = -1), when acting and in the
-    bootstrap max (an untrained masked action's Q would otherwise poison the target, measured)."""
+    """Beyond the paper: never choose a move the env's action mask shows as blocked (``info["action_mask"]``, what
+    the paper's state shows as E_i = -1), when acting and in the bootstrap max, for which the replay keeps each
+    next state's mask (an untrained masked action's Q would otherwise poison the target, measured)."""
 
     def __post_init__(self) -> None:
         """Rules across fields (each field's own range is in its annotation, `agv_mujoco.core.typed_config`)."""
@@ -123,16 +124,6 @@ BATCH_FIELDS = ("hidden", "encoder", "dueling", "lr", "batch_size", "target_sync
                 "gradient_steps", "loss", "huber_delta", "max_grad_norm")
 """Settings every member of one batched learner shares (network shape, optimizer, update schedule); all other
 fields may differ per member, so runs of several algorithms can share a batch."""
-
-
-def allowed_actions(obs: np.ndarray, n_actions: int = 4) -> np.ndarray:
-    """Actions whose neighbour (E_0..E_3 = obs[2:6], action order) is not an obstacle; works for batches too.
-    Actions past the four moves (a fleet's wait, `agv_mujoco.fleet`) have no neighbour and are always allowed."""
-    moves = obs[..., 2:6] != -1
-    if n_actions == 4:
-        return moves
-    extra = np.ones((*moves.shape[:-1], n_actions - 4), dtype=bool)
-    return np.concatenate([moves, extra], axis=-1)
 
 
 class Member:
@@ -194,7 +185,7 @@ class DQNLearner:
                 raise ValueError(f"members of one batch must share {name!r}, got {', '.join(sorted(values))}")
         self.config = shared = configs[0]
         self.spec = shared.net_spec(obs_dim, n_actions)
-        self.replay = MemberReplay([replay_spec(c) for c in configs], obs_dim)
+        self.replay = MemberReplay([replay_spec(c) for c in configs], obs_dim, n_actions)
         self.members = [Member(c, s, MemberBuffer(self.replay, k))
                         for k, (c, s) in enumerate(zip(configs, seeds, strict=True))]
         self.online = QNetwork(self.spec, len(seeds), seeds)
@@ -215,14 +206,21 @@ class DQNLearner:
     def k(self) -> int:
         return len(self.members)
 
+    @property
+    def needs_masks(self) -> bool:
+        """Whether a member masks blocked moves, so `act` and `observe` need the envs' action masks."""
+        return self._any_mask
+
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """Q of every member for its own observations ``[K, N, obs_dim] -> [K, N, n_actions]``."""
         with torch.no_grad(), flush_denormals():
             return self.online(torch.from_numpy(np.ascontiguousarray(obs, dtype=np.float32))).numpy()
 
-    def act(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def act(self, obs: np.ndarray, masks: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The behaviour policy's actions ``[K, N]`` and the Q-values ``[K, N, A]`` they were chosen from, in one
-        forward pass for all members; an inactive member's actions are 0 and draw nothing from its RNG."""
+        forward pass for all members; an inactive member's actions are 0 and draw nothing from its RNG.  `masks`
+        ``[K, N, A]`` bool are the envs' action masks (``info["action_mask"]``), needed when a member masks
+        blocked moves (`DQNConfig.mask_blocked`)."""
         q = self.q_values(obs)
         n = obs.shape[1]
         rows = [(k, i) for k, m in enumerate(self.members) if m.active for i in range(n)]
@@ -239,17 +237,22 @@ class DQNLearner:
             members, slots = np.array(rows).T
             allowed = None
             if self._any_mask:  # a member that does not mask allows every action
-                allowed = allowed_actions(obs[members, slots], self.spec.n_actions) | ~self._mask.numpy()[members, 0]
+                allowed = self._need_masks(masks)[members, slots] | ~self._mask.numpy()[members, 0]
             actions[members, slots] = select_actions(q[members, slots], rngs, epsilons, taus, allowed)
         return actions, q
 
     def observe(self, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, next_obs: np.ndarray,
-                terminated: np.ndarray) -> np.ndarray | None:
+                terminated: np.ndarray, next_masks: np.ndarray | None = None) -> np.ndarray | None:
         """Store every active member's N transitions and, when the members are warm and `train_freq` says so, run
-        `gradient_steps` updates; returns the last update's loss per member (nan where inactive) or None."""
+        `gradient_steps` updates; returns the last update's loss per member (nan where inactive) or None.
+        `next_masks` ``[K, N, A]``: the next states' action masks (an ended episode's last state's), kept for the
+        bootstrap target when a member masks blocked moves."""
         rows = self._active_rows()
+        if self._any_mask:
+            next_masks = self._need_masks(next_masks)
         for i in range(obs.shape[1]):  # env slot by env slot: a member's transitions go in in slot order
-            self.replay.add(rows, obs[:, i], actions[:, i], rewards[:, i], next_obs[:, i], terminated[:, i])
+            self.replay.add(rows, obs[:, i], actions[:, i], rewards[:, i], next_obs[:, i], terminated[:, i],
+                            None if next_masks is None else next_masks[:, i])
         for k in rows.tolist():
             self.members[k].ticks += 1
         learning = [m for m in self.members if m.active and m.warm and m.ticks % m.config.train_freq == 0]
@@ -261,6 +264,13 @@ class DQNLearner:
         for _ in range(self.config.gradient_steps):
             loss = self.update()
         return loss
+
+    def _need_masks(self, masks: np.ndarray | None) -> np.ndarray:
+        """The envs' masks as bool (they come as gymnasium's int8), or ValueError when a member needs them."""
+        if masks is None:
+            raise ValueError("a member masks blocked moves (mask_blocked): pass the envs' action masks "
+                             "(info['action_mask'])")
+        return np.asarray(masks, dtype=bool)
 
     def _active_rows(self) -> np.ndarray:
         return np.array([k for k, m in enumerate(self.members) if m.active], dtype=np.int64)
@@ -278,6 +288,8 @@ class DQNLearner:
                            "next_obs": np.zeros((k, c.batch_size, self.spec.obs_dim), np.float32),
                            "dones": np.zeros((k, c.batch_size), np.float32),
                            "weights": np.zeros((k, c.batch_size), np.float32)}
+            if self.replay.masks:
+                self._batch["next_masks"] = np.ones((k, c.batch_size, self.spec.n_actions), bool)
             self._batch_tensors = {key: torch.from_numpy(a) for key, a in self._batch.items()}
         rows = self._active_rows()
         if len(rows) < k:
@@ -295,7 +307,7 @@ class DQNLearner:
             if self._any_double or self._any_mask:
                 chooser = torch.where(self._double, self.online(next_obs), q_next) if self._any_double else q_next
                 if self._any_mask:
-                    blocked = torch.from_numpy(~allowed_actions(next_obs.numpy(), self.spec.n_actions)) & self._mask
+                    blocked = ~batch["next_masks"] & self._mask
                     chooser = chooser.masked_fill(blocked, -torch.inf)
                 bootstrap = q_next.gather(2, chooser.argmax(dim=2, keepdim=True)).squeeze(2)
             else:  # the target network both chooses and values a*: its max, the same number in fewer tensor calls
@@ -414,7 +426,7 @@ layer whose weight does not fill them (e.g. 6 inputs x 10 units) falls back to s
 def replay_spec(config: DQNConfig) -> ReplaySpec:
     """A member's replay buffer as its config asks for it."""
     return ReplaySpec(config.buffer_size, config.replay == "prioritized", config.per_alpha, config.per_beta,
-                      config.per_eps)
+                      config.per_eps, config.mask_blocked)
 
 
 def _adam(network: QNetwork, lr: float) -> torch.optim.Adam:

@@ -1,6 +1,7 @@
 """Classical planners among moving obstacles, the baselines every learned figure with people and forklifts stands
 beside. Each senses the floor only with the LiDAR (the scan the observation was built from, `World.last_scan`)
-and the four neighbour values, knows its TRUE CELL (localisation) and the map's bounds, and may WAIT (action 4).
+and the four neighbour values (the env's action mask), knows its TRUE CELL (localisation) and the map's bounds, and
+may WAIT (action 4).
 
 What the scans show is split into two maps, per cell, kept by `SensedFloor`:
 - the **static** map: cells the LiDAR has hit and never seen free (shelves, walls, a person who never moved);
@@ -25,9 +26,9 @@ import numpy as np
 from agv_mujoco.agents.baselines import Baseline, _blocked, _downhill, _step
 from agv_mujoco.envs.mdp import scan_in_cells
 from agv_mujoco.envs.memory import scan_reach
+from agv_mujoco.maps.layout import WAIT
 from agv_mujoco.maps.planning import UNREACHABLE, distance_field
 from agv_mujoco.maps.scan import WINDOW_FREE, WINDOW_OBSTACLE, local_window, read_hits
-from agv_mujoco.worlds.base import WAIT
 
 STOP_RADIUS = 2.0
 """stop_wait halts while a moving obstacle is this close (cells, centre to centre)."""
@@ -89,15 +90,15 @@ class _FloorBaseline(Baseline):
         super().start_episode(env)
         self.floor = SensedFloor(env.layout.shape)
 
-    def _plan(self, known: np.ndarray, obs: np.ndarray) -> int:
+    def _plan(self, known: np.ndarray, action_mask: np.ndarray | None) -> int:
         """Down the distance field of `known`; WAIT when the goal is unreachable on it or the move is blocked."""
         cell, goal = self.cell, self.env.layout.goal
         dist = distance_field(known & ~_at(known.shape, goal), goal)
         if dist[cell] == UNREACHABLE:
             return WAIT
-        action = _downhill(dist, cell, _blocked(obs))
+        action = _downhill(dist, cell, _blocked(action_mask))
         nxt = _step(cell, action)
-        if _blocked(obs)[action] or not _inside(known.shape, nxt) or dist[nxt] >= dist[cell]:
+        if _blocked(action_mask)[action] or not _inside(known.shape, nxt) or dist[nxt] >= dist[cell]:
             return WAIT
         return action
 
@@ -105,21 +106,21 @@ class _FloorBaseline(Baseline):
 class StopWaitBaseline(_FloorBaseline):
     name = "stop_wait"
 
-    def act(self, obs, mode="greedy", rng=None, tau=None) -> int:
+    def act(self, obs, mode="greedy", rng=None, tau=None, action_mask=None) -> int:
         self.floor.update(self.env)
         rows, cols = np.nonzero(self.floor.moving)
         cell = self.cell
         if len(rows) and np.hypot(rows - cell[0], cols - cell[1]).min() <= STOP_RADIUS:
             return WAIT
-        return self._plan(self.floor.static, obs)
+        return self._plan(self.floor.static, action_mask)
 
 
 class ReplanBaseline(_FloorBaseline):
     name = "replan"
 
-    def act(self, obs, mode="greedy", rng=None, tau=None) -> int:
+    def act(self, obs, mode="greedy", rng=None, tau=None, action_mask=None) -> int:
         self.floor.update(self.env)
-        return self._plan(self.floor.occupied, obs)
+        return self._plan(self.floor.occupied, action_mask)
 
 
 class ReservationBaseline(_FloorBaseline):
@@ -129,7 +130,7 @@ class ReservationBaseline(_FloorBaseline):
         super().start_episode(env)
         self._previous: list[np.ndarray] = []
 
-    def act(self, obs, mode="greedy", rng=None, tau=None) -> int:
+    def act(self, obs, mode="greedy", rng=None, tau=None, action_mask=None) -> int:
         self.floor.update(self.env)
         floor, cell, goal = self.floor, self.cell, self.env.layout.goal
         static = floor.static & ~_at(floor.shape, goal)
@@ -138,7 +139,7 @@ class ReservationBaseline(_FloorBaseline):
         reserved = self._reservations(blobs, floor.shape)
         self._previous = [b.mean(axis=0) for b in blobs]
         action = _space_time_choice(static, dist, reserved, cell, goal)
-        if action != WAIT and _blocked(obs)[action]:
+        if action != WAIT and _blocked(action_mask)[action]:
             return WAIT
         return action
 

@@ -24,11 +24,12 @@ from typing import Any, Literal
 import numpy as np
 import torch
 
-from agv_mujoco.agents.dqn import DQNConfig, allowed_actions
+from agv_mujoco.agents.dqn import DQNConfig
 from agv_mujoco.agents.exploration import masked, select_actions
 from agv_mujoco.agents.network import NetSpec, QNetwork
+from agv_mujoco.agents.replay import MASK_FIELD
 from agv_mujoco.core.atomic import atomic_write
-from agv_mujoco.maps.layout import ACTION_NAMES
+from agv_mujoco.maps.layout import ACTION_NAMES, OBSTACLE
 
 FORMAT = "agv-mujoco/dqn-policy/2"
 OLD_FORMAT = "agv-mujoco/dqn-policy/1"
@@ -67,15 +68,23 @@ class Policy:
         with torch.no_grad():
             return self.module(x.reshape(1, -1, x.shape[-1])).numpy().reshape(*x.shape[:-1], -1)
 
-    def allowed(self, obs: np.ndarray) -> np.ndarray | None:
-        """The actions this policy may take in `obs`: None (all) unless it was trained with `mask_blocked`."""
-        return allowed_actions(obs, self.module.spec.n_actions) if self.config.mask_blocked else None
+    def allowed(self, action_mask: np.ndarray | None) -> np.ndarray | None:
+        """The actions this policy may take, given the env's action mask (``info["action_mask"]``, ``(A,)`` or
+        ``(n, A)`` bool): that mask for a policy trained with `mask_blocked`, None (all) for any other, which
+        ignores it."""
+        if not self.config.mask_blocked:
+            return None
+        if action_mask is None:
+            raise ValueError("this policy was trained with mask_blocked: pass the env's action mask "
+                             "(info['action_mask'], or env.action_masks()) so it acts as it learned")
+        return np.asarray(action_mask, dtype=bool)
 
     def act(self, obs: np.ndarray, mode: ActMode = "greedy", rng: np.random.Generator | None = None,
-            tau: float | None = None) -> int:
-        """'greedy': argmax Q; 'softmax': a draw from softmax(Q / tau), tau defaulting to `self.tau`.  Blocked moves
-        are excluded when the policy was trained with `mask_blocked`, so it acts as it learned."""
-        allowed = self.allowed(obs)
+            tau: float | None = None, action_mask: np.ndarray | None = None) -> int:
+        """'greedy': argmax Q; 'softmax': a draw from softmax(Q / tau), tau defaulting to `self.tau`.  A policy
+        trained with `mask_blocked` excludes the moves `action_mask` (the env's ``info["action_mask"]``) blocks, so
+        it acts as it learned."""
+        allowed = self.allowed(action_mask)
         return int(self.choose(self.q_values(obs)[None], None if allowed is None else allowed[None], mode,
                                None if rng is None else [rng], tau)[0])
 
@@ -131,7 +140,20 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"{path} is not an agv-mujoco policy (expected format {FORMAT})")
     if "learner_state" in payload:
         payload["learner_state"] = _to_numpy(payload["learner_state"])
+        _add_next_masks(payload)
     return payload
+
+
+def _add_next_masks(payload: dict[str, Any]) -> None:
+    """A masking run's resume state written before the replay kept the next states' action masks: derive them as
+    the learner then did, from the neighbour values E_0..E_3 at ``next_obs[:, 2:6]`` (every observation kind of
+    those versions began with Eq. 2), moves past the four (a fleet's wait) always allowed."""
+    buffer = payload["learner_state"]["learner"]["buffer"]
+    if MASK_FIELD in buffer or not json.loads(payload["config"]).get("mask_blocked", False):
+        return
+    moves = buffer["next_obs"][:, 2:6] != OBSTACLE
+    extra = np.ones((len(moves), int(payload["spec"]["n_actions"]) - moves.shape[1]), dtype=bool)
+    buffer[MASK_FIELD] = np.concatenate([moves, extra], axis=1)
 
 
 def _convert_first_format(path: str | Path, payload: dict[str, Any]) -> dict[str, Any]:

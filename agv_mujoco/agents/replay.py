@@ -29,9 +29,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from agv_mujoco.maps.layout import N_ACTIONS
+
 DTYPE = np.float32
 FIELDS = ("obs", "actions", "rewards", "next_obs", "dones")
 """The stored fields of a transition, in the order `add` takes them."""
+MASK_FIELD = "next_masks"
+"""The next state's action mask, stored beside `FIELDS` for members that mask blocked moves (`ReplaySpec.masks`):
+a move masked when acting there is masked in the bootstrap target too."""
 
 
 @dataclass(frozen=True)
@@ -44,13 +49,15 @@ class ReplaySpec:
     alpha: float = 0.6
     beta: float = 0.4
     priority_eps: float = 1e-5
+    masks: bool = False
+    """Keep each transition's next action mask (`MASK_FIELD`)."""
 
 
 class MemberReplay:
     """K fixed-capacity FIFO buffers of transitions, row k being member k's; uniform rows sample with replacement,
     prioritized rows in proportion to p^alpha.  Methods take `rows`, the members concerned (an int array)."""
 
-    def __init__(self, specs: Sequence[ReplaySpec], obs_dim: int) -> None:
+    def __init__(self, specs: Sequence[ReplaySpec], obs_dim: int, n_actions: int = N_ACTIONS) -> None:
         k, capacity = len(specs), max(s.capacity for s in specs)
         self.specs = list(specs)
         self.capacity = np.array([s.capacity for s in specs], dtype=np.int64)
@@ -59,6 +66,10 @@ class MemberReplay:
         self.actions = np.zeros((k, capacity), dtype=np.int64)
         self.rewards = np.zeros((k, capacity), dtype=DTYPE)
         self.dones = np.zeros((k, capacity), dtype=DTYPE)
+        self.masks = any(s.masks for s in specs)
+        """Whether next masks are stored (for every row when any member keeps them: rows stay one array)."""
+        self.fields = (*FIELDS, MASK_FIELD) if self.masks else FIELDS
+        self.next_masks = np.ones((k, capacity if self.masks else 0, n_actions), dtype=bool)
         self.scaled = np.zeros((k, capacity), dtype=np.float64)
         """p_i^alpha of the prioritized rows (zero where nothing is stored, so a row's cumulative sum over the
         longest row's length equals its own over its own length)."""
@@ -72,20 +83,26 @@ class MemberReplay:
         """max_priority ** alpha per member, the priority a new transition gets (recomputed when the max grows)."""
         self._every = list(range(k))
         self._flat = {name: getattr(self, name).reshape(k * capacity, *getattr(self, name).shape[2:])
-                      for name in FIELDS}
+                      for name in self.fields}
         """Each field as one ``[K * capacity, ...]`` view, from which `sample` gathers every member's batch at once."""
 
     def __len__(self) -> int:
         return len(self.specs)
 
     def add(self, rows: np.ndarray, obs: np.ndarray, actions: np.ndarray, rewards: np.ndarray, next_obs: np.ndarray,
-            dones: np.ndarray) -> None:
+            dones: np.ndarray, next_masks: np.ndarray | None = None) -> None:
         """Store one transition for each member of `rows`, member m's being ``obs[m]``, ``actions[m]``... (arrays
-        over all K members; `dones` = terminated, so no bootstrap)."""
+        over all K members; `dones` = terminated, so no bootstrap; `next_masks` the next states' action masks,
+        needed when the replay keeps them)."""
+        if self.masks and next_masks is None:
+            raise ValueError("this replay keeps the next states' action masks (a member masks blocked moves): "
+                             "pass next_masks, the env's info['action_mask'] after the step")
         for m in rows.tolist():  # scalar stores: cheaper than fancy indexing at the K of one learner
             slot = int(self.cursor[m])
             self.obs[m, slot], self.actions[m, slot], self.rewards[m, slot] = obs[m], actions[m], rewards[m]
             self.next_obs[m, slot], self.dones[m, slot] = next_obs[m], dones[m]
+            if self.masks:
+                self.next_masks[m, slot] = next_masks[m]
             if self.prioritized[m]:
                 self.scaled[m, slot] = self._max_scaled[m]
             self.cursor[m] = (slot + 1) % self.capacity[m]
@@ -94,7 +111,7 @@ class MemberReplay:
     def sample(self, rows: np.ndarray, batch_size: int, rngs: Sequence[np.random.Generator],
                out: dict[str, np.ndarray]) -> np.ndarray:
         """One mini-batch per member of `rows`, drawn with that member's own generator ``rngs[j]``, written into
-        ``out[field][rows]`` (`FIELDS` and ``"weights"``, member-major ``[K, B, ...]`` arrays); returns the slots
+        ``out[field][rows]`` (`fields` and ``"weights"``, member-major ``[K, B, ...]`` arrays); returns the slots
         drawn, ``[len(rows), B]`` (for `update_priorities`)."""
         members = rows.tolist()
         every = members == self._every
@@ -152,10 +169,11 @@ class MemberReplay:
         return p / p.sum()
 
     def member_state(self, k: int) -> dict:
-        """Member k's buffer as a buffer alone saves it (its own capacity; priorities only when prioritized)."""
+        """Member k's buffer as a buffer alone saves it (its own capacity; priorities only when prioritized, next
+        masks only when it keeps them)."""
         n = int(self.capacity[k])
-        state = {name: getattr(self, name)[k, :n].copy() for name in ("obs", "next_obs", "actions", "rewards",
-                                                                       "dones")}
+        names = ("obs", "next_obs", "actions", "rewards", "dones") + ((MASK_FIELD,) if self.specs[k].masks else ())
+        state = {name: getattr(self, name)[k, :n].copy() for name in names}
         state |= {"size": int(self.size[k]), "cursor": int(self.cursor[k])}
         if self.prioritized[k]:
             state |= {"scaled": self.scaled[k, :n].copy(), "max_priority": self.max_priority[k]}
@@ -163,7 +181,9 @@ class MemberReplay:
 
     def load_member_state(self, k: int, state: dict) -> None:
         n = int(self.capacity[k])
-        for name in ("obs", "next_obs", "actions", "rewards", "dones", "scaled"):
+        if self.specs[k].masks and MASK_FIELD not in state:
+            raise ValueError("the saved buffer holds no next action masks, which this member's masked targets need")
+        for name in (*self.fields, "scaled"):
             if name in state:
                 getattr(self, name)[k, :n] = state[name]
         self.size[k], self.cursor[k] = int(state["size"]), int(state["cursor"])
@@ -194,9 +214,11 @@ class MemberBuffer:
     def max_priority(self) -> float:
         return self.replay.max_priority[self.k]
 
-    def add(self, obs: np.ndarray, action: int, reward: float, next_obs: np.ndarray, done: bool) -> None:
+    def add(self, obs: np.ndarray, action: int, reward: float, next_obs: np.ndarray, done: bool,
+            next_mask: np.ndarray | None = None) -> None:
+        values = (obs, action, reward, next_obs, done) + ((next_mask,) if next_mask is not None else ())
         every_member = [np.broadcast_to(np.asarray(v), (len(self.replay), *np.shape(v)))  # row k is what k reads
-                        for v in (obs, action, reward, next_obs, done)]
+                        for v in values]
         self.replay.add(np.array([self.k]), *every_member)
 
     def state(self) -> dict:

@@ -47,8 +47,10 @@ class AGVEnv(gym.Env):
         world_options: keyword arguments for the world (the physics world's settings).
 
     `reset(options=...)` accepts "layout" (a Layout or map spec), "start" and "goal" cells, each overriding the
-    episode's draw.  `info` carries the cell, the optimal length from the episode's start, the collisions so far and
-    the path so far (a live list for the episode; copy it to keep a snapshot), plus the reward terms and, on the
+    episode's draw.  `info` carries the cell, the optimal length from the episode's start, the collisions so far,
+    the path so far (a live list for the episode; copy it to keep a snapshot) and ``action_mask``, the actions
+    allowed, int8 over the action space (1: the moves not sensed as blocked, `mdp.action_mask`; also
+    `action_masks()`, the name sb3-contrib's maskable learners call), plus after a step the reward terms and, on the
     physical world, its own figures.
 
     A map spec with moving obstacles (``+dynamic:...``, `agv_mujoco.maps.dynamic`) puts people and forklifts in both
@@ -92,6 +94,9 @@ class AGVEnv(gym.Env):
         self._path: list[Cell] = []
         self._memory = self._new_memory()
         self._events: StepEvents | None = None
+        self._sensed: tuple = (0, 0, 0, 0)
+        """The four neighbour values the last observation was built from: the action mask comes from the same
+        reading (a noisy physical sensor is read once per step)."""
 
     def _new_memory(self) -> EpisodeMemory | None:
         decay = self.dynamic.memory_decay if self.dynamic is not None else 1.0
@@ -148,11 +153,18 @@ class AGVEnv(gym.Env):
                                               self.dynamic.contact_reward, self.dynamic.near_miss_reward, self.config)
         terminated = mdp.terminated(result.cell, self.layout.goal, result.blocked, self.config)
         truncated = mdp.truncated(self._steps, self.max_steps, terminated)
+        obs = self._observe()
         info = self._info()
         info["blocked"] = result.blocked
         info["reward_terms"] = terms
         info.update(details)
-        return self._observe(), terms.total, terminated, truncated, info
+        return obs, terms.total, terminated, truncated, info
+
+    def action_masks(self) -> np.ndarray:
+        """The actions allowed in the current state, int8 over the action space (as ``info["action_mask"]``): the
+        moves not sensed as blocked, and `WAIT`, always, on a map with moving obstacles."""
+        moves = mdp.action_mask(self._sensed)
+        return moves if self.dynamic is None else np.append(moves, np.int8(1))
 
     def _observe(self) -> np.ndarray:
         sensing = None
@@ -160,8 +172,8 @@ class AGVEnv(gym.Env):
             scan = self.world.scan(self.config.lidar_beams, self.config.lidar_range * self.layout.cell_size)
             sensing = mdp.sensing_features(self._cell, self.layout.goal, scan, self.layout.cell_size,
                                            self.layout.centre(self._cell), self.config, self._memory, self._steps)
-        return mdp.observation(self._cell, self.layout.goal, self.layout.shape, self.world.sense(), self.config,
-                               sensing)
+        self._sensed = self.world.sense()
+        return mdp.observation(self._cell, self.layout.goal, self.layout.shape, self._sensed, self.config, sensing)
 
     def _info(self) -> dict[str, Any]:
         return {
@@ -173,6 +185,7 @@ class AGVEnv(gym.Env):
             "collisions": self._collisions,
             "path": self._path,
             "success": self._cell == self.layout.goal,
+            "action_mask": self.action_masks(),
         } | ({} if self._events is None else {"dynamic": self._events.to_dict()})
 
     # -- views -----------------------------------------------------------------------------------------------------

@@ -19,7 +19,7 @@ import numpy as np
 
 from agv_mujoco.core.typed_config import PositiveFloat, PositiveInt
 from agv_mujoco.envs.memory import DEFAULT_VISIT_DECAY, MEMORY_CHANNELS, OVERVIEW_CHANNELS, EpisodeMemory
-from agv_mujoco.maps.layout import Cell, Layout
+from agv_mujoco.maps.layout import OBSTACLE, Cell, Layout
 from agv_mujoco.maps.scan import Scan, local_window, read_hits
 
 OBS_DIM = 6
@@ -65,8 +65,9 @@ class MDPConfig:
     the LiDAR ranges / range.  "local": Eq. 2, the goal features and a `local_size` x `local_size` occupancy window
     built from the scan (`agv_mujoco.maps.scan.local_window`; world-aligned, row 0 north).  "memory": Eq. 2, the goal
     features and the same window of the AGV's own memory of the episode (`agv_mujoco.envs.memory`): the map its scans
-    have drawn so far, then how often it has stood on each cell (2 x k x k).  Every kind starts with Eq. 2,
-    so masking blocked moves (obs[2:6]) works on all of them; docs/explanation/generalist.md gives the layout."""
+    have drawn so far, then how often it has stood on each cell (2 x k x k).  Every kind starts with Eq. 2
+    (docs/explanation/generalist.md gives the layout); the blocked moves come beside it, as the envs'
+    ``info["action_mask"]`` (`action_mask`)."""
     distance: Literal["manhattan", "geodesic"] = "manhattan"
     """What r1 rewards getting closer in: the Manhattan distance (the paper) or the shortest-path distance on the map
     (the reward of navigation benchmarks such as Habitat's PointNav), which does not pay for walking into a dead end
@@ -332,6 +333,15 @@ def observation(cell: Pair, goal: Pair, shape: Pair, sensed: Sequence[Value], co
         raise ValueError(f"observation={config.observation!r} needs the sensing block (a LiDAR scan)")
     obs = _columns_to_observation(columns)
     return np.concatenate([obs[..., :OBS_DIM], sensing, obs[..., OBS_DIM:]], axis=-1)
+
+
+def action_mask(sensed: Sequence[Value]) -> np.ndarray:
+    """The moves not sensed as blocked, in action order, int8 (1 allowed, 0 blocked: gymnasium's convention, so
+    ``env.action_space.sample(mask=info["action_mask"])`` works, and PettingZoo's): (4,) from one env's four
+    neighbour values, (N, 4) from N envs' (four (N,) arrays, as `VectorGridWorld.sense` gives them).  What the envs
+    put in ``info["action_mask"]`` and `action_masks()`, so a learner masks blocked moves by what the world sensed,
+    whatever the observation's layout; it is what the paper's state shows as E_i != -1."""
+    return (np.stack(sensed, axis=-1) != OBSTACLE).view(np.int8)
 
 
 def manhattan(a: Pair, b: Pair) -> Value:

@@ -21,8 +21,9 @@ Autoreset: gymnasium's three modes (`autoreset_mode=`, declared in `metadata["au
 `Layout` per sub-env being reset, in order: use these episodes instead of drawing them, as batched evaluation does).
 
 ``info`` holds, per sub-env (arrays with a leading N axis, each key with gymnasium's ``_key`` mask): ``cell``,
-``goal``, ``start`` (N, 2), ``step``, ``optimal_length``, ``collisions``, ``success`` and after a step ``blocked`` and
-``reward_terms`` (an `mdp.RewardTerms` of arrays), as `AGVEnv`'s info.  There is no ``path``: a path list per sub-env
+``goal``, ``start`` (N, 2), ``step``, ``optimal_length``, ``collisions``, ``success``, ``action_mask`` (N, 4) bool (the
+moves not sensed as blocked; also `action_masks()`) and after a step ``blocked`` and ``reward_terms`` (an
+`mdp.RewardTerms` of arrays), as `AGVEnv`'s info.  There is no ``path``: a path list per sub-env
 would cost a Python append per env and step; callers that want paths keep the cells (batched evaluation does).
 """
 
@@ -128,6 +129,8 @@ class GridVectorEnv(VectorEnv):
         self._ended = np.zeros(n, dtype=bool)
         self._all = np.ones(n, dtype=bool)
         self._all.setflags(write=False)
+        self._sensed: tuple[np.ndarray, ...] = (np.zeros(n, dtype=np.int64),) * 4
+        """Every sub-env's four neighbour values of the last observation, from which the action masks come."""
         for i in range(n):
             self._load(i, self.layouts[i], first=True)
 
@@ -212,10 +215,10 @@ class GridVectorEnv(VectorEnv):
         truncated = mdp.truncated(self._steps, self._caps, terminated)
         reward = np.array(terms.total, dtype=np.float64)
         ended = terminated | truncated
+        obs = self._observe()
         info = self._info()
         info["blocked"], info["_blocked"] = blocked, self._all
         info["reward_terms"], info["_reward_terms"] = terms, self._all
-        obs = self._observe()
         if restarting is not None and restarting.any():
             obs, reward, terminated, truncated, ended = self._restart(
                 restarting, obs, reward, terminated, truncated, ended, info
@@ -241,7 +244,7 @@ class GridVectorEnv(VectorEnv):
         reward[restarting] = 0.0
         for flags in (terminated, truncated, ended, info["blocked"]):
             flags[restarting] = False
-        for key in ("cell", "goal", "start", "step", "optimal_length", "collisions", "success"):
+        for key in ("cell", "goal", "start", "step", "optimal_length", "collisions", "success", "action_mask"):
             info[key] = reset_info[key]
         info["_blocked"] = info["_reward_terms"] = ~restarting  # a sub-env that restarted made no move
         return obs, reward, terminated, truncated, ended
@@ -259,12 +262,17 @@ class GridVectorEnv(VectorEnv):
         return obs
 
     # -- views -----------------------------------------------------------------------------------------------------
+    def action_masks(self) -> np.ndarray:
+        """Every sub-env's moves not sensed as blocked in its current state, (N, 4) bool (``info["action_mask"]``)."""
+        return mdp.action_mask(self._sensed)
+
     def _observe(self) -> np.ndarray:
+        self._sensed = self.world.sense()
         return mdp.observation(
             (self.world.row, self.world.col),
             (self._goal[0], self._goal[1]),
             (self._rows, self._cols),
-            self.world.sense(),
+            self._sensed,
             self.config,
             self._sensing() if self.config.senses_scan else None,
         )
@@ -299,6 +307,7 @@ class GridVectorEnv(VectorEnv):
             "optimal_length": self._optimal.copy(),
             "collisions": self._collisions.copy(),
             "success": (cell == goal).all(axis=1),
+            "action_mask": self.action_masks(),
         }
         info.update({f"_{key}": self._all for key in list(info)})
         return info

@@ -25,11 +25,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from agv_mujoco.maps.layout import N_ACTIONS
+from agv_mujoco.maps.layout import N_ACTIONS, WAIT
 
-WAIT = N_ACTIONS
-"""The fleet's fifth action: stay in place. The single-AGV MDP has four moves; a fleet also needs to wait."""
 N_FLEET_ACTIONS = N_ACTIONS + 1
+"""The four moves and `WAIT`: a fleet's AGVs may stay in place."""
 DELTAS = np.array([(-1, 0), (1, 0), (0, -1), (0, 1), (0, 0)], dtype=np.int64)
 """Row/column change of each fleet action, in the action order of `agv_mujoco.maps.planning.ACTION_DELTAS` plus wait."""
 

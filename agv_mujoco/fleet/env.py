@@ -4,6 +4,9 @@ Both keep the single-AGV MDP per AGV: the observation is Eq. 2 (other AGVs read 
 values), the reward Eq. 3 with `MDPConfig`'s settings.  The action space adds a fifth action, wait (4), that a fleet
 needs and the single-AGV MDP does not; a single-AGV policy simply never takes it.
 
+Every agent's info holds ``action_mask``, its moves not sensed as blocked (another AGV counts) and wait, always
+(`FleetGrid.action_masks`).
+
 - `FleetParallelEnv`: agents ``agv_0 .. agv_{N-1}``, all acting at once.  Tasks are lifelong (an AGV that arrives gets
   its next goal and carries on), so no agent terminates; every agent is truncated after `max_steps`.
 - `FleetAgentEnv`: AGV 0 is yours; the others follow a named planner (PIBT by default) that plans for the whole fleet
@@ -37,9 +40,11 @@ def _spaces() -> tuple[gym.spaces.Box, gym.spaces.Discrete]:
     return gym.spaces.Box(-1.0, 1.0, shape=(mdp.OBS_DIM,), dtype=np.float32), gym.spaces.Discrete(N_FLEET_ACTIONS)
 
 
-def _info(fleet: FleetGrid, agv: int) -> dict[str, Any]:
+def _info(fleet: FleetGrid, agv: int, masks: np.ndarray) -> dict[str, Any]:
+    """AGV `agv`'s info: its cell, goal, tasks done and ``action_mask`` (row `agv` of `FleetGrid.action_masks`)."""
     cell, goal = divmod(int(fleet.cells[agv]), fleet.cols), divmod(int(fleet.goals[agv]), fleet.cols)
-    return {"cell": cell, "goal": goal, "tasks_completed": int(fleet.streams.legs[agv] - 1)}
+    return {"cell": cell, "goal": goal, "tasks_completed": int(fleet.streams.legs[agv] - 1),
+            "action_mask": masks[agv]}
 
 
 class FleetParallelEnv(ParallelEnv):
@@ -70,19 +75,19 @@ class FleetParallelEnv(ParallelEnv):
             seed = int(np.random.SeedSequence().entropy % (2 ** 31))
         self.fleet = FleetGrid(self.layout, self.n, self.tasks, seed, mdp_config=self.mdp_config)
         self.agents = list(self.possible_agents)
-        obs = self.fleet.observations()
+        obs, masks = self.fleet.observations(), self.fleet.action_masks()
         return ({a: obs[i] for i, a in enumerate(self.agents)},
-                {a: _info(self.fleet, i) for i, a in enumerate(self.agents)})
+                {a: _info(self.fleet, i, masks) for i, a in enumerate(self.agents)})
 
     def step(self, actions: dict[str, int]):
         if not self.agents:
             raise RuntimeError("every agent is done: call reset() first")
         joint = np.array([int(actions.get(a, 4)) for a in self.possible_agents], dtype=np.int64)
         result = self.fleet.step(joint)
-        obs = self.fleet.observations()
+        obs, masks = self.fleet.observations(), self.fleet.action_masks()
         truncated = self.fleet.t >= self.max_steps
         ids = range(self.n)
-        infos = {a: {**_info(self.fleet, i), "arrived": bool(result.arrived[i]),
+        infos = {a: {**_info(self.fleet, i, masks), "arrived": bool(result.arrived[i]),
                      "conflict": bool(result.resolution.conflicts[i]), "bumped": bool(result.resolution.bumped[i])}
                  for a, i in zip(self.possible_agents, ids, strict=True)}
         out = (
@@ -118,7 +123,7 @@ class FleetAgentEnv(gym.Env):
         self.fleet = FleetGrid(self.layout, self.n, self.tasks, fleet_seed, mdp_config=self.mdp_config)
         self.planner.reset(self.fleet, fleet_seed)
         self._steps = 0
-        return self.fleet.observations()[0], _info(self.fleet, 0)
+        return self.fleet.observations()[0], _info(self.fleet, 0, self.fleet.action_masks())
 
     def step(self, action):
         action = int(action)
@@ -130,6 +135,10 @@ class FleetAgentEnv(gym.Env):
         self._steps += 1
         terminated = bool(result.arrived[0])
         truncated = bool(mdp.truncated(self._steps, self.max_steps, terminated))
-        info = {**_info(self.fleet, 0), "conflict": bool(result.resolution.conflicts[0]),
+        info = {**_info(self.fleet, 0, self.fleet.action_masks()), "conflict": bool(result.resolution.conflicts[0]),
                 "bumped": bool(result.resolution.bumped[0]), "step": self._steps}
         return self.fleet.observations()[0], float(result.rewards[0]), terminated, truncated, info
+
+    def action_masks(self) -> np.ndarray:
+        """AGV 0's allowed actions now, (5,) bool (as ``info["action_mask"]``)."""
+        return self.fleet.action_masks()[0]

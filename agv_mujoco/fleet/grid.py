@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from agv_mujoco.envs import mdp
-from agv_mujoco.fleet.conflicts import Resolution, resolve_moves
+from agv_mujoco.fleet.conflicts import N_FLEET_ACTIONS, WAIT, Resolution, resolve_moves
 from agv_mujoco.fleet.distances import DistanceTable
 from agv_mujoco.fleet.metrics import FleetMetrics
 from agv_mujoco.fleet.obstacles import FleetTraffic
@@ -135,6 +135,13 @@ class FleetGrid:
         values = is_open.astype(np.int8) - 1
         values += is_open & (around == self._pad_index[self.goals][:, None])
         return values
+
+    def action_masks(self) -> np.ndarray:
+        """(N, 5) int8, 1 = allowed: the fleet actions each AGV may take, the moves it does not sense as blocked
+        (`sense`: no shelf, wall or other AGV there, `agv_mujoco.envs.mdp.action_mask`) and wait, always."""
+        masks = np.ones((self.n, N_FLEET_ACTIONS), dtype=np.int8)
+        masks[:, :WAIT] = mdp.action_mask(self.sense().T)
+        return masks
 
     def observations(self) -> np.ndarray:
         """(N, 6) float32: Eq. 2 for every AGV (sign of the goal offset in world axes, then the sensed values)."""

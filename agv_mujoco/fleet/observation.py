@@ -8,8 +8,8 @@ figure of a policy on this observation names it, as the project names --loop-mem
 
 Per AGV, `FLEET_OBS_DIM` = 31 floats:
 
-- ``[0:6]`` Eq. 2 as in `FleetGrid.observations` (goal offset signs; neighbour values, another AGV reads -1), so the
-  blocked-move mask of the learned planner reads ``[2:6]`` as for a single-AGV policy;
+- ``[0:6]`` Eq. 2 as in `FleetGrid.observations` (goal offset signs; neighbour values, another AGV reads -1: the
+  moves they show open are `FleetGrid.action_masks`, the learned planner's and the learner's mask);
 - ``[6:30]`` six channels per move (up, down, left, right), all 0/1:
   ``toward``: the move shortens the AGV's shortest path to its goal (the map's distance field);
   ``agv``: the neighbour cell holds another AGV;

@@ -133,17 +133,18 @@ def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: 
                 start_seed = int(np.random.SeedSequence([seed, index, step]).generate_state(1)[0])
                 fleet = FleetGrid(layout, agvs, tasks, start_seed)
                 table = neighbour_table(fleet)
-                obs = fleet_heuristic_observations(fleet, table)
-            actions = learner.act(obs[None])[0][0]
+                obs, masks = fleet_heuristic_observations(fleet, table), fleet.action_masks()
+            actions = learner.act(obs[None], masks[None])[0][0]
             before = fleet.goal_distances()
             result = fleet.step(actions)
             res = result.resolution
             after = fleet.goal_fields[np.arange(fleet.n), fleet.cells]  # the goals just reached already replaced
             rewards = shaped_rewards(obs, actions, before, after, result.arrived, res.conflicts, res.bumped,
                                      res.moved, shaping)
-            next_obs = fleet_heuristic_observations(fleet, table)
-            learner.observe(obs[None], actions[None], rewards[None], next_obs[None], result.arrived[None])
-            obs = next_obs
+            next_obs, next_masks = fleet_heuristic_observations(fleet, table), fleet.action_masks()
+            learner.observe(obs[None], actions[None], rewards[None], next_obs[None], result.arrived[None],
+                            next_masks[None])
+            obs, masks = next_obs, next_masks
             returns += float(rewards.sum())
             tasks_done += int(result.arrived.sum())
             conflicts += int(res.conflicts.sum())

@@ -35,6 +35,9 @@ benchmark maps reach 340 columns (MovingAI's ``warehouse-20-40-10-2-2``) and the
 ACTION_NAMES = ("up", "down", "left", "right")
 """The four moves of the MDP in action order (0..3), the order of `agv_mujoco.maps.planning.ACTION_DELTAS`."""
 N_ACTIONS = len(ACTION_NAMES)
+WAIT = N_ACTIONS
+"""A fifth action, stand still for one step: a fleet's AGVs (`agv_mujoco.fleet`) and an AGV among moving obstacles
+(`agv_mujoco.worlds.dynamic`) take it; the paper's MDP has the four moves."""
 CELL_SIZE_HEADER = "cell_size:"
 """The optional first line of a map file: ``cell_size: <metres>``."""
 DEFAULT_CELL_SIZE = 1.0

@@ -39,29 +39,32 @@ class SharedGridEnvs:
                  rngs: Sequence[np.random.Generator]) -> None:
         self.envs = GridVectorEnv(len(rngs), map_spec, mdp_config, task, AutoresetMode.DISABLED)
         self.envs.draw_from(rngs)
-        self.obs, _ = self.envs.reset()
+        self.obs, info = self.envs.reset()
         """Every sub-env's current observation ``[K, obs_dim]``."""
+        self.masks = info["action_mask"]
+        """Every sub-env's current action mask ``[K, A]``."""
         self._actions = np.zeros(len(rngs), dtype=np.int64)
         self._ended = np.zeros(len(rngs), dtype=bool)
 
     def step(self, slots: np.ndarray, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                                    list[dict[int, dict[str, Any]]]]:
+                                                                    list[dict[int, dict[str, Any]]], np.ndarray]:
         """Step every sub-env, ``actions[j]`` for sub-env ``slots[j]`` (the others take action 0): the transitions'
         next observations, rewards and terminated flags for `slots` as ``[len(slots), 1, ...]`` arrays (an ended
-        episode's last observation), and per slot its ended episode's final info (``{0: info}``) or ``{}``.  The
-        ended sub-envs wait for `restart`."""
+        episode's last observation), per slot its ended episode's final info (``{0: info}``) or ``{}``, and the
+        next states' action masks ``[len(slots), 1, A]``.  The ended sub-envs wait for `restart`."""
         self._actions[:] = 0
         self._actions[slots] = actions
         next_obs, rewards, terminated, truncated, info = self.envs.step(self._actions)
-        self.obs = next_obs
+        self.obs, self.masks = next_obs, info["action_mask"]
         self._ended = terminated | truncated
         finals = [{0: {key: info[key][slot] for key in FINAL_INFO}} if self._ended[slot] else {}
                   for slot in slots.tolist()]
-        return next_obs[slots, None], rewards[slots, None], terminated[slots, None], finals
+        return next_obs[slots, None], rewards[slots, None], terminated[slots, None], finals, self.masks[slots, None]
 
     def restart(self) -> None:
         """Start the next episode in every sub-env whose episode ended on the last step."""
         if self._ended.any():
-            reset_obs, _ = self.envs.reset(options={"reset_mask": self._ended})
+            reset_obs, reset_info = self.envs.reset(options={"reset_mask": self._ended})
             self.obs[self._ended] = reset_obs[self._ended]
+            self.masks = reset_info["action_mask"]
             self._ended[:] = False

@@ -172,11 +172,11 @@ def _evaluate_one_by_one(policy: Policy | Baseline, map_spec: str | Layout, task
             while not done:
                 q = policy.q_values(obs) if (observers or memory) and not isinstance(policy, Baseline) else None
                 if memory is not None:
-                    allowed = policy.allowed(obs)
+                    allowed = policy.allowed(info["action_mask"])
                     action = int(memory.choose(np.array([info["cell"]]), q[None],
                                                None if allowed is None else allowed[None])[0])
                 else:
-                    action = policy.act(obs, mode, rng, tau)
+                    action = policy.act(obs, mode, rng, tau, info["action_mask"])
                 next_obs, reward, terminated, truncated, info = observed_step(env, action, obs, episode, observers,
                                                                               q, None, tau)
                 steps += 1
@@ -221,7 +221,7 @@ def _evaluate_batched(policy: Policy, source: LayoutSource, tasks: int, seed: in
     episodes: list[dict | None] = [None] * tasks
     while active.any():
         q = policy.q_values(obs)
-        allowed = policy.allowed(obs)
+        allowed = policy.allowed(info["action_mask"])
         if memory is not None:
             actions = memory.choose(info["cell"], q, allowed)
         else:  # a finished softmax sub-env's draws come from its spent stream, which no episode reads again

@@ -126,7 +126,8 @@ class VideoWriter:
 class ActingPolicy(Protocol):
     """A trained policy (`agv_mujoco.agents.load_policy`)."""
 
-    def act(self, obs: np.ndarray, mode: str, rng: np.random.Generator) -> int: ...
+    def act(self, obs: np.ndarray, mode: str, rng: np.random.Generator,
+            action_mask: np.ndarray | None = None) -> int: ...
 
 
 Actor = Callable[[np.ndarray, dict[str, Any]], int]
@@ -148,9 +149,15 @@ def make_actor(policy: ActingPolicy | Literal["optimal"], layout: Layout, mode: 
 
         return optimal
     if loop_memory:
-        memory = LoopMemory()
-        return lambda obs, info: memory.choose(info["cell"], policy.q_values(obs), policy.allowed(obs))
-    return lambda obs, info: int(policy.act(obs, mode, rng))
+        memory = LoopMemory(1, layout.shape)
+
+        def least_tried(obs: np.ndarray, info: dict[str, Any]) -> int:
+            allowed = policy.allowed(info["action_mask"])
+            return int(memory.choose(np.array([info["cell"]]), policy.q_values(obs)[None],
+                                     None if allowed is None else allowed[None])[0])
+
+        return least_tried
+    return lambda obs, info: int(policy.act(obs, mode, rng, action_mask=info["action_mask"]))
 
 
 @dataclass(frozen=True)

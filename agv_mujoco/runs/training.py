@@ -454,12 +454,13 @@ class _Run:
         vector env has already reset an ended slot itself (SAME_STEP autoreset); a single env is reset here, unless
         the batch steps it as a sub-env of `SharedGridEnvs` (`shared`), which restarts it after the tick."""
         if not shared and self.config.envs == 1:
-            obs, _ = self.env.reset()
-            self.obs = obs[None]
+            obs, info = self.env.reset()
+            self.obs, self.masks = obs[None], info["action_mask"][None]
             for observer in observers:
                 observer.on_episode_start(self.episode, self.env)
         elif not shared and slot is None:
-            self.obs, _ = self.env.reset()
+            self.obs, info = self.env.reset()
+            self.masks = info["action_mask"]
         n = self.config.envs
         if slot is None:  # per env slot: the episode in flight's return, losses, length, and epsilon / tau at its start
             self.returns, self.losses, self.steps = [0.0] * n, [[] for _ in range(n)], [0] * n
@@ -472,23 +473,24 @@ class _Run:
 
     def step(self, actions: np.ndarray, q: np.ndarray, observers: Sequence[RunObserver]) -> tuple:
         """Step the run's envs with `actions` [N]: (the transitions' next observations [N, D] (an ended episode's
-        last one), rewards [N], terminated [N], per ended slot its final info); `self.obs` becomes what the
-        learner sees next."""
+        last one), rewards [N], terminated [N], per ended slot its final info, the next states' action masks
+        [N, A]); `self.obs` and `self.masks` become what the learner acts on next."""
         if self.config.envs == 1:
             next_obs, reward, terminated, truncated, info = observed_step(
                 self.env, int(actions[0]), self.obs[0], self.episode, observers, q[0], self.epsilons[0],
                 self.taus[0])
-            self.obs = next_obs[None]
-            return self.obs, np.array([reward]), np.array([terminated]), {0: info} if terminated or truncated else {}
+            self.obs, self.masks = next_obs[None], info["action_mask"][None]
+            return (self.obs, np.array([reward]), np.array([terminated]), {0: info} if terminated or truncated else {},
+                    self.masks)
         next_obs, rewards, terminated, truncated, info = self.env.step(actions)
         ended = np.flatnonzero(terminated | truncated)
-        stored = next_obs.copy()
+        stored, stored_masks = next_obs.copy(), info["action_mask"].copy()
         finals: dict[int, dict] = {}
         for i in ended:
-            stored[i] = info["final_obs"][i]
+            stored[i], stored_masks[i] = info["final_obs"][i], info["final_info"]["action_mask"][i]
             finals[int(i)] = {key: info["final_info"][key][i] for key in ("success", "optimal_length", "collisions")}
-        self.obs = next_obs
-        return stored, rewards, terminated, finals
+        self.obs, self.masks = next_obs, info["action_mask"]
+        return stored, rewards, terminated, finals, stored_masks
 
     def end_episode(self, learner: DQNLearner, k: int, info: dict, observers: Sequence[RunObserver],
                     t0: float, slot: int = 0) -> dict[str, Any]:
@@ -589,16 +591,17 @@ def _train_batch(runs: list[_Run], observers: Sequence[RunObserver], tensorboard
         while batch:
             if shared is None:
                 obs = np.stack([run.obs for run in batch])
-                actions, q = learner.act(obs)
+                actions, q = learner.act(obs, np.stack([run.masks for run in batch]) if learner.needs_masks else None)
                 steps = [run.step(actions[k], q[k], observers) for k, run in enumerate(batch)]
                 next_obs, rewards, terminated = (np.stack([s[j] for s in steps]) for j in range(3))
                 finals = [s[3] for s in steps]
+                next_masks = np.stack([s[4] for s in steps]) if learner.needs_masks else None
             else:
                 slots = np.array([slot_of[id(run)] for run in batch])
                 obs = shared.obs[slots, None]
-                actions, q = learner.act(obs)
-                next_obs, rewards, terminated, finals = shared.step(slots, actions[:, 0])
-            losses = learner.observe(obs, actions, rewards, next_obs, terminated)
+                actions, q = learner.act(obs, shared.masks[slots, None])
+                next_obs, rewards, terminated, finals, next_masks = shared.step(slots, actions[:, 0])
+            losses = learner.observe(obs, actions, rewards, next_obs, terminated, next_masks)
             finished = False
             for k, run in enumerate(batch):
                 for i in range(run.config.envs):

@@ -5,7 +5,8 @@ from __future__ import annotations
 from typing import Any
 
 from agv_mujoco.maps.dynamic import DynamicConfig
-from agv_mujoco.worlds.base import WAIT, MoveResult, Sensed, World
+from agv_mujoco.maps.layout import WAIT
+from agv_mujoco.worlds.base import MoveResult, Sensed, World
 from agv_mujoco.worlds.grid import GridWorld
 
 WORLD_NAMES = ("grid", "mujoco")

@@ -18,9 +18,6 @@ from agv_mujoco.maps.scan import Scan
 
 Sensed = tuple[int, int, int, int]
 
-WAIT = 4
-"""A fifth action, stand still for one step: only worlds with moving obstacles take it (`agv_mujoco.worlds.dynamic`),
-where standing aside for a person is a move of its own; the paper's four actions are 0-3."""
 
 MIN_CELL_SIZE = 0.68
 """Metres: the smallest cell the physical AGV turns in place in, 2 x (its 0.308 m turning radius + 0.03 m to the

@@ -90,10 +90,11 @@ def right_of_way_mask(obs: np.ndarray) -> np.ndarray:
     return ~channel(obs, "rival_first")
 
 
-def unjam(obs: np.ndarray, actions: np.ndarray, stuck: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """The unjam rule's actions for every AGV: `actions` where it does not apply; `stuck` (N,) bool marks the AGVs
-    past their patience."""
-    free = (obs[:, 2:6] != -1) & right_of_way_mask(obs)       # no shelf, no AGV, no rival of precedence
+def unjam(obs: np.ndarray, open_moves: np.ndarray, actions: np.ndarray, stuck: np.ndarray,
+          rng: np.random.Generator) -> np.ndarray:
+    """The unjam rule's actions for every AGV: `actions` where it does not apply; `open_moves` (N, 4) bool are the
+    moves no shelf or AGV blocks (`FleetGrid.action_masks`), `stuck` (N,) bool marks the AGVs past their patience."""
+    free = open_moves & right_of_way_mask(obs)                 # no shelf, no AGV, no rival of precedence
     toward = channel(obs, "toward") & free
     wanted = (channel(obs, "agv_wants_mine") & channel(obs, "agv_first")).any(axis=1) | (obs[:, -1] > 0.5)
     # Stepping aside clears the way; stepping ahead of an AGV of precedence (away from it along its line) stays in it.

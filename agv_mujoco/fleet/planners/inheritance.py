@@ -28,4 +28,5 @@ class InheritancePlanner(Planner):
 
     def plan(self, fleet: FleetGrid) -> np.ndarray:
         obs = fleet_heuristic_observations(fleet, self._table)
-        return unjam(obs, np.full(fleet.n, WAIT), np.ones(fleet.n, dtype=bool), self._rng)
+        open_moves = fleet.action_masks()[:, :WAIT].astype(bool)
+        return unjam(obs, open_moves, np.full(fleet.n, WAIT), np.ones(fleet.n, dtype=bool), self._rng)

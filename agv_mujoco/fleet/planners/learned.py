@@ -11,7 +11,7 @@ and extension), in which another AGV reads as an obstacle: a neighbour value of 
 that stops the beams (on the grid an AGV fills its cell, as a shelf does).  There is no communication and no
 reservation: two AGVs heading for the same free cell conflict, and the fleet's rule (`agv_mujoco.fleet.conflicts`)
 decides.  Acting is greedy over the moves the AGV does not sense as blocked (an AGV boxed in on all four sides
-waits); that mask uses nothing beyond the observation.
+waits); that mask is what the AGV senses, the fleet's `FleetGrid.action_masks`, as an env's ``info["action_mask"]``.
 """
 
 from __future__ import annotations
@@ -46,12 +46,13 @@ def fleet_observations(fleet: FleetGrid, config: mdp.MDPConfig,
     occupied.ravel()[fleet.cells] = True
     rows = []
     memories = memories or [None] * len(obs)
-    for o, cell, goal, memory in zip(obs, map(tuple, cells), map(tuple, goals), memories, strict=True):
+    for sensed, cell, goal, memory in zip(fleet.sense().tolist(), map(tuple, cells), map(tuple, goals), memories,
+                                          strict=True):
         sensing = None
         if config.senses_scan:
             sensing = mdp.sensing_features(cell, goal, _scan(fleet, config, occupied, cell), fleet.layout.cell_size,
                                            fleet.layout.centre(cell), config, memory, fleet.t)
-        rows.append(mdp.observation(cell, goal, (fleet.rows, fleet.cols), tuple(o[2:6]), config, sensing))
+        rows.append(mdp.observation(cell, goal, (fleet.rows, fleet.cols), tuple(sensed), config, sensing))
     return np.stack(rows)
 
 
@@ -128,9 +129,8 @@ class LearnedPlanner(Planner):
             raise ValueError(f"the policy takes {self.policy.module.spec.obs_dim}-D observations, the fleet gives "
                              f"{obs.shape[1]}-D")
         q = self.policy.q_values(obs)
-        allowed = obs[:, 2:6] != -1
-        if q.shape[1] > WAIT:  # a fleet policy may also wait, always
-            allowed = np.concatenate([allowed, np.ones((len(obs), q.shape[1] - WAIT), dtype=bool)], axis=1)
+        masks = fleet.action_masks().astype(bool)
+        allowed = masks[:, :q.shape[1]].copy()  # a fleet policy may also wait, always
         greedy = self._greedy(q, allowed)
         if self.rules is None:
             return greedy
@@ -142,7 +142,7 @@ class LearnedPlanner(Planner):
         if self.rules.patience is not None:
             stuck = self._clock.tick(fleet.goals, fleet.goal_distances())
             chosen = actions
-            actions = unjam(obs, chosen, stuck >= self.rules.patience, self._rng)
+            actions = unjam(obs, masks[:, :WAIT], chosen, stuck >= self.rules.patience, self._rng)
             self.rule_counts.unjam += int((actions != chosen).sum())
         self.rule_counts.agv_steps += len(actions)
         return actions

@@ -15,10 +15,10 @@ from __future__ import annotations
 import numpy as np
 
 from agv_mujoco.maps.dynamic import DynamicConfig
-from agv_mujoco.maps.layout import Cell, Layout
+from agv_mujoco.maps.layout import WAIT, Cell, Layout
 from agv_mujoco.maps.planning import ACTION_DELTAS
 from agv_mujoco.maps.scan import Scan, beam_angles, cast_on_grid
-from agv_mujoco.worlds.base import WAIT, MoveResult, Sensed
+from agv_mujoco.worlds.base import MoveResult, Sensed
 from agv_mujoco.worlds.dynamic.events import ContactLedger, StepEvents
 from agv_mujoco.worlds.dynamic.geometry import covered_cells, distances, ray_hits
 from agv_mujoco.worlds.dynamic.traffic import SUBSTEPS, Traffic

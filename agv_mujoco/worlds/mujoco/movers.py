@@ -21,8 +21,8 @@ import mujoco
 import numpy as np
 
 from agv_mujoco.maps.dynamic import DynamicConfig
-from agv_mujoco.maps.layout import Cell, Layout
-from agv_mujoco.worlds.base import WAIT, MoveResult
+from agv_mujoco.maps.layout import WAIT, Cell, Layout
+from agv_mujoco.worlds.base import MoveResult
 from agv_mujoco.worlds.dynamic.events import ContactLedger, StepEvents
 from agv_mujoco.worlds.dynamic.geometry import FORKLIFT, PERSON, distances, half_extents
 from agv_mujoco.worlds.dynamic.traffic import Traffic
