@@ -71,6 +71,7 @@ nav:
   - Reference:
       - reference/index.md
       - Command line: reference/cli.md
+      - Checkpoints: reference/checkpoints.md
       - Maps and specs: reference/maps.md
       - Map formats: reference/map-formats.md
       - Config fields: reference/config.md

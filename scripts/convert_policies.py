@@ -1,16 +1,21 @@
-"""Re-save policies in the current checkpoint format (torch state_dict, `agv-mujoco/dqn-policy/2`).
+"""Re-save policies in the current checkpoint format (`agv-mujoco/dqn-policy/3`: the plain module's state_dict).
 
-First-format files (a flat NumPy parameter vector) already load through `load_policy`, which converts them; this
-writes the converted checkpoint so that plain ``torch.load`` users see a standard state_dict.  Each file goes to
-OUT/<name> through a temporary name and a rename; with OUT the files' own folder it replaces them (the shipped
-policies in policies/ were converted that way, their old bytes stay in git history).
+`load_policy` reads every older format (2: the learner's batched layout, ``trunk.0.weight [1, in, out]``; 1: a flat
+NumPy parameter vector) by converting it; this writes the converted checkpoint, so that plain ``torch.load`` users
+get ``nn.Linear`` weights (`agv_mujoco.agents.plain_module`).  The weights are copied, not recomputed: read back,
+a converted policy's network is the original's to the bit (checked before the file is put in place).  Each file
+goes to OUT/<name> through a temporary name and a rename; with OUT the files' own folder it replaces them (the
+shipped policies in policies/ were converted that way, their old bytes stay in git history).
 
     python scripts/convert_policies.py policies/*.pt --out policies
 """
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+
+import torch
 
 from agv_mujoco.agents import load_policy
 from agv_mujoco.agents.policy import save_checkpoint
@@ -19,10 +24,18 @@ from agv_mujoco.cli.common import CLIError, OneLineParser, check_paths
 
 
 def convert(src: Path, out_dir: Path) -> Path:
+    """Write `src` in the current format to `out_dir`, after checking that its network reads back unchanged."""
     policy = load_policy(src)
     dst = out_dir / src.name
-    save_checkpoint(dst, policy.module.state_dict(), policy.module.spec, policy.config, policy.mdp, policy.tau,
-                    policy.meta)  # atomic: replacing the source in place is safe, it is already in memory
+    tmp = dst.with_name(f".{dst.name}.tmp")
+    module = policy.module
+    save_checkpoint(tmp, module.state_dict(), module.spec, policy.config, policy.mdp, policy.tau, policy.meta,
+                    actions=policy.actions)
+    again = load_policy(tmp).module.state_dict()
+    if any(not torch.equal(tensor, again[name]) for name, tensor in module.state_dict().items()):
+        tmp.unlink()
+        raise CLIError(f"{src}: the converted network differs from the original; nothing written")
+    os.replace(tmp, dst)
     return dst
 
 

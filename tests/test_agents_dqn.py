@@ -174,7 +174,7 @@ def test_batched_members_learn_exactly_as_alone():
             learner.observe(obs[k:k + 1], a, rewards[k:k + 1], nxt[k:k + 1], terminated[k:k + 1], own[1])
     for k, learner in enumerate(alone):
         assert learner.members[0].updates == batch.members[k].updates > 0
-        for name, tensor in learner.online.state_dict().items():
+        for name, tensor in learner.online.member_state_dict(0).items():
             assert torch.equal(tensor, batch.online.member_state_dict(k)[name]), name
 
 

@@ -1,5 +1,6 @@
-"""Checkpoints: a saved policy is a standard state_dict that loads with one call and acts exactly as the learner's
-network did; first-format (NumPy) policies are converted, their resume states refused; ONNX export matches torch."""
+"""Checkpoints: a saved policy is the plain module's state_dict, loads with one call and acts exactly as the learner's
+network did; format-2 (batched layout) policies and resume states and first-format (NumPy) policies are converted,
+first-format resume states refused; ONNX export matches torch."""
 
 import json
 
@@ -7,10 +8,10 @@ import numpy as np
 import pytest
 import torch
 
-from agv_mujoco.agents import DQNLearner, load_policy, preset
+from agv_mujoco.agents import DQNLearner, load_policy, plain_module, preset
 from agv_mujoco.agents.export import export_onnx
 from agv_mujoco.agents.network import NetSpec, QNetwork
-from agv_mujoco.agents.policy import OLD_FORMAT, read_checkpoint, save_checkpoint
+from agv_mujoco.agents.policy import BATCHED_FORMAT, FORMAT, OLD_FORMAT, read_checkpoint, save_checkpoint
 from agv_mujoco.envs.mdp import MDPConfig
 
 
@@ -26,14 +27,17 @@ def test_checkpoint_round_trip(tmp_path):
     config = preset("bper", dueling=True, mask_blocked=True)
     learner, path = saved_learner(tmp_path, config, learner_state=None)
     learner.members[1].rng.random()  # the member's RNG moves on; its saved state must not
-    payload = torch.load(path, weights_only=True)  # safe to load, and a standard state_dict inside
-    module = QNetwork(NetSpec.from_dict(payload["spec"]))
-    module.load_state_dict(payload["state_dict"])
+    payload = torch.load(path, weights_only=True)  # safe to load, and a plain module's state_dict inside
+    assert payload["format"] == FORMAT and payload["state_dict"]["head.weight"].shape == (5, 128)  # nn.Linear's
+    module = plain_module(payload["spec"])
+    module.load_state_dict(payload["state_dict"], strict=True)
     assert json.loads(payload["config"]) == config.to_dict()
     policy = load_policy(path)
     obs = np.random.default_rng(0).uniform(-1, 1, (20, 6)).astype(np.float32)
     expected = learner.q_values(np.stack([obs, obs]))[1]
-    np.testing.assert_array_equal(policy.q_values(obs), expected)
+    # the policy acts with the plain module, as a torch user's copy does; the learner's batched layers round alike
+    np.testing.assert_array_equal(policy.q_values(obs), module(torch.from_numpy(obs)).detach().numpy())
+    np.testing.assert_allclose(policy.q_values(obs), expected, rtol=0, atol=1e-6)
     np.testing.assert_array_equal(policy.q_values(obs[3]), policy.q_values(obs[3:4])[0])  # one obs = a batch of 1
     assert isinstance(policy.module, torch.nn.Module) and policy.config == config
     assert policy.tau == pytest.approx(0.37) and policy.mdp == MDPConfig().to_dict()
@@ -64,6 +68,56 @@ def test_resume_state_round_trip(tmp_path):
                     np.concatenate([nxt, nxt]), np.zeros((2, 1), bool))
     for name, tensor in restored.online.member_state_dict(0).items():
         assert torch.equal(tensor, learner.online.member_state_dict(1)[name]), name
+
+
+def batched_layout(spec: NetSpec, plain: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """A plain state_dict in format 2's layout: a one-member network's own (batched) state_dict."""
+    network = QNetwork(spec, members=1)
+    network.load_member_state_dict(0, plain)
+    return network.state_dict()
+
+
+def as_second_format(path, out, spec: NetSpec) -> None:
+    """Rewrite a checkpoint as the previous version wrote it: every network and Adam moment in the batched layout,
+    and (a masking run) no next action masks in the replay."""
+    payload = torch.load(path, weights_only=True)
+    payload["format"], payload["state_dict"] = BATCHED_FORMAT, batched_layout(spec, payload["state_dict"])
+    if "learner_state" in payload:
+        learner = payload["learner_state"]["learner"]
+        learner["online"], learner["target"] = (batched_layout(spec, learner[key]) for key in ("online", "target"))
+        learner["optimizer"] = {key: batched_layout(spec, m) for key, m in learner["optimizer"].items()}
+        learner["buffer"].pop("next_masks", None)
+    torch.save(payload, out)
+
+
+@pytest.mark.parametrize("encoder", ["flat", "conv"])
+def test_second_format_policies_and_resume_states_are_converted(tmp_path, encoder):
+    """A policy.pt and a state.pt of the batched layout (format 2) load as they did: the same Q-values, and a
+    resumed masking learner takes the same next update as the learner that wrote the state."""
+    config = preset("bper", hidden=(16,), learning_starts=40, batch_size=8, mask_blocked=True, encoder=encoder,
+                    dueling=True)
+    obs_dim = 9 + 2 * 9 if encoder == "conv" else 6
+    learner = DQNLearner(config, obs_dim, 4, seeds=[3])
+    rng = np.random.default_rng(0)
+    for _ in range(60):  # next observations whose E_0..E_3 say what the masks say, as format-2 learners read them
+        obs, nxt = rng.choice([-1.0, 0.0], (2, 1, 1, obs_dim)).astype(np.float32)
+        obs[..., 2] = nxt[..., 2] = 0.0  # up is always open
+        actions = learner.act(obs, obs[..., 2:6] != -1)[0]
+        learner.observe(obs, actions, rng.standard_normal((1, 1)), nxt, np.zeros((1, 1), bool), nxt[..., 2:6] != -1)
+    save_checkpoint(tmp_path / "new.pt", learner.online.member_state_dict(0), learner.spec, config,
+                    MDPConfig().to_dict(), 0.3, {}, learner_state={"learner": learner.member_state(0)})
+    as_second_format(tmp_path / "new.pt", tmp_path / "old.pt", learner.spec)
+    assert read_checkpoint(tmp_path / "old.pt")["format"] == FORMAT
+    probe = rng.standard_normal((5, obs_dim)).astype(np.float32)
+    np.testing.assert_array_equal(load_policy(tmp_path / "old.pt").q_values(probe),
+                                  load_policy(tmp_path / "new.pt").q_values(probe))
+    resumed = DQNLearner(config, obs_dim, 4, seeds=[99])
+    resumed.load_member_state(0, read_checkpoint(tmp_path / "old.pt")["learner_state"]["learner"])
+    np.testing.assert_array_equal(resumed.replay.next_masks, learner.replay.next_masks)
+    for each in (learner, resumed):
+        each.update()
+    for name, tensor in resumed.online.member_state_dict(0).items():
+        assert torch.equal(tensor, learner.online.member_state_dict(0)[name]), name
 
 
 def first_format(tmp_path, spec: NetSpec, flat: torch.Tensor, **extra) -> str:
@@ -144,4 +198,4 @@ def test_export_command_writes_onnx_and_refuses_bad_paths(tmp_path, capsys):
         assert main(["export", "--policy", str(policy), "--onnx", str(onnx)]) == 2
         assert message in capsys.readouterr().err
     assert not (tmp_path / "r.onnx").exists()
-    assert torch.load(path, weights_only=True)["format"] == "agv-mujoco/dqn-policy/2"  # the input is untouched
+    assert torch.load(path, weights_only=True)["format"] == FORMAT  # the input is untouched

@@ -22,10 +22,10 @@ class ScriptedPolicy:
     def q_values(self, obs):
         return np.eye(4)[np.broadcast_to(self.rule(obs), obs.shape[:-1])]
 
-    def allowed(self, obs):
+    def allowed(self, action_mask):
         return None
 
-    def act(self, obs, mode="greedy", rng=None, tau=None):
+    def act(self, obs, mode="greedy", rng=None, tau=None, action_mask=None):
         return int(self.rule(obs))
 
     def choose(self, q, allowed, mode="greedy", rngs=None, tau=None):

@@ -43,3 +43,17 @@ def test_single_agent_view_passes_gymnasium_checker_and_ends_on_the_goal():
         if terminated or truncated:
             break
     assert terminated
+
+
+def test_every_agent_is_told_its_action_mask():
+    env = FleetParallelEnv(warehouse_layout(12, 14, seed=0), agvs=6, max_steps=20)
+    _, infos = env.reset(seed=2)
+    for _ in range(5):
+        sensed = env.fleet.sense()  # -1 where a shelf, a wall or another AGV is
+        for i, agent in enumerate(env.possible_agents):
+            assert infos[agent]["action_mask"].tolist() == [*(sensed[i] != -1), True]  # wait is always allowed
+        _, _, _, _, infos = env.step({a: env.action_space(a).sample(mask=infos[a]["action_mask"]) for a in env.agents})
+        assert not any(info["bumped"] for info in infos.values())  # a masked draw never walks into a shelf
+    single = FleetAgentEnv(warehouse_layout(12, 14, seed=0), agvs=4)
+    _, info = single.reset(seed=1)
+    np.testing.assert_array_equal(info["action_mask"], single.action_masks())

@@ -44,6 +44,10 @@ def test_states_and_rewards_on_random_walks(layout, actions, task) -> None:
         assert info["cell"] == new and info["blocked"] == blocked
         assert obs.tolist() == expected_state(layout, new, layout.goal)
         assert all(v in (-1, 0, 1) for v in obs)
+        open_moves = [layout.is_free((new[0] + dr, new[1] + dc)) for dr, dc in ACTION_DELTAS]
+        assert info["action_mask"].dtype == np.int8 and info["action_mask"].tolist() == open_moves
+        np.testing.assert_array_equal(env.action_masks(), info["action_mask"])
+        assert open_moves[env.action_space.sample(mask=info["action_mask"])]  # gymnasium's own mask convention
         t = info["reward_terms"]
         assert t.r1 == (1.0 if manhattan(new, layout.goal) < manhattan(cell, layout.goal) else -1.0)
         assert t.r2 == (50.0 if new == layout.goal else -1.0)

@@ -73,7 +73,7 @@ class _Scripted:
     def __init__(self, actions: list[int]) -> None:
         self.actions = list(actions)
 
-    def act(self, obs: np.ndarray, mode: str, rng: np.random.Generator) -> int:
+    def act(self, obs: np.ndarray, mode: str, rng: np.random.Generator, action_mask=None) -> int:
         assert obs.shape == (6,) and mode == "softmax" and isinstance(rng, np.random.Generator)
         return self.actions.pop(0)
 

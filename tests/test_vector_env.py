@@ -60,6 +60,7 @@ def assert_same_step(vec, ref, n: int) -> None:
             assert bool(info.get(f"_{key}", np.zeros(n, bool))[i]) == bool(r_info.get(f"_{key}", np.zeros(n, bool))[i])
             if r_info.get(f"_{key}", np.zeros(n, bool))[i]:
                 assert info[key][i] == r_info[key][i], key
+        np.testing.assert_array_equal(info["action_mask"][i], r_info["action_mask"][i])
         if r_info.get("_reward_terms", np.zeros(n, bool))[i]:
             terms = info["reward_terms"]
             assert {k: float(v[i]) for k, v in terms.to_dict().items()} == r_info["reward_terms"][i].to_dict()
@@ -68,6 +69,7 @@ def assert_same_step(vec, ref, n: int) -> None:
     for i in np.flatnonzero(final):
         np.testing.assert_array_equal(info["final_obs"][i], r_info["final_obs"][i])
         assert tuple(info["final_info"]["cell"][i]) == r_info["final_info"]["cell"][i]
+        np.testing.assert_array_equal(info["final_info"]["action_mask"][i], r_info["final_info"]["action_mask"][i])
 
 
 @given(
@@ -90,6 +92,7 @@ def test_vector_env_replays_agvenv_exactly(source, config, task, mode, n, seed, 
     for actions in steps:
         out, r_out = vec.step(np.array(actions)), ref.step(np.array(actions))
         assert_same_step(out, r_out, n)
+        np.testing.assert_array_equal(vec.action_masks(), out[4]["action_mask"])
         ended = out[2] | out[3]
         if mode == AutoresetMode.DISABLED and ended.any():
             (obs, info), (r_obs, r_info) = (

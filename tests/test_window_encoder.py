@@ -6,7 +6,9 @@ from __future__ import annotations
 import pytest
 import torch
 
-from agv_mujoco.agents.network import NetSpec, QNetwork, window_layout
+from agv_mujoco.agents.encoders import window_layout
+from agv_mujoco.agents.network import NetSpec, QNetwork
+from agv_mujoco.agents.plain import plain_module
 from agv_mujoco.envs.mdp import MDPConfig, observation_dim
 
 
@@ -25,6 +27,10 @@ def test_the_conv_encoder_reads_both_window_layouts(kind, channels):
     changed[0, :, 9:] += 1.0  # another member's window does not reach member 1
     torch.testing.assert_close(batch(changed)[1], q[1])
     assert not torch.allclose(batch(changed)[0], q[0])  # and member 0 does read its window
+    plain = plain_module(spec)  # member 2 as nn.Conv2d and nn.Linear layers
+    plain.load_state_dict(batch.member_state_dict(2), strict=True)
+    assert plain.encoder.conv1.weight.shape == (16, channels, 3, 3) and plain.encoder.conv2.bias.shape == (32,)
+    torch.testing.assert_close(plain(obs[2]), q[2], rtol=0, atol=1e-6)
 
 
 def test_the_conv_encoder_needs_a_window():

@@ -239,9 +239,10 @@ def untrained_policy(mdp: MDPConfig, config: DQNConfig | None = None, seed: int 
     it with ``loop_memory=True`` (the baseline is defined with it). `actions` 5 adds the wait of a world with moving
     obstacles, as a policy trained there has."""
     config = config or DQNConfig(mask_blocked=True)
-    network = QNetwork(config.net_spec(observation_dim(mdp), actions), members=1, seeds=[seed]).eval()
+    network = QNetwork(config.net_spec(observation_dim(mdp), actions), members=1, seeds=[seed])
     names = ACTION_NAMES if actions == N_ACTIONS else (*ACTION_NAMES, "wait")
-    return Policy(network, config, mdp.to_dict(), config.tau_start, {"baseline": "untrained", "seed": seed}, names)
+    return Policy.of(network.member_state_dict(0), network.spec, config, mdp.to_dict(), config.tau_start,
+                     {"baseline": "untrained", "seed": seed}, names)
 
 
 def describe(name: str) -> dict[str, Any]:

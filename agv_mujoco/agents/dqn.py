@@ -23,7 +23,8 @@ import numpy as np
 import torch
 
 from agv_mujoco.agents.exploration import AdaptiveTemperature, EpsilonSchedule, select_actions
-from agv_mujoco.agents.network import LANES, NetSpec, QNetwork
+from agv_mujoco.agents.layers import LANES
+from agv_mujoco.agents.network import NetSpec, QNetwork
 from agv_mujoco.agents.replay import MemberBuffer, MemberReplay, ReplaySpec
 from agv_mujoco.agents.runtime import configure_cpu, flush_denormals
 from agv_mujoco.core.typed_config import (
@@ -45,7 +46,7 @@ class DQNConfig:
     lr: PositiveFloat = 1e-3
     hidden: LayerSizes = (128, 128, 128)
     encoder: str = "flat"
-    """The observation encoder in front of the MLP (`agv_mujoco.agents.network.ENCODERS`)."""
+    """The observation encoder in front of the MLP (`agv_mujoco.agents.encoders.ENCODERS`)."""
     batch_size: PositiveInt = 32
     target_sync: PositiveInt = 100
     """Copy the online weights to the target network every this many updates."""
@@ -369,15 +370,15 @@ class DQNLearner:
         return m.updates, m.ticks % m.config.train_freq, min(len(m.buffer), m.config.learning_starts + 1)
 
     def member_state(self, k: int) -> dict:
-        """Everything member k needs to resume bit-for-bit: weights, its slice of Adam's moments, buffer,
-        schedules, counters, RNG."""
+        """Everything member k needs to resume bit-for-bit: weights, its slice of Adam's moments (both in the plain
+        module's layout, `QNetwork.member_state_dict`), buffer, schedules, counters, RNG."""
         m = self.members[k]
         moments: dict[str, dict[str, torch.Tensor]] = {"exp_avg": {}, "exp_avg_sq": {}}
-        for name, p, width in self.online.state_parameters():
+        for name, p, view in self.online.plain_parameters():
             state = self._optimizer_state(p)
             for key in moments:
-                moment = state[key][k:k + 1] if key in state else torch.zeros_like(p[k:k + 1])
-                moments[key][name] = moment[..., :width].clone()
+                moment = state[key] if key in state else torch.zeros_like(p)
+                moments[key][name] = view(moment, k).contiguous().clone()
         return {
             "online": self.online.member_state_dict(k), "target": self.target.member_state_dict(k),
             "optimizer": moments, "buffer": m.buffer.state(), "epsilon": m.epsilon.value,
@@ -402,14 +403,14 @@ class DQNLearner:
         if m.updates == 0:
             return  # a member that never updated has no Adam moments to restore
         with torch.no_grad():
-            for name, p, width in self.online.state_parameters():
+            for name, p, view in self.online.plain_parameters():
                 opt_state = self._optimizer_state(p)
                 if not opt_state:
                     opt_state.update(step=torch.tensor(0.0), exp_avg=torch.zeros_like(p),
                                      exp_avg_sq=torch.zeros_like(p))
                 opt_state["step"].fill_(float(m.updates))
                 for key in ("exp_avg", "exp_avg_sq"):
-                    opt_state[key][k][..., :width].copy_(torch.as_tensor(state["optimizer"][key][name])[0])
+                    view(opt_state[key], k).copy_(torch.as_tensor(state["optimizer"][key][name]))
 
     def _optimizer_state(self, p: torch.nn.Parameter) -> dict:
         return self.optimizer.state[p]

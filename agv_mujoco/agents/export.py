@@ -1,4 +1,5 @@
-"""ONNX export of a trained policy: the Q-function ``obs [batch, obs_dim] -> q [batch, n_actions]``.
+"""ONNX export of a trained policy: the Q-function ``obs [batch, obs_dim] -> q [batch, n_actions]``, the plain module
+(`agv_mujoco.agents.plain`) traced to ONNX, its layers the checkpoint's.
 
 The graph holds the network only; acting rules (greedy, softmax with the policy's tau, masking of blocked moves
 for a `mask_blocked` policy) stay with the caller, and the model's metadata carries what they need: the action
@@ -15,7 +16,6 @@ from pathlib import Path
 
 import torch
 
-from agv_mujoco.agents.network import SingleMember
 from agv_mujoco.agents.policy import Policy
 from agv_mujoco.core.atomic import atomic_write
 
@@ -28,7 +28,7 @@ def export_onnx(policy: Policy, path: str | Path) -> Path:
     import onnx  # the `onnx` extra; imported here so the rest of the package does not need it
 
     path = Path(path)
-    model = SingleMember(policy.module).eval()
+    model = policy.module
     example = torch.zeros(2, policy.module.spec.obs_dim)  # not 1: torch.export would specialise a size-1 axis
     registry_log = logging.getLogger("torch.onnx._internal.exporter._registration")
     level = registry_log.level

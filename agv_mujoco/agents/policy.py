@@ -1,16 +1,19 @@
-"""Checkpoints (`policy.pt`) and the `Policy` a trained learner becomes: a one-member `QNetwork` plus its specs.
+"""Checkpoints (`policy.pt`, `state.pt`) and the `Policy` a trained learner becomes: its network plus its specs.
 
 A checkpoint is a plain ``torch.save`` of a dict of tensors, numbers and strings, so
 ``torch.load(path, weights_only=True)`` reads it safely anywhere torch runs::
 
-    {"format": "agv-mujoco/dqn-policy/2",
-     "state_dict": {...},          # QNetwork(NetSpec.from_dict(spec), members=1).load_state_dict(...)
+    {"format": "agv-mujoco/dqn-policy/3",
+     "state_dict": {...},          # plain_module(spec).load_state_dict(state_dict, strict=True)
      "spec": {"obs_dim", "hidden", "n_actions", "dueling", "encoder", "actions"},
      "config": "<DQNConfig as JSON>", "mdp": "<MDPConfig as JSON>", "tau": float, "meta": "<JSON>",
      "learner_state": {...}}       # state.pt only: what `--resume` needs
 
-``agv_mujoco.agents.load_policy(path)`` turns it into a `Policy` whose `module` is that network.  Files of the first
-format (a flat NumPy parameter vector, written before the learner moved to torch) are converted on load.
+The ``state_dict`` is that of the plain module (`agv_mujoco.agents.plain`): ``nn.Linear`` weights ``[out, in]``, no
+member axis, so it loads into ordinary torch layers; a resume state's networks and Adam moments have the same
+layout.  ``agv_mujoco.agents.load_policy(path)`` turns a checkpoint into a `Policy` that acts.  Older files are
+converted on read: format 2 (the learner's batched layout, one member: ``trunk.0.weight [1, in, out]``) and format
+1 (a flat NumPy parameter vector, written before the learner moved to torch).
 """
 
 from __future__ import annotations
@@ -27,11 +30,14 @@ import torch
 from agv_mujoco.agents.dqn import DQNConfig
 from agv_mujoco.agents.exploration import masked, select_actions
 from agv_mujoco.agents.network import NetSpec, QNetwork
+from agv_mujoco.agents.plain import PlainQNetwork, plain_module
 from agv_mujoco.agents.replay import MASK_FIELD
 from agv_mujoco.core.atomic import atomic_write
 from agv_mujoco.maps.layout import ACTION_NAMES, OBSTACLE
 
-FORMAT = "agv-mujoco/dqn-policy/2"
+FORMAT = "agv-mujoco/dqn-policy/3"
+BATCHED_FORMAT = "agv-mujoco/dqn-policy/2"
+"""One member in the learner's batched layout; converted on read (`_convert_batched_format`)."""
 OLD_FORMAT = "agv-mujoco/dqn-policy/1"
 ACTIONS = ACTION_NAMES
 ActMode = Literal["greedy", "softmax"]
@@ -39,11 +45,12 @@ ActMode = Literal["greedy", "softmax"]
 
 @dataclass
 class Policy:
-    """A trained Q-network that acts. `module` is the one-member torch network, `config` the learner's, `mdp` the
-    MDP settings it was trained under (build the evaluation env with them), `tau` the final training temperature
-    (the default for softmax acting)."""
+    """A trained Q-network that acts. `module` is the plain module (`agv_mujoco.agents.plain`), the one a torch user
+    loads the checkpoint into, so the project's Q-values are exactly theirs; `config` the learner's, `mdp` the MDP
+    settings it was trained under (build the evaluation env with them), `tau` the final training temperature (the
+    default for softmax acting)."""
 
-    module: QNetwork
+    module: PlainQNetwork
     config: DQNConfig
     mdp: dict[str, Any]
     tau: float
@@ -56,6 +63,15 @@ class Policy:
         """What the network expects and returns."""
         return self.module.spec.to_dict() | {"actions": list(self.actions)}
 
+    @classmethod
+    def of(cls, state_dict: dict[str, torch.Tensor], spec: NetSpec, config: DQNConfig, mdp: dict[str, Any],
+           tau: float, meta: dict[str, Any], actions: Sequence[str] = ACTIONS) -> Policy:
+        """A policy acting with the plain module of `spec` holding `state_dict` (a checkpoint's, or a learner
+        member's `QNetwork.member_state_dict`)."""
+        module = plain_module(spec)
+        module.load_state_dict(state_dict, strict=True)
+        return cls(module.eval().requires_grad_(False), config, mdp, tau, meta, tuple(actions))
+
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """Q for one observation ``(obs_dim,)`` or a batch ``(n, obs_dim)``; a `ValueError` for observations of
         another size (an env built without the policy's MDP settings, or a fleet policy on a single AGV)."""
@@ -66,7 +82,7 @@ class Policy:
             raise ValueError(f"this policy takes {obs_dim}-D observations, got {np.shape(obs)[-1]}-D; {hint}")
         x = torch.from_numpy(np.asarray(obs, dtype=np.float32))
         with torch.no_grad():
-            return self.module(x.reshape(1, -1, x.shape[-1])).numpy().reshape(*x.shape[:-1], -1)
+            return self.module(x.reshape(-1, x.shape[-1])).numpy().reshape(*x.shape[:-1], -1)
 
     def allowed(self, action_mask: np.ndarray | None) -> np.ndarray | None:
         """The actions this policy may take, given the env's action mask (``info["action_mask"]``, ``(A,)`` or
@@ -105,7 +121,7 @@ class Policy:
 def save_checkpoint(path: str | Path, state_dict: dict[str, torch.Tensor], spec: NetSpec, config: DQNConfig,
                     mdp: dict[str, Any], tau: float, meta: dict[str, Any], learner_state: dict | None = None,
                     actions: Sequence[str] = ACTIONS) -> None:
-    """Write a policy file (a one-member state_dict, e.g. `QNetwork.member_state_dict(k)`); `learner_state`
+    """Write a policy file (the plain module's state_dict, `QNetwork.member_state_dict(k)`); `learner_state`
     (optimizer, buffer, rng...) is added for `--resume` and kept out of shipped policies to keep them small.
     `actions` names the network's outputs (a fleet policy adds "wait")."""
     if len(actions) != spec.n_actions:
@@ -126,8 +142,8 @@ def save_checkpoint(path: str | Path, state_dict: dict[str, torch.Tensor], spec:
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:
-    """The checkpoint's payload in the current format (a first-format policy is converted); `learner_state` comes
-    back as NumPy arrays and Python numbers."""
+    """The checkpoint's payload in the current format (older formats are converted); `learner_state` comes back as
+    NumPy arrays and Python numbers."""
     try:
         payload = torch.load(path, weights_only=True)
     except FileNotFoundError:
@@ -136,29 +152,52 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"{path} is not a policy checkpoint ({type(exc).__name__})") from None
     if isinstance(payload, dict) and payload.get("format") == OLD_FORMAT:
         payload = _convert_first_format(path, payload)
+    if isinstance(payload, dict) and payload.get("format") == BATCHED_FORMAT:
+        payload = _convert_batched_format(payload)
     if not isinstance(payload, dict) or payload.get("format") != FORMAT:
         raise ValueError(f"{path} is not an agv-mujoco policy (expected format {FORMAT})")
     if "learner_state" in payload:
         payload["learner_state"] = _to_numpy(payload["learner_state"])
-        _add_next_masks(payload)
     return payload
 
 
-def _add_next_masks(payload: dict[str, Any]) -> None:
-    """A masking run's resume state written before the replay kept the next states' action masks: derive them as
-    the learner then did, from the neighbour values E_0..E_3 at ``next_obs[:, 2:6]`` (every observation kind of
-    those versions began with Eq. 2), moves past the four (a fleet's wait) always allowed."""
-    buffer = payload["learner_state"]["learner"]["buffer"]
-    if MASK_FIELD in buffer or not json.loads(payload["config"]).get("mask_blocked", False):
-        return
+def _convert_batched_format(payload: dict[str, Any]) -> dict[str, Any]:
+    """Format 2 held one member in the learner's batched layout (``[1, ...]``, weights ``[1, in, out]``, which is a
+    one-member `QNetwork`'s own state_dict): each such dict (the policy, and a resume state's online and target
+    networks and Adam moments) goes into a one-member network and comes out as the plain module's state_dict.
+    A masking run's resume state also gets the next states' action masks its replay did not keep yet
+    (`_next_masks_of_batched_format`)."""
+    spec = NetSpec.from_dict(payload["spec"])
+
+    def plain(state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        network = QNetwork(spec, members=1)
+        network.load_state_dict(state)
+        return network.member_state_dict(0)
+
+    converted = payload | {"format": FORMAT, "state_dict": plain(payload["state_dict"])}
+    if "learner_state" in payload:
+        learner = dict(payload["learner_state"]["learner"])
+        learner["online"], learner["target"] = plain(learner["online"]), plain(learner["target"])
+        learner["optimizer"] = {key: plain(moments) for key, moments in learner["optimizer"].items()}
+        if json.loads(payload["config"]).get("mask_blocked", False):
+            learner["buffer"] = learner["buffer"] | {MASK_FIELD: _next_masks_of_batched_format(learner["buffer"],
+                                                                                                spec.n_actions)}
+        converted["learner_state"] = payload["learner_state"] | {"learner": learner}
+    return converted
+
+
+def _next_masks_of_batched_format(buffer: dict[str, torch.Tensor], n_actions: int) -> torch.Tensor:
+    """A format-2 replay's next action masks, derived as that learner derived them: from the neighbour values
+    E_0..E_3 at ``next_obs[:, 2:6]`` (every observation kind of those versions began with Eq. 2), the actions past
+    the four moves (a fleet's wait) always allowed."""
     moves = buffer["next_obs"][:, 2:6] != OBSTACLE
-    extra = np.ones((len(moves), int(payload["spec"]["n_actions"]) - moves.shape[1]), dtype=bool)
-    buffer[MASK_FIELD] = np.concatenate([moves, extra], axis=1)
+    return torch.cat([moves, torch.ones(len(moves), n_actions - moves.shape[1], dtype=torch.bool)], dim=1)
 
 
 def _convert_first_format(path: str | Path, payload: dict[str, Any]) -> dict[str, Any]:
     """Format 1 stored one flat float32 vector: per layer W (fan_in x fan_out, row-major) then b, which is exactly
-    `MemberLinear`'s layout for one member.  Its resume state (a NumPy Adam) has no torch counterpart: refused."""
+    `MemberLinear`'s layout for one member, so it becomes a format-2 payload (converted on from there).  Its resume
+    state (a NumPy Adam) has no torch counterpart: refused."""
     if "learner_state" in payload:
         raise ValueError(f"{path} is a resume state of the NumPy learner (format 1), which the torch learner cannot "
                          "continue; start the run again")
@@ -175,18 +214,15 @@ def _convert_first_format(path: str | Path, payload: dict[str, Any]) -> dict[str
         state[f"{name}.bias"] = flat[offset:offset + fan_out].reshape(1, 1, fan_out).clone()
         offset += fan_out
     return {key: value for key, value in payload.items() if key != "params"} | {
-        "format": FORMAT, "state_dict": state, "spec": spec.to_dict() | {"actions": list(ACTIONS)}}
+        "format": BATCHED_FORMAT, "state_dict": state, "spec": spec.to_dict() | {"actions": list(ACTIONS)}}
 
 
 def load_policy(path: str | Path) -> Policy:
     """The one documented call: a `Policy` from a `policy.pt` written by `agv train` (or shipped in policies/)."""
     payload = read_checkpoint(path)
-    module = QNetwork(NetSpec.from_dict(payload["spec"]), members=1)
-    module.load_state_dict(payload["state_dict"])
-    module.eval()
-    module.requires_grad_(False)
-    return Policy(module, DQNConfig.from_dict(json.loads(payload["config"])), json.loads(payload["mdp"]),
-                  float(payload["tau"]), json.loads(payload["meta"]), tuple(payload["spec"].get("actions", ACTIONS)))
+    return Policy.of(payload["state_dict"], NetSpec.from_dict(payload["spec"]),
+                     DQNConfig.from_dict(json.loads(payload["config"])), json.loads(payload["mdp"]),
+                     float(payload["tau"]), json.loads(payload["meta"]), payload["spec"].get("actions", ACTIONS))
 
 
 def _to_torch(value: Any) -> Any:

@@ -27,7 +27,6 @@ import numpy as np
 
 from agv_mujoco.agents import DQNLearner, preset
 from agv_mujoco.agents.dqn import DQNConfig
-from agv_mujoco.agents.network import QNetwork
 from agv_mujoco.agents.policy import ACTIONS, Policy, save_checkpoint
 from agv_mujoco.fleet.conflicts import N_FLEET_ACTIONS, WAIT
 from agv_mujoco.fleet.grid import FleetGrid
@@ -104,11 +103,8 @@ def validate(learner: DQNLearner, layout: Layout, agvs: int, tasks: TaskKind) ->
 
 def policy_of(learner: DQNLearner) -> Policy:
     """The learner's current weights as the `Policy` a saved file would load as."""
-    module = QNetwork(learner.spec, members=1)
-    module.load_state_dict(learner.online.member_state_dict(0))
-    module.requires_grad_(False)
-    return Policy(module, learner.config, {}, learner.members[0].temperature.value,
-                  {"fleet_observation": OBSERVATION_KIND}, FLEET_ACTIONS)
+    return Policy.of(learner.online.member_state_dict(0), learner.spec, learner.config, {},
+                     learner.members[0].temperature.value, {"fleet_observation": OBSERVATION_KIND}, FLEET_ACTIONS)
 
 
 def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: int = 0,
