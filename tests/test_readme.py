@@ -42,3 +42,8 @@ def test_the_python_example_prints_what_the_readme_says(tmp_path) -> None:
     done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == claimed
+
+
+def test_the_docs_home_page_shows_the_readme_s_demo_command() -> None:
+    home = (ROOT / "docs" / "index.md").read_text()
+    assert quick_start()[0] in home.split("```bash\n", 1)[1].split("```", 1)[0].splitlines()
