@@ -199,3 +199,57 @@ def _covered_seconds(log: Path) -> float:
     if result.start_ns is None:
         return 0.0
     return (result.end_ns - result.start_ns) / 1e9
+
+
+SWEEP_CHILD = """
+import sys
+from pathlib import Path
+from agv_mujoco.cli import run_script
+from agv_mujoco.experiments.sweeps import plan, run_local
+
+def main():
+    run_local(plan(maps=("paper-10",), seeds=2, episodes=100, tasks=5), Path(sys.argv[1]), workers=2)
+
+if __name__ == "__main__":
+    raise SystemExit(run_script(main))
+"""
+
+
+def test_a_local_sweep_stopped_by_sigterm_stops_its_workers_checkpointed(tmp_path):
+    """The sweep's process hands the signal to its worker processes, which checkpoint their runs and leave; none is
+    left running, and every run holds a state.pt to resume from."""
+    from agv_mujoco.agents.policy import read_checkpoint
+
+    child, root = tmp_path / "sweep.py", tmp_path / "sweep"
+    child.write_text(SWEEP_CHILD)
+    env = {**os.environ, "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    process = subprocess.Popen([sys.executable, str(child), str(root)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, env=env, cwd=ROOT)
+    rows = lambda: sum(len(f.read_text().splitlines()) - 1 for f in root.rglob("metrics.csv"))  # noqa: E731
+    workers: set[int] = set()
+
+    def ready() -> bool:
+        workers.update(_children(process.pid))
+        return root.exists() and rows() >= 20
+
+    code, err = stop_when(process, ready, signal.SIGTERM, random.Random(5))
+    assert code == 143 and err.strip() == "sweep.py: interrupted by SIGTERM", err
+    deadline = time.monotonic() + 10  # multiprocessing's resource tracker leaves once it sees the sweep gone
+    while [pid for pid in workers if Path(f"/proc/{pid}").exists()] and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert len(workers) >= 2 and not [pid for pid in workers if Path(f"/proc/{pid}").exists()]
+    states = list(root.rglob("state.pt"))
+    assert states and all(read_checkpoint(s)["learner_state"]["episode"] >= 0 for s in states)
+
+
+def _children(pid: int) -> set[int]:
+    """The processes whose parent is `pid` (read from /proc)."""
+    found = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            found.add(int(stat.parent.name))
+    return found

@@ -18,8 +18,11 @@ Two groups of runs:
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
+import os
+import signal
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -31,6 +34,7 @@ from typing import Any
 
 from agv_mujoco.agents import PRESETS, load_policy
 from agv_mujoco.agents.dqn import BATCH_FIELDS
+from agv_mujoco.core import signals
 from agv_mujoco.core.atomic import atomic_write, atomic_write_json
 from agv_mujoco.runs.evaluation import evaluate
 from agv_mujoco.runs.training import TrainConfig, TrainingDiverged, read_metrics, train_many
@@ -199,17 +203,49 @@ def _cost(spec: RunSpec) -> tuple[int, int]:
 def run_local(specs: Iterable[RunSpec], root: Path, workers: int,
               report: Callable[[dict[str, Any]], None] = print, max_members: int = 25) -> None:
     """Run specs as batches (`batches`) in `workers` processes (spawned: a fresh interpreter per worker, no
-    inherited BLAS threads), the costliest batch first."""
+    inherited BLAS threads), the costliest batch first.
+
+    SIGINT or SIGTERM to this process stops the workers the way one training run stops (`core.signals`): each
+    gets SIGTERM, checkpoints its runs at the end of their episodes in flight and leaves, and the sweep raises
+    `Interrupted` once they have; the next call resumes every run from there.  The workers ignore SIGINT
+    themselves, so a Ctrl-C, which the terminal sends to all of them, is handled once, here."""
     groups = sorted(batches(specs, max_members), key=lambda g: (max(_cost(s) for s in g), len(g)), reverse=True)
     if workers <= 1:
         for group in groups:
             for summary in execute_batch(group, root):
                 report(summary)
         return
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-        for future in as_completed([pool.submit(execute_batch, group, root) for group in groups]):
-            for summary in future.result():
-                report(summary)
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=_worker_start) as pool:
+        try:
+            for future in as_completed([pool.submit(_worker_batch, group, root) for group in groups]):
+                for summary in future.result():
+                    report(summary)
+        except KeyboardInterrupt:  # signals.Interrupted (SIGINT, SIGTERM) among them
+            for process in list(pool._processes.values()):  # noqa: SLF001 - the workers, stopped as one run is
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(process.pid, signal.SIGTERM)
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+
+
+_STOPPED = False
+"""In a sweep worker: a signal has stopped it, so the batches already queued for it do not start."""
+
+
+def _worker_start() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the sweep's own process hands a Ctrl-C on as SIGTERM
+
+
+def _worker_batch(specs: Sequence[RunSpec], root: str | Path) -> list[dict[str, Any]]:
+    """`execute_batch` in a worker, which stops for good once a signal has stopped one of its batches."""
+    global _STOPPED
+    if _STOPPED:
+        raise signals.Interrupted(signal.SIGTERM)
+    try:
+        return execute_batch(specs, root)
+    except signals.Interrupted:
+        _STOPPED = True
+        raise
 
 
 RAY_CHUNK_EPISODES = 50
