@@ -1,8 +1,8 @@
-"""Moves/s of the MuJoCo world against its true bound and against an older version of itself, in one run.
+"""Moves/s of the MuJoCo world against its true bound and against an older version of itself, in paired rounds.
 
     python scripts/bench/bench_physics.py                                  # paper-30 and a 50x50 warehouse
     python scripts/bench/bench_physics.py --map paper-10 --moves 500 --peer-ref none
-    python scripts/bench/bench_physics.py --peer-ref 57ddd78               # the peer: main before issue 14
+    python scripts/bench/bench_physics.py --peer-ref 57ddd78 --repeats 9   # the peer: main before issue 14
 
 For each map, a random walk of `--moves` actions (seed `--seed`) runs in the world; its moves/s count the moves that
 drove (a blocked move runs no physics) and time the whole `MujocoWorld.move`, sensing included.
@@ -13,212 +13,276 @@ size and physics settings, the walk's executed actions replayed from the same st
 shelves, sensing and everything but driving the AGV were free; the world's share of it is its overhead.
 
 The **peer** is the same walk in a git revision of this project (`--peer-ref`, default `57ddd78`: main before issue
-14), exported to a temporary folder and run in a subprocess on the same core: the speed-up is measured, not recalled.
+14), exported to a temporary folder and run in a process of its own on the same core, on the same interpreter and
+packages (scripts/bench/revision_peer.py): the speed-up is measured, not recalled.
+
+Each round runs the world, the bound and the peer once, in a rotated order (scripts/bench/paired.py); the ratios are
+taken within a round and reported as the median and quartiles over rounds, with a verdict only when the quartiles
+agree.  Pinned to one core by default (the peer process inherits the pinning); rates are per CPU second of the
+process that did the work, with wall seconds beside them.
 
 With ``--dynamic-fleet people=8,forklifts=2`` a second table times a physical fleet (``--fleet-agvs`` AGVs executing
 a PIBT plan of ``--fleet-steps`` steps on warehouse-20x30) with those people and forklifts against the same fleet and
-plan without them, the two runs interleaved (A, B, A, B ...): simulated seconds per CPU second (the real-time
-factor) of each, and their ratio.
+plan without them, in the same kind of rounds: simulated seconds per CPU second (the real-time factor) of each, and
+their ratio.
 
-Pinned to one core by default; every rate is per CPU second of the process that did the work, so other users of a
-shared machine do not skew one figure against another.
+With `--instructions` the same walks (world and bound, no peer) are counted by callgrind instead of timed
+(scripts/bench/instructions.py): deterministic, so a change of a per cent in the per-move code shows on a loaded
+machine; use `--moves 60` (valgrind runs ~50x slower).
 """
 
 from __future__ import annotations
 
-import json
+import argparse
 import os
+import sys
 import time
-from pathlib import Path
 
 import numpy as np
-from revision_peer import run_in_revision
+import paired
+from instructions import count, mark
+from revision_peer import RevisionWorker
 
 from agv_mujoco.cli import run_script
-from agv_mujoco.cli.common import OneLineParser, check_paths, positive_int, seed_value
-from agv_mujoco.core.atomic import atomic_write_text
+from agv_mujoco.cli.common import CLIError, OneLineParser, positive_int, seed_value
 from agv_mujoco.maps.dynamic import DynamicConfig, parse_dynamic
 from agv_mujoco.maps.layout import Layout
 from agv_mujoco.maps.specs import resolve
 from agv_mujoco.worlds.mujoco import MujocoWorld, PhysicsConfig
 from agv_mujoco.worlds.mujoco.builder import build_spec
 
-# isort: split
-import mujoco  # after agv_mujoco.worlds.mujoco, which picks the headless GL backend
-
 DEFAULT_PEER = "57ddd78"
-TARGET_BOUND_SHARE = 0.8
-TARGET_SPEEDUP = 3.0
+PEER_NAMES = {DEFAULT_PEER: "the code before the physics speed-up"}
+"""What a peer revision is, in the figures' names (docs name no commit)."""
 
-# Runs in the peer's interpreter with the peer's package first on sys.path: only API both versions have.
+
+def peer_name(ref: str) -> str:
+    return PEER_NAMES.get(ref, f"revision {ref}")
+
+
+TARGET_BOUND_SHARE = paired.Target(0.8)
+TARGET_SPEEDUP = paired.Target(3.0)
+TARGET_REAL_TIME = paired.Target(10.0)
+"""The physical fleet among people and forklifts: at least ten simulated seconds per CPU second."""
+
+# Runs in the peer's interpreter with the peer's package first on sys.path: only API both versions have (`Layout`
+# moved from the package root into `maps` after the peer).
 PEER_WALK = """
-import json, sys, time
+import time
 import numpy as np
-from agv_mujoco.maps.layout import Layout
+from paired import serve
+try:
+    from agv_mujoco.maps.layout import Layout
+except ImportError:
+    from agv_mujoco.layout import Layout
 from agv_mujoco.worlds.mujoco import MujocoWorld
-text, cell_size, actions = json.loads(sys.stdin.read())
-layout = Layout.from_text(text, cell_size)
-world = MujocoWorld()
-world.reset(layout, layout.start, np.random.default_rng(0))
-executed, cpu = 0, 0.0
-for action in actions:
-    t = time.process_time()
-    result = world.move(action)
-    dt = time.process_time() - t
-    if not result.blocked:
-        executed, cpu = executed + 1, cpu + dt
-print(json.dumps({"executed": executed, "cpu": cpu}))
+worlds = {}
+def walk(request):
+    text, cell_size, actions = request
+    layout = Layout.from_text(text, cell_size)
+    world = worlds.setdefault((text, cell_size), MujocoWorld())
+    world.reset(layout, layout.start, np.random.default_rng(0))
+    executed, cpu, wall = 0, 0.0, 0.0
+    for action in actions:
+        t, w = time.process_time(), time.perf_counter()
+        result = world.move(action)
+        dt, dw = time.process_time() - t, time.perf_counter() - w
+        if not result.blocked:
+            executed, cpu, wall = executed + 1, cpu + dt, wall + dw
+    return {"work": executed, "cpu": cpu, "wall": wall}
+serve(walk)
 """
 
 
 def walk(world: MujocoWorld, layout: Layout, actions: list[int]) -> dict:
-    """The world's random walk: CPU time of the executed moves and their physical figures."""
+    """The world's random walk: the time of the executed moves and their physical figures."""
     world.reset(layout, layout.start, np.random.default_rng(0))
-    executed, cpu, steps, timeouts, worst_pos, worst_deg = [], 0.0, 0, 0, 0.0, 0.0
+    executed, cpu, wall, steps, timeouts, worst_pos, worst_deg = [], 0.0, 0.0, 0, 0, 0.0, 0.0
     for action in actions:
-        t = time.process_time()
+        t, w = time.process_time(), time.perf_counter()
         result = world.move(action)
-        dt = time.process_time() - t
+        dt, dw = time.process_time() - t, time.perf_counter() - w
         if result.blocked:
             continue
         executed.append(action)
-        cpu += dt
+        cpu, wall = cpu + dt, wall + dw
         steps += result.details["physics_steps"]
         timeouts += result.details["timeout"]
         worst_pos = max(worst_pos, result.details["pose_error"][0])
         worst_deg = max(worst_deg, result.details["pose_error"][1])
-    return {"executed": executed, "cpu": cpu, "steps": steps, "timeouts": timeouts, "worst_pos": worst_pos,
-            "worst_deg": worst_deg, "contacts": world.controller.touches, "sim_time": float(world.data.time)}
+    return {"executed": executed, "sample": paired.Sample(len(executed), cpu, wall), "steps": steps,
+            "timeouts": timeouts, "worst_pos": worst_pos, "worst_deg": worst_deg,
+            "contacts": world.controller.touches, "sim_time": float(world.data.time)}
 
 
-def bound(layout: Layout, executed: list[int], config: PhysicsConfig) -> float:
-    """Moves/s of the bare primitives of `executed` on an empty floor of the layout's size, from its start."""
-    empty = Layout(np.zeros(layout.shape, dtype=bool), layout.start, layout.goal, layout.cell_size)
-    world = MujocoWorld(config)
-    world.reset(empty, empty.start, np.random.default_rng(0))
-    t = time.process_time()
+def bound(world: MujocoWorld, layout: Layout, executed: list[int]) -> paired.Sample:
+    """The bare primitives of `executed` on `layout` from its start (the bound: on an empty floor of the map's size)."""
+    world.reset(layout, layout.start, np.random.default_rng(0))
+    t, w = time.process_time(), time.perf_counter()
     for action in executed:
         world.drive_to_neighbour(action)
-    return len(executed) / (time.process_time() - t)
+    return paired.Sample(len(executed), time.process_time() - t, time.perf_counter() - w)
 
 
-def peer_rate(ref: str, layout: Layout, actions: list[int]) -> float | None:
-    """Moves/s of the same walk in git revision `ref` of this repository (None when it cannot be run)."""
-    out = run_in_revision(ref, PEER_WALK, json.dumps([layout.to_text(), layout.cell_size, actions]))
-    if out is None:
-        return None
-    result = json.loads(out)
-    return result["executed"] / result["cpu"]
-
-
-def bench_map(spec: str, moves: int, seed: int, config: PhysicsConfig, peer: str | None, repeats: int) -> dict:
-    """One table row; world, bound and peer rates are each the best of `repeats` runs of the same walk."""
+def bench_map(spec: str, moves: int, seed: int, config: PhysicsConfig, peer: RevisionWorker | None, ref: str,
+              repeats: int) -> tuple[dict, list[paired.Figure]]:
+    """One map: its detail row and its figures (world / bound, world / peer)."""
     layout = resolve(spec).sample(np.random.default_rng(seed))
     actions = [int(a) for a in np.random.default_rng(seed).integers(4, size=moves)]
     t = time.process_time()
     model = build_spec(layout, config.timestep).compile()
     build_ms = 1000 * (time.process_time() - t)
-    world = MujocoWorld(config)
-    walks = [walk(world, layout, actions) for _ in range(repeats)]
-    w = walks[0]
-    executed = len(w["executed"])
+    world, bare = MujocoWorld(config), MujocoWorld(config)
+    empty = Layout(np.zeros(layout.shape, dtype=bool), layout.start, layout.goal, layout.cell_size)
+    first = walk(world, layout, actions)  # also the warm-up: compiles the world, fixes the bound's actions
+    executed = first["executed"]
+    here = paired.versions()
+    sides = [paired.Side("world", lambda: walk(world, layout, actions)["sample"], here),
+             paired.Side("bound", lambda: bound(bare, empty, executed), here)]
+    if peer is not None:
+        request = [layout.to_text(), layout.cell_size, actions]
+        sides.append(paired.Side(f"peer: {peer_name(ref)}", lambda: paired.remote_sample(peer(request)),
+                                 paired.versions(revision=ref)))
+    samples = paired.rounds(sides, repeats)
+    figures = [paired.ratio(samples, sides[0], sides[1], f"physics {spec}: world / bound", TARGET_BOUND_SHARE)]
+    if peer is not None:
+        figures.append(paired.ratio(samples, sides[0], sides[2], f"physics {spec}: world / {peer_name(ref)}",
+                                    TARGET_SPEEDUP))
+    rates = {side.name: paired.Spread.of([s[side.name].rate("cpu") for s in samples]).median for side in sides}
     row = {"map": spec, "size": f"{layout.rows}x{layout.cols}", "shelf_cells": int(layout.obstacles.sum()),
-           "geoms": model.ngeom, "build_ms": build_ms, "executed": executed, "blocked": moves - executed,
-           "world": max(executed / r["cpu"] for r in walks),
-           "bound": max(bound(layout, w["executed"], config) for _ in range(repeats)),
-           "steps_per_move": w["steps"] / executed, "timeouts": w["timeouts"], "contacts": w["contacts"],
-           "sim_time": w["sim_time"], "worst_pos_cm": 100 * w["worst_pos"], "worst_deg": w["worst_deg"]}
-    row["share"] = row["world"] / row["bound"]
-    peers = [peer_rate(peer, layout, actions) for _ in range(repeats)] if peer else [None]
-    row["peer"] = None if None in peers else max(peers)
-    row["speedup"] = row["world"] / row["peer"] if row["peer"] else None
-    return row
+           "geoms": model.ngeom, "build_ms": build_ms, "executed": len(executed), "blocked": moves - len(executed),
+           "rates": rates, "steps_per_move": first["steps"] / len(executed), "timeouts": first["timeouts"],
+           "contacts": first["contacts"], "sim_time": first["sim_time"], "worst_pos_cm": 100 * first["worst_pos"],
+           "worst_deg": first["worst_deg"]}
+    return row, figures
 
 
-TARGET_REAL_TIME = 10.0
-
-
-def bench_fleet(dynamic: DynamicConfig, agvs: int, steps: int, seed: int, config: PhysicsConfig,
-                repeats: int) -> dict:
-    """Real-time factor of a physical fleet executing one grid plan, with and without `dynamic`, interleaved."""
+def fleet_figures(dynamic: DynamicConfig, agvs: int, steps: int, seed: int, config: PhysicsConfig,
+                  repeats: int) -> tuple[dict, list[paired.Figure]]:
+    """Real-time factor of a physical fleet executing one grid plan, with and without `dynamic`, in paired rounds."""
     from agv_mujoco.fleet import make_planner, run_grid
     from agv_mujoco.fleet.physical_run import execute_plan
 
     layout = resolve("warehouse-20x30").sample(np.random.default_rng(seed))
     plan = run_grid(layout, agvs, make_planner("pibt"), steps, seed=seed, keep_log=True)
-    best: dict[str, float] = {"without": 0.0, "with": 0.0}
     reports: dict[str, dict] = {}
-    for _ in range(repeats):
-        for label, obstacles in (("without", None), ("with", dynamic)):
-            t = time.process_time()
-            report = execute_plan(layout, plan, config, seed=seed, dynamic=obstacles)
-            cpu = time.process_time() - t
-            best[label] = max(best[label], report["sim_seconds"] / cpu)
-            reports[label] = report
-    return {"agvs": agvs, "steps": steps, "dynamic": dynamic.to_text(), "without": best["without"],
-            "with": best["with"], "ratio": best["with"] / best["without"],
-            "sim_seconds": reports["with"]["sim_seconds"], "mover_contacts": reports["with"]["agv_mover_contacts"]}
+
+    def run(label: str, obstacles: DynamicConfig | None) -> paired.Sample:
+        def execute() -> float:
+            reports[label] = execute_plan(layout, plan, config, seed=seed, dynamic=obstacles)
+            return reports[label]["sim_seconds"]
+
+        return paired.timed(execute)
+
+    here, among = paired.versions(), f"{dynamic.people} people and {dynamic.forklifts} forklifts"
+    sides = [paired.Side("fleet without obstacles", lambda: run("without", None), here),
+             paired.Side(f"fleet among {among}", lambda: run("with", dynamic), here)]
+    samples = paired.rounds(sides, repeats)
+    name = f"physics: {agvs} AGVs among {among}"
+    figures = [paired.rate(samples, sides[1], f"{name}, simulated s per second", "× real time", TARGET_REAL_TIME),
+               paired.ratio(samples, sides[1], sides[0], f"{name} / the same fleet without them")]
+    return {"sim_seconds": reports["with"]["sim_seconds"], "mover_contacts": reports["with"]["agv_mover_contacts"]}, \
+        figures
+
+
+def instruction_child(specs: list[str], moves: int, seed: int, config: PhysicsConfig) -> None:
+    """Under callgrind: per map, warm-ups, then the world's walk, the same primitives bare on the same map, and the
+    bound, each marked."""
+    for spec in specs:
+        layout = resolve(spec).sample(np.random.default_rng(seed))
+        actions = [int(a) for a in np.random.default_rng(seed).integers(4, size=moves)]
+        world, primitives, bare = MujocoWorld(config), MujocoWorld(config), MujocoWorld(config)
+        empty = Layout(np.zeros(layout.shape, dtype=bool), layout.start, layout.goal, layout.cell_size)
+        executed = walk(world, layout, actions)["executed"]
+        bound(primitives, layout, executed)
+        bound(bare, empty, executed)
+        mark()
+        walk(world, layout, actions)
+        mark()
+        bound(primitives, layout, executed)
+        mark()
+        bound(bare, empty, executed)
+        mark()
+
+
+def instruction_table(specs: list[str], argv: list[str]) -> int:
+    runs = count([__file__, "--instructions-child", *argv], 4 * len(specs) - 1)
+    print("instructions of one walk (callgrind): the world's moves (sensing included), the same primitives bare on "
+          "the same map (no sensing, no bookkeeping), and on an empty floor (the bound)")
+    print("| map | world (M instructions) | primitives, same map (M) | bound (M) | bound / world | per-move code "
+          "beyond the primitives | what the map's geometry adds to the primitives |")
+    print("| --- | --- | --- | --- | --- | --- | --- |")
+    for i, spec in enumerate(specs):
+        world, same_map, bare = runs[4 * i:4 * i + 3]
+        print(f"| {spec} | {world / 1e6:,.1f} | {same_map / 1e6:,.1f} | {bare / 1e6:,.1f} | {bare / world:.3f} | "
+              f"{100 * (world - same_map) / world:.2f} % | {100 * (same_map - bare) / world:.2f} % |")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = OneLineParser(description=__doc__.split("\n")[0])
     parser.add_argument("--map", action="append", help="map spec, repeatable (default: paper-30 and warehouse:50x50)")
-    parser.add_argument("--moves", type=positive_int, default=300, help="random actions per map (default %(default)s)")
+    parser.add_argument("--moves", type=positive_int, default=300, help="random actions per map")
     parser.add_argument("--seed", type=seed_value, default=0, help="draws the map (for a generator) and the walk")
-    parser.add_argument("--repeats", type=positive_int, default=3,
-                        help="runs of each rate; the best counts (default 3)")
     parser.add_argument("--peer-ref", default=DEFAULT_PEER,
                         help="git revision timed on the same walk as the peer (default %(default)s, main before "
                              "issue 14); 'none' skips it")
     parser.add_argument("--physics", action="append", default=[], metavar="KEY=VALUE",
                         help="a PhysicsConfig setting for this world (not the peer's), e.g. timestep=0.004")
     parser.add_argument("--all-cores", action="store_true", help="do not pin the process to one core")
-    parser.add_argument("--json", type=Path, help="also write the rows here")
     parser.add_argument("--dynamic-fleet", metavar="KEY=VALUE,...",
                         help="also time a physical fleet among these people and forklifts (e.g. people=8,forklifts=2)")
     parser.add_argument("--fleet-agvs", type=positive_int, default=16, help="AGVs of the --dynamic-fleet row")
     parser.add_argument("--fleet-steps", type=positive_int, default=60, help="plan steps of the --dynamic-fleet row")
-    args = parser.parse_args(argv)
-    check_paths(outputs={"--json": args.json})
-    if not args.all_cores and hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # the peer subprocess inherits the pinning
+    parser.add_argument("--instructions", action="store_true",
+                        help="count the world's and the bound's instructions with callgrind instead of timing them")
+    parser.add_argument("--instructions-child", action="store_true", help=argparse.SUPPRESS)
+    paired.add_arguments(parser, repeats=5)
+    args = paired.parse_args(parser, argv)
+    dynamic = None if args.dynamic_fleet is None else parse_dynamic(args.dynamic_fleet)
     config = PhysicsConfig(**{k: float(v) for k, v in (item.split("=", 1) for item in args.physics)})
-    peer = None if args.peer_ref == "none" else args.peer_ref
-    rows = [bench_map(spec, args.moves, args.seed, config, peer, args.repeats) for spec in args.map or ["paper-30",
-                                                                                          "warehouse:50x50"]]
-    print(f"bench_physics ({'all cores' if args.all_cores else 'one core'}, rates per CPU second, MuJoCo "
-          f"{mujoco.__version__}, dt {config.timestep} s, control {config.control_hz:g} Hz, {args.moves} random "
-          f"actions, seed {args.seed}, best of {args.repeats})")
+    specs = args.map or ["paper-30", "warehouse:50x50"]
+    if args.instructions_child:
+        instruction_child(specs, args.moves, args.seed, config)
+        return 0
+    if args.instructions:
+        raw = sys.argv[1:] if argv is None else argv
+        return instruction_table(specs, [a for a in raw if a != "--instructions"])
+    started = paired.machine()
+    if not args.all_cores and hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # the peer process inherits the pinning
+    ref = args.peer_ref
+    try:
+        peer = None if ref == "none" else RevisionWorker(ref, PEER_WALK)
+    except ValueError as error:
+        raise CLIError(f"--peer-ref: {error}") from None
+    rows, figures = [], []
+    try:
+        for spec in specs:
+            row, found = bench_map(spec, args.moves, args.seed, config, peer, ref, args.repeats)
+            rows.append(row)
+            figures += found
+    finally:
+        if peer is not None:
+            peer.close()
+    print(f"bench_physics ({'all cores' if args.all_cores else 'one core'}, dt {config.timestep} s, control "
+          f"{config.control_hz:g} Hz, {args.moves} random actions, seed {args.seed}; moves per CPU second, median "
+          f"over {args.repeats} rounds)")
     print("| map | geoms | build (ms) | executed / blocked | steps per move | bound: bare primitives, empty floor "
-          "(moves/s) | world (moves/s) | world / bound | peer " + (peer or "-") + " (moves/s) | speed-up | "
-          "timeouts | contacts | worst end error |")
-    print("| --- " * 13 + "|")
-    ok = True
+          f"(moves/s) | world (moves/s) | peer {ref} (moves/s) | timeouts | contacts | worst end error |")
+    print("| --- " * 11 + "|")
     for r in rows:
-        peer_text = "-" if r["peer"] is None else f"{r['peer']:.1f}"
-        speed_text = "-" if r["speedup"] is None else f"{r['speedup']:.2f}x"
+        peer_rate = r["rates"].get(f"peer: {peer_name(ref)}")
         print(f"| {r['map']} ({r['size']}, {r['shelf_cells']} shelf cells) | {r['geoms']} | {r['build_ms']:.0f} | "
-              f"{r['executed']} / {r['blocked']} | {r['steps_per_move']:.0f} | {r['bound']:.1f} | {r['world']:.1f} | "
-              f"{r['share']:.2f} | {peer_text} | {speed_text} | {r['timeouts']} | {r['contacts']} in "
-              f"{r['sim_time']:.0f} s | {r['worst_pos_cm']:.2f} cm, {r['worst_deg']:.2f} deg |")
-        ok &= r["share"] >= TARGET_BOUND_SHARE and (r["speedup"] is None or r["speedup"] >= TARGET_SPEEDUP)
-    print(f"targets (world >= {TARGET_BOUND_SHARE} x bound, >= {TARGET_SPEEDUP:g}x the peer):",
-          "met" if ok else "NOT met")
-    if args.dynamic_fleet is not None:
-        fleet = bench_fleet(parse_dynamic(args.dynamic_fleet), args.fleet_agvs, args.fleet_steps, args.seed, config,
-                            args.repeats)
-        print(f"\n| fleet on warehouse-20x30 | without obstacles (sim s / CPU s) | with {fleet['dynamic']} | with / "
-              "without | AGV-obstacle contacts |")
-        print("| --- " * 5 + "|")
-        print(f"| {fleet['agvs']} AGVs, {fleet['steps']}-step PIBT plan, {fleet['sim_seconds']:.0f} s simulated | "
-              f"{fleet['without']:.1f} | {fleet['with']:.1f} | {fleet['ratio']:.2f} | {fleet['mover_contacts']} |")
-        met = fleet["with"] >= TARGET_REAL_TIME
-        print(f"target (>= {TARGET_REAL_TIME:g}x real time with them):", "met" if met else "NOT met")
-        ok &= met
-        rows.append({"fleet": fleet})
-    if args.json is not None:
-        atomic_write_text(args.json, json.dumps(rows, indent=1) + "\n")
-    return 0 if ok else 1
+              f"{r['executed']} / {r['blocked']} | {r['steps_per_move']:.0f} | {r['rates']['bound']:.1f} | "
+              f"{r['rates']['world']:.1f} | {'-' if peer_rate is None else f'{peer_rate:.1f}'} | {r['timeouts']} | "
+              f"{r['contacts']} in {r['sim_time']:.0f} s | {r['worst_pos_cm']:.2f} cm, {r['worst_deg']:.2f} deg |")
+    if dynamic is not None:
+        fleet, found = fleet_figures(dynamic, args.fleet_agvs, args.fleet_steps, args.seed, config, args.repeats)
+        figures += found
+        print(f"fleet on warehouse-20x30: {args.fleet_agvs} AGVs, a {args.fleet_steps}-step PIBT plan, "
+              f"{fleet['sim_seconds']:.0f} s simulated, {fleet['mover_contacts']} AGV-obstacle contacts")
+    return paired.report("bench_physics", figures, args.json, started)
 
 
 if __name__ == "__main__":

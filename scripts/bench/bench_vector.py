@@ -1,19 +1,19 @@
 """Env steps/s of `GridVectorEnv` (N grid worlds as NumPy arrays, one call) against gymnasium's `SyncVectorEnv`
-over N `AGVEnv`s, the same N, map and random actions, in the same run, and their ratio; then batched greedy
+over N `AGVEnv`s, the same N, map and random actions, in paired rounds, and their ratio; then batched greedy
 evaluation (`evaluate(envs=64)`) against one episode at a time (`envs=1`) on a shipped policy.
 
-Both vector envs autoreset (NEXT_STEP, gymnasium's default) and take uniformly random actions drawn up front; the
-best of `--repeats` timings is reported to damp noise from other processes on the machine.
+Both vector envs autoreset (NEXT_STEP, gymnasium's default) and take uniformly random actions drawn up front.  Each
+round runs both sides once in a rotated order (scripts/bench/paired.py); the ratio is taken within a round.
 
     python scripts/bench/bench_vector.py [--steps 2000] [--repeats 3] [--envs 1 16 64 256]
 """
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
+import paired
 from gymnasium.vector import SyncVectorEnv, VectorEnv
 
 from agv_mujoco.agents import load_policy
@@ -27,50 +27,53 @@ POLICY = Path(__file__).resolve().parents[2] / "policies" / "bper-paper10-random
 SETTINGS = {"paper-10 fixed": ("paper-10", "fixed"), "random:30x30 random tasks": ("random:30x30", "random")}
 
 
-def env_steps_per_second(envs: VectorEnv, steps: int, seed: int = 0) -> float:
-    """Sub-env steps per second over `steps` vector steps."""
+def env_steps(envs: VectorEnv, steps: int, seed: int = 0) -> paired.Sample:
+    """Sub-env steps over `steps` vector steps, timed after the reset."""
     actions = np.random.default_rng(seed).integers(0, 4, size=(steps, envs.num_envs))
     envs.reset(seed=seed)
-    start = time.perf_counter()
-    for a in actions:
-        envs.step(a)
-    return steps * envs.num_envs / (time.perf_counter() - start)
+
+    def run() -> int:
+        for a in actions:
+            envs.step(a)
+        return steps * envs.num_envs
+
+    return paired.timed(run)
 
 
-def best_of(repeats: int, measure) -> float:
-    return max(measure() for _ in range(repeats))
+def evaluated(policy, map_spec: str, task: str, tasks: int, envs: int) -> paired.Sample:
+    """Greedy evaluation of `tasks` tasks with `envs` envs at a time, timed; the work is the tasks."""
+    return paired.timed(lambda: len(evaluate(policy, map_spec, tasks=tasks, seed=0, task=task, envs=envs)["episodes"]))
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=positive_int, default=2000, help="vector steps per timing")
-    parser.add_argument("--repeats", type=positive_int, default=3)
     parser.add_argument("--envs", type=positive_int, nargs="+", default=[1, 16, 64, 256])
     parser.add_argument("--tasks", type=positive_int, default=500,
                         help="evaluation tasks for the batched-evaluation rows")
-    args = parser.parse_args()
-
-    print(f"{'map / tasks':28} {'N':>4} {'GridVectorEnv':>14} {'SyncVectorEnv':>14} {'ratio':>7}   (env steps/s)")
+    paired.add_arguments(parser, repeats=3)
+    args = paired.parse_args(parser, argv)
+    started = paired.machine()
+    here, figures = paired.versions(), []
     for label, (map_spec, task) in SETTINGS.items():
-        makers = {"vector": lambda n, m=map_spec, t=task: GridVectorEnv(n, map=m, task=t),
-                  "sync": lambda n, m=map_spec, t=task: SyncVectorEnv([lambda: AGVEnv(m, task=t)] * n)}
         for n in args.envs:
             steps = max(50, args.steps * 16 // max(n, 16))  # keep each timing near the same wall time
-            rate = {name: best_of(args.repeats, lambda make=make, n=n, s=steps: env_steps_per_second(make(n), s))
-                    for name, make in makers.items()}
-            vector, sync = rate["vector"], rate["sync"]
-            print(f"{label:28} {n:4d} {vector:14.0f} {sync:14.0f} {vector / sync:6.1f}x", flush=True)
-
+            vector = GridVectorEnv(n, map=map_spec, task=task)
+            sync = SyncVectorEnv([lambda m=map_spec, t=task: AGVEnv(m, task=t)] * n)
+            sides = [paired.Side(f"GridVectorEnv, N = {n}", lambda e=vector, s=steps: env_steps(e, s), here),
+                     paired.Side(f"SyncVectorEnv, N = {n}", lambda e=sync, s=steps: env_steps(e, s), here)]
+            figures.append(paired.ratio(paired.rounds(sides, args.repeats), *sides,
+                                        f"vector: {label}, N = {n}, GridVectorEnv / SyncVectorEnv"))
     policy = load_policy(POLICY)
-    print(f"\nbatched greedy evaluation, {POLICY.name}, {args.tasks} tasks, seed 0 (the report is identical)")
-    print(f"{'map / tasks':28} {'envs=64 s':>10} {'envs=1 s':>10} {'ratio':>7}")
     for label, (map_spec, task) in SETTINGS.items():
-        timings = {}
-        for envs in (64, 1):
-            start = time.perf_counter()
-            evaluate(policy, map_spec, tasks=args.tasks, seed=0, task=task, envs=envs)
-            timings[envs] = time.perf_counter() - start
-        print(f"{label:28} {timings[64]:10.2f} {timings[1]:10.2f} {timings[1] / timings[64]:6.1f}x", flush=True)
+        sides = [paired.Side(f"evaluate, envs = {envs}",
+                             lambda e=envs, m=map_spec, t=task: evaluated(policy, m, t, args.tasks, e), here)
+                 for envs in (64, 1)]
+        figures.append(paired.ratio(paired.rounds(sides, args.repeats), *sides,
+                                    f"vector: {label}, {args.tasks} greedy evaluation tasks, envs = 64 / envs = 1"))
+    print(f"bench_vector: {args.steps} vector steps per timing (scaled down above N = 16); evaluation of "
+          f"{POLICY.name}, seed 0 (the report is identical)")
+    return paired.report("bench_vector", figures, args.json, started)
 
 
 if __name__ == "__main__":
