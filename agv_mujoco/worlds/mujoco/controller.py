@@ -35,6 +35,7 @@ import mujoco
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 
 TAU = 2 * math.pi
+_step = mujoco.mj_step
 
 
 def wrap(angle: float) -> float:
@@ -83,7 +84,7 @@ class WheelController:
         self.track = float(abs(model.body(prefix + "wheel_left").pos[1])
                            + abs(model.body(prefix + "wheel_right").pos[1]))
         root = model.joint(prefix + "agv_root")
-        self._qpos_adr, self._qvel_adr = int(root.qposadr[0]), int(root.dofadr[0])
+        qpos, qvel = int(root.qposadr[0]), int(root.dofadr[0])
         left, right = model.actuator(prefix + "wheel_left"), model.actuator(prefix + "wheel_right")
         self._ctrl_left, self._ctrl_right = left.id, right.id
         self._max_wheel = float(min(left.ctrlrange[1], right.ctrlrange[1]))
@@ -92,8 +93,11 @@ class WheelController:
         self._dt = self._n * model.opt.timestep
         self._flags = int(model.opt.disableflags)
         self._flags_fast = self._flags | int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
-        # Views into MjData stay valid for its lifetime; binding them once keeps attribute lookups off the tick.
-        self._qpos, self._qvel, self._ctrl, self._sensordata = data.qpos, data.qvel, data.ctrl, data.sensordata
+        self._opt = model.opt
+        # Views into MjData stay valid for its lifetime; binding them once keeps attribute lookups and slicing off
+        # the tick, which runs ~30 Python lines per four physics steps (scripts/bench/bench_physics.py).
+        self._root_pose, self._root_velocity = data.qpos[qpos:qpos + 7], data.qvel[qvel:qvel + 6]
+        self._ctrl, self._sensordata = data.ctrl, data.sensordata
         self.touching = False
         self.touches = 0
         """Contacts begun with shelves or walls since `reset_counters` (sampled once per control tick)."""
@@ -114,7 +118,7 @@ class WheelController:
     # -- state --------------------------------------------------------------------------------------------------
     def pose(self) -> tuple[float, float, float]:
         """Chassis (x, y, yaw) in the world frame, yaw in radians."""
-        x, y, _, w, qx, qy, qz = self._qpos[self._qpos_adr:self._qpos_adr + 7].tolist()
+        x, y, _, w, qx, qy, qz = self._root_pose.tolist()
         return x, y, math.atan2(2 * (w * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
 
     def believed_pose(self) -> tuple[float, float, float]:
@@ -134,7 +138,7 @@ class WheelController:
     def _speeds(self) -> tuple[float, float]:
         """Planar speed (m/s) and yaw rate (rad/s); a free joint's angular velocity is in the body frame, and the
         body's z stays vertical on a flat floor."""
-        vx, vy, _, _, _, wz = self._qvel[self._qvel_adr:self._qvel_adr + 6].tolist()
+        vx, vy, _, _, _, wz = self._root_velocity.tolist()
         return math.hypot(vx, vy), wz
 
     def wheel_commands(self) -> tuple[float, float]:
@@ -159,12 +163,12 @@ class WheelController:
     def tick(self, v: float, w: float) -> None:
         """Command travel speed v (m/s, body +x) and yaw rate w (rad/s), then run one control period."""
         self.command(v, w)
-        m, d, opt = self.model, self.data, self.model.opt
         if self._n > 1:
+            opt = self._opt
             opt.disableflags = self._flags_fast
-            mujoco.mj_step(m, d, self._n - 1)
+            _step(self.model, self.data, self._n - 1)
             opt.disableflags = self._flags
-        mujoco.mj_step(m, d)
+        _step(self.model, self.data)
         touching = self._sensordata[self._touch_adr] > 0
         if touching and not self.touching:
             self.touches += 1
