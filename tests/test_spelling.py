@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from agv_mujoco.core.spelling import aliases, canonical_choice, spelling_variants
 
 
@@ -17,3 +19,12 @@ def test_each_spelling_names_the_canonical_choice():
 def test_words_that_only_look_alike_are_left_alone():
     assert spelling_variants("noise") == {"noise"}  # no -ise -> -ize rule: it would make "noize"
     assert spelling_variants("localisation_centre") >= {"localization_center", "localisation_center"}
+
+
+def test_config_values_given_as_text_take_either_spelling():
+    from agv_mujoco.agents.dqn import DQNConfig
+    from agv_mujoco.core.typed_config import ConfigError, build_config
+
+    assert build_config(DQNConfig, {"replay": "prioritised"}, "--set").replay == "prioritized"
+    with pytest.raises(ConfigError, match="expected one of uniform, prioritized"):
+        build_config(DQNConfig, {"replay": "prioritizing"}, "--set")

@@ -4,7 +4,8 @@
 Why: a user types the spelling of their own English; refusing a planner, a flag value or a config value because
 of it is an error that teaches nothing.  The project keeps one canonical spelling per name (the one it was given)
 and maps the other to it wherever a name is chosen from a fixed set: the CLI's choices
-(`agv_mujoco.cli.common.choice_argument`), registries (`agv_mujoco.fleet.planners.make_planner`).
+(`agv_mujoco.cli.common.choice_argument`), registries (`agv_mujoco.fleet.planners.make_planner`) and the
+string choices of config fields given as text (``--set replay=prioritised``, `agv_mujoco.core.typed_config`).
 """
 
 from __future__ import annotations

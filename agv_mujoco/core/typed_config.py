@@ -21,6 +21,8 @@ from typing import Annotated, Any, TypeVar
 
 from annotated_types import Ge, Gt, Le, MinLen
 
+from agv_mujoco.core.spelling import canonical_choice
+
 PositiveFloat = Annotated[float, Gt(0)]
 """A rate, a duration, a temperature: > 0."""
 NonNegativeFloat = Annotated[float, Ge(0)]
@@ -64,7 +66,7 @@ def build_config(cls: type[Config], values: Mapping[str, Any], flag: str, base: 
     if unknown:
         raise ConfigError(f"{flag}: unknown option{'s' if len(unknown) > 1 else ''} {', '.join(unknown)}"
                           f"{_suggestion(unknown[0], hints)} (known: {', '.join(hints)})")
-    typed = {name: check_value(cls, name, value, flag) for name, value in values.items()}
+    typed = {name: check_value(cls, name, _spelled(hints[name], value), flag) for name, value in values.items()}
     try:
         return dataclasses.replace(base, **typed) if base is not None else cls(**typed)
     except (TypeError, ValueError) as exc:  # a rule that spans fields, in the class's __post_init__
@@ -82,6 +84,15 @@ def check_value(cls: type, name: str, value: Any, flag: str) -> Any:
         where = "".join(f"[{part}]" for part in error["loc"] if not isinstance(part, str) or part.isdigit())
         raise ConfigError(f"{flag} {name}{where}={_show(value)}: {_reason(error)} "
                           f"(expected {_describe(_field_types(cls)[name])})") from None
+
+
+def _spelled(hint: Any, value: Any) -> Any:
+    """A string naming one of a ``Literal`` field's choices in its other English spelling becomes that choice
+    (``--set replay=prioritised`` is ``prioritized``, `agv_mujoco.core.spelling`); anything else is left as it is.
+    Only for untyped input (`build_config`): a config built in code must use the field's own spelling."""
+    if isinstance(value, str) and typing.get_origin(hint) is typing.Literal:
+        return canonical_choice(value, [choice for choice in typing.get_args(hint) if isinstance(choice, str)]) or value
+    return value
 
 
 def check_fields(config: Any) -> None:
