@@ -74,8 +74,7 @@ class FleetGrid:
             raise ValueError(f"the deadlock window must be at least 1 step, got {self.window}")
         self.cells = self.streams.starts.copy()
         self.obstacles = FleetTraffic(layout, dynamic, seed, self.cells) if dynamic is not None else None
-        # Row i: the distance field of AGV i's current goal, so every AGV's distance is one fancy index per step.
-        self._goal_fields = np.stack([self.distances.field(int(g)) for g in self.goals])
+        self._pin_goals()
         self._ids = np.arange(n)
         self.metrics = FleetMetrics(n, self.window)
         self.metrics.start_tasks(self._ids, self.goal_distances())
@@ -93,10 +92,15 @@ class FleetGrid:
         """(N,) flat goal cell of every AGV (a live view of the task streams)."""
         return self.streams.goals
 
-    @property
-    def goal_fields(self) -> np.ndarray:
-        """(N, cells) row i: moves from every cell to AGV i's current goal (-1 where unreachable)."""
-        return self._goal_fields
+    def goal_distances_at(self, cells: np.ndarray) -> np.ndarray:
+        """(N, k) moves from `cells[i, j]` (flat cells) to AGV i's current goal, -1 where unreachable: what PIBT
+        and the fleet observation read around each AGV."""
+        return self.distances.lookup(self._goal_rows[:, None], cells)
+
+    def _pin_goals(self) -> None:
+        """Pin every AGV's current goal field (`DistanceTable.pin`); `_goal_rows[i]` is AGV i's."""
+        self.distances.reserve(self.n)
+        self._goal_rows = np.array([self.distances.pin(g) for g in self.goals.tolist()], dtype=np.int64)
 
     @property
     def t(self) -> int:
@@ -109,13 +113,15 @@ class FleetGrid:
         if len(set(cells.tolist())) != self.n or not self.free[cells].all() or not self.free[goals].all():
             raise ValueError("AGVs need distinct free cells and free goals")
         self.cells = cells.copy()
+        for goal in self.goals.tolist():
+            self.distances.unpin(goal)
         self.streams.goals[:] = goals
-        self._goal_fields = np.stack([self.distances.field(int(g)) for g in goals])
+        self._pin_goals()
         self.metrics.start_tasks(self._ids, self.goal_distances())
 
     def goal_distances(self) -> np.ndarray:
         """(N,) moves from every AGV's cell to its current goal."""
-        return self._goal_fields[self._ids, self.cells]
+        return self.distances.lookup(self._goal_rows, self.cells)
 
     def rc(self, flat: np.ndarray) -> np.ndarray:
         """Flat cell indices -> (N, 2) row/column array."""
@@ -177,9 +183,10 @@ class FleetGrid:
         self.metrics.update(resolution, arrived, self.goal_distances())
         done = np.flatnonzero(arrived)
         for agv in done.tolist():
-            self._goal_fields[agv] = self.distances.field(self.streams.advance(agv))
+            self.distances.unpin(int(goals[agv]))
+            self._goal_rows[agv] = self.distances.pin(self.streams.advance(agv))
         if len(done):
-            self.metrics.start_tasks(done, self._goal_fields[done, self.cells[done]])
+            self.metrics.start_tasks(done, self.distances.lookup(self._goal_rows[done], self.cells[done]))
         return FleetStep(resolution, arrived, rewards)
 
     def report(self, step_seconds: float = DEFAULT_STEP_SECONDS) -> dict:

@@ -90,11 +90,9 @@ def inherited_precedence(own: np.ndarray, other: np.ndarray, wants_mine: np.ndar
 
 def toward_goal(fleet: FleetGrid, table: np.ndarray) -> np.ndarray:
     """(N, 4) bool: the move takes the AGV to a cell closer to its goal (the map's distance field)."""
-    fields = fleet.goal_fields
-    ids = np.arange(fleet.n)[:, None]
     neighbours = table[fleet.cells]
-    here = fields[np.arange(fleet.n), fleet.cells][:, None]
-    there = fields[ids, np.maximum(neighbours, 0)]
+    here = fleet.goal_distances()[:, None]
+    there = fleet.goal_distances_at(np.maximum(neighbours, 0))
     return (neighbours >= 0) & (there >= 0) & (there < here)
 
 

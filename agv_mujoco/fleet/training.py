@@ -134,7 +134,7 @@ def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: 
             before = fleet.goal_distances()
             result = fleet.step(actions)
             res = result.resolution
-            after = fleet.goal_fields[np.arange(fleet.n), fleet.cells]  # the goals just reached already replaced
+            after = fleet.goal_distances()  # the goals just reached already replaced
             rewards = shaped_rewards(obs, actions, before, after, result.arrived, res.conflicts, res.bumped,
                                      res.moved, shaping)
             next_obs, next_masks = fleet_heuristic_observations(fleet, table), fleet.action_masks()

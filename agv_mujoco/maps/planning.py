@@ -3,6 +3,9 @@
 Every move costs one cell, so breadth-first search is exact and as fast as A* on these map sizes (a 200x200 map has
 40k cells); A* is offered for callers that want a single path with a goal-directed search order.  The functions
 work on a boolean obstacle array so that `Layout` can use them while validating itself.
+
+`FreeCellGraph` is the same search for callers that need many fields on one large map (a fleet of thousands of AGVs,
+each with its own goal): the free cells as a sparse graph, searched by SciPy's compiled breadth-first order.
 """
 
 from __future__ import annotations
@@ -10,6 +13,8 @@ from __future__ import annotations
 import heapq
 
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import breadth_first_order
 
 Cell = tuple[int, int]
 
@@ -61,6 +66,61 @@ def distance_field(obstacles: np.ndarray, source: Cell) -> np.ndarray:
         unvisited &= ~grown
         frontier = grown
     return dist
+
+
+class FreeCellGraph:
+    """The free cells of a map as a graph, for breadth-first distance fields on maps with tens of thousands of cells.
+
+    Free cell i (in reading order) is flat cell `cells[i]`; `index[flat]` is its number, and every obstacle maps to
+    ``len(cells)``, one past the last free cell, so a table with one extra column answers obstacles without a branch.
+    A field from `distances_from` equals `distance_field` on the free cells.  It costs a compiled breadth-first
+    traversal (SciPy) and a few array passes that turn its predecessor tree into depths, about a tenth of the
+    wavefront's time on MovingAI's 340x164 warehouse (38,756 free cells).
+    """
+
+    def __init__(self, obstacles: np.ndarray) -> None:
+        free = ~np.asarray(obstacles, dtype=bool)
+        rows, cols = free.shape
+        flat = free.ravel()
+        self.cells = np.flatnonzero(flat)
+        self.index = np.full(rows * cols, len(self.cells), dtype=np.int64)
+        self.index[self.cells] = np.arange(len(self.cells))
+        here, there = [], []
+        for step, edge in ((-cols, None), (cols, None), (-1, 0), (1, cols - 1)):
+            target = self.cells + step
+            ok = (target >= 0) & (target < rows * cols)
+            if edge is not None:
+                ok &= self.cells % cols != edge  # a step left from column 0 or right from the last wraps a row
+            ok[ok] = flat[target[ok]]
+            here.append(self.index[self.cells[ok]])
+            there.append(self.index[target[ok]])
+        edges = np.concatenate(here), np.concatenate(there)
+        size = len(self.cells)
+        self.graph = csr_matrix((np.ones(len(edges[0]), dtype=np.int8), edges), shape=(size, size))
+
+    def distances_from(self, source: int) -> np.ndarray:
+        """(len(cells),) int32 moves between flat cell `source` and every free cell; `UNREACHABLE` where cut off
+        (everywhere if `source` is an obstacle)."""
+        size = len(self.cells)
+        start = int(self.index[source])
+        if start == size:
+            return np.full(size, UNREACHABLE, dtype=np.int32)
+        order, parent = breadth_first_order(self.graph, start, directed=True, return_predecessors=True)
+        # Depth in the breadth-first tree is the distance.  By position in the visiting order: `up[p]` is the
+        # position of p's parent (the root its own), `hops[p]` the moves from p up to `up[p]`; jumping to the
+        # ancestor's ancestor doubles the reach, so ~log2(longest distance) passes.
+        position = np.empty(size, dtype=np.intp)
+        position[order] = np.arange(len(order))
+        parent[start] = start
+        up = position[parent[order]]
+        hops = np.ones(len(order), dtype=np.int32)
+        hops[0] = 0
+        while up[-1] != 0:  # the last visited is the deepest: once it reaches the root, every cell has
+            hops += hops[up]
+            up = up[up]
+        dist = np.full(size, UNREACHABLE, dtype=np.int32)
+        dist[order] = hops
+        return dist
 
 
 def largest_free_region(obstacles: np.ndarray) -> np.ndarray:

@@ -1,7 +1,7 @@
 """What a fleet planner is: every step it reads the fleet and returns one action per AGV (0..3 moves, 4 wait).
 
 Planners see the whole `FleetGrid` (cells, goals, the map, the shared distance table); a decentralised one reads
-only each AGV's own observation from it.  `move_table` is the graph every search planner walks.
+only each AGV's own observation from it.  `neighbour_cells` is the graph every search planner walks.
 """
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ from abc import ABC, abstractmethod
 
 import numpy as np
 
+from agv_mujoco.fleet.conflicts import WAIT
 from agv_mujoco.fleet.grid import FleetGrid
 from agv_mujoco.maps.layout import Layout
 
@@ -31,25 +32,27 @@ class Planner(ABC):
         return {}
 
 
-def move_table(layout: Layout) -> list[list[tuple[int, int]]]:
-    """For every flat cell, the (action, neighbour cell) pairs of its free 4-neighbours, in action order."""
+def neighbour_cells(layout: Layout) -> list[list[int]]:
+    """For every flat cell, its free 4-neighbours (flat cells) in action order (up, down, left, right)."""
     rows, cols = layout.shape
     free = ~layout.obstacles
-    table: list[list[tuple[int, int]]] = []
-    for r in range(rows):
-        for c in range(cols):
-            moves = []
-            for action, (dr, dc) in enumerate(((-1, 0), (1, 0), (0, -1), (0, 1))):
-                nr, nc = r + dr, c + dc
-                if 0 <= nr < rows and 0 <= nc < cols and free[nr, nc]:
-                    moves.append((action, nr * cols + nc))
-            table.append(moves)
-    return table
+    padded = np.pad(free, 1)
+    flat = np.arange(rows * cols).reshape(rows, cols)
+    found = []
+    for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+        ok = padded[1 + dr:1 + dr + rows, 1 + dc:1 + dc + cols]
+        found.append(np.where(ok, flat + dr * cols + dc, -1).ravel())
+    return [[v for v in around if v >= 0] for around in np.stack(found, axis=1).tolist()]
 
 
-def action_between(here: int, there: int, cols: int) -> int:
-    """The fleet action that takes flat cell `here` to its neighbour (or itself) `there`."""
-    delta = there - here
-    if delta == 0:
-        return 4
-    return {-cols: 0, cols: 1, -1: 2, 1: 3}[delta]
+def actions_between(here: np.ndarray, there: np.ndarray, cols: int) -> np.ndarray:
+    """(N,) the fleet actions that take flat cells `here` to their neighbours (or themselves) `there`."""
+    delta = np.asarray(there, dtype=np.int64) - np.asarray(here, dtype=np.int64)
+    actions = np.full(len(delta), WAIT, dtype=np.int64)
+    known = delta == 0
+    for action, step in enumerate((-cols, cols, -1, 1)):
+        actions[delta == step] = action
+        known |= delta == step
+    if not known.all():
+        raise ValueError(f"cells {np.flatnonzero(~known)[:5].tolist()} are not next to where their AGVs stand")
+    return actions

@@ -19,62 +19,118 @@ plan a window.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from agv_mujoco.fleet.grid import FleetGrid
-from agv_mujoco.fleet.planners.base import Planner, action_between, move_table
+from agv_mujoco.fleet.planners.base import Planner, actions_between, neighbour_cells
+
+CANDIDATES = 5
+"""A cell and its four neighbours: the most an AGV can choose from."""
+
+
+def candidate_table(moves: list[list[int]]) -> np.ndarray:
+    """(cells, 5) flat cells: each cell itself, then its free neighbours (`neighbour_cells`), then -1."""
+    table = np.full((len(moves), CANDIDATES), -1, dtype=np.int64)
+    table[:, 0] = np.arange(len(moves))
+    for cell, options in enumerate(moves):
+        table[cell, 1:1 + len(options)] = options
+    return table
 
 
 class PIBTStep:
-    """One PIBT step: from `cells` (flat, distinct) and each AGV's distance row to its goal, the next cells."""
+    """One PIBT step: from `cells` (flat, distinct) and each AGV's distances to its goal, the next cells.
 
-    def __init__(self, moves: list[list[int]], allow_rotations: bool) -> None:
-        self.moves = moves
+    What is the same for every AGV is done for all at once: the candidates' distances (one lookup), their order
+    (one lexsort); only the choices, which depend on each other, run one AGV after another, with an explicit stack
+    instead of recursion (a push travels down a whole aisle of AGVs, past Python's recursion limit with thousands).
+    """
+
+    def __init__(self, table: np.ndarray, allow_rotations: bool) -> None:
+        self.table = table
         self.allow_rotations = allow_rotations
 
-    def __call__(self, cells: list[int], rows: list[list[int]], priority: list[float],
-                 noise: list[float], blocked: set[int] | frozenset[int] = frozenset()) -> list[int]:
-        """`noise`: 5 random numbers in [0, 1) per AGV, the tie-breaks among equally close candidates; `blocked`:
-        cells no AGV may take (sensed people and forklifts, `fleet.obstacles`), though one may keep its own."""
-        self._blocked = blocked
+    def __call__(self, cells: np.ndarray, distances: Callable[[np.ndarray], np.ndarray], priority: list[float],
+                 noise: np.ndarray, blocked: set[int] | frozenset[int] = frozenset()) -> list[int]:
+        """`distances(c)`: (N, 5) moves from cells `c[i, k]` to AGV i's goal; `noise`: (N, 5) random numbers in
+        [0, 1), the tie-breaks among equally close candidates (the k-th for the k-th candidate of the table);
+        `blocked`: cells no AGV may take (sensed people and forklifts, `fleet.obstacles`), though one may keep its
+        own.  Returns every AGV's next cell."""
+        cells = np.asarray(cells, dtype=np.int64)
+        candidates = self.table[cells]
+        valid = candidates >= 0
+        keys = np.where(valid, distances(np.where(valid, candidates, cells[:, None])) + noise, np.inf)
+        order = np.lexsort((candidates, keys), axis=-1)  # by distance plus noise, then by cell
+        self._options = np.take_along_axis(candidates, order, axis=-1).tolist()
+        self._counts = valid.sum(axis=1).tolist()
         n = len(cells)
-        self._cells, self._rows, self._noise = cells, rows, noise
-        self._occupant = {cell: i for i, cell in enumerate(cells)}
+        self._cells = cells.tolist()
+        self._blocked = blocked
+        size = len(self.table)
+        self._occupant = [-1] * size
+        for agv, cell in enumerate(self._cells):
+            self._occupant[cell] = agv
+        self._reserved = bytearray(size)
         self._next = [-1] * n
-        self._reserved: dict[int, int] = {}
+        self._tried = [0] * n
+        self._parent = [-1] * n
         self._deciding = [False] * n
         for agv in sorted(range(n), key=priority.__getitem__, reverse=True):
             if self._next[agv] < 0:
-                self._choose(agv, -1)
+                self._decide(agv)
         return self._next
 
-    def _choose(self, agv: int, parent: int) -> bool:
-        """Pick AGV `agv`'s next cell, pushing undecided AGVs out of the way; False if it had to stay."""
-        here = self._cells[agv]
-        dist = self._rows[agv]
-        noise = self._noise
-        base = 5 * agv
-        candidates = sorted((dist[v] + noise[base + k], v) for k, v in enumerate((here, *self.moves[here])))
-        reserved, occupant, deciding = self._reserved, self._occupant, self._deciding
-        parent_cell = self._cells[parent] if parent >= 0 else -1
-        strict = not self.allow_rotations
-        deciding[agv] = True
-        for _, v in candidates:
-            if v in reserved or v == parent_cell or (v in self._blocked and v != here):
+    def _decide(self, root: int) -> None:
+        """PIBT's choice for `root` and, recursively, for every AGV it pushes out of the way.
+
+        An AGV takes its best candidate that is not reserved, not its parent's cell, not blocked and (without
+        rotations) not the cell of an AGV still deciding above it; if an undecided AGV stands there, that AGV
+        decides next with this one as parent.  When a pushed AGV fails, its parent tries its next candidate; an
+        AGV out of candidates stays, and its parent carries on; one that succeeds ends the whole chain."""
+        cells, options, counts, tried = self._cells, self._options, self._counts, self._tried
+        reserved, occupant, deciding, nxt, parents = (self._reserved, self._occupant, self._deciding, self._next,
+                                                      self._parent)
+        blocked, strict = self._blocked, not self.allow_rotations
+        stack = [root]
+        deciding[root] = True
+        succeeded = False
+        while stack:
+            agv = stack[-1]
+            if succeeded:
+                deciding[agv] = False
+                stack.pop()
                 continue
-            other = occupant.get(v, -1)
-            if strict and other >= 0 and other != agv and deciding[other]:
-                continue  # an ancestor's cell: taking it would close a rotation
-            reserved[v] = agv
-            self._next[agv] = v
-            if other >= 0 and other != agv and self._next[other] < 0 and not self._choose(other, agv):
+            here, parent = cells[agv], parents[agv]
+            parent_cell = cells[parent] if parent >= 0 else -1
+            pushed = False
+            k = tried[agv]
+            while k < counts[agv]:
+                v = options[agv][k]
+                k += 1
+                if reserved[v] or v == parent_cell or (v in blocked and v != here):
+                    continue
+                other = occupant[v]
+                if strict and other >= 0 and other != agv and deciding[other]:
+                    continue  # an ancestor's cell: taking it would close a rotation
+                reserved[v] = 1
+                nxt[agv] = v
+                if other >= 0 and other != agv and nxt[other] < 0:
+                    tried[agv] = k
+                    parents[other] = agv
+                    deciding[other] = True
+                    stack.append(other)
+                    pushed = True
+                else:
+                    succeeded = True
+                break
+            if pushed:
                 continue
+            if not succeeded:  # out of candidates: stay, and let the parent try its next one
+                reserved[here] = 1
+                nxt[agv] = here
             deciding[agv] = False
-            return True
-        reserved[here] = agv
-        self._next[agv] = here
-        deciding[agv] = False
-        return False
+            stack.pop()
 
 
 class PIBTPlanner(Planner):
@@ -82,24 +138,16 @@ class PIBTPlanner(Planner):
 
     def reset(self, fleet: FleetGrid, seed: int) -> None:
         self._rng = np.random.default_rng(seed)
-        self._step = PIBTStep([[cell for _, cell in moves] for moves in move_table(fleet.layout)],
-                              fleet.allow_rotations)
-        self._tie = self._rng.random(fleet.n).tolist()
-        self._priority = list(self._tie)
-        self._last_goals = fleet.goals.tolist()
+        self._step = PIBTStep(candidate_table(neighbour_cells(fleet.layout)), fleet.allow_rotations)
+        self._tie = self._rng.random(fleet.n)
+        self._priority = self._tie.copy()
+        self._last_goals = fleet.goals.copy()
 
     def plan(self, fleet: FleetGrid) -> np.ndarray:
-        cells = fleet.cells.tolist()
-        goals = fleet.goals.tolist()
-        n = len(cells)
-        for i in range(n):
-            if goals[i] != self._last_goals[i]:
-                self._priority[i] = self._tie[i]
-            else:
-                self._priority[i] += 1.0
-        self._last_goals = goals
-        rows = [fleet.distances.row(g) for g in goals]
+        renewed = fleet.goals != self._last_goals
+        self._priority = np.where(renewed, self._tie, self._priority + 1.0)
+        self._last_goals = fleet.goals.copy()
         blocked = set(fleet.obstacles.blocked_horizon(fleet.cells)) if fleet.obstacles is not None else frozenset()
-        nxt = self._step(cells, rows, self._priority, self._rng.random(5 * n).tolist(), blocked)
-        cols = fleet.cols
-        return np.array([action_between(cells[i], nxt[i], cols) for i in range(n)], dtype=np.int64)
+        noise = self._rng.random((fleet.n, CANDIDATES))
+        nxt = self._step(fleet.cells, fleet.goal_distances_at, self._priority.tolist(), noise, blocked)
+        return actions_between(fleet.cells, np.array(nxt, dtype=np.int64), fleet.cols)

@@ -22,7 +22,7 @@ import heapq
 import numpy as np
 
 from agv_mujoco.fleet.grid import FleetGrid
-from agv_mujoco.fleet.planners.base import Planner, action_between, move_table
+from agv_mujoco.fleet.planners.base import Planner, actions_between, neighbour_cells
 
 DEFAULT_WINDOW = 24
 """Steps each AGV plans ahead. 16 left one AGV stuck for a deadlock window on one of five seeds at 32 AGVs on
@@ -42,7 +42,7 @@ class PrioritisedPlanner(Planner):
 
     def reset(self, fleet: FleetGrid, seed: int) -> None:
         rng = np.random.default_rng(seed)
-        self._moves = [[cell for _, cell in moves] for moves in move_table(fleet.layout)]
+        self._moves = neighbour_cells(fleet.layout)
         self._tie = rng.random(fleet.n)
         self._task_began = np.zeros(fleet.n, dtype=np.int64)
         self._boxed_since = np.full(fleet.n, NOT_BOXED, dtype=np.int64)
@@ -66,7 +66,7 @@ class PrioritisedPlanner(Planner):
             self._blocked = set(fleet.obstacles.blocked_horizon(fleet.cells))
             self._horizon = fleet.obstacles.config.horizon
         waiting = set(cells)  # cells of AGVs that have not planned yet: closed at time 1
-        actions = np.full(fleet.n, 4, dtype=np.int64)
+        nxt = list(cells)
         for agv in order.tolist():
             here = cells[agv]
             waiting.discard(here)
@@ -78,8 +78,8 @@ class PrioritisedPlanner(Planner):
             for t in range(1, len(path)):
                 vertices.add(t * size + path[t])
                 edges.add((t * size + path[t - 1]) * size + path[t])
-            actions[agv] = action_between(here, path[1], cols)
-        return actions
+            nxt[agv] = path[1]
+        return actions_between(fleet.cells, np.array(nxt, dtype=np.int64), cols)
 
     def _search(self, start: int, dist: list[int], vertices: set[int], edges: set[int], closed_now: set[int],
                 size: int) -> list[int] | None:

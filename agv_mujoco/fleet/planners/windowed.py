@@ -33,8 +33,8 @@ import heapq
 import numpy as np
 
 from agv_mujoco.fleet.grid import FleetGrid
-from agv_mujoco.fleet.planners.base import Planner, action_between, move_table
-from agv_mujoco.fleet.planners.pibt import PIBTStep
+from agv_mujoco.fleet.planners.base import Planner, actions_between, neighbour_cells
+from agv_mujoco.fleet.planners.pibt import CANDIDATES, PIBTStep, candidate_table
 
 DEFAULT_WINDOW = 32
 DEFAULT_ITERATIONS = 16
@@ -52,14 +52,15 @@ class WindowedLNSPlanner(Planner):
 
     def reset(self, fleet: FleetGrid, seed: int) -> None:
         self._rng = np.random.default_rng(seed)
-        self._moves = [[cell for _, cell in moves] for moves in move_table(fleet.layout)]
-        self._pibt = PIBTStep(self._moves, fleet.allow_rotations)
+        self._moves = neighbour_cells(fleet.layout)
+        self._pibt = PIBTStep(candidate_table(self._moves), fleet.allow_rotations)
         self._strict = not fleet.allow_rotations
         self._size = fleet.rows * fleet.cols
         self._tie = self._rng.random(fleet.n).tolist()
         self._priority = list(self._tie)
         self._last_goals = fleet.goals.tolist()
         self._paths: list[list[int]] | None = None
+        self._rows: list | None = None
         self._best = [1 << 30] * fleet.n
         self._stalled = [0] * fleet.n
         self._accepted = self._tried = 0
@@ -78,7 +79,10 @@ class WindowedLNSPlanner(Planner):
         for i in range(n):
             self._priority[i] = self._tie[i] if goals[i] != self._last_goals[i] else self._priority[i] + 1.0
         self._last_goals = goals
-        self._rows = [fleet.distances.row(g) for g in goals]
+        if self._rows is None:
+            self._rows = [fleet.distances.row(g) for g in goals]
+        for i in changed:
+            self._rows[i] = fleet.distances.row(goals[i])
         for i in range(n):
             d = self._rows[i][cells[i]]
             if i in renewed or d < self._best[i]:
@@ -87,28 +91,31 @@ class WindowedLNSPlanner(Planner):
                 self._stalled[i] += 1
         paths = self._paths
         if paths is None or any(paths[i][1] != cells[i] for i in range(n)):
-            paths = self._rollout(cells)
+            paths = self._rollout(fleet, cells)
         else:
             paths = [p[1:] for p in paths]
-            last = self._pibt([p[-1] for p in paths], self._rows, self._priority, self._rng.random(5 * n).tolist())
+            last = self._pibt(np.array([p[-1] for p in paths]), fleet.goal_distances_at, self._priority,
+                              self._rng.random((n, CANDIDATES)))
             for p, cell in zip(paths, last, strict=True):
                 p.append(cell)
         self._paths = paths
         self._index()
         if changed:
             self._repair(changed, force=True)
+        self._delays = np.array([self._delay(i) for i in range(n)], dtype=float)
         for _ in range(self.iterations):
             group = self._neighbourhood()
-            if group:
-                self._repair(group, force=False)
-        cols = fleet.cols
-        return np.array([action_between(p[0], p[1], cols) for p in self._paths], dtype=np.int64)
+            if group and self._repair(group, force=False):
+                for agv in group:
+                    self._delays[agv] = self._delay(agv)
+        return actions_between(fleet.cells, np.array([p[1] for p in self._paths], dtype=np.int64), fleet.cols)
 
-    def _rollout(self, cells: list[int]) -> list[list[int]]:
+    def _rollout(self, fleet: FleetGrid, cells: list[int]) -> list[list[int]]:
         paths = [[c] for c in cells]
         config = cells
         for _ in range(self.window):
-            config = self._pibt(config, self._rows, self._priority, self._rng.random(5 * len(cells)).tolist())
+            config = self._pibt(np.array(config), fleet.goal_distances_at, self._priority,
+                                self._rng.random((len(cells), CANDIDATES)))
             for p, cell in zip(paths, config, strict=True):
                 p.append(cell)
         return paths
@@ -136,10 +143,14 @@ class WindowedLNSPlanner(Planner):
         return sum(dist[c] for c in path[1:]) * (self.window + self._stalled[agv])
 
     # -- large-neighbourhood search --------------------------------------------------------------------------
+    def _delay(self, agv: int) -> int:
+        """How much the AGV's path costs over the least any path from its cell could."""
+        path = self._paths[agv]
+        return self._cost(agv, path) - self._bound(agv, path[0], 0) * (self.window + self._stalled[agv])
+
     def _neighbourhood(self) -> list[int]:
         """An AGV drawn by its delay and the AGVs planned next to its path, `neighbourhood` at most."""
-        delays = np.array([self._cost(i, p) - self._bound(i, p[0], 0) * (self.window + self._stalled[i])
-                           for i, p in enumerate(self._paths)], dtype=float)
+        delays = self._delays  # kept up to date by the repairs: recomputing 10,000 of them per draw took seconds
         if delays.sum() <= 0:
             return []
         seed = int(self._rng.choice(len(delays), p=delays / delays.sum()))
@@ -154,8 +165,9 @@ class WindowedLNSPlanner(Planner):
                         return group
         return group
 
-    def _repair(self, group: list[int], force: bool) -> None:
-        """Replan `group` in random order; keep the new paths when all were found and (unless `force`) cheaper."""
+    def _repair(self, group: list[int], force: bool) -> bool:
+        """Replan `group` in random order; keep the new paths when all were found and (unless `force`) cheaper.
+        Returns whether they were kept."""
         self._tried += 0 if force else 1
         old = {agv: self._paths[agv] for agv in group}
         for agv in group:
@@ -177,8 +189,9 @@ class WindowedLNSPlanner(Planner):
             for agv in group:
                 self._paths[agv] = old[agv]
                 self._reserve(agv, old[agv])
-            return
+            return False
         self._accepted += 0 if force else 1
+        return True
 
     def _bound(self, agv: int, cell: int, t: int) -> int:
         """The least cost the rest of a path can have from `cell` at time `t`: its distance falls by one a step."""
