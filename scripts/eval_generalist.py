@@ -9,7 +9,8 @@ faces the same layouts and tasks.
     python scripts/eval_generalist.py [--policy policies/agv-generalist.pt] [--tasks 200] [--per-size 10]
         [--families warehouse,random,utrap,maze] [--split held-out|validation] [--learned-only] [--json out.json]
 
-Without --policy only the baselines run (with the generalist preset's observation, "memory").  `--split validation`
+Without --policy only the baselines run (under the generalist preset's MDP).  Every column runs to one cap, the larger
+of the policy's own and the map's default, and says its localisation (the grid's exact cell).  `--split validation`
 evaluates on the validation layouts (same families and sizes, other seeds), where training choices are made;
 `--learned-only` runs only the learned policy's two columns, greedy and with loop memory (the baselines' columns do not
 depend on the policy: they are the same for every policy of one observation kind and episode cap).
@@ -55,8 +56,9 @@ def main() -> int:
         print(f"eval_generalist: --policy: no such file {args.policy}", file=sys.stderr)
         return 2
     policy = load_policy(args.policy) if args.policy is not None else None
-    generalist = MDPConfig(observation=PRESET_MDP["generalist"]["observation"])
-    mdp = MDPConfig(**{**policy.mdp, "max_steps": None}) if policy is not None else generalist
+    # Every column under the policy's own MDP (or the generalist preset's), to one cap: the larger of the policy's
+    # and the map's default (runs.evaluation.evaluation_cap).
+    mdp = MDPConfig(**(policy.mdp if policy is not None else PRESET_MDP["generalist"]))
     results: dict[str, dict] = {}
     start = time.perf_counter()
     for family in families:

@@ -52,11 +52,11 @@ def test_a_straight_policy_succeeds_with_ratio_one():
 
 def test_bumping_and_looping_are_counted_and_failures_sit_at_the_cap():
     bump = evaluate(ScriptedPolicy(lambda obs: 0), CORRIDOR, tasks=2)  # up, into the map border, forever
-    assert bump["failures"] == {"looped": 0, "bumped": 2}
+    assert bump["failures"] == {"looped": 0, "bumped": 2, "belief": 0}
     assert bump["path_length"]["max"] == bump["cap"] and bump["success_rate"] == 0.0
     assert bump["optimal_ratio"]["mean"] is None
     loop = evaluate(ScriptedPolicy(shuttle), CORRIDOR, tasks=1)
-    assert loop["failures"] == {"looped": 1, "bumped": 0}
+    assert loop["failures"] == {"looped": 1, "bumped": 0, "belief": 0}
     assert loop["episodes"][0]["collisions"] == 0
     assert bump["cap"] > BUMP_WINDOW
 

@@ -2,7 +2,6 @@
 deliberately perturbed sensor is reported as a sensing mismatch at the step it first shows."""
 
 import json
-from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -10,7 +9,7 @@ import pytest
 from agv_mujoco.agents import load_policy
 from agv_mujoco.cli import main
 from agv_mujoco.recording.inspection import tally
-from agv_mujoco.runs.transfer import compare_task, compare_tasks, make_tasks, run_episode, transfer
+from agv_mujoco.runs.transfer import Acting, compare_task, compare_tasks, make_tasks, run_episode, transfer
 from agv_mujoco.worlds.mujoco import MujocoWorld
 
 pytestmark = pytest.mark.mujoco
@@ -18,14 +17,14 @@ pytestmark = pytest.mark.mujoco
 SHIPPED = Path(__file__).parents[1] / "policies" / "bper-paper10.pt"
 CAP = 60
 """Episode cap for these tests: a greedy episode that loops would otherwise drive the full 300 moves (~6 s)."""
+CAPPED = Acting(max_steps=CAP)
 
 
 @pytest.fixture(scope="module")
 def policy():
     if not SHIPPED.exists():
         pytest.skip(f"{SHIPPED} is not shipped yet")
-    shipped = load_policy(SHIPPED)
-    return replace(shipped, mdp={**shipped.mdp, "max_steps": CAP})
+    return load_policy(SHIPPED)
 
 
 def without_wall_times(record: dict) -> dict:
@@ -41,7 +40,7 @@ def test_tasks_depend_on_seed_and_index_only():
 
 
 def test_twenty_tasks_take_identical_paths_in_both_worlds(policy):
-    report = transfer(policy, "paper-10", tasks=20, seed=0, workers=2)
+    report = transfer(policy, "paper-10", tasks=20, seed=0, workers=2, max_steps=CAP)
     s = report["summary"]
     assert s["tasks"] == 20
     assert s["identical_paths"] == 1.0, [e["divergence"] for e in report["episodes"] if e["divergence"]]
@@ -55,15 +54,15 @@ def test_twenty_tasks_take_identical_paths_in_both_worlds(policy):
 
 def test_processes_give_the_records_of_one_by_one(policy):
     tasks = make_tasks("random:10x10", 4, seed=3)
-    alone = [without_wall_times(r) for r in compare_tasks(policy, tasks)]
-    pooled = [without_wall_times(r) for r in compare_tasks(policy, tasks, workers=2)]
+    alone = [without_wall_times(r) for r in compare_tasks(policy, tasks, CAPPED)]
+    pooled = [without_wall_times(r) for r in compare_tasks(policy, tasks, CAPPED, workers=2)]
     assert alone == pooled
 
 
 def _fault_site(policy, tasks):
     """A task, a step k >= 3 at which the grid AGV first stands on some cell, and a free neighbour there to hide."""
     for task in tasks:
-        steps = run_episode(policy, task, "grid").steps
+        steps = run_episode(policy, task, "grid", CAPPED).steps
         for k in range(3, len(steps) + 1):
             record = steps[k - 1]
             first_visit = all(s.cell_before != record.cell_before for s in steps[:k - 1])
@@ -85,7 +84,7 @@ def test_a_perturbed_sensor_is_named_a_sensing_mismatch_at_its_step(policy, monk
         return tuple(sensed)
 
     monkeypatch.setattr(MujocoWorld, "sense", phantom_shelf)
-    d = compare_task(policy, task)["divergence"]
+    d = compare_task(policy, task, CAPPED)["divergence"]
     assert d is not None
     assert (d["step"], d["cause"], d["cause_step"]) == (k, "sensing", k)
     assert d["grid"]["cell"] == d["mujoco"]["cell"] == list(cell)
@@ -93,7 +92,7 @@ def test_a_perturbed_sensor_is_named_a_sensing_mismatch_at_its_step(policy, monk
 
 
 def test_rangefinder_noise_shows_as_sensing_mismatches(policy):
-    report = transfer(policy, "paper-10", tasks=3, seed=0, physics={"rangefinder_noise": 0.5})
+    report = transfer(policy, "paper-10", tasks=3, seed=0, physics={"rangefinder_noise": 0.5}, max_steps=CAP)
     assert report["summary"]["causes"]["sensing"] >= 1
     assert report["settings"]["physics"] == {"rangefinder_noise": 0.5}
 
@@ -132,3 +131,49 @@ def test_a_policy_trained_in_the_physical_world_is_evaluated_on_both(tmp_path, c
     report = transfer(load_policy(run / "policy.pt"), "paper-10", tasks=2, max_steps=15)
     assert report["settings"]["trained_world"] == "mujoco"
     assert report["summary"]["tasks"] == 2 and report["summary"]["contacts"] == 0
+
+
+def test_a_task_that_fails_records_its_error_and_the_others_finish(policy, monkeypatch):
+    """Never a lost report: one task's episode raises, its record holds the error, the others run, the summary
+    counts it as a failure in both worlds."""
+    import agv_mujoco.runs.transfer as transfer_module
+
+    tasks = make_tasks("paper-10", 3, seed=0)
+    honest = transfer_module.run_episode
+
+    def broken_second_task(policy, task, world, *args, **kwargs):
+        if task.index == 1 and world == "mujoco":
+            raise ValueError("operands could not be broadcast together with shapes (0,17) (17,17) (0,17)")
+        return honest(policy, task, world, *args, **kwargs)
+
+    monkeypatch.setattr(transfer_module, "run_episode", broken_second_task)
+    report = transfer(policy, "paper-10", tasks=3, seed=0, max_steps=CAP)
+    failed = [e for e in report["episodes"] if "error" in e]
+    assert [e["task"] for e in failed] == [1] and "broadcast" in failed[0]["error"]
+    assert failed[0]["layout"] == tasks[1].layout.to_text()
+    s = report["summary"]
+    assert s["failed_tasks"] == 1 and s["tasks"] == 3
+    assert s["identical_paths"] <= 2 / 3 and s["success_grid"] <= 2 / 3
+    assert any("FAILED" in line and "broadcast" in line for line in transfer_module.summary_lines(report))
+
+
+def test_every_planner_gets_one_cap_in_eval_and_transfer(policy):
+    """One protocol: a policy trained with a short cap, its baselines and the transfer's grid episodes all run to
+    the larger of the policy's cap and the map's default, and the transfer's grid column is `evaluate`'s."""
+    from dataclasses import replace
+
+    from agv_mujoco.agents.baselines import make_baseline
+    from agv_mujoco.envs.mdp import MDPConfig, default_max_steps
+    from agv_mujoco.runs.evaluation import evaluate
+
+    short = replace(policy, mdp={**policy.mdp, "max_steps": 40})
+    learned = evaluate(short, "paper-10", tasks=6, seed=3, task="random")
+    bug2 = evaluate(make_baseline("bug2", MDPConfig(**short.mdp)), "paper-10", tasks=6, seed=3, task="random")
+    assert learned["cap"] == bug2["cap"] == default_max_steps(10, 10)
+    assert "the policy's 40 or the map's default" in learned["cap_rule"]
+    capped = evaluate(short, "paper-10", tasks=6, seed=3, task="random", max_steps=CAP)
+    assert capped["cap_range"] == [CAP, CAP]
+    task = make_tasks("paper-10", 1, seed=2)[0]
+    trace = run_episode(short, task, "grid")
+    alone = evaluate(short, task.layout, tasks=1, seed=task.seed)["episodes"][0]
+    assert len(trace.steps) == alone["steps"] and [list(c) for c in trace.path] == alone["path"]

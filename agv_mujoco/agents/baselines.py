@@ -1,14 +1,15 @@
 """Baselines every generalisation figure stands beside, acting through the same `act` call as a trained policy.
 
 - ``random``: a uniform random action; the observation only.
-- ``untrained``: an untrained Q-network with loop memory (`evaluation.LoopMemory`, which uses the TRUE CELL); it
-  is a `Policy` with fresh weights, evaluated with ``loop_memory=True`` (`untrained_policy`).
+- ``untrained``: an untrained Q-network with loop memory (`evaluation.LoopMemory`, which uses the AGV'S OWN CELL,
+  `World.cell`: the grid's cell, the physical AGV's estimate); it is a `Policy` with fresh weights, evaluated with
+  ``loop_memory=True`` (`untrained_policy`).
 - ``bug2``: Bug2 (Lumelsky and Stepanov 1987) on the grid: follow the start-goal line (the m-line); on a blocked
   move follow the obstacle with the left hand on it until the m-line is met again closer to the goal.  Memoryless
   apart from the hit point; uses the blocked moves the AGV senses (the env's action mask, what the observation's
-  four neighbour values show) and the TRUE CELL (localisation).
+  four neighbour values show) and the AGV'S OWN CELL (localisation).
 - ``mapping``: A* on the cells the LiDAR has shown so far, unknown cells taken as free, replanned every step (what
-  D* Lite computes incrementally); uses the observation's local window, the TRUE CELL and the map's bounds.
+  D* Lite computes incrementally); uses the observation's local window, the AGV'S OWN CELL and the map's bounds.
 - ``astar``: the shortest path on the FULL MAP: the optimum, which no sensor gives.
 - ``stop_wait``, ``replan``, ``reservations``: planners among moving obstacles (`agents.dynamic_baselines`), which
   may wait a step.
@@ -40,9 +41,9 @@ Cell = tuple[int, int]
 
 BASELINE_USES = {
     "random": "the observation only",
-    "untrained": "loop memory: the true cell",
-    "bug2": "the true cell (localisation)",
-    "mapping": "the true cell (localisation) and the map's bounds",
+    "untrained": "loop memory: the AGV's own cell",
+    "bug2": "the AGV's own cell (localisation)",
+    "mapping": "the AGV's own cell (localisation) and the map's bounds",
     "astar": "the full map",
     "stop_wait": "the true cell (localisation), the LiDAR scan and the map's bounds",
     "replan": "the true cell (localisation), the LiDAR scan and the map's bounds",

@@ -174,7 +174,7 @@ def add_acting_arguments(parser: argparse.ArgumentParser) -> None:
                         help="softmax temperature, no unit (default: the policy's final training tau)")
     parser.add_argument("--loop-memory", action="store_true",
                         help="greedy mode: in a cell seen before, take the least-tried action (ties by Q); uses the "
-                             "true cell, which the observation lacks")
+                             "AGV's own cell (its localisation), which the observation lacks")
 
 
 def config_overrides(cls: type[Config], items: Iterable[str], flag: str, base: Config | None = None) -> dict[str, Any]:

@@ -36,11 +36,19 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "failures.",
         epilog=examples("agv eval --policy policies/bper-paper10.pt --map paper-10 --tasks 500",
                         "agv eval --policy baseline:bug2 --map random:10x10 --task random --json bug2.json",
+                        "agv eval --policy baseline:untrained --like policies/agv-generalist.pt --map maze:21x21 "
+                        "--task random --tasks 100",
                         "agv eval --policy runs/p10/policy.pt --mode softmax --tasks 20 --record eval.mcap"))
     parser.add_argument("--policy", required=True,
                         help="policy.pt from agv train, policies/*.pt, or baseline:NAME with NAME one of random, "
-                             "untrained (with loop memory: uses the true cell), bug2, mapping (both use the true "
-                             "cell), astar (uses the full map: the optimum)")
+                             "untrained (with loop memory: uses the AGV's own cell), bug2, mapping (both use the "
+                             "AGV's own cell), astar (uses the full map: the optimum)")
+    parser.add_argument("--like", type=Path, metavar="POLICY.pt",
+                        help="with baseline:NAME: use this policy's MDP (observation, episode cap) and, for "
+                             "untrained, its network and acting rules (default: the generalist preset's MDP)")
+    parser.add_argument("--max-steps", type=positive_int,
+                        help="episode cap for every planner (default: the larger of the policy's own cap and the "
+                             "map's default)")
     parser.add_argument("--map", default="paper-10", help="map spec (as for agv train)")
     parser.add_argument("--tasks", type=positive_int, default=500, help="episodes to run")
     add_seed_argument(parser, "the tasks and softmax acting")
@@ -66,12 +74,14 @@ def run(args: argparse.Namespace) -> int:
 
     args.map = sized_map(args, physical=args.world == "mujoco")
     policy_file = None if args.policy.startswith(BASELINE_PREFIX) else Path(args.policy)
-    check_paths(inputs={"--policy": policy_file, "--map": map_file(args.map)},
+    if args.like is not None and policy_file is not None:
+        raise CLIError("--like names the policy whose MDP a baseline takes; use it with --policy baseline:NAME")
+    check_paths(inputs={"--policy": policy_file, "--like": args.like, "--map": map_file(args.map)},
                 outputs={"--json": args.json, "--record": args.record})
     check_profile(args)
     if args.loop_memory and args.mode != "greedy":
         raise CLIError("--loop-memory is an option of greedy acting; drop it or use --mode greedy")
-    policy, loop_memory = _policy(args.policy, args.loop_memory)
+    policy, loop_memory, mdp_source = _policy(args.policy, args.loop_memory, args.like)
     load_map(args.map, physical=args.world == "mujoco")  # a bad map is refused before the log is opened
     if policy_file is not None:
         check_policy_fits(policy, args.map, policy_file)
@@ -80,8 +90,11 @@ def run(args: argparse.Namespace) -> int:
     if show_progress(args):
         observers.append(EpisodeProgress(args.tasks, f"eval {args.map}"))
     result = evaluate(policy, args.map, tasks=args.tasks, seed=args.seed, mode=args.mode, world=args.world,
-                      task=args.task, observers=observers, tau=args.tau, loop_memory=loop_memory)
+                      task=args.task, observers=observers, tau=args.tau, loop_memory=loop_memory,
+                      max_steps=args.max_steps)
     result["policy"] = args.policy
+    result["mdp_from"] = mdp_source
+    print(f"policy        {args.policy} (MDP of {mdp_source})")
     print("\n".join(summary_lines(result)))
     if args.json is not None:
         atomic_write_json(args.json, result)
@@ -89,20 +102,28 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _policy(name: str, loop_memory: bool):
-    """A policy file, or a baseline (`agv_mujoco.agents.baselines`) with the observation the generalist uses."""
+def _policy(name: str, loop_memory: bool, like: Path | None):
+    """A policy file, or a baseline (`agv_mujoco.agents.baselines`) under the MDP of `like` (a policy file) or of
+    the generalist preset; also says whose MDP it is."""
     from agv_mujoco.agents.baselines import BASELINE_NAMES, make_baseline, untrained_policy
-    from agv_mujoco.agents.presets import PRESET_MDP
+    from agv_mujoco.agents.presets import PRESET_MDP, preset
     from agv_mujoco.envs.mdp import MDPConfig
 
     if not name.startswith(BASELINE_PREFIX):
-        return load_policy_file(Path(name)), loop_memory
+        return load_policy_file(Path(name)), loop_memory, name
     baseline = name.removeprefix(BASELINE_PREFIX)
     if baseline not in BASELINE_NAMES:
         raise CLIError(f"--policy: unknown baseline {baseline!r}; choose one of {', '.join(BASELINE_NAMES)}")
-    mdp = MDPConfig(observation=PRESET_MDP["generalist"]["observation"])
+    if like is not None:
+        model = load_policy_file(like)
+        mdp, learner, source = MDPConfig(**model.mdp), model.config, str(like)
+    else:
+        mdp, learner, source = MDPConfig(**PRESET_MDP["generalist"]), preset("generalist"), "the generalist preset"
     if baseline == "untrained":
-        return untrained_policy(mdp), True
+        return untrained_policy(mdp, learner), True, source
     if loop_memory:
         raise CLIError(f"--loop-memory: the {baseline} baseline has no Q-values to rank")
-    return make_baseline(baseline, mdp), False
+    try:
+        return make_baseline(baseline, mdp), False, source
+    except ValueError as exc:  # the mapping planner needs a window observation
+        raise CLIError(f"--policy {name}: {exc}") from None

@@ -54,7 +54,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="fixed: the map's start and goal; random: each episode draws both among free cells")
     parser.add_argument("--loop-memory", action="store_true",
                         help="greedy mode: in a cell seen before, take the least-tried action (ties by Q); uses the "
-                             "true cell, which the observation lacks")
+                             "AGV's own cell (its localisation), which the observation lacks")
     parser.add_argument("--no-overlay", action="store_true", help="no text panel (the marks stay)")
     parser.add_argument("--fps", type=positive_float, default=30.0, help="video frames per simulated second")
     parser.add_argument("--size", default="640x480", help="frame WIDTHxHEIGHT in pixels, at most 1920x1080")

@@ -35,6 +35,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "compare them episode by episode (docs/explanation/transfer.md).",
         epilog=examples("agv transfer --policy policies/bper-paper10.pt --map paper-10 --tasks 50",
                         "agv transfer --policy runs/p10/policy.pt --physics rangefinder_noise=0.2 --workers 2",
+                        "agv transfer --policy policies/agv-generalist.pt --map mix:10-30 --task random "
+                        "--physics localisation=odometry+scan",
                         "agv transfer --policy runs/p10/policy.pt --tasks 5 --record transfer.mcap --json t.json"))
     parser.add_argument("--policy", type=Path, required=True,
                         help="policy.pt from agv train (trained on either world), or policies/*.pt")
@@ -46,11 +48,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_acting_arguments(parser)
     parser.add_argument("--physics", action="append", default=[], metavar="KEY=VALUE",
                         help="override a physical-world setting (PhysicsConfig field, checked against its type and "
-                             "range), e.g. rangefinder_noise=0.2 (m), floor_friction=0.3, wheel_torque_limit=4 "
+                             "range), e.g. localisation=odometry+scan (truth, floor_codes, odometry, odometry+map, "
+                             "odometry+scan), rangefinder_noise=0.2 (m), floor_friction=0.3, wheel_torque_limit=4 "
                              "(N m); repeatable")
     parser.add_argument("--max-steps", type=positive_int,
-                        help="episode cap in moves (default: the policy's MDP cap); a looping greedy episode costs "
-                             "the cap")
+                        help="episode cap in moves in both worlds (default: the larger of the policy's own cap and "
+                             "the map's default, as agv eval); a looping greedy episode costs the cap")
     parser.add_argument("--workers", type=positive_int, default=1, help="worker processes for the episodes")
     parser.add_argument("--json", type=Path, metavar="FILE.json",
                         help="write the full report (every episode, both worlds) here")

@@ -47,11 +47,16 @@ class AGVEnv(gym.Env):
         world_options: keyword arguments for the world (the physics world's settings).
 
     `reset(options=...)` accepts "layout" (a Layout or map spec), "start" and "goal" cells, each overriding the
-    episode's draw.  `info` carries the cell, the optimal length from the episode's start, the collisions so far,
-    the path so far (a live list for the episode; copy it to keep a snapshot) and ``action_mask``, the actions
-    allowed, int8 over the action space (1: the moves not sensed as blocked, `mdp.action_mask`; also
-    `action_masks()`, the name sb3-contrib's maskable learners call), plus after a step the reward terms and, on the
-    physical world, its own figures.
+    episode's draw.  `max_steps` is the episode's cap (`mdp.episode_cap`); an evaluation may set it after `reset`
+    to give every planner the same one (`runs.evaluation.evaluation_cap`).  `info` carries the cell the AGV
+    believes it is in (`cell`: what it decides on, docs/explanation/localisation.md) and the one it is really in
+    (`true_cell`), where the belief lies (`belief`: ok, off_map or in_shelf, and the episode's counts of the last
+    two), the optimal length from the episode's start, the collisions so far, the path so far (true cells; a live
+    list for the episode, copy it to keep a snapshot), whether the AGV is at the goal (`success`, the truth: the
+    episode ends when the AGV believes it has arrived) and ``action_mask``, the actions allowed, int8 over the
+    action space (1: the moves not sensed as blocked, `mdp.action_mask`; also `action_masks()`, the name
+    sb3-contrib's maskable learners call), plus after a step the reward terms and, on the physical world, its own
+    figures.
 
     A map spec with moving obstacles (``+dynamic:...``, `agv_mujoco.maps.dynamic`) puts people and forklifts in both
     worlds: the env then also takes action 4 (`WAIT`, stand still a step), adds Eq. 3's obstacle term r5
@@ -77,8 +82,11 @@ class AGVEnv(gym.Env):
         self.source = resolve(map)
         self.world_name = world
         self.dynamic = self.source.dynamic
-        self.world: World = make_world(world, dynamic=self.dynamic, **(world_options or {}))
         self.config = mdp_config or mdp.MDPConfig()
+        options = dict(world_options or {})
+        if world == "grid":
+            options = {**self.config.grid_errors, **options}
+        self.world: World = make_world(world, dynamic=self.dynamic, **options)
         self.task = task
         self.render_mode = render_mode
         self.observation_space = gym.spaces.Box(-1.0, 1.0, shape=(mdp.observation_dim(self.config),),
@@ -87,6 +95,8 @@ class AGVEnv(gym.Env):
         self.layout: Layout = self.source.sample(np.random.default_rng(0))
         self.max_steps = mdp.episode_cap(self.layout, self.config)
         self._cell: Cell = self.layout.start
+        self._true_cell: Cell = self.layout.start
+        self._beliefs = {"off_map": 0, "in_shelf": 0}
         self._steps = 0
         self._collisions = 0
         self._optimal: int | None = None
@@ -119,10 +129,11 @@ class AGVEnv(gym.Env):
         self.layout = layout
         self.max_steps = mdp.episode_cap(layout, self.config)
         self.world.reset(layout, layout.start, self.np_random)
-        self._cell = self.world.cell
+        self._cell, self._true_cell = self.world.cell, self.world.true_cell
+        self._beliefs = {"off_map": 0, "in_shelf": 0}
         self._steps = 0
         self._collisions = 0
-        self._path = [self._cell]
+        self._path = [self._true_cell]
         self._memory = self._new_memory()
         self._events = StepEvents() if self.dynamic is not None else None
         return self._observe(), self._info()
@@ -132,18 +143,23 @@ class AGVEnv(gym.Env):
         if not (0 <= action < N_ACTIONS or (action == WAIT and self.dynamic is not None)):
             waits = ", 4 wait" if self.dynamic is not None else ""
             raise ValueError(f"action must be 0..3 (up, down, left, right{waits}), got {action}")
-        previous = self._cell
+        previous = self._true_cell
         result = self.world.move(action)
-        self._cell = result.cell
+        self._cell, self._true_cell = result.cell, self.world.true_cell
+        belief = self.world.belief
+        if belief != "ok":
+            self._beliefs[belief] += 1
         self._steps += 1
         if result.blocked:
             self._collisions += 1
         else:
-            self._path.append(result.cell)
+            self._path.append(self._true_cell)
         waited = action == WAIT  # a wait enters no cell: no revisit charge for standing aside
         visited = self._memory.visit_value(result.cell) if self._memory is not None and not waited else 0.0
-        terms = mdp.reward(previous, result.cell, self.layout.goal, result.blocked, self._steps, self.layout.shape,
-                           self.config, self._goal_distances, visited)
+        # The reward is the simulator's training signal, of the true cells; the charge for revisits is of the AGV's
+        # own memory, and the episode ends when the AGV believes it is at the goal.
+        terms = mdp.reward(previous, self._true_cell, self.layout.goal, result.blocked, self._steps,
+                           self.layout.shape, self.config, self._goal_distances, visited)
         details = result.details
         if self._events is not None:
             details = dict(details)
@@ -156,6 +172,7 @@ class AGVEnv(gym.Env):
         obs = self._observe()
         info = self._info()
         info["blocked"] = result.blocked
+        info["belief"] = belief
         info["reward_terms"] = terms
         info.update(details)
         return obs, terms.total, terminated, truncated, info
@@ -178,23 +195,31 @@ class AGVEnv(gym.Env):
     def _info(self) -> dict[str, Any]:
         return {
             "cell": self._cell,
+            "true_cell": self._true_cell,
             "goal": self.layout.goal,
             "start": self.layout.start,
             "step": self._steps,
             "optimal_length": self._optimal,
             "collisions": self._collisions,
             "path": self._path,
-            "success": self._cell == self.layout.goal,
+            "success": self._true_cell == self.layout.goal,
+            "belief_off_map": self._beliefs["off_map"],
+            "belief_in_shelf": self._beliefs["in_shelf"],
             "action_mask": self.action_masks(),
         } | ({} if self._events is None else {"dynamic": self._events.to_dict()})
 
     # -- views -----------------------------------------------------------------------------------------------------
+    @property
+    def memory(self) -> mdp.EpisodeMemory | None:
+        """The episode's memory (the "memory" observation kind), as the AGV has drawn it from its own estimate."""
+        return self._memory
+
     def render(self):
         if self.render_mode == "ansi":
-            return ascii_map(self.layout, self._cell, self._path)
+            return ascii_map(self.layout, self._true_cell, self._path)
         if self.render_mode == "rgb_array":
             frame = self.world.render(320, 240)
-            return frame if frame is not None else top_down(self.layout, self._cell, self._path)
+            return frame if frame is not None else top_down(self.layout, self._true_cell, self._path)
         return None
 
     def close(self) -> None:

@@ -17,7 +17,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from agv_mujoco.core.typed_config import PositiveFloat, PositiveInt
+from agv_mujoco.core.typed_config import NonNegativeFloat, PositiveFloat, PositiveInt
 from agv_mujoco.envs.memory import DEFAULT_VISIT_DECAY, MEMORY_CHANNELS, OVERVIEW_CHANNELS, EpisodeMemory
 from agv_mujoco.maps.layout import OBSTACLE, Cell, Layout
 from agv_mujoco.maps.scan import Scan, local_window, read_hits
@@ -94,6 +94,14 @@ class MDPConfig:
     channels: per block the fractions of cells remembered as obstacles, as free, and stood on
     (`EpisodeMemory.overview_window`).  What the window cannot show: where, beyond its 4 cells, the remembered map
     is open or unexplored."""
+    pose_error: NonNegativeFloat = 0.0
+    """The grid world's pose error model, off by default (`worlds.grid.GridWorld`): std (cells) of the believed
+    position's error per axis, redrawn after every move from a stream seeded by the episode's reset, so a policy
+    can be trained on the localisation errors it will meet.  The belief moves what the AGV decides on (its cell,
+    its memory, Eq. 2); moves and the reward stay the truth.  Grid worlds only: the physical world's errors are its
+    own (`PhysicsConfig.localisation`)."""
+    heading_error_deg: NonNegativeFloat = 0.0
+    """... and std (deg) of the believed heading's error, which turns the LiDAR's beams (off by default)."""
 
     def __post_init__(self) -> None:
         if self.observation not in OBSERVATION_KINDS:
@@ -118,6 +126,13 @@ class MDPConfig:
             raise ValueError("revisit_reward needs observation='memory' (the visits are the AGV's memory)")
         if not self.lidar_range > 0:
             raise ValueError(f"lidar_range must be positive, got {self.lidar_range}")
+
+    @property
+    def grid_errors(self) -> dict[str, float]:
+        """The grid world's options for the pose error model (empty when it is off)."""
+        if self.pose_error == 0 and self.heading_error_deg == 0:
+            return {}
+        return {"pose_error": self.pose_error, "heading_error_deg": self.heading_error_deg}
 
     @property
     def senses_scan(self) -> bool:
@@ -290,7 +305,11 @@ def scan_in_cells(scan: Scan, cell_size: float, cell_centre: tuple[float, float]
                   ) -> tuple[tuple[float, float], np.ndarray, float]:
     """A scan in cell units as the window kinds read it: the sensor's offset from `cell_centre` (the world position
     of its cell's centre, metres), the ranges and the range."""
-    origin = ((scan.origin[0] - cell_centre[0]) / cell_size, (scan.origin[1] - cell_centre[1]) / cell_size)
+    # Inside the cell, as the window kinds need: the origin lies outside only when a belief off the map was clamped
+    # to the nearest map cell (worlds.base.locate).
+    inside = 0.5 - 1e-6
+    origin = (min(max((scan.origin[0] - cell_centre[0]) / cell_size, -inside), inside),
+              min(max((scan.origin[1] - cell_centre[1]) / cell_size, -inside), inside))
     return origin, np.asarray(scan.ranges, dtype=np.float64) / cell_size, scan.max_range / cell_size
 
 

@@ -11,10 +11,10 @@ What it is built from, and nothing else:
   `lidar_range`): per cell, how many scans ended a beam in it (hits) and how many passed a beam through it (free
   passes).  A cell reads as an obstacle when its hits outnumber its free passes, free when it has free passes and
   no more hits, unknown when no beam has reached it;
-- the AGV's own cell at each step, to place each scan in the memory and to count visits.  On the grid that is the
-  world's cell (the grid agent's position); on the physical AGV it is `MujocoWorld.cell`, the cell of its pose
-  (true pose, or the wheel-odometry estimate when odometry is on): the same localisation Bug2 and the mapping
-  planner use, the one a warehouse AGV has;
+- the AGV's own cell at each step, to place each scan in the memory and to count visits: the cell of its own pose
+  estimate (`World.cell`: the grid's cell, or its belief with the grid's pose error model; on the physical AGV the
+  cell of the estimate of `PhysicsConfig.localisation`), each scan registered from the estimated pose.  The same
+  localisation Bug2 and the mapping planner use, the one a warehouse AGV has;
 - the goal cell, which the AGV is sent to.
 
 With moving obstacles (`DynamicConfig.memory_decay` < 1) the evidence decays: before a scan is added, the hits
@@ -81,6 +81,10 @@ class EpisodeMemory:
         `cell`, x right, y up; `max_range` the scan's range, which sets its footprint)."""
         if step == self._last_step:
             return
+        rows, cols = self.hits.shape[0] - 2 * self.margin, self.hits.shape[1] - 2 * self.margin
+        if not (0 <= cell[0] < rows and 0 <= cell[1] < cols):
+            raise ValueError(f"cell {cell} lies outside the map the memory was made for; clamp the belief first "
+                             "(worlds.base.locate)")
         self._last_step = step
         reach = scan_reach(max_range)
         footprint = local_window(origin, reading, angles, 2 * reach + 1, None)

@@ -17,8 +17,11 @@ Autoreset: gymnasium's three modes (`autoreset_mode=`, declared in `metadata["au
   hold the last observation and info of the sub-envs flagged in ``info["_final_obs"]``;
 - ``DISABLED``: the caller resets with ``reset(options={"reset_mask": mask})``.
 
-``reset(options=...)`` takes ``reset_mask`` (bool (N,): reset only these; all by default) and ``layouts`` (one
-`Layout` per sub-env being reset, in order: use these episodes instead of drawing them, as batched evaluation does).
+``reset(options=...)`` takes ``reset_mask`` (bool (N,): reset only these; all by default), ``layouts`` (one
+`Layout` per sub-env being reset, in order: use these episodes instead of drawing them, as batched evaluation does)
+and ``max_steps`` (one cap per sub-env being reset, in order: the evaluation's cap, `runs.evaluation`).
+
+The grid's pose error model (`MDPConfig.pose_error`) is `AGVEnv`'s only: this env refuses it.
 
 ``info`` holds, per sub-env (arrays with a leading N axis, each key with gymnasium's ``_key`` mask): ``cell``,
 ``goal``, ``start`` (N, 2), ``step``, ``optimal_length``, ``collisions``, ``success``, ``action_mask`` (N, 4) bool (the
@@ -106,6 +109,9 @@ class GridVectorEnv(VectorEnv):
             raise ValueError(f"GridVectorEnv has no moving obstacles ({self.source.spec}); use AGVEnv, or "
                              "gymnasium.vector.SyncVectorEnv over AGVEnvs")
         self.config = mdp_config or mdp.MDPConfig()
+        if self.config.grid_errors:
+            raise ValueError("GridVectorEnv has no pose error model (MDPConfig.pose_error, heading_error_deg); "
+                             "use AGVEnv")
         self.task = task
         self.render_mode = None
         self.single_observation_space = gym.spaces.Box(
@@ -144,14 +150,19 @@ class GridVectorEnv(VectorEnv):
         seeds = self._seeds(seed)
         indices = np.flatnonzero(mask)
         layouts = options.pop("layouts", None)
+        caps = options.pop("max_steps", None)
         if options:
-            raise ValueError(f"unknown reset options {sorted(options)}; GridVectorEnv takes reset_mask and layouts")
-        if layouts is not None and len(layouts) != len(indices):
-            raise ValueError(f"options['layouts'] holds {len(layouts)} layouts for {len(indices)} sub-envs to reset")
+            raise ValueError(f"unknown reset options {sorted(options)}; GridVectorEnv takes reset_mask, layouts and "
+                             "max_steps")
+        for name, given in (("layouts", layouts), ("max_steps", caps)):
+            if given is not None and len(given) != len(indices):
+                raise ValueError(f"options[{name!r}] holds {len(given)} entries for {len(indices)} sub-envs to reset")
         for k, i in enumerate(indices):
             if seeds[i] is not None or self._rngs[i] is None:
                 self._rngs[i], _ = seeding.np_random(seeds[i])
             self._load(i, episode_layout(self.source, self.task, self._rngs[i]) if layouts is None else layouts[k])
+            if caps is not None:
+                self._caps[i] = caps[k]
         self._ended[indices] = False
         return self._observe(), self._info()
 

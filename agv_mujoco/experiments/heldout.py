@@ -72,11 +72,10 @@ def held_out_layouts(family: str, per_size: int = 10, split: str = "held-out") -
 
 def contenders(policy: Policy | None, mdp: MDPConfig) -> list[tuple[str, Any, bool]]:
     """(label, actor, loop memory) for every column of the table: the learned policy greedy and with loop memory
-    (when given), then the baselines, all under `mdp` (its episode cap included: a policy trained with a shorter
-    cap is evaluated under the default one, like every baseline)."""
+    (when given), then the baselines, all under `mdp` (the policy's own), so every column runs to the same cap
+    (`evaluation.evaluation_cap`: the larger of the policy's and the map's default)."""
     rows: list[tuple[str, Any, bool]] = []
     if policy is not None:
-        policy.mdp = {**policy.mdp, "max_steps": mdp.max_steps}  # every column runs to the same episode cap
         rows += [("learned", policy, False), ("learned+loop memory", policy, True)]
     untrained = untrained_policy(mdp, policy.config if policy is not None else None)
     rows += [("random", make_baseline("random", mdp), False), ("untrained+loop memory", untrained, True),
@@ -87,12 +86,12 @@ def contenders(policy: Policy | None, mdp: MDPConfig) -> list[tuple[str, Any, bo
 
 def evaluate_family(actor: Any, family: str, tasks: int, seed: int, loop_memory: bool, per_size: int = 10,
                     world: str = "grid", world_options: dict[str, Any] | None = None,
-                    split: str = "held-out") -> dict[str, Any]:
+                    split: str = "held-out", max_steps: int | None = None) -> dict[str, Any]:
     """One policy or baseline on one family of the held-out (or validation) set."""
     source = LayoutSource(f"{split} {family}", layouts=tuple(held_out_layouts(family, per_size, split)))
     spec = SET[family]
     return evaluate(actor, source, tasks=tasks, seed=seed, task=spec.task, loop_memory=loop_memory, world=world,
-                    world_options=world_options)
+                    world_options=world_options, max_steps=max_steps)
 
 
 def table(results: dict[str, dict[str, dict[str, Any]]], families: Sequence[str]) -> list[str]:
@@ -108,6 +107,8 @@ def table(results: dict[str, dict[str, dict[str, Any]]], families: Sequence[str]
             cells.append(f"{r['success_rate']:.3f} / {'-' if ratio is None else f'{ratio:.2f}'}")
         lines.append(f"{family:<11}" + "".join(f"{c:>{width}}" for c in cells))
     lines.append("cells: success rate / mean path length over shortest (successful episodes)")
-    lines.append("beyond the observation: untrained+loop memory and learned+loop memory use the true cell; "
+    first = next(iter(results.values()))[labels[0]]
+    lines.append(f"every column: localisation {first['localisation']}; cap {first['cap_rule']}")
+    lines.append("beyond the observation: untrained+loop memory and learned+loop memory use the AGV's own cell; "
                  f"bug2 {BASELINE_USES['bug2']}; mapping {BASELINE_USES['mapping']}; astar {BASELINE_USES['astar']}")
     return lines

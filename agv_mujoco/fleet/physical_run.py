@@ -259,7 +259,7 @@ def execute_plan(layout: Layout, run: FleetRun, config: PhysicsConfig | None = N
     worst_drift = [0.0] * n
     while not execution.finished and not execution.stalled and fleet.time < limit:
         execution.step()
-        if config.odometry:
+        if config.dead_reckoning:
             worst_drift = [max(w, e) for w, e in zip(worst_drift, fleet.odometry_errors(), strict=True)]
     order = execution.order
     dt = config.steps_per_tick * config.timestep
@@ -293,14 +293,16 @@ def execute_plan(layout: Layout, run: FleetRun, config: PhysicsConfig | None = N
         "disturbances": {"pause_probability": pause_probability, "max_pause": max_pause, "slow_agvs": slow_agvs,
                          "slow_factor": slow_factor, "seed": seed, "actuator_latency": config.actuator_latency,
                          "latency_compensation": config.latency_compensation,
-                         "odometry": config.odometry,
-                         "odometry_noise": config.odometry_noise if config.odometry else None,
-                         "odometry_gyro": config.odometry and config.odometry_gyro,
-                         "floor_codes": config.odometry and config.floor_codes,
-                         "map_ranging": config.odometry and config.map_ranging is not False},
+                         "localisation": config.localisation_mode,
+                         "odometry": config.dead_reckoning,
+                         "odometry_noise": config.odometry_noise if config.dead_reckoning else None,
+                         "odometry_gyro": config.dead_reckoning and config.odometry_gyro,
+                         "floor_codes": config.reads_floor_codes,
+                         "map_ranging": config.map_ranging_on(world_default=True)},
         "floor_code_fixes": fleet.odometry_fixes(),
         "map_ranging_fixes": dict(zip(("axes", "rejected"), fleet.range_fixes(), strict=True)),
         "odometry_error_m": ({"worst": max(worst_drift), "mean_worst": float(np.mean(worst_drift)),
-                              "final_mean": float(np.mean(fleet.odometry_errors()))} if config.odometry else None),
+                              "final_mean": float(np.mean(fleet.odometry_errors()))}
+                             if config.dead_reckoning else None),
         "pre_turn": pre_turn,
     }

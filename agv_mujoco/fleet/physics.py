@@ -90,9 +90,9 @@ def build_fleet_spec(layout: Layout, starts: Sequence[Cell], config: PhysicsConf
                         size=[0.3 * layout.cell_size, 0.002, 0], pos=[0, 0, 0.003 + 0.0005 * i],
                         rgba=[*agv_colour(i), 0.55], contype=0, conaffinity=0)
     spec.modelname = f"fleet_{len(starts)}_{spec.modelname}"
-    if not config.odometry:  # then nothing reads a sensor: the execution layer uses the true poses
+    if not config.dead_reckoning:  # then nothing reads a sensor: the execution layer uses the true poses
         spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
-    elif config.floor_codes:
+    elif config.reads_floor_codes:
         add_floor_codes(spec, layout)
     return spec
 
@@ -121,9 +121,12 @@ class MujocoFleet:
         ticks = {c.steps_per_tick for c in self.configs} | {c.timestep for c in self.configs}
         if len(ticks) != 2:
             raise ValueError("every AGV of a fleet needs the same timestep and control rate")
-        sensing = {(c.odometry, c.odometry and c.floor_codes) for c in self.configs}
+        sensing = {(c.localisation_mode, c.map_ranging_on(world_default=True)) for c in self.configs}
         if len(sensing) != 1:
-            raise ValueError("every AGV of a fleet needs the same odometry and floor-code settings")
+            raise ValueError("every AGV of a fleet needs the same localisation")
+        if self.configs[0].scan_matching:
+            raise ValueError("localisation odometry+scan is a single-AGV mode; a fleet localises by truth, "
+                             "floor_codes, odometry or odometry+map")
         self.spec = build_fleet_spec(layout, starts, self.configs[0])
         if dynamic is not None:
             add_movers(self.spec, layout, dynamic, [])
@@ -166,7 +169,7 @@ class MujocoFleet:
     def _attach_odometry(self, seed: int) -> None:
         """Give every AGV whose config asks for it its own dead-reckoning estimate, started at its true start pose;
         encoder heading (gyro off) uses the track commissioned once on AGV 0, as the single-AGV world does."""
-        if not self.configs[0].odometry:
+        if not self.configs[0].dead_reckoning:
             return
         track = None
         if not self.configs[0].odometry_gyro:
@@ -183,7 +186,7 @@ class MujocoFleet:
         """Per AGV its rangefinders, the map ranging that reads them and their noise, when odometry is on and map
         ranging not turned off (module doc)."""
         config = self.configs[0]
-        if not config.odometry or config.map_ranging is False:
+        if not config.map_ranging_on(world_default=True):
             return None
         streams = np.random.SeedSequence([seed, 16]).generate_state(self.n).tolist()
         ranging = []

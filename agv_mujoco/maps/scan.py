@@ -229,3 +229,43 @@ def local_window(
     if goal_offset is not None and abs(goal_offset[0]) <= half and abs(goal_offset[1]) <= half:
         window[goal_offset[0] + half, goal_offset[1] + half] = WINDOW_GOAL
     return window
+
+
+def cast_rays(obstacles: np.ndarray, origin: tuple[float, float], angles: np.ndarray, max_range: float) -> np.ndarray:
+    """Exact ranges (cells) of beams from any point `origin` (x, y in cells, the map's world frame: x = col,
+    y = rows - row, so a cell centre is (col + 1/2, rows - row - 1/2)) in the world directions `angles`, against the
+    obstacle cells and the walls around the map; `max_range` where nothing lies closer.  A grid traversal
+    (Amanatides and Woo), every beam at once: the grid's error model casts from the true pose in the directions
+    the AGV believes (`worlds.grid`), and the scan matcher's tests cast known scans."""
+    rows, cols = obstacles.shape
+    angles = np.asarray(angles, dtype=np.float64)
+    dx, dy = np.cos(angles), np.sin(angles)
+    x0, y0 = float(origin[0]), float(origin[1])
+    col = np.full(angles.shape, int(np.floor(x0)))
+    row = np.full(angles.shape, rows - 1 - int(np.floor(y0)))
+    step_c = np.where(dx > 0, 1, -1)
+    step_r = np.where(dy > 0, -1, 1)  # y grows upwards, against the row
+    with np.errstate(divide="ignore"):
+        inv_x = np.where(np.abs(dx) > 1e-12, 1.0 / np.abs(dx), np.inf)
+        inv_y = np.where(np.abs(dy) > 1e-12, 1.0 / np.abs(dy), np.inf)
+    fx, fy = x0 - np.floor(x0), y0 - np.floor(y0)
+    t_x = np.where(dx > 0, 1.0 - fx, fx) * inv_x  # distance to the first vertical face
+    t_y = np.where(dy > 0, 1.0 - fy, fy) * inv_y
+    ranges = np.full(angles.shape, float(max_range))
+    live = np.ones(angles.shape, dtype=bool)
+    for _ in range(2 * (int(np.ceil(max_range)) + 2)):
+        along_x = t_x < t_y
+        t = np.where(along_x, t_x, t_y)
+        col = np.where(along_x, col + step_c, col)
+        row = np.where(along_x, row, row + step_r)
+        t_x = np.where(along_x, t_x + inv_x, t_x)
+        t_y = np.where(along_x, t_y, t_y + inv_y)
+        inside = (row >= 0) & (row < rows) & (col >= 0) & (col < cols)
+        hit = ~inside
+        hit[inside] = obstacles[row[inside], col[inside]]
+        now = live & hit & (t < max_range)
+        ranges[now] = t[now]
+        live &= ~hit & (t < max_range)
+        if not live.any():
+            break
+    return ranges

@@ -6,11 +6,19 @@ A failed episode counts at the cap in the path-length statistics, as the paper's
 - "bumped": the AGV spent the last `BUMP_WINDOW` steps pushing against an obstacle without moving;
 - "looped": it kept moving but never arrived (a cycle through aliased states, or aimless wandering).
 
+One protocol for every planner (`evaluation_cap`): each episode runs to the same cap whoever drives it, the larger of
+the driver's own MDP cap (a policy trained with a short one) and the map's default, or `max_steps` when given, so
+a learned policy, its baselines, `agv eval`, `agv transfer` and the held-out suite give the same numbers for the
+same tasks.
+
 Report format (also `docs/explanation/learner.md`)::
 
     {"tasks", "success_rate", "completion_rate", "path_length": {median, mean, max, min, std},
-     "optimal_ratio": {...}, "failures": {"looped", "bumped"}, "episodes": [{"map", "start", "goal", "success",
-     "steps", "optimal", "path", "collisions", "failure"}], ...settings}
+     "optimal_ratio": {...}, "failures": {"looped", "bumped", "belief"}, "belief": {"off_map", "in_shelf",
+     "episodes"}, "cap", "cap_range", "cap_rule", "localisation", "episodes": [{"map", "start", "goal", "success",
+     "steps", "optimal", "path", "collisions", "failure", "cap", "belief_off_map", "belief_in_shelf"}], ...settings}
+
+A failure is "belief" when the AGV stopped because it believed it was at the goal and was not.
 
 With moving obstacles (a ``+dynamic`` map spec) each episode also records its ``dynamic`` events and the report a
 ``dynamic`` block (`dynamic_summary`): success, the collision rate (episodes with a contact the AGV was at fault
@@ -30,7 +38,7 @@ from agv_mujoco.agents.baselines import Baseline
 from agv_mujoco.agents.policy import ActMode, Policy
 from agv_mujoco.agents.runtime import configure_cpu
 from agv_mujoco.envs.agv_env import AGVEnv, TaskMode, episode_layout
-from agv_mujoco.envs.mdp import MDPConfig, episode_cap
+from agv_mujoco.envs.mdp import MDPConfig, default_max_steps
 from agv_mujoco.envs.observers import EpisodeSummary, RunObserver, observed_step
 from agv_mujoco.envs.vector_env import GridVectorEnv
 from agv_mujoco.maps.layout import N_ACTIONS, Layout
@@ -78,25 +86,46 @@ def stats(values: Sequence[float]) -> dict[str, float | None]:
             "std": float(a.std())}
 
 
-def classify_failure(success: bool, blocked_tail: int) -> str | None:
-    """None for a success; "bumped" when the episode ended with BUMP_WINDOW blocked moves in a row, else "looped"."""
+def classify_failure(success: bool, blocked_tail: int, stopped: bool = False) -> str | None:
+    """None for a success; "belief" when the AGV stopped short believing it had arrived (`stopped`); "bumped"
+    when the episode ended with BUMP_WINDOW blocked moves in a row, else "looped"."""
     if success:
         return None
+    if stopped:
+        return "belief"
     return "bumped" if blocked_tail >= BUMP_WINDOW else "looped"
+
+
+def evaluation_cap(layout: Layout, mdp: MDPConfig, max_steps: int | None = None) -> int:
+    """The episode cap every planner gets on `layout`: `max_steps` when given, else the larger of the driver's own
+    MDP cap (`mdp.max_steps`, e.g. the generalist's 150 moves of training) and the map's default
+    (`mdp.default_max_steps`)."""
+    if max_steps is not None:
+        return max_steps
+    return max(mdp.max_steps or 0, default_max_steps(layout.rows, layout.cols))
+
+
+def cap_rule(mdp: MDPConfig, max_steps: int | None = None) -> str:
+    """`evaluation_cap`'s rule in words, for report headers."""
+    if max_steps is not None:
+        return f"--max-steps {max_steps} for every planner"
+    own = f"the policy's {mdp.max_steps} or " if mdp.max_steps else ""
+    return f"{own}the map's default, the larger, for every planner"
 
 
 def evaluate(policy: Policy | Baseline, map_spec: str | Layout, tasks: int = 500, seed: int = 0,
              mode: ActMode = "greedy",
              world: str = "grid", task: TaskMode = "fixed", observers: Sequence[RunObserver] = (),
              world_options: dict[str, Any] | None = None, tau: float | None = None,
-             loop_memory: bool = False, envs: int = EVAL_ENVS) -> dict[str, Any]:
+             loop_memory: bool = False, envs: int = EVAL_ENVS, max_steps: int | None = None) -> dict[str, Any]:
     """Run `tasks` episodes of `policy` and return the report (see the module doc).
 
     The env is built with the policy's own MDP settings, so a policy trained with an observation extension sees
     the observations it learned on.  `task="fixed"` keeps each layout's start and goal (the paper: the same task
     500 times, which only a stochastic `mode` makes more than one experiment on a fixed map); "random" draws start
     and goal among the free cells.  `tau` is the softmax temperature (default: the policy's final training tau).
-    `loop_memory` makes greedy acting use `LoopMemory` (it is a greedy-mode option).  A `Baseline` acts through
+    `loop_memory` makes greedy acting use `LoopMemory` (it is a greedy-mode option).  Every episode runs to
+    `evaluation_cap` (`max_steps`, or the larger of the policy's cap and the map's default).  A `Baseline` acts through
     the one-by-one loop; it is told about each episode's env (`Baseline.start_episode`) and has no Q-values to
     record.
 
@@ -119,16 +148,30 @@ def evaluate(policy: Policy | Baseline, map_spec: str | Layout, tasks: int = 500
     config = MDPConfig(**policy.mdp)
     tau_used = (policy.tau if tau is None else tau) if mode == "softmax" else None
     settings = {"map": str(map_spec), "world": world, "task": task, "mode": mode, "tau": tau_used,
-                "loop_memory": loop_memory, "seed": seed}
-    batched = (world == "grid" and not observers and not isinstance(policy, Baseline)
-               and resolve(map_spec).dynamic is None)  # moving obstacles run in AGVEnv
+                "loop_memory": loop_memory, "seed": seed, "cap_rule": cap_rule(config, max_steps),
+                "localisation": localisation(world, config, world_options)}
+    batched = (world == "grid" and not observers and not isinstance(policy, Baseline) and not config.grid_errors
+               and resolve(map_spec).dynamic is None)  # moving obstacles and the pose error model run in AGVEnv
     if batched and envs > 1:
-        episodes, cap = _evaluate_batched(policy, resolve(map_spec), tasks, seed, mode, tau_used, task, config,
-                                          loop_memory, envs)
+        episodes = _evaluate_batched(policy, resolve(map_spec), tasks, seed, mode, tau_used, task, config,
+                                     loop_memory, envs, max_steps)
     else:
-        episodes, cap = _evaluate_one_by_one(policy, map_spec, tasks, seed, mode, world, task, observers,
-                                             world_options, tau_used, loop_memory, config)
-    return report(episodes, {**settings, "cap": cap})
+        episodes = _evaluate_one_by_one(policy, map_spec, tasks, seed, mode, world, task, observers,
+                                        world_options, tau_used, loop_memory, config, max_steps)
+    return report(episodes, settings)
+
+
+def localisation(world: str, mdp: MDPConfig, world_options: dict[str, Any] | None = None) -> str:
+    """What localisation an evaluation's AGV drives on, for every report and table: the grid's exact cell or its
+    pose error model, or the physical world's `PhysicsConfig.localisation`."""
+    if world == "grid":
+        errors = mdp.grid_errors
+        if not errors:
+            return "grid: exact cell"
+        return f"grid: pose error {errors['pose_error']} cells, heading {errors['heading_error_deg']} deg"
+    from agv_mujoco.worlds.mujoco.config import PhysicsConfig  # only when the physical world runs
+
+    return PhysicsConfig(**(world_options or {})).localisation_mode
 
 
 def episode_stream(seed: int, episode: int) -> np.random.Generator:
@@ -138,11 +181,12 @@ def episode_stream(seed: int, episode: int) -> np.random.Generator:
 
 
 def _episode_record(layout: Layout, map_name: str, success: bool, steps: int, optimal: int | None,
-                    path: list[list[int]], collisions: int, blocked_tail: int,
-                    dynamic: dict[str, Any] | None = None) -> dict[str, Any]:
+                    path: list[list[int]], collisions: int, blocked_tail: int, cap: int, stopped: bool = False,
+                    beliefs: tuple[int, int] = (0, 0), dynamic: dict[str, Any] | None = None) -> dict[str, Any]:
     record = {"map": layout.name or map_name, "start": list(layout.start), "goal": list(layout.goal),
               "success": success, "steps": steps, "optimal": optimal, "path": path, "collisions": collisions,
-              "failure": classify_failure(success, blocked_tail)}
+              "failure": classify_failure(success, blocked_tail, stopped), "cap": cap,
+              "belief_off_map": beliefs[0], "belief_in_shelf": beliefs[1]}
     if dynamic is not None:
         record["dynamic"] = dynamic
     return record
@@ -151,7 +195,7 @@ def _episode_record(layout: Layout, map_name: str, success: bool, steps: int, op
 def _evaluate_one_by_one(policy: Policy | Baseline, map_spec: str | Layout, tasks: int, seed: int, mode: ActMode,
                          world: str, task: TaskMode, observers: Sequence[RunObserver],
                          world_options: dict[str, Any] | None, tau: float | None, loop_memory: bool,
-                         config: MDPConfig) -> tuple[list[dict], int]:
+                         config: MDPConfig, max_steps: int | None) -> list[dict]:
     """Episodes in one `AGVEnv`, one after another, each step reported to the observers.  A baseline draws from
     one stream in episode order (its documented figures), a policy from each episode's `episode_stream`."""
     env = AGVEnv(map_spec, world=world, mdp_config=config, task=task, world_options=world_options)
@@ -160,6 +204,7 @@ def _evaluate_one_by_one(policy: Policy | Baseline, map_spec: str | Layout, task
     try:
         for episode in range(tasks):
             obs, info = env.reset(seed=seed if episode == 0 else None)
+            env.max_steps = evaluation_cap(env.layout, config, max_steps)
             if isinstance(policy, Baseline):
                 policy.start_episode(env)
                 rng = baseline_rng
@@ -186,7 +231,8 @@ def _evaluate_one_by_one(policy: Policy | Baseline, map_spec: str | Layout, task
                 obs = next_obs
             record = _episode_record(env.layout, env.source.spec, bool(info["success"]), steps,
                                      info["optimal_length"], [list(c) for c in info["path"]], info["collisions"],
-                                     blocked_tail, info.get("dynamic"))
+                                     blocked_tail, env.max_steps, bool(terminated),
+                                     (info["belief_off_map"], info["belief_in_shelf"]), info.get("dynamic"))
             for observer in observers:
                 observer.on_episode_end(EpisodeSummary(episode, episode_return, steps, record["success"],
                                                        info["optimal_length"], info["collisions"],
@@ -196,20 +242,21 @@ def _evaluate_one_by_one(policy: Policy | Baseline, map_spec: str | Layout, task
         env.close()
         for observer in observers:
             observer.close()
-    return episodes, env.max_steps
+    return episodes
 
 
 def _evaluate_batched(policy: Policy, source: LayoutSource, tasks: int, seed: int, mode: ActMode, tau: float | None,
-                      task: TaskMode, config: MDPConfig, loop_memory: bool, envs: int) -> tuple[list[dict], int]:
+                      task: TaskMode, config: MDPConfig, loop_memory: bool, envs: int,
+                      max_steps: int | None) -> list[dict]:
     """Episodes `envs` at a time in a `GridVectorEnv`.  The episodes are drawn up front from the generator
     `AGVEnv.reset(seed=seed)` would seed, in the same order, and handed to the sub-envs as they free up; a sub-env
     samples softmax actions from its current episode's `episode_stream` through `Policy.choose` (`act`'s rule)."""
     rng = np.random.default_rng(seed)  # what gymnasium's seeding gives AGVEnv for reset(seed=seed)
     layouts = [episode_layout(source, task, rng) for _ in range(tasks)]
-    caps = [episode_cap(layout, config) for layout in layouts]
+    caps = [evaluation_cap(layout, config, max_steps) for layout in layouts]
     n = min(envs, tasks)
     vector = GridVectorEnv(n, map=source, mdp_config=config, task=task, autoreset_mode=AutoresetMode.DISABLED)
-    obs, info = vector.reset(options={"layouts": layouts[:n]})
+    obs, info = vector.reset(options={"layouts": layouts[:n], "max_steps": caps[:n]})
     shape = (max(layout.rows for layout in layouts), max(layout.cols for layout in layouts))
     memory = LoopMemory(n, shape) if loop_memory else None
     cells = np.zeros((n, max(caps) + 1, 2), dtype=np.int16)  # each sub-env's cells, step by step, this episode
@@ -237,7 +284,8 @@ def _evaluate_batched(policy: Policy, source: LayoutSource, tasks: int, seed: in
             path = cells[i, : steps + 1][moved[i, : steps + 1]].tolist()
             episodes[episode_of[i]] = _episode_record(layouts[episode_of[i]], source.spec, bool(info["success"][i]),
                                                       steps, int(info["optimal_length"][i]), path,
-                                                      int(info["collisions"][i]), int(blocked_tail[i]))
+                                                      int(info["collisions"][i]), int(blocked_tail[i]),
+                                                      caps[episode_of[i]], bool(terminated[i]))
         restart = ended[: tasks - next_task]  # sub-envs that take the next episodes, in index order
         active[ended[len(restart) :]] = False
         if len(restart):
@@ -245,14 +293,15 @@ def _evaluate_batched(policy: Policy, source: LayoutSource, tasks: int, seed: in
             mask[restart] = True
             episode_of[restart] = np.arange(next_task, next_task + len(restart))
             next_task += len(restart)
-            obs, info = vector.reset(options={"reset_mask": mask, "layouts": [layouts[k] for k in episode_of[restart]]})
+            obs, info = vector.reset(options={"reset_mask": mask, "layouts": [layouts[k] for k in episode_of[restart]],
+                                              "max_steps": [caps[k] for k in episode_of[restart]]})
             cells[restart, 0], moved[restart, 0], blocked_tail[restart] = info["cell"][restart], True, 0
             for i in restart:
                 if streams:
                     streams[i] = episode_stream(seed, int(episode_of[i]))
                 if memory is not None:
                     memory.forget(i)
-    return episodes, caps[-1]
+    return episodes
 
 
 def report(episodes: list[dict[str, Any]], settings: dict[str, Any]) -> dict[str, Any]:
@@ -260,15 +309,20 @@ def report(episodes: list[dict[str, Any]], settings: dict[str, Any]) -> dict[str
     successes = [e for e in episodes if e["success"]]
     rate = len(successes) / len(episodes) if episodes else 0.0
     extra = {"dynamic": dynamic_summary(episodes)} if episodes and "dynamic" in episodes[0] else {}
+    caps = [e["cap"] for e in episodes if "cap" in e] or [0]
     return {
         **settings,
+        "cap": max(caps),
+        "cap_range": [min(caps), max(caps)],
         "tasks": len(episodes),
         "success_rate": rate,
         "completion_rate": rate,
         "path_length": stats([e["steps"] for e in episodes]),
         "optimal_ratio": stats([e["steps"] / e["optimal"] for e in successes if e["optimal"]]),
-        "failures": {"looped": sum(e["failure"] == "looped" for e in episodes),
-                     "bumped": sum(e["failure"] == "bumped" for e in episodes)},
+        "failures": {kind: sum(e["failure"] == kind for e in episodes) for kind in ("looped", "bumped", "belief")},
+        "belief": {"off_map": sum(e.get("belief_off_map", 0) for e in episodes),
+                   "in_shelf": sum(e.get("belief_in_shelf", 0) for e in episodes),
+                   "episodes": sum(e.get("belief_off_map", 0) + e.get("belief_in_shelf", 0) > 0 for e in episodes)},
         **extra,
         "episodes": episodes,
     }
@@ -305,15 +359,23 @@ def summary_lines(result: dict[str, Any]) -> list[str]:
 
     tau = f" tau {result['tau']:.3g}" if result["tau"] is not None else ""
     tau += " with loop memory" if result["loop_memory"] else ""
-    return [
+    low, high = result["cap_range"]
+    failures, belief = result["failures"], result["belief"]
+    lines = [
         f"{result['tasks']} tasks on {result['map']} ({result['world']}, {result['task']} tasks, {result['mode']}"
-        f"{tau}, seed {result['seed']}, cap {result['cap']})",
+        f"{tau}, seed {result['seed']})",
+        f"cap           {low if low == high else f'{low}-{high}'} moves ({result['cap_rule']}); localisation "
+        f"{result['localisation']}",
         f"success rate  {result['success_rate']:.3f}",
         row("path length", pl),
         row("path/optimal", ratio),
-        f"failures      looped {result['failures']['looped']}  bumped {result['failures']['bumped']} "
-        f"(failures count as {result['cap']} steps above)",
-    ] + (dynamic_lines(result["dynamic"]) if "dynamic" in result else [])
+        f"failures      looped {failures['looped']}  bumped {failures['bumped']}  stopped short {failures['belief']} "
+        f"(looped and bumped episodes count their cap above)",
+    ]
+    if belief["episodes"]:
+        lines.append(f"belief        off the map {belief['off_map']} steps, in a shelf {belief['in_shelf']} steps, "
+                     f"in {belief['episodes']} episodes (clamped to the map; the AGV acted on it)")
+    return lines + (dynamic_lines(result["dynamic"]) if "dynamic" in result else [])
 
 
 def dynamic_lines(d: dict[str, Any]) -> list[str]:

@@ -137,7 +137,7 @@ def make_actor(policy: ActingPolicy | Literal["optimal"], layout: Layout, mode: 
                rng: np.random.Generator, loop_memory: bool = False) -> Actor:
     """An (obs, info) -> action function: a policy acting on the observation, or for "optimal" the BFS planner
     acting on the true cell (the reference every path length is measured against). `loop_memory` makes a greedy
-    policy take the least-tried action in a cell seen before (`evaluation.LoopMemory`; it uses the true cell)."""
+    policy take the least-tried action in a cell seen before (`evaluation.LoopMemory`; it uses the AGV's own cell)."""
     if policy == "optimal":
         goal_distances = distance_field(layout.obstacles, layout.goal)
 

@@ -15,10 +15,17 @@ Report format (``agv transfer --json``; also docs/explanation/transfer.md)::
     {"settings": {...}, "summary": {"tasks", "success_grid", "success_mujoco", "success_difference",
      "identical_paths", "divergent", "causes": {...}, "contacts", "episodes_with_contacts", "timeouts",
      "pose_error_mean_m", "pose_error_max_m", "heading_error_mean_deg", "heading_error_max_deg",
+     "estimate_error_mean_m", "estimate_error_max_m", "belief_off_map", "belief_in_shelf", "failed_tasks",
      "sim_time_per_move_s", "wall_time_per_move_s", "wall_s", "workers"},
      "episodes": [{"task", "map", "layout", "start", "goal", "seed", "optimal_length", "identical_path",
                    "grid": {success, steps, blocked, path}, "mujoco": {... + physics figures},
-                   "divergence": null | {"step", "cause", "cause_step", "grid": {...}, "mujoco": {...}}}]}
+                   "divergence": null | {"step", "cause", "cause_step", "grid": {...}, "mujoco": {...}}}
+                  | {"task", "map", "layout", "start", "goal", "seed", "error"}]}
+
+Never a lost report: a task whose episode raises is recorded with its error (``"error"``: the exception's type and
+message) and the other tasks finish; the summary counts it in ``failed_tasks`` and leaves it out of every other
+figure.  Paths are the true cells; the physical AGV decides on its own pose estimate (`PhysicsConfig.localisation`),
+whose error from the truth is ``estimate_error_*`` and whose cell off the map or inside a shelf is ``belief_*``.
 """
 
 from __future__ import annotations
@@ -34,13 +41,14 @@ import numpy as np
 
 from agv_mujoco.agents.policy import ActMode, Policy
 from agv_mujoco.envs.agv_env import TaskMode
+from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.envs.observers import EpisodeSummary, RunObserver, StepEvent
 from agv_mujoco.maps.dynamic import DynamicConfig
 from agv_mujoco.maps.generators import random_task
 from agv_mujoco.maps.layout import ACTION_NAMES, Layout
 from agv_mujoco.maps.planning import shortest_length
 from agv_mujoco.maps.specs import LayoutSource, resolve
-from agv_mujoco.runs.evaluation import dynamic_lines, dynamic_summary, evaluate
+from agv_mujoco.runs.evaluation import cap_rule, dynamic_lines, dynamic_summary, evaluate, localisation
 from agv_mujoco.runs.transfer_trace import CAUSES, Trace, TraceObserver, first_divergence
 
 if TYPE_CHECKING:
@@ -55,6 +63,8 @@ class Acting:
     mode: ActMode = "greedy"
     tau: float | None = None
     loop_memory: bool = False
+    max_steps: int | None = None
+    """The cap of every episode (`evaluation.evaluation_cap`); None: the larger of the policy's and the map's."""
 
 
 @dataclass(frozen=True)
@@ -107,29 +117,32 @@ class _Renumbered:
 def run_episode(policy: Policy, task: Task, world: str, acting: Acting = Acting(),
                 physics: dict[str, Any] | None = None, observers: Sequence[RunObserver] = (),
                 episode: int = 0) -> Trace:
-    """One episode of `task` in `world` through the evaluation loop, as a trace."""
+    """One episode of `task` in `world` through the evaluation loop, as a trace, to the evaluation's cap
+    (`evaluation.evaluation_cap`: `acting.max_steps`, or the larger of the policy's and the map's default)."""
     tracer = TraceObserver()
     source = LayoutSource(task.layout.name or "layout", layouts=(task.layout,), dynamic=task.dynamic)
     evaluate(policy, source, tasks=1, seed=task.seed, mode=acting.mode, world=world, task="fixed",
              observers=[tracer, *(_Renumbered(o, episode, world, task.index) for o in observers)],
-             world_options=physics if world == "mujoco" else None, tau=acting.tau, loop_memory=acting.loop_memory)
+             world_options=physics if world == "mujoco" else None, tau=acting.tau, loop_memory=acting.loop_memory,
+             max_steps=acting.max_steps)
     return tracer.trace
 
 
 def compare_task(policy: Policy, task: Task, acting: Acting = Acting(), physics: dict[str, Any] | None = None,
                  observers: Sequence[RunObserver] = ()) -> dict[str, Any]:
-    """Run `task` in both worlds and return its episode record (see the module doc)."""
-    grid = run_episode(policy, task, "grid", acting, None, observers, 2 * task.index)
-    mujoco = run_episode(policy, task, "mujoco", acting, physics, observers, 2 * task.index + 1)
-    divergence = first_divergence(grid, mujoco)
+    """Run `task` in both worlds and return its episode record (see the module doc); a task that raises is
+    recorded with its error instead, so that the other tasks and the report survive it."""
     layout = task.layout
+    record = {"task": task.index, "map": layout.name, "layout": layout.to_text(), "start": list(layout.start),
+              "goal": list(layout.goal), "seed": task.seed}
+    try:
+        grid = run_episode(policy, task, "grid", acting, None, observers, 2 * task.index)
+        mujoco = run_episode(policy, task, "mujoco", acting, physics, observers, 2 * task.index + 1)
+    except Exception as exc:  # noqa: BLE001 - any failure of one task is recorded, never lost with the others
+        return {**record, "error": f"{type(exc).__name__}: {exc}"}
+    divergence = first_divergence(grid, mujoco)
     return {
-        "task": task.index,
-        "map": layout.name,
-        "layout": layout.to_text(),
-        "start": list(layout.start),
-        "goal": list(layout.goal),
-        "seed": task.seed,
+        **record,
         "optimal_length": shortest_length(layout.obstacles, layout.start, layout.goal),
         "identical_path": grid.path == mujoco.path,
         "grid": {**grid.figures(), "path": [list(c) for c in grid.path]},
@@ -171,15 +184,14 @@ def transfer(policy: Policy, map_spec: str, tasks: int = 200, seed: int = 0, mod
              observers: Sequence[RunObserver] = (), tau: float | None = None, loop_memory: bool = False,
              max_steps: int | None = None, progress: bool = False) -> dict[str, Any]:
     """Compare `policy` in both worlds on `tasks` tasks of `map_spec` and return the report (module doc).
-    `physics` are `PhysicsConfig` overrides for the physical world (e.g. the disturbances).  `max_steps` caps the
-    episodes below the policy's MDP cap: a greedy policy that loops costs the cap in physical moves (~7 s)."""
+    `physics` are `PhysicsConfig` overrides for the physical world (e.g. the disturbances, `localisation`).  Every
+    episode runs to `evaluation.evaluation_cap`: `max_steps` when given (a greedy policy that loops costs the cap in
+    physical moves), else the larger of the policy's cap and the map's default."""
     from tqdm import tqdm
 
     if loop_memory and mode != "greedy":
         raise ValueError("loop memory is a greedy-mode option")
-    if max_steps is not None:
-        policy = replace(policy, mdp={**policy.mdp, "max_steps": max_steps})
-    acting = Acting(mode, tau, loop_memory)
+    acting = Acting(mode, tau, loop_memory, max_steps)
     task_list = make_tasks(map_spec, tasks, seed, task)
     t0 = time.perf_counter()
     try:
@@ -190,9 +202,13 @@ def transfer(policy: Policy, map_spec: str, tasks: int = 200, seed: int = 0, mod
         for observer in observers:
             observer.close()
     wall = time.perf_counter() - t0
+    config = MDPConfig(**policy.mdp)
     settings = {"map": map_spec, "tasks": tasks, "seed": seed, "mode": mode, "task": task,
                 "tau": (policy.tau if tau is None else tau) if mode == "softmax" else None,
                 "loop_memory": loop_memory, "physics": dict(physics or {}), "max_steps": max_steps,
+                "cap_rule": cap_rule(config, max_steps),
+                "localisation": {"grid": localisation("grid", config), "mujoco": localisation("mujoco", config,
+                                                                                               physics)},
                 "workers": workers, "mdp": policy.mdp,
                 "trained_world": policy.meta.get("train", {}).get("world", "grid")}
     return {"settings": settings, "summary": summarize(episodes, wall, workers), "episodes": episodes}
@@ -206,17 +222,20 @@ def _weighted_mean(episodes: list[dict[str, Any]], key: str) -> float | None:
     return sum(v * n for v, n in pairs) / moves if moves else None
 
 
-def summarize(episodes: list[dict[str, Any]], wall_s: float, workers: int) -> dict[str, Any]:
-    """The summary block of a report."""
-    n = len(episodes)
+def summarize(records: list[dict[str, Any]], wall_s: float, workers: int) -> dict[str, Any]:
+    """The summary block of a report.  A task that failed with an error counts as a failure in both worlds and
+    as a path that is not identical; its figures are missing from the rest."""
+    n = len(records)
+    episodes = [e for e in records if "error" not in e]
     grid = sum(e["grid"]["success"] for e in episodes) / n if n else 0.0
     mujoco = sum(e["mujoco"]["success"] for e in episodes) / n if n else 0.0
     causes = Counter(e["divergence"]["cause"] for e in episodes if e["divergence"])
     physical = [e["mujoco"] for e in episodes]
     maxima = {key: max((p[key] for p in physical if p[key] is not None), default=None)
-              for key in ("pose_error_max_m", "heading_error_max_deg")}
+              for key in ("pose_error_max_m", "heading_error_max_deg", "estimate_error_max_m")}
     return {
         "tasks": n,
+        "failed_tasks": n - len(episodes),
         "success_grid": grid,
         "success_mujoco": mujoco,
         "success_difference": grid - mujoco,
@@ -228,6 +247,9 @@ def summarize(episodes: list[dict[str, Any]], wall_s: float, workers: int) -> di
         "timeouts": sum(p["timeouts"] for p in physical),
         "pose_error_mean_m": _weighted_mean(episodes, "pose_error_mean_m"),
         "heading_error_mean_deg": _weighted_mean(episodes, "heading_error_mean_deg"),
+        "estimate_error_mean_m": _weighted_mean(episodes, "estimate_error_mean_m"),
+        "belief_off_map": sum(p["belief_off_map"] for p in physical),
+        "belief_in_shelf": sum(p["belief_in_shelf"] for p in physical),
         **maxima,
         "sim_time_per_move_s": _weighted_mean(episodes, "sim_time_per_move_s"),
         "wall_time_per_move_s": _weighted_mean(episodes, "wall_time_per_move_s"),
@@ -247,15 +269,29 @@ def summary_lines(report: dict[str, Any]) -> list[str]:
     causes = ", ".join(f"{k} {v}" for k, v in s["causes"].items() if v) or "none"
     disturbances = ", ".join(f"{k}={v}" for k, v in cfg["physics"].items()) or "none"
     memory = " with loop memory" if cfg["loop_memory"] else ""
-    return [
+    where = cfg["localisation"]
+    lines = [
         f"{s['tasks']} tasks on {cfg['map']} ({cfg['task']} tasks, {cfg['mode']}{memory}, seed {cfg['seed']}; "
         f"physics overrides: {disturbances})",
+        f"protocol      cap: {cfg['cap_rule']}; localisation grid {where['grid']}, mujoco {where['mujoco']}",
+    ]
+    if s["failed_tasks"]:
+        failed = [e for e in report["episodes"] if "error" in e]
+        lines.append(f"FAILED        {s['failed_tasks']} tasks (counted as failures), first: task {failed[0]['task']}: "
+                     f"{failed[0]['error']}")
+    estimate = ""
+    if s["estimate_error_mean_m"] is not None:
+        estimate = (f"  estimate error mean {num(s['estimate_error_mean_m'], '.4f')} m max "
+                    f"{num(s['estimate_error_max_m'], '.4f')} m; belief off the map {s['belief_off_map']} steps, "
+                    f"in a shelf {s['belief_in_shelf']}")
+    return lines + [
         f"success       grid {s['success_grid']:.3f}  mujoco {s['success_mujoco']:.3f}  "
         f"difference {s['success_difference']:+.3f}",
         f"paths         identical {s['identical_paths']:.3f}  divergent {s['divergent']} ({causes})",
         f"physics       contacts {s['contacts']} in {s['episodes_with_contacts']} episodes  timeouts {s['timeouts']}  "
         f"pose error mean {num(s['pose_error_mean_m'], '.4f')} m max {num(s['pose_error_max_m'], '.4f')} m  "
-        f"heading mean {num(s['heading_error_mean_deg'], '.2f')} max {num(s['heading_error_max_deg'], '.2f')} deg",
+        f"heading mean {num(s['heading_error_mean_deg'], '.2f')} max {num(s['heading_error_max_deg'], '.2f')} deg"
+        + estimate,
         f"time per move sim {num(s['sim_time_per_move_s'], '.3f')} s  wall {num(s['wall_time_per_move_s'], '.4f')} s"
         f"  ({s['wall_s']:.1f} s wall in all, {s['workers']} worker{'s' if s['workers'] > 1 else ''})",
     ] + [f"{world:<6} {line}" for world, d in s.get("dynamic", {}).items() for line in dynamic_lines(d)]
@@ -266,7 +302,7 @@ def summary_lines(report: dict[str, Any]) -> list[str]:
 def divergence_lines(report: dict[str, Any], limit: int = 10) -> list[str]:
     """One line per divergent episode (the first `limit`): where the worlds parted and why."""
     lines = []
-    divergent = [e for e in report["episodes"] if e["divergence"]]
+    divergent = [e for e in report["episodes"] if e.get("divergence")]
     for e in divergent[:limit]:
         d = e["divergence"]
         g, m = d["grid"], d["mujoco"]

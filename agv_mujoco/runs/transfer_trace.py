@@ -33,8 +33,8 @@ CAUSES = ("sensing", "timeout", "contact", "motion", "policy")
 
 @dataclass
 class StepRecord:
-    """One step: the observation acted on, the action, where the AGV ended, and the physical figures of the move
-    (empty on the grid).  `ranges` are the raw rangefinder readings behind `obs` (physical world only)."""
+    """One step: the observation acted on, the action, the true cell where the AGV ended, and the physical figures of
+    the move (empty on the grid).  `ranges` are the raw rangefinder readings behind `obs` (physical world only)."""
 
     cell_before: Cell
     obs: tuple[float, ...]
@@ -74,7 +74,12 @@ class Trace:
         moved = [s for s in self.steps if not s.blocked]
         position = [s.physics["pose_error"][0] for s in moved]
         heading = [s.physics["pose_error"][1] for s in moved]
+        estimate = [s.physics["odometry_error"][0] for s in moved if "odometry_error" in s.physics]
         out.update({
+            "estimate_error_mean_m": _mean(estimate),
+            "estimate_error_max_m": max(estimate, default=None),
+            "belief_off_map": sum(s.physics.get("belief") == "off_map" for s in self.steps),
+            "belief_in_shelf": sum(s.physics.get("belief") == "in_shelf" for s in self.steps),
             "contacts": sum(int(s.physics["contacts"]) for s in self.steps),
             "timeouts": sum(bool(s.physics["timeout"]) for s in self.steps),
             "pose_error_mean_m": _mean(position),
@@ -105,7 +110,7 @@ class TraceObserver:
 
     def on_episode_start(self, episode: int, env: AGVEnv) -> None:
         self._env = env
-        self._cell = env.world.cell
+        self._cell = env.world.true_cell
         self.trace = Trace(env.world_name, self._cell)
         self._ranges = self._read_ranges()
         self._clock = time.perf_counter()
@@ -117,9 +122,9 @@ class TraceObserver:
     def on_step(self, event: StepEvent) -> None:
         now = time.perf_counter()
         info = event.info
-        physics = {k: info[k] for k in ("move_time", "pose_error", "contacts", "timeout")
+        physics = {k: info[k] for k in ("move_time", "pose_error", "contacts", "timeout", "odometry_error", "belief")
                    if k in info}
-        cell = tuple(info["cell"])
+        cell = tuple(info["true_cell"])  # what physically happened: the paths compared are the true ones
         self.trace.dynamic = info.get("dynamic")
         self.trace.steps.append(StepRecord(self._cell, tuple(float(v) for v in event.obs), int(event.action), cell,
                                            bool(info["blocked"]), now - self._clock, physics, self._ranges))

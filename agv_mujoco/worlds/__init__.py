@@ -16,13 +16,16 @@ def make_world(name: str, dynamic: DynamicConfig | None = None, **options: Any) 
     """A world by name, with the moving obstacles of `dynamic` when given; the MuJoCo world is imported only when
     asked for, so the grid needs no physics stack."""
     if name == "grid":
-        if options:
-            raise ValueError(f"the grid world takes no options, got {sorted(options)}")
+        unknown = sorted(set(options) - {"pose_error", "heading_error_deg"})
+        if unknown:
+            raise ValueError(f"the grid world takes pose_error and heading_error_deg, got {unknown}")
         if dynamic is not None:
+            if options:
+                raise ValueError("the grid's pose error model is not available with moving obstacles")
             from agv_mujoco.worlds.dynamic.grid import DynamicGridWorld
 
             return DynamicGridWorld(dynamic)
-        return GridWorld()
+        return GridWorld(**options)
     if name == "mujoco":
         if dynamic is not None:
             from agv_mujoco.worlds.mujoco.movers import DynamicMujocoWorld

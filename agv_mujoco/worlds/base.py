@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -23,6 +23,21 @@ MIN_CELL_SIZE = 0.68
 """Metres: the smallest cell the physical AGV turns in place in, 2 x (its 0.308 m turning radius + 0.03 m to the
 shelves), rounded up to the centimetre.  The MuJoCo world refuses smaller cells (`worlds.mujoco.builder`, where a
 test derives it from agv.xml) and every command's help and error says this number."""
+
+Belief = Literal["ok", "off_map", "in_shelf"]
+"""Where the cell of the AGV's pose estimate lies: on a free cell, off the map, or inside a shelf."""
+BELIEFS: tuple[str, ...] = ("ok", "off_map", "in_shelf")
+
+
+def locate(layout: Layout, cell: Cell) -> tuple[Cell, Belief]:
+    """The cell an AGV acts on for the cell of its estimate: off the map it is clamped to the nearest map cell
+    (the AGV knows the floor's extent, as its memory's arrays do) and flagged "off_map"; inside a shelf it is kept
+    and flagged "in_shelf" (a planner without the map cannot tell; the report counts it)."""
+    row = min(max(cell[0], 0), layout.rows - 1)
+    col = min(max(cell[1], 0), layout.cols - 1)
+    if (row, col) != cell:
+        return (row, col), "off_map"
+    return cell, "ok" if not layout.obstacles[cell] else "in_shelf"
 
 
 @dataclass(frozen=True)
@@ -46,7 +61,18 @@ class World(ABC):
     @property
     @abstractmethod
     def cell(self) -> Cell:
-        """The cell the AGV is in."""
+        """The cell the AGV believes it is in: everything it decides on starts here (its memory, Eq. 2, the goal
+        test); clamped to the map."""
+
+    @property
+    def true_cell(self) -> Cell:
+        """The cell the AGV is really in (for the report and the ground-truth logs, never for a decision)."""
+        return self.cell
+
+    @property
+    def belief(self) -> Belief:
+        """Where the estimate's own cell lies (`locate`); "ok" in worlds whose belief is the truth."""
+        return "ok"
 
     @abstractmethod
     def sense(self) -> Sensed:

@@ -4,8 +4,23 @@ engineer's noise, slip and actuator-limit options) extend it by adding fields ra
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Literal
 
-from agv_mujoco.core.typed_config import NonNegativeFloat, PositiveFloat, check_fields
+from agv_mujoco.core.typed_config import NonNegativeFloat, PositiveFloat, PositiveInt, check_fields
+
+Localisation = Literal["truth", "floor_codes", "odometry", "odometry+map", "odometry+scan"]
+LOCALISATIONS: tuple[str, ...] = ("truth", "floor_codes", "odometry", "odometry+map", "odometry+scan")
+"""How the AGV knows its pose (`PhysicsConfig.localisation`; docs/explanation/localisation.md):
+
+- ``truth``: the simulator's pose. For ablations and speed only: no real AGV has it.
+- ``floor_codes``: dead reckoning (wheel encoders, gyro) re-anchored by a 2-D code at every cell centre
+  (floor_codes.py), as Kiva-style AGVs.
+- ``odometry``: dead reckoning alone; it drifts.
+- ``odometry+map``: dead reckoning corrected at each cell arrival by the rangefinders against the known map
+  (map_ranging.py), for fleets that plan on a map.
+- ``odometry+scan``: dead reckoning corrected after each move by matching a LiDAR scan against what the AGV has
+  scanned this episode (scan_matching.py): no map, no codes."""
+
 
 
 @dataclass(frozen=True)
@@ -68,9 +83,22 @@ class PhysicsConfig:
     latency_compensation: bool = True
     """With `actuator_latency`: the primitives steer and brake on the pose the commands still queued for the motors
     will reach (a Smith predictor, controller.py); false steers on the current pose, which overshoots every stop."""
+    localisation: Localisation | None = None
+    """How the AGV knows its pose: one of `LOCALISATIONS` (truth, floor_codes, odometry, odometry+map,
+    odometry+scan). Everything it decides on (its cell, the LiDAR's registration, its memory, Eq. 2) comes from that
+    estimate; the truth is used only by the physics, contact counting, ground-truth log topics and the video. None
+    reads the older flags, which stay as aliases (`localisation_mode`): `floor_codes` -> floor_codes, `map_ranging`
+    -> odometry+map, `odometry` -> odometry, none of them -> truth (the default: the single-AGV world's earlier
+    figures are measured on it); in the fleet `odometry` alone keeps meaning odometry+map, its default. Given, it
+    refuses older flags that contradict it."""
+    scan_match_beams: PositiveInt = 180
+    """With odometry+scan: beams of the LiDAR sweep the scan matcher uses (the observation keeps its own
+    `MDPConfig.lidar_beams`): a real 2-D LiDAR's 2 degrees."""
+    scan_match_range: PositiveFloat = 8.0
+    """With odometry+scan: the range (m) of that sweep."""
     odometry: bool = False
-    """The AGV's cell (and the pose its primitives steer on) from integrated wheel encoders instead of the true pose
-    (odometry.py); off by default."""
+    """Alias (see `localisation`): the AGV's cell (and the pose its primitives steer on) from integrated wheel
+    encoders instead of the true pose (odometry.py); off by default."""
     odometry_noise: NonNegativeFloat = 0.01
     """With `odometry`: std of the relative error of each wheel's encoder increment per control tick."""
     odometry_gyro: bool = True
@@ -84,8 +112,9 @@ class PhysicsConfig:
     gyro_scale_error: NonNegativeFloat = 0.002
     """Std of the gyro's relative scale-factor error, drawn per reset (0.2 %)."""
     floor_codes: bool = False
-    """With `odometry`: a 2-D code on the floor at every free cell centre, read by a downward camera under the AGV
-    that replaces the estimate with the measured pose (floor_codes.py, as Kiva-style AGVs); off by default."""
+    """Alias of localisation floor_codes: a 2-D code on the floor at every free cell centre, read by a downward
+    camera under the AGV that replaces the estimate with the measured pose (floor_codes.py, as Kiva-style AGVs);
+    off by default."""
     floor_code_range: PositiveFloat = 0.04
     """How far (m) the camera may be from a code's centre and still read it: its field of view less the code."""
     floor_code_noise: NonNegativeFloat = 0.002
@@ -93,14 +122,62 @@ class PhysicsConfig:
     floor_code_heading_noise_deg: NonNegativeFloat = 0.2
     """Std (deg) of the camera's measured heading relative to a code."""
     map_ranging: bool | None = None
-    """With `odometry`: correct the estimate at each cell arrival from the rangefinders against the known map (a
-    shelf face or wall the map puts along a ray; map_ranging.py). None is the world's default: on in the fleet,
-    whose execution layer plans on the map; off in the single-AGV world, whose figures are measured without it."""
+    """Alias of localisation odometry+map, with `odometry`: correct the estimate at each cell arrival from the
+    rangefinders against the known map (a shelf face or wall the map puts along a ray; map_ranging.py). None is the
+    world's default: on in the fleet, whose execution layer plans on the map; off in the single-AGV world, whose
+    figures are measured without it."""
 
     def __post_init__(self) -> None:
         check_fields(self)  # each field's declared type and range
+        self._check_localisation()
         if self.steps_per_tick < 1:
             raise ValueError(f"control_hz {self.control_hz} is faster than the physics step {self.timestep} s")
+
+    def _check_localisation(self) -> None:
+        """Refuse an explicit `localisation` that the older flags contradict."""
+        chosen, implied = self.localisation, self._implied_localisation()
+        if chosen is None:
+            return
+        compatible = implied in ("truth", chosen) or (implied == "odometry" and chosen in ("odometry+scan",
+                                                                                           "odometry+map"))
+        if not compatible or (self.map_ranging and chosen != "odometry+map"):
+            raise ValueError(f"localisation={chosen!r} contradicts the older flags odometry={self.odometry}, "
+                             f"floor_codes={self.floor_codes}, map_ranging={self.map_ranging} (which mean {implied!r})"
+                             "; give only localisation")
+
+    def _implied_localisation(self) -> str:
+        if self.floor_codes:
+            return "floor_codes"
+        if self.map_ranging:
+            return "odometry+map"
+        return "odometry" if self.odometry else "truth"
+
+    @property
+    def localisation_mode(self) -> str:
+        """The localisation in force: `localisation`, or what the older flags mean when it is None."""
+        return self.localisation if self.localisation is not None else self._implied_localisation()
+
+    @property
+    def dead_reckoning(self) -> bool:
+        """Whether the AGV acts on its own pose estimate (every mode but truth)."""
+        return self.localisation_mode != "truth"
+
+    @property
+    def reads_floor_codes(self) -> bool:
+        return self.localisation_mode == "floor_codes"
+
+    def map_ranging_on(self, world_default: bool) -> bool:
+        """Whether the estimate is corrected against the known map: odometry+map, or the older flags `odometry` (or
+        `floor_codes`) with `map_ranging` unset in a world whose default is on (the fleet's; the single-AGV world's
+        is off)."""
+        if self.localisation_mode == "odometry+map":
+            return True
+        return world_default and self.localisation is None and self.map_ranging is None and self.dead_reckoning
+
+    @property
+    def scan_matching(self) -> bool:
+        """Whether the estimate is corrected by matching LiDAR scans against the episode's own scans."""
+        return self.localisation_mode == "odometry+scan"
 
     @property
     def steps_per_tick(self) -> int:

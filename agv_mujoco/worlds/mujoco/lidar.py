@@ -5,12 +5,19 @@ tops, and the AGV's own body is excluded, so the beams see shelves, walls and ot
 Only the builder's physical geom groups (`RAY_GEOMGROUP`: walls, floor and the shelf colliders) are tested, never
 the rack meshes, which are visual (measured: rays through meshes cost 4x and change nothing).
 
-The beams are cast in world-aligned directions (`agv_mujoco.maps.scan.beam_angles`) from the site's real position: the
-scan a robot resamples into the map frame with its heading, so it matches the grid world's beams one for one and
+The beams are world-aligned (`agv_mujoco.maps.scan.beam_angles`) *as the AGV believes*: the scan a robot resamples
+into its map frame with its heading estimate.  The sensor fires at the body angles that point at those world angles
+by the believed heading, which the true heading turns into the world, and the AGV registers the hits from its
+believed sensor position (`scan`'s `believed`; docs/explanation/localisation.md), so an estimate that is off moves
+the AGV's memory with it.  With the true pose (localisation truth) the beams match the grid world's one for one and
 only the AGV's real offset from its cell centre (a few cm) remains.  `rangefinder_noise` perturbs every hit too.
+
+`sweep` is the same sensor's full sweep in body-fixed angles, for the scan matcher (scan_matching.py).
 """
 
 from __future__ import annotations
+
+import math
 
 import mujoco
 import numpy as np
@@ -30,10 +37,32 @@ class Lidar:
         self.site = int(model.site(SITE).id)
         self.body = int(model.site_bodyid[self.site])
 
-    def scan(self, beams: int, max_range: float, heading: float) -> Scan:
-        """Ranges (m) of `beams` world-aligned beams; `max_range` where nothing physical lies closer."""
+    def scan(self, beams: int, max_range: float, heading: float,
+             believed: tuple[float, float, float] | None = None) -> tuple[Scan, Scan]:
+        """`beams` beams at the believed world angles out to `max_range` (m; `max_range` where nothing physical lies
+        closer): the scan as the AGV registers it (origin its believed sensor position, angles the world angles it
+        believes, heading its believed yaw) and as it physically happened (the true origin, the beams' true world
+        directions and the true `heading`), for ground-truth logs.  `believed` None: the true pose."""
         angles = beam_angles(beams)
         origin = self.data.site_xpos[self.site].copy()
+        cast = angles if believed is None else angles + (heading - believed[2])
+        ranges = self._cast(origin, cast, max_range)
+        truth = Scan((float(origin[0]), float(origin[1])), cast, ranges, max_range, heading)
+        if believed is None:
+            return truth, truth
+        x, y, yaw = believed
+        ox, oy = (float(v) for v in self.model.site_pos[self.site][:2])
+        c, s = math.cos(yaw), math.sin(yaw)
+        return Scan((x + c * ox - s * oy, y + s * ox + c * oy), angles, ranges, max_range, yaw), truth
+
+    def sweep(self, beams: int, max_range: float, heading: float) -> tuple[np.ndarray, np.ndarray]:
+        """A sweep of `beams` evenly spaced body-frame angles ((i + 1/2) 360 / beams degrees from the front) and its
+        ranges (m, `max_range` for a miss): what the scan matcher reads; `heading` is the true yaw."""
+        angles = beam_angles(beams)
+        return angles, self._cast(self.data.site_xpos[self.site].copy(), angles + heading, max_range)
+
+    def _cast(self, origin: np.ndarray, angles: np.ndarray, max_range: float) -> np.ndarray:
+        beams = len(angles)
         vec = np.zeros((beams, 3))
         vec[:, 0], vec[:, 1] = np.cos(angles), np.sin(angles)
         geom = np.zeros(beams, dtype=np.int32)
@@ -46,4 +75,4 @@ class Lidar:
         if self.noise is not None:
             noisy = np.asarray(self.noise(np.where(hit, ranges, -1.0).tolist(), float(self.data.time)))
             ranges = np.where(hit, np.clip(noisy, 0.0, max_range), max_range)
-        return Scan((float(origin[0]), float(origin[1])), angles, ranges, max_range, heading)
+        return ranges

@@ -180,7 +180,7 @@ def dead_reckoning(model: mujoco.MjModel, data: mujoco.MjData, layout: Layout, c
     elements in a model of several (a fleet)."""
     gyro = Gyro(model, data, config, np.random.default_rng([seed, 1]), prefix) if config.odometry_gyro else None
     codes = None
-    if config.floor_codes:
+    if config.reads_floor_codes:
         codes = FloorCodeReader(model, data, layout, config, np.random.default_rng([seed, 2]), prefix)
     return WheelOdometry(model, data, wheel_radius, track, config.odometry_noise, np.random.default_rng(seed), prefix,
                          gyro=gyro, fixes=codes)

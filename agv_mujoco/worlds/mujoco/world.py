@@ -4,6 +4,12 @@ A move asks the rangefinders first: towards a sensed obstacle the AGV does not m
 otherwise it turns in place to the travel axis (skipped when aligned; with `reverse` it may drive backwards rather
 than turn around) and drives to the neighbour cell centre.  The cell it reports is read from the chassis pose, so a
 primitive that timed out shows up as what physically happened, never as a silent success.
+
+Localisation (`PhysicsConfig.localisation`, docs/explanation/localisation.md): the cell the world reports, the
+heading that rotates the rangefinders into world order, the pose the LiDAR's hits are registered from and the pose
+the primitives steer on all come from the AGV's own estimate; only the physics, the contact count, `true_cell`,
+the ground-truth telemetry (`telemetry`, `last_scan`) and the video use the true pose.  With ``truth`` the estimate
+is the true pose.
 """
 
 from __future__ import annotations
@@ -18,7 +24,8 @@ import numpy as np
 from agv_mujoco.maps.layout import Cell, Layout
 from agv_mujoco.maps.planning import ACTION_DELTAS
 from agv_mujoco.maps.scan import Scan
-from agv_mujoco.worlds.base import MoveResult, Sensed, World
+from agv_mujoco.maps.scan_matching import ScanMatcher
+from agv_mujoco.worlds.base import Belief, MoveResult, Sensed, World, locate
 from agv_mujoco.worlds.mujoco.builder import (
     build_spec,
     cell_at,
@@ -40,6 +47,14 @@ from agv_mujoco.worlds.mujoco.sensing import neighbour_values
 
 AXIS_YAW = (math.pi / 2, -math.pi / 2, math.pi, 0.0)
 """World direction of each action (up, down, left, right) as a yaw angle."""
+
+PRIOR_POSITION_STD = 0.005
+PRIOR_POSITION_DRIFT = 0.01
+"""The scan matcher's prior: the dead-reckoning estimate's position std (m) after a match, growing by this share of
+the distance driven since (encoder noise, a heading error of a degree or two)."""
+PRIOR_HEADING_STD_DEG = 0.5
+PRIOR_HEADING_DRIFT = 0.01
+"""... and its heading std (deg), growing by this share of the turning since (the gyro's scale error and bias)."""
 
 
 class MujocoWorld(World):
@@ -72,7 +87,13 @@ class MujocoWorld(World):
         self._body_yaw = 0.0
         self._noise: RangeNoise | None = None
         self._lidar: Lidar | None = None
+        self._sweeper: Lidar | None = None
+        self._matcher: ScanMatcher | None = None
         self.last_scan: Scan | None = None
+        """The last LiDAR scan as it physically happened (true origin and directions), for ground-truth logs."""
+        self.scan_matches = 0
+        """Scan matches that moved the estimate since the last reset (odometry+scan)."""
+        self._matched_at = (0.0, 0.0)
 
     # -- building -----------------------------------------------------------------------------------------------
     def _same_map(self, layout: Layout) -> bool:
@@ -85,7 +106,7 @@ class MujocoWorld(World):
         check_cell_size(layout.cell_size, self.config.rangefinder_range)
         self.spec = build_spec(layout, self.config.timestep)
         apply_to_spec(self.spec, self.config)
-        if self.config.odometry and self.config.floor_codes:
+        if self.config.reads_floor_codes:
             add_to_spec(self.spec, layout)
         self._extend_spec(self.spec, layout)
         self.model = self.spec.compile()
@@ -117,20 +138,27 @@ class MujocoWorld(World):
         self.spec.body("goal").pos = [*goal_xy, 0.0]
         self.spec.body("agv").pos = [*cell_centre(layout, start), self._ride_height]
         self.model.body_pos[self.model.body("goal").id, :2] = goal_xy
-        lidar_noise = None
-        if self.config.rangefinder_noise > 0:  # its own streams, drawn from the reset rng only when noise is on
+        cfg = self.config
+        lidar_noise = sweep_noise = None
+        if cfg.rangefinder_noise > 0:  # its own streams, drawn from the reset rng only when noise is on
             seed = int(rng.integers(2 ** 63))
-            self._noise = RangeNoise(self.config.rangefinder_noise, np.random.default_rng(seed))
-            lidar_noise = RangeNoise(self.config.rangefinder_noise, np.random.default_rng([seed, 1]))
+            self._noise = RangeNoise(cfg.rangefinder_noise, np.random.default_rng(seed))
+            lidar_noise = RangeNoise(cfg.rangefinder_noise, np.random.default_rng([seed, 1]))
+            sweep_noise = RangeNoise(cfg.rangefinder_noise, np.random.default_rng([seed, 2]))
         self._lidar = Lidar(self.model, self.data, lidar_noise)
         self.last_scan = None
-        self._ranging = None  # off by default here: the single-AGV figures are without it (map_ranging.py)
-        if self.config.odometry and self.config.map_ranging:
-            self._ranging = MapRanging(layout, range_sites(self.model), self.config.rangefinder_range,
-                                       noise=self.config.rangefinder_noise)
-        if self.config.odometry:  # as the noise: its own streams, drawn only when odometry is on
+        self._ranging = self._matcher = self._sweeper = None
+        if cfg.map_ranging_on(world_default=False):  # off by default here: the single-AGV figures are without it
+            self._ranging = MapRanging(layout, range_sites(self.model), cfg.rangefinder_range,
+                                       noise=cfg.rangefinder_noise)
+        if cfg.scan_matching:
+            self._sweeper = Lidar(self.model, self.data, sweep_noise)
+            site = self.model.site_pos[self._sweeper.site]
+            self._matcher = ScanMatcher(layout.cols * layout.cell_size, layout.rows * layout.cell_size,
+                                        cfg.scan_match_range, (float(site[0]), float(site[1])), cfg.rangefinder_noise)
+        if cfg.dead_reckoning:  # as the noise: its own streams, drawn only when odometry is on
             self.controller.estimate = self._odometry(layout, int(rng.integers(2 ** 63)))
-        heading = self.config.start_heading_deg
+        heading = cfg.start_heading_deg
         if heading is None:
             heading = 90.0 * int(rng.integers(4))
         self.place(start, heading)
@@ -160,12 +188,31 @@ class MujocoWorld(World):
         self.controller.reset_counters()
         if self.controller.estimate is not None:
             self.controller.estimate.reset(x, y, self._body_yaw)
+        if self._matcher is not None:  # the first sweep, from the known start pose, starts the episode's map
+            self._matcher.reset()
+            self.scan_matches = 0
+            self._matched_at = (0.0, 0.0)
+            self._matcher.insert((x, y, self._body_yaw), *self._sweep())
 
     # -- the World interface ------------------------------------------------------------------------------------
     @property
     def cell(self) -> Cell:
-        """The cell the AGV believes it is in: of its true pose, or with `odometry` of its estimate."""
+        """The cell the AGV believes it is in (the cell of its estimate), clamped to the map (`belief` says when)."""
+        return self._belief()[0]
+
+    @property
+    def belief(self) -> Belief:
+        """Where the estimate's own cell lies: "ok", "off_map" (then `cell` is the nearest map cell) or
+        "in_shelf" (`worlds.base.locate`)."""
+        return self._belief()[1]
+
+    def _belief(self) -> tuple[Cell, Belief]:
         x, y, _ = self.controller.believed_pose()
+        return locate(self.layout, cell_at(self.layout, x, y))
+
+    @property
+    def true_cell(self) -> Cell:
+        x, y, _ = self.controller.pose()
         return cell_at(self.layout, x, y)
 
     def ranges(self) -> list[float]:
@@ -187,9 +234,33 @@ class MujocoWorld(World):
         return neighbour_values(self.ranges(), self._thresholds, yaw, self.cell, self.layout.goal)
 
     def scan(self, beams: int, max_range: float) -> Scan:
+        """The LiDAR scan as the AGV registers it, from its estimate (lidar.py); `last_scan` keeps the physical one."""
         _, _, yaw = self.controller.pose()
-        self.last_scan = self._lidar.scan(beams, max_range, yaw)
-        return self.last_scan
+        estimate = self.controller.estimate
+        registered, self.last_scan = self._lidar.scan(beams, max_range, yaw,
+                                                      None if estimate is None else estimate.pose())
+        return registered
+
+    def _sweep(self) -> tuple[np.ndarray, np.ndarray]:
+        """The scan matcher's sweep (body-frame angles, ranges)."""
+        _, _, yaw = self.controller.pose()
+        return self._sweeper.sweep(self.config.scan_match_beams, self.config.scan_match_range, yaw)
+
+    def _match_scan(self) -> None:
+        """At rest after a move: correct the estimate by matching a sweep against the episode's scans, then add the
+        sweep to them from the corrected pose (odometry+scan; scan_matching.py).  The prior's spread grows with the
+        travel and the turning since the last match: the dead reckoning's drift."""
+        estimate = self.controller.estimate
+        angles, ranges = self._sweep()
+        path, turned = estimate.path - self._matched_at[0], abs(estimate.turned - self._matched_at[1])
+        spread = (PRIOR_POSITION_STD + PRIOR_POSITION_DRIFT * path,
+                  math.radians(PRIOR_HEADING_STD_DEG) + PRIOR_HEADING_DRIFT * turned)
+        match = self._matcher.match(estimate.pose(), angles, ranges, spread)
+        if match.pose != estimate.pose():
+            estimate.x, estimate.y, estimate.yaw = match.pose
+            self.scan_matches += 1
+        self._matched_at = (estimate.path, estimate.turned)
+        self._matcher.insert(estimate.pose(), angles, ranges)
 
     def move(self, action: int) -> MoveResult:
         start_time, touches_before = self.data.time, self.controller.touches
@@ -199,6 +270,8 @@ class MujocoWorld(World):
         phases = self.drive_to_neighbour(action)
         if self._ranging is not None:  # at rest in the new cell: correct the estimate against the map
             self._ranging.correct(self.controller.estimate, self.ranges())
+        if self._matcher is not None:  # ... or against what the AGV has scanned so far
+            self._match_scan()
         cell = self.cell
         return MoveResult(cell, False, self._details(cell, start_time, touches_before, phases))
 
@@ -238,6 +311,8 @@ class MujocoWorld(World):
             ex, ey, eyaw = self.controller.estimate.pose()
             details["odometry_error"] = (math.hypot(ex - x, ey - y), abs(math.degrees(wrap(eyaw - yaw))))
             details["odometry_fixes"] = self.controller.estimate.fix_count
+        if self._matcher is not None:
+            details["scan_matches"] = self.scan_matches
         return details
 
     # -- views for recorders and renderers ----------------------------------------------------------------------
