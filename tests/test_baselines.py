@@ -17,7 +17,7 @@ LOCAL = MDPConfig(observation="local")
 
 def test_every_baseline_names_what_it_knows_beyond_the_observation():
     assert set(BASELINE_USES) == set(BASELINE_NAMES)
-    assert "true cell" in BASELINE_USES["untrained"] and "full map" in BASELINE_USES["astar"]
+    assert "own cell" in BASELINE_USES["untrained"] and "full map" in BASELINE_USES["astar"]
 
 
 def test_astar_walks_shortest_paths():

@@ -27,10 +27,12 @@ def test_held_out_layouts_are_not_drawn_by_a_training_run() -> None:
 
 
 def test_table_has_one_row_per_family_and_names_the_extra_information() -> None:
-    row = {"success_rate": 1.0, "optimal_ratio": {"mean": 1.0}}
+    row = {"success_rate": 1.0, "optimal_ratio": {"mean": 1.0}, "localisation": "grid: exact cell",
+           "cap_rule": "the map's default, the larger, for every planner"}
     lines = table({"maze": {"bug2": row, "mapping": row}}, ["maze"])
     assert lines[1].startswith("maze") and "1.000 / 1.00" in lines[1]
-    assert "true cell" in lines[-1]
+    assert "own cell" in lines[-1]
+    assert "localisation grid: exact cell" in lines[-2] and "for every planner" in lines[-2]
 
 
 def test_validation_layouts_are_other_layouts_of_the_same_families() -> None:

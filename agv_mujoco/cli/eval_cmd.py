@@ -37,8 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         epilog=examples("agv eval --policy policies/bper-paper10.pt --map paper-10 --tasks 500",
                         "agv eval --policy baseline:bug2 --map random:10x10 --task random --json bug2.json",
                         "agv eval --policy baseline:untrained --like policies/agv-generalist.pt --map maze:21x21 "
-                        "--task random --tasks 100",
-                        "agv eval --policy runs/p10/policy.pt --mode softmax --tasks 20 --record eval.mcap"))
+                        "--task random --tasks 100"))
     parser.add_argument("--policy", required=True,
                         help="policy.pt from agv train, policies/*.pt, or baseline:NAME with NAME one of random, "
                              "untrained (with loop memory: uses the AGV's own cell), bug2, mapping (both use the "

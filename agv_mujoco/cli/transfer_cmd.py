@@ -34,7 +34,6 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Run one policy on the same tasks in the grid world and on the physical MuJoCo AGV and "
                     "compare them episode by episode (docs/explanation/transfer.md).",
         epilog=examples("agv transfer --policy policies/bper-paper10.pt --map paper-10 --tasks 50",
-                        "agv transfer --policy runs/p10/policy.pt --physics rangefinder_noise=0.2 --workers 2",
                         "agv transfer --policy policies/agv-generalist.pt --map mix:10-30 --task random "
                         "--physics localisation=odometry+scan",
                         "agv transfer --policy runs/p10/policy.pt --tasks 5 --record transfer.mcap --json t.json"))
