@@ -328,7 +328,8 @@ class MujocoWorld(World):
                 float(sensors[right]))
 
     def telemetry(self) -> dict[str, Any]:
-        """A snapshot for recorders: pose (m, rad), the raw rangefinder distances in body order front, left, back,
+        """A snapshot for recorders: the true pose (m, rad) and, when the AGV estimates its own, `estimate` (x, y,
+        yaw) and `localisation`; the raw rangefinder distances in body order front, left, back,
         right (m, -1 = nothing hit), wheel speed commands and the wheel encoders (rad/s, left then right), sim
         time (s). Sensor values are those of the last control tick, which is when recorders sample; mid-move samples
         use `motion_sample`, which casts no rays."""
@@ -337,6 +338,9 @@ class MujocoWorld(World):
                     "wheel_velocities": [left_speed, right_speed], "rangefinders": self.ranges()}
         if self.last_scan is not None:
             snapshot["lidar"] = self._lidar_telemetry()
+        if self.controller.estimate is not None:  # what the AGV believes (an odometry topic), beside the truth
+            snapshot["estimate"] = list(self.controller.estimate.pose())
+            snapshot["localisation"] = self.config.localisation_mode
         return snapshot
 
     def _lidar_telemetry(self) -> dict[str, Any]:

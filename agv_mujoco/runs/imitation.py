@@ -1,0 +1,163 @@
+"""Learning from the mapping planner: DAgger (Ross, Gordon and Bagnell 2011) on the generalist's network.
+
+Why: the DQN generalist reaches the goal on unseen layouts but its paths are longer than the mapping planner's (A* on
+what the LiDAR has shown, unknown as free, replanned every step): a few long detours where the planner, which keeps
+every obstacle it has seen, goes the short way.  Reward shaping did not close that gap (docs/results/
+generalisation.md); here the network is taught the planner's choices directly, from its own observation only.
+
+The loop (`dagger`):
+
+1. iteration 0: the planner drives `episodes` episodes of the training layouts and every state it meets is kept
+   with its action;
+2. iteration i >= 1: the network drives (greedy, blocked moves masked, as it acts when evaluated), except that at
+   each step the planner's action is executed instead with probability `mix` ** i, and the planner labels every
+   state the AGV meets with the move it would make there, its map drawn from the same observations (the planner
+   watches the whole episode, so its map is the one it would have at that step);
+3. after each iteration the network is fitted to every label so far: cross-entropy over its outputs as logits,
+   blocked moves masked as the learner masks them, `epochs` passes of Adam over the aggregate.
+
+The network starts from the given policy's weights (the DQN generalist), so it keeps what the Q-learning found and
+is moved towards the planner.  The policy written is the project's `Policy`: acting greedily takes the largest
+output, which is what a Q-network's greedy action is, so `agv eval`, `agv transfer` and the held-out suite run it
+unchanged; its outputs are logits, not returns (``meta["outputs"]``), so softmax acting reads them as the
+classifier's preferences.
+
+The planner uses the AGV's own cell and the map's bounds, which the observation lacks: the network learns from it in
+training and never reads them when it drives.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+
+from agv_mujoco.agents.baselines import MappingBaseline
+from agv_mujoco.agents.dqn import allowed_actions
+from agv_mujoco.agents.network import QNetwork
+from agv_mujoco.agents.policy import Policy
+from agv_mujoco.envs.agv_env import AGVEnv, TaskMode
+from agv_mujoco.envs.mdp import MDPConfig, observation_dim
+
+
+@dataclass(frozen=True)
+class DaggerConfig:
+    """Settings of one `dagger` run."""
+
+    map: str = "mix:10-30:traps:maze=0.4"
+    task: TaskMode = "fixed"
+    iterations: int = 4
+    """DAgger iterations after the planner's own one."""
+    episodes: int = 200
+    """Episodes per iteration."""
+    mix: float = 0.5
+    """The planner's action is executed with probability mix ** i in iteration i (1 in iteration 0)."""
+    epochs: int = 4
+    """Passes over the aggregated labels after each iteration."""
+    batch_size: int = 256
+    lr: float = 3e-4
+    max_steps: int = 150
+    """Episode cap of the rollouts: a network that loops stops here (its states up to then are labelled)."""
+    memory_overview: int = -1
+    """The observation's `MDPConfig.memory_overview` (-1: the start policy's).  Another one than the start's means
+    another input, so the network starts from fresh weights of the start's shape."""
+    seed: int = 0
+
+
+@dataclass
+class Labels:
+    """The aggregated training set: observations, the planner's actions, the allowed-move masks."""
+
+    obs: list[np.ndarray] = field(default_factory=list)
+    actions: list[int] = field(default_factory=list)
+
+    def add(self, obs: np.ndarray, action: int) -> None:
+        self.obs.append(np.asarray(obs, dtype=np.float32))
+        self.actions.append(int(action))
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+
+def rollout(env: AGVEnv, expert: MappingBaseline, policy: Policy | None, expert_share: float,
+            rng: np.random.Generator, labels: Labels) -> dict[str, Any]:
+    """One episode: the planner labels every state; the network drives (None: the planner drives), the planner's
+    action executed instead with probability `expert_share`.  Returns the episode's figures."""
+    obs, info = env.reset(seed=int(rng.integers(2 ** 31)))
+    expert.start_episode(env)
+    steps, done = 0, False
+    while not done:
+        label = expert.act(obs)
+        labels.add(obs, label)
+        action = label if policy is None or rng.random() < expert_share else policy.act(obs)
+        obs, _, terminated, truncated, info = env.step(action)
+        steps += 1
+        done = terminated or truncated
+    return {"success": bool(info["success"]), "steps": steps, "optimal": info["optimal_length"]}
+
+
+def fit(network: QNetwork, labels: Labels, config: DaggerConfig, generator: torch.Generator,
+        optimizer: torch.optim.Optimizer) -> float:
+    """`config.epochs` passes of masked cross-entropy over `labels`; the last pass's mean loss."""
+    obs = torch.from_numpy(np.stack(labels.obs))
+    actions = torch.tensor(labels.actions, dtype=torch.int64)
+    allowed = torch.from_numpy(allowed_actions(np.stack(labels.obs)))
+    network.train()
+    mean = 0.0
+    for _ in range(config.epochs):
+        order = torch.randperm(len(actions), generator=generator)
+        total, batches = 0.0, 0
+        for start in range(0, len(order), config.batch_size):
+            index = order[start:start + config.batch_size]
+            logits = network(obs[index][None])[0].masked_fill(~allowed[index], -1e9)
+            loss = torch.nn.functional.cross_entropy(logits, actions[index])
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            total, batches = total + loss.item(), batches + 1
+        mean = total / max(batches, 1)
+    network.eval()
+    return mean
+
+
+def dagger(start: Policy, config: DaggerConfig,
+           progress: Callable[[dict[str, Any]], None] = lambda row: None) -> tuple[Policy, list[dict[str, Any]]]:
+    """Run DAgger from `start` (its network, learner config and MDP) and return the imitating policy and one row of
+    figures per iteration (module doc)."""
+    torch.manual_seed(config.seed)
+    rng = np.random.default_rng(config.seed)
+    generator = torch.Generator().manual_seed(config.seed)
+    overview = start.mdp.get("memory_overview", 0) if config.memory_overview < 0 else config.memory_overview
+    policy_mdp = {**start.mdp, "memory_overview": overview}
+    mdp = MDPConfig(**{**policy_mdp, "max_steps": config.max_steps})
+    spec = start.config.net_spec(observation_dim(mdp), start.module.spec.n_actions)
+    network = QNetwork(spec, members=1, seeds=[config.seed])
+    if spec == start.module.spec:  # the same input: start from what the Q-learning found
+        network.load_state_dict(start.module.state_dict())
+    network.eval()
+    policy = Policy(network, start.config, policy_mdp, start.tau,
+                    {**start.meta, "outputs": "logits", "imitation": {"method": "dagger", "expert": "mapping",
+                                                                      "config": asdict(config)}})
+    optimizer = torch.optim.Adam(network.parameters(), lr=config.lr)
+    env = AGVEnv(config.map, mdp_config=mdp, task=config.task)
+    expert = MappingBaseline(mdp)
+    labels, rows = Labels(), []
+    for iteration in range(config.iterations + 1):
+        t0 = time.perf_counter()
+        share = 1.0 if iteration == 0 else config.mix ** iteration
+        driver = None if iteration == 0 else policy
+        episodes = [rollout(env, expert, driver, share, rng, labels) for _ in range(config.episodes)]
+        loss = fit(network, labels, config, generator, optimizer)
+        successes = [e for e in episodes if e["success"] and e["optimal"]]
+        rows.append({"iteration": iteration, "expert_share": share, "labels": len(labels), "loss": loss,
+                     "success": sum(e["success"] for e in episodes) / len(episodes),
+                     "path_ratio": float(np.mean([e["steps"] / e["optimal"] for e in successes])) if successes
+                     else None, "env_steps": sum(e["steps"] for e in episodes), "wall_s": time.perf_counter() - t0})
+        progress(rows[-1])
+    env.close()
+    policy.meta["imitation"]["iterations"] = rows
+    return policy, rows

@@ -1,0 +1,50 @@
+"""Teach the generalist the mapping planner's moves by DAgger (`agv_mujoco.runs.imitation`) and write the policy.
+
+    python scripts/train_imitation.py --from policies/agv-generalist.pt --out runs/dagger \\
+        [--map mix:10-30:traps:maze=0.4] [--task fixed] [--iterations 4] [--episodes 200] [--epochs 4] [--seed 0]
+
+Writes OUT/policy.pt (the project's policy format: `agv eval`, `agv transfer` and the held-out suite run it) and
+OUT/dagger.json (one row per iteration: labels, the rollouts' success and path over shortest, the fit's loss, env
+steps and seconds).  Then evaluate it beside every baseline with the held-out suite, e.g.
+``python scripts/eval_generalist.py --policy runs/dagger/policy.pt --split validation --learned-only``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from dataclasses import fields
+from pathlib import Path
+
+from agv_mujoco.agents import load_policy
+from agv_mujoco.agents.policy import save_checkpoint
+from agv_mujoco.core.atomic import atomic_write_text
+from agv_mujoco.runs.imitation import DaggerConfig, dagger
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--from", dest="start", type=Path, required=True, help="the policy to start from")
+    parser.add_argument("--out", type=Path, required=True, help="folder for policy.pt and dagger.json")
+    defaults = DaggerConfig()
+    for f in fields(DaggerConfig):
+        parser.add_argument(f"--{f.name.replace('_', '-')}", type=type(getattr(defaults, f.name)),
+                            default=getattr(defaults, f.name), help=f"(default {getattr(defaults, f.name)})")
+    args = parser.parse_args()
+    if not args.start.is_file():
+        print(f"train_imitation: --from: no such file {args.start}", file=sys.stderr)
+        return 2
+    config = DaggerConfig(**{f.name: getattr(args, f.name) for f in fields(DaggerConfig)})
+    start = load_policy(args.start)
+    policy, rows = dagger(start, config, progress=lambda row: print(json.dumps(row), flush=True))
+    args.out.mkdir(parents=True, exist_ok=True)
+    save_checkpoint(args.out / "policy.pt", policy.module.member_state_dict(0), policy.module.spec, policy.config,
+                    policy.mdp, policy.tau, policy.meta)
+    atomic_write_text(args.out / "dagger.json", json.dumps({"from": str(args.start), "rows": rows}, indent=1) + "\n")
+    print(f"wrote {args.out / 'policy.pt'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
