@@ -11,7 +11,6 @@ steps and seconds).  Then evaluate it beside every baseline with the held-out su
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from dataclasses import fields
@@ -19,12 +18,14 @@ from pathlib import Path
 
 from agv_mujoco.agents import load_policy
 from agv_mujoco.agents.policy import save_checkpoint
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser
 from agv_mujoco.core.atomic import atomic_write_text
 from agv_mujoco.runs.imitation import DaggerConfig, dagger
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--from", dest="start", type=Path, required=True, help="the policy to start from")
     parser.add_argument("--out", type=Path, required=True, help="folder for policy.pt and dagger.json")
     defaults = DaggerConfig()
@@ -39,7 +40,7 @@ def main() -> int:
     start = load_policy(args.start)
     policy, rows = dagger(start, config, progress=lambda row: print(json.dumps(row), flush=True))
     args.out.mkdir(parents=True, exist_ok=True)
-    save_checkpoint(args.out / "policy.pt", policy.module.member_state_dict(0), policy.module.spec, policy.config,
+    save_checkpoint(args.out / "policy.pt", policy.module.state_dict(), policy.module.spec, policy.config,
                     policy.mdp, policy.tau, policy.meta)
     atomic_write_text(args.out / "dagger.json", json.dumps({"from": str(args.start), "rows": rows}, indent=1) + "\n")
     print(f"wrote {args.out / 'policy.pt'}")
@@ -47,4 +48,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(run_script(main))

@@ -37,8 +37,7 @@ import numpy as np
 import torch
 
 from agv_mujoco.agents.baselines import MappingBaseline
-from agv_mujoco.agents.dqn import allowed_actions
-from agv_mujoco.agents.network import QNetwork
+from agv_mujoco.agents.plain import PlainQNetwork, plain_module
 from agv_mujoco.agents.policy import Policy
 from agv_mujoco.envs.agv_env import AGVEnv, TaskMode
 from agv_mujoco.envs.mdp import MDPConfig, observation_dim
@@ -70,14 +69,16 @@ class DaggerConfig:
 
 @dataclass
 class Labels:
-    """The aggregated training set: observations, the planner's actions, the allowed-move masks."""
+    """The aggregated training set: observations, the planner's actions, the env's action masks."""
 
     obs: list[np.ndarray] = field(default_factory=list)
     actions: list[int] = field(default_factory=list)
+    masks: list[np.ndarray] = field(default_factory=list)
 
-    def add(self, obs: np.ndarray, action: int) -> None:
+    def add(self, obs: np.ndarray, action: int, mask: np.ndarray) -> None:
         self.obs.append(np.asarray(obs, dtype=np.float32))
         self.actions.append(int(action))
+        self.masks.append(np.asarray(mask, dtype=bool))
 
     def __len__(self) -> int:
         return len(self.actions)
@@ -91,36 +92,37 @@ def rollout(env: AGVEnv, expert: MappingBaseline, policy: Policy | None, expert_
     expert.start_episode(env)
     steps, done = 0, False
     while not done:
-        label = expert.act(obs)
-        labels.add(obs, label)
-        action = label if policy is None or rng.random() < expert_share else policy.act(obs)
+        mask = info["action_mask"]
+        label = expert.act(obs, action_mask=mask)
+        labels.add(obs, label, mask)
+        action = label if policy is None or rng.random() < expert_share else policy.act(obs, action_mask=mask)
         obs, _, terminated, truncated, info = env.step(action)
         steps += 1
         done = terminated or truncated
     return {"success": bool(info["success"]), "steps": steps, "optimal": info["optimal_length"]}
 
 
-def fit(network: QNetwork, labels: Labels, config: DaggerConfig, generator: torch.Generator,
+def fit(network: PlainQNetwork, labels: Labels, config: DaggerConfig, generator: torch.Generator,
         optimizer: torch.optim.Optimizer) -> float:
     """`config.epochs` passes of masked cross-entropy over `labels`; the last pass's mean loss."""
     obs = torch.from_numpy(np.stack(labels.obs))
     actions = torch.tensor(labels.actions, dtype=torch.int64)
-    allowed = torch.from_numpy(allowed_actions(np.stack(labels.obs)))
-    network.train()
+    allowed = torch.from_numpy(np.stack(labels.masks))
+    network.train().requires_grad_(True)
     mean = 0.0
     for _ in range(config.epochs):
         order = torch.randperm(len(actions), generator=generator)
         total, batches = 0.0, 0
         for start in range(0, len(order), config.batch_size):
             index = order[start:start + config.batch_size]
-            logits = network(obs[index][None])[0].masked_fill(~allowed[index], -1e9)
+            logits = network(obs[index]).masked_fill(~allowed[index], -1e9)
             loss = torch.nn.functional.cross_entropy(logits, actions[index])
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
             total, batches = total + loss.item(), batches + 1
         mean = total / max(batches, 1)
-    network.eval()
+    network.eval().requires_grad_(False)
     return mean
 
 
@@ -135,14 +137,14 @@ def dagger(start: Policy, config: DaggerConfig,
     policy_mdp = {**start.mdp, "memory_overview": overview}
     mdp = MDPConfig(**{**policy_mdp, "max_steps": config.max_steps})
     spec = start.config.net_spec(observation_dim(mdp), start.module.spec.n_actions)
-    network = QNetwork(spec, members=1, seeds=[config.seed])
+    network = plain_module(spec)  # nn.Linear's own initialisation, from the seeded torch generator
     if spec == start.module.spec:  # the same input: start from what the Q-learning found
         network.load_state_dict(start.module.state_dict())
-    network.eval()
+    network.eval().requires_grad_(False)
     policy = Policy(network, start.config, policy_mdp, start.tau,
                     {**start.meta, "outputs": "logits", "imitation": {"method": "dagger", "expert": "mapping",
                                                                       "config": asdict(config)}})
-    optimizer = torch.optim.Adam(network.parameters(), lr=config.lr)
+    optimizer = torch.optim.Adam(list(network.parameters()), lr=config.lr)
     env = AGVEnv(config.map, mdp_config=mdp, task=config.task)
     expert = MappingBaseline(mdp)
     labels, rows = Labels(), []

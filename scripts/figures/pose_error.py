@@ -1,6 +1,6 @@
 """How far the physical AGV's own pose estimate strays from the truth over long episodes, per localisation.
 
-    python scripts/pose_error.py [--moves 300] [--episodes 2] [--localisation odometry odometry+scan]
+    python scripts/figures/pose_error.py [--moves 300] [--episodes 2] [--localisation odometry odometry+scan]
         [--physics rangefinder_noise=0.05 ...] [--seed 0]
 
 Each episode is a random walk of `--moves` executed moves (uniform among the moves the rangefinders allow) on a
@@ -12,13 +12,13 @@ of all episodes, and its mean at the last move, per localisation, on the same wa
 
 from __future__ import annotations
 
-import argparse
 import sys
 import time
 
 import numpy as np
 
-from agv_mujoco.cli.common import config_overrides
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, config_overrides
 from agv_mujoco.core.typed_config import ConfigError
 from agv_mujoco.experiments.heldout import held_out_layouts
 from agv_mujoco.maps.generators import random_task
@@ -42,7 +42,7 @@ def walk(world: MujocoWorld, layout, moves: int, seed: int) -> tuple[list[float]
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--moves", type=int, default=300)
     parser.add_argument("--episodes", type=int, default=2, help="episodes per layout family")
     parser.add_argument("--localisation", nargs="+", default=["odometry", "odometry+scan"])
@@ -87,4 +87,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(run_script(main))

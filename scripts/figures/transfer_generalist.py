@@ -1,6 +1,6 @@
 """The generalist on the physical AGV, on the held-out layouts: `agv transfer` per family, one table.
 
-    python scripts/transfer_generalist.py [--policy policies/agv-generalist.pt] [--tasks 200] [--per-size 10]
+    python scripts/figures/transfer_generalist.py [--policy policies/agv-generalist.pt] [--tasks 200] [--per-size 10]
         [--physics localisation=odometry+scan ...] [--seed 0] [--workers 2] [--json out.json]
 
 The tasks are spread evenly over the held-out families (warehouse 10-50, random 20 % 10-30, U-trap, maze; the
@@ -12,13 +12,13 @@ localisation each world used: the grid's exact cell, the physical AGV's `--physi
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from pathlib import Path
 
 from agv_mujoco.agents import load_policy
-from agv_mujoco.cli.common import config_overrides
+from agv_mujoco.cli import run_script
+from agv_mujoco.cli.common import OneLineParser, config_overrides
 from agv_mujoco.core.atomic import atomic_write_text
 from agv_mujoco.core.typed_config import ConfigError
 from agv_mujoco.experiments.heldout import FAMILIES, SET, held_out_layouts
@@ -31,7 +31,7 @@ COLUMNS = ("success_grid", "success_mujoco", "identical_paths", "contacts", "tim
 
 
 def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policy", type=Path, default=Path("policies/agv-generalist.pt"))
     parser.add_argument("--tasks", type=int, default=200, help="tasks in all, spread evenly over the families")
     parser.add_argument("--per-size", type=int, default=10, help="held-out layouts per map size")
@@ -82,4 +82,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(run_script(main))
