@@ -180,3 +180,25 @@ def test_ray_at_an_address_nobody_serves_is_one_line(tmp_path, capfd):
     with pytest.raises(RayUnavailable, match=r"^--ray 127\.0\.0\.1:1: ") as caught:
         run_ray([RunSpec("bper", "paper-10", 1, 2, ("paper-10",), 2)], tmp_path / "ray", "127.0.0.1:1")
     assert "\n" not in str(caught.value) and capfd.readouterr().err == ""
+
+
+def test_a_write_the_sdk_only_logs_is_raised_by_the_next_flush_and_prints_nothing(tmp_path, monkeypatch, capfd):
+    """A message that closes a chunk on a full disk does not raise in the Foxglove SDK: it logs "error logging
+    message" and drops the message; the next flush (an episode's end) raises the WriteError, and the SDK's lines
+    never reach the terminal."""
+    import foxglove
+    from foxglove.mcap import MCAPWriteOptions
+
+    from agv_mujoco.recording import mcap_file
+
+    monkeypatch.setattr(mcap_file, "open_guarded", lambda path: GuardedFile(FailingFile(errno.ENOSPC, 50_000)))
+    context = foxglove.Context()
+    log = mcap_file.McapFile(tmp_path / "run.mcap", context, MCAPWriteOptions(chunk_size=4096))
+    channel = foxglove.Channel("/x", message_encoding="json", context=context)
+    for i in range(500):  # ~500 kB that do not compress: the disk is full after 50
+        channel.log(b'{"x": "%s"}' % os.urandom(500).hex().encode(), log_time=i)
+    assert log.failed
+    with pytest.raises(WriteError, match="No space left on device"):
+        log.flush()
+    log.close()  # after the error only releases the file
+    assert capfd.readouterr().err == ""

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import logging
 import os
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -23,6 +24,12 @@ from foxglove.mcap import MCAPWriteOptions
 from agv_mujoco.core import signals
 from agv_mujoco.core.atomic import WriteError, as_write_error, open_guarded
 
+logging.getLogger("foxglove").addHandler(logging.NullHandler())
+"""The SDK logs a failed write through Python's logging ("error logging message: McapError(Io(...))", once per
+message after the first), which without a handler of the user's Python prints to stderr; the failure is raised as a
+`WriteError` by the flush that follows, so the SDK's own lines would only repeat it.  A user who configures logging
+still gets them."""
+
 
 class McapFile:
     """An open MCAP file for `context`'s channels; `path` is replaced unless `overwrite` is False."""
@@ -33,7 +40,7 @@ class McapFile:
         if not overwrite and self.path.exists():
             raise FileExistsError(errno.EEXIST, os.strerror(errno.EEXIST), str(self.path))
         self._file = open_guarded(self.path)
-        self.failed = False
+        self._failed = False
         self.closed = False
         with self.errors():
             self.writer = foxglove.open_mcap(self._file, context=context, writer_options=options)
@@ -43,12 +50,19 @@ class McapFile:
         it (the file is then failed: nothing more is written to it), else None."""
         error = as_write_error(self.path, exc, self._file)
         if error is not None:
-            self.failed = True
+            self._failed = True
         return error
+
+    @property
+    def failed(self) -> bool:
+        """A write failed: raised here, or swallowed by the SDK (a message that closed a chunk on a full disk only
+        logs "error logging message"), in which case the next call through `errors` raises it."""
+        return self._failed or self._file.error is not None
 
     @contextlib.contextmanager
     def errors(self) -> Iterator[None]:
-        """Around any call that may write to the file: a disk failure becomes a `WriteError` naming the log."""
+        """Around any call that may write to the file: a disk failure becomes a `WriteError` naming the log, also
+        one the SDK only logged."""
         try:
             yield
         except Exception as exc:
@@ -56,10 +70,13 @@ class McapFile:
             if error is None or error is exc:
                 raise
             raise error from None
+        if self._file.error is not None and not self._failed:
+            self._failed = True
+            raise WriteError(self.path, self._file.error)
 
     def flush(self) -> None:
         """Close the chunk in progress and hand it to the OS: what is written so far survives a SIGKILL."""
-        if not self.closed and not self.failed:
+        if not self.closed and not self._failed:
             with self.errors():
                 self.writer.flush()
 
@@ -78,7 +95,7 @@ class McapFile:
         self.closed = True
         with signals.deferred():
             try:
-                if self.failed:
+                if self._failed:  # raised already: only release the file
                     with contextlib.suppress(Exception):
                         self.writer.close()
                 else:
