@@ -26,6 +26,7 @@ from agv_mujoco.cli.common import (
     sized_map,
     user_errors,
 )
+from agv_mujoco.maps.specs import LayoutSource
 from agv_mujoco.recording.cli_support import add_record_argument, check_profile, recording
 
 MAX_FRAME = (1920, 1080)
@@ -91,7 +92,9 @@ def render(args: argparse.Namespace) -> int:
         raise CLIError("--loop-memory is an option of a trained policy acting greedily; drop it or use --mode greedy")
     if args.out.suffix.lower() != ".mp4":
         raise CLIError(f"--out {args.out}: the video is an H.264 mp4, give a name ending in .mp4")
-    layout = load_map(args.map, physical=True).sample(np.random.default_rng(args.seed))
+    source = load_map(args.map, physical=True)
+    layout = source.sample(np.random.default_rng(args.seed))
+    drawn = layout if source.dynamic is None else LayoutSource(layout.name or "map", (layout,), dynamic=source.dynamic)
     policy = "optimal" if policy_file is None else load_policy_file(policy_file)
     if policy_file is not None:
         check_policy_fits(policy, args.map, policy_file)
@@ -99,7 +102,7 @@ def render(args: argparse.Namespace) -> int:
     from agv_mujoco.runs.rendering import render_episode  # imports MuJoCo (headless EGL unless MUJOCO_GL is set)
 
     with recording(args, config={"policy": str(args.policy), "map": args.map}, seeds={"render": args.seed}) as obs:
-        video = render_episode(policy, layout, args.out, args.camera, args.fps, obs, mode=args.mode, seed=args.seed,
+        video = render_episode(policy, drawn, args.out, args.camera, args.fps, obs, mode=args.mode, seed=args.seed,
                                width=width, height=height, max_steps=args.max_steps, progress=show_progress(args),
                                overlay=not args.no_overlay, episodes=args.episodes, task=args.task,
                                loop_memory=args.loop_memory)

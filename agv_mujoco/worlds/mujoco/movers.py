@@ -35,9 +35,10 @@ PERSON_HEIGHT = 1.7
 FORKLIFT_HEIGHT = 1.2
 PARKED = (-100.0, -100.0)
 """Where a body with no route in this episode waits (a forklift on a map without a lane), far outside the walls."""
-COLOURS = {"person": (0.95, 0.45, 0.1, 1.0), "head": (0.85, 0.68, 0.55, 1.0), "forklift": (0.98, 0.8, 0.05, 1.0),
-           "mast": (0.2, 0.2, 0.22, 1.0)}
-"""People in orange, forklifts in yellow with a dark mast: apart from the blue AGV and the racks at a glance."""
+COLOURS = {"person": (0.85, 0.12, 0.65, 1.0), "head": (0.85, 0.68, 0.55, 1.0), "forklift": (0.9, 0.1, 0.08, 1.0),
+           "mast": (0.12, 0.12, 0.14, 1.0)}
+"""People in magenta with a head, forklifts red with a black mast and overhead guard: apart from the orange and
+blue racks, the grey AGV and the green goal at a glance."""
 
 
 def mover_names(config: DynamicConfig) -> list[str]:
