@@ -247,8 +247,9 @@ def test_people_and_forklifts_are_drawn_in_both_profiles(tmp_path, profile) -> N
         from agv_mujoco.recording import read_messages
 
         updates = [m for _, _, m in read_messages(path, ["/obstacles"])]
-        entity = updates[-1].entities[0]
-        assert len(updates) >= 8 and len(entity.cylinders) == 3 and len(entity.cubes) == 1
+        entities = {e.id: e for e in updates[-1].entities}
+        assert len(updates) >= 8 and sorted(entities) == ["forklift_0", "person_0", "person_1", "person_2"]
+        assert len(entities["person_1"].cylinders) == 1 and len(entities["forklift_0"].cubes) == 1
         return
     _, messages = read_bag(path)
     arrays = [m for topic, _, _, m in messages if topic == "/obstacles"]

@@ -38,7 +38,7 @@ from foxglove.messages import (
 from agv_mujoco.maps.layout import Cell, Layout
 from agv_mujoco.maps.planning import shortest_path
 from agv_mujoco.recording.topics import WORLD_FRAME, AgvNamespace
-from agv_mujoco.worlds.dynamic.geometry import PERSON
+from agv_mujoco.worlds.dynamic.geometry import KIND_NAMES, PERSON
 
 ACTION_YAWS = (math.pi / 2, -math.pi / 2, math.pi, 0.0)
 """Heading after each action (up, down, left, right): on the grid the AGV faces where it last tried to go."""
@@ -52,8 +52,8 @@ AGV_COLORS = {"": Color(r=0.95, g=0.6, b=0.1, a=1.0), "mujoco": Color(r=0.95, g=
 """AGV box and driven-path colour per world: orange for the physical AGV (and a single-world log), violet for the
 grid's in a transfer log, so the two overlaid episodes are told apart."""
 
-OBSTACLE_RGBA = ((0.2, 0.6, 1.0, 0.9), (1.0, 0.8, 0.0, 0.9))
-"""Colour of each kind of moving obstacle (`worlds.dynamic.geometry`: person blue, forklift yellow)."""
+OBSTACLE_RGBA = ((0.85, 0.12, 0.65, 0.9), (0.9, 0.1, 0.08, 0.9))
+"""Colour of each kind of moving obstacle (`worlds.dynamic.geometry`): person magenta, forklift red, as in the video."""
 OBSTACLE_HEIGHTS = (1.7, 2.0)
 """How tall each kind of moving obstacle is drawn (m): a person, a forklift's mast."""
 
@@ -234,15 +234,20 @@ class PoseMessages:
 
 
 def obstacles_update(kinds: Sequence[int], half: np.ndarray, xy: np.ndarray, yaw: np.ndarray, ns: int) -> SceneUpdate:
-    """The moving obstacles as one entity in the world frame: a cylinder per person, a box per forklift."""
-    cylinders, cubes = [], []
+    """The moving obstacles in the world frame, one entity each with a stable id (``person_0``, ...,
+    ``forklift_0``, ...: people first, as `worlds.mujoco.movers` names their bodies), so Foxglove follows each one:
+    a cylinder per person, a box per forklift."""
+    entities, counts = [], [0, 0]
     for kind, (hx, hy), (x, y), heading in zip(kinds, half, xy, yaw, strict=True):
-        height, (r, g, b, a) = OBSTACLE_HEIGHTS[int(kind)], OBSTACLE_RGBA[int(kind)]
+        kind = int(kind)
+        height, (r, g, b, a) = OBSTACLE_HEIGHTS[kind], OBSTACLE_RGBA[kind]
         shape = {"pose": _pose(float(x), float(y), height / 2, float(heading)),
                  "size": Vector3(x=2 * float(hx), y=2 * float(hy), z=height), "color": Color(r=r, g=g, b=b, a=a)}
-        if int(kind) == PERSON:
-            cylinders.append(CylinderPrimitive(bottom_scale=1.0, top_scale=1.0, **shape))
-        else:
-            cubes.append(CubePrimitive(**shape))
-    return SceneUpdate(entities=[SceneEntity(timestamp=stamp(ns), frame_id=WORLD_FRAME, id="obstacles",
-                                             cylinders=cylinders, cubes=cubes)])
+        person = kind == PERSON
+        entity_id = f"{KIND_NAMES[kind]}_{counts[kind]}"
+        counts[kind] += 1
+        entities.append(SceneEntity(
+            timestamp=stamp(ns), frame_id=WORLD_FRAME, id=entity_id,
+            cylinders=[CylinderPrimitive(bottom_scale=1.0, top_scale=1.0, **shape)] if person else [],
+            cubes=[] if person else [CubePrimitive(**shape)]))
+    return SceneUpdate(entities=entities)
