@@ -3,8 +3,9 @@
 - **Pedestrians** are agents of an ORCA crowd (optimal reciprocal collision avoidance, van den Berg et al. 2011, the
   model CrowdNav moves its humans with; `pyrvo`'s bindings of the RVO2 library), with the shelves and the map's
   walls as ORCA obstacles. Each walks at `DynamicConfig.speed` towards the next cell centre of its path to its next
-  pick location (`routes`), stands there `dwell` seconds, and walks on to another drawn from the episode's
-  generator. They avoid each other and the forklifts; with `reactive` they avoid the AGV too (it is one more agent,
+  pick location (`routes`), braking so as not to overshoot a centre, stands there `dwell` seconds, and walks on to
+  another drawn from the episode's generator. ORCA can wedge an agent against a shelf corner: one that has not moved
+  for `STUCK_SECONDS` steps back to the centre of the cell it is in first. They avoid each other and the forklifts; with `reactive` they avoid the AGV too (it is one more agent,
   placed where the AGV is at every update), otherwise they do not see it.
 - **Forklifts** shuttle along their lane (`routes.forklift_lane`) at `forklift_speed`, accelerating and braking at
   `FORKLIFT_ACCEL` and waiting `FORKLIFT_PAUSE` seconds at each end. They are kinematic and never yield: ORCA
@@ -34,6 +35,8 @@ FORKLIFT_ACCEL = 1.0
 """Forklift acceleration and braking (m/s^2)."""
 FORKLIFT_PAUSE = 2.0
 """Seconds a forklift stands at each end of its lane (loading, unloading)."""
+STUCK_SECONDS = 1.0
+"""A pedestrian slower than 5 cm/s this long while it wants to walk steps back to its cell's centre first."""
 WAYPOINT_REACHED = 0.2
 """A pedestrian heads for the next cell centre of its path once this close (m) to the current one."""
 ORCA = {"neighbour_dist": 4.0, "max_neighbours": 10, "time_horizon": 2.0, "time_horizon_obstacles": 1.0}
@@ -156,7 +159,15 @@ class Traffic:
             if d < (0.05 if last else WAYPOINT_REACHED):
                 person.path.pop(0)
                 continue
-            speed = min(self.config.speed, d / self.dt) if last else self.config.speed
+            v = self._sim.get_agent_velocity(person.agent)
+            person.stuck = person.stuck + self.dt if math.hypot(v.x, v.y) < 0.05 else 0.0
+            if person.stuck >= STUCK_SECONDS:
+                person.stuck = 0.0
+                here = _cell_at(self.layout, person.position)
+                if self.layout.inside(here) and self.layout.is_free(here):
+                    person.path.insert(0, self.layout.centre(here))
+                    continue
+            speed = min(self.config.speed, d / self.dt)  # arrive at each centre, never past it
             return speed * dx / d, speed * dy / d
         person.dwell = self.config.dwell
         return 0.0, 0.0
@@ -175,6 +186,7 @@ class _Person:
         self.agent, self.cell, self.position = agent, cell, position
         self.path: list[tuple[float, float]] = []
         self.dwell = 0.0
+        self.stuck = 0.0
 
 
 class _Forklift:
