@@ -41,7 +41,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--policy", required=True,
                         help="policy.pt from agv train, policies/*.pt, or baseline:NAME with NAME one of random, "
                              "untrained (with loop memory: uses the AGV's own cell), bug2, mapping (both use the "
-                             "AGV's own cell), astar (uses the full map: the optimum)")
+                             "AGV's own cell), astar (uses the full map: the optimum); among moving obstacles "
+                             "(--dynamic) also stop_wait, replan, reservations (the AGV's own cell and its LiDAR scan)")
     parser.add_argument("--like", type=Path, metavar="POLICY.pt",
                         help="with baseline:NAME: use this policy's MDP (observation, episode cap) and, for "
                              "untrained, its network and acting rules (default: the generalist preset's MDP)")

@@ -5,8 +5,9 @@
   walls as ORCA obstacles. Each walks at `DynamicConfig.speed` towards the next cell centre of its path to its next
   pick location (`routes`), braking so as not to overshoot a centre, stands there `dwell` seconds, and walks on to
   another drawn from the episode's generator. ORCA can wedge an agent against a shelf corner: one that has not moved
-  for `STUCK_SECONDS` steps back to the centre of the cell it is in first. They avoid each other and the forklifts; with `reactive` they avoid the AGV too (it is one more agent,
-  placed where the AGV is at every update), otherwise they do not see it.
+  for `STUCK_SECONDS` steps back to the centre of the cell it is in first. They avoid each other and the
+  forklifts; with `reactive` they avoid the AGV too (it is one more agent, placed where the AGV is at every update),
+  otherwise they do not see it.
 - **Forklifts** shuttle along their lane (`routes.forklift_lane`) at `forklift_speed`, accelerating and braking at
   `FORKLIFT_ACCEL` and waiting `FORKLIFT_PAUSE` seconds at each end. They are kinematic and never yield: ORCA
   agents whose position and velocity are imposed, so the people step aside for them and they for nobody.
