@@ -5,7 +5,7 @@ time over the obstacle-free shortest path and timeouts.
 
     python scripts/eval_dynamic.py [--policy runs/dyn/policy.pt] [--generalist policies/agv-generalist.pt]
         [--dynamic people=4,forklifts=1] [--tasks 200] [--slow-tasks 25] [--per-size 5] [--only NAME,...]
-        [--json out.json]
+        [--sizes 20x30,30x30] [--json out.json]
 
 --policy is the planner trained with moving obstacles, --generalist the one trained without (evaluated untouched).
 The random policy and the untrained network run to the episode cap on most tasks: they get --slow-tasks tasks per
@@ -50,8 +50,16 @@ def main() -> int:
     parser.add_argument("--per-size", type=positive_int, default=5, help="layouts per size")
     parser.add_argument("--seed", type=seed_value, default=0)
     parser.add_argument("--only", default="", help="comma-separated rows to run (default: all)")
+    parser.add_argument("--sizes", default=",".join(f"{r}x{c}" for r, c in SIZES),
+                        help="comma-separated map sizes of the set, ROWSxCOLS (default: all four)")
     parser.add_argument("--json", type=Path, help="write every report's summary here")
     args = parser.parse_args()
+    try:
+        sizes = [tuple(int(v) for v in size.split("x", 1)) for size in args.sizes.split(",") if size]
+    except ValueError:
+        sizes = []
+    if not sizes or any(len(size) != 2 for size in sizes):
+        parser.error(f"--sizes: expected ROWSxCOLS,..., got {args.sizes!r}")
     check_paths(inputs={"--policy": args.policy, "--generalist": args.generalist}, outputs={"--json": args.json})
     dynamic = parse_dynamic(args.dynamic)  # a ConfigError (a ValueError) is one line
     for flag, path in (("--policy", args.policy), ("--generalist", args.generalist)):
@@ -75,7 +83,7 @@ def main() -> int:
         rows = [r for r in rows if r[0] in only or r[0].split(" ")[0] in only]
     results: dict[str, dict[str, dict]] = {}
     start = time.perf_counter()
-    for rows_, cols in SIZES:
+    for rows_, cols in sizes:
         size = f"{rows_}x{cols}"
         for label, actor, memory in rows:
             tasks = args.slow_tasks if label in SLOW else args.tasks
@@ -86,7 +94,7 @@ def main() -> int:
                   flush=True)
     width = max(len(label) for label in results) + 2
     print(f"{'size':<7}{'planner':<{width}}" + "".join(f"{c:>14}" for c in COLUMNS))
-    for rows_, cols in SIZES:
+    for rows_, cols in sizes:
         size = f"{rows_}x{cols}"
         for label in results:
             print(f"{size:<7}{label:<{width}}" + "".join(f"{c:>14}" for c in row(results[label][size])))

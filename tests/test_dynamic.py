@@ -170,6 +170,7 @@ def test_a_person_walking_into_a_standing_agv_is_one_contact_not_its_fault():
     _, reward, _, _, info = env.step(WAIT)
     _, _, _, _, info = env.step(WAIT)
     assert info["dynamic"]["obstacle_contacts"] == 1 and info["dynamic"]["agv_contacts"] == 0
+    assert info["waited"] and info["move_time"] >= world.traffic.step_seconds - 0.03 and "pose_error" in info
     assert info["reward_terms"].r5 <= 0 and info["dynamic"]["min_distance"] <= 0
 
 

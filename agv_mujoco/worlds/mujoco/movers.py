@@ -27,6 +27,7 @@ from agv_mujoco.worlds.dynamic.events import ContactLedger, StepEvents
 from agv_mujoco.worlds.dynamic.geometry import FORKLIFT, PERSON, distances, half_extents
 from agv_mujoco.worlds.dynamic.traffic import Traffic
 from agv_mujoco.worlds.mujoco.builder import PHYSICAL_GROUP, VISUAL_GROUP
+from agv_mujoco.worlds.mujoco.controller import PhaseResult
 from agv_mujoco.worlds.mujoco.world import MujocoWorld
 
 MOVER_CONTACT = 4
@@ -179,10 +180,11 @@ class DynamicMujocoWorld(MujocoWorld):
     def move(self, action: int) -> MoveResult:
         self._events = StepEvents()
         here_xy = self.controller.pose()[:2]
-        self._move_start = float(self.data.time)
+        self._move_start = start = float(self.data.time)
+        touches = self.controller.touches
         if action == WAIT:
             self._moving = False
-            result = MoveResult(self.cell, False, {"waited": True})
+            result = None
         else:
             self._moving = self.sense()[action] != -1
             result = super().move(action)
@@ -191,6 +193,9 @@ class DynamicMujocoWorld(MujocoWorld):
             self.controller.tick(0.0, 0.0)  # stand (or stay at the new cell) while the step's time runs out
             ticks -= 1
         self._move_start = None
+        if result is None:  # a wait: the physical figures of standing one step
+            cell = self.cell
+            result = MoveResult(cell, False, {**self._details(cell, start, touches, PhaseResult()), "waited": True})
         self.steps += 1
         xy, yaw = self._show(self.steps)
         x, y, _ = self.controller.pose()
