@@ -36,6 +36,13 @@ def walking_path(layout: Layout, start: Cell, goal: Cell) -> list[Cell]:
     return shortest_path(layout.obstacles, start, goal) or [start]
 
 
+def true_runs(line: np.ndarray) -> list[tuple[int, int]]:
+    """The maximal runs of True in a 1-D bool array, as (first, last) indices."""
+    padded = np.concatenate([[False], line, [False]]).astype(np.int8)
+    edges = np.flatnonzero(np.diff(padded))
+    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
 def straight_runs(layout: Layout) -> list[tuple[Cell, Cell]]:
     """Every maximal horizontal and vertical run of free cells of at least `MIN_LANE` cells, as (first, last)."""
     runs: list[tuple[int, Cell, Cell]] = []
@@ -43,18 +50,10 @@ def straight_runs(layout: Layout) -> list[tuple[Cell, Cell]]:
     for transpose in (False, True):
         grid = free.T if transpose else free
         for i, line in enumerate(grid):
-            j = 0
-            while j < len(line):
-                if not line[j]:
-                    j += 1
-                    continue
-                k = j
-                while k + 1 < len(line) and line[k + 1]:
-                    k += 1
+            for j, k in true_runs(line):
                 if k - j + 1 >= MIN_LANE:
                     a, b = ((j, i), (k, i)) if transpose else ((i, j), (i, k))
                     runs.append((k - j + 1, a, b))
-                j = k + 1
     runs.sort(key=lambda run: (-run[0], run[1], run[2]))
     return [(a, b) for _, a, b in runs]
 

@@ -28,7 +28,7 @@ import numpy as np
 from agv_mujoco.maps.dynamic import DynamicConfig, step_duration
 from agv_mujoco.maps.layout import Cell, Layout
 from agv_mujoco.worlds.dynamic.geometry import AGV_RADIUS, FORKLIFT, PERSON, PERSON_RADIUS, half_extents
-from agv_mujoco.worlds.dynamic.routes import forklift_lane, pick_cells, walking_path
+from agv_mujoco.worlds.dynamic.routes import forklift_lane, pick_cells, true_runs, walking_path
 
 SUBSTEPS = 6
 """Crowd updates per AGV step."""
@@ -227,17 +227,9 @@ def _add_obstacles(sim, layout: Layout) -> None:
     obstacles (vertices counter-clockwise; the outer wall clockwise, so its inside is free)."""
     s, rows = layout.cell_size, layout.rows
     for r, line in enumerate(layout.obstacles):
-        c = 0
-        while c < len(line):
-            if not line[c]:
-                c += 1
-                continue
-            end = c
-            while end + 1 < len(line) and line[end + 1]:
-                end += 1
+        for c, end in true_runs(line):
             x0, x1, y0, y1 = c * s, (end + 1) * s, (rows - r - 1) * s, (rows - r) * s
             sim.add_obstacle([(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
-            c = end + 1
     w, h = layout.cols * s, rows * s
     sim.add_obstacle([(0.0, 0.0), (0.0, h), (w, h), (w, 0.0)])
     sim.process_obstacles()
