@@ -54,6 +54,9 @@ from agv_mujoco.runs.transfer_trace import CAUSES, Trace, TraceObserver, first_d
 if TYPE_CHECKING:
     from agv_mujoco.envs.agv_env import AGVEnv
 
+ACTION_LABELS = (*ACTION_NAMES, "wait")
+"""Names of the actions a trace may hold: the four moves and, among moving obstacles, the wait."""
+
 
 @dataclass(frozen=True)
 class Acting:
@@ -308,8 +311,8 @@ def divergence_lines(report: dict[str, Any], limit: int = 10) -> list[str]:
         g, m = d["grid"], d["mujoco"]
         because = f"{d['cause']} at step {d['cause_step']}" if d["cause_step"] != d["step"] else d["cause"]
         lines.append(f"task {e['task']}: step {d['step']} at {tuple(g['cell'])}, {because}; sensed grid {g['sensed']} "
-                     f"mujoco {m['sensed']}, action grid {ACTION_NAMES[g['action']]} mujoco "
-                     f"{ACTION_NAMES[m['action']]}, to {tuple(g['cell_after'])} vs {tuple(m['cell_after'])}")
+                     f"mujoco {m['sensed']}, action grid {ACTION_LABELS[g['action']]} mujoco "
+                     f"{ACTION_LABELS[m['action']]}, to {tuple(g['cell_after'])} vs {tuple(m['cell_after'])}")
     if len(divergent) > limit:
         lines.append(f"... {len(divergent) - limit} more in the --json report")
     return lines
