@@ -255,3 +255,16 @@ def test_waiting_is_no_revisit_and_costs_less_than_a_contact():
     _, reward, _, _, info = env.step(WAIT)
     assert info["reward_terms"].revisit == 0.0 and info["waited"]
     assert reward > DynamicConfig().contact_reward / 5
+
+
+@pytest.mark.mujoco
+@pytest.mark.slow
+def test_transfer_reports_both_worlds_obstacle_metrics_for_a_policy_that_waits():
+    from agv_mujoco.agents.baselines import untrained_policy
+    from agv_mujoco.runs.transfer import divergence_lines, summary_lines, transfer
+
+    policy = untrained_policy(MDPConfig(observation="memory", max_steps=6), actions=5)
+    report = transfer(policy, "warehouse:12x16+dynamic:people=2,forklifts=1", tasks=2, seed=1)
+    assert set(report["summary"]["dynamic"]) == {"grid", "mujoco"}
+    assert report["summary"]["dynamic"]["grid"]["driven_m"] >= 0
+    assert summary_lines(report) and isinstance(divergence_lines(report), list)
