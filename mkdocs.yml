@@ -97,6 +97,7 @@ nav:
       - The generalist: explanation/generalist.md
       - Sim-to-grid transfer: explanation/transfer.md
       - A fleet: explanation/fleet.md
+      - People and forklifts: explanation/dynamic.md
   - Results:
       - results/index.md
       - The paper's maps: results/paper-maps.md
@@ -106,4 +107,5 @@ nav:
       - Sim-to-grid transfer: results/transfer.md
       - A fleet: results/fleet.md
       - The fleet on public benchmarks: results/fleet-benchmarks.md
+      - Moving obstacles: results/dynamic.md
       - Speed: results/speed.md
