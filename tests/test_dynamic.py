@@ -268,3 +268,15 @@ def test_transfer_reports_both_worlds_obstacle_metrics_for_a_policy_that_waits()
     assert set(report["summary"]["dynamic"]) == {"grid", "mujoco"}
     assert report["summary"]["dynamic"]["grid"]["driven_m"] >= 0
     assert summary_lines(report) and isinstance(divergence_lines(report), list)
+
+
+@pytest.mark.parametrize(("actions", "spec"), [(4, "warehouse:12x16+dynamic:people=2"), (5, "warehouse:12x16")])
+def test_a_policy_acts_where_the_env_has_one_action_more_or_less(actions, spec):
+    """The shipped 4-action generalist among moving obstacles (whose env adds a wait), and a policy trained with them
+    (5 actions) on a static map, which then never waits."""
+    from agv_mujoco.agents.baselines import untrained_policy
+    from agv_mujoco.runs.evaluation import evaluate
+
+    policy = untrained_policy(MDPConfig(observation="memory", max_steps=10), actions=actions)
+    report = evaluate(policy, spec, tasks=2, seed=0, task="random")
+    assert report["tasks"] == 2 and all(e["steps"] <= 10 for e in report["episodes"])

@@ -93,7 +93,12 @@ class Policy:
         if action_mask is None:
             raise ValueError("this policy was trained with mask_blocked: pass the env's action mask "
                              "(info['action_mask'], or env.action_masks()) so it acts as it learned")
-        return np.asarray(action_mask, dtype=bool)
+        mask = np.asarray(action_mask, dtype=bool)
+        n = self.module.spec.n_actions
+        if mask.shape[-1] != n:  # an env with a wait the policy lacks (moving obstacles), or the other way round
+            pad = np.zeros((*mask.shape[:-1], max(0, n - mask.shape[-1])), dtype=bool)
+            mask = np.concatenate([mask[..., :n], pad], axis=-1)
+        return mask
 
     def act(self, obs: np.ndarray, mode: ActMode = "greedy", rng: np.random.Generator | None = None,
             tau: float | None = None, action_mask: np.ndarray | None = None) -> int:
