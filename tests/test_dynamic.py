@@ -263,8 +263,8 @@ def test_transfer_reports_both_worlds_obstacle_metrics_for_a_policy_that_waits()
     from agv_mujoco.agents.baselines import untrained_policy
     from agv_mujoco.runs.transfer import divergence_lines, summary_lines, transfer
 
-    policy = untrained_policy(MDPConfig(observation="memory", max_steps=6), actions=5)
-    report = transfer(policy, "warehouse:12x16+dynamic:people=2,forklifts=1", tasks=2, seed=1)
+    policy = untrained_policy(MDPConfig(observation="memory"), actions=5)
+    report = transfer(policy, "warehouse:12x16+dynamic:people=2,forklifts=1", tasks=2, seed=1, max_steps=6)
     assert set(report["summary"]["dynamic"]) == {"grid", "mujoco"}
     assert report["summary"]["dynamic"]["grid"]["driven_m"] >= 0
     assert summary_lines(report) and isinstance(divergence_lines(report), list)
@@ -277,6 +277,7 @@ def test_a_policy_acts_where_the_env_has_one_action_more_or_less(actions, spec):
     from agv_mujoco.agents.baselines import untrained_policy
     from agv_mujoco.runs.evaluation import evaluate
 
-    policy = untrained_policy(MDPConfig(observation="memory", max_steps=10), actions=actions)
-    report = evaluate(policy, spec, tasks=2, seed=0, task="random")
+    policy = untrained_policy(MDPConfig(observation="memory"), actions=actions)
+    report = evaluate(policy, spec, tasks=2, seed=0, task="random", max_steps=10)
     assert report["tasks"] == 2 and all(e["steps"] <= 10 for e in report["episodes"])
+    assert ("dynamic" in report) == ("+dynamic" in spec)
