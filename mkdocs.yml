@@ -61,6 +61,7 @@ nav:
       - Sim-to-grid transfer: tutorials/sim-to-grid.md
   - How-to guides:
       - how-to/index.md
+      - Configure a training run: how-to/configs.md
       - Train many seeds or many envs: how-to/seeds.md
       - Run a sweep locally or on Ray: how-to/sweeps.md
       - Export a policy to ONNX: how-to/onnx.md

@@ -18,6 +18,7 @@ import pytest
 from cli_helpers import run_cli as run
 
 from agv_mujoco.cli import main
+from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.runs.training import TrainConfig, train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -57,7 +58,7 @@ def workspace(tmp_path_factory) -> Path:
     (ws / "olddemo" / "train" / "metrics.csv").write_text("episode\n0\n")
     (ws / "small.txt").write_text("cell_size: 0.5\nS...\n.#..\n...G\n")
     shutil.copy(ROOT / "policies" / "fleet-heuristic-8.pt", ws / "fleet.pt")
-    train(TrainConfig(episodes=3, checkpoint_every=2, mdp={"max_steps": 30}, out=str(ws / "goodrun")),
+    train(TrainConfig(episodes=3, checkpoint_every=2, mdp=MDPConfig(max_steps=30), out=str(ws / "goodrun")),
           progress=False, tensorboard=False)  # a run a resume can continue: state.pt at episode 3
     for name, damage in DAMAGED_RUNS.items():
         shutil.copytree(ws / "goodrun", ws / name)
@@ -170,6 +171,14 @@ CASES = {
     "train --algo": (["train", "--algo", "sarsa", "--out", "WS/run"], "invalid choice"),
     "train --checkpoint-every 0": (["train", "--checkpoint-every", "0", "--out", "WS/run"], "--checkpoint-every"),
     "train --resume --force": (["train", "--resume", "--force", "--out", "WS/run"], "not allowed with"),
+    "sweep --maps unknown": (["sweep", "--quick", "--maps", "nowhere", "--out", "WS/runs", "--docs", "WS/docs"],
+                             "--maps nowhere: not a shipped map"),
+    "sweep --maps without a digit": (["sweep", "--quick", "--maps", "warehouse", "--out", "WS/runs", "--docs",
+                                      "WS/docs"], "--maps warehouse: not a shipped map"),
+    "sweep --maps a map file": (["sweep", "--quick", "--maps", "WS/map.txt", "--out", "WS/runs", "--docs", "WS/docs"],
+                                "a map file; the paper group trains on shipped maps by name"),
+    "sweep --seeds 0": (["sweep", "--seeds", "0", "--out", "WS/runs", "--docs", "WS/docs"],
+                        "--seeds: must be at least 1"),
     "train: --out missing": (["train"], "--out"),
     "eval --tasks 0": (["eval", "--policy", "WS/policy.pt", "--tasks", "0"], "--tasks: must be at least 1"),
     "eval --tau 0": (["eval", "--policy", "WS/policy.pt", "--tau", "0"], "--tau: must be a positive number"),
@@ -322,9 +331,9 @@ CASES = {
     "train --resume --checkpoint-every differs": (["train", "--out", "WS/goodrun", "--resume", "--checkpoint-every",
                                                    "9"], "--checkpoint-every 9 differs"),
     "train --resume --set differs": (["train", "--out", "WS/goodrun", "--resume", "--set", "lr=0.5"],
-                                     "--set lr=0.5 differs from its --set lr=0.001"),
+                                     "--set learner.lr=0.5 differs from its --set learner.lr=0.001"),
     "train --resume --mdp differs": (["train", "--out", "WS/goodrun", "--resume", "--mdp", "max_steps=12"],
-                                     "--mdp max_steps=12 differs from its --mdp max_steps=30"),
+                                     "--set mdp.max_steps=12 differs from its --set mdp.max_steps=30"),
     "train --resume abbreviated --alg differs": (["train", "--out", "WS/goodrun", "--resume", "--alg=ddqn"],
                                                  "--algo ddqn differs"),
     "train --resume fewer episodes": (["train", "--out", "WS/goodrun", "--resume", "--episodes", "2"],

@@ -23,6 +23,7 @@ from cli_helpers import run_cli as run
 from agv_mujoco.agents.policy import read_checkpoint
 from agv_mujoco.cli import build_parser, main
 from agv_mujoco.core.run_lock import LOCK_NAME
+from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.recording.inspection import tally
 from agv_mujoco.runs.training import TrainConfig, read_metrics, train
 
@@ -39,7 +40,7 @@ def test_a_nan_loss_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path, c
     """lr=1e12 overflows the network within a few updates; updates start only after 700 transitions, so the
     checkpoints of the first (random-walk) episodes are written before it diverges."""
     out = tmp_path / "run"
-    code, _, err = run(capsys, ["train", "--episodes", "20", "--set", "lr=1e12", "--set", "learning_starts=700",
+    code, _, err = run(capsys, ["train", "--episodes", "20", "--set", "learner.lr=1e12", "learner.learning_starts=700",
                                 "--checkpoint-every", "1", "--out", str(out), "--no-progress"])
     line = one_line(err)
     assert code == 2 and "training diverged: the loss is" in line and "is kept" in line, line
@@ -218,8 +219,8 @@ def test_train_killed_at_a_random_point_loses_nothing_and_resumes_exactly(tmp_pa
     rng = random.Random(os.getpid())
     episodes, out, log = 30, tmp_path / "run", tmp_path / "train.mcap"
     kill_after = rng.randint(4, 10)  # leaves 20+ short episodes (~1 s or more) for the random delay to land in
-    argv = ["train", "--episodes", str(episodes), "--checkpoint-every", "4", "--mdp", "max_steps=60", "--out", str(out),
-            "--no-progress"]
+    argv = ["train", "--episodes", str(episodes), "--checkpoint-every", "4", "--set", "mdp.max_steps=60", "--out",
+            str(out), "--no-progress"]
     first = spawn(*argv, "--record", str(log))
     kill_when(first, lambda: (out / "metrics.csv").exists() and len(read_metrics(out / "metrics.csv")) >= kill_after,
               rng)
@@ -244,7 +245,7 @@ def test_train_killed_at_a_random_point_loses_nothing_and_resumes_exactly(tmp_pa
     assert [r["episode"] for r in read_metrics(out / "metrics.csv")] == list(range(episodes))
 
     reference = tmp_path / "reference"
-    train(TrainConfig(episodes=episodes, checkpoint_every=4, mdp={"max_steps": 60}, out=str(reference)),
+    train(TrainConfig(episodes=episodes, checkpoint_every=4, mdp=MDPConfig(max_steps=60), out=str(reference)),
           progress=False, tensorboard=False)
     assert (out / "metrics.csv").read_bytes() == (reference / "metrics.csv").read_bytes()
     weights = [read_checkpoint(folder / "policy.pt")["state_dict"] for folder in (out, reference)]

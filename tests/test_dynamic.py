@@ -216,12 +216,12 @@ def test_the_option_set_is_recorded_in_config_json_and_restored_on_resume(tmp_pa
 
     out = tmp_path / "run"
     code, _, err = agv(capsys, "train", "--map", "paper-10", "--dynamic", "people=2,forklifts=0", "--episodes", "2",
-                       "--mdp", "max_steps=15", "--out", str(out), "--no-progress")
+                       "--set", "mdp.max_steps=15", "--out", str(out), "--no-progress")
     assert code == 0, err
-    assert json.loads((out / "config.json").read_text())["train"]["map"] == "paper-10+dynamic:people=2,forklifts=0"
+    assert json.loads((out / "config.json").read_text())["map"] == "paper-10+dynamic:people=2,forklifts=0"
     code, _, err = agv(capsys, "train", "--out", str(out), "--episodes", "3", "--resume", "--no-progress")
     assert code == 0, err
-    assert json.loads((out / "config.json").read_text())["train"]["map"] == "paper-10+dynamic:people=2,forklifts=0"
+    assert json.loads((out / "config.json").read_text())["map"] == "paper-10+dynamic:people=2,forklifts=0"
     assert len((out / "metrics.csv").read_text().splitlines()) == 4
     assert load_policy(out / "policy.pt").actions[-1] == "wait"  # the resumed env still had the people (and WAIT)
 
@@ -247,10 +247,10 @@ def test_fleet_plans_around_sensed_people_without_agv_collisions(planner):
 
 
 def test_waiting_is_no_revisit_and_costs_less_than_a_contact():
-    from agv_mujoco.agents.presets import PRESET_MDP
+    from agv_mujoco.agents.presets import preset_mdp
 
     env = AGVEnv("warehouse-20x30+dynamic:people=1,forklifts=0", task="random",
-                 mdp_config=MDPConfig(**PRESET_MDP["generalist"]))
+                 mdp_config=preset_mdp("generalist"))
     env.reset(seed=0)
     _, reward, _, _, info = env.step(WAIT)
     assert info["reward_terms"].revisit == 0.0 and info["waited"]

@@ -1,14 +1,15 @@
-"""The paper-reproduction sweep (scripts/reproduce_paper.py): --quick end to end through local worker processes,
+"""The paper-reproduction sweep (`agv sweep`): --quick end to end through local worker processes,
 finished runs skipped on a re-run, interrupted runs resumed, the Ray path's packing, and Ray's absence reported.
 The Ray cluster itself: tests/test_ray.py."""
 
 import json
 import sys
-from pathlib import Path
 
 import pytest
+from cli_helpers import agv, one_line
 
 from agv_mujoco.agents.dqn import DQNLearner
+from agv_mujoco.cli.sweep_cmd import QUICK
 from agv_mujoco.experiments.sweeps import (
     MODES,
     RunSpec,
@@ -21,31 +22,28 @@ from agv_mujoco.experiments.sweeps import (
 )
 from agv_mujoco.runs.training import TrainingDiverged
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
-import reproduce_paper  # noqa: E402
-
 
 @pytest.mark.slow
 def test_quick_sweep_end_to_end_then_skips_finished_runs(tmp_path, capsys):
     argv = ["--quick", "--algos", "bper", "dqn", "--maps", "paper-10", "--workers", "2",
-            "--out", str(tmp_path / "runs"), "--docs", str(tmp_path / "docs")]
-    reproduce_paper.main(argv)
-    assert "4 runs, 0 finished already, 4 to run" in capsys.readouterr().out
+            "--out", str(tmp_path / "runs"), "--docs", str(tmp_path / "docs"), "--no-progress"]
+    code, printed, err = agv(capsys, "sweep", *argv)
+    assert code == 0 and "4 runs, 0 finished already, 4 to run" in printed, err
     docs = tmp_path / "docs"
     for name in ("fig6_return_paper-10.png", "fig8_path_length_paper-10.png", "fig10_completion_rate.png",
                  "generalisation.png"):
         assert (docs / name).stat().st_size > 10_000, name
     tables = (docs / "tables.md").read_text()
     assert "Table 2" in tables and "24.35" in tables and "Table 4" in tables and "warehouse:20x30" in tables
-    assert "--quick" in tables  # the command that produced them
+    assert "agv sweep --algos bper dqn --maps paper-10 --seeds 1 --episodes 5 --tasks 3" in tables  # what made them
     run = tmp_path / "runs" / "paper-10" / "bper" / "seed0"
     report = json.loads((run / "eval-paper-10-softmax.json").read_text())
-    assert report["tasks"] == reproduce_paper.QUICK["tasks"] and "path" not in report["episodes"][0]
+    assert report["tasks"] == QUICK["tasks"] and "path" not in report["episodes"][0]
     assert (tmp_path / "runs" / "random_10x10" / "dqn" / "seed0" / "eval-warehouse_20x30-greedy.json").exists()
 
     trained_at = (run / "metrics.csv").stat().st_mtime_ns
-    reproduce_paper.main([*argv, "--no-report"])
-    assert "4 runs, 4 finished already, 0 to run" in capsys.readouterr().out
+    code, printed, _ = agv(capsys, "sweep", *argv, "--no-report")
+    assert code == 0 and "4 runs, 4 finished already, 0 to run" in printed
     assert (run / "metrics.csv").stat().st_mtime_ns == trained_at
 
 
@@ -127,8 +125,23 @@ def test_a_ray_address_nobody_answers_is_refused_before_any_work(tmp_path, capsy
         port = s.getsockname()[1]  # free once closed: nothing listens there
     for address, problem in ((f"127.0.0.1:{port}", "no Ray cluster answers there"),
                              ("head-node", "expected HOST:PORT, ray://HOST:PORT or auto")):
-        with pytest.raises(SystemExit) as exc:
-            reproduce_paper.main(["--quick", "--ray", address, "--out", str(tmp_path / "runs")])
-        assert exc.value.code == 2
-        assert f"--ray {address}: {problem}" in capsys.readouterr().err
+        code, _, err = agv(capsys, "sweep", "--quick", "--ray", address, "--out", str(tmp_path / "runs"))
+        assert code == 2 and one_line(err).startswith(f"agv sweep: --ray {address}: {problem}")
     assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--maps", "random:10x10"], "--maps random:10x10: not a shipped map"),
+    (["--episodes", "0"], "--episodes: must be at least 1"),
+    (["--seeds-for", "paper-30=0"], "--seeds-for: must be at least 1, got 0"),
+    (["--seeds-for", "paper-30"], "--seeds-for: expected MAP=N"),
+    (["--maps", "paper-10", "--seeds-for", "paper-30=2"], "--seeds-for paper-30: not a training map of this sweep"),
+    (["--workers", "0"], "--workers: must be at least 1"),
+    (["--algos", "sarsa"], "invalid choice: 'sarsa'"),
+])
+def test_sweep_refuses_bad_arguments_in_one_line_before_any_run(tmp_path, capsys, argv, message):
+    """More of the sweep's refusals than tests/test_bad_input.py's (unknown maps, map files, --seeds 0)."""
+    code, printed, err = agv(capsys, "sweep", "--quick", "--out", str(tmp_path / "runs"),
+                             "--docs", str(tmp_path / "docs"), *argv)
+    assert code == 2 and message in one_line(err), err
+    assert printed == "" and not (tmp_path / "runs").exists() and not (tmp_path / "docs").exists()

@@ -89,11 +89,12 @@ def video_frames(path: Path) -> int:
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_train_stopped_by_a_signal_checkpoints_its_episodes_and_resumes_exactly(sig, tmp_path):
     from agv_mujoco.agents.policy import read_checkpoint
+    from agv_mujoco.envs.mdp import MDPConfig
     from agv_mujoco.runs.training import TrainConfig, train
 
     rng = random.Random(sig)
     episodes, out, log = 40, tmp_path / "run", tmp_path / "train.mcap"
-    argv = ["train", "--episodes", str(episodes), "--checkpoint-every", "50", "--mdp", "max_steps=60", "--out",
+    argv = ["train", "--episodes", str(episodes), "--checkpoint-every", "50", "--set", "mdp.max_steps=60", "--out",
             str(out), "--no-progress"]
     wanted = rng.randint(2, 12)
     code, err = stop_when(spawn(*argv, "--record", str(log)), lambda: (out / "metrics.csv").exists() and len(
@@ -107,8 +108,8 @@ def test_train_stopped_by_a_signal_checkpoints_its_episodes_and_resumes_exactly(
 
     resumed = spawn("train", "--episodes", str(episodes), "--out", str(out), "--resume", "--no-progress")
     assert resumed.wait(300) == 0, resumed.communicate()
-    reference = tmp_path / "reference" / "run"  # the same folder name: policy.pt holds its config, --out included
-    train(TrainConfig(episodes=episodes, checkpoint_every=50, mdp={"max_steps": 60}, out=str(reference)),
+    reference = tmp_path / "reference" / "run"
+    train(TrainConfig(episodes=episodes, checkpoint_every=50, mdp=MDPConfig(max_steps=60), out=str(reference)),
           progress=False, tensorboard=False)
     assert (out / "metrics.csv").read_bytes() == (reference / "metrics.csv").read_bytes()
     weights = [read_checkpoint(folder / "policy.pt")["state_dict"] for folder in (out, reference)]

@@ -160,10 +160,11 @@ def test_physical_commands_on_a_full_disk(leave, argv, disk, capfd):
 def test_training_on_a_full_disk_stops_in_one_line_and_continues_exactly_once_there_is_space(leave, disk, tmp_path,
                                                                                              capfd):
     from agv_mujoco.agents.policy import read_checkpoint
+    from agv_mujoco.envs.mdp import MDPConfig
     from agv_mujoco.runs.training import TrainConfig, train
 
     out, log = disk.path / "run", disk.path / "train.mcap"
-    flags = ["--episodes", "30", "--checkpoint-every", "5", "--mdp", "max_steps=60", "--no-progress"]
+    flags = ["--episodes", "30", "--checkpoint-every", "5", "--set", "mdp.max_steps=60", "--no-progress"]
     disk.fill(leave)
     code, err = agv(capfd, ["train", "--out", str(out), "--record", str(log), *flags])
     assert_out_of_space(code, err, "train", disk)
@@ -173,7 +174,7 @@ def test_training_on_a_full_disk_stops_in_one_line_and_continues_exactly_once_th
     code, err = agv(capfd, ["train", "--out", str(out), *(["--resume"] if resume else []), *flags])
     assert code == 0, err
     reference = tmp_path / "reference"
-    train(TrainConfig(episodes=30, checkpoint_every=5, mdp={"max_steps": 60}, out=str(reference)), progress=False,
+    train(TrainConfig(episodes=30, checkpoint_every=5, mdp=MDPConfig(max_steps=60), out=str(reference)), progress=False,
           tensorboard=False)
     assert (out / "metrics.csv").read_bytes() == (reference / "metrics.csv").read_bytes()
     weights = [read_checkpoint(folder / "policy.pt")["state_dict"] for folder in (out, reference)]
@@ -184,7 +185,7 @@ def test_training_on_a_full_disk_stops_in_one_line_and_continues_exactly_once_th
 def test_a_resume_with_little_space_keeps_the_checkpoint_and_continues_once_there_is_space(disk, tmp_path, capfd):
     from agv_mujoco.agents.policy import read_checkpoint
 
-    flags = ["--checkpoint-every", "5", "--mdp", "max_steps=60", "--no-progress"]
+    flags = ["--checkpoint-every", "5", "--set", "mdp.max_steps=60", "--no-progress"]
     first = tmp_path / "run"
     assert agv(capfd, ["train", "--out", str(first), "--episodes", "10", *flags])[0] == 0
     out = disk.path / "run"

@@ -39,6 +39,8 @@ def test_fleet_runs_a_policy_on_every_agv(tmp_path):
     (["--planner", "astar"], "invalid choice"),
     (["--planner", "pibt", "--policy", str(POLICY)], "not allowed with"),
     (["--physics", "odometry=true"], "--physics needs --world mujoco"),
+    (["--set", "physics.odometry=true"], "--set physics.KEY needs --world mujoco"),
+    (["--world", "mujoco", "--set", "physics.odometri=true"], "did you mean physics.odometry?"),
     (["--world", "mujoco", "--physics", "actuator_latency=-1"], "actuator_latency"),
 ])
 def test_bad_input_is_one_line_and_exit_2(argv, message, capsys):
@@ -63,8 +65,8 @@ def test_fleet_in_mujoco_records_every_agv(tmp_path):
     log, out = tmp_path / "fleet.mcap", tmp_path / "fleet.json"
     assert main(["fleet", "--map", "warehouse:8x10:2x3", "--agvs", "3", "--planner", "prioritised", "--steps", "8",
                  "--world", "mujoco", "--seed", "1", "--record", str(log), "--json", str(out),
-                 "--physics", "actuator_latency=0.06", "--physics", "odometry=true",
-                 "--physics", "floor_codes=true"]) == 0
+                 "--set", "physics.actuator_latency=0.06", "physics.odometry=true",
+                 "--set", "physics.floor_codes=true"]) == 0
     physical = json.loads(out.read_text())["mujoco"]
     assert physical["finished"] and physical["agv_agv_contacts"] == 0 and physical["visit_order_kept"]
     assert physical["disturbances"]["actuator_latency"] == 0.06 and physical["disturbances"]["floor_codes"]

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import agv, one_line
 
 from agv_mujoco.agents import load_policy
 from agv_mujoco.fleet import LearnedPlanner, Planner, make_planner, planners, run_grid
@@ -94,20 +96,32 @@ def test_learned_lidar_view_sees_other_agvs_and_equals_the_single_agv_env_alone(
 
 
 @pytest.mark.slow
-def test_parameter_shared_training_writes_a_policy_the_fleet_runs(tmp_path, small_warehouse):
-    import subprocess
-    import sys
-
-    out = tmp_path / "shared.pt"
-    script = Path(__file__).resolve().parents[1] / "scripts" / "train_fleet_policy.py"
-    subprocess.run([sys.executable, str(script), "--stages", "3:60", "--segment", "30", "--out", str(out)],
-                   check=True, capture_output=True)
-    planner = LearnedPlanner(load_policy(out))
+def test_parameter_shared_training_writes_a_policy_the_fleet_runs(tmp_path, small_warehouse, capsys):
+    out, history = tmp_path / "shared.pt", tmp_path / "history.json"
+    code, printed, err = agv(capsys, "fleet", "train", "--stages", "3:60", "--segment", "30", "--out", str(out),
+                             "--history", str(history))
+    assert code == 0 and f"wrote {out}" in printed, err
+    policy = load_policy(out)
+    assert policy.meta["fleet_training"]["command"].startswith("agv fleet train --map warehouse-20x30 --stages 3:60")
+    assert len(json.loads(history.read_text())) == 2  # one row per 30-step segment
+    planner = LearnedPlanner(policy)
     assert planner.fleet_policy  # acts on the fleet observation, whatever map it is run on
     report = run_grid(small_warehouse, 3, planner, 20, seed=0).report
     assert report["steps"] == 20 and report["bumps"] == 0
-    bad = subprocess.run([sys.executable, str(script), "--stages", "3:0"], capture_output=True, text=True)
-    assert bad.returncode == 2 and "--stages" in bad.stderr and "Traceback" not in bad.stderr
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--stages", "3:0"], "--stages: expected AGVS:STEPS,... with positive numbers"),
+    (["--segment", "0"], "--segment: must be at least 1"),
+    (["--map", "nowhere:3"], "--map nowhere:3"),
+    (["--out", "DIR"], "--out DIR is a directory"),
+])
+def test_fleet_train_refuses_bad_arguments_in_one_line(tmp_path, capsys, argv, message):
+    argv = [str(tmp_path) if a == "DIR" else a for a in argv]
+    message = message.replace("DIR", str(tmp_path))
+    code, _, err = agv(capsys, "fleet", "train", "--out", str(tmp_path / "p.pt"), *argv)
+    assert code == 2 and message in one_line(err)
+    assert not (tmp_path / "p.pt").exists()
 
 
 def test_memory_policies_remember_per_agv_and_task(small_warehouse):

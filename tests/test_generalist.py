@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from agv_mujoco.agents import load_policy
+from agv_mujoco.agents import load_policy, preset
 from agv_mujoco.agents.baselines import make_baseline
 from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.experiments.heldout import evaluate_family
@@ -14,7 +14,7 @@ from agv_mujoco.runs.training import TrainConfig, train
 @pytest.mark.slow
 def test_short_generalist_training_beats_random_on_held_out_layouts(tmp_path):
     config = TrainConfig(algo="generalist", map="mix:10-12", episodes=60, seed=0, task="random",
-                         out=str(tmp_path / "run"), learner={"learning_starts": 300})
+                         out=str(tmp_path / "run"), learner=preset("generalist", learning_starts=300))
     result = train(config, progress=False, tensorboard=False)
     policy = load_policy(result.policy_path)
     assert policy.mdp["observation"] == "memory" and policy.mdp["distance"] == "geodesic"

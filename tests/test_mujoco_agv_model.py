@@ -107,7 +107,7 @@ def test_training_takes_physics_settings_for_the_physical_world_only(tmp_path, c
     from agv_mujoco.cli import main
     from agv_mujoco.runs.training import TrainConfig, make_env
 
-    env = make_env(TrainConfig(world="mujoco", physics={"rangefinder_noise": 0.2}, out=str(tmp_path / "r")))
+    env = make_env(TrainConfig(world="mujoco", physics=PhysicsConfig(rangefinder_noise=0.2), out=str(tmp_path / "r")))
     assert env.world.config.rangefinder_noise == 0.2
     env.close()
     assert main(["train", "--physics", "rangefinder_noise=0.2", "--out", str(tmp_path / "g")]) == 2

@@ -1,6 +1,6 @@
 """POGEMA's lifelong protocol as the fleet runs it: the same starts, goal stream and counting as POGEMA 1.4 itself,
 checked by replaying fleet runs in POGEMA's own package, in its own virtual environment (created here when absent,
-as `scripts/bench_fleet.py` documents: POGEMA pins gymnasium 0.28, which this project cannot import)."""
+as `scripts/bench/bench_fleet.py` documents: POGEMA pins gymnasium 0.28, which this project cannot import)."""
 
 from __future__ import annotations
 

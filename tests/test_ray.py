@@ -1,5 +1,5 @@
 """Ray for real: a local cluster started the way a user starts one (`ray start --head`, token authentication on),
-the sweep sent to it with `scripts/reproduce_paper.py --ray ADDRESS`, and a worker killed in the middle of a run.
+the sweep sent to it with `agv sweep --ray ADDRESS`, and a worker killed in the middle of a run.
 
 Every process the test starts is found again by the cluster's own token file (in each process's environment), so
 teardown ends exactly those and nothing else on the machine.
@@ -24,14 +24,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from cli_helpers import agv
 
 from agv_mujoco.agents import load_policy
+from agv_mujoco.cli.sweep_cmd import QUICK
 from agv_mujoco.experiments.sweeps import RunSpec, execute, plan, run_ray
 
 pytest.importorskip("ray")  # in the `test` extra; skipped only where someone installed the package without it
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
-import reproduce_paper  # noqa: E402
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
 
@@ -135,7 +135,7 @@ def assert_same_run(a: Path, b: Path) -> None:
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
     config_a, config_b = (json.loads((d / "config.json").read_text()) for d in (a, b))
     for config in (config_a, config_b):
-        del config["train"]["out"]
+        del config["out"]
     assert config_a == config_b
     pa, pb = load_policy(a / "policy.pt"), load_policy(b / "policy.pt")
     obs = np.random.default_rng(0).uniform(-1, 1, size=(64, pa.spec["obs_dim"])).astype(np.float32)
@@ -143,18 +143,18 @@ def assert_same_run(a: Path, b: Path) -> None:
     assert pa.tau == pb.tau
 
 
-def test_reproduce_paper_on_a_ray_cluster_gives_the_local_results(cluster, tmp_path, capsys):
-    argv = ["--quick", "--algos", "bper", "dqn", "--maps", "paper-10", "--no-general", "--no-report",
+def test_a_sweep_on_a_ray_cluster_gives_the_local_results(cluster, tmp_path, capsys):
+    argv = ["sweep", "--quick", "--algos", "bper", "dqn", "--maps", "paper-10", "--no-general", "--no-report",
             "--ray", cluster.address, "--out", str(tmp_path / "ray")]
-    reproduce_paper.main(argv)
-    printed = capsys.readouterr().out
+    code, printed, err = agv(capsys, *argv)
+    assert code == 0, err
     assert "2 runs, 0 finished already, 2 to run" in printed and printed.count("done paper-10") == 2
-    specs = plan(["bper", "dqn"], ["paper-10"], general=False, **{k: v for k, v in reproduce_paper.QUICK.items()})
+    specs = plan(["bper", "dqn"], ["paper-10"], general=False, **QUICK)
     for spec in specs:  # each run on its own here, as a Ray task trains it
         execute(spec, tmp_path / "local")
         assert_same_run(tmp_path / "ray" / spec.out, tmp_path / "local" / spec.out)
-    reproduce_paper.main(argv)
-    assert "2 runs, 2 finished already, 0 to run" in capsys.readouterr().out
+    code, printed, _ = agv(capsys, *argv)
+    assert code == 0 and "2 runs, 2 finished already, 0 to run" in printed
 
 
 def test_a_worker_killed_mid_run_loses_only_its_chunk(cluster, tmp_path):

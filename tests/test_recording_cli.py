@@ -104,8 +104,8 @@ def test_record_flag_gives_a_recorder_with_the_run_metadata(tmp_path):
 def test_train_and_eval_record_their_runs(tmp_path, capsys):
     # Real processes: training switches the FPU to flush-to-zero (TensorBoard's stack), which hypothesis refuses.
     train_log, eval_log = tmp_path / "train.mcap", tmp_path / "eval.mcap"
-    for argv in (["train", "--episodes", "3", "--out", str(tmp_path / "run"), "--no-progress", "--mdp", "max_steps=30",
-                  "--record", str(train_log)],
+    for argv in (["train", "--episodes", "3", "--out", str(tmp_path / "run"), "--no-progress", "--set",
+                  "mdp.max_steps=30", "--record", str(train_log)],
                  ["eval", "--policy", str(tmp_path / "run" / "policy.pt"), "--tasks", "2", "--record", str(eval_log)]):
         done = subprocess.run([sys.executable, "-m", "agv_mujoco", *argv], capture_output=True, text=True, timeout=120)
         assert done.returncode == 0, done.stderr

@@ -16,11 +16,11 @@ pytestmark = [pytest.mark.mujoco, pytest.mark.slow]
 POLICY = "policies/bper-paper10.pt"
 
 COMMANDS = {
-    "train": ["train", "--episodes", "2", "--no-progress", "--mdp", "max_steps=30"],
+    "train": ["train", "--episodes", "2", "--no-progress", "--set", "mdp.max_steps=30"],
     "eval": ["eval", "--policy", POLICY, "--world", "mujoco", "--tasks", "1"],
     "transfer": ["transfer", "--policy", POLICY, "--tasks", "1", "--no-progress"],
     "render": ["render", "--policy", POLICY, "--size", "64x48", "--fps", "2", "--no-progress"],
-    "fleet": ["fleet", "--agvs", "3", "--steps", "12", "--world", "mujoco", "--physics", "odometry=true"],
+    "fleet": ["fleet", "--agvs", "3", "--steps", "12", "--world", "mujoco", "--set", "physics.odometry=true"],
 }
 BASES = {"train": ["base_link"], "eval": ["base_link"], "render": ["base_link"],
          "transfer": ["grid/base_link", "mujoco/base_link"], "fleet": ["agv0/base_link", "agv1/base_link",

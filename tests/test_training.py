@@ -15,6 +15,7 @@ from agv_mujoco.agents import load_policy
 from agv_mujoco.agents.dqn import DQNLearner
 from agv_mujoco.agents.policy import read_checkpoint
 from agv_mujoco.envs.agv_env import AGVEnv
+from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.maps.planning import shortest_path
 from agv_mujoco.runs.batch_envs import SharedGridEnvs
 from agv_mujoco.runs.training import (
@@ -59,7 +60,7 @@ def test_run_directory_and_determinism(small_map, tmp_path):
     assert (a / "metrics.csv").read_text().splitlines()[0] == ",".join(METRIC_FIELDS)
     assert list((a / "tb").glob("events.out.tfevents.*"))
     saved = json.loads((a / "config.json").read_text())
-    assert saved["train"]["seed"] == 7 and saved["learner"]["replay"] == "prioritized"
+    assert saved["seed"] == 7 and saved["learner"]["replay"] == "prioritized"
     assert saved["mdp"]["rho"] == "divide"
     policy = load_policy(a / "policy.pt")
     assert policy.config.algo == "per" and policy.spec["obs_dim"] == 6
@@ -116,9 +117,9 @@ def test_batched_seeds_write_exactly_the_files_of_single_runs(small_map, tmp_pat
     shared_steps = []
     step = SharedGridEnvs.step
     monkeypatch.setattr(SharedGridEnvs, "step", lambda envs, *args: shared_steps.append(1) or step(envs, *args))
-    last_mdp = {} if shared else {"max_steps": 40}
+    last_mdp = MDPConfig() if shared else MDPConfig(max_steps=40)
     configs = [TrainConfig(algo=algo, map=small_map, episodes=10, seed=seed, out=str(tmp_path / "batch" / name),
-                           mdp=mdp) for algo, seed, name, mdp in (("bper", 0, "a", {}), ("bper", 1, "b", {}),
+                           mdp=mdp) for algo, seed, name, mdp in (("bper", 0, "a", None), ("bper", 1, "b", None),
                                                                  ("per", 2, "c", last_mdp))]
     train_many(configs, progress=False, tensorboard=False)
     assert bool(shared_steps) == shared
@@ -247,5 +248,5 @@ def test_the_cli_trains_on_several_envs(small_map, tmp_path, capsys):
     code, out, err = agv(capsys, "train", "--map", small_map, "--episodes", "6", "--envs", "3", "--out",
                          str(tmp_path / "cli"), "--no-progress")
     assert code == 0, err
-    assert json.loads((tmp_path / "cli" / "config.json").read_text())["train"]["envs"] == 3
+    assert json.loads((tmp_path / "cli" / "config.json").read_text())["envs"] == 3
     assert len(read_metrics(tmp_path / "cli" / "metrics.csv")) == 6

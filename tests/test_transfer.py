@@ -126,7 +126,7 @@ def test_a_policy_trained_in_the_physical_world_is_evaluated_on_both(tmp_path, c
     """The reverse direction, on a tiny budget: `agv train --world mujoco`, then the same transfer evaluates the
     policy it wrote on the grid as well."""
     run = tmp_path / "run"
-    assert main(["train", "--world", "mujoco", "--map", "paper-10", "--episodes", "2", "--mdp", "max_steps=15",
+    assert main(["train", "--world", "mujoco", "--map", "paper-10", "--episodes", "2", "--set", "mdp.max_steps=15",
                  "--out", str(run), "--no-progress"]) == 0
     report = transfer(load_policy(run / "policy.pt"), "paper-10", tasks=2, max_steps=15)
     assert report["settings"]["trained_world"] == "mujoco"

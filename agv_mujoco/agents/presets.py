@@ -1,12 +1,15 @@
 """The five algorithms the paper compares, as `DQNConfig`s of the one learner (Section 4, Figure 10, Table 4).
 
 Every preset shares Table 1 (gamma, Adam 1e-3, 128x3 network, batch 32, target sync 100, buffer 2000, start at
-> 256) and the epsilon schedule of Eq. 9; they differ only in what the paper names them after.
+> 256) and the epsilon schedule of Eq. 9; they differ only in what the paper names them after.  A preset is the
+starting value of a training config's learner (and, where `PRESET_MDP` has one, of its MDP): a config file or
+``--set learner.KEY=VALUE`` changes fields of it (`agv_mujoco.runs.training.TrainConfig`).
 """
 
 from __future__ import annotations
 
 from agv_mujoco.agents.dqn import DQNConfig
+from agv_mujoco.envs.mdp import MDPConfig
 
 PRESETS: dict[str, DQNConfig] = {
     "dqn": DQNConfig(algo="dqn"),
@@ -27,12 +30,13 @@ PRESETS["generalist"] = DQNConfig(
  the geodesic reward makes Q rank "which neighbour lies on a shortest path", which the local window shows;
 at gamma 0.99 the values (~25) swamp the action gaps (~0.5) and the greedy policy oscillates."""
 
-PRESET_MDP: dict[str, dict] = {
-    "generalist": {"observation": "memory", "distance": "geodesic", "revisit_reward": -25.0, "visit_decay": 0.8,
-                   "rho": "none", "closer_reward": 1.0, "not_closer_reward": -1.0, "goal_reward": 10.0,
-                   "not_goal_reward": 0.0, "collision_reward": -1.0, "step_reward": -0.1, "max_steps": 150},
+PRESET_MDP: dict[str, MDPConfig] = {
+    "generalist": MDPConfig(observation="memory", distance="geodesic", revisit_reward=-25.0, visit_decay=0.8,
+                            rho="none", closer_reward=1.0, not_closer_reward=-1.0, goal_reward=10.0,
+                            not_goal_reward=0.0, collision_reward=-1.0, step_reward=-0.1, max_steps=150),
 }
-"""MDP settings a preset trains under (a run's own `mdp` overrides them): the generalist sees the window of its own
+"""The MDP a preset trains under where it is not the paper's (`MDPConfig()`; a run's own `mdp` settings go over
+it, `preset_mdp`): the generalist sees the window of its own
 memory (the map its LiDAR has drawn this episode and the cells it has stood on, `agv_mujoco.envs.memory`), is rewarded
 in shortest-path distance and pays for re-entering cells it has stood on (`revisit_reward`, which its visit
 channel shows: without it the network ignores the channel and still loops).  The charge is -25 x (1 - 0.8^n):
@@ -51,6 +55,16 @@ docs/explanation/generalist.md says why each setting was chosen."""
 
 def preset(name: str, **overrides) -> DQNConfig:
     """A preset with some fields replaced, e.g. ``preset("bper", mask_blocked=True)``."""
+    check_preset(name)
+    return DQNConfig.from_dict(PRESETS[name].to_dict() | overrides)
+
+
+def preset_mdp(name: str) -> MDPConfig:
+    """The MDP preset `name` trains under (`PRESET_MDP`, else the paper's)."""
+    check_preset(name)
+    return PRESET_MDP.get(name, MDPConfig())
+
+
+def check_preset(name: str) -> None:
     if name not in PRESETS:
         raise ValueError(f"unknown algorithm {name!r}; choose one of {', '.join(PRESETS)}")
-    return DQNConfig.from_dict(PRESETS[name].to_dict() | overrides)

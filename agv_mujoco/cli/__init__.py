@@ -19,7 +19,7 @@ import warnings
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
-from agv_mujoco.cli.common import CLIError, OneLineParser, as_user_errors, examples, given_options
+from agv_mujoco.cli.common import CLIError, OneLineParser, as_user_errors, examples
 from agv_mujoco.core import signals
 from agv_mujoco.core.atomic import WriteError
 
@@ -33,6 +33,7 @@ COMMAND_MODULES = (
     "agv_mujoco.cli.transfer_cmd",
     "agv_mujoco.cli.fleet_cmd",
     "agv_mujoco.cli.bench_cmd",
+    "agv_mujoco.cli.sweep_cmd",
     "agv_mujoco.cli.export_cmd",
 )
 
@@ -89,7 +90,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             parser = build_parser()
             argv = list(sys.argv[1:] if argv is None else argv)
             args = parser.parse_args(argv)
-            args._given = given_options(parser, argv)  # noqa: SLF001 - which options the user typed
         except signals.Interrupted as exc:
             print(f"agv: {exc.message()}", file=sys.stderr)
             return exc.exit_code

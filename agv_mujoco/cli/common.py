@@ -3,31 +3,31 @@
 The one error path: a user error is a `CLIError` (or a `ValueError`/`OSError` from the library, turned into one by
 `user_errors`), printed by `agv_mujoco.cli.main` as one line on stderr, exit status 2, no traceback.  Commands call
 `check_paths` first, so a missing input, an output that cannot be written, or an output that would overwrite an
-input is refused before anything runs; `config_overrides` checks ``--set/--mdp/--physics`` values against the
-config dataclass's declared field types and ranges (`agv_mujoco.core.typed_config`).
+input is refused before anything runs; `config_overrides` checks ``--set SECTION.KEY=VALUE`` values (and the
+deprecated ``--mdp``/``--physics KEY=VALUE`` forms) against the config dataclasses' declared field types and ranges
+(`agv_mujoco.core.typed_config`).
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import difflib
 import os
 import sys
 import tempfile
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from functools import wraps
 from pathlib import Path
-from typing import Any, NoReturn, TypeVar
+from typing import Any, NoReturn
 
 from agv_mujoco.core.atomic import WriteError
 from agv_mujoco.core.spelling import aliases, canonical_choice
-from agv_mujoco.core.typed_config import build_config, parse_assignments
+from agv_mujoco.core.typed_config import ConfigError, build_config, check_values, merge, nest, parse_assignments
 from agv_mujoco.maps.dynamic import split_dynamic
 from agv_mujoco.maps.layout import LayoutError
 from agv_mujoco.maps.specs import split_cell_size, with_cell_size
 from agv_mujoco.worlds.base import MIN_CELL_SIZE
-
-Config = TypeVar("Config")
 
 
 class CLIError(Exception):
@@ -177,12 +177,68 @@ def add_acting_arguments(parser: argparse.ArgumentParser) -> None:
                              "AGV's own cell (its localisation), which the observation lacks")
 
 
-def config_overrides(cls: type[Config], items: Iterable[str], flag: str, base: Config | None = None) -> dict[str, Any]:
-    """``--set KEY=VALUE ...`` as ``{KEY: typed value}``: each value converted to and checked against its `cls`
-    field's type and range, and the whole (`base` with them replaced) built once so rules across fields apply."""
-    values = parse_assignments(items, flag)
-    config = build_config(cls, values, flag, base)
-    return {name: getattr(config, name) for name in values}
+def add_set_argument(parser: argparse.ArgumentParser, sections: Mapping[str, type], example: str) -> None:
+    """``--set SECTION.KEY=VALUE ...``: config options by dotted key, several per flag and the flag repeatable."""
+    named = ", ".join(f"{section}.KEY for {cls.__name__}" for section, cls in sections.items())
+    parser.add_argument("--set", action="extend", nargs="+", default=[], metavar="SECTION.KEY=VALUE",
+                        help=f"set config options by dotted key ({named}), each checked against its type and range, "
+                             f"e.g. --set {example}; several per flag, repeatable; the last one given wins")
+
+
+def add_legacy_set_argument(parser: argparse.ArgumentParser, flag: str, section: str) -> None:
+    """A deprecated ``--mdp/--physics KEY=VALUE`` flag: still accepted, the same as ``--set SECTION.KEY=VALUE``."""
+    parser.add_argument(flag, action="append", default=[], metavar="KEY=VALUE",
+                        help=f"deprecated: the same as --set {section}.KEY=VALUE")
+
+
+def config_overrides(args: argparse.Namespace, sections: Mapping[str, type], legacy: Mapping[str, str] = {},  # noqa: B006
+                     undotted: str | None = None) -> tuple[dict[str, Any], str | None]:
+    """The command's ``--set`` items and its deprecated flags (`legacy`: flag -> section, e.g. ``{"--mdp": "mdp"}``)
+    as one nested mapping of section overrides, ``--set`` winning; plus the deprecation line to print once the
+    command goes ahead (None if only dotted ``--set`` was used).  Each source is checked under the flag the user
+    typed, so a refusal names it; an undotted ``--set KEY=VALUE`` is section `undotted`'s (deprecated) when given,
+    else refused.  Rules across fields apply when the caller builds its config from the result."""
+    layers: list[dict[str, Any]] = []
+    deprecated: list[str] = []
+    for flag, section in legacy.items():
+        items = getattr(args, flag.lstrip("-").replace("-", "_"))
+        if items:
+            values = parse_assignments(items, flag)
+            check_values(sections[section], values, flag)
+            layers.append({section: values})
+            deprecated.append(f"{flag} KEY=VALUE is now --set {section}.KEY=VALUE")
+    dotted = parse_assignments(args.set, "--set")
+    plain = {key: value for key, value in dotted.items() if "." not in key}
+    if undotted is not None and plain:
+        check_values(sections[undotted], plain, "--set")
+        dotted = {key if "." in key else f"{undotted}.{key}": value for key, value in dotted.items()}
+        deprecated.append(f"--set KEY=VALUE without a section is now --set {undotted}.KEY=VALUE")
+    nested = nest(dotted, "--set")
+    for name, values in nested.items():
+        if name not in sections or not isinstance(values, dict):
+            close = difflib.get_close_matches(name, list(sections), n=1)
+            raise ConfigError(f"--set {name}: options are named SECTION.KEY with SECTION one of "
+                              f"{', '.join(sections)}{f'; did you mean {close[0]}?' if close else ''}")
+        check_values(sections[name], values, "--set", f"{name}.")
+    layers.append(nested)
+    return merge(*layers), ("deprecated: " + "; ".join(deprecated) if deprecated else None)
+
+
+def physics_overrides(args: argparse.Namespace) -> tuple[dict[str, Any], str | None]:
+    """``--set physics.KEY=VALUE`` (and the deprecated ``--physics KEY=VALUE``) as ``{KEY: typed value}``, the whole
+    `PhysicsConfig` built once so that rules across fields apply; and the deprecation line, as `config_overrides`."""
+    from agv_mujoco.worlds.mujoco.config import PhysicsConfig
+
+    overrides, deprecated = config_overrides(args, {"physics": PhysicsConfig}, {"--physics": "physics"})
+    values = overrides.get("physics", {})
+    config = build_config(PhysicsConfig, values, "--set" if args.set else "--physics")
+    return {name: getattr(config, name) for name in values}, deprecated
+
+
+def report_deprecated(args: argparse.Namespace, line: str | None) -> None:
+    """The one stderr line that names the deprecated forms a command was given (once it has checked them)."""
+    if line is not None:
+        print(f"agv {args.command}: {line}", file=sys.stderr)
 
 
 def check_paths(inputs: Mapping[str, Path | None] = {}, outputs: Mapping[str, Path | None] = {},  # noqa: B006
@@ -213,33 +269,6 @@ def check_paths(inputs: Mapping[str, Path | None] = {}, outputs: Mapping[str, Pa
                 if real == root / name or root / name in real.parents:
                     raise CLIError(f"{flag} {path} is the {name} of {folder_flag} {folder}, which the run writes "
                                    "itself; give another path")
-
-
-def given_options(parser: argparse.ArgumentParser, argv: Sequence[str]) -> set[str]:
-    """The `dest` of every option typed in `argv` (its flag in full, abbreviated as argparse allows, or with
-    ``=VALUE``), looked up in the subcommand `argv` names, so a command can tell a value the user chose from a
-    default: ``agv train --resume`` refuses a setting that differs from the run's (`check_same_run`)."""
-    options: dict[str, str] = {}
-    tokens = list(argv)
-    while True:
-        options |= {flag: action.dest for action in parser._actions for flag in action.option_strings}
-        subparsers = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
-        words = [t for t in tokens if not t.startswith("-")]
-        if not subparsers or not words or words[0] not in subparsers[0].choices:
-            break
-        parser = subparsers[0].choices[words[0]]
-        tokens = tokens[tokens.index(words[0]) + 1:]
-    given = set()
-    for token in argv:
-        if token == "--":
-            break
-        name = token.split("=", 1)[0]
-        if not name.startswith("--"):
-            continue
-        matches = [flag for flag in options if flag == name] or [flag for flag in options if flag.startswith(name)]
-        if len(matches) == 1:
-            given.add(options[matches[0]])
-    return given
 
 
 def load_map(spec: str, flag: str = "--map", physical: bool = False) -> Any:

@@ -31,8 +31,8 @@ from agv_mujoco.maps.drawing import ascii_map
 from agv_mujoco.maps.planning import shortest_path
 from agv_mujoco.recording.cli_support import add_profile_argument
 
-DEMO_LEARNER = {"eps_decay_unit": "step"}
-DEMO_MDP = {"observation_extension": "offset"}
+DEMO_SETTINGS = {"learner": {"eps_decay_unit": "step"}, "mdp": {"observation_extension": "offset"}}
+"""What the demo's run sets over the bper preset (its printed command says it as --set)."""
 VIDEO_MOVES_PER_OPTIMAL = 3
 """The demo video stops after this many times the optimal number of moves, so a looping policy cannot make it long."""
 
@@ -61,6 +61,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 @user_errors
 def demo(args: argparse.Namespace) -> int:
     from agv_mujoco.agents import load_policy
+    from agv_mujoco.core.typed_config import build_config
     from agv_mujoco.recording import open_recorder
     from agv_mujoco.runs.evaluation import evaluate, summary_lines
     from agv_mujoco.runs.training import TrainConfig, clear_run, holds_run, train
@@ -82,10 +83,10 @@ def demo(args: argparse.Namespace) -> int:
     run_dir = args.out / "train"
     print(f"\n== 2. training B-PER DQN on the grid, {args.episodes} episodes   "
           f"[agv train --algo bper --map {args.map} --episodes {args.episodes} --seed {args.seed} --out {run_dir} "
-          "--set eps_decay_unit=step --mdp observation_extension=offset]")
+          "--set learner.eps_decay_unit=step mdp.observation_extension=offset]")
     clear_run(run_dir)
-    config = TrainConfig(algo="bper", map=args.map, episodes=args.episodes, seed=args.seed, out=str(run_dir),
-                         learner=DEMO_LEARNER, mdp=DEMO_MDP)
+    config = build_config(TrainConfig, {"algo": "bper", "map": args.map, "episodes": args.episodes, "seed": args.seed,
+                                        "out": str(run_dir), **DEMO_SETTINGS}, "agv demo")
     result = train(config, progress=show_progress(args))
     print(f"completion rate (Eq. 13) {result.completion_rate:.3f} over {args.episodes} episodes, "
           f"{result.env_steps} env steps in {result.wall_s:.1f} s")

@@ -23,9 +23,11 @@ from agv_mujoco.cli.common import (
     sized_map,
     user_errors,
 )
+from agv_mujoco.cli.eval_suite import SUITE_TASKS, add_suite_arguments, run_suite, suite_only_given
 from agv_mujoco.recording.cli_support import add_record_argument, check_profile, record_observers
 
 BASELINE_PREFIX = "baseline:"
+DEFAULT_MAP, DEFAULT_TASKS = "paper-10", 500
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -33,12 +35,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "eval", help="evaluate a policy: path-length statistics, completion rate, loops",
         description="Run a trained policy (or a baseline) on a map spec and report the paper's statistics (Tables "
                     "2-3): success and completion rate, path lengths, their ratio to the optimum, and looped/bumped "
-                    "failures.",
+                    "failures; or, with --suite heldout, the generalisation table: the policy beside every baseline "
+                    "on the held-out layouts.",
         epilog=examples("agv eval --policy policies/bper-paper10.pt --map paper-10 --tasks 500",
                         "agv eval --policy baseline:bug2 --map random:10x10 --task random --json bug2.json",
-                        "agv eval --policy baseline:untrained --like policies/agv-generalist.pt --map maze:21x21 "
-                        "--task random --tasks 100"))
-    parser.add_argument("--policy", required=True,
+                        "agv eval --suite heldout --policy policies/agv-generalist.pt --json heldout.json"))
+    parser.add_argument("--policy",
                         help="policy.pt from agv train, policies/*.pt, or baseline:NAME with NAME one of random, "
                              "untrained (with loop memory: uses the AGV's own cell), bug2, mapping (both use the "
                              "AGV's own cell), astar (uses the full map: the optimum); among moving obstacles "
@@ -49,20 +51,24 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--max-steps", type=positive_int,
                         help="episode cap for every planner (default: the larger of the policy's own cap and the "
                              "map's default)")
-    parser.add_argument("--map", default="paper-10", help="map spec (as for agv train)")
-    parser.add_argument("--tasks", type=positive_int, default=500, help="episodes to run")
+    parser.add_argument("--map", help=f"map spec (as for agv train; default: {DEFAULT_MAP})")
+    parser.add_argument("--tasks", type=positive_int,
+                        help=f"episodes to run (default: {DEFAULT_TASKS}; with --suite: {SUITE_TASKS} per family "
+                             "and column)")
     add_seed_argument(parser, "the tasks and softmax acting")
     add_acting_arguments(parser)
-    parser.add_argument("--task", choices=("fixed", "random"), default="fixed",
-                        help="fixed: the map's own start and goal (the paper); random: drawn among free cells")
-    parser.add_argument("--world", choices=("grid", "mujoco"), default="grid",
-                        help="grid, or mujoco: the physical AGV (about 20 ms per move)")
+    parser.add_argument("--task", choices=("fixed", "random"),
+                        help="fixed: the map's own start and goal (the paper); random: drawn among free cells "
+                             "(default: fixed)")
+    parser.add_argument("--world", choices=("grid", "mujoco"),
+                        help="grid, or mujoco: the physical AGV (about 20 ms per move; default: grid)")
     parser.add_argument("--json", type=Path, metavar="FILE.json",
                         help="write the full report (with every episode) here")
     add_cell_size_argument(parser)
     add_dynamic_argument(parser)
     add_progress_argument(parser)
     add_record_argument(parser)
+    add_suite_arguments(parser)
     parser.set_defaults(func=run)
 
 
@@ -72,6 +78,21 @@ def run(args: argparse.Namespace) -> int:
     from agv_mujoco.envs.observers import EpisodeProgress
     from agv_mujoco.runs.evaluation import evaluate, summary_lines
 
+    single = [flag for flag, value in (("--map", args.map), ("--task", args.task), ("--world", args.world),
+                                       ("--cell-size", args.cell_size), ("--record", args.record),
+                                       ("--live", args.live), ("--tau", args.tau), ("--like", args.like),
+                                       ("--max-steps", args.max_steps), ("--dynamic", args.dynamic))
+              if value is not None]
+    single += [flag for flag, given in (("--mode", args.mode != "greedy"), ("--loop-memory", args.loop_memory),
+                                        ("--profile", args.profile != "foxglove")) if given]
+    if args.suite is not None:
+        return run_suite(args, single)
+    if (flag := suite_only_given(args)) is not None:
+        raise CLIError(f"{flag} is an option of the held-out suite; add --suite heldout")
+    if args.policy is None:
+        raise CLIError("--policy is needed: a policy file or baseline:NAME (or --suite heldout for the table)")
+    args.map, args.task, args.world = args.map or DEFAULT_MAP, args.task or "fixed", args.world or "grid"
+    args.tasks = args.tasks or DEFAULT_TASKS
     args.map = sized_map(args, physical=args.world == "mujoco")
     policy_file = None if args.policy.startswith(BASELINE_PREFIX) else Path(args.policy)
     if args.like is not None and policy_file is not None:
@@ -106,7 +127,7 @@ def _policy(name: str, loop_memory: bool, like: Path | None):
     """A policy file, or a baseline (`agv_mujoco.agents.baselines`) under the MDP of `like` (a policy file) or of
     the generalist preset; also says whose MDP it is."""
     from agv_mujoco.agents.baselines import BASELINE_NAMES, make_baseline, untrained_policy
-    from agv_mujoco.agents.presets import PRESET_MDP, preset
+    from agv_mujoco.agents.presets import preset, preset_mdp
     from agv_mujoco.envs.mdp import MDPConfig
 
     if not name.startswith(BASELINE_PREFIX):
@@ -118,7 +139,7 @@ def _policy(name: str, loop_memory: bool, like: Path | None):
         model = load_policy_file(like)
         mdp, learner, source = MDPConfig(**model.mdp), model.config, str(like)
     else:
-        mdp, learner, source = MDPConfig(**PRESET_MDP["generalist"]), preset("generalist"), "the generalist preset"
+        mdp, learner, source = preset_mdp("generalist"), preset("generalist"), "the generalist preset"
     if baseline == "untrained":
         return untrained_policy(mdp, learner), True, source
     if loop_memory:

@@ -5,23 +5,29 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from agv_mujoco.cli import fleet_train_cmd
 from agv_mujoco.cli.common import (
     CLIError,
+    OneLineParser,
     add_dynamic_argument,
+    add_legacy_set_argument,
     add_seed_argument,
+    add_set_argument,
     check_paths,
     choice_argument,
-    config_overrides,
     dynamic_map,
     examples,
     load_map,
     load_policy_file,
     map_file,
+    physics_overrides,
     positive_int,
+    report_deprecated,
     require_rendering,
     user_errors,
 )
 from agv_mujoco.recording.cli_support import add_profile_argument, check_profile
+from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 
 WORLDS = ("grid", "mujoco")
 
@@ -34,10 +40,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Run N AGVs on one map, each with its own lifelong task stream, planned by a classical planner "
                     "or by a policy on every AGV, and report throughput, collisions, deadlocks, task "
                     "times against the shortest path and planner time (docs/explanation/fleet.md). With --world "
-                    "mujoco the grid plan is executed by physical AGVs through the visit-order layer.",
+                    "mujoco the grid plan is executed by physical AGVs through the visit-order layer. `agv fleet "
+                    "train` trains the fleet policy.",
         epilog=examples("agv fleet --map warehouse-20x30 --agvs 16 --planner pibt --steps 1000 --json fleet.json",
                         "agv fleet --agvs 8 --policy policies/fleet-heuristic-8.pt --steps 1000",
-                        "agv fleet --agvs 8 --steps 200 --world mujoco --physics odometry=true --record fleet.mcap "
+                        "agv fleet --agvs 8 --steps 200 --world mujoco --set physics.odometry=true --record fleet.mcap "
                         "--profile ros2"))
     parser.add_argument("--map", default="warehouse-20x30", help="map spec (a generator spec draws one layout)")
     parser.add_argument("--agvs", type=positive_int, default=8, help="number of AGVs")
@@ -52,11 +59,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="plan steps (every AGV moves one cell or waits once per step)")
     parser.add_argument("--world", choices=WORLDS, default="grid",
                         help="grid, or mujoco: the plan executed by physical AGVs (seconds per AGV move)")
-    parser.add_argument("--physics", action="append", default=[], metavar="KEY=VALUE",
-                        help="--world mujoco: a physical-world setting for every AGV (PhysicsConfig field, checked "
-                             "against its type and range), e.g. actuator_latency=0.06, odometry=true, "
-                             "floor_codes=true; with odometry the fleet re-localises against the map "
-                             "(map_ranging=false turns it off); repeatable")
+    add_set_argument(parser, {"physics": PhysicsConfig}, "physics.odometry=true (--world mujoco: every AGV's "
+                     "physical-world settings; with odometry the fleet re-localises against the map, "
+                     "physics.map_ranging=false turns it off)")
+    add_legacy_set_argument(parser, "--physics", "physics")
     parser.add_argument("--tasks", choices=TASK_KINDS, default="shelves",
                         help="shelves: shelf face -> dock -> shelf face ...; uniform: any free cell")
     parser.add_argument("--task-file", type=Path, metavar="FILE.json",
@@ -73,6 +79,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--video", type=Path, metavar="FILE.mp4",
                         help="--world mujoco: a top-down video, each AGV in its own colour with its id")
     parser.set_defaults(func=run)
+    actions = parser.add_subparsers(dest="fleet_action", metavar="ACTION", parser_class=OneLineParser,
+                                    title="actions (without one, agv fleet runs the fleet)")
+    fleet_train_cmd.register(actions)
 
 
 def summary_lines(report: dict) -> list[str]:
@@ -128,11 +137,11 @@ def run(args: argparse.Namespace) -> int:
             raise CLIError(f"{flag} needs --world mujoco (the grid fleet has no physical scene to show)")
     if args.network_only and args.policy is None:
         raise CLIError("--network-only needs --policy (the classical planners have no network)")
-    if args.physics and args.world != "mujoco":
-        raise CLIError("--physics needs --world mujoco (the grid fleet has no physics)")
-    from agv_mujoco.worlds.mujoco import PhysicsConfig
-
-    physics = PhysicsConfig(**config_overrides(PhysicsConfig, args.physics, "--physics"))
+    if (args.physics or args.set) and args.world != "mujoco":
+        flag = "--physics" if args.physics else "--set physics.KEY"
+        raise CLIError(f"{flag} needs --world mujoco (the grid fleet has no physics)")
+    overrides, deprecated = physics_overrides(args)
+    physics = PhysicsConfig(**overrides)
     if args.video is not None:
         require_rendering()  # before the plan and the physical run, not at the first frame
     import numpy as np
@@ -153,6 +162,7 @@ def run(args: argparse.Namespace) -> int:
         args.agvs = tasks.n
     if args.rotations and args.world == "mujoco":
         raise CLIError("--rotations cannot run on --world mujoco: physical AGVs cannot execute a closed rotation")
+    report_deprecated(args, deprecated)
     rules = NO_RULES if args.network_only else None
     planner = LearnedPlanner(load_policy_file(args.policy), rules) if args.policy is not None else make_planner(
         args.planner or "prioritised")

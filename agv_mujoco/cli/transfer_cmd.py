@@ -10,21 +10,25 @@ from agv_mujoco.cli.common import (
     add_acting_arguments,
     add_cell_size_argument,
     add_dynamic_argument,
+    add_legacy_set_argument,
     add_progress_argument,
     add_seed_argument,
+    add_set_argument,
     check_paths,
     check_policy_fits,
-    config_overrides,
     examples,
     load_map,
     load_policy_file,
     map_file,
+    physics_overrides,
     positive_int,
+    report_deprecated,
     show_progress,
     sized_map,
     user_errors,
 )
 from agv_mujoco.recording.cli_support import add_record_argument, check_profile, record_observers
+from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -35,7 +39,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "compare them episode by episode (docs/explanation/transfer.md).",
         epilog=examples("agv transfer --policy policies/bper-paper10.pt --map paper-10 --tasks 50",
                         "agv transfer --policy policies/agv-generalist.pt --map mix:10-30 --task random "
-                        "--physics localisation=odometry+scan",
+                        "--set physics.localisation=odometry+scan",
                         "agv transfer --policy runs/p10/policy.pt --tasks 5 --record transfer.mcap --json t.json"))
     parser.add_argument("--policy", type=Path, required=True,
                         help="policy.pt from agv train (trained on either world), or policies/*.pt")
@@ -45,11 +49,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--task", choices=("fixed", "random"), default="random",
                         help="random: start and goal drawn among free cells; fixed: the map's own")
     add_acting_arguments(parser)
-    parser.add_argument("--physics", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a physical-world setting (PhysicsConfig field, checked against its type and "
-                             "range), e.g. localisation=odometry+scan (truth, floor_codes, odometry, odometry+map, "
-                             "odometry+scan), rangefinder_noise=0.2 (m), floor_friction=0.3, wheel_torque_limit=4 "
-                             "(N m); repeatable")
+    add_set_argument(parser, {"physics": PhysicsConfig}, "physics.localisation=odometry+scan (truth, floor_codes, "
+                     "odometry, odometry+map, odometry+scan) physics.rangefinder_noise=0.2 (m) "
+                     "physics.floor_friction=0.3 physics.wheel_torque_limit=4 (N m)")
+    add_legacy_set_argument(parser, "--physics", "physics")
     parser.add_argument("--max-steps", type=positive_int,
                         help="episode cap in moves in both worlds (default: the larger of the policy's own cap and "
                              "the map's default, as agv eval); a looping greedy episode costs the cap")
@@ -67,7 +70,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from agv_mujoco.core.atomic import atomic_write_json
     from agv_mujoco.runs.transfer import divergence_lines, summary_lines, transfer
-    from agv_mujoco.worlds.mujoco import PhysicsConfig
 
     args.map = sized_map(args)
     check_paths(inputs={"--policy": args.policy, "--map": map_file(args.map)},
@@ -77,10 +79,11 @@ def run(args: argparse.Namespace) -> int:
         raise CLIError("--record and --live watch the episodes as they run: each needs --workers 1")
     if args.loop_memory and args.mode != "greedy":
         raise CLIError("--loop-memory is an option of greedy acting; drop it or use --mode greedy")
-    physics = config_overrides(PhysicsConfig, args.physics, "--physics")
+    physics, deprecated = physics_overrides(args)
     policy = load_policy_file(args.policy)
     load_map(args.map, physical=True)  # a bad map is refused before the log is opened
     check_policy_fits(policy, args.map, args.policy)
+    report_deprecated(args, deprecated)
     observers = record_observers(args, config={"policy": str(args.policy), "mdp": policy.mdp, "physics": physics},
                                  seeds={"transfer": args.seed}, world_namespaces=True)
     report = transfer(policy, args.map, tasks=args.tasks, seed=args.seed, mode=args.mode, task=args.task,

@@ -17,7 +17,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from agv_mujoco.core.typed_config import NonNegativeFloat, PositiveFloat, PositiveInt
+from agv_mujoco.core.typed_config import NonNegativeFloat, PositiveFloat, PositiveInt, check_fields
 from agv_mujoco.envs.memory import DEFAULT_VISIT_DECAY, MEMORY_CHANNELS, OVERVIEW_CHANNELS, EpisodeMemory
 from agv_mujoco.maps.layout import OBSTACLE, Cell, Layout
 from agv_mujoco.maps.scan import Scan, local_window, read_hits
@@ -104,6 +104,7 @@ class MDPConfig:
     """... and std (deg) of the believed heading's error, which turns the LiDAR's beams (off by default)."""
 
     def __post_init__(self) -> None:
+        check_fields(self)  # each field's declared type and range; the rules across fields follow
         if self.observation not in OBSERVATION_KINDS:
             raise ValueError(f"observation must be one of {', '.join(OBSERVATION_KINDS)}, got {self.observation!r}")
         if self.lidar_beams < 4:

@@ -23,6 +23,7 @@ import numpy as np
 
 from agv_mujoco.agents.baselines import BASELINE_USES, make_baseline, untrained_policy
 from agv_mujoco.agents.policy import Policy
+from agv_mujoco.agents.presets import preset_mdp
 from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.maps.generators import maze_layout, random_layout, u_trap_layout, warehouse_layout
 from agv_mujoco.maps.layout import Layout
@@ -92,6 +93,34 @@ def evaluate_family(actor: Any, family: str, tasks: int, seed: int, loop_memory:
     spec = SET[family]
     return evaluate(actor, source, tasks=tasks, seed=seed, task=spec.task, loop_memory=loop_memory, world=world,
                     world_options=world_options, max_steps=max_steps)
+
+
+def evaluate_suite(policy: Policy | None, families: Sequence[str] = FAMILIES, tasks: int = 200, seed: int = 0,
+                   per_size: int = 10, split: str = "held-out", learned_only: bool = False,
+                   on_family: Callable[[str], None] | None = None) -> dict[str, dict[str, dict[str, Any]]]:
+    """The generalisation table's figures: ``{family: {contender: summary}}`` (`contenders`, episodes left out),
+    every contender facing the same layouts and tasks, all under the policy's own MDP (without one, the generalist
+    preset's) and so to one episode cap (`contenders`).
+    `learned_only` runs the learned policy's two columns alone (the baselines' do not depend on the policy);
+    `on_family` is called with each family's name once it is done."""
+    unknown = sorted(set(families) - set(FAMILIES))
+    if unknown:
+        raise ValueError(f"unknown famil{'ies' if len(unknown) > 1 else 'y'} {', '.join(unknown)}; choose from "
+                         f"{', '.join(FAMILIES)}")
+    if learned_only and policy is None:
+        raise ValueError("learned_only needs a policy")
+    mdp = MDPConfig(**policy.mdp) if policy is not None else preset_mdp("generalist")
+    columns = contenders(policy, mdp)[:2 if learned_only else None]
+    results: dict[str, dict[str, dict[str, Any]]] = {}
+    for family in families:
+        results[family] = {}
+        for label, actor, memory in columns:
+            report = evaluate_family(actor, family, tasks, seed, memory, per_size, split=split)
+            report.pop("episodes")
+            results[family][label] = report
+        if on_family is not None:
+            on_family(family)
+    return results
 
 
 def table(results: dict[str, dict[str, dict[str, Any]]], families: Sequence[str]) -> list[str]:

@@ -37,7 +37,7 @@ from agv_mujoco.agents.dqn import BATCH_FIELDS
 from agv_mujoco.core import signals
 from agv_mujoco.core.atomic import atomic_write, atomic_write_json
 from agv_mujoco.runs.evaluation import evaluate
-from agv_mujoco.runs.training import TrainConfig, TrainingDiverged, read_metrics, train_many
+from agv_mujoco.runs.training import TrainConfig, TrainingDiverged, read_metrics, read_run_config, train_many
 
 ALGOS: tuple[str, ...] = ("bper", "dqn", "ddqn", "dueling", "per")
 PAPER_MAPS: tuple[str, ...] = ("paper-10", "paper-30")
@@ -164,8 +164,8 @@ def _evaluate_missing(spec: RunSpec, run_dir: Path) -> None:
 
 
 def _same_run(run_dir: Path, config: TrainConfig) -> bool:
-    saved = json.loads((run_dir / "config.json").read_text())["train"]
-    return all(saved[k] == getattr(config, k) for k in ("algo", "map", "seed", "task", "world"))
+    saved = read_run_config(run_dir)
+    return all(getattr(saved, k) == getattr(config, k) for k in ("algo", "map", "seed", "task", "world"))
 
 
 def _execute_packed(spec: RunSpec, files: dict[str, bytes], until: int | None = None
@@ -196,8 +196,8 @@ def unpack(files: dict[str, bytes], run_dir: Path) -> None:
 def _cost(spec: RunSpec) -> tuple[int, int]:
     """Sort key for longest first (a 30x30 run takes several times a 10x10 one; more evaluation maps cost more), so
     the last worker does not finish alone."""
-    return max(int(n) for n in spec.map.replace("-", "x").replace(":", "x").split("x") if n.isdigit()), len(
-        spec.eval_maps)
+    sides = (int(n) for n in spec.map.replace("-", "x").replace(":", "x").split("x") if n.isdigit())
+    return max(sides, default=0), len(spec.eval_maps)
 
 
 def run_local(specs: Iterable[RunSpec], root: Path, workers: int,

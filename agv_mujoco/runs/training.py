@@ -1,7 +1,8 @@
 """Algorithm 1: train DQN-family learners on AGVEnv, one or many seeds per process, each writing a run directory.
 
 A run directory holds:
-- ``config.json``: the full training, learner and MDP configuration;
+- ``config.json``: the run's whole `TrainConfig` (learner, MDP and physics sections in full), which
+  ``agv train --config`` reads back to train the same run again;
 - ``metrics.csv``: one row per episode (return, steps, success, completion rate Eq. 13, epsilon, tau, mean loss,
   updates).  It is a pure function of the configuration: the same seed on the same machine gives the same file,
   byte for byte.  Wall-clock figures therefore live beside it in ``timing.csv`` (episode, wall seconds, steps/s);
@@ -33,30 +34,39 @@ import csv
 import json
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from contextlib import ExitStack
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, fields, replace
 from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-from agv_mujoco.agents import DQNLearner, preset
+from agv_mujoco.agents import PRESETS, DQNLearner
 from agv_mujoco.agents.dqn import DQNConfig
 from agv_mujoco.agents.policy import ACTIONS, read_checkpoint, save_checkpoint
-from agv_mujoco.agents.presets import PRESET_MDP
+from agv_mujoco.agents.presets import check_preset, preset_mdp
 from agv_mujoco.core import signals
 from agv_mujoco.core.atomic import atomic_write_json, atomic_write_text, write_errors
 from agv_mujoco.core.run_lock import run_lock
+from agv_mujoco.core.typed_config import (
+    ConfigError,
+    PositiveInt,
+    Seed,
+    build_config,
+    check_fields,
+    config_dict,
+)
 from agv_mujoco.envs.agv_env import AGVEnv, TaskMode
 from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.envs.observers import EpisodeSummary, RunObserver, observed_step
 from agv_mujoco.envs.vector_env import GridVectorEnv
 from agv_mujoco.maps.dynamic import split_dynamic
 from agv_mujoco.runs.batch_envs import SharedGridEnvs
+from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 
 METRIC_FIELDS = ("episode", "return", "steps", "success", "completion_rate", "epsilon", "tau", "mean_loss",
                  "updates")
@@ -98,7 +108,7 @@ def check_resumable(out: str | Path) -> tuple[TrainConfig, dict[str, Any]]:
     state_path = out / "state.pt"
     if not state_path.is_file():
         raise ValueError(f"nothing to resume, {state_path} does not exist")
-    config = _saved_config(out)
+    config = read_run_config(out)
     saved = read_checkpoint(state_path).get("learner_state")
     if saved is None:
         raise ValueError(f"{state_path} is a policy, not a training state: it cannot be resumed")
@@ -129,6 +139,20 @@ def _check_metrics(path: Path, episodes: int) -> None:
             raise ValueError(f"{path}: line {number} is episode {row['episode']}, expected {number - 2}")
 
 
+def copy_run(source: str | Path, out: str | Path) -> None:
+    """Copy a run's files (`RUN_FILES`, nothing else the folder holds) from `source` into `out`: the start of a new
+    stage that trains on from where `source` stopped (``agv train --from``), `source` left as it was."""
+    import shutil
+
+    Path(out).mkdir(parents=True, exist_ok=True)
+    for name in RUN_FILES:
+        path = Path(source) / name
+        if path.is_dir():
+            shutil.copytree(path, Path(out) / name, dirs_exist_ok=True)
+        elif path.exists():
+            shutil.copy2(path, Path(out) / name)
+
+
 def clear_run(out: str | Path) -> None:
     """Delete a run's files from `out` (``agv train --force``), leaving anything else there alone."""
     import shutil
@@ -143,29 +167,100 @@ def clear_run(out: str | Path) -> None:
 
 @dataclass(frozen=True)
 class TrainConfig:
-    """What to train, where, for how long.  `learner` and `mdp` override fields of the preset / `MDPConfig`."""
+    """What to train, where, for how long: a run's whole configuration, its sections typed and checked when built.
+
+    `algo` names the preset (`agv_mujoco.agents.PRESETS`) that gives `learner` and `mdp` their starting values: left
+    None, they are the preset's; `physics` is the physical world's settings, None on the grid (a ``world="mujoco"``
+    config without it gets `PhysicsConfig()`).  A bad value is a `ConfigError` naming the field; untyped data (a
+    config file, ``--set learner.lr=3e-4``, a run's config.json) becomes one through `build_config` over the preset,
+    e.g. ``build_config(TrainConfig, {"algo": "generalist", "mdp": {"max_steps": 60}}, "--set")``."""
 
     algo: str = "bper"
+    """The preset the learner and MDP start from: dqn, ddqn, dueling, per, bper (the paper's five) or generalist."""
     map: str = "paper-10"
-    episodes: int = 500
-    seed: int = 0
+    """A map spec: a shipped name, a map file, a folder of maps or a generator such as ``random:10x10``."""
+    episodes: PositiveInt = 500
+    """Training episodes in total (a resumed run's new total)."""
+    seed: Seed = 0
+    """Seeds the learner (weights, replay draws, exploration) and the env (layouts, tasks)."""
     task: TaskMode = "fixed"
-    world: str = "grid"
+    """``fixed``: each map's own start and goal (the paper); ``random``: both drawn among free cells."""
+    world: Literal["grid", "mujoco"] = "grid"
+    """The grid world, or the physical AGV in MuJoCo (about 20 ms per move)."""
     out: str = "runs/default"
     """The run directory."""
-    learner: dict[str, Any] = field(default_factory=dict)
-    mdp: dict[str, Any] = field(default_factory=dict)
-    checkpoint_every: int = 50
+    learner: DQNConfig | None = None
+    """The learner's settings; None: the preset's."""
+    mdp: MDPConfig | None = None
+    """The MDP's settings (reward, observation, episode cap); None: the preset's (`preset_mdp`)."""
+    checkpoint_every: PositiveInt = 50
     """Write state.pt every this many episodes (and at the end), so an interrupted run loses little."""
-    physics: dict[str, Any] = field(default_factory=dict)
-    """`PhysicsConfig` fields for ``world="mujoco"`` (e.g. training with rangefinder noise, the paper's remedy)."""
-    envs: int = 1
+    physics: PhysicsConfig | None = None
+    """`PhysicsConfig` for ``world="mujoco"`` (e.g. training with rangefinder noise, the paper's remedy)."""
+    envs: PositiveInt = 1
     """Envs feeding the run's learner (``agv train --envs N``): each learner tick steps all N (a `GridVectorEnv` on
     the grid, a `SyncVectorEnv` of physical worlds) and stores N transitions; `train_freq` counts ticks.  See
     "Several envs per learner" in docs/explanation/learner.md for what changes with N > 1."""
 
+    def __post_init__(self) -> None:
+        check_preset(self.algo)
+        starts = {"learner": PRESETS[self.algo], "mdp": preset_mdp(self.algo),
+                  "physics": PhysicsConfig() if self.world == "mujoco" else None}
+        for name, start in starts.items():
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, start)  # frozen: the preset fills what was left out, once
+        check_fields(self)
+        if self.world != "mujoco" and self.physics is not None:
+            raise ValueError(f"physics settings need world 'mujoco' (--world mujoco): the {self.world} world has no "
+                             "physics")
+
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """Every field, sections in full, as JSON-ready data (config.json)."""
+        return config_dict(self)
+
+
+def run_config_values(data: Mapping[str, Any]) -> dict[str, Any]:
+    """A run's config.json as `TrainConfig` values.  The current layout is the config's fields; the layout written
+    before the sections were typed, ``{"train": {..., "learner": overrides, "mdp": overrides, "physics":
+    overrides}, "learner": full, "mdp": full}``, is read with the full learner and MDP it saved, so a run trained
+    then resumes (or trains again) under exactly the settings it had."""
+    if "train" not in data:
+        return dict(data)
+    train = dict(data["train"])
+    train["learner"] = data.get("learner", train.get("learner", {}))
+    train["mdp"] = data.get("mdp", train.get("mdp", {}))
+    train["physics"] = (train.get("physics") or {}) if train.get("world") == "mujoco" else None
+    return train
+
+
+def read_run_config(out: str | Path) -> TrainConfig:
+    """The configuration a run folder was trained with (config.json, either layout), or ValueError naming what is
+    wrong."""
+    path = Path(out) / "config.json"
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{path} is missing: the run cannot be resumed") from None
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        data = None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path} is not a run configuration written by agv train (not a JSON object)")
+    values = run_config_values(data)
+    missing = [] if "train" in data else [f.name for f in fields(TrainConfig) if f.name not in values]
+    if missing:  # the current layout holds every field; the earlier one filled the missing ones with defaults
+        raise ValueError(f"{path} is not a run configuration written by agv train (no {', '.join(missing)})")
+    try:
+        return build_config(TrainConfig, values, str(path))
+    except ConfigError as exc:
+        raise ValueError(f"{path} is not a run configuration agv train can use ({exc})") from None
+
+
+def _file_meta(config: TrainConfig) -> dict[str, Any]:
+    """The config as a policy or state file records it: without `out`, so a run trained again from its config.json
+    into another folder writes the same bytes."""
+    meta = config.to_dict()
+    del meta["out"]
+    return meta
 
 
 @dataclass
@@ -261,26 +356,10 @@ def _parse_row(row: dict[str, str]) -> dict[str, Any]:
     return {k: (int(v) if k in _INT_FIELDS else float(v)) for k, v in row.items()}
 
 
-def _saved_config(out: Path) -> TrainConfig:
-    """The configuration a run folder was trained with (config.json), or ValueError naming what is wrong."""
-    path = out / "config.json"
-    try:
-        return TrainConfig(**json.loads(path.read_text())["train"])
-    except FileNotFoundError:
-        raise ValueError(f"{path} is missing: the run cannot be resumed") from None
-    except (json.JSONDecodeError, KeyError, TypeError):
-        raise ValueError(f"{path} is not a run configuration written by agv train") from None
-
-
-def training_mdp(config: TrainConfig) -> MDPConfig:
-    """The run's MDP: the preset's settings (`PRESET_MDP`) first, the run's own `mdp` over them."""
-    return MDPConfig(**{**PRESET_MDP.get(config.algo, {}), **config.mdp})
-
-
 def make_env(config: TrainConfig, world_options: dict | None = None) -> AGVEnv:
-    """The training env under `training_mdp`, and for the physical world the run's `physics` settings."""
-    options = {**config.physics, **(world_options or {})} if config.world == "mujoco" else world_options
-    return AGVEnv(config.map, world=config.world, mdp_config=training_mdp(config), task=config.task,
+    """The training env under the run's MDP, and for the physical world its `physics` settings."""
+    options = {"config": config.physics, **(world_options or {})} if config.world == "mujoco" else world_options
+    return AGVEnv(config.map, world=config.world, mdp_config=config.mdp, task=config.task,
                   world_options=options)
 
 
@@ -288,7 +367,7 @@ def make_vector_env(config: TrainConfig) -> gym.vector.VectorEnv:
     """`config.envs` training envs as one vector env that resets an ended sub-env in the same step (its last
     observation stays in ``info["final_obs"]``, which the replay buffer needs); sub-env i is seeded seed + i."""
     if config.world == "grid" and split_dynamic(config.map)[1] is None:  # moving obstacles live in AGVEnv only
-        return GridVectorEnv(config.envs, config.map, training_mdp(config), config.task, AutoresetMode.SAME_STEP)
+        return GridVectorEnv(config.envs, config.map, config.mdp, config.task, AutoresetMode.SAME_STEP)
     return gym.vector.SyncVectorEnv([partial(make_env, config)] * config.envs, autoreset_mode=AutoresetMode.SAME_STEP)
 
 
@@ -402,16 +481,14 @@ class _Run:
 
     def __init__(self, config: TrainConfig, resume: bool) -> None:
         out = Path(config.out)
-        if config.envs < 1:
-            raise ValueError(f"envs must be a positive integer, got {config.envs!r}")
         self.saved: dict | None = None
         if resume:
             saved_config, self.saved = check_resumable(out)  # every file it continues, before any is touched
             config = replace(saved_config, episodes=config.episodes, out=config.out)
         self.config, self.out = config, out
-        self.learner_config: DQNConfig = preset(config.algo, **config.learner)
+        self.learner_config: DQNConfig = config.learner
         self.env = make_env(config) if config.envs == 1 else make_vector_env(config)
-        self.mdp_config = training_mdp(config)
+        self.mdp_config: MDPConfig = config.mdp
         self.state_path = out / "state.pt"
         self.start_episode, self.successes, self.env_steps, self.wall_offset = 0, 0, 0, 0.0
         if resume:
@@ -441,9 +518,7 @@ class _Run:
         return int(s["updates"]), int(s["ticks"]) % c.train_freq, min(int(s["buffer"]["size"]), c.learning_starts + 1)
 
     def open(self, tensorboard: bool) -> None:
-        atomic_write_json(self.out / "config.json", {"train": self.config.to_dict(),
-                                                     "learner": self.learner_config.to_dict(),
-                                                     "mdp": self.mdp_config.to_dict()}, indent=2)
+        atomic_write_json(self.out / "config.json", self.config.to_dict(), indent=2)
         self.files = _RunFiles(self.out, self.start_episode, tensorboard)
         self.metrics = read_metrics(self.files.metrics_path)
         self.episode = self.checkpoint = self.start_episode
@@ -527,7 +602,7 @@ class _Run:
                  "wall_s": self.wall(t0)}
         save_checkpoint(self.state_path, learner.online.member_state_dict(k), learner.spec, self.learner_config,
                         self.mdp_config.to_dict(), learner.members[k].temperature.value,
-                        {"train": self.config.to_dict()}, learner_state=state, actions=_names(learner))
+                        {"train": _file_meta(self.config)}, learner_state=state, actions=_names(learner))
         self.files.flush()
         self.checkpoint = self.episode
 
@@ -541,8 +616,8 @@ class _Run:
         kept = (f"the last good checkpoint {self.state_path} (episode {self.checkpoint}) is kept" if self.checkpoint
                 else "no checkpoint had been written yet")
         return TrainingDiverged(f"training diverged: the loss is {loss} at episode {self.episode}, update "
-                                f"{learner.members[k].updates} of {self.out}; stopped, {kept}. A smaller --set lr "
-                                "usually helps")
+                                f"{learner.members[k].updates} of {self.out}; stopped, {kept}. A smaller "
+                                "--set learner.lr usually helps")
 
     def finish(self, learner: DQNLearner, k: int, t0: float) -> None:
         """Write policy.pt and the result; the member stops acting and learning."""
@@ -551,7 +626,7 @@ class _Run:
         rate = self.metrics[-1]["completion_rate"] if self.metrics else 0.0
         save_checkpoint(policy_path, learner.online.member_state_dict(k), learner.spec, self.learner_config,
                         self.mdp_config.to_dict(), learner.members[k].temperature.value,
-                        {"train": self.config.to_dict(), "episodes": len(self.metrics), "env_steps": self.env_steps,
+                        {"train": _file_meta(self.config), "episodes": len(self.metrics), "env_steps": self.env_steps,
                          "completion_rate": rate}, actions=_names(learner))
         self.result = TrainResult(self.out, self.metrics, policy_path, self.env_steps, self.wall(t0))
 

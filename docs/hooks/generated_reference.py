@@ -3,7 +3,9 @@
 - `<!-- agv-help: all -->` becomes one section per command and subcommand (`agv train`, `agv map generate`, ...),
   each with that parser's `--help`; `<!-- agv-help: map generate -->` becomes one command's help alone.
 - `<!-- agv-config: agv_mujoco.agents.dqn.DQNConfig -->` becomes a table of that dataclass's fields: name, type
-  (as annotated, so it shows the range, e.g. `PositiveFloat`), default, and the field's docstring.
+  (as annotated, so it shows the range, e.g. `PositiveFloat`), default, and the field's docstring;
+  `<!-- agv-config: agv_mujoco.agents.dqn.DQNConfig learner -->` names each field by the dotted key
+  ``--set`` takes (`learner.lr`).
 
 A flag, subcommand or field added to the code appears on the next build; a marker naming something that no longer
 exists fails the build (`mkdocs build --strict`, tests/test_docs.py).
@@ -22,7 +24,7 @@ import textwrap
 from collections.abc import Iterator
 
 HELP_MARKER = re.compile(r"^<!-- agv-help: ([a-z][a-z0-9 -]*?) -->$", re.MULTILINE)
-CONFIG_MARKER = re.compile(r"^<!-- agv-config: ([A-Za-z_][\w.]*) -->$", re.MULTILINE)
+CONFIG_MARKER = re.compile(r"^<!-- agv-config: ([A-Za-z_][\w.]*)(?: ([a-z_]+))? -->$", re.MULTILINE)
 HELP_WIDTH = "110"  # argparse wraps to $COLUMNS; a fixed width keeps the built page the same on every machine
 
 
@@ -97,7 +99,7 @@ def cell(text: str) -> str:
     return text.replace("|", "\\|")
 
 
-def config_table(path: str) -> str:
+def config_table(path: str, section: str | None = None) -> str:
     module_name, _, name = path.rpartition(".")
     cls = getattr(importlib.import_module(module_name), name)
     if not dataclasses.is_dataclass(cls):
@@ -106,7 +108,8 @@ def config_table(path: str) -> str:
     rows = ["| field | type | default | meaning |", "| --- | --- | --- | --- |"]
     for field in dataclasses.fields(cls):
         annotation, doc = notes.get(field.name, (str(field.type), ""))
-        rows.append(f"| `{field.name}` | `{cell(annotation)}` | {cell(default_text(field))} | {cell(doc)} |")
+        key = f"{section}.{field.name}" if section else field.name
+        rows.append(f"| `{key}` | `{cell(annotation)}` | {cell(default_text(field))} | {cell(doc)} |")
     return "\n".join(rows)
 
 
@@ -114,5 +117,5 @@ def on_page_markdown(markdown: str, page, config, files) -> str:
     if "agv-help:" in markdown:
         markdown = expand_help(markdown)
     if "agv-config:" in markdown:
-        markdown = CONFIG_MARKER.sub(lambda match: config_table(match.group(1)), markdown)
+        markdown = CONFIG_MARKER.sub(lambda match: config_table(match.group(1), match.group(2)), markdown)
     return markdown

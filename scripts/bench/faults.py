@@ -47,7 +47,7 @@ from agv_mujoco.cli.common import OneLineParser, check_paths, examples, non_nega
 
 ROOT = Path(__file__).resolve().parents[2]
 POLICY = ROOT / "policies" / "bper-paper10.pt"
-TRAIN_FLAGS = ["--episodes", "40", "--checkpoint-every", "50", "--mdp", "max_steps=60", "--no-progress"]
+TRAIN_FLAGS = ["--episodes", "40", "--checkpoint-every", "50", "--set", "mdp.max_steps=60", "--no-progress"]
 """The training run every train case uses: no periodic checkpoint, so each resume starts from the one the signal
 made (or from episode 0)."""
 FLEET = ["fleet", "--world", "mujoco", "--agvs", "4", "--steps", "150"]

@@ -1,5 +1,5 @@
 """Are two sweeps' learning figures the same within seed noise?  Compares two `tables.md` files written by
-`scripts/reproduce_paper.py` (e.g. the NumPy learner's, kept in git history, against the torch learner's).
+`agv sweep` (e.g. the NumPy learner's, kept in git history, against the torch learner's).
 
 Every table cell of the form ``mean ± std`` (mean and sample std over the sweep's seeds) is paired with the cell of
 the same table, row and column in the other file, and the difference of the means is set against the seed noise of

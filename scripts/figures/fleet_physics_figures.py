@@ -1,16 +1,16 @@
 """The physical-fleet figures (docs/results/fleet.md): grid plans executed by MuJoCo AGVs through the visit-order layer.
 
     python scripts/figures/fleet_physics_figures.py [--agvs 8] [--steps 200] [--seeds 0,1,2] [--json out.json]
-        [--physics actuator_latency=0.06 --physics odometry=true ...]
+        [--set physics.actuator_latency=0.06 physics.odometry=true ...]
 
 For each classical planner and seed: plan `--steps` grid steps for `--agvs` AGVs on warehouse-20x30, then execute
 the plan in physics twice, nominal and with AGVs made late (each move preceded by a pause of up to 3 s with
 probability 0.2, and two AGVs at 60 % speed).  Prints contacts (AGV-AGV, AGV-shelf), deadlock, whether every cell
 saw its AGVs in the plan's order, and throughput against the grid's for the same plan (1.43 s per grid step).
-`--physics KEY=VALUE` sets `PhysicsConfig` fields for every AGV (the physics issue's disturbances: actuator latency,
-odometry and its noise, floor codes, map ranging, latency compensation); with odometry on, the table adds how far
-the AGVs' estimates drifted from the truth and how many floor-code fixes and map-ranging corrections (axes
-corrected, readings rejected) they took.
+`--set physics.KEY=VALUE` (or `--physics KEY=VALUE`) sets `PhysicsConfig` fields for every AGV (the physics
+issue's disturbances: actuator latency, odometry and its noise, floor codes, map ranging, latency compensation);
+with odometry on, the table adds how far the AGVs' estimates drifted from the truth and how many floor-code fixes
+and map-ranging corrections (axes corrected, readings rejected) they took.
 """
 
 from __future__ import annotations
@@ -20,7 +20,14 @@ import time
 from pathlib import Path
 
 from agv_mujoco.cli import run_script
-from agv_mujoco.cli.common import OneLineParser, check_paths, config_overrides, positive_int
+from agv_mujoco.cli.common import (
+    OneLineParser,
+    add_legacy_set_argument,
+    add_set_argument,
+    check_paths,
+    physics_overrides,
+    positive_int,
+)
 from agv_mujoco.core.atomic import atomic_write_text
 from agv_mujoco.fleet import make_planner, run_grid
 from agv_mujoco.fleet.physical_run import execute_plan
@@ -38,14 +45,14 @@ def main() -> None:
     parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--planners", default="prioritised,pibt")
     parser.add_argument("--late", default="no,yes", help="which runs: no (nominal), yes (AGVs made late), or both")
-    parser.add_argument("--physics", action="append", default=[], metavar="KEY=VALUE",
-                        help="a PhysicsConfig field for every AGV, e.g. actuator_latency=0.06, odometry=true, "
-                             "floor_codes=true")
+    add_set_argument(parser, {"physics": PhysicsConfig}, "physics.actuator_latency=0.06 physics.odometry=true "
+                     "physics.floor_codes=true (every AGV)")
+    add_legacy_set_argument(parser, "--physics", "physics")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     check_paths(outputs={"--json": args.json})
     layout = load_named(args.map)
-    physics = PhysicsConfig(**config_overrides(PhysicsConfig, args.physics, "--physics"))
+    physics = PhysicsConfig(**physics_overrides(args)[0])
     print(f"physics: actuator_latency {physics.actuator_latency} s, odometry {physics.odometry}"
           + f", latency compensation {physics.latency_compensation}"
           + (f" (encoder noise {physics.odometry_noise}, gyro {physics.odometry_gyro}, floor codes "

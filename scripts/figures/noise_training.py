@@ -23,7 +23,15 @@ from typing import Any
 from agv_mujoco.agents import load_policy
 from agv_mujoco.agents.baselines import make_baseline, untrained_policy
 from agv_mujoco.cli import run_script
-from agv_mujoco.cli.common import OneLineParser, check_paths, config_overrides, positive_int, seed_value
+from agv_mujoco.cli.common import (
+    OneLineParser,
+    add_legacy_set_argument,
+    add_set_argument,
+    check_paths,
+    physics_overrides,
+    positive_int,
+    seed_value,
+)
 from agv_mujoco.core.atomic import atomic_write_text
 from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.runs.transfer import Acting, make_tasks, run_episode, transfer
@@ -49,8 +57,9 @@ def main() -> None:
     parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policy", action="append", required=True, metavar="NAME=FILE",
                         help="a trained policy to compare (repeatable)")
-    parser.add_argument("--physics", action="append", default=[], metavar="KEY=VALUE",
-                        help="the disturbance of the physical world the policies are run in")
+    add_set_argument(parser, {"physics": PhysicsConfig}, "physics.rangefinder_noise=0.5 (the disturbance of the "
+                     "physical world the policies are run in)")
+    add_legacy_set_argument(parser, "--physics", "physics")
     parser.add_argument("--map", default="paper-10")
     parser.add_argument("--tasks", type=positive_int, default=100)
     parser.add_argument("--seed", type=seed_value, default=0)
@@ -58,7 +67,7 @@ def main() -> None:
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     check_paths(outputs={"--json": args.json})
-    physics = config_overrides(PhysicsConfig, args.physics, "--physics")
+    physics = physics_overrides(args)[0]
     tasks = make_tasks(args.map, args.tasks, args.seed)
     rows = []
     print(f"{args.tasks} random tasks on {args.map}, seed {args.seed}, cap {args.max_steps}, physics {physics}")

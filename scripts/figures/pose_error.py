@@ -1,7 +1,7 @@
 """How far the physical AGV's own pose estimate strays from the truth over long episodes, per localisation.
 
     python scripts/figures/pose_error.py [--moves 300] [--episodes 2] [--localisation odometry odometry+scan]
-        [--physics rangefinder_noise=0.05 ...] [--seed 0]
+        [--set physics.rangefinder_noise=0.05 ...] [--seed 0]
 
 Each episode is a random walk of `--moves` executed moves (uniform among the moves the rangefinders allow) on a
 held-out layout of each family (warehouse 30x30, random 20 % 30x30, U-trap 25x25, maze 21x21: `experiments.heldout`),
@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 from agv_mujoco.cli import run_script
-from agv_mujoco.cli.common import OneLineParser, config_overrides
+from agv_mujoco.cli.common import OneLineParser, add_legacy_set_argument, add_set_argument, physics_overrides
 from agv_mujoco.core.typed_config import ConfigError
 from agv_mujoco.experiments.heldout import held_out_layouts
 from agv_mujoco.maps.generators import random_task
@@ -46,11 +46,12 @@ def main() -> int:
     parser.add_argument("--moves", type=int, default=300)
     parser.add_argument("--episodes", type=int, default=2, help="episodes per layout family")
     parser.add_argument("--localisation", nargs="+", default=["odometry", "odometry+scan"])
-    parser.add_argument("--physics", action="append", default=[], metavar="KEY=VALUE")
+    add_set_argument(parser, {"physics": PhysicsConfig}, "physics.rangefinder_noise=0.05")
+    add_legacy_set_argument(parser, "--physics", "physics")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     try:
-        physics = config_overrides(PhysicsConfig, args.physics, "--physics")
+        physics = physics_overrides(args)[0]
         for mode in args.localisation:
             PhysicsConfig(**physics, localisation=mode)
     except (ConfigError, ValueError) as exc:

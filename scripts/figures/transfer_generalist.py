@@ -1,13 +1,13 @@
 """The generalist on the physical AGV, on the held-out layouts: `agv transfer` per family, one table.
 
     python scripts/figures/transfer_generalist.py [--policy policies/agv-generalist.pt] [--tasks 200] [--per-size 10]
-        [--physics localisation=odometry+scan ...] [--seed 0] [--workers 2] [--json out.json]
+        [--set physics.localisation=odometry+scan ...] [--seed 0] [--workers 2] [--json out.json]
 
 The tasks are spread evenly over the held-out families (warehouse 10-50, random 20 % 10-30, U-trap, maze; the
 layouts of `agv_mujoco.experiments.heldout`, which no training run draws), each family with its own task rule
 (random start and goal; a U-trap's own task); task i of a family depends on (seed, i) only.  Every episode runs to
 the evaluation's cap in both worlds (the larger of the policy's and the map's default).  The table says the
-localisation each world used: the grid's exact cell, the physical AGV's `--physics localisation=...`.
+localisation each world used: the grid's exact cell, the physical AGV's `--set physics.localisation=...`.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from pathlib import Path
 
 from agv_mujoco.agents import load_policy
 from agv_mujoco.cli import run_script
-from agv_mujoco.cli.common import OneLineParser, config_overrides
+from agv_mujoco.cli.common import OneLineParser, add_legacy_set_argument, add_set_argument, physics_overrides
 from agv_mujoco.core.atomic import atomic_write_text
 from agv_mujoco.core.typed_config import ConfigError
 from agv_mujoco.experiments.heldout import FAMILIES, SET, held_out_layouts
@@ -36,7 +36,8 @@ def main() -> int:
     parser.add_argument("--tasks", type=int, default=200, help="tasks in all, spread evenly over the families")
     parser.add_argument("--per-size", type=int, default=10, help="held-out layouts per map size")
     parser.add_argument("--families", default=",".join(FAMILIES))
-    parser.add_argument("--physics", action="append", default=[], metavar="KEY=VALUE")
+    add_set_argument(parser, {"physics": PhysicsConfig}, "physics.localisation=odometry+scan")
+    add_legacy_set_argument(parser, "--physics", "physics")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--json", type=Path)
@@ -47,7 +48,7 @@ def main() -> int:
               file=sys.stderr)
         return 2
     try:
-        physics = config_overrides(PhysicsConfig, args.physics, "--physics")
+        physics = physics_overrides(args)[0]
     except ConfigError as exc:
         print(f"transfer_generalist: {exc}", file=sys.stderr)
         return 2

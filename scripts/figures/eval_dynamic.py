@@ -3,7 +3,7 @@ moving obstacles (agv_mujoco.experiments.dynamic_set), one row each with success
 contact the AGV was at fault for), episodes where an obstacle ran into the standing AGV, near misses per 100 m,
 time over the obstacle-free shortest path and timeouts.
 
-    python scripts/eval_dynamic.py [--policy runs/dyn/policy.pt] [--generalist policies/agv-generalist.pt]
+    python scripts/figures/eval_dynamic.py [--policy runs/dyn/policy.pt] [--generalist policies/agv-generalist.pt]
         [--dynamic people=4,forklifts=1] [--tasks 200] [--slow-tasks 25] [--per-size 5] [--only NAME,...]
         [--sizes 20x30,30x30] [--json out.json]
 
@@ -19,7 +19,7 @@ import sys
 import time
 from pathlib import Path
 
-from agv_mujoco.agents.presets import PRESET_MDP
+from agv_mujoco.agents.presets import preset_mdp
 from agv_mujoco.cli import run_script
 from agv_mujoco.cli.common import OneLineParser, check_paths, load_policy_file, positive_int, seed_value
 from agv_mujoco.core.atomic import atomic_write_text
@@ -66,7 +66,7 @@ def main() -> int:
         if path is not None and not path.is_file():
             print(f"eval_dynamic: {flag}: no such file {path}", file=sys.stderr)
             return 2
-    mdp = MDPConfig(observation=PRESET_MDP["generalist"]["observation"])
+    mdp = MDPConfig(observation=preset_mdp("generalist").observation)
     learned = {}
     if args.policy is not None:
         learned["learned (trained with obstacles)"] = load_policy_file(args.policy)

@@ -1,0 +1,73 @@
+"""`agv fleet train`: the fleet policy, one Q-network shared by every AGV (`agv_mujoco.fleet.training`).
+
+One `bper` learner member whose envs are the AGVs, acting on the fleet observation (`agv_mujoco.fleet.observation`:
+the Eq. 2 state, the heuristic channels of the map's shortest-path distance field, and the neighbours' wanted moves
+and precedence).  The saved file is an ordinary policy: ``agv fleet --policy FILE`` runs it on every AGV.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+from pathlib import Path
+
+from agv_mujoco.cli.common import (
+    add_seed_argument,
+    check_paths,
+    examples,
+    load_map,
+    map_file,
+    positive_int,
+    user_errors,
+)
+
+
+def stages(text: str) -> list[tuple[int, int]]:
+    """argparse type: the curriculum ``4:2000,8:12000`` -> [(4, 2000), (8, 12000)], AGVs and fleet steps >= 1."""
+    try:
+        parsed = [tuple(int(v) for v in part.split(":")) for part in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected AGVS:STEPS,... e.g. 4:2000,8:12000, got {text!r}") from None
+    if not parsed or any(len(p) != 2 or p[0] < 1 or p[1] < 1 for p in parsed):
+        raise argparse.ArgumentTypeError(f"expected AGVS:STEPS,... with positive numbers, got {text!r}")
+    return parsed
+
+
+def register(fleet: argparse._SubParsersAction) -> None:
+    parser = fleet.add_parser(
+        "train", help="train the fleet policy: one Q-network shared by every AGV, the other AGVs in view",
+        description=__doc__.split("\n\n", 1)[1].strip(),
+        epilog=examples("agv fleet train --stages 4:2000,8:12000 --seed 0 --out runs/fleet-8.pt",
+                        "agv fleet --agvs 8 --policy runs/fleet-8.pt --steps 1000"))
+    parser.add_argument("--map", default="warehouse-20x30", help="map spec the fleet trains on (a generator spec "
+                        "draws one layout with --seed)")
+    parser.add_argument("--stages", type=stages, default="4:2000,8:12000", metavar="AGVS:STEPS,...",
+                        help="the curriculum: so many AGVs for so many fleet steps, stage after stage")
+    parser.add_argument("--segment", type=positive_int, default=100, metavar="STEPS",
+                        help="fleet steps per exploration-schedule update (the lifelong run's 'episode')")
+    add_seed_argument(parser, "the learner, the starts and every task stream")
+    parser.add_argument("--out", type=Path, required=True, metavar="FILE.pt", help="the policy file to write")
+    parser.add_argument("--history", type=Path, metavar="FILE.json", help="write the per-segment training curve here")
+    parser.set_defaults(func=run, command="fleet train")
+
+
+@user_errors
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from agv_mujoco.core.atomic import atomic_write_json
+    from agv_mujoco.fleet.training import save_fleet_policy, train_fleet_policy
+
+    check_paths(inputs={"--map": map_file(args.map)}, outputs={"--out": args.out, "--history": args.history})
+    layout = load_map(args.map).sample(np.random.default_rng(args.seed))
+    learner, summary = train_fleet_policy(layout, args.stages, seed=args.seed, segment=args.segment,
+                                          progress=lambda line: print(line, flush=True))
+    summary["map"] = args.map
+    summary["command"] = "agv fleet train " + shlex.join([
+        "--map", args.map, "--stages", ",".join(f"{a}:{s}" for a, s in args.stages), "--segment", str(args.segment),
+        "--seed", str(args.seed), "--out", str(args.out)])
+    save_fleet_policy(args.out, learner, summary)
+    if args.history is not None:
+        atomic_write_json(args.history, summary["history"], indent=1)
+    print(f"wrote {args.out} after {summary['seconds']:.0f} s")
+    return 0
