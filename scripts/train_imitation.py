@@ -6,7 +6,7 @@
 Writes OUT/policy.pt (the project's policy format: `agv eval`, `agv transfer` and the held-out suite run it) and
 OUT/dagger.json (one row per iteration: labels, the rollouts' success and path over shortest, the fit's loss, env
 steps and seconds).  Then evaluate it beside every baseline with the held-out suite, e.g.
-``python scripts/eval_generalist.py --policy runs/dagger/policy.pt --split validation --learned-only``.
+``agv eval --suite heldout --policy runs/dagger/policy.pt --split validation --learned-only``.
 """
 
 from __future__ import annotations
