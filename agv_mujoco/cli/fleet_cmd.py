@@ -119,7 +119,8 @@ def summary_lines(report: dict) -> list[str]:
             f"tasks in {physical['sim_seconds']:.1f} s simulated ({physical['throughput_per_hour']:.0f} per hour, "
             f"{physical['throughput_vs_grid']:.3f}x the grid's), contacts AGV-AGV {physical['agv_agv_contacts']}, "
             f"AGV-shelf {physical['agv_shelf_contacts']}, visit order kept {physical['visit_order_kept']}, "
-            f"deadlock {physical['deadlock']}")
+            f"deadlock {physical['deadlock']}"
+            + (f", AGV-obstacle contacts {physical['agv_mover_contacts']}" if "agv_mover_contacts" in physical else ""))
     return lines
 
 
