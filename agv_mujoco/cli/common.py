@@ -224,6 +224,15 @@ def config_overrides(args: argparse.Namespace, sections: Mapping[str, type], leg
     return merge(*layers), ("deprecated: " + "; ".join(deprecated) if deprecated else None)
 
 
+def add_physics_arguments(parser: argparse.ArgumentParser, example: str) -> None:
+    """``--set physics.KEY=VALUE ...`` and the deprecated ``--physics KEY=VALUE``, for a command (or script) whose only
+    config is the physical world's (`physics_overrides` reads them)."""
+    from agv_mujoco.worlds.mujoco.config import PhysicsConfig
+
+    add_set_argument(parser, {"physics": PhysicsConfig}, example)
+    add_legacy_set_argument(parser, "--physics", "physics")
+
+
 def physics_overrides(args: argparse.Namespace) -> tuple[dict[str, Any], str | None]:
     """``--set physics.KEY=VALUE`` (and the deprecated ``--physics KEY=VALUE``) as ``{KEY: typed value}``, the whole
     `PhysicsConfig` built once so that rules across fields apply; and the deprecation line, as `config_overrides`."""

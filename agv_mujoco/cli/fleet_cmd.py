@@ -10,9 +10,8 @@ from agv_mujoco.cli.common import (
     CLIError,
     OneLineParser,
     add_dynamic_argument,
-    add_legacy_set_argument,
+    add_physics_arguments,
     add_seed_argument,
-    add_set_argument,
     check_paths,
     choice_argument,
     dynamic_map,
@@ -59,10 +58,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="plan steps (every AGV moves one cell or waits once per step)")
     parser.add_argument("--world", choices=WORLDS, default="grid",
                         help="grid, or mujoco: the plan executed by physical AGVs (seconds per AGV move)")
-    add_set_argument(parser, {"physics": PhysicsConfig}, "physics.odometry=true (--world mujoco: every AGV's "
-                     "physical-world settings; with odometry the fleet re-localises against the map, "
-                     "physics.map_ranging=false turns it off)")
-    add_legacy_set_argument(parser, "--physics", "physics")
+    add_physics_arguments(parser, "physics.odometry=true (--world mujoco: every AGV's "
+                          "physical-world settings; with odometry the fleet re-localises against the map, "
+                          "physics.map_ranging=false turns it off)")
     parser.add_argument("--tasks", choices=TASK_KINDS, default="shelves",
                         help="shelves: shelf face -> dock -> shelf face ...; uniform: any free cell")
     parser.add_argument("--task-file", type=Path, metavar="FILE.json",

@@ -10,10 +10,9 @@ from agv_mujoco.cli.common import (
     add_acting_arguments,
     add_cell_size_argument,
     add_dynamic_argument,
-    add_legacy_set_argument,
+    add_physics_arguments,
     add_progress_argument,
     add_seed_argument,
-    add_set_argument,
     check_paths,
     check_policy_fits,
     examples,
@@ -28,7 +27,6 @@ from agv_mujoco.cli.common import (
     user_errors,
 )
 from agv_mujoco.recording.cli_support import add_record_argument, check_profile, record_observers
-from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -49,10 +47,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     parser.add_argument("--task", choices=("fixed", "random"), default="random",
                         help="random: start and goal drawn among free cells; fixed: the map's own")
     add_acting_arguments(parser)
-    add_set_argument(parser, {"physics": PhysicsConfig}, "physics.localisation=odometry+scan (truth, floor_codes, "
-                     "odometry, odometry+map, odometry+scan) physics.rangefinder_noise=0.2 (m) "
-                     "physics.floor_friction=0.3 physics.wheel_torque_limit=4 (N m)")
-    add_legacy_set_argument(parser, "--physics", "physics")
+    add_physics_arguments(parser, "physics.localisation=odometry+scan (truth, floor_codes, "
+                          "odometry, odometry+map, odometry+scan) physics.rangefinder_noise=0.2 (m) "
+                          "physics.floor_friction=0.3 physics.wheel_torque_limit=4 (N m)")
     parser.add_argument("--max-steps", type=positive_int,
                         help="episode cap in moves in both worlds (default: the larger of the policy's own cap and "
                              "the map's default, as agv eval); a looping greedy episode costs the cap")

@@ -22,8 +22,7 @@ from pathlib import Path
 from agv_mujoco.cli import run_script
 from agv_mujoco.cli.common import (
     OneLineParser,
-    add_legacy_set_argument,
-    add_set_argument,
+    add_physics_arguments,
     check_paths,
     physics_overrides,
     positive_int,
@@ -45,9 +44,8 @@ def main() -> None:
     parser.add_argument("--seeds", default="0,1,2")
     parser.add_argument("--planners", default="prioritised,pibt")
     parser.add_argument("--late", default="no,yes", help="which runs: no (nominal), yes (AGVs made late), or both")
-    add_set_argument(parser, {"physics": PhysicsConfig}, "physics.actuator_latency=0.06 physics.odometry=true "
-                     "physics.floor_codes=true (every AGV)")
-    add_legacy_set_argument(parser, "--physics", "physics")
+    add_physics_arguments(parser, "physics.actuator_latency=0.06 physics.odometry=true "
+                          "physics.floor_codes=true (every AGV)")
     parser.add_argument("--json", type=Path)
     args = parser.parse_args()
     check_paths(outputs={"--json": args.json})

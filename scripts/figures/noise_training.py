@@ -25,8 +25,7 @@ from agv_mujoco.agents.baselines import make_baseline, untrained_policy
 from agv_mujoco.cli import run_script
 from agv_mujoco.cli.common import (
     OneLineParser,
-    add_legacy_set_argument,
-    add_set_argument,
+    add_physics_arguments,
     check_paths,
     physics_overrides,
     positive_int,
@@ -35,7 +34,6 @@ from agv_mujoco.cli.common import (
 from agv_mujoco.core.atomic import atomic_write_text
 from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.runs.transfer import Acting, make_tasks, run_episode, transfer
-from agv_mujoco.worlds.mujoco import PhysicsConfig
 
 BASELINES = ("random", "untrained", "bug2", "astar")
 
@@ -57,9 +55,8 @@ def main() -> None:
     parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--policy", action="append", required=True, metavar="NAME=FILE",
                         help="a trained policy to compare (repeatable)")
-    add_set_argument(parser, {"physics": PhysicsConfig}, "physics.rangefinder_noise=0.5 (the disturbance of the "
-                     "physical world the policies are run in)")
-    add_legacy_set_argument(parser, "--physics", "physics")
+    add_physics_arguments(parser, "physics.rangefinder_noise=0.5 (the disturbance of the "
+                          "physical world the policies are run in)")
     parser.add_argument("--map", default="paper-10")
     parser.add_argument("--tasks", type=positive_int, default=100)
     parser.add_argument("--seed", type=seed_value, default=0)

@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 from agv_mujoco.cli import run_script
-from agv_mujoco.cli.common import OneLineParser, add_legacy_set_argument, add_set_argument, physics_overrides
+from agv_mujoco.cli.common import OneLineParser, add_physics_arguments, physics_overrides
 from agv_mujoco.core.typed_config import ConfigError
 from agv_mujoco.experiments.heldout import held_out_layouts
 from agv_mujoco.maps.generators import random_task
@@ -46,8 +46,7 @@ def main() -> int:
     parser.add_argument("--moves", type=int, default=300)
     parser.add_argument("--episodes", type=int, default=2, help="episodes per layout family")
     parser.add_argument("--localisation", nargs="+", default=["odometry", "odometry+scan"])
-    add_set_argument(parser, {"physics": PhysicsConfig}, "physics.rangefinder_noise=0.05")
-    add_legacy_set_argument(parser, "--physics", "physics")
+    add_physics_arguments(parser, "physics.rangefinder_noise=0.05")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
     try:

@@ -18,13 +18,12 @@ from pathlib import Path
 
 from agv_mujoco.agents import load_policy
 from agv_mujoco.cli import run_script
-from agv_mujoco.cli.common import OneLineParser, add_legacy_set_argument, add_set_argument, physics_overrides
+from agv_mujoco.cli.common import OneLineParser, add_physics_arguments, physics_overrides
 from agv_mujoco.core.atomic import atomic_write_text
 from agv_mujoco.core.typed_config import ConfigError
 from agv_mujoco.experiments.heldout import FAMILIES, SET, held_out_layouts
 from agv_mujoco.maps.specs import LayoutSource
 from agv_mujoco.runs.transfer import summarize, transfer
-from agv_mujoco.worlds.mujoco import PhysicsConfig
 
 COLUMNS = ("success_grid", "success_mujoco", "identical_paths", "contacts", "timeouts", "failed_tasks",
            "estimate_error_mean_m", "estimate_error_max_m", "belief_off_map", "belief_in_shelf")
@@ -36,8 +35,7 @@ def main() -> int:
     parser.add_argument("--tasks", type=int, default=200, help="tasks in all, spread evenly over the families")
     parser.add_argument("--per-size", type=int, default=10, help="held-out layouts per map size")
     parser.add_argument("--families", default=",".join(FAMILIES))
-    add_set_argument(parser, {"physics": PhysicsConfig}, "physics.localisation=odometry+scan")
-    add_legacy_set_argument(parser, "--physics", "physics")
+    add_physics_arguments(parser, "physics.localisation=odometry+scan")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--json", type=Path)
