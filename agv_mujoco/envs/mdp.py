@@ -361,6 +361,8 @@ def action_mask(sensed: Sequence[Value]) -> np.ndarray:
     neighbour values, (N, 4) from N envs' (four (N,) arrays, as `VectorGridWorld.sense` gives them).  What the envs
     put in ``info["action_mask"]`` and `action_masks()`, so a learner masks blocked moves by what the world sensed,
     whatever the observation's layout; it is what the paper's state shows as E_i != -1."""
+    if not isinstance(sensed[0], np.ndarray):  # one env's four values: stacking them cost ~30 % of a grid step
+        return np.array([value != OBSTACLE for value in sensed], dtype=np.int8)
     return (np.stack(sensed, axis=-1) != OBSTACLE).view(np.int8)
 
 
