@@ -2,14 +2,16 @@
 against its bound and its older self, video, recording overhead, and the fleet against POGEMA, each against its
 target, with the versions every side ran on.
 
-    python scripts/bench/all.py            # print every benchmark's tables, then the summary (about 12 min, quiet)
+    python scripts/bench/all.py            # print every benchmark's tables, then the summary (budget: 15 min)
     python scripts/bench/all.py --write    # ... and regenerate docs/results/speed.json and the tables made from it
+    python scripts/bench/all.py --render   # only the tables, from docs/results/speed.json as it is
 
-Each benchmark runs as its own process with the sizes below (chosen so the whole command takes about 12 minutes on
-a quiet 2-core machine, under its 15-minute budget), in paired rounds (scripts/bench/paired.py), and hands back its
-figures as JSON.  ``--write`` stores them all in docs/results/speed.json and rewrites, from that file alone, the
-generated blocks of docs/results/speed.md (every figure) and README.md (the headline ones); tests/test_speed_tables.py
-checks that both blocks are what the file renders to, so no figure in them is written by hand.  It refuses to write
+Each benchmark runs as its own process with the sizes below (chosen so that the whole command fits its 15-minute
+budget on a quiet 2-core machine; the summary and the generated tables give the time it took), in paired rounds
+(scripts/bench/paired.py), and hands back its figures as JSON.  ``--write`` stores them all in
+docs/results/speed.json and rewrites, from that file alone, the generated blocks of docs/results/speed.md (every
+figure) and README.md (the headline ones); tests/test_speed_tables.py checks that both blocks are what the file
+renders to, so no figure in them is written by hand.  It refuses to write
 when the package has uncommitted changes, so that the figures name the code they measured.
 
 Needs the bench extra (``pip install -c constraints.txt -e '.[test,bench]'``) for Stable-Baselines3, and POGEMA's own
@@ -52,12 +54,12 @@ class Benchmark:
 
 BENCHMARKS = (
     Benchmark("bench_grid.py", ("--steps", "50000", "--repeats", "5"), "grid speed"),
-    Benchmark("bench_train.py", ("--episodes", "30", "--repeats", "5"), "one learner against SB3"),
+    Benchmark("bench_train.py", ("--episodes", "30", "--repeats", "4"), "one learner against SB3"),
     Benchmark("bench_sweep.py", ("--seeds", "16", "--episodes", "8", "--sb3-steps", "3000", "--ceiling-ticks", "1000",
                                  "--no-sequential", "--repeats", "3"), "16 seeds against SB3"),
     Benchmark("bench_physics.py", ("--repeats", "5"), "the physical world against its bound and the old code"),
-    Benchmark("bench_video.py", ("--camera", "chase", "--camera", "split", "--repeats", "3"), "video"),
-    Benchmark("bench_mcap.py", ("--repeats", "5", "--physical-repeats", "15"), "recording overhead"),
+    Benchmark("bench_video.py", ("--camera", "split", "--repeats", "3"), "video"),
+    Benchmark("bench_mcap.py", ("--repeats", "4", "--physical-repeats", "11"), "recording overhead"),
     Benchmark("bench_fleet.py", ("--steps", "500", "--planner-steps", "50", "--repeats", "5",
                                  "--pogema-python", str(POGEMA)), "the fleet against POGEMA"),
 )
@@ -69,11 +71,8 @@ README_FIGURES = (
     "physics paper-30: world / bound",
     "physics warehouse:50x50: world / bound",
     "physics paper-30: world / the code before the physics speed-up",
-    "physics warehouse:50x50: world / the code before the physics speed-up",
     "video split: frames/s with the overlay",
     "recording, physical evaluation: record vs off",
-    "recording, grid training: record vs off",
-    "fleet: 64 AGVs, random moves, steps/s / POGEMA's",
     "fleet: 256 AGVs, random moves, steps/s / POGEMA's",
     "fleet: PIBT plans 200 AGVs (60x60 warehouse)",
 )
@@ -124,20 +123,21 @@ def figures(report: dict) -> list[tuple[paired.Figure, str]]:
 
 
 def side_versions(report: dict) -> str:
-    """What the sides ran on, one line per set of versions: this checkout's sides first, then each peer."""
-    groups: dict[str, list[str]] = {}
+    """What the sides ran on: one line for this project (every package any of its benchmarks recorded), then one
+    per set of peer versions, naming the peers."""
+    project: dict[str, str] = {}
+    peers: dict[str, list[str]] = {}
     for figure, _ in figures(report):
         for name, versions in figure.sides.items():
-            shown = {k: v if k != "agv-mujoco" else "this checkout" if v == report["checkout"] else "an older revision"
-                     for k, v in versions.items()}  # the docs name no commit: speed.json keeps them
-            text = ", ".join(f"{k} {v}" for k, v in shown.items())
-            if name not in groups.setdefault(text, []):
-                groups[text].append(name)
-    ordered = sorted(groups.items(), key=lambda item: "this checkout" not in item[0])
-    lines = []
-    for text, names in ordered:
-        who = "this project" if "this checkout" in text else ", ".join(names)
-        lines.append(f"- {who}: {text}")
+            if versions.get("agv-mujoco") == report["checkout"]:
+                project.update({k: v for k, v in versions.items() if k != "agv-mujoco"})
+                continue
+            shown = {k: "an older revision" if k == "agv-mujoco" else v for k, v in versions.items()}
+            text = ", ".join(f"{k} {v}" for k, v in shown.items())  # the docs name no commit: speed.json keeps them
+            if name not in peers.setdefault(text, []):
+                peers[text].append(name)
+    lines = ["- this project: " + ", ".join(f"{k} {v}" for k, v in project.items())]
+    lines += [f"- {', '.join(names)}: {text}" for text, names in peers.items()]
     return "\n".join(lines)
 
 
@@ -167,10 +167,13 @@ def render(report: dict, full: bool) -> str:
         lines += [row(f, c) for f, c in found]
     else:
         named = {f.name: f for f, _ in found}
-        lines = ["`python scripts/bench/all.py --write` (median [quartiles] over paired rounds; every figure and its "
-                 "command: [docs/results/speed.md](docs/results/speed.md)):", "",
+        lines = ["`python scripts/bench/all.py --write`, median [quartiles] over paired rounds; every figure, its "
+                 "command and the versions of every side: [docs/results/speed.md](docs/results/speed.md).", "",
                  "| figure | measured | target | verdict |", "| --- | --- | --- | --- |"]
         lines += [row(named[name], None) for name in README_FIGURES if name in named]
+        project = side_versions(report).splitlines()[0].removeprefix("- this project: ")
+        lines += ["", f"Machine: {machine_text(report)}; {project}."]
+        return "\n".join([BEGIN, *lines, END])
     lines += ["", f"Machine: {machine_text(report)}. Versions:", "", side_versions(report)]
     return "\n".join([BEGIN, *lines, END])
 
@@ -188,12 +191,14 @@ def blocks(report: dict) -> dict[str, str]:
     return {"README.md": render(report, full=False), "docs/results/speed.md": render(report, full=True)}
 
 
-def write(report: dict) -> None:
+def write(report: dict, tables_only: bool = False) -> None:
+    """Store `report` in docs/results/speed.json (unless `tables_only`) and regenerate the tables from it."""
     from agv_mujoco.core.atomic import atomic_write_text
 
     texts = {name: with_block(TARGETS[name].read_text(encoding="utf-8"), block, name)
              for name, block in blocks(report).items()}  # every target checked before anything is written
-    atomic_write_text(SPEED_JSON, json.dumps(report, indent=1, ensure_ascii=False) + "\n")
+    if not tables_only:
+        atomic_write_text(SPEED_JSON, json.dumps(report, indent=1, ensure_ascii=False) + "\n")
     for name, text in texts.items():
         atomic_write_text(TARGETS[name], text)
 
@@ -202,9 +207,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = OneLineParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--write", action="store_true",
                         help="store the figures in docs/results/speed.json and regenerate the tables made from it")
+    parser.add_argument("--render", action="store_true",
+                        help="measure nothing: regenerate the tables from docs/results/speed.json as it is")
     parser.add_argument("--only", action="append", metavar="SCRIPT",
                         help="run only this benchmark (e.g. bench_physics.py), repeatable; not with --write")
     args = parser.parse_args(argv)
+    if args.render:
+        write(json.loads(SPEED_JSON.read_text(encoding="utf-8")), tables_only=True)
+        print(f"regenerated the tables of {', '.join(TARGETS)} from {SPEED_JSON.relative_to(ROOT)}")
+        return 0
     chosen = BENCHMARKS
     if args.only:
         unknown = sorted(set(args.only) - {b.script for b in BENCHMARKS})

@@ -158,8 +158,8 @@ def main(argv: list[str] | None = None) -> int:
     with paired.Worker([args.pogema_python, __file__, "--pogema-worker"]) as pogema:
         for n in args.agvs:
             spec = pogema_spec(layout, n, args.steps, args.seed)
-            mine = paired.Side(f"ours, {n} AGVs", lambda n=n: ours(layout, n, args.steps, args.seed), here)
-            peer = paired.Side(f"POGEMA, {n} agents", lambda s=spec: paired.remote_sample(pogema(s)), theirs)
+            mine = paired.Side("ours", lambda n=n: ours(layout, n, args.steps, args.seed), here)
+            peer = paired.Side("POGEMA", lambda s=spec: paired.remote_sample(pogema(s)), theirs)
             samples = paired.rounds([mine, peer], args.repeats)
             figures.append(paired.ratio(samples, mine, peer, f"fleet: {n} AGVs, random moves, steps/s / POGEMA's",
                                         TARGET_RATIO))

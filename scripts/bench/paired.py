@@ -38,9 +38,6 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
 
-BASES = ("cpu", "wall")
-"""The two clocks every sample carries: CPU seconds of the work's own process(es), and wall seconds."""
-
 
 @dataclass(frozen=True)
 class Sample:
