@@ -69,6 +69,7 @@ nav:
       - Train on the physical AGV: how-to/physical-training.md
       - Run the fleet on the field's benchmarks: how-to/benchmarks.md
       - Use the project with ROS 2 and Nav2: how-to/ros2.md
+      - Install the tested versions, upgrade, test the newest: how-to/versions.md
   - Reference:
       - reference/index.md
       - Command line: reference/cli.md

@@ -238,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nmachine: {machine_text(report)} (budget {BUDGET_S / 60:.0f} min)")
     for run in report["benchmarks"]:
         print(f"  {run['elapsed_s'] / 60:5.1f} min  {run['command']}")
-    print("versions:\n" + side_versions(report))
+    print(f"versions (this project: {report['checkout']}):\n" + side_versions(report))
     if args.write:
         write(report)
         print(f"\nwrote {SPEED_JSON.relative_to(ROOT)} and the generated blocks of {', '.join(TARGETS)}")
