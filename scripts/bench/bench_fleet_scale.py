@@ -11,9 +11,9 @@ CPU time of this process (the machine may be shared: wall time then counts other
 gives a planner 1 s per step (``--budget-ms``).
 
 Two peers in the same run: the distance field the fleet now computes (SciPy's breadth-first search on the free
-cells) against the NumPy wavefront it replaces (`agv_mujoco.maps.planning.distance_field`), on the same goals,
-interleaved; and the memory of the fields a run kept against the N x cells int32 goal matrix the fleet used to
-keep.
+cells) against the NumPy wavefront it replaces (`agv_mujoco.maps.planning.distance_field`), on the same goals, in
+paired rounds (scripts/bench/paired.py: median and quartiles of the per-round speed-up, both sides' versions); and
+the memory of the fields a run kept against the N x cells int32 goal matrix the fleet used to keep.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ import statistics
 import time
 
 import numpy as np
+import paired
 
 from agv_mujoco.cli import run_script
 from agv_mujoco.cli.common import CLIError, OneLineParser, positive_int, positive_ints, seed_value
@@ -30,21 +31,30 @@ from agv_mujoco.cli.common import CLIError, OneLineParser, positive_int, positiv
 FIELD_PEER_GOALS = 20
 
 
-def field_peer(layout, seed: int) -> tuple[float, float]:
-    """CPU ms per field: breadth-first on the free cells, and the wavefront, alternating on the same goals."""
+def field_peer(layout, seed: int, repeats: int) -> tuple[list[paired.Figure], float, float]:
+    """Breadth-first on the free cells against the wavefront on the same goals, in paired rounds: the speed-up
+    figure and the median CPU ms per field of each."""
     from agv_mujoco.maps.planning import FreeCellGraph, distance_field
 
     graph = FreeCellGraph(layout.obstacles)
     goals = np.random.default_rng(seed).choice(graph.cells, FIELD_PEER_GOALS, replace=False).tolist()
-    fast = slow = 0.0
-    for goal in goals:
-        began = time.process_time()
-        graph.distances_from(goal)
-        fast += time.process_time() - began
-        began = time.process_time()
-        distance_field(layout.obstacles, divmod(goal, layout.cols))
-        slow += time.process_time() - began
-    return 1000 * fast / len(goals), 1000 * slow / len(goals)
+
+    def breadth_first() -> int:
+        for goal in goals:
+            graph.distances_from(goal)
+        return len(goals)
+
+    def wavefront() -> int:
+        for goal in goals:
+            distance_field(layout.obstacles, divmod(goal, layout.cols))
+        return len(goals)
+
+    here = paired.versions("scipy")
+    sides = [paired.Side("breadth-first on free cells", lambda: paired.timed(breadth_first), here),
+             paired.Side("NumPy wavefront", lambda: paired.timed(wavefront), here)]
+    samples = paired.rounds(sides, repeats)
+    ms = [paired.Spread.of([1000 / s[side.name].rate("cpu") for s in samples]).median for side in sides]
+    return [paired.ratio(samples, *sides, "fleet scale: distance fields, breadth-first / wavefront")], *ms
 
 
 def run(layout, planner_name: str, n: int, steps: int, seed: int) -> dict:
@@ -77,7 +87,7 @@ def run(layout, planner_name: str, n: int, steps: int, seed: int) -> dict:
             "matrix_mb": n * layout.rows * layout.cols * 4 / 2**20}
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> int:
     parser = OneLineParser(description=__doc__.splitlines()[0])
     parser.add_argument("--map", default="warehouse-20-40-10-2-2", help="a MovingAI warehouse-B-R-L-D-C")
     parser.add_argument("--agvs", type=positive_ints, default="1000,10000", help="fleet sizes, comma-separated")
@@ -85,7 +95,8 @@ def main() -> None:
     parser.add_argument("--steps", type=positive_int, default=100)
     parser.add_argument("--seed", type=seed_value, default=0)
     parser.add_argument("--budget-ms", type=positive_int, default=1000, help="the planning budget per step")
-    args = parser.parse_args()
+    paired.add_arguments(parser, repeats=3)
+    args = paired.parse_args(parser, argv)
     from agv_mujoco.fleet.planners import planner_name
     from agv_mujoco.maps.benchmark_maps import benchmark_layout
 
@@ -99,11 +110,12 @@ def main() -> None:
     free = int((~layout.obstacles).sum())
     if max(args.agvs) > free - 1:
         raise CLIError(f"--agvs {max(args.agvs)}: {args.map} has {free} free cells")
+    started = paired.machine()
     print(f"{args.map}: {layout.rows}x{layout.cols}, {free} free cells; League of Robot Runners round-robin tasks, "
           f"seed {args.seed}, {args.steps} steps; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    bfs, wavefront = field_peer(layout, args.seed)
-    print(f"distance field, CPU ms: breadth-first on free cells {bfs:.2f}, NumPy wavefront {wavefront:.2f} "
-          f"(wavefront / breadth-first {wavefront / bfs:.1f}x, {FIELD_PEER_GOALS} goals interleaved)\n")
+    figures, bfs, wavefront = field_peer(layout, args.seed, args.repeats)
+    print(f"distance field, CPU ms (median of {args.repeats} paired rounds of {FIELD_PEER_GOALS} goals): "
+          f"breadth-first on free cells {bfs:.2f}, NumPy wavefront {wavefront:.2f}\n")
     print("| planner | agents | setup s (CPU) | plan ms median / max | step ms median / max | step CPU ms median / "
           "max | goals / step | collisions | deadlocks | fields | field MB (N x cells int32 MB) | step <= "
           f"{args.budget_ms} ms |")
@@ -117,7 +129,7 @@ def main() -> None:
                   f"{r['plan_max']:.1f} | {r['step_median']:.1f} / {r['step_max']:.1f} | {r['cpu_median']:.1f} / "
                   f"{r['cpu_max']:.1f} | {r['throughput']:.2f} | {r['collisions']} | {r['deadlocks']} | "
                   f"{r['fields']} | {r['field_mb']:.0f} ({r['matrix_mb']:.0f}) | {verdict} |", flush=True)
-    print(f"\nload average at the end {os.getloadavg()[0]:.1f}")
+    return paired.report("bench_fleet_scale", figures, args.json, started)
 
 
 if __name__ == "__main__":

@@ -44,7 +44,14 @@ from instructions import count, mark
 from revision_peer import RevisionWorker
 
 from agv_mujoco.cli import run_script
-from agv_mujoco.cli.common import CLIError, OneLineParser, positive_int, seed_value
+from agv_mujoco.cli.common import (
+    CLIError,
+    OneLineParser,
+    add_physics_arguments,
+    physics_overrides,
+    positive_int,
+    seed_value,
+)
 from agv_mujoco.maps.dynamic import DynamicConfig, parse_dynamic
 from agv_mujoco.maps.layout import Layout
 from agv_mujoco.maps.specs import resolve
@@ -227,8 +234,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--peer-ref", default=DEFAULT_PEER,
                         help="git revision timed on the same walk as the peer (default %(default)s, main before "
                              "issue 14); 'none' skips it")
-    parser.add_argument("--physics", action="append", default=[], metavar="KEY=VALUE",
-                        help="a PhysicsConfig setting for this world (not the peer's), e.g. timestep=0.004")
+    add_physics_arguments(parser, "physics.timestep=0.004 (this world's, not the peer's)")
     parser.add_argument("--all-cores", action="store_true", help="do not pin the process to one core")
     parser.add_argument("--dynamic-fleet", metavar="KEY=VALUE,...",
                         help="also time a physical fleet among these people and forklifts (e.g. people=8,forklifts=2)")
@@ -240,7 +246,10 @@ def main(argv: list[str] | None = None) -> int:
     paired.add_arguments(parser, repeats=5)
     args = paired.parse_args(parser, argv)
     dynamic = None if args.dynamic_fleet is None else parse_dynamic(args.dynamic_fleet)
-    config = PhysicsConfig(**{k: float(v) for k, v in (item.split("=", 1) for item in args.physics)})
+    overrides, deprecated = physics_overrides(args)
+    if deprecated is not None:
+        print(f"bench_physics.py: {deprecated}", file=sys.stderr)
+    config = PhysicsConfig(**overrides)
     specs = args.map or ["paper-30", "warehouse:50x50"]
     if args.instructions_child:
         instruction_child(specs, args.moves, args.seed, config)
