@@ -87,19 +87,28 @@ def test_the_layout_fits_the_log_and_the_shipped_one_is_current(log, tmp_path, c
     assert all(item["content"]["panelType"] != "Image" for item in side["content"]["items"])  # no camera here
 
 
-def test_the_layout_names_only_topics_the_log_has(tmp_path, capsys):
-    """A grid evaluation log has no rays, no LiDAR scan and no camera: its layout does not name them."""
+@pytest.mark.parametrize("profile", ["foxglove", "ros2"])
+def test_the_layout_names_only_topics_the_log_has(profile, tmp_path, capsys):
+    """A grid evaluation log has no rays, no LiDAR scan, no wheel commands and no camera: its layout does not
+    name them, in either profile."""
     from agv_mujoco.recording.inspection import tally
 
     log, out = tmp_path / "grid.mcap", tmp_path / "layout.json"
     assert run(capsys, "eval", "--policy", "policies/bper-paper10.pt", "--tasks", "1", "--record", str(log),
-               "--no-progress")[0] == 0
+               "--profile", profile, "--no-progress")[0] == 0
     assert run(capsys, "inspect", str(log), "--layout", str(out))[0] == 0
-    text = out.read_text()
-    named = {topic for topic in (topics.ROOT.rays, topics.ROOT.lidar, topics.CAMERA, topics.ROOT.path, topics.MAP)
-             if f'"{topic}' in text}
     present = {stat.topic for stat in tally(log).channel_stats()}
-    assert named == {topics.ROOT.path, topics.MAP} and named <= present
+
+    def strings(node):
+        if isinstance(node, dict):
+            yield from (item for key, value in node.items() for item in [key, *strings(value)])
+        elif isinstance(node, list):
+            yield from (item for value in node for item in strings(value))
+        elif isinstance(node, str):
+            yield node
+
+    named = {text.split(".")[0] for text in strings(json.loads(out.read_text())) if text.startswith("/")}
+    assert named and named <= present, named - present
 
 
 def test_a_transfer_layout_shows_both_worlds():

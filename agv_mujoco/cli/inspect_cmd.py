@@ -96,13 +96,13 @@ def inspect(args: argparse.Namespace) -> int:
         from agv_mujoco.core.atomic import atomic_write_text
         from agv_mujoco.recording.foxglove_layout import layout_for, layout_json, ros2_layout_for
 
+        present = {stat.topic for stat in tally(args.file).channel_stats()}
         if is_ros2(args.file):
             spaces, camera = ros2_namespaces(args.file)
-            layout = ros2_layout_for(spaces, camera=camera)
+            layout = ros2_layout_for(spaces, camera=camera, present=present)
             names = ", ".join(f"/{space}" for space in spaces)
         else:
             namespaces, camera = log_namespaces(args.file)
-            present = {stat.topic for stat in tally(args.file).channel_stats()}
             layout = layout_for(namespaces, camera=camera, present=present)
             names = ", ".join(agv.prefix or "/" for agv in namespaces)
         atomic_write_text(args.layout, layout_json(layout))

@@ -79,7 +79,7 @@ def layout_for(namespaces: Sequence[topics.AgvNamespace] = (topics.ROOT,), camer
         scene, fl.SplitItem(proportion=1, content=fl.SplitContainer(direction="column", items=side))]))
 
 
-def _ros2_three_d(namespaces: Sequence[str], camera: bool) -> fl.ThreeDeePanel:
+def _ros2_three_d(namespaces: Sequence[str], camera: bool, present: Collection[str] | None) -> fl.ThreeDeePanel:
     settings: dict[str, fl.BaseRendererTopicSettings] = {
         MAP: fl.BaseRendererRosOccupancyGridTopicSettings(visible=True, color_mode="map", frame_locked=False),
         MARKERS: fl.BaseRendererRosMarkerTopicSettings(visible=True),
@@ -95,6 +95,8 @@ def _ros2_three_d(namespaces: Sequence[str], camera: bool) -> fl.ThreeDeePanel:
                 visible=True, point_size=6, color_mode="flat", flat_color="#ff3030")
     if camera:
         settings[CAMERA_IMAGE] = fl.BaseRendererImageTopicSettings(visible=True, camera_info_topic=CAMERA_INFO)
+    if present is not None:
+        settings = {topic: value for topic, value in settings.items() if topic in present}
     return fl.ThreeDeePanel(title="warehouse", config=fl.ThreeDeeConfig(
         fixed_frame=MAP_FRAME, follow_tf=MAP_FRAME, follow_mode="follow-none",
         camera_state=fl.ThreeDeeCameraState(perspective=True, distance=18.0, phi=50.0, theta_offset=-90.0,
@@ -104,23 +106,25 @@ def _ros2_three_d(namespaces: Sequence[str], camera: bool) -> fl.ThreeDeePanel:
     ))
 
 
-def ros2_layout_for(namespaces: Sequence[str] = ("",), camera: bool = True) -> fl.Layout:
-    """The layout for a ROS 2 profile log whose AGVs use `namespaces` ("" for a single AGV)."""
+def ros2_layout_for(namespaces: Sequence[str] = ("",), camera: bool = True,
+                    present: Collection[str] | None = None) -> fl.Layout:
+    """The layout for a ROS 2 profile log whose AGVs use `namespaces` ("" for a single AGV); given the topics
+    `present` in the log, it names no other."""
     first = Ros2Names(namespaces[0])
     side: list[fl.SplitItem] = []
     if camera:
         side.append(fl.SplitItem(proportion=1.2, content=fl.ImagePanel(title="camera", config=fl.ImageConfig(
             image_mode=fl.ImageModeConfig(image_topic=CAMERA_IMAGE, calibration_topic=CAMERA_INFO)))))
-    side += [
-        fl.SplitItem(content=_plot("speed", (f"{first.cmd_vel}.linear.x", "commanded (m/s)"),
-                                   (f"{first.odom}.twist.twist.linear.x", "measured (m/s)"))),
-        fl.SplitItem(content=fl.RawMessagesPanel(title="RL step", config=fl.RawMessagesConfig(
-            topic_path=f"{topics.STEP}.data"))),
-    ]
+    panels = [(first.cmd_vel, _plot("speed", (f"{first.cmd_vel}.linear.x", "commanded (m/s)"),
+                                     (f"{first.odom}.twist.twist.linear.x", "measured (m/s)"))),
+              (topics.STEP, fl.RawMessagesPanel(title="RL step", config=fl.RawMessagesConfig(
+                  topic_path=f"{topics.STEP}.data")))]
+    side += [fl.SplitItem(content=panel) for topic, panel in panels if present is None or topic in present]
+    scene = fl.SplitItem(proportion=2, content=_ros2_three_d(namespaces, camera, present))
+    if not side:
+        return fl.Layout(content=scene.content)
     return fl.Layout(content=fl.SplitContainer(direction="row", items=[
-        fl.SplitItem(proportion=2, content=_ros2_three_d(namespaces, camera)),
-        fl.SplitItem(proportion=1, content=fl.SplitContainer(direction="column", items=side)),
-    ]))
+        scene, fl.SplitItem(proportion=1, content=fl.SplitContainer(direction="column", items=side))]))
 
 
 def layout_json(layout: fl.Layout) -> str:
