@@ -468,10 +468,10 @@ def _stop_if_interrupted(runs: Sequence[_Run]) -> None:
     except signals.Interrupted as exc:
         if len(unfinished) == 1:
             run = unfinished[0]
-            exc.kept = (f"{run.state_path} holds episode {run.checkpoint} of {run.config.episodes}: --resume "
-                        "continues from there")
+            exc.kept = (f"{run.state_path} holds episode {run.checkpoint} of {run.config.episodes}: "
+                        f"agv train --out {run.out} --resume continues it")
         else:
-            exc.kept = (f"state.pt of {len(unfinished)} runs holds each one's last finished episode: --resume "
+            exc.kept = (f"the state.pt of each of {len(unfinished)} runs holds its last finished episode: --resume "
                         "continues them")
         raise
 
