@@ -179,6 +179,8 @@ CASES = {
                                 "a map file; the paper group trains on shipped maps by name"),
     "sweep --seeds 0": (["sweep", "--seeds", "0", "--out", "WS/runs", "--docs", "WS/docs"],
                         "--seeds: must be at least 1"),
+    "sweep --ray to an address nobody serves": (["sweep", "--quick", "--ray", "127.0.0.1:1", "--out", "WS/runs",
+                                                 "--docs", "WS/docs"], "--ray 127.0.0.1:1: "),
     "train: --out missing": (["train"], "--out"),
     "eval --tasks 0": (["eval", "--policy", "WS/policy.pt", "--tasks", "0"], "--tasks: must be at least 1"),
     "eval --tau 0": (["eval", "--policy", "WS/policy.pt", "--tau", "0"], "--tau: must be a positive number"),
