@@ -96,6 +96,7 @@ nav:
       - The paper's ambiguities: explanation/paper-ambiguities.md
       - The learner: explanation/learner.md
       - The physics: explanation/physics.md
+      - Localisation: explanation/localisation.md
       - The generalist: explanation/generalist.md
       - Sim-to-grid transfer: explanation/transfer.md
       - A fleet: explanation/fleet.md

@@ -56,7 +56,6 @@ RESIDUAL_STD = 0.02
 """Std (m) of a residual with exact ranges: a hit at a corner or an edge is matched to the nearest mapped hit,
 which may lie a few centimetres along the surface."""
 AXIS_STD_DEG = 0.5
-AXIS_STD_PER_NOISE = 30.0
 AXIS_GATE_DEG = 10.0
 """The heading the surfaces' directions give: racks and walls are aligned with the grid the AGV drives on (the
 Manhattan-world assumption of indoor SLAM), so each surface normal of a sweep, turned into the world by the
@@ -192,7 +191,7 @@ class ScanMatcher:
         world = self._place(pose, body)
         if len(world) == 0:
             return 0
-        normals = surface_normals(world, self.noise)
+        normals = snap_to_axes(surface_normals(world, self.noise))
         close = np.hypot(body[:, 0] - self.sensor[0], body[:, 1] - self.sensor[1]) <= INSERT_RANGE
         world, normals = world[close], normals[close]
         hit, gap, _ = self._nearest(world)
@@ -259,7 +258,7 @@ class ScanMatcher:
         """The pose that best fits the sweep (`angles` body-frame) to the map, starting from and held near `prior`
         (std `prior_std`: metres per axis, radians).  With too few hits near mapped surfaces it returns `prior`."""
         points = self.body_points(angles, ranges)
-        self._body_normals = surface_normals(points, self.noise)
+        self._body_normals, self._normal_spread = normals_with_spread(points, self.noise)
         pose, support, fit = self._refine(prior, points, prior, prior_std)
         searched = False
         if support >= MIN_SUPPORT and fit < 0.5:
@@ -289,25 +288,27 @@ class ScanMatcher:
             return d
 
         body_normals = self._body_normals
-        directions = np.arctan2(body_normals[:, 1], body_normals[:, 0])[~np.isnan(body_normals[:, 0])]
-        w_axis = 1.0 / math.radians(AXIS_STD_DEG + AXIS_STD_PER_NOISE * self.noise) ** 2
+        known = ~np.isnan(body_normals[:, 0])
+        directions = np.arctan2(body_normals[known, 1], body_normals[known, 0])
+        axis_weights = 1.0 / (math.radians(AXIS_STD_DEG) ** 2 + self._normal_spread[known] ** 2)
 
-        def axis_residuals(yaw: float) -> np.ndarray:
+        def axis_terms(yaw: float) -> tuple[np.ndarray, np.ndarray]:
             """Each surface normal's world direction off the nearest grid axis (rad), where it is within
-            `AXIS_GATE_DEG` of one."""
+            `AXIS_GATE_DEG` of one, and its weight."""
             r = np.remainder(directions + yaw + math.pi / 4, math.pi / 2) - math.pi / 4
-            return r[np.abs(r) < math.radians(AXIS_GATE_DEG)]
+            near = np.abs(r) < math.radians(AXIS_GATE_DEG)
+            return r[near], axis_weights[near]
 
         def cost(pose: np.ndarray, gate: float) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
             world = self._place(tuple(pose), points)
             c, s = math.cos(pose[2]), math.sin(pose[2])
-            turned = np.stack([c * body_normals[:, 0] - s * body_normals[:, 1],
-                               s * body_normals[:, 0] + c * body_normals[:, 1]], axis=1)
+            turned = snap_to_axes(np.stack([c * body_normals[:, 0] - s * body_normals[:, 1],
+                                            s * body_normals[:, 0] + c * body_normals[:, 1]], axis=1))
             value, grad = self.distance(world, turned)
             d = offset(pose)
             clipped = np.minimum(value, gate)
-            axes = axis_residuals(pose[2])
-            return (w_data * float(clipped @ clipped) + float(d @ (weights * d)) + w_axis * float(axes @ axes),
+            axes, w_axes = axis_terms(pose[2])
+            return (w_data * float(clipped @ clipped) + float(d @ (weights * d)) + float(w_axes @ (axes * axes)),
                     world, value, grad)
 
         pose = np.array(start, dtype=np.float64)
@@ -322,9 +323,9 @@ class ScanMatcher:
             jac = np.stack([g[:, 0], g[:, 1], -g[:, 0] * rel[:, 1] + g[:, 1] * rel[:, 0]], axis=1)
             hessian = w_data * jac.T @ jac + np.diag(weights)
             gradient = w_data * jac.T @ value[inside] + weights * offset(pose)
-            axes = axis_residuals(pose[2])
-            hessian[2, 2] += w_axis * len(axes)
-            gradient[2] += w_axis * float(axes.sum())
+            axes, w_axes = axis_terms(pose[2])
+            hessian[2, 2] += float(w_axes.sum())
+            gradient[2] += float(w_axes @ axes)
             step = -np.linalg.solve(hessian, gradient)
             for _ in range(5):
                 trial = pose + step
@@ -390,10 +391,17 @@ MAX_LINE_SPREAD = 0.01
 def surface_normals(points: np.ndarray, noise: float = 0.0) -> np.ndarray:
     """(N, 2) unit normals of a sweep's hits `points` (world frame, in beam order): the normal of the line through
     the hit and its `NORMAL_WINDOW` neighbours each side, NaN where they do not lie on one line."""
+    return normals_with_spread(points, noise)[0]
+
+
+def normals_with_spread(points: np.ndarray, noise: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """`surface_normals` and each normal's angular std (rad): the range noise (and `MAX_LINE_SPREAD`) over the
+    window's length, as a line fit of k points spanning L has, sigma sqrt(12 / k) / L; inf where no normal."""
     n = len(points)
     normals = np.full((n, 2), np.nan)
+    spread = np.full(n, np.inf)
     if n < 2 * NORMAL_WINDOW + 1:
-        return normals
+        return normals, spread
     k = 2 * NORMAL_WINDOW + 1
     windows = np.lib.stride_tricks.sliding_window_view(points, (k, 2))[:, 0]  # (n - k + 1, k, 2)
     centred = windows - windows.mean(axis=1, keepdims=True)
@@ -403,5 +411,18 @@ def surface_normals(points: np.ndarray, noise: float = 0.0) -> np.ndarray:
     line = (span >= MIN_NORMAL_SPAN) & (np.sqrt(np.maximum(eigenvalues[:, 0], 0.0)) <= MAX_LINE_SPREAD + noise)
     inner = np.arange(NORMAL_WINDOW, n - NORMAL_WINDOW)
     normals[inner[line]] = eigenvectors[line, :, 0]
-    return normals
+    spread[inner[line]] = math.hypot(noise, MAX_LINE_SPREAD) * math.sqrt(12 / k) / span[line]
+    return normals, spread
 
+
+
+def snap_to_axes(normals: np.ndarray) -> np.ndarray:
+    """Each normal (world frame) as the grid axis it lies within `AXIS_GATE_DEG` of, NaN where none: the racks and
+    walls are aligned with the grid (module doc), so a surface's direction is an axis, and a normal fitted to a few
+    noisy hits is replaced by the axis it measures."""
+    angle = np.arctan2(normals[:, 1], normals[:, 0])
+    quarter = np.round(angle / (np.pi / 2))
+    off = np.abs(angle - quarter * (np.pi / 2))
+    snapped = np.stack([np.cos(quarter * np.pi / 2), np.sin(quarter * np.pi / 2)], axis=1)
+    keep = ~np.isnan(angle) & (off <= np.radians(AXIS_GATE_DEG))
+    return np.where(keep[:, None], np.round(snapped), np.nan)

@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Literal
 
-from agv_mujoco.core.typed_config import NonNegativeFloat, PositiveFloat, PositiveInt, check_fields
+from agv_mujoco.core.typed_config import NonNegativeFloat, PositiveFloat, PositiveInt, UnitFloat, check_fields
 
 Localisation = Literal["truth", "floor_codes", "odometry", "odometry+map", "odometry+scan"]
 LOCALISATIONS: tuple[str, ...] = ("truth", "floor_codes", "odometry", "odometry+map", "odometry+scan")
@@ -121,6 +121,11 @@ class PhysicsConfig:
     """Std (m) of the camera's measured offset from a code, per axis."""
     floor_code_heading_noise_deg: NonNegativeFloat = 0.2
     """Std (deg) of the camera's measured heading relative to a code."""
+    floor_code_heading_gain: UnitFloat = 0.1
+    """With floor codes and the gyro: the share of each reading's heading the estimate takes (a complementary
+    filter; 1 replaces it). The gyro drifts a few thousandths of a degree between two codes, a reading is off by
+    `floor_code_heading_noise_deg`: taken whole, that noise turns the LiDAR's registered beams by as much (0.2
+    degrees is 3 cm at 8 m), which moved the memory across cell corners in one physical episode in ten."""
     map_ranging: bool | None = None
     """Alias of localisation odometry+map, with `odometry`: correct the estimate at each cell arrival from the
     rangefinders against the known map (a shelf face or wall the map puts along a ray; map_ranging.py). None is the

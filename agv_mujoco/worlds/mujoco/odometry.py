@@ -14,8 +14,8 @@ AGV away from where it believes it is, as on the real vehicle. The estimate is w
   encoders do not see (a quarter turn that starts while the AGV still rolls at a few cm/s turns 3-5 degrees more
   than the encoders say; docs/explanation/physics.md), which is why real AGVs carry a gyro.
 - **floor codes** (`floor_codes.FloorCodeReader`, ``floor_codes``, off by default): a downward camera reads the
-  2-D code at a cell centre when it passes within range and replaces the estimate with the measured pose, as
-  Kiva-style AGVs do.
+  2-D code at a cell centre when it passes within range; the measured position replaces the estimate's and the
+  measured heading is blended into the gyro's (``floor_code_heading_gain``), as Kiva-style AGVs do.
 - **map ranging** (`map_ranging.MapRanging`, ``map_ranging``): at cell arrival the rangefinders' readings against
   the shelf faces and walls the map puts along their rays correct the position along each axis (the world that
   owns the rangefinders calls it: the fleet by default, the single-AGV world when asked).
@@ -111,9 +111,11 @@ class WheelOdometry:
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, wheel_radius: float, track: float, noise: float,
                  rng: np.random.Generator, prefix: str = "", gyro: Gyro | None = None,
-                 fixes: PoseFix | None = None) -> None:
+                 fixes: PoseFix | None = None, fix_heading_gain: float = 1.0) -> None:
         self.data, self.radius, self.track, self.noise, self.rng = data, wheel_radius, track, noise, rng
         self.gyro, self.fixes = gyro, fixes
+        self.fix_heading_gain = fix_heading_gain
+        """Share of a fix's heading taken (`PhysicsConfig.floor_code_heading_gain`)."""
         self._adr = [int(model.joint(f"{prefix}wheel_{side}").qposadr[0]) for side in ("left", "right")]
         self.x = self.y = self.yaw = 0.0
         self._angles = (0.0, 0.0)
@@ -166,7 +168,11 @@ class WheelOdometry:
             self.path_at_turn = self.path
         fix = self.fixes.read() if self.fixes is not None else None
         if fix is not None:
-            self.x, self.y, self.yaw = fix
+            # The code's position replaces the estimate's (2 mm); its heading (0.2 degrees of noise per frame) is
+            # blended into the gyro's, which drifts far less between two codes: a complementary filter.
+            self.x, self.y = fix[0], fix[1]
+            self.yaw = math.remainder(self.yaw + self.fix_heading_gain * math.remainder(fix[2] - self.yaw, 2 * math.pi),
+                                      2 * math.pi)
             self.fix_count += 1
 
     def pose(self) -> tuple[float, float, float]:
@@ -183,4 +189,5 @@ def dead_reckoning(model: mujoco.MjModel, data: mujoco.MjData, layout: Layout, c
     if config.reads_floor_codes:
         codes = FloorCodeReader(model, data, layout, config, np.random.default_rng([seed, 2]), prefix)
     return WheelOdometry(model, data, wheel_radius, track, config.odometry_noise, np.random.default_rng(seed), prefix,
-                         gyro=gyro, fixes=codes)
+                         gyro=gyro, fixes=codes,
+                         fix_heading_gain=config.floor_code_heading_gain if config.odometry_gyro else 1.0)

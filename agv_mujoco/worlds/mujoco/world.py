@@ -55,6 +55,8 @@ the distance driven since (encoder noise, a heading error of a degree or two).""
 PRIOR_HEADING_STD_DEG = 0.5
 PRIOR_HEADING_DRIFT = 0.01
 """... and its heading std (deg), growing by this share of the turning since (the gyro's scale error and bias)."""
+MATCH_GATE = 5.0
+"""A scan match that moves the estimate by more than this many prior stds is refused (`MujocoWorld._match_scan`)."""
 
 
 class MujocoWorld(World):
@@ -93,6 +95,8 @@ class MujocoWorld(World):
         """The last LiDAR scan as it physically happened (true origin and directions), for ground-truth logs."""
         self.scan_matches = 0
         """Scan matches that moved the estimate since the last reset (odometry+scan)."""
+        self.rejected_matches = 0
+        """Scan matches refused since the last reset: a correction far beyond the dead reckoning's drift."""
         self._matched_at = (0.0, 0.0)
 
     # -- building -----------------------------------------------------------------------------------------------
@@ -190,7 +194,7 @@ class MujocoWorld(World):
             self.controller.estimate.reset(x, y, self._body_yaw)
         if self._matcher is not None:  # the first sweep, from the known start pose, starts the episode's map
             self._matcher.reset()
-            self.scan_matches = 0
+            self.scan_matches = self.rejected_matches = 0
             self._matched_at = (0.0, 0.0)
             self._matcher.insert((x, y, self._body_yaw), *self._sweep())
 
@@ -249,14 +253,21 @@ class MujocoWorld(World):
     def _match_scan(self) -> None:
         """At rest after a move: correct the estimate by matching a sweep against the episode's scans, then add the
         sweep to them from the corrected pose (odometry+scan; scan_matching.py).  The prior's spread grows with the
-        travel and the turning since the last match: the dead reckoning's drift."""
+        travel and the turning since the last match: the dead reckoning's drift.  A correction far beyond that spread
+        (`MATCH_GATE` of them) is a wrong match in a repetitive place, not drift: the estimate keeps its dead
+        reckoning and the sweep is not mapped."""
         estimate = self.controller.estimate
         angles, ranges = self._sweep()
         path, turned = estimate.path - self._matched_at[0], abs(estimate.turned - self._matched_at[1])
         spread = (PRIOR_POSITION_STD + PRIOR_POSITION_DRIFT * path,
                   math.radians(PRIOR_HEADING_STD_DEG) + PRIOR_HEADING_DRIFT * turned)
-        match = self._matcher.match(estimate.pose(), angles, ranges, spread)
-        if match.pose != estimate.pose():
+        prior = estimate.pose()
+        match = self._matcher.match(prior, angles, ranges, spread)
+        shift = math.hypot(match.pose[0] - prior[0], match.pose[1] - prior[1])
+        if shift > MATCH_GATE * spread[0] or abs(wrap(match.pose[2] - prior[2])) > MATCH_GATE * spread[1]:
+            self.rejected_matches += 1
+            return
+        if match.pose != prior:
             estimate.x, estimate.y, estimate.yaw = match.pose
             self.scan_matches += 1
         self._matched_at = (estimate.path, estimate.turned)
@@ -312,7 +323,7 @@ class MujocoWorld(World):
             details["odometry_error"] = (math.hypot(ex - x, ey - y), abs(math.degrees(wrap(eyaw - yaw))))
             details["odometry_fixes"] = self.controller.estimate.fix_count
         if self._matcher is not None:
-            details["scan_matches"] = self.scan_matches
+            details["scan_matches"], details["rejected_matches"] = self.scan_matches, self.rejected_matches
         return details
 
     # -- views for recorders and renderers ----------------------------------------------------------------------
