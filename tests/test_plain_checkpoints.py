@@ -19,6 +19,7 @@ from agv_mujoco.envs.agv_env import AGVEnv
 from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.fleet import FleetGrid, make_planner
 from agv_mujoco.fleet.observation import fleet_heuristic_observations
+from agv_mujoco.fleet.planners.guided import lane_features
 from agv_mujoco.maps.generators import warehouse_layout
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -33,9 +34,11 @@ sys.path.insert(0, str(ROOT / "scripts"))
 
 
 def real_observations(policy, steps: int = 120) -> np.ndarray:
-    """Observations the policy meets: a fleet policy's from a PIBT-driven fleet, a single-AGV policy's from random
-    walks in a grid env built with its own MDP settings."""
+    """Observations the policy meets: a guidance graph's from a warehouse's cells, a fleet policy's from a
+    PIBT-driven fleet, a single-AGV policy's from random walks in a grid env built with its own MDP settings."""
     rng = np.random.default_rng(0)
+    if policy.meta.get("guidance"):  # a guidance graph's network reads the decisions of a warehouse's cells
+        return lane_features(warehouse_layout(12, 14, seed=0))
     if policy.meta.get("fleet_observation"):
         fleet, planner, rows = FleetGrid(warehouse_layout(12, 14, seed=0), 6, seed=0), make_planner("pibt"), []
         planner.reset(fleet, 0)

@@ -8,7 +8,15 @@ import shlex
 import sys
 from pathlib import Path
 
-from agv_mujoco.cli.common import CLIError, check_output_dir, examples, positive_int, user_errors
+from agv_mujoco.cli.common import (
+    CLIError,
+    check_output_dir,
+    check_paths,
+    examples,
+    load_policy_file,
+    positive_int,
+    user_errors,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -35,6 +43,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                             "warehouses, League of Robot Runners tasks)")
     fleet.add_argument("--planner", default="windowed-lns",
                        help="comma-separated planner names (agv fleet --help lists them)")
+    fleet.add_argument("--policy", type=Path, action="append", default=[], metavar="FILE",
+                       help="also run the planner a policy file drives (a guidance graph for PIBT, "
+                            "policies/guidance-pibt.pt, or a fleet policy on every AGV); repeatable")
     fleet.add_argument("--agents", help="comma-separated agent counts (default: the suite's)")
     fleet.add_argument("--seeds", type=positive_int, help="seeds 0..N-1 (default: the suite's, 128 for POGEMA)")
     fleet.add_argument("--steps", type=positive_int, help="steps per run (default: the suite's)")
@@ -73,9 +84,14 @@ def run(args: argparse.Namespace) -> int:
 
     suite = SUITES[args.suite]
     try:
-        planners = [planner_name(p) for p in args.planner.split(",")]
+        planners = [planner_name(p) for p in args.planner.split(",")] if args.planner else []
     except ValueError as exc:
         raise CLIError(f"--planner {args.planner}: {exc}") from None
+    for path in args.policy:
+        check_paths(inputs={"--policy": path})
+        load_policy_file(path)
+    if not planners and not args.policy:
+        raise CLIError("--planner '': name a planner or give --policy FILE")
     agents = _counts(args.agents) if args.agents else list(suite.agents)
     if args.map is not None and (suite.name != "movingai-warehouse" or not args.map.startswith("warehouse-")):
         raise CLIError("--map takes a MovingAI warehouse (warehouse-B-R-L-D-C) and only for movingai-warehouse")
@@ -97,14 +113,16 @@ def run(args: argparse.Namespace) -> int:
                        "(or pass --no-replay)")
     if args.ray is not None and (problem := ray_address_problem(args.ray)):
         raise CLIError(f"--ray {args.ray}: {problem}")
-    todo = jobs(suite, planners, agents, range(args.seeds or suite.seeds), args.steps, args.rules, args.map)
     if args.write_tasks is not None:
-        for job in jobs(suite, planners[:1], agents, range(args.seeds or suite.seeds), args.steps, args.rules,
+        for job in jobs(suite, ["random"], agents, range(args.seeds or suite.seeds), args.steps, args.rules,
                         args.map):
             path = args.write_tasks / f"{suite.name}-{job.map_name}-{job.agents}-seed{job.seed}.json"
             write_task_file(path, suite.tasks(layout, job.agents, job.seed, job.steps), layout.shape, job.map_name)
-        print(f"wrote {len({(j.agents, j.seed) for j in todo})} task files to {args.write_tasks}")
+        print(f"wrote {len(agents) * (args.seeds or suite.seeds)} task files to {args.write_tasks}")
         return 0
+
+    todo = jobs(suite, planners, agents, range(args.seeds or suite.seeds), args.steps, args.rules, args.map,
+                [str(path) for path in args.policy])
 
     def progress(row: dict) -> None:
         print(f"{row['planner']} {row['agents']} agents seed {row['seed']}: {row['throughput']:.3f} goals/step, "

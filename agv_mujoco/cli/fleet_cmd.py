@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from agv_mujoco.cli import fleet_train_cmd
+from agv_mujoco.cli import fleet_guidance_cmd, fleet_train_cmd
 from agv_mujoco.cli.common import (
     CLIError,
     OneLineParser,
@@ -50,7 +50,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     how = parser.add_mutually_exclusive_group()
     how.add_argument("--planner", **choice_argument(PLANNERS, "a registered planner (default: prioritised)"))
     how.add_argument("--policy", type=Path, help="a policy.pt run on every AGV (decentralised): a fleet policy "
-                     "(policies/fleet-heuristic-8.pt, it uses the map) or a single-AGV one")
+                     "(policies/fleet-heuristic-8.pt, it uses the map) or a single-AGV one; or a guidance graph "
+                     "for PIBT (policies/guidance-pibt.pt)")
     parser.add_argument("--network-only", action="store_true",
                         help="a fleet policy's AGVs act on the network's greedy choice alone, without the right-of-way "
                              "and unjam rules (docs/explanation/fleet.md)")
@@ -80,6 +81,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     actions = parser.add_subparsers(dest="fleet_action", metavar="ACTION", parser_class=OneLineParser,
                                     title="actions (without one, agv fleet runs the fleet)")
     fleet_train_cmd.register(actions)
+    fleet_guidance_cmd.register(actions)
 
 
 def summary_lines(report: dict) -> list[str]:
@@ -125,7 +127,8 @@ def summary_lines(report: dict) -> list[str]:
 @user_errors
 def run(args: argparse.Namespace) -> int:
     from agv_mujoco.core.atomic import atomic_write_json
-    from agv_mujoco.fleet import LearnedPlanner, make_planner, run_grid
+    from agv_mujoco.fleet import make_planner, run_grid
+    from agv_mujoco.fleet.planners import policy_planner
     from agv_mujoco.fleet.planners.execution_rules import NO_RULES
 
     check_paths(inputs={"--policy": args.policy, "--map": map_file(args.map), "--task-file": args.task_file},
@@ -163,8 +166,13 @@ def run(args: argparse.Namespace) -> int:
         raise CLIError("--rotations cannot run on --world mujoco: physical AGVs cannot execute a closed rotation")
     report_deprecated(args, deprecated)
     rules = NO_RULES if args.network_only else None
-    planner = LearnedPlanner(load_policy_file(args.policy), rules) if args.policy is not None else make_planner(
-        args.planner or "prioritised")
+    if args.policy is not None:
+        policy = load_policy_file(args.policy)
+        if args.network_only and "guidance" in policy.meta:
+            raise CLIError(f"--network-only: {args.policy} is a guidance graph for PIBT, not a fleet policy")
+        planner = policy_planner(policy, rules)
+    else:
+        planner = make_planner(args.planner or "prioritised")
     try:
         run_ = run_grid(layout, args.agvs, planner, args.steps, seed=args.seed, tasks=tasks,
                         keep_log=args.world == "mujoco", allow_rotations=args.rotations, dynamic=source.dynamic)

@@ -33,18 +33,21 @@ thousands of cells fits, so they are computed once per run."""
 
 
 class DistanceTable:
-    """Moves between goal cells and every cell of `layout`.
+    """Moves between goal cells and every cell of `layout` (or, with `costs`, the least cost to the goal when
+    leaving free cell i by action a costs ``costs[i, a]``: a guidance graph, `agv_mujoco.fleet.planners.guided`).
 
     `pin(goal)` returns the pool row of `goal`'s field (computing it if needed) and keeps it until `unpin`;
     `lookup(rows, cells)` reads distances (int64, -1 where unreachable or an obstacle); `row(goal)` is the whole
     field over flat cells for search planners.
     """
 
-    def __init__(self, layout: Layout, cache_bytes: int = DEFAULT_CACHE_BYTES) -> None:
+    def __init__(self, layout: Layout, cache_bytes: int = DEFAULT_CACHE_BYTES, costs: np.ndarray | None = None) -> None:
         self.layout = layout
         self.graph = FreeCellGraph(layout.obstacles)
         size = len(self.graph.cells)
-        self.dtype = np.dtype(np.uint16 if size < np.iinfo(np.uint16).max else np.uint32)
+        self._reversed = None if costs is None else self.graph.reversed_costs(costs)
+        longest = (size - 1) * (1 if costs is None else int(np.max(costs, initial=1)))
+        self.dtype = np.dtype(np.uint16 if longest < np.iinfo(np.uint16).max else np.uint32)
         self._missing = np.iinfo(self.dtype).max
         self._columns = size + 1  # the last column: obstacles, always unreachable
         self._pool = np.empty((0, self._columns), dtype=self.dtype)
@@ -126,7 +129,8 @@ class DistanceTable:
     # -- the pool ------------------------------------------------------------------------------------------------
     def _field(self, goal: int) -> np.ndarray:
         self.computed += 1
-        dist = self.graph.distances_from(goal)
+        graph = self.graph
+        dist = graph.distances_from(goal) if self._reversed is None else graph.costs_to(goal, self._reversed)
         field = np.empty(self._columns, dtype=self.dtype)
         field[:-1] = np.where(dist == UNREACHABLE, self._missing, dist)
         field[-1] = self._missing

@@ -14,7 +14,7 @@ import heapq
 
 import numpy as np
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import breadth_first_order
+from scipy.sparse.csgraph import breadth_first_order, dijkstra
 
 Cell = tuple[int, int]
 
@@ -85,18 +85,17 @@ class FreeCellGraph:
         self.cells = np.flatnonzero(flat)
         self.index = np.full(rows * cols, len(self.cells), dtype=np.int64)
         self.index[self.cells] = np.arange(len(self.cells))
-        here, there = [], []
+        self._moves = []  # per action (up, down, left, right): the free cells it leaves, and those it enters
         for step, edge in ((-cols, None), (cols, None), (-1, 0), (1, cols - 1)):
             target = self.cells + step
             ok = (target >= 0) & (target < rows * cols)
             if edge is not None:
                 ok &= self.cells % cols != edge  # a step left from column 0 or right from the last wraps a row
             ok[ok] = flat[target[ok]]
-            here.append(self.index[self.cells[ok]])
-            there.append(self.index[target[ok]])
-        edges = np.concatenate(here), np.concatenate(there)
+            self._moves.append((np.flatnonzero(ok), self.index[target[ok]]))
+        here, there = (np.concatenate(part) for part in zip(*self._moves, strict=True))
         size = len(self.cells)
-        self.graph = csr_matrix((np.ones(len(edges[0]), dtype=np.int8), edges), shape=(size, size))
+        self.graph = csr_matrix((np.ones(len(here), dtype=np.int8), (here, there)), shape=(size, size))
 
     def distances_from(self, source: int) -> np.ndarray:
         """(len(cells),) int32 moves between flat cell `source` and every free cell; `UNREACHABLE` where cut off
@@ -121,6 +120,29 @@ class FreeCellGraph:
         dist = np.full(size, UNREACHABLE, dtype=np.int32)
         dist[order] = hops
         return dist
+
+
+    def reversed_costs(self, weights: np.ndarray) -> csr_matrix:
+        """The graph with a cost on every move, `weights[i, a]` (>= 1) for leaving free cell i by action a, and its
+        edges reversed: a search from a target over it reaches every cell with that cell's cost to the target."""
+        weights = np.asarray(weights, dtype=np.float64)
+        if weights.shape != (len(self.cells), 4) or not (weights >= 1).all():
+            raise ValueError(f"move costs are (free cells, 4) = ({len(self.cells)}, 4), each at least 1")
+        here = np.concatenate([leaving for leaving, _ in self._moves])
+        there = np.concatenate([entering for _, entering in self._moves])
+        cost = np.concatenate([weights[leaving, a] for a, (leaving, _) in enumerate(self._moves)])
+        size = len(self.cells)
+        return csr_matrix((cost, (there, here)), shape=(size, size))
+
+    def costs_to(self, target: int, reversed_costs: csr_matrix) -> np.ndarray:
+        """(len(cells),) int32 least cost from every free cell to flat cell `target` over `reversed_costs`
+        (integer move costs), `UNREACHABLE` where cut off; with every cost 1 it is `distances_from(target)`."""
+        size = len(self.cells)
+        start = int(self.index[target])
+        if start == size:
+            return np.full(size, UNREACHABLE, dtype=np.int32)
+        found = dijkstra(reversed_costs, directed=True, indices=start)
+        return np.where(np.isfinite(found), np.rint(found), UNREACHABLE).astype(np.int32)
 
 
 def largest_free_region(obstacles: np.ndarray) -> np.ndarray:

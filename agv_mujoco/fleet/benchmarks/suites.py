@@ -29,7 +29,7 @@ import numpy as np
 from agv_mujoco.core.atomic import atomic_write, atomic_write_text
 from agv_mujoco.fleet.benchmarks.lorr import lorr_tasks
 from agv_mujoco.fleet.benchmarks.pogema import pogema_tasks, replay, replay_spec
-from agv_mujoco.fleet.planners import make_planner
+from agv_mujoco.fleet.planners import Planner, make_planner, policy_planner
 from agv_mujoco.fleet.runner import run_grid
 from agv_mujoco.fleet.tasks import GoalSequences
 from agv_mujoco.maps.benchmark_maps import benchmark_layout, wfi_warehouse
@@ -113,17 +113,36 @@ SUITES = {
 class Job:
     suite: str
     planner: str
+    """The planner's name, or for a policy file its planner's name and the file's stem (``guided-pibt:NAME``)."""
     agents: int
     seed: int
     steps: int
     rules: str
     map_name: str
+    policy: str | None = None
+    """A policy file whose planner runs (`agv_mujoco.fleet.planners.policy_planner`) instead of a named one."""
+
+
+def policy_label(path: str | Path) -> str:
+    """How a policy file's planner is named in the results: its planner's name and the file's stem."""
+    from agv_mujoco.agents import load_policy
+
+    return f"{policy_planner(load_policy(path)).name}:{Path(path).stem}"
 
 
 def jobs(suite: Suite, planners: Iterable[str], agents: Iterable[int], seeds: Iterable[int], steps: int | None = None,
-         rules: str | None = None, map_name: str | None = None) -> list[Job]:
-    return [Job(suite.name, p, n, s, steps or suite.steps, rules or suite.rules, map_name or suite.map_name)
-            for p in planners for n in agents for s in seeds]
+         rules: str | None = None, map_name: str | None = None, policies: Iterable[str] = ()) -> list[Job]:
+    runners = [(p, None) for p in planners] + [(policy_label(f), str(f)) for f in policies]
+    return [Job(suite.name, label, n, s, steps or suite.steps, rules or suite.rules, map_name or suite.map_name, file)
+            for label, file in runners for n in agents for s in seeds]
+
+
+def job_planner(job: Job) -> Planner:
+    if job.policy is None:
+        return make_planner(job.planner)
+    from agv_mujoco.agents import load_policy
+
+    return policy_planner(load_policy(job.policy))
 
 
 def run_job(job: Job, keep_log: bool = False) -> dict:
@@ -132,7 +151,7 @@ def run_job(job: Job, keep_log: bool = False) -> dict:
     layout = suite.layout(job.map_name)
     tasks = suite.tasks(layout, job.agents, job.seed, job.steps)
     began = time.perf_counter()
-    run = run_grid(layout, job.agents, make_planner(job.planner), job.steps, seed=job.seed, tasks=tasks,
+    run = run_grid(layout, job.agents, job_planner(job), job.steps, seed=job.seed, tasks=tasks,
                    keep_log=keep_log, allow_rotations=job.rules == "pogema")
     report = run.report
     row = {"planner": job.planner, "map": job.map_name, "rules": job.rules, "agents": job.agents, "seed": job.seed,

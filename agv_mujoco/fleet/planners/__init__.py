@@ -1,7 +1,8 @@
 """Fleet planners by name: ``prioritised`` (space-time reservations), ``pibt``, ``windowed-lns`` (a PIBT-rolled
 window repaired by large-neighbourhood search, the League of Robot Runners 2023 winner's scheme), ``inheritance``
-(a decentralised rule on the fleet observation, the learned fleet policy's baseline), ``random``, and ``learned``
-(a policy file on every AGV, chosen with `--policy`).
+(a decentralised rule on the fleet observation, the learned fleet policy's baseline), ``random``, ``one-way-pibt``
+(PIBT on a guidance graph of one-way streets), and the planners a policy file drives (`policy_planner`, chosen with
+`--policy`): a fleet policy on every AGV (``learned``), or PIBT on a learned guidance graph (``guided-pibt``).
 
 The registry is open: `register_planner` makes a planner class (or any factory returning a `Planner`) selectable by
 name everywhere a planner is named, ``agv fleet --planner NAME`` included, as `register_encoder` does for the
@@ -14,6 +15,7 @@ from collections.abc import Callable
 
 from agv_mujoco.core.spelling import canonical_choice
 from agv_mujoco.fleet.planners.base import Planner
+from agv_mujoco.fleet.planners.guided import GuidedPIBTPlanner, LearnedGuidance, OneWayStreets
 from agv_mujoco.fleet.planners.inheritance import InheritancePlanner
 from agv_mujoco.fleet.planners.learned import LearnedPlanner
 from agv_mujoco.fleet.planners.pibt import PIBTPlanner
@@ -48,11 +50,20 @@ def make_planner(name: str) -> Planner:
     return PLANNERS[planner_name(name)]()
 
 
+def policy_planner(policy, rules=None) -> Planner:
+    """The planner a policy file drives: PIBT on its guidance graph for a guidance policy (``meta["guidance"]``),
+    else the policy on every AGV (`LearnedPlanner`, with execution `rules`)."""
+    if "guidance" in policy.meta:
+        return GuidedPIBTPlanner(LearnedGuidance(policy))
+    return LearnedPlanner(policy, rules)
+
+
 for _name, _factory in (("prioritised", PrioritisedPlanner), ("pibt", PIBTPlanner),
                         ("inheritance", InheritancePlanner), ("random", RandomPlanner),
-                        ("windowed-lns", WindowedLNSPlanner)):
+                        ("windowed-lns", WindowedLNSPlanner),
+                        ("one-way-pibt", lambda: GuidedPIBTPlanner(OneWayStreets()))):
     register_planner(_name, _factory)
 
-__all__ = ["PLANNERS", "InheritancePlanner", "LearnedPlanner", "PIBTPlanner", "Planner", "PlannerFactory",
-           "PrioritisedPlanner", "RandomPlanner", "WindowedLNSPlanner", "make_planner", "planner_name",
-           "register_planner"]
+__all__ = ["PLANNERS", "GuidedPIBTPlanner", "InheritancePlanner", "LearnedPlanner", "PIBTPlanner", "Planner",
+           "PlannerFactory", "PrioritisedPlanner", "RandomPlanner", "WindowedLNSPlanner", "make_planner",
+           "planner_name", "policy_planner", "register_planner"]

@@ -149,5 +149,10 @@ class PIBTPlanner(Planner):
         self._last_goals = fleet.goals.copy()
         blocked = set(fleet.obstacles.blocked_horizon(fleet.cells)) if fleet.obstacles is not None else frozenset()
         noise = self._rng.random((fleet.n, CANDIDATES))
-        nxt = self._step(fleet.cells, fleet.goal_distances_at, self._priority.tolist(), noise, blocked)
+        nxt = self._step(fleet.cells, self.distances(fleet), self._priority.tolist(), noise, blocked)
         return actions_between(fleet.cells, np.array(nxt, dtype=np.int64), fleet.cols)
+
+    def distances(self, fleet: FleetGrid) -> Callable[[np.ndarray], np.ndarray]:
+        """What ranks an AGV's candidates: (N, 5) cells -> their distances to each AGV's goal (a guided planner's
+        least costs over its guidance graph, `agv_mujoco.fleet.planners.guided`)."""
+        return fleet.goal_distances_at
