@@ -202,3 +202,46 @@ def test_a_write_the_sdk_only_logs_is_raised_by_the_next_flush_and_prints_nothin
         log.flush()
     log.close()  # after the error only releases the file
     assert capfd.readouterr().err == ""
+
+
+class SignalledFile(io.BytesIO):
+    """A file that sends this process `sig` from inside its first write: the moment the Foxglove SDK writes a
+    chunk through the file object, where a Ctrl-C used to fail the SDK's write and every write after it."""
+
+    def __init__(self, sig: int) -> None:
+        super().__init__()
+        self.sig, self.sent = sig, False
+
+    def write(self, data) -> int:
+        if not self.sent:
+            self.sent = True
+            os.kill(os.getpid(), self.sig)
+        return super().write(data)
+
+    def close(self) -> None:  # keep the bytes readable after the SDK closes the file
+        pass
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_the_sdk_writes_a_chunk_is_raised_after_it_and_the_log_closes_whole(sig, monkeypatch,
+                                                                                          tmp_path, handlers):
+    import foxglove
+    from foxglove.mcap import MCAPWriteOptions
+    from mcap.reader import make_reader
+
+    from agv_mujoco.recording import mcap_file
+
+    raw = SignalledFile(sig)
+    monkeypatch.setattr(mcap_file, "open_guarded", lambda path: GuardedFile(raw))
+    context = foxglove.Context()
+    log = mcap_file.McapFile(tmp_path / "run.mcap", context, MCAPWriteOptions(chunk_size=1024))
+    channel = foxglove.Channel("/x", message_encoding="json", context=context)
+    with pytest.raises(signals.Interrupted) as caught:
+        for i in range(200):
+            with log.errors():  # the safe point after each write, as the recorders have
+                channel.log(b'{"x": %d}' % i, log_time=i)
+        pytest.fail("the signal was never raised")
+    assert raw.sent and caught.value.signum == sig and not log.failed
+    log.close()
+    written = list(make_reader(io.BytesIO(raw.getvalue())).iter_messages())
+    assert [message.log_time for _, _, message in written] == list(range(len(written))) and written

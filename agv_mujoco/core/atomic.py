@@ -26,6 +26,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
+from agv_mujoco.core import signals
+
 DISK_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EIO, errno.EROFS, errno.EFBIG, errno.EACCES,
                          errno.EPERM, errno.ENOENT, errno.ENOTDIR, errno.EISDIR})
 """Errors an `OSError` raised while writing a file means the file's fault (its disk, its folder, its rights)."""
@@ -54,7 +56,8 @@ class GuardedFile:
 
     def _call(self, name: str, *args: Any) -> Any:
         try:
-            return getattr(self._raw, name)(*args)
+            with signals.held():  # the library called us: a signal raised here would fail its write
+                return getattr(self._raw, name)(*args)
         except OSError as exc:
             self.error = self.error or exc
             raise
@@ -167,6 +170,7 @@ def atomic_write(path: str | Path, mode: str = "w", *, newline: str | None = Non
         if error is not None and error is not exc:
             raise error from None
         raise
+    signals.raise_held()  # a signal while a library wrote through the guard: the file is whole, now stop
 
 
 def atomic_write_text(path: str | Path, text: str) -> None:

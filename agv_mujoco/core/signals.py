@@ -12,6 +12,11 @@ can stop without losing anything (training: the end of the episode in flight, so
 bit for bit), and the signal is raised when the block ends, or earlier by `raise_pending`.  A second signal while
 one is pending raises at once, so a user who presses Ctrl-C twice is never kept waiting.  Closing a file holds
 signals back the same way, so a file is never left half closed by an impatient signal.
+
+``with held():`` is for Python code that a native library calls back into, such as the file object the Foxglove
+SDK's MCAP writer writes its chunks through: an exception raised there fails the library's write, and the library
+then refuses every later one (the log could not even be closed).  Every signal is held back inside, and raised at
+the caller's next safe point, `raise_held`.
 """
 
 from __future__ import annotations
@@ -50,10 +55,14 @@ class _State:
     installed = 0
     previous: dict[int, Any] = {}  # noqa: RUF012 - one process-wide record
     deferring = 0
+    holding = 0
     pending: int | None = None
 
 
 def _handle(signum: int, frame: object) -> None:
+    if _State.holding:
+        _State.pending = _State.pending or signum
+        return
     if _State.deferring and _State.pending is None:
         _State.pending = signum
         return
@@ -109,6 +118,23 @@ def deferred() -> Iterator[None]:
     finally:
         _State.deferring -= 1
     if not _State.deferring:
+        raise_pending()
+
+
+@contextlib.contextmanager
+def held() -> Iterator[None]:
+    """Hold every signal back inside a callback from native code (module doc); `raise_held` raises it later."""
+    _State.holding += 1
+    try:
+        yield
+    finally:
+        _State.holding -= 1
+
+
+def raise_held() -> None:
+    """Raise a signal that `held` kept back, now that an exception is safe; inside a `deferred` block it waits for
+    the block's end, as any signal does there."""
+    if not _State.deferring and not _State.holding:
         raise_pending()
 
 

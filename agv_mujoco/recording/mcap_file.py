@@ -62,7 +62,7 @@ class McapFile:
     @contextlib.contextmanager
     def errors(self) -> Iterator[None]:
         """Around any call that may write to the file: a disk failure becomes a `WriteError` naming the log, also
-        one the SDK only logged."""
+        one the SDK only logged; a signal that arrived while the SDK wrote through the file is raised after it."""
         try:
             yield
         except Exception as exc:
@@ -73,6 +73,7 @@ class McapFile:
         if self._file.error is not None and not self._failed:
             self._failed = True
             raise WriteError(self.path, self._file.error)
+        signals.raise_held()
 
     def flush(self) -> None:
         """Close the chunk in progress and hand it to the OS: what is written so far survives a SIGKILL."""

@@ -81,17 +81,19 @@ def observation_kind(config: Any) -> str:
 
 def _writes(method: Callable[..., None]) -> Callable[..., None]:
     """A recorder method that may write to the file (a message can close a chunk): a failing disk is raised as the
-    `WriteError` naming the log."""
+    `WriteError` naming the log, and a signal that arrived while the SDK wrote a chunk through the file is raised
+    once the method is done (`agv_mujoco.core.signals.held`)."""
 
     @functools.wraps(method)
     def guarded(self: McapRecorder, *args: Any, **kwargs: Any) -> None:
         try:
-            return method(self, *args, **kwargs)
+            method(self, *args, **kwargs)
         except Exception as exc:
             error = self._sink.failure(exc)
             if error is None or error is exc:
                 raise
             raise error from None
+        signals.raise_held()
 
     return guarded
 
