@@ -72,11 +72,7 @@ def layout_for(namespaces: Sequence[topics.AgvNamespace] = (topics.ROOT,), camer
              (topics.EPISODE, _plot("return", (f"{topics.EPISODE}.return", "episode return"))),
              (topics.STEP, _plot("exploration", (f"{topics.STEP}.epsilon", "epsilon"), (f"{topics.STEP}.tau", "tau")))]
     side += [fl.SplitItem(content=plot) for topic, plot in plots if present is None or topic in present]
-    scene = fl.SplitItem(proportion=2, content=_three_d(namespaces, camera, present))
-    if not side:
-        return fl.Layout(content=scene.content)
-    return fl.Layout(content=fl.SplitContainer(direction="row", items=[
-        scene, fl.SplitItem(proportion=1, content=fl.SplitContainer(direction="column", items=side))]))
+    return _beside(_three_d(namespaces, camera, present), side)
 
 
 def _ros2_three_d(namespaces: Sequence[str], camera: bool, present: Collection[str] | None) -> fl.ThreeDeePanel:
@@ -120,13 +116,19 @@ def ros2_layout_for(namespaces: Sequence[str] = ("",), camera: bool = True,
               (topics.STEP, fl.RawMessagesPanel(title="RL step", config=fl.RawMessagesConfig(
                   topic_path=f"{topics.STEP}.data")))]
     side += [fl.SplitItem(content=panel) for topic, panel in panels if present is None or topic in present]
-    scene = fl.SplitItem(proportion=2, content=_ros2_three_d(namespaces, camera, present))
-    if not side:
-        return fl.Layout(content=scene.content)
-    return fl.Layout(content=fl.SplitContainer(direction="row", items=[
-        scene, fl.SplitItem(proportion=1, content=fl.SplitContainer(direction="column", items=side))]))
+    return _beside(_ros2_three_d(namespaces, camera, present), side)
 
 
 def layout_json(layout: fl.Layout) -> str:
     """The layout as Foxglove imports it (Layouts -> Import from file), indented for people to read."""
     return json.dumps(json.loads(layout.to_json()), indent=2) + "\n"
+
+
+def _beside(scene: fl.ThreeDeePanel, side: list[fl.SplitItem]) -> fl.Layout:
+    """The 3D scene on two thirds of the window and the side panels stacked on the last third (the scene alone
+    when the log has none of their topics)."""
+    if not side:
+        return fl.Layout(content=scene)
+    return fl.Layout(content=fl.SplitContainer(direction="row", items=[
+        fl.SplitItem(proportion=2, content=scene),
+        fl.SplitItem(proportion=1, content=fl.SplitContainer(direction="column", items=side))]))
