@@ -100,5 +100,5 @@ def test_planner_choices_come_from_the_registry_in_either_spelling(tmp_path, cap
     with pytest.raises(SystemExit):
         main(["fleet", "--help"])
     shown = " ".join(capsys.readouterr().out.split())
-    assert "{prioritised,pibt,inheritance,random,windowed-lns,one-way-pibt,pibt-copy}" in shown
+    assert "{prioritised,pibt,inheritance,random,windowed-lns,windowed-lns-deep,one-way-pibt,pibt-copy}" in shown
     assert "prioritized for prioritised" in shown

@@ -1,5 +1,6 @@
 """Fleet planners by name: ``prioritised`` (space-time reservations), ``pibt``, ``windowed-lns`` (a PIBT-rolled
-window repaired by large-neighbourhood search, the League of Robot Runners 2023 winner's scheme), ``inheritance``
+window repaired by large-neighbourhood search, the League of Robot Runners 2023 winner's scheme; ``windowed-lns-deep``
+tries four times as many repairs per step), ``inheritance``
 (a decentralised rule on the fleet observation, the learned fleet policy's baseline), ``random``, ``one-way-pibt``
 (PIBT on a guidance graph of one-way streets), and the planners a policy file drives (`policy_planner`, chosen with
 `--policy`): a fleet policy on every AGV (``learned``), or PIBT on a learned guidance graph (``guided-pibt``).
@@ -21,7 +22,7 @@ from agv_mujoco.fleet.planners.learned import LearnedPlanner
 from agv_mujoco.fleet.planners.pibt import PIBTPlanner
 from agv_mujoco.fleet.planners.prioritised import PrioritisedPlanner
 from agv_mujoco.fleet.planners.random_moves import RandomPlanner
-from agv_mujoco.fleet.planners.windowed import WindowedLNSPlanner
+from agv_mujoco.fleet.planners.windowed import DEFAULT_ITERATIONS, WindowedLNSPlanner
 
 PlannerFactory = Callable[[], Planner]
 PLANNERS: dict[str, PlannerFactory] = {}
@@ -61,6 +62,7 @@ def policy_planner(policy, rules=None) -> Planner:
 for _name, _factory in (("prioritised", PrioritisedPlanner), ("pibt", PIBTPlanner),
                         ("inheritance", InheritancePlanner), ("random", RandomPlanner),
                         ("windowed-lns", WindowedLNSPlanner),
+                        ("windowed-lns-deep", lambda: WindowedLNSPlanner(iterations=4 * DEFAULT_ITERATIONS)),
                         ("one-way-pibt", lambda: GuidedPIBTPlanner(OneWayStreets()))):
     register_planner(_name, _factory)
 
