@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import csv
 import io
+import logging
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
@@ -188,7 +189,7 @@ def _run_on_ray(all_jobs: list[Job], address: str, replayed: bool, progress: Cal
         import ray
     except ImportError:
         raise SystemExit("--ray needs Ray, which is not installed: pip install 'agv-mujoco[ray]'") from None
-    ray.init(address=address, log_to_driver=False)
+    ray.init(address=address, log_to_driver=False, logging_level=logging.WARNING)  # no INFO lines on stderr
     try:
         remote = ray.remote(num_cpus=1, max_retries=3)(run_job)
         pending = {remote.remote(job, replayed and job.suite == "pogema-warehouse"): i
