@@ -183,3 +183,13 @@ def test_a_worker_killed_mid_run_loses_only_its_chunk(cluster, tmp_path):
     assert [r["spec"]["algo"] for r in reports] == ["per"]
     execute(spec, tmp_path / "local")
     assert_same_run(tmp_path / "ray" / spec.out, tmp_path / "local" / spec.out)
+
+
+def test_a_fleet_benchmark_on_a_ray_cluster_gives_the_local_runs(cluster, tmp_path, capfd):
+    """`agv bench fleet --ray`: every job a Ray task, the same runs.csv as the suite run here."""
+    argv = ["bench", "fleet", "--suite", "movingai-warehouse", "--planner", "pibt,windowed-lns", "--agents", "12",
+            "--seeds", "2", "--steps", "30"]
+    code, _, err = agv(capfd, *argv, "--ray", cluster.address, "--out", str(tmp_path / "ray"))
+    assert code == 0, err
+    assert agv(capfd, *argv, "--out", str(tmp_path / "local"))[0] == 0
+    assert (tmp_path / "ray" / "runs.csv").read_bytes() == (tmp_path / "local" / "runs.csv").read_bytes()
