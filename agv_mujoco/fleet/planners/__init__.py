@@ -14,8 +14,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from agv_mujoco.agents.policy import Policy
 from agv_mujoco.core.spelling import canonical_choice
 from agv_mujoco.fleet.planners.base import Planner
+from agv_mujoco.fleet.planners.execution_rules import ExecutionRules
 from agv_mujoco.fleet.planners.guided import GuidedPIBTPlanner, LearnedGuidance, OneWayStreets
 from agv_mujoco.fleet.planners.inheritance import InheritancePlanner
 from agv_mujoco.fleet.planners.learned import LearnedPlanner
@@ -51,7 +53,7 @@ def make_planner(name: str) -> Planner:
     return PLANNERS[planner_name(name)]()
 
 
-def policy_planner(policy, rules=None) -> Planner:
+def policy_planner(policy: Policy, rules: ExecutionRules | None = None) -> Planner:
     """The planner a policy file drives: PIBT on its guidance graph for a guidance policy (``meta["guidance"]``),
     else the policy on every AGV (`LearnedPlanner`, with execution `rules`)."""
     if "guidance" in policy.meta:
