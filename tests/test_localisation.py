@@ -186,3 +186,28 @@ def test_a_belief_off_the_map_is_clamped_counted_and_the_episode_goes_on():
     assert info["belief"] == "off_map" and info["cell"] == (0, 4) and info["belief_off_map"] == 1
     obs, *_ = env.step(3)
     assert np.isfinite(obs).all()
+
+
+@pytest.mark.mujoco
+@pytest.mark.slow
+def test_with_noisy_lidar_the_scan_matched_heading_stays_within_a_fraction_of_a_degree():
+    """5 cm range noise on every LiDAR hit, random walks of 60 moves in four 11x11 mazes (short sight lines, the
+    hardest family for the matcher): the odometry+scan estimate keeps its heading within a quarter degree on average
+    and its position within 4.5 cm.  Taking each noisy surface normal as a half-degree heading measurement turned the
+    heading by up to 1.5 degrees (0.35 on average) and let the position stray 6 cm."""
+    from agv_mujoco.maps.generators import maze_layout
+    from agv_mujoco.worlds.mujoco import MujocoWorld
+
+    world = MujocoWorld(PhysicsConfig(rangefinder_noise=0.05, localisation="odometry+scan"))
+    heading, position = [], []
+    for seed in range(4):
+        layout = maze_layout(11, 11, seed=seed)
+        rng = np.random.default_rng(seed)
+        world.reset(layout, layout.start, rng)
+        for _ in range(60):
+            free = [a for a, v in enumerate(world.sense()) if v != -1]
+            error_m, error_deg = world.move(int(rng.choice(free))).details["odometry_error"]
+            position.append(error_m)
+            heading.append(error_deg)
+    assert np.mean(heading) < 0.25
+    assert max(position) < 0.045

@@ -56,12 +56,18 @@ RESIDUAL_STD = 0.02
 """Std (m) of a residual with exact ranges: a hit at a corner or an edge is matched to the nearest mapped hit,
 which may lie a few centimetres along the surface."""
 AXIS_STD_DEG = 0.5
+AXIS_STD_PER_NOISE = 90.0
 AXIS_GATE_DEG = 10.0
 """The heading the surfaces' directions give: racks and walls are aligned with the grid the AGV drives on (the
 Manhattan-world assumption of indoor SLAM), so each surface normal of a sweep, turned into the world by the
 heading, should lie on a grid axis; one within `AXIS_GATE_DEG` of an axis is a measurement of the heading with a
-std of `AXIS_STD_DEG` plus `AXIS_STD_PER_NOISE` degrees per metre of range noise.  It bounds the heading drift
-that matching against a map drawn from drifting poses cannot."""
+std of `AXIS_STD_DEG` plus `AXIS_STD_PER_NOISE` degrees per metre of range noise (5 degrees at 5 cm).  It bounds
+the heading drift that matching against a map drawn from drifting poses cannot.  Why the noise term: the normals
+of neighbouring hits share most of their window, so their errors are not independent, and a window that grazes a
+corner passes the line test more easily among noisy hits; taken at 0.5 degrees each, 5 cm noise made every match
+turn the heading by up to 2 degrees, where data alone held it within 0.5.  90 degrees per metre is the value that
+gave the lowest pose error over the 300-move walks of scripts/figures/pose_error.py with 5 cm noise (3 and 5
+degrees at 5 cm were close; 0.5 and no axis term at all were 2-3 times worse)."""
 INSERT_RANGE = 4.0
 """Hits farther than this (m) are matched but not mapped: a heading error of the pose a sweep is mapped from moves
 its far hits the most (1 degree: 7 cm at 4 m, 14 cm at 8 m), and the map must not pass it on; the AGV maps the
@@ -290,7 +296,8 @@ class ScanMatcher:
         body_normals = self._body_normals
         known = ~np.isnan(body_normals[:, 0])
         directions = np.arctan2(body_normals[known, 1], body_normals[known, 0])
-        axis_weights = 1.0 / (math.radians(AXIS_STD_DEG) ** 2 + self._normal_spread[known] ** 2)
+        axis_std = math.radians(AXIS_STD_DEG + AXIS_STD_PER_NOISE * self.noise)
+        axis_weights = 1.0 / (axis_std ** 2 + self._normal_spread[known] ** 2)
 
         def axis_terms(yaw: float) -> tuple[np.ndarray, np.ndarray]:
             """Each surface normal's world direction off the nearest grid axis (rad), where it is within
@@ -381,16 +388,28 @@ def _spaced(points: np.ndarray, spacing: float) -> np.ndarray:
 
 
 NORMAL_WINDOW = 3
-"""Hits each side of a hit (in beam order) whose line gives its surface normal."""
+"""Hits each side of a hit (in beam order) whose line gives its surface normal, with exact ranges; with range noise
+the window grows (`normal_window`)."""
 MIN_NORMAL_SPAN = 0.1
 """A normal needs its window of hits to span at least this (m) ..."""
 MAX_LINE_SPREAD = 0.01
 """... and to lie on one line within this std (m, plus the range noise): else it is a corner or an edge."""
 
 
+def normal_window(noise: float) -> int:
+    """Hits each side whose line gives a hit's normal under range noise `noise` (m): the angular std of a line fitted
+    to k evenly spaced hits falls as sigma k^-3/2, so k = 2 w + 1 grows as (sigma / sigma0)^(2/3) to keep the
+    normal as steady as `NORMAL_WINDOW` keeps it with exact ranges (sigma0 = `MAX_LINE_SPREAD`, sigma =
+    hypot(noise, sigma0)): w = 3 without noise, 10 at 5 cm.  A normal fitted to 7 hits 5 cm noisy is off by
+    12 degrees (std), beyond the axis gate, and the match is left with no surface to slide along."""
+    k0 = 2 * NORMAL_WINDOW + 1
+    k = k0 * (math.hypot(noise, MAX_LINE_SPREAD) / MAX_LINE_SPREAD) ** (2 / 3)
+    return max(NORMAL_WINDOW, round((k - 1) / 2))
+
+
 def surface_normals(points: np.ndarray, noise: float = 0.0) -> np.ndarray:
     """(N, 2) unit normals of a sweep's hits `points` (world frame, in beam order): the normal of the line through
-    the hit and its `NORMAL_WINDOW` neighbours each side, NaN where they do not lie on one line."""
+    the hit and its `normal_window(noise)` neighbours each side, NaN where they do not lie on one line."""
     return normals_with_spread(points, noise)[0]
 
 
@@ -400,16 +419,17 @@ def normals_with_spread(points: np.ndarray, noise: float = 0.0) -> tuple[np.ndar
     n = len(points)
     normals = np.full((n, 2), np.nan)
     spread = np.full(n, np.inf)
-    if n < 2 * NORMAL_WINDOW + 1:
+    half = normal_window(noise)
+    k = 2 * half + 1
+    if n < k:
         return normals, spread
-    k = 2 * NORMAL_WINDOW + 1
     windows = np.lib.stride_tricks.sliding_window_view(points, (k, 2))[:, 0]  # (n - k + 1, k, 2)
     centred = windows - windows.mean(axis=1, keepdims=True)
     cov = np.einsum("wki,wkj->wij", centred, centred) / k
     eigenvalues, eigenvectors = np.linalg.eigh(cov)  # ascending: the first eigenvector is the normal
     span = np.hypot(*(windows[:, -1] - windows[:, 0]).T)
     line = (span >= MIN_NORMAL_SPAN) & (np.sqrt(np.maximum(eigenvalues[:, 0], 0.0)) <= MAX_LINE_SPREAD + noise)
-    inner = np.arange(NORMAL_WINDOW, n - NORMAL_WINDOW)
+    inner = np.arange(half, n - half)
     normals[inner[line]] = eigenvectors[line, :, 0]
     spread[inner[line]] = math.hypot(noise, MAX_LINE_SPREAD) * math.sqrt(12 / k) / span[line]
     return normals, spread
