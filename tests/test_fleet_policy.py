@@ -104,3 +104,23 @@ def test_the_fleet_policy_runs_from_the_command_line(short_training, tmp_path, c
     assert code == 0
     assert "learned on warehouse-20x30: 4 AGVs, 50 steps" in stdout
     assert json.loads(out.read_text())["policy"] == str(path)
+
+
+@pytest.mark.slow
+def test_a_drawn_stage_trains_across_generated_maps_and_densities(tmp_path):
+    """`drawn` AGVs: every restart is a different generated warehouse with its own crowd, reproducible from the
+    seed; the weights are selected on the generated validation maps and saved with the curriculum."""
+    from agv_mujoco.cli.fleet_train_cmd import stages
+    from agv_mujoco.fleet.training import DRAWN
+
+    assert stages("4:100,drawn:300") == [(4, 100), (DRAWN, 300)]
+    layout = load_named("warehouse-20x30")
+    _, summary = train_fleet_policy(layout, [(DRAWN, 300)], seed=3, restart=100, validate_every=300)
+    crowds = [row["agvs"] for row in summary["history"]]
+    assert len(set(crowds)) == 3 and min(crowds) >= 8  # one crowd per restart, three different ones
+    assert len(summary["validations"]) == 1
+    learner, again = train_fleet_policy(layout, [(DRAWN, 300)], seed=3, restart=100, validate_every=300)
+    assert [row["agvs"] for row in again["history"]] == crowds
+    path = tmp_path / "drawn.pt"
+    save_fleet_policy(path, learner, again)
+    assert load_policy(path).meta["fleet_training"]["stages"] == [[DRAWN, 300]]

@@ -23,13 +23,20 @@ from agv_mujoco.cli.common import (
 
 
 def stages(text: str) -> list[tuple[int, int]]:
-    """argparse type: the curriculum ``4:2000,8:12000`` -> [(4, 2000), (8, 12000)], AGVs and fleet steps >= 1."""
+    """argparse type: the curriculum ``4:2000,8:12000`` -> [(4, 2000), (8, 12000)], AGVs and fleet steps >= 1;
+    ``drawn`` for the AGVs (``8:2000,drawn:12000``) trains that stage across generated maps and densities
+    (`agv_mujoco.fleet.training.DRAWN`)."""
+    from agv_mujoco.fleet.training import DRAWN
+
     try:
-        parsed = [tuple(int(v) for v in part.split(":")) for part in text.split(",")]
+        parsed = [(DRAWN if agvs.strip() == "drawn" else int(agvs), int(steps))
+                  for agvs, _, steps in (part.partition(":") for part in text.split(","))]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected AGVS:STEPS,... e.g. 4:2000,8:12000, got {text!r}") from None
-    if not parsed or any(len(p) != 2 or p[0] < 1 or p[1] < 1 for p in parsed):
-        raise argparse.ArgumentTypeError(f"expected AGVS:STEPS,... with positive numbers, got {text!r}")
+        raise argparse.ArgumentTypeError(f"expected AGVS:STEPS,... e.g. 4:2000,8:12000 or 8:2000,drawn:12000, got "
+                                         f"{text!r}") from None
+    if not parsed or any(p[1] < 1 or (p[0] < 1 and p[0] != DRAWN) for p in parsed):
+        raise argparse.ArgumentTypeError(f"expected AGVS:STEPS,... with positive numbers (or drawn AGVs), got "
+                                         f"{text!r}")
     return parsed
 
 
@@ -38,11 +45,14 @@ def register(fleet: argparse._SubParsersAction) -> None:
         "train", help="train the fleet policy: one Q-network shared by every AGV, the other AGVs in view",
         description=__doc__.split("\n\n", 1)[1].strip(),
         epilog=examples("agv fleet train --stages 4:2000,8:12000 --seed 0 --out runs/fleet-8.pt",
+                        "agv fleet train --stages 8:2000,drawn:12000 --seed 0 --out runs/fleet-drawn.pt",
                         "agv fleet --agvs 8 --policy runs/fleet-8.pt --steps 1000"))
     parser.add_argument("--map", default="warehouse-20x30", help="map spec the fleet trains on (a generator spec "
                         "draws one layout with --seed)")
     parser.add_argument("--stages", type=stages, default="4:2000,8:12000", metavar="AGVS:STEPS,...",
-                        help="the curriculum: so many AGVs for so many fleet steps, stage after stage")
+                        help="the curriculum: so many AGVs for so many fleet steps, stage after stage; 'drawn' "
+                             "AGVs: a generated warehouse, AGV count (6-15 %% of its free cells) and task kind drawn "
+                             "at every restart, across maps and densities (validated on generated maps too)")
     parser.add_argument("--segment", type=positive_int, default=100, metavar="STEPS",
                         help="fleet steps per exploration-schedule update (the lifelong run's 'episode')")
     add_seed_argument(parser, "the learner, the starts and every task stream")
@@ -56,16 +66,17 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from agv_mujoco.core.atomic import atomic_write_json
-    from agv_mujoco.fleet.training import save_fleet_policy, train_fleet_policy
+    from agv_mujoco.fleet.training import DRAWN, save_fleet_policy, train_fleet_policy
 
     check_paths(inputs={"--map": map_file(args.map)}, outputs={"--out": args.out, "--history": args.history})
     layout = load_map(args.map).sample(np.random.default_rng(args.seed))
     learner, summary = train_fleet_policy(layout, args.stages, seed=args.seed, segment=args.segment,
                                           progress=lambda line: print(line, flush=True))
     summary["map"] = args.map
+    curriculum = ",".join(f"{'drawn' if agvs == DRAWN else agvs}:{steps}" for agvs, steps in args.stages)
     summary["command"] = "agv fleet train " + shlex.join([
-        "--map", args.map, "--stages", ",".join(f"{a}:{s}" for a, s in args.stages), "--segment", str(args.segment),
-        "--seed", str(args.seed), "--out", str(args.out)])
+        "--map", args.map, "--stages", curriculum, "--segment", str(args.segment), "--seed", str(args.seed),
+        "--out", str(args.out)])
     save_fleet_policy(args.out, learner, summary)
     if args.history is not None:
         atomic_write_json(args.history, summary["history"], indent=1)

@@ -31,6 +31,7 @@ import numpy as np
 from agv_mujoco.agents import DQNLearner, preset
 from agv_mujoco.agents.dqn import DQNConfig
 from agv_mujoco.agents.policy import save_checkpoint
+from agv_mujoco.fleet.generated_maps import VALIDATION_MAPS, VALIDATION_SEED, draw_map, validation_maps
 from agv_mujoco.fleet.planners.guided import (
     CHOICES,
     FEATURES,
@@ -44,15 +45,10 @@ from agv_mujoco.fleet.planners.guided import (
 from agv_mujoco.fleet.planners.pibt import PIBTPlanner
 from agv_mujoco.fleet.runner import run_grid
 from agv_mujoco.fleet.tasks import TaskKind
-from agv_mujoco.maps.generators import warehouse_layout
-from agv_mujoco.maps.layout import Layout, LayoutError
+from agv_mujoco.maps.layout import Layout
 
 CHOICE_NAMES = ("none", "left-or-up", "right-or-down")
 """The three actions: no preference, or the preferred direction along the decision's axis."""
-VALIDATION_MAPS = ((32, 40, (2, 4), 1, 2, 0.10, "shelves"), (28, 46, (3, 6), 2, 2, 0.12, "uniform"),
-                   (36, 36, (1, 8), 1, 3, 0.08, "shelves"), (40, 48, (2, 10), 2, 1, 0.14, "uniform"))
-"""(rows, cols, block, aisle, dock rows, AGV density, tasks) of the selection maps, drawn with seed 7919."""
-VALIDATION_SEED = 7919
 
 
 @dataclass(frozen=True)
@@ -73,22 +69,6 @@ def guidance_learner_config(**overrides) -> DQNConfig:
                   eps_final=0.05, **overrides)
 
 
-def draw_map(rng: np.random.Generator) -> tuple[Layout, int, TaskKind]:
-    """A generated warehouse, its AGV count and task kind, all drawn from `rng`."""
-    while True:
-        rows, cols = int(rng.integers(24, 41)), int(rng.integers(30, 51))
-        block = (int(rng.integers(1, 4)), int(rng.integers(3, 11)))
-        try:
-            layout = warehouse_layout(rows, cols, block=block, aisle=int(rng.integers(1, 4)),
-                                      dock_rows=int(rng.integers(1, 4)), seed=int(rng.integers(2**31)))
-        except (ValueError, LayoutError):
-            continue
-        if layout.obstacles.any():
-            free = int((~layout.obstacles).sum())
-            agvs = max(8, int(free * rng.uniform(0.06, 0.15)))
-            return layout, agvs, ("shelves", "uniform")[int(rng.integers(2))]
-
-
 def throughput(layout: Layout, agvs: int, planner, steps: int, seed: int, tasks: TaskKind) -> float:
     return run_grid(layout, agvs, planner, steps, seed=seed, tasks=tasks).report["tasks_completed"] / steps
 
@@ -103,23 +83,17 @@ def classes_of(layout: Layout) -> tuple[np.ndarray, np.ndarray]:
 def validation_gain(learner: DQNLearner, baselines: list[float], steps: int) -> float:
     """Mean throughput ratio of the learner's greedy guidance over plain PIBT on the `VALIDATION_MAPS`."""
     ratios = []
-    for (rows, cols, block, aisle, docks, density, tasks), base in zip(VALIDATION_MAPS, baselines, strict=True):
-        layout = warehouse_layout(rows, cols, block=block, aisle=aisle, dock_rows=docks, seed=VALIDATION_SEED)
+    for (layout, agvs, tasks), base in zip(validation_maps(), baselines, strict=True):
         unique, inverse = classes_of(layout)
         greedy = np.argmax(learner.q_values(unique[None])[0], axis=1)
         planner = GuidedPIBTPlanner(GivenPreferences(preferences_of(greedy[inverse])))
-        agvs = int((~layout.obstacles).sum() * density)
         ratios.append(throughput(layout, agvs, planner, steps, VALIDATION_SEED, tasks) / base)
     return float(np.mean(ratios))
 
 
 def validation_baselines(steps: int) -> list[float]:
-    out = []
-    for rows, cols, block, aisle, docks, density, tasks in VALIDATION_MAPS:
-        layout = warehouse_layout(rows, cols, block=block, aisle=aisle, dock_rows=docks, seed=VALIDATION_SEED)
-        agvs = int((~layout.obstacles).sum() * density)
-        out.append(throughput(layout, agvs, PIBTPlanner(), steps, VALIDATION_SEED, tasks))
-    return out
+    return [throughput(layout, agvs, PIBTPlanner(), steps, VALIDATION_SEED, tasks)
+            for layout, agvs, tasks in validation_maps()]
 
 
 def train_guidance(settings: GuidanceTraining = GuidanceTraining(), seed: int = 0,

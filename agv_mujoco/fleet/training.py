@@ -5,12 +5,16 @@ One `DQNLearner` member learns from every AGV of a `FleetGrid` at once: each AGV
 into the one replay buffer, and the member takes one update per fleet step.  An AGV's arrival at its goal ends its
 transition (the next task starts a new one).  The exploration schedules advance every `segment` fleet steps, the
 "episode" of a lifelong run, and every `restart` fleet steps the AGVs start afresh from new cells (a jam in one long
-run would otherwise fill the buffer with itself).  A curriculum trains on fewer AGVs first (`stages`).
+run would otherwise fill the buffer with itself).  A curriculum trains on fewer AGVs first (`stages`).  A stage
+whose AGV count is `DRAWN` trains across maps and densities instead: every restart draws a generated warehouse, its
+AGV count (6-15 % of its free cells) and its task kind (`generated_maps.draw_map`, the maps the guidance graph
+trains on, never a benchmark's), so one network meets many layouts and crowds rather than one map at one density.
 
 Snapshot selection: every `validate_every` fleet steps of the last stage, the greedy policy runs `VALIDATION_STEPS`
-steps on validation seeds (`VALIDATION_SEEDS`, which no figure uses), and the weights that completed the most tasks
-with at most `MAX_CONFLICT_RATE` conflicts per 1000 AGV-steps are the ones kept (value-based learners oscillate;
-the last weights are not the best ones).
+steps on validation seeds (`VALIDATION_SEEDS`, which no figure uses) -- on the training map, or, after a drawn
+stage, on the generated `generated_maps.VALIDATION_MAPS` at their densities (one seed each) -- and the weights that
+completed the most tasks with at most `MAX_CONFLICT_RATE` conflicts per 1000 AGV-steps are the ones kept
+(value-based learners oscillate; the last weights are not the best ones).
 
 The reward is shaped for the fleet, not Eq. 3 (`FleetShaping`, every term named): progress along the goal's
 distance field, a conflict penalty, a penalty for entering a cell an AGV of precedence may also step into (the
@@ -29,6 +33,7 @@ from agv_mujoco.agents import DQNLearner, preset
 from agv_mujoco.agents.dqn import DQNConfig
 from agv_mujoco.agents.policy import ACTIONS, Policy, save_checkpoint
 from agv_mujoco.fleet.conflicts import N_FLEET_ACTIONS, WAIT
+from agv_mujoco.fleet.generated_maps import draw_map, validation_maps
 from agv_mujoco.fleet.grid import FleetGrid
 from agv_mujoco.fleet.observation import (
     FLEET_OBS_DIM,
@@ -47,6 +52,8 @@ FLEET_ACTIONS = (*ACTIONS, "wait")
 VALIDATION_SEEDS = (1000, 1001, 1002)
 VALIDATION_STEPS = 400
 MAX_CONFLICT_RATE = 0.5
+DRAWN = 0
+"""A stage's AGV count that means: a generated map, AGV count and task kind drawn at every restart (module doc)."""
 
 
 @dataclass(frozen=True)
@@ -94,9 +101,12 @@ def fleet_learner_config(**overrides) -> DQNConfig:
 
 def validate(learner: DQNLearner, layout: Layout, agvs: int, tasks: TaskKind) -> tuple[int, float]:
     """Greedy tasks completed and conflicts per 1000 AGV-steps of the learner's current weights on the validation
-    seeds, the network alone (`NO_RULES`: the selection judges what was learned, not the execution rules)."""
+    seeds, the network alone (`NO_RULES`: the selection judges what was learned, not the execution rules); with
+    `agvs` `DRAWN`, on the generated validation maps, one seed each."""
     planner = LearnedPlanner(policy_of(learner), NO_RULES)
-    reports = [run_grid(layout, agvs, planner, VALIDATION_STEPS, seed=s, tasks=tasks).report for s in VALIDATION_SEEDS]
+    runs = ([(m, n, kind, VALIDATION_SEEDS[0]) for m, n, kind in validation_maps()] if agvs == DRAWN else
+            [(layout, agvs, tasks, s) for s in VALIDATION_SEEDS])
+    reports = [run_grid(m, n, planner, VALIDATION_STEPS, seed=s, tasks=kind).report for m, n, kind, s in runs]
     return (sum(r["tasks_completed"] for r in reports),
             float(np.mean([r["conflicts_per_1000_agv_steps"] for r in reports])))
 
@@ -112,22 +122,25 @@ def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: 
                        validate_every: int = 1000, shaping: FleetShaping | None = None,
                        config: DQNConfig | None = None,
                        progress: Callable[[str], None] | None = None) -> tuple[DQNLearner, dict]:
-    """Train one shared Q-network on `stages` [(AGVs, fleet steps), ...] in order, a fresh fleet every `restart`
-    steps (seeded from `seed`, the stage and the restart); returns the learner holding the selected weights and a
-    summary (per segment: tasks, conflicts; per validation: tasks, conflicts)."""
+    """Train one shared Q-network on `stages` [(AGVs or `DRAWN`, fleet steps), ...] in order, a fresh fleet every
+    `restart` steps (seeded from `seed`, the stage and the restart); returns the learner holding the selected
+    weights and a summary (per segment: tasks, conflicts; per validation: tasks, conflicts)."""
     shaping = shaping or FleetShaping()
     config = config or fleet_learner_config()
     learner = DQNLearner(config, FLEET_OBS_DIM, N_FLEET_ACTIONS, seed)
     began = time.perf_counter()
     history, validations = [], []
     best: tuple[int, dict] | None = None
-    for index, (agvs, steps) in enumerate(stages):
+    for index, (stage_agvs, steps) in enumerate(stages):
         last_stage = index == len(stages) - 1
         returns, tasks_done, conflicts = 0.0, 0, 0
         for step in range(1, steps + 1):
             if (step - 1) % restart == 0:
                 start_seed = int(np.random.SeedSequence([seed, index, step]).generate_state(1)[0])
-                fleet = FleetGrid(layout, agvs, tasks, start_seed)
+                ground, agvs, kind = layout, stage_agvs, tasks
+                if stage_agvs == DRAWN:
+                    ground, agvs, kind = draw_map(np.random.default_rng(start_seed))
+                fleet = FleetGrid(ground, agvs, kind, start_seed)
                 table = neighbour_table(fleet)
                 obs, masks = fleet_heuristic_observations(fleet, table), fleet.action_masks()
             actions = learner.act(obs[None], masks[None])[0][0]
@@ -156,7 +169,7 @@ def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: 
                              f"epsilon {row['epsilon']:.3f}, {row['seconds']:.0f} s")
                 returns, tasks_done, conflicts = 0.0, 0, 0
             if last_stage and step % validate_every == 0:
-                done, rate = validate(learner, layout, agvs, tasks)
+                done, rate = validate(learner, layout, stage_agvs, tasks)
                 validations.append({"step": step, "tasks": done, "conflicts_per_1000_agv_steps": rate})
                 if rate <= MAX_CONFLICT_RATE and (best is None or done > best[0]):
                     best = (done, {k: v.clone() for k, v in learner.online.member_state_dict(0).items()})
