@@ -25,7 +25,7 @@ import numpy as np
 
 from agv_mujoco.maps.formats.nav2 import occupancy_values
 from agv_mujoco.maps.layout import Layout
-from agv_mujoco.recording.ros2_log import typestore
+from agv_mujoco.recording.ros2_log import Reserialised, typestore
 
 MAP_FRAME = "map"
 MAP, TF, TF_STATIC, CLOCK, MARKERS = "/map", "/tf", "/tf_static", "/clock", "/markers"
@@ -221,22 +221,27 @@ class Messages:
 
 class PoseMessages:
     """The messages written at every pose sample of one AGV (``odom`` -> ``base_link`` on /tf, its odometry, its
-    ground truth, the clock, its wheel command), built once and updated field by field: building them anew cost
-    about a third of writing them (rosbags' serialisation is the rest).  `set` returns them in that order."""
+    ground truth, the clock, its wheel command), built once, updated field by field and serialised into buffers of
+    their own (`Reserialised`): building them anew cost about a third of writing them.  `set` returns their CDR in
+    that order."""
 
     def __init__(self, m: Messages, names: Ros2Names) -> None:
-        self.tf = m.tf([m.transform(0, names.odom_frame, names.base_frame, 0.0, 0.0, 0.0, m.yaw(0.0))])
-        self.odom = m.odometry(0, names.odom_frame, names.base_frame, (0.0, 0.0, 0.0), (0.0, 0.0))
-        self.truth = m.odometry(0, MAP_FRAME, names.base_frame, (0.0, 0.0, 0.0), None)
-        self.clock = m.clock(0)
+        tf = m.tf([m.transform(0, names.odom_frame, names.base_frame, 0.0, 0.0, 0.0, m.yaw(0.0))])
+        odom = m.odometry(0, names.odom_frame, names.base_frame, (0.0, 0.0, 0.0), (0.0, 0.0))
+        truth = m.odometry(0, MAP_FRAME, names.base_frame, (0.0, 0.0, 0.0), None)
+        clock = m.clock(0)
         self.cmd_vel = m.twist(0.0, 0.0)
-        transform = self.tf.transforms[0]
-        self._stamps = (transform.header.stamp, self.odom.header.stamp, self.truth.header.stamp, self.clock.clock)
+        self._cdr = (Reserialised(tf, TF_MESSAGE), Reserialised(odom, ODOMETRY), Reserialised(truth, ODOMETRY),
+                     Reserialised(clock, CLOCK_MSG))
+        self._cmd_vel_cdr = Reserialised(self.cmd_vel, TWIST)
+        transform = tf.transforms[0]
+        self._stamps = (transform.header.stamp, odom.header.stamp, truth.header.stamp, clock.clock)
         self._believed = (transform.transform.translation, transform.transform.rotation,
-                          self.odom.pose.pose.position, self.odom.pose.pose.orientation)
+                          odom.pose.pose.position, odom.pose.pose.orientation)
+        self._odom_twist, self._truth_pose = odom.twist, truth.pose.pose
 
     def set(self, ns: int, believed: tuple[float, float, float], truth: tuple[float, float, float],
-            twist: tuple[float, float] | None) -> tuple[Any, Any, Any, Any]:
+            twist: tuple[float, float] | None) -> tuple[bytes, bytes, bytes, bytes]:
         sec, nanosec = divmod(ns, 1_000_000_000)
         for stamp in self._stamps:
             stamp.sec, stamp.nanosec = sec, nanosec
@@ -247,15 +252,31 @@ class PoseMessages:
         translation.y = position.y = y
         rotation.z = orientation.z = z
         rotation.w = orientation.w = w
-        odom_twist = self.odom.twist
+        odom_twist = self._odom_twist
         odom_twist.covariance = UNKNOWN_COVARIANCE if twist is None else ZERO_COVARIANCE
         odom_twist.twist.linear.x, odom_twist.twist.angular.z = (0.0, 0.0) if twist is None else twist
         tx, ty, tyaw = truth
-        pose = self.truth.pose.pose
+        pose = self._truth_pose
         pose.position.x, pose.position.y = tx, ty
         pose.orientation.z, pose.orientation.w = math.sin(tyaw / 2), math.cos(tyaw / 2)
-        return self.tf, self.odom, self.truth, self.clock
+        tf, odom, ground_truth, clock = self._cdr
+        return tf(), odom(), ground_truth(), clock()
 
-    def command(self, v: float, w: float) -> Any:
+    def command(self, v: float, w: float) -> bytes:
         self.cmd_vel.linear.x, self.cmd_vel.angular.z = v, w
-        return self.cmd_vel
+        return self._cmd_vel_cdr()
+
+
+class RangeMessage:
+    """One rangefinder's readings as a one-beam LaserScan from its own frame, built once per episode and updated in
+    place (`Reserialised`), like the pose messages."""
+
+    def __init__(self, m: Messages, frame: str, range_max: float) -> None:
+        scan = m.laser_scan(0, frame, 0.0, 0.0, [0.0], range_max)
+        self._cdr = Reserialised(scan, LASER_SCAN)
+        self._stamp, self._ranges = scan.header.stamp, scan.ranges
+
+    def set(self, ns: int, reading: float) -> bytes:
+        self._stamp.sec, self._stamp.nanosec = divmod(ns, 1_000_000_000)
+        self._ranges[0] = reading
+        return self._cdr()

@@ -12,7 +12,9 @@ path from start to goal), ``scan`` (the LiDAR, when the observation has one) and
 ``/camera/image/compressed`` and ``/camera/camera_info`` in frame ``camera_optical``.
 
 As in the Foxglove profile the map, the markers and the static transforms are re-sent at every episode start and
-every `SCENE_EVERY_S` of log time, so a player that seeks finds them.
+every `SCENE_EVERY_S` of log time, so a player that seeks finds them.  A re-send is the message first sent, the
+same bytes: a latched topic's message as its publisher sent it (Nav2's map server stamps the map once, when it
+loads it; tf2 ignores the stamps of static transforms), serialised once instead of at every re-send.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ import numpy as np
 from agv_mujoco.maps.layout import Layout
 from agv_mujoco.recording import scene, topics
 from agv_mujoco.recording.camera import CameraPose, intrinsics
-from agv_mujoco.recording.ros2_log import CLOCK, LATCHED, RELIABLE, SENSOR, TF, Ros2Log
+from agv_mujoco.recording.ros2_log import CLOCK, LATCHED, RELIABLE, SENSOR, TF, Ros2Log, encoder
 from agv_mujoco.recording.ros2_messages import (
     CAMERA_FRAME,
     CAMERA_IMAGE,
@@ -51,6 +53,7 @@ from agv_mujoco.recording.ros2_messages import (
     TWIST,
     Messages,
     PoseMessages,
+    RangeMessage,
     Ros2Names,
 )
 from agv_mujoco.recording.ros2_messages import CLOCK as CLOCK_TOPIC
@@ -97,14 +100,14 @@ def body_twist(left: float, right: float, wheels: tuple[float, float]) -> tuple[
 
 
 class _Agv:
-    """What the sink keeps per AGV: its names, sensors and wheel geometry."""
+    """What the sink keeps per AGV: its names, its pose and rangefinder messages, its wheel geometry."""
 
     def __init__(self, names: Ros2Names, rgba: tuple, m: Messages) -> None:
         self.names, self.rgba = names, rgba
         self.poses = PoseMessages(m, names)
-        self.rangefinders: Sequence[SensorMount] = []
+        self.ranges: list[tuple[str, RangeMessage]] = []
+        """(topic, message) of each rangefinder, in the order of the world's readings."""
         self.wheels: tuple[float, float] | None = None
-        self.range_max = math.inf
 
 
 class Ros2Sink(Sink):
@@ -118,8 +121,13 @@ class Ros2Sink(Sink):
         self._layout: Layout | None = None
         self._agvs: dict[topics.AgvNamespace, _Agv] = {}
         self._agv: _Agv | None = None
-        self._static: dict[str, Any] = {}
-        """child frame -> static transform: /tf_static always carries all of them (a latched topic keeps one)."""
+        self._static: dict[str, tuple[Any, Any]] = {}
+        """child frame -> (where it is, its static transform): /tf_static always carries all of them (a latched
+        topic keeps one)."""
+        self._static_cdr: bytes | None = None
+        self._map_cdr: tuple[Any, bytes] | None = None
+        """(what the map depends on, its OccupancyGrid's CDR)."""
+        self._markers_cdr: bytes | None = None
         self._world_due = 0
         self._obstacle_shapes: tuple[Any, Any] | None = None
         for name, msgtype, qos in ((MAP, OCCUPANCY_GRID, LATCHED), (TF_STATIC, TF_MESSAGE, LATCHED),
@@ -147,30 +155,38 @@ class Ros2Sink(Sink):
                                            EPISODE: topics.EPISODE_JSON_SCHEMA})
 
     def begin_episode(self, ns: int, start: EpisodeStart) -> None:
-        self._layout = start.layout
+        layout = self._layout = start.layout
+        if start.new_layout:
+            self._markers_cdr = None
         agv = self._agvs.get(start.agv)
         if agv is None:
             names = Ros2Names(start.agv.world)
             agv = self._agvs[start.agv] = _Agv(names, AGV_RGBA.get(start.agv.world, AGV_RGBA[""]), self.m)
+            self._markers_cdr = None  # one more AGV box
             for topic, msgtype, qos in ((names.odom, ODOMETRY, RELIABLE), (names.ground_truth, ODOMETRY, RELIABLE),
                                         (names.plan, PATH, RELIABLE)):
                 self.log.topic(topic, msgtype, qos)
         self._agv = agv
-        agv.rangefinders, agv.wheels = start.rangefinders, start.wheels
-        agv.range_max = start.rangefinder_range or math.inf
+        agv.wheels = start.wheels
         names = agv.names
-        self._static[names.odom_frame] = self.m.transform(ns, MAP_FRAME, names.odom_frame, 0.0, 0.0, 0.0,
-                                                          self.m.yaw(0.0))
+        self._static_transform(ns, MAP_FRAME, names.odom_frame, 0.0, 0.0, 0.0, 0.0)
+        range_max = start.rangefinder_range or math.inf
+        agv.ranges = []
         for mount in start.rangefinders:
             self._mount(ns, mount)
-            self.log.topic(names.range(mount.name.removeprefix("range_")), LASER_SCAN, SENSOR)
+            topic = names.range(mount.name.removeprefix("range_"))
+            self.log.topic(topic, LASER_SCAN, SENSOR)
+            agv.ranges.append((topic, RangeMessage(self.m, names.sensor_frame(mount.name), range_max)))
         if start.wheels is not None:
             self.log.topic(names.cmd_vel, TWIST, RELIABLE)
         self._obstacle_shapes = start.obstacles
         if start.obstacles is not None:
             self.log.topic(OBSTACLES, MARKER_ARRAY, RELIABLE)
+        map_key = (layout.cell_size, layout.obstacles.shape, layout.obstacles.tobytes())
+        if self._map_cdr is None or self._map_cdr[0] != map_key:
+            self._map_cdr = (map_key, encoder(OCCUPANCY_GRID)(self.m.occupancy_grid(layout, ns)))
         self._write_world(ns)
-        self.log.write(names.plan, ns, self.m.path(ns, scene.shortest_path_points(start.layout)))
+        self.log.write(names.plan, ns, self.m.path(ns, scene.shortest_path_points(layout)))
         if start.telemetry is None:
             self.pose(ns, *start.pose)
         else:
@@ -189,16 +205,16 @@ class Ros2Sink(Sink):
         measured = None if wheels is None else body_twist(left_speed, right_speed, wheels)
         self._pose(ns, truth, truth if estimate is None else estimate, measured)
         if wheels is not None:
-            self.log.write(agv.names.cmd_vel, ns, agv.poses.command(*body_twist(left, right, wheels)))
+            self.log.write_cdr(agv.names.cmd_vel, ns, agv.poses.command(*body_twist(left, right, wheels)))
 
     def rays(self, ns: int, ranges: Sequence[float]) -> None:
         agv = self._agv
-        if not agv.rangefinders:  # a world with readings but no model to place them (tests' stand-ins)
+        if not agv.ranges:  # a world with readings but no model to place them (tests' stand-ins)
             return
-        for mount, distance in zip(agv.rangefinders, ranges, strict=True):
-            reading = math.inf if distance < 0 else float(distance)  # REP-117: +inf is "nothing within range"
-            self.log.write(agv.names.range(mount.name.removeprefix("range_")), ns, self.m.laser_scan(
-                ns, agv.names.sensor_frame(mount.name), 0.0, 0.0, [reading], agv.range_max))
+        write = self.log.write_cdr
+        for (topic, message), distance in zip(agv.ranges, ranges, strict=True):
+            # REP-117: +inf is "nothing within range"
+            write(topic, ns, message.set(ns, math.inf if distance < 0 else float(distance)))
 
     def lidar_mount(self, ns: int, mount: SensorMount) -> None:
         self._mount(ns, mount)
@@ -259,14 +275,21 @@ class Ros2Sink(Sink):
     # -- internals ---------------------------------------------------------------------------------------------------
     def _mount(self, ns: int, mount: SensorMount) -> None:
         names = self._agv.names
-        frame = names.sensor_frame(mount.name)
-        self._static[frame] = self.m.transform(ns, names.base_frame, frame, mount.x, mount.y, mount.z,
-                                               self.m.yaw(mount.bearing))
+        self._static_transform(ns, names.base_frame, names.sensor_frame(mount.name), mount.x, mount.y, mount.z,
+                               mount.bearing)
+
+    def _static_transform(self, ns: int, parent: str, child: str, x: float, y: float, z: float, yaw: float) -> None:
+        """`child`'s place on `parent`, kept as first stamped until it moves (a new world's sensors)."""
+        place = (parent, x, y, z, yaw)
+        if child in self._static and self._static[child][0] == place:
+            return
+        self._static[child] = (place, self.m.transform(ns, parent, child, x, y, z, self.m.yaw(yaw)))
+        self._static_cdr = None
 
     def _pose(self, ns: int, truth: Pose2D, believed: Pose2D, twist: tuple[float, float] | None) -> None:
         """odom -> base_link (what the AGV believes), its odometry, the ground truth, the clock; the world when
         due."""
-        agv, write = self._agv, self.log.write
+        agv, write = self._agv, self.log.write_cdr
         names = agv.names
         tf, odom, ground_truth, clock = agv.poses.set(ns, believed, truth, twist)
         write(TF_TOPIC, ns, tf)
@@ -277,12 +300,17 @@ class Ros2Sink(Sink):
             self._write_world(ns)
 
     def _write_static(self, ns: int) -> None:
-        self.log.write(TF_STATIC, ns, self.m.tf(list(self._static.values())))
+        if self._static_cdr is None:
+            self._static_cdr = encoder(TF_MESSAGE)(self.m.tf([transform for _, transform in self._static.values()]))
+        self.log.write_cdr(TF_STATIC, ns, self._static_cdr)
 
     def _write_world(self, ns: int) -> None:
-        """The map, the markers and every static transform."""
+        """The map, the markers and every static transform (module doc: each serialised once)."""
         self._world_due = ns + _SCENE_EVERY_NS
-        self.log.write(MAP, ns, self.m.occupancy_grid(self._layout, ns))
-        agvs = [(agv.names, agv.rgba) for agv in self._agvs.values()]
-        self.log.write(MARKERS, ns, self.m.marker_array(world_markers(self.m, self._layout, ns, agvs)))
+        self.log.write_cdr(MAP, ns, self._map_cdr[1])
+        if self._markers_cdr is None:
+            agvs = [(agv.names, agv.rgba) for agv in self._agvs.values()]
+            self._markers_cdr = encoder(MARKER_ARRAY)(self.m.marker_array(world_markers(self.m, self._layout, ns,
+                                                                                        agvs)))
+        self.log.write_cdr(MARKERS, ns, self._markers_cdr)
         self._write_static(ns)
