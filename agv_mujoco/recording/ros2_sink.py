@@ -14,7 +14,8 @@ path from start to goal), ``scan`` (the LiDAR, when the observation has one) and
 As in the Foxglove profile the map, the markers and the static transforms are re-sent at every episode start and
 every `SCENE_EVERY_S` of log time, so a player that seeks finds them.  A re-send is the message first sent, the
 same bytes: a latched topic's message as its publisher sent it (Nav2's map server stamps the map once, when it
-loads it; tf2 ignores the stamps of static transforms), serialised once instead of at every re-send.
+loads it; tf2 ignores the stamps of static transforms), serialised once instead of at every re-send; likewise the
+plan of a task that the next episode repeats.
 """
 
 from __future__ import annotations
@@ -107,6 +108,8 @@ class _Agv:
         self.poses = PoseMessages(m, names)
         self.ranges: list[tuple[str, RangeMessage]] = []
         """(topic, message) of each rangefinder, in the order of the world's readings."""
+        self.ranges_of: tuple[Any, ...] = ()
+        """The rangefinders and their range that `ranges` were built for."""
         self.wheels: tuple[float, float] | None = None
 
 
@@ -128,6 +131,8 @@ class Ros2Sink(Sink):
         self._map_cdr: tuple[Any, bytes] | None = None
         """(what the map depends on, its OccupancyGrid's CDR)."""
         self._markers_cdr: bytes | None = None
+        self._plan_cdr: tuple[Layout, bytes] | None = None
+        """(the task, a shortest path's CDR): the plan of a task stays the plan of the same task."""
         self._world_due = 0
         self._obstacle_shapes: tuple[Any, Any] | None = None
         for name, msgtype, qos in ((MAP, OCCUPANCY_GRID, LATCHED), (TF_STATIC, TF_MESSAGE, LATCHED),
@@ -171,12 +176,14 @@ class Ros2Sink(Sink):
         names = agv.names
         self._static_transform(ns, MAP_FRAME, names.odom_frame, 0.0, 0.0, 0.0, 0.0)
         range_max = start.rangefinder_range or math.inf
-        agv.ranges = []
         for mount in start.rangefinders:
             self._mount(ns, mount)
-            topic = names.range(mount.name.removeprefix("range_"))
-            self.log.topic(topic, LASER_SCAN, SENSOR)
-            agv.ranges.append((topic, RangeMessage(self.m, names.sensor_frame(mount.name), range_max)))
+        if agv.ranges_of != (*start.rangefinders, range_max):
+            agv.ranges_of, agv.ranges = (*start.rangefinders, range_max), []
+            for mount in start.rangefinders:
+                topic = names.range(mount.name.removeprefix("range_"))
+                self.log.topic(topic, LASER_SCAN, SENSOR)
+                agv.ranges.append((topic, RangeMessage(self.m, names.sensor_frame(mount.name), range_max)))
         if start.wheels is not None:
             self.log.topic(names.cmd_vel, TWIST, RELIABLE)
         self._obstacle_shapes = start.obstacles
@@ -186,7 +193,9 @@ class Ros2Sink(Sink):
         if self._map_cdr is None or self._map_cdr[0] != map_key:
             self._map_cdr = (map_key, encoder(OCCUPANCY_GRID)(self.m.occupancy_grid(layout, ns)))
         self._write_world(ns)
-        self.log.write(names.plan, ns, self.m.path(ns, scene.shortest_path_points(layout)))
+        if self._plan_cdr is None or self._plan_cdr[0] != layout:
+            self._plan_cdr = (layout, encoder(PATH)(self.m.path(ns, scene.shortest_path_points(layout))))
+        self.log.write_cdr(names.plan, ns, self._plan_cdr[1])
         if start.telemetry is None:
             self.pose(ns, *start.pose)
         else:
