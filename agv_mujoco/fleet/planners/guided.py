@@ -18,7 +18,8 @@ Where the preferences come from:
   with ``meta["guidance"]``.
 
 `STRENGTH` 3 was chosen on generated warehouses (one-way streets with 2, 3 and 4 gave the same throughput within
-1-4 %, 3 and 4 the best).  The fleet's own figures (progress, deadlocks, task times) still use true distances.
+1-4 %, 3 and 4 the best).  The fleet's own figures (progress, deadlocks, task times) still use true distances, and
+so does a stuck AGV (`agv_mujoco.fleet.planners.pibt`): it leaves the guidance until it gets closer to its goal.
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ import numpy as np
 from agv_mujoco.agents.policy import Policy
 from agv_mujoco.fleet.distances import DistanceTable
 from agv_mujoco.fleet.grid import FleetGrid
-from agv_mujoco.fleet.planners.pibt import PIBTPlanner
+from agv_mujoco.fleet.planners.pibt import STALL_STEPS, PIBTPlanner
 from agv_mujoco.maps.layout import Layout
 
 STRENGTH = 3
@@ -125,7 +126,9 @@ class GivenPreferences:
 class GuidedPIBTPlanner(PIBTPlanner):
     """PIBT whose candidates are ranked by their least cost to the goal over `guidance`'s graph."""
 
-    def __init__(self, guidance: OneWayStreets | LearnedGuidance | GivenPreferences) -> None:
+    def __init__(self, guidance: OneWayStreets | LearnedGuidance | GivenPreferences,
+                 stall_steps: int = STALL_STEPS) -> None:
+        super().__init__(stall_steps)
         self.guidance = guidance
         self.name = guidance.name
 
@@ -137,10 +140,13 @@ class GuidedPIBTPlanner(PIBTPlanner):
         self._pinned = fleet.goals.copy()
         self._rows = np.array([self._table.pin(g) for g in self._pinned.tolist()], dtype=np.int64)
 
-    def distances(self, fleet: FleetGrid) -> Callable[[np.ndarray], np.ndarray]:
+    def distances(self, fleet: FleetGrid, stuck: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
         for agv in np.flatnonzero(fleet.goals != self._pinned).tolist():
             self._table.unpin(int(self._pinned[agv]))
             self._pinned[agv] = fleet.goals[agv]
             self._rows[agv] = self._table.pin(int(self._pinned[agv]))
         rows = self._rows[:, None]
-        return lambda cells: self._table.lookup(rows, cells)
+        if not stuck.any():
+            return lambda cells: self._table.lookup(rows, cells)
+        escaping = stuck[:, None]
+        return lambda cells: np.where(escaping, fleet.goal_distances_at(cells), self._table.lookup(rows, cells))

@@ -13,6 +13,15 @@ cannot execute (`agv_mujoco.fleet.conflicts`).  Following, an AGV moving into a 
 On a fleet that executes rotations (POGEMA's rule, ``FleetGrid(allow_rotations=True)``) only the published rule
 applies.
 
+A second change, for lifelong fleets: an AGV that has gone `STALL_STEPS` steps without getting closer to its goal
+than ever before (the fleet's own count, `FleetMetrics.since_progress`) is *stuck*, and outranks every AGV that is
+not, the longest stuck first, until it gets closer again.  Ranking by task age alone lets an AGV starve behind older
+ones for as long as they keep coming (at 192 AGVs on POGEMA's warehouse plain PIBT had 723 deadlock spells in 128
+runs); the most urgent AGV in PIBT always moves to its best candidate when every pair of neighbouring cells lies on
+a cycle (Okumura et al.), so a stuck AGV that becomes the most urgent gets closer on its next step.  A guided
+planner ranks a stuck AGV's candidates by their true distance, not by their guidance cost
+(`agv_mujoco.fleet.planners.guided`), so the guidance cannot hold it on a detour.
+
 `PIBTStep` is one step of it on any configuration, which `agv_mujoco.fleet.planners.windowed` rolls forward to
 plan a window.
 """
@@ -28,6 +37,12 @@ from agv_mujoco.fleet.planners.base import Planner, actions_between, neighbour_c
 
 CANDIDATES = 5
 """A cell and its four neighbours: the most an AGV can choose from."""
+STALL_STEPS = 32
+"""Steps without getting closer to its goal after which an AGV is stuck and outranks the others; well under the
+deadlock window of any map it was tried on (rows + cols: 50 on warehouse-20x30, 79 on wfi_warehouse).  32 and 48
+gave the same deadlock spells (none) and throughput within 1-2 % on POGEMA's warehouse; 16 lost 2-4 %."""
+STUCK = 1e9
+"""Added to a stuck AGV's priority: above any task age a run reaches."""
 
 
 def candidate_table(moves: list[list[int]]) -> np.ndarray:
@@ -136,6 +151,11 @@ class PIBTStep:
 class PIBTPlanner(Planner):
     name = "pibt"
 
+    def __init__(self, stall_steps: int = STALL_STEPS) -> None:
+        if stall_steps < 1:
+            raise ValueError(f"stall_steps must be at least 1, got {stall_steps}")
+        self.stall_steps = stall_steps
+
     def reset(self, fleet: FleetGrid, seed: int) -> None:
         self._rng = np.random.default_rng(seed)
         self._step = PIBTStep(candidate_table(neighbour_cells(fleet.layout)), fleet.allow_rotations)
@@ -149,10 +169,13 @@ class PIBTPlanner(Planner):
         self._last_goals = fleet.goals.copy()
         blocked = set(fleet.obstacles.blocked_horizon(fleet.cells)) if fleet.obstacles is not None else frozenset()
         noise = self._rng.random((fleet.n, CANDIDATES))
-        nxt = self._step(fleet.cells, self.distances(fleet), self._priority.tolist(), noise, blocked)
+        since = fleet.metrics.since_progress
+        stuck = since >= self.stall_steps
+        priority = np.where(stuck, STUCK + since, self._priority)
+        nxt = self._step(fleet.cells, self.distances(fleet, stuck), priority.tolist(), noise, blocked)
         return actions_between(fleet.cells, np.array(nxt, dtype=np.int64), fleet.cols)
 
-    def distances(self, fleet: FleetGrid) -> Callable[[np.ndarray], np.ndarray]:
+    def distances(self, fleet: FleetGrid, stuck: np.ndarray) -> Callable[[np.ndarray], np.ndarray]:
         """What ranks an AGV's candidates: (N, 5) cells -> their distances to each AGV's goal (a guided planner's
-        least costs over its guidance graph, `agv_mujoco.fleet.planners.guided`)."""
+        least costs over its guidance graph for the AGVs not `stuck`, `agv_mujoco.fleet.planners.guided`)."""
         return fleet.goal_distances_at
