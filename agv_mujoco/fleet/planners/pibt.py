@@ -14,13 +14,15 @@ On a fleet that executes rotations (POGEMA's rule, ``FleetGrid(allow_rotations=T
 applies.
 
 A second change, for lifelong fleets: an AGV that has gone `STALL_STEPS` steps without getting closer to its goal
-than ever before (the fleet's own count, `FleetMetrics.since_progress`) is *stuck*, and outranks every AGV that is
-not, the longest stuck first, until it gets closer again.  Ranking by task age alone lets an AGV starve behind older
-ones for as long as they keep coming (at 192 AGVs on POGEMA's warehouse plain PIBT had 723 deadlock spells in 128
-runs); the most urgent AGV in PIBT always moves to its best candidate when every pair of neighbouring cells lies on
-a cycle (Okumura et al.), so a stuck AGV that becomes the most urgent gets closer on its next step.  A guided
-planner ranks a stuck AGV's candidates by their true distance, not by their guidance cost
-(`agv_mujoco.fleet.planners.guided`), so the guidance cannot hold it on a detour.
+than before on its task (the fleet's own count, `FleetMetrics.since_progress`) is *stuck*, and outranks every AGV
+that is not, the longest stuck first, until it gets closer again.  Ranking by task age alone lets an AGV starve
+behind older ones for as long as they keep coming (at 192 AGVs on POGEMA's warehouse plain PIBT had 723 deadlock
+spells in 128 runs); the most urgent AGV in PIBT always moves to its best candidate when every pair of neighbouring
+cells lies on a cycle (Okumura et al.), so a stuck AGV that becomes the most urgent gets closer on its next step.  A
+guided planner ranks a stuck AGV's candidates by their true distance, not by their guidance cost
+(`agv_mujoco.fleet.planners.guided`), so the guidance cannot hold it on a detour.  What the rule does not free is a
+head-on in a dead end (the AGV that would have to back out may be the less stuck one): PIBT with the swap operation
+(Okumura, LaCAM*) would; the warehouses measured here have no dead-end aisle.
 
 `PIBTStep` is one step of it on any configuration, which `agv_mujoco.fleet.planners.windowed` rolls forward to
 plan a window.
@@ -39,8 +41,9 @@ CANDIDATES = 5
 """A cell and its four neighbours: the most an AGV can choose from."""
 STALL_STEPS = 32
 """Steps without getting closer to its goal after which an AGV is stuck and outranks the others; well under the
-deadlock window of any map it was tried on (rows + cols: 50 on warehouse-20x30, 79 on wfi_warehouse).  32 and 48
-gave the same deadlock spells (none) and throughput within 1-2 % on POGEMA's warehouse; 16 lost 2-4 %."""
+deadlock window of the maps it runs on here (rows + cols: 50 on warehouse-20x30, 79 on wfi_warehouse).  Chosen on
+POGEMA's warehouse at 192 AGVs (128 seeds): 16, 32 and 48 all left no deadlock spell; 16 lost 1-3 % of 32's
+throughput, 48 gained up to 1 %, closer to the window."""
 STUCK = 1e9
 """Added to a stuck AGV's priority: above any task age a run reaches."""
 
