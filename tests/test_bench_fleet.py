@@ -73,3 +73,24 @@ def test_agv_fleet_runs_a_benchmarks_task_file_as_the_suite_does(tmp_path, capsy
     assert code == 0 and json.loads((tmp_path / "r.json").read_text())["tasks_completed"] == suite_row["goals"]
     code, _, err = run(capsys, "fleet", "--map", "paper-10", "--task-file", str(task_file))
     assert code == 2 and "made for a [33, 46] map" in err
+
+
+def test_pogema_runs_are_replayed_chunk_by_chunk_each_row_with_its_own_count(monkeypatch) -> None:
+    """The logs waiting for POGEMA's replay stay bounded: a worker gets at most `REPLAY_CHUNK` runs, and each row
+    gets the count of its own log back (a stand-in worker answers with the seed and agent count it was sent)."""
+    from agv_mujoco.fleet.benchmarks import suites
+    from agv_mujoco.fleet.benchmarks.pogema import Replay
+
+    calls: list[int] = []
+
+    def worker(specs, python):
+        calls.append(len(specs))
+        return [Replay(0.0, 1000 * spec["agents"] + spec["seed"], True, None) for spec in specs]
+
+    monkeypatch.setattr(suites, "replay", worker)
+    monkeypatch.setattr(suites, "REPLAY_CHUNK", 2)
+    todo = jobs(SUITES["pogema-warehouse"], ["pibt"], [4, 8], range(3), steps=5)
+    rows = run_jobs(todo, pogema_python="unused")
+    assert calls == [2, 2, 2]
+    assert [r["pogema_goals"] for r in rows] == [1000 * r["agents"] + r["seed"] for r in rows]
+    assert all("replay" not in r for r in rows)

@@ -164,24 +164,43 @@ def run_job(job: Job, keep_log: bool = False) -> dict:
     return row
 
 
+REPLAY_CHUNK = 64
+"""Runs sent to one POGEMA worker at a time, each replayed as soon as its chunk is full, so the logs waiting for
+the replay stay bounded: one worker holding every run of a 128-seed suite over six agent counts (2,304 logs of up
+to 192 agents x 256 steps) needed 8 GB and was killed for memory on a 23 GB machine."""
+
+
 def run_jobs(all_jobs: list[Job], ray_address: str | None = None, pogema_python: str | None = None,
              progress: Callable[[dict], None] = lambda row: None) -> list[dict]:
     """Every job, here or on the Ray cluster at `ray_address`; pogema-warehouse runs are then replayed in POGEMA
-    (one worker process for all of them) unless `pogema_python` is None."""
+    (`REPLAY_CHUNK` runs per worker process) unless `pogema_python` is None."""
     replayed = pogema_python is not None
+    waiting: list[tuple[dict, dict]] = []
+
+    def finished(row: dict) -> None:
+        if "replay" in row:
+            waiting.append((row, row.pop("replay")))
+            if len(waiting) >= REPLAY_CHUNK:
+                _replay(waiting, pogema_python)
+        progress(row)
+
     if ray_address is None:
         rows = []
         for job in all_jobs:
             rows.append(run_job(job, keep_log=replayed and job.suite == "pogema-warehouse"))
-            progress(rows[-1])
+            finished(rows[-1])
     else:
-        rows = _run_on_ray(all_jobs, ray_address, replayed, progress)
-    specs = [row.pop("replay") for row in rows if "replay" in row]
-    if specs:
-        pogema_rows = [row for row in rows if row["map"] == "wfi_warehouse"]
-        for row, result in zip(pogema_rows, replay(specs, pogema_python), strict=True):
-            row["pogema_goals"], row["pogema_same_positions"] = result.goals, result.same_positions
+        rows = _run_on_ray(all_jobs, ray_address, replayed, finished)
+    if waiting:
+        _replay(waiting, pogema_python)
     return rows
+
+
+def _replay(waiting: list[tuple[dict, dict]], pogema_python: str) -> None:
+    """Replay the waiting runs in one POGEMA worker, put POGEMA's counts in their rows and forget their logs."""
+    for (row, _), result in zip(waiting, replay([spec for _, spec in waiting], pogema_python), strict=True):
+        row["pogema_goals"], row["pogema_same_positions"] = result.goals, result.same_positions
+    waiting.clear()
 
 
 def _run_on_ray(all_jobs: list[Job], address: str, replayed: bool, progress: Callable[[dict], None]) -> list[dict]:
