@@ -58,6 +58,17 @@ def test_readme_and_docs_hold_no_history_or_outside_references() -> None:
     assert not problems, "\n".join(problems)
 
 
+SCRIPT = re.compile(r"\bpython3? (scripts/[\w/.-]+\.py)\b")
+
+
+def test_every_script_a_doc_runs_exists() -> None:
+    """A figure's command a user cannot run is no command: a script moved to another folder leaves its docs behind
+    otherwise (nothing runs the commands written in the docs)."""
+    missing = [f"{path.relative_to(ROOT)}: {script}" for path in user_doc_files()
+               for script in SCRIPT.findall(path.read_text()) if not (ROOT / script).is_file()]
+    assert not missing, "\n".join(missing)
+
+
 @pytest.mark.parametrize("planted", [
     "A fresh clone on 2026-12-23 printed 0.967.",
     "Measured at 08:33 UTC on a quiet machine.",
