@@ -123,6 +123,8 @@ def test_any_mdp_or_physics_value_is_typed_or_refused_in_one_line(which, data, v
         assert "\n" not in str(exc) and str(exc).startswith(flag)
         return
     accepted, default = getattr(config, key), getattr(cls(), key)
+    if accepted is None and "None" in str(cls.__dataclass_fields__[key].type):
+        return  # an optional field (start_heading_deg: None draws the heading) takes null as its None
     if isinstance(default, bool):
         assert isinstance(accepted, bool)
     elif isinstance(default, float):

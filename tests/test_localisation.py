@@ -211,3 +211,36 @@ def test_with_noisy_lidar_the_scan_matched_heading_stays_within_a_fraction_of_a_
             heading.append(error_deg)
     assert np.mean(heading) < 0.25
     assert max(position) < 0.045
+
+
+@pytest.mark.mujoco
+def test_sweeps_averaged_at_rest_trade_standing_time_for_a_better_estimate():
+    """With 5 cm range noise, 16 sweeps averaged at rest after each move (25 Hz) keep the odometry+scan estimate
+    well under half as far from the truth as one sweep does, and each move stands 15 / 25 s longer for it."""
+    from agv_mujoco.maps.generators import maze_layout
+    from agv_mujoco.worlds.mujoco import MujocoWorld
+
+    def walk(sweeps: int) -> tuple[float, float]:
+        world = MujocoWorld(PhysicsConfig(rangefinder_noise=0.05, localisation="odometry+scan",
+                                          scan_match_sweeps=sweeps))
+        errors, times = [], []
+        for seed in range(2):
+            layout = maze_layout(11, 11, seed=seed)
+            rng = np.random.default_rng(seed)
+            world.reset(layout, layout.start, rng)
+            for _ in range(25):
+                free = [a for a, v in enumerate(world.sense()) if v != -1]
+                details = world.move(int(rng.choice(free))).details
+                errors.append(details["odometry_error"][0])
+                times.append(details["move_time"])
+        return float(np.mean(errors)), float(np.mean(times))
+
+    single_error, single_time = walk(1)
+    averaged_error, averaged_time = walk(16)
+    assert averaged_error < 0.5 * single_error
+    assert averaged_time - single_time == pytest.approx(15 / 25, abs=0.1)
+
+
+def test_a_sweep_rate_beyond_the_control_rate_is_refused():
+    with pytest.raises(ValueError, match="scan_match_sweep_hz 100.0 is faster than control_hz 50.0"):
+        PhysicsConfig(scan_match_sweep_hz=100.0)

@@ -96,6 +96,14 @@ class PhysicsConfig:
     `MDPConfig.lidar_beams`): a real 2-D LiDAR's 2 degrees."""
     scan_match_range: PositiveFloat = 8.0
     """With odometry+scan: the range (m) of that sweep."""
+    scan_match_sweeps: PositiveInt = 1
+    """With odometry+scan: sweeps the AGV takes standing still after each move (and at its start pose), averaged
+    beam by beam into the one the scan matcher matches, `scan_match_sweep_hz` apart.  Why more than one: with range
+    noise a single sweep fixes the pose only to a few centimetres, the noise of k sweeps averages down by sqrt(k),
+    and the AGV pays (k - 1) / `scan_match_sweep_hz` seconds per move standing (docs/explanation/localisation.md)."""
+    scan_match_sweep_hz: PositiveFloat = 25.0
+    """The LiDAR's sweep rate (Hz) when `scan_match_sweeps` > 1: a safety laser scanner's 25 Hz; at most
+    `control_hz`, whose ticks it is counted in."""
     odometry: bool = False
     """Alias (see `localisation`): the AGV's cell (and the pose its primitives steer on) from integrated wheel
     encoders instead of the true pose (odometry.py); off by default."""
@@ -137,6 +145,9 @@ class PhysicsConfig:
         self._check_localisation()
         if self.steps_per_tick < 1:
             raise ValueError(f"control_hz {self.control_hz} is faster than the physics step {self.timestep} s")
+        if self.scan_match_sweep_hz > self.control_hz:
+            raise ValueError(f"scan_match_sweep_hz {self.scan_match_sweep_hz} is faster than control_hz "
+                             f"{self.control_hz}, whose ticks the sweeps are counted in")
 
     def _check_localisation(self) -> None:
         """Refuse an explicit `localisation` that the older flags contradict."""

@@ -159,7 +159,8 @@ class MujocoWorld(World):
             self._sweeper = Lidar(self.model, self.data, sweep_noise)
             site = self.model.site_pos[self._sweeper.site]
             self._matcher = ScanMatcher(layout.cols * layout.cell_size, layout.rows * layout.cell_size,
-                                        cfg.scan_match_range, (float(site[0]), float(site[1])), cfg.rangefinder_noise)
+                                        cfg.scan_match_range, (float(site[0]), float(site[1])),
+                                        cfg.rangefinder_noise / math.sqrt(cfg.scan_match_sweeps))
         if cfg.dead_reckoning:  # as the noise: its own streams, drawn only when odometry is on
             self.controller.estimate = self._odometry(layout, int(rng.integers(2 ** 63)))
         heading = cfg.start_heading_deg
@@ -246,9 +247,23 @@ class MujocoWorld(World):
         return registered
 
     def _sweep(self) -> tuple[np.ndarray, np.ndarray]:
-        """The scan matcher's sweep (body-frame angles, ranges)."""
-        _, _, yaw = self.controller.pose()
-        return self._sweeper.sweep(self.config.scan_match_beams, self.config.scan_match_range, yaw)
+        """The scan matcher's sweep (body-frame angles, ranges), taken at rest: with `scan_match_sweeps` > 1 the
+        AGV stands (zero wheel commands, the physics and the estimate running) while the LiDAR takes that many,
+        `scan_match_sweep_hz` apart, averaged beam by beam; a beam that missed in any of them is a miss (a far wall
+        at the edge of the range would otherwise average a miss into a false hit)."""
+        cfg = self.config
+        angles, ranges = self._sweeper.sweep(cfg.scan_match_beams, cfg.scan_match_range, self.controller.pose()[2])
+        if cfg.scan_match_sweeps == 1:
+            return angles, ranges
+        sweeps = [ranges]
+        ticks = max(1, round(cfg.control_hz / cfg.scan_match_sweep_hz))
+        for _ in range(cfg.scan_match_sweeps - 1):
+            for _ in range(ticks):
+                self.controller.tick(0.0, 0.0)
+            sweeps.append(self._sweeper.sweep(cfg.scan_match_beams, cfg.scan_match_range, self.controller.pose()[2])[1])
+        stacked = np.array(sweeps)
+        missed = (stacked >= cfg.scan_match_range).any(axis=0)
+        return angles, np.where(missed, cfg.scan_match_range, stacked.mean(axis=0))
 
     def _match_scan(self) -> None:
         """At rest after a move: correct the estimate by matching a sweep against the episode's scans, then add the
