@@ -188,6 +188,23 @@ def test_a_belief_off_the_map_is_clamped_counted_and_the_episode_goes_on():
     assert np.isfinite(obs).all()
 
 
+def _maze_walks(config: PhysicsConfig, mazes: int, moves: int) -> list[dict]:
+    """The details of every move of random walks in 11x11 mazes (seeds 0 .. mazes - 1) on the physical AGV."""
+    from agv_mujoco.maps.generators import maze_layout
+    from agv_mujoco.worlds.mujoco import MujocoWorld
+
+    world = MujocoWorld(config)
+    details = []
+    for seed in range(mazes):
+        layout = maze_layout(11, 11, seed=seed)
+        rng = np.random.default_rng(seed)
+        world.reset(layout, layout.start, rng)
+        for _ in range(moves):
+            free = [a for a, v in enumerate(world.sense()) if v != -1]
+            details.append(world.move(int(rng.choice(free))).details)
+    return details
+
+
 @pytest.mark.mujoco
 @pytest.mark.slow
 def test_with_noisy_lidar_the_scan_matched_heading_stays_within_a_fraction_of_a_degree():
@@ -195,20 +212,8 @@ def test_with_noisy_lidar_the_scan_matched_heading_stays_within_a_fraction_of_a_
     hardest family for the matcher): the odometry+scan estimate keeps its heading within a quarter degree on average
     and its position within 4.5 cm.  Taking each noisy surface normal as a half-degree heading measurement turned the
     heading by up to 1.5 degrees (0.35 on average) and let the position stray 6 cm."""
-    from agv_mujoco.maps.generators import maze_layout
-    from agv_mujoco.worlds.mujoco import MujocoWorld
-
-    world = MujocoWorld(PhysicsConfig(rangefinder_noise=0.05, localisation="odometry+scan"))
-    heading, position = [], []
-    for seed in range(4):
-        layout = maze_layout(11, 11, seed=seed)
-        rng = np.random.default_rng(seed)
-        world.reset(layout, layout.start, rng)
-        for _ in range(60):
-            free = [a for a, v in enumerate(world.sense()) if v != -1]
-            error_m, error_deg = world.move(int(rng.choice(free))).details["odometry_error"]
-            position.append(error_m)
-            heading.append(error_deg)
+    moves = _maze_walks(PhysicsConfig(rangefinder_noise=0.05, localisation="odometry+scan"), 4, 60)
+    position, heading = np.array([move["odometry_error"] for move in moves]).T
     assert np.mean(heading) < 0.25
     assert max(position) < 0.045
 
@@ -217,23 +222,11 @@ def test_with_noisy_lidar_the_scan_matched_heading_stays_within_a_fraction_of_a_
 def test_sweeps_averaged_at_rest_trade_standing_time_for_a_better_estimate():
     """With 5 cm range noise, 16 sweeps averaged at rest after each move (25 Hz) keep the odometry+scan estimate
     well under half as far from the truth as one sweep does, and each move stands 15 / 25 s longer for it."""
-    from agv_mujoco.maps.generators import maze_layout
-    from agv_mujoco.worlds.mujoco import MujocoWorld
-
     def walk(sweeps: int) -> tuple[float, float]:
-        world = MujocoWorld(PhysicsConfig(rangefinder_noise=0.05, localisation="odometry+scan",
-                                          scan_match_sweeps=sweeps))
-        errors, times = [], []
-        for seed in range(2):
-            layout = maze_layout(11, 11, seed=seed)
-            rng = np.random.default_rng(seed)
-            world.reset(layout, layout.start, rng)
-            for _ in range(25):
-                free = [a for a, v in enumerate(world.sense()) if v != -1]
-                details = world.move(int(rng.choice(free))).details
-                errors.append(details["odometry_error"][0])
-                times.append(details["move_time"])
-        return float(np.mean(errors)), float(np.mean(times))
+        moves = _maze_walks(PhysicsConfig(rangefinder_noise=0.05, localisation="odometry+scan",
+                                          scan_match_sweeps=sweeps), 2, 25)
+        return (float(np.mean([move["odometry_error"][0] for move in moves])),
+                float(np.mean([move["move_time"] for move in moves])))
 
     single_error, single_time = walk(1)
     averaged_error, averaged_time = walk(16)
