@@ -87,6 +87,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                              "state.pt (weights, optimizer, replay buffer, exploration, random streams) to --episodes "
                              "in total, on --map and --task if given, under RUN's other settings; RUN is left as it "
                              "was and metrics.csv goes on with its episode numbers")
+    parser.add_argument("--init-weights", metavar="POLICY",
+                        help="start the networks from this policy.pt's weights (same network shape) instead of "
+                             "random ones, e.g. one taught by scripts/train_imitation.py, for DQN fine-tuning; the "
+                             "replay buffer, exploration and optimiser start afresh")
     add_set_argument(parser, SECTIONS, "learner.lr=3e-4 mdp.goal_reward=50 physics.rangefinder_noise=0.3")
     add_legacy_set_argument(parser, "--mdp", "mdp")
     add_legacy_set_argument(parser, "--physics", "physics")
@@ -124,7 +128,7 @@ def seed_list(text: str) -> list[int]:
 RUN_FOLDER_FILES = (*RUN_FILES, LOCK_NAME)
 """What a run folder holds that the run writes itself: no other input or output may be one of them."""
 
-FLAG_FIELDS = ("algo", "map", "episodes", "seed", "task", "world", "envs", "checkpoint_every")
+FLAG_FIELDS = ("algo", "map", "episodes", "seed", "task", "world", "envs", "checkpoint_every", "init_weights")
 """TrainConfig fields that have a flag of their own; a flag given goes over the config file."""
 
 
@@ -179,8 +183,11 @@ def run(args: argparse.Namespace) -> int:
     if config.envs > 1 and args.record is not None:
         raise CLIError("--record logs a run on one env; drop --envs or --record")
     outs = [args.out / f"seed-{s}" for s in args.seeds] if args.seeds is not None else [args.out]
-    check_paths(inputs={"--map": map_file(config.map), "--config": args.config}, outputs={"--record": args.record},
-                folders={"--out": (args.out, RUN_FOLDER_FILES)})
+    check_paths(inputs={"--map": map_file(config.map), "--config": args.config,
+                        "--init-weights": None if args.init_weights is None else Path(args.init_weights)},
+                outputs={"--record": args.record}, folders={"--out": (args.out, RUN_FOLDER_FILES)})
+    if config.init_weights is not None:
+        _check_init_weights(config)
     check_profile(args)
     load_map(config.map, physical=config.world == "mujoco")  # a bad map is refused before any file is written
     for out in outs:
@@ -206,8 +213,24 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_init_weights(config: TrainConfig) -> None:
+    """``--init-weights``: a policy whose network is this run's, checked before any file is written (its shape is
+    checked again when the weights are loaded)."""
+    from agv_mujoco.agents import load_policy
+
+    try:
+        spec = load_policy(config.init_weights).spec
+    except Exception as exc:  # a file that is no policy: whatever torch or the format says, in one line
+        raise CLIError(f"--init-weights {config.init_weights}: not a policy.pt ({type(exc).__name__}: {exc})") from None
+    learner = config.learner
+    if (list(spec["hidden"]), spec["dueling"]) != (list(learner.hidden), learner.dueling):
+        raise CLIError(f"--init-weights {config.init_weights}: its network (hidden {list(spec['hidden'])}, "
+                       f"dueling {spec['dueling']}) is not this run's (hidden {list(learner.hidden)}, dueling "
+                       f"{learner.dueling})")
+
+
 STAGE_FIXED = ("--config", "--algo", "--seed", "--seeds", "--envs", "--world", "--set", "--mdp", "--physics",
-               "--resume")
+               "--resume", "--init-weights")
 """What a new stage cannot change: its learner, seed and world go on from RUN's state."""
 
 

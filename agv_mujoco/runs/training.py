@@ -201,6 +201,10 @@ class TrainConfig:
     """Envs feeding the run's learner (``agv train --envs N``): each learner tick steps all N (a `GridVectorEnv` on
     the grid, a `SyncVectorEnv` of physical worlds) and stores N transitions; `train_freq` counts ticks.  See
     "Several envs per learner" in docs/explanation/learner.md for what changes with N > 1."""
+    init_weights: str | None = None
+    """A policy.pt whose weights start the online and target networks instead of random ones (``agv train
+    --init-weights``): DQN fine-tuning of a network taught by imitation (scripts/train_imitation.py).  Its network
+    must have this run's shape; everything else (replay buffer, exploration, optimiser) starts afresh."""
 
     def __post_init__(self) -> None:
         check_preset(self.algo)
@@ -635,6 +639,17 @@ class _Run:
         self.env.close()
 
 
+def start_from_policy(learner: DQNLearner, k: int, path: str | Path) -> None:
+    """Member k's online and target networks from the weights of the policy at `path` (`TrainConfig.init_weights`);
+    a ValueError naming the file when its network is not this one's shape."""
+    weights = read_checkpoint(path)["state_dict"]
+    try:
+        learner.online.load_member_state_dict(k, weights)
+        learner.target.load_member_state_dict(k, weights)
+    except ValueError as exc:
+        raise ValueError(f"init_weights {path}: its network does not fit this run's ({exc})") from None
+
+
 def _train_batch(runs: list[_Run], observers: Sequence[RunObserver], tensorboard: bool, bar: Any) -> None:
     """Algorithm 1 for runs whose members update in lockstep: every run takes one env step per tick, one batched
     forward picks all actions, one batched update learns for all.  A run that finishes leaves the batch (the
@@ -648,6 +663,8 @@ def _train_batch(runs: list[_Run], observers: Sequence[RunObserver], tensorboard
     for k, run in enumerate(runs):
         if run.saved is not None:
             learner.load_member_state(k, run.saved["learner"])
+        elif run.config.init_weights is not None:
+            start_from_policy(learner, k, run.config.init_weights)
         run.open(tensorboard)
         if run.saved is None:
             run.save_state(learner, k, t0)  # episode 0: a run stopped in its first episode can be resumed
