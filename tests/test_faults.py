@@ -31,11 +31,17 @@ SHIPPED = ROOT / "policies" / "bper-paper10.pt"
 
 @pytest.fixture
 def handlers():
+    """The signal path installed as a command installs it, from the default dispositions: a shell starts a
+    background job (``pytest &``) with SIGINT ignored, which `signals.install` keeps ignored on purpose (the test
+    below), and these tests send SIGINT."""
+    previous = {sig: signal.signal(sig, signal.SIG_DFL) for sig in (signal.SIGINT, signal.SIGTERM)}
     signals.install()
     try:
         yield
     finally:
         signals.uninstall()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
