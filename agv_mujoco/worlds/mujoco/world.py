@@ -252,7 +252,11 @@ class MujocoWorld(World):
         `scan_match_sweep_hz` apart, averaged beam by beam; a beam that missed in any of them is a miss (a far wall
         at the edge of the range would otherwise average a miss into a false hit)."""
         cfg = self.config
-        angles, ranges = self._sweeper.sweep(cfg.scan_match_beams, cfg.scan_match_range, self.controller.pose()[2])
+
+        def take() -> tuple[np.ndarray, np.ndarray]:
+            return self._sweeper.sweep(cfg.scan_match_beams, cfg.scan_match_range, self.controller.pose()[2])
+
+        angles, ranges = take()
         if cfg.scan_match_sweeps == 1:
             return angles, ranges
         sweeps = [ranges]
@@ -260,7 +264,7 @@ class MujocoWorld(World):
         for _ in range(cfg.scan_match_sweeps - 1):
             for _ in range(ticks):
                 self.controller.tick(0.0, 0.0)
-            sweeps.append(self._sweeper.sweep(cfg.scan_match_beams, cfg.scan_match_range, self.controller.pose()[2])[1])
+            sweeps.append(take()[1])
         stacked = np.array(sweeps)
         missed = (stacked >= cfg.scan_match_range).any(axis=0)
         return angles, np.where(missed, cfg.scan_match_range, stacked.mean(axis=0))
