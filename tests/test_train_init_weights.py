@@ -38,8 +38,19 @@ def test_a_policy_of_another_network_is_refused_in_one_line_before_any_file(tmp_
     code, _, err = agv(capsys, "train", "--algo", "generalist", "--map", "mix:10-12", "--task", "random",
                        "--episodes", "2", "--init-weights", str(POLICIES / "bper-paper10.pt"), "--out", str(out))
     assert code == 2
-    assert one_line(err).startswith(f"agv train: --init-weights {POLICIES / 'bper-paper10.pt'}: its network "
-                                    "(hidden [128, 128, 128], dueling False) is not this run's")
+    assert one_line(err) == (f"agv train: --init-weights {POLICIES / 'bper-paper10.pt'}: its network ({{'obs_dim': "
+                             "8, 'hidden': [128, 128, 128], 'n_actions': 4, 'dueling': False, 'encoder': 'flat'}) is "
+                             "not this run's ({'obs_dim': 171, 'hidden': [128, 128], 'n_actions': 4, 'dueling': "
+                             "True, 'encoder': 'flat'})")
+    assert not out.exists()
+
+
+def test_a_policy_without_the_wait_is_refused_for_a_run_among_moving_obstacles(tmp_path, capsys):
+    """Moving obstacles add a fifth action (wait): a four-action policy does not fit, and nothing is written."""
+    out = tmp_path / "refused"
+    code, _, err = agv(capsys, "train", "--algo", "generalist", "--map", "mix:10-12+dynamic", "--task", "random",
+                       "--episodes", "2", "--init-weights", GENERALIST, "--out", str(out))
+    assert code == 2 and "'n_actions': 4" in one_line(err) and "'n_actions': 5" in one_line(err)
     assert not out.exists()
 
 

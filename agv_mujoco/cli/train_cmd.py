@@ -32,6 +32,7 @@ from agv_mujoco.cli.common import (
 )
 from agv_mujoco.core.run_lock import LOCK_NAME
 from agv_mujoco.envs.mdp import MDPConfig
+from agv_mujoco.maps.layout import N_ACTIONS
 from agv_mujoco.recording.cli_support import add_record_argument, check_profile, record_observers
 from agv_mujoco.runs.training import RUN_FILES, TrainConfig, TrainResult
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
@@ -186,10 +187,10 @@ def run(args: argparse.Namespace) -> int:
     check_paths(inputs={"--map": map_file(config.map), "--config": args.config,
                         "--init-weights": None if args.init_weights is None else Path(args.init_weights)},
                 outputs={"--record": args.record}, folders={"--out": (args.out, RUN_FOLDER_FILES)})
-    if config.init_weights is not None:
-        _check_init_weights(config)
     check_profile(args)
-    load_map(config.map, physical=config.world == "mujoco")  # a bad map is refused before any file is written
+    source = load_map(config.map, physical=config.world == "mujoco")  # a bad map is refused before any file is written
+    if config.init_weights is not None:
+        _check_init_weights(config, N_ACTIONS + (source.dynamic is not None))
     for out in outs:
         if args.resume:
             check_same_run(args, given, config, out)
@@ -213,20 +214,21 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_init_weights(config: TrainConfig) -> None:
-    """``--init-weights``: a policy whose network is this run's, checked before any file is written (its shape is
-    checked again when the weights are loaded)."""
-    from agv_mujoco.agents import load_policy
+def _check_init_weights(config: TrainConfig, actions: int) -> None:
+    """``--init-weights``: a policy whose network is the one this run builds (`DQNConfig.net_spec` for the run's
+    observation and its `actions`), checked before any file is written."""
+    from agv_mujoco.agents.network import NetSpec
+    from agv_mujoco.agents.policy import read_checkpoint
+    from agv_mujoco.envs.mdp import observation_dim
 
     try:
-        spec = load_policy(config.init_weights).spec
+        theirs = NetSpec.from_dict(read_checkpoint(config.init_weights)["spec"])
     except Exception as exc:  # a file that is no policy: whatever torch or the format says, in one line
         raise CLIError(f"--init-weights {config.init_weights}: not a policy.pt ({type(exc).__name__}: {exc})") from None
-    learner = config.learner
-    if (list(spec["hidden"]), spec["dueling"]) != (list(learner.hidden), learner.dueling):
-        raise CLIError(f"--init-weights {config.init_weights}: its network (hidden {list(spec['hidden'])}, "
-                       f"dueling {spec['dueling']}) is not this run's (hidden {list(learner.hidden)}, dueling "
-                       f"{learner.dueling})")
+    ours = config.learner.net_spec(observation_dim(config.mdp), actions)
+    if theirs != ours:
+        raise CLIError(f"--init-weights {config.init_weights}: its network ({theirs.to_dict()}) is not this run's "
+                       f"({ours.to_dict()})")
 
 
 STAGE_FIXED = ("--config", "--algo", "--seed", "--seeds", "--envs", "--world", "--set", "--mdp", "--physics",
