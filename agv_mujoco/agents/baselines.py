@@ -12,7 +12,8 @@
   D* Lite computes incrementally); uses the observation's local window, the AGV'S OWN CELL and the map's bounds.
 - ``astar``: the shortest path on the FULL MAP: the optimum, which no sensor gives.
 - ``stop_wait``, ``replan``, ``reservations``: planners among moving obstacles (`agents.dynamic_baselines`), which
-  may wait a step.
+  may wait a step; ``oracle`` (`agents.dynamic_oracle`), the optimum among them, knows the FULL MAP and the
+  obstacles' FUTURE.
 
 A baseline is told about each episode by `start_episode(env)`; what it reads from the env beyond the observation
 is listed in `uses`, so a table can name it (the project's rule: a heuristic that uses information the observation
@@ -30,7 +31,7 @@ from agv_mujoco.agents.dqn import DQNConfig
 from agv_mujoco.agents.network import QNetwork
 from agv_mujoco.agents.policy import Policy
 from agv_mujoco.envs.mdp import GOAL_DIMS, OBS_DIM, MDPConfig, observation_dim
-from agv_mujoco.maps.layout import ACTION_NAMES, N_ACTIONS
+from agv_mujoco.maps.layout import N_ACTIONS, action_names
 from agv_mujoco.maps.planning import ACTION_DELTAS, UNREACHABLE, distance_field
 from agv_mujoco.maps.scan import WINDOW_OBSTACLE
 
@@ -48,6 +49,8 @@ BASELINE_USES = {
     "stop_wait": "the true cell (localisation), the LiDAR scan and the map's bounds",
     "replan": "the true cell (localisation), the LiDAR scan and the map's bounds",
     "reservations": "the true cell (localisation), the LiDAR scan and the map's bounds",
+    "oracle": "the full map and the moving obstacles' future trajectories",
+    "oracle_seen": "the full map and the future trajectories of the moving obstacles the LiDAR has seen",
 }
 """What each baseline knows beyond the observation, for every table that shows it."""
 
@@ -221,7 +224,8 @@ def m_line(start: Cell, goal: Cell) -> list[Cell]:
 BASELINES: dict[str, type[Baseline]] = {
     cls.name: cls for cls in (RandomBaseline, Bug2Baseline, MappingBaseline, AStarBaseline)
 }
-BASELINE_NAMES = ("random", "untrained", "bug2", "mapping", "astar", "stop_wait", "replan", "reservations")
+BASELINE_NAMES = ("random", "untrained", "bug2", "mapping", "astar", "stop_wait", "replan", "reservations", "oracle",
+                  "oracle_seen")
 
 
 def make_baseline(name: str, mdp: MDPConfig | None = None) -> Baseline:
@@ -241,9 +245,8 @@ def untrained_policy(mdp: MDPConfig, config: DQNConfig | None = None, seed: int 
     obstacles, as a policy trained there has."""
     config = config or DQNConfig(mask_blocked=True)
     network = QNetwork(config.net_spec(observation_dim(mdp), actions), members=1, seeds=[seed])
-    names = ACTION_NAMES if actions == N_ACTIONS else (*ACTION_NAMES, "wait")
     return Policy.of(network.member_state_dict(0), network.spec, config, mdp.to_dict(), config.tau_start,
-                     {"baseline": "untrained", "seed": seed}, names)
+                     {"baseline": "untrained", "seed": seed}, action_names(actions))
 
 
 def describe(name: str) -> dict[str, Any]:

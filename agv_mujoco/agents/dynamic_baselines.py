@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 
 from agv_mujoco.agents.baselines import Baseline, _blocked, _downhill, _step
+from agv_mujoco.agents.dynamic_oracle import OracleBaseline, SeenOracleBaseline
 from agv_mujoco.envs.mdp import scan_in_cells
 from agv_mujoco.envs.memory import scan_reach
 from agv_mujoco.maps.layout import WAIT
@@ -222,5 +223,6 @@ def _inside(shape: tuple[int, int], cell) -> bool:
 
 
 DYNAMIC_BASELINES: dict[str, type[Baseline]] = {
-    cls.name: cls for cls in (StopWaitBaseline, ReplanBaseline, ReservationBaseline)
+    cls.name: cls for cls in (StopWaitBaseline, ReplanBaseline, ReservationBaseline, OracleBaseline,
+                                 SeenOracleBaseline)
 }

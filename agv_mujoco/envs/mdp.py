@@ -94,6 +94,11 @@ class MDPConfig:
     channels: per block the fractions of cells remembered as obstacles, as free, and stood on
     (`EpisodeMemory.overview_window`).  What the window cannot show: where, beyond its 4 cells, the remembered map
     is open or unexplored."""
+    memory_motion: bool = False
+    """Off by default ("memory" kind only): a third window channel for moving obstacles, the cells a scan found
+    occupied where the memory had them free (a person or forklift that walked in), 1 at that scan and fading by
+    `memory.MOTION_DECAY` at each later one, so one observation shows where the people are and the trail they
+    left: which way they walk. Without it a moving body looks like any shelf."""
     pose_error: NonNegativeFloat = 0.0
     """The grid world's pose error model, off by default (`worlds.grid.GridWorld`): std (cells) of the believed
     position's error per axis, redrawn after every move from a stream seeded by the episode's reset, so a policy
@@ -119,6 +124,8 @@ class MDPConfig:
                                           or self.memory_overview % 2 == 0):
             raise ValueError(f"memory_overview must be 0 or an odd block side >= 3 with observation='memory', got "
                              f"{self.memory_overview} with observation={self.observation!r}")
+        if self.memory_motion and self.observation != "memory":
+            raise ValueError(f"memory_motion needs observation='memory', got observation={self.observation!r}")
         decay_unused = self.visit_decay != DEFAULT_VISIT_DECAY and self.observation != "memory"
         if not 0.0 < self.visit_decay < 1.0 or decay_unused:
             raise ValueError(f"visit_decay must be in (0, 1) with observation='memory', got {self.visit_decay} with "
@@ -280,15 +287,16 @@ def observation_dim(config: MDPConfig) -> int:
 def sensing_dim(config: MDPConfig) -> int:
     """Width of the sensing block (goal features and scan) of the sensing kinds; 0 for "paper"."""
     return {"paper": 0, "lidar": GOAL_DIMS + config.lidar_beams, "local": GOAL_DIMS + config.local_size ** 2,
-            "memory": GOAL_DIMS + (MEMORY_CHANNELS + (OVERVIEW_CHANNELS if config.memory_overview else 0))
-            * config.local_size ** 2}[config.observation]
+            "memory": GOAL_DIMS + (MEMORY_CHANNELS + config.memory_motion
+                                   + (OVERVIEW_CHANNELS if config.memory_overview else 0)) * config.local_size ** 2
+            }[config.observation]
 
 
 def new_memory(shape: tuple[int, int], config: MDPConfig, evidence_decay: float = 1.0) -> EpisodeMemory | None:
     """A fresh memory for an episode on a map of `shape` when `config` observes one (the "memory" kind), else None;
     `evidence_decay` < 1 (moving obstacles: `DynamicConfig.memory_decay`) lets its cells be free again."""
     return (EpisodeMemory(shape, config.local_size, config.lidar_range, config.memory_overview,
-                          config.visit_decay, evidence_decay)
+                          config.visit_decay, evidence_decay, config.memory_motion)
             if config.remembers else None)
 
 

@@ -42,6 +42,10 @@ OVERVIEW_CHANNELS = 3
 """The overview's channels (`MDPConfig.memory_overview`): per block, the fractions of its cells remembered as
 obstacles, remembered as free, and stood on."""
 
+MOTION_DECAY = 0.5
+"""The motion channel (`MDPConfig.memory_motion`) of a cell found newly occupied reads 1, then 0.5, 0.25, ... at
+the scans after: a body's trail fades within a few steps, its latest cells brightest."""
+
 DEFAULT_VISIT_DECAY = 0.5
 """`MDPConfig.visit_decay` unless a run sets it: the visit channel reads 0.5 once, 0.75 twice, ..."""
 
@@ -60,7 +64,8 @@ class EpisodeMemory:
     """
 
     def __init__(self, shape: tuple[int, int], size: int, max_range: float, overview: int = 0,
-                 visit_decay: float = DEFAULT_VISIT_DECAY, evidence_decay: float = 1.0) -> None:
+                 visit_decay: float = DEFAULT_VISIT_DECAY, evidence_decay: float = 1.0, motion: bool = False
+                 ) -> None:
         self.size = size
         self.evidence_decay = evidence_decay
         """Factor on every cell's hits and free passes before a scan is added (1: plain counts; module doc)."""
@@ -73,6 +78,8 @@ class EpisodeMemory:
         self.hits = np.zeros((rows, cols), dtype=evidence)
         self.frees = np.zeros((rows, cols), dtype=evidence)
         self.visits = np.zeros((rows, cols), dtype=np.int32)
+        self.motion = np.zeros((rows, cols), dtype=np.float32) if motion else None
+        """The motion channel (`MDPConfig.memory_motion`), None when off."""
         self._last_step: int | None = None
 
     def record(self, step: int, cell: tuple[int, int], origin: tuple[float, float], angles: np.ndarray,
@@ -90,6 +97,10 @@ class EpisodeMemory:
         footprint = local_window(origin, reading, angles, 2 * reach + 1, None)
         r0, c0 = cell[0] + self.margin - reach, cell[1] + self.margin - reach
         region = (slice(r0, r0 + 2 * reach + 1), slice(c0, c0 + 2 * reach + 1))
+        if self.motion is not None:  # before this scan's evidence: was the cell it hits remembered free?
+            self.motion *= MOTION_DECAY
+            walked_in = (footprint == WINDOW_OBSTACLE) & self._remembered(region)[1]
+            self.motion[region] = np.maximum(self.motion[region], walked_in)
         if self.evidence_decay != 1.0:  # each new reading of a cell first discounts its older ones
             seen = np.where(footprint != WINDOW_UNKNOWN, self.evidence_decay, 1.0)
             self.hits[region] *= seen
@@ -116,7 +127,8 @@ class EpisodeMemory:
 
     def window(self, cell: tuple[int, int], goal: tuple[int, int]) -> np.ndarray:
         """(2, k, k) float32 around `cell`, world-aligned (row 0 north): the remembered map in the local window's
-        values (obstacle -1, free 0.5, unknown 0, the goal 1) and the visit channel (1 - visit_decay ** visits)."""
+        values (obstacle -1, free 0.5, unknown 0, the goal 1) and the visit channel (1 - visit_decay ** visits);
+        (3, k, k) with the motion channel."""
         half = self.size // 2
         region = self._square(cell, self.size)
         obstacle, free = self._remembered(region)
@@ -125,7 +137,9 @@ class EpisodeMemory:
         if abs(dr) <= half and abs(dc) <= half:
             remembered[dr + half, dc + half] = WINDOW_GOAL
         visits = (1.0 - self.visit_decay ** self.visits[region]).astype(np.float32)
-        return np.stack([remembered, visits])
+        if self.motion is None:
+            return np.stack([remembered, visits])
+        return np.stack([remembered, visits, self.motion[region]])
 
     def overview_window(self, cell: tuple[int, int]) -> np.ndarray:
         """(3, k, k) float32: the memory around `cell` at `overview` cells per block, k blocks a side centred on

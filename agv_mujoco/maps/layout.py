@@ -38,6 +38,12 @@ N_ACTIONS = len(ACTION_NAMES)
 WAIT = N_ACTIONS
 """A fifth action, stand still for one step: a fleet's AGVs (`agv_mujoco.fleet`) and an AGV among moving obstacles
 (`agv_mujoco.worlds.dynamic`) take it; the paper's MDP has the four moves."""
+
+
+def action_names(n_actions: int) -> tuple[str, ...]:
+    """The name of each output of a network with `n_actions` outputs: the four moves, and "wait" as a fifth."""
+    return ACTION_NAMES if n_actions == N_ACTIONS else (*ACTION_NAMES, "wait")
+
 CELL_SIZE_HEADER = "cell_size:"
 """The optional first line of a map file: ``cell_size: <metres>``."""
 DEFAULT_CELL_SIZE = 1.0

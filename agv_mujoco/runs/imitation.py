@@ -36,11 +36,15 @@ from typing import Any
 import numpy as np
 import torch
 
-from agv_mujoco.agents.baselines import MappingBaseline
+from agv_mujoco.agents.baselines import Baseline, make_baseline
 from agv_mujoco.agents.plain import PlainQNetwork, plain_module
 from agv_mujoco.agents.policy import Policy
 from agv_mujoco.envs.agv_env import AGVEnv, TaskMode
 from agv_mujoco.envs.mdp import MDPConfig, observation_dim
+from agv_mujoco.maps.layout import WAIT, action_names
+
+EXPERTS = ("mapping", "oracle", "oracle_seen")
+"""The planners DAgger can imitate (`DaggerConfig.expert`)."""
 
 
 @dataclass(frozen=True)
@@ -49,6 +53,10 @@ class DaggerConfig:
 
     map: str = "mix:10-30:traps:maze=0.4"
     task: TaskMode = "fixed"
+    expert: str = "mapping"
+    """The planner imitated: ``mapping`` (A* on what the LiDAR has shown) or, on a map with moving obstacles,
+    ``oracle`` (space-time A* on their true future trajectories, `agents.dynamic_oracle`) or ``oracle_seen`` (the
+    same around only the bodies the LiDAR has seen so far)."""
     iterations: int = 4
     """DAgger iterations after the planner's own one."""
     episodes: int = 200
@@ -64,6 +72,12 @@ class DaggerConfig:
     memory_overview: int = -1
     """The observation's `MDPConfig.memory_overview` (-1: the start policy's).  Another one than the start's means
     another input, so the network starts from fresh weights of the start's shape."""
+    wait_weight: float = 1.0
+    """Weight of a label that waits against one that moves, in the fit: among moving obstacles the expert waits in
+    a few per cent of the states, and those are the ones that avoid contacts."""
+    memory_motion: bool = False
+    """Add the memory's motion channel (`MDPConfig.memory_motion`) to the start policy's observation: another input,
+    so fresh weights."""
     seed: int = 0
 
 
@@ -84,7 +98,7 @@ class Labels:
         return len(self.actions)
 
 
-def rollout(env: AGVEnv, expert: MappingBaseline, policy: Policy | None, expert_share: float,
+def rollout(env: AGVEnv, expert: Baseline, policy: Policy | None, expert_share: float,
             rng: np.random.Generator, labels: Labels) -> dict[str, Any]:
     """One episode: the planner labels every state; the network drives (None: the planner drives), the planner's
     action executed instead with probability `expert_share`.  Returns the episode's figures."""
@@ -108,6 +122,7 @@ def fit(network: PlainQNetwork, labels: Labels, config: DaggerConfig, generator:
     obs = torch.from_numpy(np.stack(labels.obs))
     actions = torch.tensor(labels.actions, dtype=torch.int64)
     allowed = torch.from_numpy(np.stack(labels.masks))
+    weights = torch.where(actions == WAIT, config.wait_weight, 1.0)
     network.train().requires_grad_(True)
     mean = 0.0
     for _ in range(config.epochs):
@@ -116,7 +131,8 @@ def fit(network: PlainQNetwork, labels: Labels, config: DaggerConfig, generator:
         for start in range(0, len(order), config.batch_size):
             index = order[start:start + config.batch_size]
             logits = network(obs[index]).masked_fill(~allowed[index], -1e9)
-            loss = torch.nn.functional.cross_entropy(logits, actions[index])
+            loss = (torch.nn.functional.cross_entropy(logits, actions[index], reduction="none")
+                    * weights[index]).sum() / weights[index].sum()
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
@@ -134,19 +150,23 @@ def dagger(start: Policy, config: DaggerConfig,
     rng = np.random.default_rng(config.seed)
     generator = torch.Generator().manual_seed(config.seed)
     overview = start.mdp.get("memory_overview", 0) if config.memory_overview < 0 else config.memory_overview
-    policy_mdp = {**start.mdp, "memory_overview": overview}
+    policy_mdp = {**start.mdp, "memory_overview": overview,
+                  "memory_motion": start.mdp.get("memory_motion", False) or config.memory_motion}
     mdp = MDPConfig(**{**policy_mdp, "max_steps": config.max_steps})
-    spec = start.config.net_spec(observation_dim(mdp), start.module.spec.n_actions)
+    if config.expert not in EXPERTS:
+        raise ValueError(f"unknown expert {config.expert!r}; choose one of {', '.join(EXPERTS)}")
+    env = AGVEnv(config.map, mdp_config=mdp, task=config.task)
+    spec = start.config.net_spec(observation_dim(mdp), int(env.action_space.n))  # the wait among moving obstacles
     network = plain_module(spec)  # nn.Linear's own initialisation, from the seeded torch generator
     if spec == start.module.spec:  # the same input: start from what the Q-learning found
         network.load_state_dict(start.module.state_dict())
     network.eval().requires_grad_(False)
     policy = Policy(network, start.config, policy_mdp, start.tau,
-                    {**start.meta, "outputs": "logits", "imitation": {"method": "dagger", "expert": "mapping",
-                                                                      "config": asdict(config)}})
+                    {**start.meta, "outputs": "logits", "imitation": {"method": "dagger", "expert": config.expert,
+                                                                      "config": asdict(config)}},
+                    action_names(spec.n_actions))
     optimizer = torch.optim.Adam(list(network.parameters()), lr=config.lr)
-    env = AGVEnv(config.map, mdp_config=mdp, task=config.task)
-    expert = MappingBaseline(mdp)
+    expert = make_baseline(config.expert, mdp)
     labels, rows = Labels(), []
     for iteration in range(config.iterations + 1):
         t0 = time.perf_counter()

@@ -47,7 +47,7 @@ from gymnasium.vector import AutoresetMode
 
 from agv_mujoco.agents import PRESETS, DQNLearner
 from agv_mujoco.agents.dqn import DQNConfig
-from agv_mujoco.agents.policy import ACTIONS, read_checkpoint, save_checkpoint
+from agv_mujoco.agents.policy import read_checkpoint, save_checkpoint
 from agv_mujoco.agents.presets import check_preset, preset_mdp
 from agv_mujoco.core import signals
 from agv_mujoco.core.atomic import atomic_write_json, atomic_write_text, write_errors
@@ -65,6 +65,7 @@ from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.envs.observers import EpisodeSummary, RunObserver, observed_step
 from agv_mujoco.envs.vector_env import GridVectorEnv
 from agv_mujoco.maps.dynamic import split_dynamic
+from agv_mujoco.maps.layout import action_names
 from agv_mujoco.runs.batch_envs import SharedGridEnvs
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
 
@@ -606,7 +607,8 @@ class _Run:
                  "wall_s": self.wall(t0)}
         save_checkpoint(self.state_path, learner.online.member_state_dict(k), learner.spec, self.learner_config,
                         self.mdp_config.to_dict(), learner.members[k].temperature.value,
-                        {"train": _file_meta(self.config)}, learner_state=state, actions=_names(learner))
+                        {"train": _file_meta(self.config)}, learner_state=state,
+                        actions=action_names(learner.spec.n_actions))
         self.files.flush()
         self.checkpoint = self.episode
 
@@ -631,7 +633,7 @@ class _Run:
         save_checkpoint(policy_path, learner.online.member_state_dict(k), learner.spec, self.learner_config,
                         self.mdp_config.to_dict(), learner.members[k].temperature.value,
                         {"train": _file_meta(self.config), "episodes": len(self.metrics), "env_steps": self.env_steps,
-                         "completion_rate": rate}, actions=_names(learner))
+                         "completion_rate": rate}, actions=action_names(learner.spec.n_actions))
         self.result = TrainResult(self.out, self.metrics, policy_path, self.env_steps, self.wall(t0))
 
     def close(self) -> None:
@@ -728,11 +730,6 @@ def _train_batch(runs: list[_Run], observers: Sequence[RunObserver], tensorboard
     finally:
         for run in runs:
             run.close()
-
-
-def _names(learner: DQNLearner) -> tuple[str, ...]:
-    """The network's action names: the four moves, and "wait" where moving obstacles give the env a fifth."""
-    return ACTIONS if learner.spec.n_actions == len(ACTIONS) else (*ACTIONS, "wait")
 
 
 def _shared_envs(runs: Sequence[_Run], observers: Sequence[RunObserver]) -> SharedGridEnvs | None:
