@@ -281,3 +281,15 @@ def test_a_policy_acts_where_the_env_has_one_action_more_or_less(actions, spec):
     report = evaluate(policy, spec, tasks=2, seed=0, task="random", max_steps=10)
     assert report["tasks"] == 2 and all(e["steps"] <= 10 for e in report["episodes"])
     assert ("dynamic" in report) == ("+dynamic" in spec)
+
+
+def test_an_agv_pushed_off_the_map_ends_its_episode_as_a_failure(monkeypatch):
+    """A forklift can push the physical AGV through a wall; the env ends the episode there instead of reading a
+    cell off the map (here the world is made to report such a cell)."""
+    env = AGVEnv("warehouse-20x30+dynamic:people=1,forklifts=0", task="random",
+                 mdp_config=MDPConfig(observation="memory"))
+    env.reset(seed=0)
+    monkeypatch.setattr(type(env.world), "true_cell", property(lambda world: (0, env.layout.cols)))
+    _, reward, terminated, truncated, info = env.step(WAIT)
+    assert terminated and not truncated and info["left_map"] and not info["success"]
+    assert np.isfinite(reward)

@@ -150,16 +150,19 @@ class AGVEnv(gym.Env):
         if belief != "ok":
             self._beliefs[belief] += 1
         self._steps += 1
+        # A moving body can push the physical AGV through a wall (its kinematic bodies push with any force): the
+        # episode ends there, a failure, rather than reading cells off the map.
+        left_map = not self.layout.inside(self._true_cell)
         if result.blocked:
             self._collisions += 1
-        else:
+        elif not left_map:
             self._path.append(self._true_cell)
         waited = action == WAIT  # a wait enters no cell: no revisit charge for standing aside
         visited = self._memory.visit_value(result.cell) if self._memory is not None and not waited else 0.0
         # The reward is the simulator's training signal, of the true cells; the charge for revisits is of the AGV's
         # own memory, and the episode ends when the AGV believes it is at the goal.
-        terms = mdp.reward(previous, self._true_cell, self.layout.goal, result.blocked, self._steps,
-                           self.layout.shape, self.config, self._goal_distances, visited)
+        terms = mdp.reward(previous, previous if left_map else self._true_cell, self.layout.goal, result.blocked,
+                           self._steps, self.layout.shape, self.config, self._goal_distances, visited)
         details = result.details
         if self._events is not None:
             details = dict(details)
@@ -167,12 +170,14 @@ class AGVEnv(gym.Env):
             self._events.add(events)
             terms = mdp.with_obstacle_penalty(terms, events.agv_contacts, events.near_misses,
                                               self.dynamic.contact_reward, self.dynamic.near_miss_reward, self.config)
-        terminated = mdp.terminated(result.cell, self.layout.goal, result.blocked, self.config)
+        terminated = mdp.terminated(result.cell, self.layout.goal, result.blocked, self.config) or left_map
         truncated = mdp.truncated(self._steps, self.max_steps, terminated)
         obs = self._observe()
         info = self._info()
         info["blocked"] = result.blocked
         info["belief"] = belief
+        if left_map:
+            info["left_map"] = True
         info["reward_terms"] = terms
         info.update(details)
         return obs, terms.total, terminated, truncated, info
