@@ -13,7 +13,7 @@
 - ``astar``: the shortest path on the FULL MAP: the optimum, which no sensor gives.
 - ``stop_wait``, ``replan``, ``reservations``: planners among moving obstacles (`agents.dynamic_baselines`), which
   may wait a step; ``oracle`` (`agents.dynamic_oracle`), the optimum among them, knows the FULL MAP and the
-  obstacles' FUTURE.
+  obstacles' FUTURE, and ``oracle_seen`` the FULL MAP and the FUTURE of the bodies its LiDAR has seen.
 
 A baseline is told about each episode by `start_episode(env)`; what it reads from the env beyond the observation
 is listed in `uses`, so a table can name it (the project's rule: a heuristic that uses information the observation

@@ -6,7 +6,7 @@ The oracle plans on that: a space-time A* over (cell, step) on the FULL MAP, eac
 wait, where
 
 - a move is forbidden when, at any of the crowd's substeps of that step, the moving AGV's outline would come within
-  `clearance` of a body's (an AGV-at-fault contact, with a margin), or when the move would be refused (a body
+  `CLEARANCE` of a body's (an AGV-at-fault contact, with a margin), or when the move would be refused (a body
   across the ray the move's rangefinder reads, as `DynamicGridWorld.move` refuses it);
 - a wait costs one step, plus `STANDING_CONTACT_COST` when a body would touch the standing AGV in it (not the
   AGV's fault, but a push in the physical world, so it is avoided where a few steps' detour allows);
