@@ -104,3 +104,19 @@ def test_dagger_imitates_the_oracle_with_the_wait_among_moving_obstacles(tmp_pat
     assert "dynamic" in report
     with pytest.raises(ValueError, match="unknown expert"):
         dagger(start, DaggerConfig(map=CROWD, expert="astar", iterations=0, episodes=1))
+
+
+def test_the_untrained_row_is_the_learned_planners_network_with_fresh_weights():
+    from agv_mujoco.agents.baselines import untrained_policy
+    from agv_mujoco.agents.dqn import DQNConfig
+    from agv_mujoco.experiments.dynamic_set import contender
+
+    learned = untrained_policy(MDPConfig(observation="memory", memory_motion=True),
+                               DQNConfig(mask_blocked=True, hidden=(32,)), seed=7, actions=5)
+    untrained, loop_memory = contender("untrained", MEMORY, learned)
+    assert loop_memory and untrained.module.spec == learned.module.spec and untrained.mdp["memory_motion"]
+    assert untrained.actions == learned.actions and untrained.config == learned.config
+    weights = zip(untrained.module.state_dict().values(), learned.module.state_dict().values(), strict=True)
+    assert not all(np.array_equal(a, b) for a, b in weights)
+    alone, _ = contender("untrained", MEMORY)
+    assert alone.module.spec.n_actions == 5 and not alone.mdp["memory_motion"]

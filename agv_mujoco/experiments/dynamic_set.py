@@ -18,7 +18,7 @@ from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.experiments.heldout import HELD_OUT_KEY
 from agv_mujoco.maps.dynamic import DynamicConfig
 from agv_mujoco.maps.generators import warehouse_layout
-from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.layout import N_ACTIONS, Layout
 from agv_mujoco.maps.specs import LayoutSource
 from agv_mujoco.runs.evaluation import evaluate
 
@@ -48,11 +48,16 @@ def source(rows: int, cols: int, count: int, dynamic: DynamicConfig) -> LayoutSo
                         dynamic=dynamic)
 
 
-def contender(name: str, mdp: MDPConfig, actions: int) -> tuple[Any, bool]:
-    """(actor, loop memory) of a baseline row; the untrained network has `actions` outputs, as the learned one."""
-    if name == "untrained":
-        return untrained_policy(mdp, actions=actions), True
-    return make_baseline(name, mdp), False
+def contender(name: str, mdp: MDPConfig, learned: Policy | None = None) -> tuple[Any, bool]:
+    """(actor, loop memory) of a baseline row under `mdp`. The untrained network is the `learned` planner's (its
+    network, its observation, the wait) with fresh weights, so it acts by the same rules; without one, the
+    learner's default network on `mdp` with the wait."""
+    if name != "untrained":
+        return make_baseline(name, mdp), False
+    if learned is None:
+        return untrained_policy(mdp, actions=N_ACTIONS + 1), True
+    own = MDPConfig(**{**learned.mdp, "max_steps": mdp.max_steps})
+    return untrained_policy(own, learned.config, actions=learned.module.spec.n_actions), True
 
 
 def run(actor: Policy | Any, rows: int, cols: int, count: int, dynamic: DynamicConfig, tasks: int, seed: int,

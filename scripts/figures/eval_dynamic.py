@@ -74,10 +74,9 @@ def main() -> int:
         learned["generalist (untouched)"] = load_policy_file(args.generalist, "--generalist")
     for policy in learned.values():
         policy.mdp = {**policy.mdp, "max_steps": None}  # every row runs to the same episode cap
-    actions = learned.get("learned (trained with obstacles)")
-    actions = actions.module.spec.n_actions if actions is not None else 5
     rows = [(label, policy, False) for label, policy in learned.items()]
-    rows += [(name, *contender(name, mdp, actions)) for name in BASELINE_ROWS]
+    rows += [(name, *contender(name, mdp, learned.get("learned (trained with obstacles)")))
+             for name in BASELINE_ROWS]
     only = {name for name in args.only.split(",") if name}
     if only:
         rows = [r for r in rows if r[0] in only or r[0].split(" ")[0] in only]
