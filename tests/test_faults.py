@@ -251,3 +251,26 @@ def test_a_signal_while_the_sdk_writes_a_chunk_is_raised_after_it_and_the_log_cl
     log.close()
     written = list(make_reader(io.BytesIO(raw.getvalue())).iter_messages())
     assert [message.log_time for _, _, message in written] == list(range(len(written))) and written
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_while_a_video_frame_is_written_leaves_a_whole_video(sig, tmp_path, handlers):
+    """imageio-ffmpeg kills ffmpeg when an exception reaches it inside a frame write, and the mp4 then has no index:
+    the writer holds the signal back until the frame is in, so the run stops with every frame it wrote readable.
+    Frames of noise are slow to encode, so the signal, sent 0.3 s in, almost always lands inside a write."""
+    import threading
+
+    import imageio.v3 as iio
+    import numpy as np
+
+    from agv_mujoco.runs.rendering import VideoWriter
+
+    path = tmp_path / "run.mp4"
+    writer = VideoWriter(path, 25)
+    frame = np.random.default_rng(0).integers(0, 255, (480, 640, 3), dtype=np.uint8)
+    threading.Timer(0.3, os.kill, (os.getpid(), sig)).start()
+    with pytest.raises(signals.Interrupted):
+        for _ in range(10_000):
+            writer.write(frame)
+    writer.close(keep=True)
+    assert sum(1 for _ in iio.imiter(path)) == writer.frames > 0

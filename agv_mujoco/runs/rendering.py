@@ -107,9 +107,12 @@ class VideoWriter:
         self.frames = 0
 
     def write(self, frame: np.ndarray) -> None:
-        with write_errors(self.path):
+        # Deferred: a SIGINT or SIGTERM raised inside imageio-ffmpeg's frame write makes it kill ffmpeg (its
+        # generator treats any BaseException so), and the mp4 loses its index; held back, it ends the run after
+        # the frame, and `close` finishes the file.
+        with signals.deferred(), write_errors(self.path):
             self._writer.append_data(frame)
-        self.frames += 1
+            self.frames += 1  # before the held signal is raised: the frame is in the file
 
     def close(self, keep: bool = True) -> None:
         """Finish the file and give it its name, or (`keep` False) delete it."""
