@@ -31,7 +31,7 @@ import numpy as np
 
 from agv_mujoco.agents import DQNLearner, preset
 from agv_mujoco.agents.dqn import DQNConfig
-from agv_mujoco.agents.policy import ACTIONS, Policy, save_checkpoint
+from agv_mujoco.agents.policy import Policy, save_checkpoint
 from agv_mujoco.fleet.conflicts import N_FLEET_ACTIONS, WAIT
 from agv_mujoco.fleet.generated_maps import draw_map, validation_maps
 from agv_mujoco.fleet.grid import FleetGrid
@@ -46,9 +46,9 @@ from agv_mujoco.fleet.planners.execution_rules import NO_RULES
 from agv_mujoco.fleet.planners.learned import LearnedPlanner
 from agv_mujoco.fleet.runner import run_grid
 from agv_mujoco.fleet.tasks import TaskKind
-from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.layout import Layout, action_names
 
-FLEET_ACTIONS = (*ACTIONS, "wait")
+FLEET_ACTIONS = action_names(N_FLEET_ACTIONS)
 VALIDATION_SEEDS = (1000, 1001, 1002)
 VALIDATION_STEPS = 400
 MAX_CONFLICT_RATE = 0.5

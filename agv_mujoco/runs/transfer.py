@@ -45,7 +45,7 @@ from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.envs.observers import EpisodeSummary, RunObserver, StepEvent
 from agv_mujoco.maps.dynamic import DynamicConfig
 from agv_mujoco.maps.generators import random_task
-from agv_mujoco.maps.layout import ACTION_NAMES, Layout
+from agv_mujoco.maps.layout import N_ACTIONS, Layout, action_names
 from agv_mujoco.maps.planning import shortest_length
 from agv_mujoco.maps.specs import LayoutSource, resolve
 from agv_mujoco.runs.evaluation import cap_rule, dynamic_lines, dynamic_summary, evaluate, localisation
@@ -54,7 +54,7 @@ from agv_mujoco.runs.transfer_trace import CAUSES, Trace, TraceObserver, first_d
 if TYPE_CHECKING:
     from agv_mujoco.envs.agv_env import AGVEnv
 
-ACTION_LABELS = (*ACTION_NAMES, "wait")
+ACTION_LABELS = action_names(N_ACTIONS + 1)
 """Names of the actions a trace may hold: the four moves and, among moving obstacles, the wait."""
 
 
