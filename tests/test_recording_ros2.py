@@ -158,22 +158,30 @@ def test_check_finds_a_channel_without_qos(tmp_path) -> None:
 
 
 def test_messages_reused_at_every_sample_serialise_to_rosbags_own_bytes() -> None:
-    """The pose and range messages are changed in place and serialised into buffers of their own: a sample's bytes
-    are what rosbags' `serialize_cdr` makes of the same message built afresh, whatever the sample before held."""
+    """The pose and range messages are rosbags' bytes re-packed with each sample's numbers: a sample's bytes are what
+    rosbags' `serialize_cdr` makes of the same message built afresh, whatever the sample before held, for measured
+    and unmeasured twists alike."""
     from agv_mujoco.recording import ros2_messages as r2
     from agv_mujoco.recording.ros2_log import encoder
 
     store, m, names = typestore(), r2.Messages(), r2.Ros2Names("agv2")
     poses, scan = r2.PoseMessages(m, names), r2.RangeMessage(m, "agv2/range_front", 3.0)
-    poses.set(7, (9.0, 9.0, 1.0), (8.0, 8.0, 2.0), None)  # an earlier sample, overwritten in place
-    scan.set(7, 0.5)
-    ns, believed, truth, twist = 3_250_000_007, (1.0, 2.0, 0.5), (1.25, 2.5, 0.25), (0.3, -0.2)
-    built = [(m.tf([m.transform(ns, names.odom_frame, names.base_frame, 1.0, 2.0, 0.0, m.yaw(0.5))]), r2.TF_MESSAGE),
-             (m.odometry(ns, names.odom_frame, names.base_frame, believed, twist), r2.ODOMETRY),
-             (m.odometry(ns, r2.MAP_FRAME, names.base_frame, truth, None), r2.ODOMETRY),
-             (m.clock(ns), r2.CLOCK_MSG)]
-    for data, (message, msgtype) in zip(poses.set(ns, believed, truth, twist), built, strict=True):
-        assert data == bytes(store.serialize_cdr(message, msgtype)), msgtype
+    rng = np.random.default_rng(0)
+    for twist in [(0.3, -0.2), None, (-0.05, 1.5)]:
+        poses.set(7, (9.0, 9.0, 1.0), (8.0, 8.0, 2.0), (1.0, 1.0))  # an earlier sample
+        scan.set(7, 0.5)
+        ns = int(rng.integers(0, 10**12))
+        believed, truth = tuple(rng.normal(size=2)) + (float(rng.uniform(-3, 3)),), (1.25, 2.5, 0.25)
+        built = [(m.tf([m.transform(ns, names.odom_frame, names.base_frame, believed[0], believed[1], 0.0,
+                                    m.yaw(believed[2]))]), r2.TF_MESSAGE),
+                 (m.odometry(ns, names.odom_frame, names.base_frame, believed, twist), r2.ODOMETRY),
+                 (m.odometry(ns, r2.MAP_FRAME, names.base_frame, truth, None), r2.ODOMETRY),
+                 (m.clock(ns), r2.CLOCK_MSG)]
+        for data, (message, msgtype) in zip(poses.set(ns, believed, truth, twist), built, strict=True):
+            assert data == bytes(store.serialize_cdr(message, msgtype)), msgtype
+        reading = float(rng.uniform(0, 3))
+        fresh = m.laser_scan(ns, "agv2/range_front", 0.0, 0.0, [reading], 3.0)
+        assert scan.set(ns, reading) == bytes(store.serialize_cdr(fresh, r2.LASER_SCAN))
     assert poses.command(0.4, -0.1) == bytes(store.serialize_cdr(m.twist(0.4, -0.1), r2.TWIST))
     fresh = m.laser_scan(ns, "agv2/range_front", 0.0, 0.0, [math.inf], 3.0)
     assert scan.set(ns, math.inf) == bytes(store.serialize_cdr(fresh, r2.LASER_SCAN))
@@ -182,15 +190,22 @@ def test_messages_reused_at_every_sample_serialise_to_rosbags_own_bytes() -> Non
     assert encoder(r2.MARKER_ARRAY)(markers) == bytes(store.serialize_cdr(markers, r2.MARKER_ARRAY))
 
 
-@pytest.mark.parametrize("text", ["ab", "abcd"])
-def test_a_reused_message_whose_string_changed_length_is_refused(text) -> None:
-    from agv_mujoco.recording.ros2_log import Reserialised
-    from agv_mujoco.recording.ros2_messages import STRING, Messages
+@pytest.mark.parametrize(("fields", "refusal"), [
+    (("header.frame_id",), "not a fixed-width number"),
+    (("header.stamp.nanosec", "header.stamp.sec"), "not in the order rosbags writes them"),
+    (("pose.covariance.0",), "not one fixed place"),  # the pose and twist covariances made one array below
+    (("header.stamp.seconds",), "no field 'seconds'"),
+    (("header.0",), "not an array"),
+])
+def test_a_packed_message_refuses_a_layout_it_cannot_take_from_rosbags(fields, refusal) -> None:
+    from agv_mujoco.recording import ros2_messages as r2
+    from agv_mujoco.recording.ros2_log import PackedMessage
 
-    reused = Reserialised(Messages().string("abc"), STRING)
-    reused.message.data = text
-    with pytest.raises(ValueError, match="changed the length of a string"):
-        reused()
+    m = r2.Messages()
+    odometry = m.odometry(0, "odom", "base_link", (1.0, 2.0, 0.5), (0.1, 0.2))
+    odometry.twist.covariance = odometry.pose.covariance
+    with pytest.raises(ValueError, match=refusal):
+        PackedMessage(odometry, r2.ODOMETRY, fields)
 
 
 def test_a_disk_that_fails_mid_run_is_one_line_naming_the_ros2_log(tmp_path, capsys, monkeypatch) -> None:

@@ -3,10 +3,10 @@
 * Messages are serialised to CDR by `rosbags` (its typestore: ROS 2 Humble's message definitions, the same as
   Jazzy's for every type written here) and each channel's schema is the type's ``ros2msg`` definition as rosbags
   generates it (``pkg/msg/Type`` with its dependencies appended after lines of 80 ``=``).  The serialisers are
-  rosbags' own generated ones, fetched once per type (`encoder`) rather than looked up by name at every message,
-  and a message the recorder changes in place and writes again at every sample is serialised into a buffer of its
-  own (`Reserialised`): at ~900 messages per physical episode, the lookups and allocations cost as much as the
-  serialisation (scripts/bench/bench_mcap.py).
+  rosbags' own generated ones, fetched once per type (`encoder`) rather than looked up by name at every message.
+  A message the recorder writes again at every sample with only its numbers changed is rosbags' bytes with those
+  numbers re-packed (`PackedMessage`, whose layout rosbags itself shows): at ~900 messages per physical episode,
+  serialising each afresh was most of the profile's cost (scripts/bench/bench_mcap.py).
 * Every channel carries ``offered_qos_profiles`` metadata, YAML as rosbag2 writes it for bag version 8 (enum values
   as integers, which Humble's and later players all read), and the file holds the ``rosbag2`` metadata record
   (bag version, distribution, topics with their QoS), so a player knows which version it reads.
@@ -23,11 +23,12 @@ from __future__ import annotations
 import functools
 import json
 import struct
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+import numpy as np
+from rosbags.interfaces import Nodetype, Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2.metadata import dump_qos_v8
 from rosbags.typesys import Stores, get_typestore
 
@@ -116,31 +117,116 @@ def encoder(msgtype: str) -> Callable[[Any], bytes]:
     return encode
 
 
-class Reserialised:
-    """A message the recorder changes in place and writes again and again (an AGV's pose messages at every sample, a
-    rangefinder's one-beam scan), serialised by rosbags' generated serialiser into a buffer of its own, sized once:
-    its strings and sequences must keep their lengths, which `__call__` checks (the serialiser would not end where
-    the buffer does)."""
+_STRUCT_CODES = {"bool": "?", "int8": "b", "uint8": "B", "byte": "B", "char": "B", "int16": "h", "uint16": "H",
+                 "int32": "i", "uint32": "I", "int64": "q", "uint64": "Q", "float32": "f", "float64": "d"}
+"""rosbags' base type names as `struct` codes (little-endian, no padding: CDR's alignment is in rosbags' bytes)."""
 
-    def __init__(self, message: Any, msgtype: str) -> None:
-        self.message, self.msgtype = message, msgtype
-        self._types = _types()
-        definition = self._types.get_msgdef(msgtype)
-        self._size = definition.getsize_cdr(0, message, self._types)
-        self._raw = bytearray(4 + self._size)
-        self._raw[1] = 1  # the encapsulation header: plain CDR, little-endian
-        self._body = memoryview(self._raw)[4:]
-        self._serialise = definition.serialize_cdr_le
 
-    def __call__(self) -> bytes:
-        """The message's CDR as it is now."""
+class PackedMessage:
+    """A message the recorder writes again and again with only some numbers changed (an AGV's pose messages at
+    every sample, a rangefinder's one-beam scan): rosbags serialises it once, and each later message is rosbags'
+    bytes with those numbers re-packed in place by one `struct.Struct.pack` (~0.8 µs against ~5 µs for rosbags'
+    generated serialiser of an Odometry; scripts/bench/bench_mcap.py).
+
+    The layout is rosbags', never worked out here: `fields` are dotted paths to fixed-width numbers ("header.stamp.sec",
+    "transforms.0.transform.translation.x", "ranges.0"), each typed by the store's field definitions, and where each
+    one's bytes lie is found by serialising the message with that number set to a probe value and seeing which bytes
+    change.  The whole layout is then checked once against rosbags' bytes with every field probed at once, so a field
+    whose bytes could not be found, or a message whose numbers share storage, is a ValueError here and never a wrong
+    byte in a log.  `fields` must be given in the order rosbags writes them, which is the order `__call__` takes."""
+
+    def __init__(self, message: Any, msgtype: str, fields: Sequence[str]) -> None:
+        self.msgtype, self.fields = msgtype, tuple(fields)
+        encode = encoder(msgtype)
+        base = encode(message)
+        places = [_FieldPlace(message, msgtype, path) for path in self.fields]
+        spans = [place.span(encode, message, base) for place in places]
+        if [at for at, _ in spans] != sorted(at for at, _ in spans):
+            raise ValueError(f"{msgtype}: fields {self.fields} are not in the order rosbags writes them")
+        fmt, constants, end = "<", [], 0
+        for (at, code), path in zip(spans, self.fields, strict=True):
+            if at < end:
+                raise ValueError(f"{msgtype}: field {path} overlaps the field before it")
+            fmt += f"{at - end}s{code}"
+            constants.append(base[end:at])
+            end = at + struct.calcsize(code)
+        fmt += f"{len(base) - end}s"
+        constants.append(base[end:])
+        self._args: list[Any] = [None] * (2 * len(spans) + 1)
+        self._args[0::2] = constants
+        self._pack = struct.Struct(fmt).pack
+        probes = [place.probe for place in places]
+        for place in places:
+            place.set(place.probe)
         try:
-            end = self._serialise(self._body, 0, self.message, self._types)
-        except (ValueError, struct.error):  # longer than the buffer
-            end = None
-        if end != self._size:
-            raise ValueError(f"a reused {self.msgtype} changed the length of a string or a sequence")
-        return bytes(self._raw)
+            if self(*probes) != encode(message):
+                raise ValueError(f"{msgtype}: the packed layout of {self.fields} differs from rosbags' bytes")
+        finally:
+            for place in places:
+                place.set(place.value)
+
+    def __call__(self, *values: Any) -> bytes:
+        """The message's CDR with `values` for `fields`, in their order."""
+        args = self._args
+        args[1::2] = values
+        return self._pack(*args)
+
+
+class _FieldPlace:
+    """One field of `PackedMessage`: where it is in the message object, its `struct` code, a probe value whose bytes
+    are all distinct and non-zero."""
+
+    def __init__(self, message: Any, msgtype: str, path: str) -> None:
+        store, self.path = typestore(), path
+        *parents, self.leaf = path.split(".")
+        self.owner, node = message, (Nodetype.NAME, msgtype)
+        for name in [*parents, self.leaf]:
+            if name.isdigit():  # an element of a sequence or an array
+                if node[0] not in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+                    raise ValueError(f"{msgtype}: {path} indexes a field that is not an array")
+                node = node[1][0]
+            else:
+                if node[0] != Nodetype.NAME:
+                    raise ValueError(f"{msgtype}: {path} names a field inside a non-message")
+                fields = dict(store.fielddefs[node[1]][1])
+                if name not in fields:
+                    raise ValueError(f"{msgtype}: {path}: no field {name!r}")
+                node = fields[name]
+            if name is not self.leaf:
+                self.owner = self.owner[int(name)] if name.isdigit() else getattr(self.owner, name)
+        if node[0] != Nodetype.BASE or node[1][0] not in _STRUCT_CODES:
+            raise ValueError(f"{msgtype}: {path} is not a fixed-width number")
+        self.code = _STRUCT_CODES[node[1][0]]
+        size = struct.calcsize(self.code)
+        self.probe_bytes = bytes(range(0x41, 0x41 + size))
+        self.probe = struct.unpack("<" + self.code, self.probe_bytes)[0]
+        self.value = self.owner[int(self.leaf)] if self.leaf.isdigit() else getattr(self.owner, self.leaf)
+
+    def set(self, value: Any) -> None:
+        if self.leaf.isdigit():
+            self.owner[int(self.leaf)] = value
+        else:
+            setattr(self.owner, self.leaf, value)
+
+    def span(self, encode: Callable[[Any], bytes], message: Any, base: bytes) -> tuple[int, str]:
+        """(offset, code) of this field in `base`, rosbags' bytes of `message` as it is: the one place where the
+        probe's bytes stand in rosbags' bytes of the message with this field probed, covering every byte that
+        changed."""
+        self.set(self.probe)
+        try:
+            probed = encode(message)
+        finally:
+            self.set(self.value)
+        size = len(self.probe_bytes)
+        changed = [] if len(probed) != len(base) else np.flatnonzero(
+            np.frombuffer(base, np.uint8) != np.frombuffer(probed, np.uint8)).tolist()
+        places = [] if not changed else [
+            at for at in range(max(0, changed[-1] - size + 1), changed[0] + 1)
+            if probed[at:at + size] == self.probe_bytes]
+        if len(places) != 1:
+            raise ValueError(f"{message.__class__.__name__}: the bytes of {self.path} are not one fixed place in "
+                             "rosbags' serialisation (a number shared with another field?)")
+        return places[0], self.code
 
 
 @functools.cache
@@ -209,7 +295,7 @@ class Ros2Log:
         opened.log(opened.encode(message), log_time=ns)
 
     def write_cdr(self, topic: str, ns: int, data: bytes) -> None:
-        """One message already serialised (`encoder`, `Reserialised`) for an opened topic of its type."""
+        """One message already serialised (`encoder`, `PackedMessage`) for an opened topic of its type."""
         opened = self._topics[topic]
         opened.count += 1
         opened.log(data, log_time=ns)

@@ -15,6 +15,7 @@ world under its own (``/grid/scan``, ``grid/base_link``); a fleet numbers its AG
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -25,7 +26,7 @@ import numpy as np
 
 from agv_mujoco.maps.formats.nav2 import occupancy_values
 from agv_mujoco.maps.layout import Layout
-from agv_mujoco.recording.ros2_log import Reserialised, typestore
+from agv_mujoco.recording.ros2_log import PackedMessage, typestore
 
 MAP_FRAME = "map"
 MAP, TF, TF_STATIC, CLOCK, MARKERS = "/map", "/tf", "/tf_static", "/clock", "/markers"
@@ -143,13 +144,14 @@ class Messages:
 
     def odometry(self, ns: int, frame: str, child: str, pose: tuple[float, float, float],
                  twist: tuple[float, float] | None) -> Any:
-        """`pose` in `frame`, the body `twist` (v, w) in `child` (None: not measured, REP-145's -1 covariance)."""
+        """`pose` in `frame`, the body `twist` (v, w) in `child` (None: not measured, REP-145's -1 covariance).
+        Each covariance is an array of its own: a `PackedMessage` finds a field by changing it alone."""
         v, w = (0.0, 0.0) if twist is None else twist
         return self._odometry(
             header=self.header(ns, frame), child_frame_id=child,
-            pose=self._pose_cov(pose=self.pose(*pose), covariance=ZERO_COVARIANCE),
+            pose=self._pose_cov(pose=self.pose(*pose), covariance=ZERO_COVARIANCE.copy()),
             twist=self._twist_cov(twist=self.twist(v, w),
-                                  covariance=UNKNOWN_COVARIANCE if twist is None else ZERO_COVARIANCE))
+                                  covariance=(UNKNOWN_COVARIANCE if twist is None else ZERO_COVARIANCE).copy()))
 
     def clock(self, ns: int) -> Any:
         sec, nanosec = divmod(ns, 1_000_000_000)
@@ -219,64 +221,65 @@ class Messages:
 
 
 
+STAMP_FIELDS = ("header.stamp.sec", "header.stamp.nanosec")
+POSE_FIELDS = ("pose.pose.position.x", "pose.pose.position.y", "pose.pose.orientation.z", "pose.pose.orientation.w")
+TWIST_FIELDS = ("twist.twist.linear.x", "twist.twist.angular.z", "twist.covariance.0")
+"""An odometry's measured body twist, and the first element of its covariance (REP-145's -1: not measured)."""
+
+
 class PoseMessages:
     """The messages written at every pose sample of one AGV (``odom`` -> ``base_link`` on /tf, its odometry, its
-    ground truth, the clock, its wheel command), built once, updated field by field and serialised into buffers of
-    their own (`Reserialised`): building them anew cost about a third of writing them.  `set` returns their CDR in
-    that order."""
+    ground truth, the clock, its wheel command): built once, and each sample's bytes are rosbags' bytes of them with
+    the sample's numbers re-packed (`PackedMessage`): serialising them afresh at every sample cost more than the
+    rest of the profile together.  `set` returns their CDR in that order."""
 
     def __init__(self, m: Messages, names: Ros2Names) -> None:
         tf = m.tf([m.transform(0, names.odom_frame, names.base_frame, 0.0, 0.0, 0.0, m.yaw(0.0))])
-        odom = m.odometry(0, names.odom_frame, names.base_frame, (0.0, 0.0, 0.0), (0.0, 0.0))
-        truth = m.odometry(0, MAP_FRAME, names.base_frame, (0.0, 0.0, 0.0), None)
-        clock = m.clock(0)
-        self.cmd_vel = m.twist(0.0, 0.0)
-        self._cdr = (Reserialised(tf, TF_MESSAGE), Reserialised(odom, ODOMETRY), Reserialised(truth, ODOMETRY),
-                     Reserialised(clock, CLOCK_MSG))
-        self._cmd_vel_cdr = Reserialised(self.cmd_vel, TWIST)
-        transform = tf.transforms[0]
-        self._stamps = (transform.header.stamp, odom.header.stamp, truth.header.stamp, clock.clock)
-        self._believed = (transform.transform.translation, transform.transform.rotation,
-                          odom.pose.pose.position, odom.pose.pose.orientation)
-        self._odom_twist, self._truth_pose = odom.twist, truth.pose.pose
+        transform = ("transform.translation.x", "transform.translation.y", "transform.rotation.z",
+                     "transform.rotation.w")
+        self._tf = PackedMessage(tf, TF_MESSAGE, [f"transforms.0.{field}" for field in (*STAMP_FIELDS, *transform)])
+        self._odom = PackedMessage(m.odometry(0, names.odom_frame, names.base_frame, (0.0, 0.0, 0.0), (0.0, 0.0)),
+                                   ODOMETRY, (*STAMP_FIELDS, *POSE_FIELDS, *TWIST_FIELDS))
+        self._truth = PackedMessage(m.odometry(0, MAP_FRAME, names.base_frame, (0.0, 0.0, 0.0), None), ODOMETRY,
+                                    (*STAMP_FIELDS, *POSE_FIELDS))
+        self._clock = PackedMessage(m.clock(0), CLOCK_MSG, ("clock.sec", "clock.nanosec"))
+        self._cmd_vel = PackedMessage(m.twist(0.0, 0.0), TWIST, ("linear.x", "angular.z"))
 
     def set(self, ns: int, believed: tuple[float, float, float], truth: tuple[float, float, float],
             twist: tuple[float, float] | None) -> tuple[bytes, bytes, bytes, bytes]:
         sec, nanosec = divmod(ns, 1_000_000_000)
-        for stamp in self._stamps:
-            stamp.sec, stamp.nanosec = sec, nanosec
         x, y, yaw = believed
         z, w = math.sin(yaw / 2), math.cos(yaw / 2)
-        translation, rotation, position, orientation = self._believed
-        translation.x = position.x = x
-        translation.y = position.y = y
-        rotation.z = orientation.z = z
-        rotation.w = orientation.w = w
-        odom_twist = self._odom_twist
-        odom_twist.covariance = UNKNOWN_COVARIANCE if twist is None else ZERO_COVARIANCE
-        odom_twist.twist.linear.x, odom_twist.twist.angular.z = (0.0, 0.0) if twist is None else twist
+        v, turn, covariance = (0.0, 0.0, UNKNOWN_COVARIANCE[0]) if twist is None else (*twist, 0.0)
         tx, ty, tyaw = truth
-        pose = self._truth_pose
-        pose.position.x, pose.position.y = tx, ty
-        pose.orientation.z, pose.orientation.w = math.sin(tyaw / 2), math.cos(tyaw / 2)
-        tf, odom, ground_truth, clock = self._cdr
-        return tf(), odom(), ground_truth(), clock()
+        return (self._tf(sec, nanosec, x, y, z, w), self._odom(sec, nanosec, x, y, z, w, v, turn, covariance),
+                self._truth(sec, nanosec, tx, ty, math.sin(tyaw / 2), math.cos(tyaw / 2)),
+                self._clock(sec, nanosec))
 
     def command(self, v: float, w: float) -> bytes:
-        self.cmd_vel.linear.x, self.cmd_vel.angular.z = v, w
-        return self._cmd_vel_cdr()
+        return self._cmd_vel(v, w)
 
 
 class RangeMessage:
-    """One rangefinder's readings as a one-beam LaserScan from its own frame, built once per episode and updated in
-    place (`Reserialised`), like the pose messages."""
+    """One rangefinder's readings as a one-beam LaserScan from its own frame, built once per episode and re-packed
+    with each reading (`PackedMessage`), like the pose messages."""
 
     def __init__(self, m: Messages, frame: str, range_max: float) -> None:
-        scan = m.laser_scan(0, frame, 0.0, 0.0, [0.0], range_max)
-        self._cdr = Reserialised(scan, LASER_SCAN)
-        self._stamp, self._ranges = scan.header.stamp, scan.ranges
+        self._packed = PackedMessage(m.laser_scan(0, frame, 0.0, 0.0, [0.0], range_max), LASER_SCAN,
+                                     (*STAMP_FIELDS, "ranges.0"))
 
     def set(self, ns: int, reading: float) -> bytes:
-        self._stamp.sec, self._stamp.nanosec = divmod(ns, 1_000_000_000)
-        self._ranges[0] = reading
-        return self._cdr()
+        return self._packed(*divmod(ns, 1_000_000_000), reading)
+
+
+@functools.cache
+def pose_messages(names: Ros2Names) -> PoseMessages:
+    """One AGV's pose messages, built once per process: they keep nothing between samples, and finding their layout
+    costs ~0.3 ms, which a recorder per run of a few episodes would pay again."""
+    return PoseMessages(Messages(), names)
+
+
+@functools.cache
+def range_message(frame: str, range_max: float) -> RangeMessage:
+    """A rangefinder's message, built once per process (as `pose_messages`)."""
+    return RangeMessage(Messages(), frame, range_max)

@@ -53,9 +53,10 @@ from agv_mujoco.recording.ros2_messages import (
     TF_STATIC,
     TWIST,
     Messages,
-    PoseMessages,
     RangeMessage,
     Ros2Names,
+    pose_messages,
+    range_message,
 )
 from agv_mujoco.recording.ros2_messages import CLOCK as CLOCK_TOPIC
 from agv_mujoco.recording.ros2_messages import TF as TF_TOPIC
@@ -103,9 +104,9 @@ def body_twist(left: float, right: float, wheels: tuple[float, float]) -> tuple[
 class _Agv:
     """What the sink keeps per AGV: its names, its pose and rangefinder messages, its wheel geometry."""
 
-    def __init__(self, names: Ros2Names, rgba: tuple, m: Messages) -> None:
+    def __init__(self, names: Ros2Names, rgba: tuple) -> None:
         self.names, self.rgba = names, rgba
-        self.poses = PoseMessages(m, names)
+        self.poses = pose_messages(names)
         self.ranges: list[tuple[str, RangeMessage]] = []
         """(topic, message) of each rangefinder, in the order of the world's readings."""
         self.ranges_of: tuple[Any, ...] = ()
@@ -166,7 +167,7 @@ class Ros2Sink(Sink):
         agv = self._agvs.get(start.agv)
         if agv is None:
             names = Ros2Names(start.agv.world)
-            agv = self._agvs[start.agv] = _Agv(names, AGV_RGBA.get(start.agv.world, AGV_RGBA[""]), self.m)
+            agv = self._agvs[start.agv] = _Agv(names, AGV_RGBA.get(start.agv.world, AGV_RGBA[""]))
             self._markers_cdr = None  # one more AGV box
             for topic, msgtype, qos in ((names.odom, ODOMETRY, RELIABLE), (names.ground_truth, ODOMETRY, RELIABLE),
                                         (names.plan, PATH, RELIABLE)):
@@ -183,7 +184,7 @@ class Ros2Sink(Sink):
             for mount in start.rangefinders:
                 topic = names.range(mount.name.removeprefix("range_"))
                 self.log.topic(topic, LASER_SCAN, SENSOR)
-                agv.ranges.append((topic, RangeMessage(self.m, names.sensor_frame(mount.name), range_max)))
+                agv.ranges.append((topic, range_message(names.sensor_frame(mount.name), range_max)))
         if start.wheels is not None:
             self.log.topic(names.cmd_vel, TWIST, RELIABLE)
         self._obstacle_shapes = start.obstacles
