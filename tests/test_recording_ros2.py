@@ -158,34 +158,39 @@ def test_check_finds_a_channel_without_qos(tmp_path) -> None:
 
 
 def test_messages_reused_at_every_sample_serialise_to_rosbags_own_bytes() -> None:
-    """The pose and range messages are rosbags' bytes re-packed with each sample's numbers: a sample's bytes are what
-    rosbags' `serialize_cdr` makes of the same message built afresh, whatever the sample before held, for measured
-    and unmeasured twists alike."""
+    """The pose and range messages are rosbags' bytes re-packed with each sample's numbers: every sample's bytes are
+    what rosbags' `serialize_cdr` makes of the same message built afresh, for measured and unmeasured twists, and a
+    range reading's whatever the reading before held."""
     from agv_mujoco.recording import ros2_messages as r2
     from agv_mujoco.recording.ros2_log import encoder
 
     store, m, names = typestore(), r2.Messages(), r2.Ros2Names("agv2")
     poses, scan = r2.PoseMessages(m, names), r2.RangeMessage(m, "agv2/range_front", 3.0)
     rng = np.random.default_rng(0)
-    for twist in [(0.3, -0.2), None, (-0.05, 1.5)]:
-        poses.set(7, (9.0, 9.0, 1.0), (8.0, 8.0, 2.0), (1.0, 1.0))  # an earlier sample
-        scan.set(7, 0.5)
-        ns = int(rng.integers(0, 10**12))
-        believed, truth = tuple(rng.normal(size=2)) + (float(rng.uniform(-3, 3)),), (1.25, 2.5, 0.25)
-        built = [(m.tf([m.transform(ns, names.odom_frame, names.base_frame, believed[0], believed[1], 0.0,
-                                    m.yaw(believed[2]))]), r2.TF_MESSAGE),
-                 (m.odometry(ns, names.odom_frame, names.base_frame, believed, twist), r2.ODOMETRY),
-                 (m.odometry(ns, r2.MAP_FRAME, names.base_frame, truth, None), r2.ODOMETRY),
-                 (m.clock(ns), r2.CLOCK_MSG)]
-        for data, (message, msgtype) in zip(poses.set(ns, believed, truth, twist), built, strict=True):
-            assert data == bytes(store.serialize_cdr(message, msgtype)), msgtype
-        reading = float(rng.uniform(0, 3))
+    times = [int(t) for t in np.sort(rng.integers(0, 10**12, 6))]
+    believed = np.column_stack([rng.normal(size=(6, 2)), rng.uniform(-3, 3, 6)])
+    truth = believed + rng.normal(scale=0.05, size=(6, 3))
+    for twist in [rng.normal(size=(6, 2)), None]:
+        tf, odom, ground_truth, clock = poses.rows(times, believed, truth, twist)
+        for i, ns in enumerate(times):
+            x, y, yaw = believed[i]
+            measured = None if twist is None else tuple(twist[i])
+            built = [(tf[i], m.tf([m.transform(ns, names.odom_frame, names.base_frame, x, y, 0.0, m.yaw(yaw))]),
+                      r2.TF_MESSAGE),
+                     (odom[i], m.odometry(ns, names.odom_frame, names.base_frame, (x, y, yaw), measured),
+                      r2.ODOMETRY),
+                     (ground_truth[i], m.odometry(ns, r2.MAP_FRAME, names.base_frame, tuple(truth[i]), None),
+                      r2.ODOMETRY),
+                     (clock[i], m.clock(ns), r2.CLOCK_MSG)]
+            for data, message, msgtype in built:
+                assert data == bytes(store.serialize_cdr(message, msgtype)), msgtype
+    v, w = rng.normal(size=(2, 6))
+    for data, vi, wi in zip(poses.commands(v, w), v, w, strict=True):
+        assert data == bytes(store.serialize_cdr(m.twist(vi, wi), r2.TWIST))
+    for ns, reading in [(7, 0.5), (times[0], float(rng.uniform(0, 3))), (times[1], math.inf)]:
         fresh = m.laser_scan(ns, "agv2/range_front", 0.0, 0.0, [reading], 3.0)
         assert scan.set(ns, reading) == bytes(store.serialize_cdr(fresh, r2.LASER_SCAN))
-    assert poses.command(0.4, -0.1) == bytes(store.serialize_cdr(m.twist(0.4, -0.1), r2.TWIST))
-    fresh = m.laser_scan(ns, "agv2/range_front", 0.0, 0.0, [math.inf], 3.0)
-    assert scan.set(ns, math.inf) == bytes(store.serialize_cdr(fresh, r2.LASER_SCAN))
-    markers = m.marker_array([m.marker(ns, "map", "goal", 0, 1, m.pose(1.0, 2.0, 0.0), (1.0, 1.0, 0.1),
+    markers = m.marker_array([m.marker(times[0], "map", "goal", 0, 1, m.pose(1.0, 2.0, 0.0), (1.0, 1.0, 0.1),
                                        (0.1, 0.8, 0.2, 0.6), [(1.0, 2.0, 0.0)] * 3, text="goal")])
     assert encoder(r2.MARKER_ARRAY)(markers) == bytes(store.serialize_cdr(markers, r2.MARKER_ARRAY))
 

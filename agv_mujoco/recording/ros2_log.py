@@ -125,15 +125,17 @@ _STRUCT_CODES = {"bool": "?", "int8": "b", "uint8": "B", "byte": "B", "char": "B
 class PackedMessage:
     """A message the recorder writes again and again with only some numbers changed (an AGV's pose messages at
     every sample, a rangefinder's one-beam scan): rosbags serialises it once, and each later message is rosbags'
-    bytes with those numbers re-packed in place by one `struct.Struct.pack` (~0.8 µs against ~5 µs for rosbags'
-    generated serialiser of an Odometry; scripts/bench/bench_mcap.py).
+    bytes with those numbers re-packed in place: one `struct.Struct.pack` for one message (~0.8 µs against ~5 µs for
+    rosbags' generated serialiser of an Odometry), or numpy column writes into copies of rosbags' bytes for many at
+    once (`rows`: an episode's pose samples, ~0.2 µs a message; scripts/bench/bench_mcap.py).
 
     The layout is rosbags', never worked out here: `fields` are dotted paths to fixed-width numbers ("header.stamp.sec",
     "transforms.0.transform.translation.x", "ranges.0"), each typed by the store's field definitions, and where each
     one's bytes lie is found by serialising the message with that number set to a probe value and seeing which bytes
     change.  The whole layout is then checked once against rosbags' bytes with every field probed at once, so a field
     whose bytes could not be found, or a message whose numbers share storage, is a ValueError here and never a wrong
-    byte in a log.  `fields` must be given in the order rosbags writes them, which is the order `__call__` takes."""
+    byte in a log.  `fields` must be given in the order rosbags writes them, which is the order `__call__` and
+    `rows` take."""
 
     def __init__(self, message: Any, msgtype: str, fields: Sequence[str]) -> None:
         self.msgtype, self.fields = msgtype, tuple(fields)
@@ -152,6 +154,8 @@ class PackedMessage:
             end = at + struct.calcsize(code)
         fmt += f"{len(base) - end}s"
         constants.append(base[end:])
+        self._template = np.frombuffer(base, np.uint8)
+        self._columns = [(at, np.dtype("<" + code)) for at, code in spans]
         self._args: list[Any] = [None] * (2 * len(spans) + 1)
         self._args[0::2] = constants
         self._pack = struct.Struct(fmt).pack
@@ -170,6 +174,16 @@ class PackedMessage:
         args = self._args
         args[1::2] = values
         return self._pack(*args)
+
+    def rows(self, *columns: Any) -> list[bytes]:
+        """The CDR of len(column) messages, message i with element i of each column for `fields`, in their order."""
+        count = len(columns[0])
+        out = np.empty((count, len(self._template)), np.uint8)
+        out[:] = self._template
+        for (at, dtype), column in zip(self._columns, columns, strict=True):
+            out[:, at:at + dtype.itemsize] = np.asarray(column, dtype).reshape(count, 1).view(np.uint8)
+        raw, size = out.tobytes(), out.shape[1]
+        return [raw[i:i + size] for i in range(0, len(raw), size)]
 
 
 class _FieldPlace:
@@ -290,9 +304,11 @@ class Ros2Log:
 
     def write(self, topic: str, ns: int, message: Any) -> None:
         """One message on an opened topic at log time `ns` (also its publish time)."""
-        opened = self._topics[topic]
-        opened.count += 1
-        opened.log(opened.encode(message), log_time=ns)
+        self.write_cdr(topic, ns, self.encode(topic, message))
+
+    def encode(self, topic: str, message: Any) -> bytes:
+        """`message`'s CDR, by the serialiser of an opened topic's type."""
+        return self._topics[topic].encode(message)
 
     def write_cdr(self, topic: str, ns: int, data: bytes) -> None:
         """One message already serialised (`encoder`, `PackedMessage`) for an opened topic of its type."""

@@ -230,8 +230,8 @@ TWIST_FIELDS = ("twist.twist.linear.x", "twist.twist.angular.z", "twist.covarian
 class PoseMessages:
     """The messages written at every pose sample of one AGV (``odom`` -> ``base_link`` on /tf, its odometry, its
     ground truth, the clock, its wheel command): built once, and each sample's bytes are rosbags' bytes of them with
-    the sample's numbers re-packed (`PackedMessage`): serialising them afresh at every sample cost more than the
-    rest of the profile together.  `set` returns their CDR in that order."""
+    the sample's numbers re-packed (`PackedMessage`), an episode's samples at once: serialising them afresh at every
+    sample cost more than the rest of the profile together."""
 
     def __init__(self, m: Messages, names: Ros2Names) -> None:
         tf = m.tf([m.transform(0, names.odom_frame, names.base_frame, 0.0, 0.0, 0.0, m.yaw(0.0))])
@@ -245,19 +245,34 @@ class PoseMessages:
         self._clock = PackedMessage(m.clock(0), CLOCK_MSG, ("clock.sec", "clock.nanosec"))
         self._cmd_vel = PackedMessage(m.twist(0.0, 0.0), TWIST, ("linear.x", "angular.z"))
 
-    def set(self, ns: int, believed: tuple[float, float, float], truth: tuple[float, float, float],
-            twist: tuple[float, float] | None) -> tuple[bytes, bytes, bytes, bytes]:
-        sec, nanosec = divmod(ns, 1_000_000_000)
-        x, y, yaw = believed
-        z, w = math.sin(yaw / 2), math.cos(yaw / 2)
-        v, turn, covariance = (0.0, 0.0, UNKNOWN_COVARIANCE[0]) if twist is None else (*twist, 0.0)
-        tx, ty, tyaw = truth
-        return (self._tf(sec, nanosec, x, y, z, w), self._odom(sec, nanosec, x, y, z, w, v, turn, covariance),
-                self._truth(sec, nanosec, tx, ty, math.sin(tyaw / 2), math.cos(tyaw / 2)),
-                self._clock(sec, nanosec))
+    def rows(self, ns: Sequence[int], believed: np.ndarray, truth: np.ndarray, twist: np.ndarray | None
+             ) -> tuple[list[bytes], list[bytes], list[bytes], list[bytes]]:
+        """The CDR of many samples at once (/tf, odometry, ground truth, clock), each a list in sample order: `ns`
+        their log times, `believed` and `truth` (n, 3) poses (x, y, yaw), `twist` (n, 2) measured body twists (v,
+        w), None where the twist is not measured.  Quaternions by `math`, as `Messages.yaw` builds them."""
+        stamps = np.array([divmod(at, 1_000_000_000) for at in ns], dtype=np.int64).reshape(-1, 2)
+        sec, nanosec = stamps[:, 0], stamps[:, 1]
+        x, y, z, w = _planar(believed)
+        tx, ty, tz, tw = _planar(truth)
+        if twist is None:
+            v = turn = np.zeros(len(ns))
+            covariance = np.full(len(ns), UNKNOWN_COVARIANCE[0])
+        else:
+            v, turn, covariance = twist[:, 0], twist[:, 1], np.zeros(len(ns))
+        return (self._tf.rows(sec, nanosec, x, y, z, w),
+                self._odom.rows(sec, nanosec, x, y, z, w, v, turn, covariance),
+                self._truth.rows(sec, nanosec, tx, ty, tz, tw), self._clock.rows(sec, nanosec))
 
-    def command(self, v: float, w: float) -> bytes:
-        return self._cmd_vel(v, w)
+    def commands(self, v: np.ndarray, w: np.ndarray) -> list[bytes]:
+        """The CDR of the wheel commands as body twists, one per sample."""
+        return self._cmd_vel.rows(v, w)
+
+
+def _planar(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(n, 3) poses (x, y, yaw) -> x, y and the quaternion's z, w of each yaw."""
+    halves = (poses[:, 2] / 2).tolist()
+    return (poses[:, 0], poses[:, 1], np.array([math.sin(a) for a in halves]),
+            np.array([math.cos(a) for a in halves]))
 
 
 class RangeMessage:

@@ -66,6 +66,8 @@ from agv_mujoco.recording.telemetry import MotionSample, sample_of
 from agv_mujoco.worlds.dynamic.geometry import KIND_NAMES, PERSON
 
 _SCENE_EVERY_NS = round(SCENE_EVERY_S * 1e9)
+MAX_SAMPLES = 4096
+"""Pose samples held before they are written even mid-episode (about 7 minutes of simulated driving at 10 Hz)."""
 
 OBSTACLES = topics.OBSTACLES
 """visualization_msgs/MarkerArray of the moving obstacles (people, forklifts), with every pose sample."""
@@ -114,6 +116,21 @@ class _Agv:
         self.wheels: tuple[float, float] | None = None
 
 
+class _Held:
+    """The sink's messages while pose samples wait (`Ros2Sink._write_samples`), each kept in its place among them
+    (an int: the sample's index), so the file stays in log time order."""
+
+    def __init__(self, log: Ros2Log) -> None:
+        self.log = log
+        self.entries: list[int | tuple[str, int, bytes]] = []
+
+    def write(self, topic: str, ns: int, message: Any) -> None:
+        self.entries.append((topic, ns, self.log.encode(topic, message)))
+
+    def write_cdr(self, topic: str, ns: int, data: bytes) -> None:
+        self.entries.append((topic, ns, data))
+
+
 class Ros2Sink(Sink):
     """ROS 2 topics of a run (module doc), written to `path` by a `Ros2Log`."""
 
@@ -136,6 +153,11 @@ class Ros2Sink(Sink):
         """(the task, a shortest path's CDR): the plan of a task stays the plan of the same task."""
         self._world_due = 0
         self._obstacle_shapes: tuple[Any, Any] | None = None
+        self._samples: list[tuple[Any, ...]] = []
+        """Pose samples of the current AGV not written yet: (ns, x, y, yaw, wheel commands, wheel encoders,
+        estimate or None), written together (`_write_samples`)."""
+        self._out: Ros2Log | _Held = self.log
+        """Where the sink's messages go: the log, or while samples wait, the queue that keeps their places."""
         for name, msgtype, qos in ((MAP, OCCUPANCY_GRID, LATCHED), (TF_STATIC, TF_MESSAGE, LATCHED),
                                    (TF_TOPIC, TF_MESSAGE, TF), (CLOCK_TOPIC, CLOCK_MSG, CLOCK),
                                    (MARKERS, MARKER_ARRAY, LATCHED)):
@@ -161,6 +183,7 @@ class Ros2Sink(Sink):
                                            EPISODE: topics.EPISODE_JSON_SCHEMA})
 
     def begin_episode(self, ns: int, start: EpisodeStart) -> None:
+        self._write_samples()  # the last AGV's, before the world is re-sent and the AGV changes
         layout = self._layout = start.layout
         if start.new_layout:
             self._markers_cdr = None
@@ -196,7 +219,7 @@ class Ros2Sink(Sink):
         self._write_world(ns)
         if self._plan_cdr is None or self._plan_cdr[0] != layout:
             self._plan_cdr = (layout, encoder(PATH)(self.m.path(ns, scene.shortest_path_points(layout))))
-        self.log.write_cdr(names.plan, ns, self._plan_cdr[1])
+        self._out.write_cdr(names.plan, ns, self._plan_cdr[1])
         if start.telemetry is None:
             self.pose(ns, *start.pose)
         else:
@@ -205,23 +228,17 @@ class Ros2Sink(Sink):
                 self.rays(ns, start.telemetry["rangefinders"])
 
     def pose(self, ns: int, x: float, y: float, yaw: float) -> None:
-        self._pose(ns, (x, y, yaw), (x, y, yaw), None)
+        """A pose without wheels (the grid): its twist is not measured, and no wheel command goes out."""
+        self._hold((ns, x, y, yaw, 0.0, 0.0, 0.0, 0.0, None))
 
     def motion(self, ns: int, sample: MotionSample, estimate: Pose2D | None) -> None:
-        _, x, y, yaw, left, right, left_speed, right_speed = sample
-        agv = self._agv
-        truth = (x, y, yaw)
-        wheels = agv.wheels
-        measured = None if wheels is None else body_twist(left_speed, right_speed, wheels)
-        self._pose(ns, truth, truth if estimate is None else estimate, measured)
-        if wheels is not None:
-            self.log.write_cdr(agv.names.cmd_vel, ns, agv.poses.command(*body_twist(left, right, wheels)))
+        self._hold((ns, *sample[1:], estimate))
 
     def rays(self, ns: int, ranges: Sequence[float]) -> None:
         agv = self._agv
         if not agv.ranges:  # a world with readings but no model to place them (tests' stand-ins)
             return
-        write = self.log.write_cdr
+        write = self._out.write_cdr
         for (topic, message), distance in zip(agv.ranges, ranges, strict=True):
             # REP-117: +inf is "nothing within range"
             write(topic, ns, message.set(ns, math.inf if distance < 0 else float(distance)))
@@ -239,7 +256,7 @@ class Ros2Sink(Sink):
         ranges = np.asarray(scan.ranges, dtype=float)
         increment = float((angles[-1] - angles[0]) / (len(angles) - 1)) if len(angles) > 1 else 0.0
         shown = np.where(ranges >= scan.max_range, math.inf, ranges)
-        self.log.write(names.scan, ns, self.m.laser_scan(ns, names.sensor_frame(topics.LIDAR),
+        self._out.write(names.scan, ns, self.m.laser_scan(ns, names.sensor_frame(topics.LIDAR),
                                                          float(angles[0] - yaw), increment, shown, scan.max_range))
 
     def obstacles(self, ns: int, xy: Any, yaw: Any) -> None:
@@ -256,13 +273,13 @@ class Ros2Sink(Sink):
                                     marker.CYLINDER if person else marker.CUBE,
                                     m.pose(float(x), float(y), float(heading), height / 2),
                                     (2 * float(hx), 2 * float(hy), height), scene.OBSTACLE_RGBA[int(kind)]))
-        self.log.write(OBSTACLES, ns, m.marker_array(markers))
+        self._out.write(OBSTACLES, ns, m.marker_array(markers))
 
     def step(self, ns: int, record: Mapping[str, Any]) -> None:
-        self.log.write(STEP, ns, self.m.string(dumps(record).decode()))
+        self._out.write(STEP, ns, self.m.string(dumps(record).decode()))
 
     def end_episode(self, ns: int, record: Mapping[str, Any]) -> None:
-        self.log.write(EPISODE, ns, self.m.string(dumps(record).decode()))
+        self._out.write(EPISODE, ns, self.m.string(dumps(record).decode()))
 
     def frame(self, ns: int, jpeg: bytes, width: int, height: int, camera: CameraPose | None) -> None:
         if not self.log.has(CAMERA_IMAGE):
@@ -270,17 +287,22 @@ class Ros2Sink(Sink):
             self.log.topic(CAMERA_INFO, CAMERA_INFO_MSG, SENSOR)
         if camera is not None:
             rotation = self.m.t["geometry_msgs/msg/Quaternion"](x=camera.qx, y=camera.qy, z=camera.qz, w=camera.qw)
-            self.log.write(TF_TOPIC, ns, self.m.tf([self.m.transform(ns, MAP_FRAME, CAMERA_FRAME, camera.x,
+            self._out.write(TF_TOPIC, ns, self.m.tf([self.m.transform(ns, MAP_FRAME, CAMERA_FRAME, camera.x,
                                                                       camera.y, camera.z, rotation)]))
             k, p = intrinsics(camera.fovy, width, height)
-            self.log.write(CAMERA_INFO, ns, self.m.camera_info(ns, width, height, k, p))
-        self.log.write(CAMERA_IMAGE, ns, self.m.compressed_image(ns, jpeg))
+            self._out.write(CAMERA_INFO, ns, self.m.camera_info(ns, width, height, k, p))
+        self._out.write(CAMERA_IMAGE, ns, self.m.compressed_image(ns, jpeg))
 
     def flush(self) -> None:
+        self._write_samples()
         self.log.flush()
 
     def close(self) -> None:
-        self.log.close()
+        try:
+            if not self.log.failed:
+                self._write_samples()
+        finally:
+            self.log.close()
 
     # -- internals ---------------------------------------------------------------------------------------------------
     def _mount(self, ns: int, mount: SensorMount) -> None:
@@ -296,31 +318,61 @@ class Ros2Sink(Sink):
         self._static[child] = (place, self.m.transform(ns, parent, child, x, y, z, self.m.yaw(yaw)))
         self._static_cdr = None
 
-    def _pose(self, ns: int, truth: Pose2D, believed: Pose2D, twist: tuple[float, float] | None) -> None:
-        """odom -> base_link (what the AGV believes), its odometry, the ground truth, the clock; the world when
-        due."""
-        agv, write = self._agv, self.log.write_cdr
-        names = agv.names
-        tf, odom, ground_truth, clock = agv.poses.set(ns, believed, truth, twist)
-        write(TF_TOPIC, ns, tf)
-        write(names.odom, ns, odom)
-        write(names.ground_truth, ns, ground_truth)
-        write(CLOCK_TOPIC, ns, clock)
-        if ns >= self._world_due:
-            self._write_world(ns)
+    def _hold(self, sample: tuple[Any, ...]) -> None:
+        """Keep a pose sample, and from the first one on, every other message in its place among them."""
+        if not self._samples:
+            self._out = _Held(self.log)
+        self._out.entries.append(len(self._samples))
+        self._samples.append(sample)
+        if len(self._samples) >= MAX_SAMPLES:
+            self._write_samples()
+
+    def _write_samples(self) -> None:
+        """The held pose samples of the current AGV and the messages held among them, in the order they came (log
+        time).  Per sample: odom -> base_link on /tf (what the AGV believes), its odometry, its ground truth, the
+        clock, the world when its re-send is due, its wheel command.  Serialised together (`PoseMessages.rows`),
+        the samples cost a fraction of what serialising each did."""
+        samples, held = self._samples, self._out
+        if not samples:
+            return
+        self._samples, self._out = [], self.log
+        agv, log = self._agv, self.log
+        names, wheels = agv.names, agv.wheels
+        values = np.array([sample[1:8] for sample in samples], dtype=float)
+        truth = values[:, :3]
+        believed = truth if all(sample[8] is None for sample in samples) else np.array(
+            [pose if sample[8] is None else sample[8] for pose, sample in zip(truth, samples, strict=True)])
+        twist = None if wheels is None else np.stack(body_twist(values[:, 5], values[:, 6], wheels), axis=1)
+        times = [sample[0] for sample in samples]
+        tf, odom, ground_truth, clock = agv.poses.rows(times, believed, truth, twist)
+        commands = None if wheels is None else agv.poses.commands(*body_twist(values[:, 3], values[:, 4], wheels))
+        write = log.write_cdr
+        for entry in held.entries:
+            if entry.__class__ is not int:  # a message held in its place
+                write(*entry)
+                continue
+            ns = times[entry]
+            write(TF_TOPIC, ns, tf[entry])
+            write(names.odom, ns, odom[entry])
+            write(names.ground_truth, ns, ground_truth[entry])
+            write(CLOCK_TOPIC, ns, clock[entry])
+            if ns >= self._world_due:
+                self._write_world(ns)
+            if commands is not None:
+                write(names.cmd_vel, ns, commands[entry])
 
     def _write_static(self, ns: int) -> None:
         if self._static_cdr is None:
             self._static_cdr = encoder(TF_MESSAGE)(self.m.tf([transform for _, transform in self._static.values()]))
-        self.log.write_cdr(TF_STATIC, ns, self._static_cdr)
+        self._out.write_cdr(TF_STATIC, ns, self._static_cdr)
 
     def _write_world(self, ns: int) -> None:
         """The map, the markers and every static transform (module doc: each serialised once)."""
         self._world_due = ns + _SCENE_EVERY_NS
-        self.log.write_cdr(MAP, ns, self._map_cdr[1])
+        self._out.write_cdr(MAP, ns, self._map_cdr[1])
         if self._markers_cdr is None:
             agvs = [(agv.names, agv.rgba) for agv in self._agvs.values()]
             self._markers_cdr = encoder(MARKER_ARRAY)(self.m.marker_array(world_markers(self.m, self._layout, ns,
                                                                                         agvs)))
-        self.log.write_cdr(MARKERS, ns, self._markers_cdr)
+        self._out.write_cdr(MARKERS, ns, self._markers_cdr)
         self._write_static(ns)
