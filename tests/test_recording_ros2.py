@@ -195,6 +195,31 @@ def test_messages_reused_at_every_sample_serialise_to_rosbags_own_bytes() -> Non
     assert encoder(r2.MARKER_ARRAY)(markers) == bytes(store.serialize_cdr(markers, r2.MARKER_ARRAY))
 
 
+def test_each_tasks_markers_are_rosbags_bytes_of_them_built_afresh(tmp_path) -> None:
+    """The world's markers are packed from one template per map: each task's pads and stamps give exactly the bytes
+    rosbags makes of the markers built for that task, and a new map makes a new template."""
+    from agv_mujoco.maps.specs import resolve
+    from agv_mujoco.recording import ros2_messages as r2
+    from agv_mujoco.recording import topics
+    from agv_mujoco.recording.ros2_sink import AGV_RGBA, Ros2Sink, world_markers
+    from agv_mujoco.recording.sink import EpisodeStart
+
+    store, m = typestore(), r2.Messages()
+    sink = Ros2Sink(tmp_path / "markers.mcap")
+    paper, other = resolve("paper-10").layouts[0], resolve("warehouse-20x30").layouts[0]
+    free = [tuple(cell) for cell in np.argwhere(~paper.obstacles)]
+    tasks = [paper.with_task(free[0], free[-1]), paper.with_task(free[5], free[9]), other]
+    agv = topics.AgvNamespace()
+    for episode, (layout, ns) in enumerate(zip(tasks, [START_NS, START_NS + 7_123_456_789, START_NS + 9 * 10**9],
+                                               strict=True)):
+        sink.begin_episode(ns, EpisodeStart(episode=episode, layout=layout, new_layout=True, agv=agv, agvs=[agv],
+                                            pose=(0.0, 0.0, 0.0), telemetry=None, estimate=None, rangefinders=[],
+                                            wheels=None))
+        fresh = m.marker_array(world_markers(m, layout, ns, [(r2.Ros2Names(""), AGV_RGBA[""])]))
+        assert sink._markers_cdr == bytes(store.serialize_cdr(fresh, r2.MARKER_ARRAY)), episode
+    sink.close()
+
+
 @pytest.mark.parametrize(("fields", "refusal"), [
     (("header.frame_id",), "not a fixed-width number"),
     (("header.stamp.nanosec", "header.stamp.sec"), "not in the order rosbags writes them"),

@@ -124,31 +124,43 @@ _STRUCT_CODES = {"bool": "?", "int8": "b", "uint8": "B", "byte": "B", "char": "B
 
 class PackedMessage:
     """A message the recorder writes again and again with only some numbers changed (an AGV's pose messages at
-    every sample, a rangefinder's one-beam scan): rosbags serialises it once, and each later message is rosbags'
-    bytes with those numbers re-packed in place: one `struct.Struct.pack` for one message (~0.8 µs against ~5 µs for
-    rosbags' generated serialiser of an Odometry), or numpy column writes into copies of rosbags' bytes for many at
-    once (`rows`: an episode's pose samples, ~0.2 µs a message; scripts/bench/bench_mcap.py).
+    every sample, a rangefinder's one-beam scan, the world's markers for each task): rosbags serialises it once, and
+    each later message is rosbags' bytes with those numbers re-packed in place: one `struct.Struct.pack` for one
+    message (~0.8 µs against ~5 µs for rosbags' generated serialiser of an Odometry), or numpy column writes into
+    copies of rosbags' bytes for many at once (`rows`: an episode's pose samples, ~0.2 µs a message;
+    scripts/bench/bench_mcap.py).
 
-    The layout is rosbags', never worked out here: `fields` are dotted paths to fixed-width numbers ("header.stamp.sec",
-    "transforms.0.transform.translation.x", "ranges.0"), each typed by the store's field definitions, and where each
-    one's bytes lie is found by serialising the message with that number set to a probe value and seeing which bytes
-    change.  The whole layout is then checked once against rosbags' bytes with every field probed at once, so a field
-    whose bytes could not be found, or a message whose numbers share storage, is a ValueError here and never a wrong
-    byte in a log.  `fields` must be given in the order rosbags writes them, which is the order `__call__` and
-    `rows` take."""
+    The layout is rosbags', never worked out here: `fields` are dotted paths to numbers of 4 or 8 bytes
+    ("header.stamp.sec", "transforms.0.transform.translation.x", "ranges.0"), each typed by the store's field
+    definitions, and where each one's bytes lie is found by serialising the message once with every field set to a
+    probe value of its own (bytes that occur nowhere else) and once as it is.  Each probe must stand exactly once in
+    rosbags' bytes, and nothing else may change between the two, so a field rosbags does not write where its probe
+    says, or numbers that share storage, are a ValueError here and never a wrong byte in a log.  `fields` must be
+    given in the order rosbags writes them, which is the order `__call__` and `rows` take."""
 
     def __init__(self, message: Any, msgtype: str, fields: Sequence[str]) -> None:
         self.msgtype, self.fields = msgtype, tuple(fields)
         encode = encoder(msgtype)
         base = encode(message)
-        places = [_FieldPlace(message, msgtype, path) for path in self.fields]
-        spans = [place.span(encode, message, base) for place in places]
+        places = [_FieldPlace(message, msgtype, path, k) for k, path in enumerate(self.fields)]
+        for place in places:
+            place.set(place.probe)
+        try:
+            probed = encode(message)
+        finally:
+            for place in reversed(places):
+                place.set(place.value)
+        spans = [place.span(probed) for place in places]
         if [at for at, _ in spans] != sorted(at for at, _ in spans):
             raise ValueError(f"{msgtype}: fields {self.fields} are not in the order rosbags writes them")
+        unchanged = np.ones(len(probed), bool)
+        for at, code in spans:
+            unchanged[at:at + struct.calcsize(code)] = False
+        if len(probed) != len(base) or not np.array_equal(np.frombuffer(base, np.uint8)[unchanged],
+                                                          np.frombuffer(probed, np.uint8)[unchanged]):
+            raise ValueError(f"{msgtype}: probing {self.fields} changed bytes outside them (shared storage?)")
         fmt, constants, end = "<", [], 0
-        for (at, code), path in zip(spans, self.fields, strict=True):
-            if at < end:
-                raise ValueError(f"{msgtype}: field {path} overlaps the field before it")
+        for at, code in spans:
             fmt += f"{at - end}s{code}"
             constants.append(base[end:at])
             end = at + struct.calcsize(code)
@@ -159,15 +171,6 @@ class PackedMessage:
         self._args: list[Any] = [None] * (2 * len(spans) + 1)
         self._args[0::2] = constants
         self._pack = struct.Struct(fmt).pack
-        probes = [place.probe for place in places]
-        for place in places:
-            place.set(place.probe)
-        try:
-            if self(*probes) != encode(message):
-                raise ValueError(f"{msgtype}: the packed layout of {self.fields} differs from rosbags' bytes")
-        finally:
-            for place in places:
-                place.set(place.value)
 
     def __call__(self, *values: Any) -> bytes:
         """The message's CDR with `values` for `fields`, in their order."""
@@ -187,10 +190,10 @@ class PackedMessage:
 
 
 class _FieldPlace:
-    """One field of `PackedMessage`: where it is in the message object, its `struct` code, a probe value whose bytes
-    are all distinct and non-zero."""
+    """One field of `PackedMessage`: where it is in the message object, its `struct` code, the value it holds, and
+    the probe of field number `k`: a normal number whose bytes no other field's probe holds."""
 
-    def __init__(self, message: Any, msgtype: str, path: str) -> None:
+    def __init__(self, message: Any, msgtype: str, path: str, k: int) -> None:
         store, self.path = typestore(), path
         *parents, self.leaf = path.split(".")
         self.owner, node = message, (Nodetype.NAME, msgtype)
@@ -212,7 +215,11 @@ class _FieldPlace:
             raise ValueError(f"{msgtype}: {path} is not a fixed-width number")
         self.code = _STRUCT_CODES[node[1][0]]
         size = struct.calcsize(self.code)
-        self.probe_bytes = bytes(range(0x41, 0x41 + size))
+        if size < 4:
+            raise ValueError(f"{msgtype}: {path} is a number of {size} byte(s), too narrow to find by its bytes")
+        # A marker byte and the field's number, in a normal float of either width or a positive integer.
+        self.probe_bytes = bytes([0xA5, k & 0xFF, k >> 8 & 0xFF, 0x3F] if size == 4 else
+                                 [0xA5, 0x5A, k & 0xFF, k >> 8 & 0xFF, 0, 0, 0xF0, 0x3F])
         self.probe = struct.unpack("<" + self.code, self.probe_bytes)[0]
         self.value = self.owner[int(self.leaf)] if self.leaf.isdigit() else getattr(self.owner, self.leaf)
 
@@ -222,25 +229,14 @@ class _FieldPlace:
         else:
             setattr(self.owner, self.leaf, value)
 
-    def span(self, encode: Callable[[Any], bytes], message: Any, base: bytes) -> tuple[int, str]:
-        """(offset, code) of this field in `base`, rosbags' bytes of `message` as it is: the one place where the
-        probe's bytes stand in rosbags' bytes of the message with this field probed, covering every byte that
-        changed."""
-        self.set(self.probe)
-        try:
-            probed = encode(message)
-        finally:
-            self.set(self.value)
-        size = len(self.probe_bytes)
-        changed = [] if len(probed) != len(base) else np.flatnonzero(
-            np.frombuffer(base, np.uint8) != np.frombuffer(probed, np.uint8)).tolist()
-        places = [] if not changed else [
-            at for at in range(max(0, changed[-1] - size + 1), changed[0] + 1)
-            if probed[at:at + size] == self.probe_bytes]
-        if len(places) != 1:
-            raise ValueError(f"{message.__class__.__name__}: the bytes of {self.path} are not one fixed place in "
-                             "rosbags' serialisation (a number shared with another field?)")
-        return places[0], self.code
+    def span(self, probed: bytes) -> tuple[int, str]:
+        """(offset, code) of this field in `probed`, rosbags' bytes of the message with every field probed: the one
+        place its probe stands."""
+        at = probed.find(self.probe_bytes)
+        if at < 0 or probed.find(self.probe_bytes, at + 1) >= 0:
+            raise ValueError(f"the bytes of {self.path} are not one fixed place in rosbags' serialisation (a number "
+                             "shared with another field?)")
+        return at, self.code
 
 
 @functools.cache

@@ -30,7 +30,7 @@ import numpy as np
 from agv_mujoco.maps.layout import Layout
 from agv_mujoco.recording import scene, topics
 from agv_mujoco.recording.camera import CameraPose, intrinsics
-from agv_mujoco.recording.ros2_log import CLOCK, LATCHED, RELIABLE, SENSOR, TF, Ros2Log, encoder
+from agv_mujoco.recording.ros2_log import CLOCK, LATCHED, RELIABLE, SENSOR, TF, PackedMessage, Ros2Log, encoder
 from agv_mujoco.recording.ros2_messages import (
     CAMERA_FRAME,
     CAMERA_IMAGE,
@@ -77,6 +77,10 @@ AGV_RGBA = {"": (0.95, 0.6, 0.1, 1.0), "mujoco": (0.95, 0.6, 0.1, 1.0), "grid": 
 """The Foxglove profile's colours (`scene`), so both profiles look alike."""
 
 
+PADS = ("goal", "start")
+"""The task's pad markers (their namespaces), where the task's goal and start cells are."""
+
+
 def world_markers(m: Messages, layout: Layout, ns: int, agvs: Sequence[tuple[Ros2Names, tuple]],
                   pads: bool = True) -> list[Any]:
     """Shelves (one CUBE_LIST one cell high), the task's start and goal pads (`pads`), and a box per AGV locked to
@@ -90,7 +94,7 @@ def world_markers(m: Messages, layout: Layout, ns: int, agvs: Sequence[tuple[Ros
     if pads:
         out += [m.marker(ns, MAP_FRAME, name, 0, kinds.CUBE, m.pose(*layout.centre(cell), 0.0, 0.01 * s),
                          (0.8 * s, 0.8 * s, 0.02 * s), rgba)
-                for name, cell, rgba in (("goal", layout.goal, GOAL_RGBA), ("start", layout.start, START_RGBA))]
+                for name, cell, rgba in zip(PADS, (layout.goal, layout.start), (GOAL_RGBA, START_RGBA), strict=True)]
     for i, (names, rgba) in enumerate(agvs):
         out.append(m.marker(ns, names.base_frame, "agv", i, kinds.CUBE, m.pose(0.0, 0.0, 0.0, 0.15 * s),
                             (0.6 * s, 0.45 * s, 0.3 * s), rgba, frame_locked=True))
@@ -149,6 +153,8 @@ class Ros2Sink(Sink):
         self._map_cdr: tuple[Any, bytes] | None = None
         """(what the map depends on, its OccupancyGrid's CDR)."""
         self._markers_cdr: bytes | None = None
+        self._markers_template: tuple[Any, PackedMessage, dict[int, str], int] | None = None
+        """(the map and the AGVs it was made for, the markers' packed message, pad marker -> its name, markers)."""
         self._plan_cdr: tuple[Layout, bytes] | None = None
         """(the task, a shortest path's CDR): the plan of a task stays the plan of the same task."""
         self._world_due = 0
@@ -361,6 +367,30 @@ class Ros2Sink(Sink):
             if commands is not None:
                 write(names.cmd_vel, ns, commands[entry])
 
+    def _world_markers_cdr(self, ns: int) -> bytes:
+        """The world's markers (`world_markers`) for this task, stamped `ns`: rosbags' bytes of them are made once per
+        map and set of AGVs (`PackedMessage`) and each task packs in its pads and stamps, where serialising the
+        shelves' cube list anew for every task cost ~0.4 ms."""
+        key = (self._map_cdr[0], tuple(self._agvs))
+        if self._markers_template is None or self._markers_template[0] != key:
+            agvs = [(agv.names, agv.rgba) for agv in self._agvs.values()]
+            message = self.m.marker_array(world_markers(self.m, self._layout, 0, agvs))
+            pads = {i: marker.ns for i, marker in enumerate(message.markers) if marker.ns in PADS}
+            fields = []
+            for i in range(len(message.markers)):
+                fields += [f"markers.{i}.header.stamp.sec", f"markers.{i}.header.stamp.nanosec"]
+                fields += [f"markers.{i}.pose.position.x", f"markers.{i}.pose.position.y"] if i in pads else []
+            self._markers_template = (key, PackedMessage(message, MARKER_ARRAY, fields), pads, len(message.markers))
+        _, packed, pads, count = self._markers_template
+        stamp = divmod(ns, 1_000_000_000)
+        layout = self._layout
+        values: list[float | int] = []
+        for i in range(count):
+            values += stamp
+            if i in pads:
+                values += layout.centre(layout.goal if pads[i] == "goal" else layout.start)
+        return packed(*values)
+
     def _write_static(self, ns: int) -> None:
         if self._static_cdr is None:
             self._static_cdr = encoder(TF_MESSAGE)(self.m.tf([transform for _, transform in self._static.values()]))
@@ -371,8 +401,6 @@ class Ros2Sink(Sink):
         self._world_due = ns + _SCENE_EVERY_NS
         self._out.write_cdr(MAP, ns, self._map_cdr[1])
         if self._markers_cdr is None:
-            agvs = [(agv.names, agv.rgba) for agv in self._agvs.values()]
-            self._markers_cdr = encoder(MARKER_ARRAY)(self.m.marker_array(world_markers(self.m, self._layout, ns,
-                                                                                        agvs)))
+            self._markers_cdr = self._world_markers_cdr(ns)
         self._out.write_cdr(MARKERS, ns, self._markers_cdr)
         self._write_static(ns)
