@@ -102,7 +102,8 @@ def test_cli_writes_the_report_and_records_both_worlds(policy, tmp_path, capsys)
     code = main(["transfer", "--policy", str(SHIPPED), "--tasks", "2", "--max-steps", str(CAP), "--json", str(out),
                  "--record", str(log), "--no-progress"])
     assert code == 0
-    assert "success       grid" in capsys.readouterr().out
+    printed = capsys.readouterr().out
+    assert "success       grid" in printed and "localisation grid: exact cell, mujoco: truth" in printed
     report = json.loads(out.read_text())
     assert report["summary"]["tasks"] == 2 and len(report["episodes"]) == 2
     assert report["settings"]["policy"] == str(SHIPPED) and report["settings"]["max_steps"] == CAP

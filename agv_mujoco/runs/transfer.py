@@ -276,7 +276,7 @@ def summary_lines(report: dict[str, Any]) -> list[str]:
     lines = [
         f"{s['tasks']} tasks on {cfg['map']} ({cfg['task']} tasks, {cfg['mode']}{memory}, seed {cfg['seed']}; "
         f"physics overrides: {disturbances})",
-        f"protocol      cap: {cfg['cap_rule']}; localisation grid {where['grid']}, mujoco {where['mujoco']}",
+        f"protocol      cap: {cfg['cap_rule']}; localisation {where['grid']}, mujoco: {where['mujoco']}",
     ]
     if s["failed_tasks"]:
         failed = [e for e in report["episodes"] if "error" in e]
