@@ -312,6 +312,15 @@ class Ros2Log:
         opened.count += 1
         opened.log(data, log_time=ns)
 
+    def channel_log(self, topic: str) -> Callable[..., None]:
+        """An opened topic's bare ``log(data, log_time=ns)``, for a loop that writes many messages (`count` them
+        after): the per-message lookup and count were a fifth of writing an episode's pose samples."""
+        return self._topics[topic].log
+
+    def count(self, topic: str, messages: int) -> None:
+        """Add `messages` written through `channel_log` to the topic's count (the bag's metadata)."""
+        self._topics[topic].count += messages
+
     def has(self, topic: str) -> bool:
         return topic in self._topics
 

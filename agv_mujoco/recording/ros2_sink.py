@@ -352,20 +352,25 @@ class Ros2Sink(Sink):
         times = [sample[0] for sample in samples]
         tf, odom, ground_truth, clock = agv.poses.rows(times, believed, truth, twist)
         commands = None if wheels is None else agv.poses.commands(*body_twist(values[:, 3], values[:, 4], wheels))
+        sample_topics = (TF_TOPIC, names.odom, names.ground_truth, CLOCK_TOPIC, names.cmd_vel)[
+            :4 if commands is None else 5]
+        log_tf, log_odom, log_truth, log_clock, *log_command = [log.channel_log(topic) for topic in sample_topics]
         write = log.write_cdr
         for entry in held.entries:
             if entry.__class__ is not int:  # a message held in its place
                 write(*entry)
                 continue
             ns = times[entry]
-            write(TF_TOPIC, ns, tf[entry])
-            write(names.odom, ns, odom[entry])
-            write(names.ground_truth, ns, ground_truth[entry])
-            write(CLOCK_TOPIC, ns, clock[entry])
+            log_tf(tf[entry], log_time=ns)
+            log_odom(odom[entry], log_time=ns)
+            log_truth(ground_truth[entry], log_time=ns)
+            log_clock(clock[entry], log_time=ns)
             if ns >= self._world_due:
                 self._write_world(ns)
-            if commands is not None:
-                write(names.cmd_vel, ns, commands[entry])
+            if log_command:
+                log_command[0](commands[entry], log_time=ns)
+        for topic in sample_topics:
+            log.count(topic, len(samples))
 
     def _world_markers_cdr(self, ns: int) -> bytes:
         """The world's markers (`world_markers`) for this task, stamped `ns`: rosbags' bytes of them are made once per
