@@ -37,7 +37,9 @@ ROS_DISTRO = "humble"
 BAG_VERSION = 8
 """rosbag2's bag version whose QoS YAML holds integers (versions 9 and later write names)."""
 CHUNK_SIZE = 4 * 1024 * 1024
-"""Chunks close at every flush (each episode end) or at this size, whichever comes first."""
+"""Chunks close at every flush (each episode end) or at this size, whichever comes first.  They are LZ4-compressed
+on the calling thread: an episode's chunk of paper-10 took 0.14 ms against zstd level 1's 0.47 ms (the Foxglove
+profile's choice), for a file about 40 % larger; rosbag2 itself records uncompressed unless asked."""
 
 
 @functools.cache
@@ -272,8 +274,8 @@ class Ros2Log:
         self._foxglove = foxglove
         self._context = foxglove.Context()
         self.file = McapFile(self.path, self._context, MCAPWriteOptions(
-            profile=PROFILE, compression=MCAPCompression.Zstd, compression_level=1, compression_threads=0,
-            chunk_size=CHUNK_SIZE), overwrite)
+            profile=PROFILE, compression=MCAPCompression.Lz4, compression_threads=0, chunk_size=CHUNK_SIZE),
+            overwrite)
         self._topics: dict[str, _Topic] = {}
         self._closed = False
 
