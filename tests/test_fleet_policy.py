@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -124,3 +125,14 @@ def test_a_drawn_stage_trains_across_generated_maps_and_densities(tmp_path):
     path = tmp_path / "drawn.pt"
     save_fleet_policy(path, learner, again)
     assert load_policy(path).meta["fleet_training"]["stages"] == [[DRAWN, 300]]
+
+
+def test_the_fleet_planner_acts_on_one_torch_thread():
+    """A fleet policy's network runs every plan step on tiny batches: a second torch thread only contends with the
+    rest of the machine (planning took 4-20 ms a step instead of 0.3-0.6 ms with the 2 cores loaded)."""
+    import torch
+
+    shipped = Path(__file__).resolve().parents[1] / "policies" / "fleet-heuristic-8.pt"
+    torch.set_num_threads(2)
+    LearnedPlanner(load_policy(shipped))
+    assert torch.get_num_threads() == 1

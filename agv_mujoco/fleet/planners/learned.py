@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from agv_mujoco.agents.runtime import configure_cpu
 from agv_mujoco.envs import mdp
 from agv_mujoco.envs.memory import EpisodeMemory
 from agv_mujoco.fleet.conflicts import WAIT
@@ -92,6 +93,7 @@ class LearnedPlanner(Planner):
     def __init__(self, policy, rules: ExecutionRules | None = None) -> None:
         """`rules`: what a fleet policy's AGVs do around the greedy choice (default `ExecutionRules()`); a
         single-AGV policy has no fleet channels to read them from and runs without."""
+        configure_cpu()  # the network acts every plan step: one torch thread, like every other acting loop
         self.policy = policy
         self.mdp_config = mdp.MDPConfig(**policy.mdp)
         kind = policy.meta.get("fleet_observation")
