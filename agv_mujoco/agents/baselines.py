@@ -11,9 +11,10 @@
 - ``mapping``: A* on the cells the LiDAR has shown so far, unknown cells taken as free, replanned every step (what
   D* Lite computes incrementally); uses the observation's local window, the AGV'S OWN CELL and the map's bounds.
 - ``astar``: the shortest path on the FULL MAP: the optimum, which no sensor gives.
-- ``stop_wait``, ``replan``, ``reservations``: planners among moving obstacles (`agents.dynamic_baselines`), which
-  may wait a step; ``oracle`` (`agents.dynamic_oracle`), the optimum among them, knows the FULL MAP and the
-  obstacles' FUTURE, and ``oracle_seen`` the FULL MAP and the FUTURE of the bodies its LiDAR has seen.
+- ``stop_wait``, ``directional_wait``, ``replan``, ``reservations``: planners among moving obstacles
+  (`agents.dynamic_baselines`; the first two are A* under the protective field), which may wait a step;
+  ``oracle`` (`agents.dynamic_oracle`), the optimum among them, knows the FULL MAP and the obstacles' FUTURE, and
+  ``oracle_seen`` the FULL MAP and the FUTURE of the bodies its LiDAR has seen.
 
 A baseline is told about each episode by `start_episode(env)`; what it reads from the env beyond the observation
 is listed in `uses`, so a table can name it (the project's rule: a heuristic that uses information the observation
@@ -47,6 +48,7 @@ BASELINE_USES = {
     "mapping": "the AGV's own cell (localisation) and the map's bounds",
     "astar": "the full map",
     "stop_wait": "the true cell (localisation), the LiDAR scan and the map's bounds",
+    "directional_wait": "the true cell (localisation), the LiDAR scan and the map's bounds",
     "replan": "the true cell (localisation), the LiDAR scan and the map's bounds",
     "reservations": "the true cell (localisation), the LiDAR scan and the map's bounds",
     "oracle": "the full map and the moving obstacles' future trajectories",
@@ -224,8 +226,8 @@ def m_line(start: Cell, goal: Cell) -> list[Cell]:
 BASELINES: dict[str, type[Baseline]] = {
     cls.name: cls for cls in (RandomBaseline, Bug2Baseline, MappingBaseline, AStarBaseline)
 }
-BASELINE_NAMES = ("random", "untrained", "bug2", "mapping", "astar", "stop_wait", "replan", "reservations", "oracle",
-                  "oracle_seen")
+BASELINE_NAMES = ("random", "untrained", "bug2", "mapping", "astar", "stop_wait", "directional_wait", "replan",
+                  "reservations", "oracle", "oracle_seen")
 
 
 def make_baseline(name: str, mdp: MDPConfig | None = None) -> Baseline:

@@ -3,12 +3,14 @@ beside. Each senses the floor only with the LiDAR (the scan the observation was 
 and the four neighbour values (the env's action mask), knows its TRUE CELL (localisation) and the map's bounds, and
 may WAIT (action 4).
 
-What the scans show is split into two maps, per cell, kept by `SensedFloor`:
-- the **static** map: cells the LiDAR has hit and never seen free (shelves, walls, a person who never moved);
-- the **moving** obstacles now: cells hit by the latest scan that an earlier scan saw free.
+What the scans show is split into two maps, per cell, kept by `protective_field.SensedFloor`: the **static** map
+(cells the LiDAR has hit and never seen free) and the **moving** obstacles now (cells hit by the latest scan that an
+earlier scan saw free).
 
-- ``stop_wait``: halt while a moving obstacle is within `STOP_RADIUS` cells, else follow the mapping planner on the
-  static map (the classical AGV safety field, reduced to its rule).
+- ``stop_wait``: the mapping planner on the static map under the protective field (`protective_field`, rule
+  ``halt``, `STOP_RADIUS` cells): it halts while a moving obstacle is within the radius.
+- ``directional_wait``: the same A* under the ``directional`` field: it waits instead of a move that would end
+  within the radius of a moving obstacle, and may step away from one.
 - ``replan``: the mapping planner replanned every step on the sensed occupancy: the latest reading of every cell
   in view (a person is an obstacle where they are now, and gone once they left), the last one elsewhere; waits
   when the next move is blocked or no path is known.
@@ -25,54 +27,14 @@ import numpy as np
 
 from agv_mujoco.agents.baselines import Baseline, _blocked, _downhill, _step
 from agv_mujoco.agents.dynamic_oracle import OracleBaseline, SeenOracleBaseline
-from agv_mujoco.envs.mdp import scan_in_cells
-from agv_mujoco.envs.memory import scan_reach
+from agv_mujoco.agents.protective_field import STOP_RADIUS, FieldRule, ProtectiveField, SensedFloor
 from agv_mujoco.maps.layout import WAIT
 from agv_mujoco.maps.planning import UNREACHABLE, distance_field
-from agv_mujoco.maps.scan import WINDOW_FREE, WINDOW_OBSTACLE, local_window, read_hits
 
-STOP_RADIUS = 2.0
-"""stop_wait halts while a moving obstacle is this close (cells, centre to centre)."""
 HORIZON = 6
 """reservations: how many steps ahead the moving obstacles' cells are reserved."""
 MATCH_RADIUS = 3.0
 """reservations: a blob is the same obstacle as the nearest one of the previous scan within this many cells."""
-
-
-class SensedFloor:
-    """The static map and the moving obstacles of one episode, from the AGV's scans (module doc)."""
-
-    def __init__(self, shape: tuple[int, int]) -> None:
-        self.shape = shape
-        self.hit = np.zeros(shape, dtype=bool)
-        self.seen_free = np.zeros(shape, dtype=bool)
-        self.occupied = np.zeros(shape, dtype=bool)
-        """The latest reading of every cell ever in view: True where it was last seen occupied."""
-        self.moving = np.zeros(shape, dtype=bool)
-
-    def update(self, env) -> None:
-        scan = env.world.last_scan
-        layout = env.layout
-        cell = env.world.cell
-        origin, ranges, max_range = scan_in_cells(scan, layout.cell_size, layout.centre(cell))
-        reach = scan_reach(max_range)
-        window = local_window(origin, read_hits(origin, scan.angles, ranges, max_range), scan.angles,
-                              2 * reach + 1, None)
-        rows, cols = self.shape
-        r0, c0 = cell[0] - reach, cell[1] - reach
-        wr0, wc0 = max(0, -r0), max(0, -c0)
-        region = (slice(max(0, r0), min(rows, r0 + 2 * reach + 1)), slice(max(0, c0), min(cols, c0 + 2 * reach + 1)))
-        view = window[wr0:wr0 + region[0].stop - region[0].start, wc0:wc0 + region[1].stop - region[1].start]
-        hit_now, free_now = view == WINDOW_OBSTACLE, view == WINDOW_FREE
-        self.moving[:] = False
-        self.moving[region] = hit_now & self.seen_free[region]
-        self.hit[region] |= hit_now
-        self.seen_free[region] |= free_now
-        self.occupied[region] = np.where(hit_now, True, np.where(free_now, False, self.occupied[region]))
-
-    @property
-    def static(self) -> np.ndarray:
-        return self.hit & ~self.seen_free
 
 
 class _FloorBaseline(Baseline):
@@ -105,15 +67,28 @@ class _FloorBaseline(Baseline):
 
 
 class StopWaitBaseline(_FloorBaseline):
+    """A* on the sensed static map under the ``halt`` protective field; the field's floor is the one it plans on."""
+
     name = "stop_wait"
+    rule: FieldRule = "halt"
+
+    def start_episode(self, env) -> None:
+        super().start_episode(env)
+        self.field = ProtectiveField(self.rule, STOP_RADIUS)
+        self.field.start_episode(env)
+        self.floor = self.field.floor
 
     def act(self, obs, mode="greedy", rng=None, tau=None, action_mask=None) -> int:
-        self.floor.update(self.env)
-        rows, cols = np.nonzero(self.floor.moving)
-        cell = self.cell
-        if len(rows) and np.hypot(rows - cell[0], cols - cell[1]).min() <= STOP_RADIUS:
-            return WAIT
-        return self._plan(self.floor.static, action_mask)
+        self.field.sense(self.env)
+        return self.field.guard(self.cell, self._plan(self.floor.static, action_mask))
+
+
+class DirectionalWaitBaseline(StopWaitBaseline):
+    """A* on the sensed static map under the ``directional`` protective field: only a move that ends within the
+    radius of a sensed moving obstacle becomes a wait."""
+
+    name = "directional_wait"
+    rule: FieldRule = "directional"
 
 
 class ReplanBaseline(_FloorBaseline):
@@ -223,6 +198,6 @@ def _inside(shape: tuple[int, int], cell) -> bool:
 
 
 DYNAMIC_BASELINES: dict[str, type[Baseline]] = {
-    cls.name: cls for cls in (StopWaitBaseline, ReplanBaseline, ReservationBaseline, OracleBaseline,
-                                 SeenOracleBaseline)
+    cls.name: cls for cls in (StopWaitBaseline, DirectionalWaitBaseline, ReplanBaseline, ReservationBaseline,
+                              OracleBaseline, SeenOracleBaseline)
 }

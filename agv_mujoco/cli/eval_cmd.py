@@ -66,6 +66,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                         help="write the full report (with every episode) here")
     add_cell_size_argument(parser)
     add_dynamic_argument(parser)
+    parser.add_argument("--field", choices=("halt", "directional"),
+                        help="drive the policy under the protective field, among moving obstacles (--dynamic): halt "
+                             "while a sensed moving obstacle is within 2 cells (stop_wait's rule), or directional: "
+                             "refuse only a move that ends within 2 cells of one; the field reads the LiDAR scan and "
+                             "the AGV's own cell (default: no field)")
     add_progress_argument(parser)
     add_record_argument(parser)
     add_suite_arguments(parser)
@@ -81,7 +86,8 @@ def run(args: argparse.Namespace) -> int:
     single = [flag for flag, value in (("--map", args.map), ("--task", args.task), ("--world", args.world),
                                        ("--cell-size", args.cell_size), ("--record", args.record),
                                        ("--live", args.live), ("--tau", args.tau), ("--like", args.like),
-                                       ("--max-steps", args.max_steps), ("--dynamic", args.dynamic))
+                                       ("--max-steps", args.max_steps), ("--dynamic", args.dynamic),
+                                       ("--field", args.field))
               if value is not None]
     single += [flag for flag, given in (("--mode", args.mode != "greedy"), ("--loop-memory", args.loop_memory),
                                         ("--profile", args.profile != "foxglove")) if given]
@@ -106,6 +112,8 @@ def run(args: argparse.Namespace) -> int:
     load_map(args.map, physical=args.world == "mujoco")  # a bad map is refused before the log is opened
     if policy_file is not None:
         check_policy_fits(policy, args.map, policy_file)
+    if args.field is not None:
+        policy = _guarded(policy, args, policy_file is None)
     observers = record_observers(args, config={"policy": str(args.policy), "mdp": policy.mdp},
                                  seeds={"eval": args.seed})
     if show_progress(args):
@@ -115,12 +123,31 @@ def run(args: argparse.Namespace) -> int:
                       max_steps=args.max_steps)
     result["policy"] = args.policy
     result["mdp_from"] = mdp_source
-    print(f"policy        {args.policy} (MDP of {mdp_source})")
+    result["field"] = args.field
+    field = "" if args.field is None else f" under the {args.field} protective field"
+    print(f"policy        {args.policy}{field} (MDP of {mdp_source})")
     print("\n".join(summary_lines(result)))
     if args.json is not None:
         atomic_write_json(args.json, result)
         print(f"wrote {args.json}")
     return 0
+
+
+def _guarded(policy, args: argparse.Namespace, baseline: bool):
+    """The policy under the ``--field`` protective field (`agents.protective_field`), refused where it cannot run."""
+    from agv_mujoco.agents.protective_field import GuardedPolicy, ProtectiveField
+    from agv_mujoco.maps.specs import resolve
+
+    if baseline:
+        raise CLIError("--field guards a policy file; stop_wait is A* under the halt field already")
+    if args.loop_memory:
+        raise CLIError("--field: the guarded policy acts through the field, not through loop memory; drop one")
+    if resolve(args.map).dynamic is None:
+        raise CLIError("--field halts the AGV for moving obstacles: add --dynamic")
+    try:
+        return GuardedPolicy(policy, ProtectiveField(args.field))
+    except ValueError as exc:  # an observation without a LiDAR scan
+        raise CLIError(f"--field: {exc}") from None
 
 
 def _policy(name: str, loop_memory: bool, like: Path | None):

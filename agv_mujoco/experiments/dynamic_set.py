@@ -25,12 +25,13 @@ from agv_mujoco.runs.evaluation import evaluate
 DYNAMIC_KEY = HELD_OUT_KEY + 29
 """First entropy word of every layout's seed sequence here (neither a training seed nor a held-out one)."""
 SIZES = ((20, 30), (30, 30), (40, 40), (50, 50))
-BASELINE_ROWS = ("stop_wait", "replan", "reservations", "mapping", "random", "untrained", "astar", "oracle_seen",
-                 "oracle")
-"""The baselines beside the learned planners: the three planners for moving obstacles, the static mapping planner,
-a uniform random policy, an untrained network with loop memory, A* on the full map ignoring the obstacles (the
-obstacle-free optimum every time ratio is measured against), and the two planners that know the obstacles' future
-(`agents.dynamic_oracle`): of the bodies the LiDAR has seen, and of all (the optimum among them)."""
+BASELINE_ROWS = ("stop_wait", "directional_wait", "replan", "reservations", "mapping", "random", "untrained", "astar",
+                 "oracle_seen", "oracle")
+"""The baselines beside the learned planners: the four planners for moving obstacles (two of them A* under the
+protective field, `agents.protective_field`, as the learned planner drives under it in its guarded rows), the static
+mapping planner, a uniform random policy, an untrained network with loop memory, A* on the full map ignoring the
+obstacles (the obstacle-free optimum every time ratio is measured against), and the two planners that know the
+obstacles' future (`agents.dynamic_oracle`): of the bodies the LiDAR has seen, and of all (the optimum among them)."""
 
 
 def dynamic_layouts(rows: int, cols: int, count: int) -> list[Layout]:

@@ -4,10 +4,12 @@ contact the AGV was at fault for), episodes where an obstacle ran into the stand
 time over the obstacle-free shortest path and timeouts.
 
     python scripts/figures/eval_dynamic.py [--policy runs/dyn/policy.pt] [--generalist policies/agv-generalist.pt]
-        [--dynamic people=4,forklifts=1] [--tasks 200] [--slow-tasks 25] [--per-size 5] [--only NAME,...]
-        [--sizes 20x30,30x30] [--json out.json]
+        [--guarded runs/dyn/policy.pt] [--fields halt,directional] [--dynamic people=4,forklifts=1] [--tasks 200]
+        [--slow-tasks 25] [--per-size 5] [--only NAME,...] [--sizes 20x30,30x30] [--json out.json]
 
 --policy is the planner trained with moving obstacles, --generalist the one trained without (evaluated untouched).
+--guarded (default: --policy) is evaluated under each protective field of --fields (`agents.protective_field`), one
+row each, beside stop_wait and directional_wait: A* on the sensed static map under the same fields.
 The random policy and the untrained network run to the episode cap on most tasks: they get --slow-tasks tasks per
 size (the first ones of the same task stream).
 """
@@ -20,6 +22,7 @@ import time
 from pathlib import Path
 
 from agv_mujoco.agents.presets import preset_mdp
+from agv_mujoco.agents.protective_field import FIELD_RULES, GuardedPolicy, ProtectiveField
 from agv_mujoco.cli import run_script
 from agv_mujoco.cli.common import OneLineParser, check_paths, load_policy_file, positive_int, seed_value
 from agv_mujoco.core.atomic import atomic_write_text
@@ -44,6 +47,10 @@ def main() -> int:
     parser.add_argument("--policy", type=Path, help="the planner trained with moving obstacles")
     parser.add_argument("--generalist", type=Path, default=Path("policies/agv-generalist.pt"),
                         help="the planner trained without them, evaluated untouched")
+    parser.add_argument("--guarded", type=Path,
+                        help="the planner driven under the protective fields (default: --policy)")
+    parser.add_argument("--fields", default=",".join(FIELD_RULES),
+                        help="comma-separated protective fields to drive --guarded under, one row each ('' for none)")
     parser.add_argument("--dynamic", default="people=4,forklifts=1", help="the moving obstacles (as agv --dynamic)")
     parser.add_argument("--tasks", type=positive_int, default=200, help="random tasks per size and contender")
     parser.add_argument("--slow-tasks", type=positive_int, default=25, help="tasks per size for random and untrained")
@@ -60,9 +67,14 @@ def main() -> int:
         sizes = []
     if not sizes or any(len(size) != 2 for size in sizes):
         parser.error(f"--sizes: expected ROWSxCOLS,..., got {args.sizes!r}")
-    check_paths(inputs={"--policy": args.policy, "--generalist": args.generalist}, outputs={"--json": args.json})
+    fields = [rule for rule in args.fields.split(",") if rule]
+    if unknown := [rule for rule in fields if rule not in FIELD_RULES]:
+        parser.error(f"--fields: unknown field {unknown[0]!r}; choose among {', '.join(FIELD_RULES)}")
+    args.guarded = args.guarded or args.policy
+    check_paths(inputs={"--policy": args.policy, "--generalist": args.generalist, "--guarded": args.guarded},
+                outputs={"--json": args.json})
     dynamic = parse_dynamic(args.dynamic)  # a ConfigError (a ValueError) is one line
-    for flag, path in (("--policy", args.policy), ("--generalist", args.generalist)):
+    for flag, path in (("--policy", args.policy), ("--generalist", args.generalist), ("--guarded", args.guarded)):
         if path is not None and not path.is_file():
             print(f"eval_dynamic: {flag}: no such file {path}", file=sys.stderr)
             return 2
@@ -72,9 +84,12 @@ def main() -> int:
         learned["learned (trained with obstacles)"] = load_policy_file(args.policy)
     if args.generalist is not None:
         learned["generalist (untouched)"] = load_policy_file(args.generalist, "--generalist")
-    for policy in learned.values():
+    guarded = {} if args.guarded is None else {rule: load_policy_file(args.guarded, "--guarded") for rule in fields}
+    for policy in (*learned.values(), *guarded.values()):
         policy.mdp = {**policy.mdp, "max_steps": None}  # every row runs to the same episode cap
     rows = [(label, policy, False) for label, policy in learned.items()]
+    rows += [(f"learned under the {rule} field", GuardedPolicy(policy, ProtectiveField(rule)), False)
+             for rule, policy in guarded.items()]
     rows += [(name, *contender(name, mdp, learned.get("learned (trained with obstacles)")))
              for name in BASELINE_ROWS]
     only = {name for name in args.only.split(",") if name}
