@@ -174,7 +174,7 @@ def test_a_person_walking_into_a_standing_agv_is_one_contact_not_its_fault():
     assert info["reward_terms"].r5 <= 0 and info["dynamic"]["min_distance"] <= 0
 
 
-@pytest.mark.parametrize("name", ["stop_wait", "replan", "reservations"])
+@pytest.mark.parametrize("name", ["stop_wait", "directional_wait", "replan", "reservations"])
 def test_dynamic_baselines_reach_goals_and_report_the_obstacle_metrics(name):
     from agv_mujoco.agents.baselines import make_baseline
     from agv_mujoco.runs.evaluation import evaluate

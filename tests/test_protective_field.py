@@ -54,6 +54,13 @@ class _Always:
         return self.action
 
 
+def _one_person() -> AGVEnv:
+    env = AGVEnv("warehouse-20x30+dynamic:people=1,forklifts=0", task="random",
+                 mdp_config=MDPConfig(observation="memory"))
+    env.reset(seed=0)
+    return env
+
+
 def _beside_a_person(env: AGVEnv) -> tuple[tuple[int, int], int]:
     """Put the AGV on a free cell beside the first person; the person's cell and the move into it."""
     world = env.world
@@ -68,9 +75,7 @@ def _beside_a_person(env: AGVEnv) -> tuple[tuple[int, int], int]:
 
 @pytest.mark.parametrize("rule", ["halt", "directional"])
 def test_a_guarded_planner_waits_before_a_sensed_moving_person_and_moves_when_none_is_sensed(rule):
-    env = AGVEnv("warehouse-20x30+dynamic:people=1,forklifts=0", task="random",
-                 mdp_config=MDPConfig(observation="memory"))
-    env.reset(seed=0)
+    env = _one_person()
     person, towards = _beside_a_person(env)
     guarded = GuardedPolicy(_Always(towards), ProtectiveField(rule))
     guarded.start_episode(env)
@@ -84,13 +89,11 @@ def test_a_guarded_planner_waits_before_a_sensed_moving_person_and_moves_when_no
 
 
 def test_stop_wait_is_astar_under_the_halt_field_on_the_fields_own_floor():
-    env = AGVEnv("warehouse-20x30+dynamic:people=1,forklifts=0", task="random",
-                 mdp_config=MDPConfig(observation="memory"))
-    obs, info = env.reset(seed=0)
+    env = _one_person()
     baseline = make_baseline("stop_wait", MDPConfig(observation="memory"))
     baseline.start_episode(env)
     assert baseline.field.rule == "halt" and baseline.field.radius == 2.0 and baseline.floor is baseline.field.floor
-    baseline.act(obs, action_mask=info["action_mask"])
+    baseline.act(env._observe(), action_mask=env.action_masks())
     assert baseline.floor.hit.any()  # one scan read, into the floor both use
 
 
