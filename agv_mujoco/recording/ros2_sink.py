@@ -234,7 +234,8 @@ class Ros2Sink(Sink):
                 self.rays(ns, start.telemetry["rangefinders"])
 
     def pose(self, ns: int, x: float, y: float, yaw: float) -> None:
-        """A pose without wheels (the grid): its twist is not measured, and no wheel command goes out."""
+        """A pose from the step's cell: a world without telemetry (the grid), whose AGV has no wheels
+        (`EpisodeStart.wheels` None), so `_write_samples` marks its twist unmeasured and sends no wheel command."""
         self._hold((ns, x, y, yaw, 0.0, 0.0, 0.0, 0.0, None))
 
     def motion(self, ns: int, sample: MotionSample, estimate: Pose2D | None) -> None:
