@@ -141,10 +141,10 @@ class PackedMessage:
     given in the order rosbags writes them, which is the order `__call__` and `rows` take."""
 
     def __init__(self, message: Any, msgtype: str, fields: Sequence[str]) -> None:
-        self.msgtype, self.fields = msgtype, tuple(fields)
+        fields = tuple(fields)
         encode = encoder(msgtype)
         base = encode(message)
-        places = [_FieldPlace(message, msgtype, path, k) for k, path in enumerate(self.fields)]
+        places = [_FieldPlace(message, msgtype, path, k) for k, path in enumerate(fields)]
         for place in places:
             place.set(place.probe)
         try:
@@ -154,13 +154,13 @@ class PackedMessage:
                 place.set(place.value)
         spans = [place.span(probed) for place in places]
         if [at for at, _ in spans] != sorted(at for at, _ in spans):
-            raise ValueError(f"{msgtype}: fields {self.fields} are not in the order rosbags writes them")
+            raise ValueError(f"{msgtype}: fields {fields} are not in the order rosbags writes them")
         unchanged = np.ones(len(probed), bool)
         for at, code in spans:
             unchanged[at:at + struct.calcsize(code)] = False
         if len(probed) != len(base) or not np.array_equal(np.frombuffer(base, np.uint8)[unchanged],
                                                           np.frombuffer(probed, np.uint8)[unchanged]):
-            raise ValueError(f"{msgtype}: probing {self.fields} changed bytes outside them (shared storage?)")
+            raise ValueError(f"{msgtype}: probing {fields} changed bytes outside them (shared storage?)")
         fmt, constants, end = "<", [], 0
         for at, code in spans:
             fmt += f"{at - end}s{code}"

@@ -276,8 +276,8 @@ def _planar(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
 
 
 class RangeMessage:
-    """One rangefinder's readings as a one-beam LaserScan from its own frame, built once per episode and re-packed
-    with each reading (`PackedMessage`), like the pose messages."""
+    """One rangefinder's readings as a one-beam LaserScan from its own frame, built once (`range_message`) and
+    re-packed with each reading (`PackedMessage`), like the pose messages."""
 
     def __init__(self, m: Messages, frame: str, range_max: float) -> None:
         self._packed = PackedMessage(m.laser_scan(0, frame, 0.0, 0.0, [0.0], range_max), LASER_SCAN,
@@ -289,8 +289,8 @@ class RangeMessage:
 
 @functools.cache
 def pose_messages(names: Ros2Names) -> PoseMessages:
-    """One AGV's pose messages, built once per process: they keep nothing between samples, and finding their layout
-    costs ~0.3 ms, which a recorder per run of a few episodes would pay again."""
+    """One AGV's pose messages, built once per process: they keep nothing between samples, and building them (five
+    layouts found in rosbags' bytes) costs ~0.5 ms, which a recorder per run of a few episodes would pay again."""
     return PoseMessages(Messages(), names)
 
 

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from agv_mujoco.maps.layout import Layout
+from agv_mujoco.maps.layout import Cell, Layout
 from agv_mujoco.recording import scene, topics
 from agv_mujoco.recording.camera import CameraPose, intrinsics
 from agv_mujoco.recording.ros2_log import CLOCK, LATCHED, RELIABLE, SENSOR, TF, PackedMessage, Ros2Log, encoder
@@ -77,8 +77,9 @@ AGV_RGBA = {"": (0.95, 0.6, 0.1, 1.0), "mujoco": (0.95, 0.6, 0.1, 1.0), "grid": 
 """The Foxglove profile's colours (`scene`), so both profiles look alike."""
 
 
-PADS = ("goal", "start")
-"""The task's pad markers (their namespaces), where the task's goal and start cells are."""
+def pad_cells(layout: Layout) -> dict[str, Cell]:
+    """The task's pad markers by namespace, each at its cell: the goal's and the start's."""
+    return {"goal": layout.goal, "start": layout.start}
 
 
 def world_markers(m: Messages, layout: Layout, ns: int, agvs: Sequence[tuple[Ros2Names, tuple]],
@@ -94,7 +95,7 @@ def world_markers(m: Messages, layout: Layout, ns: int, agvs: Sequence[tuple[Ros
     if pads:
         out += [m.marker(ns, MAP_FRAME, name, 0, kinds.CUBE, m.pose(*layout.centre(cell), 0.0, 0.01 * s),
                          (0.8 * s, 0.8 * s, 0.02 * s), rgba)
-                for name, cell, rgba in zip(PADS, (layout.goal, layout.start), (GOAL_RGBA, START_RGBA), strict=True)]
+                for (name, cell), rgba in zip(pad_cells(layout).items(), (GOAL_RGBA, START_RGBA), strict=True)]
     for i, (names, rgba) in enumerate(agvs):
         out.append(m.marker(ns, names.base_frame, "agv", i, kinds.CUBE, m.pose(0.0, 0.0, 0.0, 0.15 * s),
                             (0.6 * s, 0.45 * s, 0.3 * s), rgba, frame_locked=True))
@@ -381,7 +382,7 @@ class Ros2Sink(Sink):
         if self._markers_template is None or self._markers_template[0] != key:
             agvs = [(agv.names, agv.rgba) for agv in self._agvs.values()]
             message = self.m.marker_array(world_markers(self.m, self._layout, 0, agvs))
-            pads = {i: marker.ns for i, marker in enumerate(message.markers) if marker.ns in PADS}
+            pads = {i: marker.ns for i, marker in enumerate(message.markers) if marker.ns in pad_cells(self._layout)}
             fields = []
             for i in range(len(message.markers)):
                 fields += [f"markers.{i}.header.stamp.sec", f"markers.{i}.header.stamp.nanosec"]
@@ -390,11 +391,12 @@ class Ros2Sink(Sink):
         _, packed, pads, count = self._markers_template
         stamp = divmod(ns, 1_000_000_000)
         layout = self._layout
+        cells = pad_cells(layout)
         values: list[float | int] = []
         for i in range(count):
             values += stamp
             if i in pads:
-                values += layout.centre(layout.goal if pads[i] == "goal" else layout.start)
+                values += layout.centre(cells[pads[i]])
         return packed(*values)
 
     def _write_static(self, ns: int) -> None:
