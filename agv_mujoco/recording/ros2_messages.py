@@ -253,7 +253,7 @@ class PoseMessages:
         stamps = np.array([divmod(at, 1_000_000_000) for at in ns], dtype=np.int64).reshape(-1, 2)
         sec, nanosec = stamps[:, 0], stamps[:, 1]
         x, y, z, w = _planar(believed)
-        tx, ty, tz, tw = _planar(truth)
+        tx, ty, tz, tw = (x, y, z, w) if truth is believed else _planar(truth)
         if twist is None:
             v = turn = np.zeros(len(ns))
             covariance = np.full(len(ns), UNKNOWN_COVARIANCE[0])

@@ -161,8 +161,8 @@ class Ros2Sink(Sink):
         self._world_due = 0
         self._obstacle_shapes: tuple[Any, Any] | None = None
         self._samples: list[tuple[Any, ...]] = []
-        """Pose samples of the current AGV not written yet: (ns, x, y, yaw, wheel commands, wheel encoders,
-        estimate or None), written together (`_write_samples`)."""
+        """Pose samples of the current AGV not written yet: (ns, `MotionSample`, estimate or None), written together
+        (`_write_samples`)."""
         self._out: Ros2Log | _Held = self.log
         """Where the sink's messages go: the log, or while samples wait, the queue that keeps their places."""
         for name, msgtype, qos in ((MAP, OCCUPANCY_GRID, LATCHED), (TF_STATIC, TF_MESSAGE, LATCHED),
@@ -237,10 +237,10 @@ class Ros2Sink(Sink):
     def pose(self, ns: int, x: float, y: float, yaw: float) -> None:
         """A pose from the step's cell: a world without telemetry (the grid), whose AGV has no wheels
         (`EpisodeStart.wheels` None), so `_write_samples` marks its twist unmeasured and sends no wheel command."""
-        self._hold((ns, x, y, yaw, 0.0, 0.0, 0.0, 0.0, None))
+        self._hold(ns, (0.0, x, y, yaw, 0.0, 0.0, 0.0, 0.0), None)
 
     def motion(self, ns: int, sample: MotionSample, estimate: Pose2D | None) -> None:
-        self._hold((ns, *sample[1:], estimate))
+        self._hold(ns, sample, estimate)
 
     def rays(self, ns: int, ranges: Sequence[float]) -> None:
         agv = self._agv
@@ -326,12 +326,12 @@ class Ros2Sink(Sink):
         self._static[child] = (place, self.m.transform(ns, parent, child, x, y, z, self.m.yaw(yaw)))
         self._static_cdr = None
 
-    def _hold(self, sample: tuple[Any, ...]) -> None:
-        """Keep a pose sample, and from the first one on, every other message in its place among them."""
+    def _hold(self, ns: int, sample: MotionSample, estimate: Pose2D | None) -> None:
+        """Keep a pose sample as it came, and from the first one on, every other message in its place among them."""
         if not self._samples:
             self._out = _Held(self.log)
         self._out.entries.append(len(self._samples))
-        self._samples.append(sample)
+        self._samples.append((ns, sample, estimate))
         if len(self._samples) >= MAX_SAMPLES:
             self._write_samples()
 
@@ -346,14 +346,14 @@ class Ros2Sink(Sink):
         self._samples, self._out = [], self.log
         agv, log = self._agv, self.log
         names, wheels = agv.names, agv.wheels
-        values = np.array([sample[1:8] for sample in samples], dtype=float)
-        truth = values[:, :3]
-        believed = truth if all(sample[8] is None for sample in samples) else np.array(
-            [pose if sample[8] is None else sample[8] for pose, sample in zip(truth, samples, strict=True)])
-        twist = None if wheels is None else np.stack(body_twist(values[:, 5], values[:, 6], wheels), axis=1)
-        times = [sample[0] for sample in samples]
+        times, motions, estimates = zip(*samples, strict=True)
+        values = np.array(motions, dtype=float)  # (sim time, x, y, yaw, wheel commands, encoders) per sample
+        truth = values[:, 1:4]
+        believed = truth if estimates.count(None) == len(estimates) else np.array(
+            [pose if estimate is None else estimate for pose, estimate in zip(truth, estimates, strict=True)])
+        twist = None if wheels is None else np.stack(body_twist(values[:, 6], values[:, 7], wheels), axis=1)
         tf, odom, ground_truth, clock = agv.poses.rows(times, believed, truth, twist)
-        commands = None if wheels is None else agv.poses.commands(*body_twist(values[:, 3], values[:, 4], wheels))
+        commands = None if wheels is None else agv.poses.commands(*body_twist(values[:, 4], values[:, 5], wheels))
         sample_topics = (TF_TOPIC, names.odom, names.ground_truth, CLOCK_TOPIC, names.cmd_vel)[
             :4 if commands is None else 5]
         log_tf, log_odom, log_truth, log_clock, *log_command = [log.channel_log(topic) for topic in sample_topics]
