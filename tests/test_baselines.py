@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agv_mujoco.agents.baselines import BASELINE_NAMES, BASELINE_USES, m_line, make_baseline, untrained_policy
+from agv_mujoco.agents.baseline_registry import BASELINE_NAMES, BASELINE_USES, make_baseline, untrained_policy
+from agv_mujoco.agents.baselines import m_line
 from agv_mujoco.cli import main
 from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.maps.generators import maze_layout, random_layout, u_trap_layout
@@ -16,8 +17,12 @@ LOCAL = MDPConfig(observation="local")
 
 
 def test_every_baseline_names_what_it_knows_beyond_the_observation():
-    assert set(BASELINE_USES) == set(BASELINE_NAMES)
+    built = {name: make_baseline(name, LOCAL) for name in BASELINE_NAMES if name != "untrained"}
+    assert {name: baseline.uses for name, baseline in built.items()} == {name: BASELINE_USES[name] for name in built}
+    assert [name for name, baseline in built.items() if baseline.uses == "the observation only"] == ["random"]
     assert "own cell" in BASELINE_USES["untrained"] and "full map" in BASELINE_USES["astar"]
+    with pytest.raises(ValueError, match="unknown baseline 'untrained'"):
+        make_baseline("untrained")  # a Policy, made by untrained_policy
 
 
 def test_astar_walks_shortest_paths():

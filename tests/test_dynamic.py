@@ -176,7 +176,7 @@ def test_a_person_walking_into_a_standing_agv_is_one_contact_not_its_fault():
 
 @pytest.mark.parametrize("name", ["stop_wait", "directional_wait", "replan", "reservations"])
 def test_dynamic_baselines_reach_goals_and_report_the_obstacle_metrics(name):
-    from agv_mujoco.agents.baselines import make_baseline
+    from agv_mujoco.agents.baseline_registry import make_baseline
     from agv_mujoco.runs.evaluation import evaluate
 
     report = evaluate(make_baseline(name, MDPConfig(observation="memory")), "warehouse:20x20+dynamic:people=3",
@@ -188,7 +188,7 @@ def test_dynamic_baselines_reach_goals_and_report_the_obstacle_metrics(name):
 
 
 def test_stop_and_wait_halts_beside_a_moving_person():
-    from agv_mujoco.agents.baselines import make_baseline
+    from agv_mujoco.agents.baseline_registry import make_baseline
 
     env = AGVEnv("warehouse-20x30+dynamic:people=1,forklifts=0", task="random",
                  mdp_config=MDPConfig(observation="memory"))
@@ -260,7 +260,7 @@ def test_waiting_is_no_revisit_and_costs_less_than_a_contact():
 @pytest.mark.mujoco
 @pytest.mark.slow
 def test_transfer_reports_both_worlds_obstacle_metrics_for_a_policy_that_waits():
-    from agv_mujoco.agents.baselines import untrained_policy
+    from agv_mujoco.agents.baseline_registry import untrained_policy
     from agv_mujoco.runs.transfer import divergence_lines, summary_lines, transfer
 
     policy = untrained_policy(MDPConfig(observation="memory"), actions=5)
@@ -274,7 +274,7 @@ def test_transfer_reports_both_worlds_obstacle_metrics_for_a_policy_that_waits()
 def test_a_policy_acts_where_the_env_has_one_action_more_or_less(actions, spec):
     """The shipped 4-action generalist among moving obstacles (whose env adds a wait), and a policy trained with them
     (5 actions) on a static map, which then never waits."""
-    from agv_mujoco.agents.baselines import untrained_policy
+    from agv_mujoco.agents.baseline_registry import untrained_policy
     from agv_mujoco.runs.evaluation import evaluate
 
     policy = untrained_policy(MDPConfig(observation="memory"), actions=actions)

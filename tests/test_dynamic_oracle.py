@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agv_mujoco.agents.baselines import make_baseline
+from agv_mujoco.agents.baseline_registry import make_baseline
 from agv_mujoco.envs.agv_env import AGVEnv
 from agv_mujoco.envs.mdp import MDPConfig, observation_dim
 from agv_mujoco.envs.memory import MOTION_DECAY, EpisodeMemory
@@ -107,7 +107,7 @@ def test_dagger_imitates_the_oracle_with_the_wait_among_moving_obstacles(tmp_pat
 
 
 def test_the_untrained_row_is_the_learned_planners_network_with_fresh_weights():
-    from agv_mujoco.agents.baselines import untrained_policy
+    from agv_mujoco.agents.baseline_registry import untrained_policy
     from agv_mujoco.agents.dqn import DQNConfig
     from agv_mujoco.experiments.dynamic_set import contender
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from agv_mujoco.agents import load_policy, preset
-from agv_mujoco.agents.baselines import make_baseline
+from agv_mujoco.agents.baseline_registry import make_baseline
 from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.experiments.heldout import evaluate_family
 from agv_mujoco.runs.training import TrainConfig, train

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agv_mujoco.agents.baselines import make_baseline
+from agv_mujoco.agents.baseline_registry import make_baseline
 from agv_mujoco.agents.protective_field import GuardedPolicy, ProtectiveField, SensedFloor
 from agv_mujoco.envs.agv_env import AGVEnv
 from agv_mujoco.envs.mdp import MDPConfig

@@ -163,7 +163,7 @@ def test_every_planner_gets_one_cap_in_eval_and_transfer(policy):
     the larger of the policy's cap and the map's default, and the transfer's grid column is `evaluate`'s."""
     from dataclasses import replace
 
-    from agv_mujoco.agents.baselines import make_baseline
+    from agv_mujoco.agents.baseline_registry import make_baseline
     from agv_mujoco.envs.mdp import MDPConfig, default_max_steps
     from agv_mujoco.runs.evaluation import evaluate
 

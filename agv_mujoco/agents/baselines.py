@@ -18,21 +18,17 @@
 
 A baseline is told about each episode by `start_episode(env)`; what it reads from the env beyond the observation
 is listed in `uses`, so a table can name it (the project's rule: a heuristic that uses information the observation
-lacks is named wherever a figure depends on it).
+lacks is named wherever a figure depends on it).  `agents.baseline_registry` makes any of them by name.
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from agv_mujoco.agents.dqn import DQNConfig
-from agv_mujoco.agents.network import QNetwork
-from agv_mujoco.agents.policy import Policy
-from agv_mujoco.envs.mdp import GOAL_DIMS, OBS_DIM, MDPConfig, observation_dim
-from agv_mujoco.maps.layout import N_ACTIONS, action_names
+from agv_mujoco.envs.mdp import GOAL_DIMS, OBS_DIM, MDPConfig
 from agv_mujoco.maps.planning import ACTION_DELTAS, UNREACHABLE, distance_field
 from agv_mujoco.maps.scan import WINDOW_OBSTACLE
 
@@ -40,21 +36,6 @@ if TYPE_CHECKING:
     from agv_mujoco.envs.agv_env import AGVEnv
 
 Cell = tuple[int, int]
-
-BASELINE_USES = {
-    "random": "the observation only",
-    "untrained": "loop memory: the AGV's own cell",
-    "bug2": "the AGV's own cell (localisation)",
-    "mapping": "the AGV's own cell (localisation) and the map's bounds",
-    "astar": "the full map",
-    "stop_wait": "the true cell (localisation), the LiDAR scan and the map's bounds",
-    "directional_wait": "the true cell (localisation), the LiDAR scan and the map's bounds",
-    "replan": "the true cell (localisation), the LiDAR scan and the map's bounds",
-    "reservations": "the true cell (localisation), the LiDAR scan and the map's bounds",
-    "oracle": "the full map and the moving obstacles' future trajectories",
-    "oracle_seen": "the full map and the future trajectories of the moving obstacles the LiDAR has seen",
-}
-"""What each baseline knows beyond the observation, for every table that shows it."""
 
 LEFT_OF = {0: 2, 2: 1, 1: 3, 3: 0}
 """The action a quarter turn counter-clockwise of each action (up -> left -> down -> right -> up)."""
@@ -82,15 +63,13 @@ class Baseline(ABC):
     (every baseline here is deterministic except `random`), `action_mask` is the env's ``info["action_mask"]``."""
 
     name = "baseline"
+    uses = "the observation only"
+    """What it reads from the env beyond the observation (`agents.baseline_registry.BASELINE_USES`)."""
     tau: float | None = None
 
     def __init__(self, mdp: MDPConfig | None = None) -> None:
         self.mdp = (mdp or MDPConfig()).to_dict()
         self.env: AGVEnv | None = None
-
-    @property
-    def uses(self) -> str:
-        return BASELINE_USES[self.name]
 
     def start_episode(self, env: AGVEnv) -> None:
         """Called after each reset, before the first action."""
@@ -117,6 +96,7 @@ class AStarBaseline(Baseline):
     """Steps down the distance field of the full map: a shortest path, the optimum of every path-ratio figure."""
 
     name = "astar"
+    uses = "the full map"
 
     def start_episode(self, env: AGVEnv) -> None:
         super().start_episode(env)
@@ -145,6 +125,7 @@ class MappingBaseline(Baseline):
     window; in the "memory" one the window is already remembered, which the planner does itself anyway)."""
 
     name = "mapping"
+    uses = "the AGV's own cell (localisation) and the map's bounds"
 
     def __init__(self, mdp: MDPConfig | None = None) -> None:
         config = mdp or MDPConfig(observation="local")
@@ -173,6 +154,7 @@ class Bug2Baseline(Baseline):
     the hit point, and the next m-line cell is free" is never skipped."""
 
     name = "bug2"
+    uses = "the AGV's own cell (localisation)"
 
     def start_episode(self, env: AGVEnv) -> None:
         super().start_episode(env)
@@ -221,35 +203,3 @@ def m_line(start: Cell, goal: Cell) -> list[Cell]:
             c, j = c + sc, j + 1
         cells.append((r, c))
     return cells
-
-
-BASELINES: dict[str, type[Baseline]] = {
-    cls.name: cls for cls in (RandomBaseline, Bug2Baseline, MappingBaseline, AStarBaseline)
-}
-BASELINE_NAMES = ("random", "untrained", "bug2", "mapping", "astar", "stop_wait", "directional_wait", "replan",
-                  "reservations", "oracle", "oracle_seen")
-
-
-def make_baseline(name: str, mdp: MDPConfig | None = None) -> Baseline:
-    """A baseline by name (not ``untrained``, which is a `Policy`: see `untrained_policy`)."""
-    from agv_mujoco.agents.dynamic_baselines import DYNAMIC_BASELINES
-
-    known = BASELINES | DYNAMIC_BASELINES
-    if name not in known:
-        raise ValueError(f"unknown baseline {name!r}; choose one of {', '.join(BASELINE_NAMES)}")
-    return known[name](mdp)
-
-
-def untrained_policy(mdp: MDPConfig, config: DQNConfig | None = None, seed: int = 0,
-                     actions: int = N_ACTIONS) -> Policy:
-    """The `untrained` baseline: the learner's network with fresh weights, acting by the learner's rules; evaluate
-    it with ``loop_memory=True`` (the baseline is defined with it). `actions` 5 adds the wait of a world with moving
-    obstacles, as a policy trained there has."""
-    config = config or DQNConfig(mask_blocked=True)
-    network = QNetwork(config.net_spec(observation_dim(mdp), actions), members=1, seeds=[seed])
-    return Policy.of(network.member_state_dict(0), network.spec, config, mdp.to_dict(), config.tau_start,
-                     {"baseline": "untrained", "seed": seed}, action_names(actions))
-
-
-def describe(name: str) -> dict[str, Any]:
-    return {"baseline": name, "uses": BASELINE_USES[name]}

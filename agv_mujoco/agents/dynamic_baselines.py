@@ -26,8 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from agv_mujoco.agents.baselines import Baseline, _blocked, _downhill, _step
-from agv_mujoco.agents.dynamic_oracle import OracleBaseline, SeenOracleBaseline
-from agv_mujoco.agents.protective_field import STOP_RADIUS, FieldRule, ProtectiveField, SensedFloor
+from agv_mujoco.agents.protective_field import FIELD_USES, STOP_RADIUS, FieldRule, ProtectiveField, SensedFloor
 from agv_mujoco.maps.layout import WAIT
 from agv_mujoco.maps.planning import UNREACHABLE, distance_field
 
@@ -39,6 +38,8 @@ MATCH_RADIUS = 3.0
 
 class _FloorBaseline(Baseline):
     """A baseline that keeps a `SensedFloor` from the env's scans (it needs an observation kind with a LiDAR)."""
+
+    uses = FIELD_USES
 
     def __init__(self, mdp=None) -> None:
         super().__init__(mdp)
@@ -195,9 +196,3 @@ def _at(shape: tuple[int, int], cell) -> np.ndarray:
 
 def _inside(shape: tuple[int, int], cell) -> bool:
     return 0 <= cell[0] < shape[0] and 0 <= cell[1] < shape[1]
-
-
-DYNAMIC_BASELINES: dict[str, type[Baseline]] = {
-    cls.name: cls for cls in (StopWaitBaseline, DirectionalWaitBaseline, ReplanBaseline, ReservationBaseline,
-                              OracleBaseline, SeenOracleBaseline)
-}

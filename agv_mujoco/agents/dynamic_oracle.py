@@ -49,6 +49,7 @@ NEAR = 2.5
 
 class OracleBaseline(Baseline):
     name = "oracle"
+    uses = "the full map and the moving obstacles' future trajectories"
 
     def start_episode(self, env) -> None:
         super().start_episode(env)
@@ -144,6 +145,7 @@ class OracleBaseline(Baseline):
 
 class SeenOracleBaseline(OracleBaseline):
     name = "oracle_seen"
+    uses = "the full map and the future trajectories of the moving obstacles the LiDAR has seen"
 
     def start_episode(self, env) -> None:
         super().start_episode(env)

@@ -153,7 +153,7 @@ def _guarded(policy, args: argparse.Namespace, baseline: bool):
 def _policy(name: str, loop_memory: bool, like: Path | None):
     """A policy file, or a baseline (`agv_mujoco.agents.baselines`) under the MDP of `like` (a policy file) or of
     the generalist preset; also says whose MDP it is."""
-    from agv_mujoco.agents.baselines import BASELINE_NAMES, make_baseline, untrained_policy
+    from agv_mujoco.agents.baseline_registry import BASELINE_NAMES, make_baseline, untrained_policy
     from agv_mujoco.agents.presets import preset, preset_mdp
     from agv_mujoco.envs.mdp import MDPConfig
 

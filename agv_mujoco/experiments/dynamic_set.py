@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from agv_mujoco.agents.baselines import make_baseline, untrained_policy
+from agv_mujoco.agents.baseline_registry import make_baseline, untrained_policy
 from agv_mujoco.agents.policy import Policy
 from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.experiments.heldout import HELD_OUT_KEY

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from agv_mujoco.agents.baselines import BASELINE_USES, make_baseline, untrained_policy
+from agv_mujoco.agents.baseline_registry import BASELINE_USES, make_baseline, untrained_policy
 from agv_mujoco.agents.policy import Policy
 from agv_mujoco.agents.presets import preset_mdp
 from agv_mujoco.envs.mdp import MDPConfig

@@ -36,7 +36,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from agv_mujoco.agents.baselines import Baseline, make_baseline
+from agv_mujoco.agents.baseline_registry import make_baseline
+from agv_mujoco.agents.baselines import Baseline
 from agv_mujoco.agents.plain import PlainQNetwork, plain_module
 from agv_mujoco.agents.policy import Policy
 from agv_mujoco.envs.agv_env import AGVEnv, TaskMode

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from agv_mujoco.agents import load_policy
-from agv_mujoco.agents.baselines import make_baseline, untrained_policy
+from agv_mujoco.agents.baseline_registry import make_baseline, untrained_policy
 from agv_mujoco.cli import run_script
 from agv_mujoco.cli.common import (
     OneLineParser,
