@@ -144,6 +144,19 @@ def test_bad_map_yaml_is_refused_naming_the_problem(tmp_path, text, problem) -> 
         read_map(tmp_path / "m.yaml")
 
 
+@pytest.mark.parametrize("image", [b"P2\n3 2\n255\n0 0\n", b"P5\n4 4\n255\n\x00\x01", b"not an image"])
+def test_a_truncated_or_foreign_image_is_refused_naming_the_yaml_and_the_image(tmp_path, capsys, image) -> None:
+    from cli_helpers import agv, one_line
+
+    (tmp_path / "m.pgm").write_bytes(image)
+    (tmp_path / "m.yaml").write_text("image: m.pgm\nresolution: 0.5\n")
+    with pytest.raises(LayoutError, match="cannot read image .*m.pgm"):
+        read_map(tmp_path / "m.yaml")
+    code, _, err = agv(capsys, "map", "import", str(tmp_path / "m.yaml"), "--out", str(tmp_path / "m.txt"))
+    assert code == 2 and "m.yaml" in one_line(err) and "cannot read image" in err
+    assert not (tmp_path / "m.txt").exists()
+
+
 def test_a_cell_that_is_not_whole_pixels_or_a_map_too_large_is_refused_with_a_fix(tmp_path) -> None:
     _pgm(tmp_path / "m.pgm", np.full((10, 2100), 254, dtype=np.uint8))
     _yaml(tmp_path / "m.yaml", "trinary")

@@ -163,7 +163,7 @@ def _image_shades(image_path: Path, yaml_path: Path) -> tuple[np.ndarray, np.nda
                 shade = grey / 255.0
     except FileNotFoundError:
         raise LayoutError(f"{yaml_path}: image {image_path} does not exist") from None
-    except (UnidentifiedImageError, OSError) as exc:
+    except (UnidentifiedImageError, OSError, ValueError) as exc:  # ValueError: Pillow's "not enough image data"
         raise LayoutError(f"{yaml_path}: cannot read image {image_path}: {exc}") from None
     opaque = np.ones(shade.shape, dtype=bool) if alpha is None else alpha == 255
     return shade, opaque, grey
