@@ -130,22 +130,22 @@ def _load_yaml(path: Path) -> dict[str, Any]:
     except FileNotFoundError:
         raise LayoutError(f"no such map file: {path}") from None
     except (OSError, UnicodeDecodeError) as exc:
-        raise LayoutError(f"cannot read {path}: {exc}") from None
+        raise LayoutError(f"cannot read the file: {exc}") from None
     except yaml.YAMLError as exc:
-        raise LayoutError(f"{path} is not YAML: {exc}") from None
+        raise LayoutError(f"not YAML: {exc}") from None
     if not isinstance(document, dict):
-        raise LayoutError(f"{path}: a Nav2 map.yaml is a mapping with image, resolution, origin, ...")
+        raise LayoutError("a Nav2 map.yaml is a mapping with image, resolution, origin, ...")
     return document
 
 
 def _number(path: Path, document: dict[str, Any], key: str, low: float, high: float) -> float:
     value = document.get(key, DEFAULTS.get(key))
     if isinstance(value, bool) or not isinstance(value, int | float) or not low <= value <= high:
-        raise LayoutError(f"{path}: {key} must be a number in [{low:g}, {high:g}], got {value!r}")
+        raise LayoutError(f"{key} must be a number in [{low:g}, {high:g}], got {value!r}")
     return float(value)
 
 
-def _image_shades(image_path: Path, yaml_path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _image_shades(image_path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(shade in [0, 1], opaque, grey level 0..255) per pixel of the map image."""
     from PIL import Image, UnidentifiedImageError
 
@@ -162,9 +162,9 @@ def _image_shades(image_path: Path, yaml_path: Path) -> tuple[np.ndarray, np.nda
                 grey = np.asarray(image.convert("L"), dtype=float)
                 shade = grey / 255.0
     except FileNotFoundError:
-        raise LayoutError(f"{yaml_path}: image {image_path} does not exist") from None
+        raise LayoutError(f"image {image_path} does not exist") from None
     except (UnidentifiedImageError, OSError, ValueError) as exc:  # ValueError: Pillow's "not enough image data"
-        raise LayoutError(f"{yaml_path}: cannot read image {image_path}: {exc}") from None
+        raise LayoutError(f"cannot read image {image_path}: {exc}") from None
     opaque = np.ones(shade.shape, dtype=bool) if alpha is None else alpha == 255
     return shade, opaque, grey
 
@@ -175,28 +175,28 @@ def read_nav2(path: str | Path) -> Nav2Map:
     document = _load_yaml(path)
     image = document.get("image")
     if not isinstance(image, str) or not image:
-        raise LayoutError(f"{path}: 'image' must name the map image (e.g. image: map.pgm)")
+        raise LayoutError("'image' must name the map image (e.g. image: map.pgm)")
     if "resolution" not in document:
-        raise LayoutError(f"{path}: 'resolution' (metres per pixel) is missing")
+        raise LayoutError("'resolution' (metres per pixel) is missing")
     resolution = _number(path, document, "resolution", 0.0, math.inf)
     if resolution <= 0:
-        raise LayoutError(f"{path}: resolution must be positive, got {resolution:g}")
+        raise LayoutError(f"resolution must be positive, got {resolution:g}")
     origin = document.get("origin", DEFAULTS["origin"])
     if (not isinstance(origin, list) or len(origin) != 3
             or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in origin)):
-        raise LayoutError(f"{path}: origin must be [x, y, yaw], got {origin!r}")
+        raise LayoutError(f"origin must be [x, y, yaw], got {origin!r}")
     negate = document.get("negate", DEFAULTS["negate"])
     if negate not in (0, 1):  # True and False compare equal to 1 and 0
-        raise LayoutError(f"{path}: negate must be 0 or 1, got {negate!r}")
+        raise LayoutError(f"negate must be 0 or 1, got {negate!r}")
     occupied_thresh = _number(path, document, "occupied_thresh", 0.0, 1.0)
     free_thresh = _number(path, document, "free_thresh", 0.0, 1.0)
     if free_thresh >= occupied_thresh:
-        raise LayoutError(f"{path}: free_thresh {free_thresh:g} must be below occupied_thresh {occupied_thresh:g}")
+        raise LayoutError(f"free_thresh {free_thresh:g} must be below occupied_thresh {occupied_thresh:g}")
     mode = document.get("mode", DEFAULTS["mode"])
     if mode not in MODES:
-        raise LayoutError(f"{path}: mode must be one of {', '.join(MODES)}, got {mode!r}")
+        raise LayoutError(f"mode must be one of {', '.join(MODES)}, got {mode!r}")
     image_path = Path(image) if Path(image).is_absolute() else path.parent / image
-    shade, opaque, grey = _image_shades(image_path, path)
+    shade, opaque, grey = _image_shades(image_path)
     grid = occupancy(shade, mode, bool(negate), occupied_thresh, free_thresh, opaque, grey)
     return Nav2Map(grid, resolution, (float(origin[0]), float(origin[1]), float(origin[2])))
 
@@ -206,7 +206,7 @@ def pixels_per_cell(resolution: float, cell_size: float, path: Path | str = "") 
     ratio = cell_size / resolution
     k = round(ratio)
     if k < 1 or abs(ratio - k) > 1e-6 * max(1.0, ratio):
-        raise LayoutError(f"{path}: cell size {cell_size:g} m is not a whole number of {resolution:g} m pixels "
+        raise LayoutError(f"cell size {cell_size:g} m is not a whole number of {resolution:g} m pixels "
                           f"(try {max(k, 1) * resolution:g})")
     return k
 
@@ -220,7 +220,7 @@ def read_layout(path: Path, cell_size: float | None = None) -> Layout:
     side = max(-(-height // k), -(-width // k))
     if side > MAX_SIDE:
         smallest = -(-max(height, width) // MAX_SIDE) * nav2.resolution
-        raise LayoutError(f"{path}: {height}x{width} pixels at {size:g} m per cell is {side} cells a side, over "
+        raise LayoutError(f"{height}x{width} pixels at {size:g} m per cell is {side} cells a side, over "
                           f"the {MAX_SIDE} the project supports; use a coarser cell, e.g. --cell-size {smallest:g}")
     obstacles = obstacle_cells(nav2.occupancy, k)
     start, goal = default_task(obstacles)
