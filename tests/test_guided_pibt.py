@@ -107,7 +107,7 @@ def test_the_commands_run_a_guidance_file(guidance_file, tmp_path, capsys):
     assert agv(capsys, "fleet", "--agvs", "12", "--steps", "60", "--policy", str(guidance_file),
                "--json", str(out))[0] == 0
     assert json.loads(out.read_text())["planner"] == "guided-pibt"
-    code, _, err = agv(capsys, "fleet", "--agvs", "12", "--policy", str(guidance_file), "--network-only")
+    code, _, err = agv(capsys, "fleet", "--agvs", "12", "--policy", str(guidance_file), "--execution", "network")
     assert code == 2 and "not a fleet policy" in one_line(err)
     code, out_text, _ = agv(capsys, "bench", "fleet", "--suite", "movingai-warehouse", "--planner", "pibt",
                             "--policy", str(guidance_file), "--agents", "20", "--seeds", "1", "--steps", "30")

@@ -46,6 +46,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     fleet.add_argument("--policy", type=Path, action="append", default=[], metavar="FILE",
                        help="also run the planner a policy file drives (a guidance graph for PIBT, "
                             "policies/guidance-pibt.pt, or a fleet policy on every AGV); repeatable")
+    fleet.add_argument("--execution", metavar="NAMES",
+                       help="comma-separated executions every fleet policy runs under, each its own row: rules "
+                            "(default), shield (CS-PIBT, centralised), network (agv fleet --help)")
     fleet.add_argument("--agents", help="comma-separated agent counts (default: the suite's)")
     fleet.add_argument("--seeds", type=positive_int, help="seeds 0..N-1 (default: the suite's, 128 for POGEMA)")
     fleet.add_argument("--steps", type=positive_int, help="steps per run (default: the suite's)")
@@ -79,7 +82,7 @@ def _counts(text: str) -> list[int]:
 def run(args: argparse.Namespace) -> int:
     from agv_mujoco.core.ray_address import ray_address_problem
     from agv_mujoco.fleet.benchmarks.suites import SUITES, jobs, report_text, run_jobs, write_results
-    from agv_mujoco.fleet.planners import planner_name
+    from agv_mujoco.fleet.planners import DEFAULT_EXECUTION, EXECUTIONS, planner_name
     from agv_mujoco.fleet.task_files import write_task_file
 
     suite = SUITES[args.suite]
@@ -90,6 +93,12 @@ def run(args: argparse.Namespace) -> int:
     for path in args.policy:
         check_paths(inputs={"--policy": path})
         load_policy_file(path)
+    executions = args.execution.split(",") if args.execution is not None else [DEFAULT_EXECUTION]
+    if not executions or any(e not in EXECUTIONS for e in executions) or len(set(executions)) < len(executions):
+        raise CLIError(f"--execution {args.execution}: expected distinct names from {', '.join(EXECUTIONS)}, "
+                       "comma-separated")
+    if args.execution is not None and not args.policy:
+        raise CLIError("--execution needs --policy (the classical planners have no network)")
     if not planners and not args.policy:
         raise CLIError("--planner '': name a planner or give --policy FILE")
     agents = _counts(args.agents) if args.agents else list(suite.agents)
@@ -122,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
 
     todo = jobs(suite, planners, agents, range(args.seeds or suite.seeds), args.steps, args.rules, args.map,
-                [str(path) for path in args.policy])
+                [str(path) for path in args.policy], executions)
 
     def progress(row: dict) -> None:
         print(f"{row['planner']} {row['agents']} agents seed {row['seed']}: {row['throughput']:.3f} goals/step, "

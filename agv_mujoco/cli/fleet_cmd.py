@@ -33,6 +33,7 @@ WORLDS = ("grid", "mujoco")
 
 def register(sub: argparse._SubParsersAction) -> None:
     from agv_mujoco.fleet import PLANNERS, TASK_KINDS
+    from agv_mujoco.fleet.planners import EXECUTIONS
 
     parser = sub.add_parser(
         "fleet", help="a fleet of AGVs with lifelong tasks: throughput, conflicts, deadlocks",
@@ -52,9 +53,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     how.add_argument("--policy", type=Path, help="a policy.pt run on every AGV (decentralised): a fleet policy "
                      "(policies/fleet-heuristic-8.pt, it uses the map) or a single-AGV one; or a guidance graph "
                      "for PIBT (policies/guidance-pibt.pt)")
-    parser.add_argument("--network-only", action="store_true",
-                        help="a fleet policy's AGVs act on the network's greedy choice alone, without the right-of-way "
-                             "and unjam rules (docs/explanation/fleet.md)")
+    parser.add_argument("--execution", choices=EXECUTIONS,
+                        help="how a fleet policy's moves are executed: rules (default: the greedy choice with the "
+                             "right of way and unjamming, decentralised), shield (PIBT ranks every AGV's moves by "
+                             "the network's values, CS-PIBT: collision-free, centralised) or network (the greedy "
+                             "choice alone); docs/explanation/fleet.md")
     parser.add_argument("--steps", type=positive_int, default=1000,
                         help="plan steps (every AGV moves one cell or waits once per step)")
     parser.add_argument("--world", choices=WORLDS, default="grid",
@@ -100,7 +103,12 @@ def summary_lines(report: dict) -> list[str]:
         f"planner time {report['planner_ms_per_step']:.3f} ms per step",
     ]
     rules = report.get("execution_rules")
-    if rules is not None:
+    if rules is not None and rules.get("shield"):
+        changed = rules["changed_actions"]
+        lines.append(f"collision shield (CS-PIBT, centralised: PIBT ranks every AGV's moves by the network's values): "
+                     f"changed {changed['shield']} of {changed['agv_steps']} AGV actions from the network's greedy "
+                     "choice")
+    elif rules is not None:
         changed = rules["changed_actions"]
         lines.append(f"execution rules (right of way {'on' if rules['right_of_way'] else 'off'}, unjam after "
                      f"{rules['patience']} steps without progress): changed {changed['right_of_way']} + "
@@ -128,8 +136,7 @@ def summary_lines(report: dict) -> list[str]:
 def run(args: argparse.Namespace) -> int:
     from agv_mujoco.core.atomic import atomic_write_json
     from agv_mujoco.fleet import make_planner, run_grid
-    from agv_mujoco.fleet.planners import policy_planner
-    from agv_mujoco.fleet.planners.execution_rules import NO_RULES
+    from agv_mujoco.fleet.planners import DEFAULT_EXECUTION, policy_planner
 
     check_paths(inputs={"--policy": args.policy, "--map": map_file(args.map), "--task-file": args.task_file},
                 outputs={"--json": args.json, "--record": args.record, "--video": args.video})
@@ -137,8 +144,8 @@ def run(args: argparse.Namespace) -> int:
     for flag, value in (("--record", args.record), ("--video", args.video)):
         if value is not None and args.world != "mujoco":
             raise CLIError(f"{flag} needs --world mujoco (the grid fleet has no physical scene to show)")
-    if args.network_only and args.policy is None:
-        raise CLIError("--network-only needs --policy (the classical planners have no network)")
+    if args.execution is not None and args.policy is None:
+        raise CLIError("--execution needs --policy (the classical planners have no network)")
     if (args.physics or args.set) and args.world != "mujoco":
         flag = "--physics" if args.physics else "--set physics.KEY"
         raise CLIError(f"{flag} needs --world mujoco (the grid fleet has no physics)")
@@ -165,12 +172,12 @@ def run(args: argparse.Namespace) -> int:
     if args.rotations and args.world == "mujoco":
         raise CLIError("--rotations cannot run on --world mujoco: physical AGVs cannot execute a closed rotation")
     report_deprecated(args, deprecated)
-    rules = NO_RULES if args.network_only else None
     if args.policy is not None:
         policy = load_policy_file(args.policy)
-        if args.network_only and "guidance" in policy.meta:
-            raise CLIError(f"--network-only: {args.policy} is a guidance graph for PIBT, not a fleet policy")
-        planner = policy_planner(policy, rules)
+        if args.execution is not None and "fleet_observation" not in policy.meta:
+            raise CLIError(f"--execution: {args.policy} is not a fleet policy (a guidance graph for PIBT or a "
+                           "single-AGV policy has no execution to choose)")
+        planner = policy_planner(policy, args.execution or DEFAULT_EXECUTION)
     else:
         planner = make_planner(args.planner or "prioritised")
     try:

@@ -55,6 +55,10 @@ def register(fleet: argparse._SubParsersAction) -> None:
                              "at every restart, across maps and densities (validated on generated maps too)")
     parser.add_argument("--segment", type=positive_int, default=100, metavar="STEPS",
                         help="fleet steps per exploration-schedule update (the lifelong run's 'episode')")
+    parser.add_argument("--shield", action="store_true",
+                        help="train under the collision shield (CS-PIBT) the policy then runs under (agv fleet "
+                             "--execution shield): PIBT executes the network's preferences, the executed move is "
+                             "learned from")
     add_seed_argument(parser, "the learner, the starts and every task stream")
     parser.add_argument("--out", type=Path, required=True, metavar="FILE.pt", help="the policy file to write")
     parser.add_argument("--history", type=Path, metavar="FILE.json", help="write the per-segment training curve here")
@@ -71,12 +75,12 @@ def run(args: argparse.Namespace) -> int:
     check_paths(inputs={"--map": map_file(args.map)}, outputs={"--out": args.out, "--history": args.history})
     layout = load_map(args.map).sample(np.random.default_rng(args.seed))
     learner, summary = train_fleet_policy(layout, args.stages, seed=args.seed, segment=args.segment,
-                                          progress=lambda line: print(line, flush=True))
+                                          shield=args.shield, progress=lambda line: print(line, flush=True))
     summary["map"] = args.map
     curriculum = ",".join(f"{'drawn' if agvs == DRAWN else agvs}:{steps}" for agvs, steps in args.stages)
     summary["command"] = "agv fleet train " + shlex.join([
         "--map", args.map, "--stages", curriculum, "--segment", str(args.segment), "--seed", str(args.seed),
-        "--out", str(args.out)])
+        "--out", str(args.out)] + (["--shield"] if args.shield else []))
     save_fleet_policy(args.out, learner, summary)
     if args.history is not None:
         atomic_write_json(args.history, summary["history"], indent=1)

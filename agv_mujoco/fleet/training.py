@@ -19,6 +19,13 @@ completed the most tasks with at most `MAX_CONFLICT_RATE` conflicts per 1000 AGV
 The reward is shaped for the fleet, not Eq. 3 (`FleetShaping`, every term named): progress along the goal's
 distance field, a conflict penalty, a penalty for entering a cell an AGV of precedence may also step into (the
 right of way), a penalty for standing in the way of an AGV of precedence that wants the cell, and a goal bonus.
+
+With `shield` the network trains for the collision shield it will run under (`agv_mujoco.fleet.planners.shield`,
+CS-PIBT): the behaviour policy's action is each AGV's first preference and its Q-values order the rest, PIBT
+executes, and the executed action is the one stored.  Moves into another AGV's cell are then the shield's to
+resolve, so the mask the learner sees is the map's alone (shelves and walls), the right-of-way and in-the-way
+terms are off (`SHIELD_SHAPING`: no conflict can happen, and who yields is PIBT's decision, not the AGV's), and
+validation runs the shielded policy.
 """
 
 from __future__ import annotations
@@ -44,6 +51,7 @@ from agv_mujoco.fleet.observation import (
 )
 from agv_mujoco.fleet.planners.execution_rules import NO_RULES
 from agv_mujoco.fleet.planners.learned import LearnedPlanner
+from agv_mujoco.fleet.planners.shield import CollisionShield, ShieldedPlanner
 from agv_mujoco.fleet.runner import run_grid
 from agv_mujoco.fleet.tasks import TaskKind
 from agv_mujoco.maps.layout import Layout, action_names
@@ -76,6 +84,15 @@ class FleetShaping:
     """Staying put while an AGV of precedence wants this AGV's cell, or while pushed (priority inherited)."""
 
 
+SHIELD_SHAPING = FleetShaping(right_of_way=0.0, in_the_way=0.0)
+"""The reward under the collision shield: progress, time, the goal, bumps (`train_fleet_policy`'s `shield`)."""
+
+
+def map_masks(table: np.ndarray, fleet: FleetGrid) -> np.ndarray:
+    """(N, 5) bool: the moves no shelf or wall blocks, and the wait (other AGVs do not block: the shield pushes)."""
+    return np.concatenate([table[fleet.cells] >= 0, np.ones((fleet.n, 1), dtype=bool)], axis=1)
+
+
 def shaped_rewards(obs: np.ndarray, actions: np.ndarray, before: np.ndarray, after: np.ndarray,
                    arrived: np.ndarray, refused: np.ndarray, bumped: np.ndarray, moved: np.ndarray,
                    shaping: FleetShaping) -> np.ndarray:
@@ -99,11 +116,13 @@ def fleet_learner_config(**overrides) -> DQNConfig:
                   eps_floor_episodes=0, eps_final=0.02, tau_start=0.1, tau_min=0.05, tau_max=0.3, **overrides)
 
 
-def validate(learner: DQNLearner, layout: Layout, agvs: int, tasks: TaskKind) -> tuple[int, float]:
+def validate(learner: DQNLearner, layout: Layout, agvs: int, tasks: TaskKind,
+             shield: bool = False) -> tuple[int, float]:
     """Greedy tasks completed and conflicts per 1000 AGV-steps of the learner's current weights on the validation
-    seeds, the network alone (`NO_RULES`: the selection judges what was learned, not the execution rules); with
-    `agvs` `DRAWN`, on the generated validation maps, one seed each."""
-    planner = LearnedPlanner(policy_of(learner), NO_RULES)
+    seeds, the network alone (`NO_RULES`: the selection judges what was learned, not the execution rules) or,
+    trained for it, under the collision shield; with `agvs` `DRAWN`, on the generated validation maps, one seed
+    each."""
+    planner = ShieldedPlanner(policy_of(learner)) if shield else LearnedPlanner(policy_of(learner), NO_RULES)
     runs = ([(m, n, kind, VALIDATION_SEEDS[0]) for m, n, kind in validation_maps()] if agvs == DRAWN else
             [(layout, agvs, tasks, s) for s in VALIDATION_SEEDS])
     reports = [run_grid(m, n, planner, VALIDATION_STEPS, seed=s, tasks=kind).report for m, n, kind, s in runs]
@@ -120,12 +139,18 @@ def policy_of(learner: DQNLearner) -> Policy:
 def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: int = 0,
                        tasks: TaskKind = "shelves", segment: int = 100, restart: int = 500,
                        validate_every: int = 1000, shaping: FleetShaping | None = None,
-                       config: DQNConfig | None = None,
+                       config: DQNConfig | None = None, shield: bool = False,
                        progress: Callable[[str], None] | None = None) -> tuple[DQNLearner, dict]:
     """Train one shared Q-network on `stages` [(AGVs or `DRAWN`, fleet steps), ...] in order, a fresh fleet every
-    `restart` steps (seeded from `seed`, the stage and the restart); returns the learner holding the selected
-    weights and a summary (per segment: tasks, conflicts; per validation: tasks, conflicts)."""
-    shaping = shaping or FleetShaping()
+    `restart` steps (seeded from `seed`, the stage and the restart), with `shield` under the collision shield
+    (module doc); returns the learner holding the selected weights and a summary (per segment: tasks, conflicts;
+    per validation: tasks, conflicts)."""
+    shaping = shaping or (SHIELD_SHAPING if shield else FleetShaping())
+    executor = CollisionShield() if shield else None
+
+    def masks_of(fleet: FleetGrid, table: np.ndarray) -> np.ndarray:
+        return map_masks(table, fleet) if shield else fleet.action_masks()
+
     config = config or fleet_learner_config()
     learner = DQNLearner(config, FLEET_OBS_DIM, N_FLEET_ACTIONS, seed)
     began = time.perf_counter()
@@ -142,15 +167,22 @@ def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: 
                     ground, agvs, kind = draw_map(np.random.default_rng(start_seed))
                 fleet = FleetGrid(ground, agvs, kind, start_seed)
                 table = neighbour_table(fleet)
-                obs, masks = fleet_heuristic_observations(fleet, table), fleet.action_masks()
-            actions = learner.act(obs[None], masks[None])[0][0]
+                obs, masks = fleet_heuristic_observations(fleet, table), masks_of(fleet, table)
+                if executor is not None:
+                    executor.reset(fleet, start_seed)
+            chosen, q = learner.act(obs[None], masks[None])
+            actions = chosen[0]
+            if executor is not None:  # the behaviour policy's choice first, then the network's order
+                values = q[0].copy()
+                values[np.arange(fleet.n), actions] = np.inf
+                actions = executor.shielded(fleet, values)
             before = fleet.goal_distances()
             result = fleet.step(actions)
             res = result.resolution
             after = fleet.goal_distances()  # the goals just reached already replaced
             rewards = shaped_rewards(obs, actions, before, after, result.arrived, res.conflicts, res.bumped,
                                      res.moved, shaping)
-            next_obs, next_masks = fleet_heuristic_observations(fleet, table), fleet.action_masks()
+            next_obs, next_masks = fleet_heuristic_observations(fleet, table), masks_of(fleet, table)
             learner.observe(obs[None], actions[None], rewards[None], next_obs[None], result.arrived[None],
                             next_masks[None])
             obs, masks = next_obs, next_masks
@@ -169,7 +201,7 @@ def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: 
                              f"epsilon {row['epsilon']:.3f}, {row['seconds']:.0f} s")
                 returns, tasks_done, conflicts = 0.0, 0, 0
             if last_stage and step % validate_every == 0:
-                done, rate = validate(learner, layout, stage_agvs, tasks)
+                done, rate = validate(learner, layout, stage_agvs, tasks, shield)
                 validations.append({"step": step, "tasks": done, "conflicts_per_1000_agv_steps": rate})
                 if rate <= MAX_CONFLICT_RATE and (best is None or done > best[0]):
                     best = (done, {k: v.clone() for k, v in learner.online.member_state_dict(0).items()})
@@ -180,7 +212,7 @@ def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: 
     summary = {"stages": [list(s) for s in stages], "seed": seed, "tasks": tasks, "segment": segment,
                "restart": restart, "validate_every": validate_every, "validation_seeds": list(VALIDATION_SEEDS),
                "validation_steps": VALIDATION_STEPS, "selected_validation_tasks": None if best is None else best[0],
-               "shaping": asdict(shaping), "seconds": time.perf_counter() - began, "history": history,
+               "shaping": asdict(shaping), "shield": shield, "seconds": time.perf_counter() - began, "history": history,
                "validations": validations}
     return learner, summary
 

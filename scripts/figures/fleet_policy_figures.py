@@ -7,7 +7,7 @@ Rows: prioritised planning and PIBT (classical, centralised), ``inheritance`` (t
 observation and decentralised acting, no network), random moves, an untrained network with the same
 observation and acting (greedy, blocked moves masked, may wait, the execution rules on), and every `--policy` file
 twice: with the execution rules (`agv_mujoco.fleet.planners.execution_rules`: the right of way and unjamming, what
-``agv fleet --policy`` runs) and the network alone (``--network-only``).  The fleet observation holds the map's
+``agv fleet --policy`` runs) and the network alone (``--execution network``).  The fleet observation holds the map's
 shortest-path distance field (`agv_mujoco.fleet.observation`), so the learned and untrained rows use the map; the
 task time column's denominator is the optimum, the single-AGV shortest path.  ``--first-seed`` moves the seeds
 (the rules were chosen on seeds 1000-1007, never on the evaluation's 0-4).

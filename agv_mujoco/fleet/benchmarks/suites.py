@@ -30,7 +30,7 @@ import numpy as np
 from agv_mujoco.core.atomic import atomic_write, atomic_write_text
 from agv_mujoco.fleet.benchmarks.lorr import lorr_tasks
 from agv_mujoco.fleet.benchmarks.pogema import pogema_tasks, replay, replay_spec
-from agv_mujoco.fleet.planners import Planner, make_planner, policy_planner
+from agv_mujoco.fleet.planners import DEFAULT_EXECUTION, Planner, make_planner, policy_planner
 from agv_mujoco.fleet.runner import run_grid
 from agv_mujoco.fleet.tasks import GoalSequences
 from agv_mujoco.maps.benchmark_maps import benchmark_layout, wfi_warehouse
@@ -122,20 +122,31 @@ class Job:
     map_name: str
     policy: str | None = None
     """A policy file whose planner runs (`agv_mujoco.fleet.planners.policy_planner`) instead of a named one."""
+    execution: str = DEFAULT_EXECUTION
+    """How a fleet policy's moves are executed (`agv_mujoco.fleet.planners.EXECUTIONS`)."""
 
 
-def policy_label(path: str | Path) -> str:
-    """How a policy file's planner is named in the results: its planner's name and the file's stem."""
+def policy_runners(path: str | Path, executions: Iterable[str]) -> list[tuple[str, str]]:
+    """(label, execution) for every way a policy file runs: a fleet policy once per execution, any other policy
+    once.  The label is its planner's name and the file's stem, with ``-network`` for the network alone (its planner
+    is named ``learned`` like the rules' one)."""
     from agv_mujoco.agents import load_policy
 
-    return f"{policy_planner(load_policy(path)).name}:{Path(path).stem}"
+    policy = load_policy(path)
+    if "fleet_observation" not in policy.meta or "guidance" in policy.meta:
+        executions = [DEFAULT_EXECUTION]
+    return [(f"{policy_planner(policy, e).name}{'-network' if e == 'network' else ''}:{Path(path).stem}", e)
+            for e in executions]
 
 
 def jobs(suite: Suite, planners: Iterable[str], agents: Iterable[int], seeds: Iterable[int], steps: int | None = None,
-         rules: str | None = None, map_name: str | None = None, policies: Iterable[str] = ()) -> list[Job]:
-    runners = [(p, None) for p in planners] + [(policy_label(f), str(f)) for f in policies]
-    return [Job(suite.name, label, n, s, steps or suite.steps, rules or suite.rules, map_name or suite.map_name, file)
-            for label, file in runners for n in agents for s in seeds]
+         rules: str | None = None, map_name: str | None = None, policies: Iterable[str] = (),
+         executions: Iterable[str] = (DEFAULT_EXECUTION,)) -> list[Job]:
+    executions = list(executions)
+    runners = [(p, None, DEFAULT_EXECUTION) for p in planners] + [
+        (label, str(f), e) for f in policies for label, e in policy_runners(f, executions)]
+    return [Job(suite.name, label, n, s, steps or suite.steps, rules or suite.rules, map_name or suite.map_name, file,
+                execution) for label, file, execution in runners for n in agents for s in seeds]
 
 
 def job_planner(job: Job) -> Planner:
@@ -143,7 +154,7 @@ def job_planner(job: Job) -> Planner:
         return make_planner(job.planner)
     from agv_mujoco.agents import load_policy
 
-    return policy_planner(load_policy(job.policy))
+    return policy_planner(load_policy(job.policy), job.execution)
 
 
 def run_job(job: Job, keep_log: bool = False) -> dict:

@@ -3,7 +3,8 @@ window repaired by large-neighbourhood search, the League of Robot Runners 2023 
 tries four times as many repairs per step), ``inheritance``
 (a decentralised rule on the fleet observation, the learned fleet policy's baseline), ``random``, ``one-way-pibt``
 (PIBT on a guidance graph of one-way streets), and the planners a policy file drives (`policy_planner`, chosen with
-`--policy`): a fleet policy on every AGV (``learned``), or PIBT on a learned guidance graph (``guided-pibt``).
+`--policy`): a fleet policy on every AGV, executed by one of `EXECUTIONS` (``cs-pibt``: the collision shield;
+``learned``: its execution rules or the network alone), or PIBT on a learned guidance graph (``guided-pibt``).
 
 The registry is open: `register_planner` makes a planner class (or any factory returning a `Planner`) selectable by
 name everywhere a planner is named, ``agv fleet --planner NAME`` included, as `register_encoder` does for the
@@ -17,13 +18,14 @@ from collections.abc import Callable
 from agv_mujoco.agents.policy import Policy
 from agv_mujoco.core.spelling import canonical_choice
 from agv_mujoco.fleet.planners.base import Planner
-from agv_mujoco.fleet.planners.execution_rules import ExecutionRules
+from agv_mujoco.fleet.planners.execution_rules import NO_RULES
 from agv_mujoco.fleet.planners.guided import GuidedPIBTPlanner, LearnedGuidance, OneWayStreets
 from agv_mujoco.fleet.planners.inheritance import InheritancePlanner
 from agv_mujoco.fleet.planners.learned import LearnedPlanner
 from agv_mujoco.fleet.planners.pibt import PIBTPlanner
 from agv_mujoco.fleet.planners.prioritised import PrioritisedPlanner
 from agv_mujoco.fleet.planners.random_moves import RandomPlanner
+from agv_mujoco.fleet.planners.shield import ShieldedPlanner
 from agv_mujoco.fleet.planners.windowed import DEFAULT_ITERATIONS, WindowedLNSPlanner
 
 PlannerFactory = Callable[[], Planner]
@@ -53,12 +55,29 @@ def make_planner(name: str) -> Planner:
     return PLANNERS[planner_name(name)]()
 
 
-def policy_planner(policy: Policy, rules: ExecutionRules | None = None) -> Planner:
+EXECUTIONS = ("shield", "rules", "network")
+"""How a fleet policy's AGVs execute the network's choices: ``shield``, PIBT ranking each AGV's moves by the network's
+values (CS-PIBT, `agv_mujoco.fleet.planners.shield`: centralised, collision-free); ``rules``, the greedy choice
+with the right of way and unjamming (`agv_mujoco.fleet.planners.execution_rules`, decentralised); ``network``, the
+greedy choice alone."""
+DEFAULT_EXECUTION = "rules"
+"""Decentralised by default: the shield turns the fleet policy into a centralised planner, a different thing to
+run, which a user chooses (docs/explanation/fleet.md)."""
+
+
+def policy_planner(policy: Policy, execution: str = DEFAULT_EXECUTION) -> Planner:
     """The planner a policy file drives: PIBT on its guidance graph for a guidance policy (``meta["guidance"]``),
-    else the policy on every AGV (`LearnedPlanner`, with execution `rules`)."""
+    else the policy on every AGV, executed as `execution` says (a single-AGV policy has no fleet channels and
+    always acts alone, `LearnedPlanner`)."""
+    if execution not in EXECUTIONS:
+        raise ValueError(f"unknown execution {execution!r}; choose one of {', '.join(EXECUTIONS)}")
     if "guidance" in policy.meta:
         return GuidedPIBTPlanner(LearnedGuidance(policy))
-    return LearnedPlanner(policy, rules)
+    if "fleet_observation" not in policy.meta:
+        return LearnedPlanner(policy)
+    if execution == "shield":
+        return ShieldedPlanner(policy)
+    return LearnedPlanner(policy, NO_RULES if execution == "network" else None)
 
 
 for _name, _factory in (("prioritised", PrioritisedPlanner), ("pibt", PIBTPlanner),
@@ -68,6 +87,6 @@ for _name, _factory in (("prioritised", PrioritisedPlanner), ("pibt", PIBTPlanne
                         ("one-way-pibt", lambda: GuidedPIBTPlanner(OneWayStreets()))):
     register_planner(_name, _factory)
 
-__all__ = ["PLANNERS", "GuidedPIBTPlanner", "InheritancePlanner", "LearnedPlanner", "PIBTPlanner", "Planner",
-           "PlannerFactory", "PrioritisedPlanner", "RandomPlanner", "WindowedLNSPlanner", "make_planner",
-           "planner_name", "policy_planner", "register_planner"]
+__all__ = ["DEFAULT_EXECUTION", "EXECUTIONS", "PLANNERS", "GuidedPIBTPlanner", "InheritancePlanner", "LearnedPlanner",
+           "PIBTPlanner", "Planner", "PlannerFactory", "PrioritisedPlanner", "RandomPlanner", "ShieldedPlanner",
+           "WindowedLNSPlanner", "make_planner", "planner_name", "policy_planner", "register_planner"]

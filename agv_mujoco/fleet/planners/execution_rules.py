@@ -54,14 +54,17 @@ NO_RULES = ExecutionRules(right_of_way=False, patience=None)
 
 @dataclass
 class RuleCounts:
-    """AGV-steps in which each rule changed the network's greedy action, out of `agv_steps`."""
+    """AGV-steps in which each rule changed the network's greedy action, out of `agv_steps` (`shield`: the
+    collision shield, `agv_mujoco.fleet.planners.shield`, which replaces the other two)."""
 
     agv_steps: int = 0
     right_of_way: int = 0
     unjam: int = 0
+    shield: int = 0
 
     def as_dict(self) -> dict:
-        return {"agv_steps": self.agv_steps, "right_of_way": self.right_of_way, "unjam": self.unjam}
+        return {"agv_steps": self.agv_steps, "right_of_way": self.right_of_way, "unjam": self.unjam,
+                "shield": self.shield}
 
 
 @dataclass

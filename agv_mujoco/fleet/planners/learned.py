@@ -125,21 +125,25 @@ class LearnedPlanner(Planner):
         memories = self._memories.current(fleet) if self.mdp_config.remembers else None
         return fleet_observations(fleet, self.mdp_config, memories)
 
-    def plan(self, fleet: FleetGrid) -> np.ndarray:
+    def values(self, fleet: FleetGrid) -> tuple[np.ndarray, np.ndarray]:
+        """Every AGV's observation and the network's Q-values for it (ValueError when the sizes disagree)."""
         obs = self.observations(fleet)
         if obs.shape[1] != self.policy.module.spec.obs_dim:
             raise ValueError(f"the policy takes {self.policy.module.spec.obs_dim}-D observations, the fleet gives "
                              f"{obs.shape[1]}-D")
-        q = self.policy.q_values(obs)
+        return obs, self.policy.q_values(obs)
+
+    def plan(self, fleet: FleetGrid) -> np.ndarray:
+        obs, q = self.values(fleet)
         masks = fleet.action_masks().astype(bool)
         allowed = masks[:, :q.shape[1]].copy()  # a fleet policy may also wait, always
-        greedy = self._greedy(q, allowed)
+        greedy = self.greedy(q, allowed)
         if self.rules is None:
             return greedy
         actions = greedy
         if self.rules.right_of_way:
             allowed[:, :WAIT] &= right_of_way_mask(obs)
-            actions = self._greedy(q, allowed)
+            actions = self.greedy(q, allowed)
             self.rule_counts.right_of_way += int((actions != greedy).sum())
         if self.rules.patience is not None:
             stuck = self._clock.tick(fleet.goals, fleet.goal_distances())
@@ -150,6 +154,7 @@ class LearnedPlanner(Planner):
         return actions
 
     @staticmethod
-    def _greedy(q: np.ndarray, allowed: np.ndarray) -> np.ndarray:
+    def greedy(q: np.ndarray, allowed: np.ndarray) -> np.ndarray:
+        """The best allowed action of every row of `q` (waiting where nothing is allowed): the network alone."""
         actions = np.argmax(np.where(allowed, q, -np.inf), axis=1)
         return np.where(allowed.any(axis=1), actions, WAIT)
