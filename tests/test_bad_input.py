@@ -286,6 +286,7 @@ CASES = {
     "fleet --video on the grid": (["fleet", "--video", "WS/f.mp4"], "--video needs --world mujoco"),
     "fleet --execution without a policy": (["fleet", "--planner", "pibt", "--execution", "shield"],
                                            "--execution needs --policy"),
+    "fleet train --gamma 1": (["fleet", "train", "--gamma", "1", "--out", "WS/p.pt"], "--gamma: must be below 1"),
     "fleet --execution unknown": (["fleet", "--policy", "WS/policy.pt", "--execution", "pibt"], "invalid choice"),
     "fleet --execution, single-AGV policy": (["fleet", "--policy", "WS/policy.pt", "--execution", "shield",
                                               "--json", "WS/f.json"], "not a fleet policy"),

@@ -9,8 +9,10 @@ import numpy as np
 
 from agv_mujoco.agents import load_policy
 from agv_mujoco.fleet import FleetGrid, run_grid
+from agv_mujoco.fleet.lanes import cell_lane_features
 from agv_mujoco.fleet.planners import policy_planner
 from agv_mujoco.fleet.planners.shield import ShieldedPlanner, preference_ranks
+from agv_mujoco.fleet.training import save_fleet_policy, train_fleet_policy
 from agv_mujoco.maps.layout import Layout
 from agv_mujoco.maps.specs import load_named
 
@@ -30,6 +32,17 @@ class Preferring:
 
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         return np.tile(self.values, (len(obs), 1))
+
+
+class _Each(Preferring):
+    """Preferences per AGV (by row of the observations)."""
+
+    def __init__(self, orders: dict[int, tuple[int, ...]]) -> None:
+        super().__init__(WAIT)
+        self.rows = [Preferring(*orders[i]).values for i in sorted(orders)]
+
+    def q_values(self, obs: np.ndarray) -> np.ndarray:
+        return np.stack(self.rows[:len(obs)])
 
 
 def open_floor() -> Layout:
@@ -63,17 +76,6 @@ def test_the_shield_gives_a_contested_cell_to_one_agv_and_the_next_choice_to_the
     assert both.rule_counts.shield == 1
 
 
-class _Each(Preferring):
-    """Preferences per AGV (by row of the observations)."""
-
-    def __init__(self, orders: dict[int, tuple[int, ...]]) -> None:
-        super().__init__(WAIT)
-        self.rows = [Preferring(*orders[i]).values for i in sorted(orders)]
-
-    def q_values(self, obs: np.ndarray) -> np.ndarray:
-        return np.stack(self.rows[:len(obs)])
-
-
 def test_a_crowded_shielded_run_has_no_vertex_or_swap_conflict():
     layout = load_named("warehouse-20x30")
     # 60 AGVs on a map the shipped policy knows at 8: its own rules collide here, the shield does not.
@@ -89,3 +91,23 @@ def test_a_crowded_shielded_run_has_no_vertex_or_swap_conflict():
     assert run.report["tasks_completed"] > 0
     changed = run.report["execution_rules"]["changed_actions"]
     assert changed["agv_steps"] == 60 * 80 and 0 < changed["shield"] < changed["agv_steps"]
+
+
+def test_lane_features_read_the_parities_and_the_free_cells_around():
+    layout = Layout(np.array([[False, False, False], [False, True, False]]), (0, 0), (0, 2), name="hook")
+    table = cell_lane_features(layout)
+    # Cell (0, 1): row 0, column 1; left and right free, two steps either way off the map, up off the map, down a
+    # shelf.
+    assert table[1].tolist() == [0, 1, 1, 1, 0, 0, 0, 0, 0, 0]
+    assert table[4].tolist() == [0] * 10  # the shelf
+
+
+def test_a_network_trained_under_the_shield_on_lanes_runs_under_it(tmp_path):
+    layout = load_named("warehouse-20x30")
+    learner, summary = train_fleet_policy(layout, [(6, 30)], seed=0, shield=True, lanes=True)
+    assert summary["shield"] and summary["shaping"]["right_of_way"] == 0.0
+    save_fleet_policy(tmp_path / "p.pt", learner, summary)
+    policy = load_policy(tmp_path / "p.pt")
+    assert policy.meta["fleet_observation"] == "fleet-heuristic-lanes" and policy.module.spec.obs_dim == 41
+    report = run_grid(layout, 20, policy_planner(policy, "shield"), 40, seed=0).report
+    assert report["collisions"]["total"] == 0 and report["planner"] == "cs-pibt"

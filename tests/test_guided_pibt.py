@@ -11,6 +11,7 @@ from cli_helpers import agv, one_line
 
 from agv_mujoco.agents import load_policy
 from agv_mujoco.fleet import FleetGrid, make_planner, run_grid
+from agv_mujoco.fleet.lanes import free_cells, lane_features
 from agv_mujoco.fleet.planners import policy_planner
 from agv_mujoco.fleet.planners.guided import (
     FIRST,
@@ -20,8 +21,6 @@ from agv_mujoco.fleet.planners.guided import (
     GuidedPIBTPlanner,
     LearnedGuidance,
     OneWayStreets,
-    free_cells,
-    lane_features,
     move_costs,
 )
 from agv_mujoco.maps.generators import warehouse_layout

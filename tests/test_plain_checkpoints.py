@@ -18,8 +18,8 @@ from agv_mujoco.agents.policy import FORMAT
 from agv_mujoco.envs.agv_env import AGVEnv
 from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.fleet import FleetGrid, make_planner
+from agv_mujoco.fleet.lanes import lane_features
 from agv_mujoco.fleet.observation import fleet_heuristic_observations
-from agv_mujoco.fleet.planners.guided import lane_features
 from agv_mujoco.maps.generators import warehouse_layout
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -18,6 +18,7 @@ from agv_mujoco.cli.common import (
     load_map,
     map_file,
     positive_int,
+    unit_float,
     user_errors,
 )
 
@@ -40,6 +41,14 @@ def stages(text: str) -> list[tuple[int, int]]:
     return parsed
 
 
+def discount(text: str) -> float:
+    """argparse type: a discount factor, at least 0 and below 1."""
+    value = unit_float(text)
+    if value >= 1:
+        raise argparse.ArgumentTypeError(f"must be below 1, got {text}")
+    return value
+
+
 def register(fleet: argparse._SubParsersAction) -> None:
     parser = fleet.add_parser(
         "train", help="train the fleet policy: one Q-network shared by every AGV, the other AGVs in view",
@@ -59,6 +68,12 @@ def register(fleet: argparse._SubParsersAction) -> None:
                         help="train under the collision shield (CS-PIBT) the policy then runs under (agv fleet "
                              "--execution shield): PIBT executes the network's preferences, the executed move is "
                              "learned from")
+    parser.add_argument("--lanes", action="store_true",
+                        help="the fleet-heuristic-lanes observation: the parity of the AGV's row and column and "
+                             "which cells one and two steps away are free, so a network could learn lane "
+                             "conventions")
+    parser.add_argument("--gamma", type=discount, metavar="G",
+                        help="the learner's discount (default 0.8: the decisions are local)")
     add_seed_argument(parser, "the learner, the starts and every task stream")
     parser.add_argument("--out", type=Path, required=True, metavar="FILE.pt", help="the policy file to write")
     parser.add_argument("--history", type=Path, metavar="FILE.json", help="write the per-segment training curve here")
@@ -70,17 +85,20 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from agv_mujoco.core.atomic import atomic_write_json
-    from agv_mujoco.fleet.training import DRAWN, save_fleet_policy, train_fleet_policy
+    from agv_mujoco.fleet.training import DRAWN, fleet_learner_config, save_fleet_policy, train_fleet_policy
 
     check_paths(inputs={"--map": map_file(args.map)}, outputs={"--out": args.out, "--history": args.history})
     layout = load_map(args.map).sample(np.random.default_rng(args.seed))
     learner, summary = train_fleet_policy(layout, args.stages, seed=args.seed, segment=args.segment,
-                                          shield=args.shield, progress=lambda line: print(line, flush=True))
+                                          shield=args.shield, lanes=args.lanes,
+                                          config=None if args.gamma is None else fleet_learner_config(gamma=args.gamma),
+                                          progress=lambda line: print(line, flush=True))
     summary["map"] = args.map
     curriculum = ",".join(f"{'drawn' if agvs == DRAWN else agvs}:{steps}" for agvs, steps in args.stages)
     summary["command"] = "agv fleet train " + shlex.join([
         "--map", args.map, "--stages", curriculum, "--segment", str(args.segment), "--seed", str(args.seed),
-        "--out", str(args.out)] + (["--shield"] if args.shield else []))
+        "--out", str(args.out)] + (["--shield"] if args.shield else []) + (["--lanes"] if args.lanes else [])
+        + ([] if args.gamma is None else ["--gamma", str(args.gamma)]))
     save_fleet_policy(args.out, learner, summary)
     if args.history is not None:
         atomic_write_json(args.history, summary["history"], indent=1)

@@ -32,14 +32,13 @@ from agv_mujoco.agents import DQNLearner, preset
 from agv_mujoco.agents.dqn import DQNConfig
 from agv_mujoco.agents.policy import save_checkpoint
 from agv_mujoco.fleet.generated_maps import VALIDATION_MAPS, VALIDATION_SEED, draw_map, validation_maps
+from agv_mujoco.fleet.lanes import FEATURES, lane_features
 from agv_mujoco.fleet.planners.guided import (
     CHOICES,
-    FEATURES,
     GUIDANCE_KIND,
     STRENGTH,
     GivenPreferences,
     GuidedPIBTPlanner,
-    lane_features,
     preferences_of,
 )
 from agv_mujoco.fleet.planners.pibt import PIBTPlanner

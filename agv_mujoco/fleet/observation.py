@@ -21,6 +21,11 @@ Per AGV, `FLEET_OBS_DIM` = 31 floats:
 - ``[30]`` ``pushed``: the AGV's precedence was raised by inheritance (`inherited_precedence`): an AGV of precedence
   needs it out of the way.
 
+The ``fleet-heuristic-lanes`` kind (`LANES_KIND`, `LANES_OBS_DIM` = 41) adds, for the cell the AGV stands in, its
+`agv_mujoco.fleet.lanes.cell_lane_features`: the parity of its row and column and which cells one and two steps away
+are free (the static map around it), so one shared network could learn lane conventions, as the learned guidance
+does from the same features.
+
 The neighbours' channels are what the AGVs around tell each other (their wanted moves and their precedence), as
 PRIMAL's neighbour-goal channel and DHC's communication do: the policy stays decentralised, each AGV deciding from
 its own neighbourhood of radius two.
@@ -31,11 +36,17 @@ from __future__ import annotations
 import numpy as np
 
 from agv_mujoco.fleet.grid import FleetGrid
+from agv_mujoco.fleet.lanes import CELL_FEATURES
 
 OBSERVATION_KIND = "fleet-heuristic"
 """The name a policy file records for this observation (its ``meta["fleet_observation"]``)."""
+LANES_KIND = "fleet-heuristic-lanes"
+"""The observation with the lane features of the AGV's cell appended."""
 CHANNELS = ("toward", "agv", "agv_wants_mine", "agv_first", "rival_first", "rival_wants")
 FLEET_OBS_DIM = 6 + 4 * len(CHANNELS) + 1
+LANES_OBS_DIM = FLEET_OBS_DIM + CELL_FEATURES
+OBSERVATION_DIMS = {OBSERVATION_KIND: FLEET_OBS_DIM, LANES_KIND: LANES_OBS_DIM}
+"""Every fleet observation kind a policy file may name, and its size."""
 OPPOSITE = np.array([1, 0, 3, 2])
 """The move back: up <-> down, left <-> right (action order)."""
 
@@ -96,9 +107,11 @@ def toward_goal(fleet: FleetGrid, table: np.ndarray) -> np.ndarray:
     return (neighbours >= 0) & (there >= 0) & (there < here)
 
 
-def fleet_heuristic_observations(fleet: FleetGrid, table: np.ndarray | None = None) -> np.ndarray:
+def fleet_heuristic_observations(fleet: FleetGrid, table: np.ndarray | None = None,
+                                 lanes: np.ndarray | None = None) -> np.ndarray:
     """(N, `FLEET_OBS_DIM`) float32 for every AGV of `fleet` (see the module doc); `table` from `neighbour_table`
-    saves rebuilding it every step."""
+    saves rebuilding it every step; with `lanes` (`cell_lane_features` of the fleet's map) (N, `LANES_OBS_DIM`), the
+    ``fleet-heuristic-lanes`` kind."""
     table = neighbour_table(fleet) if table is None else table
     n, cells = fleet.n, fleet.cells
     toward = toward_goal(fleet, table)
@@ -120,5 +133,8 @@ def fleet_heuristic_observations(fleet: FleetGrid, table: np.ndarray | None = No
     rival_wants = rival_here & toward[safe_rival, OPPOSITE[None, None, :].repeat(n, 0).repeat(4, 1)]
     rival_first = rival_here & (first[safe_rival] > first[:, None, None])
     pushed = first > own
-    return np.concatenate([fleet.observations(), toward, has_agv, wants_mine, other_first, rival_first.any(axis=2),
-                           rival_wants.any(axis=2), pushed[:, None]], axis=1, dtype=np.float32)
+    columns = [fleet.observations(), toward, has_agv, wants_mine, other_first, rival_first.any(axis=2),
+               rival_wants.any(axis=2), pushed[:, None]]
+    if lanes is not None:
+        columns.append(lanes[cells])
+    return np.concatenate(columns, axis=1, dtype=np.float32)

@@ -42,8 +42,10 @@ from agv_mujoco.agents.policy import Policy, save_checkpoint
 from agv_mujoco.fleet.conflicts import N_FLEET_ACTIONS, WAIT
 from agv_mujoco.fleet.generated_maps import draw_map, validation_maps
 from agv_mujoco.fleet.grid import FleetGrid
+from agv_mujoco.fleet.lanes import cell_lane_features
 from agv_mujoco.fleet.observation import (
-    FLEET_OBS_DIM,
+    LANES_KIND,
+    OBSERVATION_DIMS,
     OBSERVATION_KIND,
     channel,
     fleet_heuristic_observations,
@@ -107,22 +109,23 @@ def shaped_rewards(obs: np.ndarray, actions: np.ndarray, before: np.ndarray, aft
             + shaping.in_the_way * (wanted & ~moved)).astype(np.float32)
 
 
-def fleet_learner_config(**overrides) -> DQNConfig:
+def fleet_learner_config(gamma: float = 0.8, **overrides) -> DQNConfig:
     """The `bper` preset (prioritised replay, the hybrid epsilon/Boltzmann acting) sized for a fleet: double
     targets, a short horizon (gamma 0.8: the decisions are local), blocked moves masked, a buffer that holds a few
     thousand fleet steps, epsilon decayed per segment."""
-    return preset("bper", double=True, gamma=0.8, lr=5e-4, hidden=(128, 128), batch_size=64, buffer_size=50_000,
+    return preset("bper", double=True, gamma=gamma, lr=5e-4, hidden=(128, 128), batch_size=64, buffer_size=50_000,
                   learning_starts=1000, target_sync=250, mask_blocked=True, eps_decay=0.85, eps_min=0.02,
                   eps_floor_episodes=0, eps_final=0.02, tau_start=0.1, tau_min=0.05, tau_max=0.3, **overrides)
 
 
 def validate(learner: DQNLearner, layout: Layout, agvs: int, tasks: TaskKind,
-             shield: bool = False) -> tuple[int, float]:
+             shield: bool = False, observation: str = OBSERVATION_KIND) -> tuple[int, float]:
     """Greedy tasks completed and conflicts per 1000 AGV-steps of the learner's current weights on the validation
     seeds, the network alone (`NO_RULES`: the selection judges what was learned, not the execution rules) or,
     trained for it, under the collision shield; with `agvs` `DRAWN`, on the generated validation maps, one seed
     each."""
-    planner = ShieldedPlanner(policy_of(learner)) if shield else LearnedPlanner(policy_of(learner), NO_RULES)
+    policy = policy_of(learner, observation)
+    planner = ShieldedPlanner(policy) if shield else LearnedPlanner(policy, NO_RULES)
     runs = ([(m, n, kind, VALIDATION_SEEDS[0]) for m, n, kind in validation_maps()] if agvs == DRAWN else
             [(layout, agvs, tasks, s) for s in VALIDATION_SEEDS])
     reports = [run_grid(m, n, planner, VALIDATION_STEPS, seed=s, tasks=kind).report for m, n, kind, s in runs]
@@ -130,21 +133,21 @@ def validate(learner: DQNLearner, layout: Layout, agvs: int, tasks: TaskKind,
             float(np.mean([r["conflicts_per_1000_agv_steps"] for r in reports])))
 
 
-def policy_of(learner: DQNLearner) -> Policy:
-    """The learner's current weights as the `Policy` a saved file would load as."""
+def policy_of(learner: DQNLearner, kind: str = OBSERVATION_KIND) -> Policy:
+    """The learner's current weights as the `Policy` a saved file would load as (acting on observation `kind`)."""
     return Policy.of(learner.online.member_state_dict(0), learner.spec, learner.config, {},
-                     learner.members[0].temperature.value, {"fleet_observation": OBSERVATION_KIND}, FLEET_ACTIONS)
+                     learner.members[0].temperature.value, {"fleet_observation": kind}, FLEET_ACTIONS)
 
 
 def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: int = 0,
                        tasks: TaskKind = "shelves", segment: int = 100, restart: int = 500,
                        validate_every: int = 1000, shaping: FleetShaping | None = None,
-                       config: DQNConfig | None = None, shield: bool = False,
+                       config: DQNConfig | None = None, shield: bool = False, lanes: bool = False,
                        progress: Callable[[str], None] | None = None) -> tuple[DQNLearner, dict]:
     """Train one shared Q-network on `stages` [(AGVs or `DRAWN`, fleet steps), ...] in order, a fresh fleet every
     `restart` steps (seeded from `seed`, the stage and the restart), with `shield` under the collision shield
-    (module doc); returns the learner holding the selected weights and a summary (per segment: tasks, conflicts;
-    per validation: tasks, conflicts)."""
+    (module doc), with `lanes` on the ``fleet-heuristic-lanes`` observation; returns the learner holding the
+    selected weights and a summary (per segment: tasks, conflicts; per validation: tasks, conflicts)."""
     shaping = shaping or (SHIELD_SHAPING if shield else FleetShaping())
     executor = CollisionShield() if shield else None
 
@@ -152,7 +155,8 @@ def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: 
         return map_masks(table, fleet) if shield else fleet.action_masks()
 
     config = config or fleet_learner_config()
-    learner = DQNLearner(config, FLEET_OBS_DIM, N_FLEET_ACTIONS, seed)
+    observation = LANES_KIND if lanes else OBSERVATION_KIND
+    learner = DQNLearner(config, OBSERVATION_DIMS[observation], N_FLEET_ACTIONS, seed)
     began = time.perf_counter()
     history, validations = [], []
     best: tuple[int, dict] | None = None
@@ -167,7 +171,8 @@ def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: 
                     ground, agvs, kind = draw_map(np.random.default_rng(start_seed))
                 fleet = FleetGrid(ground, agvs, kind, start_seed)
                 table = neighbour_table(fleet)
-                obs, masks = fleet_heuristic_observations(fleet, table), masks_of(fleet, table)
+                lane_table = cell_lane_features(ground) if lanes else None
+                obs, masks = fleet_heuristic_observations(fleet, table, lane_table), masks_of(fleet, table)
                 if executor is not None:
                     executor.reset(fleet, start_seed)
             chosen, q = learner.act(obs[None], masks[None])
@@ -182,7 +187,7 @@ def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: 
             after = fleet.goal_distances()  # the goals just reached already replaced
             rewards = shaped_rewards(obs, actions, before, after, result.arrived, res.conflicts, res.bumped,
                                      res.moved, shaping)
-            next_obs, next_masks = fleet_heuristic_observations(fleet, table), masks_of(fleet, table)
+            next_obs, next_masks = fleet_heuristic_observations(fleet, table, lane_table), masks_of(fleet, table)
             learner.observe(obs[None], actions[None], rewards[None], next_obs[None], result.arrived[None],
                             next_masks[None])
             obs, masks = next_obs, next_masks
@@ -201,7 +206,7 @@ def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: 
                              f"epsilon {row['epsilon']:.3f}, {row['seconds']:.0f} s")
                 returns, tasks_done, conflicts = 0.0, 0, 0
             if last_stage and step % validate_every == 0:
-                done, rate = validate(learner, layout, stage_agvs, tasks, shield)
+                done, rate = validate(learner, layout, stage_agvs, tasks, shield, observation)
                 validations.append({"step": step, "tasks": done, "conflicts_per_1000_agv_steps": rate})
                 if rate <= MAX_CONFLICT_RATE and (best is None or done > best[0]):
                     best = (done, {k: v.clone() for k, v in learner.online.member_state_dict(0).items()})
@@ -212,14 +217,16 @@ def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: 
     summary = {"stages": [list(s) for s in stages], "seed": seed, "tasks": tasks, "segment": segment,
                "restart": restart, "validate_every": validate_every, "validation_seeds": list(VALIDATION_SEEDS),
                "validation_steps": VALIDATION_STEPS, "selected_validation_tasks": None if best is None else best[0],
-               "shaping": asdict(shaping), "shield": shield, "seconds": time.perf_counter() - began, "history": history,
+               "shaping": asdict(shaping), "shield": shield, "observation": observation,
+               "seconds": time.perf_counter() - began, "history": history,
                "validations": validations}
     return learner, summary
 
 
 def save_fleet_policy(path, learner: DQNLearner, summary: dict) -> None:
     """Write the trained member as an ordinary policy file that `agv fleet --policy` runs on every AGV; its meta
-    names the observation (`OBSERVATION_KIND`) so the planner builds the same one."""
+    names the observation (the summary's, `OBSERVATION_KIND` or `LANES_KIND`) so the planner builds the same one."""
     save_checkpoint(path, learner.online.member_state_dict(0), learner.spec, learner.config, {},
                     learner.members[0].temperature.value,
-                    {"fleet_observation": OBSERVATION_KIND, "fleet_training": summary}, actions=FLEET_ACTIONS)
+                    {"fleet_observation": summary.get("observation", OBSERVATION_KIND), "fleet_training": summary},
+                    actions=FLEET_ACTIONS)

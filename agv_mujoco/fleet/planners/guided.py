@@ -31,6 +31,7 @@ import numpy as np
 from agv_mujoco.agents.policy import Policy
 from agv_mujoco.fleet.distances import DistanceTable
 from agv_mujoco.fleet.grid import FleetGrid
+from agv_mujoco.fleet.lanes import free_cells, lane_features
 from agv_mujoco.fleet.planners.pibt import STALL_STEPS, PIBTPlanner
 from agv_mujoco.maps.layout import Layout
 
@@ -41,12 +42,6 @@ NO_PREFERENCE, FIRST, SECOND = 0, 1, 2
 CHOICES = 3
 GUIDANCE_KIND = "lane-parity-reach2"
 """What `lane_features` computes, named in a learned guidance's file so a changed feature set is refused."""
-FEATURES = 10
-
-
-def free_cells(layout: Layout) -> np.ndarray:
-    """Flat indices of the free cells in reading order: the rows of preferences, features and move costs."""
-    return np.flatnonzero(~layout.obstacles.ravel())
 
 
 def move_costs(preferences: np.ndarray, strength: int = STRENGTH) -> np.ndarray:
@@ -55,24 +50,6 @@ def move_costs(preferences: np.ndarray, strength: int = STRENGTH) -> np.ndarray:
     horizontal, vertical = preferences[:, 0], preferences[:, 1]
     against = np.stack([vertical == SECOND, vertical == FIRST, horizontal == SECOND, horizontal == FIRST], axis=1)
     return np.where(against, strength, 1).astype(np.int64)
-
-
-def lane_features(layout: Layout) -> np.ndarray:
-    """(2 x free cells, `FEATURES`) float32, one row per decision: the horizontal preference of every free cell,
-    then the vertical one.  A row holds the axis (0 horizontal, 1 vertical), the parity of the cell's line along
-    it (its row for the horizontal decision, its column for the vertical one), then whether the cells one and two
-    steps away are free (off the map is not): along the axis, backward then forward, then across it.  A whole row
-    of an aisle so looks the same to its horizontal decision, and lanes can take one direction each."""
-    free = np.pad(~layout.obstacles, 2)
-    r, c = np.divmod(free_cells(layout), layout.cols)
-    r, c = r + 2, c + 2
-
-    def reach(dr: int, dc: int) -> list[np.ndarray]:
-        return [free[r - dr, c - dc], free[r + dr, c + dc], free[r - 2 * dr, c - 2 * dc], free[r + 2 * dr, c + 2 * dc]]
-
-    horizontal = np.stack([np.zeros_like(r), (r - 2) % 2, *reach(0, 1), *reach(1, 0)], axis=1)
-    vertical = np.stack([np.ones_like(c), (c - 2) % 2, *reach(1, 0), *reach(0, 1)], axis=1)
-    return np.concatenate([horizontal, vertical]).astype(np.float32)
 
 
 def preferences_of(choices: np.ndarray) -> np.ndarray:

@@ -23,7 +23,13 @@ from agv_mujoco.envs import mdp
 from agv_mujoco.envs.memory import EpisodeMemory
 from agv_mujoco.fleet.conflicts import WAIT
 from agv_mujoco.fleet.grid import FleetGrid
-from agv_mujoco.fleet.observation import OBSERVATION_KIND, fleet_heuristic_observations, neighbour_table
+from agv_mujoco.fleet.lanes import cell_lane_features
+from agv_mujoco.fleet.observation import (
+    LANES_KIND,
+    OBSERVATION_DIMS,
+    fleet_heuristic_observations,
+    neighbour_table,
+)
 from agv_mujoco.fleet.planners.base import Planner
 from agv_mujoco.fleet.planners.execution_rules import (
     ExecutionRules,
@@ -97,16 +103,19 @@ class LearnedPlanner(Planner):
         self.policy = policy
         self.mdp_config = mdp.MDPConfig(**policy.mdp)
         kind = policy.meta.get("fleet_observation")
-        if kind not in (None, OBSERVATION_KIND):
+        if kind is not None and kind not in OBSERVATION_DIMS:
             raise ValueError(f"the policy acts on a fleet observation {kind!r} this version does not know")
-        self.fleet_policy = kind == OBSERVATION_KIND
+        self.fleet_policy = kind is not None
+        self.reads_lanes = kind == LANES_KIND
         self.rules = (rules or ExecutionRules()) if self.fleet_policy else None
         self._table: np.ndarray | None = None
+        self._lanes: np.ndarray | None = None
         self._memories = TaskMemories(self.mdp_config)
         self.rule_counts = RuleCounts()
 
     def reset(self, fleet: FleetGrid, seed: int) -> None:
         self._table = neighbour_table(fleet) if self.fleet_policy else None
+        self._lanes = cell_lane_features(fleet.layout) if self.reads_lanes else None
         self._memories = TaskMemories(self.mdp_config)
         self._clock = ProgressClock()
         self._rng = np.random.default_rng(seed)
@@ -121,7 +130,7 @@ class LearnedPlanner(Planner):
     def observations(self, fleet: FleetGrid) -> np.ndarray:
         """Every AGV's observation: the fleet observation for a fleet policy, else the policy's own MDP's."""
         if self.fleet_policy:
-            return fleet_heuristic_observations(fleet, self._table)
+            return fleet_heuristic_observations(fleet, self._table, self._lanes)
         memories = self._memories.current(fleet) if self.mdp_config.remembers else None
         return fleet_observations(fleet, self.mdp_config, memories)
 
