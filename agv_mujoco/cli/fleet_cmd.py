@@ -106,8 +106,7 @@ def summary_lines(report: dict) -> list[str]:
     if rules is not None and rules.get("shield"):
         changed = rules["changed_actions"]
         lines.append(f"collision shield (CS-PIBT, centralised: PIBT ranks every AGV's moves by the network's values): "
-                     f"changed {changed['shield']} of {changed['agv_steps']} AGV actions from the network's greedy "
-                     "choice")
+                     f"{changed['shield']} of {changed['agv_steps']} AGV actions not the network's first preference")
     elif rules is not None:
         changed = rules["changed_actions"]
         lines.append(f"execution rules (right of way {'on' if rules['right_of_way'] else 'off'}, unjam after "

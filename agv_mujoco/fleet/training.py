@@ -53,7 +53,7 @@ from agv_mujoco.fleet.observation import (
 )
 from agv_mujoco.fleet.planners.execution_rules import NO_RULES
 from agv_mujoco.fleet.planners.learned import LearnedPlanner
-from agv_mujoco.fleet.planners.shield import CollisionShield, ShieldedPlanner
+from agv_mujoco.fleet.planners.shield import CollisionShield, ShieldedPlanner, map_masks
 from agv_mujoco.fleet.runner import run_grid
 from agv_mujoco.fleet.tasks import TaskKind
 from agv_mujoco.maps.layout import Layout, action_names
@@ -88,11 +88,6 @@ class FleetShaping:
 
 SHIELD_SHAPING = FleetShaping(right_of_way=0.0, in_the_way=0.0)
 """The reward under the collision shield: progress, time, the goal, bumps (`train_fleet_policy`'s `shield`)."""
-
-
-def map_masks(table: np.ndarray, fleet: FleetGrid) -> np.ndarray:
-    """(N, 5) bool: the moves no shelf or wall blocks, and the wait (other AGVs do not block: the shield pushes)."""
-    return np.concatenate([table[fleet.cells] >= 0, np.ones((fleet.n, 1), dtype=bool)], axis=1)
 
 
 def shaped_rewards(obs: np.ndarray, actions: np.ndarray, before: np.ndarray, after: np.ndarray,

@@ -16,9 +16,9 @@ one pass, so a fleet policy under the shield is no longer a decentralised policy
 ranks the moves into a cell another AGV holds too (it was trained with those moves masked, so their values are its
 extrapolation): pushing that AGV is PIBT's to decide.
 
-`RuleCounts.shield` counts the AGV-steps in which the shield's move differed from the network's own greedy choice
-(the best move it does not sense as blocked, as `NO_RULES` acts), so a figure says how much of a run was the
-network's.
+`RuleCounts.shield` counts the AGV-steps in which the shield did not give an AGV its network's first preference
+among the moves no shelf or wall blocks (`map_masks`: the candidates PIBT has), so a figure says how much of a run
+was the network's choice.
 """
 
 from __future__ import annotations
@@ -28,10 +28,17 @@ from collections.abc import Callable
 import numpy as np
 
 from agv_mujoco.fleet.grid import FleetGrid
+from agv_mujoco.fleet.observation import neighbour_table
 from agv_mujoco.fleet.planners.base import Planner, actions_between
 from agv_mujoco.fleet.planners.execution_rules import NO_RULES, RuleCounts
 from agv_mujoco.fleet.planners.learned import LearnedPlanner
 from agv_mujoco.fleet.planners.pibt import CANDIDATES, PIBTPlanner
+
+
+def map_masks(table: np.ndarray, fleet: FleetGrid) -> np.ndarray:
+    """(N, 5) bool: the moves no shelf or wall blocks (`neighbour_table`), and the wait; other AGVs do not block
+    them, the shield pushes."""
+    return np.concatenate([table[fleet.cells] >= 0, np.ones((fleet.n, 1), dtype=bool)], axis=1)
 
 
 def preference_ranks(values: np.ndarray) -> np.ndarray:
@@ -86,13 +93,14 @@ class ShieldedPlanner(Planner):
     def reset(self, fleet: FleetGrid, seed: int) -> None:
         self.network.reset(fleet, seed)
         self.shield.reset(fleet, seed)
+        self._table = neighbour_table(fleet)
         self.rule_counts = RuleCounts()
 
     def plan(self, fleet: FleetGrid) -> np.ndarray:
         _, q = self.network.values(fleet)
         actions = self.shield.shielded(fleet, q)
-        greedy = self.network.greedy(q, fleet.action_masks().astype(bool)[:, :q.shape[1]])
-        self.rule_counts.shield += int((actions != greedy).sum())
+        first = self.network.greedy(q, map_masks(self._table, fleet))
+        self.rule_counts.shield += int((actions != first).sum())
         self.rule_counts.agv_steps += len(actions)
         return actions
 
