@@ -82,6 +82,9 @@ class Layout:
                 raise LayoutError(f"{side} {label} is outside the supported {MIN_SIDE}..{MAX_SIDE}")
         grid.setflags(write=False)
         object.__setattr__(self, "obstacles", grid)
+        # Kept as plain ints: `inside` runs at every step of every env, and reading them off the array's shape
+        # through two properties cost ~0.6 us a call, ~4 % of a grid step (scripts/bench/bench_grid.py).
+        object.__setattr__(self, "_shape", (rows, cols))
         object.__setattr__(self, "start", (int(self.start[0]), int(self.start[1])))
         object.__setattr__(self, "goal", (int(self.goal[0]), int(self.goal[1])))
         if not self.cell_size > 0:
@@ -109,18 +112,19 @@ class Layout:
 
     @property
     def rows(self) -> int:
-        return int(self.obstacles.shape[0])
+        return self._shape[0]
 
     @property
     def cols(self) -> int:
-        return int(self.obstacles.shape[1])
+        return self._shape[1]
 
     @property
     def shape(self) -> tuple[int, int]:
-        return self.rows, self.cols
+        return self._shape
 
     def inside(self, cell: Cell) -> bool:
-        return 0 <= cell[0] < self.rows and 0 <= cell[1] < self.cols
+        rows, cols = self._shape
+        return 0 <= cell[0] < rows and 0 <= cell[1] < cols
 
     def value(self, cell: Cell) -> int:
         """The paper's M(n): -1 for an obstacle or outside the map, 1 for the goal, 0 for a free cell."""
