@@ -39,9 +39,7 @@ def lane_features(layout: Layout) -> np.ndarray:
     return np.concatenate([horizontal, vertical]).astype(np.float32)
 
 
-
 CELL_FEATURES = 10
-"""Floats per `lane_features` row."""
 """`cell_lane_features` per cell: row parity, column parity, then free one and two steps away (see there)."""
 
 
