@@ -6,11 +6,14 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from agv_mujoco.agents import load_policy
 from agv_mujoco.fleet import FleetGrid, run_grid
 from agv_mujoco.fleet.lanes import cell_lane_features
+from agv_mujoco.fleet.observation import guided_drops, neighbour_table
 from agv_mujoco.fleet.planners import policy_planner
+from agv_mujoco.fleet.planners.learned import one_way_costs
 from agv_mujoco.fleet.planners.shield import ShieldedPlanner, preference_ranks
 from agv_mujoco.fleet.training import save_fleet_policy, train_fleet_policy
 from agv_mujoco.maps.layout import Layout
@@ -102,12 +105,23 @@ def test_lane_features_read_the_parities_and_the_free_cells_around():
     assert table[4].tolist() == [0] * 10  # the shelf
 
 
-def test_a_network_trained_under_the_shield_on_lanes_runs_under_it(tmp_path):
+def test_one_way_drops_read_the_streets_cost_of_each_move():
+    fleet = FleetGrid(Layout(np.zeros((3, 5), dtype=bool), (0, 0), (0, 4), name="streets"), 1, "uniform", seed=0)
+    fleet.place(np.array([0]), np.array([4]))
+    # Row 0 runs right and column 0 down (even ones), row 1 left: from (0, 0) the goal (0, 4) costs 4 moves along
+    # row 0; from (1, 0), 3 back up column 0 against its street, then those 4.  Up and left leave the map.
+    drops = guided_drops(fleet, neighbour_table(fleet), one_way_costs(fleet))
+    assert drops.tolist() == [[0.0, (4 - 7) / 3, 0.0, 1 / 3]]
+
+
+@pytest.mark.parametrize(("option", "kind", "dim"), [("lanes", "fleet-heuristic-lanes", 41),
+                                                     ("one_way", "fleet-heuristic-one-way", 45)])
+def test_a_network_trained_under_the_shield_runs_under_it(tmp_path, option, kind, dim):
     layout = load_named("warehouse-20x30")
-    learner, summary = train_fleet_policy(layout, [(6, 30)], seed=0, shield=True, lanes=True)
+    learner, summary = train_fleet_policy(layout, [(6, 30)], seed=0, shield=True, **{option: True})
     assert summary["shield"] and summary["shaping"]["right_of_way"] == 0.0
     save_fleet_policy(tmp_path / "p.pt", learner, summary)
     policy = load_policy(tmp_path / "p.pt")
-    assert policy.meta["fleet_observation"] == "fleet-heuristic-lanes" and policy.module.spec.obs_dim == 41
+    assert policy.meta["fleet_observation"] == kind and policy.module.spec.obs_dim == dim
     report = run_grid(layout, 20, policy_planner(policy, "shield"), 40, seed=0).report
     assert report["collisions"]["total"] == 0 and report["planner"] == "cs-pibt"

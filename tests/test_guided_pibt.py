@@ -11,18 +11,10 @@ from cli_helpers import agv, one_line
 
 from agv_mujoco.agents import load_policy
 from agv_mujoco.fleet import FleetGrid, make_planner, run_grid
+from agv_mujoco.fleet.guidance_graph import FIRST, SECOND, STRENGTH, OneWayStreets, move_costs
 from agv_mujoco.fleet.lanes import free_cells, lane_features
 from agv_mujoco.fleet.planners import policy_planner
-from agv_mujoco.fleet.planners.guided import (
-    FIRST,
-    SECOND,
-    STRENGTH,
-    GivenPreferences,
-    GuidedPIBTPlanner,
-    LearnedGuidance,
-    OneWayStreets,
-    move_costs,
-)
+from agv_mujoco.fleet.planners.guided import GivenPreferences, GuidedPIBTPlanner, LearnedGuidance
 from agv_mujoco.maps.generators import warehouse_layout
 from agv_mujoco.maps.layout import Layout
 from agv_mujoco.maps.planning import FreeCellGraph

@@ -7,8 +7,8 @@ import pytest
 
 from agv_mujoco.fleet import run_grid
 from agv_mujoco.fleet.benchmarks.pogema import pogema_tasks
+from agv_mujoco.fleet.guidance_graph import OneWayStreets
 from agv_mujoco.fleet.planners import GuidedPIBTPlanner, PIBTPlanner
-from agv_mujoco.fleet.planners.guided import OneWayStreets
 from agv_mujoco.fleet.planners.pibt import STALL_STEPS
 from agv_mujoco.maps.benchmark_maps import benchmark_layout, wfi_warehouse
 

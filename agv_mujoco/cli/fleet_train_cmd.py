@@ -72,6 +72,10 @@ def register(fleet: argparse._SubParsersAction) -> None:
                         help="the fleet-heuristic-lanes observation: the parity of the AGV's row and column and "
                              "which cells one and two steps away are free, so a network could learn lane "
                              "conventions")
+    parser.add_argument("--one-way", action="store_true",
+                        help="the fleet-heuristic-one-way observation: the lanes one and each move's drop of the "
+                             "least cost to the goal over one-way-pibt's one-way streets, which the progress reward "
+                             "counts too (the policy learns for that guidance graph)")
     parser.add_argument("--gamma", type=discount, metavar="G",
                         help="the learner's discount (default 0.8: the decisions are local)")
     add_seed_argument(parser, "the learner, the starts and every task stream")
@@ -90,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     check_paths(inputs={"--map": map_file(args.map)}, outputs={"--out": args.out, "--history": args.history})
     layout = load_map(args.map).sample(np.random.default_rng(args.seed))
     learner, summary = train_fleet_policy(layout, args.stages, seed=args.seed, segment=args.segment,
-                                          shield=args.shield, lanes=args.lanes,
+                                          shield=args.shield, lanes=args.lanes, one_way=args.one_way,
                                           config=None if args.gamma is None else fleet_learner_config(gamma=args.gamma),
                                           progress=lambda line: print(line, flush=True))
     summary["map"] = args.map
@@ -98,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
     summary["command"] = "agv fleet train " + shlex.join([
         "--map", args.map, "--stages", curriculum, "--segment", str(args.segment), "--seed", str(args.seed),
         "--out", str(args.out)] + (["--shield"] if args.shield else []) + (["--lanes"] if args.lanes else [])
+        + (["--one-way"] if args.one_way else [])
         + ([] if args.gamma is None else ["--gamma", str(args.gamma)]))
     save_fleet_policy(args.out, learner, summary)
     if args.history is not None:

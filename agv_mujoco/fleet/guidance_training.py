@@ -32,15 +32,9 @@ from agv_mujoco.agents import DQNLearner, preset
 from agv_mujoco.agents.dqn import DQNConfig
 from agv_mujoco.agents.policy import save_checkpoint
 from agv_mujoco.fleet.generated_maps import VALIDATION_MAPS, VALIDATION_SEED, draw_map, validation_maps
+from agv_mujoco.fleet.guidance_graph import STRENGTH
 from agv_mujoco.fleet.lanes import FEATURES, lane_features
-from agv_mujoco.fleet.planners.guided import (
-    CHOICES,
-    GUIDANCE_KIND,
-    STRENGTH,
-    GivenPreferences,
-    GuidedPIBTPlanner,
-    preferences_of,
-)
+from agv_mujoco.fleet.planners.guided import CHOICES, GUIDANCE_KIND, GivenPreferences, GuidedPIBTPlanner, preferences_of
 from agv_mujoco.fleet.planners.pibt import PIBTPlanner
 from agv_mujoco.fleet.runner import run_grid
 from agv_mujoco.fleet.tasks import TaskKind

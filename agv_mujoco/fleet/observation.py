@@ -26,6 +26,13 @@ The ``fleet-heuristic-lanes`` kind (`LANES_KIND`, `LANES_OBS_DIM` = 41) adds, fo
 are free (the static map around it), so one shared network could learn lane conventions, as the learned guidance
 does from the same features.
 
+The ``fleet-heuristic-one-way`` kind (`ONE_WAY_KIND`, `ONE_WAY_OBS_DIM` = 45) adds to that, per move, how much it
+lowers the AGV's least cost to its goal over the one-way streets' guidance graph (`agv_mujoco.fleet.guidance_graph`,
+the graph ``one-way-pibt`` ranks by): (cost here - cost there) / `STRENGTH`, in [-1, 1], 0 for a blocked move.
+Ranking the moves by it is ranking them as ``one-way-pibt`` does.  **That uses the map and the one-way streets**, so
+every figure of a policy on it names them; a policy trained on it (``agv fleet train --one-way``) learns for PIBT's
+guidance graph, as the field's learned planners that win learn for a classical core.
+
 The neighbours' channels are what the AGVs around tell each other (their wanted moves and their precedence), as
 PRIMAL's neighbour-goal channel and DHC's communication do: the policy stays decentralised, each AGV deciding from
 its own neighbourhood of radius two.
@@ -36,16 +43,20 @@ from __future__ import annotations
 import numpy as np
 
 from agv_mujoco.fleet.grid import FleetGrid
+from agv_mujoco.fleet.guidance_graph import STRENGTH, GuidedCosts
 from agv_mujoco.fleet.lanes import CELL_FEATURES
 
 OBSERVATION_KIND = "fleet-heuristic"
 """The name a policy file records for this observation (its ``meta["fleet_observation"]``)."""
 LANES_KIND = "fleet-heuristic-lanes"
 """The observation with the lane features of the AGV's cell appended."""
+ONE_WAY_KIND = "fleet-heuristic-one-way"
+"""The lanes observation with each move's drop of the one-way guidance cost appended."""
 CHANNELS = ("toward", "agv", "agv_wants_mine", "agv_first", "rival_first", "rival_wants")
 FLEET_OBS_DIM = 6 + 4 * len(CHANNELS) + 1
 LANES_OBS_DIM = FLEET_OBS_DIM + CELL_FEATURES
-OBSERVATION_DIMS = {OBSERVATION_KIND: FLEET_OBS_DIM, LANES_KIND: LANES_OBS_DIM}
+ONE_WAY_OBS_DIM = LANES_OBS_DIM + 4
+OBSERVATION_DIMS = {OBSERVATION_KIND: FLEET_OBS_DIM, LANES_KIND: LANES_OBS_DIM, ONE_WAY_KIND: ONE_WAY_OBS_DIM}
 """Every fleet observation kind a policy file may name, and its size."""
 OPPOSITE = np.array([1, 0, 3, 2])
 """The move back: up <-> down, left <-> right (action order)."""
@@ -107,11 +118,22 @@ def toward_goal(fleet: FleetGrid, table: np.ndarray) -> np.ndarray:
     return (neighbours >= 0) & (there >= 0) & (there < here)
 
 
+def guided_drops(fleet: FleetGrid, table: np.ndarray, guided: GuidedCosts) -> np.ndarray:
+    """(N, 4) how much each move lowers the AGV's least cost to its goal over `guided`'s graph, over `STRENGTH`; 0
+    for a blocked move or where either end cannot reach the goal."""
+    neighbours = table[fleet.cells]
+    costs = guided.at(fleet, np.concatenate([fleet.cells[:, None], np.maximum(neighbours, 0)], axis=1))
+    here, there = costs[:, :1], costs[:, 1:]
+    reachable = (neighbours >= 0) & (there >= 0) & (here >= 0)
+    return np.where(reachable, (here - there) / STRENGTH, 0.0)
+
+
 def fleet_heuristic_observations(fleet: FleetGrid, table: np.ndarray | None = None,
-                                 lanes: np.ndarray | None = None) -> np.ndarray:
+                                 lanes: np.ndarray | None = None, guided: GuidedCosts | None = None) -> np.ndarray:
     """(N, `FLEET_OBS_DIM`) float32 for every AGV of `fleet` (see the module doc); `table` from `neighbour_table`
     saves rebuilding it every step; with `lanes` (`cell_lane_features` of the fleet's map) (N, `LANES_OBS_DIM`), the
-    ``fleet-heuristic-lanes`` kind."""
+    ``fleet-heuristic-lanes`` kind, and with `guided` too (the one-way streets' `GuidedCosts`) (N,
+    `ONE_WAY_OBS_DIM`), the ``fleet-heuristic-one-way`` kind."""
     table = neighbour_table(fleet) if table is None else table
     n, cells = fleet.n, fleet.cells
     toward = toward_goal(fleet, table)
@@ -137,4 +159,6 @@ def fleet_heuristic_observations(fleet: FleetGrid, table: np.ndarray | None = No
                rival_wants.any(axis=2), pushed[:, None]]
     if lanes is not None:
         columns.append(lanes[cells])
+    if guided is not None:
+        columns.append(guided_drops(fleet, table, guided))
     return np.concatenate(columns, axis=1, dtype=np.float32)

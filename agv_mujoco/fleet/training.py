@@ -26,6 +26,11 @@ executes, and the executed action is the one stored.  Moves into another AGV's c
 resolve, so the mask the learner sees is the map's alone (shelves and walls), the right-of-way and in-the-way
 terms are off (`SHIELD_SHAPING`: no conflict can happen, and who yields is PIBT's decision, not the AGV's), and
 validation runs the shielded policy.
+
+With `one_way` the network acts on the ``fleet-heuristic-one-way`` observation (each move's drop of the least cost
+to the goal over the one-way streets' guidance graph, `agv_mujoco.fleet.guidance_graph`) and its progress reward is
+that drop too instead of the distance's: it learns for the graph ``one-way-pibt`` ranks by (the whole cost of a task
+is still paid once, summed over its steps), and decides itself where to leave it.
 """
 
 from __future__ import annotations
@@ -42,17 +47,19 @@ from agv_mujoco.agents.policy import Policy, save_checkpoint
 from agv_mujoco.fleet.conflicts import N_FLEET_ACTIONS, WAIT
 from agv_mujoco.fleet.generated_maps import draw_map, validation_maps
 from agv_mujoco.fleet.grid import FleetGrid
+from agv_mujoco.fleet.guidance_graph import GuidedCosts
 from agv_mujoco.fleet.lanes import cell_lane_features
 from agv_mujoco.fleet.observation import (
     LANES_KIND,
     OBSERVATION_DIMS,
     OBSERVATION_KIND,
+    ONE_WAY_KIND,
     channel,
     fleet_heuristic_observations,
     neighbour_table,
 )
 from agv_mujoco.fleet.planners.execution_rules import NO_RULES
-from agv_mujoco.fleet.planners.learned import LearnedPlanner
+from agv_mujoco.fleet.planners.learned import LearnedPlanner, one_way_costs
 from agv_mujoco.fleet.planners.shield import CollisionShield, ShieldedPlanner, map_masks
 from agv_mujoco.fleet.runner import run_grid
 from agv_mujoco.fleet.tasks import TaskKind
@@ -71,7 +78,8 @@ class FleetShaping:
     """The fleet policy's training reward per AGV and step (each term is added when it applies)."""
 
     progress: float = 1.0
-    """Times the drop of the AGV's distance-field distance to its goal (-1, 0 or +1 per step)."""
+    """Times the drop of the AGV's distance-field distance to its goal (-1, 0 or +1 per step), or with `one_way`
+    training of its least cost over the one-way streets (-3 to +3)."""
     step: float = -0.1
     """Every step: time costs."""
     goal: float = 5.0
@@ -102,6 +110,12 @@ def shaped_rewards(obs: np.ndarray, actions: np.ndarray, before: np.ndarray, aft
     return (shaping.progress * (before - np.where(arrived, 0, after)) + shaping.step + shaping.goal * arrived
             + shaping.conflict * refused + shaping.bump * bumped + shaping.right_of_way * into
             + shaping.in_the_way * (wanted & ~moved)).astype(np.float32)
+
+
+def costs_to_goal(fleet: FleetGrid, guided: GuidedCosts | None) -> np.ndarray:
+    """(N,) what the progress reward counts down: every AGV's distance to its goal, or with `guided` (`one_way`
+    training) its least cost over the one-way streets."""
+    return fleet.goal_distances() if guided is None else guided.at(fleet, fleet.cells[:, None])[:, 0]
 
 
 def fleet_learner_config(gamma: float = 0.8, **overrides) -> DQNConfig:
@@ -138,10 +152,12 @@ def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: 
                        tasks: TaskKind = "shelves", segment: int = 100, restart: int = 500,
                        validate_every: int = 1000, shaping: FleetShaping | None = None,
                        config: DQNConfig | None = None, shield: bool = False, lanes: bool = False,
-                       progress: Callable[[str], None] | None = None) -> tuple[DQNLearner, dict]:
+                       one_way: bool = False, progress: Callable[[str], None] | None = None
+                       ) -> tuple[DQNLearner, dict]:
     """Train one shared Q-network on `stages` [(AGVs or `DRAWN`, fleet steps), ...] in order, a fresh fleet every
     `restart` steps (seeded from `seed`, the stage and the restart), with `shield` under the collision shield
-    (module doc), with `lanes` on the ``fleet-heuristic-lanes`` observation; returns the learner holding the
+    (module doc), with `lanes` on the ``fleet-heuristic-lanes`` observation, with `one_way` on the
+    ``fleet-heuristic-one-way`` one and its progress (module doc); returns the learner holding the
     selected weights and a summary (per segment: tasks, conflicts; per validation: tasks, conflicts)."""
     shaping = shaping or (SHIELD_SHAPING if shield else FleetShaping())
     executor = CollisionShield() if shield else None
@@ -150,7 +166,7 @@ def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: 
         return map_masks(table, fleet) if shield else fleet.action_masks()
 
     config = config or fleet_learner_config()
-    observation = LANES_KIND if lanes else OBSERVATION_KIND
+    observation = ONE_WAY_KIND if one_way else LANES_KIND if lanes else OBSERVATION_KIND
     learner = DQNLearner(config, OBSERVATION_DIMS[observation], N_FLEET_ACTIONS, seed)
     began = time.perf_counter()
     history, validations = [], []
@@ -166,8 +182,9 @@ def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: 
                     ground, agvs, kind = draw_map(np.random.default_rng(start_seed))
                 fleet = FleetGrid(ground, agvs, kind, start_seed)
                 table = neighbour_table(fleet)
-                lane_table = cell_lane_features(ground) if lanes else None
-                obs, masks = fleet_heuristic_observations(fleet, table, lane_table), masks_of(fleet, table)
+                lane_table = cell_lane_features(ground) if lanes or one_way else None
+                guided = one_way_costs(fleet) if one_way else None
+                obs, masks = fleet_heuristic_observations(fleet, table, lane_table, guided), masks_of(fleet, table)
                 if executor is not None:
                     executor.reset(fleet, start_seed)
             chosen, q = learner.act(obs[None], masks[None])
@@ -176,13 +193,14 @@ def train_fleet_policy(layout: Layout, stages: Sequence[tuple[int, int]], seed: 
                 values = q[0].copy()
                 values[np.arange(fleet.n), actions] = np.inf
                 actions = executor.shielded(fleet, values)
-            before = fleet.goal_distances()
+            before = costs_to_goal(fleet, guided)
             result = fleet.step(actions)
             res = result.resolution
-            after = fleet.goal_distances()  # the goals just reached already replaced
+            after = costs_to_goal(fleet, guided)  # the goals just reached already replaced
             rewards = shaped_rewards(obs, actions, before, after, result.arrived, res.conflicts, res.bumped,
                                      res.moved, shaping)
-            next_obs, next_masks = fleet_heuristic_observations(fleet, table, lane_table), masks_of(fleet, table)
+            next_obs, next_masks = (fleet_heuristic_observations(fleet, table, lane_table, guided),
+                                    masks_of(fleet, table))
             learner.observe(obs[None], actions[None], rewards[None], next_obs[None], result.arrived[None],
                             next_masks[None])
             obs, masks = next_obs, next_masks

@@ -17,9 +17,10 @@ from collections.abc import Callable
 
 from agv_mujoco.agents.policy import Policy
 from agv_mujoco.core.spelling import canonical_choice
+from agv_mujoco.fleet.guidance_graph import OneWayStreets
 from agv_mujoco.fleet.planners.base import Planner
 from agv_mujoco.fleet.planners.execution_rules import NO_RULES
-from agv_mujoco.fleet.planners.guided import GuidedPIBTPlanner, LearnedGuidance, OneWayStreets
+from agv_mujoco.fleet.planners.guided import GuidedPIBTPlanner, LearnedGuidance
 from agv_mujoco.fleet.planners.inheritance import InheritancePlanner
 from agv_mujoco.fleet.planners.learned import LearnedPlanner
 from agv_mujoco.fleet.planners.pibt import PIBTPlanner

@@ -23,10 +23,12 @@ from agv_mujoco.envs import mdp
 from agv_mujoco.envs.memory import EpisodeMemory
 from agv_mujoco.fleet.conflicts import WAIT
 from agv_mujoco.fleet.grid import FleetGrid
+from agv_mujoco.fleet.guidance_graph import GuidedCosts, OneWayStreets
 from agv_mujoco.fleet.lanes import cell_lane_features
 from agv_mujoco.fleet.observation import (
     LANES_KIND,
     OBSERVATION_DIMS,
+    ONE_WAY_KIND,
     fleet_heuristic_observations,
     neighbour_table,
 )
@@ -72,6 +74,11 @@ def _scan(fleet: FleetGrid, config: mdp.MDPConfig, occupied: np.ndarray, cell: t
     return Scan(fleet.layout.centre(cell), beam_angles(config.lidar_beams), ranges * s, config.lidar_range * s)
 
 
+def one_way_costs(fleet: FleetGrid) -> GuidedCosts:
+    """The one-way streets' costs to every AGV's goal, which the ``fleet-heuristic-one-way`` observation reads."""
+    return GuidedCosts(fleet, OneWayStreets().preferences(fleet.layout))
+
+
 class TaskMemories:
     """Each AGV's own memory for the "memory" observation kind, one `EpisodeMemory` per task: a task is what an
     episode is to the single-AGV MDP (the policy learned to read its visits and scans since the episode began), so
@@ -106,16 +113,19 @@ class LearnedPlanner(Planner):
         if kind is not None and kind not in OBSERVATION_DIMS:
             raise ValueError(f"the policy acts on a fleet observation {kind!r} this version does not know")
         self.fleet_policy = kind is not None
-        self.reads_lanes = kind == LANES_KIND
+        self.reads_lanes = kind in (LANES_KIND, ONE_WAY_KIND)
+        self.reads_one_way = kind == ONE_WAY_KIND
         self.rules = (rules or ExecutionRules()) if self.fleet_policy else None
         self._table: np.ndarray | None = None
         self._lanes: np.ndarray | None = None
+        self._guided: GuidedCosts | None = None
         self._memories = TaskMemories(self.mdp_config)
         self.rule_counts = RuleCounts()
 
     def reset(self, fleet: FleetGrid, seed: int) -> None:
         self._table = neighbour_table(fleet) if self.fleet_policy else None
         self._lanes = cell_lane_features(fleet.layout) if self.reads_lanes else None
+        self._guided = one_way_costs(fleet) if self.reads_one_way else None
         self._memories = TaskMemories(self.mdp_config)
         self._clock = ProgressClock()
         self._rng = np.random.default_rng(seed)
@@ -130,7 +140,7 @@ class LearnedPlanner(Planner):
     def observations(self, fleet: FleetGrid) -> np.ndarray:
         """Every AGV's observation: the fleet observation for a fleet policy, else the policy's own MDP's."""
         if self.fleet_policy:
-            return fleet_heuristic_observations(fleet, self._table, self._lanes)
+            return fleet_heuristic_observations(fleet, self._table, self._lanes, self._guided)
         memories = self._memories.current(fleet) if self.mdp_config.remembers else None
         return fleet_observations(fleet, self.mdp_config, memories)
 
