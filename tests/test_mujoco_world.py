@@ -163,6 +163,31 @@ def test_telemetry_and_mjcf_for_recorders():
     assert model.nbody == world.model.nbody and model.ngeom == world.model.ngeom
 
 
+def test_samplers_run_every_few_ticks_on_their_own_schedules_until_stopped():
+    layout = random_layout(5, 5, 0.0, seed=0)
+    world, _ = _pair(layout)
+    controller, ticks, seen = world.controller, [0], {"five": [], "three": []}
+    controller.tick_hooks.append(lambda: ticks.__setitem__(0, ticks[0] + 1))
+
+    def five() -> None:
+        seen["five"].append(ticks[0])
+
+    controller.sample_every(5, five)
+    for _ in range(7):
+        controller.tick(0.0, 0.0)
+    controller.sample_every(3, lambda: seen["three"].append(ticks[0]))  # joins mid-way, counts from here
+    for _ in range(10):
+        controller.tick(0.0, 0.0)
+    controller.stop_sampling(five)
+    for _ in range(10):
+        controller.tick(0.0, 0.0)
+    assert seen == {"five": [5, 10, 15], "three": [10, 13, 16, 19, 22, 25]}
+    with pytest.raises(ValueError):
+        controller.stop_sampling(five)
+    with pytest.raises(ValueError):
+        controller.sample_every(0, five)
+
+
 def test_gym_env_has_the_grid_spaces_and_mdp():
     layout = random_layout(5, 5, 0.2, seed=2)
     physical = gym.make(MUJOCO_ENV_ID, map=layout).unwrapped

@@ -170,23 +170,23 @@ def test_messages_reused_at_every_sample_serialise_to_rosbags_own_bytes() -> Non
     times = [int(t) for t in np.sort(rng.integers(0, 10**12, 6))]
     believed = np.column_stack([rng.normal(size=(6, 2)), rng.uniform(-3, 3, 6)])
     truth = believed + rng.normal(scale=0.05, size=(6, 3))
-    for twist in [rng.normal(size=(6, 2)), None]:
-        tf, odom, ground_truth, clock = poses.rows(times, believed, truth, twist)
+    commands = rng.normal(size=(6, 2))
+    for twist, command in [(rng.normal(size=(6, 2)), commands), (None, None)]:
+        raw, cuts = poses.rows(times, believed, truth, twist, command)
+        assert len(raw) == len(times) * cuts[-1] and len(cuts) == (5 if command is None else 6)
         for i, ns in enumerate(times):
             x, y, yaw = believed[i]
             measured = None if twist is None else tuple(twist[i])
-            built = [(tf[i], m.tf([m.transform(ns, names.odom_frame, names.base_frame, x, y, 0.0, m.yaw(yaw))]),
+            built = [(m.tf([m.transform(ns, names.odom_frame, names.base_frame, x, y, 0.0, m.yaw(yaw))]),
                       r2.TF_MESSAGE),
-                     (odom[i], m.odometry(ns, names.odom_frame, names.base_frame, (x, y, yaw), measured),
-                      r2.ODOMETRY),
-                     (ground_truth[i], m.odometry(ns, r2.MAP_FRAME, names.base_frame, tuple(truth[i]), None),
-                      r2.ODOMETRY),
-                     (clock[i], m.clock(ns), r2.CLOCK_MSG)]
-            for data, message, msgtype in built:
-                assert data == bytes(store.serialize_cdr(message, msgtype)), msgtype
-    v, w = rng.normal(size=(2, 6))
-    for data, vi, wi in zip(poses.commands(v, w), v, w, strict=True):
-        assert data == bytes(store.serialize_cdr(m.twist(vi, wi), r2.TWIST))
+                     (m.odometry(ns, names.odom_frame, names.base_frame, (x, y, yaw), measured), r2.ODOMETRY),
+                     (m.odometry(ns, r2.MAP_FRAME, names.base_frame, tuple(truth[i]), None), r2.ODOMETRY),
+                     (m.clock(ns), r2.CLOCK_MSG)]
+            if command is not None:
+                built.append((m.twist(*command[i]), r2.TWIST))
+            row = raw[i * cuts[-1]:(i + 1) * cuts[-1]]
+            for k, (message, msgtype) in enumerate(built):
+                assert row[cuts[k]:cuts[k + 1]] == bytes(store.serialize_cdr(message, msgtype)), msgtype
     for ns, reading in [(7, 0.5), (times[0], float(rng.uniform(0, 3))), (times[1], math.inf)]:
         fresh = m.laser_scan(ns, "agv2/range_front", 0.0, 0.0, [reading], 3.0)
         assert scan.set(ns, reading) == bytes(store.serialize_cdr(fresh, r2.LASER_SCAN))

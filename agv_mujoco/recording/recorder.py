@@ -146,8 +146,8 @@ class McapRecorder:
         self._grid_step_s = grid_step_s
         self._motion_period = 1.0 / motion_hz if motion_hz > 0 else 0.0
         self._world_namespaces = world_namespaces
-        self._hooks: list[Any] | None = None
-        self._ticks_per_sample = self._ticks_left = 0
+        self._sampled: Any = None
+        """The wheel controller that calls `_on_sample` while the AGV is sampled mid-move."""
         self._env: AGVEnv | None = None
         self._episode = 0
         self._layout: Layout | None = None
@@ -344,31 +344,24 @@ class McapRecorder:
             self._sink.attach(ns, f"episode-{self._episode}.xml", topics.MJCF_MEDIA_TYPE, xml.encode())
 
     def _attach_motion(self) -> None:
-        """Sample the AGV every `_ticks_per_sample` control ticks: the motion period in ticks of the world's
-        controller, rounded up as a schedule on its simulated time would be."""
+        """Sample the AGV every few control ticks (`WheelController.sample_every`): the motion period in ticks of
+        the world's controller, rounded up as a schedule on its simulated time would be."""
         self._detach_motion()
         controller = getattr(self._env.world, "controller", None)
-        hooks = getattr(controller, "tick_hooks", None)
-        if self._motion_period and self._motion is not None and isinstance(hooks, list):
-            hooks.append(self._on_tick)
-            self._hooks = hooks
+        if self._motion_period and self._motion is not None and callable(getattr(controller, "sample_every", None)):
             tick_s = controller.config.steps_per_tick * controller.model.opt.timestep
-            self._ticks_per_sample = self._ticks_left = max(1, math.ceil(self._motion_period / tick_s - 1e-6))
+            controller.sample_every(max(1, math.ceil(self._motion_period / tick_s - 1e-6)), self._on_sample)
+            self._sampled = controller
 
     def _detach_motion(self) -> None:
-        if self._hooks is not None:
-            self._hooks.remove(self._on_tick)
-            self._hooks = None
+        if self._sampled is not None:
+            self._sampled.stop_sampling(self._on_sample)
+            self._sampled = None
 
-    def _on_tick(self) -> None:
-        """A wheel-controller tick mid-move (50 per simulated second by default): sample the AGV when one is due.
-        A countdown rather than a comparison with the simulated time (one MjData attribute read per tick, ~6,200
-        ticks per 8 physical episodes); it restarts even when nobody takes this sample (a live view without a
-        client), so the ticks in between stay one subtraction each."""
-        self._ticks_left -= 1
-        if self._ticks_left:
-            return
-        self._ticks_left = self._ticks_per_sample
+    def _on_sample(self) -> None:
+        """A motion sample is due (50 control ticks per simulated second by default, one in five sampled at 10 Hz).
+        The controller counts the ticks down, so a sample nobody takes (a live view without a client) still keeps
+        the schedule."""
         if self._sink.publishing():
             sample = self._motion()
             estimate = None if self._estimate is None else self._estimate()

@@ -129,8 +129,7 @@ class PackedMessage:
     every sample, a rangefinder's one-beam scan, the world's markers for each task): rosbags serialises it once, and
     each later message is rosbags' bytes with those numbers re-packed in place: one `struct.Struct.pack` for one
     message (~0.8 µs against ~5 µs for rosbags' generated serialiser of an Odometry), or numpy column writes into
-    copies of rosbags' bytes for many at once (`rows`: an episode's pose samples, ~0.2 µs a message;
-    scripts/bench/bench_mcap.py).
+    copies of rosbags' bytes for many at once (`PackedRows`: an episode's pose samples; scripts/bench/bench_mcap.py).
 
     The layout is rosbags', never worked out here: `fields` are dotted paths to numbers of 4 or 8 bytes
     ("header.stamp.sec", "transforms.0.transform.translation.x", "ranges.0"), each typed by the store's field
@@ -138,7 +137,7 @@ class PackedMessage:
     probe value of its own (bytes that occur nowhere else) and once as it is.  Each probe must stand exactly once in
     rosbags' bytes, and nothing else may change between the two, so a field rosbags does not write where its probe
     says, or numbers that share storage, are a ValueError here and never a wrong byte in a log.  `fields` must be
-    given in the order rosbags writes them, which is the order `__call__` and `rows` take."""
+    given in the order rosbags writes them, which is the order `__call__` and `PackedRows.rows` take."""
 
     def __init__(self, message: Any, msgtype: str, fields: Sequence[str]) -> None:
         fields = tuple(fields)
@@ -180,15 +179,35 @@ class PackedMessage:
         args[1::2] = values
         return self._pack(*args)
 
-    def rows(self, *columns: Any) -> list[bytes]:
-        """The CDR of len(column) messages, message i with element i of each column for `fields`, in their order."""
-        count = len(columns[0])
-        out = np.empty((count, len(self._template)), np.uint8)
+
+class PackedRows:
+    """The messages of many samples at once, several `PackedMessage`s side by side in one row per sample (an AGV's
+    /tf, odometry, ground truth, clock and wheel command): one copy of their joint template per sample and one
+    numpy column write per field for all of them, into a single buffer that the writer slices message by message.
+    Per message type and call, the same work cost ~20 µs of numpy overhead for the ~80 samples of an episode, a
+    third of writing an episode's pose samples (scripts/bench/bench_mcap.py)."""
+
+    def __init__(self, messages: Sequence[PackedMessage]) -> None:
+        starts = [0]
+        for message in messages:
+            starts.append(starts[-1] + len(message._template))
+        self.cuts = tuple(starts)
+        """Message k of a row lies at [cuts[k], cuts[k + 1]) from the row's start."""
+        self.size = starts[-1]
+        self._template = np.concatenate([message._template for message in messages])
+        self._columns = [[(start + at, dtype) for at, dtype in message._columns]
+                         for message, start in zip(messages, starts, strict=False)]
+
+    def rows(self, *columns: Sequence[Any]) -> bytes:
+        """The CDR of len(column) samples, row i at [i * size, (i + 1) * size): `columns[k]` holds message k's
+        columns, one per field in its `fields` order, element i of each for sample i."""
+        count = len(columns[0][0])
+        out = np.empty((count, self.size), np.uint8)
         out[:] = self._template
-        for (at, dtype), column in zip(self._columns, columns, strict=True):
-            out[:, at:at + dtype.itemsize] = np.asarray(column, dtype).reshape(count, 1).view(np.uint8)
-        raw, size = out.tobytes(), out.shape[1]
-        return [raw[i:i + size] for i in range(0, len(raw), size)]
+        for places, values in zip(self._columns, columns, strict=True):
+            for (at, dtype), column in zip(places, values, strict=True):
+                out[:, at:at + dtype.itemsize] = np.asarray(column, dtype).reshape(count, 1).view(np.uint8)
+        return out.tobytes()
 
 
 class _FieldPlace:

@@ -26,7 +26,7 @@ import numpy as np
 
 from agv_mujoco.maps.formats.nav2 import occupancy_values
 from agv_mujoco.maps.layout import Layout
-from agv_mujoco.recording.ros2_log import PackedMessage, typestore
+from agv_mujoco.recording.ros2_log import PackedMessage, PackedRows, typestore
 
 MAP_FRAME = "map"
 MAP, TF, TF_STATIC, CLOCK, MARKERS = "/map", "/tf", "/tf_static", "/clock", "/markers"
@@ -230,42 +230,44 @@ TWIST_FIELDS = ("twist.twist.linear.x", "twist.twist.angular.z", "twist.covarian
 class PoseMessages:
     """The messages written at every pose sample of one AGV (``odom`` -> ``base_link`` on /tf, its odometry, its
     ground truth, the clock, its wheel command): built once, and each sample's bytes are rosbags' bytes of them with
-    the sample's numbers re-packed (`PackedMessage`), an episode's samples at once: serialising them afresh at every
-    sample cost more than the rest of the profile together."""
+    the sample's numbers re-packed (`PackedMessage`), an episode's samples at once (`PackedRows`): serialising them
+    afresh at every sample cost more than the rest of the profile together."""
 
     def __init__(self, m: Messages, names: Ros2Names) -> None:
         tf = m.tf([m.transform(0, names.odom_frame, names.base_frame, 0.0, 0.0, 0.0, m.yaw(0.0))])
         transform = ("transform.translation.x", "transform.translation.y", "transform.rotation.z",
                      "transform.rotation.w")
-        self._tf = PackedMessage(tf, TF_MESSAGE, [f"transforms.0.{field}" for field in (*STAMP_FIELDS, *transform)])
-        self._odom = PackedMessage(m.odometry(0, names.odom_frame, names.base_frame, (0.0, 0.0, 0.0), (0.0, 0.0)),
-                                   ODOMETRY, (*STAMP_FIELDS, *POSE_FIELDS, *TWIST_FIELDS))
-        self._truth = PackedMessage(m.odometry(0, MAP_FRAME, names.base_frame, (0.0, 0.0, 0.0), None), ODOMETRY,
-                                    (*STAMP_FIELDS, *POSE_FIELDS))
-        self._clock = PackedMessage(m.clock(0), CLOCK_MSG, ("clock.sec", "clock.nanosec"))
-        self._cmd_vel = PackedMessage(m.twist(0.0, 0.0), TWIST, ("linear.x", "angular.z"))
+        packed = (PackedMessage(tf, TF_MESSAGE, [f"transforms.0.{field}" for field in (*STAMP_FIELDS, *transform)]),
+                  PackedMessage(m.odometry(0, names.odom_frame, names.base_frame, (0.0, 0.0, 0.0), (0.0, 0.0)),
+                                ODOMETRY, (*STAMP_FIELDS, *POSE_FIELDS, *TWIST_FIELDS)),
+                  PackedMessage(m.odometry(0, MAP_FRAME, names.base_frame, (0.0, 0.0, 0.0), None), ODOMETRY,
+                                (*STAMP_FIELDS, *POSE_FIELDS)),
+                  PackedMessage(m.clock(0), CLOCK_MSG, ("clock.sec", "clock.nanosec")),
+                  PackedMessage(m.twist(0.0, 0.0), TWIST, ("linear.x", "angular.z")))
+        self._with_command, self._without_command = PackedRows(packed), PackedRows(packed[:4])
 
-    def rows(self, ns: Sequence[int], believed: np.ndarray, truth: np.ndarray, twist: np.ndarray | None
-             ) -> tuple[list[bytes], list[bytes], list[bytes], list[bytes]]:
-        """The CDR of many samples at once (/tf, odometry, ground truth, clock), each a list in sample order: `ns`
-        their log times, `believed` and `truth` (n, 3) poses (x, y, yaw), `twist` (n, 2) measured body twists (v,
-        w), None where the twist is not measured.  Quaternions by `math`, as `Messages.yaw` builds them."""
-        stamps = np.array([divmod(at, 1_000_000_000) for at in ns], dtype=np.int64).reshape(-1, 2)
-        sec, nanosec = stamps[:, 0], stamps[:, 1]
+    def rows(self, ns: Sequence[int], believed: np.ndarray, truth: np.ndarray, twist: np.ndarray | None,
+             command: np.ndarray | None) -> tuple[bytes, tuple[int, ...]]:
+        """The CDR of many samples at once: (bytes, cuts), sample i's messages (/tf, odometry, ground truth, clock,
+        and its wheel command when `command` is given) at [i * size + cuts[k], i * size + cuts[k + 1]), where size
+        is cuts[-1].  `ns` their log times, `believed` and `truth` (n, 3) poses (x, y, yaw), `twist` (n, 2) measured
+        body twists (v, w), None where the twist is not measured, `command` (n, 2) the wheel commands as body
+        twists.  Quaternions by `math`, as `Messages.yaw` builds them."""
+        times = np.fromiter(ns, np.int64, len(ns))
+        sec, nanosec = np.divmod(times, 1_000_000_000)
         x, y, z, w = _planar(believed)
         tx, ty, tz, tw = (x, y, z, w) if truth is believed else _planar(truth)
         if twist is None:
-            v = turn = np.zeros(len(ns))
-            covariance = np.full(len(ns), UNKNOWN_COVARIANCE[0])
+            v = turn = np.zeros(len(times))
+            covariance = np.full(len(times), UNKNOWN_COVARIANCE[0])
         else:
-            v, turn, covariance = twist[:, 0], twist[:, 1], np.zeros(len(ns))
-        return (self._tf.rows(sec, nanosec, x, y, z, w),
-                self._odom.rows(sec, nanosec, x, y, z, w, v, turn, covariance),
-                self._truth.rows(sec, nanosec, tx, ty, tz, tw), self._clock.rows(sec, nanosec))
-
-    def commands(self, v: np.ndarray, w: np.ndarray) -> list[bytes]:
-        """The CDR of the wheel commands as body twists, one per sample."""
-        return self._cmd_vel.rows(v, w)
+            v, turn, covariance = twist[:, 0], twist[:, 1], np.zeros(len(times))
+        columns = [(sec, nanosec, x, y, z, w), (sec, nanosec, x, y, z, w, v, turn, covariance),
+                   (sec, nanosec, tx, ty, tz, tw), (sec, nanosec)]
+        packed = self._without_command if command is None else self._with_command
+        if command is not None:
+            columns.append((command[:, 0], command[:, 1]))
+        return packed.rows(*columns), packed.cuts
 
 
 def _planar(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -351,26 +351,30 @@ class Ros2Sink(Sink):
         truth = values[:, 1:4]
         believed = truth if estimates.count(None) == len(estimates) else np.array(
             [pose if estimate is None else estimate for pose, estimate in zip(truth, estimates, strict=True)])
-        twist = None if wheels is None else np.stack(body_twist(values[:, 6], values[:, 7], wheels), axis=1)
-        tf, odom, ground_truth, clock = agv.poses.rows(times, believed, truth, twist)
-        commands = None if wheels is None else agv.poses.commands(*body_twist(values[:, 4], values[:, 5], wheels))
-        sample_topics = (TF_TOPIC, names.odom, names.ground_truth, CLOCK_TOPIC, names.cmd_vel)[
-            :4 if commands is None else 5]
+        twist = command = None
+        if wheels is not None:
+            twist = np.stack(body_twist(values[:, 6], values[:, 7], wheels), axis=1)
+            command = np.stack(body_twist(values[:, 4], values[:, 5], wheels), axis=1)
+        raw, cuts = agv.poses.rows(times, believed, truth, twist, command)
+        tf_end, odom_end, truth_end, clock_end = cuts[1:5]
+        size = cuts[-1]
+        sample_topics = (TF_TOPIC, names.odom, names.ground_truth, CLOCK_TOPIC, names.cmd_vel)[:len(cuts) - 1]
         log_tf, log_odom, log_truth, log_clock, *log_command = [log.channel_log(topic) for topic in sample_topics]
+        log_command = log_command[0] if log_command else None
         write = log.write_cdr
         for entry in held.entries:
             if entry.__class__ is not int:  # a message held in its place
                 write(*entry)
                 continue
-            ns = times[entry]
-            log_tf(tf[entry], log_time=ns)
-            log_odom(odom[entry], log_time=ns)
-            log_truth(ground_truth[entry], log_time=ns)
-            log_clock(clock[entry], log_time=ns)
+            ns, at = times[entry], entry * size
+            log_tf(raw[at:at + tf_end], log_time=ns)
+            log_odom(raw[at + tf_end:at + odom_end], log_time=ns)
+            log_truth(raw[at + odom_end:at + truth_end], log_time=ns)
+            log_clock(raw[at + truth_end:at + clock_end], log_time=ns)
             if ns >= self._world_due:
                 self._write_world(ns)
-            if log_command:
-                log_command[0](commands[entry], log_time=ns)
+            if log_command is not None:
+                log_command(raw[at + clock_end:at + size], log_time=ns)
         for topic in sample_topics:
             log.count(topic, len(samples))
 

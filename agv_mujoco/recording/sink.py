@@ -1,7 +1,7 @@
 """What a recording profile is: a `Sink` the recorder hands the run to, event by event.
 
 `recorder.McapRecorder` is the one `RunObserver` that records: it keeps the log clock, notices new maps and
-episodes, samples the physical AGV from the wheel controller's tick hooks, defers writes to the episode's end and
+episodes, samples the physical AGV every few wheel-controller ticks, defers writes to the episode's end and
 closes the file on exit and on SIGTERM.  What the messages look like is the sink's business: `FoxgloveSink`
 (Foxglove's schemas, the default profile) and `Ros2Sink` (ROS 2 messages in CDR, ``--profile ros2``).  Both get the
 same events at the same log times, and build the same RL records (`step_record`, `episode_record`).
