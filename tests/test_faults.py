@@ -20,7 +20,7 @@ from cli_helpers import one_line
 from cli_helpers import run_cli as run
 
 from agv_mujoco.core import signals
-from agv_mujoco.core.atomic import GuardedFile, WriteError, atomic_write, write_errors
+from agv_mujoco.core.atomic import GuardedFile, WriteError, atomic_write, open_guarded, write_errors
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "policies" / "bper-paper10.pt"
@@ -117,6 +117,19 @@ def test_torch_save_on_a_failing_disk_is_one_write_error_naming_the_file(code):
     with pytest.raises(WriteError) as caught, write_errors("runs/p10/state.pt", guard):
         torch.save({"w": torch.zeros(10_000)}, guard)
     assert str(caught.value) == f"cannot write runs/p10/state.pt: {os.strerror(code)}"
+
+
+def test_a_guarded_files_position_query_leaves_its_buffer_unwritten_and_a_seek_still_moves(tmp_path):
+    """The MCAP writer asks where it is before every record: `tell` answers from the buffer, where a buffered file's
+    seek would first write the buffer to the OS."""
+    path = tmp_path / "log.bin"
+    guard = open_guarded(path)
+    guard.write(b"header")
+    assert guard.seek(0, os.SEEK_CUR) == 6 and path.stat().st_size == 0
+    guard.seek(0)
+    guard.write(b"H")
+    guard.close()
+    assert path.read_bytes() == b"Header"
 
 
 def test_an_atomic_write_that_fails_to_reach_the_disk_keeps_the_old_file(tmp_path, monkeypatch):

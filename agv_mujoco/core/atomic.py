@@ -69,6 +69,8 @@ class GuardedFile:
         self._call("flush")
 
     def seek(self, offset: int, whence: int = os.SEEK_SET) -> int:
+        if offset == 0 and whence == os.SEEK_CUR:  # "where am I": `tell` answers without writing the buffer out,
+            return self._raw.tell()  # which a buffered file's seek does (the MCAP writer asks before every record)
         return self._call("seek", offset, whence)
 
     def tell(self) -> int:

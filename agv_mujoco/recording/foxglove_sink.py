@@ -49,11 +49,12 @@ PATH_SPACING = 0.05
 MAX_PATH_POINTS = 1000
 """A longer driven path keeps every other point, so one path message stays small however long an episode runs."""
 
-_WRITE_OPTIONS = MCAPWriteOptions(compression=MCAPCompression.Zstd, compression_level=1, compression_threads=0)
+_WRITE_OPTIONS = MCAPWriteOptions(compression=MCAPCompression.Zstd, compression_level=1, compression_threads=0,
+                                  disable_seeking=True)
 """zstd on the calling thread: the default spawns a compression thread per core, which competes with the training
 loop on a small machine; an episode's chunk is small, so compressing it inline is cheap.  Level 1 rather than the
 default 3: compressing 8 physical episodes took 1.7 instead of 3.7 ms of CPU for a file 1.3 % larger (318 vs
-314 kB; lz4 0.8 ms but 400 kB)."""
+314 kB; lz4 0.8 ms but 400 kB).  Without seeking (`mcap_file` says why)."""
 
 _SCHEMAS = {f"foxglove.{message.__name__}": message.get_schema() for message in (
     Grid, SceneUpdate, FrameTransform, PoseInFrame, LaserScan, CompressedImage, CameraCalibration)}

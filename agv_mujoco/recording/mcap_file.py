@@ -6,6 +6,13 @@ The SDK writes through a `GuardedFile`, so a disk that fills or fails mid-run is
 a flush, the close).  `close` finishes the file (summary section and index) with signals held back, so SIGINT or
 SIGTERM never leave it half closed, and after a failed write it only releases the file: the write that failed has
 said what went wrong, and the SDK refuses to write anything after it.
+
+Both recording profiles write with ``disable_seeking`` (the same file, every chunk written whole), and the file
+answers the SDK's position queries without writing its buffer out (`GuardedFile.seek`): a seekable writer wrote
+each chunk's header, then its data, then seeked back to fill in its length, and Python's buffered file writes its
+buffer to the OS at every seek, so an 8-episode physical run made ~430 calls and ~200 system calls for a file of
+~400 kB, 3.6-4.4 ms of its recording cost (scripts/bench/bench_mcap.py); seekless, each chunk goes out once when
+it closes, for about half of that.
 """
 
 from __future__ import annotations
@@ -84,10 +91,15 @@ class McapFile:
     def attach(self, **attachment: Any) -> None:
         with self.errors():
             self.writer.attach(**attachment)
+            self._file.flush()
 
     def write_metadata(self, name: str, values: Mapping[str, str]) -> None:
+        """A metadata record, handed to the OS at once, as attachments are: they are a log's first and rarest
+        writes, so a disk that cannot take the log fails there, before the run's first episode (messages reach the
+        OS when a chunk closes, `flush`, or the file's buffer fills)."""
         with self.errors():
             self.writer.write_metadata(name, dict(values))
+            self._file.flush()
 
     def close(self) -> None:
         """Finish the file; safe to call twice."""

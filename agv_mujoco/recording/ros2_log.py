@@ -184,8 +184,8 @@ class PackedRows:
     """The messages of many samples at once, several `PackedMessage`s side by side in one row per sample (an AGV's
     /tf, odometry, ground truth, clock and wheel command): one copy of their joint template per sample and one
     numpy column write per field for all of them, into a single buffer that the writer slices message by message.
-    Per message type and call, the same work cost ~20 µs of numpy overhead for the ~80 samples of an episode, a
-    third of writing an episode's pose samples (scripts/bench/bench_mcap.py)."""
+    Five separate buffers (one per message type) cost ~20 µs of numpy overhead each per flush, 1.9 of the 10.7 ms
+    that writing an 8-episode physical run's pose samples took (scripts/bench/bench_mcap.py)."""
 
     def __init__(self, messages: Sequence[PackedMessage]) -> None:
         starts = [0]
@@ -293,7 +293,8 @@ class Ros2Log:
         self._foxglove = foxglove
         self._context = foxglove.Context()
         self.file = McapFile(self.path, self._context, MCAPWriteOptions(
-            profile=PROFILE, compression=MCAPCompression.Lz4, compression_threads=0, chunk_size=CHUNK_SIZE),
+            profile=PROFILE, compression=MCAPCompression.Lz4, compression_threads=0, chunk_size=CHUNK_SIZE,
+            disable_seeking=True),  # mcap_file says why
             overwrite)
         self._topics: dict[str, _Topic] = {}
         self._closed = False

@@ -14,6 +14,7 @@ Building and compiling a 30x30 map takes tens of milliseconds, so a new map per 
 from __future__ import annotations
 
 import math
+import os
 import tempfile
 from importlib import resources
 from pathlib import Path
@@ -235,14 +236,19 @@ def export_mjcf(layout: Layout, out_path: str | Path) -> list[Path]:
     return written
 
 
+_RAM_FOLDER = "/dev/shm"
+"""Linux's shared-memory tmpfs: `mjcf_text`'s file written there costs the kernel no filesystem journal (2.3 against
+2.8 ms of CPU on paper-10, and ~6 ms of wall time while other jobs wrote to the disk)."""
+
+
 def mjcf_text(spec: mujoco.MjSpec) -> str:
     """`spec` as one self-contained MJCF document (meshes inline), e.g. for an MCAP attachment.
 
     Written with `MjSpec.to_file` and read back: the same text as `MjSpec.to_xml()` (checked on paper-10 and
     paper-30, with floor codes and disturbances), in 2.7 ms instead of 7.3 ms on paper-10, where it was the largest
     single cost of recording a physical evaluation (`to_xml` does more work than writing the file;
-    scripts/bench/bench_mcap.py)."""
-    with tempfile.TemporaryDirectory() as folder:
+    scripts/bench/bench_mcap.py).  The file goes to a RAM-backed folder where the OS offers one (`_RAM_FOLDER`)."""
+    with tempfile.TemporaryDirectory(dir=_RAM_FOLDER if os.access(_RAM_FOLDER, os.W_OK) else None) as folder:
         path = Path(folder) / "world.xml"
         spec.to_file(str(path))
         return path.read_text(encoding="utf-8")
