@@ -367,7 +367,8 @@ class McapRecorder:
             estimate = None if self._estimate is None else self._estimate()
             ns = self._clock.at(sample[0] - self._sim_start)
             self._capture(self._sink.motion, ns, (sample, estimate))
-            self._capture_obstacles(ns)
+            if self._obstacles is not None:
+                self._capture_obstacles(ns)
 
     # -- captured writes: deferred to the episode's end, or written at once while a live client watches ----------------
     def _capture(self, write: Callable[..., None], ns: int, args: tuple[Any, ...]) -> None:

@@ -237,10 +237,17 @@ class Ros2Sink(Sink):
     def pose(self, ns: int, x: float, y: float, yaw: float) -> None:
         """A pose from the step's cell: a world without telemetry (the grid), whose AGV has no wheels
         (`EpisodeStart.wheels` None), so `_write_samples` marks its twist unmeasured and sends no wheel command."""
-        self._hold(ns, (0.0, x, y, yaw, 0.0, 0.0, 0.0, 0.0), None)
+        self.motion(ns, (0.0, x, y, yaw, 0.0, 0.0, 0.0, 0.0), None)
 
     def motion(self, ns: int, sample: MotionSample, estimate: Pose2D | None) -> None:
-        self._hold(ns, sample, estimate)
+        """Keep a pose sample as it came, and from the first one on, every other message in its place among them
+        (`_write_samples` writes them)."""
+        if not self._samples:
+            self._out = _Held(self.log)
+        self._out.entries.append(len(self._samples))
+        self._samples.append((ns, sample, estimate))
+        if len(self._samples) >= MAX_SAMPLES:
+            self._write_samples()
 
     def rays(self, ns: int, ranges: Sequence[float]) -> None:
         agv = self._agv
@@ -325,15 +332,6 @@ class Ros2Sink(Sink):
             return
         self._static[child] = (place, self.m.transform(ns, parent, child, x, y, z, self.m.yaw(yaw)))
         self._static_cdr = None
-
-    def _hold(self, ns: int, sample: MotionSample, estimate: Pose2D | None) -> None:
-        """Keep a pose sample as it came, and from the first one on, every other message in its place among them."""
-        if not self._samples:
-            self._out = _Held(self.log)
-        self._out.entries.append(len(self._samples))
-        self._samples.append((ns, sample, estimate))
-        if len(self._samples) >= MAX_SAMPLES:
-            self._write_samples()
 
     def _write_samples(self) -> None:
         """The held pose samples of the current AGV and the messages held among them, in the order they came (log
