@@ -19,7 +19,7 @@ from agv_mujoco.envs.agv_env import AGVEnv
 from agv_mujoco.envs.mdp import MDPConfig
 from agv_mujoco.fleet import FleetGrid, make_planner
 from agv_mujoco.fleet.lanes import lane_features
-from agv_mujoco.fleet.observation import fleet_heuristic_observations
+from agv_mujoco.fleet.planners.learned import LearnedPlanner
 from agv_mujoco.maps.generators import warehouse_layout
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -39,11 +39,13 @@ def real_observations(policy, steps: int = 120) -> np.ndarray:
     rng = np.random.default_rng(0)
     if policy.meta.get("guidance"):  # a guidance graph's network reads the decisions of a warehouse's cells
         return lane_features(warehouse_layout(12, 14, seed=0))
-    if policy.meta.get("fleet_observation"):
+    if policy.meta.get("fleet_observation"):  # the kind its file names, as `agv fleet --policy` builds it
         fleet, planner, rows = FleetGrid(warehouse_layout(12, 14, seed=0), 6, seed=0), make_planner("pibt"), []
+        acting = LearnedPlanner(policy)
         planner.reset(fleet, 0)
+        acting.reset(fleet, 0)
         for _ in range(steps // 6):
-            rows.append(fleet_heuristic_observations(fleet))
+            rows.append(acting.observations(fleet))
             fleet.step(planner.plan(fleet))
         return np.concatenate(rows)
     env = AGVEnv("random:10x10", mdp_config=MDPConfig(**policy.mdp), task="random")
