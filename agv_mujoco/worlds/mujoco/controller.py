@@ -104,12 +104,12 @@ class WheelController:
         self.tick_hooks: list[Callable[[], None]] = []
         """Called after every control tick (the video renderer samples frames here)."""
         self._samplers: list[list] = []
-        """[hook, every, ticks left] of each hook called every few ticks (`sample_every`)."""
-        self._sample_in = -1
-        """Control ticks until the next sampler is due: counted down by every tick, so a tick without one due costs
-        a subtraction rather than a Python call; below zero (never reaching it) while there are none."""
-        self._sample_span = 0
-        """What `_sample_in` was when the samplers' waits were last brought up to date (`_count_down`)."""
+        """[hook, every, the tick it is next due] of each hook called every few ticks (`sample_every`)."""
+        self._ticks = 0
+        """Control ticks run so far."""
+        self._next_sample = -1
+        """The tick the next sampler is due at (the least of theirs; -1, never reached, while there are none): a tick
+        without one due costs an increment and a comparison rather than a Python call."""
         self.estimate: PoseEstimate | None = None
         """With odometry on, the pose the primitives steer on and the world reports the cell of."""
         latency = round(config.actuator_latency * config.control_hz)
@@ -184,8 +184,8 @@ class WheelController:
             self.estimate.update()
         for hook in self.tick_hooks:
             hook()
-        self._sample_in -= 1
-        if not self._sample_in:
+        self._ticks += 1
+        if self._ticks == self._next_sample:
             self._run_samplers()
 
     def sample_every(self, ticks: int, hook: Callable[[], None]) -> None:
@@ -194,46 +194,27 @@ class WheelController:
         called at every tick to count them down cost the recording ~2 ms; scripts/bench/bench_mcap.py)."""
         if ticks < 1:
             raise ValueError(f"a sampler runs every tick at most, not every {ticks}")
-        self._count_down()
-        self._samplers.append([hook, ticks, ticks])
-        self._restart_countdown()
+        self._samplers.append([hook, ticks, self._ticks + ticks])
+        self._schedule()
 
     def stop_sampling(self, hook: Callable[[], None]) -> None:
         """Stop calling a hook that `sample_every` scheduled (a ValueError if it is not scheduled)."""
-        self._count_down()
         for i, (scheduled, _, _) in enumerate(self._samplers):
             if scheduled == hook:
                 del self._samplers[i]
-                self._restart_countdown()
+                self._schedule()
                 return
         raise ValueError(f"{hook!r} is not sampling")
 
-    def _count_down(self) -> None:
-        """Take the ticks run since the countdown started off every sampler's wait (once: a hook that schedules or
-        stops a sampler while the samplers run counts nothing twice)."""
-        elapsed = self._sample_span - self._sample_in
-        for sampler in self._samplers:
-            sampler[2] -= elapsed
-        self._sample_span = self._sample_in
-
-    def _restart_countdown(self) -> None:
-        if self._samplers:
-            self._sample_span = self._sample_in = min(left for _, _, left in self._samplers)
-        else:
-            self._sample_span, self._sample_in = 0, -1
+    def _schedule(self) -> None:
+        self._next_sample = min([sampler[2] for sampler in self._samplers]) if self._samplers else -1
 
     def _run_samplers(self) -> None:
-        if len(self._samplers) == 1:  # the usual case, one recorder: its wait starts over
-            sampler = self._samplers[0]
-            sampler[2] = self._sample_span = self._sample_in = sampler[1]
-            sampler[0]()
-            return
-        self._count_down()
         for sampler in list(self._samplers):  # a hook may stop its own sampling
-            if sampler[2] <= 0:
-                sampler[2] = sampler[1]
+            if sampler[2] == self._ticks:
+                sampler[2] += sampler[1]
                 sampler[0]()
-        self._restart_countdown()
+        self._schedule()
 
     def stop(self) -> None:
         """Zero both wheel commands now, and any still on their way to the motors."""
