@@ -224,6 +224,7 @@ CASES = {
     "eval: a map as policy": (["eval", "--policy", "WS/map.txt"], "not a policy checkpoint"),
     "render: missing policy": (["render", "--policy", "WS/none.pt", "--out", "WS/v.mp4"], "no such file"),
     "transfer: garbage policy": (["transfer", "--policy", "WS/garbage.pt"], "not a policy checkpoint"),
+    "transfer: unknown baseline": (["transfer", "--policy", "baseline:nope"], "unknown baseline 'nope'"),
     "inspect: missing log": (["inspect", "WS/none.mcap"], "no such file"),
     "inspect: a folder": (["inspect", "WS/adir"], "is a directory"),
     "inspect: not an mcap": (["inspect", "WS/text.mcap"], "text.mcap"),

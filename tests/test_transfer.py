@@ -112,6 +112,19 @@ def test_cli_writes_the_report_and_records_both_worlds(policy, tmp_path, capsys)
         (0, "grid", 0), (1, "mujoco", 0), (2, "grid", 1), (3, "mujoco", 1)]
 
 
+def test_a_baseline_runs_in_both_worlds_beside_the_policies(tmp_path, capsys):
+    """`--policy baseline:NAME` sets a planner that is no network on the same tasks: the oracle, which knows every
+    body's future, drives the same cells in both worlds and never meets a person on the grid."""
+    out = tmp_path / "oracle.json"
+    assert main(["transfer", "--policy", "baseline:oracle", "--map", "warehouse:20x30", "--dynamic",
+                 "people=4,forklifts=1", "--tasks", "2", "--seed", "29", "--json", str(out), "--no-progress"]) == 0
+    report = json.loads(out.read_text())
+    assert report["settings"]["policy"] == "baseline:oracle" and report["settings"]["trained_world"] is None
+    assert report["summary"]["tasks"] == 2
+    assert all(e["identical_path"] and e["grid"]["success"] for e in report["episodes"])
+    assert all(e["grid"]["dynamic"]["agv_contacts"] == 0 for e in report["episodes"])
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--physics", "no_such=1"], "--physics: unknown option no_such"),
     (["--physics", "floor_friction=-1"], "--physics floor_friction=-1: input should be greater than 0"),

@@ -141,6 +141,8 @@ def choice_argument(choices: Iterable[str], help: str) -> dict[str, Any]:
 
 
 MAX_SEED = 2**32 - 1
+BASELINE_PREFIX = "baseline:"
+"""``--policy baseline:NAME`` names a baseline planner instead of a policy file."""
 """The largest seed: every generator a seed reaches (NumPy's, torch's, Python's) takes it whole."""
 
 
@@ -301,6 +303,34 @@ def load_map(spec: str, flag: str = "--map", physical: bool = False) -> Any:
             except ValueError as exc:
                 raise CLIError(f"{flag} {spec}: {exc}") from None
     return source
+
+
+def load_planner(name: str, loop_memory: bool, like: Path | None = None) -> tuple[Any, bool, str]:
+    """``--policy``: a policy file, or ``baseline:NAME`` (`agv_mujoco.agents.baselines`) under the MDP of `like` (a
+    policy file) or of the generalist preset, so `agv eval` and `agv transfer` run a baseline beside a learned
+    planner; returns (planner, loop memory, whose MDP it is)."""
+    from agv_mujoco.agents.baseline_registry import BASELINE_NAMES, make_baseline, untrained_policy
+    from agv_mujoco.agents.presets import preset, preset_mdp
+    from agv_mujoco.envs.mdp import MDPConfig
+
+    if not name.startswith(BASELINE_PREFIX):
+        return load_policy_file(Path(name)), loop_memory, name
+    baseline = name.removeprefix(BASELINE_PREFIX)
+    if baseline not in BASELINE_NAMES:
+        raise CLIError(f"--policy: unknown baseline {baseline!r}; choose one of {', '.join(BASELINE_NAMES)}")
+    if like is not None:
+        model = load_policy_file(like)
+        mdp, learner, source = MDPConfig(**model.mdp), model.config, str(like)
+    else:
+        mdp, learner, source = preset_mdp("generalist"), preset("generalist"), "the generalist preset"
+    if baseline == "untrained":
+        return untrained_policy(mdp, learner), True, source
+    if loop_memory:
+        raise CLIError(f"--loop-memory: the {baseline} baseline has no Q-values to rank")
+    try:
+        return make_baseline(baseline, mdp), False, source
+    except ValueError as exc:  # the mapping planner needs a window observation
+        raise CLIError(f"--policy {name}: {exc}") from None
 
 
 def load_policy_file(path: Path, flag: str = "--policy") -> Any:

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from agv_mujoco.cli.common import (
+    BASELINE_PREFIX,
     CLIError,
     add_acting_arguments,
     add_cell_size_argument,
@@ -16,7 +17,7 @@ from agv_mujoco.cli.common import (
     check_policy_fits,
     examples,
     load_map,
-    load_policy_file,
+    load_planner,
     map_file,
     positive_int,
     show_progress,
@@ -26,7 +27,6 @@ from agv_mujoco.cli.common import (
 from agv_mujoco.cli.eval_suite import SUITE_TASKS, add_suite_arguments, run_suite, suite_only_given
 from agv_mujoco.recording.cli_support import add_record_argument, check_profile, record_observers
 
-BASELINE_PREFIX = "baseline:"
 DEFAULT_MAP, DEFAULT_TASKS = "paper-10", 500
 
 
@@ -108,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
     check_profile(args)
     if args.loop_memory and args.mode != "greedy":
         raise CLIError("--loop-memory is an option of greedy acting; drop it or use --mode greedy")
-    policy, loop_memory, mdp_source = _policy(args.policy, args.loop_memory, args.like)
+    policy, loop_memory, mdp_source = load_planner(args.policy, args.loop_memory, args.like)
     load_map(args.map, physical=args.world == "mujoco")  # a bad map is refused before the log is opened
     if policy_file is not None:
         check_policy_fits(policy, args.map, policy_file)
@@ -148,30 +148,3 @@ def _guarded(policy, args: argparse.Namespace, baseline: bool):
         return GuardedPolicy(policy, ProtectiveField(args.field))
     except ValueError as exc:  # an observation without a LiDAR scan
         raise CLIError(f"--field: {exc}") from None
-
-
-def _policy(name: str, loop_memory: bool, like: Path | None):
-    """A policy file, or a baseline (`agv_mujoco.agents.baselines`) under the MDP of `like` (a policy file) or of
-    the generalist preset; also says whose MDP it is."""
-    from agv_mujoco.agents.baseline_registry import BASELINE_NAMES, make_baseline, untrained_policy
-    from agv_mujoco.agents.presets import preset, preset_mdp
-    from agv_mujoco.envs.mdp import MDPConfig
-
-    if not name.startswith(BASELINE_PREFIX):
-        return load_policy_file(Path(name)), loop_memory, name
-    baseline = name.removeprefix(BASELINE_PREFIX)
-    if baseline not in BASELINE_NAMES:
-        raise CLIError(f"--policy: unknown baseline {baseline!r}; choose one of {', '.join(BASELINE_NAMES)}")
-    if like is not None:
-        model = load_policy_file(like)
-        mdp, learner, source = MDPConfig(**model.mdp), model.config, str(like)
-    else:
-        mdp, learner, source = preset_mdp("generalist"), preset("generalist"), "the generalist preset"
-    if baseline == "untrained":
-        return untrained_policy(mdp, learner), True, source
-    if loop_memory:
-        raise CLIError(f"--loop-memory: the {baseline} baseline has no Q-values to rank")
-    try:
-        return make_baseline(baseline, mdp), False, source
-    except ValueError as exc:  # the mapping planner needs a window observation
-        raise CLIError(f"--policy {name}: {exc}") from None

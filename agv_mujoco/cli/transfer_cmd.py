@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from agv_mujoco.cli.common import (
+    BASELINE_PREFIX,
     CLIError,
     add_acting_arguments,
     add_cell_size_argument,
@@ -17,7 +18,7 @@ from agv_mujoco.cli.common import (
     check_policy_fits,
     examples,
     load_map,
-    load_policy_file,
+    load_planner,
     map_file,
     physics_overrides,
     positive_int,
@@ -39,8 +40,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "agv transfer --policy policies/agv-generalist.pt --map mix:10-30 --task random "
                         "--set physics.localisation=odometry+scan",
                         "agv transfer --policy runs/p10/policy.pt --tasks 5 --record transfer.mcap --json t.json"))
-    parser.add_argument("--policy", type=Path, required=True,
-                        help="policy.pt from agv train (trained on either world), or policies/*.pt")
+    parser.add_argument("--policy", required=True,
+                        help="policy.pt from agv train (trained on either world), policies/*.pt, or baseline:NAME "
+                             "(the names of agv eval --policy; under the generalist preset's MDP), to set a "
+                             "classical planner or an oracle beside a learned one on the same tasks")
     parser.add_argument("--map", default="paper-10", help="map spec (as for agv train), e.g. random:10x10")
     parser.add_argument("--tasks", type=positive_int, default=200, help="tasks, each run in both worlds")
     add_seed_argument(parser, "the tasks (task i is drawn from (seed, i) alone)")
@@ -69,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
     from agv_mujoco.runs.transfer import divergence_lines, summary_lines, transfer
 
     args.map = sized_map(args)
-    check_paths(inputs={"--policy": args.policy, "--map": map_file(args.map)},
+    policy_file = None if args.policy.startswith(BASELINE_PREFIX) else Path(args.policy)
+    check_paths(inputs={"--policy": policy_file, "--map": map_file(args.map)},
                 outputs={"--json": args.json, "--record": args.record})
     check_profile(args)
     if (args.record is not None or args.live is not None) and args.workers != 1:
@@ -77,16 +81,17 @@ def run(args: argparse.Namespace) -> int:
     if args.loop_memory and args.mode != "greedy":
         raise CLIError("--loop-memory is an option of greedy acting; drop it or use --mode greedy")
     physics, deprecated = physics_overrides(args)
-    policy = load_policy_file(args.policy)
+    policy, loop_memory, _ = load_planner(args.policy, args.loop_memory)
     load_map(args.map, physical=True)  # a bad map is refused before the log is opened
-    check_policy_fits(policy, args.map, args.policy)
+    if policy_file is not None:
+        check_policy_fits(policy, args.map, policy_file)
     report_deprecated(args, deprecated)
     observers = record_observers(args, config={"policy": str(args.policy), "mdp": policy.mdp, "physics": physics},
                                  seeds={"transfer": args.seed}, world_namespaces=True)
     report = transfer(policy, args.map, tasks=args.tasks, seed=args.seed, mode=args.mode, task=args.task,
                       physics=physics, workers=args.workers, observers=observers, tau=args.tau,
-                      loop_memory=args.loop_memory, max_steps=args.max_steps, progress=show_progress(args))
-    report["settings"]["policy"] = str(args.policy)
+                      loop_memory=loop_memory, max_steps=args.max_steps, progress=show_progress(args))
+    report["settings"]["policy"] = args.policy
     print("\n".join(summary_lines(report) + divergence_lines(report)))
     if args.json is not None:
         atomic_write_json(args.json, report)

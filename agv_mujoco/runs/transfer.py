@@ -39,6 +39,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from agv_mujoco.agents.baselines import Baseline
 from agv_mujoco.agents.policy import ActMode, Policy
 from agv_mujoco.envs.agv_env import TaskMode
 from agv_mujoco.envs.mdp import MDPConfig
@@ -117,7 +118,7 @@ class _Renumbered:
         """Left to the transfer."""
 
 
-def run_episode(policy: Policy, task: Task, world: str, acting: Acting = Acting(),
+def run_episode(policy: Policy | Baseline, task: Task, world: str, acting: Acting = Acting(),
                 physics: dict[str, Any] | None = None, observers: Sequence[RunObserver] = (),
                 episode: int = 0) -> Trace:
     """One episode of `task` in `world` through the evaluation loop, as a trace, to the evaluation's cap
@@ -131,8 +132,8 @@ def run_episode(policy: Policy, task: Task, world: str, acting: Acting = Acting(
     return tracer.trace
 
 
-def compare_task(policy: Policy, task: Task, acting: Acting = Acting(), physics: dict[str, Any] | None = None,
-                 observers: Sequence[RunObserver] = ()) -> dict[str, Any]:
+def compare_task(policy: Policy | Baseline, task: Task, acting: Acting = Acting(),
+                 physics: dict[str, Any] | None = None, observers: Sequence[RunObserver] = ()) -> dict[str, Any]:
     """Run `task` in both worlds and return its episode record (see the module doc); a task that raises is
     recorded with its error instead, so that the other tasks and the report survive it."""
     layout = task.layout
@@ -157,7 +158,7 @@ def compare_task(policy: Policy, task: Task, acting: Acting = Acting(), physics:
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(policy: Policy, acting: Acting, physics: dict[str, Any] | None) -> None:
+def _init_worker(policy: Policy | Baseline, acting: Acting, physics: dict[str, Any] | None) -> None:
     _WORKER.update(policy=policy, acting=acting, physics=physics)
 
 
@@ -165,7 +166,7 @@ def _worker_compare(task: Task) -> dict[str, Any]:
     return compare_task(_WORKER["policy"], task, _WORKER["acting"], _WORKER["physics"])
 
 
-def compare_tasks(policy: Policy, tasks: Sequence[Task], acting: Acting = Acting(),
+def compare_tasks(policy: Policy | Baseline, tasks: Sequence[Task], acting: Acting = Acting(),
                   physics: dict[str, Any] | None = None, workers: int = 1,
                   observers: Sequence[RunObserver] = ()) -> Iterator[dict[str, Any]]:
     """The episode records of `tasks`, in task order, one process or `workers` processes.  Observers need the
@@ -182,7 +183,7 @@ def compare_tasks(policy: Policy, tasks: Sequence[Task], acting: Acting = Acting
         yield from pool.map(_worker_compare, tasks)
 
 
-def transfer(policy: Policy, map_spec: str, tasks: int = 200, seed: int = 0, mode: ActMode = "greedy",
+def transfer(policy: Policy | Baseline, map_spec: str, tasks: int = 200, seed: int = 0, mode: ActMode = "greedy",
              task: TaskMode = "random", physics: dict[str, Any] | None = None, workers: int = 1,
              observers: Sequence[RunObserver] = (), tau: float | None = None, loop_memory: bool = False,
              max_steps: int | None = None, progress: bool = False) -> dict[str, Any]:
@@ -213,7 +214,8 @@ def transfer(policy: Policy, map_spec: str, tasks: int = 200, seed: int = 0, mod
                 "localisation": {"grid": localisation("grid", config), "mujoco": localisation("mujoco", config,
                                                                                                physics)},
                 "workers": workers, "mdp": policy.mdp,
-                "trained_world": policy.meta.get("train", {}).get("world", "grid")}
+                "trained_world": (policy.meta.get("train", {}).get("world", "grid") if isinstance(policy, Policy)
+                                  else None)}
     return {"settings": settings, "summary": summarize(episodes, wall, workers), "episodes": episodes}
 
 
