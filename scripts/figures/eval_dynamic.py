@@ -31,6 +31,8 @@ from agv_mujoco.experiments.dynamic_set import BASELINE_ROWS, SIZES, contender, 
 from agv_mujoco.maps.dynamic import parse_dynamic
 
 SLOW = ("random", "untrained")
+FUTURE_ROWS = ("oracle_seen", "oracle")
+"""The rows that plan on the bodies' future trajectories, which only non-reactive obstacles have."""
 COLUMNS = ("success", "collisions", "hit standing", "near/100 m", "time", "timeouts")
 
 
@@ -95,6 +97,10 @@ def main() -> int:
     only = {name for name in args.only.split(",") if name}
     if only:
         rows = [r for r in rows if r[0] in only or r[0].split(" ")[0] in only]
+    if dynamic.reactive:
+        print(f"eval_dynamic: no {' or '.join(FUTURE_ROWS)} row: a reactive crowd's future depends on the AGV",
+              file=sys.stderr)
+        rows = [r for r in rows if r[0] not in FUTURE_ROWS]
     results: dict[str, dict[str, dict]] = {}
     start = time.perf_counter()
     for rows_, cols in sizes:
