@@ -187,6 +187,23 @@ def test_dynamic_baselines_reach_goals_and_report_the_obstacle_metrics(name):
     assert all("dynamic" in e for e in report["episodes"]) and d["time_ratio"]["min"] >= 1.0
 
 
+@pytest.mark.parametrize("command", ["eval", "transfer"])
+def test_the_untrained_baseline_gets_the_wait_among_moving_obstacles(command, tmp_path):
+    """`--policy baseline:untrained` on a map with people: the network has the fifth output (wait) the env takes,
+    as a policy trained there has, and its episodes run in every world the command drives."""
+    import json
+
+    from agv_mujoco.cli import main
+
+    out = tmp_path / "u.json"
+    assert main([command, "--policy", "baseline:untrained", "--map", "warehouse:20x20", "--dynamic", "people=2",
+                 "--task", "random", "--tasks", "1", "--max-steps", "8", "--json", str(out), "--no-progress"]) == 0
+    report = json.loads(out.read_text())
+    episodes = report["episodes"]
+    assert episodes and all("error" not in e for e in episodes)
+    assert ("dynamic" in report) if command == "eval" else ("dynamic" in report["summary"])
+
+
 def test_stop_and_wait_halts_beside_a_moving_person():
     from agv_mujoco.agents.baseline_registry import make_baseline
 

@@ -25,7 +25,7 @@ from agv_mujoco.core.atomic import WriteError
 from agv_mujoco.core.spelling import aliases, canonical_choice
 from agv_mujoco.core.typed_config import ConfigError, build_config, check_values, merge, nest, parse_assignments
 from agv_mujoco.maps.dynamic import split_dynamic
-from agv_mujoco.maps.layout import LayoutError
+from agv_mujoco.maps.layout import N_ACTIONS, LayoutError
 from agv_mujoco.maps.specs import split_cell_size, with_cell_size
 from agv_mujoco.worlds.base import MIN_CELL_SIZE
 
@@ -305,10 +305,12 @@ def load_map(spec: str, flag: str = "--map", physical: bool = False) -> Any:
     return source
 
 
-def load_planner(name: str, loop_memory: bool, like: Path | None = None) -> tuple[Any, bool, str]:
+def load_planner(name: str, loop_memory: bool, like: Path | None = None, waits: bool = False
+                 ) -> tuple[Any, bool, str]:
     """``--policy``: a policy file, or ``baseline:NAME`` (`agv_mujoco.agents.baselines`) under the MDP of `like` (a
     policy file) or of the generalist preset, so `agv eval` and `agv transfer` run a baseline beside a learned
-    planner; returns (planner, loop memory, whose MDP it is)."""
+    planner; returns (planner, loop memory, whose MDP it is). `waits`: the map has moving obstacles, so the untrained
+    network gets the fifth output (wait) a policy trained there has."""
     from agv_mujoco.agents.baseline_registry import BASELINE_NAMES, make_baseline, untrained_policy
     from agv_mujoco.agents.presets import preset, preset_mdp
     from agv_mujoco.envs.mdp import MDPConfig
@@ -324,7 +326,7 @@ def load_planner(name: str, loop_memory: bool, like: Path | None = None) -> tupl
     else:
         mdp, learner, source = preset_mdp("generalist"), preset("generalist"), "the generalist preset"
     if baseline == "untrained":
-        return untrained_policy(mdp, learner), True, source
+        return untrained_policy(mdp, learner, actions=N_ACTIONS + 1 if waits else N_ACTIONS), True, source
     if loop_memory:
         raise CLIError(f"--loop-memory: the {baseline} baseline has no Q-values to rank")
     try:

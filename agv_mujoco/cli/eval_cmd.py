@@ -108,8 +108,9 @@ def run(args: argparse.Namespace) -> int:
     check_profile(args)
     if args.loop_memory and args.mode != "greedy":
         raise CLIError("--loop-memory is an option of greedy acting; drop it or use --mode greedy")
-    policy, loop_memory, mdp_source = load_planner(args.policy, args.loop_memory, args.like)
-    load_map(args.map, physical=args.world == "mujoco")  # a bad map is refused before the log is opened
+    source = load_map(args.map, physical=args.world == "mujoco")  # a bad map is refused before the log is opened
+    policy, loop_memory, mdp_source = load_planner(args.policy, args.loop_memory, args.like,
+                                                   waits=source.dynamic is not None)
     if policy_file is not None:
         check_policy_fits(policy, args.map, policy_file)
     if args.field is not None:

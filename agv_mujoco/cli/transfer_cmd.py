@@ -81,8 +81,8 @@ def run(args: argparse.Namespace) -> int:
     if args.loop_memory and args.mode != "greedy":
         raise CLIError("--loop-memory is an option of greedy acting; drop it or use --mode greedy")
     physics, deprecated = physics_overrides(args)
-    policy, loop_memory, _ = load_planner(args.policy, args.loop_memory)
-    load_map(args.map, physical=True)  # a bad map is refused before the log is opened
+    source = load_map(args.map, physical=True)  # a bad map is refused before the log is opened
+    policy, loop_memory, _ = load_planner(args.policy, args.loop_memory, waits=source.dynamic is not None)
     if policy_file is not None:
         check_policy_fits(policy, args.map, policy_file)
     report_deprecated(args, deprecated)
