@@ -94,7 +94,7 @@ def main() -> int:
              for rule, policy in guarded.items()]
     rows += [(name, *contender(name, mdp, learned.get("learned (trained with obstacles)")))
              for name in BASELINE_ROWS]
-    only = {name for name in args.only.split(",") if name}
+    only = {name.strip() for name in args.only.split(",") if name.strip()}
     if only:
         rows = [r for r in rows if r[0] in only or r[0].split(" ")[0] in only]
     if dynamic.reactive:
