@@ -121,14 +121,23 @@ def deferred() -> Iterator[None]:
         raise_pending()
 
 
-@contextlib.contextmanager
-def held() -> Iterator[None]:
-    """Hold every signal back inside a callback from native code (module doc); `raise_held` raises it later."""
-    _State.holding += 1
-    try:
-        yield
-    finally:
+class _Holding:
+    """`held`'s block: a class rather than a generator, since the MCAP writer calls the file it guards for every
+    record it writes (~20 a chunk), where entering a generator-based block cost ~1 µs."""
+
+    def __enter__(self) -> None:
+        _State.holding += 1
+
+    def __exit__(self, *exc: object) -> None:
         _State.holding -= 1
+
+
+_HOLDING = _Holding()
+
+
+def held() -> _Holding:
+    """Hold every signal back inside a callback from native code (module doc); `raise_held` raises it later."""
+    return _HOLDING
 
 
 def raise_held() -> None:

@@ -43,6 +43,7 @@ from agv_mujoco.recording.foxglove_sink import FoxgloveSink  # imports foxglove 
 from agv_mujoco.recording.live import Address
 from agv_mujoco.recording.sink import SCENE_EVERY_S, EpisodeStart, Sink, episode_record, step_record
 from agv_mujoco.recording.telemetry import (
+    SAMPLE_WIDTH,
     MotionSample,
     Telemetry,
     estimate_source,
@@ -146,8 +147,14 @@ class McapRecorder:
         self._grid_step_s = grid_step_s
         self._motion_period = 1.0 / motion_hz if motion_hz > 0 else 0.0
         self._world_namespaces = world_namespaces
-        self._sampled: Any = None
-        """The wheel controller that calls `_on_sample` while the AGV is sampled mid-move."""
+        self._sampled: tuple[Any, Callable[[], None]] | None = None
+        """(the wheel controller, the hook it calls) while the AGV is sampled mid-move."""
+        self._rows: list[float] = []
+        """Motion samples not written yet, flat, a `MotionSample` each (`_sampler`); `_seal` stamps them."""
+        self._row_estimates: list[float] = []
+        """The estimate (x, y, yaw) beside each of `_rows`, flat, where it is sampled."""
+        self._row_ns: list[int] = []
+        """The log time of each sample in `_rows` stamped so far."""
         self._env: AGVEnv | None = None
         self._episode = 0
         self._layout: Layout | None = None
@@ -197,6 +204,7 @@ class McapRecorder:
             raise RuntimeError("on_step before on_episode_start: the recorder needs the env to place the AGV")
         if not self._sink.publishing():
             return
+        self._seal()
         if self._telemetry is not None:
             telemetry = self._telemetry()
             ns = self._clock.at(telemetry["sim_time"] - self._sim_start)
@@ -226,6 +234,7 @@ class McapRecorder:
                     self._drain()
             finally:
                 self._pending = []
+                self._clear_rows()
                 self._sink.close()
                 _unregister(self)
 
@@ -250,6 +259,7 @@ class McapRecorder:
         Image.fromarray(frame).save(buffer, format="JPEG", quality=quality)
         world = getattr(self._env, "world", None)
         data = getattr(world, "data", None)
+        self._seal()
         ns = self._clock.last if data is None else self._clock.at(data.time - self._sim_start)
         if self._camera is None and data is not None:
             self._camera = CameraView(world, world.camera)
@@ -350,18 +360,63 @@ class McapRecorder:
         controller = getattr(self._env.world, "controller", None)
         if self._motion_period and self._motion is not None and callable(getattr(controller, "sample_every", None)):
             tick_s = controller.config.steps_per_tick * controller.model.opt.timestep
-            controller.sample_every(max(1, math.ceil(self._motion_period / tick_s - 1e-6)), self._on_sample)
-            self._sampled = controller
+            hook = self._sampler()
+            controller.sample_every(max(1, math.ceil(self._motion_period / tick_s - 1e-6)), hook)
+            self._sampled = (controller, hook)
 
     def _detach_motion(self) -> None:
         if self._sampled is not None:
-            self._sampled.stop_sampling(self._on_sample)
+            controller, hook = self._sampled
+            controller.stop_sampling(hook)
             self._sampled = None
 
+    def _sampler(self) -> Callable[[], None]:
+        """The hook that takes a motion sample.  Where nothing else needs the sample's log time at once (a file
+        without a live view, a world without moving obstacles), it only keeps the sample's numbers (`_rows`):
+        ~1,300 samples per 8 physical episodes, each taken between physics steps that leave the caches cold, where
+        its log time, a tuple or two and a deferred call per sample cost more than the sample itself and made the
+        garbage collector run; `_seal` stamps them before the next event takes a log time, and they reach the
+        sink as arrays.  Otherwise `_on_sample`."""
+        if self._sink.live is not None or self._obstacles is not None:
+            return self._on_sample
+        keep, motion, estimate = self._rows.extend, self._motion, self._estimate
+        if estimate is None:
+            return lambda: keep(motion())
+        keep_estimate = self._row_estimates.extend
+
+        def sample() -> None:
+            keep(motion())
+            keep_estimate(estimate())
+
+        return sample
+
+    def _seal(self) -> None:
+        """The samples kept since the last event (`_sampler`), stamped in order and captured as one batch, before
+        anything else takes a log time."""
+        first = len(self._row_ns)
+        stop = len(self._rows) // SAMPLE_WIDTH
+        if stop == first:
+            return
+        at, sim_start = self._clock.at, self._sim_start
+        self._row_ns += [at(sim_time - sim_start) for sim_time in self._rows[first * SAMPLE_WIDTH::SAMPLE_WIDTH]]
+        self._capture(self._write_motions, self._row_ns[first], (first, stop))
+
+    def _write_motions(self, ns: int, first: int, stop: int) -> None:
+        """Samples [first, stop) of `_rows` to the sink (`Sink.motions`)."""
+        estimates = self._row_estimates
+        self._sink.motions(self._row_ns[first:stop], self._rows[first * SAMPLE_WIDTH:stop * SAMPLE_WIDTH],
+                           estimates[first * 3:stop * 3] if estimates else None)
+
+    def _clear_rows(self) -> None:
+        self._rows.clear()
+        self._row_estimates.clear()
+        self._row_ns = []
+
     def _on_sample(self) -> None:
-        """A motion sample is due (50 control ticks per simulated second by default, one in five sampled at 10 Hz).
-        The controller counts the ticks down, so a sample nobody takes (a live view without a client) still keeps
-        the schedule."""
+        """A motion sample is due (50 control ticks per simulated second by default, one in five sampled at 10 Hz),
+        taken with its log time at once: a live client may be watching, or the moving obstacles are sampled with
+        it.  The controller keeps the schedule, so a sample nobody takes (a live view without a client) still keeps
+        it."""
         if self._sink.publishing():
             sample = self._motion()
             estimate = None if self._estimate is None else self._estimate()
@@ -386,9 +441,13 @@ class McapRecorder:
             self._capture(self._sink.obstacles, ns, (xy.copy(), yaw.copy()))
 
     def _drain(self) -> None:
+        self._seal()
         pending, self._pending = self._pending, []
-        for write, ns, args in pending:
-            write(ns, *args)
+        try:
+            for write, ns, args in pending:
+                write(ns, *args)
+        finally:
+            self._clear_rows()
 
     def _write_step(self, ns: int, event: StepEvent, telemetry: Telemetry | None,
                     estimate: tuple[float, float, float] | None, lidar: Any) -> None:

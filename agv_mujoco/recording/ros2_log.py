@@ -185,7 +185,9 @@ class PackedRows:
     /tf, odometry, ground truth, clock and wheel command): one copy of their joint template per sample and one
     numpy column write per field for all of them, into a single buffer that the writer slices message by message.
     Five separate buffers (one per message type) cost ~20 µs of numpy overhead each per flush, 1.9 of the 10.7 ms
-    that writing an 8-episode physical run's pose samples took (scripts/bench/bench_mcap.py)."""
+    that writing an 8-episode physical run's pose samples took (scripts/bench/bench_mcap.py).  The row is a numpy
+    structured type whose fields lie where rosbags writes them, so each column goes in with one assignment (52 vs
+    20 µs for an episode's 165 samples against slicing, casting and viewing each column into the bytes)."""
 
     def __init__(self, messages: Sequence[PackedMessage]) -> None:
         starts = [0]
@@ -195,8 +197,12 @@ class PackedRows:
         """Message k of a row lies at [cuts[k], cuts[k + 1]) from the row's start."""
         self.size = starts[-1]
         self._template = np.concatenate([message._template for message in messages])
-        self._columns = [[(start + at, dtype) for at, dtype in message._columns]
-                         for message, start in zip(messages, starts, strict=False)]
+        self._names = [[f"{k}.{j}" for j in range(len(message._columns))] for k, message in enumerate(messages)]
+        places = [(start + at, dtype) for message, start in zip(messages, starts, strict=False)
+                  for at, dtype in message._columns]
+        self._row = np.dtype({"names": [name for names in self._names for name in names],
+                              "formats": [dtype for _, dtype in places], "offsets": [at for at, _ in places],
+                              "itemsize": self.size})
 
     def rows(self, *columns: Sequence[Any]) -> bytes:
         """The CDR of len(column) samples, row i at [i * size, (i + 1) * size): `columns[k]` holds message k's
@@ -204,9 +210,10 @@ class PackedRows:
         count = len(columns[0][0])
         out = np.empty((count, self.size), np.uint8)
         out[:] = self._template
-        for places, values in zip(self._columns, columns, strict=True):
-            for (at, dtype), column in zip(places, values, strict=True):
-                out[:, at:at + dtype.itemsize] = np.asarray(column, dtype).reshape(count, 1).view(np.uint8)
+        fields = out.view(self._row).reshape(count)
+        for names, values in zip(self._names, columns, strict=True):
+            for name, column in zip(names, values, strict=True):
+                fields[name] = column
         return out.tobytes()
 
 

@@ -253,7 +253,7 @@ class PoseMessages:
         is cuts[-1].  `ns` their log times, `believed` and `truth` (n, 3) poses (x, y, yaw), `twist` (n, 2) measured
         body twists (v, w), None where the twist is not measured, `command` (n, 2) the wheel commands as body
         twists.  Quaternions by `math`, as `Messages.yaw` builds them."""
-        times = np.fromiter(ns, np.int64, len(ns))
+        times = np.asarray(ns, np.int64)
         sec, nanosec = np.divmod(times, 1_000_000_000)
         x, y, z, w = _planar(believed)
         tx, ty, tz, tw = (x, y, z, w) if truth is believed else _planar(truth)

@@ -21,7 +21,7 @@ plan of a task that the next episode repeats.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -62,10 +62,11 @@ from agv_mujoco.recording.ros2_messages import CLOCK as CLOCK_TOPIC
 from agv_mujoco.recording.ros2_messages import TF as TF_TOPIC
 from agv_mujoco.recording.sensors import SensorMount
 from agv_mujoco.recording.sink import SCENE_EVERY_S, EpisodeStart, Pose2D, Sink, dumps, metadata_values
-from agv_mujoco.recording.telemetry import MotionSample, sample_of
+from agv_mujoco.recording.telemetry import SAMPLE_WIDTH, MotionSample, sample_of
 from agv_mujoco.worlds.dynamic.geometry import KIND_NAMES, PERSON
 
 _SCENE_EVERY_NS = round(SCENE_EVERY_S * 1e9)
+_UNKNOWN_POSE = [math.nan] * 3
 MAX_SAMPLES = 4096
 """Pose samples held before they are written even mid-episode (about 7 minutes of simulated driving at 10 Hz)."""
 
@@ -123,17 +124,19 @@ class _Agv:
 
 class _Held:
     """The sink's messages while pose samples wait (`Ros2Sink._write_samples`), each kept in its place among them
-    (an int: the sample's index), so the file stays in log time order."""
+    (an int: the number of samples held up to that place), so the file stays in log time order."""
 
     def __init__(self, log: Ros2Log) -> None:
         self.log = log
-        self.entries: list[int | tuple[str, int, bytes]] = []
+        self.entries: list[int | tuple[Callable[..., None], bytes, int]] = []
+        """Sample counts, and messages as (their channel's log, CDR, log time), counted as they are held."""
 
     def write(self, topic: str, ns: int, message: Any) -> None:
-        self.entries.append((topic, ns, self.log.encode(topic, message)))
+        self.write_cdr(topic, ns, self.log.encode(topic, message))
 
     def write_cdr(self, topic: str, ns: int, data: bytes) -> None:
-        self.entries.append((topic, ns, data))
+        self.entries.append((self.log.channel_log(topic), data, ns))
+        self.log.count(topic, 1)
 
 
 class Ros2Sink(Sink):
@@ -160,9 +163,13 @@ class Ros2Sink(Sink):
         """(the task, a shortest path's CDR): the plan of a task stays the plan of the same task."""
         self._world_due = 0
         self._obstacle_shapes: tuple[Any, Any] | None = None
-        self._samples: list[tuple[Any, ...]] = []
-        """Pose samples of the current AGV not written yet: (ns, `MotionSample`, estimate or None), written together
-        (`_write_samples`)."""
+        self._stamps: list[int] = []
+        """Log times of the pose samples of the current AGV not written yet (`_write_samples` writes them)."""
+        self._samples: list[float] = []
+        """Those samples, flat (`Sink.motions`)."""
+        self._estimates: list[float] = []
+        """Their estimates, flat, NaN where a sample came without one (`_estimated` says which)."""
+        self._estimated: list[bool] = []
         self._out: Ros2Log | _Held = self.log
         """Where the sink's messages go: the log, or while samples wait, the queue that keeps their places."""
         for name, msgtype, qos in ((MAP, OCCUPANCY_GRID, LATCHED), (TF_STATIC, TF_MESSAGE, LATCHED),
@@ -240,13 +247,19 @@ class Ros2Sink(Sink):
         self.motion(ns, (0.0, x, y, yaw, 0.0, 0.0, 0.0, 0.0), None)
 
     def motion(self, ns: int, sample: MotionSample, estimate: Pose2D | None) -> None:
-        """Keep a pose sample as it came, and from the first one on, every other message in its place among them
+        self.motions((ns,), sample, estimate)
+
+    def motions(self, ns: Sequence[int], samples: Sequence[float], estimates: Sequence[float] | None) -> None:
+        """Keep pose samples as they came, and from the first one on, every other message in its place among them
         (`_write_samples` writes them)."""
-        if not self._samples:
+        if not self._stamps:
             self._out = _Held(self.log)
-        self._out.entries.append(len(self._samples))
-        self._samples.append((ns, sample, estimate))
-        if len(self._samples) >= MAX_SAMPLES:
+        self._stamps += ns
+        self._samples += samples
+        self._estimates += _UNKNOWN_POSE * len(ns) if estimates is None else estimates
+        self._estimated += [estimates is not None] * len(ns)
+        self._out.entries.append(len(self._stamps))
+        if len(self._stamps) >= MAX_SAMPLES:
             self._write_samples()
 
     def rays(self, ns: int, ranges: Sequence[float]) -> None:
@@ -338,43 +351,46 @@ class Ros2Sink(Sink):
         time).  Per sample: odom -> base_link on /tf (what the AGV believes), its odometry, its ground truth, the
         clock, the world when its re-send is due, its wheel command.  Serialised together (`PoseMessages.rows`),
         the samples cost a fraction of what serialising each did."""
-        samples, held = self._samples, self._out
-        if not samples:
+        stamps, held = self._stamps, self._out
+        if not stamps:
             return
-        self._samples, self._out = [], self.log
+        values = np.array(self._samples).reshape(-1, SAMPLE_WIDTH)  # (sim time, x, y, yaw, commands, encoders)
+        truth, estimated = values[:, 1:4], self._estimated
+        believed = truth if not any(estimated) else np.array(self._estimates).reshape(-1, 3)
+        if believed is not truth and not all(estimated):
+            believed = np.where(np.array(estimated)[:, None], believed, truth)
+        self._stamps, self._samples, self._estimates, self._estimated, self._out = [], [], [], [], self.log
         agv, log = self._agv, self.log
         names, wheels = agv.names, agv.wheels
-        times, motions, estimates = zip(*samples, strict=True)
-        values = np.array(motions, dtype=float)  # (sim time, x, y, yaw, wheel commands, encoders) per sample
-        truth = values[:, 1:4]
-        believed = truth if estimates.count(None) == len(estimates) else np.array(
-            [pose if estimate is None else estimate for pose, estimate in zip(truth, estimates, strict=True)])
         twist = command = None
         if wheels is not None:
             twist = np.stack(body_twist(values[:, 6], values[:, 7], wheels), axis=1)
             command = np.stack(body_twist(values[:, 4], values[:, 5], wheels), axis=1)
-        raw, cuts = agv.poses.rows(times, believed, truth, twist, command)
+        raw, cuts = agv.poses.rows(stamps, believed, truth, twist, command)
         tf_end, odom_end, truth_end, clock_end = cuts[1:5]
         size = cuts[-1]
         sample_topics = (TF_TOPIC, names.odom, names.ground_truth, CLOCK_TOPIC, names.cmd_vel)[:len(cuts) - 1]
         log_tf, log_odom, log_truth, log_clock, *log_command = [log.channel_log(topic) for topic in sample_topics]
         log_command = log_command[0] if log_command else None
-        write = log.write_cdr
-        for entry in held.entries:
+        done = 0
+        for entry in held.entries:  # the log time goes positionally: ~6,500 calls per 8 physical episodes
             if entry.__class__ is not int:  # a message held in its place
-                write(*entry)
+                write, data, ns = entry
+                write(data, ns)
                 continue
-            ns, at = times[entry], entry * size
-            log_tf(raw[at:at + tf_end], log_time=ns)
-            log_odom(raw[at + tf_end:at + odom_end], log_time=ns)
-            log_truth(raw[at + odom_end:at + truth_end], log_time=ns)
-            log_clock(raw[at + truth_end:at + clock_end], log_time=ns)
-            if ns >= self._world_due:
-                self._write_world(ns)
-            if log_command is not None:
-                log_command(raw[at + clock_end:at + size], log_time=ns)
+            first, done = done, entry
+            for i in range(first, done):
+                ns, at = stamps[i], i * size
+                log_tf(raw[at:at + tf_end], ns)
+                log_odom(raw[at + tf_end:at + odom_end], ns)
+                log_truth(raw[at + odom_end:at + truth_end], ns)
+                log_clock(raw[at + truth_end:at + clock_end], ns)
+                if ns >= self._world_due:
+                    self._write_world(ns)
+                if log_command is not None:
+                    log_command(raw[at + clock_end:at + size], ns)
         for topic in sample_topics:
-            log.count(topic, len(samples))
+            log.count(topic, len(stamps))
 
     def _world_markers_cdr(self, ns: int) -> bytes:
         """The world's markers (`world_markers`) for this task, stamped `ns`: rosbags' bytes of them are made once per

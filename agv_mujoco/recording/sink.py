@@ -20,7 +20,7 @@ import numpy as np
 from agv_mujoco.envs.observers import EpisodeSummary, StepEvent
 from agv_mujoco.maps.layout import Layout
 from agv_mujoco.recording.sensors import SensorMount
-from agv_mujoco.recording.telemetry import MotionSample
+from agv_mujoco.recording.telemetry import SAMPLE_WIDTH, MotionSample
 from agv_mujoco.recording.topics import AgvNamespace
 
 SCENE_EVERY_S = 10.0
@@ -111,6 +111,14 @@ class Sink(ABC):
     @abstractmethod
     def motion(self, ns: int, sample: MotionSample, estimate: Pose2D | None) -> None:
         """The physical AGV at one moment: pose, wheel commands and encoders, and its estimate if wanted."""
+
+    def motions(self, ns: Sequence[int], samples: Sequence[float], estimates: Sequence[float] | None) -> None:
+        """Many motion samples in a row, held flat as the recorder takes them (one list of numbers rather than a
+        tuple per sample): n log times, n `MotionSample`s one after the other (`SAMPLE_WIDTH` numbers each) and,
+        where sampled, n estimates (x, y, yaw) likewise.  By default each goes to `motion`."""
+        for i, at in enumerate(ns):
+            estimate = None if estimates is None else tuple(estimates[3 * i:3 * i + 3])
+            self.motion(at, tuple(samples[SAMPLE_WIDTH * i:SAMPLE_WIDTH * (i + 1)]), estimate)
 
     @abstractmethod
     def rays(self, ns: int, ranges: Sequence[float]) -> None:

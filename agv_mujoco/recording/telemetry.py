@@ -26,6 +26,8 @@ Telemetry = dict[str, Any]
 
 MotionSample = tuple[float, float, float, float, float, float, float, float]
 """(sim time, x, y, yaw, left and right wheel commands, left and right wheel encoders), units as in `Telemetry`."""
+SAMPLE_WIDTH = 8
+"""Numbers in one `MotionSample` (samples held flat, one after the other: `sink.Sink.motions`)."""
 
 
 def telemetry_source(world: Any) -> Callable[[], Telemetry] | None:

@@ -125,9 +125,12 @@ class MujocoWorld(World):
         """The odometry's commissioned effective track (odometry.py), measured once per built model."""
         self._root_qpos = int(self.model.joint("agv_root").qposadr[0])
         self._ride_height = float(self.model.body("agv").pos[2])
-        self._encoder_adr = [int(self.model.sensor(f"wheel_{side}_vel").adr[0]) for side in ("left", "right")]
+        left, right = (int(self.model.sensor(f"wheel_{side}_vel").adr[0]) for side in ("left", "right"))
         # MjData's arrays are views valid for its lifetime; `data.ctrl` builds a new one per access (motion_sample).
-        self._ctrl, self._sensordata = self.data.ctrl, self.data.sensordata
+        # The wheel commands and the encoders as one view each, (left, right), so a sample reads each pair with
+        # one `tolist`: a stride of right - left picks both encoders wherever the model put them.
+        self._wheel_commands = self.data.ctrl[:2]
+        self._encoders = self.data.sensordata[left::right - left][:2]
 
     def _extend_spec(self, spec: mujoco.MjSpec, layout: Layout) -> None:
         """Add to the warehouse before it compiles: nothing here; the world with moving obstacles adds their bodies
@@ -352,10 +355,9 @@ class MujocoWorld(World):
         rather than `telemetry`'s dict: 1,240 samples per 8 physical episodes, and neither the dict nor its lists
         are needed to write them (scripts/bench/bench_mcap.py)."""
         x, y, yaw = self.controller.pose()
-        ctrl, sensors = self._ctrl, self._sensordata
-        left, right = self._encoder_adr
-        return (self.data.time, x, y, yaw, float(ctrl[0]), float(ctrl[1]), float(sensors[left]),
-                float(sensors[right]))
+        left, right = self._wheel_commands.tolist()
+        left_speed, right_speed = self._encoders.tolist()
+        return self.data.time, x, y, yaw, left, right, left_speed, right_speed
 
     def telemetry(self) -> dict[str, Any]:
         """A snapshot for recorders: the true pose (m, rad) and, when the AGV estimates its own, `estimate` (x, y,
