@@ -172,7 +172,8 @@ def test_messages_reused_at_every_sample_serialise_to_rosbags_own_bytes() -> Non
     truth = believed + rng.normal(scale=0.05, size=(6, 3))
     commands = rng.normal(size=(6, 2))
     for twist, command in [(rng.normal(size=(6, 2)), commands), (None, None)]:
-        raw, cuts = poses.rows(times, believed, truth, twist, command)
+        raw, cuts = poses.rows(times, believed, truth, None if twist is None else tuple(twist.T),
+                               None if command is None else tuple(command.T))
         assert len(raw) == len(times) * cuts[-1] and len(cuts) == (5 if command is None else 6)
         for i, ns in enumerate(times):
             x, y, yaw = believed[i]

@@ -10,6 +10,7 @@ step share its time, which is how Foxglove lines them up.
 from __future__ import annotations
 
 import time
+from collections.abc import Iterable
 
 EPISODE_GAP_S = 0.5
 """Silence between two episodes in the log, so Foxglove's timeline shows where one ends and the next begins."""
@@ -31,8 +32,16 @@ class LogClock:
         return self.at(0.0)
 
     def at(self, seconds_into_episode: float) -> int:
-        ns = self._episode_start + round(seconds_into_episode * 1e9)
-        if ns <= self._last:
-            ns = self._last + 1
-        self._last = ns
-        return ns
+        return self.at_each((seconds_into_episode,), 0.0)[0]
+
+    def at_each(self, sim_times: Iterable[float], sim_start: float) -> list[int]:
+        """`at(t - sim_start)` for each of `sim_times` in turn: the motion samples of a move at once."""
+        start, last, stamps = self._episode_start, self._last, []
+        for sim_time in sim_times:
+            ns = start + round((sim_time - sim_start) * 1e9)
+            if ns <= last:
+                ns = last + 1
+            stamps.append(ns)
+            last = ns
+        self._last = last
+        return stamps

@@ -397,8 +397,7 @@ class McapRecorder:
         stop = len(self._rows) // SAMPLE_WIDTH
         if stop == first:
             return
-        at, sim_start = self._clock.at, self._sim_start
-        self._row_ns += [at(sim_time - sim_start) for sim_time in self._rows[first * SAMPLE_WIDTH::SAMPLE_WIDTH]]
+        self._row_ns += self._clock.at_each(self._rows[first * SAMPLE_WIDTH::SAMPLE_WIDTH], self._sim_start)
         self._capture(self._write_motions, self._row_ns[first], (first, stop))
 
     def _write_motions(self, ns: int, first: int, stop: int) -> None:

@@ -206,7 +206,8 @@ class PackedRows:
 
     def rows(self, *columns: Sequence[Any]) -> bytes:
         """The CDR of len(column) samples, row i at [i * size, (i + 1) * size): `columns[k]` holds message k's
-        columns, one per field in its `fields` order, element i of each for sample i."""
+        columns, one per field in its `fields` order, element i of each for sample i (or one number for all of them;
+        the first column must be a column)."""
         count = len(columns[0][0])
         out = np.empty((count, self.size), np.uint8)
         out[:] = self._template

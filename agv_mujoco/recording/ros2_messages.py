@@ -246,35 +246,33 @@ class PoseMessages:
                   PackedMessage(m.twist(0.0, 0.0), TWIST, ("linear.x", "angular.z")))
         self._with_command, self._without_command = PackedRows(packed), PackedRows(packed[:4])
 
-    def rows(self, ns: Sequence[int], believed: np.ndarray, truth: np.ndarray, twist: np.ndarray | None,
-             command: np.ndarray | None) -> tuple[bytes, tuple[int, ...]]:
+    def rows(self, ns: Sequence[int], believed: np.ndarray, truth: np.ndarray,
+             twist: tuple[np.ndarray, np.ndarray] | None,
+             command: tuple[np.ndarray, np.ndarray] | None) -> tuple[bytes, tuple[int, ...]]:
         """The CDR of many samples at once: (bytes, cuts), sample i's messages (/tf, odometry, ground truth, clock,
         and its wheel command when `command` is given) at [i * size + cuts[k], i * size + cuts[k + 1]), where size
-        is cuts[-1].  `ns` their log times, `believed` and `truth` (n, 3) poses (x, y, yaw), `twist` (n, 2) measured
-        body twists (v, w), None where the twist is not measured, `command` (n, 2) the wheel commands as body
-        twists.  Quaternions by `math`, as `Messages.yaw` builds them."""
+        is cuts[-1].  `ns` their log times, `believed` and `truth` (n, 3) poses (x, y, yaw), `twist` the measured
+        body twists as columns (v, w), None where the twist is not measured, `command` the wheel commands as body
+        twists, likewise.  Quaternions by `math`, as `Messages.yaw` builds them.  Every numpy call here costs a few
+        µs at each episode's flush, so constants go in as scalars."""
         times = np.asarray(ns, np.int64)
         sec, nanosec = np.divmod(times, 1_000_000_000)
         x, y, z, w = _planar(believed)
         tx, ty, tz, tw = (x, y, z, w) if truth is believed else _planar(truth)
-        if twist is None:
-            v = turn = np.zeros(len(times))
-            covariance = np.full(len(times), UNKNOWN_COVARIANCE[0])
-        else:
-            v, turn, covariance = twist[:, 0], twist[:, 1], np.zeros(len(times))
+        v, turn = (0.0, 0.0) if twist is None else twist
+        covariance = UNKNOWN_COVARIANCE[0] if twist is None else 0.0
         columns = [(sec, nanosec, x, y, z, w), (sec, nanosec, x, y, z, w, v, turn, covariance),
                    (sec, nanosec, tx, ty, tz, tw), (sec, nanosec)]
         packed = self._without_command if command is None else self._with_command
         if command is not None:
-            columns.append((command[:, 0], command[:, 1]))
+            columns.append(command)
         return packed.rows(*columns), packed.cuts
 
 
 def _planar(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(n, 3) poses (x, y, yaw) -> x, y and the quaternion's z, w of each yaw."""
     halves = (poses[:, 2] / 2).tolist()
-    return (poses[:, 0], poses[:, 1], np.array([math.sin(a) for a in halves]),
-            np.array([math.cos(a) for a in halves]))
+    return (poses[:, 0], poses[:, 1], np.array(list(map(math.sin, halves))), np.array(list(map(math.cos, halves))))
 
 
 class RangeMessage:

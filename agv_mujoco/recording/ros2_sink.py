@@ -103,8 +103,8 @@ def world_markers(m: Messages, layout: Layout, ns: int, agvs: Sequence[tuple[Ros
     return out
 
 
-def body_twist(left: float, right: float, wheels: tuple[float, float]) -> tuple[float, float]:
-    """Wheel speeds (rad/s) of a differential drive as its body twist (v m/s, w rad/s)."""
+def body_twist(left: Any, right: Any, wheels: tuple[float, float]) -> tuple[Any, Any]:
+    """Wheel speeds (rad/s) of a differential drive as its body twist (v m/s, w rad/s); numbers or arrays."""
     radius, track = wheels
     return radius * (left + right) / 2, radius * (right - left) / track
 
@@ -363,9 +363,9 @@ class Ros2Sink(Sink):
         agv, log = self._agv, self.log
         names, wheels = agv.names, agv.wheels
         twist = command = None
-        if wheels is not None:
-            twist = np.stack(body_twist(values[:, 6], values[:, 7], wheels), axis=1)
-            command = np.stack(body_twist(values[:, 4], values[:, 5], wheels), axis=1)
+        if wheels is not None:  # commands and encoders at once: columns (command, encoders) of v and of w
+            v, w = body_twist(values[:, 4::2], values[:, 5::2], wheels)
+            command, twist = (v[:, 0], w[:, 0]), (v[:, 1], w[:, 1])
         raw, cuts = agv.poses.rows(stamps, believed, truth, twist, command)
         tf_end, odom_end, truth_end, clock_end = cuts[1:5]
         size = cuts[-1]

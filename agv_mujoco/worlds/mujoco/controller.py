@@ -210,6 +210,11 @@ class WheelController:
         self._next_sample = min([sampler[2] for sampler in self._samplers]) if self._samplers else -1
 
     def _run_samplers(self) -> None:
+        if len(self._samplers) == 1:  # the usual case, one recorder: no copy, no search (0.6 of 1.5 µs a sample)
+            sampler = self._samplers[0]
+            sampler[2] = self._next_sample = self._ticks + sampler[1]
+            sampler[0]()  # which may stop or add samplers: both schedule anew
+            return
         for sampler in list(self._samplers):  # a hook may stop its own sampling
             if sampler[2] == self._ticks:
                 sampler[2] += sampler[1]
