@@ -171,9 +171,12 @@ class Messages:
         return t[OCCUPANCY_GRID](header=self.header(ns, MAP_FRAME), info=info, data=data)
 
     def path(self, ns: int, points: Iterable[tuple[float, float]]) -> Any:
-        stamped = self.t["geometry_msgs/msg/PoseStamped"]
-        return self.t[PATH](header=self.header(ns, MAP_FRAME), poses=[
-            stamped(header=self.header(ns, MAP_FRAME), pose=self.pose(x, y, 0.0)) for x, y in points])
+        """Every pose shares one header and one orientation object (the serialiser only reads them): a plan is built
+        at every new task, a few µs a pose less."""
+        stamped, header, heading = self.t["geometry_msgs/msg/PoseStamped"], self.header(ns, MAP_FRAME), self.yaw(0.0)
+        return self.t[PATH](header=header, poses=[
+            stamped(header=header, pose=self._pose(position=self._point(x=x, y=y, z=0.0), orientation=heading))
+            for x, y in points])
 
     def colour(self, rgba: tuple[float, float, float, float]) -> Any:
         r, g, b, a = rgba
