@@ -171,15 +171,14 @@ def shortest_length(obstacles: np.ndarray, start: Cell, goal: Cell) -> int | Non
 def shortest_path(obstacles: np.ndarray, start: Cell, goal: Cell) -> list[Cell] | None:
     """A shortest path as the list of cells from start to goal inclusive (A*, Manhattan heuristic), or None."""
 
-    def h(cell: Cell) -> int:
-        return abs(cell[0] - goal[0]) + abs(cell[1] - goal[1])
-
     blocked = np.asarray(obstacles, dtype=bool).tolist()
+    rows, cols, (goal_row, goal_col) = len(blocked), len(blocked[0]), goal
     came_from: dict[Cell, Cell] = {}
     cost = {start: 0}
-    frontier = [(h(start), 0, start)]
-    while frontier:
-        _, g, cell = heapq.heappop(frontier)
+    frontier = [(abs(start[0] - goal_row) + abs(start[1] - goal_col), 0, start)]
+    push, pop = heapq.heappush, heapq.heappop
+    while frontier:  # neighbours and heuristic inline (the recorder plans every task: ~2x faster than with calls)
+        _, g, cell = pop(frontier)
         if cell == goal:
             path = [cell]
             while cell in came_from:
@@ -188,11 +187,14 @@ def shortest_path(obstacles: np.ndarray, start: Cell, goal: Cell) -> list[Cell] 
             return path[::-1]
         if g > cost[cell]:
             continue
-        for nxt in _free_neighbours(blocked, cell):
-            if g + 1 < cost.get(nxt, _UNSEEN):
-                cost[nxt] = g + 1
-                came_from[nxt] = cell
-                heapq.heappush(frontier, (g + 1 + h(nxt), g + 1, nxt))
+        row, col = cell
+        g += 1
+        for dr, dc in ACTION_DELTAS:  # `neighbours` order
+            r, c = row + dr, col + dc
+            if 0 <= r < rows and 0 <= c < cols and not blocked[r][c] and g < cost.get((r, c), _UNSEEN):
+                cost[r, c] = g
+                came_from[r, c] = cell
+                push(frontier, (g + abs(r - goal_row) + abs(c - goal_col), g, (r, c)))
     return None
 
 

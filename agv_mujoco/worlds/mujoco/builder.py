@@ -236,19 +236,23 @@ def export_mjcf(layout: Layout, out_path: str | Path) -> list[Path]:
     return written
 
 
-_RAM_FOLDER = "/dev/shm"
-"""Linux's shared-memory tmpfs: `mjcf_text`'s file written there costs the kernel no filesystem journal (2.3 against
-2.8 ms of CPU on paper-10, and ~6 ms of wall time while other jobs wrote to the disk)."""
-
-
 def mjcf_text(spec: mujoco.MjSpec) -> str:
     """`spec` as one self-contained MJCF document (meshes inline), e.g. for an MCAP attachment.
 
     Written with `MjSpec.to_file` and read back: the same text as `MjSpec.to_xml()` (checked on paper-10 and
     paper-30, with floor codes and disturbances), in 2.7 ms instead of 7.3 ms on paper-10, where it was the largest
     single cost of recording a physical evaluation (`to_xml` does more work than writing the file;
-    scripts/bench/bench_mcap.py).  The file goes to a RAM-backed folder where the OS offers one (`_RAM_FOLDER`)."""
-    with tempfile.TemporaryDirectory(dir=_RAM_FOLDER if os.access(_RAM_FOLDER, os.W_OK) else None) as folder:
+    scripts/bench/bench_mcap.py).  Where the OS has anonymous in-memory files (Linux) it is written to one, which
+    no file system sees (2.0 against 2.2 ms with a folder in /dev/shm, which cost 2.3 against 2.8 ms and ~6 ms of
+    wall time on a busy disk against the default temporary folder); elsewhere to a temporary folder."""
+    if hasattr(os, "memfd_create") and os.path.isdir("/proc/self/fd"):
+        fd = os.memfd_create("mjcf")
+        try:
+            spec.to_file(f"/proc/self/fd/{fd}")
+            return os.pread(fd, os.fstat(fd).st_size, 0).decode("utf-8")
+        finally:
+            os.close(fd)
+    with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "world.xml"
         spec.to_file(str(path))
         return path.read_text(encoding="utf-8")
