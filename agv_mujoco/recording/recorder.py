@@ -381,7 +381,8 @@ class McapRecorder:
             return self._on_sample
         keep, motion, estimate = self._rows.extend, self._motion, self._estimate
         if estimate is None:
-            return lambda: keep(motion())
+            sampler = getattr(self._env.world, "motion_sampler", None)  # `MujocoWorld.motion_sampler`: a frame less
+            return sampler(keep) if callable(sampler) else lambda: keep(motion())
         keep_estimate = self._row_estimates.extend
 
         def sample() -> None:

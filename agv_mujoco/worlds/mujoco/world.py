@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from typing import Any
 
 import mujoco
@@ -354,10 +355,16 @@ class MujocoWorld(World):
         (s), x, y, yaw (m, rad), left and right wheel speed commands, left and right wheel encoders (rad/s)).  A tuple
         rather than `telemetry`'s dict: 1,240 samples per 8 physical episodes, and neither the dict nor its lists
         are needed to write them (scripts/bench/bench_mcap.py)."""
-        x, y, yaw = self.controller.pose()
-        left, right = self._wheel_commands.tolist()
-        left_speed, right_speed = self._encoders.tolist()
-        return self.data.time, x, y, yaw, left, right, left_speed, right_speed
+        return self.motion_sampler(tuple)()
+
+    def motion_sampler(self, keep: Callable[[tuple[float, ...]], Any]) -> Callable[[], Any]:
+        """A function that takes one `motion_sample` and hands it to `keep`, with the state's views and the pose
+        read bound once.  A recorder calls it from inside the physics loop, ~1,300 times per 8 physical episodes,
+        where the caches are cold and each Python frame and lookup costs several times what it costs elsewhere: one
+        frame and one tuple per sample (scripts/bench/bench_mcap.py).  Valid until the world is rebuilt."""
+        data, pose = self.data, self.controller.pose
+        commands, encoders = self._wheel_commands.tolist, self._encoders.tolist
+        return lambda: keep((data.time, *pose(), *commands(), *encoders()))
 
     def telemetry(self) -> dict[str, Any]:
         """A snapshot for recorders: the true pose (m, rad) and, when the AGV estimates its own, `estimate` (x, y,
