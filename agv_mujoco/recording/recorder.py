@@ -3,10 +3,11 @@
 (`ros2_sink.Ros2Sink`, ``profile="ros2"``).  The recorder keeps what every profile needs; the sink decides what
 the messages look like (`sink`).
 
-A step only captures what it must (its log time, the event, the physical pose at that moment); the messages are
-built and written in one burst when the episode ends.  Written step by step between the learner's updates, the
-same work cost ~90 µs a step in training (cold caches), ~3x what the burst costs (docs/reference/recording.md).  While a
-live client watches, messages go out as they happen instead; while nobody watches a live-only run, nothing is built.
+A step only captures what it must (when it happened, the event, the physical pose at that moment); the log times
+are taken and the messages built and written in one burst when the episode ends.  Written step by step between the
+learner's updates, the same work cost ~90 µs a step in training (cold caches), ~3x what the burst costs
+(docs/reference/recording.md).  While a live client watches, messages go out as they happen instead; while nobody
+watches a live-only run, nothing is built.
 
 What makes the file survive a crash:
 
@@ -153,8 +154,8 @@ class McapRecorder:
         """Motion samples not written yet, flat, a `MotionSample` each (`_sampler`); `_seal` stamps them."""
         self._row_estimates: list[float] = []
         """The estimate (x, y, yaw) beside each of `_rows`, flat, where it is sampled."""
-        self._row_ns: list[int] = []
-        """The log time of each sample in `_rows` stamped so far."""
+        self._sealed = 0
+        """Samples of `_rows` captured so far (`_seal`)."""
         self._env: AGVEnv | None = None
         self._episode = 0
         self._layout: Layout | None = None
@@ -173,7 +174,8 @@ class McapRecorder:
         self._obstacles: Callable[[], tuple[Any, Any]] | None = None
         """The moving obstacles' poses, sampled beside each pose where the world has them."""
         self._camera: CameraView | None = None
-        self._pending: list[tuple[Callable[..., None], int, tuple[Any, ...]]] = []
+        self._pending: list[tuple[Callable[..., None], float | None, tuple[Any, ...]]] = []
+        """Captured writes: (write, when it happened (`_capture`), its arguments)."""
         self._closed = False
         try:
             for name, values in (metadata or {}).items():
@@ -207,12 +209,12 @@ class McapRecorder:
         self._seal()
         if self._telemetry is not None:
             telemetry = self._telemetry()
-            ns = self._clock.at(telemetry["sim_time"] - self._sim_start)
+            when = telemetry["sim_time"] - self._sim_start
         else:
-            telemetry, ns = None, self._clock.at(event.step * self._grid_step_s)
+            telemetry, when = None, event.step * self._grid_step_s
         estimate = None if self._estimate is None else self._estimate()
-        self._capture(self._write_step, ns, (event, telemetry, estimate, getattr(self._env.world, "last_scan", None)))
-        self._capture_obstacles(ns)
+        self._capture(self._write_step, when, (event, telemetry, estimate, getattr(self._env.world, "last_scan", None)))
+        self._capture_obstacles(None)
 
     @_writes
     def on_episode_end(self, summary: EpisodeSummary) -> None:
@@ -260,11 +262,11 @@ class McapRecorder:
         world = getattr(self._env, "world", None)
         data = getattr(world, "data", None)
         self._seal()
-        ns = self._clock.last if data is None else self._clock.at(data.time - self._sim_start)
+        when = None if data is None else data.time - self._sim_start
         if self._camera is None and data is not None:
             self._camera = CameraView(world, world.camera)
         camera = None if self._camera is None else self._camera.pose()
-        self._capture(self._sink.frame, ns, (buffer.getvalue(), frame.shape[1], frame.shape[0], camera))
+        self._capture(self._sink.frame, when, (buffer.getvalue(), frame.shape[1], frame.shape[0], camera))
 
     def flush(self) -> None:
         """Close the chunk in progress and hand it to the OS: what is written so far survives a SIGKILL."""
@@ -337,7 +339,7 @@ class McapRecorder:
             rangefinders=mounts.rangefinders, wheels=wheels,
             rangefinder_range=getattr(getattr(env.world, "config", None), "rangefinder_range", None),
             obstacles=None if self._obstacles is None else (env.world.traffic.kinds, env.world.traffic.half)))
-        self._capture_obstacles(ns)
+        self._capture_obstacles(None)
         if self._telemetry is not None:
             self._attach_motion()
 
@@ -392,25 +394,26 @@ class McapRecorder:
         return sample
 
     def _seal(self) -> None:
-        """The samples kept since the last event (`_sampler`), stamped in order and captured as one batch, before
-        anything else takes a log time."""
-        first = len(self._row_ns)
-        stop = len(self._rows) // SAMPLE_WIDTH
-        if stop == first:
-            return
-        self._row_ns += self._clock.at_each(self._rows[first * SAMPLE_WIDTH::SAMPLE_WIDTH], self._sim_start)
-        self._capture(self._write_motions, self._row_ns[first], (first, stop))
+        """The samples kept since the last event (`_sampler`), captured as one batch in their place, before the
+        next event is captured."""
+        first, stop = self._sealed, len(self._rows) // SAMPLE_WIDTH
+        if stop > first:
+            self._sealed = stop
+            self._capture(self._write_motions, None, (first, stop))
 
     def _write_motions(self, ns: int, first: int, stop: int) -> None:
-        """Samples [first, stop) of `_rows` to the sink (`Sink.motions`)."""
+        """Samples [first, stop) of `_rows` to the sink (`Sink.motions`), each stamped with its own simulated time
+        (`ns`, the time before them, is not theirs)."""
         estimates = self._row_estimates
-        self._sink.motions(self._row_ns[first:stop], self._rows[first * SAMPLE_WIDTH:stop * SAMPLE_WIDTH],
+        stamps = self._clock.at_each(self._rows[first * SAMPLE_WIDTH:stop * SAMPLE_WIDTH:SAMPLE_WIDTH],
+                                     self._sim_start)
+        self._sink.motions(stamps, self._rows[first * SAMPLE_WIDTH:stop * SAMPLE_WIDTH],
                            estimates[first * 3:stop * 3] if estimates else None)
 
     def _clear_rows(self) -> None:
         self._rows.clear()
         self._row_estimates.clear()
-        self._row_ns = []
+        self._sealed = 0
 
     def _on_sample(self) -> None:
         """A motion sample is due (50 control ticks per simulated second by default, one in five sampled at 10 Hz),
@@ -420,32 +423,38 @@ class McapRecorder:
         if self._sink.publishing():
             sample = self._motion()
             estimate = None if self._estimate is None else self._estimate()
-            ns = self._clock.at(sample[0] - self._sim_start)
-            self._capture(self._sink.motion, ns, (sample, estimate))
+            self._capture(self._sink.motion, sample[0] - self._sim_start, (sample, estimate))
             if self._obstacles is not None:
-                self._capture_obstacles(ns)
+                self._capture_obstacles(None)
 
     # -- captured writes: deferred to the episode's end, or written at once while a live client watches ----------------
-    def _capture(self, write: Callable[..., None], ns: int, args: tuple[Any, ...]) -> None:
+    # A capture keeps `when` it happened, in seconds into the episode (None: at the time of the capture before it),
+    # and takes its log time from the clock when it is written: in capture order, so the log times are what they
+    # would be if taken at once, and a step taken between physics steps, where the caches are cold, does not pay.
+    def _capture(self, write: Callable[..., None], when: float | None, args: tuple[Any, ...]) -> None:
         if self._sink.watched:
             self._drain()
-            write(ns, *args)
+            write(self._stamp(when), *args)
             return
-        self._pending.append((write, ns, args))
+        self._pending.append((write, when, args))
         if len(self._pending) >= MAX_PENDING:
             self._drain()
 
-    def _capture_obstacles(self, ns: int) -> None:
+    def _stamp(self, when: float | None) -> int:
+        return self._clock.last if when is None else self._clock.at(when)
+
+    def _capture_obstacles(self, when: float | None) -> None:
         if self._obstacles is not None:
             xy, yaw = self._obstacles()
-            self._capture(self._sink.obstacles, ns, (xy.copy(), yaw.copy()))
+            self._capture(self._sink.obstacles, when, (xy.copy(), yaw.copy()))
 
     def _drain(self) -> None:
         self._seal()
         pending, self._pending = self._pending, []
+        stamp = self._stamp
         try:
-            for write, ns, args in pending:
-                write(ns, *args)
+            for write, when, args in pending:
+                write(stamp(when), *args)
         finally:
             self._clear_rows()
 
