@@ -342,14 +342,11 @@ class Ros2Log:
         opened.count += 1
         opened.log(data, log_time=ns)
 
-    def channel_log(self, topic: str) -> Callable[..., None]:
-        """An opened topic's bare ``log(data, log_time=ns)``, for a loop that writes many messages (`count` them
-        after): the per-message lookup and count were a fifth of writing an episode's pose samples."""
-        return self._topics[topic].log
-
-    def count(self, topic: str, messages: int) -> None:
-        """Add `messages` written through `channel_log` to the topic's count (the bag's metadata)."""
-        self._topics[topic].count += messages
+    def opened(self, topic: str) -> _Topic:
+        """An opened topic, for code that writes many messages: its bare ``log(data, ns)`` and its `count` of
+        messages written (the bag's metadata), which that code adds to itself (the per-message lookup and count were
+        a fifth of writing an episode's pose samples)."""
+        return self._topics[topic]
 
     def has(self, topic: str) -> bool:
         return topic in self._topics

@@ -132,11 +132,14 @@ class _Held:
         """Sample counts, and messages as (their channel's log, CDR, log time), counted as they are held."""
 
     def write(self, topic: str, ns: int, message: Any) -> None:
-        self.write_cdr(topic, ns, self.log.encode(topic, message))
+        opened = self.log.opened(topic)
+        opened.count += 1
+        self.entries.append((opened.log, opened.encode(message), ns))
 
     def write_cdr(self, topic: str, ns: int, data: bytes) -> None:
-        self.entries.append((self.log.channel_log(topic), data, ns))
-        self.log.count(topic, 1)
+        opened = self.log.opened(topic)
+        opened.count += 1
+        self.entries.append((opened.log, data, ns))
 
 
 class Ros2Sink(Sink):
@@ -370,7 +373,8 @@ class Ros2Sink(Sink):
         tf_end, odom_end, truth_end, clock_end = cuts[1:5]
         size = cuts[-1]
         sample_topics = (TF_TOPIC, names.odom, names.ground_truth, CLOCK_TOPIC, names.cmd_vel)[:len(cuts) - 1]
-        log_tf, log_odom, log_truth, log_clock, *log_command = [log.channel_log(topic) for topic in sample_topics]
+        opened = [log.opened(topic) for topic in sample_topics]
+        log_tf, log_odom, log_truth, log_clock, *log_command = [topic.log for topic in opened]
         log_command = log_command[0] if log_command else None
         done = 0
         for entry in held.entries:  # the log time goes positionally: ~6,500 calls per 8 physical episodes
@@ -389,8 +393,8 @@ class Ros2Sink(Sink):
                     self._write_world(ns)
                 if log_command is not None:
                     log_command(raw[at + clock_end:at + size], ns)
-        for topic in sample_topics:
-            log.count(topic, len(stamps))
+        for topic in opened:
+            topic.count += len(stamps)
 
     def _world_markers_cdr(self, ns: int) -> bytes:
         """The world's markers (`world_markers`) for this task, stamped `ns`: rosbags' bytes of them are made once per
