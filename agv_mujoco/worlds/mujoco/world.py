@@ -132,6 +132,7 @@ class MujocoWorld(World):
         # one `tolist`: a stride of right - left picks both encoders wherever the model put them.
         self._wheel_commands = self.data.ctrl[:2]
         self._encoders = self.data.sensordata[left::right - left][:2]
+        self.motion_sample = self.motion_sampler(tuple)
 
     def _extend_spec(self, spec: mujoco.MjSpec, layout: Layout) -> None:
         """Add to the warehouse before it compiles: nothing here; the world with moving obstacles adds their bodies
@@ -354,7 +355,8 @@ class MujocoWorld(World):
         """The AGV mid-move, as one flat tuple for recorders that sample it at 10 Hz from the tick hooks: (sim time
         (s), x, y, yaw (m, rad), left and right wheel speed commands, left and right wheel encoders (rad/s)).  A tuple
         rather than `telemetry`'s dict: 1,240 samples per 8 physical episodes, and neither the dict nor its lists
-        are needed to write them (scripts/bench/bench_mcap.py)."""
+        are needed to write them (scripts/bench/bench_mcap.py).  Each built model replaces this method by
+        ``motion_sampler(tuple)``, bound to its state."""
         return self.motion_sampler(tuple)()
 
     def motion_sampler(self, keep: Callable[[tuple[float, ...]], Any]) -> Callable[[], Any]:
