@@ -141,9 +141,9 @@ def choice_argument(choices: Iterable[str], help: str) -> dict[str, Any]:
 
 
 MAX_SEED = 2**32 - 1
+"""The largest seed: every generator a seed reaches (NumPy's, torch's, Python's) takes it whole."""
 BASELINE_PREFIX = "baseline:"
 """``--policy baseline:NAME`` names a baseline planner instead of a policy file."""
-"""The largest seed: every generator a seed reaches (NumPy's, torch's, Python's) takes it whole."""
 
 
 def seed_value(text: str) -> int:
