@@ -151,7 +151,7 @@ class McapRecorder:
         self._sampled: tuple[Any, Callable[[], None]] | None = None
         """(the wheel controller, the hook it calls) while the AGV is sampled mid-move."""
         self._rows: list[float] = []
-        """Motion samples not written yet, flat, a `MotionSample` each (`_sampler`); `_seal` stamps them."""
+        """Motion samples not written yet, flat, a `MotionSample` each (`_sampler`), captured by `_seal`."""
         self._row_estimates: list[float] = []
         """The estimate (x, y, yaw) beside each of `_rows`, flat, where it is sampled."""
         self._sealed = 0
@@ -377,8 +377,8 @@ class McapRecorder:
         without a live view, a world without moving obstacles), it only keeps the sample's numbers (`_rows`):
         ~1,300 samples per 8 physical episodes, each taken between physics steps that leave the caches cold, where
         its log time, a tuple or two and a deferred call per sample cost more than the sample itself and made the
-        garbage collector run; `_seal` stamps them before the next event takes a log time, and they reach the
-        sink as arrays.  Otherwise `_on_sample`."""
+        garbage collector run; `_seal` captures them as one batch before the next event, and they reach the sink
+        as flat lists (`Sink.motions`).  Otherwise `_on_sample`."""
         if self._sink.live is not None or self._obstacles is not None:
             return self._on_sample
         keep, motion, estimate = self._rows.extend, self._motion, self._estimate
