@@ -196,6 +196,23 @@ def test_metrics_rows_of_numpy_floats_read_back(tmp_path):
     assert "np." not in (tmp_path / "metrics.csv").read_text()
 
 
+def test_a_run_resumed_from_episode_zero_shows_each_episode_once_in_tensorboard(tmp_path):
+    """A run killed after a few episodes but before its first checkpoint resumes from episode 0: TensorBoard purges
+    the killed run's events, so each episode's point appears once, not twice."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    row = {name: 0 for name in METRIC_FIELDS}
+    for episodes in (4, 6):  # the killed run's 4 episodes, then the resumed run's 6 from episode 0
+        files = _RunFiles(tmp_path, 0, tensorboard=True)
+        for episode in range(episodes):
+            files.write(row | {"episode": episode}, 1.0, 100.0)
+        files.close()
+    events = EventAccumulator(str(tmp_path / "tb"))
+    events.Reload()
+    assert [e.step for e in events.Scalars("train/return")] == list(range(6))
+    assert [r["episode"] for r in read_metrics(tmp_path / "metrics.csv")] == list(range(6))
+
+
 def _goal_observation(map_path: str) -> np.ndarray:
     """What the AGV sees on arriving at the goal, by driving the shortest path in a single env."""
     env = AGVEnv(map_path)

@@ -308,8 +308,11 @@ class _RunFiles:
         if tensorboard:
             from torch.utils.tensorboard import SummaryWriter  # imported here: it costs ~1 s and tests skip it
 
+            # a resumed run purges the killed run's events from its checkpoint on, also from episode 0 (a kill
+            # before the first checkpoint): `keep_episodes or None` would keep them, so the curves ran twice
+            purge_step = keep_episodes if self.tb_path.exists() else None
             with write_errors(self.tb_path):
-                self.tb = SummaryWriter(str(self.tb_path), purge_step=keep_episodes or None)
+                self.tb = SummaryWriter(str(self.tb_path), purge_step=purge_step)
 
     def write(self, row: dict[str, Any], wall_s: float, steps_per_s: float) -> None:
         with write_errors(self.metrics_path):
