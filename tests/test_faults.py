@@ -224,25 +224,35 @@ def test_a_write_the_sdk_only_logs_is_raised_by_the_next_flush_and_prints_nothin
 
 
 class SignalledFile(io.BytesIO):
-    """A file that sends this process `sig` from inside its first write: the moment the Foxglove SDK writes a
-    chunk through the file object, where a Ctrl-C used to fail the SDK's write and every write after it."""
+    """A file that sends this process `sig` from inside its first write, or its first position query (`where`):
+    the moments the Foxglove SDK calls the file object, where a Ctrl-C used to fail the SDK's write and every write
+    after it.  The position query is asked before every record, so most signals that arrive while the SDK runs are
+    handled there, as the query's frame starts."""
 
-    def __init__(self, sig: int) -> None:
+    def __init__(self, sig: int, where: str = "write") -> None:
         super().__init__()
-        self.sig, self.sent = sig, False
+        self.sig, self.where, self.sent = sig, where, False
 
-    def write(self, data) -> int:
-        if not self.sent:
+    def _send(self, here: str) -> None:
+        if here == self.where and not self.sent:
             self.sent = True
             os.kill(os.getpid(), self.sig)
+
+    def write(self, data) -> int:
+        self._send("write")
         return super().write(data)
+
+    def tell(self) -> int:
+        self._send("tell")
+        return super().tell()
 
     def close(self) -> None:  # keep the bytes readable after the SDK closes the file
         pass
 
 
+@pytest.mark.parametrize("where", ["write", "tell"])
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_a_signal_while_the_sdk_writes_a_chunk_is_raised_after_it_and_the_log_closes_whole(sig, monkeypatch,
+def test_a_signal_while_the_sdk_writes_a_chunk_is_raised_after_it_and_the_log_closes_whole(sig, where, monkeypatch,
                                                                                           tmp_path, handlers):
     import foxglove
     from foxglove.mcap import MCAPWriteOptions
@@ -250,7 +260,7 @@ def test_a_signal_while_the_sdk_writes_a_chunk_is_raised_after_it_and_the_log_cl
 
     from agv_mujoco.recording import mcap_file
 
-    raw = SignalledFile(sig)
+    raw = SignalledFile(sig, where)
     monkeypatch.setattr(mcap_file, "open_guarded", lambda path: GuardedFile(raw))
     context = foxglove.Context()
     log = mcap_file.McapFile(tmp_path / "run.mcap", context, MCAPWriteOptions(chunk_size=1024))

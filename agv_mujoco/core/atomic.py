@@ -46,9 +46,12 @@ class WriteError(OSError):
         return f"cannot write {self.filename}: {self.strerror}"
 
 
+@signals.callback_methods
 class GuardedFile:
     """A binary file object for libraries that write through one (torch.save, the Foxglove SDK's MCAP writer): it
-    writes as the file does and keeps the first `OSError` in `error`, since the library replaces it by its own."""
+    writes as the file does and keeps the first `OSError` in `error`, since the library replaces it by its own.  A
+    signal while the library calls any of its methods is held back (`signals.callback_methods`): raised in there,
+    it would fail the library's write."""
 
     def __init__(self, raw: IO[bytes]) -> None:
         self._raw = raw
@@ -56,8 +59,7 @@ class GuardedFile:
 
     def _call(self, name: str, *args: Any) -> Any:
         try:
-            with signals.held():  # the library called us: a signal raised here would fail its write
-                return getattr(self._raw, name)(*args)
+            return getattr(self._raw, name)(*args)
         except OSError as exc:
             self.error = self.error or exc
             raise

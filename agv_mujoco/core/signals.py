@@ -13,10 +13,12 @@ bit for bit), and the signal is raised when the block ends, or earlier by `raise
 one is pending raises at once, so a user who presses Ctrl-C twice is never kept waiting.  Closing a file holds
 signals back the same way, so a file is never left half closed by an impatient signal.
 
-``with held():`` is for Python code that a native library calls back into, such as the file object the Foxglove
-SDK's MCAP writer writes its chunks through: an exception raised there fails the library's write, and the library
-then refuses every later one (the log could not even be closed).  Every signal is held back inside, and raised at
-the caller's next safe point, `raise_held`.
+``@callback_methods`` marks a class whose methods a native library calls back into, such as the file object the
+Foxglove SDK's MCAP writer writes its chunks through: an exception raised there fails the library's write, and the
+library then refuses every later one (the log could not even be closed).  A signal whose handler runs while any of
+those methods is on the stack is held back, and raised at the caller's next safe point, `raise_held`.  The stack is
+asked, rather than a flag set inside the method, because Python runs a handler at the first instruction it can: a
+signal that arrived while the native code ran is handled as the callback's frame starts, before any line of it.
 """
 
 from __future__ import annotations
@@ -25,7 +27,8 @@ import contextlib
 import signal
 import threading
 from collections.abc import Iterator
-from typing import Any
+from types import CodeType, FrameType, FunctionType
+from typing import Any, TypeVar
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -55,12 +58,31 @@ class _State:
     installed = 0
     previous: dict[int, Any] = {}  # noqa: RUF012 - one process-wide record
     deferring = 0
-    holding = 0
     pending: int | None = None
 
 
-def _handle(signum: int, frame: object) -> None:
-    if _State.holding:
+_CALLBACKS: set[CodeType] = set()
+"""The code of every method of a `callback_methods` class."""
+
+Class = TypeVar("Class", bound=type)
+
+
+def callback_methods(cls: Class) -> Class:
+    """Class decorator: a signal that arrives while one of `cls`'s methods runs is held back (module doc)."""
+    _CALLBACKS.update(value.__code__ for value in vars(cls).values() if isinstance(value, FunctionType))
+    return cls
+
+
+def _in_callback(frame: FrameType | None) -> bool:
+    while frame is not None:
+        if frame.f_code in _CALLBACKS:
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _handle(signum: int, frame: FrameType | None) -> None:
+    if _in_callback(frame):
         _State.pending = _State.pending or signum
         return
     if _State.deferring and _State.pending is None:
@@ -121,29 +143,10 @@ def deferred() -> Iterator[None]:
         raise_pending()
 
 
-class _Holding:
-    """`held`'s block: a class rather than a generator, since the MCAP writer calls the file it guards for every
-    record it writes (~20 a chunk), where entering a generator-based block cost ~1 µs."""
-
-    def __enter__(self) -> None:
-        _State.holding += 1
-
-    def __exit__(self, *exc: object) -> None:
-        _State.holding -= 1
-
-
-_HOLDING = _Holding()
-
-
-def held() -> _Holding:
-    """Hold every signal back inside a callback from native code (module doc); `raise_held` raises it later."""
-    return _HOLDING
-
-
 def raise_held() -> None:
-    """Raise a signal that `held` kept back, now that an exception is safe; inside a `deferred` block it waits for
-    the block's end, as any signal does there."""
-    if not _State.deferring and not _State.holding:
+    """Raise a signal held back inside a callback (`callback_methods`), now that an exception is safe; inside a
+    `deferred` block it waits for the block's end, as any signal does there."""
+    if not _State.deferring:
         raise_pending()
 
 

@@ -84,7 +84,7 @@ def observation_kind(config: Any) -> str:
 def _writes(method: Callable[..., None]) -> Callable[..., None]:
     """A recorder method that may write to the file (a message can close a chunk): a failing disk is raised as the
     `WriteError` naming the log, and a signal that arrived while the SDK wrote a chunk through the file is raised
-    once the method is done (`agv_mujoco.core.signals.held`)."""
+    once the method is done (`agv_mujoco.core.signals.callback_methods`)."""
 
     @functools.wraps(method)
     def guarded(self: McapRecorder, *args: Any, **kwargs: Any) -> None:
