@@ -159,13 +159,14 @@ def test_check_finds_a_channel_without_qos(tmp_path) -> None:
 
 def test_messages_reused_at_every_sample_serialise_to_rosbags_own_bytes() -> None:
     """The pose and range messages are rosbags' bytes re-packed with each sample's numbers: every sample's bytes are
-    what rosbags' `serialize_cdr` makes of the same message built afresh, for measured and unmeasured twists, and a
-    range reading's whatever the reading before held."""
+    what rosbags' `serialize_cdr` makes of the same message built afresh, for measured and unmeasured twists; so are
+    a step's rangefinder scans, packed together (a miss as +inf), and an RL record's String."""
     from agv_mujoco.recording import ros2_messages as r2
     from agv_mujoco.recording.ros2_log import encoder
 
     store, m, names = typestore(), r2.Messages(), r2.Ros2Names("agv2")
-    poses, scan = r2.PoseMessages(m, names), r2.RangeMessage(m, "agv2/range_front", 3.0)
+    frames = ("agv2/range_front", "agv2/range_left")
+    poses, scans = r2.PoseMessages(m, names), r2.RangeMessages(m, frames, 3.0)
     rng = np.random.default_rng(0)
     times = [int(t) for t in np.sort(rng.integers(0, 10**12, 6))]
     believed = np.column_stack([rng.normal(size=(6, 2)), rng.uniform(-3, 3, 6)])
@@ -188,9 +189,18 @@ def test_messages_reused_at_every_sample_serialise_to_rosbags_own_bytes() -> Non
             row = raw[i * cuts[-1]:(i + 1) * cuts[-1]]
             for k, (message, msgtype) in enumerate(built):
                 assert row[cuts[k]:cuts[k + 1]] == bytes(store.serialize_cdr(message, msgtype)), msgtype
-    for ns, reading in [(7, 0.5), (times[0], float(rng.uniform(0, 3))), (times[1], math.inf)]:
-        fresh = m.laser_scan(ns, "agv2/range_front", 0.0, 0.0, [reading], 3.0)
-        assert scan.set(ns, reading) == bytes(store.serialize_cdr(fresh, r2.LASER_SCAN))
+    cuts = scans.cuts
+    for ns, readings in [(7, [0.5, -1.0]), (times[0], [float(rng.uniform(0, 3)), 2.5]), (times[1], [-1.0, 0.25])]:
+        data = scans.set(ns, readings)
+        assert len(data) == cuts[-1] and len(cuts) == len(frames) + 1
+        for k, (frame, reading) in enumerate(zip(frames, readings, strict=True)):  # a miss is REP-117's +inf
+            fresh = m.laser_scan(ns, frame, 0.0, 0.0, [math.inf if reading < 0 else reading], 3.0)
+            assert data[cuts[k]:cuts[k + 1]] == bytes(store.serialize_cdr(fresh, r2.LASER_SCAN))
+    with pytest.raises(ValueError, match="3 rangefinder readings for 2"):
+        scans.set(7, [1.0, 2.0, 3.0])
+    for text in ("", "a", '{"step":3,"q":[0.5,-1.25]}', "caf\u00e9"):
+        data = text.encode()
+        assert r2.string_cdr(data) == bytes(store.serialize_cdr(store.types[r2.STRING](data=text), r2.STRING))
     markers = m.marker_array([m.marker(times[0], "map", "goal", 0, 1, m.pose(1.0, 2.0, 0.0), (1.0, 1.0, 0.1),
                                        (0.1, 0.8, 0.2, 0.6), [(1.0, 2.0, 0.0)] * 3, text="goal")])
     assert encoder(r2.MARKER_ARRAY)(markers) == bytes(store.serialize_cdr(markers, r2.MARKER_ARRAY))

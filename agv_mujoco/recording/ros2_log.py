@@ -160,6 +160,26 @@ class PackedMessage:
         if len(probed) != len(base) or not np.array_equal(np.frombuffer(base, np.uint8)[unchanged],
                                                           np.frombuffer(probed, np.uint8)[unchanged]):
             raise ValueError(f"{msgtype}: probing {fields} changed bytes outside them (shared storage?)")
+        self._lay_out(base, spans)
+
+    @classmethod
+    def joined(cls, messages: Sequence[PackedMessage]) -> PackedMessage:
+        """`messages` back to back as one: its bytes are theirs one after the other and its `fields` all of theirs
+        in order, packed with one `struct` call (an AGV's rangefinder scans of one step: one call for the four
+        instead of four).  `cuts` says where each message lies."""
+        joined, base, spans = cls.__new__(cls), b"", []
+        for message in messages:
+            spans += [(at + len(base), code) for at, code in message._spans]
+            base += message._template.tobytes()
+        joined._lay_out(base, spans)
+        starts = [0]
+        for message in messages:
+            starts.append(starts[-1] + len(message._template))
+        joined.cuts = tuple(starts)
+        return joined
+
+    def _lay_out(self, base: bytes, spans: Sequence[tuple[int, str]]) -> None:
+        """The `struct` format of `base` with the numbers at `spans` ((offset, code) in order) left to pack."""
         fmt, constants, end = "<", [], 0
         for at, code in spans:
             fmt += f"{at - end}s{code}"
@@ -167,11 +187,14 @@ class PackedMessage:
             end = at + struct.calcsize(code)
         fmt += f"{len(base) - end}s"
         constants.append(base[end:])
+        self._spans = list(spans)
         self._template = np.frombuffer(base, np.uint8)
         self._columns = [(at, np.dtype("<" + code)) for at, code in spans]
         self._args: list[Any] = [None] * (2 * len(spans) + 1)
         self._args[0::2] = constants
         self._pack = struct.Struct(fmt).pack
+        self.cuts = (0, len(base))
+        """Where each message lies in the bytes: [cuts[k], cuts[k + 1]) (one message, unless `joined`)."""
 
     def __call__(self, *values: Any) -> bytes:
         """The message's CDR with `values` for `fields`, in their order."""

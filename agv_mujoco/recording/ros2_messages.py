@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import functools
 import math
+import struct
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -157,9 +158,6 @@ class Messages:
         sec, nanosec = divmod(ns, 1_000_000_000)
         return self.t[CLOCK_MSG](clock=self._time(sec=sec, nanosec=nanosec))
 
-    def string(self, text: str) -> Any:
-        return self.t[STRING](data=text)
-
     # -- the world ---------------------------------------------------------------------------------------------------
     def occupancy_grid(self, layout: Layout, ns: int) -> Any:
         """The map as Nav2 serves it: 100 obstacle, 0 free (the Nav2 export's conversion), bottom row first."""
@@ -278,16 +276,40 @@ def _planar(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.n
     return (poses[:, 0], poses[:, 1], np.array(list(map(math.sin, halves))), np.array(list(map(math.cos, halves))))
 
 
-class RangeMessage:
-    """One rangefinder's readings as a one-beam LaserScan from its own frame, built once (`range_message`) and
-    re-packed with each reading (`PackedMessage`), like the pose messages."""
+class RangeMessages:
+    """An AGV's rangefinders, each reading a one-beam LaserScan from its own frame: built once (`range_messages`),
+    and each step's readings re-packed into all of them with one `struct` call (`PackedMessage.joined`), like the
+    pose messages (one call a message cost ~2 µs more per message in situ)."""
 
-    def __init__(self, m: Messages, frame: str, range_max: float) -> None:
-        self._packed = PackedMessage(m.laser_scan(0, frame, 0.0, 0.0, [0.0], range_max), LASER_SCAN,
-                                     (*STAMP_FIELDS, "ranges.0"))
+    def __init__(self, m: Messages, frames: Sequence[str], range_max: float) -> None:
+        self._packed = PackedMessage.joined([PackedMessage(m.laser_scan(0, frame, 0.0, 0.0, [0.0], range_max),
+                                                           LASER_SCAN, (*STAMP_FIELDS, "ranges.0"))
+                                             for frame in frames])
+        self.cuts = self._packed.cuts
+        """Rangefinder k's scan lies at [cuts[k], cuts[k + 1]) of a step's bytes."""
 
-    def set(self, ns: int, reading: float) -> bytes:
-        return self._packed(*divmod(ns, 1_000_000_000), reading)
+    def set(self, ns: int, readings: Sequence[float]) -> bytes:
+        """The scans of one step's raw readings (m, in the order of `frames`); a negative one, nothing hit, is +inf
+        (REP-117's "nothing within range")."""
+        if len(readings) != len(self.cuts) - 1:
+            raise ValueError(f"{len(readings)} rangefinder readings for {len(self.cuts) - 1} rangefinders")
+        sec, nanosec = divmod(ns, 1_000_000_000)
+        values: list[float] = []
+        for reading in readings:
+            values += (sec, nanosec, math.inf if reading < 0 else float(reading))
+        return self._packed(*values)
+
+
+def string_cdr(data: bytes) -> bytes:
+    """std_msgs/String of UTF-8 `data` (the RL records' JSON), as rosbags serialises it: the CDR header, the
+    length with the terminating NUL, the bytes, the NUL (a String object and rosbags' serialiser cost ~3 µs more a
+    record)."""
+    return _STRING_HEADER + _LENGTH.pack(len(data) + 1) + data + b"\0"
+
+
+_STRING_HEADER = b"\x00\x01\x00\x00"
+"""Plain CDR, little-endian (`ros2_log.encoder`)."""
+_LENGTH = struct.Struct("<I")
 
 
 @functools.cache
@@ -298,6 +320,6 @@ def pose_messages(names: Ros2Names) -> PoseMessages:
 
 
 @functools.cache
-def range_message(frame: str, range_max: float) -> RangeMessage:
-    """A rangefinder's message, built once per process (as `pose_messages`)."""
-    return RangeMessage(Messages(), frame, range_max)
+def range_messages(frames: tuple[str, ...], range_max: float) -> RangeMessages:
+    """An AGV's rangefinder messages, built once per process (as `pose_messages`)."""
+    return RangeMessages(Messages(), frames, range_max)

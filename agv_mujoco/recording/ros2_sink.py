@@ -53,10 +53,11 @@ from agv_mujoco.recording.ros2_messages import (
     TF_STATIC,
     TWIST,
     Messages,
-    RangeMessage,
+    RangeMessages,
     Ros2Names,
     pose_messages,
-    range_message,
+    range_messages,
+    string_cdr,
 )
 from agv_mujoco.recording.ros2_messages import CLOCK as CLOCK_TOPIC
 from agv_mujoco.recording.ros2_messages import TF as TF_TOPIC
@@ -115,11 +116,27 @@ class _Agv:
     def __init__(self, names: Ros2Names, rgba: tuple) -> None:
         self.names, self.rgba = names, rgba
         self.poses = pose_messages(names)
-        self.ranges: list[tuple[str, RangeMessage]] = []
-        """(topic, message) of each rangefinder, in the order of the world's readings."""
+        self.rangefinders: _Rangefinders | None = None
         self.ranges_of: tuple[Any, ...] = ()
         """The rangefinders and their range that `ranges` were built for."""
         self.wheels: tuple[float, float] | None = None
+
+
+class _Rangefinders:
+    """An AGV's rangefinders: their opened topics, in the order of the world's readings, their messages, and the
+    write of one step's scans, packed together (`RangeMessages`)."""
+
+    def __init__(self, log: Ros2Log, topics_: Sequence[str], messages: RangeMessages) -> None:
+        self.opened = [log.opened(topic) for topic in topics_]
+        self.messages = messages
+        cuts = messages.cuts
+        self._parts = [(opened.log, start, end) for opened, start, end in zip(self.opened, cuts, cuts[1:],
+                                                                              strict=False)]
+
+    def write(self, data: bytes, ns: int) -> None:
+        """The scans of one step (`RangeMessages.set`), each to its topic."""
+        for log, start, end in self._parts:
+            log(data[start:end], ns)
 
 
 class _Held:
@@ -220,11 +237,13 @@ class Ros2Sink(Sink):
         for mount in start.rangefinders:
             self._mount(ns, mount)
         if agv.ranges_of != (*start.rangefinders, range_max):
-            agv.ranges_of, agv.ranges = (*start.rangefinders, range_max), []
-            for mount in start.rangefinders:
-                topic = names.range(mount.name.removeprefix("range_"))
+            agv.ranges_of, agv.rangefinders = (*start.rangefinders, range_max), None
+            range_topics = [names.range(mount.name.removeprefix("range_")) for mount in start.rangefinders]
+            for topic in range_topics:
                 self.log.topic(topic, LASER_SCAN, SENSOR)
-                agv.ranges.append((topic, range_message(names.sensor_frame(mount.name), range_max)))
+            if range_topics:
+                agv.rangefinders = _Rangefinders(self.log, range_topics, range_messages(
+                    tuple(names.sensor_frame(mount.name) for mount in start.rangefinders), range_max))
         if start.wheels is not None:
             self.log.topic(names.cmd_vel, TWIST, RELIABLE)
         self._obstacle_shapes = start.obstacles
@@ -266,13 +285,17 @@ class Ros2Sink(Sink):
             self._write_samples()
 
     def rays(self, ns: int, ranges: Sequence[float]) -> None:
-        agv = self._agv
-        if not agv.ranges:  # a world with readings but no model to place them (tests' stand-ins)
+        rangefinders = self._agv.rangefinders
+        if rangefinders is None:  # a world with readings but no model to place them (tests' stand-ins)
             return
-        write = self._out.write_cdr
-        for (topic, message), distance in zip(agv.ranges, ranges, strict=True):
-            # REP-117: +inf is "nothing within range"
-            write(topic, ns, message.set(ns, math.inf if distance < 0 else float(distance)))
+        data = rangefinders.messages.set(ns, ranges)
+        for opened in rangefinders.opened:
+            opened.count += 1
+        out = self._out
+        if out is self.log:
+            rangefinders.write(data, ns)
+        else:
+            out.entries.append((rangefinders.write, data, ns))
 
     def lidar_mount(self, ns: int, mount: SensorMount) -> None:
         self._mount(ns, mount)
@@ -307,10 +330,10 @@ class Ros2Sink(Sink):
         self._out.write(OBSTACLES, ns, m.marker_array(markers))
 
     def step(self, ns: int, record: Mapping[str, Any]) -> None:
-        self._out.write(STEP, ns, self.m.string(dumps(record).decode()))
+        self._out.write_cdr(STEP, ns, string_cdr(dumps(record)))
 
     def end_episode(self, ns: int, record: Mapping[str, Any]) -> None:
-        self._out.write(EPISODE, ns, self.m.string(dumps(record).decode()))
+        self._out.write_cdr(EPISODE, ns, string_cdr(dumps(record)))
 
     def frame(self, ns: int, jpeg: bytes, width: int, height: int, camera: CameraPose | None) -> None:
         if not self.log.has(CAMERA_IMAGE):
