@@ -124,3 +124,28 @@ def test_map_mjcf_command_writes_a_loadable_world(tmp_path, capsys):
     assert "3 mesh files" in capsys.readouterr().out
     assert mujoco.MjModel.from_xml_path(str(out)).geom("wall_north").bodyid == 0
     assert main(["map", "mjcf", "no-such-map", "--out", str(out)]) == 2
+
+
+@pytest.mark.parametrize("name", ["paper-10", "paper-10@1.37", "warehouse:9x13"])
+def test_the_mjcf_text_of_a_world_is_mujocos_own_document_and_recompiles_to_it(name):
+    """The attachment a recorder writes: the racks' numbers formatted from the arrays the spec was built from, the
+    rest by MuJoCo, which together are MuJoCo's document byte for byte (cell sizes with long decimals included), and
+    the document compiles to the same meshes (within the six digits MuJoCo writes); a mesh that is not the spec's is
+    refused."""
+    from agv_mujoco.maps.specs import resolve
+    from agv_mujoco.worlds.mujoco.builder import rack_meshes
+    from agv_mujoco.worlds.mujoco.mjcf_document import mjcf_text
+
+    layout = resolve(name).sample(np.random.default_rng(0))
+    racks = rack_meshes(layout)
+    spec = build_spec(layout)
+    model = spec.compile()
+    text = mjcf_text(spec, racks)
+    assert set(racks) == {"racks_frame", "racks_boards", "racks_goods"}
+    assert text == spec.to_xml() == mjcf_text(spec)
+    reloaded = mujoco.MjModel.from_xml_string(text)
+    assert np.allclose(reloaded.mesh_vert, model.mesh_vert, atol=1e-4)
+    assert np.array_equal(reloaded.mesh_face, model.mesh_face)
+    verts, faces = racks["racks_frame"]
+    with pytest.raises(ValueError, match="racks_frame"):
+        mjcf_text(spec, {"racks_frame": (verts[:-1], faces)})

@@ -29,7 +29,8 @@ import numpy as np
 from agv_mujoco.core.signals import Interrupted
 from agv_mujoco.fleet.physics import MujocoFleet, agv_colour
 from agv_mujoco.maps.layout import Layout
-from agv_mujoco.worlds.mujoco.builder import mjcf_text
+from agv_mujoco.worlds.mujoco.builder import rack_meshes
+from agv_mujoco.worlds.mujoco.mjcf_document import mjcf_text
 
 MCAP_HZ = 10.0
 SCENE_PERIOD_S = 5.0
@@ -67,7 +68,7 @@ class _FleetLog:
         self._open(fleet)
         ns = self._start_ns
         self._file.attach(log_time=ns, create_time=ns, name="fleet.xml", media_type="application/xml",
-                          data=mjcf_text(fleet.spec).encode())
+                          data=mjcf_text(fleet.spec, rack_meshes(fleet.layout)).encode())
         fleet.tick_hooks.append(self._on_tick)
         self._on_tick()
 

@@ -14,8 +14,6 @@ Building and compiling a 30x30 map takes tens of milliseconds, so a new map per 
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from importlib import resources
 from pathlib import Path
 
@@ -25,6 +23,7 @@ import numpy as np
 from agv_mujoco.core.atomic import atomic_write, atomic_write_text
 from agv_mujoco.maps.layout import Cell, Layout
 from agv_mujoco.worlds.base import MIN_CELL_SIZE
+from agv_mujoco.worlds.mujoco.mjcf_document import MeshArrays
 from agv_mujoco.worlds.mujoco.sensing import BODY_ORDER
 from agv_mujoco.worlds.mujoco.shelves import SHELF_HEIGHT, merge_cells, tiled_racks
 
@@ -178,11 +177,10 @@ def build_spec(layout: Layout, timestep: float | None = None) -> mujoco.MjSpec:
 def _add_shelves(spec: mujoco.MjSpec, body: mujoco.MjsBody, scenery: mujoco.MjsBody, layout: Layout) -> None:
     """Shelf colliders on `body` (the world body), rack meshes on the static `scenery` body."""
     s = layout.cell_size
-    if layout.obstacles.any():
-        for part, (verts, faces) in tiled_racks(layout.obstacles, s).items():
-            spec.add_mesh(name=f"racks_{part}", uservert=verts.ravel().tolist(), userface=faces.ravel().tolist())
-            scenery.add_geom(name=f"racks_{part}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"racks_{part}",
-                          material=f"shelf_{part}", contype=0, conaffinity=0, group=VISUAL_GROUP)
+    for name, (verts, faces) in rack_meshes(layout).items():
+        spec.add_mesh(name=name, uservert=verts.ravel().tolist(), userface=faces.ravel().tolist())
+        scenery.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name,
+                         material=f"shelf_{name.removeprefix('racks_')}", contype=0, conaffinity=0, group=VISUAL_GROUP)
     for i, rect in enumerate(merge_cells(layout.obstacles)):
         x0, y1 = cell_centre(layout, (rect.row0, rect.col0))
         x1, y0 = cell_centre(layout, (rect.row1 - 1, rect.col1 - 1))
@@ -191,6 +189,14 @@ def _add_shelves(spec: mujoco.MjSpec, body: mujoco.MjsBody, scenery: mujoco.MjsB
                       size=[(rect.col1 - rect.col0) * s / 2, (rect.row1 - rect.row0) * s / 2, SHELF_HEIGHT / 2],
                       group=COLLIDER_GROUP, rgba=[0.8, 0.2, 0.2, 0.3], contype=OBSTACLE_CONTACT,
                       conaffinity=OBSTACLE_CONTACT)
+
+
+def rack_meshes(layout: Layout) -> dict[str, MeshArrays]:
+    """The rack meshes of `layout`'s spec by name (``racks_frame``, ``racks_boards``, ``racks_goods``), as the spec
+    is given them: what `mjcf_document.mjcf_text` formats itself (none on a map without shelves)."""
+    if not layout.obstacles.any():
+        return {}
+    return {f"racks_{part}": mesh for part, mesh in tiled_racks(layout.obstacles, layout.cell_size).items()}
 
 
 def _add_walls(body: mujoco.MjsBody, width: float, height: float) -> None:
@@ -234,25 +240,3 @@ def export_mjcf(layout: Layout, out_path: str | Path) -> list[Path]:
     spec.compile()
     atomic_write_text(out_path, spec.to_xml())
     return written
-
-
-def mjcf_text(spec: mujoco.MjSpec) -> str:
-    """`spec` as one self-contained MJCF document (meshes inline), e.g. for an MCAP attachment.
-
-    Written with `MjSpec.to_file` and read back: the same text as `MjSpec.to_xml()` (checked on paper-10 and
-    paper-30, with floor codes and disturbances), in 2.7 ms instead of 7.3 ms on paper-10, where it was the largest
-    single cost of recording a physical evaluation (`to_xml` does more work than writing the file;
-    scripts/bench/bench_mcap.py).  Where the OS has anonymous in-memory files (Linux) it is written to one, which
-    no file system sees (2.0 against 2.2 ms with a folder in /dev/shm, which cost 2.3 against 2.8 ms and ~6 ms of
-    wall time on a busy disk against the default temporary folder); elsewhere to a temporary folder."""
-    if hasattr(os, "memfd_create") and os.path.isdir("/proc/self/fd"):
-        fd = os.memfd_create("mjcf")
-        try:
-            spec.to_file(f"/proc/self/fd/{fd}")
-            return os.pread(fd, os.fstat(fd).st_size, 0).decode("utf-8")
-        finally:
-            os.close(fd)
-    with tempfile.TemporaryDirectory() as folder:
-        path = Path(folder) / "world.xml"
-        spec.to_file(str(path))
-        return path.read_text(encoding="utf-8")

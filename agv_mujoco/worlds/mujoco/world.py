@@ -32,7 +32,7 @@ from agv_mujoco.worlds.mujoco.builder import (
     cell_at,
     cell_centre,
     check_cell_size,
-    mjcf_text,
+    rack_meshes,
     rangefinder_offsets,
 )
 from agv_mujoco.worlds.mujoco.config import PhysicsConfig
@@ -42,6 +42,7 @@ from agv_mujoco.worlds.mujoco.floor_codes import add_to_spec
 from agv_mujoco.worlds.mujoco.frames import FrameRenderer, Ray
 from agv_mujoco.worlds.mujoco.lidar import Lidar
 from agv_mujoco.worlds.mujoco.map_ranging import MapRanging, range_sites
+from agv_mujoco.worlds.mujoco.mjcf_document import mjcf_text
 from agv_mujoco.worlds.mujoco.odometry import WheelOdometry, commissioned_track, dead_reckoning
 from agv_mujoco.worlds.mujoco.rangefinders import Rangefinders
 from agv_mujoco.worlds.mujoco.sensing import neighbour_values
@@ -393,8 +394,9 @@ class MujocoWorld(World):
                 "max_range": scan.max_range}
 
     def mjcf_xml(self) -> str:
-        """The current world as one self-contained MJCF document (`builder.mjcf_text`)."""
-        return mjcf_text(self.spec)
+        """The current world as one self-contained MJCF document (`mjcf_document.mjcf_text`), its racks' numbers
+        from the arrays they were built from (`builder.rack_meshes` of its map)."""
+        return mjcf_text(self.spec, rack_meshes(self.layout))
 
     def render(self, width: int, height: int) -> np.ndarray | None:
         if self.model is None:
