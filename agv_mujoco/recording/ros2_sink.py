@@ -188,7 +188,8 @@ class Ros2Sink(Sink):
         self._samples: list[float] = []
         """Those samples, flat (`Sink.motions`)."""
         self._estimates: list[float] = []
-        """Their estimates, flat, NaN where a sample came without one (`_estimated` says which)."""
+        """Their estimates, flat, NaN where a sample came without one (`_estimated` says which); both empty while
+        none of them came with one (a world without odometry)."""
         self._estimated: list[bool] = []
         self._out: Ros2Log | _Held = self.log
         """Where the sink's messages go: the log, or while samples wait, the queue that keeps their places."""
@@ -276,10 +277,14 @@ class Ros2Sink(Sink):
         (`_write_samples` writes them)."""
         if not self._stamps:
             self._out = _Held(self.log)
+        if estimates is not None or self._estimated:
+            if not self._estimated:  # the first estimate of these samples: those before it had none
+                self._estimates += _UNKNOWN_POSE * len(self._stamps)
+                self._estimated += [False] * len(self._stamps)
+            self._estimates += _UNKNOWN_POSE * len(ns) if estimates is None else estimates
+            self._estimated += [estimates is not None] * len(ns)
         self._stamps += ns
         self._samples += samples
-        self._estimates += _UNKNOWN_POSE * len(ns) if estimates is None else estimates
-        self._estimated += [estimates is not None] * len(ns)
         self._out.entries.append(len(self._stamps))
         if len(self._stamps) >= MAX_SAMPLES:
             self._write_samples()
@@ -382,8 +387,8 @@ class Ros2Sink(Sink):
             return
         values = np.array(self._samples).reshape(-1, SAMPLE_WIDTH)  # (sim time, x, y, yaw, commands, encoders)
         truth, estimated = values[:, 1:4], self._estimated
-        believed = truth if not any(estimated) else np.array(self._estimates).reshape(-1, 3)
-        if believed is not truth and not all(estimated):
+        believed = truth if not estimated else np.array(self._estimates).reshape(-1, 3)
+        if estimated and not all(estimated):
             believed = np.where(np.array(estimated)[:, None], believed, truth)
         self._stamps, self._samples, self._estimates, self._estimated, self._out = [], [], [], [], self.log
         agv, log = self._agv, self.log
