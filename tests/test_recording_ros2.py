@@ -160,7 +160,7 @@ def test_check_finds_a_channel_without_qos(tmp_path) -> None:
 def test_messages_reused_at_every_sample_serialise_to_rosbags_own_bytes() -> None:
     """The pose and range messages are rosbags' bytes re-packed with each sample's numbers: every sample's bytes are
     what rosbags' `serialize_cdr` makes of the same message built afresh, for measured and unmeasured twists; so are
-    a step's rangefinder scans, packed together (a miss as +inf), and an RL record's String."""
+    a step's rangefinder scans, packed together (a miss as +inf), a plan of any length and an RL record's String."""
     from agv_mujoco.recording import ros2_messages as r2
     from agv_mujoco.recording.ros2_log import encoder
 
@@ -198,6 +198,11 @@ def test_messages_reused_at_every_sample_serialise_to_rosbags_own_bytes() -> Non
             assert data[cuts[k]:cuts[k + 1]] == bytes(store.serialize_cdr(fresh, r2.LASER_SCAN))
     with pytest.raises(ValueError, match="3 rangefinder readings for 2"):
         scans.set(7, [1.0, 2.0, 3.0])
+    plans = r2.PlanMessages(m)
+    for n in (0, 1, 2, 3, 4, 7, 31):  # a goal out of reach has an empty plan
+        points = [(float(x), float(y)) for x, y in rng.normal(scale=20.0, size=(n, 2))]
+        fresh = m.path(times[n % len(times)], points)
+        assert plans.cdr(times[n % len(times)], points) == bytes(store.serialize_cdr(fresh, r2.PATH))
     for text in ("", "a", '{"step":3,"q":[0.5,-1.25]}', "caf\u00e9"):
         data = text.encode()
         assert r2.string_cdr(data) == bytes(store.serialize_cdr(store.types[r2.STRING](data=text), r2.STRING))

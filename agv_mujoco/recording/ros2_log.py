@@ -163,6 +163,15 @@ class PackedMessage:
         self._lay_out(base, spans)
 
     @classmethod
+    def laid_out(cls, base: bytes, spans: Sequence[tuple[int, str]]) -> PackedMessage:
+        """A message of rosbags' bytes `base` whose numbers at `spans` ((offset, `struct` code) in order) are packed,
+        for bytes assembled from pieces that `PackedMessage`s of rosbags' own messages located
+        (`ros2_messages.PlanMessages`)."""
+        packed = cls.__new__(cls)
+        packed._lay_out(base, spans)
+        return packed
+
+    @classmethod
     def joined(cls, messages: Sequence[PackedMessage]) -> PackedMessage:
         """`messages` back to back as one: its bytes are theirs one after the other and its `fields` all of theirs
         in order, packed with one `struct` call (an AGV's rangefinder scans of one step: one call for the four

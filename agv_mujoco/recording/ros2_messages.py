@@ -169,12 +169,11 @@ class Messages:
         return t[OCCUPANCY_GRID](header=self.header(ns, MAP_FRAME), info=info, data=data)
 
     def path(self, ns: int, points: Iterable[tuple[float, float]]) -> Any:
-        """Every pose shares one header and one orientation object (the serialiser only reads them): a plan is built
-        at every new task, a few µs a pose less."""
-        stamped, header, heading = self.t["geometry_msgs/msg/PoseStamped"], self.header(ns, MAP_FRAME), self.yaw(0.0)
-        return self.t[PATH](header=header, poses=[
-            stamped(header=header, pose=self._pose(position=self._point(x=x, y=y, z=0.0), orientation=heading))
-            for x, y in points])
+        """A plan through `points` in `map`, every pose stamped as the path (the recorder packs its plans:
+        `PlanMessages`)."""
+        stamped = self.t["geometry_msgs/msg/PoseStamped"]
+        return self.t[PATH](header=self.header(ns, MAP_FRAME), poses=[
+            stamped(header=self.header(ns, MAP_FRAME), pose=self.pose(x, y, 0.0)) for x, y in points])
 
     def colour(self, rgba: tuple[float, float, float, float]) -> Any:
         r, g, b, a = rgba
@@ -300,6 +299,59 @@ class RangeMessages:
         return self._packed(*values)
 
 
+class PlanMessages:
+    """A plan (nav_msgs/Path in `map`, every pose stamped as the path) packed in rosbags' bytes with one `struct`
+    call: building the message objects and serialising them cost ~10 µs a pose at each new task.
+
+    rosbags' bytes of plans of 0, 1, 2 and 3 poses (`PackedMessage`s, which locate each stamp and position) show the
+    layout: the path's header and the poses' count, the first pose, and each later pose alike (the first may differ
+    by CDR's alignment); a ValueError here if they do not, so a layout rosbags does not write is never used."""
+
+    _POSE_FIELDS = (*STAMP_FIELDS, "pose.position.x", "pose.position.y")
+
+    def __init__(self, m: Messages) -> None:
+        packed = [PackedMessage(m.path(0, [(0.0, 0.0)] * n), PATH, [
+            *STAMP_FIELDS, *(f"poses.{i}.{field}" for i in range(n) for field in self._POSE_FIELDS)]) for n in range(4)]
+        sizes = [len(p._template) for p in packed]
+        data = [p._template.tobytes() for p in packed]
+        count = sizes[0] - 4  # the sequence's length, just before its first element
+        fields = len(self._POSE_FIELDS)
+
+        def pose(n: int, i: int) -> tuple[bytes, list[tuple[int, str]]]:
+            """Pose i of the n-pose plan: its bytes and its fields' spans, from its own start."""
+            start, end = sizes[i], sizes[i + 1]
+            spans = packed[n]._spans[2 + fields * i:2 + fields * (i + 1)]
+            return data[n][start:end], [(at - start, code) for at, code in spans]
+
+        self._head, self._head_spans, self._count = data[0], packed[0]._spans, count
+        self._first, self._later = pose(1, 0), pose(2, 1)
+        for n in range(4):
+            if (data[n], packed[n]._spans) != self._assemble(n):
+                raise ValueError("rosbags' Path is not its header, its poses' count and its poses in a row")
+        self._layouts: dict[int, PackedMessage] = {}
+
+    def _assemble(self, n: int) -> tuple[bytes, list[tuple[int, str]]]:
+        """The bytes and spans of an n-pose plan (its count written in), before any number is packed in."""
+        base, spans = bytearray(self._head), list(self._head_spans)
+        base[self._count:self._count + 4] = struct.pack("<I", n)
+        for i in range(n):
+            piece, places = self._first if i == 0 else self._later
+            spans += [(len(base) + at, code) for at, code in places]
+            base += piece
+        return bytes(base), spans
+
+    def cdr(self, ns: int, points: Sequence[tuple[float, float]]) -> bytes:
+        """The plan through `points` (x, y in `map`) stamped `ns`: rosbags' bytes of `Messages.path(ns, points)`."""
+        layout = self._layouts.get(len(points))
+        if layout is None:
+            layout = self._layouts[len(points)] = PackedMessage.laid_out(*self._assemble(len(points)))
+        sec, nanosec = divmod(ns, 1_000_000_000)
+        values: list[float] = [sec, nanosec]
+        for x, y in points:
+            values += (sec, nanosec, x, y)
+        return layout(*values)
+
+
 def string_cdr(data: bytes) -> bytes:
     """std_msgs/String of UTF-8 `data` (the RL records' JSON), as rosbags serialises it: the CDR header, the
     length with the terminating NUL, the bytes, the NUL (a String object and rosbags' serialiser cost ~3 µs more a
@@ -317,6 +369,12 @@ def pose_messages(names: Ros2Names) -> PoseMessages:
     """One AGV's pose messages, built once per process: they keep nothing between samples, and building them (five
     layouts found in rosbags' bytes) costs ~0.5 ms, which a recorder per run of a few episodes would pay again."""
     return PoseMessages(Messages(), names)
+
+
+@functools.cache
+def plan_messages() -> PlanMessages:
+    """The plans' layout, found once per process (as `pose_messages`)."""
+    return PlanMessages(Messages())
 
 
 @functools.cache

@@ -55,6 +55,7 @@ from agv_mujoco.recording.ros2_messages import (
     Messages,
     RangeMessages,
     Ros2Names,
+    plan_messages,
     pose_messages,
     range_messages,
     string_cdr,
@@ -255,7 +256,7 @@ class Ros2Sink(Sink):
             self._map_cdr = (map_key, encoder(OCCUPANCY_GRID)(self.m.occupancy_grid(layout, ns)))
         self._write_world(ns)
         if self._plan_cdr is None or self._plan_cdr[0] != layout:
-            self._plan_cdr = (layout, encoder(PATH)(self.m.path(ns, scene.shortest_path_points(layout))))
+            self._plan_cdr = (layout, plan_messages().cdr(ns, scene.shortest_path_points(layout)))
         self._out.write_cdr(names.plan, ns, self._plan_cdr[1])
         if start.telemetry is None:
             self.pose(ns, *start.pose)
