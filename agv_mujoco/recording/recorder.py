@@ -344,7 +344,7 @@ class McapRecorder:
             self._attach_motion()
 
     def _attach_mjcf(self, ns: int, new_map: bool) -> None:
-        """The world's MJCF as an attachment, once per map: writing the XML costs ~3 ms on paper-10 (~25 ms on
+        """The world's MJCF as an attachment, once per map: writing the XML costs ~1-2 ms on paper-10 (~8 ms on
         paper-30; `MujocoWorld.mjcf_xml`), and a new task on the same map compiles a model that differs only in
         where the AGV starts, which the log's poses say."""
         mjcf = getattr(self._env.world, "mjcf_xml", None)

@@ -3,9 +3,10 @@
 MuJoCo writes it (`MjSpec.to_file`), except the numbers of the meshes whose vertices and faces the caller still
 holds as arrays (the racks: `builder.rack_meshes`), which are written here in MuJoCo's own number format, into the
 same document.  On paper-10 the racks' 13,200 numbers are ~85 % of the document's cost through MuJoCo's stream
-formatting (2.0 of 2.4 ms; paper-30 ~10x that), and read back out of the spec (`MjSpec.meshes[i].uservert`, one
-element at a time) they would cost more again; formatted here, each distinct vertex value once (a map's racks hold
-~130 of them), they cost a fifth of that (scripts/bench/bench_mcap.py).  The document is MuJoCo's text byte for byte
+formatting (2.0 of 2.4 ms), and read back out of the spec (`MjSpec.meshes[i].uservert`, one element at a time)
+they would cost more again; formatted here, each distinct vertex value once (a map's racks hold ~130 of them), the
+whole document costs ~45 % of MuJoCo's on paper-10 and ~35 % on paper-30 (2.0 against 4.6 ms and 8 against 23 ms,
+side by side on a busy machine).  The document is MuJoCo's text byte for byte
 (tests/test_mujoco_builder.py compares the two): each float as MuJoCo's XML writer writes a float32 (C's ``%g``:
 six significant digits; a whole number within int32 as an integer; a value within 1e-12 of the largest magnitude of
 its array as 0), each face index as an integer.  Values outside what that comparison covers (magnitudes of 1e9 or
