@@ -56,9 +56,9 @@ def mjcf_text(spec: mujoco.MjSpec, meshes: Mapping[str, MeshArrays] | None = Non
 
 
 def _attributes(meshes: list[MeshArrays]) -> list[str | None]:
-    """Each mesh's ``vertex`` and ``face`` attributes as MuJoCo writes them (module doc), None for one with values
-    outside the range checked against MuJoCo.  Every distinct vertex value of all of them is formatted once, and
-    each face index once."""
+    """Each mesh's ``vertex`` and ``face`` attributes as MuJoCo writes them (module doc), None for one without
+    vertices or with values outside the range checked against MuJoCo.  Every distinct vertex value of all of them is
+    formatted once, and each face index once."""
     vertices = [np.asarray(v, dtype=np.float32).ravel().astype(np.float64) for v, _ in meshes]
     faces = [np.asarray(f).ravel() for _, f in meshes]
     values = np.concatenate(vertices)
@@ -71,7 +71,7 @@ def _attributes(meshes: list[MeshArrays]) -> list[str | None]:
     for flat, face in zip(vertices, faces, strict=True):
         stop = start + flat.size
         largest = float(np.abs(flat).max()) if flat.size else 0.0
-        if not largest < _LARGEST or (face.size and int(face.min()) < 0):
+        if not flat.size or not largest < _LARGEST or (face.size and int(face.min()) < 0):
             out.append(None)
         else:
             text = shown[where[start:stop]]
