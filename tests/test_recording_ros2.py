@@ -203,9 +203,6 @@ def test_messages_reused_at_every_sample_serialise_to_rosbags_own_bytes() -> Non
         points = [(float(x), float(y)) for x, y in rng.normal(scale=20.0, size=(n, 2))]
         fresh = m.path(times[n % len(times)], points)
         assert plans.cdr(times[n % len(times)], points) == bytes(store.serialize_cdr(fresh, r2.PATH))
-    for text in ("", "a", '{"step":3,"q":[0.5,-1.25]}', "caf\u00e9"):
-        data = text.encode()
-        assert r2.string_cdr(data) == bytes(store.serialize_cdr(store.types[r2.STRING](data=text), r2.STRING))
     markers = m.marker_array([m.marker(times[0], "map", "goal", 0, 1, m.pose(1.0, 2.0, 0.0), (1.0, 1.0, 0.1),
                                        (0.1, 0.8, 0.2, 0.6), [(1.0, 2.0, 0.0)] * 3, text="goal")])
     assert encoder(r2.MARKER_ARRAY)(markers) == bytes(store.serialize_cdr(markers, r2.MARKER_ARRAY))

@@ -158,6 +158,9 @@ class Messages:
         sec, nanosec = divmod(ns, 1_000_000_000)
         return self.t[CLOCK_MSG](clock=self._time(sec=sec, nanosec=nanosec))
 
+    def string(self, text: str) -> Any:
+        return self.t[STRING](data=text)
+
     # -- the world ---------------------------------------------------------------------------------------------------
     def occupancy_grid(self, layout: Layout, ns: int) -> Any:
         """The map as Nav2 serves it: 100 obstacle, 0 free (the Nav2 export's conversion), bottom row first."""
@@ -350,18 +353,6 @@ class PlanMessages:
         for x, y in points:
             values += (sec, nanosec, x, y)
         return layout(*values)
-
-
-def string_cdr(data: bytes) -> bytes:
-    """std_msgs/String of UTF-8 `data` (the RL records' JSON), as rosbags serialises it: the CDR header, the
-    length with the terminating NUL, the bytes, the NUL (a String object and rosbags' serialiser cost ~3 µs more a
-    record)."""
-    return _STRING_HEADER + _LENGTH.pack(len(data) + 1) + data + b"\0"
-
-
-_STRING_HEADER = b"\x00\x01\x00\x00"
-"""Plain CDR, little-endian (`ros2_log.encoder`)."""
-_LENGTH = struct.Struct("<I")
 
 
 @functools.cache

@@ -58,7 +58,6 @@ from agv_mujoco.recording.ros2_messages import (
     plan_messages,
     pose_messages,
     range_messages,
-    string_cdr,
 )
 from agv_mujoco.recording.ros2_messages import CLOCK as CLOCK_TOPIC
 from agv_mujoco.recording.ros2_messages import TF as TF_TOPIC
@@ -336,10 +335,10 @@ class Ros2Sink(Sink):
         self._out.write(OBSTACLES, ns, m.marker_array(markers))
 
     def step(self, ns: int, record: Mapping[str, Any]) -> None:
-        self._out.write_cdr(STEP, ns, string_cdr(dumps(record)))
+        self._out.write(STEP, ns, self.m.string(dumps(record).decode()))
 
     def end_episode(self, ns: int, record: Mapping[str, Any]) -> None:
-        self._out.write_cdr(EPISODE, ns, string_cdr(dumps(record)))
+        self._out.write(EPISODE, ns, self.m.string(dumps(record).decode()))
 
     def frame(self, ns: int, jpeg: bytes, width: int, height: int, camera: CameraPose | None) -> None:
         if not self.log.has(CAMERA_IMAGE):
