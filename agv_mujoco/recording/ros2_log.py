@@ -176,15 +176,13 @@ class PackedMessage:
         """`messages` back to back as one: its bytes are theirs one after the other and its `fields` all of theirs
         in order, packed with one `struct` call (an AGV's rangefinder scans of one step: one call for the four
         instead of four).  `cuts` says where each message lies."""
-        joined, base, spans = cls.__new__(cls), b"", []
+        base, spans, cuts = b"", [], [0]
         for message in messages:
             spans += [(at + len(base), code) for at, code in message._spans]
             base += message._template.tobytes()
-        joined._lay_out(base, spans)
-        starts = [0]
-        for message in messages:
-            starts.append(starts[-1] + len(message._template))
-        joined.cuts = tuple(starts)
+            cuts.append(len(base))
+        joined = cls.laid_out(base, spans)
+        joined.cuts = tuple(cuts)
         return joined
 
     def _lay_out(self, base: bytes, spans: Sequence[tuple[int, str]]) -> None:

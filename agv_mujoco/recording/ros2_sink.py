@@ -149,9 +149,7 @@ class _Held:
         """Sample counts, and messages as (their channel's log, CDR, log time), counted as they are held."""
 
     def write(self, topic: str, ns: int, message: Any) -> None:
-        opened = self.log.opened(topic)
-        opened.count += 1
-        self.entries.append((opened.log, opened.encode(message), ns))
+        self.write_cdr(topic, ns, self.log.encode(topic, message))
 
     def write_cdr(self, topic: str, ns: int, data: bytes) -> None:
         opened = self.log.opened(topic)
