@@ -214,7 +214,7 @@ class McapRecorder:
             telemetry, when = None, event.step * self._grid_step_s
         estimate = None if self._estimate is None else self._estimate()
         self._capture(self._write_step, when, (event, telemetry, estimate, getattr(self._env.world, "last_scan", None)))
-        self._capture_obstacles(None)
+        self._capture_obstacles()
 
     @_writes
     def on_episode_end(self, summary: EpisodeSummary) -> None:
@@ -339,7 +339,7 @@ class McapRecorder:
             rangefinders=mounts.rangefinders, wheels=wheels,
             rangefinder_range=getattr(getattr(env.world, "config", None), "rangefinder_range", None),
             obstacles=None if self._obstacles is None else (env.world.traffic.kinds, env.world.traffic.half)))
-        self._capture_obstacles(None)
+        self._capture_obstacles()
         if self._telemetry is not None:
             self._attach_motion()
 
@@ -425,7 +425,7 @@ class McapRecorder:
             estimate = None if self._estimate is None else self._estimate()
             self._capture(self._sink.motion, sample[0] - self._sim_start, (sample, estimate))
             if self._obstacles is not None:
-                self._capture_obstacles(None)
+                self._capture_obstacles()
 
     # -- captured writes: deferred to the episode's end, or written at once while a live client watches ----------------
     # A capture keeps `when` it happened, in seconds into the episode (None: at the time of the capture before it),
@@ -443,10 +443,11 @@ class McapRecorder:
     def _stamp(self, when: float | None) -> int:
         return self._clock.last if when is None else self._clock.at(when)
 
-    def _capture_obstacles(self, when: float | None) -> None:
+    def _capture_obstacles(self) -> None:
+        """The moving obstacles now, at the log time of the capture just before (a step, a pose sample, a start)."""
         if self._obstacles is not None:
             xy, yaw = self._obstacles()
-            self._capture(self._sink.obstacles, when, (xy.copy(), yaw.copy()))
+            self._capture(self._sink.obstacles, None, (xy.copy(), yaw.copy()))
 
     def _drain(self) -> None:
         self._seal()
