@@ -173,9 +173,9 @@ def test_messages_reused_at_every_sample_serialise_to_rosbags_own_bytes() -> Non
     truth = believed + rng.normal(scale=0.05, size=(6, 3))
     commands = rng.normal(size=(6, 2))
     for twist, command in [(rng.normal(size=(6, 2)), commands), (None, None)]:
-        raw, cuts = poses.rows(times, believed, truth, None if twist is None else tuple(twist.T),
-                               None if command is None else tuple(command.T))
-        assert len(raw) == len(times) * cuts[-1] and len(cuts) == (5 if command is None else 6)
+        kinds = poses.rows(times, believed, truth, None if twist is None else tuple(twist.T),
+                           None if command is None else tuple(command.T))
+        assert len(kinds) == (4 if command is None else 5) and all(len(kind) == len(times) for kind in kinds)
         for i, ns in enumerate(times):
             x, y, yaw = believed[i]
             measured = None if twist is None else tuple(twist[i])
@@ -186,9 +186,8 @@ def test_messages_reused_at_every_sample_serialise_to_rosbags_own_bytes() -> Non
                      (m.clock(ns), r2.CLOCK_MSG)]
             if command is not None:
                 built.append((m.twist(*command[i]), r2.TWIST))
-            row = raw[i * cuts[-1]:(i + 1) * cuts[-1]]
             for k, (message, msgtype) in enumerate(built):
-                assert row[cuts[k]:cuts[k + 1]] == bytes(store.serialize_cdr(message, msgtype)), msgtype
+                assert kinds[k][i] == bytes(store.serialize_cdr(message, msgtype)), msgtype
     cuts = scans.cuts
     for ns, readings in [(7, [0.5, -1.0]), (times[0], [float(rng.uniform(0, 3)), 2.5]), (times[1], [-1.0, 0.25])]:
         data = scans.set(ns, readings)

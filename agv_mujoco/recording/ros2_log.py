@@ -213,7 +213,7 @@ class PackedMessage:
 class PackedRows:
     """The messages of many samples at once, several `PackedMessage`s side by side in one row per sample (an AGV's
     /tf, odometry, ground truth, clock and wheel command): one copy of their joint template per sample and one
-    numpy column write per field for all of them, into a single buffer that the writer slices message by message.
+    numpy column write per field for all of them, into a single buffer that numpy cuts into the messages.
     Five separate buffers (one per message type) cost ~20 µs of numpy overhead each per flush, 1.9 of the 10.7 ms
     that writing an 8-episode physical run's pose samples took (scripts/bench/bench_mcap.py).  The row is a numpy
     structured type whose fields lie where rosbags writes them, so each column goes in with one assignment (52 vs
@@ -234,10 +234,12 @@ class PackedRows:
                               "formats": [dtype for _, dtype in places], "offsets": [at for at, _ in places],
                               "itemsize": self.size})
 
-    def rows(self, *columns: Sequence[Any]) -> bytes:
-        """The CDR of len(column) samples, row i at [i * size, (i + 1) * size): `columns[k]` holds message k's
-        columns, one per field in its `fields` order, element i of each for sample i (or one number for all of them;
-        the first column must be a column)."""
+    def rows(self, *columns: Sequence[Any]) -> list[list[bytes]]:
+        """The CDR of len(column) samples: element k of the result holds message k of every sample, in sample
+        order.  `columns[k]` holds message k's columns, one per field in its `fields` order, element i of each for
+        sample i (or one number for all of them; the first column must be a column).  Each message's bytes are cut
+        out of the rows by numpy (a column of the rows viewed as one opaque item per sample), not by slicing the rows
+        in Python: 1,300 samples' worth in ~50 against ~230 µs."""
         count = len(columns[0][0])
         out = np.empty((count, self.size), np.uint8)
         out[:] = self._template
@@ -245,7 +247,8 @@ class PackedRows:
         for names, values in zip(self._names, columns, strict=True):
             for name, column in zip(names, values, strict=True):
                 fields[name] = column
-        return out.tobytes()
+        return [out[:, start:end].copy().view(f"V{end - start}").ravel().tolist()
+                for start, end in zip(self.cuts, self.cuts[1:], strict=False)]
 
 
 class _FieldPlace:

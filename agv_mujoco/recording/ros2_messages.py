@@ -251,13 +251,12 @@ class PoseMessages:
 
     def rows(self, ns: Sequence[int], believed: np.ndarray, truth: np.ndarray,
              twist: tuple[np.ndarray, np.ndarray] | None,
-             command: tuple[np.ndarray, np.ndarray] | None) -> tuple[bytes, tuple[int, ...]]:
-        """The CDR of many samples at once: (bytes, cuts), sample i's messages (/tf, odometry, ground truth, clock,
-        and its wheel command when `command` is given) at [i * size + cuts[k], i * size + cuts[k + 1]), where size
-        is cuts[-1].  `ns` their log times, `believed` and `truth` (n, 3) poses (x, y, yaw), `twist` the measured
-        body twists as columns (v, w), None where the twist is not measured, `command` the wheel commands as body
-        twists, likewise.  Quaternions by `math`, as `Messages.yaw` builds them.  Every numpy call here costs a few
-        µs at each episode's flush, so constants go in as scalars."""
+             command: tuple[np.ndarray, np.ndarray] | None) -> list[list[bytes]]:
+        """The CDR of many samples at once: per kind of message (/tf, odometry, ground truth, clock, and the wheel
+        command when `command` is given), every sample's bytes.  `ns` their log times, `believed` and `truth` (n, 3)
+        poses (x, y, yaw), `twist` the measured body twists as columns (v, w), None where the twist is not measured,
+        `command` the wheel commands as body twists, likewise.  Quaternions by `math`, as `Messages.yaw` builds
+        them.  Every numpy call here costs a few µs at each episode's flush, so constants go in as scalars."""
         times = np.asarray(ns, np.int64)
         sec, nanosec = np.divmod(times, 1_000_000_000)
         x, y, z, w = _planar(believed)
@@ -269,7 +268,7 @@ class PoseMessages:
         packed = self._without_command if command is None else self._with_command
         if command is not None:
             columns.append(command)
-        return packed.rows(*columns), packed.cuts
+        return packed.rows(*columns)
 
 
 def _planar(poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

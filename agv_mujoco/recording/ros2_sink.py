@@ -20,7 +20,10 @@ plan of a task that the next episode repeats.
 
 from __future__ import annotations
 
+import bisect
+import collections
 import math
+import operator
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -102,6 +105,13 @@ def world_markers(m: Messages, layout: Layout, ns: int, agvs: Sequence[tuple[Ros
         out.append(m.marker(ns, names.base_frame, "agv", i, kinds.CUBE, m.pose(0.0, 0.0, 0.0, 0.15 * s),
                             (0.6 * s, 0.45 * s, 0.3 * s), rgba, frame_locked=True))
     return out
+
+
+def _call_each(calls: Sequence[Callable[[bytes, int], None]], messages: Sequence[bytes], times: Sequence[int]) -> None:
+    """``calls[i](messages[i], times[i])`` for every i in order, with no Python step per call (itertools' consume
+    recipe): ~6,500 channel writes per 8 physical episodes, where a Python loop's step and slicing cost ~40 % of the
+    writes themselves (scripts/bench/bench_mcap.py)."""
+    collections.deque(map(operator.call, calls, messages, times), maxlen=0)
 
 
 def body_twist(left: Any, right: Any, wheels: tuple[float, float]) -> tuple[Any, Any]:
@@ -395,30 +405,41 @@ class Ros2Sink(Sink):
         if wheels is not None:  # commands and encoders at once: columns (command, encoders) of v and of w
             v, w = body_twist(values[:, 4::2], values[:, 5::2], wheels)
             command, twist = (v[:, 0], w[:, 0]), (v[:, 1], w[:, 1])
-        raw, cuts = agv.poses.rows(stamps, believed, truth, twist, command)
-        tf_end, odom_end, truth_end, clock_end = cuts[1:5]
-        size = cuts[-1]
-        sample_topics = (TF_TOPIC, names.odom, names.ground_truth, CLOCK_TOPIC, names.cmd_vel)[:len(cuts) - 1]
+        kinds = agv.poses.rows(stamps, believed, truth, twist, command)
+        width = len(kinds)
+        sample_topics = (TF_TOPIC, names.odom, names.ground_truth, CLOCK_TOPIC, names.cmd_vel)[:width]
         opened = [log.opened(topic) for topic in sample_topics]
-        log_tf, log_odom, log_truth, log_clock, *log_command = [topic.log for topic in opened]
-        log_command = log_command[0] if log_command else None
-        done = 0
-        for entry in held.entries:  # the log time goes positionally: ~6,500 calls per 8 physical episodes
-            if entry.__class__ is not int:  # a message held in its place
-                write, data, ns = entry
-                write(data, ns)
+        world_at = sample_topics.index(CLOCK_TOPIC) + 1  # a due re-send of the world goes after a sample's clock
+        messages: list[bytes] = [b""] * (width * len(stamps))
+        times = [0] * len(messages)
+        for k, data in enumerate(kinds):  # sample after sample, each one's messages in the order of `kinds`
+            messages[k::width] = data
+            times[k::width] = stamps
+        calls = [topic.log for topic in opened] * len(stamps)
+        written = checked = 0  # messages written so far, samples checked for a due re-send of the world
+
+        def write_through(samples: int) -> None:
+            """The messages of every sample up to `samples`, with the world after the clock of each sample at which
+            its re-send is due."""
+            nonlocal written, checked
+            while (due := bisect.bisect_left(stamps, self._world_due, checked, samples)) < samples:
+                cut = due * width + world_at
+                _call_each(calls[written:cut], messages[written:cut], times[written:cut])
+                self._write_world(stamps[due])
+                written, checked = cut, due + 1
+            end = samples * width
+            _call_each(calls[written:end], messages[written:end], times[written:end])
+            written, checked = end, samples
+
+        before = 0
+        for entry in held.entries:
+            if entry.__class__ is int:  # the samples so far go before what is held next
+                before = entry
                 continue
-            first, done = done, entry
-            for i in range(first, done):
-                ns, at = stamps[i], i * size
-                log_tf(raw[at:at + tf_end], ns)
-                log_odom(raw[at + tf_end:at + odom_end], ns)
-                log_truth(raw[at + odom_end:at + truth_end], ns)
-                log_clock(raw[at + truth_end:at + clock_end], ns)
-                if ns >= self._world_due:
-                    self._write_world(ns)
-                if log_command is not None:
-                    log_command(raw[at + clock_end:at + size], ns)
+            write_through(before)
+            write, data, ns = entry
+            write(data, ns)
+        write_through(len(stamps))
         for topic in opened:
             topic.count += len(stamps)
 
