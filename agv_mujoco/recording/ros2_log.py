@@ -239,7 +239,7 @@ class PackedRows:
         order.  `columns[k]` holds message k's columns, one per field in its `fields` order, element i of each for
         sample i (or one number for all of them; the first column must be a column).  Each message's bytes are cut
         out of the rows by numpy (a column of the rows viewed as one opaque item per sample), not by slicing the rows
-        in Python: 1,300 samples' worth in ~50 against ~230 µs."""
+        in Python: 1,300 samples' worth in ~50 against ~230 µs, timed alone."""
         count = len(columns[0][0])
         out = np.empty((count, self.size), np.uint8)
         out[:] = self._template
