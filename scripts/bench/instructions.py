@@ -34,10 +34,22 @@ def count(child: list[str], runs: int) -> list[int]:
         raise CLIError("valgrind: not found on PATH (instruction counts need callgrind)")
     with tempfile.TemporaryDirectory() as folder:
         out = Path(folder) / "callgrind.out"
-        subprocess.run([valgrind, "--tool=callgrind", "--dump-before=getppid", f"--callgrind-out-file={out}",
-                        sys.executable, *child], check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        done = subprocess.run([valgrind, "--tool=callgrind", "--dump-before=getppid", f"--callgrind-out-file={out}",
+                               sys.executable, *child], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        if done.returncode != 0:
+            raise CLIError(f"valgrind: the counted run failed ({_failure(done)})")
         # callgrind.out.1 ends at the warm-ups' mark; .2, .3, ... are the runs in order.
         return [_total(Path(f"{out}.{i}")) for i in range(2, 2 + runs)]
+
+
+def _failure(done: subprocess.CompletedProcess) -> str:
+    """Why a run under valgrind failed, in one line: an instruction valgrind cannot decode is named with the native
+    function it is in (valgrind 3.19 cannot decode one in MuJoCo 4.2's ``mj_collision``, which some physical runs
+    reach: count fewer episodes, or use a newer valgrind)."""
+    where = re.search(r"Unrecognised instruction at address \S+\s+==\d+==\s+at \S+: (\S+) \(in (\S+)\)", done.stderr)
+    if where is not None:
+        return f"valgrind cannot decode an instruction in {where.group(1)} of {Path(where.group(2)).name}"
+    return f"exit status {done.returncode}"
 
 
 def _total(dump: Path) -> int:

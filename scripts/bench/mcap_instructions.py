@@ -8,7 +8,10 @@ recording adds over `off`.  It is an instrument for the recorder's own work, not
 Python runs at a lower IPC than MuJoCo's stepping, so its share of CPU time is about twice its share of
 instructions (docs/reference/recording.md, *Cost*).
 
-    python scripts/bench/mcap_instructions.py [--episodes 8] [--order off record]      (~5 min: valgrind is ~50x slower)
+    python scripts/bench/mcap_instructions.py [--episodes 8] [--order off record ros2]    (~5 min: valgrind ~50x slower)
+
+Valgrind 3.19 cannot decode an instruction of MuJoCo 4.2's collision code that some episodes reach (the default 8
+do): the command then says so in one line; ``--episodes 1`` runs.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from instructions import count, mark
 from agv_mujoco.cli import run_script
 from agv_mujoco.cli.common import OneLineParser, positive_int
 
-VARIANTS = ("off", "record", "live", "record+live")
+VARIANTS = ("off", "record", "live", "record+live", "ros2")
 
 
 def child(order: list[str], episodes: int) -> None:
