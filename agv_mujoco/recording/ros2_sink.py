@@ -128,7 +128,7 @@ class _Agv:
         self.poses = pose_messages(names)
         self.rangefinders: _Rangefinders | None = None
         self.ranges_of: tuple[Any, ...] = ()
-        """The rangefinders and their range that `ranges` were built for."""
+        """The rangefinders and their range that `rangefinders` were built for."""
         self.wheels: tuple[float, float] | None = None
 
 
@@ -420,7 +420,7 @@ class Ros2Sink(Sink):
 
         def write_through(samples: int) -> None:
             """The messages of every sample up to `samples`, with the world after the clock of each sample at which
-            its re-send is due."""
+            its re-send is due (found by bisection: an AGV's sample stamps rise)."""
             nonlocal written, checked
             while (due := bisect.bisect_left(stamps, self._world_due, checked, samples)) < samples:
                 cut = due * width + world_at
