@@ -178,8 +178,8 @@ class PackedMessage:
         instead of four).  `cuts` says where each message lies."""
         base, spans, cuts = b"", [], [0]
         for message in messages:
-            spans += [(at + len(base), code) for at, code in message._spans]
-            base += message._template.tobytes()
+            spans += [(at + len(base), code) for at, code in message.spans]
+            base += message.base
             cuts.append(len(base))
         joined = cls.laid_out(base, spans)
         joined.cuts = tuple(cuts)
@@ -194,8 +194,11 @@ class PackedMessage:
             end = at + struct.calcsize(code)
         fmt += f"{len(base) - end}s"
         constants.append(base[end:])
-        self._spans = list(spans)
-        self._template = np.frombuffer(base, np.uint8)
+        self.base = bytes(base)
+        """rosbags' bytes of the message with its probed numbers in, before any `__call__` packs others in."""
+        self.spans = list(spans)
+        """(offset, `struct` code) of each field in `base`, in `fields` order: where `__call__` packs its values."""
+        self._template = np.frombuffer(self.base, np.uint8)
         self._columns = [(at, np.dtype("<" + code)) for at, code in spans]
         self._args: list[Any] = [None] * (2 * len(spans) + 1)
         self._args[0::2] = constants
@@ -222,7 +225,7 @@ class PackedRows:
     def __init__(self, messages: Sequence[PackedMessage]) -> None:
         starts = [0]
         for message in messages:
-            starts.append(starts[-1] + len(message._template))
+            starts.append(starts[-1] + len(message.base))
         self.cuts = tuple(starts)
         """Message k of a row lies at [cuts[k], cuts[k + 1]) from the row's start."""
         self.size = starts[-1]

@@ -314,21 +314,21 @@ class PlanMessages:
     def __init__(self, m: Messages) -> None:
         packed = [PackedMessage(m.path(0, [(0.0, 0.0)] * n), PATH, [
             *STAMP_FIELDS, *(f"poses.{i}.{field}" for i in range(n) for field in self._POSE_FIELDS)]) for n in range(4)]
-        sizes = [len(p._template) for p in packed]
-        data = [p._template.tobytes() for p in packed]
+        data = [p.base for p in packed]
+        sizes = [len(d) for d in data]
         count = sizes[0] - 4  # the sequence's length, just before its first element
         fields = len(self._POSE_FIELDS)
 
         def pose(n: int, i: int) -> tuple[bytes, list[tuple[int, str]]]:
             """Pose i of the n-pose plan: its bytes and its fields' spans, from its own start."""
             start, end = sizes[i], sizes[i + 1]
-            spans = packed[n]._spans[2 + fields * i:2 + fields * (i + 1)]
+            spans = packed[n].spans[2 + fields * i:2 + fields * (i + 1)]
             return data[n][start:end], [(at - start, code) for at, code in spans]
 
-        self._head, self._head_spans, self._count = data[0], packed[0]._spans, count
+        self._head, self._head_spans, self._count = data[0], packed[0].spans, count
         self._first, self._later = pose(1, 0), pose(2, 1)
         for n in range(4):
-            if (data[n], packed[n]._spans) != self._assemble(n):
+            if (data[n], packed[n].spans) != self._assemble(n):
                 raise ValueError("rosbags' Path is not its header, its poses' count and its poses in a row")
         self._layouts: dict[int, PackedMessage] = {}
 
