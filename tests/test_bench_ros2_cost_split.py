@@ -8,14 +8,9 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts" / "bench"))
 import ros2_cost_split  # noqa: E402
-from bench_mcap import observers_for, shortest_path_episodes  # noqa: E402
+from bench_mcap import observers_for, ros2_log_path, shortest_path_episodes  # noqa: E402
 
 from agv_mujoco.recording.inspection import tally  # noqa: E402
-
-
-def ros2_log(asked: Path) -> Path:
-    """Where bench_mcap's ROS 2 variant writes when asked for `asked`."""
-    return asked.with_name(f"{asked.stem}-ros2.mcap")
 
 
 def test_the_variant_without_channel_writes_builds_the_log_but_writes_no_message(tmp_path: Path) -> None:
@@ -23,8 +18,8 @@ def test_the_variant_without_channel_writes_builds_the_log_but_writes_no_message
     shortest_path_episodes(observers_for("ros2", shipped), 1)
     with ros2_cost_split.VARIANTS["ros2, no channel writes"]():
         shortest_path_episodes(observers_for("ros2", unwritten), 1)
-    assert tally(ros2_log(shipped)).messages > 100
-    written = tally(ros2_log(unwritten))
+    assert tally(ros2_log_path(shipped)).messages > 100
+    written = tally(ros2_log_path(unwritten))
     assert written.messages == 0
     assert written.metadata, "the run's metadata is still written: only channel writes are left out"
 
@@ -33,6 +28,6 @@ def test_the_variant_without_a_sink_opens_no_file_and_restores_the_recorder(tmp_
     log = tmp_path / "none.mcap"
     with ros2_cost_split.VARIANTS["recorder, no sink"]():
         shortest_path_episodes(observers_for("ros2", log), 1)
-    assert not ros2_log(log).exists()
+    assert not ros2_log_path(log).exists()
     shortest_path_episodes(observers_for("ros2", log), 1)  # after the variant: the shipped recorder again
-    assert tally(ros2_log(log)).messages > 100
+    assert tally(ros2_log_path(log)).messages > 100

@@ -90,11 +90,16 @@ def grid_training(observers: list[RunObserver], episodes: int, out: Path) -> Non
           tensorboard=False)
 
 
+def ros2_log_path(log: Path) -> Path:
+    """Where the ``ros2`` variant of a run asked to record to `log` writes: beside the Foxglove profile's log."""
+    return log.with_name(f"{log.stem}-ros2.mcap")
+
+
 def observers_for(variant: str, log: Path) -> list[RunObserver]:
     if variant == "off":
         return []
     if variant == "ros2":
-        return [open_recorder(log.with_name(f"{log.stem}-ros2.mcap"), command="bench_mcap", profile="ros2")]
+        return [open_recorder(ros2_log_path(log), command="bench_mcap", profile="ros2")]
     live = Address("127.0.0.1", 0) if "live" in variant else None  # port 0: any free port, nobody connects
     return [open_recorder(log if "record" in variant else None, command="bench_mcap", live=live)]
 
@@ -195,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
                 target = LIMITS[name] if variant in ("record", "ros2") else LIVE_LIMIT
                 figures.append(paired.overhead(samples, named[variant], named[peer],
                                                f"recording, {name}: {variant} vs {peer}", target))
-            ros2 = folder / file.replace(".mcap", "-ros2.mcap")
+            ros2 = ros2_log_path(folder / file)
             print(f"{name:20} {tally(folder / file).messages:8d} {(folder / file).stat().st_size / 1e6:5.2f} "
                   f"{tally(ros2).messages:14d}")
         writer = paired.Side("McapRecorder.on_step", lambda: write_rate(folder / "rate.mcap", args.steps),

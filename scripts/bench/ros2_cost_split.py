@@ -10,7 +10,8 @@
   captures, the MJCF text of the world.
 
 It is an instrument for the issue's figure, not a figure with a target: it patches two private seams of the
-recorder (`recorder._open_sink`, `ros2_log._Topic.log`) for its variants, and restores them after each run.
+recorder (`recorder._open_sink`, and `ros2_log._Topic.__init__`, which keeps each topic's channel write) for its
+variants, and restores them after each run.
 
     python scripts/bench/ros2_cost_split.py [--physical-episodes 8] [--repeats 60]
 """
